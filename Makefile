@@ -1,0 +1,68 @@
+# The reduction as a dependency graph: raw recordings -> ingested SI CSV -> stage results (JSON)
+# -> tables. `make` bootstraps .venv and builds everything; `make test` runs the test suite.
+# `make RAW=/path/to/campaign` reduces another campaign laid out like raw/ (a folder with an
+# experiments.toml manifest); its outputs go below build/<campaign>/, never into reports/.
+
+.DELETE_ON_ERROR:
+.SUFFIXES:
+.DEFAULT_GOAL := all
+
+PYTHON ?= python3
+VENV ?= .venv
+RAW ?= raw
+CAMPAIGN := $(notdir $(abspath $(RAW)))
+BUILD ?= build/$(CAMPAIGN)
+REPORTS ?= $(if $(filter $(abspath raw),$(abspath $(RAW))),reports,$(BUILD)/reports)
+MANIFEST := $(RAW)/experiments.toml
+
+# The bootstrap stamp: .venv exists and holds the tested pins. Tests that drive make with an
+# interpreter of their own set BOOTSTRAP= and PIPELINE=.
+BOOTSTRAP ?= $(VENV)/.installed
+PIPELINE ?= $(VENV)/bin/python -m pipeline
+PYTEST ?= $(VENV)/bin/python -m pytest
+
+# The reduction's own code: results are rebuilt when it changes (the lab is not part of it).
+STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
+
+# Verbs only; every other target is a file.
+.PHONY: all test help clean raw
+
+
+$(VENV)/.installed: pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet -c constraints.txt -e '.[test]'
+	touch $@
+
+# The rules for every recording and table of the manifest (regenerated when it changes).
+RULES := $(BUILD)/rules.mk
+$(RULES): $(MANIFEST) $(BOOTSTRAP)
+	$(PIPELINE) manifest $< $@
+
+# Goals that need no reduction graph do not bootstrap or read the manifest.
+NOGRAPH := help clean test raw
+ifneq ($(filter-out $(NOGRAPH),$(or $(MAKECMDGOALS),all)),)
+include $(RULES)
+endif
+
+all: $(BOOTSTRAP) $(TABLES) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables
+
+# Reduce an ingested recording, with the band and method its manifest entry names.
+$(BUILD)/%.frf.json: $(BUILD)/%.frf.csv $(MANIFEST) $(STAGE_SRC)
+	$(PIPELINE) damping $< --manifest $(MANIFEST) --recording $*.frf -o $@
+
+$(BUILD)/%.actuator.json: $(BUILD)/%.actuator.csv $(MANIFEST) $(STAGE_SRC)
+	$(PIPELINE) voltage $< --manifest $(MANIFEST) --recording $*.actuator -o $@
+
+test: $(BOOTSTRAP) ## bootstrap .venv and run the test suite
+	$(PYTEST)
+
+raw: $(BOOTSTRAP) ## re-create the recordings of raw/ in the virtual laboratory (byte-identical)
+	$(PIPELINE) lab recreate $(RAW)
+
+clean: ## remove build outputs (keeps .venv and the committed reports)
+	rm -rf build
+
+help: ## list the targets
+	@echo "Targets:"
+	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z]+):.*## (.*)/  \1\t\2/' | expand -t 12
+	@echo "Variables: RAW=$(RAW) (campaign folder), BUILD=$(BUILD), REPORTS=$(REPORTS)"

@@ -1,0 +1,36 @@
+"""The pipeline's own exceptions.
+
+Every problem with what a user fed in (a file, a band, a parameter) is an :class:`InputError`.
+The command line turns it into exit status 2 and one line on stderr,
+``error: <file>: <what is wrong>``; library callers catch it as a ``ValueError``.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+
+class InputError(ValueError):
+    """Bad input: a malformed, truncated or inconsistent file, or an argument the data refuse.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, naming the offending value.
+    file : str or path-like, optional
+        The file the problem was found in; ``None`` for a pure argument error.
+    """
+
+    def __init__(self, message: str, file: str | PathLike[str] | None = None):
+        super().__init__(message)
+        self.message = message
+        self.file = None if file is None else str(file)
+
+    def with_file(self, file: str | PathLike[str]) -> "InputError":
+        """Return the same error attributed to `file` (keeps an existing attribution)."""
+        if self.file is not None:
+            return self
+        return InputError(self.message, file)
+
+    def __str__(self) -> str:
+        return f"{self.file}: {self.message}" if self.file else self.message

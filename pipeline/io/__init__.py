@@ -1,0 +1,135 @@
+"""Readers, one per file format, picked by a registry.
+
+Each format module exposes ``read(path) -> list[Entry]``: every dataset in the file, in file
+order, either as a record (:class:`~pipeline.records.FRFRecord`,
+:class:`~pipeline.records.TimeRecord`) or as a description of a dataset the pipeline does not
+reduce. :func:`read_frf` and :func:`read_time` pick the dataset a stage needs: the one named by
+``dataset`` (from 1, in file order), or the only one of the right kind; otherwise the error lists
+what the file holds. Calibration to SI happens in the readers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from pipeline.errors import InputError
+from pipeline.records import FRFRecord, TimeRecord
+
+#: Largest file a reader will open, bytes. Analyzer exports of a campaign are far smaller.
+MAX_FILE_BYTES = 256 * 1024 * 1024
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One dataset of a file.
+
+    Parameters
+    ----------
+    index : int
+        Position in the file, from 1.
+    kind : str
+        ``"frf"``, ``"time"``, ``"coherence"`` or ``"other"``.
+    description : str
+        What the dataset is, for listings and errors.
+    record : FRFRecord or TimeRecord or None
+        The record, for the kinds a stage can use.
+    """
+
+    index: int
+    kind: str
+    description: str
+    record: FRFRecord | TimeRecord | None = None
+
+
+def _readers() -> dict[str, tuple[str, Callable[[Path], list[Entry]]]]:
+    from pipeline.io import csv as csv_format
+    from pipeline.io import uff as uff_format
+
+    return {
+        ".uff": ("Universal File Format 58/58b", uff_format.read),
+        ".unv": ("Universal File Format 58/58b", uff_format.read),
+        ".csv": ("CSV (freq_hz,re,im[,coherence] or time_s,<channels>)", csv_format.read),
+    }
+
+
+def known_formats() -> str:
+    """A one-line list of the readable suffixes."""
+    return ", ".join(f"{suffix} ({name})" for suffix, (name, _) in _readers().items())
+
+
+def read_entries(path: str | Path) -> list[Entry]:
+    """Every dataset in `path`, by the reader registered for its suffix.
+
+    Raises
+    ------
+    InputError
+        Unknown format, missing, empty or oversized file, or any defect the reader finds.
+    """
+    path = Path(path)
+    readers = _readers()
+    suffix = path.suffix.lower()
+    if suffix not in readers:
+        raise InputError(f"unknown file format {suffix or '(no suffix)'!r}; readable: {known_formats()}",
+                         path)
+    if not path.is_file():
+        raise InputError("no such file", path)
+    size = path.stat().st_size
+    if size == 0:
+        raise InputError("file is empty", path)
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"file is {size} bytes, more than the {MAX_FILE_BYTES}-byte limit", path)
+    try:
+        return readers[suffix][1](path)
+    except InputError as err:
+        raise err.with_file(path) from None
+
+
+def _listing(entries: list[Entry]) -> str:
+    return "; ".join(f"{e.index}: {e.description}" for e in entries)
+
+
+def _pick(path: str | Path, kind: str, dataset: int | None) -> FRFRecord | TimeRecord:
+    entries = read_entries(path)
+    noun = {"frf": "FRF", "time": "time record"}[kind]
+    if dataset is not None:
+        if not 1 <= dataset <= len(entries):
+            raise InputError(f"--dataset {dataset} does not exist; the file holds {len(entries)} "
+                             f"dataset(s): {_listing(entries)}", path)
+        entry = entries[dataset - 1]
+        if entry.kind != kind:
+            raise InputError(f"dataset {dataset} is {entry.description}, not a {noun}", path)
+        return entry.record
+    matches = [e for e in entries if e.kind == kind]
+    if len(matches) == 1:
+        return matches[0].record
+    if not matches:
+        raise InputError(f"holds no {noun}; it holds: {_listing(entries)}", path)
+    raise InputError(f"holds {len(matches)} {noun}s; choose one with --dataset K: {_listing(entries)}",
+                     path)
+
+
+def read_frf(path: str | Path, dataset: int | None = None) -> FRFRecord:
+    """Read one FRF (with its coherence where the file has one), SI units.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.uff``/``.unv`` or ``.csv`` file.
+    dataset : int, optional
+        Position of the dataset in the file, from 1; needed when the file holds several FRFs.
+    """
+    return _pick(path, "frf", dataset)
+
+
+def read_time(path: str | Path, dataset: int | None = None) -> TimeRecord:
+    """Read one time record, SI units (see :func:`read_frf` for `dataset`)."""
+    return _pick(path, "time", dataset)
+
+
+def read_record(path: str | Path, kind: str, dataset: int | None = None) -> FRFRecord | TimeRecord:
+    """Read one record of `kind` (``"frf"`` or ``"time"``)."""
+    if kind not in ("frf", "time"):
+        raise InputError(f"{kind=} is not a record kind; use 'frf' or 'time'")
+    return _pick(path, kind, dataset)

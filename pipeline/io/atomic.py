@@ -1,0 +1,46 @@
+"""Atomic outputs: a stage writes to a temporary file beside the target and renames it into place.
+
+A reader of the target therefore sees the old file or the complete new one, never a partial
+write, even if the stage is killed; a failed stage leaves no temporary file behind.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+
+@contextmanager
+def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path in the target's folder; rename it onto `target` on success.
+
+    The folder is created if needed. On any exception the temporary file is removed and the
+    exception propagates; `target` is untouched.
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.chmod(tmp_path, 0o644)
+        os.replace(tmp_path, target)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise
+
+
+def write_text(target: str | os.PathLike[str], text: str) -> None:
+    """Write `text` (UTF-8, LF line ends) to `target` atomically."""
+    with atomic_path(target) as tmp:
+        tmp.write_text(text, encoding="utf-8", newline="\n")
+
+
+def write_texts(texts: dict[str | os.PathLike[str], str]) -> None:
+    """Write several files, each atomically, only after all of them were produced in memory."""
+    for target, text in texts.items():
+        write_text(target, text)

@@ -1,0 +1,354 @@
+"""Universal File Format dataset 58 (ASCII) and 58b (binary), read with :mod:`pyuff`.
+
+What is read: function type 4 (frequency response function, complex), 6 (coherence, real,
+paired with the FRF of the same response and reference node and direction) and 1 (time
+response, real, evenly sampled). Any other dataset or function type is listed, never reduced.
+
+The FRF form follows from the ordinate numerator and denominator *specific data types* of
+records 9 and 10: 8 displacement, 11 velocity, 12 acceleration, 9/13 force; a *general* (0/1)
+type takes its quantity from the axis units label (``V`` for a film sensor or amplifier). Units
+labels are calibrated to SI here; a missing label (``NONE``) on a typed axis means SI, as the
+format's default unit system does. Settings are taken from the ID lines: line 3 is the date, and
+``key=value`` words on lines 2-5 are analyzer settings (``averages=50``).
+
+pyuff accepts much that is broken (it drops a dataset whose closing ``-1`` is missing and
+never checks the point count), so the structure is checked here first.
+
+References
+----------
+I-DEAS Universal File Datasets, dataset 58 (Function at Nodal DOF), as bundled with pyuff.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pyuff
+
+from pipeline.errors import InputError
+from pipeline.io import Entry
+from pipeline.records import Channel, FRFRecord, TimeRecord
+from pipeline.units import SI_UNIT, quantity_of_unit, scale_to_si
+
+FUNCTION_TYPES = {
+    0: "general", 1: "time response", 2: "auto spectrum", 3: "cross spectrum",
+    4: "frequency response function", 5: "transmissibility", 6: "coherence",
+    7: "auto correlation", 8: "cross correlation", 9: "power spectral density",
+    10: "energy spectral density", 11: "probability density function", 12: "spectrum",
+    13: "cumulative frequency distribution", 14: "peaks valley", 15: "stress/cycles",
+    16: "strain/cycles", 17: "orbit", 18: "mode indicator function", 19: "force pattern",
+    20: "partial power", 21: "partial coherence", 22: "eigenvalue", 23: "eigenvector",
+    24: "shock response spectrum", 25: "finite impulse response filter",
+    26: "multiple coherence", 27: "order function",
+}
+
+#: Specific data type (records 8-11, field 1) -> quantity. 0/1 (unknown/general) use the label.
+SPECIFIC_TYPES = {8: "displacement", 9: "force", 11: "velocity", 12: "acceleration",
+                  13: "force", 17: "time", 18: "frequency"}
+
+_DIRECTIONS = {0: "scalar", 1: "+X", 2: "+Y", 3: "+Z", 4: "+RX", 5: "+RY", 6: "+RZ",
+               -1: "-X", -2: "-Y", -3: "-Z", -4: "-RX", -5: "-RY", -6: "-RZ"}
+
+_SETTING = re.compile(r"([A-Za-z_][\w.-]*)=(\S+)")
+
+
+def _block_count(data: bytes) -> int:
+    """Count the ``    -1`` delimiter lines exactly as pyuff's scanner does; refuse odd counts."""
+    tags = 0
+    ind = -1
+    n = len(data)
+    while True:
+        ind = data.find(b"    -1", ind + 1)
+        if ind == -1:
+            break
+        after = ind + 6
+        if after == n or (after < n and data[after] in (10, 13)) or \
+                (ind + 80 < n and data[after:ind + 80] == b" " * 74):
+            tags += 1
+    if tags % 2:
+        raise InputError(f"truncated: {tags} dataset delimiter lines ('    -1'), the last dataset "
+                         "has no closing delimiter")
+    return tags // 2
+
+
+def _label(dset: dict, axis: str) -> str:
+    lab = str(dset.get(f"{axis}_axis_units_lab", "NONE")).strip()
+    return "" if lab.upper() == "NONE" else lab
+
+
+def _axis_quantity(dset: dict, axis: str, k: int) -> tuple[str, float, str]:
+    """Quantity, factor to SI and the label as written, for one axis of dataset `k`."""
+    spec = int(dset.get(f"{axis}_spec_data_type", 0))
+    label = _label(dset, axis)
+    where = {"abscissa": "abscissa", "ordinate": "ordinate (numerator)",
+             "orddenom": "ordinate denominator"}[axis]
+    if spec in SPECIFIC_TYPES:
+        quantity = SPECIFIC_TYPES[spec]
+        if not label:
+            return quantity, 1.0, SI_UNIT[quantity]
+    elif spec in (0, 1):
+        if not label:
+            raise InputError(f"dataset {k}: the {where} has neither a specific data type nor a "
+                             "units label, so its unit is unknown")
+        quantity = quantity_of_unit(label)
+    else:
+        raise InputError(f"dataset {k}: the {where} specific data type {spec} is not one the "
+                         f"pipeline reads (known: 0, 1, {', '.join(map(str, SPECIFIC_TYPES))})")
+    try:
+        return quantity, scale_to_si(label, quantity), label
+    except InputError as err:
+        raise InputError(f"dataset {k}: {where}: {err.message}") from None
+
+
+def _settings(dset: dict) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for i in range(1, 6):
+        text = str(dset.get(f"id{i}", "")).strip()
+        if text and text.upper() != "NONE":
+            out[f"id{i}"] = text
+        if i >= 2:
+            out.update({m.group(1).lower(): m.group(2) for m in _SETTING.finditer(text)})
+    if "id3" in out:
+        out.setdefault("date", out["id3"])
+    return out
+
+
+def _channel(dset: dict, side: str, quantity: str) -> Channel:
+    name = str(dset.get(f"{side}_ent_name", "")).strip()
+    node = int(dset.get(f"{side}_node", 0))
+    direction = int(dset.get(f"{side}_dir", 0))
+    label = name if name and name.upper() != "NONE" else quantity
+    return Channel(name=f"{label} {node}:{_DIRECTIONS.get(direction, direction)}",
+                   quantity=quantity, node=node, direction=direction)
+
+
+def _n_averages(settings: dict[str, str], k: int) -> int | None:
+    text = settings.get("averages") or settings.get("avg")
+    if text is None:
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        raise InputError(f"dataset {k}: averages={text!r} in the ID lines is not a whole number") \
+            from None
+    if n < 1:
+        raise InputError(f"dataset {k}: averages={n} in the ID lines must be positive")
+    return n
+
+
+def _check_points(dset: dict, k: int) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(dset.get("x"), dtype=float)
+    y = np.asarray(dset.get("data"))
+    claimed = int(dset.get("num_pts", -1))
+    if claimed < 1:
+        raise InputError(f"dataset {k}: header claims {claimed} points")
+    if y.size != claimed or x.size != claimed:
+        raise InputError(f"dataset {k}: header claims {claimed} points, the file holds {y.size} "
+                         "(truncated or miscounted data)")
+    # The binary header's byte count is not checked: pyuff itself writes num_pts * 8 there for
+    # complex data. The point count above catches truncation in both encodings.
+    return x, y
+
+
+def _describe(dset: dict) -> str:
+    func = int(dset.get("func_type", -1))
+    name = FUNCTION_TYPES.get(func, "unknown")
+    rsp = f"{dset.get('rsp_node', '?')}:{_DIRECTIONS.get(dset.get('rsp_dir'), dset.get('rsp_dir'))}"
+    ref = f"{dset.get('ref_node', '?')}:{_DIRECTIONS.get(dset.get('ref_dir'), dset.get('ref_dir'))}"
+    return f"UFF 58{'b' if dset.get('binary') else ''} function type {func} ({name}), " \
+           f"response {rsp}, reference {ref}"
+
+
+def read(path: Path) -> list[Entry]:
+    """Every dataset of a UFF file, as :class:`~pipeline.io.Entry` items in file order."""
+    data = path.read_bytes()
+    n_blocks = _block_count(data)
+    if n_blocks == 0:
+        raise InputError("no UFF dataset found (no '    -1' delimiter lines): not a UFF file")
+    try:
+        uff = pyuff.UFF(str(path))
+        types = [int(t) for t in uff.get_set_types()]
+    except Exception as err:  # pyuff raises bare Exception for any defect of the file
+        raise InputError(f"cannot be parsed as UFF ({err})") from None
+    if len(types) != n_blocks:
+        raise InputError(f"holds {n_blocks} delimited blocks but pyuff finds {len(types)} datasets")
+
+    raw: list[tuple[int, dict | None, str]] = []
+    for i, set_type in enumerate(types):
+        k = i + 1
+        if set_type != 58:
+            raw.append((k, None, f"UFF dataset type {set_type} (not read)"))
+            continue
+        try:
+            dset = uff.read_sets(i)
+        except Exception as err:  # pyuff's own parse errors are bare Exceptions
+            raise InputError(f"dataset {k} (type 58) cannot be parsed: {err}") from None
+        if not isinstance(dset, dict) or "func_type" not in dset:
+            raise InputError(f"dataset {k} (type 58) has no readable header")
+        raw.append((k, dset, _describe(dset)))
+
+    coherences: dict[tuple, np.ndarray] = {}
+    coh_freqs: dict[tuple, np.ndarray] = {}
+    for k, dset, _ in raw:
+        if dset is not None and int(dset["func_type"]) == 6:
+            x, y = _check_points(dset, k)
+            if np.iscomplexobj(y):
+                raise InputError(f"dataset {k}: coherence must be real, the file stores it complex")
+            key = (dset["rsp_node"], dset["rsp_dir"], dset["ref_node"], dset["ref_dir"])
+            if key in coherences:
+                raise InputError(f"dataset {k}: a second coherence for response/reference {key}")
+            coherences[key], coh_freqs[key] = y.astype(float), x
+
+    entries: list[Entry] = []
+    for k, dset, desc in raw:
+        if dset is None:
+            entries.append(Entry(k, "other", desc))
+            continue
+        func = int(dset["func_type"])
+        if func == 4:
+            entries.append(Entry(k, "frf", desc, _frf(dset, k, str(path), coherences, coh_freqs)))
+        elif func == 1:
+            entries.append(Entry(k, "time", desc, _time(dset, k, str(path))))
+        elif func == 6:
+            entries.append(Entry(k, "coherence", desc))
+        else:
+            entries.append(Entry(k, "other", f"{desc}: not reduced by the pipeline"))
+    return entries
+
+
+def _frf(dset: dict, k: int, source: str, coherences: dict, coh_freqs: dict) -> FRFRecord:
+    x, y = _check_points(dset, k)
+    if not np.iscomplexobj(y) or int(dset["ord_data_type"]) not in (5, 6):
+        raise InputError(f"dataset {k}: an FRF must be complex (ordinate data type 5 or 6), "
+                         f"the file has data type {dset['ord_data_type']}")
+    xq, xscale, _ = _axis_quantity(dset, "abscissa", k)
+    if xq != "frequency":
+        raise InputError(f"dataset {k}: an FRF needs a frequency abscissa, the file has {xq}")
+    num_q, num_scale, _ = _axis_quantity(dset, "ordinate", k)
+    den_q, den_scale, _ = _axis_quantity(dset, "orddenom", k)
+    key = (dset["rsp_node"], dset["rsp_dir"], dset["ref_node"], dset["ref_dir"])
+    coherence = coherences.get(key)
+    if coherence is not None:
+        if coherence.size != y.size or not np.allclose(coh_freqs[key], x, rtol=1e-9, atol=0):
+            raise InputError(f"dataset {k}: its coherence is on other frequency lines than the FRF")
+    settings = _settings(dset)
+    try:
+        return FRFRecord(
+            freq_hz=x * xscale, h=y * (num_scale / den_scale),
+            response=_channel(dset, "rsp", num_q), reference=_channel(dset, "ref", den_q),
+            coherence=coherence, n_averages=_n_averages(settings, k), source=source,
+            dataset=k, settings=settings)
+    except InputError as err:
+        raise InputError(f"dataset {k}: {err.message}") from None
+
+
+def _time(dset: dict, k: int, source: str) -> TimeRecord:
+    x, y = _check_points(dset, k)
+    if np.iscomplexobj(y):
+        raise InputError(f"dataset {k}: a time response must be real, the file stores it complex")
+    xq, xscale, _ = _axis_quantity(dset, "abscissa", k)
+    if xq != "time":
+        raise InputError(f"dataset {k}: a time response needs a time abscissa, the file has {xq}")
+    q, scale, _ = _axis_quantity(dset, "ordinate", k)
+    t = x * xscale
+    if int(dset["abscissa_spacing"]) == 1:
+        t0, dt = float(dset["abscissa_min"]) * xscale, float(dset["abscissa_inc"]) * xscale
+    else:
+        steps = np.diff(t)
+        dt = float(np.mean(steps)) if steps.size else 0.0
+        if steps.size and (np.any(steps <= 0) or np.ptp(steps) > 1e-6 * abs(dt)):
+            raise InputError(f"dataset {k}: the time abscissa is not evenly sampled "
+                             f"(steps {steps.min():g}..{steps.max():g} s)")
+        t0 = float(t[0])
+    try:
+        return TimeRecord(t0_s=t0, dt_s=dt, values=y.astype(float) * scale,
+                          channel=_channel(dset, "rsp", q), source=source, dataset=k,
+                          settings=_settings(dset))
+    except InputError as err:
+        raise InputError(f"dataset {k}: {err.message}") from None
+
+
+# --- writing -------------------------------------------------------------------------------------
+
+#: Quantity -> (specific data type, units label) for the axes this module writes.
+_WRITE_TYPES = {"displacement": (8, "m"), "velocity": (11, "m/s"), "acceleration": (12, "m/s^2"),
+                "force": (13, "N"), "voltage": (1, "V"), "rotation": (1, "rad"),
+                "dimensionless": (1, "1")}
+
+
+def _ids(settings: dict[str, str]) -> dict[str, str]:
+    out = {}
+    for i in range(1, 6):
+        text = settings.get(f"id{i}", "NONE") or "NONE"
+        if len(text) > 80:
+            raise InputError(f"ID line {i} is {len(text)} characters; UFF allows 80")
+        out[f"id{i}"] = text
+    return out
+
+
+def _entity(name: str) -> str:
+    return (name or "NONE")[:10]
+
+
+def frf_datasets(freq_hz: np.ndarray, h: np.ndarray, coherence: np.ndarray | None, *,
+                 response: Channel, reference: Channel, settings: dict[str, str],
+                 binary: bool = False) -> list[dict]:
+    """pyuff dataset-58 dictionaries for an FRF (function type 4) and its coherence (type 6).
+
+    Lines must be evenly spaced with a minimum and increment that the header's E13.5 fields
+    hold exactly; otherwise they are written as uneven abscissae.
+    """
+    freq_hz = np.asarray(freq_hz, dtype=float)
+    x0, dx = float(f"{freq_hz[0]:.5e}"), float(f"{freq_hz[1] - freq_hz[0]:.5e}")
+    rebuilt = x0 + dx * np.arange(freq_hz.size)
+    even = bool(np.allclose(rebuilt, freq_hz, rtol=0, atol=1e-12 * freq_hz[-1]))
+    common = dict(binary=int(binary), rsp_ent_name=_entity(response.name),
+                  rsp_node=response.node or 1, rsp_dir=response.direction or 0,
+                  ref_ent_name=_entity(reference.name), ref_node=reference.node or 1,
+                  ref_dir=reference.direction or 0, abscissa_spacing=int(even),
+                  abscissa_spec_data_type=18, abscissa_axis_units_lab="Hz", x=freq_hz,
+                  **_ids(settings))
+    num_t, num_l = _WRITE_TYPES[response.quantity]
+    den_t, den_l = _WRITE_TYPES[reference.quantity]
+    sets = [pyuff.prepare_58(func_type=4, data=np.asarray(h, dtype=complex),
+                             ordinate_spec_data_type=num_t, ordinate_axis_units_lab=num_l,
+                             orddenom_spec_data_type=den_t, orddenom_axis_units_lab=den_l,
+                             **common)]
+    if coherence is not None:
+        sets.append(pyuff.prepare_58(func_type=6, data=np.asarray(coherence, dtype=float),
+                                     ordinate_spec_data_type=1, ordinate_axis_units_lab="1",
+                                     orddenom_spec_data_type=0, **common))
+    return sets
+
+
+def time_dataset(t0_s: float, dt_s: float, values: np.ndarray, *, channel: Channel,
+                 settings: dict[str, str], binary: bool = True) -> dict:
+    """A pyuff dataset-58 dictionary for an evenly sampled time response (function type 1).
+
+    The header's E13.5 fields must hold `t0_s` and `dt_s` exactly (e.g. dt = 1/256 s).
+    """
+    for name, value in (("t0_s", t0_s), ("dt_s", dt_s)):
+        if float(f"{value:.5e}") != value:
+            raise InputError(f"{name}={value!r} does not fit the UFF header's E13.5 field exactly")
+    n = np.asarray(values).size
+    typ, label = _WRITE_TYPES[channel.quantity]
+    return pyuff.prepare_58(
+        binary=int(binary), func_type=1, rsp_ent_name=_entity(channel.name),
+        rsp_node=channel.node or 1, rsp_dir=channel.direction or 0, ref_ent_name="NONE",
+        ref_node=0, ref_dir=0, abscissa_spacing=1, abscissa_spec_data_type=17,
+        abscissa_axis_units_lab="s", ordinate_spec_data_type=typ, ordinate_axis_units_lab=label,
+        orddenom_spec_data_type=0, data=np.asarray(values, dtype=float),
+        x=t0_s + dt_s * np.arange(n), **_ids(settings))
+
+
+def write(path: Path, datasets: list[dict]) -> None:
+    """Write pyuff dataset dictionaries to a new file at `path` (replacing any old one).
+
+    pyuff's ``overwrite`` mode truncates a binary (58b) dataset's header, so the file is
+    removed and every dataset appended.
+    """
+    path = Path(path)
+    path.unlink(missing_ok=True)
+    pyuff.UFF(str(path)).write_sets(datasets, mode="add")

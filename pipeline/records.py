@@ -1,0 +1,252 @@
+"""The records every stage passes around: small frozen dataclasses, SI units inside.
+
+An :class:`FRFRecord` is one frequency response function as an analyzer exports it (lines,
+complex ratio, optional coherence); a :class:`TimeRecord` is one sampled channel. Both are
+validated on construction, so a stage that receives one may rely on increasing finite
+frequencies, finite values, coherence in [0, 1] and consistent lengths. Arrays are made
+read-only: a stage returns new records, it never edits the ones it was given.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.units import SI_UNIT
+
+#: Quantities that can be the response of a mechanical FRF, by time-derivative order.
+MOTION_ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
+
+#: FRF forms named after the response over a force reference.
+FORCE_FORMS = {"displacement": "receptance", "velocity": "mobility", "acceleration": "accelerance"}
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One analyzer channel.
+
+    Parameters
+    ----------
+    name : str
+        What the channel measured, e.g. ``"tip accelerometer"``.
+    quantity : str
+        A key of :data:`pipeline.units.SI_UNIT` (``"acceleration"``, ``"force"``, ``"voltage"``...).
+    node, direction : int or None
+        UFF node and direction code (1 = +X ... 6 = +Z rotation, 0 = scalar) where known.
+    """
+
+    name: str
+    quantity: str
+    node: int | None = None
+    direction: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.quantity not in SI_UNIT:
+            raise InputError(f"{self.quantity=} is not a known quantity; known: {', '.join(SI_UNIT)}")
+
+    @property
+    def unit(self) -> str:
+        """SI unit of the channel's values."""
+        return SI_UNIT[self.quantity]
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+def _mapping(m: Mapping[str, str] | None) -> Mapping[str, str]:
+    return MappingProxyType(dict(m or {}))
+
+
+@dataclass(frozen=True, eq=False)
+class FRFRecord:
+    """A frequency response function on an analyzer's lines, in SI units.
+
+    Parameters
+    ----------
+    freq_hz : ndarray, shape (n,)
+        Strictly increasing, finite, non-negative line frequencies, Hz. Lines need not be even.
+    h : ndarray of complex, shape (n,)
+        Response over reference in SI units (``unit``), finite.
+    response, reference : Channel
+        Numerator and denominator channels; their quantities give the FRF :attr:`form`.
+    coherence : ndarray, shape (n,), optional
+        Ordinary coherence of the estimate, in [0, 1].
+    n_averages : int, optional
+        Number of averages the analyzer took, where the file states it.
+    source : str
+        The file the record was read from (as given to the reader).
+    dataset : int, optional
+        Position of the dataset in its file, from 1.
+    settings : mapping of str to str
+        Analyzer settings and identification as the file states them (date, description...).
+    """
+
+    freq_hz: np.ndarray
+    h: np.ndarray
+    response: Channel
+    reference: Channel
+    coherence: np.ndarray | None = None
+    n_averages: int | None = None
+    source: str = ""
+    dataset: int | None = None
+    settings: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.freq_hz, dtype=float)
+        h = np.asarray(self.h, dtype=complex)
+        src = self.source or None
+        if f.ndim != 1 or h.shape != f.shape:
+            raise InputError(
+                f"frequency and FRF lengths differ: {f.shape} lines against {h.shape} values", src)
+        if f.size < 2:
+            raise InputError(f"an FRF needs at least 2 lines, got {f.size}", src)
+        if not np.all(np.isfinite(f)):
+            bad = int(np.flatnonzero(~np.isfinite(f))[0])
+            raise InputError(f"frequency line {bad + 1} is not finite ({f[bad]})", src)
+        if f[0] < 0:
+            raise InputError(f"negative frequency {f[0]} Hz at line 1", src)
+        steps = np.diff(f)
+        if np.any(steps <= 0):
+            bad = int(np.flatnonzero(steps <= 0)[0])
+            raise InputError(
+                f"frequencies are not strictly increasing: line {bad + 2} is {f[bad + 1]} Hz "
+                f"after {f[bad]} Hz", src)
+        if not np.all(np.isfinite(h)):
+            bad = int(np.flatnonzero(~np.isfinite(h))[0])
+            raise InputError(f"FRF value at line {bad + 1} ({f[bad]} Hz) is not finite ({h[bad]})", src)
+        coh = None
+        if self.coherence is not None:
+            coh = np.asarray(self.coherence, dtype=float)
+            if coh.shape != f.shape:
+                raise InputError(
+                    f"coherence has {coh.size} lines but the FRF has {f.size}", src)
+            if not np.all(np.isfinite(coh)) or np.any(coh < 0) or np.any(coh > 1):
+                bad = int(np.flatnonzero(~((coh >= 0) & (coh <= 1)))[0])
+                raise InputError(
+                    f"coherence {coh[bad]} at line {bad + 1} ({f[bad]} Hz) lies outside [0, 1]", src)
+        if self.n_averages is not None and int(self.n_averages) < 1:
+            raise InputError(f"{self.n_averages=} must be a positive count", src)
+        object.__setattr__(self, "freq_hz", _frozen(f))
+        object.__setattr__(self, "h", _frozen(h))
+        object.__setattr__(self, "coherence", None if coh is None else _frozen(coh))
+        object.__setattr__(self, "settings", _mapping(self.settings))
+
+    @property
+    def origin(self) -> str:
+        """The raw recording behind this record: an ingested file's ``source`` setting, else
+        :attr:`source`."""
+        return self.settings.get("source", self.source)
+
+    @property
+    def unit(self) -> str:
+        """SI unit of :attr:`h`, response over reference (``"m/s^2/N"``)."""
+        return f"{self.response.unit}/{self.reference.unit}"
+
+    @property
+    def form(self) -> str:
+        """``"receptance"``, ``"mobility"``, ``"accelerance"`` or a ratio such as ``"V/V"``."""
+        if self.reference.quantity == "force" and self.response.quantity in FORCE_FORMS:
+            return FORCE_FORMS[self.response.quantity]
+        return self.unit
+
+    @property
+    def motion_order(self) -> int | None:
+        """Time-derivative order of a motion response (0, 1, 2), ``None`` for other responses."""
+        return MOTION_ORDER.get(self.response.quantity)
+
+    def band(self, lo_hz: float, hi_hz: float) -> "FRFRecord":
+        """The lines with ``lo_hz <= f <= hi_hz`` as a new record.
+
+        Raises
+        ------
+        InputError
+            If the band is empty, inverted or outside the data.
+        """
+        f = self.freq_hz
+        if not (np.isfinite(lo_hz) and np.isfinite(hi_hz) and lo_hz < hi_hz):
+            raise InputError(f"band {lo_hz}..{hi_hz} Hz is not an increasing pair of frequencies",
+                             self.source or None)
+        if lo_hz < f[0] or hi_hz > f[-1]:
+            raise InputError(
+                f"band_hz=({lo_hz}, {hi_hz}) lies outside the data {f[0]}..{f[-1]} Hz",
+                self.source or None)
+        keep = (f >= lo_hz) & (f <= hi_hz)
+        if keep.sum() < 2:
+            raise InputError(f"band {lo_hz}..{hi_hz} Hz holds {int(keep.sum())} lines",
+                             self.source or None)
+        return FRFRecord(
+            freq_hz=f[keep], h=self.h[keep], response=self.response, reference=self.reference,
+            coherence=None if self.coherence is None else self.coherence[keep],
+            n_averages=self.n_averages, source=self.source, dataset=self.dataset,
+            settings=self.settings)
+
+
+@dataclass(frozen=True, eq=False)
+class TimeRecord:
+    """One evenly sampled channel, in SI units.
+
+    Parameters
+    ----------
+    t0_s : float
+        Time of the first sample, s.
+    dt_s : float
+        Sampling interval, s (> 0).
+    values : ndarray, shape (n,)
+        Finite samples in the SI unit of `channel`.
+    channel : Channel
+        What was recorded.
+    source, dataset, settings
+        As for :class:`FRFRecord`.
+    """
+
+    t0_s: float
+    dt_s: float
+    values: np.ndarray
+    channel: Channel
+    source: str = ""
+    dataset: int | None = None
+    settings: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.values, dtype=float)
+        src = self.source or None
+        if v.ndim != 1 or v.size < 2:
+            raise InputError(f"a time record needs at least 2 samples, got shape {v.shape}", src)
+        if not (np.isfinite(self.dt_s) and self.dt_s > 0):
+            raise InputError(f"sampling interval dt_s={self.dt_s} must be positive and finite", src)
+        if not np.isfinite(self.t0_s):
+            raise InputError(f"start time t0_s={self.t0_s} is not finite", src)
+        if not np.all(np.isfinite(v)):
+            bad = int(np.flatnonzero(~np.isfinite(v))[0])
+            raise InputError(f"sample {bad + 1} is not finite ({v[bad]})", src)
+        object.__setattr__(self, "t0_s", float(self.t0_s))
+        object.__setattr__(self, "dt_s", float(self.dt_s))
+        object.__setattr__(self, "values", _frozen(v))
+        object.__setattr__(self, "settings", _mapping(self.settings))
+
+    @property
+    def origin(self) -> str:
+        """The raw recording behind this record (see :attr:`FRFRecord.origin`)."""
+        return self.settings.get("source", self.source)
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Sample times, s, shape (n,)."""
+        return self.t0_s + self.dt_s * np.arange(self.values.size)
+
+    @property
+    def fs_hz(self) -> float:
+        """Sampling rate, Hz."""
+        return 1.0 / self.dt_s
+
+    @property
+    def unit(self) -> str:
+        """SI unit of :attr:`values`."""
+        return self.channel.unit

@@ -1,0 +1,249 @@
+"""Readers: round trips against files written by pyuff itself, units, forms, and every refusal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pyuff
+
+from pipeline.errors import InputError
+from pipeline.io import read_entries, read_frf, read_time
+from pipeline.io import csv as csv_format
+from pipeline.records import Channel, FRFRecord, TimeRecord
+
+from conftest import pyuff_frf_file, sdof_receptance
+
+F = 4.0 + 0.01 * np.arange(200)
+H = sdof_receptance(F, 5.0, 0.01)
+
+
+@pytest.mark.parametrize("binary", [False, True])
+def test_uff_frf_round_trip_with_coherence(tmp_path, binary):
+    coh = np.linspace(0.9, 1.0, F.size)
+    path = pyuff_frf_file(tmp_path / "a.uff", F, H, coherence=coh, binary=binary,
+                          num_type=8, num_label="m", id2="run=x averages=25")
+    rec = read_frf(path)
+    assert rec.form == "receptance"
+    assert rec.unit == "m/N"
+    assert rec.n_averages == 25
+    assert rec.settings["date"] == "01-JAN-88 00:00:00"
+    np.testing.assert_allclose(rec.freq_hz, F, rtol=1e-12)
+    # ASCII holds 12 significant digits (E20.12), binary is exact
+    np.testing.assert_allclose(rec.h, H, rtol=1e-15 if binary else 1e-10)
+    np.testing.assert_allclose(rec.coherence, coh, rtol=1e-10)
+    assert rec.response.node == 7 and rec.reference.node == 1
+
+
+@pytest.mark.parametrize("num_type,num_label,den_label,form,scale", [
+    (12, "g", "N", "accelerance", 9.80665),
+    (11, "mm/s", "N", "mobility", 1e-3),
+    (8, "NONE", "lbf", "receptance", 1 / 4.4482216152605),
+    (1, "V", "V", "V/V", 1.0),
+])
+def test_uff_form_and_calibration_to_si(tmp_path, num_type, num_label, den_label, form, scale):
+    den_type = 1 if den_label == "V" else 13
+    path = pyuff_frf_file(tmp_path / "a.uff", F, H, num_type=num_type, num_label=num_label,
+                          den_type=den_type, den_label=den_label)
+    rec = read_frf(path)
+    assert rec.form == form
+    np.testing.assert_allclose(rec.h, H * scale, rtol=1e-10)
+
+
+def test_uff_time_record_and_dataset_choice(tmp_path):
+    t_set = pyuff.prepare_58(binary=1, func_type=1, rsp_node=3, rsp_dir=0, ref_node=0, ref_dir=0,
+                             abscissa_spacing=1, abscissa_spec_data_type=17,
+                             abscissa_axis_units_lab="s", ordinate_spec_data_type=1,
+                             ordinate_axis_units_lab="mV", orddenom_spec_data_type=0,
+                             data=np.arange(64.0), x=np.arange(64) / 256)
+    path = pyuff_frf_file(tmp_path / "a.uff", F, H, extra=[t_set, t_set])
+    entries = read_entries(path)
+    assert [e.kind for e in entries] == ["frf", "time", "time"]
+    with pytest.raises(InputError, match="holds 2 time records; choose one with --dataset K"):
+        read_time(path)
+    rec = read_time(path, dataset=3)
+    assert isinstance(rec, TimeRecord)
+    assert rec.dt_s == 1 / 256
+    np.testing.assert_allclose(rec.values, np.arange(64.0) * 1e-3)
+    assert read_frf(path).form == "accelerance"
+    with pytest.raises(InputError, match="dataset 2 is UFF 58b function type 1"):
+        read_frf(path, dataset=2)
+    with pytest.raises(InputError, match="--dataset 9 does not exist"):
+        read_frf(path, dataset=9)
+
+
+def test_unsupported_function_type_is_listed_not_reduced(tmp_path):
+    psd = pyuff.prepare_58(func_type=9, rsp_node=3, rsp_dir=3, ref_node=3, ref_dir=3,
+                           abscissa_spacing=1, abscissa_spec_data_type=18,
+                           ordinate_spec_data_type=12, orddenom_spec_data_type=0,
+                           data=np.ones(F.size), x=F)
+    path = tmp_path / "psd.uff"
+    pyuff.UFF(str(path)).write_sets([psd], mode="add")
+    with pytest.raises(InputError, match=r"holds no FRF; it holds: 1: .*power spectral density"):
+        read_frf(path)
+
+
+def _good(tmp_path):
+    return pyuff_frf_file(tmp_path / "good.uff", F, H, coherence=np.full(F.size, 0.99))
+
+
+def test_truncated_uff_is_refused(tmp_path):
+    data = _good(tmp_path).read_bytes()
+    for cut, message in ((len(data) // 3, "truncated"), (len(data) - 10, "truncated"),
+                         (200, "truncated")):
+        bad = tmp_path / f"cut{cut}.uff"
+        bad.write_bytes(data[:cut])
+        with pytest.raises(InputError, match=message) as err:
+            read_frf(bad)
+        assert err.value.file == str(bad)
+
+
+def test_point_count_mismatch_is_refused(tmp_path):
+    text = _good(tmp_path).read_text()
+    lines = text.splitlines(keepends=True)
+    # record 7 of the first dataset: claim 10x the points the file holds
+    lines[8] = lines[8][:10] + f"{2000:10d}" + lines[8][20:]
+    bad = tmp_path / "count.uff"
+    bad.write_text("".join(lines))
+    with pytest.raises(InputError, match="header claims 2000 points, the file holds 200"):
+        read_frf(bad)
+
+
+@pytest.mark.parametrize("content,message", [
+    (b"", "file is empty"),
+    (b"\x00\xff\x13garbage" * 50, "no UFF dataset found"),
+    (b"hello\nworld\n", "no UFF dataset found"),
+])
+def test_not_uff(tmp_path, content, message):
+    bad = tmp_path / "x.uff"
+    bad.write_bytes(content)
+    with pytest.raises(InputError, match=message):
+        read_frf(bad)
+
+
+def test_unknown_units_and_format(tmp_path):
+    path = pyuff_frf_file(tmp_path / "u.uff", F, H, num_type=1, num_label="furlong")
+    with pytest.raises(InputError, match="unknown unit 'furlong'"):
+        read_frf(path)
+    path = pyuff_frf_file(tmp_path / "w.uff", F, H, num_type=12, num_label="N")
+    with pytest.raises(InputError, match="unit 'N' is not a unit of acceleration"):
+        read_frf(path)
+    other = tmp_path / "x.mat"
+    other.write_text("x")
+    with pytest.raises(InputError, match=r"unknown file format '.mat'; readable: .uff"):
+        read_frf(other)
+    with pytest.raises(InputError, match="no such file"):
+        read_frf(tmp_path / "missing.uff")
+
+
+def test_uff_nan_and_non_increasing_lines(tmp_path):
+    path = pyuff_frf_file(tmp_path / "n.uff", F, H)
+    text = path.read_text().replace(path.read_text().splitlines()[14][:20], "                 nan", 1)
+    bad = tmp_path / "nan.uff"
+    bad.write_text(text)
+    with pytest.raises(InputError, match="not finite"):
+        read_frf(bad)
+    f = F.copy()
+    f[10] = f[9]
+    h_uneven = pyuff.prepare_58(func_type=4, rsp_node=1, rsp_dir=3, ref_node=1, ref_dir=3,
+                                abscissa_spacing=0, abscissa_spec_data_type=18,
+                                ordinate_spec_data_type=8, orddenom_spec_data_type=13,
+                                data=H, x=f)
+    dup = tmp_path / "dup.uff"
+    pyuff.UFF(str(dup)).write_sets([h_uneven], mode="add")
+    with pytest.raises(InputError, match="not strictly increasing: line 11"):
+        read_frf(dup)
+
+
+def test_coherence_outside_unit_interval(tmp_path):
+    path = pyuff_frf_file(tmp_path / "c.uff", F, H, coherence=np.full(F.size, 1.2))
+    with pytest.raises(InputError, match=r"coherence 1.2 at line 1 .* outside \[0, 1\]"):
+        read_frf(path)
+
+
+def test_uneven_uff_lines_are_read(tmp_path):
+    f = np.sort(np.concatenate([F, [5.0051, 5.0052]]))
+    h = sdof_receptance(f, 5.0, 0.01)
+    ds = pyuff.prepare_58(func_type=4, rsp_node=1, rsp_dir=3, ref_node=1, ref_dir=3,
+                          abscissa_spacing=0, abscissa_spec_data_type=18,
+                          ordinate_spec_data_type=8, orddenom_spec_data_type=13, data=h, x=f)
+    path = tmp_path / "uneven.uff"
+    pyuff.UFF(str(path)).write_sets([ds], mode="add")
+    rec = read_frf(path)
+    np.testing.assert_allclose(rec.freq_hz, f, rtol=1e-5)  # uneven abscissae are E13.5
+
+
+# --- CSV -------------------------------------------------------------------------------------------
+
+CSV_HEAD = "# response_unit: mm/s^2\n# reference_unit: N\n# averages: 4\n"
+
+
+def test_csv_frf_round_trip(tmp_path):
+    rec = FRFRecord(F, H, Channel("tip", "acceleration"), Channel("coil", "force"),
+                    coherence=np.full(F.size, 0.97), n_averages=10, source="raw/x.uff",
+                    settings={"date": "02-FEB-88"})
+    path = tmp_path / "r.csv"
+    path.write_text(csv_format.format_frf(rec))
+    back = read_frf(path)
+    np.testing.assert_array_equal(back.freq_hz, rec.freq_hz)
+    np.testing.assert_array_equal(back.h, rec.h)
+    np.testing.assert_array_equal(back.coherence, rec.coherence)
+    assert back.form == "accelerance" and back.n_averages == 10
+    assert back.origin == "raw/x.uff"
+
+
+def test_csv_frf_user_file_with_units_and_crlf(tmp_path):
+    rows = "".join(f"{f},{h.real * 1e3},{h.imag * 1e3}\r\n" for f, h in zip(F, H))
+    path = tmp_path / "u.csv"
+    path.write_bytes(("\ufeff" + CSV_HEAD + "freq_hz,re,im\r\n" + rows).encode())
+    rec = read_frf(path)
+    assert rec.form == "accelerance" and rec.n_averages == 4 and rec.coherence is None
+    np.testing.assert_allclose(rec.h, H, rtol=1e-12)
+
+
+@pytest.mark.parametrize("text,message", [
+    ("freq_hz,re,im\n1,2,3\n", "no '# response_unit: ...' line"),
+    (CSV_HEAD + "freq,re,im\n1,2,3\n", "first column is 'freq'"),
+    (CSV_HEAD + "freq_hz,re\n1,2\n", "FRF columns are freq_hz,re; expected"),
+    (CSV_HEAD + "freq_hz,re,im,coh\n1,2,3,1\n", "expected freq_hz,re,im"),
+    (CSV_HEAD + "freq_hz,re,im\n1,2,3\n2,4\n", "line 6 has 2 fields, the header names 3"),
+    (CSV_HEAD + "freq_hz,re,im\n1,2,3\n2,x,3\n", "line 6, column 're': 'x' is not a number"),
+    (CSV_HEAD + "freq_hz,re,im\n1,2,3\n2,inf,3\n", "line 6, column 're': inf is not finite"),
+    (CSV_HEAD + "freq_hz,re,im\n2,2,3\n1,2,3\n", "not strictly increasing"),
+    (CSV_HEAD + "freq_hz,re,im,coherence\n1,2,3,0.5\n2,2,3,-0.1\n", "coherence -0.1 at line 2"),
+    ("# response_unit: parsec\n# reference_unit: N\nfreq_hz,re,im\n1,2,3\n", "unknown unit"),
+    (CSV_HEAD, "no header line"),
+    (CSV_HEAD + "freq_hz,re,im\n", "header but no data rows"),
+    ("time_s,volts\n0,1\n1,2\n", "column 'volts' names no unit"),
+    ("time_s,a_V\n0,1\n1,2\n3,3\n", "not evenly sampled"),
+])
+def test_csv_refusals(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(InputError, match=message) as err:
+        read_entries(path)
+    assert err.value.file == str(path)
+
+
+def test_csv_time_channels_are_datasets(tmp_path):
+    t = np.arange(100) / 128
+    body = "".join(f"{float(ti)!r},{float(np.sin(ti))!r},{float(np.cos(ti))!r}\n" for ti in t)
+    path = tmp_path / "t.csv"
+    path.write_text("time_s,act_V,tip_m_s2\n" + body)
+    with pytest.raises(InputError, match="holds 2 time records"):
+        read_time(path)
+    rec = read_time(path, dataset=2)
+    assert rec.channel.quantity == "acceleration" and rec.channel.name == "tip"
+    assert rec.dt_s == pytest.approx(1 / 128, rel=1e-12)
+    back = tmp_path / "back.csv"
+    back.write_text(csv_format.format_time(rec))
+    again = read_time(back)
+    assert again.dt_s == rec.dt_s
+    np.testing.assert_array_equal(again.values, rec.values)
+
+
+def test_records_are_read_only():
+    rec = FRFRecord(F, H, Channel("a", "displacement"), Channel("b", "force"))
+    with pytest.raises(ValueError):
+        rec.h[0] = 0
+    with pytest.raises(AttributeError):
+        rec.freq_hz = F  # frozen dataclass
