@@ -1,0 +1,129 @@
+"""Eq. (5-1) against analytic SDOF/MDOF FRFs: exactness, forms, interval coverage, refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.damping.realpart import fn_from_extrema, real_part_damping, zeta_from_extrema
+from pipeline.errors import InputError
+
+from conftest import make_frf, sdof_receptance
+
+FN, ZETA = 4.975, 0.00697
+F = 3.75 + 0.005 * np.arange(451)  # the Section 5.1 analyzer lines
+W = 2 * np.pi * F
+REC = sdof_receptance(F, FN, ZETA)
+BAND = (4.8, 5.2)
+COH = np.full(F.size, 0.9999)
+
+
+def test_eq_5_1_on_printed_frequencies():
+    # reference README: 4.98/5.395 Hz give 0.03994 (printed 0.0399); 4.94/5.01 give 0.00703
+    assert zeta_from_extrema(4.98, 5.395) == pytest.approx(0.039936, abs=1e-6)
+    assert zeta_from_extrema(4.94, 5.01) == pytest.approx(0.007035, abs=1e-6)
+    assert fn_from_extrema(4.94, 5.01, 0) == pytest.approx(4.975, abs=1e-3)
+
+
+@pytest.mark.parametrize("quantity,h", [
+    ("displacement", REC),
+    ("acceleration", -W ** 2 * REC),
+    ("velocity", 1j * W * REC),
+])
+def test_noise_free_sdof_is_exact(quantity, h):
+    """Receptance and accelerance are exact forms of (5-1); mobility is divided by j omega."""
+    res = real_part_damping(make_frf(F, h, quantity, coherence=COH, n_averages=10), BAND)
+    assert res.zeta == pytest.approx(ZETA, rel=1e-6)
+    assert res.fn_hz == pytest.approx(FN, rel=1e-6)
+    order = 2 if quantity == "acceleration" else 0
+    # the located extrema are those of the form itself
+    if order == 2:
+        assert res.f_a_hz == pytest.approx(FN / np.sqrt(1 + 2 * ZETA), rel=1e-7)
+    else:
+        assert res.f_a_hz == pytest.approx(FN * np.sqrt(1 - 2 * ZETA), rel=1e-7)
+    assert res.zeta_ci95[0] <= res.zeta <= res.zeta_ci95[1]
+    assert ("mobility" in res.note) == (quantity == "velocity")
+
+
+def test_ratio_frf_real_constant_is_exact_and_phase_rotation_biases():
+    """A V/V ratio that is a real multiple of a receptance is exact; a rotated one is biased."""
+    exact = real_part_damping(make_frf(F, -32.0 * REC, "voltage", "voltage", COH, 10), BAND)
+    assert exact.form == "V/V"
+    assert exact.zeta == pytest.approx(ZETA, rel=1e-6)
+    # a film buffer's R_b C_f = 0.1664 s high-pass rotates the phase by ~11 degrees at 5 Hz
+    buffer = 1j * W * 0.1664 / (1 + 1j * W * 0.1664)
+    rotated = real_part_damping(make_frf(F, REC * buffer, "voltage", "voltage", COH, 10), BAND)
+    assert abs(rotated.zeta / ZETA - 1) > 0.01  # about 1.7 %: the docstring's warning is real
+
+
+def test_closely_spaced_modes_bias_grows_as_modes_crowd():
+    """MDOF: a second mode adds a residual that moves the extrema; far away it hardly matters."""
+    errors = []
+    for f2 in (48.0, 7.0, 6.0):
+        h = REC + sdof_receptance(F, f2, 0.01)
+        res = real_part_damping(make_frf(F, h, coherence=COH, n_averages=10), BAND)
+        errors.append(abs(res.zeta / ZETA - 1))
+    assert errors[0] < 2e-3
+    assert errors[0] < errors[1] < errors[2]
+
+
+def _h1(rng, h_true, n_avg, noise):
+    """Averaged H1 with output noise only (drive 1 N): estimate and coherence."""
+    y = h_true[None, :] + noise * (rng.standard_normal((n_avg, h_true.size))
+                                   + 1j * rng.standard_normal((n_avg, h_true.size))) / np.sqrt(2)
+    gxy = y.mean(axis=0)
+    gyy = (np.abs(y) ** 2).mean(axis=0)
+    return gxy, np.abs(gxy) ** 2 / gyy
+
+
+def test_interval_covers_truth_near_nominal_rate(rng):
+    """Seeded Monte Carlo: 300 noisy H1 accelerances, 95 % intervals from coherence and averages.
+
+    Measured in development over 2,600 draws (seeds 7, 11, 99, 424242 and this one): coverage
+    about 94 %, slightly under the nominal 95 % (see the module docstring). With 300 draws the
+    binomial standard error is 1.4 %; 0.89 is about 3.6 standard errors below 94 %, 0.985 about
+    3.3 above: an interval that covers at 85 % or at 99.5 % fails.
+    """
+    h_true = -W ** 2 * REC
+    noise = 0.02 * np.abs(h_true).max()  # per average; coherence 0.97-0.999 around the mode
+    covered, widths = 0, []
+    for _ in range(300):
+        h, coh = _h1(rng, h_true, 10, noise)
+        res = real_part_damping(make_frf(F, h, "acceleration", coherence=coh, n_averages=10),
+                                BAND, n_boot=1000, seed=int(rng.integers(1 << 31)))
+        covered += res.zeta_ci95[0] <= ZETA <= res.zeta_ci95[1]
+        widths.append(res.zeta_ci95[1] - res.zeta_ci95[0])
+    assert 0.89 <= covered / 300 <= 0.985
+    assert np.median(widths) < 0.1 * ZETA  # and the interval is informative
+
+
+def test_scatter_noise_fallback_is_conservative(rng):
+    """Without coherence the noise comes from the line scatter; coverage is at least nominal."""
+    h_true = REC
+    noise = 0.01 * np.abs(h_true).max()
+    covered = 0
+    for _ in range(100):
+        h, _ = _h1(rng, h_true, 10, noise)
+        res = real_part_damping(make_frf(F, h), BAND, n_boot=400, seed=int(rng.integers(1 << 31)))
+        assert "scatter" in res.ci_method
+        covered += res.zeta_ci95[0] <= ZETA <= res.zeta_ci95[1]
+    assert covered >= 90  # nominal 95 with binomial error 2.2: at least nominal - 2.3 sigma
+
+
+def test_refusals():
+    frf = make_frf(F, REC, coherence=COH, n_averages=10)
+    with pytest.raises(InputError, match=r"band_hz=\(3.0, 5.0\) lies outside the data 3.75..6.0 Hz"):
+        real_part_damping(frf, (3.0, 5.0))
+    with pytest.raises(InputError, match="lies at the band edge"):
+        real_part_damping(frf, (4.95, 5.2))  # cuts off the lower extremum
+    with pytest.raises(InputError, match="lies at the band edge|no resonance"):
+        real_part_damping(frf, (5.5, 6.0))  # no mode in the band
+    coarse = make_frf(F[::20], REC[::20], coherence=COH[::20], n_averages=10)
+    with pytest.raises(InputError, match="line\\(s\\) between the extrema|holds"):
+        real_part_damping(coarse, (4.5, 5.6))
+    rng = np.random.default_rng(1)
+    noise_only = make_frf(F, 1e-3 * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)))
+    with pytest.raises(InputError):
+        real_part_damping(noise_only, BAND)
+    with pytest.raises(InputError, match="not an increasing pair"):
+        real_part_damping(frf, (5.2, 4.8))
