@@ -1,0 +1,78 @@
+"""The virtual laboratory: beam theory, determinism, calibration, and recordings without truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from pipeline.io import read_entries, read_frf
+from pipeline.lab import beam, calibrate, section_5_1
+from pipeline.lab.recreate import recreate_all
+
+from conftest import ROOT
+
+
+def test_cantilever_roots_without_and_with_tip_mass():
+    # Euler-Bernoulli clamped-free roots (Meirovitch, Table 8.x): 1.8751, 4.6941, 7.8548
+    np.testing.assert_allclose(beam.eigenvalues(0.0, 3), [1.875104, 4.694091, 7.854757],
+                               rtol=1e-6)
+    # a tip mass lowers every root
+    assert np.all(beam.eigenvalues(0.69, 3) < beam.eigenvalues(0.0, 3))
+
+
+def test_mode_shapes_are_mass_normalised_and_orthogonal():
+    rho_a, length, tip = 0.0516, 0.14, 0.005
+    mu = tip / (rho_a * length)
+    _, shapes = beam.mode_shapes(mu, 3, rho_a, length, tip)
+    gram = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            gram[i, j] = rho_a * length * quad(lambda x: shapes[i](x) * shapes[j](x), 0, 1,
+                                               limit=200)[0] + tip * shapes[i](1.0) * shapes[j](1.0)
+    np.testing.assert_allclose(gram, np.eye(3), atol=1e-8)
+
+
+def test_recreation_is_byte_identical_to_committed_raw(tmp_path):
+    written = recreate_all(tmp_path)
+    assert written
+    for path in written:
+        committed = ROOT / "raw" / path.relative_to(tmp_path)
+        assert committed.read_bytes() == path.read_bytes(), f"{committed} differs from the lab"
+
+
+@pytest.mark.parametrize("exp_id,condition", sorted(calibrate.TARGETS))
+def test_scenario_values_meet_the_printed_extrema(exp_id, condition):
+    """The scenario's in-band mode puts the noise-free model's extrema on Table 5-1's values."""
+    sc = section_5_1.load()
+    exp = next(e for e in sc["experiment"] if e["id"] == exp_id)
+    shapes = section_5_1._structure(sc)
+    phi_r = np.array([s(exp["accelerometer_position"]) for s in shapes])
+    phi_d = np.array([s(sc["beam"]["coil_position"]) for s in shapes])
+    f_a, f_b = calibrate.TARGETS[(exp_id, condition)]
+    band = (f_a - 0.5 * (f_b - f_a), f_b + 0.5 * (f_b - f_a))
+    got = calibrate.model_extrema(band, exp[condition]["modes"], phi_r, phi_d)
+    # 1e-4 Hz: the scenario stores f_n to 6 significant figures and zeta to 5
+    np.testing.assert_allclose(got, (f_a, f_b), atol=1e-4)
+
+
+def test_recordings_carry_no_modal_truth():
+    """Headers hold channels, units, settings and date; no true f_n or zeta of the scenario."""
+    sc = section_5_1.load()
+    truths = {f"{m[k]:g}" for e in sc["experiment"] for c in ("uncontrolled", "controlled")
+              for m in e[c]["modes"] for k in ("fn_hz", "zeta")}
+    for path in sorted((ROOT / "raw").rglob("*.uff")):
+        for entry in read_entries(path):
+            settings = entry.record.settings if entry.record is not None else {}
+            text = " ".join(settings.values()).lower()
+            assert "zeta" not in text and "damping" not in text
+            for value in truths:
+                assert value not in text, f"{path.name} header names the true value {value}"
+
+
+def test_recorded_frf_is_an_accelerance_with_averages():
+    rec = read_frf(ROOT / "raw/5.1/mode1_uncontrolled.uff")
+    assert rec.form == "accelerance"
+    assert rec.n_averages == 10
+    assert rec.freq_hz[0] == 3.75 and rec.freq_hz[-1] == pytest.approx(6.0)
+    assert 0.9 < rec.coherence.min() <= rec.coherence.max() <= 1.0
