@@ -1,6 +1,6 @@
 """Physical quantities and the units the readers accept, with their factors to SI.
 
-Readers calibrate to SI on the way in (:func:`to_si`); everything downstream holds SI values and
+Readers calibrate to SI on the way in (:func:`scale_to_si`); everything downstream holds SI values and
 the SI unit symbol of :data:`SI_UNIT`.
 """
 

@@ -127,3 +127,14 @@ def test_refusals():
         real_part_damping(noise_only, BAND)
     with pytest.raises(InputError, match="not an increasing pair"):
         real_part_damping(frf, (5.2, 4.8))
+
+
+def test_wide_mode_with_an_extremum_near_the_band_edge():
+    """The search around an extremum is clipped to the band (found by the metamorphic test)."""
+    f = 46.0 + 0.0125 * np.arange(481)
+    w = 2 * np.pi * f
+    h = -w ** 2 * sdof_receptance(f, 48.47, 0.0402)  # extrema near 46.64 and 50.53 Hz
+    res = real_part_damping(make_frf(f, h, "acceleration", coherence=np.full(f.size, 0.999),
+                                     n_averages=10),
+                            (46.2, 51.5))
+    assert res.zeta == pytest.approx(0.0402, rel=1e-6)

@@ -205,7 +205,7 @@ def _locate(f_hz: np.ndarray, w: np.ndarray, hs: np.ndarray, weights: np.ndarray
         moved = []
         for c in np.unique(centre[todo]):
             rows = todo[centre[todo] == c]
-            if c - search < 0 or c + search > n - 1:
+            if c <= 0 or c >= n - 1:
                 continue  # extremum drifted to the edge of the data: unresolved (NaN)
             lo, hi = max(0, c - half_window), min(n, c + half_window + 1)
             scale = w[c]
@@ -214,7 +214,8 @@ def _locate(f_hz: np.ndarray, w: np.ndarray, hs: np.ndarray, weights: np.ndarray
             target = (u ** order)[None, :] / hs[rows, lo:hi]  # (r, m): u^p / H
             wts = weights[lo:hi] / u ** order
             coeffs = np.linalg.pinv(basis * wts[:, None]) @ (target * wts[None, :]).T  # (3, r)
-            grid = np.linspace(f_hz[c - search], f_hz[c + search], FINE_POINTS)
+            grid = np.linspace(f_hz[max(c - search, 0)], f_hz[min(c + search, n - 1)],
+                               FINE_POINTS)
             found = _grid_extremum(grid[:, None], coeffs, scale, order, sign)
             step = grid[1] - grid[0]
             for _ in range(2):
