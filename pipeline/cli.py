@@ -1,0 +1,232 @@
+"""The ``pipeline`` command: one subcommand per stage.
+
+Stages read their inputs, run a pure function on records, and write their output atomically.
+Bad input ends with exit status 2 and one line on stderr, ``error: <file>: <what is wrong>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pipeline.errors import InputError
+
+EXIT_INPUT = 2
+
+
+def _emit(obj: dict, out: str | None) -> None:
+    from pipeline.io.atomic import write_text
+
+    text = json.dumps(obj, indent=2) + "\n"
+    if out:
+        write_text(out, text)
+    else:
+        sys.stdout.write(text)
+
+
+def _pair(values: list[float] | None) -> tuple[float, float] | None:
+    return None if values is None else (float(values[0]), float(values[1]))
+
+
+# --- ingest --------------------------------------------------------------------------------------
+
+def cmd_ingest(args: argparse.Namespace) -> None:
+    from pipeline.io import csv as csv_format
+    from pipeline.io import read_record
+    from pipeline.io.atomic import write_text
+
+    rec = read_record(args.input, args.kind, args.dataset)
+    text = csv_format.format_frf(rec) if args.kind == "frf" else csv_format.format_time(rec)
+    write_text(args.output, text)
+
+
+# --- damping -------------------------------------------------------------------------------------
+
+def _recording(args: argparse.Namespace):
+    from pipeline import manifest
+
+    if args.manifest is None or args.recording is None:
+        return None
+    return manifest.load(args.manifest).recording(args.recording)
+
+
+def damping_json(file: str, frf, res, *, seed: int, recording=None) -> dict:
+    """The JSON object of ``pipeline damping --json`` (one mode per real-part band)."""
+    mode = {"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": list(res.zeta_ci95),
+            "f_a_hz": res.f_a_hz, "f_b_hz": res.f_b_hz, "fn_ci95_hz": list(res.fn_ci95_hz),
+            "f_a_ci95_hz": list(res.f_a_ci95_hz), "f_b_ci95_hz": list(res.f_b_ci95_hz)}
+    out = {"file": file, "method": "real-part", "modes": [mode], "band_hz": list(res.band_hz),
+           "form": res.form, "n_lines": res.n_lines, "ci_method": res.ci_method,
+           "n_boot": res.n_boot, "seed": seed, "note": res.note, "source": frf.origin}
+    if recording is not None:
+        out.update(recording=recording.key, experiment=recording.experiment,
+                   condition=recording.condition)
+    return out
+
+
+def cmd_damping(args: argparse.Namespace) -> None:
+    from pipeline.damping.realpart import real_part_damping
+    from pipeline.io import read_frf
+
+    rec = _recording(args)
+    band = _pair(args.band) or (rec.band_hz if rec else None)
+    if band is None:
+        raise InputError("give --band LO HI, or --manifest and --recording")
+    method = args.method or (rec.method if rec else "real-part")
+    if method != "real-part":
+        raise InputError(f"--method {method} is not available; methods: real-part")
+    # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
+    frf = read_frf(args.input, args.dataset)
+    try:
+        res = real_part_damping(frf, band, n_boot=args.n_boot, seed=args.seed)
+    except InputError as err:
+        raise err.with_file(args.input) from None
+    out = damping_json(args.input, frf, res, seed=args.seed, recording=rec)
+    if args.json or args.output:
+        _emit(out, args.output)
+        return
+    m = out["modes"][0]
+    print(f"{args.input}: {res.form}, band {band[0]:g}-{band[1]:g} Hz, {res.n_lines} lines\n"
+          f"  f_a = {m['f_a_hz']:.5f} Hz, f_b = {m['f_b_hz']:.5f} Hz, f_n = {m['fn_hz']:.5f} Hz\n"
+          f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. {m['zeta_ci95'][1]:.6f};"
+          f" {res.ci_method})" + (f"\n  note: {res.note}" if res.note else ""))
+
+
+# --- voltage -------------------------------------------------------------------------------------
+
+def cmd_voltage(args: argparse.Namespace) -> None:
+    from pipeline.amplitude import peak_to_peak
+    from pipeline.io import read_time
+
+    rec = _recording(args)
+    band = _pair(args.band) or (rec.band_hz if rec else None)
+    if band is None:
+        raise InputError("give --band LO HI (the sweep band), or --manifest and --recording")
+    record = read_time(args.input, args.dataset)
+    try:
+        res = peak_to_peak(record, band)
+    except InputError as err:
+        raise err.with_file(args.input) from None
+    out = {"file": args.input, "method": "peak-to-peak", "v_pp": res.v_pp,
+           "v_pp_ci95": list(res.v_pp_ci95), "unit": res.unit, "t_max_s": res.t_max_s,
+           "band_hz": list(res.band_hz), "detail": res.method, "source": record.origin}
+    if rec is not None:
+        out.update(recording=rec.key, experiment=rec.experiment, condition=rec.condition)
+    if args.json or args.output:
+        _emit(out, args.output)
+    else:
+        print(f"{args.input}: {res.v_pp:.2f} {res.unit} peak-to-peak at t = {res.t_max_s:.2f} s "
+              f"({res.method})")
+
+
+# --- manifest, tables, lab -----------------------------------------------------------------------
+
+def cmd_manifest(args: argparse.Namespace) -> None:
+    from pipeline import makerules, manifest
+    from pipeline.io.atomic import write_text
+
+    write_text(args.output, makerules.rules(manifest.load(args.manifest), args.manifest))
+
+
+def cmd_tables(args: argparse.Namespace) -> None:
+    from pipeline import manifest
+    from pipeline.tables import build_table
+
+    build_table(args.table, manifest.load(args.manifest), args.results, args.output)
+
+
+def cmd_lab(args: argparse.Namespace) -> None:
+    from pipeline.lab import recreate
+
+    for path in recreate.recreate_all(Path(args.output)):
+        print(path)
+
+
+def _parser() -> argparse.ArgumentParser:
+    from pipeline import __version__
+
+    p = argparse.ArgumentParser(prog="pipeline", description=(
+        "Data reduction for vibration-control experiments on smart structures. "
+        "Each subcommand is one stage; `pipeline STAGE --help` says what it reads and writes."))
+    p.add_argument("--version", action="version", version=f"pipeline {__version__}")
+    sub = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
+
+    s = sub.add_parser("ingest", help="read a recording (UFF 58/58b or CSV), check it, write "
+                       "canonical SI CSV", description="Read one dataset of a recording, check "
+                       "it, and write it as canonical CSV in SI units (readable by every stage).")
+    s.add_argument("input", help="recording: .uff/.unv (UFF 58/58b) or .csv")
+    s.add_argument("output", help="canonical CSV to write")
+    s.add_argument("--kind", choices=("frf", "time"), default="frf", help="record kind")
+    s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
+    s.set_defaults(func=cmd_ingest)
+
+    def add_manifest_args(s):
+        s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
+                       "--recording it supplies band, method and dataset")
+        s.add_argument("--recording", help="recording key <experiment>/<condition>.<role>")
+        s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
+        s.add_argument("--json", action="store_true", help="print one JSON object")
+        s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+
+    s = sub.add_parser("damping", help="damping ratio of a mode from an FRF",
+                       description="Damping from an FRF. real-part: Eq. (5-1) of the thesis from "
+                       "the two extrema of Re H in the band, with a bootstrap 95 %% interval.")
+    s.add_argument("input", help="FRF file: .uff/.unv or .csv")
+    s.add_argument("--method", choices=("real-part",), help="estimator (default real-part)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="analysis band, Hz")
+    s.add_argument("--n-boot", type=int, default=2000, help="bootstrap replicates (2000)")
+    s.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_damping)
+
+    s = sub.add_parser("voltage", help="peak-to-peak amplitude of a swept-sine time record",
+                       description="Peak-to-peak value of a swept sine (the actuator voltage of "
+                       "Table 5-1) from the Hilbert envelope in the sweep band.")
+    s.add_argument("input", help="time record: .uff/.unv or .csv")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="sweep band, Hz")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_voltage)
+
+    s = sub.add_parser("manifest", help="make rules for every recording of a manifest",
+                       description="Check a campaign manifest and write the make rules that "
+                       "derive the build files and tables from it.")
+    s.add_argument("manifest", help="campaign manifest (experiments.toml)")
+    s.add_argument("output", help="make include file to write")
+    s.set_defaults(func=cmd_manifest)
+
+    s = sub.add_parser("tables", help="emit a thesis table from stage results",
+                       description="Assemble a table in the thesis layout from the JSON results "
+                       "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
+    s.add_argument("table", choices=("5-1",), help="which table")
+    s.add_argument("manifest", help="campaign manifest")
+    s.add_argument("results", nargs="+", help="stage results (JSON) of the table's recordings")
+    s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
+    s.set_defaults(func=cmd_tables)
+
+    s = sub.add_parser("lab", help="the virtual laboratory", description="The virtual "
+                       "laboratory re-creates the thesis's lost recordings from its scenarios.")
+    lab = s.add_subparsers(dest="lab_command", required=True, metavar="COMMAND")
+    r = lab.add_parser("recreate", help="re-create the recordings under a campaign folder",
+                       description="Write the re-created analyzer recordings (UFF) under OUTPUT "
+                       "(default raw/). Seeded: byte-identical on every run.")
+    r.add_argument("output", nargs="?", default="raw", help="campaign folder (raw)")
+    r.set_defaults(func=cmd_lab)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        args.func(args)
+    except InputError as err:
+        where = f"{err.file}: " if err.file else ""
+        print(f"error: {where}{err.message}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as err:
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"error: {where}{err.strerror or err}", file=sys.stderr)
+        return EXIT_INPUT
+    return 0

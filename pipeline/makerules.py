@@ -1,0 +1,46 @@
+"""Make rules derived from a campaign manifest (``pipeline manifest MANIFEST OUT.mk``).
+
+The Makefile includes the generated file. It holds one ingest rule per recording and one rule per
+table; reducing an ingested recording is a pattern rule of the Makefile itself. Paths are
+written with the Makefile's ``$(RAW)``, ``$(BUILD)`` and ``$(REPORTS)`` so that the rules
+follow ``make RAW=...``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pipeline.manifest import Manifest
+
+#: Table name -> output base below $(REPORTS)/tables.
+TABLE_FILES = {"5-1": "table_5_1"}
+
+
+def _escape(path: str) -> str:
+    return path.replace(" ", "\\ ")
+
+
+def rules(m: Manifest, manifest_path: str | Path) -> str:
+    """The text of the make include file for manifest `m`."""
+    out = [f"# Generated from {manifest_path} by `pipeline manifest`; do not edit.\n"]
+    results = []
+    for exp in m.experiments:
+        for rec in exp.recordings:
+            csv = f"$(BUILD)/{rec.key}.csv"
+            dataset = f" --dataset {rec.dataset}" if rec.dataset else ""
+            out.append(f"{csv}: $(RAW)/{_escape(rec.file)} $(STAGE_SRC) $(BOOTSTRAP)\n"
+                       f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n")
+            results.append(f"$(BUILD)/{rec.key}.json")
+    out.append(f"RESULTS := {' '.join(results)}\n")
+    tables = []
+    for table, base in TABLE_FILES.items():
+        inputs = [f"$(BUILD)/{r.key}.json" for r in m.table_inputs(table)]
+        if not inputs:
+            continue
+        stem = f"$(REPORTS)/tables/{base}"
+        targets = f"{stem}.csv {stem}.md {stem}.tex"
+        tables.extend(targets.split())
+        out.append(f"{targets} &: $(MANIFEST) $(STAGE_SRC) {' '.join(inputs)}\n"
+                   f"\t$(PIPELINE) tables {table} $(MANIFEST) $(filter %.json,$^) {stem}\n")
+    out.append(f"TABLES := {' '.join(tables)}\n")
+    return "\n".join(out)

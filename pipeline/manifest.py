@@ -1,0 +1,198 @@
+"""The campaign manifest (``raw/experiments.toml``): what was recorded, and how to reduce it.
+
+Written by the experimenter, never by a stage. Each ``[[experiment]]`` has an ``id`` (as in the
+thesis reference's ``experiments.json``), a thesis ``section``, a ``title``, the ``mode`` it
+studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
+``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
+``kind`` (``frf`` or ``time``), ``role`` (defaults to ``frf``; ``actuator`` for the actuator
+voltage), ``file`` (relative to the campaign folder), optional ``dataset``, the reduction
+``method`` and its ``band_hz``.
+
+Every recording is addressed by its key ``<experiment id>/<condition>.<role>``, which is also its
+path below the build folder. Paths are resolved inside the campaign folder: ``..`` escapes,
+absolute paths and links out of the folder are refused.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import InputError
+
+CONDITIONS = ("uncontrolled", "controlled")
+METHODS = {"frf": ("real-part",), "time": ("peak-to-peak",)}
+
+
+@dataclass(frozen=True)
+class Recording:
+    """One recorded file of an experiment and how it is reduced."""
+
+    experiment: str
+    condition: str
+    kind: str
+    role: str
+    file: str
+    path: Path
+    method: str
+    band_hz: tuple[float, float]
+    dataset: int | None = None
+
+    @property
+    def key(self) -> str:
+        """``<experiment>/<condition>.<role>``: the recording's name and build path."""
+        return f"{self.experiment}/{self.condition}.{self.role}"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of the campaign."""
+
+    id: str
+    section: str
+    title: str
+    mode: int
+    tables: tuple[str, ...]
+    parameters: dict[str, dict[str, Any]]
+    recordings: tuple[Recording, ...]
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """A campaign: its folder, title and experiments."""
+
+    path: Path
+    root: Path
+    title: str
+    experiments: tuple[Experiment, ...]
+
+    def recording(self, key: str) -> Recording:
+        """The recording named `key`; the error lists the keys there are."""
+        for exp in self.experiments:
+            for rec in exp.recordings:
+                if rec.key == key:
+                    return rec
+        keys = ", ".join(r.key for e in self.experiments for r in e.recordings)
+        raise InputError(f"no recording {key!r}; the manifest has: {keys}", self.path)
+
+    def experiment(self, exp_id: str) -> Experiment:
+        """The experiment with id `exp_id`."""
+        for exp in self.experiments:
+            if exp.id == exp_id:
+                return exp
+        raise InputError(f"no experiment {exp_id!r}; the manifest has: "
+                         f"{', '.join(e.id for e in self.experiments)}", self.path)
+
+    def table_inputs(self, table: str) -> list[Recording]:
+        """Every recording of the experiments that feed `table` (e.g. ``"5-1"``)."""
+        return [r for e in self.experiments if table in e.tables for r in e.recordings]
+
+
+def _need(d: dict, key: str, kind: type | tuple[type, ...], where: str, path: Path):
+    if key not in d:
+        raise InputError(f"{where}: missing key {key!r}", path)
+    value = d[key]
+    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+        names = kind.__name__ if isinstance(kind, type) else " or ".join(k.__name__ for k in kind)
+        raise InputError(f"{where}: {key} = {value!r} is not a {names}", path)
+    return value
+
+
+def resolve_inside(root: Path, relative: str, manifest: Path) -> Path:
+    """`relative` resolved inside `root`; refuse absolute paths, ``..`` and links leading out."""
+    rel = Path(relative)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise InputError(f"file {relative!r} must be a path inside the campaign folder", manifest)
+    full = (root / rel).resolve()
+    if not full.is_relative_to(root.resolve()):
+        raise InputError(f"file {relative!r} leads outside the campaign folder", manifest)
+    if not full.is_file():
+        raise InputError(f"file {relative!r} named by the manifest does not exist", manifest)
+    return root / rel
+
+
+def _band(value, where: str, path: Path) -> tuple[float, float]:
+    if (not isinstance(value, list) or len(value) != 2 or
+            not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise InputError(f"{where}: band_hz = {value!r} is not a pair of numbers", path)
+    lo, hi = float(value[0]), float(value[1])
+    if not (0 <= lo < hi):
+        raise InputError(f"{where}: band_hz = {value!r} is not an increasing pair of frequencies "
+                         ">= 0", path)
+    return lo, hi
+
+
+def load(path: str | Path) -> Manifest:
+    """Read and check a manifest; every recording it names must exist inside its folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such manifest", path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"not valid TOML ({err})", path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", path) from None
+    root = path.parent
+    campaign = _need(data, "campaign", dict, "manifest", path)
+    title = _need(campaign, "title", str, "[campaign]", path)
+    experiments = []
+    seen: set[str] = set()
+    for i, exp in enumerate(_need(data, "experiment", list, "manifest", path), start=1):
+        where = f"experiment {i}"
+        if not isinstance(exp, dict):
+            raise InputError(f"{where} is not a table", path)
+        exp_id = _need(exp, "id", str, where, path)
+        where = f"experiment {exp_id!r}"
+        if exp_id in seen:
+            raise InputError(f"{where} appears twice", path)
+        seen.add(exp_id)
+        params = exp.get("parameters", {})
+        if not isinstance(params, dict):
+            raise InputError(f"{where}: parameters is not a table", path)
+        for name, p in params.items():
+            if not isinstance(p, dict) or "value" not in p or not isinstance(p.get("source"), str):
+                raise InputError(f"{where}: parameter {name!r} needs a value and a source", path)
+        recordings = []
+        for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
+            rwhere = f"{where}, recording {j}"
+            if not isinstance(rec, dict):
+                raise InputError(f"{rwhere} is not a table", path)
+            condition = _need(rec, "condition", str, rwhere, path)
+            if condition not in CONDITIONS:
+                raise InputError(f"{rwhere}: condition {condition!r} is not one of "
+                                 f"{', '.join(CONDITIONS)}", path)
+            kind = _need(rec, "kind", str, rwhere, path)
+            if kind not in METHODS:
+                raise InputError(f"{rwhere}: kind {kind!r} is not one of {', '.join(METHODS)}", path)
+            method = _need(rec, "method", str, rwhere, path)
+            if method not in METHODS[kind]:
+                raise InputError(f"{rwhere}: method {method!r} does not reduce a {kind} record "
+                                 f"(use {', '.join(METHODS[kind])})", path)
+            role = rec.get("role", "frf" if kind == "frf" else None)
+            if not isinstance(role, str) or not role.isidentifier():
+                raise InputError(f"{rwhere}: role {role!r} must be a simple name", path)
+            dataset = rec.get("dataset")
+            if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
+                raise InputError(f"{rwhere}: dataset = {dataset!r} is not a positive integer", path)
+            file = _need(rec, "file", str, rwhere, path)
+            recordings.append(Recording(
+                experiment=exp_id, condition=condition, kind=kind, role=role, file=file,
+                path=resolve_inside(root, file, path), method=method,
+                band_hz=_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path),
+                dataset=dataset))
+        keys = [r.key for r in recordings]
+        if len(set(keys)) != len(keys):
+            raise InputError(f"{where}: two recordings share condition and role", path)
+        mode = _need(exp, "mode", int, where, path)
+        tables = exp.get("tables", [])
+        if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
+            raise InputError(f"{where}: tables must be a list of table names", path)
+        experiments.append(Experiment(
+            id=exp_id, section=str(_need(exp, "section", str, where, path)),
+            title=_need(exp, "title", str, where, path), mode=mode, tables=tuple(tables),
+            parameters=params, recordings=tuple(recordings)))
+    return Manifest(path=path, root=root, title=title, experiments=tuple(experiments))

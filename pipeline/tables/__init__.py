@@ -1,0 +1,71 @@
+"""Thesis tables assembled from stage results, in long form (CSV) and the thesis layout.
+
+Every table follows one convention: a long-form CSV with one row per printed cell and the columns
+of :data:`COLUMNS` (``value`` is reduced from the recordings, ``printed`` is the thesis's number,
+``from_printed`` recomputes the cell from other printed cells where the thesis derived it), plus
+Markdown and LaTeX (booktabs) renderings in the thesis's row/column layout.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from importlib import resources
+from pathlib import Path
+
+from pipeline.errors import InputError
+from pipeline.io.atomic import write_texts
+from pipeline.manifest import Manifest
+
+COLUMNS = ["cell_id", "value", "unit", "ci95_lo", "ci95_hi", "printed", "from_printed", "method",
+           "source", "note"]
+
+
+def printed_cells(table: str) -> dict[str, dict[str, str]]:
+    """The thesis's printed cells of `table` (``"5-1"``), by ``cell_id``."""
+    name = f"table_{table.replace('-', '_')}.csv"
+    text = resources.files("pipeline.tables").joinpath("thesis", name).read_text(encoding="utf-8")
+    return {row["cell_id"]: row for row in csv.DictReader(io.StringIO(text))}
+
+
+def load_results(paths: list[str]) -> dict[str, dict]:
+    """Stage results (JSON) by recording key; each must carry the key it was reduced for."""
+    out = {}
+    for path in paths:
+        try:
+            data = json.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise InputError(f"not a readable JSON result ({err})", path) from None
+        if not isinstance(data, dict) or not isinstance(data.get("recording"), str):
+            raise InputError("result has no 'recording' key: reduce it with --manifest and "
+                             "--recording", path)
+        data["_path"] = path
+        out[data["recording"]] = data
+    return out
+
+
+def fmt(x: float | None, spec: str = ".6g") -> str:
+    """Deterministic text of a number for CSV cells ('' for None)."""
+    return "" if x is None else format(float(x), spec)
+
+
+def to_csv(rows: list[dict]) -> str:
+    """Long-form CSV text with the :data:`COLUMNS`."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for row in rows:
+        w.writerow({k: row.get(k, "") for k in COLUMNS})
+    return buf.getvalue()
+
+
+def build_table(table: str, manifest: Manifest, result_paths: list[str], outbase: str) -> None:
+    """Build `table` from the results and write ``outbase`` + ``.csv``, ``.md``, ``.tex``."""
+    from pipeline.tables import table_5_1
+
+    builders = {"5-1": table_5_1.build}
+    if table not in builders:
+        raise InputError(f"unknown table {table!r}; tables: {', '.join(builders)}")
+    rows, md, tex = builders[table](manifest, load_results(result_paths))
+    write_texts({f"{outbase}.csv": to_csv(rows), f"{outbase}.md": md, f"{outbase}.tex": tex})

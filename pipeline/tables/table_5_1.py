@@ -1,0 +1,184 @@
+"""Table 5-1 of the thesis: component control of the cantilever (Section 5.1).
+
+Rows: omega_a and omega_b (Hz; the extrema of Re H, Eq. 5-1), zeta, the peak-to-peak feedback
+voltage, and the damping factor R = zeta_controlled / zeta_uncontrolled; columns: first and
+second mode, each uncontrolled and controlled. Every value is reduced from the recordings; the
+printed value stands beside it, and where the thesis derived a cell from others (zeta, R) the
+value recomputed from its printed inputs is given too, so that misprints show.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pipeline.damping.realpart import zeta_from_extrema
+from pipeline.errors import InputError
+from pipeline.manifest import Manifest
+from pipeline.tables import fmt, printed_cells
+
+TITLE = "Table 5-1. Experimental Results for Component Control Analysis"
+COLS = [(1, "uncontrolled"), (1, "controlled"), (2, "uncontrolled"), (2, "controlled")]
+MODE_NAMES = {1: "First Mode", 2: "Second Mode"}
+
+
+def _ratio_ci(zc: dict, zu: dict) -> tuple[float, float, float]:
+    """R = zeta_c / zeta_u with a 95 % interval from the two intervals (log-normal, independent)."""
+    r = zc["zeta"] / zu["zeta"]
+    s2 = sum((math.log(m["zeta_ci95"][1] / m["zeta_ci95"][0]) / (2 * 1.96)) ** 2 for m in (zc, zu))
+    s = math.sqrt(s2)
+    return r, r * math.exp(-1.96 * s), r * math.exp(1.96 * s)
+
+
+def _agreement(value: float, lo: float | None, hi: float | None, printed: str) -> str:
+    """How the reduced value compares with the printed one: at its printed precision, then the
+    interval (a rounded printed value can sit outside a narrow interval and still agree)."""
+    p = float(printed)
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    half_unit = 0.5 * 10.0 ** -decimals
+    inside = lo is not None and lo <= p <= hi
+    if abs(value - p) <= half_unit * (1 + 1e-9):
+        return "agrees with the printed value to its printed precision"
+    where = "inside" if inside else "outside"
+    return (f"differs from the printed value by {value - p:+.4g} ({(value - p) / p:+.2%}); "
+            f"printed value {where} the 95 % interval")
+
+
+def _results_for(manifest: Manifest, results: dict[str, dict]) -> dict[tuple[int, str, str], dict]:
+    found = {}
+    for rec in manifest.table_inputs("5-1"):
+        if rec.key not in results:
+            raise InputError(f"Table 5-1 needs the result of recording {rec.key!r}; not given",
+                             manifest.path)
+        mode = manifest.experiment(rec.experiment).mode
+        found[(mode, rec.condition, rec.role)] = results[rec.key]
+    for mode, cond in COLS:
+        if (mode, cond, "frf") not in found:
+            raise InputError(f"Table 5-1 needs an FRF of mode {mode}, {cond}; the manifest has "
+                             "none", manifest.path)
+    return found
+
+
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
+    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 5-1."""
+    found = _results_for(manifest, results)
+    printed = printed_cells("5-1")
+    rows: list[dict] = []
+    cell: dict[str, dict] = {}
+
+    def add(cell_id: str, value: float, unit: str, ci, method: str, source: str,
+            from_printed: float | None = None, note: str | None = None) -> None:
+        p = printed[cell_id]["value_printed"]
+        lo, hi = (ci if ci is not None else (None, None))
+        text = note if note is not None else _agreement(value, lo, hi, p)
+        row = {"cell_id": cell_id, "value": fmt(value), "unit": unit, "ci95_lo": fmt(lo),
+               "ci95_hi": fmt(hi), "printed": p, "from_printed": fmt(from_printed),
+               "method": method, "source": source, "note": text}
+        rows.append(row)
+        cell[cell_id] = {"value": value, "ci": ci, "printed": p}
+
+    def pf(cell_id: str) -> float:
+        return float(printed[cell_id]["value_printed"])
+
+    for key in ("omega_a", "omega_b"):
+        for mode, cond in COLS:
+            r = found[(mode, cond, "frf")]
+            m = r["modes"][0]
+            name = "f_a" if key == "omega_a" else "f_b"
+            add(f"T5-1/{key}/mode{mode}/{cond}", m[f"{name}_hz"], "Hz", m[f"{name}_ci95_hz"],
+                f"extremum of Re H ({r['form']}, local rational interpolant), band "
+                f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz", r["source"])
+    for mode, cond in COLS:
+        r = found[(mode, cond, "frf")]
+        m = r["modes"][0]
+        cid = f"T5-1/zeta/mode{mode}/{cond}"
+        recomputed = float(zeta_from_extrema(pf(f"T5-1/omega_a/mode{mode}/{cond}"),
+                                             pf(f"T5-1/omega_b/mode{mode}/{cond}")))
+        note = None
+        if round(recomputed, len(printed[cid]["value_printed"].split(".")[1])) != pf(cid):
+            note = (f"thesis inconsistency: Eq. (5-1) on the printed "
+                    f"{printed[f'T5-1/omega_a/mode{mode}/{cond}']['value_printed']}/"
+                    f"{printed[f'T5-1/omega_b/mode{mode}/{cond}']['value_printed']} Hz gives "
+                    f"{recomputed:.5f}, not {printed[cid]['value_printed']}: the printed zeta "
+                    f"comes from unrounded extrema. Reduced here from omega_b = "
+                    f"{m['f_b_hz']:.4f} Hz: {m['zeta']:.5f}; "
+                    + _agreement(m["zeta"], *m["zeta_ci95"], printed[cid]["value_printed"]))
+        add(cid, m["zeta"], "1", m["zeta_ci95"], f"Eq. (5-1); {r['ci_method']}", r["source"],
+            from_printed=recomputed, note=note)
+    for mode in (1, 2):
+        r = found.get((mode, "controlled", "actuator"))
+        cid = f"T5-1/feedback/mode{mode}/controlled"
+        if r is None:
+            raise InputError(f"Table 5-1 needs the actuator voltage of mode {mode}, controlled",
+                             manifest.path)
+        add(cid, r["v_pp"], "V (peak-to-peak)", r["v_pp_ci95"], r["detail"], r["source"])
+    for mode in (1, 2):
+        zc = found[(mode, "controlled", "frf")]["modes"][0]
+        zu = found[(mode, "uncontrolled", "frf")]["modes"][0]
+        value, lo, hi = _ratio_ci(zc, zu)
+        cid = f"T5-1/R/mode{mode}"
+        from_printed = pf(f"T5-1/zeta/mode{mode}/controlled") / pf(
+            f"T5-1/zeta/mode{mode}/uncontrolled")
+        note = None
+        if round(from_printed, 3) != pf(cid):
+            note = (f"thesis inconsistency: the printed zetas give R = {from_printed:.3f}, not "
+                    f"{printed[cid]['value_printed']}, which follows from unrounded zetas. "
+                    f"Reduced here: {value:.3f}; " + _agreement(value, lo, hi,
+                                                                printed[cid]["value_printed"]))
+        add(cid, value, "1", (lo, hi), "zeta_controlled / zeta_uncontrolled; interval from the "
+            "two zeta intervals (independent, log-normal)",
+            f"{found[(mode, 'controlled', 'frf')]['source']}; "
+            f"{found[(mode, 'uncontrolled', 'frf')]['source']}", from_printed=from_printed,
+            note=note)
+    return rows, _markdown(cell, rows), _latex(cell)
+
+
+_ROWS = [("omega_a", "ω_a (Hz)", r"$\omega_a$ (Hz)", "{:.4f}"),
+         ("omega_b", "ω_b (Hz)", r"$\omega_b$ (Hz)", "{:.4f}"),
+         ("zeta", "ζ", r"$\zeta$", "{:.5f}")]
+
+
+def _markdown(cell: dict, rows: list[dict]) -> str:
+    head = "| parameter | " + " | ".join(f"{MODE_NAMES[m]}, {c}" for m, c in COLS) + " |"
+    out = [f"{TITLE}", "",
+           "Reduced from the recordings; the thesis's printed value in parentheses, the 95 % "
+           "interval in brackets.", "", head, "|---" * 5 + "|"]
+    for key, label, _, spec in _ROWS:
+        cells = []
+        for mode, cond in COLS:
+            c = cell[f"T5-1/{key}/mode{mode}/{cond}"]
+            cells.append(f"{spec.format(c['value'])} [{spec.format(c['ci'][0])}, "
+                         f"{spec.format(c['ci'][1])}] ({c['printed']})")
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    fb = [cell[f"T5-1/feedback/mode{m}/controlled"] for m in (1, 2)]
+    rr = [cell[f"T5-1/R/mode{m}"] for m in (1, 2)]
+    out.append("| feedback (V peak-to-peak)¹ | — | " + " | — | ".join(
+        f"{c['value']:.1f} [{c['ci'][0]:.1f}, {c['ci'][1]:.1f}] ({c['printed']})" for c in fb) + " |")
+    out.append("| d. factor, R¹ | — | " + " | — | ".join(
+        f"{c['value']:.3f} [{c['ci'][0]:.3f}, {c['ci'][1]:.3f}] ({c['printed']})" for c in rr) + " |")
+    out += ["", "¹ The thesis prints these cells across both columns of the mode."]
+    notes = [r for r in rows if r["note"].startswith("thesis inconsistency")]
+    if notes:
+        out += ["", "Notes:", ""]
+        out += [f"- `{r['cell_id']}`: {r['note']}" for r in notes]
+    return "\n".join(out) + "\n"
+
+
+def _latex(cell: dict) -> str:
+    out = [r"\begin{table}[htbp]", r"\centering",
+           rf"\caption{{{TITLE[len('Table 5-1. '):]} (reduced; printed value in parentheses)}}",
+           r"\label{tab:5-1}", r"\begin{tabular}{lcccc}", r"\toprule",
+           r" & \multicolumn{2}{c}{First Mode} & \multicolumn{2}{c}{Second Mode} \\",
+           r"\cmidrule(lr){2-3}\cmidrule(lr){4-5}",
+           r"parameter & uncontrolled & controlled & uncontrolled & controlled \\", r"\midrule"]
+    for key, _, label, spec in _ROWS:
+        cells = [f"{spec.format(cell[f'T5-1/{key}/mode{m}/{c}']['value'])} "
+                 f"({cell[f'T5-1/{key}/mode{m}/{c}']['printed']})" for m, c in COLS]
+        out.append(f"{label} & " + " & ".join(cells) + r" \\")
+    fb = [cell[f"T5-1/feedback/mode{m}/controlled"] for m in (1, 2)]
+    rr = [cell[f"T5-1/R/mode{m}"] for m in (1, 2)]
+    out.append(r"feedback (V p-p) & " + " & ".join(
+        rf"\multicolumn{{2}}{{c}}{{{c['value']:.1f} ({c['printed']})}}" for c in fb) + r" \\")
+    out.append(r"d.\ factor, $R$ & " + " & ".join(
+        rf"\multicolumn{{2}}{{c}}{{{c['value']:.3f} ({c['printed']})}}" for c in rr) + r" \\")
+    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(out) + "\n"

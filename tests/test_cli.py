@@ -1,0 +1,126 @@
+"""The command line: answers on files written by another tool, JSON shape, and clean refusals."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pipeline.cli import main
+
+from conftest import ROOT, pyuff_frf_file, sdof_receptance
+
+FN, ZETA = 47.85, 0.0139
+F = 46.0 + 0.0125 * np.arange(481)
+W = 2 * np.pi * F
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
+                          text=True, cwd=ROOT)
+
+
+@pytest.fixture
+def uff_file(tmp_path):
+    h = -W ** 2 * sdof_receptance(F, FN, ZETA)
+    return pyuff_frf_file(tmp_path / "other_tool.uff", F, h, coherence=np.full(F.size, 0.998),
+                          binary=True, id2="averages=20")
+
+
+def test_damping_json_on_a_file_written_by_pyuff(uff_file):
+    result = _run("damping", str(uff_file), "--method", "real-part", "--band", "46.5", "49.5",
+                  "--json")
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out["file"] == str(uff_file) and out["method"] == "real-part"
+    assert out["form"] == "accelerance"
+    (mode,) = out["modes"]
+    assert set(mode) >= {"fn_hz", "zeta", "zeta_ci95", "f_a_hz", "f_b_hz"}
+    assert mode["zeta"] == pytest.approx(ZETA, rel=1e-6)
+    assert mode["fn_hz"] == pytest.approx(FN, rel=1e-7)
+    assert mode["zeta_ci95"][0] <= ZETA <= mode["zeta_ci95"][1]
+    assert "20 averages" in out["ci_method"]
+
+
+def test_damping_summary_and_console_script(uff_file):
+    script = Path(sys.executable).with_name("pipeline")
+    cmd = [str(script)] if script.exists() else [sys.executable, "-m", "pipeline"]
+    result = subprocess.run(cmd + ["damping", str(uff_file), "--band", "46.5", "49.5"],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "zeta = 0.013900" in result.stdout and "accelerance" in result.stdout
+
+
+def test_every_stage_has_help():
+    for stage in ("ingest", "damping", "voltage", "manifest", "tables", "lab"):
+        result = _run(stage, "--help")
+        assert result.returncode == 0 and "usage:" in result.stdout
+    assert _run("lab", "recreate", "--help").returncode == 0
+
+
+def _refused(capsys, argv: list[str], expect: str) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    assert "Traceback" not in err
+    assert expect in lines[0], lines[0]
+    return lines[0]
+
+
+def test_refusals_are_one_line_with_exit_2_and_no_output(tmp_path, capsys, uff_file):
+    out = tmp_path / "out.json"
+    truncated = tmp_path / "cut.uff"
+    truncated.write_bytes(uff_file.read_bytes()[:3000])
+    line = _refused(capsys, ["damping", str(truncated), "--band", "46.5", "49.5", "-o", str(out)],
+                    "truncated")
+    assert line.startswith(f"error: {truncated}: ")
+    _refused(capsys, ["damping", str(uff_file), "--band", "10", "20", "-o", str(out)],
+             "lies outside the data 46.0..52.0 Hz")
+    _refused(capsys, ["damping", str(uff_file), "--band", "50.5", "52", "-o", str(out)],
+             f"error: {uff_file}: ")
+    _refused(capsys, ["damping", str(tmp_path / "none.uff"), "--band", "1", "2"], "no such file")
+    _refused(capsys, ["damping", str(uff_file)], "give --band LO HI")
+    _refused(capsys, ["voltage", str(uff_file), "--band", "46", "52"], "holds no time record")
+    _refused(capsys, ["ingest", str(uff_file), str(tmp_path / "x.csv"), "--dataset", "5"],
+             "--dataset 5 does not exist")
+    assert not out.exists() and not (tmp_path / "x.csv").exists()
+    assert not list(tmp_path.glob(".*.tmp"))  # no temporary left behind
+
+
+def test_failed_stage_keeps_an_existing_output(tmp_path, capsys, uff_file):
+    out = tmp_path / "result.json"
+    out.write_text("previous\n")
+    _refused(capsys, ["damping", str(uff_file), "--band", "10", "20", "-o", str(out)], "outside")
+    assert out.read_text() == "previous\n"
+
+
+def test_ingest_then_damping_gives_the_same_answer(tmp_path, uff_file):
+    csv_path = tmp_path / "ingested.csv"
+    assert _run("ingest", str(uff_file), str(csv_path)).returncode == 0
+    direct = json.loads(_run("damping", str(uff_file), "--band", "46.5", "49.5", "--json").stdout)
+    via = json.loads(_run("damping", str(csv_path), "--band", "46.5", "49.5", "--json").stdout)
+    assert via["modes"] == direct["modes"]
+    assert via["source"] == str(uff_file)  # provenance survives ingest
+
+
+def test_manifest_mode_takes_band_and_stamps_the_recording(tmp_path):
+    out = tmp_path / "r.json"
+    code = main(["damping", str(ROOT / "raw/5.1/mode1_uncontrolled.uff"), "--manifest",
+                 str(ROOT / "raw/experiments.toml"), "--recording",
+                 "5.1-component-mode1/uncontrolled.frf", "-o", str(out)])
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert data["band_hz"] == [4.85, 5.12]
+    assert data["recording"] == "5.1-component-mode1/uncontrolled.frf"
+    assert data["condition"] == "uncontrolled"
+
+
+def test_unknown_recording_key_lists_the_keys(capsys):
+    _refused(capsys, ["damping", str(ROOT / "raw/5.1/mode1_uncontrolled.uff"), "--manifest",
+                      str(ROOT / "raw/experiments.toml"), "--recording", "nope"],
+             "no recording 'nope'; the manifest has: 5.1-component-mode1/uncontrolled.frf")

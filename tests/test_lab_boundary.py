@@ -1,0 +1,60 @@
+"""The lab never leaks truth: no reduction module imports pipeline.lab or reads its scenarios."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+
+from conftest import ROOT
+
+PKG = ROOT / "pipeline"
+REDUCTION = sorted(p for p in PKG.rglob("*.py") if "lab" not in p.relative_to(PKG).parts)
+
+
+def _lab_imports(tree: ast.AST, module: str, top_level_only: bool) -> list[str]:
+    """Imports of pipeline.lab in `tree` (only module-level statements if `top_level_only`)."""
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    found = []
+    package = module.rsplit(".", 1)[0]
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found += [a.name for a in node.names if a.name.startswith("pipeline.lab")]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative import: resolve against the package
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(parts + ([base] if base else []))
+            names = [f"{base}.{a.name}" for a in node.names]
+            found += [n for n in [base, *names] if n.startswith("pipeline.lab")]
+    return found
+
+
+def test_no_reduction_module_imports_the_lab():
+    assert REDUCTION, "no modules found"
+    for path in REDUCTION:
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        tree = ast.parse(path.read_text(), filename=str(path))
+        if path.name == "cli.py":
+            # the command line may reach the lab only inside `pipeline lab ...`, lazily
+            assert not _lab_imports(tree, module, top_level_only=True), path
+            continue
+        assert not _lab_imports(tree, module, top_level_only=False), path
+
+
+def test_no_reduction_module_names_the_scenarios():
+    for path in REDUCTION:
+        text = path.read_text()
+        for needle in ("scenarios/", "section_5_1", "lab.calibrate", "lab/"):
+            assert needle not in text, f"{path} mentions {needle!r}"
+
+
+def test_importing_every_stage_loads_no_lab_module():
+    modules = [".".join(p.relative_to(ROOT).with_suffix("").parts) for p in REDUCTION
+               if p.name != "__main__.py"]
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in modules) +
+            "bad = [m for m in sys.modules if m.startswith('pipeline.lab')]\n"
+            "assert not bad, bad\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=ROOT)
+    assert result.returncode == 0, result.stderr

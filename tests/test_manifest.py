@@ -1,0 +1,87 @@
+"""The campaign manifest: what it must hold, and paths kept inside the campaign folder."""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import pytest
+
+from pipeline import manifest
+from pipeline.cli import main
+from pipeline.errors import InputError
+
+from conftest import ROOT
+
+GOOD = (ROOT / "raw/experiments.toml").read_text()
+
+
+@pytest.fixture
+def campaign(tmp_path):
+    shutil.copytree(ROOT / "raw/5.1", tmp_path / "5.1")
+    return tmp_path
+
+
+def _write(campaign, text):
+    path = campaign / "experiments.toml"
+    path.write_text(text)
+    return path
+
+
+def test_shipped_manifest_loads():
+    m = manifest.load(ROOT / "raw/experiments.toml")
+    keys = [r.key for e in m.experiments for r in e.recordings]
+    assert "5.1-component-mode1/uncontrolled.frf" in keys
+    assert "5.1-component-mode2/controlled.actuator" in keys
+    assert len(m.table_inputs("5-1")) == 6
+    for exp in m.experiments:
+        for name, p in exp.parameters.items():
+            assert p["source"], name
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ('file = "5.1/mode1_uncontrolled.uff"', 'file = "../mode1_uncontrolled.uff"',
+     "must be a path inside the campaign folder"),
+    ('file = "5.1/mode1_uncontrolled.uff"', 'file = "/etc/passwd"',
+     "must be a path inside the campaign folder"),
+    ('file = "5.1/mode1_uncontrolled.uff"', 'file = "5.1/missing.uff"', "does not exist"),
+    ("band_hz = [4.85, 5.12]", "band_hz = [5.12, 4.85]", "not an increasing pair"),
+    ("band_hz = [4.85, 5.12]", 'band_hz = "4.85-5.12"', "is not a list"),
+    ('method = "real-part"', 'method = "peak-to-peak"', "does not reduce a frf record"),
+    ('condition = "uncontrolled"', 'condition = "open-loop"', "is not one of uncontrolled"),
+    ('id = "5.1-component-mode2"', 'id = "5.1-component-mode1"', "appears twice"),
+    ("[campaign]", "[campaign_]", "missing key 'campaign'"),
+    ("mode = 1", 'mode = "first"', "mode = 'first' is not a int"),
+    ("sweep_rate_hz_s = { value = 0.05, source = \"thesis line 832\" }",
+     "sweep_rate_hz_s = 0.05", "needs a value and a source"),
+    ("[[experiment]]", "[[experiment]", "not valid TOML"),
+])
+def test_manifest_refusals(campaign, capsys, old, new, message):
+    assert old in GOOD
+    path = _write(campaign, GOOD.replace(old, new, 1))
+    with pytest.raises(InputError, match=message) as err:
+        manifest.load(path)
+    assert err.value.file == str(path)
+    assert main(["manifest", str(path), str(campaign / "rules.mk")]) == 2
+    err_line = capsys.readouterr().err.strip()
+    assert err_line.startswith(f"error: {path}: ") and "\n" not in err_line
+    assert not (campaign / "rules.mk").exists()
+
+
+def test_link_out_of_the_campaign_is_refused(campaign, tmp_path_factory):
+    outside = tmp_path_factory.mktemp("outside") / "x.uff"
+    shutil.copy(ROOT / "raw/5.1/mode1_uncontrolled.uff", outside)
+    (campaign / "5.1/mode1_uncontrolled.uff").unlink()
+    os.symlink(outside, campaign / "5.1/mode1_uncontrolled.uff")
+    with pytest.raises(InputError, match="leads outside the campaign folder"):
+        manifest.load(_write(campaign, GOOD))
+
+
+def test_rules_name_every_recording_and_the_table(campaign):
+    out = campaign / "rules.mk"
+    assert main(["manifest", str(_write(campaign, GOOD)), str(out)]) == 0
+    text = out.read_text()
+    assert "$(BUILD)/5.1-component-mode1/uncontrolled.frf.csv: $(RAW)/5.1/mode1_uncontrolled.uff" \
+        in text
+    assert "$(REPORTS)/tables/table_5_1.csv $(REPORTS)/tables/table_5_1.md " \
+           "$(REPORTS)/tables/table_5_1.tex &:" in text

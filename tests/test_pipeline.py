@@ -1,0 +1,151 @@
+"""End to end through make: raw -> tables, against the thesis (golden) and the lab (metamorphic)."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pipeline.damping.realpart import zeta_from_extrema
+from pipeline.lab import section_5_1
+
+from conftest import ROOT
+
+TABLE = "reports/tables/table_5_1"
+
+
+def _tree(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _make(out: Path, *goals: str, raw: Path | None = None, check: bool = True):
+    args = ["make", "--no-print-directory", "-C", str(ROOT), f"BUILD={out}/build",
+            "BOOTSTRAP=", f"PIPELINE={sys.executable} -m pipeline"]
+    if raw is None:
+        args.append(f"REPORTS={out}/reports")
+    else:  # another campaign: its tables go below its build folder by default
+        args.append(f"RAW={raw}")
+    return subprocess.run(args + list(goals), capture_output=True, text=True, check=check)
+
+
+def _rows(path: Path) -> dict[str, dict[str, str]]:
+    with open(path, newline="") as fh:
+        return {r["cell_id"]: r for r in csv.DictReader(fh)}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """One make run on the shipped raw/ into a temporary build and reports folder."""
+    out = tmp_path_factory.mktemp("make")
+    before = _tree(ROOT / "raw")
+    _make(out, "all")
+    return out, before
+
+
+def test_make_leaves_raw_unchanged(built):
+    out, before = built
+    assert _tree(ROOT / "raw") == before
+
+
+def test_committed_tables_are_exactly_what_make_produces(built):
+    out, _ = built
+    for suffix in (".csv", ".md", ".tex"):
+        produced = (out / "reports/tables/table_5_1").with_suffix(suffix)
+        committed = (ROOT / TABLE).with_suffix(suffix)
+        assert produced.read_bytes() == committed.read_bytes(), f"{committed} is stale"
+
+
+def test_second_make_has_nothing_to_do(built):
+    out, _ = built
+    question = _make(out, "-q", "all", check=False)
+    assert question.returncode == 0, question.stdout + question.stderr
+
+
+def test_make_help_lists_the_targets():
+    result = subprocess.run(["make", "-C", str(ROOT), "help"], capture_output=True, text=True,
+                            check=True)
+    for target in ("all", "test", "raw", "clean", "help"):
+        assert f"  {target} " in result.stdout
+
+
+def _golden() -> list[dict[str, str]]:
+    with open(ROOT / "tests/golden/table_5_1.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.parametrize("golden", _golden(), ids=lambda g: g["cell_id"])
+def test_golden_table_5_1(built, golden):
+    """Each reduced cell against the printed value, with the tolerance named in the golden file."""
+    out, _ = built
+    row = _rows(out / "reports/tables/table_5_1.csv")[golden["cell_id"]]
+    assert row["printed"] == golden["printed"]
+    value, printed, tol = float(row["value"]), float(golden["printed"]), float(golden["tolerance"])
+    limit = tol if golden["kind"] == "abs" else tol * abs(printed)
+    assert abs(value - printed) <= limit, f"{value} vs printed {printed} (+-{limit})"
+    lo, hi = float(row["ci95_lo"]), float(row["ci95_hi"])
+    assert lo <= value <= hi
+    assert row["source"].startswith("raw/5.1/")
+
+
+def test_thesis_inconsistencies_are_reported_not_reproduced(built):
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_5_1.csv")
+    z = rows["T5-1/zeta/mode1/uncontrolled"]
+    # Eq. (5-1) on the printed 4.94/5.01 Hz is 0.00703 (reference README), printed 0.0069
+    assert float(z["from_printed"]) == pytest.approx(0.007035, abs=1e-6)
+    assert "thesis inconsistency" in z["note"] and "0.00703" in z["note"]
+    r = rows["T5-1/R/mode1"]
+    assert float(r["from_printed"]) == pytest.approx(0.0399 / 0.0069, rel=1e-6)
+    assert "thesis inconsistency" in r["note"]
+    # cells the thesis derived consistently reproduce from its printed inputs
+    for cell in ("zeta/mode1/controlled", "zeta/mode2/uncontrolled", "zeta/mode2/controlled"):
+        row = rows[f"T5-1/{cell}"]
+        decimals = len(row["printed"].split(".")[1])
+        assert round(float(row["from_printed"]), decimals) == float(row["printed"])
+        assert "inconsistency" not in row["note"]
+    assert round(float(rows["T5-1/R/mode2"]["from_printed"]), 3) == 1.928
+    md = (out / "reports/tables/table_5_1.md").read_text()
+    assert "Notes:" in md and "T5-1/zeta/mode1/uncontrolled" in md
+
+
+def test_changing_a_true_damping_ratio_changes_the_table(tmp_path, built):
+    """Metamorphic: zeta of mode 2 (controlled) x1.5 in the lab -> the table follows, nothing else."""
+    out, _ = built
+    campaign = tmp_path / "campaign"
+    campaign.mkdir()
+    shutil.copy(ROOT / "raw/experiments.toml", campaign / "experiments.toml")
+    scenario = section_5_1.load()
+    exp = next(e for e in scenario["experiment"] if e["id"] == "5.1-component-mode2")
+    exp["controlled"]["modes"][1]["zeta"] *= 1.5
+    section_5_1.recreate(campaign, scenario)
+    committed = (ROOT / TABLE).with_suffix(".csv").read_bytes()
+    _make(tmp_path / "out", "all", raw=campaign)
+    assert (ROOT / TABLE).with_suffix(".csv").read_bytes() == committed  # reports/ untouched
+    base = _rows(out / "reports/tables/table_5_1.csv")
+    new = _rows(tmp_path / "out/build/reports/tables/table_5_1.csv")
+    ratio = float(new["T5-1/zeta/mode2/controlled"]["value"]) / float(
+        base["T5-1/zeta/mode2/controlled"]["value"])
+    assert ratio == pytest.approx(1.5, rel=0.02)
+    assert float(new["T5-1/R/mode2"]["value"]) == pytest.approx(
+        1.5 * float(base["T5-1/R/mode2"]["value"]), rel=0.02)
+    # the uncontrolled recordings and the first mode are untouched
+    for cell in ("zeta/mode2/uncontrolled", "zeta/mode1/controlled", "omega_a/mode1/uncontrolled",
+                 "R/mode1"):
+        assert new[f"T5-1/{cell}"]["value"] == base[f"T5-1/{cell}"]["value"]
+
+
+def test_eq_5_1_table_values_follow_from_the_reduced_extrema(built):
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_5_1.csv")
+    for mode in (1, 2):
+        for cond in ("uncontrolled", "controlled"):
+            fa = float(rows[f"T5-1/omega_a/mode{mode}/{cond}"]["value"])
+            fb = float(rows[f"T5-1/omega_b/mode{mode}/{cond}"]["value"])
+            z = float(rows[f"T5-1/zeta/mode{mode}/{cond}"]["value"])
+            assert zeta_from_extrema(fa, fb) == pytest.approx(z, rel=1e-4)  # 6 s.f. in the CSV
