@@ -121,6 +121,51 @@ def cmd_voltage(args: argparse.Namespace) -> None:
               f"({res.method})")
 
 
+# --- fe ------------------------------------------------------------------------------------------
+
+def shapes_csv(modes) -> str:
+    """Mode shapes as CSV: one row per mode and grid (SI, mass-normalised)."""
+    lines = ["mode,grid,x_m,y_m,t1,t2,r3"]
+    for k in range(modes.freq_hz.size):
+        for g, (x, y), (t1, t2, r3) in zip(modes.grids, modes.xy_m, modes.shapes[k]):
+            lines.append(f"{k + 1},{g},{x!r},{y!r},{t1:.9e},{t2:.9e},{r3:.9e}")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_fe(args: argparse.Namespace) -> None:
+    from pipeline.fe import normal_modes
+    from pipeline.io import bdf
+    from pipeline.io.atomic import write_texts
+
+    rec = _recording(args)
+    deck = bdf.read(args.input)
+    try:
+        modes = normal_modes(deck, args.modes, args.mass)
+    except InputError as err:
+        raise err.with_file(args.input) from None
+    out = {"file": args.input, "method": "fe", "mass": modes.mass,
+           "modes": [{"mode": k + 1, "eigenvalue": float(lam), "freq_hz": float(f)}
+                     for k, (lam, f) in enumerate(zip(modes.eigenvalue, modes.freq_hz))],
+           "n_grids": int(modes.grids.size), "source": args.input}
+    if rec is not None:
+        out.update(recording=rec.key, experiment=rec.experiment, condition=rec.condition)
+    texts = {}
+    if args.shapes:
+        texts[args.shapes] = shapes_csv(modes)
+    if args.output:
+        texts[args.output] = json.dumps(out, indent=2) + "\n"
+    write_texts(texts)
+    if args.output:
+        return
+    if args.json:
+        sys.stdout.write(json.dumps(out, indent=2) + "\n")
+        return
+    print(f"{args.input}: {modes.grids.size} grids, {modes.mass} mass")
+    print(" mode   eigenvalue (rad^2/s^2)   frequency (Hz)")
+    for m in out["modes"]:
+        print(f"{m['mode']:5d}   {m['eigenvalue']:22.7e}   {m['freq_hz']:14.6f}")
+
+
 # --- manifest, tables, lab -----------------------------------------------------------------------
 
 def cmd_manifest(args: argparse.Namespace) -> None:
@@ -189,6 +234,19 @@ def _parser() -> argparse.ArgumentParser:
     add_manifest_args(s)
     s.set_defaults(func=cmd_voltage)
 
+    s = sub.add_parser("fe", help="normal modes of a NASTRAN bulk-data deck (planar frames)",
+                       description="Normal modes of a planar frame model given as a NASTRAN "
+                       "bulk-data deck (GRID, CBAR, PBAR, MAT1, CONM2, CORD2R, RBAR, SPC1, EIGR, "
+                       "BAROR, PARAM; small, large and free field).")
+    s.add_argument("input", help="bulk-data deck (.bdf, .dat, .nas)")
+    s.add_argument("--modes", type=int, help="number of modes (default: the EIGR's ND, or 10)")
+    s.add_argument("--mass", choices=("lumped", "consistent"),
+                   help="mass matrix (default lumped, NASTRAN's default; consistent with "
+                   "PARAM COUPMASS)")
+    s.add_argument("--shapes", help="also write the mode shapes (CSV) here")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_fe)
+
     s = sub.add_parser("manifest", help="make rules for every recording of a manifest",
                        description="Check a campaign manifest and write the make rules that "
                        "derive the build files and tables from it.")
@@ -199,7 +257,7 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
                        "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
-    s.add_argument("table", choices=("5-1",), help="which table")
+    s.add_argument("table", choices=("5-1", "6-1"), help="which table")
     s.add_argument("manifest", help="campaign manifest")
     s.add_argument("results", nargs="+", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")

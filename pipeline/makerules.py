@@ -13,7 +13,7 @@ from pathlib import Path
 from pipeline.manifest import Manifest
 
 #: Table name -> output base below $(REPORTS)/tables.
-TABLE_FILES = {"5-1": "table_5_1"}
+TABLE_FILES = {"5-1": "table_5_1", "6-1": "table_6_1"}
 
 
 def _escape(path: str) -> str:
@@ -26,15 +26,23 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
     results = []
     for exp in m.experiments:
         for rec in exp.recordings:
-            csv = f"$(BUILD)/{rec.key}.csv"
-            dataset = f" --dataset {rec.dataset}" if rec.dataset else ""
-            out.append(f"{csv}: $(RAW)/{_escape(rec.file)} $(STAGE_SRC) $(BOOTSTRAP)\n"
-                       f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n")
-            results.append(f"$(BUILD)/{rec.key}.json")
+            raw = f"$(RAW)/{_escape(rec.file)}"
+            if rec.kind in ("frf", "time"):
+                dataset = f" --dataset {rec.dataset}" if rec.dataset else ""
+                out.append(f"$(BUILD)/{rec.key}.csv: {raw} $(STAGE_SRC) $(BOOTSTRAP)\n"
+                           f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n")
+            elif rec.kind == "deck":
+                json, shapes = f"$(BUILD)/{rec.key}.json", f"$(BUILD)/{rec.key}.shapes.csv"
+                out.append(f"{json} {shapes} &: {raw} $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)\n"
+                           f"\t$(PIPELINE) fe $< --manifest $(MANIFEST) --recording {rec.key} "
+                           f"-o {json} --shapes {shapes}\n")
+            if rec.kind != "listing":
+                results.append(f"$(BUILD)/{rec.key}.json")
     out.append(f"RESULTS := {' '.join(results)}\n")
     tables = []
     for table, base in TABLE_FILES.items():
-        inputs = [f"$(BUILD)/{r.key}.json" for r in m.table_inputs(table)]
+        inputs = [f"$(RAW)/{_escape(r.file)}" if r.kind == "listing" else
+                  f"$(BUILD)/{r.key}.json" for r in m.table_inputs(table)]
         if not inputs:
             continue
         stem = f"$(REPORTS)/tables/{base}"

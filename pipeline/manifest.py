@@ -4,9 +4,10 @@ Written by the experimenter, never by a stage. Each ``[[experiment]]`` has an ``
 thesis reference's ``experiments.json``), a thesis ``section``, a ``title``, the ``mode`` it
 studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
-``kind`` (``frf`` or ``time``), ``role`` (defaults to ``frf``; ``actuator`` for the actuator
-voltage), ``file`` (relative to the campaign folder), optional ``dataset``, the reduction
-``method`` and its ``band_hz``.
+``kind`` (``frf`` or ``time`` for recordings; ``deck`` for a finite-element model and
+``listing`` for published reference results, both with the condition ``model``), ``role``
+(defaults to the kind; ``actuator`` for the actuator voltage), ``file`` (relative to the campaign
+folder), optional ``dataset``, the reduction ``method`` and, for recordings, its ``band_hz``.
 
 Every recording is addressed by its key ``<experiment id>/<condition>.<role>``, which is also its
 path below the build folder. Paths are resolved inside the campaign folder: ``..`` escapes,
@@ -22,8 +23,11 @@ from typing import Any
 
 from pipeline.errors import InputError
 
-CONDITIONS = ("uncontrolled", "controlled")
-METHODS = {"frf": ("real-part",), "time": ("peak-to-peak",)}
+CONDITIONS = ("uncontrolled", "controlled", "model")
+METHODS = {"frf": ("real-part",), "time": ("peak-to-peak",), "deck": ("fe",),
+           "listing": ("reference",)}
+#: Kinds that are measurements (a condition other than "model", and an analysis band).
+MEASURED = ("frf", "time")
 
 
 @dataclass(frozen=True)
@@ -37,7 +41,7 @@ class Recording:
     file: str
     path: Path
     method: str
-    band_hz: tuple[float, float]
+    band_hz: tuple[float, float] | None
     dataset: int | None = None
 
     @property
@@ -172,7 +176,10 @@ def load(path: str | Path) -> Manifest:
             if method not in METHODS[kind]:
                 raise InputError(f"{rwhere}: method {method!r} does not reduce a {kind} record "
                                  f"(use {', '.join(METHODS[kind])})", path)
-            role = rec.get("role", "frf" if kind == "frf" else None)
+            if (condition == "model") == (kind in MEASURED):
+                raise InputError(f"{rwhere}: a {kind} is {'not ' if kind in MEASURED else ''}"
+                                 "recorded under the condition 'model'", path)
+            role = rec.get("role", None if kind == "time" else kind)
             if not isinstance(role, str) or not role.isidentifier():
                 raise InputError(f"{rwhere}: role {role!r} must be a simple name", path)
             dataset = rec.get("dataset")
@@ -182,7 +189,8 @@ def load(path: str | Path) -> Manifest:
             recordings.append(Recording(
                 experiment=exp_id, condition=condition, kind=kind, role=role, file=file,
                 path=resolve_inside(root, file, path), method=method,
-                band_hz=_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path),
+                band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
+                         if kind in MEASURED else None),
                 dataset=dataset))
         keys = [r.key for r in recordings]
         if len(set(keys)) != len(keys):

@@ -18,7 +18,8 @@ GOOD = (ROOT / "raw/experiments.toml").read_text()
 
 @pytest.fixture
 def campaign(tmp_path):
-    shutil.copytree(ROOT / "raw/5.1", tmp_path / "5.1")
+    for folder in ("5.1", "fe"):
+        shutil.copytree(ROOT / "raw" / folder, tmp_path / folder)
     return tmp_path
 
 
@@ -55,6 +56,10 @@ def test_shipped_manifest_loads():
     ("sweep_rate_hz_s = { value = 0.05, source = \"thesis line 832\" }",
      "sweep_rate_hz_s = 0.05", "needs a value and a source"),
     ("[[experiment]]", "[[experiment]", "not valid TOML"),
+    ('condition = "model"\nkind = "deck"', 'condition = "controlled"\nkind = "deck"',
+     "a deck is recorded under the condition 'model'"),
+    ('condition = "uncontrolled"\nkind = "frf"', 'condition = "model"\nkind = "frf"',
+     "a frf is not recorded under the condition 'model'"),
 ])
 def test_manifest_refusals(campaign, capsys, old, new, message):
     assert old in GOOD

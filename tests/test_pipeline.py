@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from pipeline.damping.realpart import zeta_from_extrema
@@ -53,11 +54,12 @@ def test_make_leaves_raw_unchanged(built):
     assert _tree(ROOT / "raw") == before
 
 
-def test_committed_tables_are_exactly_what_make_produces(built):
+@pytest.mark.parametrize("table", ["table_5_1", "table_6_1"])
+def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
     for suffix in (".csv", ".md", ".tex"):
-        produced = (out / "reports/tables/table_5_1").with_suffix(suffix)
-        committed = (ROOT / TABLE).with_suffix(suffix)
+        produced = (out / "reports/tables" / table).with_suffix(suffix)
+        committed = (ROOT / "reports/tables" / table).with_suffix(suffix)
         assert produced.read_bytes() == committed.read_bytes(), f"{committed} is stale"
 
 
@@ -74,8 +76,8 @@ def test_make_help_lists_the_targets():
         assert f"  {target} " in result.stdout
 
 
-def _golden() -> list[dict[str, str]]:
-    with open(ROOT / "tests/golden/table_5_1.csv", newline="") as fh:
+def _golden(table: str = "table_5_1") -> list[dict[str, str]]:
+    with open(ROOT / f"tests/golden/{table}.csv", newline="") as fh:
         return list(csv.DictReader(fh))
 
 
@@ -120,6 +122,7 @@ def test_changing_a_true_damping_ratio_changes_the_table(tmp_path, built):
     campaign = tmp_path / "campaign"
     campaign.mkdir()
     shutil.copy(ROOT / "raw/experiments.toml", campaign / "experiments.toml")
+    shutil.copytree(ROOT / "raw/fe", campaign / "fe")
     scenario = section_5_1.load()
     exp = next(e for e in scenario["experiment"] if e["id"] == "5.1-component-mode2")
     exp["controlled"]["modes"][1]["zeta"] *= 1.5
@@ -149,3 +152,37 @@ def test_eq_5_1_table_values_follow_from_the_reduced_extrema(built):
             fb = float(rows[f"T5-1/omega_b/mode{mode}/{cond}"]["value"])
             z = float(rows[f"T5-1/zeta/mode{mode}/{cond}"]["value"])
             assert zeta_from_extrema(fa, fb) == pytest.approx(z, rel=1e-4)  # 6 s.f. in the CSV
+
+
+@pytest.mark.parametrize("golden", _golden("table_6_1"), ids=lambda g: g["cell_id"])
+def test_golden_table_6_1(built, golden):
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_6_1.csv")
+    row = rows[golden["cell_id"]]
+    value = float(row["value"])
+    if golden["kind"] == "rel_to_nastran":
+        nastran = float(rows[golden["cell_id"].replace("/fe/", "/nastran/")]["value"])
+        assert value == pytest.approx(nastran, rel=float(golden["tolerance"]))
+        return
+    printed = golden["printed"]
+    assert row["printed"] == printed
+    if golden["kind"] == "round":
+        assert float(f"{value:.4g}") == float(printed)
+    else:
+        assert abs(value - float(printed)) <= float(golden["tolerance"])
+        assert "truncated" in row["note"]
+
+
+def test_table_6_1_invents_no_experiment_and_flags_the_printed_errors(built):
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_6_1.csv")
+    for k in range(1, 11):
+        assert rows[f"T6-1/experiment/mode{k}"]["value"] == ""
+        assert rows[f"T6-1/error/mode{k}"]["value"] == ""
+    assert "not reduced" in rows["T6-1/experiment/mode1"]["note"]
+    # recomputed from the printed frequencies (reference README): 0.51, 0.08, 0.60, 6.53 %
+    recomputed = [float(rows[f"T6-1/error/mode{k}"]["from_printed"]) for k in range(1, 5)]
+    np.testing.assert_allclose(recomputed, [0.5072, 0.0789, 0.6049, 6.5294], atol=1e-4)
+    for k in (3, 4):
+        assert "thesis inconsistency" in rows[f"T6-1/error/mode{k}"]["note"]
+    assert "misprint 7.037213E+00" in rows["T6-1/nastran/mode3"]["note"]

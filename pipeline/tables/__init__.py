@@ -50,6 +50,20 @@ def fmt(x: float | None, spec: str = ".6g") -> str:
     return "" if x is None else format(float(x), spec)
 
 
+def agreement(value: float, lo: float | None, hi: float | None, printed: str) -> str:
+    """How the reduced value compares with the printed one: at its printed precision, then the
+    interval (a rounded printed value can sit outside a narrow interval and still agree)."""
+    p = float(printed)
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    half_unit = 0.5 * 10.0 ** -decimals
+    inside = lo is not None and lo <= p <= hi
+    if abs(value - p) <= half_unit * (1 + 1e-9):
+        return "agrees with the printed value to its printed precision"
+    where = "inside" if inside else "outside"
+    return (f"differs from the printed value by {value - p:+.4g} ({(value - p) / p:+.2%}); "
+            f"printed value {where} the 95 % interval")
+
+
 def to_csv(rows: list[dict]) -> str:
     """Long-form CSV text with the :data:`COLUMNS`."""
     buf = io.StringIO()
@@ -62,9 +76,9 @@ def to_csv(rows: list[dict]) -> str:
 
 def build_table(table: str, manifest: Manifest, result_paths: list[str], outbase: str) -> None:
     """Build `table` from the results and write ``outbase`` + ``.csv``, ``.md``, ``.tex``."""
-    from pipeline.tables import table_5_1
+    from pipeline.tables import table_5_1, table_6_1
 
-    builders = {"5-1": table_5_1.build}
+    builders = {"5-1": table_5_1.build, "6-1": table_6_1.build}
     if table not in builders:
         raise InputError(f"unknown table {table!r}; tables: {', '.join(builders)}")
     rows, md, tex = builders[table](manifest, load_results(result_paths))

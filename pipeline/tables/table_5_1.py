@@ -14,7 +14,7 @@ import math
 from pipeline.damping.realpart import zeta_from_extrema
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
-from pipeline.tables import fmt, printed_cells
+from pipeline.tables import agreement, fmt, printed_cells
 
 TITLE = "Table 5-1. Experimental Results for Component Control Analysis"
 COLS = [(1, "uncontrolled"), (1, "controlled"), (2, "uncontrolled"), (2, "controlled")]
@@ -27,20 +27,6 @@ def _ratio_ci(zc: dict, zu: dict) -> tuple[float, float, float]:
     s2 = sum((math.log(m["zeta_ci95"][1] / m["zeta_ci95"][0]) / (2 * 1.96)) ** 2 for m in (zc, zu))
     s = math.sqrt(s2)
     return r, r * math.exp(-1.96 * s), r * math.exp(1.96 * s)
-
-
-def _agreement(value: float, lo: float | None, hi: float | None, printed: str) -> str:
-    """How the reduced value compares with the printed one: at its printed precision, then the
-    interval (a rounded printed value can sit outside a narrow interval and still agree)."""
-    p = float(printed)
-    decimals = len(printed.split(".")[1]) if "." in printed else 0
-    half_unit = 0.5 * 10.0 ** -decimals
-    inside = lo is not None and lo <= p <= hi
-    if abs(value - p) <= half_unit * (1 + 1e-9):
-        return "agrees with the printed value to its printed precision"
-    where = "inside" if inside else "outside"
-    return (f"differs from the printed value by {value - p:+.4g} ({(value - p) / p:+.2%}); "
-            f"printed value {where} the 95 % interval")
 
 
 def _results_for(manifest: Manifest, results: dict[str, dict]) -> dict[tuple[int, str, str], dict]:
@@ -69,7 +55,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
             from_printed: float | None = None, note: str | None = None) -> None:
         p = printed[cell_id]["value_printed"]
         lo, hi = (ci if ci is not None else (None, None))
-        text = note if note is not None else _agreement(value, lo, hi, p)
+        text = note if note is not None else agreement(value, lo, hi, p)
         row = {"cell_id": cell_id, "value": fmt(value), "unit": unit, "ci95_lo": fmt(lo),
                "ci95_hi": fmt(hi), "printed": p, "from_printed": fmt(from_printed),
                "method": method, "source": source, "note": text}
@@ -101,7 +87,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                     f"{recomputed:.5f}, not {printed[cid]['value_printed']}: the printed zeta "
                     f"comes from unrounded extrema. Reduced here from omega_b = "
                     f"{m['f_b_hz']:.4f} Hz: {m['zeta']:.5f}; "
-                    + _agreement(m["zeta"], *m["zeta_ci95"], printed[cid]["value_printed"]))
+                    + agreement(m["zeta"], *m["zeta_ci95"], printed[cid]["value_printed"]))
         add(cid, m["zeta"], "1", m["zeta_ci95"], f"Eq. (5-1); {r['ci_method']}", r["source"],
             from_printed=recomputed, note=note)
     for mode in (1, 2):
@@ -122,7 +108,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
         if round(from_printed, 3) != pf(cid):
             note = (f"thesis inconsistency: the printed zetas give R = {from_printed:.3f}, not "
                     f"{printed[cid]['value_printed']}, which follows from unrounded zetas. "
-                    f"Reduced here: {value:.3f}; " + _agreement(value, lo, hi,
+                    f"Reduced here: {value:.3f}; " + agreement(value, lo, hi,
                                                                 printed[cid]["value_printed"]))
         add(cid, value, "1", (lo, hi), "zeta_controlled / zeta_uncontrolled; interval from the "
             "two zeta intervals (independent, log-normal)",

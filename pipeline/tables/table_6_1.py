@@ -1,0 +1,134 @@
+"""Table 6-1 of the thesis: modal frequency estimates, NASTRAN against experiment (Section 6.1).
+
+Per mode 1-10: NASTRAN's frequency from its printed real-eigenvalue listing (Appendix A, misprints
+corrected), this pipeline's own FE frequency from the same deck (new cells ``T6-1/fe/modeK``),
+the experimental frequency and the error |f_NASTRAN - f_exp| / f_exp. The experimental
+frequencies come from the Y-structure recordings (Table 5-3). Until those are reduced, the table
+says so and emits no number; the error recomputed from the printed frequencies stands beside the
+printed error, so the thesis's own inconsistencies show (mode 4 prints 9.79 % for 6.53 %).
+"""
+
+from __future__ import annotations
+
+from pipeline.errors import InputError
+from pipeline.io.listing import read_eigenvalues
+from pipeline.manifest import Manifest
+from pipeline.tables import agreement, fmt, printed_cells
+
+TITLE = "Table 6-1. Modal Frequency Estimates"
+N_MODES = 10
+EXPERIMENT_PENDING = ("not reduced: the Y-structure recordings (Section 5.2, Table 5-3) are not in "
+                      "this campaign yet")
+
+
+def _truncates(value: float, printed: str) -> bool:
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    scale = 10 ** decimals
+    return int(value * scale) / scale == float(printed) and round(value, decimals) != float(printed)
+
+
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
+    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 6-1."""
+    inputs = manifest.table_inputs("6-1")
+    decks = [r for r in inputs if r.kind == "deck"]
+    listings = [r for r in inputs if r.kind == "listing"]
+    if len(decks) != 1 or len(listings) != 1:
+        raise InputError("Table 6-1 needs one FE deck and one NASTRAN eigenvalue listing in its "
+                         f"experiments; the manifest gives {len(decks)} and {len(listings)}",
+                         manifest.path)
+    deck, listing = decks[0], listings[0]
+    if deck.key not in results:
+        raise InputError(f"Table 6-1 needs the result of {deck.key!r}; not given", manifest.path)
+    fe = results[deck.key]
+    if len(fe["modes"]) < N_MODES:
+        raise InputError(f"Table 6-1 needs {N_MODES} FE modes; {fe['_path']} has "
+                         f"{len(fe['modes'])}", fe["_path"])
+    listed = {m.mode: m for m in read_eigenvalues(listing.path)}
+    missing = [k for k in range(1, N_MODES + 1) if k not in listed]
+    if missing:
+        raise InputError(f"the listing has no mode(s) {missing}", listing.path)
+    printed = printed_cells("6-1")
+    rows: list[dict] = []
+    view: dict[int, dict] = {}
+    listing_src = str(listing.path)
+    deck_src = fe["source"]
+    for k in range(1, N_MODES + 1):
+        lm = listed[k]
+        cid = f"T6-1/nastran/mode{k}"
+        p = printed[cid]["value_printed"]
+        note = agreement(lm.cycles_hz, None, None, p)
+        if _truncates(lm.cycles_hz, p):
+            note = (f"the thesis truncated {lm.cycles_hz:.6g} Hz to {p} (other modes are "
+                    "rounded)")
+        if lm.corrected == "cycles":
+            note += (f"; the listing's CYCLES misprint {lm.printed['cycles']} is corrected to "
+                     f"{lm.cycles_hz:.7g} Hz (sqrt of its eigenvalue / 2 pi)")
+        rows.append({"cell_id": cid, "value": fmt(lm.cycles_hz), "unit": "Hz", "printed": p,
+                     "from_printed": fmt((lm.eigenvalue ** 0.5) / (2 * 3.141592653589793)),
+                     "method": "NASTRAN real-eigenvalue listing (Appendix A), CYCLES column; "
+                               "from_printed: sqrt(EIGENVALUE) / 2 pi",
+                     "source": listing_src, "note": note})
+        f_fe = fe["modes"][k - 1]["freq_hz"]
+        rows.append({"cell_id": f"T6-1/fe/mode{k}", "value": fmt(f_fe), "unit": "Hz",
+                     "method": f"this pipeline's planar frame FE of the deck, {fe['mass']} mass",
+                     "source": deck_src,
+                     "note": f"FE / NASTRAN - 1 = {f_fe / lm.cycles_hz - 1:+.1e} (new cell; the "
+                             "thesis prints NASTRAN only)"})
+        cid_e, cid_err = f"T6-1/experiment/mode{k}", f"T6-1/error/mode{k}"
+        pe, perr = printed[cid_e]["value_printed"], printed[cid_err]["value_printed"]
+        measured = pe not in ("-", "")
+        rows.append({"cell_id": cid_e, "value": "", "unit": "Hz" if measured else "",
+                     "printed": pe, "method": "Table 5-3 omega_n" if measured else "",
+                     "source": "", "note": EXPERIMENT_PENDING if measured else
+                     "not measured (a dash in the thesis)"})
+        from_printed = None
+        err_note = "not measured (a dash in the thesis)"
+        if measured:
+            from_printed = abs(float(p) - float(pe)) / float(pe) * 100
+            err_note = f"{EXPERIMENT_PENDING}; from_printed uses the printed frequencies"
+            decimals = len(perr.split(".")[1])
+            if round(from_printed, decimals) != float(perr):
+                err_note = (f"thesis inconsistency: the printed frequencies give "
+                            f"{from_printed:.2f} %, not {perr} %" +
+                            (" (0.58 % follows from the text's 9.09 Hz)" if k == 3 else "") +
+                            f"; {EXPERIMENT_PENDING}")
+        rows.append({"cell_id": cid_err, "value": "", "unit": "%" if measured else "",
+                     "printed": perr, "from_printed": fmt(from_printed),
+                     "method": "|f_NASTRAN - f_exp| / f_exp x 100" if measured else "",
+                     "source": "", "note": err_note})
+        view[k] = {"nastran": lm.cycles_hz, "fe": f_fe, "p_n": p, "p_e": pe, "p_err": perr,
+                   "err_fp": from_printed}
+    return rows, _markdown(view, rows), _latex(view)
+
+
+def _markdown(view: dict, rows: list[dict]) -> str:
+    out = [TITLE, "", "NASTRAN from its printed listing, this pipeline's FE of the same deck, and "
+           "the experiment; the thesis's printed value in parentheses. The error is "
+           "|NASTRAN − experiment| / experiment; — where the thesis has a dash or the "
+           "recordings are not reduced yet.", "",
+           "| mode | NASTRAN (Hz) | this FE (Hz) | experiment (Hz) | error (%) |",
+           "|---|---|---|---|---|"]
+    for k, v in view.items():
+        exp = f"— ({v['p_e']})" if v["p_e"] != "-" else "—"
+        err = (f"— ({v['p_err']}; {v['err_fp']:.2f} from the printed frequencies)"
+               if v["err_fp"] is not None else "—")
+        out.append(f"| {k} | {v['nastran']:.4f} ({v['p_n']}) | {v['fe']:.4f} | {exp} | {err} |")
+    notes = [r for r in rows if "inconsistency" in r["note"] or "misprint" in r["note"]
+             or "truncated" in r["note"]]
+    out += ["", "Notes:", ""]
+    out += [f"- `{r['cell_id']}`: {r['note']}" for r in notes]
+    out.append(f"- experiment: {EXPERIMENT_PENDING}.")
+    return "\n".join(out) + "\n"
+
+
+def _latex(view: dict) -> str:
+    out = [r"\begin{table}[htbp]", r"\centering",
+           rf"\caption{{{TITLE[len('Table 6-1. '):]} (printed value in parentheses)}}",
+           r"\label{tab:6-1}", r"\begin{tabular}{rcccc}", r"\toprule",
+           r"mode & NASTRAN (Hz) & this FE (Hz) & experiment (Hz) & error (\%) \\", r"\midrule"]
+    for k, v in view.items():
+        exp = f"-- ({v['p_e']})" if v["p_e"] != "-" else "--"
+        err = f"-- ({v['p_err']})" if v["err_fp"] is not None else "--"
+        out.append(f"{k} & {v['nastran']:.4f} ({v['p_n']}) & {v['fe']:.4f} & {exp} & {err} \\\\")
+    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(out) + "\n"
