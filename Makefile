@@ -35,7 +35,7 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 
 # The rules for every recording and table of the manifest (regenerated when it changes).
 RULES := $(BUILD)/rules.mk
-$(RULES): $(MANIFEST) $(BOOTSTRAP)
+$(RULES): $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)
 	$(PIPELINE) manifest $< $@
 
 # Goals that need no reduction graph do not bootstrap or read the manifest.
@@ -46,12 +46,10 @@ endif
 
 all: $(BOOTSTRAP) $(TABLES) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables
 
-# Reduce an ingested recording, with the band and method its manifest entry names.
-$(BUILD)/%.frf.json: $(BUILD)/%.frf.csv $(MANIFEST) $(STAGE_SRC)
-	$(PIPELINE) damping $< --manifest $(MANIFEST) --recording $*.frf -o $@
-
-$(BUILD)/%.actuator.json: $(BUILD)/%.actuator.csv $(MANIFEST) $(STAGE_SRC)
-	$(PIPELINE) voltage $< --manifest $(MANIFEST) --recording $*.actuator -o $@
+# Reduce an ingested recording by the stage (STAGE, set per recording in the rules) and with the
+# method and band its manifest entry names; the stem is the recording key.
+$(BUILD)/%.json: $(BUILD)/%.csv $(MANIFEST) $(STAGE_SRC)
+	$(PIPELINE) $(STAGE) $< --manifest $(MANIFEST) --recording $* -o $@
 
 test: $(BOOTSTRAP) ## bootstrap .venv and run the test suite
 	$(PYTEST)

@@ -14,6 +14,7 @@ from pathlib import Path
 from pipeline.errors import InputError
 
 EXIT_INPUT = 2
+DAMPING_METHODS = ("real-part", "fit", "log-decrement")
 
 
 def _emit(obj: dict, out: str | None) -> None:
@@ -60,6 +61,42 @@ def damping_json(file: str, frf, res, *, seed: int, recording=None) -> dict:
     out = {"file": file, "method": "real-part", "modes": [mode], "band_hz": list(res.band_hz),
            "form": res.form, "n_lines": res.n_lines, "ci_method": res.ci_method,
            "n_boot": res.n_boot, "seed": seed, "note": res.note, "source": frf.origin}
+    return _stamp(out, recording)
+
+
+def _ci(pair) -> list[float]:
+    return [float(pair[0]), float(pair[1])]
+
+
+def fit_json(file: str, frf, res, recording=None) -> dict:
+    """The JSON object of ``pipeline damping --method fit``."""
+    out = {"file": file, "method": "fit",
+           "modes": [{"fn_hz": m.fn_hz, "zeta": m.zeta, "zeta_ci95": _ci(m.zeta_ci95),
+                      "fn_ci95_hz": _ci(m.fn_ci95_hz),
+                      "modal_constant": [m.modal_constant.real, m.modal_constant.imag]}
+                     for m in res.modes],
+           "band_hz": list(res.band_hz), "form": res.form, "n_lines": res.n_lines,
+           "residual_upper": [res.residual_upper.real, res.residual_upper.imag],
+           "residual_lower": [res.residual_lower.real, res.residual_lower.imag],
+           "chi2_reduced": res.chi2_reduced, "rms_residual": res.rms_residual,
+           "start": res.start, "ci_method": f"Jacobian of the weighted fit, scaled by chi2; {res.noise}",
+           "source": frf.origin}
+    return _stamp(out, recording)
+
+
+def decay_json(file: str, rec, res, recording=None) -> dict:
+    """The JSON object of ``pipeline damping --method log-decrement``."""
+    out = {"file": file, "method": "log-decrement",
+           "modes": [{"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": _ci(res.zeta_ci95),
+                      "fd_hz": res.fd_hz, "fd_ci95_hz": _ci(res.fd_ci95_hz), "delta": res.delta,
+                      "n_cycles": res.n_cycles, "onset_s": res.onset_s}],
+           "band_hz": list(res.band_hz),
+           "cross_checks": {"sine_fit": res.sine_fit, "hilbert_envelope": res.hilbert},
+           "noise_rms": res.noise_rms, "unit": rec.unit, "source": rec.origin}
+    return _stamp(out, recording)
+
+
+def _stamp(out: dict, recording) -> dict:
     if recording is not None:
         out.update(recording=recording.key, experiment=recording.experiment,
                    condition=recording.condition)
@@ -67,31 +104,49 @@ def damping_json(file: str, frf, res, *, seed: int, recording=None) -> dict:
 
 
 def cmd_damping(args: argparse.Namespace) -> None:
+    from pipeline.damping.decay import log_decrement
+    from pipeline.damping.fit import fit_modes
     from pipeline.damping.realpart import real_part_damping
-    from pipeline.io import read_frf
+    from pipeline.io import read_frf, read_time
 
     rec = _recording(args)
-    band = _pair(args.band) or (rec.band_hz if rec else None)
-    if band is None:
-        raise InputError("give --band LO HI, or --manifest and --recording")
     method = args.method or (rec.method if rec else "real-part")
-    if method != "real-part":
-        raise InputError(f"--method {method} is not available; methods: real-part")
+    if method not in DAMPING_METHODS:
+        raise InputError(f"--method {method} is not a damping method; methods: "
+                         f"{', '.join(DAMPING_METHODS)}")
+    band = _pair(args.band) or (rec.band_hz if rec else None)
+    if band is None and method != "log-decrement":
+        raise InputError("give --band LO HI, or --manifest and --recording")
+    n_modes = args.modes or (rec.modes if rec else 1)
     # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
-    frf = read_frf(args.input, args.dataset)
     try:
-        res = real_part_damping(frf, band, n_boot=args.n_boot, seed=args.seed)
+        if method == "log-decrement":
+            record = read_time(args.input, args.dataset)
+            res = log_decrement(record, band)
+            out = decay_json(args.input, record, res, rec)
+        else:
+            frf = read_frf(args.input, args.dataset)
+            if method == "fit":
+                res = fit_modes(frf, band, n_modes)
+                out = fit_json(args.input, frf, res, rec)
+            else:
+                res = real_part_damping(frf, band, n_boot=args.n_boot, seed=args.seed)
+                out = damping_json(args.input, frf, res, seed=args.seed, recording=rec)
     except InputError as err:
         raise err.with_file(args.input) from None
-    out = damping_json(args.input, frf, res, seed=args.seed, recording=rec)
     if args.json or args.output:
         _emit(out, args.output)
         return
-    m = out["modes"][0]
-    print(f"{args.input}: {res.form}, band {band[0]:g}-{band[1]:g} Hz, {res.n_lines} lines\n"
-          f"  f_a = {m['f_a_hz']:.5f} Hz, f_b = {m['f_b_hz']:.5f} Hz, f_n = {m['fn_hz']:.5f} Hz\n"
-          f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. {m['zeta_ci95'][1]:.6f};"
-          f" {res.ci_method})" + (f"\n  note: {res.note}" if res.note else ""))
+    print(f"{args.input}: {method}" + (f", {out['form']}" if "form" in out else "") +
+          f", band {out['band_hz'][0]:g}-{out['band_hz'][1]:g} Hz")
+    for m in out["modes"]:
+        extra = (f", f_a = {m['f_a_hz']:.5f} Hz, f_b = {m['f_b_hz']:.5f} Hz" if "f_a_hz" in m
+                 else f", {m['n_cycles']} cycles" if "n_cycles" in m else "")
+        print(f"  f_n = {m['fn_hz']:.5f} Hz{extra}\n"
+              f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. "
+              f"{m['zeta_ci95'][1]:.6f})")
+    if out.get("note"):
+        print(f"  note: {out['note']}")
 
 
 # --- voltage -------------------------------------------------------------------------------------
@@ -215,12 +270,17 @@ def _parser() -> argparse.ArgumentParser:
         s.add_argument("--json", action="store_true", help="print one JSON object")
         s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
 
-    s = sub.add_parser("damping", help="damping ratio of a mode from an FRF",
-                       description="Damping from an FRF. real-part: Eq. (5-1) of the thesis from "
-                       "the two extrema of Re H in the band, with a bootstrap 95 %% interval.")
-    s.add_argument("input", help="FRF file: .uff/.unv or .csv")
-    s.add_argument("--method", choices=("real-part",), help="estimator (default real-part)")
-    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="analysis band, Hz")
+    s = sub.add_parser("damping", help="damping ratios from an FRF or a free decay",
+                       description="Damping ratios. real-part: Eq. (5-1) of the thesis from the "
+                       "two extrema of Re H in the band (bootstrap 95 %% interval). fit: modes "
+                       "with modal constants and residuals fitted to the complex FRF (--modes N). "
+                       "log-decrement: a free-decay time record (Kalman/RTS-smoothed peaks), with "
+                       "a decaying-sinusoid fit and the Hilbert envelope as cross-checks.")
+    s.add_argument("input", help="FRF (or, for log-decrement, time record): .uff/.unv or .csv")
+    s.add_argument("--method", choices=DAMPING_METHODS, help="estimator (default real-part)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
+                   help="analysis band, Hz (optional for log-decrement)")
+    s.add_argument("--modes", type=int, help="modes in the band, for fit (default 1)")
     s.add_argument("--n-boot", type=int, default=2000, help="bootstrap replicates (2000)")
     s.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
     add_manifest_args(s)

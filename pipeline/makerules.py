@@ -1,7 +1,8 @@
 """Make rules derived from a campaign manifest (``pipeline manifest MANIFEST OUT.mk``).
 
-The Makefile includes the generated file. It holds one ingest rule per recording and one rule per
-table; reducing an ingested recording is a pattern rule of the Makefile itself. Paths are
+The Makefile includes the generated file. It holds one ingest rule per recording (and the stage
+that reduces it, as a target-specific STAGE) and one rule per table; reducing an ingested
+recording is a pattern rule of the Makefile itself. Paths are
 written with the Makefile's ``$(RAW)``, ``$(BUILD)`` and ``$(REPORTS)`` so that the rules
 follow ``make RAW=...``.
 """
@@ -11,6 +12,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.manifest import Manifest
+
+#: Reduction method -> the stage command that applies it.
+STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
+          "peak-to-peak": "voltage"}
 
 #: Table name -> output base below $(REPORTS)/tables.
 TABLE_FILES = {"5-1": "table_5_1", "6-1": "table_6_1"}
@@ -30,7 +35,8 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
             if rec.kind in ("frf", "time"):
                 dataset = f" --dataset {rec.dataset}" if rec.dataset else ""
                 out.append(f"$(BUILD)/{rec.key}.csv: {raw} $(STAGE_SRC) $(BOOTSTRAP)\n"
-                           f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n")
+                           f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n"
+                           f"$(BUILD)/{rec.key}.json: STAGE := {STAGES[rec.method]}\n")
             elif rec.kind == "deck":
                 json, shapes = f"$(BUILD)/{rec.key}.json", f"$(BUILD)/{rec.key}.shapes.csv"
                 out.append(f"{json} {shapes} &: {raw} $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)\n"

@@ -6,7 +6,7 @@ studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = 
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
 ``kind`` (``frf`` or ``time`` for recordings; ``deck`` for a finite-element model and
 ``listing`` for published reference results, both with the condition ``model``), ``role``
-(defaults to the kind; ``actuator`` for the actuator voltage), ``file`` (relative to the campaign
+(defaults to the kind; ``actuator`` for the actuator voltage), ``modes`` (modes in the band, for ``fit``), ``file`` (relative to the campaign
 folder), optional ``dataset``, the reduction ``method`` and, for recordings, its ``band_hz``.
 
 Every recording is addressed by its key ``<experiment id>/<condition>.<role>``, which is also its
@@ -24,7 +24,7 @@ from typing import Any
 from pipeline.errors import InputError
 
 CONDITIONS = ("uncontrolled", "controlled", "model")
-METHODS = {"frf": ("real-part",), "time": ("peak-to-peak",), "deck": ("fe",),
+METHODS = {"frf": ("real-part", "fit"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe",),
            "listing": ("reference",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
 MEASURED = ("frf", "time")
@@ -43,6 +43,7 @@ class Recording:
     method: str
     band_hz: tuple[float, float] | None
     dataset: int | None = None
+    modes: int = 1
 
     @property
     def key(self) -> str:
@@ -185,13 +186,16 @@ def load(path: str | Path) -> Manifest:
             dataset = rec.get("dataset")
             if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
                 raise InputError(f"{rwhere}: dataset = {dataset!r} is not a positive integer", path)
+            n_modes = rec.get("modes", 1)
+            if not isinstance(n_modes, int) or isinstance(n_modes, bool) or n_modes < 1:
+                raise InputError(f"{rwhere}: modes = {n_modes!r} is not a positive integer", path)
             file = _need(rec, "file", str, rwhere, path)
             recordings.append(Recording(
                 experiment=exp_id, condition=condition, kind=kind, role=role, file=file,
                 path=resolve_inside(root, file, path), method=method,
                 band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
                          if kind in MEASURED else None),
-                dataset=dataset))
+                dataset=dataset, modes=n_modes))
         keys = [r.key for r in recordings]
         if len(set(keys)) != len(keys):
             raise InputError(f"{where}: two recordings share condition and role", path)

@@ -1,0 +1,273 @@
+"""Damping from a free decay: logarithmic decrement, with two cross-checks.
+
+A record that starts with forced vibration and then decays (Section 5.2, first mode: the coil is
+switched off at resonance) is reduced in five steps:
+
+1. **Isolate the mode**: zero-phase Butterworth band-pass (the given band, or 0.7-1.4 times the
+   dominant frequency of the record). Forward-backward filtering multiplies a decaying
+   exponential e^{st} by H(s) H(-s), so the decay rate is unchanged away from the record's ends.
+2. **Onset**: the free decay begins where the log-envelope turns from level to falling: a
+   two-segment (constant, then straight line) least-squares fit over candidate onsets.
+3. **Smooth**: Kalman filter and Rauch-Tung-Striebel smoother (:mod:`filterpy`) with a
+   damped-oscillator state model [y, dy/dt] at the record's frequency. The model's damping is
+   re-estimated from the smoothed peaks and the smoothing repeated until it agrees (so the
+   model's guess does not imprint itself); the process noise lets the data dominate.
+4. **Peaks**: positive peaks of the smoothed decay, located between samples by a parabola, from
+   one period after the onset down to ten times the noise floor.
+5. **Decrement**: delta is the least-squares slope of ln(peak) against cycle number over all
+   usable cycles, zeta = delta / sqrt(4 pi^2 + delta^2); the damped frequency follows from the
+   least-squares slope of peak time against cycle number, fn = fd / sqrt(1 - zeta^2). 95 %
+   intervals come from the two fits (Student t on their residual scatter, inflated for the
+   serial correlation of the residuals: the peaks of a smoothed record are not independent).
+
+Cross-checks reported beside it: a nonlinear least-squares fit of a decaying sinusoid to the
+band-passed decay, and the slope of the Hilbert envelope's logarithm.
+
+A record without a decay (noise, or fewer than three cycles above the noise floor) is refused.
+
+References
+----------
+L. Meirovitch, *Elements of Vibration Analysis*, 2nd ed., Section 2.6 (logarithmic decrement);
+H. E. Rauch, F. Tung and C. T. Striebel, AIAA J. 3 (1965) 1445.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from scipy.linalg import expm
+from scipy.ndimage import uniform_filter1d
+from scipy.optimize import least_squares
+from scipy.signal import butter, hilbert, sosfiltfilt
+from scipy.stats import t as student_t
+
+from pipeline.errors import InputError
+from pipeline.records import TimeRecord
+
+#: Peaks must stand this many noise standard deviations above the floor to be used.
+FLOOR_FACTOR = 10.0
+#: Fewest usable cycles.
+MIN_CYCLES = 3
+#: Samples per period of the band's top at which the decay is smoothed.
+SAMPLES_PER_PERIOD = 16
+#: Passes of the smoother with the damping it found, until that damping settles.
+MAX_ITER = 6
+
+
+@dataclass(frozen=True)
+class DecayResult:
+    """Outcome of :func:`log_decrement` (frequencies in Hz, times in s, 95 % intervals)."""
+
+    zeta: float
+    zeta_ci95: tuple[float, float]
+    delta: float
+    fd_hz: float
+    fd_ci95_hz: tuple[float, float]
+    fn_hz: float
+    onset_s: float
+    n_cycles: int
+    band_hz: tuple[float, float]
+    sine_fit: dict
+    hilbert: dict
+    noise_rms: float
+
+
+def _t95(dof: int) -> float:
+    return float(student_t.ppf(0.975, max(dof, 1)))
+
+
+def _line(x: np.ndarray, y: np.ndarray, serial: bool = False) -> tuple[float, float, float]:
+    """Slope, intercept and slope standard error of a least-squares line.
+
+    With `serial`, the standard error is inflated by sqrt((1 + rho) / (1 - rho)) for the lag-1
+    autocorrelation rho of the residuals (peaks of a smoothed decay are not independent).
+    """
+    a = np.column_stack([x, np.ones_like(x)])
+    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    dof = x.size - 2
+    resid = y - a @ coef
+    s2 = float(resid @ resid / dof) if dof > 0 else 0.0
+    cov = s2 * np.linalg.inv(a.T @ a)
+    se = float(np.sqrt(cov[0, 0]))
+    if serial and resid.size > 3 and resid @ resid > 0:
+        rho = float(np.clip(resid[1:] @ resid[:-1] / (resid @ resid), 0.0, 0.95))
+        se *= np.sqrt((1 + rho) / (1 - rho))
+    return float(coef[0]), float(coef[1]), se
+
+
+def _zeta(delta):
+    return delta / np.sqrt(4 * np.pi ** 2 + delta ** 2)
+
+
+def _smooth(y: np.ndarray, dt: float, f_hz: float, zeta: float, r_var: float) -> np.ndarray:
+    """RTS-smoothed displacement of a damped-oscillator state model."""
+    w = 2 * np.pi * f_hz
+    a = np.array([[0.0, 1.0], [-w ** 2, -2 * zeta * w]])
+    kf = KalmanFilter(dim_x=2, dim_z=1)
+    kf.F = expm(a * dt)
+    kf.H = np.array([[1.0, 0.0]])
+    kf.R = np.array([[r_var]])
+    # process noise on the velocity: lets the amplitude follow the data over about a cycle
+    q = r_var * w ** 3 * dt * 1e-2
+    kf.Q = np.array([[q * dt ** 2 / 3, q * dt / 2], [q * dt / 2, q]])
+    kf.x = np.array([y[0], 0.0])
+    kf.P = np.diag([10 * np.var(y) + r_var, 10 * np.var(y) * w ** 2 + r_var])
+    means, covs, _, _ = kf.batch_filter(y.reshape(-1, 1))
+    xs, _, _, _ = kf.rts_smoother(means, covs)
+    return xs[:, 0]
+
+
+def _peaks(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-sample positions (in samples) and heights of the positive local maxima of `y`."""
+    k = np.flatnonzero((y[1:-1] > y[:-2]) & (y[1:-1] >= y[2:]) & (y[1:-1] > 0)) + 1
+    y0, y1, y2 = y[k - 1], y[k], y[k + 1]
+    denom = y0 - 2 * y1 + y2
+    shift = np.where(denom < 0, 0.5 * (y0 - y2) / denom, 0.0)
+    return k + shift, y1 - 0.25 * (y0 - y2) * shift
+
+
+def _onset(log_env: np.ndarray, dt: float, step: int) -> int:
+    """Index where a level segment turns into a falling straight line (least squares)."""
+    n = log_env.size
+    t = np.arange(n) * dt
+    best, best_k = np.inf, None
+    for k in range(step, n - 4 * step, step):
+        pre = log_env[:k]
+        post_t, post = t[k:], log_env[k:]
+        slope, icpt, _ = _line(post_t, post)
+        sse = np.sum((pre - pre.mean()) ** 2) + np.sum((post - (slope * post_t + icpt)) ** 2)
+        if slope < 0 and sse < best:
+            best, best_k = sse, k
+    if best_k is None:
+        raise InputError("the record holds no decay (its envelope never falls)")
+    return best_k
+
+
+def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -> DecayResult:
+    """Damping ratio of a free decay by the logarithmic decrement (see the module docstring).
+
+    Raises
+    ------
+    InputError
+        If the band is outside the record's bandwidth, or the record has no decay with at
+        least three cycles above the noise floor.
+    """
+    src = rec.source or None
+    fs, dt = rec.fs_hz, rec.dt_s
+    x = np.asarray(rec.values) - np.median(rec.values)
+    if band_hz is None:
+        spec = np.abs(np.fft.rfft(x * np.hanning(x.size)))
+        freqs = np.fft.rfftfreq(x.size, dt)
+        spec[freqs < 2.0 / (x.size * dt)] = 0  # ignore DC and the record-length bins
+        f_peak = float(freqs[int(np.argmax(spec))])
+        if f_peak <= 0:
+            raise InputError("the record holds no oscillation", src)
+        band_hz = (0.7 * f_peak, min(1.4 * f_peak, 0.45 * fs))
+    lo, hi = float(band_hz[0]), float(band_hz[1])
+    if not 0 < lo < hi < 0.5 * fs:
+        raise InputError(f"band_hz=({lo}, {hi}) must lie inside 0..{0.5 * fs} Hz (the record's "
+                         "Nyquist frequency)", src)
+    sos = butter(4, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    y = sosfiltfilt(sos, x)
+    # white-noise level from above the mode (twice the band's top), scaled to the band's width;
+    # the band-pass's own residual would hold the signal's leakage through the filter skirts
+    f_hp = 2.0 * hi
+    if f_hp < 0.45 * fs:
+        hp = sosfiltfilt(butter(4, f_hp, btype="highpass", fs=fs, output="sos"), x)
+        noise = float(np.std(hp) * np.sqrt((hi - lo) / (0.5 * fs - f_hp)))
+    else:
+        resid = x - y
+        noise = float(np.std(resid) * np.sqrt((hi - lo) / max(0.5 * fs - (hi - lo), 1e-12)))
+    env = np.abs(hilbert(y))
+    f_c = 0.5 * (lo + hi)
+    period = 1.0 / f_c
+    smooth_n = max(1, int(round(period / dt)))
+    env_s = uniform_filter1d(env, smooth_n, mode="nearest")
+    edge = int(np.ceil(2.0 / lo / dt))  # the band-pass's start-up transient: two periods of lo
+    floor = max(FLOOR_FACTOR * noise, 1e-12 * float(env_s.max()))
+    if env_s.max() <= floor:
+        raise InputError(f"the record holds no decay above the noise floor ({noise:.3g} "
+                         f"{rec.unit} RMS in the band)", src)
+    k_max = edge + int(np.argmax(env_s[edge:x.size - edge]))
+    below = np.flatnonzero(env_s[k_max:] < floor)
+    usable_end = min(k_max + int(below[0]) if below.size else x.size - 1, x.size - 1 - edge)
+    if usable_end <= edge + 8 * smooth_n:
+        raise InputError("the record is too short for a decay of its frequency", src)
+    log_env = np.log(np.maximum(env_s[edge:usable_end + 1], floor))
+    k_on = edge + _onset(log_env, dt, max(1, smooth_n // 2))
+    start = min(k_on + smooth_n, usable_end)  # one period after the onset
+    seg = y[k_on:usable_end + 1]
+
+    # frequency of the decay from its zero crossings, then smoothing with a self-consistent model
+    zc = np.flatnonzero((seg[:-1] < 0) & (seg[1:] >= 0))
+    if zc.size < MIN_CYCLES + 1:
+        raise InputError(f"only {max(zc.size - 1, 0)} cycle(s) of decay above the noise floor "
+                         f"(at least {MIN_CYCLES})", src)
+    f_d0 = (zc.size - 1) / ((zc[-1] - zc[0]) * dt)
+    zeta_model = 0.01
+    # the band-passed decay holds nothing above the band: smooth it at about 16 samples a period
+    step = max(1, int(fs / (SAMPLES_PER_PERIOD * hi)))
+    seg_d, dt_d = seg[::step], dt * step
+    r_var = max(noise ** 2, 1e-12 * float(np.var(seg)))
+    for _ in range(MAX_ITER):
+        ys = _smooth(seg_d, dt_d, f_d0, zeta_model, r_var)
+        pos, height = _peaks(ys)
+        t_pk = k_on * dt + pos * dt_d
+        keep = (t_pk >= start * dt) & (height > floor)
+        if keep.sum() < MIN_CYCLES:
+            raise InputError(f"only {int(keep.sum())} cycle(s) of decay above the noise floor "
+                             f"(at least {MIN_CYCLES})", src)
+        t_pk, height = t_pk[keep], height[keep]
+        cycles = np.round((t_pk - t_pk[0]) * f_d0).astype(int)
+        if np.any(np.diff(cycles) <= 0):
+            cycles = np.arange(t_pk.size)
+        slope, _, se = _line(cycles.astype(float), np.log(height), serial=True)
+        delta = -slope
+        if delta <= 0:
+            raise InputError("the peaks do not decay: the record holds no free decay", src)
+        settled = abs(_zeta(delta) / zeta_model - 1) < 1e-3
+        zeta_model = float(_zeta(delta))
+        if settled:
+            break
+    n = cycles.size
+    q = _t95(n - 2)
+    tslope, _, tse = _line(cycles.astype(float), t_pk, serial=True)
+    fd = 1.0 / tslope
+    zeta = float(_zeta(delta))
+    zeta_ci = (float(_zeta(max(delta - q * se, 0.0))), float(_zeta(delta + q * se)))
+    fd_ci = (1.0 / (tslope + q * tse), 1.0 / (tslope - q * tse))
+
+    # cross-check 1: decaying sinusoid fitted to the band-passed decay
+    t_seg = (np.arange(start, usable_end + 1) - start) * dt
+    y_seg = y[start:usable_end + 1]
+    sigma0 = zeta * 2 * np.pi * fd
+    a0 = float(np.abs(hilbert(y_seg))[:smooth_n].mean())
+
+    def resid_fn(p):
+        a, s, wd, phi = p
+        return a * np.exp(-s * t_seg) * np.cos(wd * t_seg + phi) - y_seg
+
+    ph0 = float(np.angle(hilbert(y_seg)[0]))
+    sol = least_squares(resid_fn, [a0, sigma0, 2 * np.pi * fd, ph0], x_scale="jac")
+    a_f, s_f, wd_f, _ = sol.x
+    dof = t_seg.size - 4
+    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * float(sol.fun @ sol.fun / dof)
+    z_f = s_f / np.hypot(s_f, wd_f)
+    g = np.array([0.0, wd_f ** 2, -s_f * wd_f, 0.0]) / np.hypot(s_f, wd_f) ** 3
+    z_se = float(np.sqrt(g @ cov @ g))
+    sine = {"zeta": float(z_f), "zeta_ci95": [float(z_f - 1.96 * z_se), float(z_f + 1.96 * z_se)],
+            "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f)}
+
+    # cross-check 2: slope of the log Hilbert envelope over the same cycles
+    env_seg = np.abs(hilbert(y_seg))
+    hs, _, hse = _line(t_seg, np.log(np.maximum(env_seg, floor)))
+    z_h = -hs / np.hypot(hs, 2 * np.pi * fd)
+    hil = {"zeta": float(z_h), "zeta_ci95": [float(z_h - _t95(t_seg.size - 2) * hse / (2 * np.pi * fd)),
+                                            float(z_h + _t95(t_seg.size - 2) * hse / (2 * np.pi * fd))]}
+    return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=float(delta), fd_hz=float(fd),
+                       fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
+                       fn_hz=float(fd / np.sqrt(1 - zeta ** 2)), onset_s=float(rec.t0_s + k_on * dt),
+                       n_cycles=int(n), band_hz=(lo, hi), sine_fit=sine, hilbert=hil,
+                       noise_rms=noise)

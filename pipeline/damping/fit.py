@@ -1,0 +1,264 @@
+"""Parametric transfer-function fit: modes with modal constants plus out-of-band residuals.
+
+Model, on a receptance-like FRF G (an accelerance is divided by (j omega)^2, a mobility by
+j omega first; a ratio is taken as it is):
+
+.. math::  G(\\omega) = \\sum_{r=1}^{N}\\left(\\frac{A_r}{j\\omega-\\lambda_r}
+           + \\frac{A_r^*}{j\\omega-\\lambda_r^*}\\right) + R_0 + \\frac{R_2}{(j\\omega)^2},
+           \\qquad \\lambda_r = -\\zeta_r\\omega_r + j\\omega_r\\sqrt{1-\\zeta_r^2}
+
+with complex modal constants :math:`A_r` and complex residuals: :math:`R_0` for the modes above
+the band (upper residual) and :math:`R_2` for those below (lower residual). This is the analyzer's
+"spring-mass with viscous damper" modal fit the thesis used for Table 5-3 (Zonic 6800), fitted to
+every line of the band at once.
+
+Procedure: a rational-fraction-polynomial (Levy) linear least-squares fit gives starting poles
+(peak picking with half-power bandwidths if it fails); the constants and residuals follow by
+linear least squares for those poles; then all parameters are refined by nonlinear least squares
+on the complex FRF, each line weighted by the inverse of its noise (coherence and averages as in
+:func:`pipeline.damping.realpart.line_noise`). Non-uniform lines are fine.
+
+Intervals: 95 %, from the Jacobian at the solution, covariance (J^T J)^-1 scaled by the reduced
+chi-square of the fit, so that a mis-scaled noise estimate does not mis-state them.
+
+References
+----------
+D. J. Ewins, *Modal Testing*, 2nd ed., Sections 4.4-4.5 (residual terms) and 4.6 (rational
+fraction polynomial); M. H. Richardson and D. L. Formenti, "Parameter estimation from frequency
+response measurements using rational fraction polynomials", IMAC 1982.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import find_peaks
+from scipy.stats import t as student_t
+
+from pipeline.damping.realpart import line_noise
+from pipeline.errors import InputError
+from pipeline.records import FRFRecord
+
+#: A fitted mode's peak must exceed this many times the median line noise.
+SNR_MIN = 10.0
+
+
+@dataclass(frozen=True)
+class FittedMode:
+    """One mode of a fit: natural frequency, damping ratio, modal constant, 95 % intervals."""
+
+    fn_hz: float
+    fn_ci95_hz: tuple[float, float]
+    zeta: float
+    zeta_ci95: tuple[float, float]
+    modal_constant: complex
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Outcome of :func:`fit_modes`."""
+
+    modes: tuple[FittedMode, ...]
+    residual_upper: complex
+    residual_lower: complex
+    band_hz: tuple[float, float]
+    n_lines: int
+    form: str
+    chi2_reduced: float
+    rms_residual: float
+    start: str
+    noise: str
+
+
+def _receptance_like(frf: FRFRecord) -> tuple[np.ndarray, np.ndarray, int]:
+    w = 2 * np.pi * frf.freq_hz
+    order = frf.motion_order or 0
+    return w, np.asarray(frf.h) / (1j * w) ** order, order
+
+
+def _basis(w: np.ndarray, fn: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+    """Complex columns for A_r (as real + imag parts), R0 and R2: shape (n, 2N + 2) complex."""
+    s = 1j * w[:, None]
+    wn = 2 * np.pi * fn[None, :]
+    lam = -zeta[None, :] * wn + 1j * wn * np.sqrt(1 - zeta[None, :] ** 2)
+    # A (a + j b): a * (1/(s-lam) + 1/(s-lam*)) + b * (j/(s-lam) - j/(s-lam*))
+    p, q = 1 / (s - lam), 1 / (s - np.conj(lam))
+    cols = [p + q, 1j * (p - q), np.ones_like(s), 1 / s ** 2]
+    n = fn.size
+    out = np.empty((w.size, 2 * n + 2), dtype=complex)
+    out[:, 0:2 * n:2] = cols[0]
+    out[:, 1:2 * n:2] = cols[1]
+    out[:, 2 * n] = cols[2][:, 0]
+    out[:, 2 * n + 1] = cols[3][:, 0]
+    return out
+
+
+def _linear(w, g, weight, fn, zeta):
+    """Real coefficients (a_r, b_r, ..., R0 complex, R2 complex) for fixed poles (weighted LS)."""
+    basis = _basis(w, fn, zeta)
+    n = fn.size
+    # R0 and R2 are complex: expand them into real and imaginary columns
+    cols = np.column_stack([basis[:, :2 * n], basis[:, 2 * n], 1j * basis[:, 2 * n],
+                            basis[:, 2 * n + 1], 1j * basis[:, 2 * n + 1]])
+    a = np.vstack([(cols * weight[:, None]).real, (cols * weight[:, None]).imag])
+    b = np.concatenate([(g * weight).real, (g * weight).imag])
+    coef, *_ = np.linalg.lstsq(a, b, rcond=None)
+    return coef, cols
+
+
+def _rfp_poles(w, g, weight, n_modes):
+    """Starting poles by a Levy rational-fraction-polynomial fit of order 2N (normalised s)."""
+    wc = np.max(w)
+    s = 1j * w / wc
+    order = 2 * n_modes
+    num = np.column_stack([s ** k for k in range(order + 1)])
+    den = np.column_stack([-g * s ** k for k in range(order)])
+    rhs = g * s ** order
+    a = np.hstack([num, den]) * weight[:, None]
+    b = rhs * weight
+    coef, *_ = np.linalg.lstsq(np.vstack([a.real, a.imag]), np.concatenate([b.real, b.imag]),
+                               rcond=None)
+    den_coef = np.concatenate([coef[order + 1:], [1.0]])
+    roots = np.roots(den_coef[::-1]) * wc
+    lo, hi = w[0], w[-1]
+    good = [r for r in roots if r.imag > 0 and lo <= abs(r) <= hi and -r.real / abs(r) < 0.5
+            and r.real < 0]
+    good.sort(key=lambda r: abs(r))
+    if len(good) < n_modes:
+        return None
+    return good
+
+
+def _peak_poles(w, g, n_modes):
+    mag = np.abs(g)
+    peaks, props = find_peaks(mag, prominence=0)
+    if peaks.size < n_modes:
+        return None
+    keep = np.sort(peaks[np.argsort(props["prominences"])[::-1][:n_modes]])
+    poles = []
+    for k in keep:
+        half = mag[k] / np.sqrt(2)
+        lo = k
+        while lo > 0 and mag[lo] > half:
+            lo -= 1
+        hi = k
+        while hi < mag.size - 1 and mag[hi] > half:
+            hi += 1
+        zeta = max((w[hi] - w[lo]) / (2 * w[k]), 1e-4)
+        poles.append(-zeta * w[k] + 1j * w[k] * np.sqrt(1 - zeta ** 2))
+    return poles
+
+
+def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) -> FitResult:
+    """Fit `n_modes` modes plus residuals to the FRF lines in `band_hz`.
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        Any form; accelerance and mobility are made receptance-like first.
+    band_hz : (float, float)
+        Fit band, Hz.
+    n_modes : int
+        Modes inside the band.
+
+    Returns
+    -------
+    FitResult
+        Modes sorted by frequency, with 95 % intervals.
+
+    Raises
+    ------
+    InputError
+        If the band holds too few lines or no resonance to fit, or the fit does not converge to
+        modes inside the band.
+    """
+    src = frf.source or None
+    if n_modes < 1:
+        raise InputError(f"{n_modes=} must be at least 1")
+    sub = frf.band(*band_hz)
+    n_par = 4 * n_modes + 4
+    if 2 * sub.freq_hz.size < 2 * n_par:
+        raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz holds {sub.freq_hz.size} lines, too "
+                         f"few for {n_modes} mode(s) and residuals", src)
+    w, g, order = _receptance_like(sub)
+    sigma, noise = line_noise(sub)
+    sigma = sigma / w ** order
+    floor = 1e-9 * float(np.max(np.abs(g)))
+    weight = 1.0 / np.maximum(sigma, floor)
+
+    start = "rational fraction polynomial"
+    poles = _rfp_poles(w, g, weight, n_modes)
+    if poles is None:
+        start = "peak picking (the rational fraction polynomial found no poles in the band)"
+        poles = _peak_poles(w, g, n_modes)
+    if poles is None:
+        raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz holds fewer than {n_modes} "
+                         "resonance(s) to fit", src)
+    poles = np.asarray(poles[:n_modes])
+    fn0 = np.abs(poles) / (2 * np.pi)
+    z0 = np.clip(-poles.real / np.abs(poles), 1e-5, 0.5)
+    coef0, _ = _linear(w, g, weight, fn0, z0)
+    x0 = np.concatenate([fn0, z0, coef0])
+    nm = n_modes
+
+    def model(x):
+        fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
+        basis = _basis(w, fn, zeta)
+        a, b = c[0:2 * nm:2], c[1:2 * nm:2]
+        r0 = c[2 * nm] + 1j * c[2 * nm + 1]
+        r2 = c[2 * nm + 2] + 1j * c[2 * nm + 3]
+        return basis[:, :2 * nm:2] @ a + basis[:, 1:2 * nm:2] @ b + r0 + r2 / (1j * w) ** 2
+
+    def resid(x):
+        e = (model(x) - g) * weight
+        return np.concatenate([e.real, e.imag])
+
+    lo = np.concatenate([np.full(nm, w[0] / (2 * np.pi) * 0.5), np.full(nm, 1e-7),
+                         np.full(coef0.size, -np.inf)])
+    hi = np.concatenate([np.full(nm, w[-1] / (2 * np.pi) * 2), np.full(nm, 0.9),
+                         np.full(coef0.size, np.inf)])
+    x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
+    sol = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", xtol=1e-12, ftol=1e-12,
+                        gtol=1e-12, max_nfev=2000)
+    fn, zeta = sol.x[:nm], sol.x[nm:2 * nm]
+    if not sol.success or np.any(fn < w[0] / (2 * np.pi)) or np.any(fn > w[-1] / (2 * np.pi)):
+        raise InputError(f"the fit of {n_modes} mode(s) in band {band_hz[0]}..{band_hz[1]} Hz "
+                         "did not converge to modes inside the band", src)
+    dof = 2 * w.size - sol.x.size
+    chi2 = float(np.sum(sol.fun ** 2) / dof)
+    jac = sol.jac
+    try:
+        cov = np.linalg.pinv(jac.T @ jac) * chi2
+    except np.linalg.LinAlgError:
+        raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
+                         src) from None
+    q = float(student_t.ppf(0.975, dof))
+    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    c = sol.x[2 * nm:]
+    modes = []
+    for r in range(nm):
+        a = c[2 * r] + 1j * c[2 * r + 1]
+        modes.append(FittedMode(
+            fn_hz=float(fn[r]), fn_ci95_hz=(float(fn[r] - q * se[r]), float(fn[r] + q * se[r])),
+            zeta=float(zeta[r]),
+            zeta_ci95=(float(zeta[r] - q * se[nm + r]), float(zeta[r] + q * se[nm + r])),
+            modal_constant=complex(a)))
+    # a mode must stand above the noise: its peak |A| / (zeta omega) against the line noise,
+    # and its damping must be resolved (the interval excludes zero)
+    sig = float(np.median(np.maximum(sigma, floor)))
+    for r, m in enumerate(modes):
+        peak = abs(m.modal_constant) / (m.zeta * 2 * np.pi * m.fn_hz)
+        if peak < SNR_MIN * sig or m.zeta_ci95[0] <= 0:
+            raise InputError(f"no resonance above the noise near {m.fn_hz:.4g} Hz in band "
+                             f"{band_hz[0]}..{band_hz[1]} Hz (peak {peak:.3g} against noise "
+                             f"{sig:.3g}, zeta {m.zeta:.3g} +- {q * se[nm + r]:.3g})", src)
+    order_idx = np.argsort([m.fn_hz for m in modes])
+    e = model(sol.x) - g
+    return FitResult(
+        modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),
+        residual_lower=complex(c[2 * nm + 2], c[2 * nm + 3]),
+        band_hz=(float(band_hz[0]), float(band_hz[1])), n_lines=int(w.size), form=sub.form,
+        chi2_reduced=chi2, rms_residual=float(np.sqrt(np.mean(np.abs(e) ** 2))), start=start,
+        noise=noise)

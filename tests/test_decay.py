@@ -1,0 +1,88 @@
+"""Logarithmic decrement on synthetic free decays, the cross-checks, and refusals."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import pyuff
+
+from pipeline.damping.decay import log_decrement
+from pipeline.errors import InputError
+from pipeline.records import Channel, TimeRecord
+
+from conftest import ROOT
+
+FS = 128.0
+
+
+def _decay(rng, zeta, f, *, t_off=5.0, length=50.0, noise=0.01, extra=None):
+    t = np.arange(int(length * FS)) / FS
+    wn = 2 * np.pi * f
+    wd = wn * np.sqrt(1 - zeta ** 2)
+    y = np.where(t < t_off, np.cos(wn * t),
+                 np.exp(-zeta * wn * (t - t_off)) * np.cos(wd * (t - t_off) + wn * t_off))
+    if extra is not None:  # a second, higher mode decaying from the switch-off
+        fe, ze, ae = extra
+        we = 2 * np.pi * fe
+        y = y + np.where(t < t_off, 0.0, ae * np.exp(-ze * we * (t - t_off)) * np.sin(we * (t - t_off)))
+    y = y + 0.3 + noise * rng.standard_normal(t.size)  # DC offset and noise
+    return TimeRecord(0.0, 1 / FS, y, Channel("film", "voltage"), source="synthetic")
+
+
+@pytest.mark.parametrize("zeta,f", [(0.0122, 1.38), (0.03435, 1.38), (0.002, 10.0)])
+def test_decrement_recovers_zeta_and_frequency(rng, zeta, f):
+    res = log_decrement(_decay(rng, zeta, f))
+    assert res.zeta == pytest.approx(zeta, rel=0.01)
+    assert res.zeta_ci95[0] <= zeta <= res.zeta_ci95[1]
+    assert res.fn_hz == pytest.approx(f, rel=1e-3)
+    assert res.onset_s == pytest.approx(5.0, abs=0.5)
+    assert res.n_cycles >= 10
+    assert res.sine_fit["zeta"] == pytest.approx(zeta, rel=0.02)
+    assert res.hilbert["zeta"] == pytest.approx(zeta, rel=0.1)
+
+
+def test_a_second_mode_is_filtered_out(rng):
+    rec = _decay(rng, 0.0122, 1.38, extra=(7.6, 0.0015, 0.5))
+    res = log_decrement(rec, (0.9, 2.0))
+    assert res.zeta == pytest.approx(0.0122, rel=0.01)
+
+
+def test_interval_coverage(rng):
+    """60 seeded decays (zeta 0.0122): the 95 % interval covers at about its rate."""
+    hits = 0
+    for _ in range(60):
+        r = log_decrement(_decay(rng, 0.0122, 1.38, noise=0.03))
+        hits += r.zeta_ci95[0] <= 0.0122 <= r.zeta_ci95[1]
+    assert hits >= 51  # binomial error 2.8 % over 60: 85 % is 3.6 below 95 %
+
+
+def test_refusals(rng):
+    noise = TimeRecord(0.0, 1 / FS, rng.standard_normal(6000), Channel("n", "voltage"))
+    with pytest.raises(InputError, match="decay|cycle"):
+        log_decrement(noise, (1.0, 2.0))
+    short = _decay(rng, 0.3, 1.38, length=12.0)
+    with pytest.raises(InputError, match="cycle|decay"):
+        log_decrement(short)
+    with pytest.raises(InputError, match="Nyquist"):
+        log_decrement(_decay(rng, 0.01, 1.38), (10.0, 80.0))
+
+
+def test_cli_log_decrement_on_a_pyuff_time_record(tmp_path, rng):
+    rec = _decay(rng, 0.0122, 1.38)
+    path = tmp_path / "decay.uff"
+    pyuff.UFF(str(path)).write_sets([pyuff.prepare_58(
+        binary=1, func_type=1, rsp_node=1, rsp_dir=0, ref_node=0, ref_dir=0, abscissa_spacing=1,
+        abscissa_spec_data_type=17, abscissa_axis_units_lab="s", ordinate_spec_data_type=1,
+        ordinate_axis_units_lab="mV", orddenom_spec_data_type=0, data=rec.values * 1e3,
+        x=rec.time_s)], mode="add")
+    out = subprocess.run([sys.executable, "-m", "pipeline", "damping", str(path), "--method",
+                          "log-decrement", "--json"], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["method"] == "log-decrement" and data["unit"] == "V"
+    assert data["modes"][0]["zeta"] == pytest.approx(0.0122, rel=0.01)
+    assert set(data["cross_checks"]) == {"sine_fit", "hilbert_envelope"}

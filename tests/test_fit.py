@@ -1,0 +1,92 @@
+"""Transfer-function fit against analytic FRFs: exactness, close modes, edges, coverage."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline.damping.fit import fit_modes
+from pipeline.errors import InputError
+
+from conftest import ROOT, make_frf, pyuff_frf_file, sdof_receptance
+
+F = 7.0 + 0.005 * np.arange(601)
+
+
+def _y_structure_ratio(f):
+    """Film sensor 2 / coil of modes 2 and 3 plus the out-of-band mode 4 (V/V)."""
+    return (0.3 * sdof_receptance(f, 7.60, 0.00146) - 0.2 * sdof_receptance(f, 9.092, 0.0023)
+            + 0.05 * sdof_receptance(f, 36.91, 0.00181))
+
+
+def test_close_modes_2_and_3_in_one_fit_with_an_out_of_band_residual():
+    h = _y_structure_ratio(F)
+    res = fit_modes(make_frf(F, h, "voltage", "voltage", np.full(F.size, 0.999), 50), (7, 10), 2)
+    (m2, m3) = res.modes
+    # the residuals stand in for mode 4 at 37 Hz: a bias of about 1e-7 in frequency
+    assert m2.fn_hz == pytest.approx(7.60, rel=1e-6) and m3.fn_hz == pytest.approx(9.092, rel=1e-6)
+    # the residuals absorb mode 4 at 37 Hz up to 1e-4 of zeta
+    assert m2.zeta == pytest.approx(0.00146, rel=1e-4)
+    assert m3.zeta == pytest.approx(0.0023, rel=1e-4)
+
+
+@pytest.mark.parametrize("quantity,power", [("displacement", 0), ("acceleration", 2),
+                                            ("velocity", 1)])
+def test_single_mode_each_form_is_exact(quantity, power):
+    f = 35.0 + 0.0125 * np.arange(401)
+    h = (2j * np.pi * f) ** power * sdof_receptance(f, 36.91, 0.00181)
+    res = fit_modes(make_frf(f, h, quantity, "force", np.full(f.size, 0.999), 10), (35, 40))
+    assert res.modes[0].zeta == pytest.approx(0.00181, rel=1e-6)
+    assert res.modes[0].fn_hz == pytest.approx(36.91, rel=1e-9)
+
+
+def test_mode_near_the_band_edge_and_uneven_lines(rng):
+    f = np.sort(rng.uniform(7.55, 8.2, 300))
+    h = 0.3 * sdof_receptance(f, 7.60, 0.00146) - 0.2 * sdof_receptance(f, 9.092, 0.0023)
+    res = fit_modes(make_frf(f, h, "voltage", "voltage", np.full(f.size, 0.999), 50),
+                    (f[0], f[-1]))
+    # mode 3 (9.09 Hz) lies just above the band; the residuals approximate it, at a bias of 0.15 %
+    assert res.modes[0].zeta == pytest.approx(0.00146, rel=3e-3)
+    assert res.modes[0].fn_hz == pytest.approx(7.60, rel=1e-5)
+
+
+def test_interval_coverage_on_noisy_fits(rng):
+    """100 seeded noisy FRFs (50 averages): the 95 % intervals cover zeta at about the rate.
+
+    Binomial standard error over 100 draws is 2.2 %; [0.88, 1.0] is about 3 below 95 %.
+    """
+    h = _y_structure_ratio(F)
+    noise = 0.005 * np.abs(h).max()
+    coh = np.abs(h) ** 2 / (np.abs(h) ** 2 + noise ** 2 * 50)
+    covered = 0
+    for _ in range(100):
+        hn = h + noise * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)) / np.sqrt(2)
+        res = fit_modes(make_frf(F, hn, "voltage", "voltage", coh, 50), (7, 10), 2)
+        covered += all(lo <= z <= hi for (lo, hi), z in
+                       zip([m.zeta_ci95 for m in res.modes], (0.00146, 0.0023)))
+    assert covered >= 85  # joint coverage of two 95 % intervals: about 0.90
+
+
+def test_refusals(rng):
+    noise_only = make_frf(F, 1e-3 * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)))
+    with pytest.raises(InputError):
+        fit_modes(noise_only, (7, 10), 2)
+    with pytest.raises(InputError, match="too few"):
+        fit_modes(make_frf(F, _y_structure_ratio(F)), (7.0, 7.02), 2)
+
+
+def test_cli_fit_on_a_pyuff_file(tmp_path):
+    h = _y_structure_ratio(F)
+    path = pyuff_frf_file(tmp_path / "y.uff", F, h, coherence=np.full(F.size, 0.999),
+                          num_type=1, num_label="V", den_type=1, den_label="V", id2="averages=50")
+    out = subprocess.run([sys.executable, "-m", "pipeline", "damping", str(path), "--method",
+                          "fit", "--band", "7", "10", "--modes", "2", "--json"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["method"] == "fit" and data["form"] == "V/V"
+    assert [round(m["fn_hz"], 3) for m in data["modes"]] == [7.6, 9.092]
