@@ -22,6 +22,8 @@ from scipy.signal import butter, hilbert, savgol_filter, sosfiltfilt
 from pipeline.errors import InputError
 from pipeline.records import TimeRecord
 
+#: Periods of the pass band's low edge discarded at each end (filter and Hilbert end effects).
+EDGE_PERIODS = 5.0
 #: Span of the envelope smoothing, s (see :func:`peak_to_peak`).
 SMOOTH_S = 1.0
 #: The pass band is the sweep band widened by these factors, so that its edges sit off the sweep.
@@ -39,6 +41,17 @@ class AmplitudeResult:
     pass_hz: tuple[float, float]
     unit: str
     method: str
+
+
+def analytic_envelope(y: np.ndarray) -> np.ndarray:
+    """|Hilbert analytic signal| of `y`, reflect-padded by half its length on each side.
+
+    The FFT-based Hilbert transform treats the record as periodic; a record that does not hold
+    a whole number of cycles then jumps at the wrap-around and the envelope ripples (a few % over
+    a 16 s block). The padding moves that jump away from the record.
+    """
+    pad = y.size // 2
+    return np.abs(hilbert(np.pad(y, pad, mode="reflect")))[pad:pad + y.size]
 
 
 def peak_to_peak(rec: TimeRecord, band_hz: tuple[float, float], *,
@@ -71,14 +84,17 @@ def peak_to_peak(rec: TimeRecord, band_hz: tuple[float, float], *,
         raise InputError(f"band_hz=({lo}, {hi}) reaches the Nyquist frequency {nyquist} Hz of the "
                          "record", src)
     p_lo, p_hi = lo * WIDEN[0], min(hi * WIDEN[1], 0.95 * nyquist)
-    edge = int(np.ceil(2.0 / p_lo * rec.fs_hz))  # two periods of the lowest frequency each end
-    if rec.values.size < 4 * edge:
-        raise InputError(f"{rec.values.size} samples are too few for a sweep starting at {lo} Hz "
-                         f"(at least {4 * edge})", src)
+    # the band-pass's and the Hilbert transform's end effects: EDGE_PERIODS periods of the low
+    # edge, and three of the bandwidth's inverse (a narrow band rings for about Q periods)
+    edge = int(np.ceil(max(EDGE_PERIODS / p_lo, 3.0 / (p_hi - p_lo)) * rec.fs_hz))
+    need = 2 * edge + int(np.ceil(2.0 / lo * rec.fs_hz))  # two trimmed ends and two periods
+    if rec.values.size < need:
+        raise InputError(f"{rec.values.size} samples are too few for a signal at {lo} Hz "
+                         f"(at least {need})", src)
     sos = butter(4, [p_lo, p_hi], btype="bandpass", fs=rec.fs_hz, output="sos")
     x = rec.values - np.mean(rec.values)
     y = sosfiltfilt(sos, x)
-    env = np.abs(hilbert(y))[edge:-edge]
+    env = analytic_envelope(y)[edge:-edge]
     span = int(round(smooth_s * rec.fs_hz)) | 1
     if span >= 5:
         if span > env.size:

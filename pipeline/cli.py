@@ -88,6 +88,7 @@ def decay_json(file: str, rec, res, recording=None) -> dict:
     """The JSON object of ``pipeline damping --method log-decrement``."""
     out = {"file": file, "method": "log-decrement",
            "modes": [{"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": _ci(res.zeta_ci95),
+                      "fn_ci95_hz": _ci([f / (1 - res.zeta ** 2) ** 0.5 for f in res.fd_ci95_hz]),
                       "fd_hz": res.fd_hz, "fd_ci95_hz": _ci(res.fd_ci95_hz), "delta": res.delta,
                       "n_cycles": res.n_cycles, "onset_s": res.onset_s}],
            "band_hz": list(res.band_hz),
@@ -317,9 +318,9 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
                        "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
-    s.add_argument("table", choices=("5-1", "6-1"), help="which table")
+    s.add_argument("table", choices=("5-1", "5-2", "5-3", "6-1"), help="which table")
     s.add_argument("manifest", help="campaign manifest")
-    s.add_argument("results", nargs="+", help="stage results (JSON) of the table's recordings")
+    s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
     s.set_defaults(func=cmd_tables)
 

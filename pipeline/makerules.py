@@ -18,7 +18,9 @@ STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
           "peak-to-peak": "voltage"}
 
 #: Table name -> output base below $(REPORTS)/tables.
-TABLE_FILES = {"5-1": "table_5_1", "6-1": "table_6_1"}
+TABLE_FILES = {"5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1"}
+#: Kinds read as they are by the tables stage (no build step).
+REFERENCE_KINDS = ("listing", "parameters")
 
 
 def _escape(path: str) -> str:
@@ -42,12 +44,12 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
                 out.append(f"{json} {shapes} &: {raw} $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)\n"
                            f"\t$(PIPELINE) fe $< --manifest $(MANIFEST) --recording {rec.key} "
                            f"-o {json} --shapes {shapes}\n")
-            if rec.kind != "listing":
+            if rec.kind not in REFERENCE_KINDS:
                 results.append(f"$(BUILD)/{rec.key}.json")
     out.append(f"RESULTS := {' '.join(results)}\n")
     tables = []
     for table, base in TABLE_FILES.items():
-        inputs = [f"$(RAW)/{_escape(r.file)}" if r.kind == "listing" else
+        inputs = [f"$(RAW)/{_escape(r.file)}" if r.kind in REFERENCE_KINDS else
                   f"$(BUILD)/{r.key}.json" for r in m.table_inputs(table)]
         if not inputs:
             continue

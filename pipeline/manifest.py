@@ -5,7 +5,8 @@ thesis reference's ``experiments.json``), a thesis ``section``, a ``title``, the
 studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
 ``kind`` (``frf`` or ``time`` for recordings; ``deck`` for a finite-element model and
-``listing`` for published reference results, both with the condition ``model``), ``role``
+``listing`` for published reference results and ``parameters`` for a TOML file of component
+parameters, all with the condition ``model``), ``role``
 (defaults to the kind; ``actuator`` for the actuator voltage), ``modes`` (modes in the band, for ``fit``), ``file`` (relative to the campaign
 folder), optional ``dataset``, the reduction ``method`` and, for recordings, its ``band_hz``.
 
@@ -25,7 +26,7 @@ from pipeline.errors import InputError
 
 CONDITIONS = ("uncontrolled", "controlled", "model")
 METHODS = {"frf": ("real-part", "fit"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe",),
-           "listing": ("reference",)}
+           "listing": ("reference",), "parameters": ("reference",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
 MEASURED = ("frf", "time")
 

@@ -44,7 +44,7 @@ def test_refusals(rng):
     with pytest.raises(InputError, match="not an increasing pair"):
         peak_to_peak(rec, (6.0, 3.0))
     short = TimeRecord(0.0, 1 / FS, rec.values[:200], rec.channel, source="s")
-    with pytest.raises(InputError, match="too few for a sweep"):
+    with pytest.raises(InputError, match="too few for a signal"):
         peak_to_peak(short, (3.75, 6.0))
     silent = TimeRecord(0.0, 1 / FS, np.zeros(20000), rec.channel, source="s")
     with pytest.raises(InputError, match="no signal in the sweep band"):

@@ -55,20 +55,21 @@ def test_mode_near_the_band_edge_and_uneven_lines(rng):
 
 
 def test_interval_coverage_on_noisy_fits(rng):
-    """100 seeded noisy FRFs (50 averages): the 95 % intervals cover zeta at about the rate.
+    """100 seeded noisy FRFs (50 averages): each mode's 95 % interval covers its zeta.
 
-    Binomial standard error over 100 draws is 2.2 %; [0.88, 1.0] is about 3 below 95 %.
+    Binomial standard error of a 95 % rate over 100 draws is 2.2 %; 88 is 3.2 below 95.
     """
     h = _y_structure_ratio(F)
     noise = 0.005 * np.abs(h).max()
     coh = np.abs(h) ** 2 / (np.abs(h) ** 2 + noise ** 2 * 50)
-    covered = 0
+    covered = np.zeros(2, dtype=int)
     for _ in range(100):
         hn = h + noise * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)) / np.sqrt(2)
         res = fit_modes(make_frf(F, hn, "voltage", "voltage", coh, 50), (7, 10), 2)
-        covered += all(lo <= z <= hi for (lo, hi), z in
-                       zip([m.zeta_ci95 for m in res.modes], (0.00146, 0.0023)))
-    assert covered >= 85  # joint coverage of two 95 % intervals: about 0.90
+        covered += [lo <= z <= hi for (lo, hi), z in
+                    zip([m.zeta_ci95 for m in res.modes], (0.00146, 0.0023))]
+    assert np.all(covered >= 88), covered
+    assert np.all(covered <= 100)
 
 
 def test_refusals(rng):

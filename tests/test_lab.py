@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 from scipy.integrate import quad
 
 from pipeline.io import read_entries, read_frf
-from pipeline.lab import beam, calibrate, section_5_1
+from pipeline.lab import beam, calibrate, section_5_1, section_5_2
 from pipeline.lab.recreate import recreate_all
 
 from conftest import ROOT
@@ -34,6 +36,7 @@ def test_mode_shapes_are_mass_normalised_and_orthogonal():
 
 
 def test_recreation_is_byte_identical_to_committed_raw(tmp_path):
+    shutil.copytree(ROOT / "raw/fe", tmp_path / "fe")  # Section 5.2 takes its shapes from the deck
     written = recreate_all(tmp_path)
     assert written
     for path in written:
@@ -61,6 +64,9 @@ def test_recordings_carry_no_modal_truth():
     sc = section_5_1.load()
     truths = {f"{m[k]:g}" for e in sc["experiment"] for c in ("uncontrolled", "controlled")
               for m in e[c]["modes"] for k in ("fn_hz", "zeta")}
+    modes = section_5_2.load()["modes"]
+    truths |= {f"{v:g}" for key in ("fn_hz", "zeta_uncontrolled", "zeta_controlled")
+               for v in modes[key]}
     for path in sorted((ROOT / "raw").rglob("*.uff")):
         for entry in read_entries(path):
             settings = entry.record.settings if entry.record is not None else {}
@@ -76,3 +82,12 @@ def test_recorded_frf_is_an_accelerance_with_averages():
     assert rec.n_averages == 10
     assert rec.freq_hz[0] == 3.75 and rec.freq_hz[-1] == pytest.approx(6.0)
     assert 0.9 < rec.coherence.min() <= rec.coherence.max() <= 1.0
+
+
+def test_y_structure_sensor_sees_the_fe_mode_shapes():
+    """Film 1 is blind to mode 2 (beam 1 is not displaced, line 924); films 2 and 3 see it."""
+    st = section_5_2.structure(section_5_2.load(), ROOT / "raw")
+    films = st["films"]
+    assert abs(films[1][1]) < 1e-3 * abs(films[2][1])
+    assert abs(films[2][1]) == pytest.approx(abs(films[3][1]), rel=1e-6)  # symmetric beams
+    assert np.all(np.abs(st["coil"][:4]) > 0)  # the coil on beam 2 drives modes 1-4

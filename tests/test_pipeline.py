@@ -26,7 +26,7 @@ def _tree(folder: Path) -> dict[str, str]:
 
 
 def _make(out: Path, *goals: str, raw: Path | None = None, check: bool = True):
-    args = ["make", "--no-print-directory", "-C", str(ROOT), f"BUILD={out}/build",
+    args = ["make", "-j2", "--no-print-directory", "-C", str(ROOT), f"BUILD={out}/build",
             "BOOTSTRAP=", f"PIPELINE={sys.executable} -m pipeline"]
     if raw is None:
         args.append(f"REPORTS={out}/reports")
@@ -54,7 +54,7 @@ def test_make_leaves_raw_unchanged(built):
     assert _tree(ROOT / "raw") == before
 
 
-@pytest.mark.parametrize("table", ["table_5_1", "table_6_1"])
+@pytest.mark.parametrize("table", ["table_5_1", "table_5_2", "table_5_3", "table_6_1"])
 def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
     for suffix in (".csv", ".md", ".tex"):
@@ -121,8 +121,8 @@ def test_changing_a_true_damping_ratio_changes_the_table(tmp_path, built):
     out, _ = built
     campaign = tmp_path / "campaign"
     campaign.mkdir()
-    shutil.copy(ROOT / "raw/experiments.toml", campaign / "experiments.toml")
-    shutil.copytree(ROOT / "raw/fe", campaign / "fe")
+    text = (ROOT / "raw/experiments.toml").read_text()  # the Section 5.1 experiments only
+    (campaign / "experiments.toml").write_text(text[:text.index('[[experiment]]\nid = "6.1')])
     scenario = section_5_1.load()
     exp = next(e for e in scenario["experiment"] if e["id"] == "5.1-component-mode2")
     exp["controlled"]["modes"][1]["zeta"] *= 1.5
@@ -173,16 +173,88 @@ def test_golden_table_6_1(built, golden):
         assert "truncated" in row["note"]
 
 
-def test_table_6_1_invents_no_experiment_and_flags_the_printed_errors(built):
+def test_table_6_1_takes_the_experiment_from_table_5_3_and_flags_the_printed_errors(built):
     out, _ = built
     rows = _rows(out / "reports/tables/table_6_1.csv")
-    for k in range(1, 11):
+    t53 = _rows(out / "reports/tables/table_5_3.csv")
+    for k in range(1, 5):
+        f_exp = float(rows[f"T6-1/experiment/mode{k}"]["value"])
+        assert f_exp == float(t53[f"T5-3/omega_n/mode{k}"]["value"])
+        nastran = float(rows[f"T6-1/nastran/mode{k}"]["value"])
+        # the CSV holds 6 significant figures; the error is a small difference of two of them
+        # (mode 2: 7.5943 - 7.6000), which amplifies their rounding about 1300 times
+        assert float(rows[f"T6-1/error/mode{k}"]["value"]) == pytest.approx(
+            abs(nastran - f_exp) / f_exp * 100, rel=2e-3)
+    for k in range(5, 11):
         assert rows[f"T6-1/experiment/mode{k}"]["value"] == ""
-        assert rows[f"T6-1/error/mode{k}"]["value"] == ""
-    assert "not reduced" in rows["T6-1/experiment/mode1"]["note"]
     # recomputed from the printed frequencies (reference README): 0.51, 0.08, 0.60, 6.53 %
     recomputed = [float(rows[f"T6-1/error/mode{k}"]["from_printed"]) for k in range(1, 5)]
     np.testing.assert_allclose(recomputed, [0.5072, 0.0789, 0.6049, 6.5294], atol=1e-4)
     for k in (3, 4):
         assert "thesis inconsistency" in rows[f"T6-1/error/mode{k}"]["note"]
     assert "misprint 7.037213E+00" in rows["T6-1/nastran/mode3"]["note"]
+
+
+def test_table_6_1_without_the_y_structure_invents_no_experiment(tmp_path):
+    from pipeline.cli import main
+
+    campaign = tmp_path / "fe_only"
+    shutil.copytree(ROOT / "raw/fe", campaign / "fe")
+    text = (ROOT / "raw/experiments.toml").read_text()
+    start = text.index('[[experiment]]\nid = "6.1-nastran-modal"')
+    end = text.index("[[experiment]]", start + 10)
+    (campaign / "experiments.toml").write_text(text[:text.index("[[experiment]]")] +
+                                               text[start:end])
+    manifest = str(campaign / "experiments.toml")
+    result = tmp_path / "fe.json"
+    assert main(["fe", str(campaign / "fe/yframe.bdf"), "--manifest", manifest, "--recording",
+                 "6.1-nastran-modal/model.deck", "-o", str(result)]) == 0
+    assert main(["tables", "6-1", manifest, str(result), str(tmp_path / "t61")]) == 0
+    rows = _rows(tmp_path / "t61.csv")
+    for k in range(1, 5):
+        assert rows[f"T6-1/experiment/mode{k}"]["value"] == ""
+        assert "not reduced" in rows[f"T6-1/experiment/mode{k}"]["note"]
+
+
+def _printed_number(text: str) -> float:
+    """'210 x 10^9' -> 210e9, '≅ 12' -> 12, '> 7000' -> 7000, '±200' -> 200."""
+    body = text.replace("≅", "").replace(">", "").replace("±", "").strip()
+    if " x 10^" in body:
+        mantissa, exponent = body.split(" x 10^")
+        return float(mantissa) * 10.0 ** int(exponent)
+    return float(body)
+
+
+@pytest.mark.parametrize("golden", _golden("table_5_3"), ids=lambda g: g["cell_id"])
+def test_golden_table_5_3(built, golden):
+    out, _ = built
+    row = _rows(out / "reports/tables/table_5_3.csv")[golden["cell_id"]]
+    assert row["printed"] == golden["printed"]
+    value, printed = float(row["value"]), _printed_number(golden["printed"])
+    tol = float(golden["tolerance"])
+    limit = tol if golden["kind"] == "abs" else tol * abs(printed)
+    assert abs(value - printed) <= limit, f"{value} vs printed {printed} (+-{limit})"
+    assert float(row["ci95_lo"]) <= value <= float(row["ci95_hi"])
+
+
+def test_table_5_3_damping_factors_beside_the_text(built):
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_5_3.csv")
+    # reference README: the printed zetas give 2.82, 29.0, 7.25, 4.80 (the text: 2, 28.8, 7.3, 5)
+    for mode, expect in zip(range(1, 5), (2.816, 29.0, 7.248, 4.801)):
+        row = rows[f"T5-3/factor/mode{mode}"]
+        assert float(row["from_printed"]) == pytest.approx(expect, rel=2e-3)
+        assert float(row["value"]) == pytest.approx(expect, rel=0.05)
+
+
+@pytest.mark.parametrize("golden", _golden("table_5_2"), ids=lambda g: g["cell_id"])
+def test_golden_table_5_2(built, golden):
+    out, _ = built
+    row = _rows(out / "reports/tables/table_5_2.csv")[golden["cell_id"]]
+    assert row["printed"] == golden["printed"]
+    value, printed = float(row["value"]), _printed_number(golden["printed"])
+    if golden["kind"] == "exact":
+        assert value == pytest.approx(printed, rel=1e-12)
+    else:
+        assert float(f"{value:.{int(golden['tolerance'])}g}") == pytest.approx(printed, rel=1e-12)
+        assert "first term" in row["method"]

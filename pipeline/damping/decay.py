@@ -43,6 +43,7 @@ from scipy.optimize import least_squares
 from scipy.signal import butter, hilbert, sosfiltfilt
 from scipy.stats import t as student_t
 
+from pipeline.amplitude import analytic_envelope
 from pipeline.errors import InputError
 from pipeline.records import TimeRecord
 
@@ -180,7 +181,7 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     else:
         resid = x - y
         noise = float(np.std(resid) * np.sqrt((hi - lo) / max(0.5 * fs - (hi - lo), 1e-12)))
-    env = np.abs(hilbert(y))
+    env = analytic_envelope(y)
     f_c = 0.5 * (lo + hi)
     period = 1.0 / f_c
     smooth_n = max(1, int(round(period / dt)))

@@ -4,11 +4,14 @@ Model, on a receptance-like FRF G (an accelerance is divided by (j omega)^2, a m
 j omega first; a ratio is taken as it is):
 
 .. math::  G(\\omega) = \\sum_{r=1}^{N}\\left(\\frac{A_r}{j\\omega-\\lambda_r}
-           + \\frac{A_r^*}{j\\omega-\\lambda_r^*}\\right) + R_0 + \\frac{R_2}{(j\\omega)^2},
+           + \\frac{A_r^*}{j\\omega-\\lambda_r^*}\\right) + R_0 + U_2\\frac{(j\\omega)^2}
+           {\\omega_{max}^2} + \\frac{R_2}{(j\\omega)^2},
            \\qquad \\lambda_r = -\\zeta_r\\omega_r + j\\omega_r\\sqrt{1-\\zeta_r^2}
 
-with complex modal constants :math:`A_r` and complex residuals: :math:`R_0` for the modes above
-the band (upper residual) and :math:`R_2` for those below (lower residual). This is the analyzer's
+with complex modal constants :math:`A_r` and complex residuals: :math:`R_0` and :math:`U_2` for
+the modes above the band (the first two terms of their series, so that a mode just above the
+band, as mode 3 of the Y-structure above the mode-2 band, is followed) and :math:`R_2` for those
+below (lower residual). This is the analyzer's
 "spring-mass with viscous damper" modal fit the thesis used for Table 5-3 (Zonic 6800), fitted to
 every line of the band at once.
 
@@ -79,19 +82,20 @@ def _receptance_like(frf: FRFRecord) -> tuple[np.ndarray, np.ndarray, int]:
 
 
 def _basis(w: np.ndarray, fn: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-    """Complex columns for A_r (as real + imag parts), R0 and R2: shape (n, 2N + 2) complex."""
+    """Complex columns for A_r (as real + imag parts), R0, R2 and U2: shape (n, 2N + 3)."""
     s = 1j * w[:, None]
     wn = 2 * np.pi * fn[None, :]
     lam = -zeta[None, :] * wn + 1j * wn * np.sqrt(1 - zeta[None, :] ** 2)
     # A (a + j b): a * (1/(s-lam) + 1/(s-lam*)) + b * (j/(s-lam) - j/(s-lam*))
     p, q = 1 / (s - lam), 1 / (s - np.conj(lam))
-    cols = [p + q, 1j * (p - q), np.ones_like(s), 1 / s ** 2]
+    cols = [p + q, 1j * (p - q), np.ones_like(s), 1 / s ** 2, s ** 2 / np.max(w) ** 2]
     n = fn.size
-    out = np.empty((w.size, 2 * n + 2), dtype=complex)
+    out = np.empty((w.size, 2 * n + 3), dtype=complex)
     out[:, 0:2 * n:2] = cols[0]
     out[:, 1:2 * n:2] = cols[1]
     out[:, 2 * n] = cols[2][:, 0]
     out[:, 2 * n + 1] = cols[3][:, 0]
+    out[:, 2 * n + 2] = cols[4][:, 0]
     return out
 
 
@@ -101,7 +105,8 @@ def _linear(w, g, weight, fn, zeta):
     n = fn.size
     # R0 and R2 are complex: expand them into real and imaginary columns
     cols = np.column_stack([basis[:, :2 * n], basis[:, 2 * n], 1j * basis[:, 2 * n],
-                            basis[:, 2 * n + 1], 1j * basis[:, 2 * n + 1]])
+                            basis[:, 2 * n + 1], 1j * basis[:, 2 * n + 1],
+                            basis[:, 2 * n + 2], 1j * basis[:, 2 * n + 2]])
     a = np.vstack([(cols * weight[:, None]).real, (cols * weight[:, None]).imag])
     b = np.concatenate([(g * weight).real, (g * weight).imag])
     coef, *_ = np.linalg.lstsq(a, b, rcond=None)
@@ -178,7 +183,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
     if n_modes < 1:
         raise InputError(f"{n_modes=} must be at least 1")
     sub = frf.band(*band_hz)
-    n_par = 4 * n_modes + 4
+    n_par = 4 * n_modes + 6
     if 2 * sub.freq_hz.size < 2 * n_par:
         raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz holds {sub.freq_hz.size} lines, too "
                          f"few for {n_modes} mode(s) and residuals", src)
@@ -209,7 +214,9 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
         a, b = c[0:2 * nm:2], c[1:2 * nm:2]
         r0 = c[2 * nm] + 1j * c[2 * nm + 1]
         r2 = c[2 * nm + 2] + 1j * c[2 * nm + 3]
-        return basis[:, :2 * nm:2] @ a + basis[:, 1:2 * nm:2] @ b + r0 + r2 / (1j * w) ** 2
+        u2 = c[2 * nm + 4] + 1j * c[2 * nm + 5]
+        return (basis[:, :2 * nm:2] @ a + basis[:, 1:2 * nm:2] @ b + r0 + r2 / (1j * w) ** 2
+                + u2 * basis[:, 2 * nm + 2])
 
     def resid(x):
         e = (model(x) - g) * weight

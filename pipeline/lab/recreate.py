@@ -4,9 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.lab import section_5_1
+from pipeline.lab import section_5_1, section_5_2
 
 
 def recreate_all(out_dir: Path) -> list[Path]:
-    """Write all re-created recordings under `out_dir`; return their paths in write order."""
-    return section_5_1.recreate(out_dir)
+    """Write all re-created recordings under `out_dir`; return their paths in write order.
+
+    Section 5.2 takes its mode shapes from the FE deck ``fe/yframe.bdf`` of the campaign folder.
+    """
+    return section_5_1.recreate(out_dir) + section_5_2.recreate(out_dir)

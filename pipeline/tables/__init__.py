@@ -64,6 +64,15 @@ def agreement(value: float, lo: float | None, hi: float | None, printed: str) ->
             f"printed value {where} the 95 % interval")
 
 
+def tex_escape(text: str) -> str:
+    """`text` safe for a LaTeX table cell (underscores, carets, percent and ampersand signs)."""
+    out = str(text)
+    for a, b in (("\\", r"\textbackslash{}"), ("_", r"\_"), ("%", r"\%"), ("&", r"\&"),
+                 ("^", r"\^{}"), ("#", r"\#"), ("±", r"$\pm$")):
+        out = out.replace(a, b)
+    return out
+
+
 def to_csv(rows: list[dict]) -> str:
     """Long-form CSV text with the :data:`COLUMNS`."""
     buf = io.StringIO()
@@ -76,9 +85,10 @@ def to_csv(rows: list[dict]) -> str:
 
 def build_table(table: str, manifest: Manifest, result_paths: list[str], outbase: str) -> None:
     """Build `table` from the results and write ``outbase`` + ``.csv``, ``.md``, ``.tex``."""
-    from pipeline.tables import table_5_1, table_6_1
+    from pipeline.tables import table_5_1, table_5_2, table_5_3, table_6_1
 
-    builders = {"5-1": table_5_1.build, "6-1": table_6_1.build}
+    builders = {"5-1": table_5_1.build, "5-2": table_5_2.build, "5-3": table_5_3.build,
+                "6-1": table_6_1.build}
     if table not in builders:
         raise InputError(f"unknown table {table!r}; tables: {', '.join(builders)}")
     rows, md, tex = builders[table](manifest, load_results(result_paths))

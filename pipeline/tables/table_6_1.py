@@ -3,9 +3,10 @@
 Per mode 1-10: NASTRAN's frequency from its printed real-eigenvalue listing (Appendix A, misprints
 corrected), this pipeline's own FE frequency from the same deck (new cells ``T6-1/fe/modeK``),
 the experimental frequency and the error |f_NASTRAN - f_exp| / f_exp. The experimental
-frequencies come from the Y-structure recordings (Table 5-3). Until those are reduced, the table
-says so and emits no number; the error recomputed from the printed frequencies stands beside the
-printed error, so the thesis's own inconsistencies show (mode 4 prints 9.79 % for 6.53 %).
+frequencies are Table 5-3's, reduced from the Y-structure recordings; for a campaign without
+them the table says so and emits no number. The error recomputed from the printed frequencies
+stands beside the printed error, so the thesis's own inconsistencies show (mode 4 prints 9.79 %
+for 6.53 %).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from pipeline.tables import agreement, fmt, printed_cells
 TITLE = "Table 6-1. Modal Frequency Estimates"
 N_MODES = 10
 EXPERIMENT_PENDING = ("not reduced: the Y-structure recordings (Section 5.2, Table 5-3) are not in "
-                      "this campaign yet")
+                      "this campaign")
 
 
 def _truncates(value: float, printed: str) -> bool:
@@ -37,6 +38,12 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                          f"experiments; the manifest gives {len(decks)} and {len(listings)}",
                          manifest.path)
     deck, listing = decks[0], listings[0]
+    measured_inputs = [r for r in inputs if r.kind in ("frf", "time")]
+    experiment = None
+    if measured_inputs:
+        from pipeline.tables.table_5_3 import mode_estimates
+
+        experiment = {k: v["uncontrolled"] for k, v in mode_estimates(manifest, results).items()}
     if deck.key not in results:
         raise InputError(f"Table 6-1 needs the result of {deck.key!r}; not given", manifest.path)
     fe = results[deck.key]
@@ -77,27 +84,32 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
         cid_e, cid_err = f"T6-1/experiment/mode{k}", f"T6-1/error/mode{k}"
         pe, perr = printed[cid_e]["value_printed"], printed[cid_err]["value_printed"]
         measured = pe not in ("-", "")
-        rows.append({"cell_id": cid_e, "value": "", "unit": "Hz" if measured else "",
-                     "printed": pe, "method": "Table 5-3 omega_n" if measured else "",
-                     "source": "", "note": EXPERIMENT_PENDING if measured else
-                     "not measured (a dash in the thesis)"})
+        f_exp = experiment[k]["fn_hz"] if (measured and experiment and k in experiment) else None
+        e_note = ("not measured (a dash in the thesis)" if not measured else
+                  EXPERIMENT_PENDING if f_exp is None else agreement(f_exp, None, None, pe))
+        rows.append({"cell_id": cid_e, "value": fmt(f_exp), "unit": "Hz" if measured else "",
+                     "printed": pe, "method": "Table 5-3 omega_n (reduced)" if measured else "",
+                     "source": experiment[k]["_source"] if f_exp is not None else "",
+                     "note": e_note})
         from_printed = None
+        error = None if f_exp is None else abs(lm.cycles_hz - f_exp) / f_exp * 100
         err_note = "not measured (a dash in the thesis)"
         if measured:
             from_printed = abs(float(p) - float(pe)) / float(pe) * 100
-            err_note = f"{EXPERIMENT_PENDING}; from_printed uses the printed frequencies"
+            err_note = (EXPERIMENT_PENDING if error is None else
+                        f"from NASTRAN's listing and the reduced frequency: {error:.2f} %")
             decimals = len(perr.split(".")[1])
             if round(from_printed, decimals) != float(perr):
                 err_note = (f"thesis inconsistency: the printed frequencies give "
                             f"{from_printed:.2f} %, not {perr} %" +
                             (" (0.58 % follows from the text's 9.09 Hz)" if k == 3 else "") +
-                            f"; {EXPERIMENT_PENDING}")
-        rows.append({"cell_id": cid_err, "value": "", "unit": "%" if measured else "",
+                            f"; {err_note}")
+        rows.append({"cell_id": cid_err, "value": fmt(error), "unit": "%" if measured else "",
                      "printed": perr, "from_printed": fmt(from_printed),
                      "method": "|f_NASTRAN - f_exp| / f_exp x 100" if measured else "",
                      "source": "", "note": err_note})
         view[k] = {"nastran": lm.cycles_hz, "fe": f_fe, "p_n": p, "p_e": pe, "p_err": perr,
-                   "err_fp": from_printed}
+                   "err_fp": from_printed, "exp": f_exp, "err": error}
     return rows, _markdown(view, rows), _latex(view)
 
 
@@ -109,15 +121,18 @@ def _markdown(view: dict, rows: list[dict]) -> str:
            "| mode | NASTRAN (Hz) | this FE (Hz) | experiment (Hz) | error (%) |",
            "|---|---|---|---|---|"]
     for k, v in view.items():
-        exp = f"— ({v['p_e']})" if v["p_e"] != "-" else "—"
-        err = (f"— ({v['p_err']}; {v['err_fp']:.2f} from the printed frequencies)"
+        e_val = "—" if v["exp"] is None else f"{v['exp']:.4f}"
+        r_val = "—" if v["err"] is None else f"{v['err']:.2f}"
+        exp = f"{e_val} ({v['p_e']})" if v["p_e"] != "-" else "—"
+        err = (f"{r_val} ({v['p_err']}; {v['err_fp']:.2f} from the printed frequencies)"
                if v["err_fp"] is not None else "—")
         out.append(f"| {k} | {v['nastran']:.4f} ({v['p_n']}) | {v['fe']:.4f} | {exp} | {err} |")
     notes = [r for r in rows if "inconsistency" in r["note"] or "misprint" in r["note"]
              or "truncated" in r["note"]]
     out += ["", "Notes:", ""]
     out += [f"- `{r['cell_id']}`: {r['note']}" for r in notes]
-    out.append(f"- experiment: {EXPERIMENT_PENDING}.")
+    if any(v["exp"] is None and v["p_e"] != "-" for v in view.values()):
+        out.append(f"- experiment: {EXPERIMENT_PENDING}.")
     return "\n".join(out) + "\n"
 
 
@@ -127,8 +142,10 @@ def _latex(view: dict) -> str:
            r"\label{tab:6-1}", r"\begin{tabular}{rcccc}", r"\toprule",
            r"mode & NASTRAN (Hz) & this FE (Hz) & experiment (Hz) & error (\%) \\", r"\midrule"]
     for k, v in view.items():
-        exp = f"-- ({v['p_e']})" if v["p_e"] != "-" else "--"
-        err = f"-- ({v['p_err']})" if v["err_fp"] is not None else "--"
+        e_val = "--" if v["exp"] is None else f"{v['exp']:.4f}"
+        r_val = "--" if v["err"] is None else f"{v['err']:.2f}"
+        exp = f"{e_val} ({v['p_e']})" if v["p_e"] != "-" else "--"
+        err = f"{r_val} ({v['p_err']})" if v["err_fp"] is not None else "--"
         out.append(f"{k} & {v['nastran']:.4f} ({v['p_n']}) & {v['fe']:.4f} & {exp} & {err} \\\\")
     out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
     return "\n".join(out) + "\n"

@@ -1,0 +1,59 @@
+"""Distributed PVF2 sensor and actuator constants of Chapter 2 (Eqs. 2-2, 2-9, 2-13).
+
+All inputs and outputs in SI units.
+
+References
+----------
+J. E. Bailey, S.M. thesis, MIT, 1988, Section 2.1; equations re-typed in
+``shared/reference/equations.md`` with the implementation notes used here.
+"""
+
+from __future__ import annotations
+
+from pipeline.errors import InputError
+
+
+def _positive(**values: float) -> None:
+    for name, v in values.items():
+        if not (v > 0):
+            raise InputError(f"{name}={v} must be positive")
+
+
+def neutral_axis_m(e_b_pa: float, h_b_m: float, e_f_pa: float, h_f_m: float) -> float:
+    """First term of Eq. (2-2): the height of the composite neutral axis above the beam's face.
+
+    .. math:: \\frac{E_b h_b^2 + E_f h_f^2 + 2E_f h_b h_f}{2 (E_b h_b + E_f h_f)}
+
+    This is the D the printed Tables 4-1, 4-2 and 5-2 use (190.64 um for h_b = 0.381 mm); their Q0
+    values need it.
+    """
+    _positive(e_b_pa=e_b_pa, h_b_m=h_b_m, e_f_pa=e_f_pa, h_f_m=h_f_m)
+    return (e_b_pa * h_b_m ** 2 + e_f_pa * h_f_m ** 2 + 2 * e_f_pa * h_b_m * h_f_m) / (
+        2 * (e_b_pa * h_b_m + e_f_pa * h_f_m))
+
+
+def sensor_distance_m(e_b_pa: float, h_b_m: float, e_f_pa: float, h_f_m: float) -> float:
+    """Eq. (2-2) in full: the first term plus h_f / 2 (204.64 um for h_b = 0.381 mm)."""
+    return neutral_axis_m(e_b_pa, h_b_m, e_f_pa, h_f_m) + h_f_m / 2
+
+
+def charge_constant_c(b0_m: float, k31: float, d_m: float, g31_m2_c: float) -> float:
+    """Eq. (2-9): Q0 = b0 k31^2 D / g31, C."""
+    _positive(b0_m=b0_m, k31=k31, d_m=d_m, g31_m2_c=g31_m2_c)
+    return b0_m * k31 ** 2 * d_m / g31_m2_c
+
+
+def moment_constant_n_m_v(d31_m_v: float, e_b_pa: float, h_b_m: float, e_f_pa: float,
+                          h_f_m: float, b0_m: float, lever: str = "hb+hf") -> float:
+    """Magnitude of the actuator moment constant m of Eq. (2-13), N m/V.
+
+    .. math:: |m| = d_{31} (h_b + h_f) \\frac{E_b E_f h_b b_0}{2 (E_b h_b + E_f h_f)}
+
+    ``lever="hb"`` replaces (h_b + h_f) by h_b: the reading that gives Section 6.2's
+    1.11e-7 N m/V (the equation as printed gives 1.194e-7 with Table 5-2).
+    """
+    _positive(d31_m_v=d31_m_v, e_b_pa=e_b_pa, h_b_m=h_b_m, e_f_pa=e_f_pa, h_f_m=h_f_m, b0_m=b0_m)
+    if lever not in ("hb+hf", "hb"):
+        raise InputError(f"{lever=} is not 'hb+hf' or 'hb'")
+    arm = h_b_m + h_f_m if lever == "hb+hf" else h_b_m
+    return d31_m_v * arm * e_b_pa * e_f_pa * h_b_m * b0_m / (2 * (e_b_pa * h_b_m + e_f_pa * h_f_m))

@@ -1,0 +1,145 @@
+"""Table 5-3 of the thesis: the Y-structure under rate feedback (Section 5.2).
+
+Per mode 1-4: omega_n and zeta uncontrolled and controlled, reduced by the methods the thesis
+used (the logarithmic decrement of the free decays for mode 1; a modal fit of the FRFs for modes
+2-4: the mode-2 run for mode 2, the 2-3 run's second mode for mode 3, the mode-4 run), and the
+amplitude of each actuator's voltage at resonance (half its peak-to-peak). New cells beside it:
+the damping factor zeta_c / zeta_u against the text's rounded factors (lines 924, 965).
+"""
+
+from __future__ import annotations
+
+import math
+
+from pipeline.errors import InputError
+from pipeline.manifest import Manifest
+from pipeline.tables import agreement, fmt, printed_cells, tex_escape
+
+TITLE = "Table 5-3. Smart Structure Control Analysis Results"
+
+#: mode -> (experiment id, index of the mode among the fitted ones)
+SOURCES = {1: ("5.2-ystructure-mode1-free-decay", 0), 2: ("5.2-ystructure-mode2", 0),
+           3: ("5.2-ystructure-mode2-3", 1), 4: ("5.2-ystructure-mode4", 0)}
+#: The text's factors: "factor of 2" (mode 1), "28.8" and "29" (mode 2), "7.3", "5" (line 965).
+TEXT_FACTORS = {1: "2", 2: "28.8", 3: "7.3", 4: "5"}
+
+
+def _result(results: dict, manifest: Manifest, exp_id: str, cond: str, role: str) -> dict:
+    key = f"{exp_id}/{cond}.{role}"
+    if key not in results:
+        raise InputError(f"Table 5-3 needs the result of recording {key!r}; not given",
+                         manifest.path)
+    return results[key]
+
+
+def mode_estimates(manifest: Manifest, results: dict) -> dict[int, dict[str, dict]]:
+    """The reduced mode of each Table 5-3 column and condition: {mode: {cond: mode dict}}."""
+    out = {}
+    for mode, (exp_id, index) in SOURCES.items():
+        role = "decay" if mode == 1 else "frf"
+        out[mode] = {}
+        for cond in ("uncontrolled", "controlled"):
+            r = _result(results, manifest, exp_id, cond, role)
+            if index >= len(r["modes"]):
+                raise InputError(f"{r['_path']} holds {len(r['modes'])} mode(s); Table 5-3 needs "
+                                 f"mode {index + 1} of it", r["_path"])
+            out[mode][cond] = dict(r["modes"][index], _method=r["method"], _source=r["source"],
+                                   _band=r["band_hz"])
+    return out
+
+
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
+    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 5-3."""
+    est = mode_estimates(manifest, results)
+    printed = printed_cells("5-3")
+    rows, view = [], {}
+
+    def method_text(m: dict) -> str:
+        if m["_method"] == "log-decrement":
+            return (f"logarithmic decrement of the free decay ({m['n_cycles']} cycles, "
+                    f"Kalman/RTS-smoothed peaks), band {m['_band'][0]:g}-{m['_band'][1]:g} Hz")
+        return (f"modal fit of the FRF (modes with residuals), band {m['_band'][0]:g}-"
+                f"{m['_band'][1]:g} Hz")
+
+    for mode in range(1, 5):
+        u = est[mode]["uncontrolled"]
+        cid = f"T5-3/omega_n/mode{mode}"
+        p = printed[cid]["value_printed"]
+        ci = u.get("fn_ci95_hz")
+        rows.append({"cell_id": cid, "value": fmt(u["fn_hz"]), "unit": "Hz",
+                     "ci95_lo": fmt(ci[0]) if ci else "", "ci95_hi": fmt(ci[1]) if ci else "",
+                     "printed": p, "method": method_text(u) + " (uncontrolled)",
+                     "source": u["_source"], "note": agreement(u["fn_hz"], *(ci or (None, None)), p)})
+        view[cid] = (u["fn_hz"], p)
+        for cond in ("uncontrolled", "controlled"):
+            m = est[mode][cond]
+            cid = f"T5-3/zeta_{cond}/mode{mode}"
+            p = printed[cid]["value_printed"]
+            rows.append({"cell_id": cid, "value": fmt(m["zeta"]), "unit": "1",
+                         "ci95_lo": fmt(m["zeta_ci95"][0]), "ci95_hi": fmt(m["zeta_ci95"][1]),
+                         "printed": p, "method": method_text(m), "source": m["_source"],
+                         "note": agreement(m["zeta"], *m["zeta_ci95"], p)})
+            view[cid] = (m["zeta"], p)
+    experiments = {mode: SOURCES[mode][0] for mode in SOURCES}
+    experiments[3] = "5.2-ystructure-mode2-3"
+    for act in (1, 2, 3):
+        for mode in range(1, 5):
+            r = _result(results, manifest, experiments[mode], "controlled", f"act{act}")
+            amp = 0.5 * r["v_pp"]
+            ci = (0.5 * r["v_pp_ci95"][0], 0.5 * r["v_pp_ci95"][1])
+            cid = f"T5-3/Vmax_act{act}/mode{mode}"
+            p = printed[cid]["value_printed"]
+            q = printed[cid]["qualifier"]
+            rows.append({"cell_id": cid, "value": fmt(amp), "unit": "V (amplitude)",
+                         "ci95_lo": fmt(ci[0]), "ci95_hi": fmt(ci[1]),
+                         "printed": f"{q}{p}", "method": "half the peak-to-peak: " + r["detail"],
+                         "source": r["source"], "note": agreement(amp, *ci, p)})
+            view[cid] = (amp, f"{q}{p}")
+    for mode in range(1, 5):
+        zu, zc = est[mode]["uncontrolled"], est[mode]["controlled"]
+        ratio = zc["zeta"] / zu["zeta"]
+        s = math.sqrt(sum((math.log(m["zeta_ci95"][1] / m["zeta_ci95"][0]) / 3.92) ** 2
+                          for m in (zu, zc)))
+        p_ratio = float(printed[f"T5-3/zeta_controlled/mode{mode}"]["value_printed"]) / float(
+            printed[f"T5-3/zeta_uncontrolled/mode{mode}"]["value_printed"])
+        rows.append({"cell_id": f"T5-3/factor/mode{mode}", "value": fmt(ratio), "unit": "1",
+                     "ci95_lo": fmt(ratio * math.exp(-1.96 * s)),
+                     "ci95_hi": fmt(ratio * math.exp(1.96 * s)), "printed": TEXT_FACTORS[mode],
+                     "from_printed": fmt(p_ratio),
+                     "method": "zeta_controlled / zeta_uncontrolled (new cell; the text rounds it)",
+                     "source": f"{zc['_source']}; {zu['_source']}",
+                     "note": f"the printed zetas give {p_ratio:.3g}; the text says "
+                             f"{TEXT_FACTORS[mode]}" + (" (and 29, line 951)" if mode == 2 else "")})
+        view[f"factor{mode}"] = (ratio, TEXT_FACTORS[mode])
+    return rows, _markdown(view), _latex(view)
+
+
+_LAYOUT = [("omega_n (Hz)", "omega_n", "{:.4f}"), ("zeta (uncontrolled)", "zeta_uncontrolled", "{:.5f}"),
+           ("zeta (controlled)", "zeta_controlled", "{:.5f}"), ("V_max, act. 1 (V)", "Vmax_act1", "{:.1f}"),
+           ("V_max, act. 2 (V)", "Vmax_act2", "{:.1f}"), ("V_max, act. 3 (V)", "Vmax_act3", "{:.1f}")]
+
+
+def _markdown(view: dict) -> str:
+    out = [TITLE, "", "Reduced from the recordings; the thesis's printed value in parentheses.",
+           "", "| parameter | First Mode | Second Mode | Third Mode | Fourth Mode |",
+           "|---|---|---|---|---|"]
+    for label, key, spec in _LAYOUT:
+        cells = [f"{spec.format(view[f'T5-3/{key}/mode{m}'][0])} ({view[f'T5-3/{key}/mode{m}'][1]})"
+                 for m in range(1, 5)]
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    out.append("| damping factor ζc/ζu (text) | " + " | ".join(
+        f"{view[f'factor{m}'][0]:.2f} ({view[f'factor{m}'][1]})" for m in range(1, 5)) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _latex(view: dict) -> str:
+    out = [r"\begin{table}[htbp]", r"\centering",
+           rf"\caption{{{TITLE[len('Table 5-3. '):]} (printed value in parentheses)}}",
+           r"\label{tab:5-3}", r"\begin{tabular}{lcccc}", r"\toprule",
+           r"parameter & First Mode & Second Mode & Third Mode & Fourth Mode \\", r"\midrule"]
+    for label, key, spec in _LAYOUT:
+        cells = [f"{spec.format(view[f'T5-3/{key}/mode{m}'][0])} ({view[f'T5-3/{key}/mode{m}'][1]})"
+                 for m in range(1, 5)]
+        out.append(f"{tex_escape(label)} & " + " & ".join(tex_escape(c) for c in cells) + r" \\")
+    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return "\n".join(out) + "\n"
