@@ -177,6 +177,31 @@ def cmd_voltage(args: argparse.Namespace) -> None:
               f"({res.method})")
 
 
+# --- compare -------------------------------------------------------------------------------------
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    from pipeline.compare import compare_decay, compare_frf
+    from pipeline.io import read_frf, read_time
+
+    rec = _recording(args)
+    if rec is None:
+        raise InputError("give --manifest and --recording (the recording names band, method "
+                         "and modes)")
+    try:
+        if rec.kind == "frf":
+            frf = read_frf(args.input, args.dataset)
+            modes, source = compare_frf(frf, rec.band_hz, rec.modes), frf.origin
+        elif rec.method == "log-decrement":
+            record = read_time(args.input, args.dataset)
+            modes, source = compare_decay(record, rec.band_hz), record.origin
+        else:
+            raise InputError(f"recording {rec.key!r} ({rec.method}) has no damping to compare")
+    except InputError as err:
+        raise err.with_file(args.input) from None
+    _emit(_stamp({"file": args.input, "method": "compare", "modes": modes, "source": source},
+                 rec), args.output)
+
+
 # --- fe ------------------------------------------------------------------------------------------
 
 def shapes_csv(modes) -> str:
@@ -295,6 +320,15 @@ def _parser() -> argparse.ArgumentParser:
     add_manifest_args(s)
     s.set_defaults(func=cmd_voltage)
 
+    s = sub.add_parser("compare", help="every applicable damping estimate of a recording",
+                       description="Every damping estimate that applies to one recording of a "
+                       "manifest (FRF: fit, real-part, half-power per fitted mode; decay: log "
+                       "decrement, sine fit, Hilbert envelope), flagged where the intervals "
+                       "disagree with the reference (the fit or the decrement).")
+    s.add_argument("input", help="the (ingested) recording")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_compare)
+
     s = sub.add_parser("fe", help="normal modes of a NASTRAN bulk-data deck (planar frames)",
                        description="Normal modes of a planar frame model given as a NASTRAN "
                        "bulk-data deck (GRID, CBAR, PBAR, MAT1, CONM2, CORD2R, RBAR, SPC1, EIGR, "
@@ -318,7 +352,7 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
                        "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
-    s.add_argument("table", choices=("5-1", "5-2", "5-3", "6-1"), help="which table")
+    s.add_argument("table", choices=("5-1", "5-2", "5-3", "6-1", "methods"), help="which table")
     s.add_argument("manifest", help="campaign manifest")
     s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")

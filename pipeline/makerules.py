@@ -18,7 +18,10 @@ STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
           "peak-to-peak": "voltage"}
 
 #: Table name -> output base below $(REPORTS)/tables.
-TABLE_FILES = {"5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1"}
+TABLE_FILES = {"5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1",
+               "methods": "damping_methods"}
+#: Methods whose recordings the damping-methods comparison reduces again by every method.
+COMPARED = ("fit", "real-part", "log-decrement")
 #: Kinds read as they are by the tables stage (no build step).
 REFERENCE_KINDS = ("listing", "parameters")
 
@@ -46,11 +49,19 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
                            f"-o {json} --shapes {shapes}\n")
             if rec.kind not in REFERENCE_KINDS:
                 results.append(f"$(BUILD)/{rec.key}.json")
+            if "methods" in exp.tables and rec.method in COMPARED:
+                out.append(f"$(BUILD)/{rec.key}.methods.json: $(BUILD)/{rec.key}.csv $(MANIFEST) "
+                           f"$(STAGE_SRC)\n\t$(PIPELINE) compare $< --manifest $(MANIFEST) "
+                           f"--recording {rec.key} -o $@\n")
     out.append(f"RESULTS := {' '.join(results)}\n")
     tables = []
     for table, base in TABLE_FILES.items():
-        inputs = [f"$(RAW)/{_escape(r.file)}" if r.kind in REFERENCE_KINDS else
-                  f"$(BUILD)/{r.key}.json" for r in m.table_inputs(table)]
+        if table == "methods":
+            inputs = [f"$(BUILD)/{r.key}.methods.json" for r in m.table_inputs(table)
+                      if r.method in COMPARED]
+        else:
+            inputs = [f"$(RAW)/{_escape(r.file)}" if r.kind in REFERENCE_KINDS else
+                      f"$(BUILD)/{r.key}.json" for r in m.table_inputs(table)]
         if not inputs:
             continue
         stem = f"$(REPORTS)/tables/{base}"

@@ -54,7 +54,8 @@ def test_make_leaves_raw_unchanged(built):
     assert _tree(ROOT / "raw") == before
 
 
-@pytest.mark.parametrize("table", ["table_5_1", "table_5_2", "table_5_3", "table_6_1"])
+@pytest.mark.parametrize("table", ["table_5_1", "table_5_2", "table_5_3", "table_6_1",
+                                   "damping_methods"])
 def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
     for suffix in (".csv", ".md", ".tex"):
@@ -258,3 +259,21 @@ def test_golden_table_5_2(built, golden):
     else:
         assert float(f"{value:.{int(golden['tolerance'])}g}") == pytest.approx(printed, rel=1e-12)
         assert "first term" in row["method"]
+
+
+def test_damping_methods_table_flags_what_disagrees(built):
+    out, _ = built
+    rows = _rows(out / "reports/tables/damping_methods.csv")
+    assert rows["methods/5.2-ystructure-mode1-free-decay/uncontrolled/mode1/log-decrement"][
+        "note"].startswith("reference")
+    # mode 4 controlled: a weak mode on a strong residual, where the half-power width fails
+    hp = rows["methods/5.2-ystructure-mode4/controlled/mode4/half-power"]
+    assert "DISAGREES" in hp["note"]
+    rp = rows["methods/5.2-ystructure-mode4/controlled/mode4/real-part"]
+    assert rp["value"] == "" and rp["note"].startswith("not applicable")
+    for cond in ("uncontrolled", "controlled"):
+        for method in ("sine-fit", "hilbert-envelope"):
+            z = float(rows[f"methods/5.2-ystructure-mode1-free-decay/{cond}/mode1/{method}"]["value"])
+            ref = float(rows[f"methods/5.2-ystructure-mode1-free-decay/{cond}/mode1/log-decrement"][
+                "value"])
+            assert z == pytest.approx(ref, rel=0.01)

@@ -49,6 +49,8 @@ from pipeline.records import TimeRecord
 
 #: Peaks must stand this many noise standard deviations above the floor to be used.
 FLOOR_FACTOR = 10.0
+#: The Hilbert cross-check fits the envelope where it stands this many noise levels high.
+HILBERT_SNR = 30.0
 #: Fewest usable cycles.
 MIN_CYCLES = 3
 #: Samples per period of the band's top at which the decay is smoothed.
@@ -244,7 +246,7 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     t_seg = (np.arange(start, usable_end + 1) - start) * dt
     y_seg = y[start:usable_end + 1]
     sigma0 = zeta * 2 * np.pi * fd
-    a0 = float(np.abs(hilbert(y_seg))[:smooth_n].mean())
+    a0 = float(analytic_envelope(y_seg)[:smooth_n].mean())
 
     def resid_fn(p):
         a, s, wd, phi = p
@@ -262,8 +264,14 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
             "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f)}
 
     # cross-check 2: slope of the log Hilbert envelope over the same cycles
-    env_seg = np.abs(hilbert(y_seg))
-    hs, _, hse = _line(t_seg, np.log(np.maximum(env_seg, floor)))
+    # the whole record's envelope (a segment's own would carry end effects), over the cycles that
+    # stand HILBERT_SNR noise levels above the floor (the envelope of signal and noise flattens)
+    strong = np.flatnonzero(env_s[start:usable_end + 1] > HILBERT_SNR * max(noise, 1e-300))
+    stop = start + (int(strong[-1]) if strong.size else 0)
+    if stop - start < 3 * smooth_n:
+        stop = usable_end
+    hs, _, hse = _line(t_seg[:stop - start], np.log(np.maximum(env[start:stop], floor)),
+                       serial=True)
     z_h = -hs / np.hypot(hs, 2 * np.pi * fd)
     hil = {"zeta": float(z_h), "zeta_ci95": [float(z_h - _t95(t_seg.size - 2) * hse / (2 * np.pi * fd)),
                                             float(z_h + _t95(t_seg.size - 2) * hse / (2 * np.pi * fd))]}

@@ -1,0 +1,80 @@
+"""Every applicable damping estimate of a recording, side by side (``pipeline compare``).
+
+For an FRF: the modal fit over the whole band (the reference), then for each fitted mode the
+real-part formula Eq. (5-1) and the half-power bandwidth in a band of +-5 zeta f_n around it
+(clipped to the data and to the midpoints between neighbouring modes). For a free decay: the
+logarithmic decrement (the reference), the decaying-sinusoid fit and the Hilbert-envelope slope.
+An estimate whose 95 % interval does not overlap the reference's is flagged; a method that
+cannot be applied (no clean pair of extrema, half-power points outside the data) is reported
+with the reason, not dropped.
+"""
+
+from __future__ import annotations
+
+from pipeline.damping.decay import log_decrement
+from pipeline.damping.fit import fit_modes
+from pipeline.damping.halfpower import half_power_damping
+from pipeline.damping.realpart import real_part_damping
+from pipeline.errors import InputError
+from pipeline.records import FRFRecord, TimeRecord
+
+#: Half-width of the per-mode band, in units of zeta f_n.
+BAND_ZETAS = 5.0
+
+
+def _overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
+    return a[0] <= b[1] and b[0] <= a[1]
+
+
+def _flag(estimates: list[dict]) -> list[dict]:
+    ref = estimates[0]
+    for e in estimates[1:]:
+        if e.get("zeta") is not None:
+            e["agrees"] = _overlap(tuple(e["zeta_ci95"]), tuple(ref["zeta_ci95"]))
+    ref["agrees"] = True
+    return estimates
+
+
+def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> list[dict]:
+    """Per fitted mode: {"fn_hz", "estimates": [fit, real-part, half-power]}."""
+    fit = fit_modes(frf, band_hz, n_modes)
+    f_lo, f_hi = max(band_hz[0], frf.freq_hz[0]), min(band_hz[1], frf.freq_hz[-1])
+    centres = [m.fn_hz for m in fit.modes]
+    out = []
+    for r, m in enumerate(fit.modes):
+        lo = max(f_lo, m.fn_hz * (1 - BAND_ZETAS * m.zeta))
+        hi = min(f_hi, m.fn_hz * (1 + BAND_ZETAS * m.zeta))
+        if r > 0:
+            lo = max(lo, 0.5 * (centres[r - 1] + m.fn_hz))
+        if r < len(centres) - 1:
+            hi = min(hi, 0.5 * (centres[r + 1] + m.fn_hz))
+        estimates = [{"method": "fit", "zeta": m.zeta, "zeta_ci95": list(m.zeta_ci95),
+                      "fn_hz": m.fn_hz, "band_hz": list(fit.band_hz),
+                      "note": f"{n_modes} mode(s) with residuals"}]
+        for name, fn in (("real-part", lambda: real_part_damping(frf, (lo, hi), n_boot=500)),
+                         ("half-power", lambda: half_power_damping(frf, (lo, hi)))):
+            try:
+                res = fn()
+                estimates.append({"method": name, "zeta": res.zeta,
+                                  "zeta_ci95": list(res.zeta_ci95), "band_hz": [lo, hi],
+                                  "note": getattr(res, "note", "")})
+            except InputError as err:
+                estimates.append({"method": name, "zeta": None, "zeta_ci95": None,
+                                  "band_hz": [lo, hi], "note": f"not applicable: {err.message}"})
+        out.append({"fn_hz": m.fn_hz, "estimates": _flag(estimates)})
+    return out
+
+
+def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[dict]:
+    """The decrement and its two cross-checks, as one mode."""
+    res = log_decrement(rec, band_hz)
+    estimates = [
+        {"method": "log-decrement", "zeta": res.zeta, "zeta_ci95": list(res.zeta_ci95),
+         "fn_hz": res.fn_hz, "band_hz": list(res.band_hz), "note": f"{res.n_cycles} cycles"},
+        {"method": "sine-fit", "zeta": res.sine_fit["zeta"], "zeta_ci95": res.sine_fit["zeta_ci95"],
+         "band_hz": list(res.band_hz), "note": "decaying sinusoid, nonlinear least squares"},
+        {"method": "hilbert-envelope", "zeta": res.hilbert["zeta"],
+         "zeta_ci95": res.hilbert["zeta_ci95"], "band_hz": list(res.band_hz),
+         "note": "slope of the log envelope"},
+    ]
+    return [{"fn_hz": res.fn_hz, "estimates": _flag(estimates)}]

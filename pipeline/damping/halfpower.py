@@ -1,0 +1,100 @@
+"""Half-power bandwidth of |H|: zeta = (f_2 - f_1) / (2 f_peak).
+
+On the receptance-like FRF (accelerance divided by (j omega)^2, mobility by j omega), the peak of
+|H| is located by a parabola through the three highest lines and the two frequencies where |H|
+falls to the peak over sqrt 2 by linear interpolation between lines. For a single mode of a
+receptance the formula is accurate to O(zeta^2); neighbouring modes and coarse lines bias it, which
+is why it stands beside the fit as a check. The 95 % interval is the parametric bootstrap of
+:mod:`pipeline.damping.realpart` (line noise from coherence and averages).
+
+References
+----------
+D. J. Ewins, *Modal Testing*, 2nd ed., Section 4.3.2 (the half-power point method).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.damping.realpart import line_noise
+from pipeline.errors import InputError
+from pipeline.records import FRFRecord
+
+
+@dataclass(frozen=True)
+class HalfPowerResult:
+    """Outcome of :func:`half_power_damping` (Hz; 95 % intervals)."""
+
+    zeta: float
+    zeta_ci95: tuple[float, float]
+    f_peak_hz: float
+    f_1_hz: float
+    f_2_hz: float
+    band_hz: tuple[float, float]
+
+
+def _estimate(f: np.ndarray, mag: np.ndarray) -> tuple[float, float, float] | None:
+    k = int(np.argmax(mag))
+    if k in (0, mag.size - 1):
+        return None
+    y0, y1, y2 = mag[k - 1], mag[k], mag[k + 1]
+    denom = y0 - 2 * y1 + y2
+    shift = 0.5 * (y0 - y2) / denom if denom < 0 else 0.0
+    shift = float(np.clip(shift, -1, 1))
+    step = f[k + 1] - f[k] if shift > 0 else f[k] - f[k - 1]
+    f_pk = f[k] + shift * step
+    peak = y1 - 0.25 * (y0 - y2) * shift
+    half = peak / np.sqrt(2)
+    below_left = np.flatnonzero(mag[:k] < half)
+    below_right = np.flatnonzero(mag[k + 1:] < half)
+    if below_left.size == 0 or below_right.size == 0:
+        return None
+    i = int(below_left[-1])
+    j = k + 1 + int(below_right[0])
+    f1 = f[i] + (half - mag[i]) / (mag[i + 1] - mag[i]) * (f[i + 1] - f[i])
+    f2 = f[j - 1] + (mag[j - 1] - half) / (mag[j - 1] - mag[j]) * (f[j] - f[j - 1])
+    return (f2 - f1) / (2 * f_pk), f_pk, (f1, f2)
+
+
+def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 500,
+                       seed: int = 0) -> HalfPowerResult:
+    """Damping ratio of the mode in `band_hz` from the half-power bandwidth of |H|.
+
+    Raises
+    ------
+    InputError
+        If the band does not reach both half-power points around an interior peak, or fewer
+        than three lines lie between them.
+    """
+    src = frf.source or None
+    sub = frf.band(*band_hz)
+    f = sub.freq_hz
+    w = 2 * np.pi * f
+    order = sub.motion_order or 0
+    g = np.asarray(sub.h) / (1j * w) ** order
+    est = _estimate(f, np.abs(g))
+    if est is None:
+        raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz does not hold a peak of |H| with "
+                         "both half-power points", src)
+    zeta, f_pk, (f1, f2) = est
+    if np.count_nonzero((f > f1) & (f < f2)) < 3:
+        raise InputError(f"fewer than 3 lines between the half-power points {f1:.5g} and "
+                         f"{f2:.5g} Hz: the lines do not resolve the mode", src)
+    sigma, _ = line_noise(sub)
+    sigma = sigma / w ** order
+    rng = np.random.default_rng(seed)
+    zs = []
+    for _ in range(n_boot):
+        noise = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
+        e = _estimate(f, np.abs(g + sigma * noise))
+        if e is not None:
+            zs.append(e[0])
+    if len(zs) < 0.95 * n_boot:
+        raise InputError(f"the half-power points in band {band_hz[0]}..{band_hz[1]} Hz are not "
+                         "resolved above the noise", src)
+    lo, hi = np.percentile(zs, [2.5, 97.5])
+    return HalfPowerResult(zeta=float(zeta), zeta_ci95=(float(lo), float(hi)), f_peak_hz=float(f_pk),
+                           f_1_hz=float(f1), f_2_hz=float(f2),
+                           band_hz=(float(band_hz[0]), float(band_hz[1])))

@@ -1,0 +1,59 @@
+"""Half-power bandwidth and the method comparison on analytic FRFs and decays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.compare import compare_decay, compare_frf
+from pipeline.damping.halfpower import half_power_damping
+from pipeline.errors import InputError
+from pipeline.records import Channel, TimeRecord
+
+from conftest import make_frf, sdof_receptance
+
+F = 7.0 + 0.0025 * np.arange(1201)
+
+
+@pytest.mark.parametrize("quantity,power", [("displacement", 0), ("acceleration", 2)])
+def test_half_power_on_an_sdof(quantity, power):
+    h = (2j * np.pi * F) ** power * sdof_receptance(F, 7.6, 0.0146)
+    res = half_power_damping(make_frf(F, h, quantity, coherence=np.full(F.size, 0.999),
+                                      n_averages=50), (7.0, 8.2))
+    # (f2 - f1) / (2 f_peak) is exact to O(zeta^2) for a receptance, and lines are 0.0025 Hz
+    assert res.zeta == pytest.approx(0.0146, rel=2e-3)
+    assert res.zeta_ci95[0] <= res.zeta <= res.zeta_ci95[1]
+
+
+def test_half_power_refuses_a_band_without_both_points():
+    h = sdof_receptance(F, 7.6, 0.0146)
+    with pytest.raises(InputError, match="half-power points"):
+        half_power_damping(make_frf(F, h, coherence=np.full(F.size, 0.999), n_averages=50),
+                           (7.55, 7.62))
+
+
+def test_compare_frf_agrees_on_a_clean_mode_and_flags_a_biased_one():
+    h = 0.3 * sdof_receptance(F, 7.6, 0.00146) - 0.2 * sdof_receptance(F, 9.092, 0.0023)
+    frf = make_frf(F, h, "voltage", "voltage", np.full(F.size, 0.9999), 50)
+    modes = compare_frf(frf, (7.0, 10.0), 2)
+    assert [m["fn_hz"] for m in modes] == pytest.approx([7.6, 9.092], rel=1e-6)
+    for mode in modes:
+        methods = {e["method"]: e for e in mode["estimates"]}
+        assert set(methods) == {"fit", "real-part", "half-power"}
+        assert methods["fit"]["agrees"] is True
+        for name in ("real-part", "half-power"):
+            assert methods[name]["zeta"] == pytest.approx(methods["fit"]["zeta"], rel=0.02)
+
+
+def test_compare_decay_reports_the_cross_checks(rng):
+    fs, zeta, f = 128.0, 0.0122, 1.38
+    t = np.arange(int(50 * fs)) / fs
+    wn = 2 * np.pi * f
+    y = np.where(t < 5, np.cos(wn * t), np.exp(-zeta * wn * (t - 5)) *
+                 np.cos(wn * np.sqrt(1 - zeta ** 2) * (t - 5) + wn * 5))
+    rec = TimeRecord(0.0, 1 / fs, y + 0.01 * rng.standard_normal(t.size), Channel("f", "voltage"))
+    (mode,) = compare_decay(rec, None)
+    methods = {e["method"]: e for e in mode["estimates"]}
+    assert set(methods) == {"log-decrement", "sine-fit", "hilbert-envelope"}
+    for e in methods.values():
+        assert e["zeta"] == pytest.approx(zeta, rel=0.03)
