@@ -25,7 +25,7 @@ PYTEST ?= $(VENV)/bin/python -m pytest
 STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
 
 # Verbs only; every other target is a file.
-.PHONY: all test help clean raw
+.PHONY: all test fuzz help clean raw
 
 
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -39,7 +39,7 @@ $(RULES): $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)
 	$(PIPELINE) manifest $< $@
 
 # Goals that need no reduction graph do not bootstrap or read the manifest.
-NOGRAPH := help clean test raw
+NOGRAPH := help clean test fuzz raw
 ifneq ($(filter-out $(NOGRAPH),$(or $(MAKECMDGOALS),all)),)
 include $(RULES)
 endif
@@ -53,6 +53,9 @@ $(BUILD)/%.json: $(BUILD)/%.csv $(MANIFEST) $(STAGE_SRC)
 
 test: $(BOOTSTRAP) ## bootstrap .venv and run the test suite
 	$(PYTEST)
+
+fuzz: $(BOOTSTRAP) ## a long fuzzing run of the readers (thousands of mutated files per format)
+	HYPOTHESIS_PROFILE=fuzz $(PYTEST) tests/test_fuzz.py
 
 raw: $(BOOTSTRAP) ## re-create the recordings of raw/ in the virtual laboratory (byte-identical)
 	$(PIPELINE) lab recreate $(RAW)

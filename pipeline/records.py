@@ -120,7 +120,8 @@ class FRFRecord:
                 f"after {f[bad]} Hz", src)
         if not np.all(np.isfinite(h)):
             bad = int(np.flatnonzero(~np.isfinite(h))[0])
-            raise InputError(f"FRF value at line {bad + 1} ({f[bad]} Hz) is not finite ({h[bad]})", src)
+            raise InputError(f"FRF value at line {bad + 1} ({f[bad]} Hz) is not finite: "
+                             f"{h[bad].real:g}{h[bad].imag:+g}j", src)
         coh = None
         if self.coherence is not None:
             coh = np.asarray(self.coherence, dtype=float)

@@ -33,12 +33,12 @@ _UNITS: dict[str, dict[str, float]] = {
         "m/s^2": 1.0, "m/s2": 1.0, "m/s**2": 1.0, "m/s²": 1.0, "m/sec^2": 1.0,
         "mm/s^2": 1e-3, "mm/s2": 1e-3, "g": _G0, "in/s^2": _INCH, "in/s2": _INCH,
     },
-    "force": {"n": 1.0, "kn": 1e3, "lbf": _LBF},
-    "voltage": {"v": 1.0, "mv": 1e-3, "uv": 1e-6, "µv": 1e-6, "kv": 1e3},
+    "force": {"N": 1.0, "kN": 1e3, "lbf": _LBF},
+    "voltage": {"V": 1.0, "mV": 1e-3, "uV": 1e-6, "µV": 1e-6, "kV": 1e3},
     "rotation": {"rad": 1.0, "deg": 3.141592653589793 / 180.0},
     "time": {"s": 1.0, "sec": 1.0, "ms": 1e-3},
-    "frequency": {"hz": 1.0},
-    "dimensionless": {"1": 1.0, "": 1.0, "none": 1.0},
+    "frequency": {"Hz": 1.0},
+    "dimensionless": {"1": 1.0, "": 1.0, "NONE": 1.0},
 }
 # Case matters for SI prefixes of lengths (mm vs Mm is moot here) but not for N, V, Hz.
 _CASE_FOLDED = {"force", "voltage", "frequency", "dimensionless"}
@@ -50,7 +50,15 @@ def _normalise(label: str) -> str:
 
 def known_units(quantity: str) -> list[str]:
     """The unit labels accepted for `quantity`, for error messages."""
-    return sorted(_UNITS[quantity])
+    return sorted(u for u in _UNITS[quantity] if u)
+
+
+def _lookup(quantity: str, key: str) -> float | None:
+    table = _UNITS[quantity]
+    if quantity in _CASE_FOLDED:
+        folded = {k.lower(): v for k, v in table.items()}
+        return folded.get(key.lower())
+    return table.get(key)
 
 
 def scale_to_si(label: str, quantity: str) -> float:
@@ -63,15 +71,12 @@ def scale_to_si(label: str, quantity: str) -> float:
     """
     if quantity not in _UNITS:
         raise InputError(f"unknown quantity {quantity!r}; known: {', '.join(sorted(_UNITS))}")
-    key = _normalise(label)
-    table = _UNITS[quantity]
-    if quantity in _CASE_FOLDED:
-        key = key.lower()
-    if key not in table:
+    factor = _lookup(quantity, _normalise(label))
+    if factor is None:
         raise InputError(
             f"unit {label!r} is not a unit of {quantity}; known: {', '.join(known_units(quantity))}"
         )
-    return table[key]
+    return factor
 
 
 def quantity_of_unit(label: str) -> str:
@@ -83,11 +88,10 @@ def quantity_of_unit(label: str) -> str:
         If the label is unknown or ambiguous.
     """
     key = _normalise(label)
-    hits = [q for q, table in _UNITS.items()
-            if (key.lower() if q in _CASE_FOLDED else key) in table and q != "dimensionless"]
     if key.lower() in ("1", "", "none"):
         return "dimensionless"
+    hits = [q for q in _UNITS if q != "dimensionless" and _lookup(q, key) is not None]
     if len(hits) != 1:
-        every = sorted({u for t in _UNITS.values() for u in t if u})
+        every = sorted({u for q in _UNITS for u in known_units(q)})
         raise InputError(f"unknown unit {label!r}; known: {', '.join(every)}")
     return hits[0]

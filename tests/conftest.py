@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -51,3 +54,27 @@ def pyuff_frf_file(path: Path, freq_hz, h, *, coherence=None, binary=False, num_
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+def tree_hashes(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def make_campaign(out: Path, *goals: str, raw: Path | None = None, check: bool = True):
+    args = ["make", "-j2", "--no-print-directory", "-C", str(ROOT), f"BUILD={out}/build",
+            "BOOTSTRAP=", f"PIPELINE={sys.executable} -m pipeline"]
+    if raw is None:
+        args.append(f"REPORTS={out}/reports")
+    else:  # another campaign: its tables go below its build folder by default
+        args.append(f"RAW={raw}")
+    return subprocess.run(args + list(goals), capture_output=True, text=True, check=check)
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """One make run on the shipped raw/ into a temporary build and reports folder."""
+    out = tmp_path_factory.mktemp("make")
+    before = tree_hashes(ROOT / "raw")
+    make_campaign(out, "all")
+    return out, before

@@ -15,38 +15,14 @@ import pytest
 from pipeline.damping.realpart import zeta_from_extrema
 from pipeline.lab import section_5_1
 
-from conftest import ROOT
+from conftest import ROOT, make_campaign as _make, tree_hashes as _tree
 
 TABLE = "reports/tables/table_5_1"
-
-
-def _tree(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
-
-
-def _make(out: Path, *goals: str, raw: Path | None = None, check: bool = True):
-    args = ["make", "-j2", "--no-print-directory", "-C", str(ROOT), f"BUILD={out}/build",
-            "BOOTSTRAP=", f"PIPELINE={sys.executable} -m pipeline"]
-    if raw is None:
-        args.append(f"REPORTS={out}/reports")
-    else:  # another campaign: its tables go below its build folder by default
-        args.append(f"RAW={raw}")
-    return subprocess.run(args + list(goals), capture_output=True, text=True, check=check)
 
 
 def _rows(path: Path) -> dict[str, dict[str, str]]:
     with open(path, newline="") as fh:
         return {r["cell_id"]: r for r in csv.DictReader(fh)}
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """One make run on the shipped raw/ into a temporary build and reports folder."""
-    out = tmp_path_factory.mktemp("make")
-    before = _tree(ROOT / "raw")
-    _make(out, "all")
-    return out, before
 
 
 def test_make_leaves_raw_unchanged(built):

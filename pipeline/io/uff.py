@@ -68,8 +68,8 @@ def _block_count(data: bytes) -> int:
                 (ind + 80 < n and data[after:ind + 80] == b" " * 74):
             tags += 1
     if tags % 2:
-        raise InputError(f"truncated: {tags} dataset delimiter lines ('    -1'), the last dataset "
-                         "has no closing delimiter")
+        raise InputError(f"truncated: {tags} dataset delimiter line(s) ('    -1'), so the last "
+                         "dataset has no closing delimiter")
     return tags // 2
 
 
@@ -182,7 +182,8 @@ def read(path: Path) -> list[Entry]:
             raw.append((k, None, f"UFF dataset type {set_type} (not read)"))
             continue
         try:
-            dset = uff.read_sets(i)
+            with np.errstate(all="ignore"):  # non-finite values are refused below, by name
+                dset = uff.read_sets(i)
         except Exception as err:  # pyuff's own parse errors are bare Exceptions
             raise InputError(f"dataset {k} (type 58) cannot be parsed: {err}") from None
         if not isinstance(dset, dict) or "func_type" not in dset:
@@ -234,9 +235,11 @@ def _frf(dset: dict, k: int, source: str, coherences: dict, coh_freqs: dict) -> 
         if coherence.size != y.size or not np.allclose(coh_freqs[key], x, rtol=1e-9, atol=0):
             raise InputError(f"dataset {k}: its coherence is on other frequency lines than the FRF")
     settings = _settings(dset)
+    with np.errstate(all="ignore"):  # non-finite values are refused by the record, by name
+        freq_hz, h = x * xscale, y * (num_scale / den_scale)
     try:
         return FRFRecord(
-            freq_hz=x * xscale, h=y * (num_scale / den_scale),
+            freq_hz=freq_hz, h=h,
             response=_channel(dset, "rsp", num_q), reference=_channel(dset, "ref", den_q),
             coherence=coherence, n_averages=_n_averages(settings, k), source=source,
             dataset=k, settings=settings)
@@ -252,7 +255,8 @@ def _time(dset: dict, k: int, source: str) -> TimeRecord:
     if xq != "time":
         raise InputError(f"dataset {k}: a time response needs a time abscissa, the file has {xq}")
     q, scale, _ = _axis_quantity(dset, "ordinate", k)
-    t = x * xscale
+    with np.errstate(all="ignore"):  # non-finite values are refused by the record, by name
+        t, values = x * xscale, y.astype(float) * scale
     if int(dset["abscissa_spacing"]) == 1:
         t0, dt = float(dset["abscissa_min"]) * xscale, float(dset["abscissa_inc"]) * xscale
     else:
@@ -263,7 +267,7 @@ def _time(dset: dict, k: int, source: str) -> TimeRecord:
                              f"(steps {steps.min():g}..{steps.max():g} s)")
         t0 = float(t[0])
     try:
-        return TimeRecord(t0_s=t0, dt_s=dt, values=y.astype(float) * scale,
+        return TimeRecord(t0_s=t0, dt_s=dt, values=values,
                           channel=_channel(dset, "rsp", q), source=source, dataset=k,
                           settings=_settings(dset))
     except InputError as err:

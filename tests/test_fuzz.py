@@ -1,0 +1,119 @@
+"""Fuzzing: mutated valid inputs give a valid record or the pipeline's own InputError, never
+anything else. Bounded for `make test` (profile "ci"); `make fuzz` runs the "fuzz" profile."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pipeline import manifest
+from pipeline.errors import InputError
+from pipeline.io import bdf, read_entries
+from pipeline.records import FRFRecord, TimeRecord
+
+from conftest import ROOT
+
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # a reader prints nothing
+
+settings.register_profile("ci", max_examples=60, deadline=None, derandomize=True,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("fuzz", max_examples=3000, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+BAD = ROOT / "tests/data/bad"
+SEEDS = {
+    "uff": (BAD / "good.uff").read_bytes(),
+    "uff58b": (BAD / "good_58b.uff").read_bytes(),
+    "time58b": (BAD / "uff_time_record.uff").read_bytes(),
+    "csv": (ROOT / "tests/data/bad/csv_infinite.csv").read_bytes().replace(b"inf", b"1.5"),
+    "bdf": (ROOT / "raw/fe/yframe.bdf").read_bytes(),
+    "toml": (ROOT / "raw/experiments.toml").read_bytes(),
+}
+
+
+@st.composite
+def mutated(draw, seed: bytes) -> bytes:
+    data = bytearray(seed)
+    for _ in range(draw(st.integers(1, 4))):
+        op = draw(st.sampled_from(["truncate", "flip", "huge", "swap", "insert"]))
+        if not data:
+            break
+        i = draw(st.integers(0, len(data) - 1))
+        if op == "truncate":
+            del data[i:]
+        elif op == "flip":
+            data[i] ^= draw(st.integers(1, 255))
+        elif op == "huge":
+            data[i:i] = draw(st.sampled_from([b"9" * 30, b"1e308", b"-1e400", b"nan", b"999999999"]))
+        elif op == "insert":
+            data[i:i] = draw(st.binary(min_size=1, max_size=12))
+        else:  # swap two lines
+            lines = bytes(data).split(b"\n")
+            a = draw(st.integers(0, len(lines) - 1))
+            b = draw(st.integers(0, len(lines) - 1))
+            lines[a], lines[b] = lines[b], lines[a]
+            data = bytearray(b"\n".join(lines))
+    return bytes(data)
+
+
+def _with_file(data: bytes, suffix: str, fn, name: str | None = None):
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / (name or f"x{suffix}")
+        path.write_bytes(data)
+        return fn(path)
+
+
+def _read_records(path: Path) -> None:
+    try:
+        for entry in read_entries(path):
+            if entry.record is not None:
+                assert isinstance(entry.record, (FRFRecord, TimeRecord))
+    except InputError:
+        pass
+
+
+@given(mutated(SEEDS["uff"]))
+def test_uff_ascii(data):
+    _with_file(data, ".uff", _read_records)
+
+
+@given(mutated(SEEDS["uff58b"]))
+def test_uff_binary(data):
+    _with_file(data, ".uff", _read_records)
+
+
+@given(mutated(SEEDS["time58b"]))
+def test_uff_binary_time(data):
+    _with_file(data, ".uff", _read_records)
+
+
+@given(mutated(SEEDS["csv"]))
+def test_csv(data):
+    _with_file(data, ".csv", _read_records)
+
+
+@given(mutated(SEEDS["bdf"]))
+def test_bdf(data):
+    def read(path):
+        try:
+            bdf.read(path)
+        except InputError:
+            pass
+    _with_file(data, ".bdf", read)
+
+
+@given(mutated(SEEDS["toml"]))
+def test_manifest_toml(data):
+    def load(path):
+        try:
+            manifest.load(path)
+        except InputError:
+            pass
+    # inside a copy of the campaign's layout is not needed: missing files are InputErrors too
+    _with_file(data, ".toml", load, name="experiments.toml")
