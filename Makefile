@@ -44,7 +44,7 @@ ifneq ($(filter-out $(NOGRAPH),$(or $(MAKECMDGOALS),all)),)
 include $(RULES)
 endif
 
-all: $(BOOTSTRAP) $(TABLES) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables
+all: $(BOOTSTRAP) $(TABLES) $(REPORT) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables and report
 
 # Reduce an ingested recording by the stage (STAGE, set per recording in the rules) and with the
 # method and band its manifest entry names; the stem is the recording key.

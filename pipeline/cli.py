@@ -77,7 +77,9 @@ def fit_json(file: str, frf, res, recording=None) -> dict:
                      for m in res.modes],
            "band_hz": list(res.band_hz), "form": res.form, "n_lines": res.n_lines,
            "residual_upper": [res.residual_upper.real, res.residual_upper.imag],
+           "residual_upper_2": [res.residual_upper_2.real, res.residual_upper_2.imag],
            "residual_lower": [res.residual_lower.real, res.residual_lower.imag],
+           "omega_scale_rad_s": res.omega_scale_rad_s, "motion_order": frf.motion_order or 0,
            "chi2_reduced": res.chi2_reduced, "rms_residual": res.rms_residual,
            "start": res.start, "ci_method": f"Jacobian of the weighted fit, scaled by chi2; {res.noise}",
            "source": frf.origin}
@@ -209,7 +211,7 @@ def shapes_csv(modes) -> str:
     lines = ["mode,grid,x_m,y_m,t1,t2,r3"]
     for k in range(modes.freq_hz.size):
         for g, (x, y), (t1, t2, r3) in zip(modes.grids, modes.xy_m, modes.shapes[k]):
-            lines.append(f"{k + 1},{g},{x!r},{y!r},{t1:.9e},{t2:.9e},{r3:.9e}")
+            lines.append(f"{k + 1},{int(g)},{float(x)!r},{float(y)!r},{t1:.9e},{t2:.9e},{r3:.9e}")
     return "\n".join(lines) + "\n"
 
 
@@ -261,6 +263,12 @@ def cmd_tables(args: argparse.Namespace) -> None:
     from pipeline.tables import build_table
 
     build_table(args.table, manifest.load(args.manifest), args.results, args.output)
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    from pipeline import manifest, report
+
+    report.build(manifest.load(args.manifest), Path(args.build), Path(args.reports))
 
 
 def cmd_lab(args: argparse.Namespace) -> None:
@@ -357,6 +365,15 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
     s.set_defaults(func=cmd_tables)
+
+    s = sub.add_parser("report", help="the report: every table and figure, with provenance",
+                       description="Assemble REPORTS/report.md and a self-contained "
+                       "REPORTS/report.html (figures in REPORTS/figures/) from the tables in "
+                       "REPORTS/tables and the stage results in BUILD.")
+    s.add_argument("manifest", help="campaign manifest")
+    s.add_argument("build", help="the build folder of the campaign (stage results)")
+    s.add_argument("reports", help="the reports folder (tables in, report out)")
+    s.set_defaults(func=cmd_report)
 
     s = sub.add_parser("lab", help="the virtual laboratory", description="The virtual "
                        "laboratory re-creates the thesis's lost recordings from its scenarios.")

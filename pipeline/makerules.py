@@ -70,4 +70,11 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
         out.append(f"{targets} &: $(MANIFEST) $(STAGE_SRC) {' '.join(inputs)}\n"
                    f"\t$(PIPELINE) tables {table} $(MANIFEST) $(filter %.json,$^) {stem}\n")
     out.append(f"TABLES := {' '.join(tables)}\n")
+    ingested = [f"$(BUILD)/{r.key}.csv" for e in m.experiments for r in e.recordings
+                if r.kind in ("frf", "time")]
+    shapes = [f"$(BUILD)/{r.key}.shapes.csv" for e in m.experiments for r in e.recordings
+              if r.kind == "deck"]
+    out.append(f"REPORT := $(REPORTS)/report.md $(REPORTS)/report.html\n"
+               f"$(REPORT) &: $(TABLES) {' '.join(results + ingested + shapes)} $(STAGE_SRC)\n"
+               f"\t$(PIPELINE) report $(MANIFEST) $(BUILD) $(REPORTS)\n")
     return "\n".join(out)

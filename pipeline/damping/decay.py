@@ -261,7 +261,8 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     g = np.array([0.0, wd_f ** 2, -s_f * wd_f, 0.0]) / np.hypot(s_f, wd_f) ** 3
     z_se = float(np.sqrt(g @ cov @ g))
     sine = {"zeta": float(z_f), "zeta_ci95": [float(z_f - 1.96 * z_se), float(z_f + 1.96 * z_se)],
-            "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f)}
+            "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f),
+            "start_s": float(rec.t0_s + start * dt)}
 
     # cross-check 2: slope of the log Hilbert envelope over the same cycles
     # the whole record's envelope (a segment's own would carry end effects), over the cycles that

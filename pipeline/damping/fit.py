@@ -65,7 +65,9 @@ class FitResult:
 
     modes: tuple[FittedMode, ...]
     residual_upper: complex
+    residual_upper_2: complex
     residual_lower: complex
+    omega_scale_rad_s: float
     band_hz: tuple[float, float]
     n_lines: int
     form: str
@@ -265,7 +267,36 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
     e = model(sol.x) - g
     return FitResult(
         modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),
-        residual_lower=complex(c[2 * nm + 2], c[2 * nm + 3]),
+        residual_upper_2=complex(c[2 * nm + 4], c[2 * nm + 5]),
+        residual_lower=complex(c[2 * nm + 2], c[2 * nm + 3]), omega_scale_rad_s=float(np.max(w)),
         band_hz=(float(band_hz[0]), float(band_hz[1])), n_lines=int(w.size), form=sub.form,
         chi2_reduced=chi2, rms_residual=float(np.sqrt(np.mean(np.abs(e) ** 2))), start=start,
         noise=noise)
+
+
+def model_frf(freq_hz: np.ndarray, modes: list[dict], residuals: dict, motion_order: int) -> np.ndarray:
+    """The fitted model on `freq_hz`, in the form of the fitted FRF.
+
+    Parameters
+    ----------
+    modes : list of dict
+        ``{"fn_hz", "zeta", "modal_constant": [re, im]}`` per mode (the JSON of ``pipeline
+        damping --method fit``).
+    residuals : dict
+        ``{"residual_upper", "residual_upper_2", "residual_lower"}`` as [re, im] pairs and
+        ``"omega_scale_rad_s"``.
+    motion_order : int
+        0 receptance-like, 1 mobility, 2 accelerance (the model is receptance-like inside).
+    """
+    w = 2 * np.pi * np.asarray(freq_hz, dtype=float)
+    s = 1j * w
+    g = np.zeros(w.size, dtype=complex)
+    for m in modes:
+        wn = 2 * np.pi * m["fn_hz"]
+        lam = -m["zeta"] * wn + 1j * wn * np.sqrt(1 - m["zeta"] ** 2)
+        a = complex(*m["modal_constant"])
+        g += a / (s - lam) + np.conj(a) / (s - np.conj(lam))
+    r0, u2, r2 = (complex(*residuals[k]) for k in ("residual_upper", "residual_upper_2",
+                                                    "residual_lower"))
+    g += r0 + u2 * s ** 2 / residuals["omega_scale_rad_s"] ** 2 + r2 / s ** 2
+    return g * s ** motion_order

@@ -1,0 +1,109 @@
+"""Figures from the data. Drawing only: each function takes records and results, draws on the
+axes it is given (or new ones) and returns the Figure; the report assembles and saves them.
+
+Styling is fixed (one rcParams context, no dates or paths in the output), so that the same
+data give the same figure.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+
+import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+
+from pipeline.records import FRFRecord, TimeRecord
+
+STYLE = {"figure.dpi": 100, "savefig.dpi": 100, "font.size": 9, "axes.grid": True,
+         "grid.alpha": 0.3, "lines.linewidth": 1.2, "legend.fontsize": 8,
+         "figure.figsize": (6.4, 4.2), "svg.hashsalt": "pipeline", "path.simplify": False}
+STYLES = {"uncontrolled": {"color": "C0", "linestyle": "-"},
+          "controlled": {"color": "C3", "linestyle": "--"}}
+
+
+@contextmanager
+def style():
+    """The report's fixed plotting style."""
+    with matplotlib.rc_context(STYLE):
+        yield
+
+
+def _axes(axes, n: int, sharex: bool = True):
+    if axes is not None:
+        return axes[0].figure, axes
+    fig = Figure()  # no pyplot: no global figure state, no backend to switch
+    ax = fig.subplots(n, 1, sharex=sharex, squeeze=False)
+    return fig, list(ax[:, 0])
+
+
+def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | None = None,
+         marks: dict[str, tuple[float, float]] | None = None, axes=None, title: str = ""):
+    """Magnitude and phase of FRFs, one line per (record, condition); optional fitted models
+    (complex arrays on each record's lines, by condition) and real-part extrema (f_a, f_b)."""
+    fig, (ax_m, ax_p) = _axes(axes, 2)
+    for frf, cond in frfs:
+        st = STYLES.get(cond, {})
+        ax_m.semilogy(frf.freq_hz, np.abs(frf.h), label=f"{cond} (measured)", **st)
+        ax_p.plot(frf.freq_hz, np.degrees(np.angle(frf.h)), **st)
+        if models and cond in models:
+            ax_m.semilogy(frf.freq_hz, np.abs(models[cond]), color="k", linewidth=0.7,
+                          linestyle=":", label=f"{cond} (fitted model)")
+        if marks and cond in marks:
+            for f0 in marks[cond]:
+                ax_m.axvline(f0, color=st.get("color", "k"), linewidth=0.6, alpha=0.6)
+    ax_m.set_ylabel(f"|H| ({frfs[0][0].unit})")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("frequency (Hz)")
+    ax_m.legend(loc="best")
+    if title:
+        ax_m.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: str = ""):
+    """Free decays (one panel per record), with the fitted envelope A exp(-zeta omega t) where a
+    decrement result is given ({"zeta", "fn_hz", "onset_s", "amplitude"})."""
+    fig, axs = _axes(axes, len(recs))
+    for ax, (rec, cond, fit) in zip(axs, recs):
+        x = rec.values - np.median(rec.values)
+        ax.plot(rec.time_s, x, linewidth=0.6, **STYLES.get(cond, {}), label=cond)
+        if fit:
+            t = rec.time_s[rec.time_s >= fit["onset_s"]]
+            env = fit["amplitude"] * np.exp(-fit["zeta"] * 2 * np.pi * fit["fn_hz"] *
+                                           (t - t[0]))
+            ax.plot(t, env, "k:", linewidth=0.9, label=f"envelope, zeta = {fit['zeta']:.4f}")
+            ax.plot(t, -env, "k:", linewidth=0.9)
+        ax.set_ylabel(f"{rec.channel.name} ({rec.unit})")
+        ax.legend(loc="upper right")
+    axs[-1].set_xlabel("time (s)")
+    if title:
+        axs[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]], *, ax=None,
+               title: str = ""):
+    """A planar mode shape: undeformed frame (grey) and the deformed one (translations scaled to
+    a tenth of the structure's size)."""
+    if ax is None:
+        fig = Figure(figsize=(4.2, 4.2))
+        ax = fig.subplots()
+    else:
+        fig = ax.figure
+    size = float(np.ptp(xy_m, axis=0).max())
+    trans = shape[:, :2]
+    scale = 0.1 * size / max(float(np.abs(trans).max()), 1e-300)
+    deformed = xy_m + scale * trans
+    for a, b in edges:
+        ax.plot(*xy_m[[a, b]].T, color="0.7", linewidth=1.0)
+        ax.plot(*deformed[[a, b]].T, color="C0", linewidth=1.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig

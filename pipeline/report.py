@@ -1,0 +1,243 @@
+"""The report: every table, the figures a reader would look at, the thesis's misprints, and
+provenance (``pipeline report MANIFEST BUILD REPORTS``).
+
+Writes ``REPORTS/report.md`` (figures linked from ``REPORTS/figures/``) and a self-contained
+``REPORTS/report.html`` (figures embedded). Deterministic: fixed figure style and PNG metadata,
+no dates, and provenance by content (package versions, SHA-256 of the inputs and of the
+pipeline's sources) rather than by a git revision, which a committed report could never match.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import hashlib
+import html
+import io
+import re
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import plots
+from pipeline.damping.fit import model_frf
+from pipeline.errors import InputError
+from pipeline.io import bdf, read_frf, read_time
+from pipeline.io.atomic import write_texts, atomic_path
+from pipeline.manifest import Manifest
+
+TABLES = [("table_5_1", "Table 5-1: component control (Section 5.1)"),
+          ("table_5_2", "Table 5-2: smart component parameters (Section 5.2)"),
+          ("table_5_3", "Table 5-3: the Y-structure under rate feedback (Section 5.2)"),
+          ("table_6_1", "Table 6-1: modal frequency estimates (Section 6.1)"),
+          ("damping_methods", "Every damping method beside every other")]
+PACKAGES = ("numpy", "scipy", "matplotlib", "pyuff", "filterpy", "pandas")
+FIGURES_5_1 = {"5.1-component-mode1": ("fig5_2", "Fig. 5-2: acceleration / coil, first mode"),
+               "5.1-component-mode2": ("fig5_3", "Fig. 5-3: acceleration / coil, second mode")}
+FIGURES_5_2 = {"5.2-ystructure-mode2": ("fig5_10", "Fig. 5-10: film sensor 2 / coil, second mode"),
+               "5.2-ystructure-mode2-3": ("fig5_12", "Fig. 5-12: film sensor 2 / coil, second "
+                                                     "and third modes"),
+               "5.2-ystructure-mode4": ("fig5_14", "Fig. 5-14: film sensor 2 / coil, fourth mode")}
+SHAPE_FIGURES = {1: "Fig. 5-7", 2: "Fig. 5-9", 3: "Fig. 5-11", 4: "Fig. 5-13"}
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _json(path: Path) -> dict:
+    import json
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise InputError(f"cannot read the stage result ({err})", path) from None
+
+
+def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
+    """(name, caption, PNG bytes, data note) of every figure the campaign's data support."""
+    out = []
+    with plots.style():
+        for exp in m.experiments:
+            frfs = [r for r in exp.recordings if r.kind == "frf"]
+            if exp.id in FIGURES_5_1 and frfs:
+                name, cap = FIGURES_5_1[exp.id]
+                recs, marks = [], {}
+                for r in frfs:
+                    recs.append((read_frf(build / f"{r.key}.csv").band(*r.band_hz), r.condition))
+                    res = _json(build / f"{r.key}.json")["modes"][0]
+                    marks[r.condition] = (res["f_a_hz"], res["f_b_hz"])
+                fig = plots.bode(recs, marks=marks, title=cap)
+                out.append((name, cap + " (uncontrolled solid, controlled dashed; vertical lines: "
+                            "the real-part extrema of Eq. 5-1)", _png(fig), ""))
+            if exp.id in FIGURES_5_2 and frfs:
+                name, cap = FIGURES_5_2[exp.id]
+                recs, models = [], {}
+                for r in frfs:
+                    frf = read_frf(build / f"{r.key}.csv")
+                    res = _json(build / f"{r.key}.json")
+                    recs.append((frf, r.condition))
+                    models[r.condition] = model_frf(frf.freq_hz, res["modes"], res,
+                                                    res["motion_order"])
+                fig = plots.bode(recs, models=models, title=cap)
+                out.append((name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
+                            "fitted modal model)", _png(fig), ""))
+            decays = [r for r in exp.recordings if r.method == "log-decrement"]
+            if decays:
+                items = []
+                for r in decays:
+                    res = _json(build / f"{r.key}.json")
+                    mode = res["modes"][0]
+                    sine = res["cross_checks"]["sine_fit"]
+                    items.append((read_time(build / f"{r.key}.csv"), r.condition,
+                                  {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"],
+                                   "onset_s": sine["start_s"], "amplitude": sine["amplitude"]}))
+                fig = plots.decay(items, title="Fig. 5-8: first-mode free decays, film sensor 1")
+                out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
+                            "closed loop bottom) with the envelope of the decrement", _png(fig), ""))
+            decks = [r for r in exp.recordings if r.kind == "deck"]
+            for r in decks:
+                deck = bdf.read(r.path)
+                shapes = build / f"{r.key}.shapes.csv"
+                rows = list(csv.DictReader(shapes.read_text().splitlines()))
+                grids = sorted({int(row["grid"]) for row in rows})
+                index = {g: i for i, g in enumerate(grids)}
+                xy = np.zeros((len(grids), 2))
+                edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
+                edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
+                for k, fig_name in SHAPE_FIGURES.items():
+                    shape = np.zeros((len(grids), 3))
+                    for row in rows:
+                        if int(row["mode"]) == k:
+                            i = index[int(row["grid"])]
+                            xy[i] = (float(row["x_m"]), float(row["y_m"]))
+                            shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
+                    fig = plots.mode_shape(xy, shape, edges, title=f"{fig_name}: mode {k}")
+                    out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
+                                "pipeline's FE of the Appendix A deck", _png(fig), ""))
+    return out
+
+
+def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str], list[str]]:
+    sections, misprints, sources = [], [], set()
+    for stem, title in TABLES:
+        md, csv_path = reports / "tables" / f"{stem}.md", reports / "tables" / f"{stem}.csv"
+        if not md.is_file():
+            continue
+        sections.append((stem, title, md.read_text(encoding="utf-8")))
+        for row in csv.DictReader(csv_path.read_text(encoding="utf-8").splitlines()):
+            note = row.get("note", "")
+            if any(k in note for k in ("inconsistency", "misprint", "truncated")):
+                misprints.append(f"`{row['cell_id']}`: {note}")
+            for src in row.get("source", "").split("; "):
+                if src:
+                    sources.add(src.split(" [")[0])
+    return sections, misprints, sorted(sources)
+
+
+def source_digest() -> str:
+    """SHA-256 (first 16 hex digits) of the reduction's sources: relative paths and contents of
+    ``pipeline/**/*.py`` without the lab, in sorted order."""
+    pkg = Path(__file__).parent
+    h = hashlib.sha256()
+    for p in sorted(p for p in pkg.rglob("*.py") if "lab" not in p.relative_to(pkg).parts):
+        h.update(p.relative_to(pkg.parent).as_posix().encode())
+        h.update(p.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def build(m: Manifest, build_dir: Path, reports: Path) -> None:
+    """Write the report for manifest `m` from the stage results in `build_dir`."""
+    figures = _figures(m, Path(build_dir))
+    sections, misprints, sources = _table_sections(Path(reports))
+    src_digest = source_digest()
+    versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)
+    md = ["# Data reduction of the re-created thesis experiments", "",
+          f"Campaign: {m.title}", "",
+          "Each table gives the value reduced from the recordings with its 95 % interval and the "
+          "thesis's printed value beside it. The figures are drawn from the same data. Chapter 4 "
+          "(sensor model, k31) and the closed-loop simulation of Chapter 6 are not reduced yet, so "
+          "their tables and figures are absent.", ""]
+    md += ["## Contents", ""] + [f"- [{t}](#{s})" for s, t, _ in sections] + \
+          ["- [Figures](#figures)", "- [Thesis misprints found](#misprints)",
+           "- [Provenance](#provenance)", ""]
+    for stem, title, text in sections:
+        md += [f'<a id="{stem}"></a>', "", f"## {title}", "", text.strip(), ""]
+    md += ['<a id="figures"></a>', "", "## Figures", ""]
+    for name, caption, _, _ in figures:
+        md += [f"![{caption}](figures/{name}.png)", "", f"*{caption}*", ""]
+    md += ['<a id="misprints"></a>', "", "## Thesis misprints found", "",
+           "Each is reported, not reproduced: the tables carry the recomputed value and the printed "
+           "one beside it.", ""] + [f"- {x}" for x in misprints] + [""]
+    md += ['<a id="provenance"></a>', "", "## Provenance", "",
+           f"- Manifest: `{m.path}`; recordings and references read:"] + \
+          [f"  - `{s}`" for s in sources] + \
+          [f"- Packages: {versions}.",
+           f"- Pipeline sources (SHA-256 of `pipeline/**/*.py` without the lab): `{src_digest}`.",
+           "- Methods and parameters of each cell: the `method` column of its table's CSV.", ""]
+    text_md = "\n".join(md) + "\n"
+    fig_dir = Path(reports) / "figures"
+    for name, _, png, _ in figures:
+        with atomic_path(fig_dir / f"{name}.png") as tmp:
+            tmp.write_bytes(png)
+    embedded = {f"figures/{name}.png": "data:image/png;base64," + base64.b64encode(png).decode()
+                for name, _, png, _ in figures}
+    write_texts({Path(reports) / "report.md": text_md,
+                 Path(reports) / "report.html": to_html(text_md, embedded)})
+
+
+def _inline(text: str, images: dict[str, str]) -> str:
+    out = html.escape(text, quote=False)
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+    out = re.sub(r"\*([^*]+)\*", r"<em>\1</em>", out)
+    out = re.sub(r"\[([^\]]+)\]\((#[^)]+)\)", r'<a href="\2">\1</a>', out)
+    return out
+
+
+def to_html(md: str, images: dict[str, str]) -> str:
+    """A self-contained HTML page from the report's Markdown subset (headings, paragraphs,
+    lists, pipe tables, images, anchors, inline code and emphasis)."""
+    body, lines, i = [], md.splitlines(), 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("<a id="):
+            body.append(line)
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{_inline(line[level:].strip(), images)}</h{level}>")
+        elif line.startswith("!["):
+            mm = re.match(r"!\[(.*)\]\((.*)\)", line)
+            body.append(f'<figure><img src="{images[mm.group(2)]}" alt="{html.escape(mm.group(1))}">'
+                        "</figure>")
+        elif line.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
+                i += 1
+            head, rest = rows[0], [r for r in rows[1:] if not set("".join(r)) <= set("-: ")]
+            body.append("<table><thead><tr>" + "".join(f"<th>{_inline(c, images)}</th>"
+                                                      for c in head) + "</tr></thead><tbody>")
+            body += ["<tr>" + "".join(f"<td>{_inline(c, images)}</td>" for c in r) + "</tr>"
+                     for r in rest]
+            body.append("</tbody></table>")
+            continue
+        elif line.lstrip().startswith("- "):
+            items = []
+            while i < len(lines) and lines[i].lstrip().startswith("- "):
+                items.append(f"<li>{_inline(lines[i].lstrip()[2:], images)}</li>")
+                i += 1
+            body.append("<ul>" + "".join(items) + "</ul>")
+            continue
+        elif line.strip():
+            body.append(f"<p>{_inline(line, images)}</p>")
+        i += 1
+    style = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;font-size:90%;margin:1em 0}"
+             "td,th{border:1px solid #bbb;padding:.25em .5em}th{background:#eee}"
+             "img{max-width:100%}code{background:#f4f4f4}")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<title>Data reduction report</title><style>" + style + "</style></head><body>\n" +
+            "\n".join(body) + "\n</body></html>\n")

@@ -1,0 +1,80 @@
+"""The report: every table and figure, links that resolve, well-formed HTML, data-driven figures."""
+
+from __future__ import annotations
+
+import re
+from html.parser import HTMLParser
+
+import numpy as np
+
+from pipeline import plots
+from pipeline.records import Channel, FRFRecord
+from pipeline.report import TABLES
+
+from conftest import ROOT
+
+VOID = {"meta", "img", "br", "hr", "link", "input"}
+
+
+class _Balance(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.stack, self.errors, self.ids, self.hrefs = [], [], set(), []
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if "id" in attrs:
+            self.ids.add(attrs["id"])
+        if tag == "a" and attrs.get("href", "").startswith("#"):
+            self.hrefs.append(attrs["href"][1:])
+        if tag not in VOID:
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        if not self.stack or self.stack[-1] != tag:
+            self.errors.append(f"</{tag}> closes {self.stack[-1:]}")
+        else:
+            self.stack.pop()
+
+
+def test_report_holds_every_table_and_figure_and_its_links_resolve(built):
+    out, _ = built
+    md = (out / "reports/report.md").read_text()
+    for stem, title in TABLES:
+        assert title in md and f'<a id="{stem}"></a>' in md
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    assert len(images) >= 10  # Figs. 5-2, 5-3, 5-7..5-14 re-created from the data
+    for rel in images:
+        assert (out / "reports" / rel).is_file(), rel
+    for anchor in re.findall(r"\]\(#([^)]+)\)", md):
+        assert f'<a id="{anchor}"></a>' in md
+    assert "## Thesis misprints found" in md and "9.79" in md and "0.0069" in md
+    assert "SHA-256" in md and "numpy" in md
+
+
+def test_html_is_well_formed_and_self_contained(built):
+    out, _ = built
+    page = (out / "reports/report.html").read_text()
+    parser = _Balance()
+    parser.feed(page)
+    assert not parser.errors and parser.stack == []
+    assert set(parser.hrefs) <= parser.ids
+    assert page.count("data:image/png;base64,") >= 10 and 'src="figures/' not in page
+
+
+def test_committed_report_is_exactly_what_make_produces(built):
+    out, _ = built
+    for rel in ["report.md", "report.html"] + [f"figures/{p.name}" for p in
+                                               (ROOT / "reports/figures").glob("*.png")]:
+        assert (out / "reports" / rel).read_bytes() == (ROOT / "reports" / rel).read_bytes(), rel
+
+
+def test_figures_are_drawn_from_the_data():
+    f = np.linspace(4, 6, 50)
+    rec = FRFRecord(f, 1 / (25 - f ** 2 + 0.1j * f), Channel("a", "displacement"),
+                    Channel("b", "force"))
+    with plots.style():
+        fig = plots.bode([(rec, "uncontrolled")])
+    line = fig.axes[0].get_lines()[0]
+    np.testing.assert_array_equal(line.get_xdata(), f)
+    np.testing.assert_allclose(line.get_ydata(), np.abs(rec.h))
