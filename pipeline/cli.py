@@ -265,6 +265,40 @@ def cmd_tables(args: argparse.Namespace) -> None:
     build_table(args.table, manifest.load(args.manifest), args.results, args.output)
 
 
+def cmd_simulate(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from pipeline import manifest, simulate
+    from pipeline.fe import normal_modes
+    from pipeline.io import bdf
+    from pipeline.tables import load_results
+    from pipeline.tables.table_5_3 import mode_estimates
+
+    m = manifest.load(args.manifest)
+    rec = m.recording(args.recording)
+    exp = m.experiment(rec.experiment)
+    est = mode_estimates(m, load_results(args.results))
+    n = len(est)
+    zeta_open = np.array([est[k]["uncontrolled"]["zeta"] for k in range(1, n + 1)])
+    zeta_meas = np.array([est[k]["controlled"]["zeta"] for k in range(1, n + 1)])
+
+    def param(name, default):
+        value = exp.parameters.get(name, {}).get("value", default)
+        return tuple(value) if isinstance(value, list) else value
+
+    try:
+        modes = normal_modes(bdf.read(rec.path), max(n, 6))
+        out = simulate.run(modes, zeta_open, zeta_meas, film1_m=param("film1_m", (0.0, 0.140)),
+                           film23_m=param("film23_m", (0.014, 0.154)),
+                           sensor_gain=param("sensor_gain_v_per_rad", 32.0),
+                           actuator_gain=param("actuator_gain_n_m_per_v", 1.11e-7))
+    except InputError as err:
+        raise err.with_file(rec.path) from None
+    out = _stamp(dict(out, file=str(rec.path), method="simulate",
+                      source=str(rec.path)), rec)
+    _emit(out, args.output)
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     from pipeline import manifest, report
 
@@ -360,11 +394,22 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
                        "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
-    s.add_argument("table", choices=("5-1", "5-2", "5-3", "6-1", "methods"), help="which table")
+    s.add_argument("table", choices=("5-1", "5-2", "5-3", "6-1", "6-2", "methods"), help="which table")
     s.add_argument("manifest", help="campaign manifest")
     s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
     s.set_defaults(func=cmd_tables)
+
+    s = sub.add_parser("simulate", help="the closed-loop simulation of Section 6.2",
+                       description="Closed-loop poles of the FE modes under the three component "
+                       "controllers (Eqs. 6-1 to 6-11): at the printed gains, at the gain that "
+                       "matches the measured damping of mode 2, over a gain sweep; and the film "
+                       "sensors' responses to a disturbance torque at point 3.")
+    s.add_argument("manifest", help="campaign manifest")
+    s.add_argument("recording", help="the simulation's deck recording key")
+    s.add_argument("results", nargs="+", help="the Table 5-3 stage results (measured damping)")
+    s.add_argument("output", help="JSON to write")
+    s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("report", help="the report: every table and figure, with provenance",
                        description="Assemble REPORTS/report.md and a self-contained "

@@ -304,6 +304,21 @@ def normal_modes(deck: Deck, n_modes: int | None = None, mass: str | None = None
                  xy_m=np.array([pos[g][:2] for g in order]), shapes=shapes, mass=mass)
 
 
+def along(modes: Modes, grids: list[int], s_m: float, component: int) -> np.ndarray:
+    """Component `component` (0 T1, 1 T2, 2 R3) of every mode at distance `s_m` along the
+    polyline through `grids`, linearly interpolated between them; shape (n_modes,)."""
+    idx = {g: i for i, g in enumerate(modes.grids)}
+    missing = [g for g in grids if g not in idx]
+    if missing:
+        raise InputError(f"grids {missing} are not in the model")
+    pts = np.array([modes.xy_m[idx[g]] for g in grids])
+    dist = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    if not 0 <= s_m <= dist[-1]:
+        raise InputError(f"{s_m=} m lies outside the beam (0..{dist[-1]:.4g} m)")
+    vals = modes.shapes[:, [idx[g] for g in grids], component]
+    return np.array([np.interp(s_m, dist, v) for v in vals])
+
+
 def mac(a: np.ndarray, b: np.ndarray) -> float:
     """Modal assurance criterion of two real shape vectors."""
     a, b = np.ravel(a), np.ravel(b)

@@ -19,7 +19,7 @@ STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
 
 #: Table name -> output base below $(REPORTS)/tables.
 TABLE_FILES = {"5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1",
-               "methods": "damping_methods"}
+               "6-2": "table_6_2", "methods": "damping_methods"}
 #: Methods whose recordings the damping-methods comparison reduces again by every method.
 COMPARED = ("fit", "real-part", "log-decrement")
 #: Kinds read as they are by the tables stage (no build step).
@@ -42,6 +42,12 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
                 out.append(f"$(BUILD)/{rec.key}.csv: {raw} $(STAGE_SRC) $(BOOTSTRAP)\n"
                            f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n"
                            f"$(BUILD)/{rec.key}.json: STAGE := {STAGES[rec.method]}\n")
+            elif rec.kind == "deck" and rec.method == "simulate":
+                measured = [f"$(BUILD)/{r.key}.json" for r in m.table_inputs("5-3")
+                            if r.method in ("fit", "log-decrement")]
+                out.append(f"$(BUILD)/{rec.key}.json: {raw} $(MANIFEST) $(STAGE_SRC) "
+                           f"{' '.join(measured)}\n\t$(PIPELINE) simulate $(MANIFEST) "
+                           f"{rec.key} {' '.join(measured)} $@\n")
             elif rec.kind == "deck":
                 json, shapes = f"$(BUILD)/{rec.key}.json", f"$(BUILD)/{rec.key}.shapes.csv"
                 out.append(f"{json} {shapes} &: {raw} $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)\n"
@@ -73,7 +79,7 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
     ingested = [f"$(BUILD)/{r.key}.csv" for e in m.experiments for r in e.recordings
                 if r.kind in ("frf", "time")]
     shapes = [f"$(BUILD)/{r.key}.shapes.csv" for e in m.experiments for r in e.recordings
-              if r.kind == "deck"]
+              if r.kind == "deck" and r.method == "fe"]
     out.append(f"REPORT := $(REPORTS)/report.md $(REPORTS)/report.html\n"
                f"$(REPORT) &: $(TABLES) {' '.join(results + ingested + shapes)} $(STAGE_SRC)\n"
                f"\t$(PIPELINE) report $(MANIFEST) $(BUILD) $(REPORTS)\n")

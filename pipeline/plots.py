@@ -107,3 +107,38 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
         ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, title: str = ""):
+    """Magnitude and phase of simulated transfer functions (label -> complex array)."""
+    fig, (ax_m, ax_p) = _axes(axes, 2)
+    for k, (label, h) in enumerate(curves.items()):
+        st = {"color": f"C{3 * k}", "linestyle": "-" if k == 0 else "--"}
+        ax_m.loglog(freq_hz, np.abs(h), label=label, **st)
+        ax_p.semilogx(freq_hz, np.degrees(np.angle(h)), **st)
+    ax_m.set_ylabel("|film sensor / disturbance| (V/V)")
+    ax_p.set_ylabel("phase (deg)")
+    ax_p.set_xlabel("frequency (Hz)")
+    ax_m.legend(loc="best")
+    if title:
+        ax_m.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax=None):
+    """Predicted damping of each mode against the controller gain factor (log-log), with the
+    measured controlled damping as dotted lines."""
+    if ax is None:
+        fig = Figure()
+        ax = fig.subplots()
+    else:
+        fig = ax.figure
+    for r in range(zeta.shape[1]):
+        ax.loglog(gains, zeta[:, r], color=f"C{r}", label=f"mode {r + 1}")
+        ax.axhline(measured[r], color=f"C{r}", linestyle=":", linewidth=0.8)
+    ax.set_xlabel("gain / printed gain")
+    ax.set_ylabel("predicted damping ratio")
+    ax.legend(loc="best")
+    fig.tight_layout()
+    return fig

@@ -31,6 +31,7 @@ TABLES = [("table_5_1", "Table 5-1: component control (Section 5.1)"),
           ("table_5_2", "Table 5-2: smart component parameters (Section 5.2)"),
           ("table_5_3", "Table 5-3: the Y-structure under rate feedback (Section 5.2)"),
           ("table_6_1", "Table 6-1: modal frequency estimates (Section 6.1)"),
+          ("table_6_2", "Table 6-2 (new): closed-loop damping, simulated against measured"),
           ("damping_methods", "Every damping method beside every other")]
 PACKAGES = ("numpy", "scipy", "matplotlib", "pyuff", "filterpy", "pandas")
 FIGURES_5_1 = {"5.1-component-mode1": ("fig5_2", "Fig. 5-2: acceleration / coil, first mode"),
@@ -98,7 +99,25 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                 fig = plots.decay(items, title="Fig. 5-8: first-mode free decays, film sensor 1")
                 out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
                             "closed loop bottom) with the envelope of the decrement", _png(fig), ""))
-            decks = [r for r in exp.recordings if r.kind == "deck"]
+            for r in (r for r in exp.recordings if r.method == "simulate"):
+                sim = _json(build / f"{r.key}.json")
+                f = np.asarray(sim["response"]["freq_hz"])
+                for film, names in ((0, "Figs. 6-2 and 6-3: film sensor on beam 1"),
+                                    (1, "Figs. 6-4 and 6-5: film sensor on beam 2")):
+                    curves = {label: np.array([complex(*v) for v in sim["response"][key][film]])
+                              for key, label in (("open", "open loop"),
+                                                 ("closed_matched", "closed loop, matched gain"))}
+                    fig = plots.responses(f, curves, title=names)
+                    out.append((f"fig6_film{film + 1}", names + ": simulated response to a "
+                                "disturbance torque at the joint (point 3), open loop and closed "
+                                f"loop at {sim['gain_factor_matched']:.3g} times the printed gain",
+                                _png(fig), ""))
+                fig = plots.gain_sweep(np.asarray(sim["sweep"]["gain_factor"]),
+                                       np.asarray(sim["sweep"]["zeta"]),
+                                       [m["zeta_measured"] for m in sim["modes"]])
+                out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
+                            "controller gain (dotted: measured controlled damping)", _png(fig), ""))
+            decks = [r for r in exp.recordings if r.kind == "deck" and r.method == "fe"]
             for r in decks:
                 deck = bdf.read(r.path)
                 shapes = build / f"{r.key}.shapes.csv"
@@ -159,8 +178,7 @@ def build(m: Manifest, build_dir: Path, reports: Path) -> None:
           f"Campaign: {m.title}", "",
           "Each table gives the value reduced from the recordings with its 95 % interval and the "
           "thesis's printed value beside it. The figures are drawn from the same data. Chapter 4 "
-          "(sensor model, k31) and the closed-loop simulation of Chapter 6 are not reduced yet, so "
-          "their tables and figures are absent.", ""]
+          "(sensor model, k31) is not reduced yet, so its tables and figures are absent.", ""]
     md += ["## Contents", ""] + [f"- [{t}](#{s})" for s, t, _ in sections] + \
           ["- [Figures](#figures)", "- [Thesis misprints found](#misprints)",
            "- [Provenance](#provenance)", ""]

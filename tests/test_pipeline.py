@@ -31,7 +31,7 @@ def test_make_leaves_raw_unchanged(built):
 
 
 @pytest.mark.parametrize("table", ["table_5_1", "table_5_2", "table_5_3", "table_6_1",
-                                   "damping_methods"])
+                                   "table_6_2", "damping_methods"])
 def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
     for suffix in (".csv", ".md", ".tex"):
@@ -257,3 +257,12 @@ def test_damping_methods_table_flags_what_disagrees(built):
             ref = float(rows[f"methods/5.2-ystructure-mode1-free-decay/{cond}/mode1/log-decrement"][
                 "value"])
             assert z == pytest.approx(ref, rel=0.01)
+
+
+def test_table_6_2_checks_the_thesis_remarks(built):
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_6_2.csv")
+    assert float(rows["T6-2/gain_factor"]["value"]) > 1e3  # printed gains are far too small
+    assert "mode 1 least controllable" in rows["T6-2/zeta_pred_matched/mode1"]["note"]
+    assert "confirmed" in rows["T6-2/ratio/mode4"]["note"]
+    assert float(rows["T6-2/ratio/mode2"]["value"]) == pytest.approx(1.0, rel=1e-5)

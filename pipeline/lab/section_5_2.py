@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import bilinear, lfilter
 
+from pipeline.fe import along as _along
 from pipeline.fe import normal_modes
 from pipeline.io import bdf, uff
 from pipeline.io.atomic import atomic_path
@@ -33,16 +34,6 @@ CONDITIONS = ("uncontrolled", "controlled")
 def load(path: Path = SCENARIO) -> dict:
     with open(path, "rb") as fh:
         return tomllib.load(fh)
-
-
-def _along(modes, grids: list[int], s_m: float, comp: int) -> np.ndarray:
-    """Component `comp` of every mode at distance s along the polyline of `grids` (linear)."""
-    idx = {g: i for i, g in enumerate(modes.grids)}
-    pts = np.array([modes.xy_m[idx[g]] for g in grids])
-    dist = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
-    vals = np.array([[modes.shapes[m, idx[g], comp] for g in grids]
-                     for m in range(modes.freq_hz.size)])
-    return np.array([np.interp(s_m, dist, v) for v in vals])
 
 
 def structure(sc: dict, campaign: Path) -> dict:
