@@ -57,3 +57,73 @@ def moment_constant_n_m_v(d31_m_v: float, e_b_pa: float, h_b_m: float, e_f_pa: f
         raise InputError(f"{lever=} is not 'hb+hf' or 'hb'")
     arm = h_b_m + h_f_m if lever == "hb+hf" else h_b_m
     return d31_m_v * arm * e_b_pa * e_f_pa * h_b_m * b0_m / (2 * (e_b_pa * h_b_m + e_f_pa * h_f_m))
+
+
+#: Keys of a sensor parameter file (PARAMS.toml), SI units: the sensor-model inputs.
+PARAM_KEYS = ("E_b", "E_f", "h_b", "h_f", "b_0", "L", "C_f", "R_b", "G_a", "g31", "k31_nominal")
+
+
+def load_params(path) -> dict:
+    """A sensor parameter file: ``sensor`` ("uniform" or "linear") and :data:`PARAM_KEYS` (SI,
+    positive), each a number or ``{value = ..., source = "..."}``; optional ``rho_b``, ``rho_f``
+    and ``R_f``.
+
+    Raises
+    ------
+    InputError
+        Naming the missing or non-physical key.
+    """
+    import tomllib
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such parameter file", path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"not valid TOML ({err})", path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", path) from None
+    sensor = data.get("sensor")
+    if sensor not in ("uniform", "linear"):
+        raise InputError(f"sensor = {sensor!r} must be 'uniform' or 'linear'", path)
+    out: dict = {"sensor": sensor}
+    for key in PARAM_KEYS + ("rho_b", "rho_f", "R_f"):
+        entry = data.get(key)
+        if entry is None:
+            if key in PARAM_KEYS:
+                raise InputError(f"missing key {key!r}", path)
+            continue
+        value = entry.get("value") if isinstance(entry, dict) else entry
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not value > 0:
+            raise InputError(f"{key} = {value!r} must be a positive number (SI units)", path)
+        out[key] = float(value)
+    if out["k31_nominal"] >= 1:
+        raise InputError(f"k31_nominal = {out['k31_nominal']} must be a fraction below 1 "
+                         "(0.12 for 12 %)", path)
+    return out
+
+
+def charge_constant_for(params: dict, k31: float) -> float:
+    """Q0 of Eq. (2-9) for coupling `k31`, with the first-term D of Eq. (2-2) as the printed
+    tables use it."""
+    d = neutral_axis_m(params["E_b"], params["h_b"], params["E_f"], params["h_f"])
+    return charge_constant_c(params["b_0"], k31, d, params["g31"])
+
+
+def ratio_model(freq_hz, params: dict, k31: float):
+    """Accelerometer over film sensor, Va / Vf, of Eq. (4-3) (uniform film, angular tip
+    accelerometer, G_a in V/(rad/s^2)) or Eq. (4-6) (linearly varying film, linear tip
+    accelerometer, G_a in V/(m/s^2), times L); complex, through the buffer's R_b C_f.
+
+    .. math:: \\frac{V_a}{V_f} = -\\frac{G_a s}{Q_0}\\,\\frac{R_b C_f s + 1}{R_b}
+              \\quad (\\times L \\text{ for Eq. 4-6})
+    """
+    import numpy as np
+
+    s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
+    q0 = charge_constant_for(params, k31)
+    h = -params["G_a"] * s / q0 * (params["R_b"] * params["C_f"] * s + 1) / params["R_b"]
+    return h * params["L"] if params["sensor"] == "linear" else h

@@ -30,8 +30,8 @@ def test_make_leaves_raw_unchanged(built):
     assert _tree(ROOT / "raw") == before
 
 
-@pytest.mark.parametrize("table", ["table_5_1", "table_5_2", "table_5_3", "table_6_1",
-                                   "table_6_2", "damping_methods"])
+@pytest.mark.parametrize("table", ["table_4_1", "table_4_2", "table_5_1", "table_5_2",
+                                   "table_5_3", "table_6_1", "table_6_2", "damping_methods"])
 def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
     for suffix in (".csv", ".md", ".tex"):
@@ -266,3 +266,22 @@ def test_table_6_2_checks_the_thesis_remarks(built):
     assert "mode 1 least controllable" in rows["T6-2/zeta_pred_matched/mode1"]["note"]
     assert "confirmed" in rows["T6-2/ratio/mode4"]["note"]
     assert float(rows["T6-2/ratio/mode2"]["value"]) == pytest.approx(1.0, rel=1e-5)
+
+
+@pytest.mark.parametrize("table", ["4_1", "4_2"])
+def test_golden_tables_4(built, table):
+    """Inputs exactly as printed; D to the printed decimals, Q0 to 3 significant figures
+    (regression_policy.csv: input_exact / derived_exact)."""
+    out, _ = built
+    rows = _rows(out / f"reports/tables/table_{table}.csv")
+    for cid, row in rows.items():
+        value = float(row["value"])
+        if cid.endswith("/D/other"):
+            decimals = len(row["printed"].split(".")[1]) if "." in row["printed"] else 0
+            assert round(value, decimals) == float(row["printed"])
+            assert "first term" in row["note"]
+        elif cid.endswith("/Q0/other"):
+            assert float(f"{value:.3g}") == pytest.approx(_printed_number(row["printed"]),
+                                                          rel=1e-12)
+        else:
+            assert value == pytest.approx(_printed_number(row["printed"]), rel=1e-12)
