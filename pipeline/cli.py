@@ -304,17 +304,31 @@ def cmd_k31(args: argparse.Namespace) -> None:
     from pipeline.k31 import fit_k31
     from pipeline.sensor import load_params
 
-    params = load_params(args.params)
+    rec = _recording(args)
+    params_path = args.params
+    if params_path is None and rec is not None:
+        from pipeline import manifest
+
+        m = manifest.load(args.manifest)
+        found = [r.path for r in m.experiment(rec.experiment).recordings if r.kind == "parameters"]
+        params_path = found[0] if found else None
+    if params_path is None:
+        raise InputError("give --params PARAMS.toml (or a manifest recording whose experiment "
+                         "names a parameter file)")
+    params = load_params(params_path)
     frf = read_frf(args.input, args.dataset)
+    band = _pair(args.band) or (rec.band_hz if rec else None)
     try:
         res = fit_k31(frf, params, coherence_min=args.coherence_min,
-                      phase_tol_deg=args.phase_tol_deg, band_hz=_pair(args.band))
+                      phase_tol_deg=args.phase_tol_deg, band_hz=band)
     except InputError as err:
         raise err.with_file(args.input) from None
     out = {"file": args.input, "method": "k31", "k31": res.k31, "k31_ci95": list(res.k31_ci95),
            "n_bins": res.n_bins, "offset_db": res.offset_db, "band_hz": list(res.band_hz),
            "residual_db": res.residual_db, "polarity": res.polarity, "weights": res.weights,
-           "sensor": params["sensor"], "k31_nominal": params["k31_nominal"], "source": frf.origin}
+           "sensor": params["sensor"], "k31_nominal": params["k31_nominal"], "source": frf.origin,
+           "params": str(params_path)}
+    out = _stamp(out, rec)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -418,7 +432,7 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
                        "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
-    s.add_argument("table", choices=("4-1", "4-2", "5-1", "5-2", "5-3", "6-1", "6-2", "methods"), help="which table")
+    s.add_argument("table", choices=("4-1", "4-2", "4-3", "5-1", "5-2", "5-3", "6-1", "6-2", "methods"), help="which table")
     s.add_argument("manifest", help="campaign manifest")
     s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
@@ -430,15 +444,13 @@ def _parser() -> argparse.ArgumentParser:
                        "or Eq. (4-6) (linearly varying film), over the bins whose coherence and "
                        "phase can be trusted.")
     s.add_argument("input", help="ratio FRF (Va/Vf): .uff/.unv or .csv")
-    s.add_argument("--params", required=True, help="sensor parameter file (TOML, SI): sensor, "
-                   "E_b, E_f, h_b, h_f, b_0, L, C_f, R_b, G_a, g31, k31_nominal")
-    s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
+    s.add_argument("--params", help="sensor parameter file (TOML, SI): sensor, E_b, E_f, h_b, "
+                   "h_f, b_0, L, C_f, R_b, G_a, g31, k31_nominal")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="fit band, Hz")
     s.add_argument("--coherence-min", type=float, default=0.9, help="coherence threshold (0.9)")
     s.add_argument("--phase-tol-deg", type=float, default=30.0,
                    help="largest phase difference from the model, deg (30)")
-    s.add_argument("--json", action="store_true", help="print one JSON object")
-    s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+    add_manifest_args(s)
     s.set_defaults(func=cmd_k31)
 
     s = sub.add_parser("simulate", help="the closed-loop simulation of Section 6.2",

@@ -15,10 +15,10 @@ from pipeline.manifest import Manifest
 
 #: Reduction method -> the stage command that applies it.
 STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
-          "peak-to-peak": "voltage"}
+          "peak-to-peak": "voltage", "k31": "k31"}
 
 #: Table name -> output base below $(REPORTS)/tables.
-TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1",
+TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1",
                "6-2": "table_6_2", "methods": "damping_methods"}
 #: Methods whose recordings the damping-methods comparison reduces again by every method.
 COMPARED = ("fit", "real-part", "log-decrement")

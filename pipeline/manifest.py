@@ -25,7 +25,7 @@ from typing import Any
 from pipeline.errors import InputError
 
 CONDITIONS = ("uncontrolled", "controlled", "model")
-METHODS = {"frf": ("real-part", "fit"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
+METHODS = {"frf": ("real-part", "fit", "k31"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
            "listing": ("reference",), "parameters": ("reference",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
 MEASURED = ("frf", "time")

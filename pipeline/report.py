@@ -29,6 +29,7 @@ from pipeline.manifest import Manifest
 
 TABLES = [("table_4_1", "Table 4-1: uniform sensor parameters (Section 4.1)"),
           ("table_4_2", "Table 4-2: linearly varying sensor parameters (Section 4.2)"),
+          ("table_4_3", "Table 4-3 (new): k31 fitted to the sensor-model experiments"),
           ("table_5_1", "Table 5-1: component control (Section 5.1)"),
           ("table_5_2", "Table 5-2: smart component parameters (Section 5.2)"),
           ("table_5_3", "Table 5-3: the Y-structure under rate feedback (Section 5.2)"),
@@ -180,8 +181,8 @@ def build(m: Manifest, build_dir: Path, reports: Path) -> None:
           f"Campaign: {m.title}", "",
           "Each table gives the value reduced from the recordings with its 95 % interval and the "
           "thesis's printed value beside it. The figures are drawn from the same data. Chapter 4 "
-          "is reduced as far as its parameter tables: the sensor-model recordings and the k31 fits "
-          "(Tables 4-3, 4-4) are not in this campaign yet.", ""]
+          "is reduced for Sections 4.1 and 4.2 (parameters and k31); the radiative cross-coupling "
+          "of Section 4.3 (Table 4-4) is not in this campaign yet.", ""]
     md += ["## Contents", ""] + [f"- [{t}](#{s})" for s, t, _ in sections] + \
           ["- [Figures](#figures)", "- [Thesis misprints found](#misprints)",
            "- [Provenance](#provenance)", ""]

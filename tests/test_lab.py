@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import quad
 
 from pipeline.io import read_entries, read_frf
-from pipeline.lab import beam, calibrate, section_5_1, section_5_2
+from pipeline.lab import beam, calibrate, section_4, section_5_1, section_5_2
 from pipeline.lab.recreate import recreate_all
 
 from conftest import ROOT
@@ -67,6 +67,7 @@ def test_recordings_carry_no_modal_truth():
     modes = section_5_2.load()["modes"]
     truths |= {f"{v:g}" for key in ("fn_hz", "zeta_uncontrolled", "zeta_controlled")
                for v in modes[key]}
+    truths |= {f"{e['k31_true']:g}" for e in section_4.load()["experiment"]}
     for path in sorted((ROOT / "raw").rglob("*.uff")):
         for entry in read_entries(path):
             settings = entry.record.settings if entry.record is not None else {}

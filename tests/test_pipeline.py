@@ -30,7 +30,7 @@ def test_make_leaves_raw_unchanged(built):
     assert _tree(ROOT / "raw") == before
 
 
-@pytest.mark.parametrize("table", ["table_4_1", "table_4_2", "table_5_1", "table_5_2",
+@pytest.mark.parametrize("table", ["table_4_1", "table_4_2", "table_4_3", "table_5_1", "table_5_2",
                                    "table_5_3", "table_6_1", "table_6_2", "damping_methods"])
 def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
@@ -285,3 +285,18 @@ def test_golden_tables_4(built, table):
                                                           rel=1e-12)
         else:
             assert value == pytest.approx(_printed_number(row["printed"]), rel=1e-12)
+
+
+def test_table_4_3_recovers_the_labs_k31(built):
+    """The issue's bound: k31 within 0.5 percentage points of the lab's truth (a test may read
+    the lab's scenario; no reduction stage does)."""
+    from pipeline.lab import section_4
+
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_4_3.csv")
+    for exp in section_4.load()["experiment"]:
+        row = rows[f"T4-3/{exp['id']}/k31"]
+        assert abs(float(row["value"]) - 100 * exp["k31_true"]) <= 0.5
+        assert float(row["ci95_lo"]) <= float(row["value"]) <= float(row["ci95_hi"])
+        offset = float(rows[f"T4-3/{exp['id']}/offset_db"]["value"])
+        assert offset == pytest.approx(40 * np.log10(0.12 / exp["k31_true"]), abs=0.05)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pipeline.lab import section_5_1, section_5_2
+from pipeline.lab import section_4, section_5_1, section_5_2
 
 
 def recreate_all(out_dir: Path) -> list[Path]:
@@ -12,4 +12,5 @@ def recreate_all(out_dir: Path) -> list[Path]:
 
     Section 5.2 takes its mode shapes from the FE deck ``fe/yframe.bdf`` of the campaign folder.
     """
-    return section_5_1.recreate(out_dir) + section_5_2.recreate(out_dir)
+    return (section_4.recreate(out_dir) + section_5_1.recreate(out_dir) +
+            section_5_2.recreate(out_dir))

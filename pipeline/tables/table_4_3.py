@@ -1,0 +1,60 @@
+"""Table 4-3 (new): the coupling factor k31 fitted to each sensor-model experiment.
+
+Per experiment: the band and the bins used (coherence and phase tests), k31 with its 95 %
+interval, the thesis's comparison (the manufacturer's 12 % against the matching curves' 7 % and
+6 %, lines 719 and 750), and the offset in dB between the nominal and the fitted model.
+"""
+
+from __future__ import annotations
+
+from pipeline.errors import InputError
+from pipeline.manifest import Manifest
+from pipeline.tables import fmt, tex_escape
+
+TITLE = "Table 4-3 (new). The PVF2 coupling factor k31 fitted to the sensor-model experiments"
+#: The thesis's matching curves: k31 about 7 % (Section 4.1, line 719) and 6 % (4.2, line 750).
+THESIS_K31 = {"4.1-uniform-sensor": "7", "4.2-linear-sensor": "6"}
+
+
+def build(manifest: Manifest, results: dict[str, dict]):
+    rows, md_rows, tex_rows = [], [], []
+    for exp in manifest.experiments:
+        if "4-3" not in exp.tables:
+            continue
+        for rec in exp.recordings:
+            if rec.method != "k31":
+                continue
+            if rec.key not in results:
+                raise InputError(f"Table 4-3 needs the result of {rec.key!r}", manifest.path)
+            r = results[rec.key]
+            base = f"T4-3/{exp.id}"
+            printed = THESIS_K31.get(exp.id, "")
+            rows += [
+                {"cell_id": f"{base}/k31", "value": fmt(100 * r["k31"]), "unit": "%",
+                 "ci95_lo": fmt(100 * r["k31_ci95"][0]), "ci95_hi": fmt(100 * r["k31_ci95"][1]),
+                 "printed": printed, "method": f"weighted least squares on log|Va/Vf| ({r['sensor']} "
+                 f"film), {r['weights']}", "source": r["source"],
+                 "note": f"the thesis drew curves for {printed} % beside the manufacturer's "
+                         f"{100 * r['k31_nominal']:.0f} %; polarity {r['polarity']}"},
+                {"cell_id": f"{base}/offset_db", "value": fmt(r["offset_db"]), "unit": "dB",
+                 "method": "40 log10(k31_nominal / k31): the gap between the two model curves",
+                 "source": r["source"], "note": ""},
+                {"cell_id": f"{base}/n_bins", "value": str(r["n_bins"]), "unit": "1",
+                 "method": "bins with coherence >= 0.9 and the model's phase within 30 deg",
+                 "source": r["source"],
+                 "note": f"band {r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz; residual "
+                         f"{r['residual_db']:.2f} dB RMS"}]
+            line = [exp.id, f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g}", str(r["n_bins"]),
+                    f"{100 * r['k31']:.2f} [{100 * r['k31_ci95'][0]:.2f}, "
+                    f"{100 * r['k31_ci95'][1]:.2f}]", f"{100 * r['k31_nominal']:.0f} vs {printed}",
+                    f"{r['offset_db']:.2f}"]
+            md_rows.append("| " + " | ".join(line) + " |")
+            tex_rows.append(" & ".join(tex_escape(c) for c in line) + r" \\")
+    head = ["experiment", "band (Hz)", "bins", "k31 (%) [95 %]", "thesis: nominal vs curves (%)",
+            "offset (dB)"]
+    md = [TITLE, "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"] + md_rows
+    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{tex_escape(TITLE)}}}",
+           r"\label{tab:4-3}", r"\begin{tabular}{llrccc}", r"\toprule",
+           " & ".join(tex_escape(h) for h in head) + r" \\", r"\midrule"] + tex_rows + \
+          [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
+    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
