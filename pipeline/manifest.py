@@ -17,12 +17,12 @@ absolute paths and links out of the folder are refused.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from pipeline.errors import InputError
+from pipeline.io.toml import read_toml
 
 CONDITIONS = ("uncontrolled", "controlled", "model")
 METHODS = {"frf": ("real-part", "fit", "k31"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
@@ -133,15 +133,7 @@ def _band(value, where: str, path: Path) -> tuple[float, float]:
 def load(path: str | Path) -> Manifest:
     """Read and check a manifest; every recording it names must exist inside its folder."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError("no such manifest", path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"not valid TOML ({err})", path) from None
-    except UnicodeDecodeError:
-        raise InputError("not a UTF-8 text file", path) from None
+    data = read_toml(path, "manifest")
     root = path.parent
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)

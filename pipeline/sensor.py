@@ -73,19 +73,9 @@ def load_params(path) -> dict:
     InputError
         Naming the missing or non-physical key.
     """
-    import tomllib
-    from pathlib import Path
+    from pipeline.io.toml import read_toml
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("no such parameter file", path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"not valid TOML ({err})", path) from None
-    except UnicodeDecodeError:
-        raise InputError("not a UTF-8 text file", path) from None
+    data = read_toml(path, "parameter file")
     sensor = data.get("sensor")
     if sensor not in ("uniform", "linear"):
         raise InputError(f"sensor = {sensor!r} must be 'uniform' or 'linear'", path)

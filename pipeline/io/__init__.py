@@ -43,6 +43,17 @@ class Entry:
     record: FRFRecord | TimeRecord | None = None
 
 
+def check_file(path: Path, limit: int) -> None:
+    """Refuse a missing or empty file, or one larger than `limit` bytes."""
+    if not path.is_file():
+        raise InputError("no such file", path)
+    size = path.stat().st_size
+    if size == 0:
+        raise InputError("file is empty", path)
+    if size > limit:
+        raise InputError(f"file is {size} bytes, more than the {limit}-byte limit", path)
+
+
 def _readers() -> dict[str, tuple[str, Callable[[Path], list[Entry]]]]:
     from pipeline.io import csv as csv_format
     from pipeline.io import uff as uff_format
@@ -73,13 +84,7 @@ def read_entries(path: str | Path) -> list[Entry]:
     if suffix not in readers:
         raise InputError(f"unknown file format {suffix or '(no suffix)'!r}; readable: {known_formats()}",
                          path)
-    if not path.is_file():
-        raise InputError("no such file", path)
-    size = path.stat().st_size
-    if size == 0:
-        raise InputError("file is empty", path)
-    if size > MAX_FILE_BYTES:
-        raise InputError(f"file is {size} bytes, more than the {MAX_FILE_BYTES}-byte limit", path)
+    check_file(path, MAX_FILE_BYTES)
     try:
         return readers[suffix][1](path)
     except InputError as err:

@@ -304,14 +304,10 @@ def read(path: str | Path) -> Deck:
         For an unreadable file, an unsupported card, a malformed field, a duplicated id or a
         dangling reference, naming the line and the card.
     """
+    from pipeline.io import check_file
+
     path = Path(path)
-    if not path.is_file():
-        raise InputError("no such file", path)
-    size = path.stat().st_size
-    if size == 0:
-        raise InputError("file is empty", path)
-    if size > MAX_DECK_BYTES:
-        raise InputError(f"file is {size} bytes, more than the {MAX_DECK_BYTES}-byte limit", path)
+    check_file(path, MAX_DECK_BYTES)
     try:
         text = path.read_bytes().decode("utf-8")
     except UnicodeDecodeError:

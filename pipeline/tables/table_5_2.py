@@ -8,9 +8,8 @@ uses (32 V/rad).
 
 from __future__ import annotations
 
-import tomllib
-
 from pipeline.errors import InputError
+from pipeline.io.toml import read_toml
 from pipeline.manifest import Manifest
 from pipeline.sensor import charge_constant_c, neutral_axis_m, sensor_distance_m
 from pipeline.tables import fmt, printed_cells, tex_escape
@@ -43,11 +42,7 @@ def _parameters(manifest: Manifest) -> tuple[dict, str]:
         raise InputError(f"Table 5-2 needs one parameter file; the manifest gives {len(recs)}",
                          manifest.path)
     path = recs[0].path
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(f"not valid TOML ({err})", path) from None
+    data = read_toml(path, "parameter file")
     out = {}
     for cell, (section, key, _, _) in CELLS.items():
         entry = data.get(section, {}).get(key)

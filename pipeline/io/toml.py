@@ -1,0 +1,22 @@
+"""TOML files (manifests, parameter files), read with :mod:`tomllib`; defects are InputErrors."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from pipeline.errors import InputError
+
+
+def read_toml(path: str | Path, what: str = "file") -> dict:
+    """The parsed TOML at `path`; `what` names the file in the error for a missing one."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"no such {what}", path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"not valid TOML ({err})", path) from None
+    except UnicodeDecodeError:
+        raise InputError("not a UTF-8 text file", path) from None
