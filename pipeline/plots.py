@@ -142,3 +142,26 @@ def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax
     ax.legend(loc="best")
     fig.tight_layout()
     return fig
+
+
+def ratio(frf: FRFRecord, curves: dict[str, np.ndarray], *, axes=None, title: str = ""):
+    """A measured ratio FRF (magnitude in dB, phase, coherence) against model curves."""
+    fig, (ax_m, ax_p, ax_c) = _axes(axes, 3)
+    ax_m.plot(frf.freq_hz, 20 * np.log10(np.abs(frf.h)), color="C0", label="measured")
+    ax_p.plot(frf.freq_hz, np.degrees(np.angle(frf.h)), color="C0")
+    for k, (label, h) in enumerate(curves.items()):
+        st = {"color": f"C{k + 1}", "linestyle": "--" if k == 0 else ":"}
+        ax_m.plot(frf.freq_hz, 20 * np.log10(np.abs(h)), label=label, **st)
+        ax_p.plot(frf.freq_hz, np.degrees(np.angle(h)), **st)
+    if frf.coherence is not None:
+        ax_c.plot(frf.freq_hz, frf.coherence, color="0.3")
+    ax_m.set_ylabel(f"|Va/Vf| (dB re 1 {frf.unit})")
+    ax_p.set_ylabel("phase (deg)")
+    ax_c.set_ylabel("coherence")
+    ax_c.set_ylim(0, 1.05)
+    ax_c.set_xlabel("frequency (Hz)")
+    ax_m.legend(loc="best")
+    if title:
+        ax_m.set_title(title)
+    fig.tight_layout()
+    return fig

@@ -102,6 +102,22 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                 fig = plots.decay(items, title="Fig. 5-8: first-mode free decays, film sensor 1")
                 out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
                             "closed loop bottom) with the envelope of the decrement", _png(fig), ""))
+            for r in (r for r in exp.recordings if r.method == "k31"):
+                from pipeline.sensor import load_params, ratio_model
+
+                res = _json(build / f"{r.key}.json")
+                params = load_params(res["params"])
+                frf = read_frf(build / f"{r.key}.csv")
+                name, fig_no = (("fig4_3", "Fig. 4-3") if params["sensor"] == "uniform" else
+                                ("fig4_5", "Figs. 4-5, 4-6"))
+                curves = {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
+                          ratio_model(frf.freq_hz, params, params["k31_nominal"]),
+                          f"model, k31 = {100 * res['k31']:.2f} % (fitted)":
+                          ratio_model(frf.freq_hz, params, res["k31"])}
+                fig = plots.ratio(frf, curves, title=f"{fig_no}: accelerometer / {params['sensor']}"
+                                  " film sensor")
+                out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
+                            "Eq. (4-3)/(4-6) at the nominal and the fitted k31", _png(fig), ""))
             for r in (r for r in exp.recordings if r.method == "simulate"):
                 sim = _json(build / f"{r.key}.json")
                 f = np.asarray(sim["response"]["freq_hz"])
