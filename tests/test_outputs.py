@@ -29,9 +29,11 @@ def test_a_stage_killed_before_its_rename_leaves_no_output_and_a_rerun_completes
     killed = subprocess.run([sys.executable, "-c", killer], capture_output=True, cwd=ROOT)
     assert killed.returncode == -9  # killed mid-write, after the temporary was complete
     assert not target.exists()
+    assert list(tmp_path.glob(".result.json.*.tmp"))  # the killed write's temporary
     rerun = subprocess.run([sys.executable, "-m", "pipeline", "damping", str(UFF), "--band",
                             "4.85", "5.12", "-o", str(target)], capture_output=True, cwd=ROOT)
     assert rerun.returncode == 0 and target.read_text().startswith("{")
+    assert not list(tmp_path.glob(".result.json.*.tmp"))  # cleaned up by the next write
 
 
 def test_makefile_deletes_targets_of_failed_recipes():

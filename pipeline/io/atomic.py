@@ -18,10 +18,13 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path in the target's folder; rename it onto `target` on success.
 
     The folder is created if needed. On any exception the temporary file is removed and the
-    exception propagates; `target` is untouched.
+    exception propagates; `target` is untouched. Temporaries of the same target left by a write
+    that was killed (no exception handler ran) are removed first.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
+    for stale in target.parent.glob(f".{target.name}.*.tmp"):  # left by a killed earlier write
+        stale.unlink(missing_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
