@@ -299,22 +299,112 @@ def cmd_simulate(args: argparse.Namespace) -> None:
     _emit(out, args.output)
 
 
+def _params_path(args: argparse.Namespace, rec):
+    """--params, or the parameter file of the manifest recording's experiment."""
+    if args.params is not None:
+        return args.params
+    if rec is not None:
+        from pipeline import manifest
+
+        m = manifest.load(args.manifest)
+        found = [r.path for r in m.experiment(rec.experiment).recordings if r.kind == "parameters"]
+        if found:
+            return found[0]
+    raise InputError("give --params PARAMS.toml (or a manifest recording whose experiment "
+                     "names a parameter file)")
+
+
+def cmd_modes(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from pipeline.io import read_frf
+    from pipeline.peaks import find_modes
+
+    rec = _recording(args)
+    frf = read_frf(args.input, args.dataset)
+    band = _pair(args.band) or (rec.band_hz if rec else None)
+    try:
+        peaks = find_modes(frf, band_hz=band, prominence_db=args.prominence_db,
+                           coherence_min=args.coherence_min)
+    except InputError as err:
+        raise err.with_file(args.input) from None
+    df = float(np.median(np.diff(frf.freq_hz)))
+    out = {"file": args.input, "method": "modes", "source": frf.origin, "line_spacing_hz": df,
+           "band_hz": list(band) if band else [float(frf.freq_hz[0]), float(frf.freq_hz[-1])],
+           "modes": [{"fn_hz": p.fn_hz, "fn_ci95_hz": list(p.fn_ci95_hz), "zeta": p.zeta,
+                      "peak_hz": p.peak_hz, "prominence_db": p.prominence_db,
+                      "method": p.method} for p in peaks]}
+    out = _stamp(out, rec)
+    if args.json or args.output:
+        _emit(out, args.output)
+        return
+    for p in peaks:
+        print(f"{args.input}: mode at {p.fn_hz:.3f} Hz (95 % CI {p.fn_ci95_hz[0]:.3f} .. "
+              f"{p.fn_ci95_hz[1]:.3f}), {p.prominence_db:.1f} dB above its surroundings")
+
+
+def cmd_coupling(args: argparse.Namespace) -> None:
+    import numpy as np
+
+    from pipeline.coupling import cross_coupling
+    from pipeline.io import read_frf
+    from pipeline.sensor import load_params
+
+    rec = _recording(args)
+    params_path = _params_path(args, rec)
+    params = load_params(params_path)
+    drive = args.drive_v
+    if drive is None and rec is not None:
+        from pipeline import manifest
+
+        m = manifest.load(args.manifest)
+        entry = m.experiment(rec.experiment).parameters.get("drive_v_rms")
+        drive = entry["value"] if entry else None
+        if not isinstance(drive, (int, float)) or isinstance(drive, bool):
+            raise InputError(f"experiment {rec.experiment!r} needs a numeric parameter "
+                             f"drive_v_rms (the actuator drive, V RMS); it has {drive!r}",
+                             args.manifest)
+    if drive is None:
+        raise InputError("give --drive-v (the actuator drive, V RMS)")
+    film = read_frf(args.film, args.film_dataset)
+    accel = read_frf(args.accel, args.accel_dataset)
+    band = _pair(args.band) or (rec.band_hz if rec else None)
+    try:
+        res = cross_coupling(film, accel, params, drive_v_rms=float(drive), band_hz=band)
+    except InputError as err:
+        raise err.with_file(args.film) from None
+    out = {"file": args.film, "accelerometer_file": args.accel, "method": "coupling",
+           "source": film.origin, "accelerometer_source": accel.origin, "params": str(params_path),
+           "drive_v_rms": res.drive_v_rms, "coupling_db": res.coupling_db,
+           "coupling_db_ci95": list(res.coupling_db_ci95),
+           "coupling_phase_deg": res.coupling_phase_deg, "k31": res.k31,
+           "k31_ci95": list(res.k31_ci95), "k31_nominal": params["k31_nominal"],
+           "dominant_bands_hz": [list(b) for b in res.dominant_bands_hz],
+           "tip_minima_hz": list(res.tip_minima_hz), "chi2_reduced": res.chi2_reduced,
+           "n_lines": res.n_lines,
+           "noise_floor_median_v": float(np.median(res.noise_floor_v)),
+           "lines": {"freq_hz": res.freq_hz.tolist(),
+                     "structural_to_coupled_db": res.structural_to_coupled_db.tolist(),
+                     "noise_floor_v": res.noise_floor_v.tolist(),
+                     "film_spectrum_v": res.film_spectrum_v.tolist(),
+                     "accel_spectrum_v": res.accel_spectrum_v.tolist()}}
+    out = _stamp(out, rec)
+    if args.json or args.output:
+        _emit(out, args.output)
+        return
+    bands = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in res.dominant_bands_hz) or "none"
+    print(f"{args.film}: coupling {res.coupling_db:.1f} dB at {res.coupling_phase_deg:.1f} deg; "
+          f"k31 = {100 * res.k31:.2f} %; structural signal dominates in {bands} Hz; noise floor "
+          f"{20 * np.log10(np.median(res.noise_floor_v)):.1f} dB re 1 V")
+
+
 def cmd_k31(args: argparse.Namespace) -> None:
     from pipeline.io import read_frf
     from pipeline.k31 import fit_k31
     from pipeline.sensor import load_params
 
     rec = _recording(args)
-    params_path = args.params
-    if params_path is None and rec is not None:
-        from pipeline import manifest
-
-        m = manifest.load(args.manifest)
-        found = [r.path for r in m.experiment(rec.experiment).recordings if r.kind == "parameters"]
-        params_path = found[0] if found else None
-    if params_path is None:
-        raise InputError("give --params PARAMS.toml (or a manifest recording whose experiment "
-                         "names a parameter file)")
+    params_path = _params_path(args, rec)
     params = load_params(params_path)
     frf = read_frf(args.input, args.dataset)
     band = _pair(args.band) or (rec.band_hz if rec else None)
@@ -351,6 +441,8 @@ def cmd_lab(args: argparse.Namespace) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from pipeline.makerules import TABLE_FILES
+
     from pipeline import __version__
 
     p = argparse.ArgumentParser(prog="pipeline", description=(
@@ -432,7 +524,7 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
                        "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
-    s.add_argument("table", choices=("4-1", "4-2", "4-3", "5-1", "5-2", "5-3", "6-1", "6-2", "methods"), help="which table")
+    s.add_argument("table", choices=tuple(TABLE_FILES), help="which table")
     s.add_argument("manifest", help="campaign manifest")
     s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
@@ -452,6 +544,35 @@ def _parser() -> argparse.ArgumentParser:
                    help="largest phase difference from the model, deg (30)")
     add_manifest_args(s)
     s.set_defaults(func=cmd_k31)
+
+    s = sub.add_parser("modes", help="modal frequencies found from an FRF (peaks, then fits)",
+                       description="Find the resonances of an FRF: local maxima of its magnitude "
+                       "PROMINENCE dB above their surroundings (on lines with enough coherence), "
+                       "each refined by a single-mode transfer-function fit with a 95 % interval.")
+    s.add_argument("input", help="FRF: .uff/.unv or .csv")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
+    s.add_argument("--prominence-db", type=float, default=10.0, help="least prominence, dB (10)")
+    s.add_argument("--coherence-min", type=float, default=0.8, help="coherence threshold (0.8)")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_modes)
+
+    s = sub.add_parser("coupling", help="radiative actuator-to-sensor coupling (Section 4.3)",
+                       description="Separate the structural and the radiatively coupled parts of "
+                       "a film sensor's FRF against the actuator voltage, using the "
+                       "accelerometer's FRF and the sensor model of Eq. (4-3)/(4-6).")
+    s.add_argument("film", help="film sensor over actuator voltage, Vf/V (FRF with coherence)")
+    s.add_argument("accel", help="accelerometer over actuator voltage, Va/V")
+    s.add_argument("--film-dataset", type=int, help="dataset of FILM, from 1")
+    s.add_argument("--accel-dataset", type=int, help="dataset of ACCEL, from 1")
+    s.add_argument("--params", help="sensor parameter file (TOML, SI), as for `pipeline k31`")
+    s.add_argument("--drive-v", type=float, help="actuator drive, V RMS (else the manifest's "
+                   "drive_v_rms)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
+    s.add_argument("--manifest", help="campaign manifest (with --recording)")
+    s.add_argument("--recording", help="the film recording's key in the manifest")
+    s.add_argument("-o", "--output", help="JSON to write (default: a summary line on stdout)")
+    s.add_argument("--json", action="store_true", help="print JSON on stdout")
+    s.set_defaults(func=cmd_coupling)
 
     s = sub.add_parser("simulate", help="the closed-loop simulation of Section 6.2",
                        description="Closed-loop poles of the FE modes under the three component "

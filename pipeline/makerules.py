@@ -15,10 +15,11 @@ from pipeline.manifest import Manifest
 
 #: Reduction method -> the stage command that applies it.
 STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
-          "peak-to-peak": "voltage", "k31": "k31"}
+          "peak-to-peak": "voltage", "k31": "k31", "modes": "modes"}
 
 #: Table name -> output base below $(REPORTS)/tables.
-TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1",
+TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "4-4": "table_4_4",
+               "4-5": "table_4_5", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3", "6-1": "table_6_1",
                "6-2": "table_6_2", "methods": "damping_methods"}
 #: Methods whose recordings the damping-methods comparison reduces again by every method.
 COMPARED = ("fit", "real-part", "log-decrement")
@@ -30,6 +31,17 @@ def _escape(path: str) -> str:
     return path.replace(" ", "\\ ")
 
 
+def _partner(m: Manifest, exp, rec):
+    """The accelerometer recording a coupling recording is reduced with."""
+    from pipeline.errors import InputError
+
+    for r in exp.recordings:
+        if r.condition == rec.condition and r.role == "accelerometer" and r.kind == "frf":
+            return r
+    raise InputError(f"recording {rec.key!r} (method coupling) needs an FRF recording with "
+                     f"role 'accelerometer' under the condition {rec.condition!r}", m.path)
+
+
 def rules(m: Manifest, manifest_path: str | Path) -> str:
     """The text of the make include file for manifest `m`."""
     out = [f"# Generated from {manifest_path} by `pipeline manifest`; do not edit.\n"]
@@ -37,7 +49,18 @@ def rules(m: Manifest, manifest_path: str | Path) -> str:
     for exp in m.experiments:
         for rec in exp.recordings:
             raw = f"$(RAW)/{_escape(rec.file)}"
-            if rec.kind in ("frf", "time"):
+            if rec.method == "coupling":
+                acc = _partner(m, exp, rec)
+                params = [f"$(RAW)/{_escape(r.file)}" for r in exp.recordings
+                          if r.kind == "parameters"]
+                dataset = f" --dataset {rec.dataset}" if rec.dataset else ""
+                out.append(f"$(BUILD)/{rec.key}.csv: {raw} $(STAGE_SRC) $(BOOTSTRAP)\n"
+                           f"\t$(PIPELINE) ingest $< $@ --kind frf{dataset}\n"
+                           f"$(BUILD)/{rec.key}.json: $(BUILD)/{rec.key}.csv $(BUILD)/{acc.key}.csv "
+                           f"{' '.join(params)} $(MANIFEST) $(STAGE_SRC)\n"
+                           f"\t$(PIPELINE) coupling $(BUILD)/{rec.key}.csv $(BUILD)/{acc.key}.csv "
+                           f"--manifest $(MANIFEST) --recording {rec.key} -o $@\n")
+            elif rec.kind in ("frf", "time"):
                 dataset = f" --dataset {rec.dataset}" if rec.dataset else ""
                 out.append(f"$(BUILD)/{rec.key}.csv: {raw} $(STAGE_SRC) $(BOOTSTRAP)\n"
                            f"\t$(PIPELINE) ingest $< $@ --kind {rec.kind}{dataset}\n"

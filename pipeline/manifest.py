@@ -7,7 +7,8 @@ studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = 
 ``kind`` (``frf`` or ``time`` for recordings; ``deck`` for a finite-element model and
 ``listing`` for published reference results and ``parameters`` for a TOML file of component
 parameters, all with the condition ``model``), ``role``
-(defaults to the kind; ``actuator`` for the actuator voltage), ``modes`` (modes in the band, for ``fit``), ``file`` (relative to the campaign
+(defaults to the kind; ``actuator`` for the actuator voltage; a ``coupling`` film recording is
+paired with the ``accelerometer`` recording of its experiment and condition), ``modes`` (modes in the band, for ``fit``), ``file`` (relative to the campaign
 folder), optional ``dataset``, the reduction ``method`` and, for recordings, its ``band_hz``.
 
 Every recording is addressed by its key ``<experiment id>/<condition>.<role>``, which is also its
@@ -25,7 +26,7 @@ from pipeline.errors import InputError
 from pipeline.io.toml import read_toml
 
 CONDITIONS = ("uncontrolled", "controlled", "model")
-METHODS = {"frf": ("real-part", "fit", "k31"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
+METHODS = {"frf": ("real-part", "fit", "k31", "modes", "coupling"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
            "listing": ("reference",), "parameters": ("reference",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
 MEASURED = ("frf", "time")

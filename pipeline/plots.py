@@ -165,3 +165,36 @@ def ratio(frf: FRFRecord, curves: dict[str, np.ndarray], *, axes=None, title: st
         ax_m.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def spectra(freq_hz: np.ndarray, panels: list[tuple[str, dict[str, np.ndarray]]], *, axes=None,
+            title: str = ""):
+    """Autospectra in dB re 1 V RMS, one panel per channel (as Fig. 4-10: film sensor on top,
+    accelerometer below); each panel a dict of label -> RMS volts per line."""
+    fig, axs = _axes(axes, len(panels))
+    for ax, (ylabel, curves) in zip(np.atleast_1d(axs), panels):
+        for k, (label, v) in enumerate(curves.items()):
+            ax.plot(freq_hz, 20 * np.log10(np.maximum(np.asarray(v, dtype=float), 1e-300)),
+                    color=f"C{k}", linestyle="-" if k == 0 else ":", label=label)
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="best")
+    np.atleast_1d(axs)[-1].set_xlabel("frequency (Hz)")
+    if title:
+        np.atleast_1d(axs)[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, title: str = ""):
+    """Structural over radiatively coupled film signal, dB, per run (0 dB: they are equal)."""
+    fig, (ax,) = _axes([ax] if ax is not None else None, 1)
+    for k, (label, db) in enumerate(curves.items()):
+        ax.plot(freq_hz, db, color=f"C{k}", label=label)
+    ax.axhline(0.0, color="0.5", linewidth=0.8)
+    ax.set_ylabel("structural / coupled (dB)")
+    ax.set_xlabel("frequency (Hz)")
+    ax.legend(loc="best")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig

@@ -30,6 +30,8 @@ from pipeline.manifest import Manifest
 TABLES = [("table_4_1", "Table 4-1: uniform sensor parameters (Section 4.1)"),
           ("table_4_2", "Table 4-2: linearly varying sensor parameters (Section 4.2)"),
           ("table_4_3", "Table 4-3 (new): k31 fitted to the sensor-model experiments"),
+          ("table_4_4", "Table 4-4 (new): radiative cross-coupling (Section 4.3)"),
+          ("table_4_5", "Table 4-5 (new): Chapter 4 modal frequencies from the data"),
           ("table_5_1", "Table 5-1: component control (Section 5.1)"),
           ("table_5_2", "Table 5-2: smart component parameters (Section 5.2)"),
           ("table_5_3", "Table 5-3: the Y-structure under rate feedback (Section 5.2)"),
@@ -43,6 +45,11 @@ FIGURES_5_2 = {"5.2-ystructure-mode2": ("fig5_10", "Fig. 5-10: film sensor 2 / c
                "5.2-ystructure-mode2-3": ("fig5_12", "Fig. 5-12: film sensor 2 / coil, second "
                                                      "and third modes"),
                "5.2-ystructure-mode4": ("fig5_14", "Fig. 5-14: film sensor 2 / coil, fourth mode")}
+#: The thesis figure each Chapter 4 ratio recording re-creates.
+FIGURES_4 = {"4.1-uniform-sensor": ("fig4_3", "Fig. 4-3"),
+             "4.2-linear-sensor": ("fig4_5", "Fig. 4-5"),
+             "4.3-pvf2-actuator-crosscoupling": ("fig4_6", "Fig. 4-6"),
+             "4.3-decoupling-circuit": ("fig4_9", "Fig. 4-9")}
 SHAPE_FIGURES = {1: "Fig. 5-7", 2: "Fig. 5-9", 3: "Fig. 5-11", 4: "Fig. 5-13"}
 
 
@@ -64,6 +71,7 @@ def _json(path: Path) -> dict:
 def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
     """(name, caption, PNG bytes, data note) of every figure the campaign's data support."""
     out = []
+    coupled = []
     with plots.style():
         for exp in m.experiments:
             frfs = [r for r in exp.recordings if r.kind == "frf"]
@@ -108,8 +116,7 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                 res = _json(build / f"{r.key}.json")
                 params = load_params(res["params"])
                 frf = read_frf(build / f"{r.key}.csv")
-                name, fig_no = (("fig4_3", "Fig. 4-3") if params["sensor"] == "uniform" else
-                                ("fig4_5", "Figs. 4-5, 4-6"))
+                name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{len(out)}", "Ratio"))
                 curves = {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
                           ratio_model(frf.freq_hz, params, params["k31_nominal"]),
                           f"model, k31 = {100 * res['k31']:.2f} % (fitted)":
@@ -118,6 +125,10 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                                   " film sensor")
                 out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
                             "Eq. (4-3)/(4-6) at the nominal and the fitted k31", _png(fig), ""))
+            for r in (r for r in exp.recordings if r.method == "coupling"):
+                res = _json(build / f"{r.key}.json")
+                circuit = exp.parameters.get("circuit", {}).get("value", "none")
+                coupled.append((exp.id, circuit, res))
             for r in (r for r in exp.recordings if r.method == "simulate"):
                 sim = _json(build / f"{r.key}.json")
                 f = np.asarray(sim["response"]["freq_hz"])
@@ -156,6 +167,33 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                     fig = plots.mode_shape(xy, shape, edges, title=f"{fig_name}: mode {k}")
                     out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
                                 "pipeline's FE of the Appendix A deck", _png(fig), ""))
+        if coupled:
+            f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
+            curves = {f"{exp_id} (circuit: {circuit})":
+                      np.asarray(res["lines"]["structural_to_coupled_db"])
+                      for exp_id, circuit, res in coupled
+                      if np.array_equal(np.asarray(res["lines"]["freq_hz"]), f)}
+            fig = plots.dominance(f, curves, title="Section 4.3: structural over coupled film "
+                                  "signal")
+            out.append(("fig4_coupling", "Section 4.3: the structural film signal over its "
+                        "radiatively coupled part, from the separation of Table 4-4, with and "
+                        "without the decoupling circuit (above 0 dB the film senses the "
+                        "structure)", _png(fig), ""))
+            for exp_id, circuit, res in coupled:
+                if circuit == "none":
+                    continue
+                lines = res["lines"]
+                f = np.asarray(lines["freq_hz"])
+                fig = plots.spectra(f, [
+                    ("film sensor (dB re 1 V)", {"film sensor": lines["film_spectrum_v"],
+                                                 "non-coherent part (noise floor)":
+                                                 lines["noise_floor_v"]}),
+                    ("accelerometer (dB re 1 V)", {"accelerometer": lines["accel_spectrum_v"]})],
+                    title="Fig. 4-10: spectra with the decoupling circuit")
+                out.append(("fig4_10", "Fig. 4-10: spectra of the film sensor (top) and the "
+                            f"accelerometer (bottom) at {res['drive_v_rms']:g} V RMS on the "
+                            "actuator, with the decoupling circuit; |H| V / gamma from the "
+                            "recorded FRFs and coherences", _png(fig), ""))
     return out
 
 

@@ -92,3 +92,29 @@ def test_y_structure_sensor_sees_the_fe_mode_shapes():
     assert abs(films[1][1]) < 1e-3 * abs(films[2][1])
     assert abs(films[2][1]) == pytest.approx(abs(films[3][1]), rel=1e-6)  # symmetric beams
     assert np.all(np.abs(st["coil"][:4]) > 0)  # the coil on beam 2 drives modes 1-4
+
+
+def test_section_4_2_loses_coherence_around_the_second_mode():
+    """Line 750: no coherence in a band near the second mode (the coil sits near its node), while
+    the first mode's band is clean."""
+    from pipeline.io import read_frf
+
+    ratio = read_frf(ROOT / "raw/4/linear_ratio.uff")
+    f, coh = ratio.freq_hz, ratio.coherence
+    near2 = (f > 69.0) & (f < 90.0)
+    near1 = (f > 15.0) & (f < 21.0)
+    assert np.mean(coh[near2] < 0.9) > 0.8
+    assert np.all(coh[near1] > 0.95)
+
+
+def test_section_4_3_coupling_spoils_the_coherence_off_resonance():
+    """Line 794: where the radiative pickup dominates (off-modal, near mode 2) the coherence is
+    poor; near modes 1 and 3 it is good. The circuit restores it in between."""
+    from pipeline.io import read_frf
+
+    plain = read_frf(ROOT / "raw/4/actuator_ratio.uff")
+    fixed = read_frf(ROOT / "raw/4/decoupled_ratio.uff")
+    f = plain.freq_hz
+    off = (f > 35.0) & (f < 45.0)
+    assert np.median(plain.coherence[off]) < 0.8 < np.median(fixed.coherence[off])
+    assert plain.coherence[np.argmin(np.abs(f - 11.25))] > 0.99

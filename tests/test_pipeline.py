@@ -30,7 +30,8 @@ def test_make_leaves_raw_unchanged(built):
     assert _tree(ROOT / "raw") == before
 
 
-@pytest.mark.parametrize("table", ["table_4_1", "table_4_2", "table_4_3", "table_5_1", "table_5_2",
+@pytest.mark.parametrize("table", ["table_4_1", "table_4_2", "table_4_3", "table_4_4",
+                                   "table_4_5", "table_5_1", "table_5_2",
                                    "table_5_3", "table_6_1", "table_6_2", "damping_methods"])
 def test_committed_tables_are_exactly_what_make_produces(built, table):
     out, _ = built
@@ -300,3 +301,82 @@ def test_table_4_3_recovers_the_labs_k31(built):
         assert float(row["ci95_lo"]) <= float(row["value"]) <= float(row["ci95_hi"])
         offset = float(rows[f"T4-3/{exp['id']}/offset_db"]["value"])
         assert offset == pytest.approx(40 * np.log10(0.12 / exp["k31_true"]), abs=0.05)
+
+
+def test_golden_chapter_4_frequencies(built):
+    """Table 4-5 (and the tip-motion minimum of Table 4-4) within one analyzer line of the text."""
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_4_5.csv") | _rows(out / "reports/tables/table_4_4.csv")
+    for g in _golden("table_4_5"):
+        row = rows[g["cell_id"]]
+        assert row["printed"] == g["printed"]
+        assert abs(float(row["value"]) - float(g["printed"])) <= float(g["tolerance"]), g["cell_id"]
+
+
+def test_table_4_4_shows_what_section_4_3_describes(built):
+    """Without the circuit the film follows the structure only near modes 1 and 3 (lines 787,
+    794); with it, everywhere but near 51.6 Hz and above about 75 Hz away from mode 3 (796-803).
+    The coupling and the rejection come back as the lab made them (a test may read the lab)."""
+    from pipeline.lab import section_4
+
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_4_4.csv")
+
+    def bands(exp_id):
+        text = rows[f"T4-4/{exp_id}/structural_dominates_hz"]["value"]
+        return [tuple(float(v) for v in b.split("-")) for b in text.split("; ")]
+
+    def inside(f, bs):
+        return any(lo <= f <= hi for lo, hi in bs)
+
+    plain, circuit = "4.3-pvf2-actuator-crosscoupling", "4.3-decoupling-circuit"
+    assert inside(11.25, bands(plain)) and inside(94.22, bands(plain))
+    assert not any(inside(f, bands(plain)) for f in (40.0, 66.5, 80.0, 110.0))
+    assert inside(66.5, bands(circuit)) and inside(40.0, bands(circuit))
+    assert not inside(51.6, bands(circuit)) and not inside(80.0, bands(circuit))
+    truth = {e["id"]: e for e in section_4.load()["experiment"]}
+    for exp_id in (plain, circuit):
+        row = rows[f"T4-4/{exp_id}/coupling_db"]
+        assert float(row["ci95_lo"]) <= truth[exp_id]["coupling_db"] <= float(row["ci95_hi"])
+        assert float(rows[f"T4-4/{exp_id}/coupling_phase_deg"]["value"]) == pytest.approx(
+            truth[exp_id]["coupling_phase_deg"], abs=1.0)
+        assert abs(float(rows[f"T4-4/{exp_id}/k31"]["value"]) - 100 * truth[exp_id]["k31_true"]) \
+            <= 0.5
+    rej = rows["T4-4/rejection_db"]
+    true_rej = truth[plain]["coupling_db"] - truth[circuit]["coupling_db"]
+    assert float(rej["ci95_lo"]) <= true_rej <= float(rej["ci95_hi"])
+    limit = rows["T4-4/circuit_limit_db"]
+    assert limit["printed"] == "-75" and "not reproduced" in limit["note"]
+    # the noise floor drops with the coupling it comes from
+    assert float(rows[f"T4-4/{circuit}/noise_floor_db"]["value"]) < \
+        float(rows[f"T4-4/{plain}/noise_floor_db"]["value"]) - 20
+
+
+def test_changing_the_true_coupling_changes_table_4_4(tmp_path, built):
+    """Metamorphic: 6 dB more radiative coupling in the lab -> Table 4-4 follows, k31 does not."""
+    from pipeline.lab import section_4
+
+    out, _ = built
+    campaign = tmp_path / "campaign"
+    (campaign / "4").mkdir(parents=True)
+    text = (ROOT / "raw/experiments.toml").read_text()
+    head = text[:text.index("[[experiment]]")]
+    blocks = ["[[experiment]]" + b for b in text.split("[[experiment]]")[1:]]
+    (campaign / "experiments.toml").write_text(head + "".join(b for b in blocks
+                                                              if 'section = "4.3"' in b))
+    shutil.copy(ROOT / "raw/4/linear_sensor.toml", campaign / "4")
+    scenario = section_4.load()
+    for e in scenario["experiment"]:
+        if e["id"].startswith("4.3"):
+            e["coupling_db"] += 6.0
+    section_4.recreate(campaign, scenario)
+    _make(tmp_path / "out", "all", raw=campaign)
+    base = _rows(out / "reports/tables/table_4_4.csv")
+    new = _rows(tmp_path / "out/build/reports/tables/table_4_4.csv")
+    for exp_id in ("4.3-pvf2-actuator-crosscoupling", "4.3-decoupling-circuit"):
+        cell = f"T4-4/{exp_id}/coupling_db"
+        assert float(new[cell]["value"]) - float(base[cell]["value"]) == pytest.approx(6.0, abs=0.3)
+        cell = f"T4-4/{exp_id}/k31"
+        assert float(new[cell]["value"]) == pytest.approx(float(base[cell]["value"]), abs=0.05)
+    assert float(new["T4-4/rejection_db"]["value"]) == pytest.approx(
+        float(base["T4-4/rejection_db"]["value"]), abs=0.5)

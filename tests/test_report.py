@@ -78,3 +78,21 @@ def test_figures_are_drawn_from_the_data():
     line = fig.axes[0].get_lines()[0]
     np.testing.assert_array_equal(line.get_xdata(), f)
     np.testing.assert_allclose(line.get_ydata(), np.abs(rec.h))
+
+
+def test_chapter_4_figures_are_in_the_report(built):
+    out, _ = built
+    md = (out / "reports/report.md").read_text()
+    for name in ("fig4_3", "fig4_5", "fig4_6", "fig4_9", "fig4_10", "fig4_coupling"):
+        assert f"figures/{name}.png" in md, name
+    assert "Fig. 4-10: spectra of the film sensor (top) and the accelerometer (bottom)" in md
+
+
+def test_spectra_and_dominance_draw_the_data():
+    f = np.linspace(7, 120, 40)
+    v = np.linspace(1e-5, 1e-3, 40)
+    with plots.style():
+        fig = plots.spectra(f, [("film", {"a": v}), ("accel", {"b": 2 * v})])
+        dom = plots.dominance(f, {"run": np.linspace(-10, 10, 40)})
+    np.testing.assert_allclose(fig.axes[1].get_lines()[0].get_ydata(), 20 * np.log10(2 * v))
+    np.testing.assert_allclose(dom.axes[0].get_lines()[0].get_ydata(), np.linspace(-10, 10, 40))

@@ -138,6 +138,18 @@ def _rfp_poles(w, g, weight, n_modes):
     return good
 
 
+def half_power_bounds(mag: np.ndarray, k: int) -> tuple[int, int]:
+    """Indices of the first lines either side of peak `k` at or below |H_k| / sqrt(2)."""
+    half = mag[k] / np.sqrt(2)
+    lo = k
+    while lo > 0 and mag[lo] > half:
+        lo -= 1
+    hi = k
+    while hi < mag.size - 1 and mag[hi] > half:
+        hi += 1
+    return lo, hi
+
+
 def _peak_poles(w, g, n_modes):
     mag = np.abs(g)
     peaks, props = find_peaks(mag, prominence=0)
@@ -146,13 +158,7 @@ def _peak_poles(w, g, n_modes):
     keep = np.sort(peaks[np.argsort(props["prominences"])[::-1][:n_modes]])
     poles = []
     for k in keep:
-        half = mag[k] / np.sqrt(2)
-        lo = k
-        while lo > 0 and mag[lo] > half:
-            lo -= 1
-        hi = k
-        while hi < mag.size - 1 and mag[hi] > half:
-            hi += 1
+        lo, hi = half_power_bounds(mag, k)
         zeta = max((w[hi] - w[lo]) / (2 * w[k]), 1e-4)
         poles.append(-zeta * w[k] + 1j * w[k] * np.sqrt(1 - zeta ** 2))
     return poles

@@ -13,7 +13,8 @@ from pipeline.tables import fmt, tex_escape
 
 TITLE = "Table 4-3 (new). The PVF2 coupling factor k31 fitted to the sensor-model experiments"
 #: The thesis's matching curves: k31 about 7 % (Section 4.1, line 719) and 6 % (4.2, line 750).
-THESIS_K31 = {"4.1-uniform-sensor": "7", "4.2-linear-sensor": "6"}
+THESIS_K31 = {"4.1-uniform-sensor": "7", "4.2-linear-sensor": "6",
+              "4.3-pvf2-actuator-crosscoupling": "6"}  # line 787
 
 
 def build(manifest: Manifest, results: dict[str, dict]):
@@ -34,8 +35,10 @@ def build(manifest: Manifest, results: dict[str, dict]):
                  "ci95_lo": fmt(100 * r["k31_ci95"][0]), "ci95_hi": fmt(100 * r["k31_ci95"][1]),
                  "printed": printed, "method": f"weighted least squares on log|Va/Vf| ({r['sensor']} "
                  f"film), {r['weights']}", "source": r["source"],
-                 "note": f"the thesis drew curves for {printed} % beside the manufacturer's "
-                         f"{100 * r['k31_nominal']:.0f} %; polarity {r['polarity']}"},
+                 "note": (f"the thesis drew curves for {printed} % beside the manufacturer's "
+                          f"{100 * r['k31_nominal']:.0f} %" if printed else
+                          "the text states no matching curve for this run")
+                 + f"; polarity {r['polarity']}"},
                 {"cell_id": f"{base}/offset_db", "value": fmt(r["offset_db"]), "unit": "dB",
                  "method": "40 log10(k31_nominal / k31): the gap between the two model curves",
                  "source": r["source"], "note": ""},
@@ -46,7 +49,7 @@ def build(manifest: Manifest, results: dict[str, dict]):
                          f"{r['residual_db']:.2f} dB RMS"}]
             line = [exp.id, f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g}", str(r["n_bins"]),
                     f"{100 * r['k31']:.2f} [{100 * r['k31_ci95'][0]:.2f}, "
-                    f"{100 * r['k31_ci95'][1]:.2f}]", f"{100 * r['k31_nominal']:.0f} vs {printed}",
+                    f"{100 * r['k31_ci95'][1]:.2f}]", f"{100 * r['k31_nominal']:.0f} vs {printed or '-'}",
                     f"{r['offset_db']:.2f}"]
             md_rows.append("| " + " | ".join(line) + " |")
             tex_rows.append(" & ".join(tex_escape(c) for c in line) + r" \\")

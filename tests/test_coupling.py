@@ -1,0 +1,155 @@
+"""Cross-coupling separation (Section 4.3), the modal-peak finder, and their command lines."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline.coupling import cross_coupling
+from pipeline.errors import InputError
+from pipeline.peaks import find_modes
+from pipeline.sensor import load_params, ratio_model
+
+from conftest import ROOT, make_frf, pyuff_frf_file
+
+LINEAR = load_params(ROOT / "raw/4/linear_sensor.toml")
+
+
+def _tip(f, modes):
+    w = 2 * np.pi * f
+    return sum(r / ((2 * np.pi * fn) ** 2 - w ** 2 + 2j * z * 2 * np.pi * fn * w)
+               for fn, z, r in modes)
+
+
+def _coupled_pair(rng, *, k31=0.06, c=1e-6 * np.exp(0.3j), n_avg=20, jitter=0.5):
+    """Vf/V and Va/V H1 estimates from averaged spectra with a wandering coupling path."""
+    f = np.arange(7.0, 120.0, 0.125)
+    s = 2j * np.pi * f
+    va = 37.1e-3 * s ** 2 * _tip(f, [(11.25, 0.01, 400.0), (55.0, 0.01, 60.0),
+                                     (94.22, 0.005, 200.0)]) * 1e-6
+    vf_struct = va / ratio_model(f, LINEAR, k31)
+    p = LINEAR["R_b"] * LINEAR["C_f"] * s / (LINEAR["R_b"] * LINEAR["C_f"] * s + 1)
+    shape = (n_avg, f.size)
+    noise = lambda sd: sd * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape))
+    drive = 200.0 + noise(1e-3)
+    film = 200.0 * (vf_struct + c * p * (1 + noise(jitter))) + noise(1e-7)
+    accel = 200.0 * va + noise(1e-6)
+
+    def h1(x, y):
+        gxx, gyy = np.mean(abs(x) ** 2, 0), np.mean(abs(y) ** 2, 0)
+        gxy = np.mean(np.conj(x) * y, 0)
+        return gxy / gxx, abs(gxy) ** 2 / (gxx * gyy)
+
+    hf, cf = h1(drive, film)
+    ha, ca = h1(drive, accel)
+    return (make_frf(f, hf, "voltage", "voltage", coherence=cf, n_averages=n_avg),
+            make_frf(f, ha, "voltage", "voltage", coherence=ca, n_averages=n_avg),
+            vf_struct, c * p)
+
+
+def test_coupling_and_k31_are_separated(rng):
+    c = 1e-6 * np.exp(0.3j)
+    film, accel, struct, coupled = _coupled_pair(rng, c=c)
+    res = cross_coupling(film, accel, LINEAR, drive_v_rms=200.0)
+    assert res.coupling_db_ci95[0] <= 20 * np.log10(abs(c)) <= res.coupling_db_ci95[1]
+    assert res.coupling_phase_deg == pytest.approx(np.degrees(0.3), abs=1.0)
+    assert res.k31_ci95[0] <= 0.06 <= res.k31_ci95[1]
+    # the structural-to-coupled ratio follows the true one where either is well above noise
+    true_scr = 20 * np.log10(abs(struct) / abs(coupled))
+    assert np.max(np.abs(res.structural_to_coupled_db - true_scr)) < 0.5
+    # dominance bands hold the lines where the true structural signal is the larger
+    inside = np.zeros(res.freq_hz.size, bool)
+    for lo, hi in res.dominant_bands_hz:
+        inside |= (res.freq_hz >= lo) & (res.freq_hz <= hi)
+    agree = inside == (true_scr > 0)
+    assert agree[np.abs(true_scr) > 1.0].all()
+
+
+def test_noise_floor_is_the_non_coherent_output(rng):
+    """Where the wandering coupling dominates, the non-coherent part of the film channel is the
+    jitter's share, |c P| V jitter sqrt(2) (circular jitter, jitter per component)."""
+    film, accel, struct, coupled = _coupled_pair(rng, jitter=0.5, n_avg=200)
+    res = cross_coupling(film, accel, LINEAR, drive_v_rms=200.0)
+    expected = np.abs(coupled) * 200.0 * 0.5 * np.sqrt(2)
+    dominated = np.abs(struct) < 0.1 * np.abs(coupled)
+    assert dominated.sum() > 30
+    assert np.median(res.noise_floor_v[dominated] / expected[dominated]) == pytest.approx(
+        1.0, rel=0.05)
+
+
+def test_coupling_refuses_inconsistent_pairs(rng):
+    film, accel, _, _ = _coupled_pair(rng)
+    shifted = make_frf(accel.freq_hz + 0.05, accel.h, "voltage", "voltage",
+                       coherence=accel.coherence, n_averages=20)
+    with pytest.raises(InputError, match="not on the same lines"):
+        cross_coupling(film, shifted, LINEAR, drive_v_rms=200.0)
+    with pytest.raises(InputError, match="drive_v_rms"):
+        cross_coupling(film, accel, LINEAR, drive_v_rms=0.0)
+    with pytest.raises(InputError, match="outside the data"):
+        cross_coupling(film, accel, LINEAR, drive_v_rms=200.0, band_hz=(150.0, 200.0))
+    bare = make_frf(film.freq_hz, film.h, "voltage", "voltage")
+    with pytest.raises(InputError, match="coherence"):
+        cross_coupling(bare, accel, LINEAR, drive_v_rms=200.0)
+
+
+def test_find_modes_on_an_analytic_three_mode_frf(rng):
+    f = np.arange(5.0, 130.0, 0.125)
+    modes = [(17.81, 0.01, 1.0), (67.5, 0.008, 0.3), (115.3, 0.012, 2.0)]
+    h = _tip(f, modes) * (1 + 0.002 * rng.standard_normal(f.size))
+    found = find_modes(make_frf(f, h, coherence=np.full(f.size, 0.99)))
+    assert len(found) == 3
+    for peak, (fn, zeta, _) in zip(found, modes):
+        assert peak.fn_ci95_hz[0] - 1e-3 <= fn <= peak.fn_ci95_hz[1] + 1e-3
+        assert abs(peak.fn_hz - fn) < 0.01 * 0.125 * 10
+        assert peak.zeta == pytest.approx(zeta, rel=0.05)
+
+
+def test_find_modes_skips_incoherent_peaks_and_says_when_none():
+    f = np.arange(5.0, 60.0, 0.05)
+    h = _tip(f, [(20.0, 0.01, 1.0), (40.0, 0.01, 1.0)])
+    coh = np.where(np.abs(f - 40.0) < 1.0, 0.2, 0.99)
+    found = find_modes(make_frf(f, h, coherence=coh))
+    assert [round(p.fn_hz, 2) for p in found] == [20.0]
+    with pytest.raises(InputError, match="no resonance"):
+        find_modes(make_frf(f, np.ones(f.size, complex)))
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
+                          text=True, cwd=ROOT)
+
+
+def test_modes_and_coupling_command_lines(tmp_path, rng):
+    film, accel, _, _ = _coupled_pair(rng)
+    fpath = pyuff_frf_file(tmp_path / "film.uff", film.freq_hz, film.h, coherence=film.coherence,
+                           num_type=1, num_label="V", den_type=1, den_label="V",
+                           id2="averages=20")
+    apath = pyuff_frf_file(tmp_path / "accel.uff", accel.freq_hz, accel.h,
+                           coherence=accel.coherence, num_type=1, num_label="V", den_type=1,
+                           den_label="V", id2="averages=20")
+    got = _run("coupling", str(fpath), str(apath), "--params", str(ROOT / "raw/4/linear_sensor.toml"),
+               "--drive-v", "200", "--json")
+    assert got.returncode == 0, got.stderr
+    out = json.loads(got.stdout)
+    assert out["coupling_db"] == pytest.approx(-120.0, abs=0.5)
+    assert len(out["lines"]["freq_hz"]) == film.freq_hz.size
+    got = _run("modes", str(apath), "--json")
+    assert got.returncode == 0, got.stderr
+    assert [round(m["fn_hz"], 2) for m in json.loads(got.stdout)["modes"]] == [11.25, 55.0, 94.22]
+    # no drive level: one error line, exit status 2
+    got = _run("coupling", str(fpath), str(apath), "--params",
+               str(ROOT / "raw/4/linear_sensor.toml"))
+    assert got.returncode == 2 and got.stderr.count("\n") == 1
+    assert got.stderr.startswith("error: ") and "--drive-v" in got.stderr
+    # FRFs on other lines: named file, one line
+    other = pyuff_frf_file(tmp_path / "other.uff", accel.freq_hz[::2], accel.h[::2],
+                           coherence=accel.coherence[::2], num_type=1, num_label="V", den_type=1,
+                           den_label="V")
+    got = _run("coupling", str(fpath), str(other), "--params",
+               str(ROOT / "raw/4/linear_sensor.toml"), "--drive-v", "200")
+    assert got.returncode == 2 and got.stderr.count("\n") == 1
+    assert f"error: {fpath}:" in got.stderr and "same lines" in got.stderr
