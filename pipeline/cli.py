@@ -294,6 +294,8 @@ def cmd_simulate(args: argparse.Namespace) -> None:
                            actuator_gain=param("actuator_gain_n_m_per_v", 1.11e-7))
     except InputError as err:
         raise err.with_file(rec.path) from None
+    for r, mode in enumerate(out["modes"][:n]):  # beside the prediction, what was measured
+        mode["fn_measured_hz"] = float(est[r + 1]["uncontrolled"]["fn_hz"])
     out = _stamp(dict(out, file=str(rec.path), method="simulate",
                       source=str(rec.path)), rec)
     _emit(out, args.output)

@@ -198,3 +198,36 @@ def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, ti
         ax.set_title(title)
     fig.tight_layout()
     return fig
+
+
+def predicted_vs_measured(modes: list[int], damping: dict[str, list[float]],
+                          freq_hz: dict[str, list[float]], *, axes=None, title: str = ""):
+    """Per mode, damping ratios (top, log scale) and natural frequencies relative to the first
+    series (bottom, %) of several sources: measured, finite elements, simulated closed loop."""
+    fig, (ax_z, ax_f) = _axes(axes, 2)
+    marks = "os^vD"
+    n = max(len(damping), 1)
+    for k, (label, z) in enumerate(damping.items()):
+        x = np.asarray(modes, dtype=float) + 0.12 * (k - (n - 1) / 2)
+        ax_z.semilogy(x, z, marks[k % len(marks)], color=f"C{k}", label=label, linestyle="none")
+    ref = None
+    for k, (label, f) in enumerate(freq_hz.items()):
+        f = np.asarray(f, dtype=float)
+        if ref is None:
+            ref = f
+        x = np.asarray(modes, dtype=float) + 0.12 * (k - (len(freq_hz) - 1) / 2)
+        ax_f.plot(x, 100 * (f / ref - 1), marks[k % len(marks)], color=f"C{k}", label=label,
+                  linestyle="none")
+    ax_z.set_ylabel("damping ratio")
+    lo, hi = ax_z.get_ylim()
+    ax_z.set_ylim(lo, hi * (hi / lo) ** 0.6)  # room above the markers for the legend
+    ax_f.set_ylabel("frequency re measured (%)")
+    ax_f.axhline(0.0, color="0.5", linewidth=0.8)
+    ax_f.set_xticks(list(modes))
+    ax_f.set_xlabel("mode")
+    ax_z.legend(loc="upper left", ncol=2)
+    ax_f.legend(loc="upper left")
+    if title:
+        ax_z.set_title(title)
+    fig.tight_layout()
+    return fig

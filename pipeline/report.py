@@ -26,6 +26,7 @@ from pipeline.errors import InputError
 from pipeline.io import bdf, read_frf, read_time
 from pipeline.io.atomic import write_texts, atomic_path
 from pipeline.manifest import Manifest
+from pipeline.progress import progress
 
 TABLES = [("table_4_1", "Table 4-1: uniform sensor parameters (Section 4.1)"),
           ("table_4_2", "Table 4-2: linearly varying sensor parameters (Section 4.2)"),
@@ -73,7 +74,7 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
     out = []
     coupled = []
     with plots.style():
-        for exp in m.experiments:
+        for exp in progress(m.experiments, label="report: figures"):
             frfs = [r for r in exp.recordings if r.kind == "frf"]
             if exp.id in FIGURES_5_1 and frfs:
                 name, cap = FIGURES_5_1[exp.id]
@@ -147,6 +148,23 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                                        [m["zeta_measured"] for m in sim["modes"]])
                 out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
                             "controller gain (dotted: measured controlled damping)", _png(fig), ""))
+                meas = [mm for mm in sim["modes"] if "fn_measured_hz" in mm]
+                fig = plots.predicted_vs_measured(
+                    [mm["mode"] for mm in meas],
+                    {"measured, open loop": [mm["zeta_open"] for mm in meas],
+                     "measured, closed loop": [mm["zeta_measured"] for mm in meas],
+                     "simulated, printed gains": [mm["zeta_pred_printed"] for mm in meas],
+                     "simulated, matched gain": [mm["zeta_pred_matched"] for mm in meas]},
+                    {"measured": [mm["fn_measured_hz"] for mm in meas],
+                     "FE (Table 6-1)": [mm["fn_fe_hz"] for mm in meas],
+                     "simulated closed loop, matched gain":
+                     [mm["fn_pred_matched_hz"] for mm in meas]},
+                    title="Section 6.2: simulated against measured")
+                out.append(("fig6_measured", "Section 6.2, simulated against measured: damping "
+                            "ratios of each mode (top: measured open and closed loop, simulated "
+                            "at the printed gains and at the gain matched to mode "
+                            f"{sim['match_mode']}) and natural frequencies relative to the "
+                            "measured ones (bottom)", _png(fig), ""))
             decks = [r for r in exp.recordings if r.kind == "deck" and r.method == "fe"]
             for r in decks:
                 deck = bdf.read(r.path)
@@ -234,9 +252,7 @@ def build(m: Manifest, build_dir: Path, reports: Path) -> None:
     md = ["# Data reduction of the re-created thesis experiments", "",
           f"Campaign: {m.title}", "",
           "Each table gives the value reduced from the recordings with its 95 % interval and the "
-          "thesis's printed value beside it. The figures are drawn from the same data. Chapter 4 "
-          "is reduced for Sections 4.1 and 4.2 (parameters and k31); the radiative cross-coupling "
-          "of Section 4.3 (Table 4-4) is not in this campaign yet.", ""]
+          "thesis's printed value beside it. The figures are drawn from the same data.", ""]
     md += ["## Contents", ""] + [f"- [{t}](#{s})" for s, t, _ in sections] + \
           ["- [Figures](#figures)", "- [Thesis misprints found](#misprints)",
            "- [Provenance](#provenance)", ""]

@@ -83,7 +83,8 @@ def test_figures_are_drawn_from_the_data():
 def test_chapter_4_figures_are_in_the_report(built):
     out, _ = built
     md = (out / "reports/report.md").read_text()
-    for name in ("fig4_3", "fig4_5", "fig4_6", "fig4_9", "fig4_10", "fig4_coupling"):
+    for name in ("fig4_3", "fig4_5", "fig4_6", "fig4_9", "fig4_10", "fig4_coupling",
+                 "fig6_measured"):
         assert f"figures/{name}.png" in md, name
     assert "Fig. 4-10: spectra of the film sensor (top) and the accelerometer (bottom)" in md
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.lab import section_4, section_5_1, section_5_2
+from pipeline.progress import progress
 
 
 def recreate_all(out_dir: Path) -> list[Path]:
@@ -12,5 +13,7 @@ def recreate_all(out_dir: Path) -> list[Path]:
 
     Section 5.2 takes its mode shapes from the FE deck ``fe/yframe.bdf`` of the campaign folder.
     """
-    return (section_4.recreate(out_dir) + section_5_1.recreate(out_dir) +
-            section_5_2.recreate(out_dir))
+    written: list[Path] = []
+    for section in progress((section_4, section_5_1, section_5_2), label="lab: recreate"):
+        written += section.recreate(out_dir)
+    return written
