@@ -86,3 +86,25 @@ def test_cli_log_decrement_on_a_pyuff_time_record(tmp_path, rng):
     assert data["method"] == "log-decrement" and data["unit"] == "V"
     assert data["modes"][0]["zeta"] == pytest.approx(0.0122, rel=0.01)
     assert set(data["cross_checks"]) == {"sine_fit", "hilbert_envelope"}
+
+
+def test_decaying_sinusoid_fit_recovers_a_synthetic_decay_with_covering_interval():
+    from pipeline.crlb import decay_bound
+    from pipeline.damping.decay import decaying_sinusoid_fit
+    from pipeline.records import Channel, TimeRecord
+
+    rng = np.random.default_rng(20261213)
+    fs, fn, zeta = 50.0, 1.38, 0.0122
+    t = np.arange(2000) / fs
+    wn = 2 * np.pi * fn
+    clean = np.exp(-zeta * wn * t) * np.cos(wn * np.sqrt(1 - zeta ** 2) * t + 0.3)
+    bound = decay_bound(t, 1.0, zeta, fn, 0.3, 0.01)
+    hits, errs = 0, []
+    for _ in range(40):
+        y = clean + 0.01 * rng.standard_normal(t.size)
+        rec = TimeRecord(t0_s=0.0, dt_s=1 / fs, values=y, channel=Channel("film", "voltage"))
+        res = decaying_sinusoid_fit(rec)
+        errs.append(res.zeta - zeta)
+        hits += res.zeta_ci95[0] <= zeta <= res.zeta_ci95[1]
+    assert hits >= 34  # 95 % nominal; 40 draws
+    assert np.sqrt(np.mean(np.square(errs))) < 1.5 * bound["zeta_sd"]

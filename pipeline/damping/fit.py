@@ -34,6 +34,7 @@ response measurements using rational fraction polynomials", IMAC 1982.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -75,6 +76,12 @@ class FitResult:
     rms_residual: float
     start: str
     noise: str
+
+
+@lru_cache(maxsize=256)
+def _t975(dof: int) -> float:
+    """Student t 97.5 % quantile (cached: scipy's distribution call costs more than a fit)."""
+    return float(student_t.ppf(0.975, dof))
 
 
 def _receptance_like(frf: FRFRecord) -> tuple[np.ndarray, np.ndarray, int]:
@@ -164,7 +171,8 @@ def _peak_poles(w, g, n_modes):
     return poles
 
 
-def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) -> FitResult:
+def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
+              start_from: FitResult | None = None) -> FitResult:
     """Fit `n_modes` modes plus residuals to the FRF lines in `band_hz`.
 
     Parameters
@@ -175,6 +183,10 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
         Fit band, Hz.
     n_modes : int
         Modes inside the band.
+    start_from : FitResult, optional
+        Start the nonlinear refinement from these modes instead of the rational-fraction
+        polynomial (a batch of recordings of one structure: :func:`fit_batch`). The minimum
+        reached is the same; only the way there is shorter.
 
     Returns
     -------
@@ -201,8 +213,16 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
     floor = 1e-9 * float(np.max(np.abs(g)))
     weight = 1.0 / np.maximum(sigma, floor)
 
-    start = "rational fraction polynomial"
-    poles = _rfp_poles(w, g, weight, n_modes)
+    if start_from is not None:
+        if len(start_from.modes) != n_modes:
+            raise InputError(f"start_from holds {len(start_from.modes)} mode(s), not {n_modes}",
+                             src)
+        start = "the first fit of the batch"
+        poles = [-m.zeta * 2 * np.pi * m.fn_hz + 1j * 2 * np.pi * m.fn_hz *
+                 np.sqrt(1 - m.zeta ** 2) for m in start_from.modes]
+    else:
+        start = "rational fraction polynomial"
+        poles = _rfp_poles(w, g, weight, n_modes)
     if poles is None:
         start = "peak picking (the rational fraction polynomial found no poles in the band)"
         poles = _peak_poles(w, g, n_modes)
@@ -216,27 +236,60 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
     x0 = np.concatenate([fn0, z0, coef0])
     nm = n_modes
 
+    s_col = 1j * w
+    inv_s2 = 1 / s_col ** 2
+    s2_scaled = s_col ** 2 / np.max(w) ** 2
+
     def model(x):
+        # A/(s - lam) + A*/(s - lam*) per mode, A = a + j b, plus the residuals
         fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
-        basis = _basis(w, fn, zeta)
-        a, b = c[0:2 * nm:2], c[1:2 * nm:2]
-        r0 = c[2 * nm] + 1j * c[2 * nm + 1]
-        r2 = c[2 * nm + 2] + 1j * c[2 * nm + 3]
-        u2 = c[2 * nm + 4] + 1j * c[2 * nm + 5]
-        return (basis[:, :2 * nm:2] @ a + basis[:, 1:2 * nm:2] @ b + r0 + r2 / (1j * w) ** 2
-                + u2 * basis[:, 2 * nm + 2])
+        out = (c[2 * nm] + 1j * c[2 * nm + 1]) + (c[2 * nm + 2] + 1j * c[2 * nm + 3]) * inv_s2 \
+            + (c[2 * nm + 4] + 1j * c[2 * nm + 5]) * s2_scaled
+        for r in range(nm):
+            wn = 2 * np.pi * fn[r]
+            lam = complex(-zeta[r] * wn, wn * np.sqrt(1 - zeta[r] ** 2))
+            a = complex(c[2 * r], c[2 * r + 1])
+            out = out + a / (s_col - lam) + a.conjugate() / (s_col - lam.conjugate())
+        return out
 
     def resid(x):
         e = (model(x) - g) * weight
         return np.concatenate([e.real, e.imag])
+
+    def jac(x):
+        # analytic: a mode's term is A/(s - lam) + A*/(s - lam*), A = a + j b
+        fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
+        out = np.empty((w.size, x.size), dtype=complex)
+        for r in range(nm):
+            wn = 2 * np.pi * fn[r]
+            root = np.sqrt(1 - zeta[r] ** 2)
+            lam = -zeta[r] * wn + 1j * wn * root
+            p, q = 1 / (s_col - lam), 1 / (s_col - np.conj(lam))
+            a = c[2 * r] + 1j * c[2 * r + 1]
+            dl_dfn = 2 * np.pi * (-zeta[r] + 1j * root)
+            dl_dz = wn * (-1 - 1j * zeta[r] / root)
+            out[:, r] = a * p ** 2 * dl_dfn + np.conj(a) * q ** 2 * np.conj(dl_dfn)
+            out[:, nm + r] = a * p ** 2 * dl_dz + np.conj(a) * q ** 2 * np.conj(dl_dz)
+            out[:, 2 * nm + 2 * r] = p + q
+            out[:, 2 * nm + 2 * r + 1] = 1j * (p - q)
+        k = 4 * nm
+        for col, base in ((k, np.ones_like(s_col)), (k + 2, inv_s2), (k + 4, s2_scaled)):
+            out[:, col], out[:, col + 1] = base, 1j * base
+        out *= weight[:, None]
+        return np.concatenate([out.real, out.imag])
 
     lo = np.concatenate([np.full(nm, w[0] / (2 * np.pi) * 0.5), np.full(nm, 1e-7),
                          np.full(coef0.size, -np.inf)])
     hi = np.concatenate([np.full(nm, w[-1] / (2 * np.pi) * 2), np.full(nm, 0.9),
                          np.full(coef0.size, np.inf)])
     x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
-    sol = least_squares(resid, x0, bounds=(lo, hi), x_scale="jac", xtol=1e-12, ftol=1e-12,
-                        gtol=1e-12, max_nfev=2000)
+    # Levenberg-Marquardt (MINPACK): unbounded, several times faster than the bounded trust
+    # region here; a solution outside the bounds is refused below, then retried with them.
+    sol = least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", xtol=1e-12,
+                        ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    if not (sol.success and np.all(sol.x >= lo) and np.all(sol.x <= hi)):
+        sol = least_squares(resid, x0, jac=jac, bounds=(lo, hi), x_scale="jac", xtol=1e-12,
+                            ftol=1e-12, gtol=1e-12, max_nfev=2000)
     fn, zeta = sol.x[:nm], sol.x[nm:2 * nm]
     if not sol.success or np.any(fn < w[0] / (2 * np.pi)) or np.any(fn > w[-1] / (2 * np.pi)):
         raise InputError(f"the fit of {n_modes} mode(s) in band {band_hz[0]}..{band_hz[1]} Hz "
@@ -249,7 +302,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
     except np.linalg.LinAlgError:
         raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
                          src) from None
-    q = float(student_t.ppf(0.975, dof))
+    q = _t975(dof)
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     c = sol.x[2 * nm:]
     modes = []
@@ -278,6 +331,17 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) ->
         band_hz=(float(band_hz[0]), float(band_hz[1])), n_lines=int(w.size), form=sub.form,
         chi2_reduced=chi2, rms_residual=float(np.sqrt(np.mean(np.abs(e) ** 2))), start=start,
         noise=noise)
+
+
+def fit_batch(frfs: list[FRFRecord], band_hz: tuple[float, float], n_modes: int = 1
+              ) -> list[FitResult]:
+    """:func:`fit_modes` over recordings of one structure: the first is fitted from the
+    rational-fraction-polynomial start, the others refine from its modes (each fit stays its
+    own: its lines, its noise, its intervals)."""
+    if not frfs:
+        return []
+    first = fit_modes(frfs[0], band_hz, n_modes)
+    return [first] + [fit_modes(f, band_hz, n_modes, start_from=first) for f in frfs[1:]]
 
 
 def model_frf(freq_hz: np.ndarray, modes: list[dict], residuals: dict, motion_order: int) -> np.ndarray:

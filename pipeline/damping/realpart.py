@@ -319,7 +319,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     fa1, fb1 = locate(h[None, :], np.array([i_a]), np.array([i_b]))
     f_a, f_b = float(fa1[0]), float(fb1[0])
     if not (np.isfinite(f_a) and np.isfinite(f_b) and f_a < f_b):
-        raise InputError(f"the extrema of Re H in band {lo}..{hi} Hz do not settle inside the "
+        raise InputError(f"the extrema of Re H in band {lo:.6g}..{hi:.6g} Hz do not settle inside the "
                          "band: it holds no clean pair of extrema", src)
     zeta = float(zeta_from_extrema(f_a, f_b))
     fn = float(fn_from_extrema(f_a, f_b, order))
