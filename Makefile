@@ -25,7 +25,7 @@ PYTEST ?= $(VENV)/bin/python -m pytest
 STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
 
 # Verbs only; every other target is a file.
-.PHONY: all test fuzz help clean raw
+.PHONY: all test fuzz help clean raw reduce bench
 
 
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -39,7 +39,7 @@ $(RULES): $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)
 	$(PIPELINE) manifest $< $@
 
 # Goals that need no reduction graph do not bootstrap or read the manifest.
-NOGRAPH := help clean test fuzz raw
+NOGRAPH := help clean test fuzz raw bench
 ifneq ($(filter-out $(NOGRAPH),$(or $(MAKECMDGOALS),all)),)
 include $(RULES)
 endif
@@ -50,6 +50,17 @@ all: $(BOOTSTRAP) $(TABLES) $(REPORT) ## bootstrap .venv and reduce the campaign
 # method and band its manifest entry names; the stem is the recording key.
 $(BUILD)/%.json: $(BUILD)/%.csv $(MANIFEST) $(STAGE_SRC)
 	$(PIPELINE) $(STAGE) $< --manifest $(MANIFEST) --recording $* -o $@
+
+reduce: $(BOOTSTRAP) $(RESULTS) ## reduce every recording of RAW to its stage result (no tables, no report)
+
+BENCH_STAMP := $(VENV)/.bench-installed
+$(BENCH_STAMP): pyproject.toml constraints.txt $(BOOTSTRAP)
+	$(VENV)/bin/python -m pip install --quiet -c constraints.txt -e '.[test,bench]'
+	touch $@
+
+bench: $(BENCH_STAMP) ## benchmarks: accuracy against the CRLB, speed against sdypy-EMA, campaign scaling -> reports/bench/
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 TQDM_DISABLE=1 \
+	  $(VENV)/bin/python -m pipeline.bench reports/bench $(BENCH_PARTS)
 
 test: $(BOOTSTRAP) ## bootstrap .venv and run the test suite
 	$(PYTEST)

@@ -107,9 +107,6 @@ def _stamp(out: dict, recording) -> dict:
 
 
 def cmd_damping(args: argparse.Namespace) -> None:
-    from pipeline.damping.decay import log_decrement
-    from pipeline.damping.fit import fit_modes
-    from pipeline.damping.realpart import real_part_damping
     from pipeline.io import read_frf, read_time
 
     rec = _recording(args)
@@ -124,15 +121,21 @@ def cmd_damping(args: argparse.Namespace) -> None:
     # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
     try:
         if method == "log-decrement":
+            from pipeline.damping.decay import log_decrement  # imports kept to what runs
+
             record = read_time(args.input, args.dataset)
             res = log_decrement(record, band)
             out = decay_json(args.input, record, res, rec)
         else:
             frf = read_frf(args.input, args.dataset)
             if method == "fit":
+                from pipeline.damping.fit import fit_modes
+
                 res = fit_modes(frf, band, n_modes)
                 out = fit_json(args.input, frf, res, rec)
             else:
+                from pipeline.damping.realpart import real_part_damping
+
                 res = real_part_damping(frf, band, n_boot=args.n_boot, seed=args.seed)
                 out = damping_json(args.input, frf, res, seed=args.seed, recording=rec)
     except InputError as err:

@@ -33,10 +33,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
-from scipy.stats import t as student_t
 
 from pipeline.errors import InputError
+from pipeline.quantiles import t_quantile
 from pipeline.records import FRFRecord
 from pipeline.sensor import ratio_model
 
@@ -144,7 +143,7 @@ def cross_coupling(film: FRFRecord, accel: FRFRecord, params: dict, *, drive_v_r
     dof = b.size - 3
     chi2 = float(resid @ resid / dof)
     cov = np.linalg.inv(a.T @ a) * chi2
-    q = float(student_t.ppf(0.975, dof))
+    q = float(t_quantile(0.975, dof))
     alpha, c = float(x[0]), complex(x[1], x[2])
     if not alpha > 0:
         raise InputError(f"the structural scale k31^2 = {alpha:.3g} is not positive: the film "
@@ -160,6 +159,8 @@ def cross_coupling(film: FRFRecord, accel: FRFRecord, params: dict, *, drive_v_r
     ci_db = (float(20 * np.log10(lo_mag)), float(20 * np.log10(mag + q * se_mag)))
     scr = 20 * np.log10(np.abs(alpha * struct) / np.maximum(np.abs(c * p), 1e-300))
     accel_db = 20 * np.log10(np.abs(ha))
+    from scipy.signal import find_peaks  # lazily: scipy.signal's import is heavy
+
     peaks, _ = find_peaks(-accel_db, prominence=MINIMUM_DEPTH_DB)
     return CouplingResult(
         freq_hz=f, coupling=c, coupling_db=float(20 * np.log10(mag)), coupling_db_ci95=ci_db,

@@ -168,3 +168,32 @@ def decay_bound(t_s: np.ndarray, amplitude: float, zeta: float, fn_hz: float, ph
     cov = bound(fisher_real(jac, sigma))
     return {"zeta_sd": float(np.sqrt(cov[1, 1])), "fn_sd_hz": float(np.sqrt(cov[2, 2])),
             "cov": cov}
+
+
+def switch_off_decay(t_s: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """A record forced at one frequency and then left to decay, as Section 5.2 recorded its
+    first mode: B cos(2 pi f_f t) + C sin(2 pi f_f t) until the switch-off at T, then the free
+    decay of the mode (zeta, fn) from the displacement and velocity reached at T, plus an
+    offset c. theta = [B, C, f_f_hz, T_s, zeta, fn_hz, c]."""
+    b, c_, ff, t_off, zeta, fn, off = theta
+    wf = 2 * np.pi * ff
+    wn = 2 * np.pi * fn
+    sig, wd = zeta * wn, wn * np.sqrt(1 - zeta ** 2)
+    x0 = b * np.cos(wf * t_off) + c_ * np.sin(wf * t_off)
+    v0 = wf * (-b * np.sin(wf * t_off) + c_ * np.cos(wf * t_off))
+    tau = np.maximum(t_s - t_off, 0.0)
+    free = np.exp(-sig * tau) * (x0 * np.cos(wd * tau) + (v0 + sig * x0) / wd * np.sin(wd * tau))
+    forced = b * np.cos(wf * t_s) + c_ * np.sin(wf * t_s)
+    return np.where(t_s < t_off, forced, free) + off
+
+
+def switch_off_bound(t_s: np.ndarray, theta: np.ndarray, sigma: float) -> dict:
+    """CRLB standard deviations of zeta and fn (Hz) for :func:`switch_off_decay` in white noise
+    (the switch-off time is a parameter too)."""
+    theta = np.asarray(theta, float)
+    amp = float(np.hypot(theta[0], theta[1]))
+    scale = np.array([amp, amp, theta[2], 1.0 / theta[2], theta[4], theta[5], amp])
+    jac = jacobian(lambda th: switch_off_decay(t_s, th), theta, scale)
+    cov = bound(fisher_real(jac, sigma))
+    return {"zeta_sd": float(np.sqrt(cov[4, 4])), "fn_sd_hz": float(np.sqrt(cov[5, 5])),
+            "cov": cov}

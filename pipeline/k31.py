@@ -14,9 +14,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import t as student_t
 
 from pipeline.errors import InputError
+from pipeline.quantiles import t_quantile
 from pipeline.records import FRFRecord
 from pipeline.sensor import ratio_model
 
@@ -69,7 +69,7 @@ def fit_k31(frf: FRFRecord, params: dict, *, coherence_min: float = 0.9,
     n = y.size
     s2 = float(np.sum(wts * resid ** 2) / (n - 1))
     se = float(np.sqrt(s2 / np.sum(wts)))
-    q = float(student_t.ppf(0.975, n - 1))
+    q = float(t_quantile(0.975, n - 1))
     k31 = float(np.exp(mean))
     return K31Result(k31=k31, k31_ci95=(float(np.exp(mean - q * se)), float(np.exp(mean + q * se))),
                      n_bins=int(n), band_hz=(float(f[keep][0]), float(f[keep][-1])),

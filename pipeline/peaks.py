@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from pipeline.damping.fit import fit_modes, half_power_bounds
 from pipeline.errors import InputError
@@ -57,6 +56,8 @@ def find_modes(frf: FRFRecord, *, band_hz: tuple[float, float] | None = None,
     sub = frf.band(*band_hz) if band_hz else frf
     f, mag = sub.freq_hz, np.abs(np.asarray(sub.h))
     db = 20 * np.log10(np.maximum(mag, 1e-300))
+    from scipy.signal import find_peaks  # lazily: scipy.signal's import is heavy
+
     idx, props = find_peaks(db, prominence=prominence_db)
     if sub.coherence is not None:
         ok = sub.coherence[idx] >= coherence_min

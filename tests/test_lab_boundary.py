@@ -9,7 +9,14 @@ import sys
 from conftest import ROOT
 
 PKG = ROOT / "pipeline"
-REDUCTION = sorted(p for p in PKG.rglob("*.py") if "lab" not in p.relative_to(PKG).parts)
+#: The benchmarks, like the tests, generate data with a known truth; they are no stage.
+REDUCTION = sorted(p for p in PKG.rglob("*.py")
+                   if not {"lab", "bench"} & set(p.relative_to(PKG).parts))
+
+
+def test_no_stage_imports_the_benchmarks():
+    for path in REDUCTION:
+        assert "pipeline.bench" not in path.read_text(), path
 
 
 def _lab_imports(tree: ast.AST, module: str, top_level_only: bool) -> list[str]:

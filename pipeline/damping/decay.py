@@ -36,15 +36,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 from scipy.linalg import expm
 from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares
-from scipy.signal import butter, hilbert, sosfiltfilt
-from scipy.stats import t as student_t
+from scipy.signal import butter, fftconvolve, hilbert, sosfiltfilt
 
 from pipeline.amplitude import analytic_envelope
 from pipeline.errors import InputError
+from pipeline.quantiles import t_quantile
 from pipeline.records import TimeRecord
 
 #: Peaks must stand this many noise standard deviations above the floor to be used.
@@ -78,19 +77,23 @@ class DecayResult:
 
 
 def _t95(dof: int) -> float:
-    return float(student_t.ppf(0.975, max(dof, 1)))
+    return float(t_quantile(0.975, max(dof, 1)))
 
 
-def _line(x: np.ndarray, y: np.ndarray, serial: bool = False) -> tuple[float, float, float]:
-    """Slope, intercept and slope standard error of a least-squares line.
+def _line(x: np.ndarray, y: np.ndarray, serial: bool = False,
+          weights: np.ndarray | None = None) -> tuple[float, float, float]:
+    """Slope, intercept and slope standard error of a (weighted) least-squares line.
 
     With `serial`, the standard error is inflated by sqrt((1 + rho) / (1 - rho)) for the lag-1
-    autocorrelation rho of the residuals (peaks of a smoothed decay are not independent).
+    autocorrelation rho of the (weighted) residuals (peaks of a smoothed decay are not
+    independent).
     """
-    a = np.column_stack([x, np.ones_like(x)])
-    coef, *_ = np.linalg.lstsq(a, y, rcond=None)
+    sw = np.ones_like(x) if weights is None else np.sqrt(weights)
+    a = np.column_stack([x, np.ones_like(x)]) * sw[:, None]
+    yw = y * sw
+    coef, *_ = np.linalg.lstsq(a, yw, rcond=None)
     dof = x.size - 2
-    resid = y - a @ coef
+    resid = yw - a @ coef
     s2 = float(resid @ resid / dof) if dof > 0 else 0.0
     cov = s2 * np.linalg.inv(a.T @ a)
     se = float(np.sqrt(cov[0, 0]))
@@ -106,6 +109,7 @@ def _zeta(delta):
 
 def _smooth(y: np.ndarray, dt: float, f_hz: float, zeta: float, r_var: float) -> np.ndarray:
     """RTS-smoothed displacement of a damped-oscillator state model."""
+    from filterpy.kalman import KalmanFilter  # lazily: its import costs more than most stages
     w = 2 * np.pi * f_hz
     a = np.array([[0.0, 1.0], [-w ** 2, -2 * zeta * w]])
     kf = KalmanFilter(dim_x=2, dim_z=1)
@@ -120,6 +124,50 @@ def _smooth(y: np.ndarray, dt: float, f_hz: float, zeta: float, r_var: float) ->
     means, covs, _, _ = kf.batch_filter(y.reshape(-1, 1))
     xs, _, _, _ = kf.rts_smoother(means, covs)
     return xs[:, 0]
+
+
+def _propagated_se(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var, pos,
+                   height, cycles, wts, fd):
+    """Standard errors of the ln(peak) slope and the peak-time slope due to white noise of
+    `sigma_raw` on the raw record, propagated to first order through the band-pass and the
+    smoother (both linear; the smoother taken as time-invariant, its kernel from one impulse
+    through the same filterpy smoother), from the exact covariance of the smoothed noise at
+    the peaks."""
+    # the band-pass noise's autocorrelation on the decimated grid
+    m = 4096
+    while True:
+        imp = np.zeros(m)
+        imp[m // 2] = 1.0
+        b = sosfiltfilt(sos, imp)
+        if np.abs(b[:m // 8]).max() < 1e-6 * np.abs(b).max() or m > 2 ** 20:
+            break
+        m *= 2
+    spec = np.fft.rfft(b, 2 * m)
+    r_b = np.fft.irfft(np.abs(spec) ** 2, 2 * m)[:m][::step]  # lags 0, step, 2 step, ...
+    # the smoother's kernel, from an impulse in the middle of a sequence as long as the decay
+    n = max(n_seg, 16)
+    imp = np.zeros(n)
+    imp[n // 2] = 1.0
+    g = _smooth(imp, dt_d, fn_model, zeta_model, r_var)
+    a_g = np.correlate(g, g, "full") if n < 4096 else fftconvolve(g, g[::-1])  # lags -(n-1)..n-1
+    r_full = np.concatenate([r_b[:0:-1], r_b])  # symmetric, centred at index r_b.size - 1
+    cov = fftconvolve(a_g, r_full)  # centred at (n - 1) + (r_b.size - 1)
+    centre = n - 1 + r_b.size - 1
+    lag = np.arange(cov.size) - centre
+
+    def c_at(d):
+        return sigma_raw ** 2 * np.interp(d, lag, cov, left=0.0, right=0.0)
+
+    a = np.column_stack([cycles, np.ones_like(cycles)]) * np.sqrt(wts)[:, None]
+    proj = np.linalg.pinv(a)[0] * np.sqrt(wts)  # slope = proj @ values
+    d = pos[:, None] - pos[None, :]
+    ch = proj / height
+    var_s = float(ch @ c_at(d) @ ch)
+    # the derivative's covariance, per decimated sample: 2 C(d) - C(d + 1) - C(d - 1)
+    cd = 2 * c_at(d) - c_at(d + 1) - c_at(d - 1)
+    ct = proj / (height * (2 * np.pi * fd * dt_d) ** 2) * dt_d
+    var_t = float(ct @ cd @ ct)
+    return float(np.sqrt(max(var_s, 0.0))), float(np.sqrt(max(var_t, 0.0)))
 
 
 def _peaks(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -189,6 +237,10 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     smooth_n = max(1, int(round(period / dt)))
     env_s = uniform_filter1d(env, smooth_n, mode="nearest")
     edge = int(np.ceil(2.0 / lo / dt))  # the band-pass's start-up transient: two periods of lo
+    # its transients ring at its own poles: the peaks used start where the ringing from the
+    # record's start has fallen to 1e-2 (a record that starts abruptly, already decaying)
+    z_max = float(np.max(np.abs(np.concatenate([np.roots(s[3:]) for s in sos]))))
+    settle = max(edge, int(np.ceil(np.log(1e-2) / np.log(z_max))))
     floor = max(FLOOR_FACTOR * noise, 1e-12 * float(env_s.max()))
     if env_s.max() <= floor:
         raise InputError(f"the record holds no decay above the noise floor ({noise:.3g} "
@@ -200,7 +252,10 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         raise InputError("the record is too short for a decay of its frequency", src)
     log_env = np.log(np.maximum(env_s[edge:usable_end + 1], floor))
     k_on = edge + _onset(log_env, dt, max(1, smooth_n // 2))
-    start = min(k_on + smooth_n, usable_end)  # one period after the onset
+    # one period after the onset, and past the band-pass's ringing from the switch-off kink
+    # (the forced response's frequency and decay rate change there): its slowest pole down to 0.1
+    ring = int(np.ceil(np.log(0.1) / np.log(z_max)))
+    start = min(max(k_on + max(smooth_n, ring), settle), usable_end)
     seg = y[k_on:usable_end + 1]
 
     # frequency of the decay from its zero crossings, then smoothing with a self-consistent model
@@ -214,8 +269,10 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     step = max(1, int(fs / (SAMPLES_PER_PERIOD * hi)))
     seg_d, dt_d = seg[::step], dt * step
     r_var = max(noise ** 2, 1e-12 * float(np.var(seg)))
+    f_model = f_d0
     for _ in range(MAX_ITER):
-        ys = _smooth(seg_d, dt_d, f_d0, zeta_model, r_var)
+        # the model's damped frequency is the decay's: its natural frequency fd / sqrt(1 - zeta^2)
+        ys = _smooth(seg_d, dt_d, f_model / np.sqrt(1 - zeta_model ** 2), zeta_model, r_var)
         pos, height = _peaks(ys)
         t_pk = k_on * dt + pos * dt_d
         keep = (t_pk >= start * dt) & (height > floor)
@@ -226,17 +283,31 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         cycles = np.round((t_pk - t_pk[0]) * f_d0).astype(int)
         if np.any(np.diff(cycles) <= 0):
             cycles = np.arange(t_pk.size)
-        slope, _, se = _line(cycles.astype(float), np.log(height), serial=True)
+        # ln(peak) carries the noise relative to the peak: weights height^2 (inverse variance)
+        slope, _, se = _line(cycles.astype(float), np.log(height), serial=True,
+                             weights=(height / height[0]) ** 2)
         delta = -slope
         if delta <= 0:
             raise InputError("the peaks do not decay: the record holds no free decay", src)
-        settled = abs(_zeta(delta) / zeta_model - 1) < 1e-3
-        zeta_model = float(_zeta(delta))
+        f_peaks = 1.0 / _line(cycles.astype(float), t_pk, weights=(height / height[0]) ** 2)[0]
+        settled = (abs(_zeta(delta) / zeta_model - 1) < 1e-3 and
+                   abs(f_peaks / f_model - 1) < 1e-6)
+        zeta_model, f_model = float(_zeta(delta)), float(f_peaks)
         if settled:
             break
     n = cycles.size
     q = _t95(n - 2)
-    tslope, _, tse = _line(cycles.astype(float), t_pk, serial=True)
+    wts = (height / height[0]) ** 2
+    tslope, _, tse = _line(cycles.astype(float), t_pk, serial=True, weights=wts)
+    # The smoothed peaks' errors are correlated over several cycles, more than the residuals of
+    # ~20 peaks can show: propagate the record's white noise through the same band-pass and
+    # smoother (linear in the data) and take the larger of the two standard errors.
+    sigma_raw = float(np.std(hp) * np.sqrt(0.5 * fs / (0.5 * fs - f_hp))) if f_hp < 0.45 * fs \
+        else noise * np.sqrt(0.5 * fs / (hi - lo))
+    se_n, tse_n = _propagated_se(sos, sigma_raw, step, seg_d.size, dt_d,
+                                 f_model / np.sqrt(1 - zeta_model ** 2), zeta_model, r_var,
+                                 pos[keep], height, cycles.astype(float), wts, f_model)
+    se, tse = max(se, se_n), max(tse, tse_n)
     fd = 1.0 / tslope
     zeta = float(_zeta(delta))
     zeta_ci = (float(_zeta(max(delta - q * se, 0.0))), float(_zeta(delta + q * se)))
@@ -319,10 +390,18 @@ def _sine_start(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return fd, max(-float(slope), 1e-6 * 2 * np.pi * fd)
 
 
-def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | None = None) -> SineFitResult:
+def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None,
+                          decrement: DecayResult | None = None) -> SineFitResult:
     """Maximum-likelihood fit of a free decay in white noise: y = a e^{-zeta omega_n t}
     cos(omega_d t + phi) + c, omega_d = omega_n sqrt(1 - zeta^2), by nonlinear least squares on
     the raw samples from `onset_s` (default: the record's start).
+
+    With ``onset_s="auto"`` the record may be forced before it decays (Section 5.2's first
+    mode): the onset that :func:`log_decrement` finds starts a fit of the whole record to
+    :func:`pipeline.crlb.switch_off_decay`, the forced sinusoid until a switch-off time that is
+    fitted too, then the free decay from the displacement and velocity reached there. Where the
+    onset lies within three cycles of the record's start, the free decay is fitted from it.
+    `decrement` may pass the record's :func:`log_decrement` result when it is at hand.
 
     This is the exact model of :func:`pipeline.crlb.decay_bound`; with white noise the fit is
     efficient. Intervals: Student t on the covariance (J^T J)^-1 s^2 with the residual variance
@@ -336,6 +415,11 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | None = None) -> S
     """
     src = rec.source or None
     t_all = rec.t0_s + rec.dt_s * np.arange(rec.values.size)
+    if onset_s == "auto":
+        found = decrement if decrement is not None else log_decrement(rec)
+        if (found.onset_s - rec.t0_s) * found.fd_hz >= 3:  # forced for three cycles or more
+            return _switch_off_fit(rec, t_all, found)
+        onset_s = found.onset_s
     start = 0 if onset_s is None else int(np.searchsorted(t_all, onset_s))
     y = np.asarray(rec.values[start:], dtype=float)
     t = t_all[start:] - t_all[start]
@@ -374,3 +458,43 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | None = None) -> S
                          fn_hz=fn, fn_ci95_hz=(fn - q95 * se[2], fn + q95 * se[2]), amplitude=a,
                          phase_rad=phi, offset=c, noise_rms=float(np.sqrt(s2)),
                          n_samples=int(y.size), start_s=float(t_all[start]))
+
+
+def _switch_off_fit(rec: TimeRecord, t_all: np.ndarray, found: DecayResult) -> SineFitResult:
+    """:func:`decaying_sinusoid_fit` of a forced-then-free record (see there)."""
+    from pipeline.crlb import switch_off_decay
+
+    src = rec.source or None
+    t = t_all - t_all[0]
+    y = np.asarray(rec.values, dtype=float)
+    t_on = found.onset_s - t_all[0]
+    fd = found.fd_hz
+    before = t < t_on - 1.0 / fd
+    wf = 2 * np.pi * fd
+    basis = np.stack([np.cos(wf * t[before]), np.sin(wf * t[before]), np.ones(before.sum())], 1)
+    (b0, c0, off0), *_ = np.linalg.lstsq(basis, y[before], rcond=None)
+    x0 = np.array([b0, c0, fd, t_on, found.zeta, found.fn_hz, off0])
+    amp = float(np.hypot(b0, c0))
+    lo = np.array([-np.inf, -np.inf, 0.5 * fd, t[1], 1e-8, 0.5 * fd, -np.inf])
+    hi = np.array([np.inf, np.inf, 2.0 * fd, t[-1] - 3.0 / fd, 0.9, 2.0 * fd, np.inf])
+    x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+
+    def resid(x):
+        return switch_off_decay(t, x) - y
+
+    sol = least_squares(resid, x0, jac="3-point", bounds=(lo, hi), x_scale=np.array(
+        [amp, amp, fd * 1e-3, 0.1 / fd, max(found.zeta, 1e-4) * 0.1, fd * 1e-3, amp]),
+        xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+    if not sol.success:
+        raise InputError("the forced-then-free decay fit did not converge", src)
+    dof = y.size - sol.x.size
+    s2 = float(sol.fun @ sol.fun / dof)
+    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * s2
+    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    q95 = _t95(dof)
+    b, c_, _, t_off, zeta, fn, off = (float(v) for v in sol.x)
+    return SineFitResult(zeta=zeta, zeta_ci95=(zeta - q95 * se[4], zeta + q95 * se[4]),
+                         fn_hz=fn, fn_ci95_hz=(fn - q95 * se[5], fn + q95 * se[5]),
+                         amplitude=float(np.hypot(b, c_)), phase_rad=float(np.arctan2(-c_, b)),
+                         offset=off, noise_rms=float(np.sqrt(s2)), n_samples=int(y.size),
+                         start_s=float(t_all[0] + t_off))

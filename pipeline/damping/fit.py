@@ -34,15 +34,13 @@ response measurements using rational fraction polynomials", IMAC 1982.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import find_peaks
-from scipy.stats import t as student_t
 
 from pipeline.damping.realpart import line_noise
 from pipeline.errors import InputError
+from pipeline.quantiles import t_quantile
 from pipeline.records import FRFRecord
 
 #: A fitted mode's peak must exceed this many times the median line noise.
@@ -78,10 +76,9 @@ class FitResult:
     noise: str
 
 
-@lru_cache(maxsize=256)
 def _t975(dof: int) -> float:
-    """Student t 97.5 % quantile (cached: scipy's distribution call costs more than a fit)."""
-    return float(student_t.ppf(0.975, dof))
+    """Student t 97.5 % quantile (cached: the distribution call costs more than a fit)."""
+    return t_quantile(0.975, dof)
 
 
 def _receptance_like(frf: FRFRecord) -> tuple[np.ndarray, np.ndarray, int]:
@@ -159,6 +156,8 @@ def half_power_bounds(mag: np.ndarray, k: int) -> tuple[int, int]:
 
 def _peak_poles(w, g, n_modes):
     mag = np.abs(g)
+    from scipy.signal import find_peaks  # lazily: scipy.signal's import is heavy
+
     peaks, props = find_peaks(mag, prominence=0)
     if peaks.size < n_modes:
         return None

@@ -1,0 +1,266 @@
+"""``python -m pipeline.bench OUTDIR [PART...]``: run the benchmarks and write OUTDIR/*.csv, the
+plots and OUTDIR/README.md. Parts: accuracy, speed, pipeline, campaign (default: all).
+
+Environment: BENCH_DRAWS (Monte Carlo draws per case, 200), BENCH_CAMPAIGN (campaign sizes,
+"10 100 1000"), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000").
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import platform
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+ROOT = Path(__file__).resolve().parents[2]
+PARTS = ("accuracy", "speed", "pipeline", "campaign")
+
+
+def _csv(rows: list[dict], columns: list[str]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in columns})
+    return buf.getvalue()
+
+
+def _measured(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> tuple[float, float]:
+    """Wall time (s) and the largest process's peak RSS (MiB) of `cmd` and its descendants,
+    measured from a fresh helper process (so that earlier runs do not count)."""
+    helper = ("import resource, subprocess, sys, time\n"
+              "t = time.perf_counter()\n"
+              "r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
+              "w = time.perf_counter() - t\n"
+              "print(w, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n"
+              "sys.exit(r.returncode)\n")
+    out = subprocess.run([sys.executable, "-c", helper, *cmd], capture_output=True, text=True,
+                         env=env, cwd=cwd)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {out.stderr[-2000:]}")
+    wall, rss = out.stdout.split()
+    return float(wall), float(rss)
+
+
+def _make(args: list[str]) -> list[str]:
+    return ["make", "--no-print-directory", "-C", str(ROOT), "BOOTSTRAP=",
+            f"PIPELINE={sys.executable} -m pipeline"] + args
+
+
+def accuracy(out: Path) -> None:
+    from pipeline.bench import accuracy as acc
+
+    rows = acc.run(n_draws=int(os.environ.get("BENCH_DRAWS", "200")), workers=os.cpu_count() or 1)
+    (out / "accuracy.csv").write_text(acc.to_csv(rows), encoding="utf-8")
+    fig = Figure(figsize=(8, 5))
+    ax = fig.subplots()
+    labels, values, colors = [], [], []
+    ests = sorted({r["estimator"] for r in rows})
+    for r in rows:
+        if r["parameter"] == "zeta" and r.get("rms_over_crlb"):
+            labels.append(f"{r['case']} m{r['mode']}\n{r['estimator']}")
+            values.append(float(r["rms_over_crlb"]))
+            colors.append(f"C{ests.index(r['estimator'])}")
+    ax.bar(range(len(values)), values, color=colors)
+    ax.axhline(1.0, color="0.3", linewidth=0.8)
+    ax.axhline(1.2, color="0.3", linestyle=":", linewidth=0.8)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(values)), labels, rotation=90, fontsize=6)
+    ax.set_ylabel("RMS error of zeta / sqrt(CRLB)")
+    fig.tight_layout()
+    fig.savefig(out / "accuracy.png", metadata={"Software": None})
+
+
+def speed(out: Path) -> None:
+    from pipeline.bench import speed as sp
+
+    try:
+        import sdypy.EMA  # noqa: F401
+        with_ema = True
+    except ImportError:
+        with_ema = False
+    rows = sp.run(with_ema=with_ema)
+    (out / "speed.csv").write_text(_csv(rows, sp.COLUMNS), encoding="utf-8")
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
+    for k, key in enumerate(sorted({(r["tool"], r["how"]) for r in rows})):
+        sel = [r for r in rows if (r["tool"], r["how"]) == key]
+        ax.loglog([int(r["batch_size"]) for r in sel], [float(r["per_frf_ms"]) for r in sel],
+                  "o-", color=f"C{k}", label=f"{key[0]}, {key[1]}")
+    ax.set_xlabel("FRFs in the batch")
+    ax.set_ylabel("wall time per FRF (ms, one thread)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "speed.png", metadata={"Software": None})
+
+
+def pipeline_time(out: Path) -> None:
+    starts = []
+    for _ in range(10):
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+        starts.append(time.perf_counter() - t)
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "stages.csv"
+        t = time.perf_counter()
+        subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), f"BUILD={tmp}/build",
+                        f"REPORTS={tmp}/reports", "BOOTSTRAP=",
+                        f"PIPELINE={sys.executable} -m pipeline.bench.timed {log}", "all"],
+                       check=True, stdout=subprocess.DEVNULL)
+        total = time.perf_counter() - t
+        lines = log.read_text().splitlines()
+    per: dict[str, list[tuple[float, float]]] = {}
+    for line in lines:
+        stage, wall, imp = line.split(",")
+        per.setdefault(stage, []).append((float(wall), float(imp)))
+    start = statistics.median(starts)
+    rows = [{"stage": s, "runs": str(len(v)), "wall_s": f"{sum(w for w, _ in v):.3f}",
+             "imports_s": f"{sum(i for _, i in v):.3f}",
+             "interpreter_start_s": f"{start * len(v):.3f}"} for s, v in sorted(per.items())]
+    rows.append({"stage": "total (make, one job, empty build folder)",
+                 "runs": str(len(lines)), "wall_s": f"{total:.3f}",
+                 "imports_s": f"{sum(i for v in per.values() for _, i in v):.3f}",
+                 "interpreter_start_s": f"{start * len(lines):.3f}"})
+    (out / "pipeline.csv").write_text(_csv(rows, ["stage", "runs", "wall_s", "imports_s",
+                                                  "interpreter_start_s"]), encoding="utf-8")
+
+
+def campaign(out: Path) -> None:
+    from pipeline.bench import campaign as camp
+
+    sizes = [int(v) for v in os.environ.get("BENCH_CAMPAIGN", "10 100 1000").split()]
+    lengths = [int(v) for v in os.environ.get("BENCH_LENGTHS",
+                                              "1000 10000 100000 1000000").split()]
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            raw = Path(tmp) / f"campaign{n}"
+            camp.write(raw, n)
+            wall, rss = _measured(_make(["-j2", f"RAW={raw}", f"BUILD={tmp}/build{n}", "reduce"]))
+            rows.append({"what": "campaign", "recordings": str(2 * n), "samples": "2560",
+                         "wall_s": f"{wall:.2f}", "per_recording_s": f"{wall / (2 * n):.3f}",
+                         "peak_rss_mib": f"{rss:.1f}"})
+            shutil.rmtree(raw)
+            shutil.rmtree(Path(tmp) / f"build{n}")
+        for n in lengths:
+            raw = Path(tmp) / f"length{n}"
+            camp.write(raw, 1, decay_samples=n)
+            decay = raw / "decay/d0000.uff"
+            csv_path = Path(tmp) / f"d{n}.csv"
+            w1, r1 = _measured([sys.executable, "-m", "pipeline", "ingest", str(decay),
+                                str(csv_path), "--kind", "time"])
+            w2, r2 = _measured([sys.executable, "-m", "pipeline", "damping", str(csv_path),
+                                "--method", "log-decrement", "--band", "0.9", "2.0", "-o",
+                                str(Path(tmp) / f"d{n}.json")])
+            rows.append({"what": "decay record length (ingest + log-decrement)",
+                         "recordings": "1", "samples": str(n), "wall_s": f"{w1 + w2:.2f}",
+                         "per_recording_s": f"{w1 + w2:.3f}", "peak_rss_mib": f"{max(r1, r2):.1f}"})
+    (out / "campaign.csv").write_text(_csv(rows, ["what", "recordings", "samples", "wall_s",
+                                                  "per_recording_s", "peak_rss_mib"]),
+                                      encoding="utf-8")
+    fig = Figure(figsize=(8, 3.5))
+    ax1, ax2 = fig.subplots(1, 2)
+    camp_rows = [r for r in rows if r["what"] == "campaign"]
+    len_rows = [r for r in rows if r["what"] != "campaign"]
+    for ax, sel, key, xlabel in ((ax1, camp_rows, "recordings", "recordings (make -j2)"),
+                                 (ax2, len_rows, "samples", "samples in one decay")):
+        if not sel:
+            continue
+        x = [int(r[key]) for r in sel]
+        ax.loglog(x, [float(r["wall_s"]) for r in sel], "o-", label="wall time (s)")
+        ax.loglog(x, [float(r["peak_rss_mib"]) for r in sel], "s--", label="peak RSS (MiB)")
+        ax.set_xlabel(xlabel)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "campaign.png", metadata={"Software": None})
+
+
+def readme(out: Path, parts: list[str]) -> None:
+    versions = ", ".join(f"{p} {metadata.version(p)}" for p in
+                         ("numpy", "scipy", "pyuff", "filterpy", "matplotlib")
+                         if _has(p))
+    ema = metadata.version("sdypy-EMA") if _has("sdypy-EMA") else "not installed"
+    text = f"""# Benchmarks
+
+Written by `make bench` on {platform.node() or 'this machine'} ({platform.machine()},
+{os.cpu_count()} CPUs, Python {platform.python_version()}, {platform.system()}); {versions};
+sdypy-EMA {ema}. Numerical libraries single-threaded (OMP/OpenBLAS/MKL threads = 1). Parts run:
+{', '.join(parts)}. Timings are this machine's and change from run to run; the accuracy numbers
+are seeded and reproduce.
+
+## accuracy.csv, accuracy.png
+
+Monte Carlo ({os.environ.get('BENCH_DRAWS', '200')} draws per case) of every damping estimator
+against the Cramér-Rao lower bound of the parameter model it assumes (`crlb_model`): bias, RMS
+error, both over sqrt(CRLB), and the coverage of the estimator's 95 % interval (blank where the
+estimator gives none). Targets: the transfer-function fit (`fit`) and the decaying-sinusoid fit
+(`sine-fit`) within RMS <= 1.2 sqrt(CRLB), |bias| <= 0.25 sqrt(CRLB), coverage 95 +/- 3 %. The
+real-part formula, the half-power bandwidth and the logarithmic decrement are less efficient by
+construction; `n_failed` counts the draws where an estimator refused the data (real part: no
+clean pair of extrema). The decays are forced at resonance and then switched off, as Section
+5.2 recorded them; their bound includes the switch-off time as a parameter.
+
+## speed.csv, speed.png
+
+Wall time per FRF (800 lines, 20-100 Hz used) of this pipeline's fit, one by one and as a batch,
+against sdypy-EMA's LSCF run per FRF and as one global model of the batch, with each one's
+damping error. Targets: <= 5 ms for a single FRF, <= 2 ms per FRF in a batch of 100. See
+`pipeline/bench/speed.py` for how sdypy-EMA is run and its pitfalls (lines from 0 Hz; pole
+selection below about 25 Hz).
+
+## pipeline.csv
+
+`make` on the shipped `raw/` from an empty build folder with a warm `.venv`, one job: wall time
+per stage (summed over its runs), the part of it spent importing modules (`-X importtime`), and
+the interpreter's bare start-up (`python -c pass`, median of 10) times the runs.
+
+## campaign.csv, campaign.png
+
+A synthetic campaign from the lab (`pipeline/bench/campaign.py`) in the `raw/` layout, reduced by
+`make -j2 RAW=... reduce`: wall time and the largest process's peak memory for 2 x N recordings;
+then one decay record of 10^3 to 10^6 samples through `ingest` and the logarithmic decrement.
+Cost should grow linearly, memory not with the number of recordings.
+"""
+    (out / "README.md").write_text(text, encoding="utf-8")
+
+
+def _has(name: str) -> bool:
+    try:
+        metadata.version(name)
+        return True
+    except metadata.PackageNotFoundError:
+        return False
+
+
+def main(argv: list[str]) -> int:
+    out = Path(argv[0]) if argv else ROOT / "reports/bench"
+    parts = argv[1:] or list(PARTS)
+    unknown = [p for p in parts if p not in PARTS]
+    if unknown:
+        print(f"error: unknown benchmark part(s) {', '.join(unknown)}; parts: "
+              f"{', '.join(PARTS)}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
+    for part in parts:
+        t = time.perf_counter()
+        {"accuracy": accuracy, "speed": speed, "pipeline": pipeline_time,
+         "campaign": campaign}[part](out)
+        print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
+    readme(out, parts)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,238 @@
+"""Accuracy of the damping estimators against the Cramér-Rao lower bound (Monte Carlo).
+
+Each case is a known structure with its noise model: circular complex Gaussian noise on the FRF
+lines (E|n|^2 = sigma^2, sigma a fraction of the peak |H|) or white Gaussian noise on a free
+decay. Every draw adds fresh noise from a seeded generator and runs each estimator that applies;
+the bias, the RMS error, their ratio to sqrt(CRLB), and how often the estimator's 95 % interval
+covers the truth are reported per case, estimator and parameter.
+
+The bound is computed for the parameter model the estimator assumes (column ``crlb_model``):
+
+* ``fit`` -- modes with complex modal constants plus the residuals R0, U2, R2
+  (:func:`pipeline.crlb.frf_fit_bound`, ``residuals=True``);
+* ``real-part``, ``half-power`` -- they assume a lone viscous mode: the exact modal model without
+  residuals over the same lines (``residuals=False``);
+* ``log-decrement``, ``sine-fit`` -- the decaying sinusoid with an offset
+  (:func:`pipeline.crlb.decay_bound`).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline import crlb
+from pipeline.damping.decay import decaying_sinusoid_fit, log_decrement
+from pipeline.damping.fit import fit_modes
+from pipeline.damping.halfpower import half_power_damping
+from pipeline.damping.realpart import real_part_damping
+from pipeline.errors import InputError
+from pipeline.records import Channel, FRFRecord, TimeRecord
+
+SEED = 20261213
+COLUMNS = ["case", "estimator", "parameter", "mode", "truth", "mean", "bias", "rms", "crlb_sd",
+           "rms_over_crlb", "bias_over_crlb", "coverage", "n_draws", "n_failed", "crlb_model"]
+
+
+@dataclass(frozen=True)
+class FRFCase:
+    name: str
+    form: str                      # "receptance" or "accelerance"
+    modes: tuple[tuple[float, float], ...]
+    start_hz: float
+    step_hz: float
+    count: int
+    snr: float                     # peak |H| / sigma
+    mode_bands: tuple[tuple[float, float], ...] = field(default=())  # real-part/half-power bands
+
+
+@dataclass(frozen=True)
+class DecayCase:
+    """A record as Section 5.2 took them: steady forcing at resonance for ``forced_s``, then the
+    drive is switched off and the structure decays freely (displacement and velocity
+    continuous). ``snr``: the forced amplitude over the noise's standard deviation."""
+
+    name: str
+    fn_hz: float
+    zeta: float
+    fs_hz: float
+    duration_s: float
+    snr: float
+    forced_s: float = 4.0
+
+
+CASES = (
+    FRFCase("sdof-accelerance-5hz", "accelerance", ((4.97, 0.0070),), 4.6, 0.004, 201, 100.0),
+    FRFCase("sdof-receptance-48hz", "receptance", ((47.86, 0.0140),), 45.0, 0.02, 301, 100.0),
+    FRFCase("pair-7.60-9.09hz", "receptance", ((7.60, 0.0015), (9.09, 0.0023)), 7.0, 0.0025,
+            1201, 100.0, mode_bands=((7.45, 7.75), (8.95, 9.25))),
+    FRFCase("low-snr-36.9hz", "receptance", ((36.91, 0.0018),), 35.0, 0.0125, 401, 15.0,
+            mode_bands=((36.5, 37.3),)),
+    DecayCase("decay-1.38hz-zeta0.0122", 1.38, 0.0122, 50.0, 44.0, 100.0),
+    DecayCase("decay-1.38hz-zeta0.034", 1.38, 0.034, 50.0, 24.0, 100.0),
+    DecayCase("decay-10hz-zeta0.002", 10.0, 0.002, 200.0, 34.0, 100.0, forced_s=2.0),
+)
+
+
+def _frf_truth(case: FRFCase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lines, the true FRF in the case's form, and the receptance-like version."""
+    f = case.start_hz + case.step_hz * np.arange(case.count)
+    w = 2 * np.pi * f
+    g = np.zeros(f.size, dtype=complex)
+    for fn, zeta in case.modes:
+        wn = 2 * np.pi * fn
+        g += wn ** 2 / (wn ** 2 - w ** 2 + 2j * zeta * wn * w)
+    h = -w ** 2 * g if case.form == "accelerance" else g
+    return f, h, g
+
+
+def frf_bounds(case: FRFCase) -> dict[str, dict]:
+    f, h, _ = _frf_truth(case)
+    sigma = np.abs(h).max() / case.snr
+    sigma_g = sigma / (2 * np.pi * f) ** 2 if case.form == "accelerance" else sigma
+    modes = [(fn, z, crlb.modal_constant(fn, z)) for fn, z in case.modes]
+    return {"fit": crlb.frf_fit_bound(f, modes, sigma_g, residuals=True),
+            "exact": crlb.frf_fit_bound(f, modes, sigma_g, residuals=False)}
+
+
+def decay_truth(case: DecayCase) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Samples, the noise-free record, and the free part's decaying-sinusoid parameters
+    (amplitude, phase at the switch-off, which is the bound's time origin)."""
+    t = np.arange(int(round(case.duration_s * case.fs_hz))) / case.fs_hz
+    wn = 2 * np.pi * case.fn_hz
+    sigma, wd = case.zeta * wn, wn * np.sqrt(1 - case.zeta ** 2)
+    x0, v0 = np.cos(wn * case.forced_s), -wn * np.sin(wn * case.forced_s)
+    b = (v0 + sigma * x0) / wd
+    amp, phase = float(np.hypot(x0, b)), float(np.arctan2(-b, x0))
+    tau = t - case.forced_s
+    y = np.where(tau < 0, np.cos(wn * t),
+                 amp * np.exp(-sigma * np.maximum(tau, 0)) * np.cos(wd * tau + phase))
+    return t, y, {"amplitude": amp, "phase": phase, "free": tau >= 0}
+
+
+def _frf_draw(case: FRFCase, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    f, h, _ = _frf_truth(case)
+    sigma = np.abs(h).max() / case.snr
+    noisy = h + sigma * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    resp = "acceleration" if case.form == "accelerance" else "displacement"
+    frf = FRFRecord(f, noisy, Channel("resp", resp), Channel("force", "force"), source="bench")
+    band = (float(f[0]), float(f[-1]))
+    out: dict = {}
+    n = len(case.modes)
+    try:
+        res = fit_modes(frf, band, n)
+        out["fit"] = [(m.fn_hz, m.fn_ci95_hz, m.zeta, m.zeta_ci95) for m in res.modes]
+    except InputError:
+        out["fit"] = None
+    bands = case.mode_bands or (band,)
+    rp, hp = [], []
+    for k, b in enumerate(bands):
+        try:
+            r = real_part_damping(frf, b, n_boot=400, seed=seed + k)
+            rp.append((r.fn_hz, r.fn_ci95_hz, r.zeta, r.zeta_ci95))
+        except InputError:
+            rp.append(None)
+        try:
+            r = half_power_damping(frf, b, n_boot=300, seed=seed + k)
+            hp.append((r.f_peak_hz, None, r.zeta, r.zeta_ci95))
+        except InputError:
+            hp.append(None)
+    out["real-part"], out["half-power"] = rp, hp
+    return out
+
+
+def _decay_draw(case: DecayCase, seed: int) -> dict:
+    rng = np.random.default_rng(seed)
+    t, y, _ = decay_truth(case)
+    noisy = y + rng.standard_normal(t.size) / case.snr
+    rec = TimeRecord(t0_s=0.0, dt_s=1 / case.fs_hz, values=noisy,
+                     channel=Channel("film", "voltage"), source="bench")
+    out: dict = {}
+    r = None
+    try:
+        r = log_decrement(rec)
+        scale = 1 / np.sqrt(1 - r.zeta ** 2)  # fd interval -> fn interval (zeta's share is small)
+        out["log-decrement"] = [(r.fn_hz, (r.fd_ci95_hz[0] * scale, r.fd_ci95_hz[1] * scale),
+                                 r.zeta, r.zeta_ci95)]
+    except InputError:
+        out["log-decrement"] = [None]
+    try:
+        r = decaying_sinusoid_fit(rec, onset_s="auto", decrement=r)
+        out["sine-fit"] = [(r.fn_hz, r.fn_ci95_hz, r.zeta, r.zeta_ci95)]
+    except InputError:
+        out["sine-fit"] = [None]
+    return out
+
+
+def _draw(args):
+    case, seed = args
+    return _frf_draw(case, seed) if isinstance(case, FRFCase) else _decay_draw(case, seed)
+
+
+def _stats(values: list, truth: float, sd: float, cis: list) -> dict:
+    v = np.asarray(values, float)
+    err = v - truth
+    rms = float(np.sqrt(np.mean(err ** 2)))
+    cov = ("" if not cis or any(c is None for c in cis) else
+           f"{np.mean([lo <= truth <= hi for lo, hi in cis]):.3f}")
+    return {"truth": f"{truth:.6g}", "mean": f"{v.mean():.8g}", "bias": f"{err.mean():.4g}",
+            "rms": f"{rms:.4g}", "crlb_sd": f"{sd:.4g}", "rms_over_crlb": f"{rms / sd:.3f}",
+            "bias_over_crlb": f"{err.mean() / sd:+.3f}", "coverage": cov}
+
+
+def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
+    """Monte Carlo over every case; rows of :data:`COLUMNS`."""
+    rows = []
+    ss = np.random.SeedSequence(SEED)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for case, child in zip(cases, ss.spawn(len(cases))):
+            seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
+            draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=8))
+            if isinstance(case, FRFCase):
+                bounds = frf_bounds(case)
+                truths = case.modes
+                models = {"fit": ("fit", "modes + residuals R0, U2, R2 (the fit's model)"),
+                          "real-part": ("exact", "exact modal model, no residuals (a lone mode)"),
+                          "half-power": ("exact", "exact modal model, no residuals (a lone mode)")}
+            else:
+                t, _, _ = decay_truth(case)
+                b = crlb.switch_off_bound(t, np.array([1.0, 0.0, case.fn_hz, case.forced_s,
+                                                       case.zeta, case.fn_hz, 0.0]),
+                                          1 / case.snr)
+                bounds = {"decay": {"fn_sd_hz": [b["fn_sd_hz"]], "zeta_sd": [b["zeta_sd"]]}}
+                truths = ((case.fn_hz, case.zeta),)
+                text = ("forced sinusoid, switch-off time, free decay from the state reached "
+                        "there, offset; white noise")
+                models = {e: ("decay", text) for e in ("log-decrement", "sine-fit")}
+            for est, (bkey, model_text) in models.items():
+                for k, (fn, zeta) in enumerate(truths):
+                    if est == "fit":
+                        got = [d["fit"][k] if d["fit"] else None for d in draws]
+                    else:
+                        got = [d[est][k] if len(d[est]) > k else None for d in draws]
+                    ok = [g for g in got if g is not None]
+                    for par, idx, truth, sd in (
+                            ("fn_hz", 0, fn, bounds[bkey]["fn_sd_hz"][k]),
+                            ("zeta", 2, zeta, bounds[bkey]["zeta_sd"][k])):
+                        row = {"case": case.name, "estimator": est, "parameter": par,
+                               "mode": str(k + 1), "n_draws": str(n_draws),
+                               "n_failed": str(n_draws - len(ok)), "crlb_model": model_text}
+                        if ok:
+                            row |= _stats([g[idx] for g in ok], truth, sd,
+                                          [g[idx + 1] for g in ok])
+                        rows.append(row)
+    return rows
+
+
+def to_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in COLUMNS})
+    return buf.getvalue()
