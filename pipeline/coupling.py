@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.quantiles import t_quantile
+from pipeline.inference import t_quantile
 from pipeline.records import FRFRecord
 from pipeline.sensor import ratio_model
 

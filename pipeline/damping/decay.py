@@ -43,7 +43,7 @@ from scipy.signal import butter, fftconvolve, hilbert, sosfiltfilt
 
 from pipeline.amplitude import analytic_envelope
 from pipeline.errors import InputError
-from pipeline.quantiles import t_quantile
+from pipeline.inference import gauss_newton_covariance, t_quantile
 from pipeline.records import TimeRecord
 
 #: Peaks must stand this many noise standard deviations above the floor to be used.
@@ -327,7 +327,7 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     sol = least_squares(resid_fn, [a0, sigma0, 2 * np.pi * fd, ph0], x_scale="jac")
     a_f, s_f, wd_f, _ = sol.x
     dof = t_seg.size - 4
-    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * float(sol.fun @ sol.fun / dof)
+    cov = gauss_newton_covariance(sol.jac, float(sol.fun @ sol.fun / dof))
     z_f = s_f / np.hypot(s_f, wd_f)
     g = np.array([0.0, wd_f ** 2, -s_f * wd_f, 0.0]) / np.hypot(s_f, wd_f) ** 3
     z_se = float(np.sqrt(g @ cov @ g))
@@ -450,7 +450,7 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None
         raise InputError("the decaying-sinusoid fit did not converge to a decay", src)
     dof = y.size - 5
     s2 = float(sol.fun @ sol.fun / dof)
-    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * s2
+    cov = gauss_newton_covariance(sol.jac, s2)
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     q95 = _t95(dof)
     a, zeta, fn, phi, c = (float(v) for v in sol.x)
@@ -489,7 +489,7 @@ def _switch_off_fit(rec: TimeRecord, t_all: np.ndarray, found: DecayResult) -> S
         raise InputError("the forced-then-free decay fit did not converge", src)
     dof = y.size - sol.x.size
     s2 = float(sol.fun @ sol.fun / dof)
-    cov = np.linalg.pinv(sol.jac.T @ sol.jac) * s2
+    cov = gauss_newton_covariance(sol.jac, s2)
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     q95 = _t95(dof)
     b, c_, _, t_off, zeta, fn, off = (float(v) for v in sol.x)

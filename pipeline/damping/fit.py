@@ -40,7 +40,7 @@ from scipy.optimize import least_squares
 
 from pipeline.damping.realpart import line_noise
 from pipeline.errors import InputError
-from pipeline.quantiles import t_quantile
+from pipeline.inference import gauss_newton_covariance, t_quantile
 from pipeline.records import FRFRecord
 
 #: A fitted mode's peak must exceed this many times the median line noise.
@@ -297,7 +297,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     chi2 = float(np.sum(sol.fun ** 2) / dof)
     jac = sol.jac
     try:
-        cov = np.linalg.pinv(jac.T @ jac) * chi2
+        cov = gauss_newton_covariance(jac, chi2)
     except np.linalg.LinAlgError:
         raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
                          src) from None

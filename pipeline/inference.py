@@ -1,0 +1,33 @@
+"""Inference helpers: Student t quantiles without importing scipy.stats (whose import costs more
+than most stages), and the Gauss-Newton covariance of a least-squares fit.
+
+``scipy.special.stdtrit`` is the inverse of Student's t distribution function, the same function
+``scipy.stats.t.ppf`` evaluates.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+
+@lru_cache(maxsize=512)
+def t_quantile(p: float, dof: int) -> float:
+    """The `p` quantile of Student's t with `dof` degrees of freedom."""
+    from scipy.special import stdtrit
+
+    return float(stdtrit(dof, p))
+
+
+def gauss_newton_covariance(jac, scale: float = 1.0):
+    """(J^T J)^-1 times `scale`, inverted after scaling J's columns to unit norm.
+
+    Parameters of very different magnitudes (Hz, a damping ratio, modal constants) make J^T J
+    ill-conditioned; a pseudo-inverse of it as it stands truncates its small singular values and
+    understates the variances. Column scaling makes the inverse exact to rounding.
+    """
+    import numpy as np
+
+    norms = np.linalg.norm(jac, axis=0)
+    norms = np.where(norms > 0, norms, 1.0)
+    js = jac / norms
+    return np.linalg.pinv(js.T @ js) / np.outer(norms, norms) * scale
