@@ -1,0 +1,41 @@
+"""The benchmark harness keeps working (tiny sizes; the benchmarks themselves run in make bench)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from pipeline.bench import accuracy, speed
+
+from conftest import ROOT
+
+
+def test_accuracy_rows_for_one_case():
+    case = next(c for c in accuracy.CASES if c.name.startswith("sdof-receptance"))
+    rows = accuracy.run(n_draws=4, workers=1, cases=(case,))
+    got = {(r["estimator"], r["parameter"]) for r in rows}
+    assert got == {(e, p) for e in ("fit", "real-part", "half-power") for p in ("fn_hz", "zeta")}
+    fit = next(r for r in rows if r["estimator"] == "fit" and r["parameter"] == "zeta")
+    assert float(fit["crlb_sd"]) > 0 and fit["n_failed"] == "0"
+    assert 0.2 < float(fit["rms_over_crlb"]) < 5  # four draws: a sanity bound, not the target
+    assert accuracy.to_csv(rows).startswith(",".join(accuracy.COLUMNS))
+
+
+def test_decay_case_bound_uses_the_switch_off_model():
+    case = next(c for c in accuracy.CASES if c.name.startswith("decay-10hz"))
+    rows = accuracy.run(n_draws=2, workers=1, cases=(case,))
+    assert {r["estimator"] for r in rows} == {"log-decrement", "sine-fit"}
+    assert all("switch-off" in r["crlb_model"] for r in rows)
+
+
+def test_speed_rows_without_the_peer():
+    rows = speed.run(sizes=(3,), with_ema=False)
+    assert [r["how"] for r in rows] == ["one by one", "batch (fit_batch)"]
+    assert all(float(r["per_frf_ms"]) > 0 and r["lines"] == "800" for r in rows)
+
+
+def test_unknown_part_is_one_error_line(tmp_path):
+    got = subprocess.run([sys.executable, "-m", "pipeline.bench", str(tmp_path), "nonsense"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert got.returncode == 2 and got.stderr.count("\n") == 1
+    assert got.stderr.startswith("error: unknown benchmark part")
