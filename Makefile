@@ -21,6 +21,10 @@ BOOTSTRAP ?= $(VENV)/.installed
 PIPELINE ?= $(VENV)/bin/python -m pipeline
 PYTEST ?= $(VENV)/bin/python -m pytest
 
+# The stages run in a warm worker that has imported NumPy, SciPy, filterpy and pyuff once
+# (pipeline/worker.py); `make PIPELINE_WORKER_DIR=` runs each in a fresh process instead.
+export PIPELINE_WORKER_DIR ?= $(abspath build)/.worker
+
 # The reduction's own code: results are rebuilt when it changes (the lab is not part of it).
 STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
 
