@@ -2,7 +2,8 @@
 plots and OUTDIR/README.md. Parts: accuracy, speed, pipeline, campaign (default: all).
 
 Environment: BENCH_DRAWS (Monte Carlo draws per case, 200), BENCH_CAMPAIGN (campaign sizes,
-"10 100 1000"), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000").
+"10 100 1000"), BENCH_FRESH_MAX (largest campaign also run without the worker, 100),
+BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000").
 """
 
 from __future__ import annotations
@@ -106,35 +107,72 @@ def speed(out: Path) -> None:
     fig.savefig(out / "speed.png", metadata={"Software": None})
 
 
+def _no_worker_env() -> dict:
+    """This environment without the warm worker: every stage in a process of its own."""
+    return {k: v for k, v in os.environ.items() if k != "PIPELINE_WORKER_DIR"}
+
+
+def _stage_log(path: Path) -> list[tuple[str, float, float, int]]:
+    """Rows of a PIPELINE_STAGE_LOG: stage, wall_s, peak_rss_mib, worker."""
+    if not path.is_file():
+        return []
+    rows = []
+    for line in path.read_text().splitlines():
+        stage, wall, rss, in_worker = line.split(",")
+        rows.append((stage, float(wall), float(rss), int(in_worker)))
+    return rows
+
+
 def pipeline_time(out: Path) -> None:
+    """`make` on raw/ from an empty build folder: per stage in fresh processes (with their
+    imports) and in the warm worker, and in total with one job and with two."""
     starts = []
     for _ in range(10):
         t = time.perf_counter()
         subprocess.run([sys.executable, "-c", "pass"], check=True)
         starts.append(time.perf_counter() - t)
+    start = statistics.median(starts)
+    totals = {}
     with tempfile.TemporaryDirectory() as tmp:
-        log = Path(tmp) / "stages.csv"
-        t = time.perf_counter()
-        subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), f"BUILD={tmp}/build",
-                        f"REPORTS={tmp}/reports", "BOOTSTRAP=",
-                        f"PIPELINE={sys.executable} -m pipeline.bench.timed {log}", "all"],
-                       check=True, stdout=subprocess.DEVNULL)
-        total = time.perf_counter() - t
+        log, wlog = Path(tmp) / "stages.csv", Path(tmp) / "worker.csv"
+        runs = [("fresh", "-j1", f"{sys.executable} -m pipeline.bench.timed {log}",
+                 "PIPELINE_WORKER_DIR=", {}),
+                ("fresh", "-j2", f"{sys.executable} -m pipeline", "PIPELINE_WORKER_DIR=", {}),
+                ("worker", "-j1", f"{sys.executable} -m pipeline",
+                 f"PIPELINE_WORKER_DIR={tmp}/worker", {"PIPELINE_STAGE_LOG": str(wlog)}),
+                ("worker", "-j2", f"{sys.executable} -m pipeline",
+                 f"PIPELINE_WORKER_DIR={tmp}/worker", {})]
+        for k, (mode, jobs, pipeline, worker_dir, extra) in enumerate(runs):
+            env = _no_worker_env() | extra
+            t = time.perf_counter()
+            subprocess.run(["make", jobs, "--no-print-directory", "-C", str(ROOT),
+                            f"BUILD={tmp}/build{k}", f"REPORTS={tmp}/reports{k}", "BOOTSTRAP=",
+                            f"PIPELINE={pipeline}", worker_dir, "all"],
+                           check=True, stdout=subprocess.DEVNULL, env=env)
+            totals[mode, jobs] = time.perf_counter() - t
         lines = log.read_text().splitlines()
+        warm = _stage_log(wlog)
     per: dict[str, list[tuple[float, float]]] = {}
     for line in lines:
         stage, wall, imp = line.split(",")
         per.setdefault(stage, []).append((float(wall), float(imp)))
-    start = statistics.median(starts)
+    in_worker: dict[str, float] = {}
+    for stage, wall, _, _ in warm:
+        in_worker[stage] = in_worker.get(stage, 0.0) + wall
     rows = [{"stage": s, "runs": str(len(v)), "wall_s": f"{sum(w for w, _ in v):.3f}",
              "imports_s": f"{sum(i for _, i in v):.3f}",
-             "interpreter_start_s": f"{start * len(v):.3f}"} for s, v in sorted(per.items())]
-    rows.append({"stage": "total (make, one job, empty build folder)",
-                 "runs": str(len(lines)), "wall_s": f"{total:.3f}",
-                 "imports_s": f"{sum(i for v in per.values() for _, i in v):.3f}",
-                 "interpreter_start_s": f"{start * len(lines):.3f}"})
+             "interpreter_start_s": f"{start * len(v):.3f}",
+             "worker_wall_s": f"{in_worker.get(s, 0.0):.3f}"} for s, v in sorted(per.items())]
+    for jobs in ("-j1", "-j2"):
+        rows.append({"stage": f"total (make {jobs}, empty build folder)", "runs": str(len(lines)),
+                     "wall_s": f"{totals['fresh', jobs]:.3f}",
+                     "imports_s": f"{sum(i for v in per.values() for _, i in v):.3f}"
+                     if jobs == "-j1" else "",
+                     "interpreter_start_s": f"{start * len(lines):.3f}" if jobs == "-j1" else "",
+                     "worker_wall_s": f"{totals['worker', jobs]:.3f}"})
     (out / "pipeline.csv").write_text(_csv(rows, ["stage", "runs", "wall_s", "imports_s",
-                                                  "interpreter_start_s"]), encoding="utf-8")
+                                                  "interpreter_start_s", "worker_wall_s"]),
+                                      encoding="utf-8")
 
 
 def campaign(out: Path) -> None:
@@ -143,27 +181,37 @@ def campaign(out: Path) -> None:
     sizes = [int(v) for v in os.environ.get("BENCH_CAMPAIGN", "10 100 1000").split()]
     lengths = [int(v) for v in os.environ.get("BENCH_LENGTHS",
                                               "1000 10000 100000 1000000").split()]
+    fresh_sizes = [n for n in sizes if n <= int(os.environ.get("BENCH_FRESH_MAX", "100"))]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             raw = Path(tmp) / f"campaign{n}"
             camp.write(raw, n)
-            wall, rss = _measured(_make(["-j2", f"RAW={raw}", f"BUILD={tmp}/build{n}", "reduce"]))
-            rows.append({"what": "campaign", "recordings": str(2 * n), "samples": "2560",
-                         "wall_s": f"{wall:.2f}", "per_recording_s": f"{wall / (2 * n):.3f}",
-                         "peak_rss_mib": f"{rss:.1f}"})
+            for mode in ("worker", "fresh") if n in fresh_sizes else ("worker",):
+                log = Path(tmp) / f"stages{n}{mode}.csv"
+                env = _no_worker_env() | {"PIPELINE_STAGE_LOG": str(log)}
+                worker_dir = f"PIPELINE_WORKER_DIR={tmp}/worker" if mode == "worker" else \
+                    "PIPELINE_WORKER_DIR="
+                wall, rss = _measured(_make(["-j2", f"RAW={raw}", f"BUILD={tmp}/build{n}",
+                                             worker_dir, "reduce"]), env=env)
+                # the worker's children are not make's: their peak comes from the stage log
+                rss = max([rss] + [r for _, _, r, _ in _stage_log(log)])
+                rows.append({"what": f"campaign ({mode})", "recordings": str(2 * n),
+                             "samples": "2560", "wall_s": f"{wall:.2f}",
+                             "per_recording_s": f"{wall / (2 * n):.3f}",
+                             "peak_rss_mib": f"{rss:.1f}"})
+                shutil.rmtree(Path(tmp) / f"build{n}")
             shutil.rmtree(raw)
-            shutil.rmtree(Path(tmp) / f"build{n}")
         for n in lengths:
             raw = Path(tmp) / f"length{n}"
             camp.write(raw, 1, decay_samples=n)
             decay = raw / "decay/d0000.uff"
             csv_path = Path(tmp) / f"d{n}.csv"
             w1, r1 = _measured([sys.executable, "-m", "pipeline", "ingest", str(decay),
-                                str(csv_path), "--kind", "time"])
+                                str(csv_path), "--kind", "time"], env=_no_worker_env())
             w2, r2 = _measured([sys.executable, "-m", "pipeline", "damping", str(csv_path),
                                 "--method", "log-decrement", "--band", "0.9", "2.0", "-o",
-                                str(Path(tmp) / f"d{n}.json")])
+                                str(Path(tmp) / f"d{n}.json")], env=_no_worker_env())
             rows.append({"what": "decay record length (ingest + log-decrement)",
                          "recordings": "1", "samples": str(n), "wall_s": f"{w1 + w2:.2f}",
                          "per_recording_s": f"{w1 + w2:.3f}", "peak_rss_mib": f"{max(r1, r2):.1f}"})
@@ -172,15 +220,23 @@ def campaign(out: Path) -> None:
                                       encoding="utf-8")
     fig = Figure(figsize=(8, 3.5))
     ax1, ax2 = fig.subplots(1, 2)
-    camp_rows = [r for r in rows if r["what"] == "campaign"]
-    len_rows = [r for r in rows if r["what"] != "campaign"]
-    for ax, sel, key, xlabel in ((ax1, camp_rows, "recordings", "recordings (make -j2)"),
-                                 (ax2, len_rows, "samples", "samples in one decay")):
-        if not sel:
+    groups = [(ax1, r["what"], "recordings", "recordings (make -j2)") for r in rows
+              if r["what"].startswith("campaign")]
+    groups += [(ax2, r["what"], "samples", "samples in one decay") for r in rows
+               if not r["what"].startswith("campaign")]
+    seen = []
+    for ax, what, key, xlabel in groups:
+        if (ax, what) in seen:
             continue
+        seen.append((ax, what))
+        sel = [r for r in rows if r["what"] == what]
         x = [int(r[key]) for r in sel]
-        ax.loglog(x, [float(r["wall_s"]) for r in sel], "o-", label="wall time (s)")
-        ax.loglog(x, [float(r["peak_rss_mib"]) for r in sel], "s--", label="peak RSS (MiB)")
+        tag = what[len("campaign"):].strip(" ()") if what.startswith("campaign") else ""
+        c = f"C{len(seen) - 1}"
+        ax.loglog(x, [float(r["wall_s"]) for r in sel], "o-", color=c,
+                  label=f"wall time (s) {tag}".strip())
+        ax.loglog(x, [float(r["peak_rss_mib"]) for r in sel], "s--", color=c,
+                  label=f"peak RSS (MiB) {tag}".strip())
         ax.set_xlabel(xlabel)
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -222,16 +278,26 @@ selection below about 25 Hz).
 
 ## pipeline.csv
 
-`make` on the shipped `raw/` from an empty build folder with a warm `.venv`, one job: wall time
-per stage (summed over its runs), the part of it spent importing modules (`-X importtime`), and
-the interpreter's bare start-up (`python -c pass`, median of 10) times the runs.
+`make` on the shipped `raw/` from an empty build folder with a warm `.venv`. With every stage in
+a process of its own (`PIPELINE_WORKER_DIR=`, one job): wall time per stage (summed over its
+runs), the part of it spent importing modules (`-X importtime`), and the interpreter's bare
+start-up (`python -c pass`, median of 10) times the runs. `worker_wall_s`: the same stages in
+the warm worker (`pipeline/worker.py`, what `make` does by default), timed inside the worker's
+child from the start of the command to its end. The total rows are the whole `make` with one
+job and with two (`-j2`), in fresh processes (`wall_s`) and with the worker (`worker_wall_s`),
+including make itself, the callers and the worker's start. Target: under 20 s.
 
 ## campaign.csv, campaign.png
 
 A synthetic campaign from the lab (`pipeline/bench/campaign.py`) in the `raw/` layout, reduced by
-`make -j2 RAW=... reduce`: wall time and the largest process's peak memory for 2 x N recordings;
-then one decay record of 10^3 to 10^6 samples through `ingest` and the logarithmic decrement.
-Cost should grow linearly, memory not with the number of recordings.
+`make -j2 RAW=... reduce`: wall time and the largest process's peak memory for 2 x N recordings,
+with the warm worker (`campaign (worker)`, the default) and, up to
+{os.environ.get('BENCH_FRESH_MAX', '100')} x 2 recordings, with every stage in a process of its
+own (`campaign (fresh)`). The worker's children are not make's, so their peak memory comes from
+the stage log (`PIPELINE_STAGE_LOG`); a child's resident memory counts the libraries it shares
+with the worker. Then one decay record of 10^3 to 10^6 samples through `ingest` and the
+logarithmic decrement, each in a process of its own. Cost should grow linearly, memory not with
+the number of recordings.
 """
     (out / "README.md").write_text(text, encoding="utf-8")
 
