@@ -215,8 +215,27 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
     return out
 
 
+# A table cell's `source`: files separated by "; ", each optionally with the parameter read from
+# it ("raw/4/linear_sensor.toml: E_b", "raw/5.2/smart_components.toml [pvf2] k31: <where it is
+# printed>"); that description may hold "; " itself, so a new source starts only at a file name.
+_NEXT_SOURCE = re.compile(r"; (?=[^\s;:\[]+\.(?:uff|unv|csv|toml|bdf|dat|nas)\b)")
+_SOURCE = re.compile(r"(?P<file>[^\s:\[]+)(?:\s*\[(?P<section>[^\]]+)\])?"
+                     r"(?::\s*(?P<key>\w+)|\s+(?P<key2>\w+):)?")
+
+
+def cell_sources(source: str) -> list[tuple[str, str | None]]:
+    """The (file, parameter or None) pairs of a table cell's `source` text."""
+    found = []
+    for piece in _NEXT_SOURCE.split(source.strip()) if source.strip() else []:
+        m = _SOURCE.match(piece)
+        key = m["key"] or m["key2"]
+        found.append((m["file"], f"{m['section']}.{key}" if m["section"] and key else key))
+    return found
+
+
 def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str], list[str]]:
-    sections, misprints, sources = [], [], set()
+    sections, misprints = [], []
+    sources: dict[str, set[str]] = {}
     for stem, title in TABLES:
         md, csv_path = reports / "tables" / f"{stem}.md", reports / "tables" / f"{stem}.csv"
         if not md.is_file():
@@ -226,10 +245,11 @@ def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str
             note = row.get("note", "")
             if any(k in note for k in ("inconsistency", "misprint", "truncated")):
                 misprints.append(f"`{row['cell_id']}`: {note}")
-            for src in row.get("source", "").split("; "):
-                if src:
-                    sources.add(src.split(" [")[0])
-    return sections, misprints, sorted(sources)
+            for file, key in cell_sources(row.get("source", "")):
+                sources.setdefault(file, set()).update([key] if key else [])
+    listed = [f"`{f}`" + (f" ({', '.join(sorted(keys))})" if keys else "")
+              for f, keys in sorted(sources.items())]
+    return sections, misprints, listed
 
 
 def source_digest() -> str:
@@ -266,7 +286,7 @@ def build(m: Manifest, build_dir: Path, reports: Path) -> None:
            "one beside it.", ""] + [f"- {x}" for x in misprints] + [""]
     md += ['<a id="provenance"></a>', "", "## Provenance", "",
            f"- Manifest: `{m.path}`; recordings and references read:"] + \
-          [f"  - `{s}`" for s in sources] + \
+          [f"  - {s}" for s in sources] + \
           [f"- Packages: {versions}.",
            f"- Pipeline sources (SHA-256 of `pipeline/**/*.py` without the lab): `{src_digest}`.",
            "- Methods and parameters of each cell: the `method` column of its table's CSV.", ""]

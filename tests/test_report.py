@@ -97,3 +97,23 @@ def test_spectra_and_dominance_draw_the_data():
         dom = plots.dominance(f, {"run": np.linspace(-10, 10, 40)})
     np.testing.assert_allclose(fig.axes[1].get_lines()[0].get_ydata(), 20 * np.log10(2 * v))
     np.testing.assert_allclose(dom.axes[0].get_lines()[0].get_ydata(), np.linspace(-10, 10, 40))
+
+
+def test_provenance_lists_each_file_once_with_the_parameters_read():
+    from pipeline.report import cell_sources
+
+    # a description may hold "; " itself: only a file name starts another source
+    assert cell_sources("raw/5.2/smart_components.toml [pvf2] k31: Table 5-2 (approximately; "
+                        "the manufacturer's value)") == [("raw/5.2/smart_components.toml",
+                                                          "pvf2.k31")]
+    assert cell_sources("raw/5.2/smart_components.toml [beam] h_m: Table 5-2; line 877: 0.015 "
+                        "in") == [("raw/5.2/smart_components.toml", "beam.h_m")]
+    assert cell_sources("raw/5.2/mode2_controlled.uff; raw/5.2/mode2_uncontrolled.uff") == [
+        ("raw/5.2/mode2_controlled.uff", None), ("raw/5.2/mode2_uncontrolled.uff", None)]
+    assert cell_sources("raw/4/linear_sensor.toml: E_b") == [("raw/4/linear_sensor.toml", "E_b")]
+    assert cell_sources("") == []
+    md = (ROOT / "reports/report.md").read_text()
+    provenance = md[md.index("## Provenance"):]
+    assert "the manufacturer" not in provenance and "line 873" not in provenance
+    assert provenance.count("`raw/4/linear_sensor.toml`") == 1
+    assert "`raw/5.2/smart_components.toml` (beam.E_pa" in provenance
