@@ -21,9 +21,10 @@ worker, and the old one runs out of work and exits.
 
 The first caller starts the worker (under a lock, so that parallel make jobs start one). It
 exits when it has had nothing to do for ``PIPELINE_WORKER_IDLE_S`` seconds (2), or when its
-socket is removed (``make clean``). Wherever a worker cannot be used (no folder given, no Unix
-sockets, the socket path too long, the worker failed to start), the command runs in the
-caller's own process, with the same result.
+socket is removed (``make clean``). Wherever a worker cannot be used (no folder given, a folder
+that is not the user's own or is open to others, no Unix sockets, a socket path too long, a
+caller with interpreter options of its own such as ``-X importtime``, a worker that failed to
+start), the command runs in the caller's own process, with the same result.
 
 ``PIPELINE_STAGE_LOG``, if set, names a file to which every command, in either mode, appends
 ``stage,wall_s,peak_rss_mib,worker``: its wall time from the start of :func:`pipeline.cli.main`,
@@ -56,10 +57,11 @@ PRELOAD = ("numpy", "scipy.linalg", "scipy.optimize", "scipy.special", "scipy.nd
 # imports it), the benchmarks, the report's plotting (Matplotlib, one process) and the entry points.
 # Named relative to the package.
 NOT_PRELOADED = ("lab", "bench", "plots", "report", "worker", "__main__")
-# Environment read by the preloaded libraries when they are imported (not later).
+# Environment read when the interpreter starts or the preloaded libraries are imported (not
+# later), besides every PYTHON* variable.
 IMPORT_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NPY_PROMOTION_STATE",
-              "SCIPY_ARRAY_API")
+              "SCIPY_ARRAY_API", "LANG", "LC_ALL", "LC_CTYPE")
 # Longest path a Unix socket can bind on Linux (sun_path holds 108 bytes with the NUL).
 MAX_SOCKET_PATH = 107
 _HEADER = struct.Struct("!I")
@@ -90,6 +92,7 @@ def fingerprint() -> str:
         st = os.stat(path)
         parts.append(f"{path}:{st.st_size}:{st.st_mtime_ns}")
     parts += [f"{k}={os.environ.get(k, '')}" for k in IMPORT_ENV]
+    parts += sorted(f"{k}={v}" for k, v in os.environ.items() if k.startswith("PYTHON"))
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
 
 
@@ -127,6 +130,25 @@ def socket_path(folder: str) -> str | None:
     if len(os.fsencode(path)) > MAX_SOCKET_PATH:
         path = os.path.relpath(path)
     return path if len(os.fsencode(path)) <= MAX_SOCKET_PATH else None
+
+
+def _plain_interpreter() -> bool:
+    """Whether this interpreter runs with default options, as the worker does.
+
+    A caller started with ``-X``, ``-W``, ``-O``, ``-v``, ``-I``, ``-S``, ``-E``, ``-P``, ``-b`` or
+    ``-i`` asked for something of its own process (``-X importtime`` reports its imports), so it
+    runs the command itself.
+    """
+    f = sys.flags
+    return not (sys._xoptions or sys.warnoptions or f.optimize or f.verbose or f.isolated
+                or f.no_site or f.ignore_environment or f.bytes_warning or f.inspect
+                or f.interactive or f.dev_mode or getattr(f, "safe_path", False))
+
+
+def _private_folder(folder: str) -> bool:
+    """Whether `folder` is ours and closed to others (the socket runs our commands)."""
+    st = os.stat(folder)
+    return st.st_uid == os.getuid() and not st.st_mode & 0o077
 
 
 def _log(argv: list[str], t0: float, worker: bool) -> None:
@@ -167,10 +189,13 @@ def delegate(argv: list[str]) -> int | None:
     Returns the command's exit status, or minus the signal that ended it.
     """
     folder = os.environ.get(ENV_DIR)
-    if not folder or not hasattr(socket, "AF_UNIX") or not hasattr(socket, "send_fds"):
+    if not folder or not hasattr(socket, "AF_UNIX") or not hasattr(socket, "send_fds") \
+            or not _plain_interpreter():
         return None
     try:
         os.makedirs(folder, mode=0o700, exist_ok=True)
+        if not _private_folder(folder):
+            return None
         path = socket_path(folder)
     except OSError:
         return None

@@ -224,3 +224,19 @@ def test_make_without_the_worker_gives_the_same_tables(built, tmp_path):
     for ext in ("csv", "md", "tex"):
         fresh = (tmp_path / f"reports/tables/table_5_1.{ext}").read_bytes()
         assert fresh == (out / f"reports/tables/table_5_1.{ext}").read_bytes(), ext
+
+
+def test_callers_with_options_of_their_own_or_a_shared_folder_run_the_command_themselves(
+        tmp_path):
+    log = tmp_path / "stages.csv"
+    folder = tmp_path / "w"
+    res = subprocess.run([sys.executable, "-X", "importtime", "-m", "pipeline", "--version"],
+                         capture_output=True, text=True, env=_env(folder, log), cwd=ROOT)
+    assert res.returncode == 0 and "import time:" in res.stderr  # its own imports, reported
+    assert not list(folder.glob("*.sock"))
+    shared = tmp_path / "shared"
+    shared.mkdir(mode=0o777)
+    shared.chmod(0o777)
+    args = ["ingest", str(FRF), str(tmp_path / "out.csv"), "--kind", "frf"]
+    assert _run(args, _env(shared, log)).returncode == 0
+    assert not list(shared.glob("*.sock")) and _log_rows(log)[-1][3] == "0"
