@@ -247,3 +247,63 @@ def test_records_are_read_only():
         rec.h[0] = 0
     with pytest.raises(AttributeError):
         rec.freq_hz = F  # frozen dataclass
+
+
+@pytest.mark.parametrize("body", [
+    "0,1.5\n0.5,-2\n1,3e-3\n",  # plain: parsed in one pass
+    "0,1.5\n\n0.5,-2\n1,3e-3\n",  # a blank line
+    "0,1.5\n# a note\n0.5,-2\n1,3e-3\n",  # a comment row after the header
+    '0,"1.5"\n0.5,-2\n1,3e-3\n',  # a quoted cell
+    "0,1.5\r\n0.5,-2\r\n1,3e-3\r\n",  # CRLF
+    " 0 , 1.5 \n0.5,-2\n1,3e-3",  # spaces, no final newline
+    "0,1_5\n0.5,-2\n1,3e-3\n",  # a digit separator: float() reads 15, NumPy refuses
+    "0,1.5\n,\n0.5,-2\n1,3e-3\n",  # a row of empty cells counts as blank
+])
+def test_csv_bulk_and_row_by_row_parses_agree(tmp_path, body):
+    """The one-pass parse is taken only where it gives what the row-by-row parse gives."""
+    path = tmp_path / "t.csv"
+    path.write_text("# note: x\ntime_s,a_V\n" + body, newline="")
+    settings, header, data = csv_format._split(path)
+    fast = data.numbers(header)
+    slow = csv_format._numbers(data.rows(), header)
+    np.testing.assert_array_equal(fast, slow)
+    assert fast.shape == (3, 2) and settings["note"] == "x"
+    assert [data.lineno(i) for i in range(3)] == [r[0] for r in data.rows()]
+
+
+@pytest.mark.parametrize("body,line", [("0,1\n1,2\n0.5,3\n", 5), ("0,1\n\n1,2\n0.5,3\n", 6)])
+def test_csv_errors_name_the_line_either_way(tmp_path, body, line):
+    path = tmp_path / "t.csv"
+    path.write_text("# note: x\ntime_s,a_V\n" + body)
+    with pytest.raises(InputError, match=f"time_s is not increasing at line {line}$"):
+        read_entries(path)
+
+
+def test_csv_long_record_is_read_in_one_pass(tmp_path):
+    t = np.arange(200_000) / 1024.0
+    v = np.sin(2 * np.pi * 3.0 * t)
+    path = tmp_path / "long.csv"
+    path.write_text(csv_format.format_time(TimeRecord(
+        t0_s=0.0, dt_s=1 / 1024.0, values=v, channel=Channel("film", "voltage"), source="x")))
+    settings, header, data = csv_format._split(path)
+    values = data.numbers(header)
+    assert data._bulk and values.shape == (t.size, 2)
+    np.testing.assert_array_equal(read_time(path).values, v)  # repr() round-trips exactly
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_csv_header_found_in_a_prefix_or_the_whole_file_alike(tmp_path, monkeypatch, newline):
+    # a quoted comment that spans two lines, a blank line, then the header
+    text = newline.join(["# a: 1", '"# b: two', 'lines"', "", "time_s,a_V", "0,1", "1,2", "2,4",
+                         ""])
+    path = tmp_path / "t.csv"
+    path.write_bytes(("\ufeff" + text).encode())
+    want = None
+    for chars in (1 << 16, *range(1, len(text) + 2)):
+        monkeypatch.setattr(csv_format, "PREAMBLE_CHARS", chars)
+        settings, header, data = csv_format._split(path)
+        got = (settings, header, data.numbers(header).tolist(), data.lineno(0))
+        want = want or got
+        assert got == want, chars
+    assert want[1] == ["time_s", "a_V"] and want[3] == 5 and want[2][2] == [2.0, 4.0]
+    assert want[0]["a"] == "1" and want[0]["b"].startswith("two")

@@ -21,6 +21,7 @@ unit a suffix of the column name (``actuator_V``, ``accel_m_s2``), evenly sample
 
 from __future__ import annotations
 
+import codecs
 import csv
 import io
 import math
@@ -42,35 +43,103 @@ _SI_SUFFIX = {"m/s^2": "m_s2", "m/s": "m_s", "m": "m", "N": "N", "V": "V", "rad"
 _FRF_COLUMNS = ["freq_hz", "re", "im"]
 
 
-def _split(path: Path) -> tuple[dict[str, str], list[str], list[tuple[int, list[str]]]]:
-    """Comment settings, header and numbered data rows."""
-    try:
-        text = path.read_bytes().decode("utf-8-sig")
-    except UnicodeDecodeError as err:
-        raise InputError(f"not a text file (byte {err.start} is not UTF-8)") from None
+class _Body:
+    """The lines after the header: parsed in one pass by NumPy where that is exact, else row by
+    row (blank rows, comment rows, quoted cells, a bad cell; the row-by-row parse names the line).
+
+    NumPy's parser converts a cell as ``float`` does (``PyOS_string_to_double``), without the
+    digit separators ``float`` also accepts, so whatever it accepts has the same value, and a
+    file it refuses goes to the row-by-row parse, which finds the error or the value. The lines
+    stay UTF-8 bytes: NumPy reads them in chunks, so a long record costs little beyond its array.
+    """
+
+    def __init__(self, data: bytes, first_record: int):
+        self.data, self.first_record = data, first_record
+        self._rows: list[tuple[int, list[str]]] | None = None
+        self._bulk = False
+
+    def rows(self) -> list[tuple[int, list[str]]]:
+        """Numbered data rows (record number, cells), without blank and comment rows."""
+        if self._rows is None:
+            rows = []
+            reader = csv.reader(io.StringIO(self.data.decode("utf-8"), newline=""))
+            for lineno, row in enumerate(reader, start=self.first_record):
+                if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
+                    continue
+                rows.append((lineno, row))
+            self._rows = rows
+        return self._rows
+
+    def _plain(self) -> bool:
+        return not any(c in self.data for c in (b'"', b"#", b"\r"))
+
+    def has_rows(self) -> bool:
+        if self._plain():
+            return bool(self.data.strip(b" \t\n,"))
+        return bool(self.rows())
+
+    def lineno(self, i: int) -> int:
+        """The record number of data row `i`."""
+        return self.first_record + i if self._bulk else self.rows()[i][0]
+
+    def numbers(self, header: list[str]) -> np.ndarray:
+        """The data as a (rows, columns) array of finite floats."""
+        if self._plain():
+            lines = self.data.count(b"\n") + (not self.data.endswith(b"\n"))
+            try:
+                data = np.loadtxt(io.BytesIO(self.data), delimiter=",", dtype=float, ndmin=2,
+                                  comments=None, encoding="utf-8")
+            except ValueError:
+                data = None
+            if data is not None and data.shape == (lines, len(header)) and \
+                    np.isfinite(data).all():
+                self._bulk = True
+                return data
+        return _numbers(self.rows(), header)
+
+
+#: Characters of a file in which its comment lines and header are looked for first (all of it
+#: if the header does not end inside them).
+PREAMBLE_CHARS = 1 << 16
+
+
+def _preamble(text: str) -> tuple[dict[str, str], list[str] | None, int, int]:
+    """Comment settings, header, the position after the header row and its record number."""
     settings: dict[str, str] = {}
-    header: list[str] | None = None
-    rows: list[tuple[int, list[str]]] = []
-    for lineno, row in enumerate(csv.reader(io.StringIO(text, newline="")), start=1):
+    stream = io.StringIO(text, newline="")
+    lineno = 0
+    for lineno, row in enumerate(csv.reader(stream), start=1):
         if not row or all(not c.strip() for c in row):
             continue
-        first = row[0].lstrip()
-        if first.startswith("#"):
-            if header is None:
-                body = ",".join(row).lstrip()[1:]
-                if ":" in body:
-                    key, value = body.split(":", 1)
-                    settings[key.strip().lower()] = value.strip()
+        if row[0].lstrip().startswith("#"):
+            body = ",".join(row).lstrip()[1:]
+            if ":" in body:
+                key, value = body.split(":", 1)
+                settings[key.strip().lower()] = value.strip()
             continue
-        if header is None:
-            header = [c.strip() for c in row]
-            continue
-        rows.append((lineno, row))
+        return settings, [c.strip() for c in row], stream.tell(), lineno
+    return settings, None, stream.tell(), lineno
+
+
+def _split(path: Path) -> tuple[dict[str, str], list[str], _Body]:
+    """Comment settings, header and the data lines."""
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise InputError(f"not a text file (byte {err.start} is not UTF-8)") from None
+    head = text[:PREAMBLE_CHARS]
+    settings, header, pos, lineno = _preamble(head)
+    # a row is parsed the same in a prefix as in the whole file if it ends inside the prefix
+    if len(head) < len(text) and (header is None or pos >= len(head) or head[pos - 1] not in "\r\n"):
+        settings, header, pos, lineno = _preamble(text)
     if header is None:
         raise InputError("no header line (expected freq_hz,re,im[,coherence] or time_s,...)")
-    if not rows:
+    bom = len(codecs.BOM_UTF8) if raw.startswith(codecs.BOM_UTF8) else 0
+    data = _Body(raw[bom + len(text[:pos].encode("utf-8")):], lineno + 1)
+    if not data.has_rows():
         raise InputError("header but no data rows")
-    return settings, header, rows
+    return settings, header, data
 
 
 def _numbers(rows: list[tuple[int, list[str]]], header: list[str]) -> np.ndarray:
@@ -99,8 +168,7 @@ def read(path: Path) -> list[Entry]:
     raise InputError(f"first column is {header[0]!r}; expected 'freq_hz' (FRF) or 'time_s' (time)")
 
 
-def _frf(path: Path, settings: dict[str, str], header: list[str],
-         rows: list[tuple[int, list[str]]]) -> Entry:
+def _frf(path: Path, settings: dict[str, str], header: list[str], rows: _Body) -> Entry:
     if header[:3] != _FRF_COLUMNS or header[3:] not in ([], ["coherence"]):
         raise InputError(f"FRF columns are {','.join(header)}; expected freq_hz,re,im[,coherence]")
     for key in ("response_unit", "reference_unit"):
@@ -115,7 +183,7 @@ def _frf(path: Path, settings: dict[str, str], header: list[str],
         quantities.append(q)
         factor = scale_to_si(label, q)
         scale = scale * factor if side == "response" else scale / factor
-    data = _numbers(rows, header)
+    data = rows.numbers(header)
     n_avg = settings.get("averages")
     if n_avg is not None:
         try:
@@ -140,13 +208,12 @@ def _unit_of_column(name: str) -> tuple[str, str]:
                      f"{', '.join('_' + s for s in UNIT_SUFFIXES)} (e.g. actuator_V)")
 
 
-def _time(path: Path, settings: dict[str, str], header: list[str],
-          rows: list[tuple[int, list[str]]]) -> list[Entry]:
+def _time(path: Path, settings: dict[str, str], header: list[str], rows: _Body) -> list[Entry]:
     if len(header) < 2:
         raise InputError("time file has no value column after time_s")
     if len(set(header)) != len(header):
         raise InputError(f"duplicated column names in {','.join(header)}")
-    data = _numbers(rows, header)
+    data = rows.numbers(header)
     t = data[:, 0]
     if t.size < 2:
         raise InputError("a time record needs at least 2 samples")
@@ -154,7 +221,7 @@ def _time(path: Path, settings: dict[str, str], header: list[str],
     dt = (t[-1] - t[0]) / (t.size - 1)
     if np.any(steps <= 0):
         bad = int(np.flatnonzero(steps <= 0)[0])
-        raise InputError(f"time_s is not increasing at line {rows[bad + 1][0]}")
+        raise InputError(f"time_s is not increasing at line {rows.lineno(bad + 1)}")
     if np.max(np.abs(steps - dt)) > 1e-6 * dt:
         raise InputError(f"time_s is not evenly sampled (steps {steps.min():g}..{steps.max():g} s)")
     stated = settings.get("dt_s")
