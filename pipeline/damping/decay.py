@@ -180,20 +180,31 @@ def _peaks(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _onset(log_env: np.ndarray, dt: float, step: int) -> int:
-    """Index where a level segment turns into a falling straight line (least squares)."""
+    """Index where a level segment turns into a falling straight line (least squares).
+
+    Every `step`-th split k is scored by the squared residuals of a constant before it and of a
+    least-squares line after it; the best split with a falling line wins. The sums for all
+    splits come from cumulative sums of the (centred) data, so the search costs O(n).
+    """
     n = log_env.size
-    t = np.arange(n) * dt
-    best, best_k = np.inf, None
-    for k in range(step, n - 4 * step, step):
-        pre = log_env[:k]
-        post_t, post = t[k:], log_env[k:]
-        slope, icpt, _ = _line(post_t, post)
-        sse = np.sum((pre - pre.mean()) ** 2) + np.sum((post - (slope * post_t + icpt)) ** 2)
-        if slope < 0 and sse < best:
-            best, best_k = sse, k
-    if best_k is None:
+    k = np.arange(step, n - 4 * step, step)
+    y = log_env - log_env.mean()
+    t = (np.arange(n) - 0.5 * (n - 1)) * dt
+
+    def cum(v):
+        return np.concatenate([[0.0], np.cumsum(v)])
+
+    s_y, s_yy, s_t, s_tt, s_ty = cum(y), cum(y * y), cum(t), cum(t * t), cum(t * y)
+    sse_pre = s_yy[k] - s_y[k] ** 2 / k
+    m = n - k  # samples after the split, and their sums
+    sy, syy, st, stt, sty = (s[n] - s[k] for s in (s_y, s_yy, s_t, s_tt, s_ty))
+    c_ty = sty - st * sy / m
+    slope = c_ty / (stt - st ** 2 / m)
+    sse = sse_pre + (syy - sy ** 2 / m) - slope * c_ty
+    falling = slope < 0
+    if not falling.any():
         raise InputError("the record holds no decay (its envelope never falls)")
-    return best_k
+    return int(k[falling][np.argmin(sse[falling])])
 
 
 def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -> DecayResult:
@@ -317,13 +328,15 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     t_seg = (np.arange(start, usable_end + 1) - start) * dt
     y_seg = y[start:usable_end + 1]
     sigma0 = zeta * 2 * np.pi * fd
-    a0 = float(analytic_envelope(y_seg)[:smooth_n].mean())
+    # starting values from the first cycles (a whole record's transform costs O(n log n) memory)
+    head = y_seg[:8 * smooth_n]
+    a0 = float(analytic_envelope(head)[:smooth_n].mean())
 
     def resid_fn(p):
         a, s, wd, phi = p
         return a * np.exp(-s * t_seg) * np.cos(wd * t_seg + phi) - y_seg
 
-    ph0 = float(np.angle(hilbert(y_seg)[0]))
+    ph0 = float(np.angle(hilbert(head)[0]))
     sol = least_squares(resid_fn, [a0, sigma0, 2 * np.pi * fd, ph0], x_scale="jac")
     a_f, s_f, wd_f, _ = sol.x
     dof = t_seg.size - 4
