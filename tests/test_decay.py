@@ -108,3 +108,36 @@ def test_decaying_sinusoid_fit_recovers_a_synthetic_decay_with_covering_interval
         hits += res.zeta_ci95[0] <= zeta <= res.zeta_ci95[1]
     assert hits >= 34  # 95 % nominal; 40 draws
     assert np.sqrt(np.mean(np.square(errs))) < 1.5 * bound["zeta_sd"]
+
+
+def _onset_by_loop(log_env, dt, step):
+    """The onset search written out split by split (the reference for the O(n) one)."""
+    t = np.arange(log_env.size) * dt
+    best, best_k = np.inf, None
+    for k in range(step, log_env.size - 4 * step, step):
+        pre, post_t, post = log_env[:k], t[k:], log_env[k:]
+        slope, icpt = np.polyfit(post_t, post, 1)
+        sse = np.sum((pre - pre.mean()) ** 2) + np.sum((post - (slope * post_t + icpt)) ** 2)
+        if slope < 0 and sse < best:
+            best, best_k = sse, k
+    return best_k
+
+
+def test_onset_search_finds_the_split_a_loop_over_all_splits_finds(rng):
+    from pipeline.damping.decay import _onset
+
+    for _ in range(200):
+        n = int(rng.integers(50, 3000))
+        dt, step = 10 ** rng.uniform(-4, -1), int(rng.integers(1, max(2, n // 30)))
+        k0 = int(rng.integers(0, n // 2))
+        t = np.arange(n) * dt
+        y = np.where(np.arange(n) < k0, 0.0, -rng.uniform(0.1, 5) * (t - t[k0]))
+        y = y + rng.normal(0, 10 ** rng.uniform(-3, 0), n)
+        want = _onset_by_loop(y, dt, step)
+        if want is None:
+            with pytest.raises(InputError, match="never falls"):
+                _onset(y, dt, step)
+        else:
+            assert _onset(y, dt, step) == want
+    with pytest.raises(InputError, match="never falls"):
+        _onset(np.linspace(0, 1, 400), 0.01, 5)  # a rising envelope
