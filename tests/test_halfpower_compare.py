@@ -23,6 +23,9 @@ def test_half_power_on_an_sdof(quantity, power):
     # (f2 - f1) / (2 f_peak) is exact to O(zeta^2) for a receptance, and lines are 0.0025 Hz
     assert res.zeta == pytest.approx(0.0146, rel=2e-3)
     assert res.zeta_ci95[0] <= res.zeta <= res.zeta_ci95[1]
+    lo, hi = res.f_peak_ci95_hz  # the same bootstrap; the peak of |H| is at fn sqrt(1 - 2 zeta^2)
+    assert lo <= res.f_peak_hz <= hi and 0 < hi - lo < res.f_2_hz - res.f_1_hz
+    assert res.f_peak_hz == pytest.approx(7.6 * np.sqrt(1 - 2 * 0.0146 ** 2), abs=0.0025)
 
 
 def test_half_power_refuses_a_band_without_both_points():

@@ -4,8 +4,9 @@ On the receptance-like FRF (accelerance divided by (j omega)^2, mobility by j om
 |H| is located by a parabola through the three highest lines and the two frequencies where |H|
 falls to the peak over sqrt 2 by linear interpolation between lines. For a single mode of a
 receptance the formula is accurate to O(zeta^2); neighbouring modes and coarse lines bias it, which
-is why it stands beside the fit as a check. The 95 % interval is the parametric bootstrap of
-:mod:`pipeline.damping.realpart` (line noise from coherence and averages).
+is why it stands beside the fit as a check. The 95 % intervals of zeta and of the peak frequency
+are the parametric bootstrap of :mod:`pipeline.damping.realpart` (line noise from coherence and
+averages); they hold the noise only, not the method's bias.
 
 References
 ----------
@@ -30,6 +31,7 @@ class HalfPowerResult:
     zeta: float
     zeta_ci95: tuple[float, float]
     f_peak_hz: float
+    f_peak_ci95_hz: tuple[float, float]
     f_1_hz: float
     f_2_hz: float
     band_hz: tuple[float, float]
@@ -85,16 +87,18 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     sigma, _ = line_noise(sub)
     sigma = sigma / w ** order
     rng = np.random.default_rng(seed)
-    zs = []
+    zs, fs = [], []
     for _ in range(n_boot):
         noise = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
         e = _estimate(f, np.abs(g + sigma * noise))
         if e is not None:
             zs.append(e[0])
+            fs.append(e[1])
     if len(zs) < 0.95 * n_boot:
         raise InputError(f"the half-power points in band {band_hz[0]}..{band_hz[1]} Hz are not "
                          "resolved above the noise", src)
     lo, hi = np.percentile(zs, [2.5, 97.5])
+    f_lo, f_hi = np.percentile(fs, [2.5, 97.5])
     return HalfPowerResult(zeta=float(zeta), zeta_ci95=(float(lo), float(hi)), f_peak_hz=float(f_pk),
-                           f_1_hz=float(f1), f_2_hz=float(f2),
+                           f_peak_ci95_hz=(float(f_lo), float(f_hi)), f_1_hz=float(f1), f_2_hz=float(f2),
                            band_hz=(float(band_hz[0]), float(band_hz[1])))
