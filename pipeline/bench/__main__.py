@@ -276,7 +276,8 @@ neighbouring mode is not the cause). The decays are forced at resonance and then
 
 Wall time per FRF (800 lines, 20-100 Hz used) of this pipeline's fit, one by one and as a batch,
 against sdypy-EMA's LSCF run per FRF and as one global model of the batch, with each one's
-damping error. Targets: <= 5 ms for a single FRF, <= 2 ms per FRF in a batch of 100. See
+damping error; the fastest of `repeats` runs (as `timeit` reports). Targets: <= 5 ms for a
+single FRF, <= 2 ms per FRF in a batch of 100. See
 `pipeline/bench/speed.py` for how sdypy-EMA is run and its pitfalls (lines from 0 Hz; pole
 selection below about 25 Hz).
 

@@ -16,6 +16,11 @@ sdypy-EMA assumes lines at k df from 0 Hz (its LSCF works on the inverse FFT of 
 lines starting at df its estimate shifts. Its pole selection picks the stable pole nearest a
 given frequency and misbehaves for modes below about 25 Hz (the poles' stabilisation test is in
 absolute Hz), which is why this benchmark's mode sits at 48 Hz.
+
+Each measurement is repeated while the repeats have taken less than `REPEAT_BUDGET_S` (at most
+`MAX_REPEATS` times, at least once), and the fastest repeat is reported, as ``timeit`` does: the
+other repeats differ by what else the machine did meanwhile, not by the code. `repeats` says how
+many there were.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ from pipeline.records import Channel, FRFRecord
 FN_HZ, ZETA = 47.86, 0.014
 BAND_HZ = (20.0, 100.0)
 SIZES = (1, 10, 100, 1000)
+REPEAT_BUDGET_S = 3.0
+MAX_REPEATS = 7
 
 
 def frfs(n: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -95,11 +102,15 @@ def run(sizes=SIZES, with_ema: bool = True) -> list[dict]:
                      ("sdypy-EMA LSCF", "global model of the batch", lambda: _ema(f, hs, True))]
         for tool, how, fun in runs:
             wall, fn, zeta = fun()
+            spent, repeats = wall, 1
+            while spent < REPEAT_BUDGET_S and repeats < MAX_REPEATS:
+                again = fun()[0]
+                wall, spent, repeats = min(wall, again), spent + again, repeats + 1
             rows.append({"tool": tool, "how": how, "batch_size": str(n), "wall_s": f"{wall:.4g}",
-                         "per_frf_ms": f"{1e3 * wall / n:.4g}", "lines": str(f.size)}
-                        | _errors(fn, zeta))
+                         "per_frf_ms": f"{1e3 * wall / n:.4g}", "lines": str(f.size),
+                         "repeats": str(repeats)} | _errors(fn, zeta))
     return rows
 
 
-COLUMNS = ["tool", "how", "batch_size", "lines", "wall_s", "per_frf_ms", "zeta_rms_rel_error",
-           "fn_rms_error_hz"]
+COLUMNS = ["tool", "how", "batch_size", "lines", "repeats", "wall_s", "per_frf_ms",
+           "zeta_rms_rel_error", "fn_rms_error_hz"]
