@@ -50,7 +50,10 @@ def _recording(args: argparse.Namespace):
 
     if args.manifest is None or args.recording is None:
         return None
-    return manifest.load(args.manifest).recording(args.recording)
+    # only the recording's experiment: a stage per recording must not read the whole campaign
+    part = manifest.load_experiment(args.manifest, args.recording.split("/")[0])
+    found = [r for e in part.experiments for r in e.recordings if r.key == args.recording]
+    return found[0] if found else manifest.load(args.manifest).recording(args.recording)
 
 
 def damping_json(file: str, frf, res, *, seed: int, recording=None) -> dict:
@@ -311,7 +314,7 @@ def _params_path(args: argparse.Namespace, rec):
     if rec is not None:
         from pipeline import manifest
 
-        m = manifest.load(args.manifest)
+        m = manifest.load_experiment(args.manifest, rec.experiment)
         found = [r.path for r in m.experiment(rec.experiment).recordings if r.kind == "parameters"]
         if found:
             return found[0]
@@ -362,7 +365,7 @@ def cmd_coupling(args: argparse.Namespace) -> None:
     if drive is None and rec is not None:
         from pipeline import manifest
 
-        m = manifest.load(args.manifest)
+        m = manifest.load_experiment(args.manifest, rec.experiment)
         entry = m.experiment(rec.experiment).parameters.get("drive_v_rms")
         drive = entry["value"] if entry else None
         if not isinstance(drive, (int, float)) or isinstance(drive, bool):

@@ -18,6 +18,8 @@ absolute paths and links out of the folder are refused.
 
 from __future__ import annotations
 
+import re
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -134,7 +136,51 @@ def _band(value, where: str, path: Path) -> tuple[float, float]:
 def load(path: str | Path) -> Manifest:
     """Read and check a manifest; every recording it names must exist inside its folder."""
     path = Path(path)
-    data = read_toml(path, "manifest")
+    return _checked(read_toml(path, "manifest"), path)
+
+
+_EXPERIMENT = re.compile(r"^[ \t]*\[\[[ \t]*experiment[ \t]*\]\][ \t]*(?:#.*)?$", re.M)
+_TABLE = re.compile(r"^[ \t]*\[", re.M)
+
+
+def load_experiment(path: str | Path, exp_id: str) -> Manifest:
+    """The manifest with only the experiment `exp_id`, read without parsing the others.
+
+    A stage needs one recording; reading and checking a campaign of N experiments for each of
+    its N stages would cost O(N^2). The text is cut at the ``[[experiment]]`` headers, and the
+    campaign header and the one block whose first table holds ``id = "<exp_id>"`` are parsed and
+    checked as a manifest of their own. Wherever a cut might not be exact (a multi-line string,
+    an id not found exactly once, a block that does not parse or check on its own), the whole
+    manifest is read with :func:`load`, which also gives its errors. The whole manifest is
+    checked by ``pipeline manifest``, which make runs before any stage.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return load(path)
+    starts = [m.start() for m in _EXPERIMENT.finditer(text)]
+    if not starts or '"""' in text or "'''" in text or not re.fullmatch(r"[\w.+-]+", exp_id):
+        return load(path)
+    id_line = re.compile(rf"^[ \t]*id[ \t]*=[ \t]*([\"']){re.escape(exp_id)}\1[ \t]*(?:#.*)?$",
+                         re.M)
+    hits = list(id_line.finditer(text))
+    if len(hits) != 1 or hits[0].start() < starts[0]:
+        return load(path)
+    k = max(i for i, s in enumerate(starts) if s <= hits[0].start())
+    begin, end = starts[k], starts[k + 1] if k + 1 < len(starts) else len(text)
+    first_sub = _TABLE.search(text, text.index("\n", begin) + 1 if "\n" in text[begin:end] else end,
+                              end)
+    if first_sub is not None and first_sub.start() < hits[0].start():
+        return load(path)  # the id line belongs to a sub-table, not to the experiment
+    try:
+        return _checked(tomllib.loads(text[:starts[0]] + text[begin:end]), path)
+    except (tomllib.TOMLDecodeError, InputError):
+        return load(path)
+
+
+def _checked(data: dict, path: Path) -> Manifest:
+    """The manifest of the parsed TOML `data` read from `path`, checked."""
     root = path.parent
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)

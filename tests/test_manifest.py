@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 
 import pytest
@@ -90,3 +91,63 @@ def test_rules_name_every_recording_and_the_table(campaign):
         in text
     assert "$(REPORTS)/tables/table_5_1.csv $(REPORTS)/tables/table_5_1.md " \
            "$(REPORTS)/tables/table_5_1.tex &:" in text
+
+
+def test_one_experiment_read_alone_is_what_the_whole_manifest_says(campaign):
+    path = _write(campaign, GOOD)
+    full = manifest.load(path)
+    for exp in full.experiments:
+        part = manifest.load_experiment(path, exp.id)
+        assert part.title == full.title
+        assert [e.id for e in part.experiments] == [exp.id]  # the others were not parsed
+        assert part.experiment(exp.id) == exp
+
+
+@pytest.mark.parametrize("edit", [
+    lambda t: t.replace('title = "', 'title = """', 1).replace('"\n', '"""\n', 1),  # multi-line
+    lambda t: t + '\n[[experiment]]\nid = "5.1-component-mode1"\n',  # the id twice
+    lambda t: t.replace("[[experiment]]", "[[ experiment ]]  # spaced", 1),
+    lambda t: t.replace('[campaign]', '[campaign]\nid = "5.1-component-mode1"', 1),
+])
+def test_where_the_text_cannot_be_cut_safely_the_whole_manifest_is_read(campaign, edit,
+                                                                          monkeypatch):
+    path = _write(campaign, edit(GOOD))
+    calls = []
+    real = manifest.load
+    monkeypatch.setattr(manifest, "load", lambda p: calls.append(p) or real(p))
+    try:
+        want = real(path).experiment("5.1-component-mode1")
+    except InputError as err:  # the whole manifest is wrong: the same error either way
+        with pytest.raises(InputError, match=re.escape(err.message)):
+            manifest.load_experiment(path, "5.1-component-mode1")
+        return
+    got = manifest.load_experiment(path, "5.1-component-mode1").experiment("5.1-component-mode1")
+    assert got == want
+    assert calls or "spaced" in path.read_text()  # a spaced header still cuts exactly
+
+
+def test_a_stage_reads_its_recording_without_the_rest_of_the_campaign(campaign, capsys):
+    """A defect in another experiment is `pipeline manifest`'s to report, not every stage's."""
+    broken = GOOD + '\n[[experiment]]\nid = "extra"\nsection = "x"\ntitle = "x"\nmode = 1\n' \
+        '[[experiment.recording]]\ncondition = "uncontrolled"\nkind = "frf"\n' \
+        'file = "5.1/missing.uff"\nmethod = "fit"\nband_hz = [1.0, 2.0]\n'
+    path = _write(campaign, broken)
+    with pytest.raises(InputError, match="missing.uff"):
+        manifest.load(path)
+    key = "5.1-component-mode1/uncontrolled.frf"
+    code = main(["damping", str(campaign / "5.1/mode1_uncontrolled.uff"), "--manifest", str(path),
+                 "--recording", key, "--json"])
+    assert code == 0 and '"zeta"' in capsys.readouterr().out
+    code = main(["damping", str(campaign / "5.1/mode1_uncontrolled.uff"), "--manifest", str(path),
+                 "--recording", "extra/uncontrolled.frf"])
+    assert code == 2 and "missing.uff" in capsys.readouterr().err
+    # a key the manifest does not have: the whole manifest is read, for its errors and its keys
+    code = main(["damping", str(campaign / "5.1/mode1_uncontrolled.uff"), "--manifest", str(path),
+                 "--recording", "nowhere/uncontrolled.frf"])
+    assert code == 2 and "missing.uff" in capsys.readouterr().err
+    path = _write(campaign, GOOD)
+    code = main(["damping", str(campaign / "5.1/mode1_uncontrolled.uff"), "--manifest", str(path),
+                 "--recording", "nowhere/uncontrolled.frf"])
+    err = capsys.readouterr().err
+    assert code == 2 and "no recording 'nowhere/uncontrolled.frf'; the manifest has: " in err
+    assert "6.1-nastran-modal/model.deck" in err  # keys of every experiment
