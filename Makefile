@@ -24,6 +24,12 @@ PYTEST ?= $(VENV)/bin/python -m pytest
 # The stages run in a warm worker that has imported NumPy, SciPy, filterpy and pyuff once
 # (pipeline/worker.py); `make PIPELINE_WORKER_DIR=` runs each in a fresh process instead.
 export PIPELINE_WORKER_DIR ?= $(abspath build)/.worker
+# make -j runs recordings side by side; each stage keeps its numerical libraries on one thread
+# (BLAS threads of parallel stages oversubscribe the CPUs: a 4,000-recording campaign under -j2
+# took 60 % longer). Set them in the environment to override.
+export OMP_NUM_THREADS ?= 1
+export OPENBLAS_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
 
 # The reduction's own code: results are rebuilt when it changes (the lab is not part of it).
 STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
