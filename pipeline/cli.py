@@ -7,10 +7,10 @@ Bad input ends with exit status 2 and one line on stderr, ``error: <file>: <what
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from pipeline import stages
 from pipeline.errors import InputError
 
 EXIT_INPUT = 2
@@ -20,7 +20,7 @@ DAMPING_METHODS = ("real-part", "fit", "log-decrement")
 def _emit(obj: dict, out: str | None) -> None:
     from pipeline.io.atomic import write_text
 
-    text = json.dumps(obj, indent=2) + "\n"
+    text = stages.json_text(obj)
     if out:
         write_text(out, text)
     else:
@@ -56,128 +56,15 @@ def _recording(args: argparse.Namespace):
     return found[0] if found else manifest.load(args.manifest).recording(args.recording)
 
 
-def _stated_form(frf, args, recording=None):
-    """The FRF with the form the user states (``--form``, else the manifest's ``form``)."""
-    form = getattr(args, "form", None) or (recording.form if recording is not None else None)
-    return frf.with_form(form) if form else frf
+def _experiment(args: argparse.Namespace, rec):
+    from pipeline import manifest
 
-
-#: Record settings that state an assumption the reader or the user made (shown with results).
-ASSUMPTION_KEYS = ("form_assumed", "units", "units_from", "phase_unit_assumed", "dt_from",
-                   "unit", "encoding", "dialect")
-
-
-def _assumed(record) -> dict:
-    """``{"assumed": {...}}`` for a record read with assumptions, else ``{}``."""
-    found = {k: record.settings[k] for k in ASSUMPTION_KEYS if k in record.settings}
-    return {"assumed": found} if found else {}
+    return manifest.load_experiment(args.manifest, rec.experiment).experiment(rec.experiment)
 
 
 def _print_assumed(out: dict) -> None:
     for key, value in out.get("assumed", {}).items():
         print(f"  assumed ({key}): {value}")
-
-
-def _as_ratio(frf):
-    """A voltage-ratio input (k31, coupling): a file that states no units is taken as one."""
-    return frf.with_form("ratio") if frf.form == "unspecified" else frf
-
-
-def _noise_model(frf) -> str:
-    """Which noise model an FRF estimate's interval assumes (for the JSON)."""
-    if frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2:
-        return (f"H1 random error from the coherence and {frf.n_averages} averages (Bendat & "
-                "Piersol 9.90), scaled up by the reduced chi2 where the model misfits")
-    if frf.coherence is not None:
-        return ("relative line noise from the coherence, its level from the lines' scatter (no "
-                "number of averages stated)")
-    return "white line noise, its level from the lines' scatter (the file has no coherence)"
-
-
-def damping_json(file: str, frf, res, *, seed: int, recording=None) -> dict:
-    """The JSON object of ``pipeline damping --json`` (one mode per real-part band)."""
-    mode = {"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": list(res.zeta_ci95),
-            "f_a_hz": res.f_a_hz, "f_b_hz": res.f_b_hz, "fn_ci95_hz": list(res.fn_ci95_hz),
-            "f_a_ci95_hz": list(res.f_a_ci95_hz), "f_b_ci95_hz": list(res.f_b_ci95_hz)}
-    out = {"file": file, "method": "real-part", "modes": [mode], "band_hz": list(res.band_hz),
-           "form": res.form, "n_lines": res.n_lines, "ci_method": res.ci_method,
-           "n_boot": res.n_boot, "seed": seed, "note": res.note, "source": frf.origin,
-           "noise_model": _noise_model(frf)}
-    out.update(_assumed(frf))
-    return _stamp(out, recording)
-
-
-def _ci(pair) -> list[float]:
-    return [float(pair[0]), float(pair[1])]
-
-
-def fit_json(file: str, frf, res, recording=None) -> dict:
-    """The JSON object of ``pipeline damping --method fit``."""
-    out = {"file": file, "method": "fit",
-           "modes": [{"fn_hz": m.fn_hz, "zeta": m.zeta, "zeta_ci95": _ci(m.zeta_ci95),
-                      "fn_ci95_hz": _ci(m.fn_ci95_hz),
-                      "modal_constant": [m.modal_constant.real, m.modal_constant.imag]}
-                     for m in res.modes],
-           "band_hz": list(res.band_hz), "form": res.form, "n_lines": res.n_lines,
-           "residual_upper": [res.residual_upper.real, res.residual_upper.imag],
-           "residual_upper_2": [res.residual_upper_2.real, res.residual_upper_2.imag],
-           "residual_lower": [res.residual_lower.real, res.residual_lower.imag],
-           "omega_scale_rad_s": res.omega_scale_rad_s, "motion_order": frf.motion_order or 0,
-           "chi2_reduced": res.chi2_reduced, "rms_residual": res.rms_residual,
-           "start": res.start, "ci_method": f"Jacobian of the weighted fit, scaled by chi2; {res.noise}",
-           "source": frf.origin}
-    if res.notes:
-        out["note"] = "; ".join(res.notes)
-    out["residual_lag1"] = res.residual_lag1
-    out["noise_model"] = _noise_model(frf)
-    if res.misfit:
-        out["misfit"] = res.misfit
-    out.update(_assumed(frf))
-    return _stamp(out, recording)
-
-
-def _checked(check: dict, zeta_ci95) -> dict:
-    """A decay cross-check with a flag where its interval and the decrement's do not overlap."""
-    out = dict(check)
-    lo, hi = check["zeta_ci95"]
-    if hi < zeta_ci95[0] or lo > zeta_ci95[1]:
-        out["flag"] = "disagrees with the log decrement beyond both 95 % intervals"
-    return out
-
-
-def decay_json(file: str, rec, res, recording=None) -> dict:
-    """The JSON object of ``pipeline damping --method log-decrement``."""
-    out = {"file": file, "method": "log-decrement",
-           "modes": [{"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": _ci(res.zeta_ci95),
-                      "fn_ci95_hz": _ci([f / (1 - res.zeta ** 2) ** 0.5 for f in res.fd_ci95_hz]),
-                      "fd_hz": res.fd_hz, "fd_ci95_hz": _ci(res.fd_ci95_hz), "delta": res.delta,
-                      "n_cycles": res.n_cycles, "onset_s": res.onset_s}],
-           "band_hz": list(res.band_hz),
-           "cross_checks": {"sine_fit": _checked(res.sine_fit, res.zeta_ci95),
-                            "hilbert_envelope": _checked(res.hilbert, res.zeta_ci95)},
-           "noise_rms": res.noise_rms, "unit": rec.unit, "source": rec.origin,
-           "noise_model": ("decrement: the larger of the peaks' residual scatter (corrected for "
-                           "serial correlation) and the record's white noise propagated through "
-                           "the band-pass and the smoother; cross-checks: residual scatter, "
-                           "inflated by the residuals' correlation time")}
-    # every pair of the three estimates whose 95 % intervals do not overlap
-    named = [("log decrement", res.zeta_ci95)] + [
-        (name.replace("_", " "), c["zeta_ci95"]) for name, c in out["cross_checks"].items()]
-    flags = [f"{a} [{ia[0]:.4g}, {ia[1]:.4g}] and {b} [{ib[0]:.4g}, {ib[1]:.4g}] disagree "
-             "beyond their 95 % intervals"
-             for i, (a, ia) in enumerate(named) for b, ib in named[i + 1:]
-             if ia[1] < ib[0] or ib[1] < ia[0]]
-    if flags:
-        out["flags"] = flags
-    out.update(_assumed(rec))
-    return _stamp(out, recording)
-
-
-def _stamp(out: dict, recording) -> dict:
-    if recording is not None:
-        out.update(recording=recording.key, experiment=recording.experiment,
-                   condition=recording.condition)
-    return out
 
 
 def cmd_damping(args: argparse.Namespace) -> None:
@@ -191,29 +78,12 @@ def cmd_damping(args: argparse.Namespace) -> None:
     band = _pair(args.band) or (rec.band_hz if rec else None)
     if band is None and method != "log-decrement":
         raise InputError("give --band LO HI, or --manifest and --recording")
-    n_modes = args.modes or (rec.modes if rec else 1)
     # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
-    try:
-        if method == "log-decrement":
-            from pipeline.damping.decay import log_decrement  # imports kept to what runs
-
-            record = read_time(args.input, args.dataset)
-            res = log_decrement(record, band)
-            out = decay_json(args.input, record, res, rec)
-        else:
-            frf = _stated_form(read_frf(args.input, args.dataset), args, rec)
-            if method == "fit":
-                from pipeline.damping.fit import fit_modes
-
-                res = fit_modes(frf, band, n_modes)
-                out = fit_json(args.input, frf, res, rec)
-            else:
-                from pipeline.damping.realpart import real_part_damping
-
-                res = real_part_damping(frf, band, n_boot=args.n_boot, seed=args.seed)
-                out = damping_json(args.input, frf, res, seed=args.seed, recording=rec)
-    except InputError as err:
-        raise err.with_file(args.input) from None
+    record = (read_time(args.input, args.dataset) if method == "log-decrement" else
+              stages.stated_form(read_frf(args.input, args.dataset), args.form, rec))
+    out = stages.damping(record, file=args.input, method=method, band_hz=band,
+                         n_modes=args.modes or (rec.modes if rec else 1), recording=rec,
+                         n_boot=args.n_boot, seed=args.seed)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -243,93 +113,54 @@ def cmd_damping(args: argparse.Namespace) -> None:
 # --- voltage -------------------------------------------------------------------------------------
 
 def cmd_voltage(args: argparse.Namespace) -> None:
-    from pipeline.amplitude import peak_to_peak
     from pipeline.io import read_time
 
     rec = _recording(args)
     band = _pair(args.band) or (rec.band_hz if rec else None)
     if band is None:
         raise InputError("give --band LO HI (the sweep band), or --manifest and --recording")
-    record = read_time(args.input, args.dataset)
-    try:
-        res = peak_to_peak(record, band)
-    except InputError as err:
-        raise err.with_file(args.input) from None
-    out = {"file": args.input, "method": "peak-to-peak", "v_pp": res.v_pp,
-           "v_pp_ci95": list(res.v_pp_ci95), "unit": res.unit, "t_max_s": res.t_max_s,
-           "band_hz": list(res.band_hz), "detail": res.method, "source": record.origin}
-    if rec is not None:
-        out.update(recording=rec.key, experiment=rec.experiment, condition=rec.condition)
+    out = stages.voltage(read_time(args.input, args.dataset), file=args.input, band_hz=band,
+                         recording=rec)
     if args.json or args.output:
         _emit(out, args.output)
     else:
-        print(f"{args.input}: {res.v_pp:.2f} {res.unit} peak-to-peak at t = {res.t_max_s:.2f} s "
-              f"({res.method})")
+        print(f"{args.input}: {out['v_pp']:.2f} {out['unit']} peak-to-peak at t = "
+              f"{out['t_max_s']:.2f} s ({out['detail']})")
 
 
 # --- compare -------------------------------------------------------------------------------------
 
 def cmd_compare(args: argparse.Namespace) -> None:
-    from pipeline.compare import compare_decay, compare_frf
     from pipeline.io import read_frf, read_time
 
     rec = _recording(args)
     if rec is None:
         raise InputError("give --manifest and --recording (the recording names band, method "
                          "and modes)")
-    try:
-        if rec.kind == "frf":
-            frf = _stated_form(read_frf(args.input, args.dataset), args, rec)
-            modes, source = compare_frf(frf, rec.band_hz, rec.modes), frf.origin
-        elif rec.method == "log-decrement":
-            record = read_time(args.input, args.dataset)
-            modes, source = compare_decay(record, rec.band_hz), record.origin
-        else:
-            raise InputError(f"recording {rec.key!r} ({rec.method}) has no damping to compare")
-    except InputError as err:
-        raise err.with_file(args.input) from None
-    _emit(_stamp({"file": args.input, "method": "compare", "modes": modes, "source": source},
-                 rec), args.output)
+    record = (stages.stated_form(read_frf(args.input, args.dataset), args.form, rec)
+              if rec.kind == "frf" else read_time(args.input, args.dataset))
+    _emit(stages.compare(record, file=args.input, recording=rec), args.output)
 
 
 # --- fe ------------------------------------------------------------------------------------------
 
-def shapes_csv(modes) -> str:
-    """Mode shapes as CSV: one row per mode and grid (SI, mass-normalised)."""
-    lines = ["mode,grid,x_m,y_m,t1,t2,r3"]
-    for k in range(modes.freq_hz.size):
-        for g, (x, y), (t1, t2, r3) in zip(modes.grids, modes.xy_m, modes.shapes[k]):
-            lines.append(f"{k + 1},{int(g)},{float(x)!r},{float(y)!r},{t1:.9e},{t2:.9e},{r3:.9e}")
-    return "\n".join(lines) + "\n"
-
-
 def cmd_fe(args: argparse.Namespace) -> None:
-    from pipeline.fe import normal_modes
     from pipeline.io import bdf
     from pipeline.io.atomic import write_texts
 
     rec = _recording(args)
-    deck = bdf.read(args.input)
-    try:
-        modes = normal_modes(deck, args.modes, args.mass)
-    except InputError as err:
-        raise err.with_file(args.input) from None
-    out = {"file": args.input, "method": "fe", "mass": modes.mass,
-           "modes": [{"mode": k + 1, "eigenvalue": float(lam), "freq_hz": float(f)}
-                     for k, (lam, f) in enumerate(zip(modes.eigenvalue, modes.freq_hz))],
-           "n_grids": int(modes.grids.size), "source": args.input}
-    if rec is not None:
-        out.update(recording=rec.key, experiment=rec.experiment, condition=rec.condition)
+    out, modes = stages.fe(bdf.read(args.input), file=args.input, n_modes=args.modes,
+                           mass=args.mass, recording=rec)
     texts = {}
     if args.shapes:
-        texts[args.shapes] = shapes_csv(modes)
+        texts[args.shapes] = stages.shapes_csv(modes)
     if args.output:
-        texts[args.output] = json.dumps(out, indent=2) + "\n"
+        texts[args.output] = stages.json_text(out)
     write_texts(texts)
     if args.output:
         return
     if args.json:
-        sys.stdout.write(json.dumps(out, indent=2) + "\n")
+        sys.stdout.write(stages.json_text(out))
         return
     print(f"{args.input}: {modes.grids.size} grids, {modes.mass} mass")
     print(" mode   eigenvalue (rad^2/s^2)   frequency (Hz)")
@@ -354,38 +185,11 @@ def cmd_tables(args: argparse.Namespace) -> None:
 
 
 def cmd_simulate(args: argparse.Namespace) -> None:
-    import numpy as np
-
-    from pipeline import manifest, simulate
-    from pipeline.fe import normal_modes
-    from pipeline.io import bdf
+    from pipeline import manifest
     from pipeline.tables import load_results
-    from pipeline.tables.table_5_3 import mode_estimates
 
     m = manifest.load(args.manifest)
-    rec = m.recording(args.recording)
-    exp = m.experiment(rec.experiment)
-    est = mode_estimates(m, load_results(args.results))
-    n = len(est)
-    zeta_open = np.array([est[k]["uncontrolled"]["zeta"] for k in range(1, n + 1)])
-    zeta_meas = np.array([est[k]["controlled"]["zeta"] for k in range(1, n + 1)])
-
-    def param(name, default):
-        value = exp.parameters.get(name, {}).get("value", default)
-        return tuple(value) if isinstance(value, list) else value
-
-    try:
-        modes = normal_modes(bdf.read(rec.path), max(n, 6))
-        out = simulate.run(modes, zeta_open, zeta_meas, film1_m=param("film1_m", (0.0, 0.140)),
-                           film23_m=param("film23_m", (0.014, 0.154)),
-                           sensor_gain=param("sensor_gain_v_per_rad", 32.0),
-                           actuator_gain=param("actuator_gain_n_m_per_v", 1.11e-7))
-    except InputError as err:
-        raise err.with_file(rec.path) from None
-    for r, mode in enumerate(out["modes"][:n]):  # beside the prediction, what was measured
-        mode["fn_measured_hz"] = float(est[r + 1]["uncontrolled"]["fn_hz"])
-    out = _stamp(dict(out, file=str(rec.path), method="simulate",
-                      source=str(rec.path)), rec)
+    out = stages.simulate(m, m.recording(args.recording), load_results(args.results))
     _emit(out, args.output)
 
 
@@ -393,63 +197,42 @@ def _params_path(args: argparse.Namespace, rec):
     """--params, or the parameter file of the manifest recording's experiment."""
     if args.params is not None:
         return args.params
-    if rec is not None:
-        from pipeline import manifest
-
-        m = manifest.load_experiment(args.manifest, rec.experiment)
-        found = [r.path for r in m.experiment(rec.experiment).recordings if r.kind == "parameters"]
-        if found:
-            return found[0]
-    raise InputError("give --params PARAMS.toml (or a manifest recording whose experiment "
-                     "names a parameter file)")
+    found = stages.params_file(_experiment(args, rec)) if rec is not None else None
+    if found is None:
+        raise InputError("give --params PARAMS.toml (or a manifest recording whose experiment "
+                         "names a parameter file)")
+    return found
 
 
 def cmd_modes(args: argparse.Namespace) -> None:
-    import numpy as np
-
     from pipeline.io import read_frf
-    from pipeline.peaks import search_modes
 
     rec = _recording(args)
-    frf = _stated_form(read_frf(args.input, args.dataset), args, rec)
-    band = _pair(args.band) or (rec.band_hz if rec else None)
-    try:
-        peaks, rejected = search_modes(frf, band_hz=band, prominence_db=args.prominence_db,
-                                       coherence_min=args.coherence_min)
-    except InputError as err:
-        raise err.with_file(args.input) from None
-    df = float(np.median(np.diff(frf.freq_hz)))
-    out = {"file": args.input, "method": "modes", "source": frf.origin, "line_spacing_hz": df,
-           "band_hz": list(band) if band else [float(frf.freq_hz[0]), float(frf.freq_hz[-1])],
-           "modes": [{"fn_hz": p.fn_hz, "fn_ci95_hz": list(p.fn_ci95_hz), "zeta": p.zeta,
-                      "zeta_ci95": None if p.zeta_ci95 is None else list(p.zeta_ci95),
-                      "peak_hz": p.peak_hz, "prominence_db": p.prominence_db,
-                      "method": p.method, **({"flag": p.flag} if p.flag else {})}
-                     for p in peaks]}
-    if rejected:
-        out["rejected"] = [{"peak_hz": r.peak_hz, "prominence_db": r.prominence_db,
-                            "reason": r.reason} for r in rejected]
-    out.update(_assumed(frf))
-    out = _stamp(out, rec)
+    frf = stages.stated_form(read_frf(args.input, args.dataset), args.form, rec)
+    out = stages.modes(frf, file=args.input, band_hz=_pair(args.band) or (rec.band_hz if rec
+                                                                          else None),
+                       prominence_db=args.prominence_db, coherence_min=args.coherence_min,
+                       recording=rec)
     if args.json or args.output:
         _emit(out, args.output)
         return
-    for p in peaks:
-        zeta = (f", zeta {p.zeta:.4g} (95 % CI {p.zeta_ci95[0]:.4g} .. {p.zeta_ci95[1]:.4g})"
-                if p.zeta is not None else "")
-        print(f"{args.input}: mode at {p.fn_hz:.3f} Hz (95 % CI {p.fn_ci95_hz[0]:.3f} .. "
-              f"{p.fn_ci95_hz[1]:.3f}){zeta}, {p.prominence_db:.1f} dB above its surroundings")
-        if p.flag:
-            print(f"  flag: {p.flag}")
-    for r in rejected:
-        print(f"  not a mode: peak at {r.peak_hz:.3f} Hz ({r.prominence_db:.1f} dB): {r.reason}")
+    for p in out["modes"]:
+        zeta = (f", zeta {p['zeta']:.4g} (95 % CI {p['zeta_ci95'][0]:.4g} .. "
+                f"{p['zeta_ci95'][1]:.4g})" if p["zeta"] is not None else "")
+        print(f"{args.input}: mode at {p['fn_hz']:.3f} Hz (95 % CI {p['fn_ci95_hz'][0]:.3f} .. "
+              f"{p['fn_ci95_hz'][1]:.3f}){zeta}, {p['prominence_db']:.1f} dB above its "
+              "surroundings")
+        if p.get("flag"):
+            print(f"  flag: {p['flag']}")
+    for r in out.get("rejected", []):
+        print(f"  not a mode: peak at {r['peak_hz']:.3f} Hz ({r['prominence_db']:.1f} dB): "
+              f"{r['reason']}")
     _print_assumed(out)
 
 
 def cmd_coupling(args: argparse.Namespace) -> None:
-    import numpy as np
+    import math
 
-    from pipeline.coupling import cross_coupling
     from pipeline.io import read_frf
     from pipeline.sensor import load_params
 
@@ -458,77 +241,45 @@ def cmd_coupling(args: argparse.Namespace) -> None:
     params = load_params(params_path)
     drive = args.drive_v
     if drive is None and rec is not None:
-        from pipeline import manifest
-
-        m = manifest.load_experiment(args.manifest, rec.experiment)
-        entry = m.experiment(rec.experiment).parameters.get("drive_v_rms")
-        drive = entry["value"] if entry else None
-        if not isinstance(drive, (int, float)) or isinstance(drive, bool):
-            raise InputError(f"experiment {rec.experiment!r} needs a numeric parameter "
-                             f"drive_v_rms (the actuator drive, V RMS); it has {drive!r}",
-                             args.manifest)
+        drive = stages.drive_v_rms(_experiment(args, rec), args.manifest)
     if drive is None:
         raise InputError("give --drive-v (the actuator drive, V RMS)")
     # ratios against the actuator voltage by definition: a file without units is taken as one
-    film = _as_ratio(read_frf(args.film, args.film_dataset))
-    accel = _as_ratio(read_frf(args.accel, args.accel_dataset))
-    band = _pair(args.band) or (rec.band_hz if rec else None)
-    try:
-        res = cross_coupling(film, accel, params, drive_v_rms=float(drive), band_hz=band)
-    except InputError as err:
-        raise err.with_file(args.film) from None
-    out = {"file": args.film, "accelerometer_file": args.accel, "method": "coupling",
-           "source": film.origin, "accelerometer_source": accel.origin, "params": str(params_path),
-           "drive_v_rms": res.drive_v_rms, "coupling_db": res.coupling_db,
-           "coupling_db_ci95": list(res.coupling_db_ci95),
-           "coupling_phase_deg": res.coupling_phase_deg, "k31": res.k31,
-           "k31_ci95": list(res.k31_ci95), "k31_nominal": params["k31_nominal"],
-           "dominant_bands_hz": [list(b) for b in res.dominant_bands_hz],
-           "tip_minima_hz": list(res.tip_minima_hz), "chi2_reduced": res.chi2_reduced,
-           "n_lines": res.n_lines,
-           "noise_floor_median_v": float(np.median(res.noise_floor_v)),
-           "lines": {"freq_hz": res.freq_hz.tolist(),
-                     "structural_to_coupled_db": res.structural_to_coupled_db.tolist(),
-                     "noise_floor_v": res.noise_floor_v.tolist(),
-                     "film_spectrum_v": res.film_spectrum_v.tolist(),
-                     "accel_spectrum_v": res.accel_spectrum_v.tolist()}}
-    out = _stamp(out, rec)
+    film = stages.as_ratio(read_frf(args.film, args.film_dataset))
+    accel = stages.as_ratio(read_frf(args.accel, args.accel_dataset))
+    out = stages.coupling(film, accel, params, film_file=args.film, accel_file=args.accel,
+                          params_path=params_path, drive_v_rms=drive,
+                          band_hz=_pair(args.band) or (rec.band_hz if rec else None),
+                          recording=rec)
     if args.json or args.output:
         _emit(out, args.output)
         return
-    bands = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in res.dominant_bands_hz) or "none"
-    print(f"{args.film}: coupling {res.coupling_db:.1f} dB at {res.coupling_phase_deg:.1f} deg; "
-          f"k31 = {100 * res.k31:.2f} %; structural signal dominates in {bands} Hz; noise floor "
-          f"{20 * np.log10(np.median(res.noise_floor_v)):.1f} dB re 1 V")
+    bands = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in out["dominant_bands_hz"]) or "none"
+    print(f"{args.film}: coupling {out['coupling_db']:.1f} dB at "
+          f"{out['coupling_phase_deg']:.1f} deg; k31 = {100 * out['k31']:.2f} %; structural "
+          f"signal dominates in {bands} Hz; noise floor "
+          f"{20 * math.log10(out['noise_floor_median_v']):.1f} dB re 1 V")
 
 
 def cmd_k31(args: argparse.Namespace) -> None:
     from pipeline.io import read_frf
-    from pipeline.k31 import fit_k31
     from pipeline.sensor import load_params
 
     rec = _recording(args)
     params_path = _params_path(args, rec)
     params = load_params(params_path)
-    frf = _as_ratio(read_frf(args.input, args.dataset))  # Va/Vf: a voltage ratio by definition
-    band = _pair(args.band) or (rec.band_hz if rec else None)
-    try:
-        res = fit_k31(frf, params, coherence_min=args.coherence_min,
-                      phase_tol_deg=args.phase_tol_deg, band_hz=band)
-    except InputError as err:
-        raise err.with_file(args.input) from None
-    out = {"file": args.input, "method": "k31", "k31": res.k31, "k31_ci95": list(res.k31_ci95),
-           "n_bins": res.n_bins, "offset_db": res.offset_db, "band_hz": list(res.band_hz),
-           "residual_db": res.residual_db, "polarity": res.polarity, "weights": res.weights,
-           "sensor": params["sensor"], "k31_nominal": params["k31_nominal"], "source": frf.origin,
-           "params": str(params_path)}
-    out = _stamp(out, rec)
+    frf = stages.as_ratio(read_frf(args.input, args.dataset))  # Va/Vf: a voltage ratio
+    out = stages.k31(frf, params, file=args.input, params_path=params_path,
+                     band_hz=_pair(args.band) or (rec.band_hz if rec else None),
+                     coherence_min=args.coherence_min, phase_tol_deg=args.phase_tol_deg,
+                     recording=rec)
     if args.json or args.output:
         _emit(out, args.output)
         return
-    print(f"{args.input}: k31 = {100 * res.k31:.2f} % (95 % CI {100 * res.k31_ci95[0]:.2f} .. "
-          f"{100 * res.k31_ci95[1]:.2f} %) from {res.n_bins} bins; {res.offset_db:+.2f} dB from "
-          f"the nominal {100 * params['k31_nominal']:.0f} %; polarity {res.polarity}")
+    lo, hi = out["k31_ci95"]
+    print(f"{args.input}: k31 = {100 * out['k31']:.2f} % (95 % CI {100 * lo:.2f} .. "
+          f"{100 * hi:.2f} %) from {out['n_bins']} bins; {out['offset_db']:+.2f} dB from "
+          f"the nominal {100 * params['k31_nominal']:.0f} %; polarity {out['polarity']}")
 
 
 def cmd_report(args: argparse.Namespace) -> None:
@@ -588,8 +339,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                    help="analysis band, Hz (optional for log-decrement)")
     s.add_argument("--modes", type=int, help="modes in the band, for fit (default 1)")
-    s.add_argument("--n-boot", type=int, default=2000, help="bootstrap replicates (2000)")
-    s.add_argument("--seed", type=int, default=0, help="bootstrap seed (0)")
+    s.add_argument("--n-boot", type=int, default=stages.N_BOOT,
+                   help="bootstrap replicates (%(default)s)")
+    s.add_argument("--seed", type=int, default=stages.SEED,
+                   help="bootstrap seed (%(default)s)")
     add_form_arg(s)
     add_manifest_args(s)
     s.set_defaults(func=cmd_damping)
@@ -650,9 +403,10 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--params", help="sensor parameter file (TOML, SI): sensor, E_b, E_f, h_b, "
                    "h_f, b_0, L, C_f, R_b, G_a, g31, k31_nominal")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="fit band, Hz")
-    s.add_argument("--coherence-min", type=float, default=0.9, help="coherence threshold (0.9)")
-    s.add_argument("--phase-tol-deg", type=float, default=30.0,
-                   help="largest phase difference from the model, deg (30)")
+    s.add_argument("--coherence-min", type=float, default=stages.K31_COHERENCE_MIN,
+                   help="coherence threshold (%(default)s)")
+    s.add_argument("--phase-tol-deg", type=float, default=stages.K31_PHASE_TOL_DEG,
+                   help="largest phase difference from the model, deg (%(default)s)")
     add_manifest_args(s)
     s.set_defaults(func=cmd_k31)
 
@@ -662,8 +416,10 @@ def _parser() -> argparse.ArgumentParser:
                        "each refined by a single-mode transfer-function fit with a 95 % interval.")
     s.add_argument("input", help="FRF: .uff/.unv or .csv")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
-    s.add_argument("--prominence-db", type=float, default=10.0, help="least prominence, dB (10)")
-    s.add_argument("--coherence-min", type=float, default=0.8, help="coherence threshold (0.8)")
+    s.add_argument("--prominence-db", type=float, default=stages.PROMINENCE_DB,
+                   help="least prominence, dB (%(default)s)")
+    s.add_argument("--coherence-min", type=float, default=stages.MODES_COHERENCE_MIN,
+                   help="coherence threshold (%(default)s)")
     add_form_arg(s)
     add_manifest_args(s)
     s.set_defaults(func=cmd_modes)

@@ -96,7 +96,7 @@ def test_cli_fit_on_a_pyuff_file(tmp_path):
 def test_a_one_mode_fit_over_two_modes_reports_its_lack_of_fit(rng):
     """The default one mode over a band with two: the residuals are not white, the result says
     so, the JSON names the fix, and the two-mode fit is white."""
-    from pipeline.cli import fit_json
+    from pipeline.stages import fit_json
 
     f = np.linspace(20.0, 40.0, 1001)
     s = 2j * np.pi * f
@@ -136,7 +136,7 @@ def test_coherence_without_averages_shapes_the_noise(rng):
 
 
 def test_a_mode_narrower_than_the_line_spacing_is_flagged():
-    from pipeline.cli import fit_json
+    from pipeline.stages import fit_json
 
     f = np.arange(10.0, 30.0, 0.25)
     h = sdof_receptance(f, 20.1, 0.002)  # half-power bandwidth 0.08 Hz: a third of a line

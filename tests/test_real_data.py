@@ -113,7 +113,7 @@ def test_decay_flags_estimates_that_disagree(capsys):
     text say so."""
     import dataclasses
 
-    from pipeline.cli import decay_json
+    from pipeline.stages import decay_json
 
     rec = read_time(BEAM)
     res = log_decrement(rec, (5.0, 8.5))

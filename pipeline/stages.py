@@ -1,0 +1,372 @@
+"""The stages as functions: records in, the stage's JSON object out.
+
+Each function here is what one ``pipeline <stage>`` command computes, without its file I/O: the
+command line (:mod:`pipeline.cli`) reads the inputs, calls the function and writes or prints the
+result; the campaign engine (:mod:`pipeline.campaign`) calls the same functions in its workers
+on records it read there, so a campaign's outputs are byte for byte those of the per-stage
+commands. Every function attributes an :class:`~pipeline.errors.InputError` of its estimator to
+the file it reduced. The defaults of the estimators' options live here, once, for both callers.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import InputError
+
+#: Bootstrap replicates and seed of the real-part interval (``pipeline damping``).
+N_BOOT = 2000
+SEED = 0
+#: Least prominence (dB) and coherence of a peak (``pipeline modes``).
+PROMINENCE_DB = 10.0
+MODES_COHERENCE_MIN = 0.8
+#: Coherence threshold and largest phase difference from the model (``pipeline k31``).
+K31_COHERENCE_MIN = 0.9
+K31_PHASE_TOL_DEG = 30.0
+
+#: Record settings that state an assumption the reader or the user made (shown with results).
+ASSUMPTION_KEYS = ("form_assumed", "units", "units_from", "phase_unit_assumed", "dt_from",
+                   "unit", "encoding", "dialect")
+
+
+def json_text(obj: dict) -> str:
+    """The text of a result file (what ``-o`` writes)."""
+    return json.dumps(obj, indent=2) + "\n"
+
+
+def stated_form(frf, form: str | None, recording=None):
+    """The FRF with the form the user states (`form`, else the manifest recording's ``form``)."""
+    form = form or (recording.form if recording is not None else None)
+    return frf.with_form(form) if form else frf
+
+
+def as_ratio(frf):
+    """A voltage-ratio input (k31, coupling): a file that states no units is taken as one."""
+    return frf.with_form("ratio") if frf.form == "unspecified" else frf
+
+
+def assumed(record) -> dict:
+    """``{"assumed": {...}}`` for a record read with assumptions, else ``{}``."""
+    found = {k: record.settings[k] for k in ASSUMPTION_KEYS if k in record.settings}
+    return {"assumed": found} if found else {}
+
+
+def _stamp(out: dict, recording) -> dict:
+    if recording is not None:
+        out.update(recording=recording.key, experiment=recording.experiment,
+                   condition=recording.condition)
+    return out
+
+
+def _ci(pair) -> list[float]:
+    return [float(pair[0]), float(pair[1])]
+
+
+def noise_model(frf) -> str:
+    """Which noise model an FRF estimate's interval assumes (for the JSON)."""
+    if frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2:
+        return (f"H1 random error from the coherence and {frf.n_averages} averages (Bendat & "
+                "Piersol 9.90), scaled up by the reduced chi2 where the model misfits")
+    if frf.coherence is not None:
+        return ("relative line noise from the coherence, its level from the lines' scatter (no "
+                "number of averages stated)")
+    return "white line noise, its level from the lines' scatter (the file has no coherence)"
+
+
+# --- damping -------------------------------------------------------------------------------------
+
+def damping_json(file: str, frf, res, *, seed: int, recording=None) -> dict:
+    """The JSON object of ``pipeline damping`` (one mode per real-part band)."""
+    mode = {"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": list(res.zeta_ci95),
+            "f_a_hz": res.f_a_hz, "f_b_hz": res.f_b_hz, "fn_ci95_hz": list(res.fn_ci95_hz),
+            "f_a_ci95_hz": list(res.f_a_ci95_hz), "f_b_ci95_hz": list(res.f_b_ci95_hz)}
+    out = {"file": file, "method": "real-part", "modes": [mode], "band_hz": list(res.band_hz),
+           "form": res.form, "n_lines": res.n_lines, "ci_method": res.ci_method,
+           "n_boot": res.n_boot, "seed": seed, "note": res.note, "source": frf.origin,
+           "noise_model": noise_model(frf)}
+    out.update(assumed(frf))
+    return _stamp(out, recording)
+
+
+def fit_json(file: str, frf, res, recording=None) -> dict:
+    """The JSON object of ``pipeline damping --method fit``."""
+    out = {"file": file, "method": "fit",
+           "modes": [{"fn_hz": m.fn_hz, "zeta": m.zeta, "zeta_ci95": _ci(m.zeta_ci95),
+                      "fn_ci95_hz": _ci(m.fn_ci95_hz),
+                      "modal_constant": [m.modal_constant.real, m.modal_constant.imag]}
+                     for m in res.modes],
+           "band_hz": list(res.band_hz), "form": res.form, "n_lines": res.n_lines,
+           "residual_upper": [res.residual_upper.real, res.residual_upper.imag],
+           "residual_upper_2": [res.residual_upper_2.real, res.residual_upper_2.imag],
+           "residual_lower": [res.residual_lower.real, res.residual_lower.imag],
+           "omega_scale_rad_s": res.omega_scale_rad_s, "motion_order": frf.motion_order or 0,
+           "chi2_reduced": res.chi2_reduced, "rms_residual": res.rms_residual,
+           "start": res.start, "ci_method": f"Jacobian of the weighted fit, scaled by chi2; {res.noise}",
+           "source": frf.origin}
+    if res.notes:
+        out["note"] = "; ".join(res.notes)
+    out["residual_lag1"] = res.residual_lag1
+    out["noise_model"] = noise_model(frf)
+    if res.misfit:
+        out["misfit"] = res.misfit
+    out.update(assumed(frf))
+    return _stamp(out, recording)
+
+
+def _checked(check: dict, zeta_ci95) -> dict:
+    """A decay cross-check with a flag where its interval and the decrement's do not overlap."""
+    out = dict(check)
+    lo, hi = check["zeta_ci95"]
+    if hi < zeta_ci95[0] or lo > zeta_ci95[1]:
+        out["flag"] = "disagrees with the log decrement beyond both 95 % intervals"
+    return out
+
+
+def decay_json(file: str, rec, res, recording=None) -> dict:
+    """The JSON object of ``pipeline damping --method log-decrement``."""
+    out = {"file": file, "method": "log-decrement",
+           "modes": [{"fn_hz": res.fn_hz, "zeta": res.zeta, "zeta_ci95": _ci(res.zeta_ci95),
+                      "fn_ci95_hz": _ci([f / (1 - res.zeta ** 2) ** 0.5 for f in res.fd_ci95_hz]),
+                      "fd_hz": res.fd_hz, "fd_ci95_hz": _ci(res.fd_ci95_hz), "delta": res.delta,
+                      "n_cycles": res.n_cycles, "onset_s": res.onset_s}],
+           "band_hz": list(res.band_hz),
+           "cross_checks": {"sine_fit": _checked(res.sine_fit, res.zeta_ci95),
+                            "hilbert_envelope": _checked(res.hilbert, res.zeta_ci95)},
+           "noise_rms": res.noise_rms, "unit": rec.unit, "source": rec.origin,
+           "noise_model": ("decrement: the larger of the peaks' residual scatter (corrected for "
+                           "serial correlation) and the record's white noise propagated through "
+                           "the band-pass and the smoother; cross-checks: residual scatter, "
+                           "inflated by the residuals' correlation time")}
+    # every pair of the three estimates whose 95 % intervals do not overlap
+    named = [("log decrement", res.zeta_ci95)] + [
+        (name.replace("_", " "), c["zeta_ci95"]) for name, c in out["cross_checks"].items()]
+    flags = [f"{a} [{ia[0]:.4g}, {ia[1]:.4g}] and {b} [{ib[0]:.4g}, {ib[1]:.4g}] disagree "
+             "beyond their 95 % intervals"
+             for i, (a, ia) in enumerate(named) for b, ib in named[i + 1:]
+             if ia[1] < ib[0] or ib[1] < ia[0]]
+    if flags:
+        out["flags"] = flags
+    out.update(assumed(rec))
+    return _stamp(out, recording)
+
+
+def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, recording=None,
+            n_boot: int = N_BOOT, seed: int = SEED) -> dict:
+    """Damping of one record by `method` (``real-part``, ``fit`` or ``log-decrement``).
+
+    Parameters
+    ----------
+    record : FRFRecord or TimeRecord
+        The FRF (its form as stated) or, for ``log-decrement``, the free decay.
+    file : str
+        The file the record was read from (named in the result and in errors).
+    band_hz : (float, float) or None
+        Analysis band, Hz (optional for ``log-decrement``).
+    n_modes : int
+        Modes in the band, for ``fit``.
+    """
+    try:
+        if method == "log-decrement":
+            from pipeline.damping.decay import log_decrement  # imports kept to what runs
+
+            return decay_json(file, record, log_decrement(record, band_hz), recording)
+        if method == "fit":
+            from pipeline.damping.fit import fit_modes
+
+            return fit_json(file, record, fit_modes(record, band_hz, n_modes), recording)
+        from pipeline.damping.realpart import real_part_damping
+
+        res = real_part_damping(record, band_hz, n_boot=n_boot, seed=seed)
+        return damping_json(file, record, res, seed=seed, recording=recording)
+    except InputError as err:
+        raise err.with_file(file) from None
+
+
+def voltage(record, *, file: str, band_hz, recording=None) -> dict:
+    """Peak-to-peak amplitude of a swept-sine time record in its sweep band `band_hz` (Hz)."""
+    from pipeline.amplitude import peak_to_peak
+
+    try:
+        res = peak_to_peak(record, band_hz)
+    except InputError as err:
+        raise err.with_file(file) from None
+    out = {"file": file, "method": "peak-to-peak", "v_pp": res.v_pp,
+           "v_pp_ci95": list(res.v_pp_ci95), "unit": res.unit, "t_max_s": res.t_max_s,
+           "band_hz": list(res.band_hz), "detail": res.method, "source": record.origin}
+    return _stamp(out, recording)
+
+
+def compare(record, *, file: str, recording) -> dict:
+    """Every applicable damping estimate of one manifest recording, side by side."""
+    from pipeline.compare import compare_decay, compare_frf
+
+    try:
+        if recording.kind == "frf":
+            modes = compare_frf(record, recording.band_hz, recording.modes)
+        elif recording.method == "log-decrement":
+            modes = compare_decay(record, recording.band_hz)
+        else:
+            raise InputError(f"recording {recording.key!r} ({recording.method}) has no damping "
+                             "to compare")
+    except InputError as err:
+        raise err.with_file(file) from None
+    return _stamp({"file": file, "method": "compare", "modes": modes, "source": record.origin},
+                  recording)
+
+
+# --- modes, k31, coupling ------------------------------------------------------------------------
+
+def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
+          coherence_min: float = MODES_COHERENCE_MIN, recording=None) -> dict:
+    """The resonances of an FRF (peaks, each refined by a one-mode fit) and the rejected peaks."""
+    import numpy as np
+
+    from pipeline.peaks import search_modes
+
+    try:
+        peaks, rejected = search_modes(frf, band_hz=band_hz, prominence_db=prominence_db,
+                                       coherence_min=coherence_min)
+    except InputError as err:
+        raise err.with_file(file) from None
+    df = float(np.median(np.diff(frf.freq_hz)))
+    out = {"file": file, "method": "modes", "source": frf.origin, "line_spacing_hz": df,
+           "band_hz": list(band_hz) if band_hz else [float(frf.freq_hz[0]),
+                                                     float(frf.freq_hz[-1])],
+           "modes": [{"fn_hz": p.fn_hz, "fn_ci95_hz": list(p.fn_ci95_hz), "zeta": p.zeta,
+                      "zeta_ci95": None if p.zeta_ci95 is None else list(p.zeta_ci95),
+                      "peak_hz": p.peak_hz, "prominence_db": p.prominence_db,
+                      "method": p.method, **({"flag": p.flag} if p.flag else {})}
+                     for p in peaks]}
+    if rejected:
+        out["rejected"] = [{"peak_hz": r.peak_hz, "prominence_db": r.prominence_db,
+                            "reason": r.reason} for r in rejected]
+    out.update(assumed(frf))
+    return _stamp(out, recording)
+
+
+def params_file(experiment) -> Path | None:
+    """The sensor parameter file an experiment names (its ``parameters`` recording), if any."""
+    found = [r.path for r in experiment.recordings if r.kind == "parameters"]
+    return found[0] if found else None
+
+
+def drive_v_rms(experiment, manifest_path) -> float:
+    """The actuator drive (V RMS) an experiment states as its parameter ``drive_v_rms``."""
+    entry = experiment.parameters.get("drive_v_rms")
+    drive = entry["value"] if entry else None
+    if not isinstance(drive, (int, float)) or isinstance(drive, bool):
+        raise InputError(f"experiment {experiment.id!r} needs a numeric parameter drive_v_rms "
+                         f"(the actuator drive, V RMS); it has {drive!r}", manifest_path)
+    return float(drive)
+
+
+def k31(frf, params: dict, *, file: str, params_path, band_hz=None,
+        coherence_min: float = K31_COHERENCE_MIN, phase_tol_deg: float = K31_PHASE_TOL_DEG,
+        recording=None) -> dict:
+    """k31 fitted to a Va/Vf ratio FRF against the sensor model of `params` (Chapter 4)."""
+    from pipeline.k31 import fit_k31
+
+    try:
+        res = fit_k31(frf, params, coherence_min=coherence_min, phase_tol_deg=phase_tol_deg,
+                      band_hz=band_hz)
+    except InputError as err:
+        raise err.with_file(file) from None
+    out = {"file": file, "method": "k31", "k31": res.k31, "k31_ci95": list(res.k31_ci95),
+           "n_bins": res.n_bins, "offset_db": res.offset_db, "band_hz": list(res.band_hz),
+           "residual_db": res.residual_db, "polarity": res.polarity, "weights": res.weights,
+           "sensor": params["sensor"], "k31_nominal": params["k31_nominal"], "source": frf.origin,
+           "params": str(params_path)}
+    return _stamp(out, recording)
+
+
+def coupling(film, accel, params: dict, *, film_file: str, accel_file: str, params_path,
+             drive_v_rms: float, band_hz=None, recording=None) -> dict:
+    """The radiative actuator-to-sensor coupling of a film FRF (Section 4.3)."""
+    import numpy as np
+
+    from pipeline.coupling import cross_coupling
+
+    try:
+        res = cross_coupling(film, accel, params, drive_v_rms=float(drive_v_rms),
+                             band_hz=band_hz)
+    except InputError as err:
+        raise err.with_file(film_file) from None
+    out = {"file": film_file, "accelerometer_file": accel_file, "method": "coupling",
+           "source": film.origin, "accelerometer_source": accel.origin, "params": str(params_path),
+           "drive_v_rms": res.drive_v_rms, "coupling_db": res.coupling_db,
+           "coupling_db_ci95": list(res.coupling_db_ci95),
+           "coupling_phase_deg": res.coupling_phase_deg, "k31": res.k31,
+           "k31_ci95": list(res.k31_ci95), "k31_nominal": params["k31_nominal"],
+           "dominant_bands_hz": [list(b) for b in res.dominant_bands_hz],
+           "tip_minima_hz": list(res.tip_minima_hz), "chi2_reduced": res.chi2_reduced,
+           "n_lines": res.n_lines,
+           "noise_floor_median_v": float(np.median(res.noise_floor_v)),
+           "lines": {"freq_hz": res.freq_hz.tolist(),
+                     "structural_to_coupled_db": res.structural_to_coupled_db.tolist(),
+                     "noise_floor_v": res.noise_floor_v.tolist(),
+                     "film_spectrum_v": res.film_spectrum_v.tolist(),
+                     "accel_spectrum_v": res.accel_spectrum_v.tolist()}}
+    return _stamp(out, recording)
+
+
+# --- fe, simulate --------------------------------------------------------------------------------
+
+def shapes_csv(modes) -> str:
+    """Mode shapes as CSV: one row per mode and grid (SI, mass-normalised)."""
+    lines = ["mode,grid,x_m,y_m,t1,t2,r3"]
+    for k in range(modes.freq_hz.size):
+        for g, (x, y), (t1, t2, r3) in zip(modes.grids, modes.xy_m, modes.shapes[k]):
+            lines.append(f"{k + 1},{int(g)},{float(x)!r},{float(y)!r},{t1:.9e},{t2:.9e},{r3:.9e}")
+    return "\n".join(lines) + "\n"
+
+
+def fe(deck, *, file: str, n_modes: int | None = None, mass: str | None = None,
+       recording=None) -> tuple[dict, Any]:
+    """Normal modes of a bulk-data deck: the stage's JSON object and the modes themselves."""
+    from pipeline.fe import normal_modes
+
+    try:
+        modes = normal_modes(deck, n_modes, mass)
+    except InputError as err:
+        raise err.with_file(file) from None
+    out = {"file": file, "method": "fe", "mass": modes.mass,
+           "modes": [{"mode": k + 1, "eigenvalue": float(lam), "freq_hz": float(f)}
+                     for k, (lam, f) in enumerate(zip(modes.eigenvalue, modes.freq_hz))],
+           "n_grids": int(modes.grids.size), "source": file}
+    return _stamp(out, recording), modes
+
+
+def simulate(manifest, recording, results: dict[str, dict]) -> dict:
+    """The closed-loop simulation of Section 6.2 from the deck of `recording` and the measured
+    damping of Table 5-3 (`results`: stage results by recording key)."""
+    import numpy as np
+
+    from pipeline import simulate as sim
+    from pipeline.fe import normal_modes
+    from pipeline.io import bdf
+    from pipeline.tables.table_5_3 import mode_estimates
+
+    exp = manifest.experiment(recording.experiment)
+    est = mode_estimates(manifest, results)
+    n = len(est)
+    zeta_open = np.array([est[k]["uncontrolled"]["zeta"] for k in range(1, n + 1)])
+    zeta_meas = np.array([est[k]["controlled"]["zeta"] for k in range(1, n + 1)])
+
+    def param(name, default):
+        value = exp.parameters.get(name, {}).get("value", default)
+        return tuple(value) if isinstance(value, list) else value
+
+    try:
+        modes = normal_modes(bdf.read(recording.path), max(n, 6))
+        out = sim.run(modes, zeta_open, zeta_meas, film1_m=param("film1_m", (0.0, 0.140)),
+                      film23_m=param("film23_m", (0.014, 0.154)),
+                      sensor_gain=param("sensor_gain_v_per_rad", 32.0),
+                      actuator_gain=param("actuator_gain_n_m_per_v", 1.11e-7))
+    except InputError as err:
+        raise err.with_file(recording.path) from None
+    for r, mode in enumerate(out["modes"][:n]):  # beside the prediction, what was measured
+        mode["fn_measured_hz"] = float(est[r + 1]["uncontrolled"]["fn_hz"])
+    return _stamp(dict(out, file=str(recording.path), method="simulate",
+                       source=str(recording.path)), recording)
