@@ -1,11 +1,11 @@
 # The reduction as a dependency graph: raw recordings -> ingested SI CSV -> stage results (JSON)
-# -> tables. `make` bootstraps .venv and builds everything; `make test` runs the test suite.
+# -> tables -> report. `make` bootstraps .venv and builds everything; `make test` runs the tests.
 # `make RAW=/path/to/campaign` reduces another campaign laid out like raw/ (a folder with an
 # experiments.toml manifest); its outputs go below build/<campaign>/, never into reports/.
 
-# No .DELETE_ON_ERROR: every stage writes its outputs atomically (a temporary file renamed into
-# place), so a failed or killed recipe leaves the old outputs whole; make deleting its targets
-# would remove committed tables (the .md and .tex a grouped table rule did not rewrite).
+# No .DELETE_ON_ERROR: the engine writes every output atomically (a temporary file renamed into
+# place), so a failed or killed run leaves the old outputs whole; make deleting its targets
+# would remove committed tables and the report.
 .SUFFIXES:
 .DEFAULT_GOAL := all
 
@@ -23,12 +23,13 @@ BOOTSTRAP ?= $(VENV)/.installed
 PIPELINE ?= $(VENV)/bin/python -m pipeline
 PYTEST ?= $(VENV)/bin/python -m pytest
 
-# The stages run in a warm worker that has imported NumPy, SciPy, filterpy and pyuff once
-# (pipeline/worker.py); `make PIPELINE_WORKER_DIR=` runs each in a fresh process instead.
-export PIPELINE_WORKER_DIR ?= $(abspath build)/.worker
-# make -j runs recordings side by side; each stage keeps its numerical libraries on one thread
-# (BLAS threads of parallel stages oversubscribe the CPUs: a 4,000-recording campaign under -j2
-# took 60 % longer). Set them in the environment to override.
+# The campaign engine (`pipeline reduce`, pipeline/campaign.py) reduces the recordings on a pool
+# of worker processes: `make -j N` or JOBS=N sets their number (default: every CPU), and
+# SCHEDULER=tcp://host:8786 reduces on that Dask cluster instead. Each worker keeps its numerical
+# libraries on one thread (BLAS threads of parallel workers oversubscribe the CPUs: a
+# 4,000-recording campaign on two took 60 % longer). Set them in the environment to override.
+JOBS ?= $(patsubst -j%,%,$(filter -j%,$(MAKEFLAGS)))
+SCHEDULER ?=
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
@@ -37,7 +38,7 @@ export MKL_NUM_THREADS ?= 1
 STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
 
 # Verbs only; every other target is a file.
-.PHONY: all test fuzz help clean raw reduce bench
+.PHONY: all test fuzz help clean raw bench
 
 
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -45,25 +46,18 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 	$(VENV)/bin/python -m pip install --quiet -c constraints.txt -e '.[test]'
 	touch $@
 
-# The rules for every recording and table of the manifest (regenerated when it changes).
-RULES := $(BUILD)/rules.mk
-$(RULES): $(MANIFEST) $(STAGE_SRC) $(BOOTSTRAP)
-	$(PIPELINE) manifest $< $@
+# The campaign as make sees it: the manifest and every file of the campaign folder, the
+# reduction's code and the bootstrap in; the summary of a complete run out. The engine keeps the
+# finer graph itself (one result per recording, keyed on the content of what it was computed
+# from), so a changed recording is reduced again and the others are not; it writes every output
+# atomically and a failed run leaves the summary out of date, so the next `make` resumes.
+RAW_FILES := $(shell find $(RAW) -type f ! -name '.*' 2>/dev/null | sed 's/ /\\ /g')
+SUMMARY := $(BUILD)/campaign.json
 
-# Goals that need no reduction graph do not bootstrap or read the manifest.
-NOGRAPH := help clean test fuzz raw bench
-ifneq ($(filter-out $(NOGRAPH),$(or $(MAKECMDGOALS),all)),)
-include $(RULES)
-endif
+all: $(BOOTSTRAP) $(SUMMARY) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables and report
 
-all: $(BOOTSTRAP) $(TABLES) $(REPORT) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables and report
-
-# Reduce an ingested recording by the stage (STAGE, set per recording in the rules) and with the
-# method and band its manifest entry names; the stem is the recording key.
-$(BUILD)/%.json: $(BUILD)/%.csv $(MANIFEST) $(STAGE_SRC)
-	$(PIPELINE) $(STAGE) $< --manifest $(MANIFEST) --recording $* -o $@
-
-reduce: $(BOOTSTRAP) $(RESULTS) ## reduce every recording of RAW to its stage result (no tables, no report)
+$(SUMMARY): $(RAW_FILES) $(STAGE_SRC) $(BOOTSTRAP)
+	$(PIPELINE) reduce $(RAW) --build $(BUILD) --reports $(REPORTS) $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 BENCH_STAMP := $(VENV)/.bench-installed
 $(BENCH_STAMP): pyproject.toml constraints.txt $(BOOTSTRAP)
@@ -89,4 +83,5 @@ clean: ## remove build outputs (keeps .venv and the committed reports)
 help: ## list the targets
 	@echo "Targets:"
 	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | sed -E 's/^([a-z]+):.*## (.*)/  \1\t\2/' | expand -t 12
-	@echo "Variables: RAW=$(RAW) (campaign folder), BUILD=$(BUILD), REPORTS=$(REPORTS)"
+	@echo "Variables: RAW=$(RAW) (campaign folder), BUILD=$(BUILD), REPORTS=$(REPORTS),"
+	@echo "  JOBS (worker processes; make -j N sets it), SCHEDULER (a Dask scheduler address)"

@@ -171,10 +171,22 @@ def cmd_fe(args: argparse.Namespace) -> None:
 # --- manifest, tables, lab -----------------------------------------------------------------------
 
 def cmd_manifest(args: argparse.Namespace) -> None:
-    from pipeline import makerules, manifest
-    from pipeline.io.atomic import write_text
+    from pipeline import campaign, manifest
 
-    write_text(args.output, makerules.rules(manifest.load(args.manifest), args.manifest))
+    m = manifest.load(args.manifest)
+    jobs, simulations = campaign.plan(m, args.build)
+    print(f"{args.manifest}: {m.title}: {len(jobs) + len(simulations)} recordings to reduce")
+    for job in jobs:
+        rec = job.recording
+        print(f"  {job.key}: {rec.method} of {rec.path} -> {', '.join(job.outputs())}")
+    for rec in simulations:
+        print(f"  {rec.key}: simulate ({rec.path} and the Table 5-3 results) -> "
+              f"{args.build}/{rec.key}.json")
+    for table in campaign.TABLE_FILES:
+        keys, refs = campaign.table_inputs(m, table)
+        if keys or refs:
+            print(f"  table {table}: from {len(keys)} results" +
+                  (f" and {', '.join(str(r.path) for r in refs)}" if refs else ""))
 
 
 def cmd_tables(args: argparse.Namespace) -> None:
@@ -282,6 +294,17 @@ def cmd_k31(args: argparse.Namespace) -> None:
           f"the nominal {100 * params['k31_nominal']:.0f} %; polarity {out['polarity']}")
 
 
+def cmd_reduce(args: argparse.Namespace) -> int:
+    from pipeline.campaign import reduce_campaign
+
+    summary, status = reduce_campaign(args.campaign, build=args.build, reports=args.reports,
+                                      jobs=args.jobs, scheduler=args.scheduler)
+    for line in summary.refused:
+        print(f"error: {line}", file=sys.stderr)
+    print(summary.line())
+    return status
+
+
 def cmd_report(args: argparse.Namespace) -> None:
     from pipeline import manifest, report
 
@@ -296,7 +319,7 @@ def cmd_lab(args: argparse.Namespace) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from pipeline.makerules import TABLE_FILES
+    from pipeline.campaign import TABLE_FILES
 
     from pipeline import __version__
 
@@ -378,11 +401,13 @@ def _parser() -> argparse.ArgumentParser:
     add_manifest_args(s)
     s.set_defaults(func=cmd_fe)
 
-    s = sub.add_parser("manifest", help="make rules for every recording of a manifest",
-                       description="Check a campaign manifest and write the make rules that "
-                       "derive the build files and tables from it.")
+    s = sub.add_parser("manifest", help="check a manifest and list what reducing it does",
+                       description="Check a campaign manifest (every file it names exists inside "
+                       "the campaign folder) and list each recording's reduction and outputs and "
+                       "the tables it feeds; `pipeline reduce` runs them.")
     s.add_argument("manifest", help="campaign manifest (experiments.toml)")
-    s.add_argument("output", help="make include file to write")
+    s.add_argument("--build", default="build/CAMPAIGN", help="build folder the outputs are "
+                   "listed in (%(default)s)")
     s.set_defaults(func=cmd_manifest)
 
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
@@ -453,6 +478,23 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("output", help="JSON to write")
     s.set_defaults(func=cmd_simulate)
 
+    s = sub.add_parser("reduce", help="reduce a whole campaign: every recording that is missing "
+                       "or out of date, then the tables and the report",
+                       description="Reduce the campaign folder CAMPAIGN (its experiments.toml): "
+                       "every recording whose result is missing or out of date (its file, its "
+                       "manifest entry or the reduction's code changed) on a pool of worker "
+                       "processes, or on a Dask cluster with --scheduler; then the tables and the "
+                       "report. Refused recordings are listed (exit status 2); the rest is "
+                       "reduced all the same.")
+    s.add_argument("campaign", help="campaign folder (holds experiments.toml), e.g. raw")
+    s.add_argument("--build", help="build folder (default build/<campaign folder name>)")
+    s.add_argument("--reports", help="tables and report folder (default <build>/reports)")
+    s.add_argument("--jobs", type=int, help="local worker processes (default: the CPUs; 1 "
+                   "reduces in this process)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler to reduce "
+                   "on, e.g. tcp://host:8786 (its workers must see CAMPAIGN at the same path)")
+    s.set_defaults(func=cmd_reduce)
+
     s = sub.add_parser("report", help="the report: every table and figure, with provenance",
                        description="Assemble REPORTS/report.md and a self-contained "
                        "REPORTS/report.html (figures in REPORTS/figures/) from the tables in "
@@ -477,7 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = _parser().parse_args(argv)
     try:
-        args.func(args)
+        status = args.func(args)
     except InputError as err:
         where = f"{err.file}: " if err.file else ""
         manifest, key = getattr(args, "manifest", None), getattr(args, "recording", None)
@@ -487,8 +529,12 @@ def main(argv: list[str] | None = None) -> int:
             where = f"{manifest}: recording {key}: "
         print(f"error: {where}{err.message}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("error: interrupted; every output written so far is whole, and a rerun resumes",
+              file=sys.stderr)
+        return 130
     except OSError as err:
         where = f"{err.filename}: " if err.filename else ""
         print(f"error: {where}{err.strerror or err}", file=sys.stderr)
         return EXIT_INPUT
-    return 0
+    return status or 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from collections.abc import Iterable, Iterator
 from typing import TextIO, TypeVar
 
@@ -25,9 +26,20 @@ def enabled(stream: TextIO) -> bool:
     return bool(isatty and isatty())
 
 
+def _line(label: str, done: int, total: int, elapsed_s: float) -> str:
+    filled = WIDTH * done // total
+    line = f"{label} [{'#' * filled}{'.' * (WIDTH - filled)}] {done}/{total}"
+    if done and elapsed_s > 0:
+        rate = done / elapsed_s
+        left = int(round((total - done) / rate))
+        line += f"  {rate:.3g}/s  {left // 60}:{left % 60:02d} left"
+    return line
+
+
 def progress(items: Iterable[T], *, label: str, total: int | None = None,
              stream: TextIO | None = None, min_items: int = 2) -> Iterator[T]:
-    """Yield `items`, drawing ``label [#####.....] k/n`` on `stream` (stderr) as they go."""
+    """Yield `items`, drawing ``label [#####.....] k/n  r/s  m:ss left`` on `stream` (stderr)
+    as they are consumed: the count done, the rate and the time left at that rate."""
     stream = sys.stderr if stream is None else stream
     if total is None:
         items = list(items)
@@ -35,13 +47,18 @@ def progress(items: Iterable[T], *, label: str, total: int | None = None,
     if total < min_items or not enabled(stream):
         yield from items
         return
+    start = time.monotonic()
+    width = 0
     try:
+        line = _line(label, 0, total, 0.0)
         for k, item in enumerate(items):
-            filled = WIDTH * k // total
-            stream.write(f"\r{label} [{'#' * filled}{'.' * (WIDTH - filled)}] {k}/{total}")
+            stream.write(f"\r{line}")
             stream.flush()
+            width = max(width, len(line))
             yield item
-        stream.write(f"\r{label} [{'#' * WIDTH}] {total}/{total}")
+            line = _line(label, k + 1, total, time.monotonic() - start)
+        stream.write(f"\r{line}")
+        width = max(width, len(line))
     finally:
-        stream.write("\r" + " " * (len(label) + WIDTH + 2 * len(str(total)) + 5) + "\r")
+        stream.write("\r" + " " * width + "\r")
         stream.flush()

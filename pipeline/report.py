@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import base64
 import csv
-import hashlib
 import html
 import io
 import re
@@ -22,6 +21,7 @@ import numpy as np
 
 from pipeline import plots
 from pipeline.damping.fit import model_frf
+from pipeline.digest import source_digest
 from pipeline.errors import InputError
 from pipeline.io import bdf, read_frf, read_time
 from pipeline.io.atomic import write_texts, atomic_path
@@ -250,17 +250,6 @@ def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str
     listed = [f"`{f}`" + (f" ({', '.join(sorted(keys))})" if keys else "")
               for f, keys in sorted(sources.items())]
     return sections, misprints, listed
-
-
-def source_digest() -> str:
-    """SHA-256 (first 16 hex digits) of the reduction's sources: relative paths and contents of
-    ``pipeline/**/*.py`` without the lab, in sorted order."""
-    pkg = Path(__file__).parent
-    h = hashlib.sha256()
-    for p in sorted(p for p in pkg.rglob("*.py") if "lab" not in p.relative_to(pkg).parts):
-        h.update(p.relative_to(pkg.parent).as_posix().encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
 
 
 def build(m: Manifest, build_dir: Path, reports: Path) -> None:

@@ -18,7 +18,7 @@ CASES = tomllib.loads((ROOT / "tests/data/bad/cases.toml").read_text(encoding="u
 def test_the_corpus_is_broad():
     assert len(CASES) >= 30
     stages = {c["argv"][0] for c in CASES}
-    assert stages >= {"damping", "voltage", "ingest", "fe", "manifest", "tables"}
+    assert stages >= {"damping", "voltage", "ingest", "fe", "reduce", "tables"}
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c["name"])

@@ -88,7 +88,7 @@ def test_the_reduction_runs_with_the_lab_removed(tmp_path):
     import sysconfig
 
     site = sysconfig.get_paths()["purelib"]
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(copy), site]), PIPELINE_WORKER_DIR="")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(copy), site]))
     probe = subprocess.run([sys.executable, "-S", "-c", "import pipeline.lab"], env=env,
                            capture_output=True, text=True, cwd=tmp_path)
     assert probe.returncode != 0 and "No module named 'pipeline.lab'" in probe.stderr

@@ -68,10 +68,11 @@ def test_manifest_refusals(campaign, capsys, old, new, message):
     with pytest.raises(InputError, match=message) as err:
         manifest.load(path)
     assert err.value.file == str(path)
-    assert main(["manifest", str(path), str(campaign / "rules.mk")]) == 2
+    build = campaign / "_build"
+    assert main(["reduce", str(campaign), "--build", str(build)]) == 2
     err_line = capsys.readouterr().err.strip()
     assert err_line.startswith(f"error: {path}: ") and "\n" not in err_line
-    assert not (campaign / "rules.mk").exists()
+    assert not build.exists()
 
 
 def test_link_out_of_the_campaign_is_refused(campaign, tmp_path_factory):
@@ -83,14 +84,14 @@ def test_link_out_of_the_campaign_is_refused(campaign, tmp_path_factory):
         manifest.load(_write(campaign, GOOD))
 
 
-def test_rules_name_every_recording_and_the_table(campaign):
-    out = campaign / "rules.mk"
-    assert main(["manifest", str(_write(campaign, GOOD)), str(out)]) == 0
-    text = out.read_text()
-    assert "$(BUILD)/5.1-component-mode1/uncontrolled.frf.csv: $(RAW)/5.1/mode1_uncontrolled.uff" \
-        in text
-    assert "$(REPORTS)/tables/table_5_1.csv $(REPORTS)/tables/table_5_1.md " \
-           "$(REPORTS)/tables/table_5_1.tex &:" in text
+def test_the_plan_names_every_recording_and_the_table(campaign, capsys):
+    path = _write(campaign, GOOD)
+    assert main(["manifest", str(path), "--build", "B"]) == 0
+    text = capsys.readouterr().out
+    assert (f"5.1-component-mode1/uncontrolled.frf: real-part of {campaign}/5.1/"
+            "mode1_uncontrolled.uff -> B/5.1-component-mode1/uncontrolled.frf.csv, "
+            "B/5.1-component-mode1/uncontrolled.frf.json") in text
+    assert "table 5-1: from 6 results" in text
 
 
 def test_one_experiment_read_alone_is_what_the_whole_manifest_says(campaign):

@@ -44,7 +44,7 @@ def test_stages_write_atomically_so_make_need_not_delete_failed_targets():
     for path in sorted((ROOT / "pipeline").rglob("*.py")):
         rel = path.relative_to(ROOT).as_posix()
         if rel.startswith(("pipeline/lab/", "pipeline/bench/")) or rel in (
-                "pipeline/io/atomic.py", "pipeline/worker.py"):  # the worker writes no output
+                "pipeline/io/atomic.py",):
             continue
         for n, line in enumerate(path.read_text().splitlines(), start=1):
             if direct.search(line):
@@ -74,26 +74,3 @@ def test_no_unsafe_deserialisation_in_the_package():
         text = path.read_text()
         for needle in ("pickle", "eval(", "exec(", "allow_pickle", "yaml.load"):
             assert needle not in text, f"{path} uses {needle}"
-
-
-def test_a_failing_table_stage_keeps_the_tables_it_had(built, tmp_path):
-    """A table stage that fails leaves its old CSV, Markdown and LaTeX in place (make's
-    .DELETE_ON_ERROR removed the .md and .tex of a grouped rule)."""
-    import shutil
-    import subprocess
-    import sys
-
-    out, _ = built
-    copy = tmp_path / "out"
-    shutil.copytree(out, copy)
-    tables = copy / "reports/tables"
-    before = {p.name: p.read_bytes() for p in tables.glob("table_4_3.*")}
-    assert set(before) == {"table_4_3.csv", "table_4_3.md", "table_4_3.tex"}
-    broken = copy / "build/4.1-uniform-sensor/uncontrolled.ratio.json"
-    broken.write_text("not json")  # newer than the tables: make must re-run the stage
-    res = subprocess.run(
-        ["make", "--no-print-directory", "-C", str(ROOT), f"BUILD={copy}/build", "BOOTSTRAP=",
-         f"PIPELINE={sys.executable} -m pipeline", f"REPORTS={copy}/reports",
-         str(tables / "table_4_3.csv")], capture_output=True, text=True)
-    assert res.returncode != 0 and "not a readable JSON result" in res.stderr
-    assert {p.name: p.read_bytes() for p in tables.glob("table_4_3.*")} == before

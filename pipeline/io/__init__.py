@@ -112,7 +112,11 @@ def _listing(entries: list[Entry]) -> str:
 
 
 def _pick(path: str | Path, kind: str, dataset: int | None) -> FRFRecord | TimeRecord:
-    entries = read_entries(path)
+    return _select(read_entries(path), path, kind, dataset)
+
+
+def _select(entries: list[Entry], path: str | Path, kind: str,
+            dataset: int | None) -> FRFRecord | TimeRecord:
     noun = {"frf": "FRF", "time": "time record"}[kind]
     if dataset is not None:
         if not 1 <= dataset <= len(entries):
@@ -159,3 +163,15 @@ def read_record(path: str | Path, kind: str, dataset: int | None = None) -> FRFR
     if kind not in ("frf", "time"):
         raise InputError(f"{kind=} is not a record kind; use 'frf' or 'time'")
     return _pick(path, kind, dataset)
+
+
+def read_canonical(path: str | Path, text: str, kind: str) -> FRFRecord | TimeRecord:
+    """The record of canonical CSV `text` (what ``pipeline ingest`` writes to `path`), read from
+    memory as if from the file: the campaign engine reduces what a stage would read back."""
+    from pipeline.io import csv as csv_format
+
+    try:
+        entries = csv_format.read(Path(path), text.encode("utf-8"))
+    except InputError as err:
+        raise err.with_file(path) from None
+    return _select(entries, path, kind, None)

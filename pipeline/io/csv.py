@@ -249,9 +249,9 @@ def _decode(raw: bytes) -> tuple[str, str]:
         return raw.decode("latin-1"), "latin-1"
 
 
-def _split(path: Path) -> tuple[dict[str, str], list[str], _Body]:
-    """Comment settings, header and the data lines."""
-    raw = path.read_bytes()
+def _split(path: Path, raw: bytes | None = None) -> tuple[dict[str, str], list[str], _Body]:
+    """Comment settings, header and the data lines (of `raw`, else of the file's bytes)."""
+    raw = path.read_bytes() if raw is None else raw
     text, encoding = _decode(raw)
     head = text[:PREAMBLE_CHARS]
     settings, header, pos, lineno, dialect = _preamble(head)
@@ -339,9 +339,12 @@ def _frequency_scale(column: str) -> float:
     return 1.0
 
 
-def read(path: Path) -> list[Entry]:
-    """The datasets of a text table: one FRF, or one time record per value column."""
-    settings, header, rows = _split(path)
+def read(path: Path, data: bytes | None = None) -> list[Entry]:
+    """The datasets of a text table: one FRF, or one time record per value column.
+
+    `data`, where given, are the file's bytes already in memory (`path` then only names it).
+    """
+    settings, header, rows = _split(path, data)
     first = header[0]
     first_name, first_unit = _name_and_unit(first)
     first_key = _key(first_name)

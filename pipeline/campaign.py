@@ -1,0 +1,614 @@
+"""The campaign engine: ``pipeline reduce CAMPAIGN [--build DIR] [--jobs N] [--scheduler ADDRESS]``.
+
+One process reads the manifest once, finds the recordings whose results are missing or out of
+date, reduces them on a pool of workers, then builds the tables and the report. A recording is
+the unit of work (:class:`Job`): a worker reads its raw file, ingests it, reduces it by the
+manifest's method (:mod:`pipeline.stages`, as the per-stage commands do) and returns the texts of
+its outputs; this process writes every output atomically and records, in a small SQLite state
+file in the build folder, the digest each result was computed from. A killed worker or client
+therefore loses nothing, and a rerun picks up where it stopped.
+
+Up to date means: the same digest, over the content of the job's input files (SHA-256, cached
+by size and modification time), its manifest entry, the paths its outputs name, and the
+reduction's code and library versions (:func:`pipeline.digest.code_digest`). A table is rebuilt
+when the digests of its inputs change; the report when anything it shows changed.
+
+The pool is a :class:`concurrent.futures.Executor`: by default a local process pool (start
+method ``forkserver`` with the numerical libraries preloaded, so that every worker starts warm and
+none is forked from a process with threads); with ``scheduler`` a Dask distributed cluster
+(:meth:`distributed.Client.get_executor`, the same interface). Workers of a cluster must see the
+campaign folder at the same path (shared storage); only the client writes.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+import sqlite3
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from hashlib import sha256
+from pathlib import Path
+from typing import Iterator
+
+from pipeline import manifest as manifest_module
+from pipeline.errors import InputError
+from pipeline.manifest import Experiment, Manifest, Recording
+
+#: Reduction method -> the stage that applies it (a recording's result is that stage's JSON).
+STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
+          "peak-to-peak": "voltage", "k31": "k31", "modes": "modes", "coupling": "coupling",
+          "fe": "fe"}
+#: Table name -> output base below REPORTS/tables.
+TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "4-4": "table_4_4",
+               "4-5": "table_4_5", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3",
+               "6-1": "table_6_1", "6-2": "table_6_2", "methods": "damping_methods"}
+#: Methods whose recordings the damping-methods comparison reduces again by every method.
+COMPARED = ("fit", "real-part", "log-decrement")
+#: Kinds read as they are by the tables (no reduction).
+REFERENCE_KINDS = ("listing", "parameters")
+#: Modules a local worker imports before its first job (the forkserver preloads them).
+PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv",
+           "pipeline.io.bdf", "pipeline.damping.fit", "pipeline.damping.realpart",
+           "pipeline.damping.decay", "pipeline.compare", "pipeline.peaks", "pipeline.k31",
+           "pipeline.coupling", "pipeline.amplitude", "pipeline.fe", "pipeline.sensor"]
+#: Where the engine keeps its state, below the build folder.
+STATE_FILE = ".campaign.sqlite"
+#: The summary of the last complete run (also make's stamp of the campaign).
+SUMMARY_FILE = "campaign.json"
+#: Times a local pool may break (a worker killed) before the run gives up.
+POOL_RESTARTS = 3
+
+
+# --- the unit of work ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Job:
+    """One recording of the manifest and what reducing it writes.
+
+    Parameters
+    ----------
+    recording : Recording
+        The manifest entry (raw file, kind, method, band, dataset, modes, form).
+    experiment : Experiment
+        Its experiment (parameters, the partner and parameter-file recordings).
+    build : str
+        The build folder, as given (the paths of the outputs, and named inside them).
+    manifest_path : str
+        The manifest (named in refusals).
+    compared : bool
+        Whether the damping-methods comparison also reduces it by every method.
+    cwd : str
+        The client's working directory: relative paths (and the names the outputs give them)
+        are relative to it, on whichever machine the job runs.
+    code : str
+        The client's :func:`~pipeline.digest.code_digest`: a worker running other code refuses
+        the job (a cluster's workers outlive the client and may hold an older version).
+    """
+
+    recording: Recording
+    experiment: Experiment
+    build: str
+    manifest_path: str
+    compared: bool = False
+    cwd: str = ""
+    code: str = ""
+
+    @property
+    def key(self) -> str:
+        return self.recording.key
+
+    def out(self, suffix: str, key: str | None = None) -> str:
+        """The output path of `key` (this recording's) with `suffix`, as make named it."""
+        return f"{self.build}/{key or self.key}{suffix}"
+
+    def outputs(self) -> list[str]:
+        """Every file this job writes."""
+        rec = self.recording
+        if rec.kind == "deck":
+            return [self.out(".json"), self.out(".shapes.csv")]
+        return [self.out(".csv"), self.out(".json")] + \
+            ([self.out(".methods.json")] if self.compared else [])
+
+    def inputs(self) -> list[Path]:
+        """Every file this job reads."""
+        rec = self.recording
+        found = [rec.path]
+        if rec.method == "coupling":
+            partner = partner_of(self.experiment, rec)
+            found += [partner.path] if partner is not None else []
+        if rec.method in ("coupling", "k31"):
+            found += [r.path for r in self.experiment.recordings if r.kind == "parameters"]
+        return found
+
+    def description(self) -> str:
+        """What the result depends on besides the inputs' contents and the code."""
+        return repr((self.recording, self.experiment.parameters, self.build, self.compared,
+                     [str(p) for p in self.inputs()]))
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a worker returns: the outputs' texts by path, or the reason the data were refused."""
+
+    key: str
+    texts: dict[str, str] = field(default_factory=dict)
+    refusal: str | None = None
+    compute_s: float = 0.0
+
+
+def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
+    """The accelerometer recording a coupling recording is reduced with."""
+    for r in experiment.recordings:
+        if r.condition == rec.condition and r.role == "accelerometer" and r.kind == "frf":
+            return r
+    return None
+
+
+def _ingest(rec: Recording, csv_path: str):
+    """Ingest `rec`'s raw file: the canonical CSV text, and the record read back from it."""
+    from pipeline.io import csv as csv_format
+    from pipeline.io import read_canonical, read_record
+
+    raw = read_record(rec.path, rec.kind, rec.dataset)
+    text = csv_format.format_frf(raw) if rec.kind == "frf" else csv_format.format_time(raw)
+    return text, read_canonical(csv_path, text, rec.kind)
+
+
+def _compute(job: Job) -> dict[str, str]:
+    from pipeline import stages
+
+    rec, exp = job.recording, job.experiment
+    if rec.kind == "deck":
+        from pipeline.io import bdf
+
+        out, modes = stages.fe(bdf.read(rec.path), file=str(rec.path), recording=rec)
+        return {job.out(".json"): stages.json_text(out),
+                job.out(".shapes.csv"): stages.shapes_csv(modes)}
+    csv_path = job.out(".csv")
+    text, record = _ingest(rec, csv_path)
+    texts = {csv_path: text}
+    if rec.method in ("k31", "coupling"):
+        from pipeline.sensor import load_params
+
+        params_path = stages.params_file(exp)
+        if params_path is None:
+            raise InputError(f"recording {rec.key!r} ({rec.method}) needs a parameter file: its "
+                             "experiment names none (a recording of kind 'parameters')")
+        params = load_params(params_path)
+    if rec.method == "coupling":
+        partner = partner_of(exp, rec)
+        if partner is None:
+            raise InputError(f"recording {rec.key!r} (method coupling) needs an FRF recording "
+                             f"with role 'accelerometer' under the condition {rec.condition!r}")
+        accel_path = job.out(".csv", partner.key)
+        _, accel = _ingest(partner, accel_path)
+        out = stages.coupling(stages.as_ratio(record), stages.as_ratio(accel), params,
+                              film_file=csv_path, accel_file=accel_path, params_path=params_path,
+                              drive_v_rms=stages.drive_v_rms(exp, job.manifest_path),
+                              band_hz=rec.band_hz, recording=rec)
+    elif rec.method == "k31":
+        out = stages.k31(stages.as_ratio(record), params, file=csv_path, params_path=params_path,
+                         band_hz=rec.band_hz, recording=rec)
+    elif rec.method == "modes":
+        out = stages.modes(stages.stated_form(record, None, rec), file=csv_path,
+                           band_hz=rec.band_hz, recording=rec)
+    elif rec.method == "peak-to-peak":
+        out = stages.voltage(record, file=csv_path, band_hz=rec.band_hz, recording=rec)
+    else:
+        if rec.kind == "frf":
+            record = stages.stated_form(record, None, rec)
+        out = stages.damping(record, file=csv_path, method=rec.method, band_hz=rec.band_hz,
+                             n_modes=rec.modes, recording=rec)
+    texts[job.out(".json")] = stages.json_text(out)
+    if job.compared:
+        texts[job.out(".methods.json")] = stages.json_text(
+            stages.compare(record, file=csv_path, recording=rec))
+    return texts
+
+
+def refusal_text(err: InputError, job: Job, own: tuple[str, ...] = ()) -> str:
+    """The ``error:`` line's text for a refused recording: the raw file where the error is in
+    it, else the manifest entry (an error in an intermediate file or in no file)."""
+    if err.file is None or err.file in own or err.file == job.manifest_path:
+        return f"{job.manifest_path}: recording {job.key}: {err.message}"
+    return f"{err.file}: {err.message}"
+
+
+@functools.cache
+def _worker_code() -> str:
+    from pipeline.digest import code_digest
+
+    return code_digest()
+
+
+def reduce_job(job: Job) -> Outcome:
+    """Reduce one recording (runs in a worker): the texts of its outputs, or why it is refused.
+
+    Reads only the job's input files; writes nothing.
+    """
+    start = time.perf_counter()
+    if job.code and job.code != _worker_code():
+        raise InputError("a worker runs other pipeline code or library versions than this "
+                         "client; restart the cluster's workers from this installation")
+    if job.cwd and os.getcwd() != job.cwd:
+        # a cluster worker started elsewhere: every job of a campaign has the same folder, so
+        # that worker threads running jobs side by side agree on it
+        os.chdir(job.cwd)
+    try:
+        texts = _compute(job)
+    except InputError as err:
+        return Outcome(job.key, refusal=refusal_text(err, job, tuple(job.outputs())),
+                       compute_s=time.perf_counter() - start)
+    except OSError as err:
+        return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}",
+                       compute_s=time.perf_counter() - start)
+    return Outcome(job.key, texts=texts, compute_s=time.perf_counter() - start)
+
+
+# --- state ---------------------------------------------------------------------------------------
+
+class State:
+    """The engine's record of what was computed from what (SQLite, in the build folder)."""
+
+    def __init__(self, path: Path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.db = sqlite3.connect(path)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=NORMAL")
+        self.db.execute("CREATE TABLE IF NOT EXISTS files (path TEXT PRIMARY KEY, size INTEGER, "
+                        "mtime_ns INTEGER, sha256 TEXT)")
+        self.db.execute("CREATE TABLE IF NOT EXISTS results (name TEXT PRIMARY KEY, "
+                        "digest TEXT, refusal TEXT)")
+        self.files = {row[0]: row[1:] for row in self.db.execute("SELECT * FROM files")}
+        self.results = {row[0]: row[1:] for row in self.db.execute("SELECT * FROM results")}
+        self._last_commit = time.monotonic()
+
+    def file_hash(self, path: Path) -> str:
+        """SHA-256 of a file, recomputed only where its size or modification time changed."""
+        from pipeline.digest import file_sha256
+
+        st = path.stat()
+        known = self.files.get(str(path))
+        if known is not None and known[0] == st.st_size and known[1] == st.st_mtime_ns:
+            return known[2]
+        digest = file_sha256(path)
+        self.files[str(path)] = (st.st_size, st.st_mtime_ns, digest)
+        self.db.execute("INSERT OR REPLACE INTO files VALUES (?, ?, ?, ?)",
+                        (str(path), st.st_size, st.st_mtime_ns, digest))
+        return digest
+
+    def done(self, name: str, digest: str, refusal: str | None = None) -> None:
+        self.results[name] = (digest, refusal)
+        self.db.execute("INSERT OR REPLACE INTO results VALUES (?, ?, ?)", (name, digest, refusal))
+        if time.monotonic() - self._last_commit > 0.5:
+            self.commit()
+
+    def commit(self) -> None:
+        self.db.commit()
+        self._last_commit = time.monotonic()
+
+    def close(self) -> None:
+        self.commit()
+        self.db.close()
+
+
+def _digest(*parts: str) -> str:
+    h = sha256()
+    for part in parts:
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+# --- executors -----------------------------------------------------------------------------------
+
+def local_pool(jobs: int) -> Executor:
+    """A process pool of `jobs` workers started by a forkserver that preloaded the libraries."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+
+
+def dask_executor(address: str):
+    """The executor of the Dask cluster whose scheduler is at `address` (and its client).
+
+    Connecting waits as long as Dask's configuration says (``distributed.comm.timeouts.connect``,
+    30 s unless set, e.g. by ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``).
+
+    Raises
+    ------
+    InputError
+        The scheduler cannot be reached (never a silent local run instead).
+    """
+    try:
+        from distributed import Client
+        from distributed.comm.addressing import parse_address, parse_host_port
+    except ImportError as err:  # the Makefile installs it; a bare install may lack it
+        raise InputError(f"--scheduler needs Dask distributed ({err})", address) from None
+    try:  # before a client exists: a half-made one hangs on its way out
+        parse_host_port(parse_address(address)[1])
+    except ValueError as err:
+        raise InputError(f"not a scheduler address ({err}); e.g. tcp://host:8786",
+                         address) from None
+    try:
+        client = Client(address, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise InputError(f"cannot reach the Dask scheduler ({err})", address) from None
+    return client, client.get_executor(pure=False)
+
+
+def _run(pending: list[Job], jobs: int, cluster=None) -> Iterator[Outcome]:
+    """The outcomes of `pending`, as they complete: on the Dask `cluster` (client, executor)
+    where given, else in this process or on a local pool of `jobs` workers."""
+    if cluster is not None:
+        client, executor = cluster
+        in_flight = 4 * max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
+        yield from _drain(executor, list(reversed(pending)), in_flight)
+        return
+    if jobs <= 1 or len(pending) <= 1:
+        for job in pending:
+            yield reduce_job(job)
+        return
+    queue = list(reversed(pending))
+    for attempt in range(POOL_RESTARTS + 1):
+        executor = local_pool(min(jobs, len(queue)))
+        try:
+            yield from _drain(executor, queue, 4 * jobs)
+            return
+        except BrokenProcessPool:
+            if attempt == POOL_RESTARTS:
+                raise RuntimeError(f"the worker pool broke {POOL_RESTARTS + 1} times (a worker "
+                                   "was killed each time); rerun to resume") from None
+        finally:
+            executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _drain(executor: Executor, queue: list[Job], in_flight: int) -> Iterator[Outcome]:
+    """Submit from the end of `queue` (at most `in_flight` at a time) and yield the outcomes;
+    a job is removed from `queue` only once its outcome has been yielded, so that whatever was
+    lost with a broken pool is still there to resubmit."""
+    futures: dict[Future, Job] = {}
+    submitted = len(queue)
+    while queue or futures:
+        while submitted > 0 and len(futures) < in_flight:
+            submitted -= 1
+            job = queue[submitted]
+            futures[executor.submit(reduce_job, job)] = job
+        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+        for fut in done:
+            job = futures.pop(fut)
+            outcome = fut.result()
+            queue.remove(job)
+            submitted = min(submitted, len(queue))
+            yield outcome
+
+
+# --- the campaign --------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Summary:
+    """What a run did."""
+
+    reduced: int
+    up_to_date: int
+    refused: tuple[str, ...]
+    tables_built: tuple[str, ...]
+    tables_blocked: tuple[str, ...]
+    report: str | None
+    wall_s: float
+
+    def to_dict(self) -> dict:
+        return {"reduced": self.reduced, "up_to_date": self.up_to_date,
+                "refused": list(self.refused), "tables_built": list(self.tables_built),
+                "tables_blocked": list(self.tables_blocked), "report": self.report}
+
+    def line(self) -> str:
+        """The one-line summary a run ends with."""
+        parts = [f"{self.reduced} reduced", f"{self.up_to_date} up to date",
+                 f"{len(self.refused)} refused"]
+        if self.tables_blocked:
+            parts.append(f"tables not rebuilt for refused inputs: {', '.join(self.tables_blocked)}")
+        tail = f"; report: {self.report}" if self.report else ""
+        return f"campaign: {', '.join(parts)} ({self.wall_s:.1f} s){tail}"
+
+
+def plan(m: Manifest, build: str, code: str = "") -> tuple[list[Job], list[Recording]]:
+    """The recording jobs of manifest `m` (for the code of digest `code`), and the simulation
+    recordings (reduced after them)."""
+    jobs, simulations = [], []
+    for exp in m.experiments:
+        for rec in exp.recordings:
+            if rec.kind in REFERENCE_KINDS:
+                continue
+            if rec.kind == "deck" and rec.method == "simulate":
+                simulations.append(rec)
+                continue
+            jobs.append(Job(rec, exp, build, str(m.path),
+                            compared="methods" in exp.tables and rec.method in COMPARED,
+                            cwd=os.getcwd(), code=code))
+    return jobs, simulations
+
+
+def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str, digests: dict,
+              refused: list[str]) -> tuple[str | None, bool]:
+    """Run the Section 6.2 simulation of `rec` in this process when its inputs changed: its
+    digest, or None where an input was refused; and whether it ran."""
+    from pipeline import stages
+    from pipeline.io.atomic import write_text
+    from pipeline.tables import load_results
+
+    measured = [r.key for r in m.table_inputs("5-3") if r.method in ("fit", "log-decrement")]
+    if any(digests.get(k) is None for k in measured):
+        return None, False
+    digest = _digest(code, "simulate", repr(rec), build, state.file_hash(rec.path),
+                     *(digests[k] for k in measured))
+    target = f"{build}/{rec.key}.json"
+    if state.results.get(rec.key, (None,))[0] == digest and Path(target).is_file():
+        known = state.results[rec.key][1]
+        if known:
+            refused.append(known)
+            return None, False
+        return digest, False
+    try:
+        out = stages.simulate(m, rec, load_results([f"{build}/{k}.json" for k in measured]))
+    except InputError as err:
+        text = f"{err.file or m.path}: {err.message}"
+        state.done(rec.key, digest, text)
+        refused.append(text)
+        return None, True
+    write_text(target, stages.json_text(out))
+    state.done(rec.key, digest)
+    return digest, True
+
+
+def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
+    """The result keys a table reads (in make's order, once each) and its reference files."""
+    recs = m.table_inputs(table)
+    if table == "methods":
+        keys = [r.key for r in recs if r.method in COMPARED]
+        return list(dict.fromkeys(keys)), []
+    keys = [r.key for r in recs if r.kind not in REFERENCE_KINDS]
+    return list(dict.fromkeys(keys)), [r for r in recs if r.kind in REFERENCE_KINDS]
+
+
+def reduce_campaign(campaign: str | Path, *, build: str | None = None,
+                    reports: str | None = None, jobs: int | None = None,
+                    scheduler: str | None = None, stream=None) -> tuple[Summary, int]:
+    """Reduce every recording of the campaign folder `campaign` (its ``experiments.toml``) that is
+    missing or out of date, then its tables and report.
+
+    Parameters
+    ----------
+    campaign : str or Path
+        The campaign folder (holds ``experiments.toml`` and the recordings it names).
+    build : str, optional
+        The build folder (default ``build/<campaign folder name>``).
+    reports : str, optional
+        Where the tables and the report go (default ``<build>/reports``).
+    jobs : int, optional
+        Local worker processes (default: the CPUs); 1 reduces in this process.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``) to reduce on instead.
+    stream : text stream, optional
+        Where the progress bar is drawn (standard error).
+
+    Returns
+    -------
+    summary : Summary
+    status : int
+        0, or 2 where a recording was refused (its ``error:`` lines go to `stream`).
+    """
+    from pipeline.digest import code_digest
+    from pipeline.io.atomic import write_text, write_texts
+    from pipeline.progress import progress
+
+    start = time.perf_counter()
+    stream = sys.stderr if stream is None else stream
+    campaign = Path(campaign)
+    m = manifest_module.load(campaign / "experiments.toml")
+    build = build or f"build/{campaign.resolve().name}"
+    reports = reports or f"{build}/reports"
+    jobs = jobs or os.cpu_count() or 1
+    if jobs < 1:
+        raise InputError(f"--jobs {jobs} must be at least 1")
+    cluster = dask_executor(scheduler) if scheduler is not None else None
+    state = State(Path(build) / STATE_FILE)
+    try:
+        code = code_digest()
+        all_jobs, simulations = plan(m, build, code)
+        digests: dict[str, str | None] = {}
+        pending, refused = [], []
+        up_to_date = 0
+        for job in all_jobs:
+            try:
+                inputs = [state.file_hash(p) for p in job.inputs()]
+            except OSError as err:
+                refused.append(f"{err.filename}: {err.strerror or err}")
+                digests[job.key] = None
+                continue
+            digest = _digest(code, job.description(), *inputs)
+            known = state.results.get(job.key)
+            if known is not None and known[0] == digest and (
+                    known[1] or all(Path(p).is_file() for p in job.outputs())):
+                if known[1]:
+                    refused.append(known[1])
+                else:
+                    up_to_date += 1
+                digests[job.key] = None if known[1] else digest
+                continue
+            digests[job.key] = digest
+            pending.append(job)
+        reduced = 0
+        for outcome in progress(_run(pending, jobs, cluster), label="reduce",
+                                total=len(pending), stream=stream):
+            digest = digests[outcome.key]
+            if outcome.refusal is not None:
+                refused.append(outcome.refusal)
+                digests[outcome.key] = None
+                state.done(outcome.key, digest, outcome.refusal)
+                continue
+            write_texts(outcome.texts)
+            state.done(outcome.key, digest)
+            reduced += 1
+        for rec in simulations:
+            n_refused = len(refused)
+            digests[rec.key], ran = _simulate(m, rec, build, state, code, digests, refused)
+            reduced += ran and len(refused) == n_refused
+            up_to_date += not ran and digests[rec.key] is not None
+        manifest_hash = state.file_hash(m.path)
+        built, blocked, table_digests = [], [], []
+        for table, base in TABLE_FILES.items():
+            keys, refs = table_inputs(m, table)
+            if not keys and not refs:
+                continue
+            if any(digests.get(k) is None for k in keys):
+                blocked.append(table)
+                continue
+            digest = _digest(code, "table", table, reports, manifest_hash,
+                             *(digests[k] for k in keys), *(state.file_hash(r.path) for r in refs))
+            table_digests.append(digest)
+            stem = f"{reports}/tables/{base}"
+            name = f"table:{stem}"
+            if state.results.get(name, (None,))[0] == digest and all(
+                    Path(f"{stem}{ext}").is_file() for ext in (".csv", ".md", ".tex")):
+                continue
+            from pipeline.tables import build_table
+
+            suffix = ".methods.json" if table == "methods" else ".json"
+            build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
+            state.done(name, digest)
+            built.append(table)
+        report_path = None
+        if not blocked:
+            refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
+            digest = _digest(code, "report", build, reports, manifest_hash,
+                             *sorted(d for d in digests.values() if d), *table_digests,
+                             *(state.file_hash(r.path) for r in refs))
+            report_path = f"{reports}/report.html"
+            name = f"report:{reports}"
+            if state.results.get(name, (None,))[0] != digest or not all(
+                    Path(f"{reports}/report{ext}").is_file() for ext in (".md", ".html")):
+                from pipeline import report
+
+                report.build(m, Path(build), Path(reports))
+                state.done(name, digest)
+        summary = Summary(reduced=reduced, up_to_date=up_to_date,
+                          refused=tuple(refused), tables_built=tuple(built),
+                          tables_blocked=tuple(blocked), report=report_path,
+                          wall_s=time.perf_counter() - start)
+        if not refused:
+            write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
+    finally:
+        state.close()
+        if cluster is not None:
+            cluster[1].shutdown(wait=False)
+            cluster[0].close()
+    return summary, (2 if refused else 0)

@@ -1,0 +1,277 @@
+"""The campaign engine (`pipeline reduce`): a local pool, a real Dask cluster on 127.0.0.1, killed
+workers, an interrupted client and an unreachable scheduler all give the sequential run's outputs
+byte for byte, or a clear error."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from conftest import ROOT, tree_hashes
+from pipeline.campaign import STATE_FILE, SUMMARY_FILE
+
+#: The thesis experiments of the small campaign: component control (Table 5-1) and the decoupling
+#: circuit (Tables 4-3 to 4-5: ingest, k31 and a coupling reduced with its accelerometer).
+SMALL = ("5.1-component-mode1", "5.1-component-mode2", "4.3-decoupling-circuit")
+BIN = Path(sys.executable).parent
+ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
+           DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="3s")
+
+
+def _small_campaign(dest: Path) -> Path:
+    """raw/ cut down to the experiments SMALL (their files and manifest blocks)."""
+    text = (ROOT / "raw/experiments.toml").read_text()
+    head, *blocks = text.split("[[experiment]]")
+    kept = [b for b in blocks if any(f'id = "{k}"' in b for k in SMALL)]
+    assert len(kept) == len(SMALL)
+    for folder in ("4", "5.1"):
+        shutil.copytree(ROOT / "raw" / folder, dest / folder)
+    (dest / "experiments.toml").write_text(head + "".join("[[experiment]]" + b for b in kept))
+    return dest
+
+
+def _synthetic_campaign(dest: Path, n: int) -> Path:
+    from pipeline.bench import campaign
+
+    campaign.write(dest, n)
+    return dest
+
+
+def _reduce(campaign: Path, build: Path, *extra: str, check: bool = True, **kw):
+    cmd = [sys.executable, "-m", "pipeline", "reduce", str(campaign), "--build", str(build),
+           "--reports", str(build / "reports"), *extra]
+    res = subprocess.run(cmd, capture_output=True, text=True, env=ENV, cwd=build.parent, **kw)
+    if check:
+        assert res.returncode == 0, res.stderr
+    return res
+
+
+def _outputs(build: Path) -> dict[str, str]:
+    """Every output of a run (not the engine's state and summary)."""
+    return {k: v for k, v in tree_hashes(build).items()
+            if not k.startswith(STATE_FILE) and k != SUMMARY_FILE}
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    """The small campaign and its outputs reduced in this process, one recording after another."""
+    root = tmp_path_factory.mktemp("small")
+    campaign = _small_campaign(root / "campaign")
+    res = _reduce(campaign, root / "build", "--jobs", "1")
+    assert "9 reduced, 0 up to date, 0 refused" in res.stdout
+    reference = _outputs(root / "build")
+    assert {"reports/tables/table_5_1.csv", "reports/tables/table_4_4.md",
+            "reports/report.html"} <= set(reference)
+    shutil.rmtree(root / "build")
+    return campaign, root / "build", reference
+
+
+@pytest.fixture(scope="module")
+def synthetic(tmp_path_factory):
+    """A synthetic campaign of 12 fits and 12 log decrements, reduced sequentially."""
+    root = tmp_path_factory.mktemp("synthetic")
+    campaign = _synthetic_campaign(root / "campaign", 12)
+    _reduce(campaign, root / "build", "--jobs", "1")
+    reference = _outputs(root / "build")
+    shutil.rmtree(root / "build")
+    return campaign, root / "build", reference
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A real Dask scheduler and two single-threaded worker processes (with nannies) on
+    127.0.0.1, started as a user would start them."""
+    d = tmp_path_factory.mktemp("dask")
+    file = d / "scheduler.json"
+    procs = [subprocess.Popen([BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", file], cwd=d, env=ENV,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(300):
+            if file.is_file() and file.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(file.read_text())["address"]
+        for k in range(2):
+            procs.append(subprocess.Popen(
+                [BIN / "dask", "worker", address, "--nthreads", "1", "--no-dashboard",
+                 "--host", "127.0.0.1", "--local-directory", d / f"w{k}"], cwd=d, env=ENV,
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, procs[1:]
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+
+
+def _workers(parent: psutil.Process) -> list[psutil.Process]:
+    """The worker processes below `parent`: a local pool's are the children of its forkserver;
+    a Dask nanny's is its child (not the multiprocessing resource tracker)."""
+    children = parent.children()
+    servers = [c for c in children if "forkserver" in " ".join(c.cmdline())]
+    if servers:
+        return servers[0].children()
+    return [c for c in children if "resource_tracker" not in " ".join(c.cmdline())]
+
+
+def _kill_one_worker_when(build: Path, parent: psutil.Process, n_outputs: int, total: int,
+                          proc: subprocess.Popen) -> int:
+    """SIGKILL one worker process below `parent` once `n_outputs` results exist; how many
+    results existed then (fewer than `total`: the run was still going)."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        done = len(list(build.rglob("*.json")))
+        if done >= n_outputs:
+            workers = _workers(parent)
+            assert workers, "no worker process to kill"
+            workers[-1].kill()
+            return done
+        time.sleep(0.005)
+    raise AssertionError("the run ended before a worker could be killed")
+
+
+def test_a_local_pool_gives_the_sequential_outputs(small):
+    campaign, build, reference = small
+    res = _reduce(campaign, build, "--jobs", "2")
+    assert "9 reduced" in res.stdout
+    assert _outputs(build) == reference
+    again = _reduce(campaign, build, "--jobs", "2")
+    assert "0 reduced, 9 up to date, 0 refused" in again.stdout
+    shutil.rmtree(build)
+
+
+def test_a_dask_cluster_gives_the_sequential_outputs(small, cluster):
+    campaign, build, reference = small
+    address, _ = cluster
+    res = _reduce(campaign, build, "--scheduler", address)
+    assert "9 reduced" in res.stdout
+    assert _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_a_worker_killed_mid_campaign_loses_nothing_on_dask(synthetic, cluster):
+    campaign, build, reference = synthetic
+    address, workers = cluster
+    build.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
+                             "--build", str(build), "--scheduler", address], env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    nanny = psutil.Process(workers[0].pid)  # the nanny restarts the worker it supervises
+    done = _kill_one_worker_when(build, nanny, 3, 24, proc)
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert done < 24
+    assert _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_a_worker_killed_mid_campaign_loses_nothing_on_the_local_pool(synthetic):
+    campaign, build, reference = synthetic
+    build.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
+                             "--build", str(build), "--jobs", "2"], env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    done = _kill_one_worker_when(build, psutil.Process(proc.pid), 3, 24, proc)
+    out, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    assert done < 24
+    assert _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
+    campaign, build, reference = synthetic
+    build.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
+                             "--build", str(build), "--jobs", "2"], env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while len(list(build.rglob("*.json"))) < 6 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGINT)  # Ctrl-C
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.strip().splitlines()[-1].startswith("error: interrupted")
+    assert "Traceback" not in err
+    assert not (build / SUMMARY_FILE).exists()
+    res = _reduce(campaign, build, "--jobs", "2")
+    up_to_date = int(res.stdout.split(" up to date")[0].rsplit(", ", 1)[1])
+    assert up_to_date >= 3, res.stdout  # what the interrupted run finished is not done again
+    assert _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_a_changed_recording_is_reduced_again_alone(synthetic):
+    campaign, build, reference = synthetic
+    _reduce(campaign, build, "--jobs", "1")
+    target = campaign / "frf/r0003.uff"
+    saved = target.read_bytes()
+    try:
+        shutil.copy(campaign / "frf/r0004.uff", target)
+        res = _reduce(campaign, build, "--jobs", "2")
+        assert "1 reduced, 23 up to date, 0 refused" in res.stdout
+        now = _outputs(build)
+        changed = {k for k in reference if now[k] != reference[k]}
+        assert changed == {"run-0003/uncontrolled.frf.csv", "run-0003/uncontrolled.frf.json"}
+    finally:
+        target.write_bytes(saved)
+    res = _reduce(campaign, build, "--jobs", "1")
+    assert "1 reduced, 23 up to date" in res.stdout and _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_an_unreachable_scheduler_is_an_error_never_a_local_run(small, tmp_path):
+    campaign, _, _ = small
+    with _free_port() as port:
+        build = tmp_path / "build"
+        res = _reduce(campaign, build, "--scheduler", f"tcp://127.0.0.1:{port}", check=False)
+    assert res.returncode == 2
+    assert res.stderr.splitlines() == [
+        f"error: tcp://127.0.0.1:{port}: cannot reach the Dask scheduler (Timed out trying to "
+        f"connect to tcp://127.0.0.1:{port} after 3 s)"]
+    assert not build.exists()
+
+
+def test_a_failing_table_keeps_the_tables_it_had(small, tmp_path):
+    """A table whose input has become unreadable fails with an error line and leaves its old
+    CSV, Markdown and LaTeX in place (make's .DELETE_ON_ERROR removed the .md and .tex)."""
+    campaign, build, _ = small
+    _reduce(campaign, build, "--jobs", "1")
+    tables = build / "reports/tables"
+    before = {p.name: p.read_bytes() for p in tables.glob("table_5_1.*")}
+    assert set(before) == {"table_5_1.csv", "table_5_1.md", "table_5_1.tex"}
+    (build / "5.1-component-mode1/controlled.frf.json").write_text("not json")
+    with sqlite3.connect(build / STATE_FILE) as db:  # the engine believes the table out of date
+        db.execute("DELETE FROM results WHERE name LIKE 'table:%table_5_1'")
+    res = _reduce(campaign, build, "--jobs", "1", check=False)
+    assert res.returncode == 2 and "not a readable JSON result" in res.stderr
+    assert {p.name: p.read_bytes() for p in tables.glob("table_5_1.*")} == before
+    shutil.rmtree(build)
+
+
+class _free_port:
+    """A TCP port on 127.0.0.1 nothing listens on (bound, not listening, for the test's span)."""
+
+    def __enter__(self) -> int:
+        import socket
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        return self.sock.getsockname()[1]
+
+    def __exit__(self, *exc) -> None:
+        self.sock.close()
