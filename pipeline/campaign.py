@@ -351,13 +351,13 @@ def _run(pending: list[Job], jobs: int, cluster=None) -> Iterator[Outcome]:
     if cluster is not None:
         client, executor = cluster
         in_flight = 4 * max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
-        yield from _drain(executor, list(reversed(pending)), in_flight)
+        yield from _drain(executor, dict(enumerate(pending)), in_flight)
         return
     if jobs <= 1 or len(pending) <= 1:
         for job in pending:
             yield reduce_job(job)
         return
-    queue = list(reversed(pending))
+    queue = dict(enumerate(pending))
     for attempt in range(POOL_RESTARTS + 1):
         executor = local_pool(min(jobs, len(queue)))
         try:
@@ -371,23 +371,25 @@ def _run(pending: list[Job], jobs: int, cluster=None) -> Iterator[Outcome]:
             executor.shutdown(wait=True, cancel_futures=True)
 
 
-def _drain(executor: Executor, queue: list[Job], in_flight: int) -> Iterator[Outcome]:
-    """Submit from the end of `queue` (at most `in_flight` at a time) and yield the outcomes;
-    a job is removed from `queue` only once its outcome has been yielded, so that whatever was
-    lost with a broken pool is still there to resubmit."""
-    futures: dict[Future, Job] = {}
-    submitted = len(queue)
-    while queue or futures:
-        while submitted > 0 and len(futures) < in_flight:
-            submitted -= 1
-            job = queue[submitted]
-            futures[executor.submit(reduce_job, job)] = job
+def _drain(executor: Executor, queue: dict[int, Job], in_flight: int) -> Iterator[Outcome]:
+    """Submit the jobs of `queue` in order (at most `in_flight` at a time) and yield their
+    outcomes as they complete; a job leaves `queue` only once its outcome has been yielded, so
+    that whatever a broken pool lost is still there to resubmit."""
+    futures: dict[Future, int] = {}
+    order = iter(list(queue))
+    while True:
+        while len(futures) < in_flight:
+            k = next(order, None)
+            if k is None:
+                break
+            futures[executor.submit(reduce_job, queue[k])] = k
+        if not futures:
+            return
         done, _ = wait(futures, return_when=FIRST_COMPLETED)
         for fut in done:
-            job = futures.pop(fut)
+            k = futures.pop(fut)
             outcome = fut.result()
-            queue.remove(job)
-            submitted = min(submitted, len(queue))
+            del queue[k]
             yield outcome
 
 

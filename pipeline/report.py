@@ -51,6 +51,8 @@ FIGURES_4 = {"4.1-uniform-sensor": ("fig4_3", "Fig. 4-3"),
              "4.2-linear-sensor": ("fig4_5", "Fig. 4-5"),
              "4.3-pvf2-actuator-crosscoupling": ("fig4_6", "Fig. 4-6"),
              "4.3-decoupling-circuit": ("fig4_9", "Fig. 4-9")}
+#: The experiment whose free decays Fig. 5-8 shows.
+FIGURE_5_8 = "5.2-ystructure-mode1-free-decay"
 SHAPE_FIGURES = {1: "Fig. 5-7", 2: "Fig. 5-9", 3: "Fig. 5-11", 4: "Fig. 5-13"}
 
 
@@ -99,7 +101,7 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
                 out.append((name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
                             "fitted modal model)", _png(fig), ""))
             decays = [r for r in exp.recordings if r.method == "log-decrement"]
-            if decays:
+            if decays and exp.id == FIGURE_5_8:  # the thesis figure, not one per decay
                 items = []
                 for r in decays:
                     res = _json(build / f"{r.key}.json")

@@ -1,9 +1,10 @@
 """``python -m pipeline.bench OUTDIR [PART...]``: run the benchmarks and write OUTDIR/*.csv, the
-plots and OUTDIR/README.md. Parts: accuracy, speed, pipeline, campaign (default: all).
+plots and OUTDIR/README.md. Parts: accuracy, speed, pipeline, campaign, cluster (default: all).
 
-Environment: BENCH_DRAWS (Monte Carlo draws per case, 200), BENCH_CAMPAIGN (campaign sizes,
-"10 100 1000"), BENCH_FRESH_MAX (largest campaign also run without the worker, 100),
-BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000").
+Environment: BENCH_DRAWS (Monte Carlo draws per case, 200), BENCH_CAMPAIGN (FRF campaign sizes,
+"10 100 1000 10000 100000"), BENCH_MIXED_MAX (largest campaign also run with as many decays,
+1000), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000"), BENCH_CLUSTER (fits and
+decays of the Dask campaign, 1000 each).
 """
 
 from __future__ import annotations
@@ -12,21 +13,16 @@ import csv
 import io
 import os
 import platform
-import resource
-import shutil
-import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from importlib import metadata
 from pathlib import Path
 
-import numpy as np
 from matplotlib.figure import Figure
 
 ROOT = Path(__file__).resolve().parents[2]
-PARTS = ("accuracy", "speed", "pipeline", "campaign")
+PARTS = ("accuracy", "speed", "pipeline", "campaign", "cluster")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -36,28 +32,6 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
     for r in rows:
         w.writerow({k: r.get(k, "") for k in columns})
     return buf.getvalue()
-
-
-def _measured(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> tuple[float, float]:
-    """Wall time (s) and the largest process's peak RSS (MiB) of `cmd` and its descendants,
-    measured from a fresh helper process (so that earlier runs do not count)."""
-    helper = ("import resource, subprocess, sys, time\n"
-              "t = time.perf_counter()\n"
-              "r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
-              "w = time.perf_counter() - t\n"
-              "print(w, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n"
-              "sys.exit(r.returncode)\n")
-    out = subprocess.run([sys.executable, "-c", helper, *cmd], capture_output=True, text=True,
-                         env=env, cwd=cwd)
-    if out.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed: {out.stderr[-2000:]}")
-    wall, rss = out.stdout.split()
-    return float(wall), float(rss)
-
-
-def _make(args: list[str]) -> list[str]:
-    return ["make", "--no-print-directory", "-C", str(ROOT), "BOOTSTRAP=",
-            f"PIPELINE={sys.executable} -m pipeline"] + args
 
 
 def accuracy(out: Path) -> None:
@@ -107,140 +81,70 @@ def speed(out: Path) -> None:
     fig.savefig(out / "speed.png", metadata={"Software": None})
 
 
-def _no_worker_env() -> dict:
-    """This environment without the warm worker: every stage in a process of its own."""
-    return {k: v for k, v in os.environ.items() if k != "PIPELINE_WORKER_DIR"}
-
-
-def _stage_log(path: Path) -> list[tuple[str, float, float, int]]:
-    """Rows of a PIPELINE_STAGE_LOG: stage, wall_s, peak_rss_mib, worker."""
-    if not path.is_file():
-        return []
-    rows = []
-    for line in path.read_text().splitlines():
-        stage, wall, rss, in_worker = line.split(",")
-        rows.append((stage, float(wall), float(rss), int(in_worker)))
-    return rows
-
-
 def pipeline_time(out: Path) -> None:
-    """`make` on raw/ from an empty build folder: per stage in fresh processes (with their
-    imports) and in the warm worker, and in total with one job and with two."""
-    starts = []
-    for _ in range(10):
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "pass"], check=True)
-        starts.append(time.perf_counter() - t)
-    start = statistics.median(starts)
-    totals = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        log, wlog = Path(tmp) / "stages.csv", Path(tmp) / "worker.csv"
-        runs = [("fresh", "-j1", f"{sys.executable} -m pipeline.bench.timed {log}",
-                 "PIPELINE_WORKER_DIR=", {}),
-                ("fresh", "-j2", f"{sys.executable} -m pipeline", "PIPELINE_WORKER_DIR=", {}),
-                ("worker", "-j1", f"{sys.executable} -m pipeline",
-                 f"PIPELINE_WORKER_DIR={tmp}/worker", {"PIPELINE_STAGE_LOG": str(wlog)}),
-                ("worker", "-j2", f"{sys.executable} -m pipeline",
-                 f"PIPELINE_WORKER_DIR={tmp}/worker", {})]
-        for k, (mode, jobs, pipeline, worker_dir, extra) in enumerate(runs):
-            env = _no_worker_env() | extra
-            t = time.perf_counter()
-            subprocess.run(["make", jobs, "--no-print-directory", "-C", str(ROOT),
-                            f"BUILD={tmp}/build{k}", f"REPORTS={tmp}/reports{k}", "BOOTSTRAP=",
-                            f"PIPELINE={pipeline}", worker_dir, "all"],
-                           check=True, stdout=subprocess.DEVNULL, env=env)
-            totals[mode, jobs] = time.perf_counter() - t
-        lines = log.read_text().splitlines()
-        warm = _stage_log(wlog)
-    per: dict[str, list[tuple[float, float]]] = {}
-    for line in lines:
-        stage, wall, imp = line.split(",")
-        per.setdefault(stage, []).append((float(wall), float(imp)))
-    in_worker: dict[str, float] = {}
-    for stage, wall, _, _ in warm:
-        in_worker[stage] = in_worker.get(stage, 0.0) + wall
-    rows = [{"stage": s, "runs": str(len(v)), "wall_s": f"{sum(w for w, _ in v):.3f}",
-             "imports_s": f"{sum(i for _, i in v):.3f}",
-             "interpreter_start_s": f"{start * len(v):.3f}",
-             "worker_wall_s": f"{in_worker.get(s, 0.0):.3f}"} for s, v in sorted(per.items())]
-    for jobs in ("-j1", "-j2"):
-        rows.append({"stage": f"total (make {jobs}, empty build folder)", "runs": str(len(lines)),
-                     "wall_s": f"{totals['fresh', jobs]:.3f}",
-                     "imports_s": f"{sum(i for v in per.values() for _, i in v):.3f}"
-                     if jobs == "-j1" else "",
-                     "interpreter_start_s": f"{start * len(lines):.3f}" if jobs == "-j1" else "",
-                     "worker_wall_s": f"{totals['worker', jobs]:.3f}"})
-    (out / "pipeline.csv").write_text(_csv(rows, ["stage", "runs", "wall_s", "imports_s",
-                                                  "interpreter_start_s", "worker_wall_s"]),
+    from pipeline.bench import engine
+
+    rows = engine.make_rows()
+    (out / "pipeline.csv").write_text(_csv(rows, ["what", "wall_s", "x_import", "peak_rss_mib"]),
                                       encoding="utf-8")
 
 
 def campaign(out: Path) -> None:
     from pipeline.bench import campaign as camp
+    from pipeline.bench import engine
 
-    sizes = [int(v) for v in os.environ.get("BENCH_CAMPAIGN", "10 100 1000").split()]
+    sizes = [int(v) for v in os.environ.get("BENCH_CAMPAIGN", "10 100 1000 10000 100000").split()]
     lengths = [int(v) for v in os.environ.get("BENCH_LENGTHS",
                                               "1000 10000 100000 1000000").split()]
-    fresh_sizes = [n for n in sizes if n <= int(os.environ.get("BENCH_FRESH_MAX", "100"))]
-    rows = []
+    rows = engine.campaign_rows(sizes, int(os.environ.get("BENCH_MIXED_MAX", "1000")))
     with tempfile.TemporaryDirectory() as tmp:
-        for n in sizes:
-            raw = Path(tmp) / f"campaign{n}"
-            camp.write(raw, n)
-            for mode in ("worker", "fresh") if n in fresh_sizes else ("worker",):
-                log = Path(tmp) / f"stages{n}{mode}.csv"
-                env = _no_worker_env() | {"PIPELINE_STAGE_LOG": str(log)}
-                worker_dir = f"PIPELINE_WORKER_DIR={tmp}/worker" if mode == "worker" else \
-                    "PIPELINE_WORKER_DIR="
-                wall, rss = _measured(_make(["-j2", f"RAW={raw}", f"BUILD={tmp}/build{n}",
-                                             worker_dir, "reduce"]), env=env)
-                # the worker's children are not make's: their peak comes from the stage log
-                rss = max([rss] + [r for _, _, r, _ in _stage_log(log)])
-                rows.append({"what": f"campaign ({mode})", "recordings": str(2 * n),
-                             "samples": "2560", "wall_s": f"{wall:.2f}",
-                             "per_recording_s": f"{wall / (2 * n):.3f}",
-                             "peak_rss_mib": f"{rss:.1f}"})
-                shutil.rmtree(Path(tmp) / f"build{n}")
-            shutil.rmtree(raw)
         for n in lengths:
             raw = Path(tmp) / f"length{n}"
             camp.write(raw, 1, decay_samples=n)
             decay = raw / "decay/d0000.uff"
             csv_path = Path(tmp) / f"d{n}.csv"
-            w1, r1 = _measured([sys.executable, "-m", "pipeline", "ingest", str(decay),
-                                str(csv_path), "--kind", "time"], env=_no_worker_env())
-            w2, r2 = _measured([sys.executable, "-m", "pipeline", "damping", str(csv_path),
-                                "--method", "log-decrement", "--band", "0.9", "2.0", "-o",
-                                str(Path(tmp) / f"d{n}.json")], env=_no_worker_env())
+            w1, r1 = engine.measured([sys.executable, "-m", "pipeline", "ingest", str(decay),
+                                      str(csv_path), "--kind", "time"])
+            w2, r2 = engine.measured([sys.executable, "-m", "pipeline", "damping", str(csv_path),
+                                      "--method", "log-decrement", "--band", "0.9", "2.0", "-o",
+                                      str(Path(tmp) / f"d{n}.json")])
             rows.append({"what": "decay record length (ingest + log-decrement)",
                          "recordings": "1", "samples": str(n), "wall_s": f"{w1 + w2:.2f}",
-                         "per_recording_s": f"{w1 + w2:.3f}", "peak_rss_mib": f"{max(r1, r2):.1f}"})
-    (out / "campaign.csv").write_text(_csv(rows, ["what", "recordings", "samples", "wall_s",
-                                                  "per_recording_s", "peak_rss_mib"]),
-                                      encoding="utf-8")
+                         "peak_rss_mib": f"{max(r1, r2):.1f}"})
+    columns = ["what", "recordings", "samples", "jobs", "wall_s", "per_recording_ms",
+               "marginal_ms", "estimator_ms", "overhead_x_estimator", "peak_rss_mib"]
+    (out / "campaign.csv").write_text(_csv(rows, columns), encoding="utf-8")
     fig = Figure(figsize=(8, 3.5))
     ax1, ax2 = fig.subplots(1, 2)
-    groups = [(ax1, r["what"], "recordings", "recordings (make -j2)") for r in rows
-              if r["what"].startswith("campaign")]
-    groups += [(ax2, r["what"], "samples", "samples in one decay") for r in rows
-               if not r["what"].startswith("campaign")]
-    seen = []
-    for ax, what, key, xlabel in groups:
-        if (ax, what) in seen:
-            continue
-        seen.append((ax, what))
+    for k, what in enumerate(("fits", "fits and log decrements")):
         sel = [r for r in rows if r["what"] == what]
-        x = [int(r[key]) for r in sel]
-        tag = what[len("campaign"):].strip(" ()") if what.startswith("campaign") else ""
-        c = f"C{len(seen) - 1}"
-        ax.loglog(x, [float(r["wall_s"]) for r in sel], "o-", color=c,
-                  label=f"wall time (s) {tag}".strip())
-        ax.loglog(x, [float(r["peak_rss_mib"]) for r in sel], "s--", color=c,
-                  label=f"peak RSS (MiB) {tag}".strip())
-        ax.set_xlabel(xlabel)
-        ax.legend(fontsize=7)
+        if not sel:
+            continue
+        x = [int(r["recordings"]) for r in sel]
+        ax1.loglog(x, [float(r["wall_s"]) for r in sel], "o-", color=f"C{k}",
+                   label=f"wall time (s), {what}")
+        ax1.loglog(x, [float(r["peak_rss_mib"]) for r in sel], "s--", color=f"C{k}",
+                   label=f"peak RSS (MiB), {what}")
+    ax1.set_xlabel("recordings (pipeline reduce --jobs 2)")
+    ax1.legend(fontsize=6)
+    sel = [r for r in rows if r["what"].startswith("decay record length")]
+    if sel:
+        x = [int(r["samples"]) for r in sel]
+        ax2.loglog(x, [float(r["wall_s"]) for r in sel], "o-", label="wall time (s)")
+        ax2.loglog(x, [float(r["peak_rss_mib"]) for r in sel], "s--", label="peak RSS (MiB)")
+        ax2.set_xlabel("samples in one decay")
+        ax2.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "campaign.png", metadata={"Software": None})
+
+
+def cluster(out: Path) -> None:
+    from pipeline.bench import engine
+
+    rows = engine.cluster_rows(int(os.environ.get("BENCH_CLUSTER", "1000")))
+    (out / "cluster.csv").write_text(_csv(rows, ["what", "workers", "recordings", "wall_s",
+                                                 "recordings_per_s", "identical_to_local"]),
+                                     encoding="utf-8")
 
 
 def readme(out: Path, parts: list[str]) -> None:
@@ -287,26 +191,36 @@ selection below about 25 Hz).
 
 ## pipeline.csv
 
-`make` on the shipped `raw/` from an empty build folder with a warm `.venv`. With every stage in
-a process of its own (`PIPELINE_WORKER_DIR=`, one job): wall time per stage (summed over its
-runs), the part of it spent importing modules (`-X importtime`), and the interpreter's bare
-start-up (`python -c pass`, median of 10) times the runs. `worker_wall_s`: the same stages in
-the warm worker (`pipeline/worker.py`, what `make` does by default), timed inside the worker's
-child from the start of the command to its end. The total rows are the whole `make` with one
-job and with two (`-j2`), in fresh processes (`wall_s`) and with the worker (`worker_wall_s`),
-including make itself, the callers and the worker's start. Target: under 20 s.
+`make` on the shipped `raw/` from an empty build folder with a warm `.venv` (`make -j1` and
+`make -j2`: the engine's local pool of 1 and 2 workers), then `make` with nothing to do, and with
+the engine run but every result up to date. `x_import` is the wall time over the bare import
+time of the libraries a reduction uses (a fresh interpreter importing NumPy, SciPy, pandas,
+Matplotlib's Agg, pyuff and filterpy; median of 5), measured in the same run. Target: `make`
+from an empty build at most 3 x the bare import time.
 
 ## campaign.csv, campaign.png
 
-A synthetic campaign from the lab (`pipeline/bench/campaign.py`) in the `raw/` layout, reduced by
-`make -j2 RAW=... reduce`: wall time and the largest process's peak memory for 2 x N recordings,
-with the warm worker (`campaign (worker)`, the default) and, up to
-{os.environ.get('BENCH_FRESH_MAX', '100')} x 2 recordings, with every stage in a process of its
-own (`campaign (fresh)`). The worker's children are not make's, so their peak memory comes from
-the stage log (`PIPELINE_STAGE_LOG`); a child's resident memory counts the libraries it shares
-with the worker. Then one decay record of 10^3 to 10^6 samples through `ingest` and the
-logarithmic decrement, each in a process of its own. Cost should grow linearly, memory not with
-the number of recordings.
+Synthetic campaigns from the lab (`pipeline/bench/campaign.py`; past 1,000 recordings the files
+repeat byte for byte, each still a recording of its own) reduced by
+`pipeline reduce --jobs 2` from an empty build folder: N fits (10 to 10^5) and, up to
+{os.environ.get('BENCH_MIXED_MAX', '1000')}, N fits with N log decrements. `per_recording_ms`:
+wall time over recordings (start-up included); `marginal_ms`: the wall time a recording adds
+between two sizes (start-up cancels); `estimator_ms`: the estimator alone on one thread (median
+of 40 records through the stage function, no I/O); `overhead_x_estimator`: (`marginal_ms` x jobs
+- `estimator_ms`) / `estimator_ms`, the CPU time a recording costs beyond its estimator, in
+units of the estimator. Targets: overhead at most 2 x the estimator; wall time linear and peak
+memory flat in the number of recordings. Then one decay record of 10^3 to 10^6 samples through
+`ingest` and the logarithmic decrement, each in a process of its own.
+
+## cluster.csv
+
+A campaign of {os.environ.get('BENCH_CLUSTER', '1000')} fits and as many log decrements on the
+local pool (2 workers, the reference) and on Dask clusters started on this machine by the
+benchmark (`dask scheduler` and `dask worker` processes on 127.0.0.1, one thread each, with 1, 2
+and 4 workers; this machine has {os.cpu_count()} CPUs, so 4 oversubscribes it): wall time,
+throughput, and whether every output equals the local pool's byte for byte. Then the 2-worker
+cluster with one worker process killed (SIGKILL) mid-campaign: its recordings are recomputed on
+the other worker and by the one the nanny restarts, and the outputs must still be identical.
 """
     (out / "README.md").write_text(text, encoding="utf-8")
 
@@ -331,7 +245,7 @@ def main(argv: list[str]) -> int:
     for part in parts:
         t = time.perf_counter()
         {"accuracy": accuracy, "speed": speed, "pipeline": pipeline_time,
-         "campaign": campaign}[part](out)
+         "campaign": campaign, "cluster": cluster}[part](out)
         print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
     readme(out, parts)
     return 0

@@ -33,17 +33,37 @@ def decay_values(n_samples: int, fs_hz: float, rng: np.random.Generator,
     return y + 0.01 * rng.standard_normal(t.size)
 
 
-def write(out: Path, n: int, *, decay_samples: int = 2560, seed: int = 2026) -> Path:
-    """Write a campaign of `n` FRFs and `n` decays under `out`; return its manifest."""
+def write(out: Path, n: int, *, decay_samples: int = 2560, seed: int = 2026,
+          decays: bool = True, distinct: int | None = None) -> Path:
+    """Write a campaign of `n` FRFs and (where `decays`) `n` decays under `out`; return its
+    manifest. Past `distinct` recordings the files repeat earlier ones byte for byte (a large
+    campaign is written in seconds; each is still its own recording to the engine)."""
+    import shutil
+
     (out / "frf").mkdir(parents=True, exist_ok=True)
     (out / "decay").mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     f = 4.6 + 0.004 * np.arange(FRF_LINES)
     modes = [{"fn_hz": 4.97, "zeta": 0.007}]
     h_true = analyzer.modal_accelerance(f, modes, np.array([1.0]), np.array([1.0]))
-    manifest = ['[campaign]', f'title = "Synthetic campaign: {n} FRFs and {n} decays"', '']
+    manifest = ['[campaign]', f'title = "Synthetic campaign: {n} FRFs' +
+                (f' and {n} decays"' if decays else '"'), '']
     fs = FS_HZ if decay_samples <= 2560 else decay_samples / 40.0
     for k in progress(range(n), label="bench: campaign", total=n):
+        manifest += ['[[experiment]]', f'id = "run-{k:04d}"', 'section = "bench"',
+                     f'title = "run {k}"', 'mode = 1', '',
+                     '[[experiment.recording]]', 'condition = "uncontrolled"', 'kind = "frf"',
+                     f'file = "frf/r{k:04d}.uff"', 'method = "fit"', 'band_hz = [4.6, 5.39]', '']
+        if decays:
+            manifest += ['[[experiment.recording]]', 'condition = "uncontrolled"',
+                         'kind = "time"', 'role = "decay"', f'file = "decay/d{k:04d}.uff"',
+                         'method = "log-decrement"', 'band_hz = [0.9, 2.0]', '']
+        if distinct is not None and k >= distinct:
+            shutil.copyfile(out / f"frf/r{k % distinct:04d}.uff", out / f"frf/r{k:04d}.uff")
+            if decays:
+                shutil.copyfile(out / f"decay/d{k % distinct:04d}.uff",
+                                out / f"decay/d{k:04d}.uff")
+            continue
         h1, coh = analyzer.h1_estimate(h_true, rng, n_avg=20, drive=1.0, drive_noise=0.005,
                                        response_noise=0.02 * float(np.abs(h_true).max()))
         settings = {"id1": "H1 acceleration / force", "id2": "averages=20",
@@ -51,18 +71,12 @@ def write(out: Path, n: int, *, decay_samples: int = 2560, seed: int = 2026) -> 
         uff.write(out / f"frf/r{k:04d}.uff", uff.frf_datasets(
             f, h1, coh, response=Channel("ACC", "acceleration", node=2, direction=3),
             reference=Channel("FORCE", "force", node=1, direction=3), settings=settings))
-        uff.write(out / f"decay/d{k:04d}.uff", [uff.time_dataset(
-            0.0, float(f"{1 / fs:.5e}"), decay_values(decay_samples, float(f"{1 / fs:.5e}") ** -1,
-                                                      rng),
-            channel=Channel("FILM", "voltage", node=1, direction=0),
-            settings=settings | {"id1": "film sensor, free decay"})])
-        manifest += ['[[experiment]]', f'id = "run-{k:04d}"', 'section = "bench"',
-                     f'title = "run {k}"', 'mode = 1', '',
-                     '[[experiment.recording]]', 'condition = "uncontrolled"', 'kind = "frf"',
-                     f'file = "frf/r{k:04d}.uff"', 'method = "fit"', 'band_hz = [4.6, 5.39]', '',
-                     '[[experiment.recording]]', 'condition = "uncontrolled"', 'kind = "time"',
-                     'role = "decay"', f'file = "decay/d{k:04d}.uff"', 'method = "log-decrement"',
-                     'band_hz = [0.9, 2.0]', '']
+        decay = decay_values(decay_samples, float(f"{1 / fs:.5e}") ** -1, rng)
+        if decays:
+            uff.write(out / f"decay/d{k:04d}.uff", [uff.time_dataset(
+                0.0, float(f"{1 / fs:.5e}"), decay,
+                channel=Channel("FILM", "voltage", node=1, direction=0),
+                settings=settings | {"id1": "film sensor, free decay"})])
     path = out / "experiments.toml"
     path.write_text("\n".join(manifest), encoding="utf-8")
     return path
