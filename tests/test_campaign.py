@@ -164,34 +164,31 @@ def test_a_dask_cluster_gives_the_sequential_outputs(small, cluster):
     shutil.rmtree(build)
 
 
-def test_a_worker_killed_mid_campaign_loses_nothing_on_dask(synthetic, cluster):
+def _run_killing_a_worker(synthetic, extra: list[str], parent) -> None:
+    """Reduce the synthetic campaign with `extra` arguments, SIGKILL one worker below the
+    process `parent(client)` returns once 3 results exist, and expect the sequential outputs."""
     campaign, build, reference = synthetic
-    address, workers = cluster
     build.mkdir()
     proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
-                             "--build", str(build), "--scheduler", address], env=ENV,
+                             "--build", str(build), *extra], env=ENV,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    nanny = psutil.Process(workers[0].pid)  # the nanny restarts the worker it supervises
-    done = _kill_one_worker_when(build, nanny, 3, 24, proc)
+    done = _kill_one_worker_when(build, parent(proc), 3, 24, proc)
     out, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err
     assert done < 24
     assert _outputs(build) == reference
     shutil.rmtree(build)
+
+
+def test_a_worker_killed_mid_campaign_loses_nothing_on_dask(synthetic, cluster):
+    address, workers = cluster
+    # the nanny restarts the worker it supervises
+    _run_killing_a_worker(synthetic, ["--scheduler", address],
+                          lambda client: psutil.Process(workers[0].pid))
 
 
 def test_a_worker_killed_mid_campaign_loses_nothing_on_the_local_pool(synthetic):
-    campaign, build, reference = synthetic
-    build.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
-                             "--build", str(build), "--jobs", "2"], env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    done = _kill_one_worker_when(build, psutil.Process(proc.pid), 3, 24, proc)
-    out, err = proc.communicate(timeout=180)
-    assert proc.returncode == 0, err
-    assert done < 24
-    assert _outputs(build) == reference
-    shutil.rmtree(build)
+    _run_killing_a_worker(synthetic, ["--jobs", "2"], lambda client: psutil.Process(client.pid))
 
 
 def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
