@@ -34,8 +34,9 @@ export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-# The reduction's own code: results are rebuilt when it changes (the lab is not part of it).
-STAGE_SRC := $(filter-out pipeline/lab/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
+# The reduction's own code: results are rebuilt when it changes (the lab and the benchmarks are
+# not part of it; the engine's code digest, pipeline/digest.py, leaves out the same).
+STAGE_SRC := $(filter-out pipeline/lab/% pipeline/bench/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
 
 # Verbs only; every other target is a file.
 .PHONY: all test fuzz help clean raw bench

@@ -36,13 +36,9 @@ from pathlib import Path
 from typing import Iterator
 
 from pipeline import manifest as manifest_module
-from pipeline.errors import InputError
+from pipeline.errors import InputError, located
 from pipeline.manifest import Experiment, Manifest, Recording
 
-#: Reduction method -> the stage that applies it (a recording's result is that stage's JSON).
-STAGES = {"real-part": "damping", "fit": "damping", "log-decrement": "damping",
-          "peak-to-peak": "voltage", "k31": "k31", "modes": "modes", "coupling": "coupling",
-          "fe": "fe"}
 #: Table name -> output base below REPORTS/tables.
 TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "4-4": "table_4_4",
                "4-5": "table_4_5", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3",
@@ -122,7 +118,10 @@ class Job:
             partner = partner_of(self.experiment, rec)
             found += [partner.path] if partner is not None else []
         if rec.method in ("coupling", "k31"):
-            found += [r.path for r in self.experiment.recordings if r.kind == "parameters"]
+            from pipeline.stages import params_file
+
+            params = params_file(self.experiment)
+            found += [params] if params is not None else []
         return found
 
     def description(self) -> str:
@@ -211,14 +210,6 @@ def _compute(job: Job) -> dict[str, str]:
     return texts
 
 
-def refusal_text(err: InputError, job: Job, own: tuple[str, ...] = ()) -> str:
-    """The ``error:`` line's text for a refused recording: the raw file where the error is in
-    it, else the manifest entry (an error in an intermediate file or in no file)."""
-    if err.file is None or err.file in own or err.file == job.manifest_path:
-        return f"{job.manifest_path}: recording {job.key}: {err.message}"
-    return f"{err.file}: {err.message}"
-
-
 @functools.cache
 def _worker_code() -> str:
     from pipeline.digest import code_digest
@@ -242,7 +233,8 @@ def reduce_job(job: Job) -> Outcome:
     try:
         texts = _compute(job)
     except InputError as err:
-        return Outcome(job.key, refusal=refusal_text(err, job, tuple(job.outputs())),
+        return Outcome(job.key, refusal=located(err, job.manifest_path, job.key,
+                                                (*job.outputs(), job.manifest_path)),
                        compute_s=time.perf_counter() - start)
     except OSError as err:
         return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}",
@@ -273,14 +265,24 @@ class State:
         from pipeline.digest import file_sha256
 
         st = path.stat()
-        known = self.files.get(str(path))
-        if known is not None and known[0] == st.st_size and known[1] == st.st_mtime_ns:
-            return known[2]
+        cached = self.files.get(str(path))
+        if cached is not None and cached[0] == st.st_size and cached[1] == st.st_mtime_ns:
+            return cached[2]
         digest = file_sha256(path)
         self.files[str(path)] = (st.st_size, st.st_mtime_ns, digest)
         self.db.execute("INSERT OR REPLACE INTO files VALUES (?, ?, ?, ?)",
                         (str(path), st.st_size, st.st_mtime_ns, digest))
         return digest
+
+    def known(self, name: str, digest: str, outputs) -> tuple[bool, str | None]:
+        """Whether `name` was computed from `digest` and nothing need be done again (its
+        `outputs` all exist, or it was refused), and the refusal it then ended with."""
+        found = self.results.get(name)
+        if found is None or found[0] != digest:
+            return False, None
+        if found[1] is not None:
+            return True, found[1]
+        return all(Path(p).is_file() for p in outputs), None
 
     def done(self, name: str, digest: str, refusal: str | None = None) -> None:
         self.results[name] = (digest, refusal)
@@ -439,36 +441,33 @@ def plan(m: Manifest, build: str, code: str = "") -> tuple[list[Job], list[Recor
     return jobs, simulations
 
 
-def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str, digests: dict,
-              refused: list[str]) -> tuple[str | None, bool]:
-    """Run the Section 6.2 simulation of `rec` in this process when its inputs changed: its
-    digest, or None where an input was refused; and whether it ran."""
+def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
+              digests: dict) -> tuple[str | None, str, str | None]:
+    """The Section 6.2 simulation of `rec`, run in this process where its inputs changed: its
+    digest (None where it or an input was refused), what happened (``"reduced"``, ``"up to
+    date"``, ``"refused"`` or ``"blocked"`` by a refused input) and the refusal's text."""
     from pipeline import stages
     from pipeline.io.atomic import write_text
     from pipeline.tables import load_results
 
     measured = [r.key for r in m.table_inputs("5-3") if r.method in ("fit", "log-decrement")]
     if any(digests.get(k) is None for k in measured):
-        return None, False
+        return None, "blocked", None
     digest = _digest(code, "simulate", repr(rec), build, state.file_hash(rec.path),
                      *(digests[k] for k in measured))
     target = f"{build}/{rec.key}.json"
-    if state.results.get(rec.key, (None,))[0] == digest and Path(target).is_file():
-        known = state.results[rec.key][1]
-        if known:
-            refused.append(known)
-            return None, False
-        return digest, False
+    skip, refusal = state.known(rec.key, digest, [target])
+    if skip:
+        return (None, "refused", refusal) if refusal else (digest, "up to date", None)
     try:
         out = stages.simulate(m, rec, load_results([f"{build}/{k}.json" for k in measured]))
     except InputError as err:
-        text = f"{err.file or m.path}: {err.message}"
-        state.done(rec.key, digest, text)
-        refused.append(text)
-        return None, True
+        refusal = located(err, str(m.path), rec.key, (str(m.path),))
+        state.done(rec.key, digest, refusal)
+        return None, "refused", refusal
     write_text(target, stages.json_text(out))
     state.done(rec.key, digest)
-    return digest, True
+    return digest, "reduced", None
 
 
 def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
@@ -537,14 +536,13 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 digests[job.key] = None
                 continue
             digest = _digest(code, job.description(), *inputs)
-            known = state.results.get(job.key)
-            if known is not None and known[0] == digest and (
-                    known[1] or all(Path(p).is_file() for p in job.outputs())):
-                if known[1]:
-                    refused.append(known[1])
+            skip, refusal = state.known(job.key, digest, job.outputs())
+            if skip:
+                if refusal:
+                    refused.append(refusal)
                 else:
                     up_to_date += 1
-                digests[job.key] = None if known[1] else digest
+                digests[job.key] = None if refusal else digest
                 continue
             digests[job.key] = digest
             pending.append(job)
@@ -561,10 +559,11 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             state.done(outcome.key, digest)
             reduced += 1
         for rec in simulations:
-            n_refused = len(refused)
-            digests[rec.key], ran = _simulate(m, rec, build, state, code, digests, refused)
-            reduced += ran and len(refused) == n_refused
-            up_to_date += not ran and digests[rec.key] is not None
+            digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
+            reduced += what == "reduced"
+            up_to_date += what == "up to date"
+            if refusal:
+                refused.append(refusal)
         manifest_hash = state.file_hash(m.path)
         built, blocked, table_digests = [], [], []
         for table, base in TABLE_FILES.items():
@@ -579,8 +578,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             table_digests.append(digest)
             stem = f"{reports}/tables/{base}"
             name = f"table:{stem}"
-            if state.results.get(name, (None,))[0] == digest and all(
-                    Path(f"{stem}{ext}").is_file() for ext in (".csv", ".md", ".tex")):
+            if state.known(name, digest, [f"{stem}{ext}" for ext in (".csv", ".md", ".tex")])[0]:
                 continue
             from pipeline.tables import build_table
 
@@ -596,8 +594,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                              *(state.file_hash(r.path) for r in refs))
             report_path = f"{reports}/report.html"
             name = f"report:{reports}"
-            if state.results.get(name, (None,))[0] != digest or not all(
-                    Path(f"{reports}/report{ext}").is_file() for ext in (".md", ".html")):
+            if not state.known(name, digest, [f"{reports}/report{ext}" for ext in (".md",
+                                                                                 ".html")])[0]:
                 from pipeline import report
 
                 report.build(m, Path(build), Path(reports))

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from pipeline import stages
-from pipeline.errors import InputError
+from pipeline.errors import InputError, located
 
 EXIT_INPUT = 2
 DAMPING_METHODS = ("real-part", "fit", "log-decrement")
@@ -521,13 +521,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         status = args.func(args)
     except InputError as err:
-        where = f"{err.file}: " if err.file else ""
         manifest, key = getattr(args, "manifest", None), getattr(args, "recording", None)
-        if manifest and key and isinstance(manifest, str) and err.file in (
-                None, getattr(args, "input", None), getattr(args, "film", None)):
-            # a campaign's stage reads an intermediate file: name the manifest entry instead
-            where = f"{manifest}: recording {key}: "
-        print(f"error: {where}{err.message}", file=sys.stderr)
+        # a campaign's stage reads an intermediate file: name the manifest entry instead
+        own = (getattr(args, "input", None), getattr(args, "film", None))
+        print(f"error: {located(err, manifest if isinstance(manifest, str) else None, key, own)}",
+              file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("error: interrupted; every output written so far is whole, and a rerun resumes",

@@ -16,32 +16,32 @@ PACKAGE = Path(__file__).parent
 LIBRARIES = ("numpy", "scipy", "pandas", "matplotlib", "filterpy", "pyuff")
 
 
-def _sources(patterns: tuple[str, ...]) -> list[Path]:
-    """The package's files matching `patterns`, without the lab and the benchmarks."""
+def _sources(patterns: tuple[str, ...], without: tuple[str, ...]) -> list[Path]:
+    """The package's files matching `patterns`, outside its subpackages `without`, sorted."""
     found = {p for pattern in patterns for p in PACKAGE.rglob(pattern)}
-    return sorted(p for p in found
-                  if not {"lab", "bench"} & set(p.relative_to(PACKAGE).parts[:-1]))
+    return sorted(p for p in found if not set(without) & set(p.relative_to(PACKAGE).parts[:-1]))
+
+
+def _tree(paths: list[Path]):
+    """SHA-256 over the relative paths and contents of `paths`."""
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(p.relative_to(PACKAGE.parent).as_posix().encode() + b"\0")
+        h.update(p.read_bytes())
+    return h
 
 
 def source_digest() -> str:
     """SHA-256 (first 16 hex digits) of the reduction's sources: relative paths and contents of
     ``pipeline/**/*.py`` without the lab, in sorted order."""
-    h = hashlib.sha256()
-    for p in sorted(p for p in PACKAGE.rglob("*.py")
-                    if "lab" not in p.relative_to(PACKAGE).parts):
-        h.update(p.relative_to(PACKAGE.parent).as_posix().encode())
-        h.update(p.read_bytes())
-    return h.hexdigest()[:16]
+    return _tree(_sources(("*.py",), ("lab",))).hexdigest()[:16]
 
 
 def code_digest() -> str:
     """SHA-256 of what a reduction's result depends on besides its inputs: the reduction's
     sources and data files (``*.py``, the thesis's printed tables ``*.csv``; not the lab, not the
     benchmarks) and the versions of the numerical libraries."""
-    h = hashlib.sha256()
-    for p in _sources(("*.py", "*.csv")):
-        h.update(p.relative_to(PACKAGE.parent).as_posix().encode() + b"\0")
-        h.update(p.read_bytes())
+    h = _tree(_sources(("*.py", "*.csv"), ("lab", "bench")))
     for name in LIBRARIES:
         h.update(f"{name}=={metadata.version(name)}\n".encode())
     return h.hexdigest()

@@ -34,3 +34,14 @@ class InputError(ValueError):
 
     def __str__(self) -> str:
         return f"{self.file}: {self.message}" if self.file else self.message
+
+
+def located(err: InputError, manifest: str | None = None, key: str | None = None,
+            intermediate: tuple = ()) -> str:
+    """The text of an ``error:`` line for `err`: ``<file>: <what is wrong>``; for a campaign's
+    recording (`manifest` and its `key`) whose error lies in no file or in one of its
+    `intermediate` files (an ingested CSV the user never wrote), the manifest entry instead:
+    ``<manifest>: recording <key>: <what is wrong>``."""
+    if manifest and key and (err.file is None or err.file in {str(f) for f in intermediate if f is not None}):
+        return f"{manifest}: recording {key}: {err.message}"
+    return str(err)
