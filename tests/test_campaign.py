@@ -272,3 +272,58 @@ class _free_port:
 
     def __exit__(self, *exc) -> None:
         self.sock.close()
+
+
+def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_path):
+    """A campaign of measured files from the real-data corpus: the beam's impulse decay gives its
+    first two modes within the source's own values (tests/data/real/README.md), byte for byte
+    what `pipeline ingest` and `pipeline damping` give, and pyuff's 5 Hz sine is refused by the
+    decrement with its reason, while the rest is reduced."""
+    real = ROOT / "tests/data/real"
+    campaign = tmp_path / "campaign"
+    campaign.mkdir()
+    shutil.copy(real / "beam_impulse/timeseries_data.lvm", campaign / "beam.lvm")
+    shutil.copy(real / "pyuff/binary8byte.uff", campaign / "sine.uff")
+    entries = [("beam-mode1", "beam.lvm", (5.0, 8.5)), ("beam-mode2", "beam.lvm", (35.0, 48.0)),
+               ("sine", "sine.uff", (2.0, 8.0))]
+    text = ['[campaign]', 'title = "measured files"', '']
+    for exp_id, file, band in entries:
+        text += ['[[experiment]]', f'id = "{exp_id}"', 'section = "real"', f'title = "{exp_id}"',
+                 'mode = 1', '', '[[experiment.recording]]', 'condition = "uncontrolled"',
+                 'kind = "time"', 'role = "decay"', f'file = "{file}"',
+                 'method = "log-decrement"', f'band_hz = [{band[0]}, {band[1]}]', '']
+    (campaign / "experiments.toml").write_text("\n".join(text))
+    build = tmp_path / "build"
+    res = _reduce(campaign, build, "--jobs", "2", check=False)
+    assert res.returncode == 2
+    [line] = res.stderr.splitlines()
+    assert line.startswith(f"error: {campaign}/experiments.toml: recording "
+                           "sine/uncontrolled.decay: ")
+    assert "2 reduced, 0 up to date, 1 refused" in res.stdout
+    for (exp_id, _, _), (lo, hi) in zip(entries, [(6.443, 6.784), (41.212, 41.600)]):
+        key = f"{exp_id}/uncontrolled.decay"
+        result = json.loads((build / f"{key}.json").read_text())
+        assert lo <= result["modes"][0]["fn_hz"] <= hi
+        alone = tmp_path / "alone"
+        alone.mkdir(exist_ok=True)
+        stage = [sys.executable, "-m", "pipeline"]
+        manifest = ["--manifest", str(campaign / "experiments.toml"), "--recording", key]
+        csv_path = build / f"{key}.csv"
+        csv_bytes = csv_path.read_bytes()
+        json_bytes = (build / f"{key}.json").read_bytes()
+        subprocess.run(stage + ["ingest", str(campaign / "beam.lvm"), str(csv_path),
+                                "--kind", "time"], check=True, env=ENV, cwd=tmp_path)
+        assert csv_path.read_bytes() == csv_bytes
+        subprocess.run(stage + ["damping", str(csv_path), *manifest, "-o",
+                                str(alone / "r.json")], check=True, env=ENV, cwd=tmp_path)
+        assert (alone / "r.json").read_bytes() == json_bytes
+    # the refusal is the stage's own, word for word
+    key = "sine/uncontrolled.decay"
+    csv_path = tmp_path / "sine.csv"
+    subprocess.run(stage + ["ingest", str(campaign / "sine.uff"), str(csv_path), "--kind",
+                            "time"], check=True, env=ENV, cwd=tmp_path)
+    alone = subprocess.run(stage + ["damping", str(csv_path), "--manifest",
+                                    str(campaign / "experiments.toml"), "--recording", key],
+                           capture_output=True, text=True, env=ENV, cwd=tmp_path)
+    assert alone.returncode == 2 and alone.stderr.splitlines() == [line]
+    assert not (build / "sine").exists()  # a refused recording writes nothing
