@@ -347,30 +347,47 @@ def dask_executor(address: str):
     return client, client.get_executor(pure=False)
 
 
-def _run(pending: list[Job], jobs: int, cluster=None) -> Iterator[Outcome]:
-    """The outcomes of `pending`, as they complete: on the Dask `cluster` (client, executor)
-    where given, else in this process or on a local pool of `jobs` workers."""
-    if cluster is not None:
-        client, executor = cluster
-        in_flight = 4 * max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
-        yield from _drain(executor, dict(enumerate(pending)), in_flight)
-        return
-    if jobs <= 1 or len(pending) <= 1:
-        for job in pending:
-            yield reduce_job(job)
-        return
-    queue = dict(enumerate(pending))
-    for attempt in range(POOL_RESTARTS + 1):
-        executor = local_pool(min(jobs, len(queue)))
-        try:
-            yield from _drain(executor, queue, 4 * jobs)
+class Workers:
+    """Where the work runs: a Dask cluster (`scheduler`), else a local pool of `jobs` processes
+    (started on first use, started again where a worker was killed), else, for one job, this
+    process. The recordings run on it, then the report's figures."""
+
+    def __init__(self, jobs: int, scheduler: str | None = None):
+        self.jobs = jobs
+        self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
+
+    def executor(self) -> Executor | None:
+        """The executor (None: work in this process)."""
+        if self._executor is None and self.jobs > 1:
+            self._executor = local_pool(self.jobs)
+        return self._executor
+
+    def run(self, pending: list[Job]) -> Iterator[Outcome]:
+        """The outcomes of `pending`, as they complete."""
+        if self.client is None and (self.jobs <= 1 or len(pending) <= 1):
+            for job in pending:
+                yield reduce_job(job)
             return
-        except BrokenProcessPool:
-            if attempt == POOL_RESTARTS:
-                raise RuntimeError(f"the worker pool broke {POOL_RESTARTS + 1} times (a worker "
-                                   "was killed each time); rerun to resume") from None
-        finally:
-            executor.shutdown(wait=True, cancel_futures=True)
+        in_flight = 4 * (self.jobs if self.client is None else
+                         max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {}))))
+        queue = dict(enumerate(pending))
+        for attempt in range(POOL_RESTARTS + 1):
+            try:
+                yield from _drain(self.executor(), queue, in_flight)
+                return
+            except BrokenProcessPool:  # a local worker was killed: a new pool, the rest on it
+                self._executor.shutdown(wait=True, cancel_futures=True)
+                self._executor = None
+                if attempt == POOL_RESTARTS:
+                    raise RuntimeError(f"the worker pool broke {POOL_RESTARTS + 1} times (a "
+                                       "worker was killed each time); rerun to resume") from None
+
+    def close(self) -> None:
+        if self.client is not None:
+            self._executor.shutdown(wait=False)
+            self.client.close()
+        elif self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
 
 
 def _drain(executor: Executor, queue: dict[int, Job], in_flight: int) -> Iterator[Outcome]:
@@ -520,7 +537,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise InputError(f"--jobs {jobs} must be at least 1")
-    cluster = dask_executor(scheduler) if scheduler is not None else None
+    workers = Workers(jobs, scheduler)
     state = State(Path(build) / STATE_FILE)
     try:
         code = code_digest()
@@ -547,7 +564,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             digests[job.key] = digest
             pending.append(job)
         reduced = 0
-        for outcome in progress(_run(pending, jobs, cluster), label="reduce",
+        for outcome in progress(workers.run(pending), label="reduce",
                                 total=len(pending), stream=stream):
             digest = digests[outcome.key]
             if outcome.refusal is not None:
@@ -598,7 +615,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                                                                                  ".html")])[0]:
                 from pipeline import report
 
-                report.build(m, Path(build), Path(reports))
+                report.build(m, Path(build), Path(reports), workers.executor())
                 state.done(name, digest)
         summary = Summary(reduced=reduced, up_to_date=up_to_date,
                           refused=tuple(refused), tables_built=tuple(built),
@@ -608,7 +625,5 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
         state.close()
-        if cluster is not None:
-            cluster[1].shutdown(wait=False)
-            cluster[0].close()
+        workers.close()
     return summary, (2 if refused else 0)

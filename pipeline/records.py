@@ -9,7 +9,7 @@ read-only: a stage returns new records, it never edits the ones it was given.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from types import MappingProxyType
 from typing import Mapping
 
@@ -68,6 +68,13 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 
 def _mapping(m: Mapping[str, str] | None) -> Mapping[str, str]:
     return MappingProxyType(dict(m or {}))
+
+
+def _reduce(record):
+    """Pickle a record by its constructor's arguments (a read-only mapping as a plain dict; the
+    constructor freezes its copies again), so that records travel to worker processes."""
+    values = (getattr(record, f.name) for f in fields(record) if f.init)
+    return type(record), tuple(dict(v) if isinstance(v, MappingProxyType) else v for v in values)
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,6 +151,8 @@ class FRFRecord:
         object.__setattr__(self, "h", _frozen(h))
         object.__setattr__(self, "coherence", None if coh is None else _frozen(coh))
         object.__setattr__(self, "settings", _mapping(self.settings))
+
+    __reduce__ = _reduce
 
     @property
     def origin(self) -> str:
@@ -307,6 +316,8 @@ class TimeRecord:
         object.__setattr__(self, "dt_s", float(self.dt_s))
         object.__setattr__(self, "values", _frozen(v))
         object.__setattr__(self, "settings", _mapping(self.settings))
+
+    __reduce__ = _reduce
 
     @property
     def origin(self) -> str:

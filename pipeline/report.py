@@ -14,6 +14,7 @@ import csv
 import html
 import io
 import re
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
@@ -62,6 +63,27 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+@dataclass(frozen=True)
+class _Plot:
+    """A figure to draw: the :mod:`pipeline.plots` function and its arguments. Drawing is the
+    report's costly part, so the figures are described first and drawn side by side on the
+    engine's workers (:func:`render`)."""
+
+    function: str
+    args: tuple
+    kwargs: dict
+
+    @classmethod
+    def of(cls, function: str, *args, **kwargs) -> "_Plot":
+        return cls(function, args, kwargs)
+
+
+def render(plot: _Plot) -> bytes:
+    """The PNG of `plot`, in the report's style (runs in a worker or in this process)."""
+    with plots.style():
+        return _png(getattr(plots, plot.function)(*plot.args, **plot.kwargs))
+
+
 def _json(path: Path) -> dict:
     import json
 
@@ -71,149 +93,149 @@ def _json(path: Path) -> dict:
         raise InputError(f"cannot read the stage result ({err})", path) from None
 
 
-def _figures(m: Manifest, build: Path) -> list[tuple[str, str, bytes, str]]:
-    """(name, caption, PNG bytes, data note) of every figure the campaign's data support."""
+def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
+    """(name, caption, the plot to draw, data note) of every figure the campaign's data
+    support."""
     out = []
     coupled = []
-    with plots.style():
-        for exp in progress(m.experiments, label="report: figures"):
-            frfs = [r for r in exp.recordings if r.kind == "frf"]
-            if exp.id in FIGURES_5_1 and frfs:
-                name, cap = FIGURES_5_1[exp.id]
-                recs, marks = [], {}
-                for r in frfs:
-                    recs.append((read_frf(build / f"{r.key}.csv").band(*r.band_hz), r.condition))
-                    res = _json(build / f"{r.key}.json")["modes"][0]
-                    marks[r.condition] = (res["f_a_hz"], res["f_b_hz"])
-                fig = plots.bode(recs, marks=marks, title=cap)
-                out.append((name, cap + " (uncontrolled solid, controlled dashed; vertical lines: "
-                            "the real-part extrema of Eq. 5-1)", _png(fig), ""))
-            if exp.id in FIGURES_5_2 and frfs:
-                name, cap = FIGURES_5_2[exp.id]
-                recs, models = [], {}
-                for r in frfs:
-                    frf = read_frf(build / f"{r.key}.csv")
-                    res = _json(build / f"{r.key}.json")
-                    recs.append((frf, r.condition))
-                    models[r.condition] = model_frf(frf.freq_hz, res["modes"], res,
-                                                    res["motion_order"])
-                fig = plots.bode(recs, models=models, title=cap)
-                out.append((name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
-                            "fitted modal model)", _png(fig), ""))
-            decays = [r for r in exp.recordings if r.method == "log-decrement"]
-            if decays and exp.id == FIGURE_5_8:  # the thesis figure, not one per decay
-                items = []
-                for r in decays:
-                    res = _json(build / f"{r.key}.json")
-                    mode = res["modes"][0]
-                    sine = res["cross_checks"]["sine_fit"]
-                    items.append((read_time(build / f"{r.key}.csv"), r.condition,
-                                  {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"],
-                                   "onset_s": sine["start_s"], "amplitude": sine["amplitude"]}))
-                fig = plots.decay(items, title="Fig. 5-8: first-mode free decays, film sensor 1")
-                out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
-                            "closed loop bottom) with the envelope of the decrement", _png(fig), ""))
-            for r in (r for r in exp.recordings if r.method == "k31"):
-                from pipeline.sensor import load_params, ratio_model
-
-                res = _json(build / f"{r.key}.json")
-                params = load_params(res["params"])
+    for exp in progress(m.experiments, label="report: figures"):
+        frfs = [r for r in exp.recordings if r.kind == "frf"]
+        if exp.id in FIGURES_5_1 and frfs:
+            name, cap = FIGURES_5_1[exp.id]
+            recs, marks = [], {}
+            for r in frfs:
+                recs.append((read_frf(build / f"{r.key}.csv").band(*r.band_hz), r.condition))
+                res = _json(build / f"{r.key}.json")["modes"][0]
+                marks[r.condition] = (res["f_a_hz"], res["f_b_hz"])
+            fig = _Plot.of("bode", recs, marks=marks, title=cap)
+            out.append((name, cap + " (uncontrolled solid, controlled dashed; vertical lines: "
+                        "the real-part extrema of Eq. 5-1)", fig, ""))
+        if exp.id in FIGURES_5_2 and frfs:
+            name, cap = FIGURES_5_2[exp.id]
+            recs, models = [], {}
+            for r in frfs:
                 frf = read_frf(build / f"{r.key}.csv")
-                name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{len(out)}", "Ratio"))
-                curves = {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
-                          ratio_model(frf.freq_hz, params, params["k31_nominal"]),
-                          f"model, k31 = {100 * res['k31']:.2f} % (fitted)":
-                          ratio_model(frf.freq_hz, params, res["k31"])}
-                fig = plots.ratio(frf, curves, title=f"{fig_no}: accelerometer / {params['sensor']}"
-                                  " film sensor")
-                out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
-                            "Eq. (4-3)/(4-6) at the nominal and the fitted k31", _png(fig), ""))
-            for r in (r for r in exp.recordings if r.method == "coupling"):
                 res = _json(build / f"{r.key}.json")
-                circuit = exp.parameters.get("circuit", {}).get("value", "none")
-                coupled.append((exp.id, circuit, res))
-            for r in (r for r in exp.recordings if r.method == "simulate"):
-                sim = _json(build / f"{r.key}.json")
-                f = np.asarray(sim["response"]["freq_hz"])
-                for film, names in ((0, "Figs. 6-2 and 6-3: film sensor on beam 1"),
-                                    (1, "Figs. 6-4 and 6-5: film sensor on beam 2")):
-                    curves = {label: np.array([complex(*v) for v in sim["response"][key][film]])
-                              for key, label in (("open", "open loop"),
-                                                 ("closed_matched", "closed loop, matched gain"))}
-                    fig = plots.responses(f, curves, title=names)
-                    out.append((f"fig6_film{film + 1}", names + ": simulated response to a "
-                                "disturbance torque at the joint (point 3), open loop and closed "
-                                f"loop at {sim['gain_factor_matched']:.3g} times the printed gain",
-                                _png(fig), ""))
-                fig = plots.gain_sweep(np.asarray(sim["sweep"]["gain_factor"]),
-                                       np.asarray(sim["sweep"]["zeta"]),
-                                       [m["zeta_measured"] for m in sim["modes"]])
-                out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
-                            "controller gain (dotted: measured controlled damping)", _png(fig), ""))
-                meas = [mm for mm in sim["modes"] if "fn_measured_hz" in mm]
-                fig = plots.predicted_vs_measured(
-                    [mm["mode"] for mm in meas],
-                    {"measured, open loop": [mm["zeta_open"] for mm in meas],
-                     "measured, closed loop": [mm["zeta_measured"] for mm in meas],
-                     "simulated, printed gains": [mm["zeta_pred_printed"] for mm in meas],
-                     "simulated, matched gain": [mm["zeta_pred_matched"] for mm in meas]},
-                    {"measured": [mm["fn_measured_hz"] for mm in meas],
-                     "FE (Table 6-1)": [mm["fn_fe_hz"] for mm in meas],
-                     "simulated closed loop, matched gain":
-                     [mm["fn_pred_matched_hz"] for mm in meas]},
-                    title="Section 6.2: simulated against measured")
-                out.append(("fig6_measured", "Section 6.2, simulated against measured: damping "
-                            "ratios of each mode (top: measured open and closed loop, simulated "
-                            "at the printed gains and at the gain matched to mode "
-                            f"{sim['match_mode']}) and natural frequencies relative to the "
-                            "measured ones (bottom)", _png(fig), ""))
-            decks = [r for r in exp.recordings if r.kind == "deck" and r.method == "fe"]
-            for r in decks:
-                deck = bdf.read(r.path)
-                shapes = build / f"{r.key}.shapes.csv"
-                rows = list(csv.DictReader(shapes.read_text().splitlines()))
-                grids = sorted({int(row["grid"]) for row in rows})
-                index = {g: i for i, g in enumerate(grids)}
-                xy = np.zeros((len(grids), 2))
-                edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
-                edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
-                for k, fig_name in SHAPE_FIGURES.items():
-                    shape = np.zeros((len(grids), 3))
-                    for row in rows:
-                        if int(row["mode"]) == k:
-                            i = index[int(row["grid"])]
-                            xy[i] = (float(row["x_m"]), float(row["y_m"]))
-                            shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
-                    fig = plots.mode_shape(xy, shape, edges, title=f"{fig_name}: mode {k}")
-                    out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
-                                "pipeline's FE of the Appendix A deck", _png(fig), ""))
-        if coupled:
-            f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
-            curves = {f"{exp_id} (circuit: {circuit})":
-                      np.asarray(res["lines"]["structural_to_coupled_db"])
-                      for exp_id, circuit, res in coupled
-                      if np.array_equal(np.asarray(res["lines"]["freq_hz"]), f)}
-            fig = plots.dominance(f, curves, title="Section 4.3: structural over coupled film "
-                                  "signal")
-            out.append(("fig4_coupling", "Section 4.3: the structural film signal over its "
-                        "radiatively coupled part, from the separation of Table 4-4, with and "
-                        "without the decoupling circuit (above 0 dB the film senses the "
-                        "structure)", _png(fig), ""))
-            for exp_id, circuit, res in coupled:
-                if circuit == "none":
-                    continue
-                lines = res["lines"]
-                f = np.asarray(lines["freq_hz"])
-                fig = plots.spectra(f, [
-                    ("film sensor (dB re 1 V)", {"film sensor": lines["film_spectrum_v"],
-                                                 "non-coherent part (noise floor)":
-                                                 lines["noise_floor_v"]}),
-                    ("accelerometer (dB re 1 V)", {"accelerometer": lines["accel_spectrum_v"]})],
-                    title="Fig. 4-10: spectra with the decoupling circuit")
-                out.append(("fig4_10", "Fig. 4-10: spectra of the film sensor (top) and the "
-                            f"accelerometer (bottom) at {res['drive_v_rms']:g} V RMS on the "
-                            "actuator, with the decoupling circuit; |H| V / gamma from the "
-                            "recorded FRFs and coherences", _png(fig), ""))
+                recs.append((frf, r.condition))
+                models[r.condition] = model_frf(frf.freq_hz, res["modes"], res,
+                                                res["motion_order"])
+            fig = _Plot.of("bode", recs, models=models, title=cap)
+            out.append((name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
+                        "fitted modal model)", fig, ""))
+        decays = [r for r in exp.recordings if r.method == "log-decrement"]
+        if decays and exp.id == FIGURE_5_8:  # the thesis figure, not one per decay
+            items = []
+            for r in decays:
+                res = _json(build / f"{r.key}.json")
+                mode = res["modes"][0]
+                sine = res["cross_checks"]["sine_fit"]
+                items.append((read_time(build / f"{r.key}.csv"), r.condition,
+                              {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"],
+                               "onset_s": sine["start_s"], "amplitude": sine["amplitude"]}))
+            fig = _Plot.of("decay", items, title="Fig. 5-8: first-mode free decays, film sensor 1")
+            out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
+                        "closed loop bottom) with the envelope of the decrement", fig, ""))
+        for r in (r for r in exp.recordings if r.method == "k31"):
+            from pipeline.sensor import load_params, ratio_model
+
+            res = _json(build / f"{r.key}.json")
+            params = load_params(res["params"])
+            frf = read_frf(build / f"{r.key}.csv")
+            name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{len(out)}", "Ratio"))
+            curves = {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
+                      ratio_model(frf.freq_hz, params, params["k31_nominal"]),
+                      f"model, k31 = {100 * res['k31']:.2f} % (fitted)":
+                      ratio_model(frf.freq_hz, params, res["k31"])}
+            fig = _Plot.of("ratio", frf, curves,
+                           title=f"{fig_no}: accelerometer / {params['sensor']} film sensor")
+            out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
+                        "Eq. (4-3)/(4-6) at the nominal and the fitted k31", fig, ""))
+        for r in (r for r in exp.recordings if r.method == "coupling"):
+            res = _json(build / f"{r.key}.json")
+            circuit = exp.parameters.get("circuit", {}).get("value", "none")
+            coupled.append((exp.id, circuit, res))
+        for r in (r for r in exp.recordings if r.method == "simulate"):
+            sim = _json(build / f"{r.key}.json")
+            f = np.asarray(sim["response"]["freq_hz"])
+            for film, names in ((0, "Figs. 6-2 and 6-3: film sensor on beam 1"),
+                                (1, "Figs. 6-4 and 6-5: film sensor on beam 2")):
+                curves = {label: np.array([complex(*v) for v in sim["response"][key][film]])
+                          for key, label in (("open", "open loop"),
+                                             ("closed_matched", "closed loop, matched gain"))}
+                fig = _Plot.of("responses", f, curves, title=names)
+                out.append((f"fig6_film{film + 1}", names + ": simulated response to a "
+                            "disturbance torque at the joint (point 3), open loop and closed "
+                            f"loop at {sim['gain_factor_matched']:.3g} times the printed gain",
+                            fig, ""))
+            fig = _Plot.of("gain_sweep", np.asarray(sim["sweep"]["gain_factor"]),
+                                   np.asarray(sim["sweep"]["zeta"]),
+                                   [m["zeta_measured"] for m in sim["modes"]])
+            out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
+                        "controller gain (dotted: measured controlled damping)", fig, ""))
+            meas = [mm for mm in sim["modes"] if "fn_measured_hz" in mm]
+            fig = _Plot.of("predicted_vs_measured", 
+                [mm["mode"] for mm in meas],
+                {"measured, open loop": [mm["zeta_open"] for mm in meas],
+                 "measured, closed loop": [mm["zeta_measured"] for mm in meas],
+                 "simulated, printed gains": [mm["zeta_pred_printed"] for mm in meas],
+                 "simulated, matched gain": [mm["zeta_pred_matched"] for mm in meas]},
+                {"measured": [mm["fn_measured_hz"] for mm in meas],
+                 "FE (Table 6-1)": [mm["fn_fe_hz"] for mm in meas],
+                 "simulated closed loop, matched gain":
+                 [mm["fn_pred_matched_hz"] for mm in meas]},
+                title="Section 6.2: simulated against measured")
+            out.append(("fig6_measured", "Section 6.2, simulated against measured: damping "
+                        "ratios of each mode (top: measured open and closed loop, simulated "
+                        "at the printed gains and at the gain matched to mode "
+                        f"{sim['match_mode']}) and natural frequencies relative to the "
+                        "measured ones (bottom)", fig, ""))
+        decks = [r for r in exp.recordings if r.kind == "deck" and r.method == "fe"]
+        for r in decks:
+            deck = bdf.read(r.path)
+            shapes = build / f"{r.key}.shapes.csv"
+            rows = list(csv.DictReader(shapes.read_text().splitlines()))
+            grids = sorted({int(row["grid"]) for row in rows})
+            index = {g: i for i, g in enumerate(grids)}
+            xy = np.zeros((len(grids), 2))
+            edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
+            edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
+            for k, fig_name in SHAPE_FIGURES.items():
+                shape = np.zeros((len(grids), 3))
+                for row in rows:
+                    if int(row["mode"]) == k:
+                        i = index[int(row["grid"])]
+                        xy[i] = (float(row["x_m"]), float(row["y_m"]))
+                        shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
+                fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
+                out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
+                            "pipeline's FE of the Appendix A deck", fig, ""))
+    if coupled:
+        f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
+        curves = {f"{exp_id} (circuit: {circuit})":
+                  np.asarray(res["lines"]["structural_to_coupled_db"])
+                  for exp_id, circuit, res in coupled
+                  if np.array_equal(np.asarray(res["lines"]["freq_hz"]), f)}
+        fig = _Plot.of("dominance", f, curves, title="Section 4.3: structural over coupled film "
+                              "signal")
+        out.append(("fig4_coupling", "Section 4.3: the structural film signal over its "
+                    "radiatively coupled part, from the separation of Table 4-4, with and "
+                    "without the decoupling circuit (above 0 dB the film senses the "
+                    "structure)", fig, ""))
+        for exp_id, circuit, res in coupled:
+            if circuit == "none":
+                continue
+            lines = res["lines"]
+            f = np.asarray(lines["freq_hz"])
+            fig = _Plot.of("spectra", f, [
+                ("film sensor (dB re 1 V)", {"film sensor": lines["film_spectrum_v"],
+                                             "non-coherent part (noise floor)":
+                                             lines["noise_floor_v"]}),
+                ("accelerometer (dB re 1 V)", {"accelerometer": lines["accel_spectrum_v"]})],
+                title="Fig. 4-10: spectra with the decoupling circuit")
+            out.append(("fig4_10", "Fig. 4-10: spectra of the film sensor (top) and the "
+                        f"accelerometer (bottom) at {res['drive_v_rms']:g} V RMS on the "
+                        "actuator, with the decoupling circuit; |H| V / gamma from the "
+                        "recorded FRFs and coherences", fig, ""))
     return out
 
 
@@ -254,9 +276,14 @@ def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str
     return sections, misprints, listed
 
 
-def build(m: Manifest, build_dir: Path, reports: Path) -> None:
-    """Write the report for manifest `m` from the stage results in `build_dir`."""
-    figures = _figures(m, Path(build_dir))
+def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
+    """Write the report for manifest `m` from the stage results in `build_dir`, its figures
+    drawn on `executor` (a :class:`concurrent.futures.Executor`) where given."""
+    described = _figures(m, Path(build_dir))
+    drawn = (executor.map(render, [f[2] for f in described]) if executor is not None and
+             len(described) > 1 else map(render, [f[2] for f in described]))
+    figures = [(name, caption, png, note) for (name, caption, _, note), png in
+               zip(described, drawn)]
     sections, misprints, sources = _table_sections(Path(reports))
     src_digest = source_digest()
     versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)

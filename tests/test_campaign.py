@@ -327,3 +327,24 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
                            capture_output=True, text=True, env=ENV, cwd=tmp_path)
     assert alone.returncode == 2 and alone.stderr.splitlines() == [line]
     assert not (build / "sine").exists()  # a refused recording writes nothing
+
+
+def test_records_travel_to_workers_whole():
+    """Records pickle (the report's figures are drawn in worker processes from them) and come
+    back equal and as read-only as they left."""
+    import pickle
+
+    import numpy as np
+
+    from pipeline.io import read_frf, read_time
+
+    frf = read_frf(ROOT / "raw/5.1/mode1_controlled.uff")
+    decay = read_time(ROOT / "raw/5.2/mode1_controlled_decay.uff")
+    for rec, arrays in ((frf, ("freq_hz", "h", "coherence")), (decay, ("values",))):
+        back = pickle.loads(pickle.dumps(rec))
+        for name in arrays:
+            assert np.array_equal(getattr(back, name), getattr(rec, name))
+            assert not getattr(back, name).flags.writeable
+        assert dict(back.settings) == dict(rec.settings) and back.origin == rec.origin
+        with pytest.raises(TypeError):
+            back.settings["x"] = "y"
