@@ -15,7 +15,6 @@ RAW ?= raw
 CAMPAIGN := $(notdir $(abspath $(RAW)))
 BUILD ?= build/$(CAMPAIGN)
 REPORTS ?= $(if $(filter $(abspath raw),$(abspath $(RAW))),reports,$(BUILD)/reports)
-MANIFEST := $(RAW)/experiments.toml
 
 # The bootstrap stamp: .venv exists and holds the tested pins. Tests that drive make with an
 # interpreter of their own set BOOTSTRAP= and PIPELINE=.

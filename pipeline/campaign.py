@@ -137,7 +137,6 @@ class Outcome:
     key: str
     texts: dict[str, str] = field(default_factory=dict)
     refusal: str | None = None
-    compute_s: float = 0.0
 
 
 def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
@@ -153,8 +152,7 @@ def _ingest(rec: Recording, csv_path: str):
     from pipeline.io import csv as csv_format
     from pipeline.io import read_canonical, read_record
 
-    raw = read_record(rec.path, rec.kind, rec.dataset)
-    text = csv_format.format_frf(raw) if rec.kind == "frf" else csv_format.format_time(raw)
+    text = csv_format.format_record(read_record(rec.path, rec.kind, rec.dataset))
     return text, read_canonical(csv_path, text, rec.kind)
 
 
@@ -222,7 +220,6 @@ def reduce_job(job: Job) -> Outcome:
 
     Reads only the job's input files; writes nothing.
     """
-    start = time.perf_counter()
     if job.code and job.code != _worker_code():
         raise InputError("a worker runs other pipeline code or library versions than this "
                          "client; restart the cluster's workers from this installation")
@@ -234,12 +231,10 @@ def reduce_job(job: Job) -> Outcome:
         texts = _compute(job)
     except InputError as err:
         return Outcome(job.key, refusal=located(err, job.manifest_path, job.key,
-                                                (*job.outputs(), job.manifest_path)),
-                       compute_s=time.perf_counter() - start)
+                                                (*job.outputs(), job.manifest_path)))
     except OSError as err:
-        return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}",
-                       compute_s=time.perf_counter() - start)
-    return Outcome(job.key, texts=texts, compute_s=time.perf_counter() - start)
+        return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}")
+    return Outcome(job.key, texts=texts)
 
 
 # --- state ---------------------------------------------------------------------------------------

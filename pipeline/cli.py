@@ -38,9 +38,8 @@ def cmd_ingest(args: argparse.Namespace) -> None:
     from pipeline.io import read_record
     from pipeline.io.atomic import write_text
 
-    rec = read_record(args.input, args.kind, args.dataset)
-    text = csv_format.format_frf(rec) if args.kind == "frf" else csv_format.format_time(rec)
-    write_text(args.output, text)
+    write_text(args.output,
+               csv_format.format_record(read_record(args.input, args.kind, args.dataset)))
 
 
 # --- damping -------------------------------------------------------------------------------------

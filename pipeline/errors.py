@@ -42,6 +42,7 @@ def located(err: InputError, manifest: str | None = None, key: str | None = None
     recording (`manifest` and its `key`) whose error lies in no file or in one of its
     `intermediate` files (an ingested CSV the user never wrote), the manifest entry instead:
     ``<manifest>: recording <key>: <what is wrong>``."""
-    if manifest and key and (err.file is None or err.file in {str(f) for f in intermediate if f is not None}):
+    own = {str(f) for f in intermediate if f is not None}
+    if manifest and key and (err.file is None or err.file in own):
         return f"{manifest}: recording {key}: {err.message}"
     return str(err)

@@ -153,8 +153,8 @@ def load_experiment(path: str | Path, exp_id: str) -> Manifest:
     campaign header and the one block whose first table holds ``id = "<exp_id>"`` are parsed and
     checked as a manifest of their own. Wherever a cut might not be exact (a multi-line string,
     an id not found exactly once, a block that does not parse or check on its own), the whole
-    manifest is read with :func:`load`, which also gives its errors. The whole manifest is
-    checked by ``pipeline manifest``, which make runs before any stage.
+    manifest is read with :func:`load`, which also gives its errors. The campaign engine
+    (``pipeline reduce``, what make runs) reads and checks the whole manifest once.
     """
     path = Path(path)
     try:

@@ -23,7 +23,6 @@ from pipeline.campaign import STATE_FILE, SUMMARY_FILE
 #: The thesis experiments of the small campaign: component control (Table 5-1) and the decoupling
 #: circuit (Tables 4-3 to 4-5: ingest, k31 and a coupling reduced with its accelerometer).
 SMALL = ("5.1-component-mode1", "5.1-component-mode2", "4.3-decoupling-circuit")
-BIN = Path(sys.executable).parent
 ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1",
            DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT="3s")
 
@@ -90,33 +89,11 @@ def synthetic(tmp_path_factory):
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     """A real Dask scheduler and two single-threaded worker processes (with nannies) on
-    127.0.0.1, started as a user would start them."""
-    d = tmp_path_factory.mktemp("dask")
-    file = d / "scheduler.json"
-    procs = [subprocess.Popen([BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
-                               "--no-dashboard", "--scheduler-file", file], cwd=d, env=ENV,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
-    try:
-        for _ in range(300):
-            if file.is_file() and file.stat().st_size:
-                break
-            time.sleep(0.1)
-        address = json.loads(file.read_text())["address"]
-        for k in range(2):
-            procs.append(subprocess.Popen(
-                [BIN / "dask", "worker", address, "--nthreads", "1", "--no-dashboard",
-                 "--host", "127.0.0.1", "--local-directory", d / f"w{k}"], cwd=d, env=ENV,
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        from distributed import Client
+    127.0.0.1, started with the `dask` command line as a user would (the benchmark's cluster)."""
+    from pipeline.bench.engine import Cluster
 
-        with Client(address, timeout=30) as client:
-            client.wait_for_workers(2, timeout=60)
-        yield address, procs[1:]
-    finally:
-        for p in procs[::-1]:
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=30)
+    with Cluster(tmp_path_factory.mktemp("dask"), 2) as running:
+        yield running.address, running.procs[1:]
 
 
 def _workers(parent: psutil.Process) -> list[psutil.Process]:

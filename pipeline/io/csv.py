@@ -562,6 +562,11 @@ def _comments(settings: dict[str, str]) -> str:
     return "".join(lines)
 
 
+def format_record(rec: FRFRecord | TimeRecord) -> str:
+    """The canonical CSV of a record (what ``pipeline ingest`` writes)."""
+    return format_frf(rec) if isinstance(rec, FRFRecord) else format_time(rec)
+
+
 def format_frf(rec: FRFRecord) -> str:
     """The canonical CSV text of an FRF (SI units, exact round trip through :func:`read`)."""
     settings = {"kind": "frf", "form": rec.form, "response": rec.response.name,
