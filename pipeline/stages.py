@@ -105,6 +105,10 @@ def fit_json(file: str, frf, res, recording=None) -> dict:
            "chi2_reduced": res.chi2_reduced, "rms_residual": res.rms_residual,
            "start": res.start, "ci_method": f"Jacobian of the weighted fit, scaled by chi2; {res.noise}",
            "source": frf.origin}
+    if res.residual_terms:
+        out["omega_min_rad_s"] = res.omega_min_rad_s
+        out["residual_terms"] = [{"side": side, "power": power, "value": [v.real, v.imag]}
+                                 for side, power, v in res.residual_terms]
     if res.notes:
         out["note"] = "; ".join(res.notes)
     out["residual_lag1"] = res.residual_lag1

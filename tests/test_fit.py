@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from pipeline.damping.fit import fit_modes
+from pipeline.damping.fit import fit_modes, model_frf
 from pipeline.errors import InputError
 
 from conftest import ROOT, make_frf, pyuff_frf_file, sdof_receptance
@@ -150,21 +150,58 @@ def test_a_mode_narrower_than_the_line_spacing_is_flagged():
     assert "noise_model" in fit_json("x", frf, res)
 
 
-def test_a_mode_leaking_in_from_outside_the_band_is_flagged_and_widens_the_interval():
-    """Table 5-3's case: a one-mode fit of a band with a strong mode just above it is biased;
-    the lack of fit is found, and the interval is widened by the shift a fit over the band's
-    central 60 % gives (here enough to hold the truth; a weaker leak can stay unseen, see the
-    README)."""
+def _leak_frf(seed: int = 0):
     f = np.linspace(6.8, 8.2, 561)
     s = 2j * np.pi * f
     h = sum(a / (s ** 2 + 2 * z * (2 * np.pi * fn) * s + (2 * np.pi * fn) ** 2)
             for fn, z, a in ((7.60, 0.0423, 1.0), (9.09, 0.0167, 1.5)))
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     noisy = h * (1 + 0.002 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)))
-    frf = make_frf(f, noisy, coherence=np.full(f.size, 0.9995), n_averages=50)
+    return make_frf(f, noisy, coherence=np.full(f.size, 0.9995), n_averages=50)
+
+
+def test_a_mode_leaking_in_from_outside_the_band_is_found_and_fitted():
+    """Table 5-3's case: a one-mode fit of a band with a strong mode just above it is biased
+    with R0, U2 and R2 alone (the interval misses the truth); the F-test on the lines wants a
+    fourth-order upper residual term, the fit adds the upper terms to order 8, says so, and its
+    interval holds the truth with white residuals."""
+    frf = _leak_frf()
     res = fit_modes(frf, (6.8, 8.2), 1)
-    bare = fit_modes(frf, (6.8, 8.2), 1, _probe=True)
+    bare = fit_modes(frf, (6.8, 8.2), 1, _probe=True)   # R0, U2, R2 only
     m, b = res.modes[0], bare.modes[0]
-    assert res.misfit and "model error" in res.misfit
-    assert not b.zeta_ci95[0] <= 0.0423 <= b.zeta_ci95[1]  # the unwidened interval misses
+    assert not b.zeta_ci95[0] <= 0.0423 <= b.zeta_ci95[1]  # the three terms leave it biased
+    assert [(side, p) for side, p, _ in res.residual_terms] == [("upper", 4), ("upper", 6),
+                                                               ("upper", 8)]
+    assert any(n.startswith("LEAK") and "above" in n for n in res.notes)
     assert m.zeta_ci95[0] <= 0.0423 <= m.zeta_ci95[1]
+    assert m.fn_ci95_hz[0] <= 7.60 <= m.fn_ci95_hz[1]
+    assert not res.misfit
+
+
+def test_the_fitted_model_with_leak_terms_is_what_the_json_draws():
+    """model_frf from the JSON (the report's fitted curve) is the fit's own model, with the
+    residual terms it added: its residuals on the lines are the fit's rms residual."""
+    frf = _leak_frf(1)
+    res = fit_modes(frf, (6.8, 8.2), 1)
+    from pipeline.stages import fit_json
+
+    assert res.residual_terms
+    out = fit_json("x", frf, res)
+    model = model_frf(frf.freq_hz, out["modes"], out, out["motion_order"])
+    assert np.sqrt(np.mean(np.abs(model - frf.h) ** 2)) == pytest.approx(res.rms_residual,
+                                                                         rel=1e-9)
+
+
+def test_a_lone_mode_gains_no_leak_terms():
+    """The F-test holds its level: lone modes in white noise (50 seeds) keep R0, U2 and R2."""
+    f = np.linspace(40.0, 56.0, 401)
+    s = 2j * np.pi * f
+    wn = 2 * np.pi * 48.0
+    h = 1 / (s ** 2 + 2 * 0.01 * wn * s + wn ** 2)
+    gained = 0
+    for seed in range(50):
+        rng = np.random.default_rng(seed)
+        noisy = h + 0.01 * np.abs(h).max() * (rng.standard_normal(f.size)
+                                              + 1j * rng.standard_normal(f.size))
+        gained += bool(fit_modes(make_frf(f, noisy), (40.0, 56.0), 1).residual_terms)
+    assert gained <= 1

@@ -175,3 +175,50 @@ def test_noisy_close_pair_is_answered_and_covered():
         covered += res.zeta_ci95[0] <= 0.0015 <= res.zeta_ci95[1]
         assert abs(res.zeta / 0.0015 - 1) < 0.05
     assert covered >= 52  # nominal 57: at least nominal - 2.5 sd
+
+
+def _with_neighbour(strength: float, snr: float, band=(8.95, 9.25)):
+    """Mode 3 of the Y-structure (9.09 Hz, zeta 0.0023) with a broad mode at 7.6 Hz below it,
+    `strength` times its modal constant, and white noise at peak / `snr`."""
+    f = np.linspace(8.9, 9.3, 161)
+    s = 2j * np.pi * f
+    h = sum(a / (s ** 2 + 2 * z * (2 * np.pi * fn) * s + (2 * np.pi * fn) ** 2)
+            for fn, z, a in ((9.09, 0.0023, 1.0), (7.6, 0.01, strength)))
+    rng = np.random.default_rng(0)
+    noisy = h + np.abs(h).max() / snr * (rng.standard_normal(f.size)
+                                          + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    return make_frf(f, noisy), band
+
+
+def test_a_neighbour_tilting_re_h_is_flagged_and_the_interval_holds_the_mode():
+    """A neighbour's share tilts Re H: Eq. (5-1) on its extrema reads about 0.3 % low, beyond
+    the noise. The result says so (LEAK, both readings) and its interval spans the mode's own
+    reading and holds the true damping; without the widening it would not."""
+    frf, band = _with_neighbour(4.0, 1000.0)
+    r = real_part_damping(frf, band, n_boot=400)
+    assert "LEAK" in r.note and "own extrema" in r.note
+    assert r.zeta_ci95[0] <= 0.0023 <= r.zeta_ci95[1]
+    assert r.zeta < 0.0023 * (1 - 0.002)                   # the reading itself is tilted
+    # a lone mode with the same noise is not flagged
+    f = frf.freq_hz
+    s = 2j * np.pi * f
+    lone = 1 / (s ** 2 + 2 * 0.0023 * (2 * np.pi * 9.09) * s + (2 * np.pi * 9.09) ** 2)
+    rng = np.random.default_rng(0)
+    noisy = lone + np.abs(lone).max() / 1000.0 * (rng.standard_normal(f.size)
+                                                  + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    assert "LEAK" not in real_part_damping(make_frf(f, noisy), band, n_boot=400).note
+
+
+def test_a_strong_leak_is_refused_with_both_readings():
+    """The benchmark's leak case: mode 2 controlled (7.60 Hz, zeta 0.0423) with mode 3 (9.09
+    Hz) above; Eq. (5-1) reads about 9 % low, tens of noise half-widths from the mode's own
+    extrema: refused, naming both readings and the remedy."""
+    f = 6.8 + 0.0025 * np.arange(561)
+    w = 2 * np.pi * f
+    h = sum((2 * np.pi * fn) ** 2 / ((2 * np.pi * fn) ** 2 - w ** 2 + 2j * z * 2 * np.pi * fn * w)
+            for fn, z in ((7.60, 0.0423), (9.09, 0.0167)))
+    rng = np.random.default_rng(1)
+    noisy = h + np.abs(h).max() / 200 * (rng.standard_normal(f.size)
+                                         + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    with pytest.raises(InputError, match=r"tilts Re H.*reads zeta 0\.03.*own extrema.*modal fit"):
+        real_part_damping(make_frf(f, noisy), (7.2, 8.0), n_boot=400)

@@ -175,10 +175,12 @@ half-power bandwidth and the logarithmic decrement are less efficient by constru
 `n_failed` counts the draws where an estimator refused the data. Bias, RMS and `coverage` are
 over the draws the estimator accepted. The case `leak-7.60-with-9.09hz` measures model error:
 the fit is given one mode over 6.8-8.2 Hz while a mode at 9.09 Hz leaks in from above (Table
-5-3's mode 2), and the real part sees the leak's slope in Re H, which moves the extrema that
-Eq. (5-1) reads (its bias by construction); their coverage there shows how far the intervals
-hold under model error. The decays are forced at resonance and then switched off, as Section
-5.2 recorded them; their bound includes the switch-off time as a parameter.
+5-3's mode 2); the fit must see it (it adds residual terms where an F-test on the lines wants
+them) and cover at 95 +/- 3 %, against the bound of the model with both modes. The real part
+sees the leak's slope in Re H, which moves the extrema Eq. (5-1) reads: there its target is no
+silently wrong number, each draw refused with the reason or covered by its interval (`refused or
+covering` >= 92 % of the draws). The decays are forced at resonance and then switched off, as
+Section 5.2 recorded them; their bound includes the switch-off time as a parameter.
 
 ## speed.csv, speed.png
 

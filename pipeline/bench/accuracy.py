@@ -199,12 +199,19 @@ def _stats(values: list, truth: float, sd: float, cis: list) -> dict:
             "bias_over_crlb": f"{err.mean() / sd:+.3f}", "coverage": cov}
 
 
-def _real_part_target(row: dict, rel_bound: float) -> str:
-    """PASS/FAIL of :data:`REAL_PART_TARGET` for one real-part zeta row."""
-    if rel_bound >= 0.1:
-        return "n/a (sqrt(CRLB) >= 10 % of zeta)"
+def _real_part_target(row: dict, rel_bound: float, model_error: bool = False) -> str:
+    """PASS/FAIL of :data:`REAL_PART_TARGET` for one real-part zeta row; in a case with model
+    error (a mode leaking in, where Eq. (5-1)'s lone-mode assumption fails) the target is
+    that no draw gives a silently wrong number: each is refused with the reason or its interval
+    covers the truth, on at least the coverage target's lower end of the draws."""
     t = REAL_PART_TARGET
     n, failed = int(row["n_draws"]), int(row["n_failed"])
+    if model_error:
+        honest = (failed + float(row.get("coverage_all_draws") or 0) * n) / n
+        return (("PASS" if honest >= t["coverage"][0] else "FAIL") +
+                f" (model error: refused {failed / n:.3f}, refused or covering {honest:.3f})")
+    if rel_bound >= 0.1:
+        return "n/a (sqrt(CRLB) >= 10 % of zeta)"
     checks = [(n - failed) / n >= t["answered"]]
     if "rms_over_crlb" in row:
         cov = float(row["coverage_all_draws"])
@@ -266,7 +273,8 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
                             hits = sum(g[idx + 1][0] <= truth <= g[idx + 1][1] for g in ok)
                             row["coverage_all_draws"] = f"{hits / n_draws:.3f}"
                         if est == "real-part" and par == "zeta":
-                            row["target"] = _real_part_target(row, sd / zeta)
+                            row["target"] = _real_part_target(row, sd / zeta,
+                                                              bool(case.fit_modes))
                         rows.append(row)
     return rows
 

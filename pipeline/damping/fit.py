@@ -21,6 +21,15 @@ linear least squares for those poles; then all parameters are refined by nonline
 on the complex FRF, each line weighted by the inverse of its noise (coherence and averages as in
 :func:`pipeline.damping.lines.line_noise`). Non-uniform lines are fine.
 
+A mode just outside the band curves the other modes' share beyond what R0, U2 and R2 follow,
+and biases a fit that has only them beyond its interval (Table 5-3's mode 2, with mode 3 above
+the band). After the fit, a score test asks whether a fourth-order residual term, upper
+:math:`(j\\omega/\\omega_{max})^4` or lower :math:`(\\omega_{min}/j\\omega)^4`, lowers the
+weighted residuals beyond noise (F-test at :data:`LEAK_P`); where it does, the terms of orders
+4, 6 and 8 on that side are added and the fit repeated (one test per term would leave the bias
+of the terms it cannot yet see). The result says so in its notes (``LEAK``) and lists the terms
+in ``residual_terms``.
+
 Intervals: 95 %, from the Jacobian at the solution, covariance (J^T J)^-1 scaled by the reduced
 chi-square of the fit, so that a mis-scaled noise estimate does not mis-state them.
 
@@ -37,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.special import fdtri
 
 from pipeline.damping.lines import half_power_bounds, line_noise
 from pipeline.errors import InputError
@@ -47,12 +57,25 @@ from pipeline.records import FRFRecord
 SNR_MIN = 10.0
 #: The lag-1 correlation of white residuals over n lines stays below WHITENESS_Z / sqrt(n) (a
 #: 4-sigma test: correct models on the recordings of raw/ give |rho| <= 0.04 at n = 400-1200,
-#: the one-mode fits of Table 5-3's mode 2, where mode 3 leaks in, 0.50 and 0.71).
+#: the one-mode fits of Table 5-3's mode 2, where mode 3 leaks in, 0.50 and 0.71 without the
+#: residual terms of LEAK_P).
 WHITENESS_Z = 4.0
 #: Above PROBE_Z / sqrt(n) the fit is repeated over the band's central 60 %; a shift of more
 #: than SHIFT_Z standard errors of the difference is model error, added to the intervals.
 PROBE_Z = 2.0
 SHIFT_Z = 3.0
+#: A mode just outside the band (Table 5-3's mode 3 above the mode-2 band) curves the other
+#: modes' share more than R0, U2 and R2 follow. Where an F-test of a fourth-order residual term
+#: (upper (j omega / omega_max)^4 or lower (omega_min / j omega)^4, two real parameters; a score
+#: test at the solution) rejects "noise" at LEAK_P, the terms of powers LEAK_POWERS on its side
+#: are added and the fit is repeated; a lone mode gains them at the rate LEAK_P. In the
+#: benchmark's leak case (7.60 Hz fitted over 6.8-8.2 Hz, 9.09 Hz above) three terms give
+#: coverage 94-96 % for fn and zeta, two leave fn at 90 %.
+LEAK_P = 1e-3
+LEAK_POWERS = (4, 6, 8)
+#: A fit of the band gives up after MAX_NFEV evaluations, a probe (the central 60 %, one more
+#: mode) after PROBE_NFEV: a probe that wanders is no evidence.
+MAX_NFEV, PROBE_NFEV = 2000, 300
 
 
 @dataclass(frozen=True)
@@ -85,6 +108,12 @@ class FitResult:
     notes: tuple[str, ...] = ()
     misfit: str = ""
     residual_lag1: float = 0.0
+    #: lowest line of the band, rad/s: the scale of the lower residual terms
+    omega_min_rad_s: float = 0.0
+    #: residual terms beyond R0, U2 and R2 that the lines wanted (see :data:`LEAK_P`): (side,
+    #: power, value), an upper term ``value (j omega / omega_max)^power``, a lower one
+    #: ``value (omega_min / j omega)^power``
+    residual_terms: tuple[tuple[str, int, complex], ...] = ()
 
 
 def _t975(dof: int) -> float:
@@ -169,8 +198,109 @@ def _peak_poles(w, g, n_modes):
     return poles
 
 
+def _term_names(terms) -> str:
+    return ", ".join(f"(j w / w_max)^{p}" if side == "upper" else f"(w_min / j w)^{p}"
+                     for side, p in terms)
+
+
+def _residual_columns(w: np.ndarray, terms) -> np.ndarray:
+    """Complex residual columns, shape (n, 3 + len(terms)): R0, R2 / (j w)^2, U2 (j w / w_max)^2,
+    then each extra term (upper (j w / w_max)^p, lower (w_min / j w)^p)."""
+    s = 1j * w
+    cols = [np.ones_like(s), 1 / s ** 2, s ** 2 / np.max(w) ** 2]
+    for side, p in terms:
+        cols.append((s / np.max(w)) ** p if side == "upper" else (np.min(w) / s) ** p)
+    return np.stack(cols, axis=1)
+
+
+def _model(x: np.ndarray, s: np.ndarray, nm: int, rc: np.ndarray) -> np.ndarray:
+    """A/(s - lam) + A*/(s - lam*) per mode, A = a + j b, plus the residual columns `rc`."""
+    fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
+    out = rc @ (c[2 * nm::2] + 1j * c[2 * nm + 1::2])
+    for r in range(nm):
+        wn = 2 * np.pi * fn[r]
+        lam = complex(-zeta[r] * wn, wn * np.sqrt(1 - zeta[r] ** 2))
+        a = complex(c[2 * r], c[2 * r + 1])
+        out = out + a / (s - lam) + a.conjugate() / (s - lam.conjugate())
+    return out
+
+
+def _solve(w, g, weight, x0, nm: int, terms, nfev: int):
+    """Weighted nonlinear least squares of the modes and residuals from `x0` (analytic
+    Jacobian): Levenberg-Marquardt, then the bounded trust region where LM fails or leaves
+    the bounds."""
+    s = 1j * w
+    rc = _residual_columns(w, terms)
+    k0 = 4 * nm
+
+    def resid(x):
+        e = (_model(x, s, nm, rc) - g) * weight
+        return np.concatenate([e.real, e.imag])
+
+    def jac(x):
+        # analytic: a mode's term is A/(s - lam) + A*/(s - lam*), A = a + j b
+        fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
+        out = np.empty((w.size, x.size), dtype=complex)
+        for r in range(nm):
+            wn = 2 * np.pi * fn[r]
+            root = np.sqrt(1 - zeta[r] ** 2)
+            lam = -zeta[r] * wn + 1j * wn * root
+            p, q = 1 / (s - lam), 1 / (s - np.conj(lam))
+            a = c[2 * r] + 1j * c[2 * r + 1]
+            dl_dfn = 2 * np.pi * (-zeta[r] + 1j * root)
+            dl_dz = wn * (-1 - 1j * zeta[r] / root)
+            out[:, r] = a * p ** 2 * dl_dfn + np.conj(a) * q ** 2 * np.conj(dl_dfn)
+            out[:, nm + r] = a * p ** 2 * dl_dz + np.conj(a) * q ** 2 * np.conj(dl_dz)
+            out[:, 2 * nm + 2 * r] = p + q
+            out[:, 2 * nm + 2 * r + 1] = 1j * (p - q)
+        out[:, k0::2] = rc
+        out[:, k0 + 1::2] = 1j * rc
+        out *= weight[:, None]
+        return np.concatenate([out.real, out.imag])
+
+    lo = np.concatenate([np.full(nm, w[0] / (2 * np.pi) * 0.5), np.full(nm, 1e-7),
+                         np.full(x0.size - 2 * nm, -np.inf)])
+    hi = np.concatenate([np.full(nm, w[-1] / (2 * np.pi) * 2), np.full(nm, 0.9),
+                         np.full(x0.size - 2 * nm, np.inf)])
+    x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
+    # Levenberg-Marquardt (MINPACK): unbounded, several times faster than the bounded trust
+    # region here; a solution outside the bounds is refused below, then retried with them.
+    # the unbounded steps may try zeta > 1 (a complex root): NaN residuals, which LM rejects
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        sol = least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", xtol=1e-12,
+                            ftol=1e-12, gtol=1e-12, max_nfev=nfev)
+        if not (sol.success and np.all(sol.x >= lo) and np.all(sol.x <= hi)):
+            sol = least_squares(resid, x0, jac=jac, bounds=(lo, hi), x_scale="jac", xtol=1e-12,
+                                ftol=1e-12, gtol=1e-12, max_nfev=nfev)
+    return sol
+
+
+def _check_inside(sol, nm: int, w: np.ndarray, n_modes: int, band_hz, src) -> None:
+    fn = sol.x[:nm]
+    if not sol.success or np.any(fn < w[0] / (2 * np.pi)) or np.any(fn > w[-1] / (2 * np.pi)):
+        raise InputError(f"the fit of {n_modes} mode(s) in band {band_hz[0]}..{band_hz[1]} Hz "
+                         "did not converge to modes inside the band", src)
+
+
+def _score(w: np.ndarray, weight: np.ndarray, sol, nm: int, terms) -> float:
+    """F statistic of the last residual term of `terms` at the solution without it (a score
+    test: the cost one Gauss-Newton step with that term's two real parameters would remove,
+    over the residual variance)."""
+    col = _residual_columns(w, terms[-1:])[:, -1] * weight
+    extra = np.column_stack([np.concatenate([col.real, col.imag]),
+                             np.concatenate([-col.imag, col.real])])
+    big = np.hstack([sol.jac, extra])
+    r = sol.fun
+    beta, *_ = np.linalg.lstsq(big, -r, rcond=None)
+    drop = float(-(r @ (big @ beta)))
+    cost = float(r @ r)
+    dof = 2 * w.size - sol.x.size - 2
+    return (drop / 2) / max((cost - drop) / dof, 1e-300)
+
+
 def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
-              start_from: FitResult | None = None, _probe: bool = False) -> FitResult:
+              start_from: FitResult | None = None, _probe: bool = False,
+              _terms: tuple[tuple[str, int], ...] = ()) -> FitResult:
     """Fit `n_modes` modes plus residuals to the FRF lines in `band_hz`.
 
     Parameters
@@ -203,7 +333,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     frf.require_form("the modal fit")
     sub, dc_note = frf.band(*band_hz).without_dc()
     notes = (dc_note,) if dc_note else ()
-    n_par = 4 * n_modes + 6
+    n_par = 4 * n_modes + 6 + 2 * len(_terms)
     if 2 * sub.freq_hz.size < 2 * n_par:
         raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz holds {sub.freq_hz.size} lines, too "
                          f"few for {n_modes} mode(s) and residuals", src)
@@ -233,69 +363,43 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     fn0 = np.abs(poles) / (2 * np.pi)
     z0 = np.clip(-poles.real / np.abs(poles), 1e-5, 0.5)
     coef0, _ = _linear(w, g, weight, fn0, z0)
-    x0 = np.concatenate([fn0, z0, coef0])
+    x0 = np.concatenate([fn0, z0, coef0, np.zeros(2 * len(_terms))])
     nm = n_modes
 
-    s_col = 1j * w
-    inv_s2 = 1 / s_col ** 2
-    s2_scaled = s_col ** 2 / np.max(w) ** 2
-
-    def model(x):
-        # A/(s - lam) + A*/(s - lam*) per mode, A = a + j b, plus the residuals
-        fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
-        out = (c[2 * nm] + 1j * c[2 * nm + 1]) + (c[2 * nm + 2] + 1j * c[2 * nm + 3]) * inv_s2 \
-            + (c[2 * nm + 4] + 1j * c[2 * nm + 5]) * s2_scaled
-        for r in range(nm):
-            wn = 2 * np.pi * fn[r]
-            lam = complex(-zeta[r] * wn, wn * np.sqrt(1 - zeta[r] ** 2))
-            a = complex(c[2 * r], c[2 * r + 1])
-            out = out + a / (s_col - lam) + a.conjugate() / (s_col - lam.conjugate())
-        return out
-
-    def resid(x):
-        e = (model(x) - g) * weight
-        return np.concatenate([e.real, e.imag])
-
-    def jac(x):
-        # analytic: a mode's term is A/(s - lam) + A*/(s - lam*), A = a + j b
-        fn, zeta, c = x[:nm], x[nm:2 * nm], x[2 * nm:]
-        out = np.empty((w.size, x.size), dtype=complex)
-        for r in range(nm):
-            wn = 2 * np.pi * fn[r]
-            root = np.sqrt(1 - zeta[r] ** 2)
-            lam = -zeta[r] * wn + 1j * wn * root
-            p, q = 1 / (s_col - lam), 1 / (s_col - np.conj(lam))
-            a = c[2 * r] + 1j * c[2 * r + 1]
-            dl_dfn = 2 * np.pi * (-zeta[r] + 1j * root)
-            dl_dz = wn * (-1 - 1j * zeta[r] / root)
-            out[:, r] = a * p ** 2 * dl_dfn + np.conj(a) * q ** 2 * np.conj(dl_dfn)
-            out[:, nm + r] = a * p ** 2 * dl_dz + np.conj(a) * q ** 2 * np.conj(dl_dz)
-            out[:, 2 * nm + 2 * r] = p + q
-            out[:, 2 * nm + 2 * r + 1] = 1j * (p - q)
-        k = 4 * nm
-        for col, base in ((k, np.ones_like(s_col)), (k + 2, inv_s2), (k + 4, s2_scaled)):
-            out[:, col], out[:, col + 1] = base, 1j * base
-        out *= weight[:, None]
-        return np.concatenate([out.real, out.imag])
-
-    lo = np.concatenate([np.full(nm, w[0] / (2 * np.pi) * 0.5), np.full(nm, 1e-7),
-                         np.full(coef0.size, -np.inf)])
-    hi = np.concatenate([np.full(nm, w[-1] / (2 * np.pi) * 2), np.full(nm, 0.9),
-                         np.full(coef0.size, np.inf)])
-    x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
-    # Levenberg-Marquardt (MINPACK): unbounded, several times faster than the bounded trust
-    # region here; a solution outside the bounds is refused below, then retried with them.
-    # the unbounded steps may try zeta > 1 (a complex root): NaN residuals, which LM rejects
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        sol = least_squares(resid, x0, jac=jac, method="lm", x_scale="jac", xtol=1e-12,
-                            ftol=1e-12, gtol=1e-12, max_nfev=2000)
-        if not (sol.success and np.all(sol.x >= lo) and np.all(sol.x <= hi)):
-            sol = least_squares(resid, x0, jac=jac, bounds=(lo, hi), x_scale="jac", xtol=1e-12,
-                                ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    terms = tuple(_terms)
+    nfev = PROBE_NFEV if _probe else MAX_NFEV
+    sol = _solve(w, g, weight, x0, nm, terms, nfev)
+    _check_inside(sol, nm, w, n_modes, band_hz, src)
+    if not _probe:
+        # the other modes' share: where an F-test on the lines wants a fourth-order residual
+        # term (a mode just outside the band curves it beyond R0, U2 and R2), the terms of
+        # LEAK_POWERS on that side are added: a term the test cannot see yet still biases the
+        # modes by about its threshold, and choosing terms one test at a time biases them more
+        cands = [(("upper", 4),), (("lower", 4),)]
+        scores = [_score(w, weight, sol, nm, t) for t in cands]
+        k = int(np.argmax(scores))
+        if scores[k] > fdtri(2, 2 * w.size - sol.x.size - 2, 1 - LEAK_P):
+            side = cands[k][0][0]
+            try:
+                more = tuple((side, p) for p in LEAK_POWERS)
+                trial = _solve(w, g, weight, np.concatenate([sol.x, np.zeros(2 * len(more))]),
+                               nm, more, nfev)
+                _check_inside(trial, nm, w, n_modes, band_hz, src)
+            except InputError as err:
+                notes = notes + (f"LEAK: the lines want a residual term {_term_names(cands[k])} "
+                                 f"(F = {scores[k]:.3g}, p < {LEAK_P:g}: the other modes' share "
+                                 "curves across the band more than R0, U2 and R2 follow), but the "
+                                 f"fit with it fails ({err.message}); the intervals hold the "
+                                 "noise only",)
+            else:
+                sol, terms = trial, more
+                notes = notes + (
+                    "LEAK: the other modes' share curves across the band more than R0, U2 and "
+                    f"R2 follow (a mode just {'above' if side == 'upper' else 'below'} it leaks "
+                    f"in; F = {scores[k]:.3g} for {_term_names(cands[k])}, p < {LEAK_P:g}): "
+                    f"residual terms {_term_names(terms)} added; the intervals are those of the "
+                    "model with them",)
     fn, zeta = sol.x[:nm], sol.x[nm:2 * nm]
-    if not sol.success or np.any(fn < w[0] / (2 * np.pi)) or np.any(fn > w[-1] / (2 * np.pi)):
-        raise InputError(f"the fit of {n_modes} mode(s) in band {band_hz[0]}..{band_hz[1]} Hz "
-                         "did not converge to modes inside the band", src)
     dof = 2 * w.size - sol.x.size
     chi2 = float(np.sum(sol.fun ** 2) / dof)
     # lack of fit: residuals that the noise model leaves white are uncorrelated from line to line;
@@ -351,7 +455,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         lo_b, hi_b = band_hz
         inner = (lo_b + 0.2 * (hi_b - lo_b), hi_b - 0.2 * (hi_b - lo_b))
         try:
-            probe = fit_modes(frf, inner, n_modes, _probe=True)
+            probe = fit_modes(frf, inner, n_modes, _probe=True, _terms=terms)
         except InputError as err:
             misfit += (f"; the model error is not bounded (a fit over the band's central 60 %, "
                        f"{inner[0]:.4g}..{inner[1]:.4g} Hz, fails: {err.message})")
@@ -385,7 +489,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     if misfit and not _probe:
         # what one more mode in the band does
         try:
-            more = fit_modes(frf, band_hz, n_modes + 1, _probe=True)
+            more = fit_modes(frf, band_hz, n_modes + 1, _probe=True, _terms=terms)
         except InputError as err:
             misfit += f"; {n_modes + 1} modes in the band do not fit either ({err.message})"
         else:
@@ -396,14 +500,17 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
                 found = ", ".join(f"{m.fn_hz:.4g}" for m in more.modes)
                 misfit += (f"; --modes {n_modes + 1} fits white residuals (modes at {found} Hz)")
     order_idx = np.argsort([m.fn_hz for m in modes])
-    e = model(sol.x) - g
+    e = _model(sol.x, 1j * w, nm, _residual_columns(w, terms)) - g
     return FitResult(
         modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),
         residual_upper_2=complex(c[2 * nm + 4], c[2 * nm + 5]),
         residual_lower=complex(c[2 * nm + 2], c[2 * nm + 3]), omega_scale_rad_s=float(np.max(w)),
         band_hz=(float(band_hz[0]), float(band_hz[1])), n_lines=int(w.size), form=sub.form,
         chi2_reduced=chi2, rms_residual=float(np.sqrt(np.mean(np.abs(e) ** 2))), start=start,
-        noise=noise, notes=notes, misfit=misfit, residual_lag1=rho)
+        noise=noise, notes=notes, misfit=misfit, residual_lag1=rho,
+        omega_min_rad_s=float(np.min(w)),
+        residual_terms=tuple((side, power, complex(c[2 * nm + 6 + 2 * k], c[2 * nm + 7 + 2 * k]))
+                             for k, (side, power) in enumerate(terms)))
 
 
 def fit_batch(frfs: list[FRFRecord], band_hz: tuple[float, float], n_modes: int = 1
@@ -427,7 +534,8 @@ def model_frf(freq_hz: np.ndarray, modes: list[dict], residuals: dict, motion_or
         damping --method fit``).
     residuals : dict
         ``{"residual_upper", "residual_upper_2", "residual_lower"}`` as [re, im] pairs and
-        ``"omega_scale_rad_s"``.
+        ``"omega_scale_rad_s"``; where the fit added terms for a mode leaking in,
+        ``"residual_terms"`` (``{"side", "power", "value"}`` each) and ``"omega_min_rad_s"``.
     motion_order : int
         0 receptance-like, 1 mobility, 2 accelerance (the model is receptance-like inside).
     """
@@ -442,4 +550,8 @@ def model_frf(freq_hz: np.ndarray, modes: list[dict], residuals: dict, motion_or
     r0, u2, r2 = (complex(*residuals[k]) for k in ("residual_upper", "residual_upper_2",
                                                     "residual_lower"))
     g += r0 + u2 * s ** 2 / residuals["omega_scale_rad_s"] ** 2 + r2 / s ** 2
+    for t in residuals.get("residual_terms", ()):
+        base = (s / residuals["omega_scale_rad_s"] if t["side"] == "upper"
+                else residuals["omega_min_rad_s"] / s)
+        g += complex(*t["value"]) * base ** t["power"]
     return g * s ** motion_order

@@ -51,9 +51,18 @@ lines. With coherence but no stated number of averages, the coherence shapes the
 lines' scatter scales it; without coherence the noise is taken from the scatter of the lines
 (median absolute second difference). In ``make bench`` (200 seeded draws per case, lone modes,
 a close pair and a low-SNR mode) it answers on every draw, with RMS 1.0-1.5 sqrt(CRLB) and
-coverage 92-98 %. A strong mode leaking in from outside the band tilts Re H and moves its
-extrema: Eq. (5-1) then reads a biased damping (9 % low in the benchmark's leak case) that
-these intervals, which hold the noise only, do not cover.
+coverage 92-98 %.
+
+A mode leaking in from outside the band tilts Re H and moves its extrema: Eq. (5-1) then reads
+the damping of the whole Re H, not the mode's. The extrema of the mode's own term (the fitted
+residual, slope and curvature removed) are found for the fit and every resampled model; where
+the two readings differ beyond the noise (3 standard deviations of their difference, and half
+the interval), the result is flagged (``LEAK`` in its note, with both readings) and its interval
+spans both and the mode's own reading by the size of the correction either side, for the error
+of the share's straight-line model. Where they lie more than ten half-intervals apart the
+estimate is refused (9 % low in the benchmark's leak case, on every draw): the modal fit of the
+band with its neighbour is then the remedy. A weaker tilt, below what the resampled models
+resolve, can still bias the reading by about its interval's half-width.
 
 References
 ----------
@@ -259,6 +268,48 @@ def _stationary_near(thetas: np.ndarray, order: int, start: tuple[float, float],
     return out[0], out[1]
 
 
+def _ci(x) -> tuple[float, float]:
+    lo_, hi_ = np.percentile(x, [2.5, 97.5])
+    return (float(lo_), float(hi_))
+
+
+#: The mode's own extrema (the fitted residual, slope and curvature removed) differ from those of
+#: the whole Re H by more than LEAK_Z standard deviations of the difference over the resampled
+#: models and by more than LEAK_HALF of the interval's half-width: the other modes' share tilts
+#: the reading (see :func:`real_part_damping`).
+LEAK_Z = 3.0
+LEAK_HALF = 0.5
+#: ... and where they lie more than LEAK_REFUSE half-widths apart, the estimate is refused: the
+#: mode's own extrema rest on the fitted share's straight-line model, whose error grows with the
+#: share (in the benchmark's leak case it leaves them about 7 % of the shift off, beyond the noise
+#: once the shift exceeds about ten half-widths).
+LEAK_REFUSE = 10.0
+
+
+def _own_extrema(theta, draws, order, u_lo, u_hi, wc):
+    """Eq. (5-1) on the extrema of the mode's own term ``g u^p / D`` (the residuals removed),
+    for the fit and its resampled models: (zeta, zetas, fn, fns, mask of the draws kept), or
+    None where that term has no pair of extrema in the band."""
+    bare = theta.copy()
+    bare[4:] = 0.0
+    found = _stationary(bare, order, u_lo, u_hi)
+    if found is None:
+        return None
+    f_a, f_b = sorted(x * wc / (2 * np.pi) for x in found)
+    bare_draws = draws.copy()
+    bare_draws[:, 4:] = 0.0
+    u_mx, u_mn = _stationary_near(bare_draws, order, found, u_lo, u_hi)
+    fa_s = np.minimum(u_mx, u_mn) * wc / (2 * np.pi)
+    fb_s = np.maximum(u_mx, u_mn) * wc / (2 * np.pi)
+    keep = np.isfinite(fa_s) & np.isfinite(fb_s) & (fa_s < fb_s)
+    zs = np.full(draws.shape[0], np.nan)
+    fns = np.full(draws.shape[0], np.nan)
+    zs[keep] = zeta_from_extrema(fa_s[keep], fb_s[keep])
+    fns[keep] = fn_from_extrema(fa_s[keep], fb_s[keep], order)
+    return (float(zeta_from_extrema(f_a, f_b)), zs, float(fn_from_extrema(f_a, f_b, order)), fns,
+            keep)
+
+
 def _linear_part(u, h, weight, z, order, curvature=False):
     """g, r0, r1 (and r2) for a fixed pole z (weighted linear least squares)."""
     m = u ** order / _denominator(u, z)
@@ -456,15 +507,47 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
                 f"[{z_lo:.4g}, {z_hi:.4g}] with a curved one): Eq. (5-1)'s lone-mode assumption "
                 "fails here; widen the band, or use the modal fit", src)
     fns = fn_from_extrema(fa_s[ok], fb_s[ok], order)
+    zeta_ci, fn_ci = _ci(zs), _ci(fns)
+    # the other modes' share: Eq. (5-1) reads the extrema of the whole Re H; where the fitted
+    # residual and slope move them beyond the noise (a mode leaking in from outside the band),
+    # the reading is not the mode's damping: flag it, and widen the interval to the mode's own
+    # extrema (the fitted share removed), a model error the noise interval does not hold
+    own = _own_extrema(theta, draws, order, float(u[0]), float(u[-1]), wc)
+    if own is not None:
+        zeta_own, zs_own, fn_own, fns_own, keep = own
+        diff = zs[keep[ok]] - zs_own[ok & keep]
+        half = 0.5 * (zeta_ci[1] - zeta_ci[0])
+        shift = abs(zeta - zeta_own)
+        if (diff.size >= 0.9 * n_boot and shift > LEAK_Z * float(np.std(diff))
+                and shift > LEAK_HALF * half):
+            if shift > LEAK_REFUSE * half:
+                raise InputError(
+                    f"the other modes' share tilts Re H across band {lo:.6g}..{hi:.6g} Hz (a mode "
+                    f"leaking in from outside it): Eq. (5-1) on the extrema of Re H reads zeta "
+                    f"{zeta:.4g}, on the mode's own extrema (the fitted residual and slope "
+                    f"removed) {zeta_own:.4g}, {shift / half:.0f} times the noise's half-interval "
+                    "apart: the lone-mode assumption fails; fit the band with its neighbour (the "
+                    "modal fit)", src)
+            own_ci, own_fn_ci = _ci(zs_own[keep]), _ci(fns_own[keep])
+            # the mode's own reading rests on the fitted share's model: its error is taken as up
+            # to the correction itself
+            f_shift = abs(fn - fn_own)
+            zeta_ci = (min(zeta_ci[0], own_ci[0], zeta_own - shift),
+                       max(zeta_ci[1], own_ci[1], zeta_own + shift))
+            fn_ci = (min(fn_ci[0], own_fn_ci[0], fn_own - f_shift),
+                     max(fn_ci[1], own_fn_ci[1], fn_own + f_shift))
+            note = "; ".join(filter(None, [note, (
+                f"LEAK: the other modes' share tilts Re H across the band (a mode leaking in "
+                f"from outside it): Eq. (5-1) on the extrema of Re H reads zeta {zeta:.4g}, on "
+                f"the mode's own extrema (the fitted residual and slope removed) {zeta_own:.4g} "
+                f"(fn {fn:.5g} and {fn_own:.5g} Hz); the interval spans both and the mode's own "
+                f"reading by the correction either side (model error). Fit "
+                "the band with its neighbour (the modal fit) for the mode's damping")]))
     how = (f"{how}; local model (one viscous mode times a complex constant, plus a complex "
            f"residual and slope) fitted to the band's {f.size} lines, reduced chi2 {chi2:.3g}; its parameters "
            f"resampled {n_boot} times")
 
-    def ci(x):
-        lo_, hi_ = np.percentile(x, [2.5, 97.5])
-        return (float(lo_), float(hi_))
-
     return RealPartResult(
-        fn_hz=fn, zeta=zeta, zeta_ci95=ci(zs), fn_ci95_hz=ci(fns), f_a_hz=f_a,
-        f_a_ci95_hz=ci(fa_s[ok]), f_b_hz=f_b, f_b_ci95_hz=ci(fb_s[ok]), band_hz=(lo, hi),
+        fn_hz=fn, zeta=zeta, zeta_ci95=zeta_ci, fn_ci95_hz=fn_ci, f_a_hz=f_a,
+        f_a_ci95_hz=_ci(fa_s[ok]), f_b_hz=f_b, f_b_ci95_hz=_ci(fb_s[ok]), band_hz=(lo, hi),
         n_lines=int(f.size), form=sub.form, ci_method=how, n_boot=n_boot, note=note)

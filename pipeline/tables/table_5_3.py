@@ -42,7 +42,8 @@ def mode_estimates(manifest: Manifest, results: dict) -> dict[int, dict[str, dic
                 raise InputError(f"{r['_path']} holds {len(r['modes'])} mode(s); Table 5-3 needs "
                                  f"mode {index + 1} of it", r["_path"])
             out[mode][cond] = dict(r["modes"][index], _method=r["method"], _source=r["source"],
-                                   _band=r["band_hz"], _misfit=r.get("misfit", ""))
+                                   _band=r["band_hz"], _misfit=r.get("misfit", ""),
+                                   _terms=r.get("residual_terms", []))
     return out
 
 
@@ -56,7 +57,12 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
         if m["_method"] == "log-decrement":
             return (f"logarithmic decrement of the free decay ({m['n_cycles']} cycles, "
                     f"Kalman/RTS-smoothed peaks), band {m['_band'][0]:g}-{m['_band'][1]:g} Hz")
-        return (f"modal fit of the FRF (modes with residuals), band {m['_band'][0]:g}-"
+        leak = ""
+        if m["_terms"]:
+            side = "above" if m["_terms"][0]["side"] == "upper" else "below"
+            leak = (f"; residual terms to order {max(t['power'] for t in m['_terms'])} for the "
+                    f"mode leaking in from {side}")
+        return (f"modal fit of the FRF (modes with residuals{leak}), band {m['_band'][0]:g}-"
                 f"{m['_band'][1]:g} Hz")
 
     for mode in range(1, 5):
