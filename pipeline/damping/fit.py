@@ -282,20 +282,41 @@ def _check_inside(sol, nm: int, w: np.ndarray, n_modes: int, band_hz, src) -> No
                          "did not converge to modes inside the band", src)
 
 
-def _score(w: np.ndarray, weight: np.ndarray, sol, nm: int, terms) -> float:
-    """F statistic of the last residual term of `terms` at the solution without it (a score
-    test: the cost one Gauss-Newton step with that term's two real parameters would remove,
-    over the residual variance)."""
-    col = _residual_columns(w, terms[-1:])[:, -1] * weight
-    extra = np.column_stack([np.concatenate([col.real, col.imag]),
-                             np.concatenate([-col.imag, col.real])])
-    big = np.hstack([sol.jac, extra])
-    r = sol.fun
-    beta, *_ = np.linalg.lstsq(big, -r, rcond=None)
-    drop = float(-(r @ (big @ beta)))
-    cost = float(r @ r)
-    dof = 2 * w.size - sol.x.size - 2
-    return (drop / 2) / max((cost - drop) / dof, 1e-300)
+def _quadratic(gram: np.ndarray, grad: np.ndarray) -> float:
+    """g' G^-1 g for a Gram matrix G, on its diagonal-scaled form (the Jacobian's columns differ
+    by orders of magnitude); least squares where it is singular."""
+    d = np.sqrt(np.maximum(np.diag(gram), 1e-300))
+    gs, vs = gram / np.outer(d, d), grad / d
+    try:
+        return float(vs @ np.linalg.solve(gs, vs))
+    except np.linalg.LinAlgError:
+        return float(vs @ np.linalg.lstsq(gs, vs, rcond=None)[0])
+
+
+def _scores(w: np.ndarray, weight: np.ndarray, sol, candidates) -> list[float]:
+    """F statistic of each candidate residual term at the solution without it (a score test:
+    the cost that the term's two real parameters would remove with the model's own parameters
+    free, over the residual variance), from the normal equations of the Jacobian bordered by
+    the candidates' columns (small Gram matrices: a fraction of the fit's own cost)."""
+    n = w.size
+    jac, fun = sol.jac, sol.fun
+    base_gram = jac.T @ jac
+    base_grad = jac.T @ fun
+    base = _quadratic(base_gram, base_grad)
+    cost = float(fun @ fun)
+    dof = 2 * n - sol.x.size - 2
+    out = []
+    for side, power in candidates:
+        # an even power of j omega is real: (j w)^p = (-1)^(p/2) w^p, so the term's two columns
+        # are the real column on the real lines and on the imaginary ones
+        ratio = w / np.max(w) if side == "upper" else np.min(w) / w
+        col = (-1.0) ** (power // 2) * ratio ** power * weight
+        cj = np.vstack([col @ jac[:n], col @ jac[n:]])            # (2, p)
+        gram = np.block([[base_gram, cj.T], [cj, np.eye(2) * float(col @ col)]])
+        grad = np.concatenate([base_grad, [col @ fun[:n], col @ fun[n:]]])
+        drop = _quadratic(gram, grad) - base
+        out.append((drop / 2) / max((cost - drop) / dof, 1e-300))
+    return out
 
 
 def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
@@ -376,7 +397,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         # LEAK_POWERS on that side are added: a term the test cannot see yet still biases the
         # modes by about its threshold, and choosing terms one test at a time biases them more
         cands = [(("upper", 4),), (("lower", 4),)]
-        scores = [_score(w, weight, sol, nm, t) for t in cands]
+        scores = _scores(w, weight, sol, [t[0] for t in cands])
         k = int(np.argmax(scores))
         if scores[k] > fdtri(2, 2 * w.size - sol.x.size - 2, 1 - LEAK_P):
             side = cands[k][0][0]
@@ -500,7 +521,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
                 found = ", ".join(f"{m.fn_hz:.4g}" for m in more.modes)
                 misfit += (f"; --modes {n_modes + 1} fits white residuals (modes at {found} Hz)")
     order_idx = np.argsort([m.fn_hz for m in modes])
-    e = _model(sol.x, 1j * w, nm, _residual_columns(w, terms)) - g
+    e = (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight   # model - lines
     return FitResult(
         modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),
         residual_upper_2=complex(c[2 * nm + 4], c[2 * nm + 5]),
