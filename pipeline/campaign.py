@@ -23,10 +23,12 @@ campaign folder at the same path (shared storage); only the client writes.
 from __future__ import annotations
 
 import functools
+import importlib
 import json
 import os
 import sqlite3
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -51,7 +53,13 @@ REFERENCE_KINDS = ("listing", "parameters")
 PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv",
            "pipeline.io.bdf", "pipeline.damping.fit", "pipeline.damping.realpart",
            "pipeline.damping.decay", "pipeline.compare", "pipeline.peaks", "pipeline.k31",
-           "pipeline.coupling", "pipeline.amplitude", "pipeline.fe", "pipeline.sensor"]
+           "pipeline.coupling", "pipeline.amplitude", "pipeline.fe", "pipeline.sensor",
+           # the report's figures are drawn on the workers too (Matplotlib's Agg)
+           "pipeline.report", "threadpoolctl"]
+#: What the client needs once the recordings are reduced (the simulation, the tables, the
+#: report): imported on a thread of its own while the pool starts and reduces, where the client
+#: waits anyway, rather than after it (about a second on the critical path).
+CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report")
 #: Where the engine keeps its state, below the build folder.
 STATE_FILE = ".campaign.sqlite"
 #: The summary of the last complete run (also make's stamp of the campaign).
@@ -304,14 +312,39 @@ def _digest(*parts: str) -> str:
 
 # --- executors -----------------------------------------------------------------------------------
 
+def _import_meanwhile(names) -> threading.Thread:
+    """Import the modules `names` on a thread started now (joined by the caller)."""
+    def load():
+        for name in names:
+            try:
+                importlib.import_module(name)
+            except ImportError:
+                return  # the client's own import of it raises the error where it is needed
+
+    thread = threading.Thread(target=load, name="pipeline-client-imports", daemon=True)
+    thread.start()
+    return thread
+
+
+def _one_thread() -> None:
+    """A pool worker's initializer: the numerical libraries' thread pools (OpenBLAS, MKL, BLIS,
+    OpenMP) on one thread. The pool's workers are the parallelism; each with a BLAS pool of its
+    own as wide as the machine oversubscribes it (on 2 CPUs the shipped campaign's reductions
+    took 1.7 x longer). A Dask worker's nanny sets the same limits by default."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+
+
 def local_pool(jobs: int) -> Executor:
-    """A process pool of `jobs` workers started by a forkserver that preloaded the libraries."""
+    """A process pool of `jobs` workers started by a forkserver that preloaded the libraries,
+    each on one thread of the numerical libraries (:func:`_one_thread`)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(PRELOAD)
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_one_thread)
 
 
 def dask_executor(address: str):
@@ -534,6 +567,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         raise InputError(f"--jobs {jobs} must be at least 1")
     workers = Workers(jobs, scheduler)
     state = State(Path(build) / STATE_FILE)
+    imports = None
     try:
         code = code_digest()
         all_jobs, simulations = plan(m, build, code)
@@ -559,6 +593,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             digests[job.key] = digest
             pending.append(job)
         reduced = 0
+        if pending:
+            imports = _import_meanwhile(CLIENT_MODULES)
         for outcome in progress(workers.run(pending), label="reduce",
                                 total=len(pending), stream=stream):
             digest = digests[outcome.key]
@@ -619,6 +655,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         if not refused:
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
+        if imports is not None:
+            imports.join()
         state.close()
         workers.close()
     return summary, (2 if refused else 0)

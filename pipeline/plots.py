@@ -29,6 +29,18 @@ def style():
         yield
 
 
+#: Fixed margins (fractions of the figure) for the figures this module makes: a layout engine
+#: (tight or constrained) draws every figure twice to measure it, which doubles the report's
+#: drawing time; these hold the labels of the report's figures at its size and font.
+MARGINS = {"left": 0.13, "right": 0.97, "bottom": 0.12, "top": 0.95, "hspace": 0.32}
+
+
+def _layout(fig, mine: bool, *, title: bool = False, **margins) -> None:
+    """Fixed margins on a figure made here (`mine`); a caller's own figure keeps its layout."""
+    if mine:
+        fig.subplots_adjust(**(MARGINS | {"top": 0.92 if title else 0.97} | margins))
+
+
 def _axes(axes, n: int, sharex: bool = True):
     if axes is not None:
         return axes[0].figure, axes
@@ -58,7 +70,7 @@ def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | N
     ax_m.legend(loc="best")
     if title:
         ax_m.set_title(title)
-    fig.tight_layout()
+    _layout(fig, axes is None, title=bool(title))
     return fig
 
 
@@ -80,7 +92,7 @@ def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: 
     axs[-1].set_xlabel("time (s)")
     if title:
         axs[0].set_title(title)
-    fig.tight_layout()
+    _layout(fig, axes is None, title=bool(title))
     return fig
 
 
@@ -88,7 +100,8 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
                title: str = ""):
     """A planar mode shape: undeformed frame (grey) and the deformed one (translations scaled to
     a tenth of the structure's size)."""
-    if ax is None:
+    mine = ax is None
+    if mine:
         fig = Figure(figsize=(4.2, 4.2))
         ax = fig.subplots()
     else:
@@ -105,7 +118,7 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
     ax.set_ylabel("y (m)")
     if title:
         ax.set_title(title)
-    fig.tight_layout()
+    _layout(fig, mine, title=bool(title), left=0.2, bottom=0.12)
     return fig
 
 
@@ -122,14 +135,15 @@ def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, 
     ax_m.legend(loc="best")
     if title:
         ax_m.set_title(title)
-    fig.tight_layout()
+    _layout(fig, axes is None, title=bool(title), left=0.16)
     return fig
 
 
 def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax=None):
     """Predicted damping of each mode against the controller gain factor (log-log), with the
     measured controlled damping as dotted lines."""
-    if ax is None:
+    mine = ax is None
+    if mine:
         fig = Figure()
         ax = fig.subplots()
     else:
@@ -140,7 +154,7 @@ def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax
     ax.set_xlabel("gain / printed gain")
     ax.set_ylabel("predicted damping ratio")
     ax.legend(loc="best")
-    fig.tight_layout()
+    _layout(fig, mine, bottom=0.12)
     return fig
 
 
@@ -163,7 +177,7 @@ def ratio(frf: FRFRecord, curves: dict[str, np.ndarray], *, axes=None, title: st
     ax_m.legend(loc="best")
     if title:
         ax_m.set_title(title)
-    fig.tight_layout()
+    _layout(fig, axes is None, title=bool(title))
     return fig
 
 
@@ -181,12 +195,13 @@ def spectra(freq_hz: np.ndarray, panels: list[tuple[str, dict[str, np.ndarray]]]
     np.atleast_1d(axs)[-1].set_xlabel("frequency (Hz)")
     if title:
         np.atleast_1d(axs)[0].set_title(title)
-    fig.tight_layout()
+    _layout(fig, axes is None, title=bool(title))
     return fig
 
 
 def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, title: str = ""):
     """Structural over radiatively coupled film signal, dB, per run (0 dB: they are equal)."""
+    mine = ax is None
     fig, (ax,) = _axes([ax] if ax is not None else None, 1)
     for k, (label, db) in enumerate(curves.items()):
         ax.plot(freq_hz, db, color=f"C{k}", label=label)
@@ -196,7 +211,7 @@ def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, ti
     ax.legend(loc="best")
     if title:
         ax.set_title(title)
-    fig.tight_layout()
+    _layout(fig, mine, title=bool(title), bottom=0.12)
     return fig
 
 
@@ -229,5 +244,5 @@ def predicted_vs_measured(modes: list[int], damping: dict[str, list[float]],
     ax_f.legend(loc="upper left")
     if title:
         ax_z.set_title(title)
-    fig.tight_layout()
+    _layout(fig, axes is None, title=bool(title))
     return fig
