@@ -85,7 +85,7 @@ def pipeline_time(out: Path) -> None:
     from pipeline.bench import engine
 
     rows = engine.make_rows()
-    (out / "pipeline.csv").write_text(_csv(rows, ["what", "wall_s", "x_import", "peak_rss_mib"]),
+    (out / "pipeline.csv").write_text(_csv(rows, ["what", "wall_s", "x_import", "peak_rss_mib", "target"]),
                                       encoding="utf-8")
 
 
@@ -194,11 +194,12 @@ selection below about 25 Hz).
 ## pipeline.csv
 
 `make` on the shipped `raw/` from an empty build folder with a warm `.venv` (`make -j1` and
-`make -j2`: the engine's local pool of 1 and 2 workers), then `make` with nothing to do, and with
-the engine run but every result up to date. `x_import` is the wall time over the bare import
+`make -j2`: the engine's local pool of 1 and 2 workers; plain `make`: a worker per CPU, what a
+user runs), then `make -j2` with nothing to do, and with the engine run but every result up to
+date. `x_import` is the wall time over the bare import
 time of the libraries a reduction uses (a fresh interpreter importing NumPy, SciPy, pandas,
-Matplotlib's Agg, pyuff and filterpy; median of 5), measured in the same run. Target: `make`
-from an empty build at most 3 x the bare import time.
+Matplotlib's Agg, pyuff and filterpy; median of 5), measured in the same run. Target: plain
+`make` from an empty build at most 3 x the bare import time (`target`).
 
 ## campaign.csv, campaign.png
 

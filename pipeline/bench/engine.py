@@ -63,19 +63,32 @@ def _outputs(build: Path) -> str:
     return h.hexdigest()
 
 
+#: The issue's target: `make` from an empty build folder at most this many times the bare import
+#: time of the libraries.
+MAKE_TARGET_X = 3.0
+
+
 def make_rows() -> list[dict]:
     """`make` on raw/ from an empty build folder, against the bare import time."""
     imports = import_time_s()
     rows = [{"what": "bare import of the libraries (fresh interpreter, median of 5)",
              "wall_s": f"{imports:.3f}", "x_import": "1.00"}]
     with tempfile.TemporaryDirectory() as tmp:
-        for jobs in ("-j1", "-j2"):
+        for jobs in ("-j1", "-j2", ""):
             shutil.rmtree(Path(tmp) / "build", ignore_errors=True)
-            cmd = ["make", jobs, "--no-print-directory", "-C", ROOT, f"BUILD={tmp}/build",
-                   f"REPORTS={tmp}/reports", "BOOTSTRAP=", f"PIPELINE={sys.executable} -m pipeline"]
+            cmd = ["make", *([jobs] if jobs else []), "--no-print-directory", "-C", ROOT,
+                   f"BUILD={tmp}/build", f"REPORTS={tmp}/reports", "BOOTSTRAP=",
+                   f"PIPELINE={sys.executable} -m pipeline"]
             wall, rss = measured(cmd)
-            rows.append({"what": f"make {jobs}, empty build folder", "wall_s": f"{wall:.3f}",
-                         "x_import": f"{wall / imports:.2f}", "peak_rss_mib": f"{rss:.0f}"})
+            what = (f"make {jobs}" if jobs else
+                    f"make (the default: a worker per CPU, {os.cpu_count()} here)")
+            row = {"what": f"{what}, empty build folder", "wall_s": f"{wall:.3f}",
+                   "x_import": f"{wall / imports:.2f}", "peak_rss_mib": f"{rss:.0f}"}
+            if not jobs:
+                row["target"] = ("PASS" if wall / imports <= MAKE_TARGET_X else "FAIL") + \
+                    f" (at most {MAKE_TARGET_X:g} x the bare import time)"
+            rows.append(row)
+        cmd[1:1] = ["-j2"]
         wall, rss = measured(cmd)
         rows.append({"what": "make -j2, nothing to do", "wall_s": f"{wall:.3f}",
                      "x_import": f"{wall / imports:.2f}", "peak_rss_mib": f"{rss:.0f}"})
