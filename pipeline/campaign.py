@@ -70,7 +70,7 @@ POOL_RESTARTS = 3
 
 # --- the unit of work ----------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Job:
     """One recording of the manifest and what reducing it writes.
 
@@ -138,13 +138,16 @@ class Job:
                      [str(p) for p in self.inputs()]))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Outcome:
     """What a worker returns: the outputs' texts by path, or the reason the data were refused."""
 
     key: str
     texts: dict[str, str] = field(default_factory=dict)
     refusal: str | None = None
+    #: a local pool's worker leaves the texts and the refusal in this JSON file (see
+    #: :func:`_reduce_spooled`)
+    spool: str | None = None
 
 
 def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
@@ -245,6 +248,40 @@ def reduce_job(job: Job) -> Outcome:
     return Outcome(job.key, texts=texts)
 
 
+def _reduce_spooled(job: Job, spool: str) -> Outcome:
+    """:func:`reduce_job` in a local pool's worker: the outcome goes to a file in the folder
+    `spool` (JSON, written atomically), and the message back names that file.
+
+    CPython's process pool reads each result message whole: where a worker is killed half-way
+    through sending one, the pool's manager thread waits for the rest forever, never sees the
+    worker's death, and the run hangs. A pipe writes at most PIPE_BUF bytes (4 KiB on Linux) at
+    once, so a message that short is never half-sent: a killed worker's job is then simply
+    lost, the pool reports itself broken, and :meth:`Workers.run` resubmits it.
+    """
+    from pipeline.io.atomic import write_text
+
+    out = reduce_job(job)
+    path = Path(spool) / f"outcome.{sha256(job.key.encode()).hexdigest()[:24]}.json"
+    write_text(path, json.dumps({"texts": out.texts, "refusal": out.refusal}))
+    return Outcome(out.key, spool=str(path))
+
+
+def _clear(spool: Path) -> None:
+    """Empty the spool folder (outcomes a killed run or worker left)."""
+    for stale in spool.iterdir():
+        stale.unlink(missing_ok=True)
+
+
+def _unspooled(outcome: Outcome) -> Outcome:
+    """The outcome a local pool's worker left in its spool file (which is removed)."""
+    if outcome.spool is None:
+        return outcome
+    path = Path(outcome.spool)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    path.unlink()
+    return Outcome(outcome.key, texts=data["texts"], refusal=data["refusal"])
+
+
 # --- state ---------------------------------------------------------------------------------------
 
 class State:
@@ -259,8 +296,8 @@ class State:
                         "mtime_ns INTEGER, sha256 TEXT)")
         self.db.execute("CREATE TABLE IF NOT EXISTS results (name TEXT PRIMARY KEY, "
                         "digest TEXT, refusal TEXT)")
-        self.files = {row[0]: row[1:] for row in self.db.execute("SELECT * FROM files")}
-        self.results = {row[0]: row[1:] for row in self.db.execute("SELECT * FROM results")}
+        # looked up row by row (primary keys), not held in memory: a campaign's state grows
+        # with its recordings, the engine's memory should not
         self._last_commit = time.monotonic()
 
     def file_hash(self, path: Path) -> str:
@@ -268,11 +305,11 @@ class State:
         from pipeline.digest import file_sha256
 
         st = path.stat()
-        cached = self.files.get(str(path))
+        cached = self.db.execute("SELECT size, mtime_ns, sha256 FROM files WHERE path = ?",
+                                 (str(path),)).fetchone()
         if cached is not None and cached[0] == st.st_size and cached[1] == st.st_mtime_ns:
             return cached[2]
         digest = file_sha256(path)
-        self.files[str(path)] = (st.st_size, st.st_mtime_ns, digest)
         self.db.execute("INSERT OR REPLACE INTO files VALUES (?, ?, ?, ?)",
                         (str(path), st.st_size, st.st_mtime_ns, digest))
         return digest
@@ -280,7 +317,8 @@ class State:
     def known(self, name: str, digest: str, outputs) -> tuple[bool, str | None]:
         """Whether `name` was computed from `digest` and nothing need be done again (its
         `outputs` all exist, or it was refused), and the refusal it then ended with."""
-        found = self.results.get(name)
+        found = self.db.execute("SELECT digest, refusal FROM results WHERE name = ?",
+                                (name,)).fetchone()
         if found is None or found[0] != digest:
             return False, None
         if found[1] is not None:
@@ -288,7 +326,6 @@ class State:
         return all(Path(p).is_file() for p in outputs), None
 
     def done(self, name: str, digest: str, refusal: str | None = None) -> None:
-        self.results[name] = (digest, refusal)
         self.db.execute("INSERT OR REPLACE INTO results VALUES (?, ?, ?)", (name, digest, refusal))
         if time.monotonic() - self._last_commit > 0.5:
             self.commit()
@@ -399,9 +436,18 @@ class Workers:
         in_flight = 4 * (self.jobs if self.client is None else
                          max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {}))))
         queue = dict(enumerate(pending))
+        work = reduce_job
+        if self.client is None:  # results come back through a spool folder (_reduce_spooled)
+            spool = Path(pending[0].build).resolve() / ".spool"
+            spool.mkdir(parents=True, exist_ok=True)
+            _clear(spool)  # what a killed run or worker left
+            work = functools.partial(_reduce_spooled, spool=str(spool))
         for attempt in range(POOL_RESTARTS + 1):
             try:
-                yield from _drain(self.executor(), queue, in_flight)
+                for outcome in _drain(self.executor(), queue, in_flight, work):
+                    yield _unspooled(outcome)
+                if self.client is None:
+                    _clear(spool)
                 return
             except BrokenProcessPool:  # a local worker was killed: a new pool, the rest on it
                 self._executor.shutdown(wait=True, cancel_futures=True)
@@ -418,7 +464,8 @@ class Workers:
             self._executor.shutdown(wait=True, cancel_futures=True)
 
 
-def _drain(executor: Executor, queue: dict[int, Job], in_flight: int) -> Iterator[Outcome]:
+def _drain(executor: Executor, queue: dict[int, Job], in_flight: int,
+           work=reduce_job) -> Iterator[Outcome]:
     """Submit the jobs of `queue` in order (at most `in_flight` at a time) and yield their
     outcomes as they complete; a job leaves `queue` only once its outcome has been yielded, so
     that whatever a broken pool lost is still there to resubmit."""
@@ -429,7 +476,7 @@ def _drain(executor: Executor, queue: dict[int, Job], in_flight: int) -> Iterato
             k = next(order, None)
             if k is None:
                 break
-            futures[executor.submit(reduce_job, queue[k])] = k
+            futures[executor.submit(work, queue[k])] = k
         if not futures:
             return
         done, _ = wait(futures, return_when=FIRST_COMPLETED)

@@ -20,6 +20,7 @@ absolute paths and links out of the folder are refused.
 from __future__ import annotations
 
 import re
+import sys
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,7 @@ METHODS = {"frf": ("real-part", "fit", "k31", "modes", "coupling"), "time": ("pe
 MEASURED = ("frf", "time")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Recording:
     """One recorded file of an experiment and how it is reduced."""
 
@@ -57,7 +58,7 @@ class Recording:
         return f"{self.experiment}/{self.condition}.{self.role}"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Experiment:
     """One experiment of the campaign."""
 
@@ -111,17 +112,28 @@ def _need(d: dict, key: str, kind: type | tuple[type, ...], where: str, path: Pa
     return value
 
 
-def resolve_inside(root: Path, relative: str, manifest: Path) -> Path:
-    """`relative` resolved inside `root`; refuse absolute paths, ``..`` and links leading out."""
-    rel = Path(relative)
-    if rel.is_absolute() or ".." in rel.parts:
-        raise InputError(f"file {relative!r} must be a path inside the campaign folder", manifest)
-    full = (root / rel).resolve()
-    if not full.is_relative_to(root.resolve()):
-        raise InputError(f"file {relative!r} leads outside the campaign folder", manifest)
-    if not full.is_file():
-        raise InputError(f"file {relative!r} named by the manifest does not exist", manifest)
-    return root / rel
+class _Inside:
+    """Resolves a manifest's file names inside its campaign folder `root` (resolved once): it
+    refuses absolute paths, ``..``, links leading out and files that do not exist."""
+
+    def __init__(self, root: Path, manifest: Path):
+        self.root, self.manifest = root, manifest
+        self.resolved = root.resolve()
+
+    def __call__(self, relative: str) -> Path:
+        rel = Path(relative)
+        if rel.is_absolute() or ".." in rel.parts:
+            raise InputError(f"file {relative!r} must be a path inside the campaign folder",
+                             self.manifest)
+        path = self.root / rel
+        full = path.resolve()
+        if not full.is_relative_to(self.resolved):
+            raise InputError(f"file {relative!r} leads outside the campaign folder",
+                             self.manifest)
+        if not full.is_file():
+            raise InputError(f"file {relative!r} named by the manifest does not exist",
+                             self.manifest)
+        return path
 
 
 def _band(value, where: str, path: Path) -> tuple[float, float]:
@@ -136,9 +148,53 @@ def _band(value, where: str, path: Path) -> tuple[float, float]:
 
 
 def load(path: str | Path) -> Manifest:
-    """Read and check a manifest; every recording it names must exist inside its folder."""
+    """Read and check a manifest; every recording it names must exist inside its folder.
+
+    A campaign of 10^5 recordings is a manifest of tens of megabytes, whose parsed form takes
+    several times the memory of the objects made from it: the text is cut at its
+    ``[[experiment]]`` headers (as :func:`load_experiment` does) and each block is parsed and
+    checked on its own, so that only one experiment's parsed tables exist at a time. Wherever a
+    cut might not be exact (multi-line strings, a block that does not parse on its own or holds
+    more than its experiment), the whole file is parsed, which also gives TOML errors their
+    line numbers.
+    """
     path = Path(path)
-    return _checked(read_toml(path, "manifest"), path)
+    text = None
+    if path.is_file():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            text = None
+    starts = [m.start() for m in _EXPERIMENT.finditer(text)] if text else []
+    if not starts or '"""' in text or "'''" in text:
+        return _checked(read_toml(path, "manifest"), path)
+    try:
+        header = tomllib.loads(text[:starts[0]])
+        blocks = []
+        for k, begin in enumerate(starts):
+            end = starts[k + 1] if k + 1 < len(starts) else len(text)
+            blocks.append((begin, end))
+    except tomllib.TOMLDecodeError:
+        return _checked(read_toml(path, "manifest"), path)
+    if "experiment" in header or "campaign" not in header:
+        return _checked(read_toml(path, "manifest"), path)
+
+    def experiments():
+        for begin, end in blocks:
+            block = tomllib.loads(text[begin:end])
+            exps = block.get("experiment")
+            if set(block) != {"experiment"} or not isinstance(exps, list) or len(exps) != 1:
+                raise _Uncut
+            yield exps[0]
+
+    try:
+        return _checked(header, path, experiments())
+    except (tomllib.TOMLDecodeError, _Uncut):
+        return _checked(read_toml(path, "manifest"), path)
+
+
+class _Uncut(Exception):
+    """A manifest block that does not stand on its own: parse the whole file instead."""
 
 
 _EXPERIMENT = re.compile(r"^[ \t]*\[\[[ \t]*experiment[ \t]*\]\][ \t]*(?:#.*)?$", re.M)
@@ -181,14 +237,18 @@ def load_experiment(path: str | Path, exp_id: str) -> Manifest:
         return load(path)
 
 
-def _checked(data: dict, path: Path) -> Manifest:
-    """The manifest of the parsed TOML `data` read from `path`, checked."""
+def _checked(data: dict, path: Path, blocks=None) -> Manifest:
+    """The manifest of the parsed TOML `data` read from `path`, checked; its experiments' tables
+    from `blocks` (an iterator, one at a time) where given, else from ``data["experiment"]``."""
     root = path.parent
+    inside = _Inside(root, path)
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)
     experiments = []
     seen: set[str] = set()
-    for i, exp in enumerate(_need(data, "experiment", list, "manifest", path), start=1):
+    intern = sys.intern  # the names every recording repeats are kept once
+    for i, exp in enumerate(blocks if blocks is not None else
+                            _need(data, "experiment", list, "manifest", path), start=1):
         where = f"experiment {i}"
         if not isinstance(exp, dict):
             raise InputError(f"{where} is not a table", path)
@@ -237,8 +297,8 @@ def _checked(data: dict, path: Path) -> Manifest:
                                  "accelerance, ratio", path)
             file = _need(rec, "file", str, rwhere, path)
             recordings.append(Recording(
-                experiment=exp_id, condition=condition, kind=kind, role=role, file=file,
-                path=resolve_inside(root, file, path), method=method,
+                experiment=exp_id, condition=intern(condition), kind=intern(kind),
+                role=intern(role), file=file, path=inside(file), method=intern(method),
                 band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
                          if kind in MEASURED else None),
                 dataset=dataset, modes=n_modes, form=form))
@@ -250,7 +310,7 @@ def _checked(data: dict, path: Path) -> Manifest:
         if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
             raise InputError(f"{where}: tables must be a list of table names", path)
         experiments.append(Experiment(
-            id=exp_id, section=str(_need(exp, "section", str, where, path)),
+            id=exp_id, section=intern(str(_need(exp, "section", str, where, path))),
             title=_need(exp, "title", str, where, path), mode=mode, tables=tuple(tables),
             parameters=params, recordings=tuple(recordings)))
     return Manifest(path=path, root=root, title=title, experiments=tuple(experiments))

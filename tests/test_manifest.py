@@ -152,3 +152,39 @@ def test_a_stage_reads_its_recording_without_the_rest_of_the_campaign(campaign, 
     err = capsys.readouterr().err
     assert code == 2 and "no recording 'nowhere/uncontrolled.frf'; the manifest has: " in err
     assert "6.1-nastran-modal/model.deck" in err  # keys of every experiment
+
+
+def _whole(path):
+    """The manifest from the whole file parsed at once (what block-wise reading must equal)."""
+    from pipeline.io.toml import read_toml
+
+    return manifest._checked(read_toml(path, "manifest"), path)
+
+
+def test_block_wise_reading_gives_the_whole_files_manifest(campaign):
+    """load parses the manifest one [[experiment]] block at a time (a 10^5-recording campaign's
+    parsed TOML would take several times the memory of its objects); the result is the
+    manifest the whole file gives, and the names every recording repeats are shared."""
+    path = _write(campaign, GOOD)
+    m = manifest.load(path)
+    assert m == _whole(path)
+    conditions = {id(r.condition) for e in m.experiments for r in e.recordings
+                  if r.condition == "uncontrolled"}
+    assert len(conditions) == 1
+
+
+@pytest.mark.parametrize("edit, expect", [
+    # a table after the experiments: a block does not stand on its own
+    (lambda t: t.replace('[campaign]\n', '') + '\n[campaign]\ntitle = "at the end"\n', None),
+    # a multi-line string: the cut might fall inside it
+    (lambda t: t.replace('[campaign]\n', '[campaign]\nnote = """two\nlines"""\n', 1), None),
+    # a TOML error in the last block: the whole file's error, with its line number
+    (lambda t: t + "\n[[experiment]]\nid = \n", r"not valid TOML .*line \d+"),
+])
+def test_block_wise_reading_falls_back_to_the_whole_file(campaign, edit, expect):
+    path = _write(campaign, edit(GOOD))
+    if expect is None:
+        assert manifest.load(path) == _whole(path)
+    else:
+        with pytest.raises(InputError, match=expect):
+            manifest.load(path)
