@@ -424,3 +424,43 @@ def test_changing_the_true_coupling_changes_table_4_4(tmp_path, built):
         assert float(new[cell]["value"]) == pytest.approx(float(base[cell]["value"]), abs=0.05)
     assert float(new["T4-4/rejection_db"]["value"]) == pytest.approx(
         float(base["T4-4/rejection_db"]["value"]), abs=0.5)
+
+
+def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
+    """Metamorphic, Table 5-3: the Y-structure's true damping changed in the lab, differently per
+    mode and condition (mode 1 open loop x0.8, mode 2 closed loop x1.3, mode 3 open loop x0.7,
+    mode 4 closed loop x1.2), its recordings re-created, reduced: each changed cell's 95 %
+    interval holds its new truth and its value moved by the factor; the cells of the other
+    condition stay within their intervals of the shipped table."""
+    from pipeline.lab import section_5_2
+
+    out, _ = built
+    campaign = tmp_path / "campaign"
+    campaign.mkdir()
+    text = (ROOT / "raw/experiments.toml").read_text()  # the deck and the Section 5.2 experiments
+    head = text[:text.index("[[experiment]]")]
+    body = text[text.index('[[experiment]]\nid = "6.1'):text.index('[[experiment]]\nid = "4.1')]
+    (campaign / "experiments.toml").write_text(head + body)
+    shutil.copytree(ROOT / "raw/fe", campaign / "fe")
+    (campaign / "5.2").mkdir()
+    shutil.copy(ROOT / "raw/5.2/smart_components.toml", campaign / "5.2")
+    scenario = section_5_2.load()
+    changes = {(1, "uncontrolled"): 0.8, (2, "controlled"): 1.3, (3, "uncontrolled"): 0.7,
+               (4, "controlled"): 1.2}
+    truth = {}
+    for (mode, cond), factor in changes.items():
+        zetas = scenario["modes"][f"zeta_{cond}"]
+        truth[mode, cond] = zetas[mode - 1] = zetas[mode - 1] * factor
+    section_5_2.recreate(campaign, scenario)
+    _make(tmp_path / "out", "all", raw=campaign)
+    base = _rows(out / "reports/tables/table_5_3.csv")
+    new = _rows(tmp_path / "out/build/reports/tables/table_5_3.csv")
+    for (mode, cond), factor in changes.items():
+        cell = new[f"T5-3/zeta_{cond}/mode{mode}"]
+        lo, hi = float(cell["ci95_lo"]), float(cell["ci95_hi"])
+        assert lo <= truth[mode, cond] <= hi, (mode, cond, cell["value"], lo, hi)
+        ratio = float(cell["value"]) / float(base[f"T5-3/zeta_{cond}/mode{mode}"]["value"])
+        assert ratio == pytest.approx(factor, rel=0.02), (mode, cond)
+        other = "controlled" if cond == "uncontrolled" else "uncontrolled"
+        kept, was = new[f"T5-3/zeta_{other}/mode{mode}"], base[f"T5-3/zeta_{other}/mode{mode}"]
+        assert float(was["ci95_lo"]) <= float(kept["value"]) <= float(was["ci95_hi"]), (mode, other)
