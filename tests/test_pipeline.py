@@ -451,6 +451,7 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
     for (mode, cond), factor in changes.items():
         zetas = scenario["modes"][f"zeta_{cond}"]
         truth[mode, cond] = zetas[mode - 1] = zetas[mode - 1] * factor
+    volts = scenario["actuators"]["mode3"] = [150.0, 100.0, 120.0]  # was 200, 142, 142
     section_5_2.recreate(campaign, scenario)
     _make(tmp_path / "out", "all", raw=campaign)
     base = _rows(out / "reports/tables/table_5_3.csv")
@@ -464,3 +465,43 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
         other = "controlled" if cond == "uncontrolled" else "uncontrolled"
         kept, was = new[f"T5-3/zeta_{other}/mode{mode}"], base[f"T5-3/zeta_{other}/mode{mode}"]
         assert float(was["ci95_lo"]) <= float(kept["value"]) <= float(was["ci95_hi"]), (mode, other)
+    # the actuator voltages of mode 3 follow theirs; mode 4's are the shipped table's
+    for act, v in enumerate(volts, start=1):
+        cell, was = new[f"T5-3/Vmax_act{act}/mode3"], base[f"T5-3/Vmax_act{act}/mode3"]
+        assert float(cell["ci95_lo"]) <= v <= float(cell["ci95_hi"]), (act, cell["value"])
+        assert not float(was["ci95_lo"]) <= float(cell["value"]) <= float(was["ci95_hi"])
+        assert new[f"T5-3/Vmax_act{act}/mode4"]["value"] == base[f"T5-3/Vmax_act{act}/mode4"]["value"]
+
+
+def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
+    """Metamorphic, Table 4-3: each Chapter 4 experiment's true k31 changed in the lab (7 % ->
+    9 %, 6 % -> 5 %, 6 % -> 7.2 % and 6.6 %), the recordings re-created and reduced: every k31
+    cell moves by its factor. Within 0.1 % of the value, not within its interval: the fit does
+    not yet model the film channel's own noise (errors in variables), which biases it by about
+    0.03 % and leaves the interval too narrow to hold the truth in some runs (an open item)."""
+    from pipeline.lab import section_4
+
+    out, _ = built
+    campaign = tmp_path / "campaign"
+    (campaign / "4").mkdir(parents=True)
+    text = (ROOT / "raw/experiments.toml").read_text()
+    head = text[:text.index("[[experiment]]")]
+    blocks = ["[[experiment]]" + b for b in text.split("[[experiment]]")[1:]]
+    (campaign / "experiments.toml").write_text(head + "".join(b for b in blocks
+                                                              if 'section = "4.' in b))
+    for name in ("uniform_sensor.toml", "linear_sensor.toml"):
+        shutil.copy(ROOT / "raw/4" / name, campaign / "4")
+    scenario = section_4.load()
+    new_k31 = {"4.1-uniform-sensor": 0.09, "4.2-linear-sensor": 0.05,
+               "4.3-pvf2-actuator-crosscoupling": 0.072, "4.3-decoupling-circuit": 0.066}
+    for e in scenario["experiment"]:
+        e["k31_true"] = new_k31[e["id"]]
+    section_4.recreate(campaign, scenario)
+    _make(tmp_path / "out", "all", raw=campaign)
+    new = _rows(tmp_path / "out/build/reports/tables/table_4_3.csv")
+    base = _rows(out / "reports/tables/table_4_3.csv")
+    for exp_id, k31 in new_k31.items():
+        cell = f"T4-3/{exp_id}/k31"
+        assert float(new[cell]["value"]) == pytest.approx(100 * k31, rel=1e-3), exp_id
+        assert not float(base[cell]["ci95_lo"]) <= float(new[cell]["value"]) <= float(
+            base[cell]["ci95_hi"])
