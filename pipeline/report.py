@@ -290,7 +290,16 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
     md = ["# Data reduction of the re-created thesis experiments", "",
           f"Campaign: {m.title}", "",
           "Each table gives the value reduced from the recordings with its 95 % interval and the "
-          "thesis's printed value beside it. The figures are drawn from the same data.", ""]
+          "thesis's printed value beside it. The figures are drawn from the same data.", "",
+          "The recordings of `raw/` were re-created in a virtual laboratory whose true "
+          "parameters are calibrated to the printed values. A reduced value that agrees with the "
+          "printed one therefore shows that the estimators recover the laboratory's truth, not "
+          "that the thesis was right. That each table follows its recordings, and not the "
+          "printed values, is shown by the metamorphic tests (`tests/test_pipeline.py`: Tables "
+          "4-3, 4-4, 4-5, 5-1, 5-3, 6-1 and 6-2 re-created with other true damping, frequencies, "
+          "k31, coupling and voltages, then reduced); that the intervals mean 95 % by the "
+          "benchmarks (`make bench`). Tables 4-1, 4-2 and 5-2 are computed from the transcribed "
+          "parameter files, and Table 6-1's NASTRAN column is the transcribed listing.", ""]
     md += ["## Contents", ""] + [f"- [{t}](#{s})" for s, t, _ in sections] + \
           ["- [Figures](#figures)", "- [Thesis misprints found](#misprints)",
            "- [Provenance](#provenance)", ""]

@@ -426,6 +426,20 @@ def test_changing_the_true_coupling_changes_table_4_4(tmp_path, built):
         float(base["T4-4/rejection_db"]["value"]), abs=0.5)
 
 
+def _holds(cell: dict, value: float) -> bool:
+    """Whether `value` lies in the cell's 95 % interval as printed: each bound to half a unit of
+    its last printed digit (the CSV prints 6 significant digits, which a narrow interval of a
+    frequency can round onto the value)."""
+    def half_unit(text: str) -> float:
+        mantissa = text.lower().split("e")[0]
+        exp = int(text.lower().split("e")[1]) if "e" in text.lower() else 0
+        decimals = len(mantissa.split(".")[1]) if "." in mantissa else 0
+        return 0.5 * 10.0 ** (exp - decimals)
+
+    lo, hi = cell["ci95_lo"], cell["ci95_hi"]
+    return float(lo) - half_unit(lo) <= value <= float(hi) + half_unit(hi)
+
+
 def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
     """Metamorphic, Table 5-3: the Y-structure's true damping changed in the lab, differently per
     mode and condition (mode 1 open loop x0.8, mode 2 closed loop x1.3, mode 3 open loop x0.7,
@@ -452,6 +466,7 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
         zetas = scenario["modes"][f"zeta_{cond}"]
         truth[mode, cond] = zetas[mode - 1] = zetas[mode - 1] * factor
     volts = scenario["actuators"]["mode3"] = [150.0, 100.0, 120.0]  # was 200, 142, 142
+    fn4 = scenario["modes"]["fn_hz"][3] = scenario["modes"]["fn_hz"][3] * 1.02
     section_5_2.recreate(campaign, scenario)
     _make(tmp_path / "out", "all", raw=campaign)
     base = _rows(out / "reports/tables/table_5_3.csv")
@@ -465,18 +480,34 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
         other = "controlled" if cond == "uncontrolled" else "uncontrolled"
         kept, was = new[f"T5-3/zeta_{other}/mode{mode}"], base[f"T5-3/zeta_{other}/mode{mode}"]
         assert float(was["ci95_lo"]) <= float(kept["value"]) <= float(was["ci95_hi"]), (mode, other)
-    # the actuator voltages of mode 3 follow theirs; mode 4's are the shipped table's
+    # the actuator voltages of mode 3 follow theirs; mode 4's (at its moved frequency) stay
+    # within the shipped table's intervals
     for act, v in enumerate(volts, start=1):
         cell, was = new[f"T5-3/Vmax_act{act}/mode3"], base[f"T5-3/Vmax_act{act}/mode3"]
         assert float(cell["ci95_lo"]) <= v <= float(cell["ci95_hi"]), (act, cell["value"])
         assert not float(was["ci95_lo"]) <= float(cell["value"]) <= float(was["ci95_hi"])
-        assert new[f"T5-3/Vmax_act{act}/mode4"]["value"] == base[f"T5-3/Vmax_act{act}/mode4"]["value"]
+        kept, was = new[f"T5-3/Vmax_act{act}/mode4"], base[f"T5-3/Vmax_act{act}/mode4"]
+        assert float(was["ci95_lo"]) <= float(kept["value"]) <= float(was["ci95_hi"])
+    # mode 4's frequency, 2 % up, in Table 5-3 and in Table 6-1's experiment column; Table 6-2's
+    # measured damping is Table 5-3's
+    cell = new["T5-3/omega_n/mode4"]
+    assert _holds(cell, fn4), (cell["value"], fn4)
+    t61 = _rows(tmp_path / "out/build/reports/tables/table_6_1.csv")
+    assert float(t61["T6-1/experiment/mode4"]["value"]) == pytest.approx(float(cell["value"]),
+                                                                        rel=1e-5)
+    assert float(t61["T6-1/error/mode4"]["value"]) == pytest.approx(
+        100 * abs(float(t61["T6-1/nastran/mode4"]["value"]) / fn4 - 1), abs=0.01)
+    t62 = _rows(tmp_path / "out/build/reports/tables/table_6_2.csv")
+    for mode in (1, 2, 3, 4):
+        assert float(t62[f"T6-2/zeta_measured/mode{mode}"]["value"]) == pytest.approx(
+            float(new[f"T5-3/zeta_controlled/mode{mode}"]["value"]), rel=1e-5)
 
 
 def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
-    """Metamorphic, Table 4-3: each Chapter 4 experiment's true k31 changed in the lab (7 % ->
-    9 %, 6 % -> 5 %, 6 % -> 7.2 % and 6.6 %), the recordings re-created and reduced: every k31
-    cell moves by its factor. Within 0.1 % of the value, not within its interval: the fit does
+    """Metamorphic, Tables 4-3 and 4-5: each Chapter 4 experiment's true k31 changed in the lab
+    (7 % -> 9 %, 6 % -> 5 %, 6 % -> 7.2 % and 6.6 %) and the uniform beam's modes 3 % up, the
+    recordings re-created and reduced: every k31 cell moves by its factor, and Table 4-5's
+    frequencies of that beam hold the new ones in their intervals. Within 0.1 % of the value, not within its interval: the fit does
     not yet model the film channel's own noise (errors in variables), which biases it by about
     0.03 % and leaves the interval too narrow to hold the truth in some runs (an open item)."""
     from pipeline.lab import section_4
@@ -496,6 +527,8 @@ def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
                "4.3-pvf2-actuator-crosscoupling": 0.072, "4.3-decoupling-circuit": 0.066}
     for e in scenario["experiment"]:
         e["k31_true"] = new_k31[e["id"]]
+        if e["id"] == "4.1-uniform-sensor":
+            e["modes_hz"] = [f * 1.03 for f in e["modes_hz"]]  # Table 4-5 must follow
     section_4.recreate(campaign, scenario)
     _make(tmp_path / "out", "all", raw=campaign)
     new = _rows(tmp_path / "out/build/reports/tables/table_4_3.csv")
@@ -505,3 +538,7 @@ def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
         assert float(new[cell]["value"]) == pytest.approx(100 * k31, rel=1e-3), exp_id
         assert not float(base[cell]["ci95_lo"]) <= float(new[cell]["value"]) <= float(
             base[cell]["ci95_hi"])
+    t45 = _rows(tmp_path / "out/build/reports/tables/table_4_5.csv")
+    for mode, f in ((1, 2.2 * 1.03), (2, 33.75 * 1.03)):
+        cell = t45[f"T4-5/4.1-uniform-sensor/mode{mode}/fn_hz"]
+        assert _holds(cell, f), (mode, cell["value"], f)
