@@ -185,8 +185,9 @@ Section 5.2 recorded them; their bound includes the switch-off time as a paramet
 ## speed.csv, speed.png
 
 Wall time per FRF (800 lines, 20-100 Hz used) of this pipeline's fit, one by one and as a batch,
-against sdypy-EMA's LSCF run per FRF and as one global model of the batch, with each one's
-damping error; the fastest of `repeats` runs (as `timeit` reports). Targets: <= 5 ms for a
+against sdypy-EMA's LSCF run per FRF (with its README's stabilisation sweep to order 60, and
+to the orders 20 and 10, comparable to a fit told the mode count, where it is faster and more
+accurate) and as one global model of the batch, with each one's damping error; the fastest of `repeats` runs (as `timeit` reports). Targets: <= 5 ms for a
 single FRF, <= 2 ms per FRF in a batch of 100. See
 `pipeline/bench/speed.py` for how sdypy-EMA is run and its pitfalls (lines from 0 Hz; pole
 selection below about 25 Hz).

@@ -7,7 +7,9 @@ measurements of one structure). Both tools use the lines 20..100 Hz.
 * pipeline, one by one: :func:`pipeline.damping.fit.fit_modes` per FRF;
 * pipeline, batch: :func:`pipeline.damping.fit.fit_batch` (the others start from the first);
 * sdypy-EMA, one by one: a ``Model`` per FRF, as its README shows it: ``Model(frf, freq,
-  lower, upper, pol_order_high=60)``, ``get_poles()``, ``select_closest_poles([48])``;
+  lower, upper, pol_order_high=60)``, ``get_poles()``, ``select_closest_poles([48])``; and at
+  the orders 20 and 10 of the stabilisation sweep, comparable to a fit told the mode count
+  (:data:`EMA_ORDERS`);
 * sdypy-EMA, global: one ``Model`` holding the batch (its intended use for many FRFs of one
   structure: common poles; one damping estimate for the whole batch).
 
@@ -65,14 +67,20 @@ def _pipeline(f, hs, batch: bool) -> tuple[float, np.ndarray, np.ndarray]:
                                                                        for r in res])
 
 
-def _ema(f, hs, global_model: bool):
+#: sdypy-EMA's stabilisation sweep: its README's 60, and orders comparable to a fit told the
+#: mode count (one mode: a sweep to 10 or 20 still shows which poles are stable). On these
+#: FRFs the lower orders are both faster and more accurate than 60.
+EMA_ORDERS = (60, 20, 10)
+
+
+def _ema(f, hs, global_model: bool, order: int = 60):
     import sdypy.EMA as EMA  # the bench extra only
 
     f0 = np.concatenate([[0.0], f])
     h0 = np.concatenate([hs[:, :1], hs], axis=1)
 
     def one(h):
-        m = EMA.Model(frf=h, freq=f0, lower=BAND_HZ[0], upper=BAND_HZ[1], pol_order_high=60,
+        m = EMA.Model(frf=h, freq=f0, lower=BAND_HZ[0], upper=BAND_HZ[1], pol_order_high=order,
                       frf_form="receptance")
         m.get_poles(show_progress=False)
         m.select_closest_poles([48.0])
@@ -98,8 +106,11 @@ def run(sizes=SIZES, with_ema: bool = True) -> list[dict]:
         runs = [("pipeline fit", "one by one", lambda: _pipeline(f, hs, False)),
                 ("pipeline fit", "batch (fit_batch)", lambda: _pipeline(f, hs, True))]
         if with_ema:
-            runs += [("sdypy-EMA LSCF", "one by one", lambda: _ema(f, hs, False)),
-                     ("sdypy-EMA LSCF", "global model of the batch", lambda: _ema(f, hs, True))]
+            runs += [("sdypy-EMA LSCF", f"one by one, order {o}" +
+                      (" (its README)" if o == 60 else ""),
+                      lambda o=o: _ema(f, hs, False, o)) for o in EMA_ORDERS]
+            runs += [("sdypy-EMA LSCF", "global model of the batch, order 60",
+                      lambda: _ema(f, hs, True))]
         for tool, how, fun in runs:
             wall, fn, zeta = fun()
             spent, repeats = wall, 1

@@ -70,7 +70,7 @@ SHIFT_Z = 3.0
 #: test at the solution) rejects "noise" at LEAK_P, the terms of powers LEAK_POWERS on its side
 #: are added and the fit is repeated; a lone mode gains them at the rate LEAK_P. In the
 #: benchmark's leak case (7.60 Hz fitted over 6.8-8.2 Hz, 9.09 Hz above) three terms give
-#: coverage 94-96 % for fn and zeta, two leave fn at 90 %.
+#: coverage 93-96 % for fn and zeta, two leave fn at 90 %.
 LEAK_P = 1e-3
 LEAK_POWERS = (4, 6, 8)
 #: A fit of the band gives up after MAX_NFEV evaluations, a probe (the central 60 %, one more
