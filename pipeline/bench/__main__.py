@@ -179,8 +179,10 @@ the fit is given one mode over 6.8-8.2 Hz while a mode at 9.09 Hz leaks in from 
 them) and cover at 95 +/- 3 %, against the bound of the model with both modes. The real part
 sees the leak's slope in Re H, which moves the extrema Eq. (5-1) reads: there its target is no
 silently wrong number, each draw refused with the reason or covered by its interval (`refused or
-covering` >= 92 % of the draws). The decays are forced at resonance and then switched off, as
-Section 5.2 recorded them; their bound includes the switch-off time as a parameter.
+covering` >= 92 % of the draws). The case `h1-50avg-47.86hz` is an analyzer's H1 estimate of
+50 averages (input and output noise per block, then H1 and its coherence), so that the intervals
+take their production path: line noise from the coherence and the number of averages. The
+decays are forced at resonance and then switched off, as Section 5.2 recorded them; their bound includes the switch-off time as a parameter.
 
 ## speed.csv, speed.png
 

@@ -58,6 +58,10 @@ class FRFCase:
     #: others leak in from outside the band); None fits every mode over every line
     fit_modes: int | None = None
     fit_band_hz: tuple[float, float] | None = None
+    #: an analyzer's H1 estimate from this many averages (output noise at peak |H| / snr per
+    #: average), with its coherence: the production noise model of line_noise; None draws
+    #: white line noise at peak |H| / snr and no coherence
+    averages: int | None = None
 
 
 @dataclass(frozen=True)
@@ -86,6 +90,9 @@ CASES = (
     # leaks in from above the band
     FRFCase("leak-7.60-with-9.09hz", "receptance", ((7.60, 0.0423), (9.09, 0.0167)), 6.8,
             0.0025, 561, 200.0, mode_bands=((7.2, 8.0),), fit_modes=1, fit_band_hz=(6.8, 8.2)),
+    # an H1 estimate of 50 averages with its coherence (the intervals' production noise path)
+    FRFCase("h1-50avg-47.86hz", "receptance", ((47.86, 0.0140),), 45.0, 0.02, 301, 15.0,
+            averages=50),
     DecayCase("decay-1.38hz-zeta0.0122", 1.38, 0.0122, 50.0, 44.0, 100.0),
     DecayCase("decay-1.38hz-zeta0.034", 1.38, 0.034, 50.0, 24.0, 100.0),
     DecayCase("decay-10hz-zeta0.002", 10.0, 0.002, 200.0, 34.0, 100.0, forced_s=2.0),
@@ -104,9 +111,16 @@ def _frf_truth(case: FRFCase) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return f, h, g
 
 
+def _line_sigma(case: FRFCase, h: np.ndarray) -> float:
+    """E|noise|^2 = sigma^2 per line: white line noise, or an H1 estimate's from `averages`
+    averages of unit complex Gaussian input (E[1 / Sxx] = 1 / (n_d - 1))."""
+    sigma = np.abs(h).max() / case.snr
+    return sigma / np.sqrt(case.averages - 1) if case.averages else sigma
+
+
 def frf_bounds(case: FRFCase) -> dict[str, dict]:
     f, h, _ = _frf_truth(case)
-    sigma = np.abs(h).max() / case.snr
+    sigma = _line_sigma(case, h)
     sigma_g = sigma / (2 * np.pi * f) ** 2 if case.form == "accelerance" else sigma
     modes = [(fn, z, crlb.modal_constant(fn, z)) for fn, z in case.modes]
     return {"fit": crlb.frf_fit_bound(f, modes, sigma_g, residuals=True),
@@ -131,10 +145,21 @@ def decay_truth(case: DecayCase) -> tuple[np.ndarray, np.ndarray, dict]:
 def _frf_draw(case: FRFCase, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     f, h, _ = _frf_truth(case)
-    sigma = np.abs(h).max() / case.snr
-    noisy = h + sigma * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
     resp = "acceleration" if case.form == "accelerance" else "displacement"
-    frf = FRFRecord(f, noisy, Channel("resp", resp), Channel("force", "force"), source="bench")
+    if case.averages:
+        # the analyzer: n_d blocks of input X and output Y = H X + N, then H1 and coherence
+        nd, noise = case.averages, np.abs(h).max() / case.snr
+        x = (rng.standard_normal((nd, f.size)) + 1j * rng.standard_normal((nd, f.size))) / np.sqrt(2)
+        n = (rng.standard_normal((nd, f.size)) + 1j * rng.standard_normal((nd, f.size))) / np.sqrt(2)
+        y = h * x + noise * n
+        sxy, sxx = np.sum(y * np.conj(x), axis=0), np.sum(np.abs(x) ** 2, axis=0)
+        syy = np.sum(np.abs(y) ** 2, axis=0)
+        frf = FRFRecord(f, sxy / sxx, Channel("resp", resp), Channel("force", "force"),
+                        coherence=np.abs(sxy) ** 2 / (sxx * syy), n_averages=nd, source="bench")
+    else:
+        sigma = _line_sigma(case, h)
+        noisy = h + sigma * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+        frf = FRFRecord(f, noisy, Channel("resp", resp), Channel("force", "force"), source="bench")
     band = (float(f[0]), float(f[-1]))
     out: dict = {}
     n = case.fit_modes or len(case.modes)
