@@ -372,5 +372,7 @@ def simulate(manifest, recording, results: dict[str, dict]) -> dict:
         raise err.with_file(recording.path) from None
     for r, mode in enumerate(out["modes"][:n]):  # beside the prediction, what was measured
         mode["fn_measured_hz"] = float(est[r + 1]["uncontrolled"]["fn_hz"])
+        mode["measured_sources"] = {cond: est[r + 1][cond]["_source"]
+                                    for cond in ("uncontrolled", "controlled")}
     return _stamp(dict(out, file=str(recording.path), method="simulate",
                        source=str(recording.path)), recording)

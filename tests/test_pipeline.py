@@ -501,6 +501,9 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
     for mode in (1, 2, 3, 4):
         assert float(t62[f"T6-2/zeta_measured/mode{mode}"]["value"]) == pytest.approx(
             float(new[f"T5-3/zeta_controlled/mode{mode}"]["value"]), rel=1e-5)
+        # and names the recording it was reduced from, not the deck
+        assert t62[f"T6-2/zeta_measured/mode{mode}"]["source"] == \
+            new[f"T5-3/zeta_controlled/mode{mode}"]["source"]
 
 
 def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):

@@ -43,9 +43,14 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
             ("bandpass_phase", m["bandpass_phase_deg"], "deg",
              "phase of Eq. (5-2) at the FE frequency; 90 is ideal rate feedback"),
         ]
+        # the measured cells name the recordings Table 5-3 reduced them from; the others the
+        # deck the simulation solved
+        measured = m.get("measured_sources", {})
+        sources = {"zeta_open": measured.get("uncontrolled", src),
+                   "zeta_measured": measured.get("controlled", src)}
         for name, value, unit, method in cells:
             rows.append({"cell_id": f"T6-2/{name}/mode{k}", "value": fmt(value), "unit": unit,
-                         "method": method, "source": src, "note": ""})
+                         "method": method, "source": sources.get(name, src), "note": ""})
         lines.append((k, m, ratio))
     by = {m["mode"]: m for m in sim["modes"]}
     added = {k: by[k]["zeta_pred_matched"] - by[k]["zeta_open"] for k in by}
