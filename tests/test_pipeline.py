@@ -396,19 +396,29 @@ def test_table_4_4_shows_what_section_4_3_describes(built):
         float(rows[f"T4-4/{plain}/noise_floor_db"]["value"]) - 20
 
 
+def _sub_campaign(tmp_path: Path, keep, copies=()) -> Path:
+    """A campaign folder for the lab to re-create into: the shipped manifest's experiments whose
+    block `keep` accepts, and copies of the raw files or folders `copies` (relative to raw/)."""
+    campaign = tmp_path / "campaign"
+    campaign.mkdir()
+    text = (ROOT / "raw/experiments.toml").read_text()
+    head = text[:text.index("[[experiment]]")]
+    blocks = ["[[experiment]]" + b for b in text.split("[[experiment]]")[1:]]
+    (campaign / "experiments.toml").write_text(head + "".join(b for b in blocks if keep(b)))
+    for rel in copies:
+        src, dst = ROOT / "raw" / rel, campaign / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        (shutil.copytree if src.is_dir() else shutil.copy)(src, dst)
+    return campaign
+
+
 def test_changing_the_true_coupling_changes_table_4_4(tmp_path, built):
     """Metamorphic: 6 dB more radiative coupling in the lab -> Table 4-4 follows, k31 does not."""
     from pipeline.lab import section_4
 
     out, _ = built
-    campaign = tmp_path / "campaign"
-    (campaign / "4").mkdir(parents=True)
-    text = (ROOT / "raw/experiments.toml").read_text()
-    head = text[:text.index("[[experiment]]")]
-    blocks = ["[[experiment]]" + b for b in text.split("[[experiment]]")[1:]]
-    (campaign / "experiments.toml").write_text(head + "".join(b for b in blocks
-                                                              if 'section = "4.3"' in b))
-    shutil.copy(ROOT / "raw/4/linear_sensor.toml", campaign / "4")
+    campaign = _sub_campaign(tmp_path, lambda b: 'section = "4.3"' in b,
+                             ["4/linear_sensor.toml"])
     scenario = section_4.load()
     for e in scenario["experiment"]:
         if e["id"].startswith("4.3"):
@@ -449,15 +459,9 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
     from pipeline.lab import section_5_2
 
     out, _ = built
-    campaign = tmp_path / "campaign"
-    campaign.mkdir()
-    text = (ROOT / "raw/experiments.toml").read_text()  # the deck and the Section 5.2 experiments
-    head = text[:text.index("[[experiment]]")]
-    body = text[text.index('[[experiment]]\nid = "6.1'):text.index('[[experiment]]\nid = "4.1')]
-    (campaign / "experiments.toml").write_text(head + body)
-    shutil.copytree(ROOT / "raw/fe", campaign / "fe")
-    (campaign / "5.2").mkdir()
-    shutil.copy(ROOT / "raw/5.2/smart_components.toml", campaign / "5.2")
+    # the deck, the Section 5.2 experiments and the simulation of Section 6.2
+    campaign = _sub_campaign(tmp_path, lambda b: 'id = "6.' in b or 'id = "5.2' in b,
+                             ["fe", "5.2/smart_components.toml"])
     scenario = section_5_2.load()
     changes = {(1, "uncontrolled"): 0.8, (2, "controlled"): 1.3, (3, "uncontrolled"): 0.7,
                (4, "controlled"): 1.2}
@@ -516,15 +520,8 @@ def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
     from pipeline.lab import section_4
 
     out, _ = built
-    campaign = tmp_path / "campaign"
-    (campaign / "4").mkdir(parents=True)
-    text = (ROOT / "raw/experiments.toml").read_text()
-    head = text[:text.index("[[experiment]]")]
-    blocks = ["[[experiment]]" + b for b in text.split("[[experiment]]")[1:]]
-    (campaign / "experiments.toml").write_text(head + "".join(b for b in blocks
-                                                              if 'section = "4.' in b))
-    for name in ("uniform_sensor.toml", "linear_sensor.toml"):
-        shutil.copy(ROOT / "raw/4" / name, campaign / "4")
+    campaign = _sub_campaign(tmp_path, lambda b: 'section = "4.' in b,
+                             ["4/uniform_sensor.toml", "4/linear_sensor.toml"])
     scenario = section_4.load()
     new_k31 = {"4.1-uniform-sensor": 0.09, "4.2-linear-sensor": 0.05,
                "4.3-pvf2-actuator-crosscoupling": 0.072, "4.3-decoupling-circuit": 0.066}
