@@ -132,10 +132,11 @@ class Job:
             found += [params] if params is not None else []
         return found
 
-    def description(self) -> str:
-        """What the result depends on besides the inputs' contents and the code."""
+    def description(self, inputs: list[Path]) -> str:
+        """What the result depends on besides the contents of its `inputs` (:meth:`inputs`) and
+        the code."""
         return repr((self.recording, self.experiment.parameters, self.build, self.compared,
-                     [str(p) for p in self.inputs()]))
+                     [str(p) for p in inputs]))
 
 
 @dataclass(frozen=True, slots=True)
@@ -622,13 +623,14 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         pending, refused = [], []
         up_to_date = 0
         for job in all_jobs:
+            paths = job.inputs()
             try:
-                inputs = [state.file_hash(p) for p in job.inputs()]
+                inputs = [state.file_hash(p) for p in paths]
             except OSError as err:
                 refused.append(f"{err.filename}: {err.strerror or err}")
                 digests[job.key] = None
                 continue
-            digest = _digest(code, job.description(), *inputs)
+            digest = _digest(code, job.description(paths), *inputs)
             skip, refusal = state.known(job.key, digest, job.outputs())
             if skip:
                 if refusal:

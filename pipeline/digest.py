@@ -31,17 +31,22 @@ def _tree(paths: list[Path]):
     return h
 
 
+#: Subpackages that are not the reduction: the lab (which knows the truth) and the benchmarks.
+NOT_REDUCTION = ("lab", "bench")
+
+
 def source_digest() -> str:
     """SHA-256 (first 16 hex digits) of the reduction's sources: relative paths and contents of
-    ``pipeline/**/*.py`` without the lab, in sorted order."""
-    return _tree(_sources(("*.py",), ("lab",))).hexdigest()[:16]
+    ``pipeline/**/*.py`` without the lab and the benchmarks (the files make's rule depends on),
+    in sorted order."""
+    return _tree(_sources(("*.py",), NOT_REDUCTION)).hexdigest()[:16]
 
 
 def code_digest() -> str:
     """SHA-256 of what a reduction's result depends on besides its inputs: the reduction's
     sources and data files (``*.py``, the thesis's printed tables ``*.csv``; not the lab, not the
     benchmarks) and the versions of the numerical libraries."""
-    h = _tree(_sources(("*.py", "*.csv"), ("lab", "bench")))
+    h = _tree(_sources(("*.py", "*.csv"), NOT_REDUCTION))
     for name in LIBRARIES:
         h.update(f"{name}=={metadata.version(name)}\n".encode())
     return h.hexdigest()

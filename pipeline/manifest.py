@@ -159,24 +159,16 @@ def load(path: str | Path) -> Manifest:
     line numbers.
     """
     path = Path(path)
-    text = None
-    if path.is_file():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
-            text = None
-    starts = [m.start() for m in _EXPERIMENT.finditer(text)] if text else []
-    if not starts or '"""' in text or "'''" in text:
-        return _checked(read_toml(path, "manifest"), path)
     try:
-        header = tomllib.loads(text[:starts[0]])
-        blocks = []
-        for k, begin in enumerate(starts):
-            end = starts[k + 1] if k + 1 < len(starts) else len(text)
-            blocks.append((begin, end))
+        text = path.read_text(encoding="utf-8") if path.is_file() else None
+    except (OSError, UnicodeDecodeError):
+        text = None
+    blocks = _blocks(text)
+    try:
+        header = tomllib.loads(text[:blocks[0][0]]) if blocks else None
     except tomllib.TOMLDecodeError:
-        return _checked(read_toml(path, "manifest"), path)
-    if "experiment" in header or "campaign" not in header:
+        header = None
+    if header is None or "experiment" in header or "campaign" not in header:
         return _checked(read_toml(path, "manifest"), path)
 
     def experiments():
@@ -201,6 +193,15 @@ _EXPERIMENT = re.compile(r"^[ \t]*\[\[[ \t]*experiment[ \t]*\]\][ \t]*(?:#.*)?$"
 _TABLE = re.compile(r"^[ \t]*\[", re.M)
 
 
+def _blocks(text: str | None) -> list[tuple[int, int]] | None:
+    """The (begin, end) offsets of the ``[[experiment]]`` blocks of a manifest's text, or None
+    where a cut at their headers might not be exact (no such header, a multi-line string)."""
+    if not text or '"""' in text or "\'\'\'" in text:
+        return None
+    starts = [m.start() for m in _EXPERIMENT.finditer(text)]
+    return list(zip(starts, starts[1:] + [len(text)])) if starts else None
+
+
 def load_experiment(path: str | Path, exp_id: str) -> Manifest:
     """The manifest with only the experiment `exp_id`, read without parsing the others.
 
@@ -217,22 +218,21 @@ def load_experiment(path: str | Path, exp_id: str) -> Manifest:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError):
         return load(path)
-    starts = [m.start() for m in _EXPERIMENT.finditer(text)]
-    if not starts or '"""' in text or "'''" in text or not re.fullmatch(r"[\w.+-]+", exp_id):
+    blocks = _blocks(text)
+    if blocks is None or not re.fullmatch(r"[\w.+-]+", exp_id):
         return load(path)
     id_line = re.compile(rf"^[ \t]*id[ \t]*=[ \t]*([\"']){re.escape(exp_id)}\1[ \t]*(?:#.*)?$",
                          re.M)
     hits = list(id_line.finditer(text))
-    if len(hits) != 1 or hits[0].start() < starts[0]:
+    if len(hits) != 1 or hits[0].start() < blocks[0][0]:
         return load(path)
-    k = max(i for i, s in enumerate(starts) if s <= hits[0].start())
-    begin, end = starts[k], starts[k + 1] if k + 1 < len(starts) else len(text)
+    begin, end = next(b for b in reversed(blocks) if b[0] <= hits[0].start())
     first_sub = _TABLE.search(text, text.index("\n", begin) + 1 if "\n" in text[begin:end] else end,
                               end)
     if first_sub is not None and first_sub.start() < hits[0].start():
         return load(path)  # the id line belongs to a sub-table, not to the experiment
     try:
-        return _checked(tomllib.loads(text[:starts[0]] + text[begin:end]), path)
+        return _checked(tomllib.loads(text[:blocks[0][0]] + text[begin:end]), path)
     except (tomllib.TOMLDecodeError, InputError):
         return load(path)
 

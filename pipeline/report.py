@@ -315,7 +315,7 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
            f"- Manifest: `{m.path}`; recordings and references read:"] + \
           [f"  - {s}" for s in sources] + \
           [f"- Packages: {versions}.",
-           f"- Pipeline sources (SHA-256 of `pipeline/**/*.py` without the lab): `{src_digest}`.",
+           f"- Pipeline sources (SHA-256 of `pipeline/**/*.py` without the lab and the benchmarks): `{src_digest}`.",
            "- Methods and parameters of each cell: the `method` column of its table's CSV.", ""]
     text_md = "\n".join(md) + "\n"
     fig_dir = Path(reports) / "figures"

@@ -74,12 +74,13 @@ def make_rows() -> list[dict]:
     rows = [{"what": "bare import of the libraries (fresh interpreter, median of 5)",
              "wall_s": f"{imports:.3f}", "x_import": "1.00"}]
     with tempfile.TemporaryDirectory() as tmp:
+        def make(*jobs: str) -> list:
+            return ["make", *jobs, "--no-print-directory", "-C", ROOT, f"BUILD={tmp}/build",
+                    f"REPORTS={tmp}/reports", "BOOTSTRAP=", f"PIPELINE={sys.executable} -m pipeline"]
+
         for jobs in ("-j1", "-j2", ""):
             shutil.rmtree(Path(tmp) / "build", ignore_errors=True)
-            cmd = ["make", *([jobs] if jobs else []), "--no-print-directory", "-C", ROOT,
-                   f"BUILD={tmp}/build", f"REPORTS={tmp}/reports", "BOOTSTRAP=",
-                   f"PIPELINE={sys.executable} -m pipeline"]
-            wall, rss = measured(cmd)
+            wall, rss = measured(make(*([jobs] if jobs else [])))
             what = (f"make {jobs}" if jobs else
                     f"make (the default: a worker per CPU, {os.cpu_count()} here)")
             row = {"what": f"{what}, empty build folder", "wall_s": f"{wall:.3f}",
@@ -88,7 +89,7 @@ def make_rows() -> list[dict]:
                 row["target"] = ("PASS" if wall / imports <= MAKE_TARGET_X else "FAIL") + \
                     f" (at most {MAKE_TARGET_X:g} x the bare import time)"
             rows.append(row)
-        cmd[1:1] = ["-j2"]
+        cmd = make("-j2")
         wall, rss = measured(cmd)
         rows.append({"what": "make -j2, nothing to do", "wall_s": f"{wall:.3f}",
                      "x_import": f"{wall / imports:.2f}", "peak_rss_mib": f"{rss:.0f}"})

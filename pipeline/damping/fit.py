@@ -134,14 +134,11 @@ def _basis(w: np.ndarray, fn: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     lam = -zeta[None, :] * wn + 1j * wn * np.sqrt(1 - zeta[None, :] ** 2)
     # A (a + j b): a * (1/(s-lam) + 1/(s-lam*)) + b * (j/(s-lam) - j/(s-lam*))
     p, q = 1 / (s - lam), 1 / (s - np.conj(lam))
-    cols = [p + q, 1j * (p - q), np.ones_like(s), 1 / s ** 2, s ** 2 / np.max(w) ** 2]
     n = fn.size
     out = np.empty((w.size, 2 * n + 3), dtype=complex)
-    out[:, 0:2 * n:2] = cols[0]
-    out[:, 1:2 * n:2] = cols[1]
-    out[:, 2 * n] = cols[2][:, 0]
-    out[:, 2 * n + 1] = cols[3][:, 0]
-    out[:, 2 * n + 2] = cols[4][:, 0]
+    out[:, 0:2 * n:2] = p + q
+    out[:, 1:2 * n:2] = 1j * (p - q)
+    out[:, 2 * n:] = _residual_columns(w, ())
     return out
 
 
@@ -203,13 +200,18 @@ def _term_names(terms) -> str:
                      for side, p in terms)
 
 
+def _term(s: np.ndarray, side: str, power: int, w_max: float, w_min: float) -> np.ndarray:
+    """A residual term beyond R0, U2 and R2 at s = j omega: upper (s / w_max)^power, lower
+    (w_min / s)^power (the fit's scales: the band's highest and lowest line, rad/s)."""
+    return (s / w_max) ** power if side == "upper" else (w_min / s) ** power
+
+
 def _residual_columns(w: np.ndarray, terms) -> np.ndarray:
     """Complex residual columns, shape (n, 3 + len(terms)): R0, R2 / (j w)^2, U2 (j w / w_max)^2,
-    then each extra term (upper (j w / w_max)^p, lower (w_min / j w)^p)."""
+    then each extra term (:func:`_term`)."""
     s = 1j * w
     cols = [np.ones_like(s), 1 / s ** 2, s ** 2 / np.max(w) ** 2]
-    for side, p in terms:
-        cols.append((s / np.max(w)) ** p if side == "upper" else (np.min(w) / s) ** p)
+    cols += [_term(s, side, p, np.max(w), np.min(w)) for side, p in terms]
     return np.stack(cols, axis=1)
 
 
@@ -307,10 +309,9 @@ def _scores(w: np.ndarray, weight: np.ndarray, sol, candidates) -> list[float]:
     dof = 2 * n - sol.x.size - 2
     out = []
     for side, power in candidates:
-        # an even power of j omega is real: (j w)^p = (-1)^(p/2) w^p, so the term's two columns
-        # are the real column on the real lines and on the imaginary ones
-        ratio = w / np.max(w) if side == "upper" else np.min(w) / w
-        col = (-1.0) ** (power // 2) * ratio ** power * weight
+        # an even power of j omega is real, so the term's two columns are the real column on
+        # the real lines and on the imaginary ones
+        col = _term(1j * w, side, power, np.max(w), np.min(w)).real * weight
         cj = np.vstack([col @ jac[:n], col @ jac[n:]])            # (2, p)
         gram = np.block([[base_gram, cj.T], [cj, np.eye(2) * float(col @ col)]])
         grad = np.concatenate([base_grad, [col @ fun[:n], col @ fun[n:]]])
@@ -572,7 +573,7 @@ def model_frf(freq_hz: np.ndarray, modes: list[dict], residuals: dict, motion_or
                                                     "residual_lower"))
     g += r0 + u2 * s ** 2 / residuals["omega_scale_rad_s"] ** 2 + r2 / s ** 2
     for t in residuals.get("residual_terms", ()):
-        base = (s / residuals["omega_scale_rad_s"] if t["side"] == "upper"
-                else residuals["omega_min_rad_s"] / s)
-        g += complex(*t["value"]) * base ** t["power"]
+        g += complex(*t["value"]) * _term(s, t["side"], t["power"],
+                                          residuals["omega_scale_rad_s"],
+                                          residuals.get("omega_min_rad_s", np.nan))
     return g * s ** motion_order

@@ -286,6 +286,15 @@ LEAK_HALF = 0.5
 LEAK_REFUSE = 10.0
 
 
+def _extrema_hz(thetas, order, start, u_lo, u_hi, wc):
+    """The lower and upper extremum (Hz) of Re(model) for every row of `thetas`, followed from
+    `start` (:func:`_stationary_near`), and the mask of the rows where both were found in order."""
+    u_mx, u_mn = _stationary_near(thetas, order, start, u_lo, u_hi)
+    fa_s = np.minimum(u_mx, u_mn) * wc / (2 * np.pi)
+    fb_s = np.maximum(u_mx, u_mn) * wc / (2 * np.pi)
+    return fa_s, fb_s, np.isfinite(fa_s) & np.isfinite(fb_s) & (fa_s < fb_s)
+
+
 def _own_extrema(theta, draws, order, u_lo, u_hi, wc):
     """Eq. (5-1) on the extrema of the mode's own term ``g u^p / D`` (the residuals removed),
     for the fit and its resampled models: (zeta, zetas, fn, fns, mask of the draws kept), or
@@ -298,10 +307,7 @@ def _own_extrema(theta, draws, order, u_lo, u_hi, wc):
     f_a, f_b = sorted(x * wc / (2 * np.pi) for x in found)
     bare_draws = draws.copy()
     bare_draws[:, 4:] = 0.0
-    u_mx, u_mn = _stationary_near(bare_draws, order, found, u_lo, u_hi)
-    fa_s = np.minimum(u_mx, u_mn) * wc / (2 * np.pi)
-    fb_s = np.maximum(u_mx, u_mn) * wc / (2 * np.pi)
-    keep = np.isfinite(fa_s) & np.isfinite(fb_s) & (fa_s < fb_s)
+    fa_s, fb_s, keep = _extrema_hz(bare_draws, order, found, u_lo, u_hi, wc)
     zs = np.full(draws.shape[0], np.nan)
     fns = np.full(draws.shape[0], np.nan)
     zs[keep] = zeta_from_extrema(fa_s[keep], fb_s[keep])
@@ -485,10 +491,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     vals, vecs = np.linalg.eigh(0.5 * (corr + corr.T))  # on the correlations: well scaled
     root = (vecs * np.sqrt(np.clip(vals, 0, None))) * sd[:, None]
     draws = theta[None, :] + rng.standard_normal((n_boot, theta.size)) @ root.T
-    u_mx, u_mn = _stationary_near(draws, order, (u_max, u_min), float(u[0]), float(u[-1]))
-    fa_s = np.minimum(u_mx, u_mn) * wc / (2 * np.pi)
-    fb_s = np.maximum(u_mx, u_mn) * wc / (2 * np.pi)
-    ok = np.isfinite(fa_s) & np.isfinite(fb_s) & (fa_s < fb_s)
+    fa_s, fb_s, ok = _extrema_hz(draws, order, (u_max, u_min), float(u[0]), float(u[-1]), wc)
     failed = int((~ok).sum())
     if failed > 0.05 * n_boot:
         raise InputError(
