@@ -32,6 +32,15 @@ SCHEDULER ?=
 export OMP_NUM_THREADS ?= 1
 export OPENBLAS_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
+# Byte-identical outputs on other CPUs: OpenBLAS picks its kernels by CPU and NumPy its SIMD loops
+# (exp, sin, cosh...), and those of different CPUs round differently in the last bit, which the
+# FE's stiffness (condition number about 1e11) turns into 1e-7 and a printed digit can show. Every
+# x86-64 CPU with AVX2 runs the same kernels and loops (AVX-512's left out), so the committed raw/
+# and reports/ are what `make` writes there too. Set them in the environment to override.
+ifneq ($(shell grep -qsw avx2 /proc/cpuinfo && echo avx2),)
+export OPENBLAS_CORETYPE ?= Haswell
+export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
+endif
 
 # The reduction's own code: results are rebuilt when it changes (the lab and the benchmarks are
 # not part of it; the engine's code digest, pipeline/digest.py, leaves out the same).

@@ -35,6 +35,19 @@ def test_mode_shapes_are_mass_normalised_and_orthogonal():
     np.testing.assert_allclose(gram, np.eye(3), atol=1e-8)
 
 
+def test_mode_shape_slopes_are_the_shapes_derivatives():
+    """The uniform film reads the tip slope: analytic, against a central difference of the shape
+    (step 1e-5 of L: truncation 1e-10 relative, cancellation 1e-11), and zero at the clamp."""
+    rho_a, length, tip = 0.0297, 0.14, 0.035
+    _, shapes = beam.mode_shapes(tip / (rho_a * length), 3, rho_a, length, tip)
+    h = 1e-5
+    for shape in shapes:
+        for xi in (0.3, 0.77, 1.0 - h):
+            numeric = (shape(xi + h) - shape(xi - h)) / (2 * h * length)
+            assert shape.slope_per_m(xi) == pytest.approx(numeric, rel=1e-8)
+        assert shape.slope_per_m(0.0) == 0.0
+
+
 def test_recreation_is_byte_identical_to_committed_raw(tmp_path):
     shutil.copytree(ROOT / "raw/fe", tmp_path / "fe")  # Section 5.2 takes its shapes from the deck
     written = recreate_all(tmp_path)

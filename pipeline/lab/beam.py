@@ -16,6 +16,8 @@ L. Meirovitch, *Fundamentals of Vibrations*, Section 8.6 (beam with a tip mass).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.integrate import quad
 from scipy.optimize import brentq
@@ -37,20 +39,36 @@ def eigenvalues(mu: float, n_modes: int) -> np.ndarray:
     return np.asarray(roots)
 
 
+@dataclass(frozen=True)
+class Shape:
+    """One mass-normalised mode shape: ``shape(xi)`` is phi at x/L = xi, 1/sqrt(kg), and
+    :meth:`slope_per_m` its derivative d phi / dx, analytic (a finite difference of the shape
+    loses six digits to cancellation)."""
+
+    lam: float
+    s: float
+    scale: float
+    length_m: float
+
+    def __call__(self, xi):
+        z = self.lam * np.asarray(xi)
+        return self.scale * (np.cosh(z) - np.cos(z) - self.s * (np.sinh(z) - np.sin(z)))
+
+    def slope_per_m(self, xi):
+        z = self.lam * np.asarray(xi)
+        return self.scale * self.lam / self.length_m * (
+            np.sinh(z) + np.sin(z) - self.s * (np.cosh(z) - np.cos(z)))
+
+
 def mode_shapes(mu: float, n_modes: int, mass_per_length_kg_m: float, length_m: float,
                 tip_mass_kg: float):
-    """Mass-normalised mode shape functions phi_r(x/L), 1/sqrt(kg), and their lambdas."""
+    """Mass-normalised mode shapes (:class:`Shape`, 1/sqrt(kg)) and their lambdas."""
     lams = eigenvalues(mu, n_modes)
     shapes = []
     for lam in lams:
         s = (np.cosh(lam) + np.cos(lam)) / (np.sinh(lam) + np.sin(lam))
-
-        def raw(xi, lam=lam, s=s):
-            z = lam * np.asarray(xi)
-            return np.cosh(z) - np.cos(z) - s * (np.sinh(z) - np.sin(z))
-
-        mass = mass_per_length_kg_m * length_m * quad(lambda xi: raw(xi) ** 2, 0, 1, limit=200)[0] \
-            + tip_mass_kg * raw(1.0) ** 2
-        scale = 1.0 / np.sqrt(mass)
-        shapes.append(lambda xi, raw=raw, scale=scale: scale * raw(xi))
+        unit = Shape(float(lam), float(s), 1.0, length_m)
+        mass = mass_per_length_kg_m * length_m * quad(lambda xi: unit(xi) ** 2, 0, 1, limit=200)[0] \
+            + tip_mass_kg * unit(1.0) ** 2
+        shapes.append(Shape(float(lam), float(s), float(1.0 / np.sqrt(mass)), length_m))
     return lams, shapes

@@ -58,8 +58,7 @@ def tip_motion(exp: dict, f: np.ndarray) -> np.ndarray:
     out = np.zeros(f.size, dtype=complex)
     for r, (fr, z, shape) in enumerate(zip(fn, zeta, shapes), start=1):
         wn = 2 * np.pi * fr
-        at_tip = ((shape(1.0) - shape(1.0 - 1e-6)) / (1e-6 * length) if exp["sensor"] == "uniform"
-                  else shape(1.0))
+        at_tip = shape.slope_per_m(1.0) if exp["sensor"] == "uniform" else shape(1.0)
         scale = exp.get("mode2_tip_scale", 1.0) if r == 2 else 1.0
         out += scale * at_tip * shape(at) / (wn ** 2 - w ** 2 + 2j * z * wn * w)
     return out

@@ -11,6 +11,8 @@ for 6.53 %).
 
 from __future__ import annotations
 
+import math
+
 from pipeline.errors import InputError
 from pipeline.io.listing import read_eigenvalues
 from pipeline.manifest import Manifest
@@ -20,6 +22,30 @@ TITLE = "Table 6-1. Modal Frequency Estimates"
 N_MODES = 10
 EXPERIMENT_PENDING = ("not reduced: the Y-structure recordings (Section 5.2, Table 5-3) are not in "
                       "this campaign")
+
+
+
+#: relative rounding of the FE's frequencies in float64 (see :func:`_against_listing`)
+FE_ROUNDING = 1e-6
+
+
+def _against_listing(f_fe: float, lm) -> str:
+    """The FE's frequency against the listing's, to the precision either can claim.
+
+    The listing prints 7 digits (half a unit of the last is 0.5-5e-7 of the value), and the FE's
+    own rounding is about 1e-7 (its stiffness has a condition number of about 1e11, and CPUs of
+    other kinds round differently there): a difference below 1e-6 or below half a unit of the
+    listing's last digit is reported as agreement, not as a number.
+    """
+    rel = f_fe / lm.cycles_hz - 1
+    mantissa = lm.printed["cycles"].strip().lower().split("e")[0].lstrip("+-")
+    digits = sum(c.isdigit() for c in mantissa.lstrip("0."))
+    half_unit = 0.5 * 10 ** (math.floor(math.log10(abs(lm.cycles_hz))) - digits + 1) / abs(
+        lm.cycles_hz)
+    if abs(rel) <= max(half_unit, FE_ROUNDING):
+        return (f"|FE / NASTRAN - 1| < {max(half_unit, FE_ROUNDING):.0e}: agrees to the "
+                f"listing's {digits} printed digits and the FE's rounding")
+    return f"FE / NASTRAN - 1 = {rel:+.1e}"
 
 
 def _truncates(value: float, printed: str) -> bool:
@@ -79,8 +105,8 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
         rows.append({"cell_id": f"T6-1/fe/mode{k}", "value": fmt(f_fe), "unit": "Hz",
                      "method": f"this pipeline's planar frame FE of the deck, {fe['mass']} mass",
                      "source": deck_src,
-                     "note": f"FE / NASTRAN - 1 = {f_fe / lm.cycles_hz - 1:+.1e} (new cell; the "
-                             "thesis prints NASTRAN only)"})
+                     "note": f"{_against_listing(f_fe, lm)} (new cell; the thesis prints "
+                             "NASTRAN only)"})
         cid_e, cid_err = f"T6-1/experiment/mode{k}", f"T6-1/error/mode{k}"
         pe, perr = printed[cid_e]["value_printed"], printed[cid_err]["value_printed"]
         measured = pe not in ("-", "")
