@@ -122,7 +122,7 @@ class Job:
         """Every file this job reads."""
         rec = self.recording
         found = [rec.path]
-        if rec.method == "coupling":
+        if rec.method in ("coupling", "k31"):
             partner = partner_of(self.experiment, rec)
             found += [partner.path] if partner is not None else []
         if rec.method in ("coupling", "k31"):
@@ -152,7 +152,8 @@ class Outcome:
 
 
 def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
-    """The accelerometer recording a coupling recording is reduced with."""
+    """The accelerometer recording a coupling or k31 recording is reduced with: its FRF against
+    the drive, from the same measurement."""
     for r in experiment.recordings:
         if r.condition == rec.condition and r.role == "accelerometer" and r.kind == "frf":
             return r
@@ -201,8 +202,13 @@ def _compute(job: Job) -> dict[str, str]:
                               drive_v_rms=stages.drive_v_rms(exp, job.manifest_path),
                               band_hz=rec.band_hz, recording=rec)
     elif rec.method == "k31":
+        partner = partner_of(exp, rec)
+        drive = drive_path = None
+        if partner is not None:  # the drive FRF separates the film channel's noise (pipeline.k31)
+            drive_path = job.out(".csv", partner.key)
+            _, drive = _ingest(partner, drive_path)
         out = stages.k31(stages.as_ratio(record), params, file=csv_path, params_path=params_path,
-                         band_hz=rec.band_hz, recording=rec)
+                         band_hz=rec.band_hz, drive=drive, drive_file=drive_path, recording=rec)
     elif rec.method == "modes":
         out = stages.modes(stages.stated_form(record, None, rec), file=csv_path,
                            band_hz=rec.band_hz, recording=rec)

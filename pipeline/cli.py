@@ -96,9 +96,10 @@ def cmd_damping(args: argparse.Namespace) -> None:
               f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. "
               f"{m['zeta_ci95'][1]:.6f})")
     for name, check in out.get("cross_checks", {}).items():
-        lo, hi = check["zeta_ci95"]
-        print(f"  cross-check {name.replace('_', ' ')}: zeta = {check['zeta']:.6f}  (95 % CI "
-              f"{lo:.6f} .. {hi:.6f})" + (f"  [{check['flag']}]" if check.get("flag") else ""))
+        ci = ("no interval" if check["zeta_ci95"] is None else
+              "95 % CI {:.6f} .. {:.6f}".format(*check["zeta_ci95"]))
+        print(f"  cross-check {name.replace('_', ' ')}: zeta = {check['zeta']:.6f}  ({ci})"
+              + (f"  [{check['flag']}]" if check.get("flag") else ""))
     if "chi2_reduced" in out:
         print(f"  fit: reduced chi2 {out['chi2_reduced']:.3g}" +
               (f"; {out['misfit']}" if out.get("misfit") else ""))
@@ -280,10 +281,18 @@ def cmd_k31(args: argparse.Namespace) -> None:
     params_path = _params_path(args, rec)
     params = load_params(params_path)
     frf = stages.as_ratio(read_frf(args.input, args.dataset))  # Va/Vf: a voltage ratio
+    drive_file, drive_dataset = args.drive, args.drive_dataset
+    if drive_file is None and rec is not None:
+        from pipeline.campaign import partner_of
+
+        partner = partner_of(_experiment(args, rec), rec)
+        if partner is not None:
+            drive_file, drive_dataset = str(partner.path), partner.dataset
+    drive = read_frf(drive_file, drive_dataset) if drive_file is not None else None
     out = stages.k31(frf, params, file=args.input, params_path=params_path,
                      band_hz=_pair(args.band) or (rec.band_hz if rec else None),
                      coherence_min=args.coherence_min, phase_tol_deg=args.phase_tol_deg,
-                     recording=rec)
+                     drive=drive, drive_file=drive_file, recording=rec)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -291,6 +300,9 @@ def cmd_k31(args: argparse.Namespace) -> None:
     print(f"{args.input}: k31 = {100 * out['k31']:.2f} % (95 % CI {100 * lo:.2f} .. "
           f"{100 * hi:.2f} %) from {out['n_bins']} bins; {out['offset_db']:+.2f} dB from "
           f"the nominal {100 * params['k31_nominal']:.0f} %; polarity {out['polarity']}")
+    print(f"  film channel noise: {out['input_noise']}")
+    for note in out["notes"]:
+        print(f"  {note}")
 
 
 def cmd_reduce(args: argparse.Namespace) -> int:
@@ -431,6 +443,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="coherence threshold (%(default)s)")
     s.add_argument("--phase-tol-deg", type=float, default=stages.K31_PHASE_TOL_DEG,
                    help="largest phase difference from the model, deg (%(default)s)")
+    s.add_argument("--drive", help="accelerometer over drive, Va/V, from the same averages (with "
+                   "coherence): separates the film channel's noise from the accelerometer's "
+                   "(default: the manifest recording's accelerometer partner; without one the "
+                   "interval spans H1 and H2)")
+    s.add_argument("--drive-dataset", type=int, help="dataset of DRIVE, from 1")
     add_manifest_args(s)
     s.set_defaults(func=cmd_k31)
 

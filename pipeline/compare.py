@@ -29,7 +29,7 @@ def _overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
 def _flag(estimates: list[dict]) -> list[dict]:
     ref = estimates[0]
     for e in estimates[1:]:
-        if e.get("zeta") is not None:
+        if e.get("zeta") is not None and e.get("zeta_ci95") is not None:
             e["agrees"] = _overlap(tuple(e["zeta_ci95"]), tuple(ref["zeta_ci95"]))
     ref["agrees"] = True
     return estimates
@@ -68,13 +68,20 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> l
 def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[dict]:
     """The decrement and its two cross-checks, as one mode."""
     res = log_decrement(rec, band_hz)
+    band = list(res.band_hz)
+    # Both cross-checks run on the band-passed record and give no interval (their errors are
+    # correlated over the band-pass's memory; none covered at 95 % in make bench). The raw
+    # samples' decaying-sinusoid fit has one, but a record holding other modes biases it (+1.6 %
+    # on the Y-structure's controlled decay, outside its interval): not a cross-check here.
+    sine = {"method": "sine-fit", "zeta": res.sine_fit["zeta"], "zeta_ci95": None,
+            "band_hz": band, "note": "decaying sinusoid fitted to the band-passed decay; no "
+            "interval: " + res.sine_fit["interval"].removeprefix("none: ")}
     estimates = [
         {"method": "log-decrement", "zeta": res.zeta, "zeta_ci95": list(res.zeta_ci95),
-         "fn_hz": res.fn_hz, "band_hz": list(res.band_hz), "note": f"{res.n_cycles} cycles"},
-        {"method": "sine-fit", "zeta": res.sine_fit["zeta"], "zeta_ci95": res.sine_fit["zeta_ci95"],
-         "band_hz": list(res.band_hz), "note": "decaying sinusoid, nonlinear least squares"},
-        {"method": "hilbert-envelope", "zeta": res.hilbert["zeta"],
-         "zeta_ci95": res.hilbert["zeta_ci95"], "band_hz": list(res.band_hz),
-         "note": "slope of the log envelope"},
+         "fn_hz": res.fn_hz, "band_hz": band, "note": f"{res.n_cycles} cycles"},
+        sine,
+        {"method": "hilbert-envelope", "zeta": res.hilbert["zeta"], "zeta_ci95": None,
+         "band_hz": band, "note": "slope of the log envelope; no interval: " +
+         res.hilbert["interval"].removeprefix("none: ")},
     ]
     return [{"fn_hz": res.fn_hz, "estimates": _flag(estimates)}]

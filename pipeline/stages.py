@@ -122,6 +122,8 @@ def fit_json(file: str, frf, res, recording=None) -> dict:
 def _checked(check: dict, zeta_ci95) -> dict:
     """A decay cross-check with a flag where its interval and the decrement's do not overlap."""
     out = dict(check)
+    if check["zeta_ci95"] is None:  # a cross-check without an interval flags nothing
+        return out
     lo, hi = check["zeta_ci95"]
     if hi < zeta_ci95[0] or lo > zeta_ci95[1]:
         out["flag"] = "disagrees with the log decrement beyond both 95 % intervals"
@@ -141,11 +143,12 @@ def decay_json(file: str, rec, res, recording=None) -> dict:
            "noise_rms": res.noise_rms, "unit": rec.unit, "source": rec.origin,
            "noise_model": ("decrement: the larger of the peaks' residual scatter (corrected for "
                            "serial correlation) and the record's white noise propagated through "
-                           "the band-pass and the smoother; cross-checks: residual scatter, "
-                           "inflated by the residuals' correlation time")}
+                           "the band-pass and the smoother; cross-checks: no interval (their "
+                           "errors are correlated over the band-pass's memory)")}
     # every pair of the three estimates whose 95 % intervals do not overlap
     named = [("log decrement", res.zeta_ci95)] + [
-        (name.replace("_", " "), c["zeta_ci95"]) for name, c in out["cross_checks"].items()]
+        (name.replace("_", " "), c["zeta_ci95"]) for name, c in out["cross_checks"].items()
+        if c["zeta_ci95"] is not None]
     flags = [f"{a} [{ia[0]:.4g}, {ia[1]:.4g}] and {b} [{ib[0]:.4g}, {ib[1]:.4g}] disagree "
              "beyond their 95 % intervals"
              for i, (a, ia) in enumerate(named) for b, ib in named[i + 1:]
@@ -268,18 +271,21 @@ def drive_v_rms(experiment, manifest_path) -> float:
 
 def k31(frf, params: dict, *, file: str, params_path, band_hz=None,
         coherence_min: float = K31_COHERENCE_MIN, phase_tol_deg: float = K31_PHASE_TOL_DEG,
-        recording=None) -> dict:
-    """k31 fitted to a Va/Vf ratio FRF against the sensor model of `params` (Chapter 4)."""
+        drive=None, drive_file: str | None = None, recording=None) -> dict:
+    """k31 fitted to a Va/Vf ratio FRF against the sensor model of `params` (Chapter 4); `drive`
+    (Va/V_drive of the same averages, read from `drive_file`) separates the film's noise."""
     from pipeline.k31 import fit_k31
 
     try:
-        res = fit_k31(frf, params, coherence_min=coherence_min, phase_tol_deg=phase_tol_deg,
-                      band_hz=band_hz)
+        res = fit_k31(frf, params, drive=drive, coherence_min=coherence_min,
+                      phase_tol_deg=phase_tol_deg, band_hz=band_hz)
     except InputError as err:
         raise err.with_file(file) from None
     out = {"file": file, "method": "k31", "k31": res.k31, "k31_ci95": list(res.k31_ci95),
            "n_bins": res.n_bins, "offset_db": res.offset_db, "band_hz": list(res.band_hz),
            "residual_db": res.residual_db, "polarity": res.polarity, "weights": res.weights,
+           "input_noise": res.input_noise, "residual_rho": res.residual_rho,
+           "notes": list(res.notes), "drive_source": drive.origin if drive is not None else None,
            "sensor": params["sensor"], "k31_nominal": params["k31_nominal"], "source": frf.origin,
            "params": str(params_path)}
     return _stamp(out, recording)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from pipeline.bench import accuracy, speed
+from pipeline.bench import accuracy, k31, speed
 
 from conftest import ROOT
 
@@ -24,7 +24,10 @@ def test_accuracy_rows_for_one_case():
 def test_decay_case_bound_uses_the_switch_off_model():
     case = next(c for c in accuracy.CASES if c.name.startswith("decay-10hz"))
     rows = accuracy.run(n_draws=2, workers=1, cases=(case,))
-    assert {r["estimator"] for r in rows} == {"log-decrement", "sine-fit"}
+    assert {r["estimator"] for r in rows} == {"log-decrement", "sine-fit", "sine-bandpassed",
+                                              "hilbert"}
+    # the cross-checks give zeta only
+    assert {r["parameter"] for r in rows if r["estimator"] == "hilbert"} == {"zeta"}
     assert all("switch-off" in r["crlb_model"] for r in rows)
 
 
@@ -39,3 +42,13 @@ def test_unknown_part_is_one_error_line(tmp_path):
                          capture_output=True, text=True, cwd=ROOT)
     assert got.returncode == 2 and got.stderr.count("\n") == 1
     assert got.stderr.startswith("error: unknown benchmark part")
+
+
+def test_k31_coverage_rows():
+    rows = k31.run(n_draws=3, root=ROOT)
+    got = {(r["experiment"], r["estimator"]) for r in rows}
+    assert ("4.1-uniform-sensor", "ratio+drive") in got and ("4.1-uniform-sensor", "ratio") in got
+    assert ("4.3-decoupling-circuit", "joint") in got and ("4.2-linear-sensor", "joint") not in got
+    assert all(0.0 <= float(r["coverage"]) <= 1.0 and r["target"][:4] in ("PASS", "FAIL")
+               for r in rows)
+    assert k31.to_csv(rows).startswith(",".join(k31.COLUMNS))

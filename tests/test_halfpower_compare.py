@@ -60,3 +60,17 @@ def test_compare_decay_reports_the_cross_checks(rng):
     assert set(methods) == {"log-decrement", "sine-fit", "hilbert-envelope"}
     for e in methods.values():
         assert e["zeta"] == pytest.approx(zeta, rel=0.03)
+
+
+def test_decay_cross_checks_give_no_interval_and_flag_nothing(rng):
+    """The band-passed cross-checks' errors are correlated over the filter's memory and their
+    intervals covered 18-89 % (make bench): they are compared by value, never flagged from an
+    interval they do not have."""
+    fs, zeta, f = 128.0, 0.0122, 1.38
+    t = np.arange(int(50 * fs)) / fs
+    wn = 2 * np.pi * f
+    y = np.exp(-zeta * wn * t) * np.cos(wn * np.sqrt(1 - zeta ** 2) * t)
+    rec = TimeRecord(0.0, 1 / fs, y + 0.01 * rng.standard_normal(t.size), Channel("f", "voltage"))
+    (mode,) = compare_decay(rec, None)
+    for e in mode["estimates"][1:]:
+        assert e["zeta_ci95"] is None and "agrees" not in e and "no interval" in e["note"]

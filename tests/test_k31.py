@@ -93,3 +93,76 @@ def test_cli_k31(tmp_path, rng):
     assert set(data) >= {"k31", "k31_ci95", "n_bins", "offset_db"}
     assert data["k31"] == pytest.approx(0.07, rel=1e-6)
     assert data["offset_db"] == pytest.approx(9.363, abs=1e-3)  # equations.md: 12 % vs 7 %
+
+
+def _three_channels(rng, params, k31, *, noise_film, noise_accel, n_avg=20, pickup=0.0):
+    """Per-average spectra of drive, film and accelerometer, as an analyzer takes them: each
+    channel with its own noise, the drive clean; H1 (film as reference) with coherence, and
+    Va/V_drive with its coherence."""
+    f = np.linspace(10.0, 60.0, 400)
+    va_per_v = 1.0 / (1 - (f / 33.0) ** 2 + 0.02j * f / 33.0)  # the accelerometer per drive volt
+    vf_per_v = va_per_v / ratio_model(f, params, k31) + pickup
+    shape = (n_avg, f.size)
+
+    def noise(sigma):
+        return sigma * (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2)
+
+    drive = np.ones(shape)
+    film = vf_per_v * drive + noise(noise_film)
+    accel = va_per_v * drive + noise(noise_accel)
+
+    def h1(x, y):
+        gxx, gyy = np.mean(abs(x) ** 2, 0), np.mean(abs(y) ** 2, 0)
+        gxy = np.mean(np.conj(x) * y, 0)
+        return gxy / gxx, abs(gxy) ** 2 / (gxx * gyy)
+
+    ratio, drive_frf = h1(film, accel), h1(drive, accel)
+    return (make_frf(f, ratio[0], "voltage", "voltage", coherence=ratio[1], n_averages=n_avg),
+            make_frf(f, drive_frf[0], "voltage", "voltage", coherence=drive_frf[1],
+                     n_averages=n_avg))
+
+
+def test_film_channel_noise_is_separated_with_the_drive_frf(rng):
+    """Errors in variables: the film sensor is the ratio's reference, so its noise biases H1 low
+    and k31 high; the drive FRF of the same averages removes the bias, and without it the
+    interval reaches down to H2's k31 and still holds the truth."""
+    ratio, drive = _three_channels(rng, UNIFORM, 0.07, noise_film=0.3, noise_accel=0.05)
+    bare = fit_k31(ratio, UNIFORM, coherence_min=0.5)
+    assert bare.k31 > 0.07 * 1.01  # H1's k31: the film's noise lifts it by more than 1 %
+    # with H1's random error alone (the interval above the estimate) it would miss
+    assert bare.k31 - (bare.k31_ci95[1] - bare.k31) > 0.07
+    assert bare.k31_ci95[0] <= 0.07 <= bare.k31_ci95[1]
+    assert "not separable" in bare.input_noise
+    fixed = fit_k31(ratio, UNIFORM, drive=drive, coherence_min=0.5)
+    assert fixed.k31_ci95[0] <= 0.07 <= fixed.k31_ci95[1]
+    assert fixed.k31_ci95[1] - fixed.k31_ci95[0] < bare.k31_ci95[1] - bare.k31_ci95[0]
+    assert fixed.input_noise.startswith("removed") and not fixed.notes
+
+
+def test_the_drive_frf_must_share_the_ratios_lines(rng):
+    ratio, drive = _three_channels(rng, UNIFORM, 0.07, noise_film=0.1, noise_accel=0.05)
+    other = make_frf(drive.freq_hz[::2], drive.h[::2], "voltage", "voltage",
+                     coherence=drive.coherence[::2])
+    with pytest.raises(InputError, match="same measurement"):
+        fit_k31(ratio, UNIFORM, drive=other)
+    with pytest.raises(InputError, match="no coherence"):
+        fit_k31(ratio, UNIFORM, drive=dataclasses_replace(drive, coherence=None))
+
+
+def test_a_path_the_sensor_model_lacks_is_flagged_and_widens_the_interval(rng):
+    """An actuator's pickup on the film (Section 4.3) bends ln|H| away from the model smoothly:
+    the residuals correlate along frequency, the result says LACK OF FIT and the interval widens
+    for the correlation, so it still holds the truth; a clean ratio is not flagged."""
+    clean, drive = _three_channels(rng, UNIFORM, 0.07, noise_film=0.02, noise_accel=0.02)
+    assert not fit_k31(clean, UNIFORM, drive=drive).notes
+    ratio, drive = _three_channels(rng, UNIFORM, 0.07, noise_film=0.02, noise_accel=0.02,
+                                   pickup=0.02)
+    res = fit_k31(ratio, UNIFORM, drive=drive)
+    assert res.notes and res.notes[0].startswith("LACK OF FIT") and res.residual_rho > 0.5
+    assert res.k31_ci95[0] <= 0.07 <= res.k31_ci95[1]
+
+
+def dataclasses_replace(record, **changes):
+    import dataclasses
+
+    return dataclasses.replace(record, **changes)

@@ -514,9 +514,9 @@ def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
     """Metamorphic, Tables 4-3 and 4-5: each Chapter 4 experiment's true k31 changed in the lab
     (7 % -> 9 %, 6 % -> 5 %, 6 % -> 7.2 % and 6.6 %) and the uniform beam's modes 3 % up, the
     recordings re-created and reduced: every k31 cell moves by its factor, and Table 4-5's
-    frequencies of that beam hold the new ones in their intervals. Within 0.1 % of the value, not within its interval: the fit does
-    not yet model the film channel's own noise (errors in variables), which biases it by about
-    0.03 % and leaves the interval too narrow to hold the truth in some runs (an open item)."""
+    frequencies of that beam hold the new ones in their intervals. Each k31 cell's interval holds
+    its new truth (the film channel's noise separated by the drive FRF; Section 4.3's pickup
+    flagged as lack of fit, its interval widened) and excludes the old value."""
     from pipeline.lab import section_4
 
     out, _ = built
@@ -536,6 +536,8 @@ def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
     for exp_id, k31 in new_k31.items():
         cell = f"T4-3/{exp_id}/k31"
         assert float(new[cell]["value"]) == pytest.approx(100 * k31, rel=1e-3), exp_id
+        assert _holds(new[cell], 100 * k31), (exp_id, new[cell]["ci95_lo"], new[cell]["ci95_hi"])
+        assert not _holds(new[cell], float(base[cell]["value"])), exp_id
         assert not float(base[cell]["ci95_lo"]) <= float(new[cell]["value"]) <= float(
             base[cell]["ci95_hi"])
     t45 = _rows(tmp_path / "out/build/reports/tables/table_4_5.csv")

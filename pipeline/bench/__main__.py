@@ -39,6 +39,10 @@ def accuracy(out: Path) -> None:
 
     rows = acc.run(n_draws=int(os.environ.get("BENCH_DRAWS", "200")), workers=os.cpu_count() or 1)
     (out / "accuracy.csv").write_text(acc.to_csv(rows), encoding="utf-8")
+    from pipeline.bench import k31
+
+    (out / "k31.csv").write_text(k31.to_csv(k31.run(int(os.environ.get("BENCH_DRAWS", "200")))),
+                                 encoding="utf-8")
     fig = Figure(figsize=(8, 5))
     ax = fig.subplots()
     labels, values, colors = [], [], []
@@ -183,6 +187,18 @@ covering` >= 92 % of the draws). The case `h1-50avg-47.86hz` is an analyzer's H1
 50 averages (input and output noise per block, then H1 and its coherence), so that the intervals
 take their production path: line noise from the coherence and the number of averages. The
 decays are forced at resonance and then switched off, as Section 5.2 recorded them; their bound includes the switch-off time as a parameter.
+
+## k31.csv
+
+Coverage of the k31 intervals (Table 4-3, and Table 4-4's joint fit) over the same number of
+draws: every Chapter 4 experiment re-measured in the virtual laboratory with fresh channel noise
+and reduced from Va/Vf with the drive FRF of the same averages (`ratio+drive`, the film channel's
+noise separated: errors in variables), without it (`ratio`: H1's k31, the interval reaching down
+to H2's, a bound), and, where the actuator film drives the beam, by the joint fit of k31 and the
+actuator's pickup (`joint`). Targets: 95 +/- 3 % where the model fits, with at most 1 % of the
+draws flagged; where it does not (Va/Vf of Section 4.3, whose film carries the pickup) lack of
+fit flagged on >= 99 % of the draws and the widened interval covering >= 92 %; the bound
+covering >= 95 %. See `pipeline/bench/k31.py`.
 
 ## speed.csv, speed.png
 

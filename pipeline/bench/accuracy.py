@@ -198,8 +198,13 @@ def _decay_draw(case: DecayCase, seed: int) -> dict:
         scale = 1 / np.sqrt(1 - r.zeta ** 2)  # fd interval -> fn interval (zeta's share is small)
         out["log-decrement"] = [(r.fn_hz, (r.fd_ci95_hz[0] * scale, r.fd_ci95_hz[1] * scale),
                                  r.zeta, r.zeta_ci95)]
+        # the decrement's cross-checks (pipeline.compare flags disagreement from their
+        # intervals): zeta only
+        for name, check in (("sine-bandpassed", r.sine_fit), ("hilbert", r.hilbert)):
+            ci = check["zeta_ci95"]
+            out[name] = [(None, None, check["zeta"], tuple(ci) if ci is not None else None)]
     except InputError:
-        out["log-decrement"] = [None]
+        out["log-decrement"] = out["sine-bandpassed"] = out["hilbert"] = [None]
     try:
         r = decaying_sinusoid_fit(rec, onset_s="auto", decrement=r)
         out["sine-fit"] = [(r.fn_hz, r.fn_ci95_hz, r.zeta, r.zeta_ci95)]
@@ -273,7 +278,8 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
                 truths = ((case.fn_hz, case.zeta),)
                 text = ("forced sinusoid, switch-off time, free decay from the state reached "
                         "there, offset; white noise")
-                models = {e: ("decay", text) for e in ("log-decrement", "sine-fit")}
+                models = {e: ("decay", text) for e in ("log-decrement", "sine-fit",
+                                                        "sine-bandpassed", "hilbert")}
             for est, (bkey, model_text) in models.items():
                 for k, (fn, zeta) in enumerate(truths):
                     if est == "fit":
@@ -289,14 +295,17 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
                     for par, idx, truth, sd in (
                             ("fn_hz", 0, fn, bounds[bkey]["fn_sd_hz"][k]),
                             ("zeta", 2, zeta, bounds[bkey]["zeta_sd"][k])):
+                        if ok and ok[0][idx] is None:
+                            continue  # the estimator gives no such parameter
                         row = {"case": case.name, "estimator": est, "parameter": par,
                                "mode": str(k + 1), "n_draws": str(n_draws),
                                "n_failed": str(n_draws - len(ok)), "crlb_model": model_text}
                         if ok:
                             row |= _stats([g[idx] for g in ok], truth, sd,
                                           [g[idx + 1] for g in ok])
-                            hits = sum(g[idx + 1][0] <= truth <= g[idx + 1][1] for g in ok)
-                            row["coverage_all_draws"] = f"{hits / n_draws:.3f}"
+                            if all(g[idx + 1] is not None for g in ok):
+                                hits = sum(g[idx + 1][0] <= truth <= g[idx + 1][1] for g in ok)
+                                row["coverage_all_draws"] = f"{hits / n_draws:.3f}"
                         if est == "real-part" and par == "zeta":
                             row["target"] = _real_part_target(row, sd / zeta,
                                                               bool(case.fit_modes))

@@ -48,6 +48,10 @@ from pipeline.records import TimeRecord
 
 #: Peaks must stand this many noise standard deviations above the floor to be used.
 FLOOR_FACTOR = 10.0
+#: Why the band-passed cross-checks give no 95 % interval (the accuracy benchmark measures it).
+NO_INTERVAL = ("none: its errors are correlated over the band-pass's memory, and no interval "
+               "of it covered at 95 % (make bench); compare with the decrement by value, or, for a "
+               "record of one mode, use the raw samples' decaying-sinusoid fit (method sine-fit)")
 #: The Hilbert cross-check fits the envelope where it stands this many noise levels high.
 HILBERT_SNR = 30.0
 #: Fewest usable cycles.
@@ -394,14 +398,11 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     ph0 = float(np.angle(hilbert(head)[0]))
     sol = least_squares(resid_fn, [a0, sigma0, 2 * np.pi * fd, ph0], x_scale="jac")
     a_f, s_f, wd_f, _ = sol.x
-    dof = t_seg.size - 4
-    cov = gauss_newton_covariance(sol.jac, float(sol.fun @ sol.fun / dof))
     z_f = s_f / np.hypot(s_f, wd_f)
-    g = np.array([0.0, wd_f ** 2, -s_f * wd_f, 0.0]) / np.hypot(s_f, wd_f) ** 3
-    # the band-passed record's noise is coloured: its residuals are correlated over many
-    # samples, which the white-noise covariance ignores (it covered 18 % in a Monte Carlo run)
-    z_se = float(np.sqrt(g @ cov @ g)) * np.sqrt(_correlation_time(sol.fun))
-    sine = {"zeta": float(z_f), "zeta_ci95": [float(z_f - 1.96 * z_se), float(z_f + 1.96 * z_se)],
+    # No interval: the band-passed record's noise is coloured, its residuals correlated over the
+    # filter's memory; the white-noise covariance covered 18 %, inflated by the residuals'
+    # correlation time 68-77 % (make bench). The raw-sample fit (decaying_sinusoid_fit) has one.
+    sine = {"zeta": float(z_f), "zeta_ci95": None, "interval": NO_INTERVAL,
             "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f),
             "start_s": float(rec.t0_s + start * dt)}
 
@@ -414,11 +415,11 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         stop = usable_end
     x_h = t_seg[:stop - start]
     y_h = np.log(np.maximum(env[start:stop], floor))
-    hs, h0, hse = _line(x_h, y_h)
-    hse *= np.sqrt(_correlation_time(y_h - (hs * x_h + h0)))
+    hs, h0, _ = _line(x_h, y_h)
     z_h = -hs / np.hypot(hs, 2 * np.pi * fd)
-    hil = {"zeta": float(z_h), "zeta_ci95": [float(z_h - _t95(t_seg.size - 2) * hse / (2 * np.pi * fd)),
-                                            float(z_h + _t95(t_seg.size - 2) * hse / (2 * np.pi * fd))]}
+    # no interval either: the envelope's errors are correlated over the band-pass's memory (the
+    # scatter inflated by their correlation time covered 62-89 %)
+    hil = {"zeta": float(z_h), "zeta_ci95": None, "interval": NO_INTERVAL}
     return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=float(delta), fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
                        fn_hz=float(fd / np.sqrt(1 - zeta ** 2)), onset_s=float(rec.t0_s + k_on * dt),

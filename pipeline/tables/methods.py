@@ -34,6 +34,8 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                         note = e["note"]
                     elif e["method"] == ref:
                         note = f"reference; {e['note']}".rstrip("; ")
+                    elif "agrees" not in e:
+                        note = e["note"]
                     else:
                         note = (f"agrees with {ref} within the intervals" if e["agrees"] else
                                 f"DISAGREES with {ref}: the 95 % intervals do not overlap") + \
@@ -58,6 +60,9 @@ def _cell(e: dict | None, tex: bool = False) -> str:
         # the deviation from the reference: at five decimals both may print alike
         dev = 100.0 * (e["zeta"] / e["ref_zeta"] - 1.0)
         flag = f" (!) {dev:+.2g} %" if tex else f" ⚠ {dev:+.2g} %"
+    if e["zeta_ci95"] is None:
+        dev = 100.0 * (e["zeta"] / e["ref_zeta"] - 1.0)
+        return f"{e['zeta']:.5f} (no interval; {dev:+.2g} %)"
     return f"{e['zeta']:.5f} [{e['zeta_ci95'][0]:.5f}, {e['zeta_ci95'][1]:.5f}]{flag}"
 
 

@@ -37,7 +37,11 @@ def build(manifest: Manifest, results: dict[str, dict]):
                  "note": (f"the thesis drew curves for {printed} % beside the manufacturer's "
                           f"{100 * r['k31_nominal']:.0f} %" if printed else
                           "the text states no matching curve for this run")
-                 + f"; polarity {r['polarity']}"},
+                 + f"; polarity {r['polarity']}; film channel noise: {r['input_noise']}"
+                 + "".join(f"; {n}" for n in r["notes"])
+                 + ("; Table 4-4's joint fit with the pickup gives k31 free of it"
+                    if any(n.startswith("LACK OF FIT") for n in r["notes"])
+                    and any(x.method == "coupling" for x in exp.recordings) else "")},
                 {"cell_id": f"{base}/offset_db", "value": fmt(r["offset_db"]), "unit": "dB",
                  "method": "40 log10(k31_nominal / k31): the gap between the two model curves",
                  "source": r["source"], "note": ""},
@@ -47,11 +51,12 @@ def build(manifest: Manifest, results: dict[str, dict]):
                  "note": f"band {r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz; residual "
                          f"{r['residual_db']:.2f} dB RMS"}]
             line = [exp.id, f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g}", str(r["n_bins"]),
-                    f"{100 * r['k31']:.2f} [{100 * r['k31_ci95'][0]:.2f}, "
-                    f"{100 * r['k31_ci95'][1]:.2f}]", f"{100 * r['k31_nominal']:.0f} vs {printed or '-'}",
+                    f"{100 * r['k31']:.3f} [{100 * r['k31_ci95'][0]:.3f}, "
+                    f"{100 * r['k31_ci95'][1]:.3f}]" + (" ⚠ lack of fit" if r["notes"] else ""),
+                    f"{100 * r['k31_nominal']:.0f} vs {printed or '-'}",
                     f"{r['offset_db']:.2f}"]
             md_rows.append("| " + " | ".join(line) + " |")
-            tex_rows.append(" & ".join(tex_escape(c) for c in line) + r" \\")
+            tex_rows.append(" & ".join(tex_escape(c.replace("⚠", "(!)")) for c in line) + r" \\")
     head = ["experiment", "band (Hz)", "bins", "k31 (%) [95 %]", "thesis: nominal vs curves (%)",
             "offset (dB)"]
     md = [TITLE, "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"] + md_rows
