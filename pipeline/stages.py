@@ -141,9 +141,7 @@ def decay_json(file: str, rec, res, recording=None) -> dict:
            "cross_checks": {"sine_fit": _checked(res.sine_fit, res.zeta_ci95),
                             "hilbert_envelope": _checked(res.hilbert, res.zeta_ci95)},
            "noise_rms": res.noise_rms, "unit": rec.unit, "source": rec.origin,
-           "noise_model": ("decrement: the larger of the peaks' residual scatter (corrected for "
-                           "serial correlation) and the record's white noise propagated through "
-                           "the band-pass and the smoother; cross-checks: no interval (their "
+           "noise_model": (f"decrement: {res.interval_from}; cross-checks: no interval (their "
                            "errors are correlated over the band-pass's memory)")}
     # every pair of the three estimates whose 95 % intervals do not overlap
     named = [("log decrement", res.zeta_ci95)] + [

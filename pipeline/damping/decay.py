@@ -17,8 +17,12 @@ switched off at resonance) is reduced in five steps:
 5. **Decrement**: delta is the least-squares slope of ln(peak) against cycle number over all
    usable cycles, zeta = delta / sqrt(4 pi^2 + delta^2); the damped frequency follows from the
    least-squares slope of peak time against cycle number, fn = fd / sqrt(1 - zeta^2). 95 %
-   intervals come from the two fits (Student t on their residual scatter, inflated for the
-   serial correlation of the residuals: the peaks of a smoothed record are not independent).
+   intervals: Student t on the standard errors of the two slopes that the record's white noise,
+   propagated through the same band-pass and smoother (linear in the data), gives them. The
+   peaks' residual scatter (inflated for its serial correlation: the peaks of a smoothed record
+   are not independent) is the check: up to MODEL_ERROR times the propagated error it is the
+   noise's own scatter, beyond it the residual scatter sets the interval and the result says
+   so, and beyond LACK_OF_FIT times the record is refused as not one mode's free decay.
 
 Cross-checks reported beside it: a nonlinear least-squares fit of a decaying sinusoid to the
 band-passed decay, and the slope of the Hilbert envelope's logarithm.
@@ -63,6 +67,10 @@ MAX_ITER = 6
 #: Largest ratio of the decrement's residual-based standard error to the one the record's noise
 #: explains, for a free decay of one mode.
 LACK_OF_FIT = 10.0
+#: Largest ratio at which the residual scatter is taken as the record's noise: in 600 seeded
+#: single-mode decays of the accuracy benchmark it reached 3.97 (median 0.6-1.6); the larger of
+#: the two errors, used before, covered 98-100 %.
+MODEL_ERROR = 4.0
 #: The peaks used start where the band-pass's ringing from the onset kink has fallen to this.
 RING_LEVEL = 1e-2
 
@@ -83,6 +91,8 @@ class DecayResult:
     sine_fit: dict
     hilbert: dict
     noise_rms: float
+    #: what set the intervals: the record's noise propagated, or the residual scatter
+    interval_from: str = "the record's white noise propagated through the band-pass and smoother"
 
 
 def _t95(dof: int) -> float:
@@ -372,7 +382,13 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         raise InputError(f"the log peaks scatter about the decay line {se / se_n:.0f} times more "
                          "than the record's noise explains: not the free decay of one mode (a "
                          "random or forced response, or beating modes)", src)
-    se, tse = max(se, se_n), max(tse, tse_n)
+    interval_from = DecayResult.interval_from
+    if se > MODEL_ERROR * se_n or tse > MODEL_ERROR * tse_n:
+        interval_from = (f"the peaks' residual scatter, {max(se / se_n, tse / tse_n):.1f} times "
+                         "what the record's noise explains (more than one decaying component)")
+        se, tse = max(se, se_n), max(tse, tse_n)
+    else:
+        se, tse = se_n, tse_n
     fd = 1.0 / tslope
     zeta = float(_zeta(delta))
     if delta - q * se <= 0:
@@ -424,7 +440,7 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
                        fn_hz=float(fd / np.sqrt(1 - zeta ** 2)), onset_s=float(rec.t0_s + k_on * dt),
                        n_cycles=int(n), band_hz=(lo, hi), sine_fit=sine, hilbert=hil,
-                       noise_rms=noise)
+                       noise_rms=noise, interval_from=interval_from)
 
 
 @dataclass(frozen=True)
