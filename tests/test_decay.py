@@ -202,3 +202,26 @@ def test_a_switched_off_forcing_near_resonance_gives_zeta_within_its_interval(dr
     assert res.zeta_ci95[0] <= zeta <= res.zeta_ci95[1]
     assert res.zeta == pytest.approx(zeta, rel=1e-3)
     assert ts <= res.onset_s <= ts + 1 / fn
+
+
+def test_beating_beyond_the_noise_sets_the_interval_from_the_residuals():
+    """A close second mode in the band (1.45 Hz at 5 % beside 1.38 Hz) makes the log peaks
+    scatter several times what the record's noise explains: the interval is then the residual
+    scatter's, wide enough for the truth, and the result says so; a clean decay's interval is the
+    noise's."""
+    fs = 50.0
+    t = np.arange(int(44 * fs)) / fs
+    wn = 2 * np.pi * 1.38
+
+    def record(amp):
+        y = (np.exp(-0.0122 * wn * t) * np.cos(wn * t)
+             + amp * np.exp(-0.0122 * 2 * np.pi * 1.45 * t) * np.cos(2 * np.pi * 1.45 * t))
+        return TimeRecord(0.0, 1 / fs, y + 0.01 * np.random.default_rng(3).standard_normal(
+            t.size), Channel("f", "voltage"))
+
+    clean = log_decrement(record(0.0), (0.9, 2.0))
+    assert clean.interval_from.startswith("the record's white noise")
+    beating = log_decrement(record(0.05), (0.9, 2.0))
+    assert beating.interval_from.startswith("the peaks' residual scatter")
+    assert beating.zeta_ci95[0] <= 0.0122 <= beating.zeta_ci95[1]
+    assert np.diff(beating.zeta_ci95)[0] > 3 * np.diff(clean.zeta_ci95)[0]
