@@ -41,6 +41,8 @@ from pipeline import manifest as manifest_module
 from pipeline.errors import InputError, located
 from pipeline.manifest import Experiment, Manifest, Recording
 
+#: The campaign's results, one row per recording, mode and method (below REPORTS).
+RESULTS_FILE = "results.csv"
 #: Table name -> output base below REPORTS/tables.
 TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "4-4": "table_4_4",
                "4-5": "table_4_5", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3",
@@ -59,7 +61,8 @@ PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv
 #: What the client needs once the recordings are reduced (the simulation, the tables, the
 #: report): imported on a thread of its own while the pool starts and reduces, where the client
 #: waits anyway, rather than after it (about a second on the critical path).
-CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report")
+CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report", "pipeline.results",
+                  "pandas")
 #: Where the engine keeps its state, below the build folder.
 STATE_FILE = ".campaign.sqlite"
 #: The summary of the last complete run (also make's stamp of the campaign).
@@ -569,6 +572,25 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
     return digest, "reduced", None
 
 
+def _results_table(m: Manifest, build: str, reports: str, state: State, code: str,
+                   manifest_hash: str, digests: dict, refusal_of: dict[str, str]) -> None:
+    """``REPORTS/results.csv`` (:mod:`pipeline.results`), rebuilt where a result, a refusal or
+    the manifest changed."""
+    from pipeline.io.atomic import write_text
+
+    path = f"{reports}/{RESULTS_FILE}"
+    digest = _digest(code, "results", build, reports, manifest_hash,
+                     *sorted(d for d in digests.values() if d),
+                     *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
+    if state.known(f"results:{path}", digest, [path])[0]:
+        return
+    from pipeline import results
+
+    rows = results.campaign_rows(m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS)
+    write_text(Path(path), results.to_csv(rows))
+    state.done(f"results:{path}", digest)
+
+
 def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
     """The result keys a table reads (in make's order, once each) and its reference files."""
     recs = m.table_inputs(table)
@@ -627,6 +649,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         all_jobs, simulations = plan(m, build, code)
         digests: dict[str, str | None] = {}
         pending, refused = [], []
+        refusal_of: dict[str, str] = {}  # recording key -> why it was refused (results.csv)
         up_to_date = 0
         for job in all_jobs:
             paths = job.inputs()
@@ -634,6 +657,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 inputs = [state.file_hash(p) for p in paths]
             except OSError as err:
                 refused.append(f"{err.filename}: {err.strerror or err}")
+                refusal_of[job.key] = refused[-1]
                 digests[job.key] = None
                 continue
             digest = _digest(code, job.description(paths), *inputs)
@@ -641,6 +665,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             if skip:
                 if refusal:
                     refused.append(refusal)
+                    refusal_of[job.key] = refusal
                 else:
                     up_to_date += 1
                 digests[job.key] = None if refusal else digest
@@ -655,6 +680,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             digest = digests[outcome.key]
             if outcome.refusal is not None:
                 refused.append(outcome.refusal)
+                refusal_of[outcome.key] = outcome.refusal
                 digests[outcome.key] = None
                 state.done(outcome.key, digest, outcome.refusal)
                 continue
@@ -667,6 +693,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             up_to_date += what == "up to date"
             if refusal:
                 refused.append(refusal)
+                refusal_of[rec.key] = refusal
         manifest_hash = state.file_hash(m.path)
         built, blocked, table_digests = [], [], []
         for table, base in TABLE_FILES.items():
@@ -689,6 +716,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
             state.done(name, digest)
             built.append(table)
+        _results_table(m, build, reports, state, code, manifest_hash, digests, refusal_of)
         report_path = None
         if not blocked:
             refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]

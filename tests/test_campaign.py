@@ -19,6 +19,7 @@ import pytest
 
 from conftest import ROOT, tree_hashes
 from pipeline.campaign import STATE_FILE, SUMMARY_FILE
+from pipeline.results import COLUMNS as RESULTS_COLUMNS
 
 #: The thesis experiments of the small campaign: component control (Table 5-1) and the decoupling
 #: circuit (Tables 4-3 to 4-5: ingest, k31 and a coupling reduced with its accelerometer).
@@ -200,7 +201,9 @@ def test_a_changed_recording_is_reduced_again_alone(synthetic):
         assert "1 reduced, 23 up to date, 0 refused" in res.stdout
         now = _outputs(build)
         changed = {k for k in reference if now[k] != reference[k]}
-        assert changed == {"run-0003/uncontrolled.frf.csv", "run-0003/uncontrolled.frf.json"}
+        # its outputs, and the campaign's results table that lists it
+        assert changed == {"run-0003/uncontrolled.frf.csv", "run-0003/uncontrolled.frf.json",
+                           "reports/results.csv"}
     finally:
         target.write_bytes(saved)
     res = _reduce(campaign, build, "--jobs", "1")
@@ -304,6 +307,23 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
                            capture_output=True, text=True, env=ENV, cwd=tmp_path)
     assert alone.returncode == 2 and alone.stderr.splitlines() == [line]
     assert not (build / "sine").exists()  # a refused recording writes nothing
+    # the campaign's results load in one line, every recording in them, the refusal with its
+    # reason, each row traced to its file's bytes
+    import hashlib
+
+    import pandas as pd
+
+    results = pd.read_csv(build / "reports/results.csv")
+    assert list(results.columns) == list(RESULTS_COLUMNS)
+    assert set(results["recording"]) == {f"{e}/uncontrolled.decay" for e, _, _ in entries}
+    beam = results[results["experiment"] == "beam-mode1"].set_index("method")
+    assert beam.loc["log-decrement", "fn_hz"] == pytest.approx(
+        json.loads((build / "beam-mode1/uncontrolled.decay.json").read_text())["modes"][0][
+            "fn_hz"], rel=1e-8)
+    assert beam.loc["log-decrement", "source_sha256"] == hashlib.sha256(
+        (campaign / "beam.lvm").read_bytes()).hexdigest()
+    [refused] = results.loc[results["recording"] == key, "flags"]
+    assert refused.startswith("REFUSED: ") and line.split(": ", 3)[-1] in refused
 
 
 def test_records_travel_to_workers_whole():

@@ -44,6 +44,32 @@ def test_committed_tables_are_exactly_what_make_produces(built, table):
         assert produced.read_bytes() == committed.read_bytes(), f"{committed} is stale"
 
 
+def test_results_csv_holds_every_recording_and_the_tables_numbers(built):
+    """reports/results.csv (one row per recording, mode and method, built with pandas) is what
+    make writes, lists every reduced recording of raw/, and Table 5-3's damping cells are its
+    rows: the thesis table is a view of the campaign's results."""
+    import pandas as pd
+
+    from pipeline import manifest
+    from pipeline.campaign import REFERENCE_KINDS
+
+    out, _ = built
+    produced = out / "reports/results.csv"
+    assert produced.read_bytes() == (ROOT / "reports/results.csv").read_bytes(), "stale"
+    results = pd.read_csv(produced)
+    m = manifest.load(ROOT / "raw/experiments.toml")
+    keys = {r.key for e in m.experiments for r in e.recordings
+            if r.kind not in REFERENCE_KINDS}  # the parameter files and the listing: read as is
+    assert set(results["recording"]) == keys
+    t53 = _rows(out / "reports/tables/table_5_3.csv")
+    for cell in (c for c in t53 if c.startswith("T5-3/zeta_")):
+        row = t53[cell]
+        condition = cell.split("/")[1].removeprefix("zeta_")
+        match = results[(results["source"] == row["source"]) & (results["condition"] == condition)
+                        & results["method"].isin(["fit", "log-decrement"])]
+        assert any(abs(z / float(row["value"]) - 1) < 1e-5 for z in match["zeta"]), cell
+
+
 def test_second_make_has_nothing_to_do(built):
     out, _ = built
     question = _make(out, "-q", "all", check=False)

@@ -1,0 +1,124 @@
+"""A campaign's results as one table a user loads in one line (``reports/results.csv``).
+
+One row per recording, mode and method: every modal estimate (fn and zeta with their 95 %
+intervals) of every recording the campaign reduced, the other methods of a compared recording
+(real part, half power, the decay's cross-checks) beside its own, and one row for each
+recording whose result is not modal (k31, the coupling, an actuator voltage, the FE deck, the
+closed-loop simulation) with its headline quantity. A refused recording keeps its row, with the
+reason. Each row names the raw file it came from and that file's SHA-256, so a row can be traced
+to the bytes it was reduced from::
+
+    import pandas as pd
+    results = pd.read_csv("reports/results.csv")
+    results.pivot_table(index=["experiment", "mode"], columns="condition", values="zeta")
+
+Built with pandas from the stage results (JSON) under the build folder; the numbers are the
+stages' own, written with 9 significant digits.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+#: The columns of results.csv, in order.
+COLUMNS = ("experiment", "recording", "condition", "role", "kind", "method", "mode",
+           "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz", "zeta", "zeta_ci95_lo", "zeta_ci95_hi",
+           "quantity", "value", "value_ci95_lo", "value_ci95_hi", "unit", "band_lo_hz",
+           "band_hi_hz", "detail", "flags", "noise_model", "source", "source_sha256")
+
+#: Headline quantity of the results that are not modal: method -> (quantity, key, interval key,
+#: unit); the unit ``None`` takes the result's own ``unit``.
+SCALARS = {"k31": ("k31", "k31", "k31_ci95", "1"),
+           "coupling": ("coupling_db", "coupling_db", "coupling_db_ci95", "dB re 1 V/V"),
+           "peak-to-peak": ("v_pp", "v_pp", "v_pp_ci95", None)}
+
+
+def _pair(values) -> tuple[float | None, float | None]:
+    return (values[0], values[1]) if values else (None, None)
+
+
+def _flags(*parts) -> str:
+    out = []
+    for p in parts:
+        if isinstance(p, str):
+            p = [p]
+        out += [str(x) for x in (p or ()) if x]
+    return "; ".join(dict.fromkeys(out))
+
+
+def _modal(base: dict, mode: int, m: dict, method: str, flags: str) -> dict:
+    fn_lo, fn_hi = _pair(m.get("fn_ci95_hz"))
+    z_lo, z_hi = _pair(m.get("zeta_ci95"))
+    return dict(base, method=method, mode=mode, fn_hz=m.get("fn_hz"), fn_ci95_lo_hz=fn_lo,
+                fn_ci95_hi_hz=fn_hi, zeta=m.get("zeta"), zeta_ci95_lo=z_lo, zeta_ci95_hi=z_hi,
+                flags=flags)
+
+
+def recording_rows(base: dict, result: dict, compared: dict | None = None) -> list[dict]:
+    """The rows of one recording's stage `result` (and its methods comparison `compared`)."""
+    method = result.get("method", "")
+    band = result.get("band_hz") or (None, None)
+    base = dict(base, band_lo_hz=band[0], band_hi_hz=band[1],
+                noise_model=result.get("noise_model", ""))
+    rows = []
+    top = _flags(result.get("flags"), result.get("notes"), result.get("note"),
+                 [f"rejected: {r}" for r in result.get("rejected", ())]
+                 if isinstance(result.get("rejected"), list) else None)
+    if isinstance(result.get("modes"), list) and result["modes"] and \
+            isinstance(result["modes"][0], dict) and "zeta" in result["modes"][0]:
+        for k, m in enumerate(result["modes"], start=1):
+            row = _modal(base, k, m, method, _flags(top, m.get("flag"), m.get("note")))
+            rows.append(dict(row, detail=m.get("method", "")))  # e.g. the modes' own fit band
+        for k, mode in enumerate((compared or {}).get("modes", ()), start=1):
+            for e in mode.get("estimates", ())[1:]:  # the first is the recording's own method
+                agrees = e.get("agrees")
+                rows.append(_modal(dict(base, noise_model=""), k, e, e["method"], _flags(
+                    e.get("note"), None if agrees is None else
+                    ("agrees with " if agrees else "DISAGREES with ") + mode["estimates"][0][
+                        "method"])))
+    elif method in SCALARS:
+        quantity, key, ci_key, unit = SCALARS[method]
+        lo, hi = _pair(result.get(ci_key))
+        rows.append(dict(base, method=method, quantity=quantity, value=result.get(key),
+                         value_ci95_lo=lo, value_ci95_hi=hi,
+                         unit=unit or result.get("unit", ""), flags=top))
+    else:
+        rows.append(dict(base, method=method, flags=top))
+    return rows
+
+
+def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
+                  reference_kinds=("parameters", "listing")) -> list[dict]:
+    """Rows for every recording of `manifest` reduced under `build`; `sha256(path)` hashes a raw
+    file, `refusals` maps a refused recording's key to its reason; recordings of
+    `reference_kinds` are read as they are by the tables and have no result of their own."""
+    rows = []
+    for exp in manifest.experiments:
+        for rec in exp.recordings:
+            if rec.kind in reference_kinds:
+                continue
+            base = {"experiment": exp.id, "recording": rec.key, "condition": rec.condition,
+                    "role": rec.role or "", "kind": rec.kind, "method": rec.method,
+                    "source": str(rec.path), "source_sha256": sha256(Path(rec.path))}
+            if rec.key in refusals:
+                rows.append(dict(base, flags=f"REFUSED: {refusals[rec.key]}"))
+                continue
+            path = build / f"{rec.key}.json"
+            if not path.exists():
+                continue
+            result = json.loads(path.read_text(encoding="utf-8"))
+            methods = build / f"{rec.key}.methods.json"
+            compared = (json.loads(methods.read_text(encoding="utf-8"))
+                        if methods.exists() else None)
+            rows += recording_rows(base, result, compared)
+    return rows
+
+
+def to_csv(rows: list[dict]) -> str:
+    """The CSV text of `rows` (pandas; 9 significant digits, the columns of :data:`COLUMNS`)."""
+    import pandas as pd
+
+    frame = pd.DataFrame.from_records(rows, columns=list(COLUMNS))
+    frame["mode"] = frame["mode"].astype("Int64")
+    return frame.to_csv(index=False, float_format="%.9g", lineterminator="\n")
