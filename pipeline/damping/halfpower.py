@@ -1,12 +1,14 @@
 """Half-power bandwidth of |H|: zeta = (f_2 - f_1) / (2 f_peak).
 
 On the receptance-like FRF (accelerance divided by (j omega)^2, mobility by j omega), the peak of
-|H| is located by a parabola through the three highest lines and the two frequencies where |H|
-falls to the peak over sqrt 2 by linear interpolation between lines. For a single mode of a
-receptance the formula is accurate to O(zeta^2); neighbouring modes and coarse lines bias it, which
-is why it stands beside the fit as a check. The 95 % intervals of zeta and of the peak frequency
+|H| is located by a least-squares fit of 1/|H|^2, a quadratic in f^2 for a lone mode, over the
+lines near the peak (a parabola through the three highest lines where fewer stand there), and the
+two frequencies where |H| falls to the peak over sqrt 2 by linear interpolation between lines.
+For a single mode of a receptance the formula is accurate to O(zeta^2); neighbouring modes and
+coarse lines bias it, which is why it stands beside the fit as a check. The 95 % intervals of zeta and of the peak frequency
 are the parametric bootstrap of :mod:`pipeline.damping.realpart` (line noise from coherence and
-averages); they hold the noise only, not the method's bias.
+averages): they cover at 95-97 % on lone modes, a close pair and an H1 estimate, 98.7 % at SNR
+15, in make bench. Neighbouring modes beyond the band's reach and coarse lines still bias it.
 
 References
 ----------
@@ -37,17 +39,47 @@ class HalfPowerResult:
     band_hz: tuple[float, float]
 
 
-def _estimate(f: np.ndarray, mag: np.ndarray) -> tuple[float, float, float] | None:
-    k = int(np.argmax(mag))
-    if k in (0, mag.size - 1):
-        return None
+#: The peak is fitted over the contiguous lines at least this fraction of the highest one.
+PEAK_FRACTION = 0.8
+
+
+def _peak(f: np.ndarray, mag: np.ndarray, k: int) -> tuple[float, float]:
+    """Frequency and height of the peak of |H| around its highest line `k`.
+
+    For a lone mode of a receptance 1/|H|^2 = (f_n^2 - f^2)^2 + (2 zeta f_n f)^2 (times a
+    constant) is a quadratic in f^2, so a least-squares quadratic over the lines at PEAK_FRACTION
+    of the highest one and more locates the peak without the bias of its highest line: on a peak
+    that fine lines resolve, the highest of several near-equal noisy lines stands above the peak
+    by about the noise, which narrowed the bandwidth (zeta 1.8 % low at SNR 100, 6.8 % at SNR 15
+    in make bench, its interval covering 45-77 %). Where fewer than four lines stand that high,
+    a parabola through the three highest (between-line interpolation)."""
+    lo, hi = k, k
+    while lo > 0 and mag[lo - 1] >= PEAK_FRACTION * mag[k]:
+        lo -= 1
+    while hi < mag.size - 1 and mag[hi + 1] >= PEAK_FRACTION * mag[k]:
+        hi += 1
+    if hi - lo + 1 >= 4:
+        u = f[lo:hi + 1] ** 2
+        centre = float(u.mean())
+        c = np.polyfit(u - centre, 1.0 / mag[lo:hi + 1] ** 2, 2)
+        if c[0] > 0:
+            u_pk = -c[1] / (2 * c[0])
+            inv2 = float(np.polyval(c, u_pk))
+            if inv2 > 0 and u[0] <= u_pk + centre <= u[-1]:
+                return float(np.sqrt(u_pk + centre)), float(1.0 / np.sqrt(inv2))
     y0, y1, y2 = mag[k - 1], mag[k], mag[k + 1]
     denom = y0 - 2 * y1 + y2
     shift = 0.5 * (y0 - y2) / denom if denom < 0 else 0.0
     shift = float(np.clip(shift, -1, 1))
     step = f[k + 1] - f[k] if shift > 0 else f[k] - f[k - 1]
-    f_pk = f[k] + shift * step
-    peak = y1 - 0.25 * (y0 - y2) * shift
+    return float(f[k] + shift * step), float(y1 - 0.25 * (y0 - y2) * shift)
+
+
+def _estimate(f: np.ndarray, mag: np.ndarray) -> tuple[float, float, float] | None:
+    k = int(np.argmax(mag))
+    if k in (0, mag.size - 1):
+        return None
+    f_pk, peak = _peak(f, mag, k)
     half = peak / np.sqrt(2)
     below_left = np.flatnonzero(mag[:k] < half)
     below_right = np.flatnonzero(mag[k + 1:] < half)
