@@ -28,6 +28,25 @@ def test_half_power_on_an_sdof(quantity, power):
     assert res.f_peak_hz == pytest.approx(7.6 * np.sqrt(1 - 2 * 0.0146 ** 2), abs=0.0025)
 
 
+def test_half_power_on_a_finely_resolved_noisy_peak_is_unbiased_and_covers():
+    """Fine lines (67 in the bandwidth) and SNR 100: the highest of the near-equal noisy lines
+    at the peak stands above it by about the noise, which read zeta 1.8 % low with the highest
+    line's parabola; the peak's least-squares fit over the top lines does not, and the bootstrap
+    interval holds the truth (40 seeds: mean within 0.5 %, 36 or more covering)."""
+    f = 45.0 + 0.02 * np.arange(301)
+    h = sdof_receptance(f, 47.86, 0.014)
+    sigma = np.abs(h).max() / 100
+    zetas, covered = [], 0
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        noisy = h + sigma * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / 2 ** .5
+        res = half_power_damping(make_frf(f, noisy), (45.0, 51.0), n_boot=200, seed=seed)
+        zetas.append(res.zeta)
+        covered += res.zeta_ci95[0] <= 0.014 <= res.zeta_ci95[1]
+    assert np.mean(zetas) == pytest.approx(0.014, rel=5e-3)
+    assert covered >= 36
+
+
 def test_half_power_refuses_a_band_without_both_points():
     h = sdof_receptance(F, 7.6, 0.0146)
     with pytest.raises(InputError, match="half-power points"):
