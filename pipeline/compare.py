@@ -36,7 +36,15 @@ def _flag(estimates: list[dict]) -> list[dict]:
 
 
 def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> list[dict]:
-    """Per fitted mode: {"fn_hz", "estimates": [fit, real-part, half-power]}."""
+    """Per fitted mode: {"fn_hz", "estimates": [fit, real-part, half-power]}.
+
+    Examples
+    --------
+    >>> from pipeline import read_frf, compare_frf
+    >>> (mode,) = compare_frf(read_frf("raw/5.2/mode2_uncontrolled.uff"), (6.8, 8.2), 1)
+    >>> [e["method"] for e in mode["estimates"]]
+    ['fit', 'real-part', 'half-power']
+    """
     fit = fit_modes(frf, band_hz, n_modes)
     f_lo, f_hi = max(band_hz[0], frf.freq_hz[0]), min(band_hz[1], frf.freq_hz[-1])
     centres = [m.fn_hz for m in fit.modes]
@@ -66,7 +74,15 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> l
 
 
 def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[dict]:
-    """The decrement and its two cross-checks, as one mode."""
+    """The decrement and its two cross-checks, as one mode.
+
+    Examples
+    --------
+    >>> from pipeline import read_time, compare_decay
+    >>> (mode,) = compare_decay(read_time("raw/5.2/mode1_uncontrolled_decay.uff"), (0.9, 2.0))
+    >>> [e["method"] for e in mode["estimates"]]
+    ['log-decrement', 'sine-fit', 'hilbert-envelope']
+    """
     res = log_decrement(rec, band_hz)
     band = list(res.band_hz)
     # Both cross-checks run on the band-passed record and give no interval (their errors are

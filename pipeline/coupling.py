@@ -116,6 +116,16 @@ def cross_coupling(film: FRFRecord, accel: FRFRecord, params: dict, *, drive_v_r
     InputError
         If the two FRFs are not on the same lines, the film FRF has no coherence, or the drive
         level is not positive.
+
+    Examples
+    --------
+    >>> from pipeline import cross_coupling, load_params, read_frf
+    >>> film = read_frf("raw/4/actuator_drive.uff", 3)  # Vf / V
+    >>> accel = read_frf("raw/4/actuator_drive.uff", 1)  # Va / V
+    >>> res = cross_coupling(film, accel, load_params("raw/4/linear_sensor.toml"),
+    ...                      drive_v_rms=200.0, band_hz=(7.0, 120.0))
+    >>> print(f"{res.coupling_db:.0f} dB re 1 V/V, k31 = {100 * res.k31:.2f} %")
+    -118 dB re 1 V/V, k31 = 6.00 %
     """
     src = film.source or None
     if not drive_v_rms > 0:

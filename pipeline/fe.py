@@ -248,6 +248,13 @@ def normal_modes(deck: Deck, n_modes: int | None = None, mass: str | None = None
     ------
     InputError
         If the model is not planar, has no free DOF, or has fewer modes than asked.
+
+    Examples
+    --------
+    >>> from pipeline import normal_modes, read_deck
+    >>> modes = normal_modes(read_deck("raw/fe/yframe.bdf"))
+    >>> print(f"{modes.freq_hz[0]:.3f} Hz")
+    1.387 Hz
     """
     if mass is None:
         coup = deck.params.get("COUPMASS", "")

@@ -114,6 +114,14 @@ def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
     InputError
         If fewer than five bins pass the coherence and phase tests, or the drive FRF lacks the
         ratio's lines or its coherence.
+
+    Examples
+    --------
+    >>> from pipeline import fit_k31, load_params, read_frf
+    >>> res = fit_k31(read_frf("raw/4/uniform_ratio.uff"), load_params("raw/4/uniform_sensor.toml"),
+    ...               drive=read_frf("raw/4/uniform_drive.uff"), band_hz=(15.0, 60.0))
+    >>> print(f"k31 = {100 * res.k31:.2f} %")
+    k31 = 7.00 %
     """
     src = frf.source or None
     sub = frf.band(*band_hz) if band_hz else frf
@@ -137,7 +145,8 @@ def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
     if share is not None:
         shift = 0.5 * np.log(share[keep])
         how_noise = ("removed: H = H1 x (accelerometer/drive coherence) / "
-                     f"coherence, from the drive FRF (median film share {np.median(share[keep]):.4g})")
+                     "coherence, from the drive FRF (median film share "
+                     f"{np.median(share[keep]):.4g})")
     elif sub.coherence is not None:
         how_noise = ("not separable (no drive FRF): H1's k31, the interval reaching down "
                      "to H2's")

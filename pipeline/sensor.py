@@ -72,6 +72,12 @@ def load_params(path) -> dict:
     ------
     InputError
         Naming the missing or non-physical key.
+
+    Examples
+    --------
+    >>> from pipeline import load_params
+    >>> load_params("raw/4/uniform_sensor.toml")["sensor"]
+    'uniform'
     """
     from pipeline.io.toml import read_toml
 

@@ -178,7 +178,7 @@ def _frf_draw(case: FRFCase, seed: int) -> dict:
             rp.append(None)
         try:
             r = half_power_damping(frf, b, n_boot=300, seed=seed + k)
-            hp.append((r.f_peak_hz, r.f_peak_ci95_hz, r.zeta, r.zeta_ci95))
+            hp.append((r.fn_hz, r.fn_ci95_hz, r.zeta, r.zeta_ci95))
         except InputError:
             hp.append(None)
     out["real-part"], out["half-power"] = rp, hp

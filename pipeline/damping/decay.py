@@ -269,6 +269,13 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     InputError
         If the band is outside the record's bandwidth, or the record has no decay with at
         least three cycles above the noise floor.
+
+    Examples
+    --------
+    >>> from pipeline import read_time, log_decrement
+    >>> res = log_decrement(read_time("raw/5.2/mode1_uncontrolled_decay.uff"), (0.9, 2.0))
+    >>> print(f"{res.zeta:.4f} over {res.n_cycles} cycles")
+    0.0122 over 61 cycles
     """
     src = rec.source or None
     fs, dt = rec.fs_hz, rec.dt_s
@@ -501,6 +508,16 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None
     ------
     InputError
         If fewer than three cycles follow the onset, or the fit does not converge to a decay.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pipeline import Channel, TimeRecord, decaying_sinusoid_fit
+    >>> t = np.arange(2000) / 100
+    >>> y = np.exp(-0.02 * 2 * np.pi * 2 * t) * np.cos(2 * np.pi * 2 * np.sqrt(1 - 0.02 ** 2) * t)
+    >>> res = decaying_sinusoid_fit(TimeRecord(0.0, 0.01, y, Channel("y", "displacement")))
+    >>> print(f"{res.fn_hz:.3f} Hz, zeta {res.zeta:.4f}")
+    2.000 Hz, zeta 0.0200
     """
     src = rec.source or None
     t_all = rec.t0_s + rec.dt_s * np.arange(rec.values.size)

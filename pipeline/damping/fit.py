@@ -348,6 +348,13 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     InputError
         If the band holds too few lines or no resonance to fit, or the fit does not converge to
         modes inside the band.
+
+    Examples
+    --------
+    >>> from pipeline import read_frf, fit_modes
+    >>> res = fit_modes(read_frf("raw/5.2/mode2-3_uncontrolled.uff"), (7.0, 10.0), 2)
+    >>> [round(m.fn_hz, 2) for m in res.modes]
+    [7.6, 9.09]
     """
     src = frf.source or None
     if n_modes < 1:

@@ -37,6 +37,10 @@ class HalfPowerResult:
     f_1_hz: float
     f_2_hz: float
     band_hz: tuple[float, float]
+    #: the natural frequency from the peak's, f_peak / sqrt(1 - 2 zeta^2) (the receptance's peak
+    #: lies below f_n), with its interval from the same bootstrap
+    fn_hz: float = float("nan")
+    fn_ci95_hz: tuple[float, float] = (float("nan"), float("nan"))
 
 
 #: The peak is fitted over the contiguous lines at least this fraction of the highest one.
@@ -75,6 +79,11 @@ def _peak(f: np.ndarray, mag: np.ndarray, k: int) -> tuple[float, float]:
     return float(f[k] + shift * step), float(y1 - 0.25 * (y0 - y2) * shift)
 
 
+def _natural(f_peak_hz: float, zeta: float) -> float:
+    """f_n of a receptance whose |H| peaks at `f_peak_hz`: f_peak / sqrt(1 - 2 zeta^2)."""
+    return float(f_peak_hz / np.sqrt(max(1.0 - 2.0 * zeta ** 2, 1e-12)))
+
+
 def _estimate(f: np.ndarray, mag: np.ndarray) -> tuple[float, float, float] | None:
     k = int(np.argmax(mag))
     if k in (0, mag.size - 1):
@@ -101,6 +110,14 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     InputError
         If the band does not reach both half-power points around an interior peak, or fewer
         than three lines lie between them.
+
+    Examples
+    --------
+    >>> from pipeline import read_frf, half_power_damping
+    >>> frf = read_frf("raw/5.1/mode1_uncontrolled.uff")  # an accelerance: read as receptance
+    >>> res = half_power_damping(frf, (4.85, 5.12))
+    >>> print(f"zeta {res.zeta:.4f} between {res.f_1_hz:.3f} and {res.f_2_hz:.3f} Hz")
+    zeta 0.0070 between 4.939 and 5.009 Hz
     """
     src = frf.source or None
     frf.require_form("the half-power method")
@@ -120,18 +137,21 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     sigma, _ = line_noise(sub)
     sigma = sigma / w ** order
     rng = np.random.default_rng(seed)
-    zs, fs = [], []
+    zs, fs, ns = [], [], []
     for _ in range(n_boot):
         noise = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
         e = _estimate(f, np.abs(g + sigma * noise))
         if e is not None:
             zs.append(e[0])
             fs.append(e[1])
+            ns.append(_natural(e[1], e[0]))
     if len(zs) < 0.95 * n_boot:
         raise InputError(f"the half-power points in band {band_hz[0]}..{band_hz[1]} Hz are not "
                          "resolved above the noise", src)
     lo, hi = np.percentile(zs, [2.5, 97.5])
     f_lo, f_hi = np.percentile(fs, [2.5, 97.5])
+    n_lo, n_hi = np.percentile(ns, [2.5, 97.5])
     return HalfPowerResult(zeta=float(zeta), zeta_ci95=(float(lo), float(hi)), f_peak_hz=float(f_pk),
                            f_peak_ci95_hz=(float(f_lo), float(f_hi)), f_1_hz=float(f1), f_2_hz=float(f2),
-                           band_hz=(float(band_hz[0]), float(band_hz[1])))
+                           band_hz=(float(band_hz[0]), float(band_hz[1])),
+                           fn_hz=_natural(f_pk, zeta), fn_ci95_hz=(float(n_lo), float(n_hi)))

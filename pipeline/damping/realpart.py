@@ -393,6 +393,13 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     InputError
         If the band lies outside the data, holds no clean pair of extrema around a resonance,
         has too few lines between them, or the noise hides them.
+
+    Examples
+    --------
+    >>> from pipeline import read_frf, real_part_damping
+    >>> res = real_part_damping(read_frf("raw/5.1/mode1_uncontrolled.uff"), (4.85, 5.12))
+    >>> print(f"{res.zeta:.4f}")
+    0.0070
     """
     src = frf.source or None
     lo, hi = (float(band_hz[0]), float(band_hz[1]))

@@ -149,17 +149,39 @@ def read_frf(path: str | Path, dataset: int | None = None) -> FRFRecord:
         A ``.uff``/``.unv`` or ``.csv`` file.
     dataset : int, optional
         Position of the dataset in the file, from 1; needed when the file holds several FRFs.
+
+    Examples
+    --------
+    >>> from pipeline import read_frf
+    >>> frf = read_frf("raw/5.1/mode1_uncontrolled.uff")
+    >>> frf.form, frf.freq_hz.size, frf.n_averages
+    ('accelerance', 451, 10)
     """
     return _pick(path, "frf", dataset)
 
 
 def read_time(path: str | Path, dataset: int | None = None) -> TimeRecord:
-    """Read one time record, SI units (see :func:`read_frf` for `dataset`)."""
+    """Read one time record, SI units (see :func:`read_frf` for `dataset`).
+
+    Examples
+    --------
+    >>> from pipeline import read_time
+    >>> rec = read_time("raw/5.2/mode1_uncontrolled_decay.uff")
+    >>> rec.channel.quantity, rec.values.size, rec.dt_s
+    ('voltage', 7680, 0.0078125)
+    """
     return _pick(path, "time", dataset)
 
 
 def read_record(path: str | Path, kind: str, dataset: int | None = None) -> FRFRecord | TimeRecord:
-    """Read one record of `kind` (``"frf"`` or ``"time"``)."""
+    """Read one record of `kind` (``"frf"`` or ``"time"``).
+
+    Examples
+    --------
+    >>> from pipeline import read_record
+    >>> read_record("raw/5.2/mode1_uncontrolled_decay.uff", "time").values.size
+    7680
+    """
     if kind not in ("frf", "time"):
         raise InputError(f"{kind=} is not a record kind; use 'frf' or 'time'")
     return _pick(path, kind, dataset)

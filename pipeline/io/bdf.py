@@ -303,6 +303,13 @@ def read(path: str | Path) -> Deck:
     InputError
         For an unreadable file, an unsupported card, a malformed field, a duplicated id or a
         dangling reference, naming the line and the card.
+
+    Examples
+    --------
+    >>> from pipeline import read_deck
+    >>> deck = read_deck("raw/fe/yframe.bdf")
+    >>> len(deck.grids), len(deck.bars)
+    (33, 32)
     """
     from pipeline.io import check_file
 
