@@ -131,15 +131,35 @@ def cmd_voltage(args: argparse.Namespace) -> None:
 # --- compare -------------------------------------------------------------------------------------
 
 def cmd_compare(args: argparse.Namespace) -> None:
-    from pipeline.io import read_frf, read_time
+    from pipeline.io import read_entries, read_frf, read_time
 
     rec = _recording(args)
-    if rec is None:
-        raise InputError("give --manifest and --recording (the recording names band, method "
-                         "and modes)")
+    kind = rec.kind if rec is not None else args.kind
+    if kind is None:  # a single file: what it holds decides
+        entries = read_entries(args.input)
+        picked = [entries[args.dataset - 1]] if args.dataset and args.dataset <= len(entries) \
+            else entries
+        kinds = {e.kind for e in picked} & {"frf", "time"}
+        kind = kinds.pop() if len(kinds) == 1 else "frf"
     record = (stages.stated_form(read_frf(args.input, args.dataset), args.form, rec)
-              if rec.kind == "frf" else read_time(args.input, args.dataset))
-    _emit(stages.compare(record, file=args.input, recording=rec), args.output)
+              if kind == "frf" else read_time(args.input, args.dataset))
+    out = stages.compare(record, file=args.input, recording=rec, band_hz=_pair(args.band),
+                         n_modes=args.modes or 1)
+    if args.json or args.output:
+        _emit(out, args.output)
+        return
+    print(f"{args.input}: damping by every applicable method (reference first)")
+    for m in out["modes"]:
+        print(f"  mode at {m['fn_hz']:.5g} Hz")
+        for e in m["estimates"]:
+            if e["zeta"] is None:
+                print(f"    {e['method']:17s} n/a: {e['note'].removeprefix('not applicable: ')}")
+                continue
+            ci = ("no interval" if e["zeta_ci95"] is None else
+                  "95 % CI {:.6f} .. {:.6f}".format(*e["zeta_ci95"]))
+            verdict = ("" if "agrees" not in e or e is m["estimates"][0] else
+                       "  agrees" if e["agrees"] else "  DISAGREES with the reference")
+            print(f"    {e['method']:17s} zeta = {e['zeta']:.6f}  ({ci}){verdict}")
 
 
 # --- fe ------------------------------------------------------------------------------------------
@@ -393,8 +413,14 @@ def _parser() -> argparse.ArgumentParser:
                        description="Every damping estimate that applies to one recording of a "
                        "manifest (FRF: fit, real-part, half-power per fitted mode; decay: log "
                        "decrement, sine fit, Hilbert envelope), flagged where the intervals "
-                       "disagree with the reference (the fit or the decrement).")
-    s.add_argument("input", help="the (ingested) recording")
+                       "disagree with the reference (the fit or the decrement). A single file "
+                       "needs no manifest: give the band (and the mode count) for an FRF.")
+    s.add_argument("input", help="the recording: an FRF or a free decay (.uff, .csv, .lvm, ...)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz (an "
+                   "FRF's modes; a decay's band-pass, default around its dominant frequency)")
+    s.add_argument("--modes", type=int, help="modes the fit gives the band (default 1)")
+    s.add_argument("--kind", choices=("frf", "time"), help="what to read from a file that holds "
+                   "both")
     add_form_arg(s)
     add_manifest_args(s)
     s.set_defaults(func=cmd_compare)

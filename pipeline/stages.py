@@ -203,18 +203,25 @@ def voltage(record, *, file: str, band_hz, recording=None) -> dict:
     return _stamp(out, recording)
 
 
-def compare(record, *, file: str, recording) -> dict:
-    """Every applicable damping estimate of one manifest recording, side by side."""
+def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1) -> dict:
+    """Every applicable damping estimate of one recording, side by side: an FRF's modes in
+    `band_hz` (fit, real part, half power), a free decay's (decrement and its cross-checks). A
+    manifest `recording` supplies the band and the mode count."""
     from pipeline.compare import compare_decay, compare_frf
+    from pipeline.records import FRFRecord
 
-    try:
-        if recording.kind == "frf":
-            modes = compare_frf(record, recording.band_hz, recording.modes)
-        elif recording.method == "log-decrement":
-            modes = compare_decay(record, recording.band_hz)
-        else:
+    if recording is not None:
+        band_hz, n_modes = recording.band_hz, recording.modes
+        if recording.kind != "frf" and recording.method != "log-decrement":
             raise InputError(f"recording {recording.key!r} ({recording.method}) has no damping "
-                             "to compare")
+                             "to compare", file)
+    try:
+        if isinstance(record, FRFRecord):
+            if band_hz is None:
+                raise InputError("an FRF's damping is compared over a band: give --band LO HI")
+            modes = compare_frf(record, band_hz, n_modes)
+        else:
+            modes = compare_decay(record, band_hz)
     except InputError as err:
         raise err.with_file(file) from None
     return _stamp({"file": file, "method": "compare", "modes": modes, "source": record.origin},

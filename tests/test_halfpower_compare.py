@@ -93,3 +93,28 @@ def test_decay_cross_checks_give_no_interval_and_flag_nothing(rng):
     (mode,) = compare_decay(rec, None)
     for e in mode["estimates"][1:]:
         assert e["zeta_ci95"] is None and "agrees" not in e and "no interval" in e["note"]
+
+
+def test_compare_a_single_file_needs_no_manifest():
+    """`pipeline compare FILE --band LO HI`: every applicable method on one FRF, in text and in
+    JSON; a decay needs no band; an FRF without one is refused with the remedy."""
+    import json
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "pipeline", "compare", *args],
+                              capture_output=True, text=True, cwd=ROOT)
+
+    text = run("raw/5.2/mode2_uncontrolled.uff", "--band", "6.8", "8.2")
+    assert text.returncode == 0 and "fit" in text.stdout and "half-power" in text.stdout
+    data = json.loads(run("raw/5.2/mode2-3_uncontrolled.uff", "--band", "7", "10", "--modes",
+                          "2", "--json").stdout)
+    assert [round(m["fn_hz"], 2) for m in data["modes"]] == [7.6, 9.09]
+    decay = run("raw/5.2/mode1_uncontrolled_decay.uff")
+    assert decay.returncode == 0 and "log-decrement" in decay.stdout
+    assert "no interval" in decay.stdout
+    refused = run("raw/5.2/mode2_uncontrolled.uff")
+    assert refused.returncode == 2 and refused.stderr.strip().endswith("give --band LO HI")
