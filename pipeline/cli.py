@@ -27,6 +27,16 @@ def _emit(obj: dict, out: str | None) -> None:
         sys.stdout.write(text)
 
 
+def _plot(args: argparse.Namespace, record, out: dict, params: dict | None = None) -> None:
+    """Draw the stage's figure into ``--plot`` where it was given (the report's figure)."""
+    if getattr(args, "plot", None):
+        from pipeline import plots
+
+        with plots.style():
+            fig = plots.stage_figure(record, out, params=params, title=str(args.input))
+        plots.save(fig, args.plot)
+
+
 def _pair(values: list[float] | None) -> tuple[float, float] | None:
     return None if values is None else (float(values[0]), float(values[1]))
 
@@ -83,6 +93,7 @@ def cmd_damping(args: argparse.Namespace) -> None:
     out = stages.damping(record, file=args.input, method=method, band_hz=band,
                          n_modes=args.modes or (rec.modes if rec else 1), recording=rec,
                          n_boot=args.n_boot, seed=args.seed)
+    _plot(args, record, out)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -245,6 +256,7 @@ def cmd_modes(args: argparse.Namespace) -> None:
                                                                           else None),
                        prominence_db=args.prominence_db, coherence_min=args.coherence_min,
                        recording=rec)
+    _plot(args, frf, out)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -313,6 +325,7 @@ def cmd_k31(args: argparse.Namespace) -> None:
                      band_hz=_pair(args.band) or (rec.band_hz if rec else None),
                      coherence_min=args.coherence_min, phase_tol_deg=args.phase_tol_deg,
                      drive=drive, drive_file=drive_file, recording=rec)
+    _plot(args, frf, out, params)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -374,6 +387,10 @@ def _parser() -> argparse.ArgumentParser:
                        help="what the FRF relates, for a file that states no units (values are "
                        "then taken as SI); refused where the file states another form")
 
+    def add_plot_arg(s):
+        s.add_argument("--plot", metavar="OUT", help="also draw the result's figure here "
+                       "(.png, .svg or .pdf), as the report draws it")
+
     def add_manifest_args(s):
         s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
                        "--recording it supplies band, method and dataset")
@@ -399,6 +416,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="bootstrap seed (%(default)s)")
     add_form_arg(s)
     add_manifest_args(s)
+    add_plot_arg(s)
     s.set_defaults(func=cmd_damping)
 
     s = sub.add_parser("voltage", help="peak-to-peak amplitude of a swept-sine time record",
@@ -475,6 +493,7 @@ def _parser() -> argparse.ArgumentParser:
                    "interval spans H1 and H2)")
     s.add_argument("--drive-dataset", type=int, help="dataset of DRIVE, from 1")
     add_manifest_args(s)
+    add_plot_arg(s)
     s.set_defaults(func=cmd_k31)
 
     s = sub.add_parser("modes", help="modal frequencies found from an FRF (peaks, then fits)",
@@ -489,6 +508,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="coherence threshold (%(default)s)")
     add_form_arg(s)
     add_manifest_args(s)
+    add_plot_arg(s)
     s.set_defaults(func=cmd_modes)
 
     s = sub.add_parser("coupling", help="radiative actuator-to-sensor coupling (Section 4.3)",

@@ -246,3 +246,66 @@ def predicted_vs_measured(modes: list[int], damping: dict[str, list[float]],
         ax_z.set_title(title)
     _layout(fig, axes is None, title=bool(title))
     return fig
+
+
+def k31_curves(freq_hz: np.ndarray, params: dict, k31: float) -> dict[str, np.ndarray]:
+    """The sensor model's ratio at the nominal and at the fitted k31 (Eqs. 4-3, 4-6), labelled."""
+    from pipeline.sensor import ratio_model
+
+    return {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
+            ratio_model(freq_hz, params, params["k31_nominal"]),
+            f"model, k31 = {100 * k31:.2f} % (fitted)": ratio_model(freq_hz, params, k31)}
+
+
+def stage_figure(record, result: dict, *, params: dict | None = None, title: str = ""):
+    """The figure of one stage's `result` on its `record` (``--plot``), drawn as the report draws
+    that method's figures: an FRF with the fitted model (fit), with the real part's extrema marked
+    (real-part), with the found modes marked (modes); a free decay with the decrement's envelope;
+    a ratio against the sensor model at the nominal and the fitted k31 (k31, with `params`)."""
+    method = result.get("method")
+    if isinstance(record, TimeRecord):
+        fit = None
+        if method == "log-decrement":
+            mode, sine = result["modes"][0], result["cross_checks"]["sine_fit"]
+            fit = {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"], "onset_s": sine["start_s"],
+                   "amplitude": sine["amplitude"]}
+        return decay([(record, record.channel.name, fit)], title=title)
+    if method == "k31":
+        return ratio(record, k31_curves(record.freq_hz, params, result["k31"]), title=title)
+    band = result.get("band_hz")
+    frf = record.band(*band) if band else record
+    name = frf.response.name or "H"
+    models, marks = None, None
+    if method == "fit":
+        from pipeline.damping.fit import model_frf
+
+        models = {name: model_frf(frf.freq_hz, result["modes"], result, result["motion_order"])}
+    elif method == "real-part":
+        marks = {name: tuple(f for m in result["modes"] for f in (m["f_a_hz"], m["f_b_hz"]))}
+    elif method == "modes":
+        marks = {name: tuple(m["fn_hz"] for m in result["modes"])}
+    return bode([(frf, name)], models=models, marks=marks, title=title)
+
+
+#: The formats ``--plot`` writes, by suffix.
+PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+
+
+def save(fig, path) -> None:
+    """Write `fig` to `path` atomically, its format from the suffix (PNG at 150 dpi, SVG, PDF),
+    without dates or software names in the file (the same data give the same bytes)."""
+    from pathlib import Path
+
+    from pipeline.errors import InputError
+    from pipeline.io.atomic import atomic_path
+
+    path = Path(path)
+    fmt = PLOT_FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise InputError(f"--plot {path}: give a .png, .svg or .pdf file name")
+    meta = {"Software": None} if fmt == "png" else {"Creator": None} if fmt == "pdf" else \
+        {"Date": None, "Creator": None}
+    if fmt == "pdf":
+        meta["CreationDate"] = None
+    with style(), atomic_path(path) as tmp:
+        fig.savefig(tmp, format=fmt, dpi=150, metadata=meta)

@@ -136,16 +136,13 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
             out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
                         "closed loop bottom) with the envelope of the decrement", fig, ""))
         for r in (r for r in exp.recordings if r.method == "k31"):
-            from pipeline.sensor import load_params, ratio_model
+            from pipeline.sensor import load_params
 
             res = _json(build / f"{r.key}.json")
             params = load_params(res["params"])
             frf = read_frf(build / f"{r.key}.csv")
             name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{len(out)}", "Ratio"))
-            curves = {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
-                      ratio_model(frf.freq_hz, params, params["k31_nominal"]),
-                      f"model, k31 = {100 * res['k31']:.2f} % (fitted)":
-                      ratio_model(frf.freq_hz, params, res["k31"])}
+            curves = plots.k31_curves(frf.freq_hz, params, res["k31"])
             fig = _Plot.of("ratio", frf, curves,
                            title=f"{fig_no}: accelerometer / {params['sensor']} film sensor")
             out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
