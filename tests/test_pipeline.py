@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import csv
-import hashlib
 import math
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np

@@ -74,7 +74,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                      "ci95_lo": fmt(ci[0]) if ci else "", "ci95_hi": fmt(ci[1]) if ci else "",
                      "printed": p, "method": method_text(u) + " (uncontrolled)",
                      "source": u["_source"], "note": agreement(u["fn_hz"], *(ci or (None, None)), p)})
-        view[cid] = (u["fn_hz"], p)
+        view[cid] = (u["fn_hz"], p, ci)
         for cond in ("uncontrolled", "controlled"):
             m = est[mode][cond]
             cid = f"T5-3/zeta_{cond}/mode{mode}"
@@ -84,7 +84,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                          "printed": p, "method": method_text(m), "source": m["_source"],
                          "note": agreement(m["zeta"], *m["zeta_ci95"], p) +
                          (f"; FLAG {m['_misfit']}" if m["_misfit"] else "")})
-            view[cid] = (m["zeta"], p)
+            view[cid] = (m["zeta"], p, m["zeta_ci95"])
     experiments = {mode: SOURCES[mode][0] for mode in SOURCES}
     experiments[3] = "5.2-ystructure-mode2-3"
     for act in (1, 2, 3):
@@ -99,7 +99,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                          "ci95_lo": fmt(ci[0]), "ci95_hi": fmt(ci[1]),
                          "printed": f"{q}{p}", "method": "half the peak-to-peak: " + r["detail"],
                          "source": r["source"], "note": agreement(amp, *ci, p)})
-            view[cid] = (amp, f"{q}{p}")
+            view[cid] = (amp, f"{q}{p}", None)
     # the text's factors: "factor of 2" (mode 1), "28.8" and "29" (mode 2), "7.3", "5"
     text = text_values()
     factors = {m: text[f"T5-3/text_factor/mode{m}"]["value_printed"] for m in range(1, 5)}
@@ -124,13 +124,25 @@ _LAYOUT = [("omega_n (Hz)", "omega_n", "{:.4f}"), ("zeta (uncontrolled)", "zeta_
            ("V_max, act. 2 (V)", "Vmax_act2", "{:.1f}"), ("V_max, act. 3 (V)", "Vmax_act3", "{:.1f}")]
 
 
+def _cell(value: float, printed: str, ci, spec: str) -> str:
+    """The value with its 95 % interval (as many decimals as tell the bounds apart, at least
+    `spec`'s) and the printed value in parentheses."""
+    if ci is None:
+        return f"{spec.format(value)} ({printed})"
+    decimals = int(spec.split(".")[1].rstrip("f}"))
+    while decimals < 9 and f"{ci[0]:.{decimals}f}" == f"{ci[1]:.{decimals}f}":
+        decimals += 1
+    return (f"{value:.{decimals}f} [{ci[0]:.{decimals}f}, {ci[1]:.{decimals}f}] "
+            f"({printed})")
+
+
 def _markdown(view: dict) -> str:
-    out = [TITLE, "", "Reduced from the recordings; the thesis's printed value in parentheses.",
+    out = [TITLE, "", "Reduced from the recordings, with 95 % intervals where the method gives "
+           "one; the thesis's printed value in parentheses.",
            "", "| parameter | First Mode | Second Mode | Third Mode | Fourth Mode |",
            "|---|---|---|---|---|"]
     for label, key, spec in _LAYOUT:
-        cells = [f"{spec.format(view[f'T5-3/{key}/mode{m}'][0])} ({view[f'T5-3/{key}/mode{m}'][1]})"
-                 for m in range(1, 5)]
+        cells = [_cell(*view[f"T5-3/{key}/mode{m}"], spec) for m in range(1, 5)]
         out.append(f"| {label} | " + " | ".join(cells) + " |")
     out.append("| damping factor ζc/ζu (text) | " + " | ".join(
         f"{view[f'factor{m}'][0]:.2f} ({view[f'factor{m}'][1]})" for m in range(1, 5)) + " |")
