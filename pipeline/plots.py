@@ -41,6 +41,11 @@ def _layout(fig, mine: bool, *, title: bool = False, **margins) -> None:
         fig.subplots_adjust(**(MARGINS | {"top": 0.92 if title else 0.97} | margins))
 
 
+def _phase_deg(h: np.ndarray) -> np.ndarray:
+    """Phase in degrees, unwrapped along the lines (no 360-degree jumps drawn as steps)."""
+    return np.degrees(np.unwrap(np.angle(np.asarray(h))))
+
+
 def _axes(axes, n: int, sharex: bool = True):
     if axes is not None:
         return axes[0].figure, axes
@@ -57,7 +62,7 @@ def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | N
     for frf, cond in frfs:
         st = STYLES.get(cond, {})
         ax_m.semilogy(frf.freq_hz, np.abs(frf.h), label=f"{cond} (measured)", **st)
-        ax_p.plot(frf.freq_hz, np.degrees(np.angle(frf.h)), **st)
+        ax_p.plot(frf.freq_hz, _phase_deg(frf.h), **st)
         if models and cond in models:
             ax_m.semilogy(frf.freq_hz, np.abs(models[cond]), color="k", linewidth=0.7,
                           linestyle=":", label=f"{cond} (fitted model)")
@@ -122,14 +127,16 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
     return fig
 
 
-def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, title: str = ""):
-    """Magnitude and phase of simulated transfer functions (label -> complex array)."""
+def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, title: str = "",
+              ylabel: str = "|film / torque| (V/(N m))"):
+    """Magnitude and phase of simulated transfer functions (label -> complex array); `ylabel`
+    names the quantity and its unit (the film sensor's volts over the disturbance's N m)."""
     fig, (ax_m, ax_p) = _axes(axes, 2)
     for k, (label, h) in enumerate(curves.items()):
         st = {"color": f"C{3 * k}", "linestyle": "-" if k == 0 else "--"}
         ax_m.loglog(freq_hz, np.abs(h), label=label, **st)
-        ax_p.semilogx(freq_hz, np.degrees(np.angle(h)), **st)
-    ax_m.set_ylabel("|film sensor / disturbance| (V/V)")
+        ax_p.semilogx(freq_hz, _phase_deg(h), **st)
+    ax_m.set_ylabel(ylabel)
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel("frequency (Hz)")
     ax_m.legend(loc="best")
@@ -162,11 +169,11 @@ def ratio(frf: FRFRecord, curves: dict[str, np.ndarray], *, axes=None, title: st
     """A measured ratio FRF (magnitude in dB, phase, coherence) against model curves."""
     fig, (ax_m, ax_p, ax_c) = _axes(axes, 3)
     ax_m.plot(frf.freq_hz, 20 * np.log10(np.abs(frf.h)), color="C0", label="measured")
-    ax_p.plot(frf.freq_hz, np.degrees(np.angle(frf.h)), color="C0")
+    ax_p.plot(frf.freq_hz, _phase_deg(frf.h), color="C0")
     for k, (label, h) in enumerate(curves.items()):
         st = {"color": f"C{k + 1}", "linestyle": "--" if k == 0 else ":"}
         ax_m.plot(frf.freq_hz, 20 * np.log10(np.abs(h)), label=label, **st)
-        ax_p.plot(frf.freq_hz, np.degrees(np.angle(h)), **st)
+        ax_p.plot(frf.freq_hz, _phase_deg(h), **st)
     if frf.coherence is not None:
         ax_c.plot(frf.freq_hz, frf.coherence, color="0.3")
     ax_m.set_ylabel(f"|Va/Vf| (dB re 1 {frf.unit})")

@@ -80,6 +80,20 @@ def test_figures_are_drawn_from_the_data():
     np.testing.assert_allclose(line.get_ydata(), np.abs(rec.h))
 
 
+def test_phase_is_unwrapped_and_the_simulated_responses_carry_their_unit():
+    """A phase passing -180 deg is drawn continuously, not as a 360-degree step; Figs. 6-2 to
+    6-5 are film volts over a disturbance torque, V/(N m)."""
+    f = np.linspace(4, 6, 200)
+    h = -1 / (25 - f ** 2 + 0.1j * f)  # the phase runs from 180 through 270 (= -90) deg
+    rec = FRFRecord(f, h, Channel("a", "displacement"), Channel("b", "force"))
+    with plots.style():
+        fig = plots.bode([(rec, "uncontrolled")])
+        phase = fig.axes[1].get_lines()[0].get_ydata()
+        assert np.max(np.abs(np.diff(phase))) < 30
+        resp = plots.responses(f, {"open loop": h})
+    assert "V/(N m)" in resp.axes[0].get_ylabel()
+
+
 def test_chapter_4_figures_are_in_the_report(built):
     out, _ = built
     md = (out / "reports/report.md").read_text()
