@@ -29,7 +29,6 @@ from typing import Any
 from pipeline.errors import InputError
 from pipeline.io.toml import read_toml
 
-CONDITIONS = ("uncontrolled", "controlled", "model")
 METHODS = {"frf": ("real-part", "fit", "k31", "modes", "coupling"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
            "listing": ("reference",), "parameters": ("reference",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
@@ -237,80 +236,163 @@ def load_experiment(path: str | Path, exp_id: str) -> Manifest:
         return load(path)
 
 
+#: A condition's name: free (``open-loop``, ``gain_2``...), "model" being the reference kinds'.
+_CONDITION = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
+_RECORDING = re.compile(
+    r"^[ \t]*\[\[[ \t]*experiment[ \t]*\.[ \t]*recording[ \t]*\]\][ \t]*(?:#.*)?$", re.M)
+
+
+def _header_lines(text: str | None) -> list[tuple[int, list[int]]]:
+    """Per ``[[experiment]]`` header, in order: its line and those of its
+    ``[[experiment.recording]]`` headers (one pass over the text)."""
+    if not text:
+        return []
+    events = sorted([(m.start(), True) for m in _EXPERIMENT.finditer(text)] +
+                    [(m.start(), False) for m in _RECORDING.finditer(text)])
+    out, line, last = [], 1, 0
+    for pos, is_experiment in events:
+        line += text.count("\n", last, pos)
+        last = pos
+        if is_experiment:
+            out.append((line, []))
+        elif out:
+            out[-1][1].append(line)
+    return out
+
+
+class _Problems:
+    """Every problem of a manifest, each with where it is; raised together at the end."""
+
+    def __init__(self, path: Path):
+        self.path, self.found = path, []
+
+    def add(self, err: InputError, exp: int | None = None, rec: int | None = None) -> None:
+        self.found.append((exp, rec, err.message))
+
+    def raise_all(self) -> None:
+        if not self.found:
+            return
+        if len(self.found) == 1:
+            exp, rec, msg = self.found[0]
+            raise InputError(msg, self.path)
+        try:
+            text = self.path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError):
+            text = None
+        lines = _header_lines(text)
+
+        def line(exp, rec):
+            if exp is None or exp > len(lines):
+                return ""
+            at, recs = lines[exp - 1]
+            return f"line {recs[rec - 1] if rec is not None and rec <= len(recs) else at}: "
+
+        raise InputError(f"{len(self.found)} problems: " + "; ".join(
+            f"{line(exp, rec)}{msg}" for exp, rec, msg in self.found), self.path)
+
+
+def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Recording:
+    """One recording table, checked (raises the first problem it finds)."""
+    intern = sys.intern  # the names every recording repeats are kept once
+    rwhere = f"{where}, recording {j}"
+    if not isinstance(rec, dict):
+        raise InputError(f"{rwhere} is not a table", path)
+    condition = _need(rec, "condition", str, rwhere, path)
+    if not _CONDITION.fullmatch(condition):
+        raise InputError(f"{rwhere}: condition {condition!r} must be a simple name (letters, "
+                         "digits, '-' and '_'; e.g. uncontrolled, controlled, open-loop)", path)
+    kind = _need(rec, "kind", str, rwhere, path)
+    if kind not in METHODS:
+        raise InputError(f"{rwhere}: kind {kind!r} is not one of {', '.join(METHODS)}", path)
+    method = _need(rec, "method", str, rwhere, path)
+    if method not in METHODS[kind]:
+        raise InputError(f"{rwhere}: method {method!r} does not reduce a {kind} record "
+                         f"(use {', '.join(METHODS[kind])})", path)
+    if (condition == "model") == (kind in MEASURED):
+        raise InputError(f"{rwhere}: a {kind} is {'not ' if kind in MEASURED else ''}"
+                         "recorded under the condition 'model'", path)
+    role = rec.get("role", None if kind == "time" else kind)
+    if role is None:
+        raise InputError(f"{rwhere}: a time record needs a role (what it records, e.g. "
+                         "role = \"decay\")", path)
+    if not isinstance(role, str) or not role.isidentifier():
+        raise InputError(f"{rwhere}: role {role!r} must be a simple name", path)
+    dataset = rec.get("dataset")
+    if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
+        raise InputError(f"{rwhere}: dataset = {dataset!r} is not a positive integer", path)
+    n_modes = rec.get("modes", 1)
+    if not isinstance(n_modes, int) or isinstance(n_modes, bool) or n_modes < 1:
+        raise InputError(f"{rwhere}: modes = {n_modes!r} is not a positive integer", path)
+    form = rec.get("form")
+    if form is not None and form not in ("receptance", "mobility", "accelerance", "ratio"):
+        raise InputError(f"{rwhere}: form = {form!r} is not one of receptance, mobility, "
+                         "accelerance, ratio", path)
+    file = _need(rec, "file", str, rwhere, path)
+    return Recording(
+        experiment=exp_id, condition=intern(condition), kind=intern(kind),
+        role=intern(role), file=file, path=inside(file), method=intern(method),
+        band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
+                 if kind in MEASURED else None),
+        dataset=dataset, modes=n_modes, form=form)
+
+
 def _checked(data: dict, path: Path, blocks=None) -> Manifest:
     """The manifest of the parsed TOML `data` read from `path`, checked; its experiments' tables
-    from `blocks` (an iterator, one at a time) where given, else from ``data["experiment"]``."""
+    from `blocks` (an iterator, one at a time) where given, else from ``data["experiment"]``.
+
+    Every problem is collected and raised at once, each with the line of its experiment or
+    recording header, so that a new manifest is corrected in one round. ``section`` and
+    ``mode`` (the experiment's first mode number) are optional; condition names are free.
+    """
     root = path.parent
     inside = _Inside(root, path)
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)
     experiments = []
     seen: set[str] = set()
-    intern = sys.intern  # the names every recording repeats are kept once
+    problems = _Problems(path)
+    intern = sys.intern
     for i, exp in enumerate(blocks if blocks is not None else
                             _need(data, "experiment", list, "manifest", path), start=1):
         where = f"experiment {i}"
-        if not isinstance(exp, dict):
-            raise InputError(f"{where} is not a table", path)
-        exp_id = _need(exp, "id", str, where, path)
-        where = f"experiment {exp_id!r}"
-        if exp_id in seen:
-            raise InputError(f"{where} appears twice", path)
-        seen.add(exp_id)
-        params = exp.get("parameters", {})
-        if not isinstance(params, dict):
-            raise InputError(f"{where}: parameters is not a table", path)
-        for name, p in params.items():
-            if not isinstance(p, dict) or "value" not in p or not isinstance(p.get("source"), str):
-                raise InputError(f"{where}: parameter {name!r} needs a value and a source", path)
-        recordings = []
-        for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
-            rwhere = f"{where}, recording {j}"
-            if not isinstance(rec, dict):
-                raise InputError(f"{rwhere} is not a table", path)
-            condition = _need(rec, "condition", str, rwhere, path)
-            if condition not in CONDITIONS:
-                raise InputError(f"{rwhere}: condition {condition!r} is not one of "
-                                 f"{', '.join(CONDITIONS)}", path)
-            kind = _need(rec, "kind", str, rwhere, path)
-            if kind not in METHODS:
-                raise InputError(f"{rwhere}: kind {kind!r} is not one of {', '.join(METHODS)}", path)
-            method = _need(rec, "method", str, rwhere, path)
-            if method not in METHODS[kind]:
-                raise InputError(f"{rwhere}: method {method!r} does not reduce a {kind} record "
-                                 f"(use {', '.join(METHODS[kind])})", path)
-            if (condition == "model") == (kind in MEASURED):
-                raise InputError(f"{rwhere}: a {kind} is {'not ' if kind in MEASURED else ''}"
-                                 "recorded under the condition 'model'", path)
-            role = rec.get("role", None if kind == "time" else kind)
-            if not isinstance(role, str) or not role.isidentifier():
-                raise InputError(f"{rwhere}: role {role!r} must be a simple name", path)
-            dataset = rec.get("dataset")
-            if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
-                raise InputError(f"{rwhere}: dataset = {dataset!r} is not a positive integer", path)
-            n_modes = rec.get("modes", 1)
-            if not isinstance(n_modes, int) or isinstance(n_modes, bool) or n_modes < 1:
-                raise InputError(f"{rwhere}: modes = {n_modes!r} is not a positive integer", path)
-            form = rec.get("form")
-            if form is not None and form not in ("receptance", "mobility", "accelerance", "ratio"):
-                raise InputError(f"{rwhere}: form = {form!r} is not one of receptance, mobility, "
-                                 "accelerance, ratio", path)
-            file = _need(rec, "file", str, rwhere, path)
-            recordings.append(Recording(
-                experiment=exp_id, condition=intern(condition), kind=intern(kind),
-                role=intern(role), file=file, path=inside(file), method=intern(method),
-                band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
-                         if kind in MEASURED else None),
-                dataset=dataset, modes=n_modes, form=form))
-        keys = [r.key for r in recordings]
-        if len(set(keys)) != len(keys):
-            raise InputError(f"{where}: two recordings share condition and role", path)
-        mode = _need(exp, "mode", int, where, path)
-        tables = exp.get("tables", [])
-        if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
-            raise InputError(f"{where}: tables must be a list of table names", path)
-        experiments.append(Experiment(
-            id=exp_id, section=intern(str(_need(exp, "section", str, where, path))),
-            title=_need(exp, "title", str, where, path), mode=mode, tables=tuple(tables),
-            parameters=params, recordings=tuple(recordings)))
+        try:
+            if not isinstance(exp, dict):
+                raise InputError(f"{where} is not a table", path)
+            exp_id = _need(exp, "id", str, where, path)
+            where = f"experiment {exp_id!r}"
+            if exp_id in seen:
+                raise InputError(f"{where} appears twice", path)
+            seen.add(exp_id)
+            params = exp.get("parameters", {})
+            if not isinstance(params, dict):
+                raise InputError(f"{where}: parameters is not a table", path)
+            for name, p in params.items():
+                if not isinstance(p, dict) or "value" not in p or \
+                        not isinstance(p.get("source"), str):
+                    raise InputError(f"{where}: parameter {name!r} needs a value and a source",
+                                     path)
+            recordings = []
+            for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
+                try:
+                    recordings.append(_recording(rec, j, where, exp_id, inside, path))
+                except InputError as err:
+                    problems.add(err, i, j)
+            keys = [r.key for r in recordings]
+            if len(set(keys)) != len(keys):
+                raise InputError(f"{where}: two recordings share condition and role", path)
+            mode = exp.get("mode", 1)
+            if not isinstance(mode, int) or isinstance(mode, bool):
+                raise InputError(f"{where}: mode = {mode!r} is not a int", path)
+            section = exp.get("section", "")
+            if not isinstance(section, str):
+                raise InputError(f"{where}: section = {section!r} is not a str", path)
+            tables = exp.get("tables", [])
+            if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
+                raise InputError(f"{where}: tables must be a list of table names", path)
+            experiments.append(Experiment(
+                id=exp_id, section=intern(section), title=_need(exp, "title", str, where, path),
+                mode=mode, tables=tuple(tables), parameters=params, recordings=tuple(recordings)))
+        except InputError as err:
+            problems.add(err, i)
+    problems.raise_all()
     return Manifest(path=path, root=root, title=title, experiments=tuple(experiments))

@@ -50,7 +50,7 @@ def test_shipped_manifest_loads():
     ("band_hz = [4.85, 5.12]", "band_hz = [5.12, 4.85]", "not an increasing pair"),
     ("band_hz = [4.85, 5.12]", 'band_hz = "4.85-5.12"', "is not a list"),
     ('method = "real-part"', 'method = "peak-to-peak"', "does not reduce a frf record"),
-    ('condition = "uncontrolled"', 'condition = "open-loop"', "is not one of uncontrolled"),
+    ('condition = "uncontrolled"', 'condition = "open loop"', "must be a simple name"),
     ('id = "5.1-component-mode2"', 'id = "5.1-component-mode1"', "appears twice"),
     ("[campaign]", "[campaign_]", "missing key 'campaign'"),
     ("mode = 1", 'mode = "first"', "mode = 'first' is not a int"),
@@ -188,3 +188,35 @@ def test_block_wise_reading_falls_back_to_the_whole_file(campaign, edit, expect)
     else:
         with pytest.raises(InputError, match=expect):
             manifest.load(path)
+
+
+def test_every_problem_is_listed_at_once_with_its_line(campaign):
+    """A new manifest is corrected in one round: three problems in two experiments, each named
+    with the line of its recording or experiment header, in one error."""
+    text = GOOD.replace('condition = "uncontrolled"', 'condition = "open loop"', 1)
+    text = text.replace('role = "actuator"\n', 'role = "actuator"\nmodes = 0\n', 1)
+    text = text.replace('id = "5.1-component-mode2"', 'id = "5.1-component-mode1"', 1)
+    path = _write(campaign, text)
+    with pytest.raises(InputError) as err:
+        manifest.load(path)
+    msg = err.value.message
+    assert msg.startswith("3 problems: "), msg
+    lines = text.splitlines()
+    for part in msg.split(": ", 1)[1].split("; line "):
+        number = int(part.removeprefix("line ").split(":")[0])
+        assert lines[number - 1].strip().startswith("[["), (number, lines[number - 1])
+    assert "must be a simple name" in msg and "modes = 0" in msg and "appears twice" in msg
+
+
+def test_free_condition_names_and_optional_section_and_mode(campaign):
+    """A user's manifest names its own conditions (not only uncontrolled/controlled) and may
+    leave out the thesis's section and mode number; a time record without a role says so."""
+    text = GOOD.replace('condition = "uncontrolled"', 'condition = "open-loop"')
+    text = "\n".join(line for line in text.splitlines()
+                      if not line.startswith(("section = ", "mode = ")))
+    m = manifest.load(_write(campaign, text))
+    assert any(r.condition == "open-loop" for e in m.experiments for r in e.recordings)
+    assert all(e.section == "" and e.mode == 1 for e in m.experiments)
+    no_role = GOOD.replace('role = "actuator"\n', "", 1)
+    with pytest.raises(InputError, match="a time record needs a role"):
+        manifest.load(_write(campaign, no_role))
