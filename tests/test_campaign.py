@@ -345,3 +345,24 @@ def test_records_travel_to_workers_whole():
         assert dict(back.settings) == dict(rec.settings) and back.origin == rec.origin
         with pytest.raises(TypeError):
             back.settings["x"] = "y"
+
+
+def test_the_readmes_user_manifest_reduces(tmp_path):
+    """The manifest the README shows a user (own condition name, no section or mode) reduces as
+    written, with one FRF of the shipped raw/ in the place it names; results.csv holds its modes
+    under that condition."""
+    import pandas as pd
+
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("```\n[campaign]", 1)[1].split("```", 1)[0]
+    text = "[campaign]" + block.replace("band_hz = [3.0, 9.0]", "band_hz = [7.0, 10.0]")
+    campaign = tmp_path / "deck"
+    (campaign / "span2").mkdir(parents=True)
+    shutil.copy(ROOT / "raw/5.2/mode2-3_uncontrolled.uff", campaign / "span2/point7.uff")
+    (campaign / "experiments.toml").write_text(text)
+    build = tmp_path / "build"
+    res = _reduce(campaign, build, "--jobs", "1")
+    assert "1 reduced, 0 up to date, 0 refused" in res.stdout
+    results = pd.read_csv(build / "reports/results.csv")
+    assert list(results["condition"]) == ["open-loop", "open-loop"]
+    assert list(results["fn_hz"].round(2)) == [7.6, 9.09]
