@@ -573,9 +573,9 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
 
 
 def _results_table(m: Manifest, build: str, reports: str, state: State, code: str,
-                   manifest_hash: str, digests: dict, refusal_of: dict[str, str]) -> None:
+                   manifest_hash: str, digests: dict, refusal_of: dict[str, str]) -> str:
     """``REPORTS/results.csv`` (:mod:`pipeline.results`), rebuilt where a result, a refusal or
-    the manifest changed."""
+    the manifest changed; returns its digest (the generic report lists it)."""
     from pipeline.io.atomic import write_text
 
     path = f"{reports}/{RESULTS_FILE}"
@@ -583,12 +583,13 @@ def _results_table(m: Manifest, build: str, reports: str, state: State, code: st
                      *sorted(d for d in digests.values() if d),
                      *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
     if state.known(f"results:{path}", digest, [path])[0]:
-        return
+        return digest
     from pipeline import results
 
     rows = results.campaign_rows(m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS)
     write_text(Path(path), results.to_csv(rows))
     state.done(f"results:{path}", digest)
+    return digest
 
 
 def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
@@ -716,13 +717,14 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
             state.done(name, digest)
             built.append(table)
-        _results_table(m, build, reports, state, code, manifest_hash, digests, refusal_of)
+        results_digest = _results_table(m, build, reports, state, code, manifest_hash, digests,
+                                        refusal_of)
         report_path = None
         if not blocked:
             refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
             digest = _digest(code, "report", build, reports, manifest_hash,
                              *sorted(d for d in digests.values() if d), *table_digests,
-                             *(state.file_hash(r.path) for r in refs))
+                             results_digest, *(state.file_hash(r.path) for r in refs))
             report_path = f"{reports}/report.html"
             name = f"report:{reports}"
             if not state.known(name, digest, [f"{reports}/report{ext}" for ext in (".md",

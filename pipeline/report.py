@@ -273,10 +273,109 @@ def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str
     return sections, misprints, listed
 
 
+def _is_thesis(m: Manifest) -> bool:
+    """Whether `m` is the thesis's campaign (its experiments name the thesis's tables), which
+    gets the thesis's layout; any other campaign gets the generic report."""
+    return any(exp.tables for exp in m.experiments)
+
+
+def _results(reports: Path) -> list[dict]:
+    """The rows of ``REPORTS/results.csv`` (:mod:`pipeline.results`), as text."""
+    path = Path(reports) / "results.csv"
+    try:
+        return list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
+    except OSError as err:
+        raise InputError(f"cannot read the campaign's results ({err})", path) from None
+
+
+def _figure_name(key: str) -> str:
+    return "rec_" + re.sub(r"[^A-Za-z0-9_-]+", "_", key)
+
+
+def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
+    """One figure per reduced recording of a generic campaign: the figure of its method
+    (:func:`pipeline.plots.stage_figure`), drawn from its ingested CSV and its result."""
+    from pipeline.io import read_frf, read_time
+
+    out = []
+    for exp in m.experiments:
+        for rec in exp.recordings:
+            result_path, csv_path = build / f"{rec.key}.json", build / f"{rec.key}.csv"
+            if rec.kind not in ("frf", "time") or not result_path.is_file() or \
+                    not csv_path.is_file():
+                continue
+            res = _json(result_path)
+            params = None
+            if res.get("method") == "k31":
+                from pipeline.sensor import load_params
+
+                params = load_params(res["params"])
+            elif res.get("method") == "coupling":
+                continue  # its figures need the accelerometer's record beside it
+            record = read_frf(csv_path) if rec.kind == "frf" else read_time(csv_path)
+            caption = f"{rec.key}: {res.get('method', rec.method)} of `{rec.file}`"
+            out.append((_figure_name(rec.key), caption,
+                        _Plot.of("stage_figure", record, res, params=params, title=rec.key), ""))
+    return out
+
+
+def _number(row: dict, value: str, lo: str, hi: str) -> str:
+    """A value with its interval, in as many significant digits (6 at least) as tell the value
+    and both bounds apart."""
+    if not row[value]:
+        return ""
+    v = float(row[value])
+    if not row[lo]:
+        return f"{v:.6g}"
+    a, b = float(row[lo]), float(row[hi])
+    digits = 6
+    while digits < 12 and len({f"{x:.{digits}g}" for x in (a, v, b)}) < 3:
+        digits += 1
+    return f"{v:.{digits}g} [{a:.{digits}g}, {b:.{digits}g}]"
+
+
+def _generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
+    """The body of a generic campaign's report: per experiment its results and figures, then
+    the refused recordings with their reasons."""
+    md = ["Every recording of the campaign with its result (95 % intervals where the method gives "
+          "one) and its figure, drawn from the same data, and the recordings refused with the "
+          "reason. `results.csv` beside this report holds the same numbers, one row per "
+          "recording, mode and method.", "", "## Contents", ""]
+    md += [f"- [{exp.title}](#exp_{_figure_name(exp.id)})" for exp in m.experiments]
+    md += ["- [Refused recordings](#refused)", "- [Provenance](#provenance)", ""]
+    drawn = {name: caption for name, caption, _, _ in figures}
+    for exp in m.experiments:
+        md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
+               f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "") +
+               ".", "", "| recording | condition | method | mode | f_n (Hz) [95 %] | "
+               "zeta [95 %] | value [95 %] | flags |", "|---|---|---|---|---|---|---|---|"]
+        for row in (r for r in rows if r["experiment"] == exp.id):
+            value = _number(row, "value", "value_ci95_lo", "value_ci95_hi")
+            flags = row["flags"].replace("|", "/")
+            md.append(f"| {row['recording']} | {row['condition']} | {row['method']} | "
+                      f"{row['mode']} | {_number(row, 'fn_hz', 'fn_ci95_lo_hz', 'fn_ci95_hi_hz')} | "
+                      f"{_number(row, 'zeta', 'zeta_ci95_lo', 'zeta_ci95_hi')} | "
+                      f"{value + (' ' + row['unit'] if value and row['unit'] else '')} | "
+                      f"{flags} |")
+        md.append("")
+        for rec in exp.recordings:
+            name = _figure_name(rec.key)
+            if name in drawn:
+                md += [f"![{drawn[name]}](figures/{name}.png)", "", f"*{drawn[name]}*", ""]
+    refused = [r for r in rows if r["flags"].startswith("REFUSED")]
+    md += ['<a id="refused"></a>', "", "## Refused recordings", ""]
+    md += ([f"- `{r['recording']}` (`{r['source']}`): {r['flags'].removeprefix('REFUSED: ')}"
+            for r in refused] or ["None: every recording was reduced."]) + [""]
+    return md
+
+
 def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
     """Write the report for manifest `m` from the stage results in `build_dir`, its figures
-    drawn on `executor` (a :class:`concurrent.futures.Executor`) where given."""
-    described = _figures(m, Path(build_dir))
+    drawn on `executor` (a :class:`concurrent.futures.Executor`) where given. The thesis's
+    campaign gets the thesis's layout; any other campaign a generic report: per experiment its
+    results (from ``results.csv``) and one figure per recording, and the refusals."""
+    thesis = _is_thesis(m)
+    described = (_figures if thesis else _recording_figures)(m, Path(build_dir))
     drawn = (executor.map(render, [f[2] for f in described]) if executor is not None and
              len(described) > 1 else map(render, [f[2] for f in described]))
     figures = [(name, caption, png, note) for (name, caption, _, note), png in
@@ -284,6 +383,25 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
     sections, misprints, sources = _table_sections(Path(reports))
     src_digest = source_digest()
     versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)
+    if not thesis:
+        md = [f"# Data reduction: {m.title}", ""] + _generic_markdown(m, _results(reports),
+                                                                       figures)
+        sources = [f"`{r.path}`" for e in m.experiments for r in e.recordings]
+    else:
+        md = _thesis_markdown(m, sections, figures, misprints)
+    md += ['<a id="provenance"></a>', "", "## Provenance", "",
+           f"- Manifest: `{m.path}`; recordings and references read:"] + \
+          [f"  - {s}" for s in sources] + \
+          [f"- Packages: {versions}.",
+           f"- Pipeline sources (SHA-256 of `pipeline/**/*.py` without the lab and the benchmarks): `{src_digest}`.",
+           ("- Methods and parameters of each cell: the `method` column of its table's CSV."
+            if thesis else "- Methods of each result: the `method`, `detail` and `noise_model` "
+            "columns of `results.csv`."), ""]
+    _write(md, figures, reports)
+
+
+def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
+    """The thesis's layout: its tables, the figures, the misprints found."""
     md = ["# Data reduction of the re-created thesis experiments", "",
           f"Campaign: {m.title}", "",
           "Each table gives the value reduced from the recordings with its 95 % interval and the "
@@ -308,12 +426,10 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
     md += ['<a id="misprints"></a>', "", "## Thesis misprints found", "",
            "Each is reported, not reproduced: the tables carry the recomputed value and the printed "
            "one beside it.", ""] + [f"- {x}" for x in misprints] + [""]
-    md += ['<a id="provenance"></a>', "", "## Provenance", "",
-           f"- Manifest: `{m.path}`; recordings and references read:"] + \
-          [f"  - {s}" for s in sources] + \
-          [f"- Packages: {versions}.",
-           f"- Pipeline sources (SHA-256 of `pipeline/**/*.py` without the lab and the benchmarks): `{src_digest}`.",
-           "- Methods and parameters of each cell: the `method` column of its table's CSV.", ""]
+    return md
+
+
+def _write(md: list[str], figures, reports) -> None:
     text_md = "\n".join(md) + "\n"
     fig_dir = Path(reports) / "figures"
     for name, _, png, _ in figures:

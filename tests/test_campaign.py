@@ -201,9 +201,11 @@ def test_a_changed_recording_is_reduced_again_alone(synthetic):
         assert "1 reduced, 23 up to date, 0 refused" in res.stdout
         now = _outputs(build)
         changed = {k for k in reference if now[k] != reference[k]}
-        # its outputs, and the campaign's results table that lists it
+        # its outputs, its figure, and the campaign's results table and report that list it;
+        # every other recording's figure is untouched
         assert changed == {"run-0003/uncontrolled.frf.csv", "run-0003/uncontrolled.frf.json",
-                           "reports/results.csv"}
+                           "reports/results.csv", "reports/report.md", "reports/report.html",
+                           "reports/figures/rec_run-0003_uncontrolled_frf.png"}
     finally:
         target.write_bytes(saved)
     res = _reduce(campaign, build, "--jobs", "1")
@@ -324,6 +326,17 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
         (campaign / "beam.lvm").read_bytes()).hexdigest()
     [refused] = results.loc[results["recording"] == key, "flags"]
     assert refused.startswith("REFUSED: ") and line.split(": ", 3)[-1] in refused
+    # the generic report: titled after the campaign, no thesis wording, every recording with
+    # its result and figure, the refusal with its reason
+    report = (build / "reports/report.md").read_text()
+    assert report.startswith("# Data reduction: measured files") and "thesis" not in report.lower()
+    for exp_id, _, _ in entries:
+        assert f"| {exp_id}/uncontrolled.decay |" in report
+    for exp_id in ("beam-mode1", "beam-mode2"):
+        assert f"figures/rec_{exp_id}_uncontrolled_decay.png" in report
+        assert (build / f"reports/figures/rec_{exp_id}_uncontrolled_decay.png").is_file()
+    assert f"- `{key}` (`{campaign / 'sine.uff'}`): " in report
+    assert "html" in (build / "reports/report.html").read_text()[:200]
 
 
 def test_records_travel_to_workers_whole():
