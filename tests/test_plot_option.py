@@ -1,5 +1,7 @@
 """`--plot OUT` on the single-file stages: the report's figure of the result, written atomically
-in the format its suffix names, the same bytes for the same data; an unknown suffix is refused."""
+in the format its suffix names, the same bytes for the same data; an unknown suffix is refused.
+The figures of every method are drawn in process from the stages' results (what the command
+draws); the command line itself is run for one case and the refusal."""
 
 from __future__ import annotations
 
@@ -8,17 +10,55 @@ import sys
 
 import pytest
 
+from pipeline import plots, stages
+from pipeline.io import read_frf, read_time
+from pipeline.sensor import load_params
+
 from conftest import ROOT
 
-CASES = [
-    ["damping", "raw/5.2/mode2_uncontrolled.uff", "--method", "fit", "--band", "6.8", "8.2"],
-    ["damping", "raw/5.1/mode1_uncontrolled.uff", "--band", "4.85", "5.12"],
-    ["damping", "raw/5.2/mode1_uncontrolled_decay.uff", "--method", "log-decrement"],
-    ["k31", "raw/4/uniform_ratio.uff", "--params", "raw/4/uniform_sensor.toml", "--band", "15",
-     "60"],
-    ["modes", "raw/4/linear_drive.uff"],
-]
 MAGIC = {".png": b"\x89PNG", ".svg": b"<?xml", ".pdf": b"%PDF"}
+
+
+@pytest.fixture(scope="module")
+def results():
+    """The stages' results on shipped recordings, one per method that draws a figure."""
+    frf = read_frf(ROOT / "raw/5.2/mode2_uncontrolled.uff")
+    accel = read_frf(ROOT / "raw/5.1/mode1_uncontrolled.uff")
+    decay = read_time(ROOT / "raw/5.2/mode1_uncontrolled_decay.uff")
+    ratio = read_frf(ROOT / "raw/4/uniform_ratio.uff")
+    params = load_params(ROOT / "raw/4/uniform_sensor.toml")
+    drive = read_frf(ROOT / "raw/4/linear_drive.uff")
+    return [
+        (frf, stages.damping(frf, file="f", method="fit", band_hz=(6.8, 8.2), n_modes=1), None),
+        (accel, stages.damping(accel, file="a", method="real-part", band_hz=(4.85, 5.12)), None),
+        (decay, stages.damping(decay, file="d", method="log-decrement", band_hz=None), None),
+        (ratio, stages.k31(stages.as_ratio(ratio), params, file="r", params_path="p",
+                           band_hz=(15.0, 60.0)), params),
+        (drive, stages.modes(drive, file="m"), None),
+    ]
+
+
+def test_every_methods_figure_is_written(tmp_path, results):
+    for k, (record, result, params) in enumerate(results):
+        with plots.style():
+            fig = plots.stage_figure(record, result, params=params, title=result["method"])
+        plots.save(fig, tmp_path / f"{k}.png")
+        data = (tmp_path / f"{k}.png").read_bytes()
+        assert data.startswith(MAGIC[".png"]) and len(data) > 5000, result["method"]
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("suffix", [".png", ".svg", ".pdf"])
+def test_the_same_data_give_the_same_bytes(tmp_path, suffix, results):
+    """No dates, no software versions, no salted ids: a figure is reproducible like a table."""
+    record, result, params = results[2]  # the decay: the longest record
+    outs = []
+    for run in ("a", "b"):
+        with plots.style():
+            fig = plots.stage_figure(record, result, params=params)
+        plots.save(fig, tmp_path / f"{run}{suffix}")
+        outs.append((tmp_path / f"{run}{suffix}").read_bytes())
+    assert outs[0].startswith(MAGIC[suffix]) and outs[0] == outs[1]
 
 
 def _run(args):
@@ -26,22 +66,13 @@ def _run(args):
                           text=True, cwd=ROOT)
 
 
-@pytest.mark.parametrize("args,suffix", [(c, s) for c, s in zip(CASES, [".png", ".svg", ".png",
-                                                                        ".pdf", ".svg"])])
-def test_plot_writes_the_figure(tmp_path, args, suffix):
-    out = tmp_path / f"fig{suffix}"
-    res = _run([*args, "--plot", str(out)])
+def test_the_command_line_draws_its_figure_and_refuses_an_unknown_format(tmp_path):
+    args = ["damping", "raw/5.2/mode2_uncontrolled.uff", "--method", "fit", "--band", "6.8",
+            "8.2"]
+    res = _run([*args, "--plot", str(tmp_path / "fig.svg")])
     assert res.returncode == 0, res.stderr
-    data = out.read_bytes()
-    assert data.startswith(MAGIC[suffix]) and len(data) > 5000
-    again = tmp_path / f"again{suffix}"
-    _run([*args, "--plot", str(again)])
-    assert again.read_bytes() == data  # no dates, no paths that change: the same bytes
-    assert not list(tmp_path.glob(".*.tmp"))
-
-
-def test_an_unknown_plot_format_is_refused(tmp_path):
-    res = _run([*CASES[1], "--plot", str(tmp_path / "fig.jpg")])
-    assert res.returncode == 2 and res.stderr.strip().endswith("give a .png, .svg or .pdf file "
+    assert (tmp_path / "fig.svg").read_bytes().startswith(MAGIC[".svg"])
+    bad = _run([*args, "--plot", str(tmp_path / "fig.jpg")])
+    assert bad.returncode == 2 and bad.stderr.strip().endswith("give a .png, .svg or .pdf file "
                                                                "name")
-    assert not list(tmp_path.iterdir())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.svg"]
