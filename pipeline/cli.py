@@ -37,6 +37,11 @@ def _plot(args: argparse.Namespace, record, out: dict, params: dict | None = Non
         plots.save(fig, args.plot)
 
 
+def _ci_text(ci) -> str:
+    """A zeta interval as the text summaries print it, or that the estimate gives none."""
+    return "no interval" if ci is None else "95 % CI {:.6f} .. {:.6f}".format(*ci)
+
+
 def _pair(values: list[float] | None) -> tuple[float, float] | None:
     return None if values is None else (float(values[0]), float(values[1]))
 
@@ -107,9 +112,8 @@ def cmd_damping(args: argparse.Namespace) -> None:
               f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. "
               f"{m['zeta_ci95'][1]:.6f})")
     for name, check in out.get("cross_checks", {}).items():
-        ci = ("no interval" if check["zeta_ci95"] is None else
-              "95 % CI {:.6f} .. {:.6f}".format(*check["zeta_ci95"]))
-        print(f"  cross-check {name.replace('_', ' ')}: zeta = {check['zeta']:.6f}  ({ci})"
+        print(f"  cross-check {name.replace('_', ' ')}: zeta = {check['zeta']:.6f}  "
+              f"({_ci_text(check['zeta_ci95'])})"
               + (f"  [{check['flag']}]" if check.get("flag") else ""))
     if "chi2_reduced" in out:
         print(f"  fit: reduced chi2 {out['chi2_reduced']:.3g}" +
@@ -166,11 +170,10 @@ def cmd_compare(args: argparse.Namespace) -> None:
             if e["zeta"] is None:
                 print(f"    {e['method']:17s} n/a: {e['note'].removeprefix('not applicable: ')}")
                 continue
-            ci = ("no interval" if e["zeta_ci95"] is None else
-                  "95 % CI {:.6f} .. {:.6f}".format(*e["zeta_ci95"]))
             verdict = ("" if "agrees" not in e or e is m["estimates"][0] else
                        "  agrees" if e["agrees"] else "  DISAGREES with the reference")
-            print(f"    {e['method']:17s} zeta = {e['zeta']:.6f}  ({ci}){verdict}")
+            print(f"    {e['method']:17s} zeta = {e['zeta']:.6f}  ({_ci_text(e['zeta_ci95'])})"
+                  f"{verdict}")
 
 
 # --- fe ------------------------------------------------------------------------------------------

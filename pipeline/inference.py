@@ -18,6 +18,27 @@ def t_quantile(p: float, dof: int) -> float:
     return float(stdtrit(dof, p))
 
 
+def lag_one(resid) -> float:
+    """Lag-1 autocorrelation of a residual sequence along its lines or samples (real or complex:
+    Re <r_k, r_k+1> / |r|^2); 0 for residuals that are all zero. White residuals give about
+    N(0, 1/n), so a model that misses structure shows as rho far beyond 1/sqrt(n)."""
+    import numpy as np
+
+    r = np.asarray(resid)
+    power = float(np.vdot(r, r).real)
+    return float(np.vdot(r[:-1], r[1:]).real / power) if power > 0 else 0.0
+
+
+def ar1_inflation(rho: float, cap: float | None = None) -> float:
+    """sqrt((1 + rho) / (1 - rho)): how much AR(1)-correlated residuals with lag-1 correlation
+    `rho` widen the standard error of a mean or a slope; `rho` taken at most `cap` where given
+    (infinite at rho >= 1 otherwise)."""
+    import math
+
+    rho = min(rho, cap) if cap is not None else rho
+    return math.sqrt((1 + rho) / (1 - rho)) if rho < 1 else math.inf
+
+
 def gauss_newton_covariance(jac, scale: float = 1.0):
     """(J^T J)^-1 times `scale`, inverted after scaling J's columns to unit norm.
 

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.inference import t_quantile
+from pipeline.inference import ar1_inflation, lag_one, t_quantile
 from pipeline.records import FRFRecord
 from pipeline.sensor import ratio_model
 
@@ -168,10 +168,10 @@ def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
     s2 = float(np.sum(wts * resid ** 2) / (n - 1))
     se = float(np.sqrt(s2 / np.sum(wts)))
     r = resid * np.sqrt(wts)
-    rho = float(np.sum(r[1:] * r[:-1]) / np.sum(r * r)) if n > 2 and np.any(r) else 0.0
+    rho = lag_one(r) if n > 2 else 0.0
     notes = []
     if rho > 3 / np.sqrt(n):
-        se *= float(np.sqrt((1 + rho) / (1 - rho))) if rho < 1 else np.inf
+        se *= ar1_inflation(rho)
         notes.append(f"LACK OF FIT: residuals correlated along frequency (lag-one {rho:.2f}, "
                      f"white noise {3 / np.sqrt(n):.2f} at most): the film carries a path the "
                      "sensor model lacks (an actuator's pickup, a wrong parameter)"

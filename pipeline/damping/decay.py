@@ -47,7 +47,7 @@ from scipy.signal import butter, fftconvolve, hilbert, sosfiltfilt
 
 from pipeline.amplitude import analytic_envelope, zero_phase_bandpass
 from pipeline.errors import InputError
-from pipeline.inference import gauss_newton_covariance, t_quantile
+from pipeline.inference import ar1_inflation, gauss_newton_covariance, lag_one, t_quantile
 from pipeline.records import TimeRecord
 
 #: Peaks must stand this many noise standard deviations above the floor to be used.
@@ -117,8 +117,7 @@ def _line(x: np.ndarray, y: np.ndarray, serial: bool = False,
     cov = s2 * np.linalg.inv(a.T @ a)
     se = float(np.sqrt(cov[0, 0]))
     if serial and resid.size > 3 and resid @ resid > 0:
-        rho = float(np.clip(resid[1:] @ resid[:-1] / (resid @ resid), 0.0, 0.95))
-        se *= np.sqrt((1 + rho) / (1 - rho))
+        se *= ar1_inflation(max(lag_one(resid), 0.0), cap=0.95)
     return float(coef[0]), float(coef[1]), se
 
 

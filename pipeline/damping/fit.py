@@ -50,7 +50,7 @@ from scipy.special import fdtri
 
 from pipeline.damping.lines import half_power_bounds, line_noise
 from pipeline.errors import InputError
-from pipeline.inference import gauss_newton_covariance, t_quantile
+from pipeline.inference import ar1_inflation, gauss_newton_covariance, lag_one, t_quantile
 from pipeline.records import FRFRecord
 
 #: A fitted mode's peak must exceed this many times the median line noise.
@@ -434,13 +434,12 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     # lack of fit: residuals that the noise model leaves white are uncorrelated from line to line;
     # a missing mode (in the band, or leaking in from outside) leaves them correlated
     r = sol.fun[:w.size] + 1j * sol.fun[w.size:]
-    rho = float(np.real(np.vdot(r[:-1], r[1:])) / max(np.vdot(r, r).real, 1e-300))
+    rho = lag_one(r)
     rho_max = WHITENESS_Z / np.sqrt(w.size)
     misfit = ""
     inflate = 1.0
     if rho > rho_max:
-        rho_c = min(rho, 0.95)
-        inflate = float(np.sqrt((1 + rho_c) / (1 - rho_c)))
+        inflate = ar1_inflation(rho, cap=0.95)
         misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
                   f"{rho:.2f}; white noise stays below {rho_max:.2f}), so the model misses "
                   f"structure, a mode in or near the band; intervals widened x{inflate:.2f} for "
