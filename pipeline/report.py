@@ -320,23 +320,27 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
 
 
 def _number(row: dict, value: str, lo: str, hi: str) -> str:
-    """A value with its interval, in as many significant digits (6 at least) as tell the value
-    and both bounds apart."""
+    """A value with its interval (6 significant digits, more where the bounds need them)."""
     if not row[value]:
         return ""
-    v = float(row[value])
     if not row[lo]:
-        return f"{v:.6g}"
-    a, b = float(row[lo]), float(row[hi])
-    digits = 6
-    while digits < 12 and len({f"{x:.{digits}g}" for x in (a, v, b)}) < 3:
-        digits += 1
-    return f"{v:.{digits}g} [{a:.{digits}g}, {b:.{digits}g}]"
+        return f"{float(row[value]):.6g}"
+    from pipeline.tables.render import with_interval
+
+    return with_interval(float(row[value]), float(row[lo]), float(row[hi]))
+
+
+_RESULT_HEAD = ["recording", "condition", "method", "mode", "f_n (Hz) [95 %]", "zeta [95 %]",
+                "value [95 %]", "flags"]
 
 
 def _generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
     """The body of a generic campaign's report: per experiment its results and figures, then
     the refused recordings with their reasons."""
+    # here, not at the top: the workers import this module to draw figures, and pandas (the
+    # renderer's) is the client's alone
+    from pipeline.tables.render import pipe_table, table
+
     md = ["Every recording of the campaign with its result (95 % intervals where the method gives "
           "one) and its figure, drawn from the same data, and the recordings refused with the "
           "reason. `results.csv` beside this report holds the same numbers, one row per "
@@ -347,17 +351,16 @@ def _generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]
     for exp in m.experiments:
         md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
                f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "") +
-               ".", "", "| recording | condition | method | mode | f_n (Hz) [95 %] | "
-               "zeta [95 %] | value [95 %] | flags |", "|---|---|---|---|---|---|---|---|"]
+               ".", ""]
+        lines = []
         for row in (r for r in rows if r["experiment"] == exp.id):
             value = _number(row, "value", "value_ci95_lo", "value_ci95_hi")
-            flags = row["flags"].replace("|", "/")
-            md.append(f"| {row['recording']} | {row['condition']} | {row['method']} | "
-                      f"{row['mode']} | {_number(row, 'fn_hz', 'fn_ci95_lo_hz', 'fn_ci95_hi_hz')} | "
-                      f"{_number(row, 'zeta', 'zeta_ci95_lo', 'zeta_ci95_hi')} | "
-                      f"{value + (' ' + row['unit'] if value and row['unit'] else '')} | "
-                      f"{flags} |")
-        md.append("")
+            lines.append([row["recording"], row["condition"], row["method"], row["mode"],
+                          _number(row, "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz"),
+                          _number(row, "zeta", "zeta_ci95_lo", "zeta_ci95_hi"),
+                          value + (" " + row["unit"] if value and row["unit"] else ""),
+                          row["flags"]])
+        md += pipe_table(table(lines, _RESULT_HEAD)) + [""]
         for rec in exp.recordings:
             name = _figure_name(rec.key)
             if name in drawn:
@@ -467,7 +470,8 @@ def to_html(md: str, images: dict[str, str]) -> str:
         elif line.startswith("|"):
             rows = []
             while i < len(lines) and lines[i].startswith("|"):
-                rows.append([c.strip() for c in lines[i].strip().strip("|").split("|")])
+                cells = re.split(r"(?<!\\)\|", lines[i].strip().strip("|"))
+                rows.append([c.strip().replace("\\|", "|") for c in cells])
                 i += 1
             head, rest = rows[0], [r for r in rows[1:] if not set("".join(r)) <= set("-: ")]
             body.append("<table><thead><tr>" + "".join(f"<th>{_inline(c, images)}</th>"

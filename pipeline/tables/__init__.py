@@ -3,7 +3,9 @@
 Every table follows one convention: a long-form CSV with one row per printed cell and the columns
 of :data:`COLUMNS` (``value`` is reduced from the recordings, ``printed`` is the thesis's number,
 ``from_printed`` recomputes the cell from other printed cells where the thesis derived it), plus
-Markdown and LaTeX (booktabs) renderings in the thesis's row/column layout.
+Markdown and LaTeX (booktabs) renderings in the thesis's row/column layout: each builder returns
+its rows and a :class:`pipeline.tables.render.Layout` of their display text, which the one
+renderer (:mod:`pipeline.tables.render`) typesets.
 """
 
 from __future__ import annotations
@@ -72,15 +74,6 @@ def agreement(value: float, lo: float | None, hi: float | None, printed: str) ->
             f"printed value {where} the 95 % interval")
 
 
-def tex_escape(text: str) -> str:
-    """`text` safe for a LaTeX table cell (underscores, carets, percent and ampersand signs)."""
-    out = str(text)
-    for a, b in (("\\", r"\textbackslash{}"), ("_", r"\_"), ("%", r"\%"), ("&", r"\&"),
-                 ("^", r"\^{}"), ("#", r"\#"), ("±", r"$\pm$")):
-        out = out.replace(a, b)
-    return out
-
-
 def to_csv(rows: list[dict]) -> str:
     """Long-form CSV text with the :data:`COLUMNS`."""
     buf = io.StringIO()
@@ -101,5 +94,8 @@ def build_table(table: str, manifest: Manifest, result_paths: list[str], outbase
                 "6-1": table_6_1.build, "6-2": table_6_2.build, "methods": methods.build}
     if table not in builders:
         raise InputError(f"unknown table {table!r}; tables: {', '.join(builders)}")
-    rows, md, tex = builders[table](manifest, load_results(result_paths))
-    write_texts({f"{outbase}.csv": to_csv(rows), f"{outbase}.md": md, f"{outbase}.tex": tex})
+    from pipeline.tables import render
+
+    rows, layout = builders[table](manifest, load_results(result_paths))
+    write_texts({f"{outbase}.csv": to_csv(rows), f"{outbase}.md": render.markdown(layout),
+                 f"{outbase}.tex": render.latex(layout)})

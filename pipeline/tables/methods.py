@@ -9,15 +9,16 @@ Table 5-3 (an experiment's first mode, then the next).
 from __future__ import annotations
 
 from pipeline.manifest import Manifest
-from pipeline.tables import fmt, tex_escape
+from pipeline.tables import fmt
+from pipeline.tables.render import EMPTY, Layout, grid, with_interval
 
 TITLE = "Damping ratios by every applicable method"
 METHODS = ("fit", "real-part", "half-power", "log-decrement", "sine-fit", "hilbert-envelope")
 
 
-def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
-    """Rows of the long-form CSV, the Markdown and the LaTeX text of the comparison."""
-    rows, grid = [], {}
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
+    """Rows of the long-form CSV and the layout of the comparison."""
+    rows, found = [], {}
     for exp in manifest.experiments:
         if "methods" not in exp.tables:
             continue
@@ -45,55 +46,27 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                                  "method": f"{e['method']}, band {e['band_hz'][0]:.4g}-"
                                            f"{e['band_hz'][1]:.4g} Hz",
                                  "source": results[rec.key]["source"], "note": note})
-                    grid[(exp.id, rec.condition, number, e["method"])] = dict(
+                    found[(exp.id, rec.condition, number, e["method"])] = dict(
                         e, ref_zeta=mode["estimates"][0]["zeta"])
-    return rows, _markdown(grid), _latex(grid)
+    return rows, _layout(found)
 
 
-def _cell(e: dict | None, tex: bool = False) -> str:
-    if e is None:
-        return ""
+def _cell(e: dict) -> str:
     if e["zeta"] is None:
         return "n/a"
-    flag = ""
-    if not e.get("agrees", True):
-        # the deviation from the reference: at five decimals both may print alike
-        dev = 100.0 * (e["zeta"] / e["ref_zeta"] - 1.0)
-        flag = f" (!) {dev:+.2g} %" if tex else f" ⚠ {dev:+.2g} %"
+    # the deviation from the reference: at five decimals both may print alike
+    dev = 100.0 * (e["zeta"] / e["ref_zeta"] - 1.0)
     if e["zeta_ci95"] is None:
-        dev = 100.0 * (e["zeta"] / e["ref_zeta"] - 1.0)
         return f"{e['zeta']:.5f} (no interval; {dev:+.2g} %)"
-    return f"{e['zeta']:.5f} [{e['zeta_ci95'][0]:.5f}, {e['zeta_ci95'][1]:.5f}]{flag}"
+    flag = "" if e.get("agrees", True) else f" ⚠ {dev:+.2g} %"
+    return with_interval(e["zeta"], *e["zeta_ci95"], ".5f") + flag
 
 
-def _keys(grid: dict) -> list[tuple]:
-    seen = []
-    for exp_id, cond, number, _ in grid:
-        if (exp_id, cond, number) not in seen:
-            seen.append((exp_id, cond, number))
-    return seen
-
-
-def _markdown(grid: dict) -> str:
-    out = [TITLE, "", "zeta [95 % interval]; ⚠ and the deviation from the reference where the "
-           "interval does not overlap the reference (the fit for FRFs, the decrement for decays); "
-           "n/a where the method cannot be applied "
-           "(the CSV says why).", "",
-           "| experiment | condition | mode | " + " | ".join(METHODS) + " |",
-           "|---|---|---|" + "---|" * len(METHODS)]
-    for exp_id, cond, number in _keys(grid):
-        cells = [_cell(grid.get((exp_id, cond, number, m))) for m in METHODS]
-        out.append(f"| {exp_id} | {cond} | {number} | " + " | ".join(cells) + " |")
-    return "\n".join(out) + "\n"
-
-
-def _latex(grid: dict) -> str:
-    out = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{TITLE}}}", r"\label{tab:methods}",
-           r"\begin{tabular}{lll" + "c" * len(METHODS) + "}", r"\toprule",
-           "experiment & condition & mode & " + " & ".join(tex_escape(m) for m in METHODS) +
-           r" \\", r"\midrule"]
-    for exp_id, cond, number in _keys(grid):
-        cells = [tex_escape(_cell(grid.get((exp_id, cond, number, m)), tex=True)) for m in METHODS]
-        out.append(f"{tex_escape(exp_id)} & {cond} & {number} & " + " & ".join(cells) + r" \\")
-    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(out) + "\n"
+def _layout(found: dict) -> Layout:
+    cells = [((exp_id, cond, str(number)), method, _cell(e))
+             for (exp_id, cond, number, method), e in found.items()]
+    frame = grid(cells, index=["experiment", "condition", "mode"], columns=list(METHODS))
+    return Layout(TITLE, frame.replace(EMPTY, ""), "methods", align="lll" + "c" * len(METHODS),
+                  intro="zeta [95 % interval]; ⚠ and the deviation from the reference where the "
+                        "interval does not overlap the reference (the fit for FRFs, the decrement "
+                        "for decays); n/a where the method cannot be applied (the CSV says why).")

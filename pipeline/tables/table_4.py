@@ -10,7 +10,8 @@ from __future__ import annotations
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
 from pipeline.sensor import charge_constant_for, load_params, neutral_axis_m, sensor_distance_m
-from pipeline.tables import agreement, fmt, printed_cells, tex_escape
+from pipeline.tables import agreement, fmt, printed_cells
+from pipeline.tables.render import Layout, grid
 
 TITLES = {"4-1": "Table 4-1. Uniform Sensor Analysis Experimental Parameters",
           "4-2": "Table 4-2. Linearly Varying Sensor Analysis Experimental Parameters"}
@@ -25,6 +26,8 @@ CELLS = {"E/beam": ("E_b", 1.0, "Modulus, E (N m^-2)"), "E/pvf2": ("E_f", 1.0, "
          "k31/pvf2": ("k31_nominal", 100.0, "Coupling factor, k31 (%)"),
          "Rb/other": ("R_b", 1e-6, "Buffer resistance, R_b (MOhm)"),
          "Ga/other": ("G_a", 1e3, "Accelerometer gain, G_a (mV per unit)")}
+#: cell part -> the printed column
+_PART = {"beam": "beam", "pvf2": "PVF2", "other": "other"}
 
 
 def build_for(table: str, manifest: Manifest, results: dict[str, dict]):
@@ -46,7 +49,7 @@ def build_for(table: str, manifest: Manifest, results: dict[str, dict]):
         rows.append({"cell_id": cid, "value": fmt(value), "unit": printed[cid]["unit_printed"],
                      "printed": f"{q} {p}".strip(), "method": "parameter (input)",
                      "source": f"{src}: {key}", "note": "lower bound" if q == ">" else ""})
-        view.append((label, suffix.split("/")[1], value, f"{q} {p}".strip()))
+        view.append((label, _PART[suffix.split("/")[1]], value, f"{q} {p}".strip()))
     d1 = neutral_axis_m(params["E_b"], params["h_b"], params["E_f"], params["h_f"])
     d2 = sensor_distance_m(params["E_b"], params["h_b"], params["E_f"], params["h_f"])
     q0 = charge_constant_for(params, params["k31_nominal"])
@@ -66,23 +69,13 @@ def build_for(table: str, manifest: Manifest, results: dict[str, dict]):
                          f"({q0_full / q0 - 1:+.1%}); the printed value needs the first term"})
     view += [("D (um), Eq. (2-2) first term", "other", d1 * 1e6, p_d),
              ("Q0 (C), Eq. (2-9)", "other", q0, p_q)]
-    md = [TITLES[table], "", "Parameters as recorded; D and Q0 derived. The printed value in "
-          "parentheses.", "", "| parameter | beam | PVF2 | other |", "|---|---|---|---|"]
-    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{tex_escape(TITLES[table])}}}",
-           rf"\label{{tab:{table}}}", r"\begin{tabular}{lccc}", r"\toprule",
-           r"parameter & beam & PVF$_2$ & other \\", r"\midrule"]
-    labels = list(dict.fromkeys(v[0] for v in view))
-    for label in labels:
-        cells = []
-        for part in ("beam", "pvf2", "other"):
-            hit = [v for v in view if v[0] == label and v[1] == part]
-            cells.append(f"{hit[0][2]:.4g} ({hit[0][3]})" if hit else "")
-        md.append(f"| {label} | " + " | ".join(cells) + " |")
-        tex.append(tex_escape(label) + " & " + " & ".join(tex_escape(c) for c in cells) + r" \\")
-    md += ["", f"Notes: D = {d1 * 1e6:.2f} um is the first term of Eq. (2-2) (the full equation "
-           f"gives {d2 * 1e6:.2f} um); Q0 = {q0:.4g} C."]
-    tex += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    layout = Layout(
+        TITLES[table], grid(((label, part, f"{value:.4g} ({p})") for label, part, value, p in view),
+                            index="parameter", columns=["beam", "PVF2", "other"]),
+        table, intro="Parameters as recorded; D and Q0 derived. The printed value in parentheses.",
+        notes=(f"Notes: D = {d1 * 1e6:.2f} um is the first term of Eq. (2-2) (the full equation "
+               f"gives {d2 * 1e6:.2f} um); Q0 = {q0:.4g} C.",))
+    return rows, layout
 
 
 def build_4_1(manifest: Manifest, results: dict[str, dict]):

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
-from pipeline.tables import fmt, tex_escape, text_values
+from pipeline.tables import fmt, text_values
+from pipeline.tables.render import Layout, table, with_interval
 
 TITLE = "Table 4-3 (new). The PVF2 coupling factor k31 fitted to the sensor-model experiments"
 
 
 def build(manifest: Manifest, results: dict[str, dict]):
-    rows, md_rows, tex_rows = [], [], []
+    rows, lines = [], []
     for exp in manifest.experiments:
         if "4-3" not in exp.tables:
             continue
@@ -51,17 +52,12 @@ def build(manifest: Manifest, results: dict[str, dict]):
                  "note": f"band {r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz; residual "
                          f"{r['residual_db']:.2f} dB RMS"}]
             line = [exp.id, f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g}", str(r["n_bins"]),
-                    f"{100 * r['k31']:.3f} [{100 * r['k31_ci95'][0]:.3f}, "
-                    f"{100 * r['k31_ci95'][1]:.3f}]" + (" ⚠ lack of fit" if r["notes"] else ""),
+                    with_interval(100 * r["k31"], 100 * r["k31_ci95"][0],
+                                  100 * r["k31_ci95"][1], ".3f")
+                    + (" ⚠ lack of fit" if r["notes"] else ""),
                     f"{100 * r['k31_nominal']:.0f} vs {printed or '-'}",
                     f"{r['offset_db']:.2f}"]
-            md_rows.append("| " + " | ".join(line) + " |")
-            tex_rows.append(" & ".join(tex_escape(c.replace("⚠", "(!)")) for c in line) + r" \\")
+            lines.append(line)
     head = ["experiment", "band (Hz)", "bins", "k31 (%) [95 %]", "thesis: nominal vs curves (%)",
             "offset (dB)"]
-    md = [TITLE, "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"] + md_rows
-    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{tex_escape(TITLE)}}}",
-           r"\label{tab:4-3}", r"\begin{tabular}{llrccc}", r"\toprule",
-           " & ".join(tex_escape(h) for h in head) + r" \\", r"\midrule"] + tex_rows + \
-          [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    return rows, Layout(TITLE, table(lines, head), "4-3", align="llrccc")

@@ -21,7 +21,8 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
-from pipeline.tables import fmt, tex_escape, text_values
+from pipeline.tables import fmt, text_values
+from pipeline.tables.render import Layout, table, with_interval
 
 TITLE = "Table 4-4 (new). Radiative cross-coupling between the PVF2 actuator and sensor films"
 
@@ -55,7 +56,7 @@ def build(manifest: Manifest, results: dict[str, dict]):
                 raise InputError(f"Table 4-4 needs the result of {rec.key!r}", manifest.path)
             circuit = exp.parameters.get("circuit", {}).get("value", "none")
             runs.append((exp, circuit, results[rec.key]))
-    rows, md_rows, tex_rows = [], [], []
+    rows, lines = [], []
     tip_printed, film_hz = _text("tip_minimum_hz"), float(_text("film_works_hz"))
     for exp, circuit, r in runs:
         base = f"T4-4/{exp.id}"
@@ -90,16 +91,15 @@ def build(manifest: Manifest, results: dict[str, dict]):
             {"cell_id": f"{base}/structural_to_coupled_66.5_db", "value": fmt(_at(r, film_hz)),
              "unit": "dB", "method": "structural over coupled film signal at the nearest line",
              "source": src, "note": "line 796: at 66.5 Hz the film sensor functions (decoupled)"}]
-        line = [exp.id, circuit, f"{r['coupling_db']:.1f} [{r['coupling_db_ci95'][0]:.1f}, "
-                f"{r['coupling_db_ci95'][1]:.1f}]", f"{r['coupling_phase_deg']:.1f}",
+        line = [exp.id, circuit, with_interval(r["coupling_db"], *r["coupling_db_ci95"], ".1f"),
+                f"{r['coupling_phase_deg']:.1f}",
                 f"{100 * r['k31']:.2f}", f"{20 * np.log10(r['noise_floor_median_v']):.1f}",
                 _bands(r), (f"{r['tip_minima_hz'][0]:g} ({scr_min[0]:+.1f} dB)" if scr_min else "-"),
                 f"{_at(r, film_hz):+.1f}"]
-        md_rows.append("| " + " | ".join(line) + " |")
-        tex_rows.append(" & ".join(tex_escape(c) for c in line) + r" \\")
+        lines.append(line)
     without = [r for _, c, r in runs if c == "none"]
     with_ = [r for _, c, r in runs if c != "none"]
-    tail_md, tail_tex = [], []
+    tail = ()
     if without and with_:
         a, b = without[0], with_[0]
         rej = a["coupling_db"] - b["coupling_db"]
@@ -119,14 +119,8 @@ def build(manifest: Manifest, results: dict[str, dict]):
                      "value is not a ratio to it and is not reproduced"}]
         tail = (f"Rejection bought by the circuit: {rej:.1f} dB (95 % {rej - half:.1f} to "
                 f"{rej + half:.1f}). With it the film must exceed {b['coupling_db']:.1f} dB re the "
-                "actuator voltage (the thesis's -75 dB, line 796, names no reference).")
-        tail_md, tail_tex = ["", tail], [tex_escape(tail)]
+                "actuator voltage (the thesis's -75 dB, line 796, names no reference).",)
     head = ["experiment", "circuit", "coupling (dB re 1 V/V) [95 %]", "phase (deg)", "k31 (%)",
             "noise floor (dB re 1 V)", "structural dominates (Hz)", "tip-motion minimum (Hz)",
             "struct./coupled at 66.5 Hz (dB)"]
-    md = [TITLE, "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"] + md_rows + tail_md
-    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{tex_escape(TITLE)}}}",
-           r"\label{tab:4-4}", r"\begin{tabular}{llcccclcc}", r"\toprule",
-           " & ".join(tex_escape(h) for h in head) + r" \\", r"\midrule"] + tex_rows + \
-          [r"\bottomrule", r"\end{tabular}"] + tail_tex + [r"\end{table}"]
-    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    return rows, Layout(TITLE, table(lines, head), "4-4", notes=tail, align="llcccclcc")

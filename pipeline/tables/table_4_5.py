@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
-from pipeline.tables import fmt, printed_cells, tex_escape
+from pipeline.tables import fmt, printed_cells
+from pipeline.tables.render import Layout, table, with_interval
 
 TITLE = "Table 4-5 (new). Modal frequencies of the Chapter 4 beams, found from the data"
 
@@ -36,7 +37,7 @@ def _printed(exp_id: str) -> tuple[list[str], str]:
 
 
 def build(manifest: Manifest, results: dict[str, dict]):
-    rows, md_rows, tex_rows = [], [], []
+    rows, lines = [], []
     for exp in manifest.experiments:
         if "4-5" not in exp.tables:
             continue
@@ -58,24 +59,15 @@ def build(manifest: Manifest, results: dict[str, dict]):
             if i is None:
                 rows.append({"cell_id": cid, "value": "", "unit": "Hz", "printed": p,
                              "method": "no resonance found", "source": "", "note": where})
-                md_rows.append(f"| {exp.id} | {n} | - | {p} | - |")
-                tex_rows.append(" & ".join(tex_escape(c) for c in (exp.id, str(n), "-", p, "-"))
-                                + r" \\")
+                lines.append([exp.id, str(n), "-", p, "-"])
                 continue
             m, df, src = found[i]
-            lines = f"{(m['fn_hz'] - float(p)) / df:+.2f} lines" if p else "not named in the text"
+            diff = f"{(m['fn_hz'] - float(p)) / df:+.2f} lines" if p else "not named in the text"
             rows.append({"cell_id": cid, "value": fmt(m["fn_hz"]), "unit": "Hz",
                          "ci95_lo": fmt(m["fn_ci95_hz"][0]), "ci95_hi": fmt(m["fn_ci95_hz"][1]),
                          "printed": p, "method": m["method"], "source": src,
-                         "note": f"{lines} (line spacing {df:g} Hz); {where}" if p else lines})
-            cells = [exp.id, str(n), f"{m['fn_hz']:.3f} [{m['fn_ci95_hz'][0]:.3f}, "
-                     f"{m['fn_ci95_hz'][1]:.3f}]", p or "-", lines]
-            md_rows.append("| " + " | ".join(cells) + " |")
-            tex_rows.append(" & ".join(tex_escape(c) for c in cells) + r" \\")
+                         "note": f"{diff} (line spacing {df:g} Hz); {where}" if p else diff})
+            lines.append([exp.id, str(n), with_interval(m["fn_hz"], *m["fn_ci95_hz"], ".3f"),
+                          p or "-", diff])
     head = ["experiment", "mode", "found (Hz) [95 %]", "printed (Hz)", "difference"]
-    md = [TITLE, "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"] + md_rows
-    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{tex_escape(TITLE)}}}",
-           r"\label{tab:4-5}", r"\begin{tabular}{lrccl}", r"\toprule",
-           " & ".join(tex_escape(h) for h in head) + r" \\", r"\midrule"] + tex_rows + \
-          [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    return rows, Layout(TITLE, table(lines, head), "4-5", align="lrccl")

@@ -15,6 +15,7 @@ from pipeline.damping.realpart import zeta_from_extrema
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
 from pipeline.tables import agreement, fmt, printed_cells
+from pipeline.tables.render import Layout, grid, with_interval
 
 TITLE = "Table 5-1. Experimental Results for Component Control Analysis"
 COLS = [(1, "uncontrolled"), (1, "controlled"), (2, "uncontrolled"), (2, "controlled")]
@@ -41,8 +42,8 @@ def _results_for(manifest: Manifest, results: dict[str, dict]) -> dict[tuple[int
     return found
 
 
-def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
-    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 5-1."""
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
+    """Rows of the long-form CSV and the printed layout of Table 5-1."""
     found = _results_for(manifest, results)
     printed = printed_cells("5-1")
     rows: list[dict] = []
@@ -112,56 +113,28 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
             f"{found[(mode, 'controlled', 'frf')]['source']}; "
             f"{found[(mode, 'uncontrolled', 'frf')]['source']}", from_printed=from_printed,
             note=note)
-    return rows, _markdown(cell, rows), _latex(cell)
+    return rows, _layout(cell, rows)
 
 
-_ROWS = [("omega_a", "ω_a (Hz)", r"$\omega_a$ (Hz)", "{:.4f}"),
-         ("omega_b", "ω_b (Hz)", r"$\omega_b$ (Hz)", "{:.4f}"),
-         ("zeta", "ζ", r"$\zeta$", "{:.5f}")]
+_ROWS = [("omega_a", "ω_a (Hz)", ".4f"), ("omega_b", "ω_b (Hz)", ".4f"), ("zeta", "ζ", ".5f")]
 
 
-def _markdown(cell: dict, rows: list[dict]) -> str:
-    head = "| parameter | " + " | ".join(f"{MODE_NAMES[m]}, {c}" for m, c in COLS) + " |"
-    out = [f"{TITLE}", "",
-           "Reduced from the recordings; the thesis's printed value in parentheses, the 95 % "
-           "interval in brackets.", "", head, "|---" * 5 + "|"]
-    for key, label, _, spec in _ROWS:
-        cells = []
-        for mode, cond in COLS:
-            c = cell[f"T5-1/{key}/mode{mode}/{cond}"]
-            cells.append(f"{spec.format(c['value'])} [{spec.format(c['ci'][0])}, "
-                         f"{spec.format(c['ci'][1])}] ({c['printed']})")
-        out.append(f"| {label} | " + " | ".join(cells) + " |")
-    fb = [cell[f"T5-1/feedback/mode{m}/controlled"] for m in (1, 2)]
-    rr = [cell[f"T5-1/R/mode{m}"] for m in (1, 2)]
-    out.append("| feedback (V peak-to-peak)¹ | — | " + " | — | ".join(
-        f"{c['value']:.1f} [{c['ci'][0]:.1f}, {c['ci'][1]:.1f}] ({c['printed']})" for c in fb) + " |")
-    out.append("| d. factor, R¹ | — | " + " | — | ".join(
-        f"{c['value']:.3f} [{c['ci'][0]:.3f}, {c['ci'][1]:.3f}] ({c['printed']})" for c in rr) + " |")
-    out += ["", "¹ The thesis prints these cells across both columns of the mode."]
-    notes = [r for r in rows if r["note"].startswith("thesis inconsistency")]
-    if notes:
-        out += ["", "Notes:", ""]
-        out += [f"- `{r['cell_id']}`: {r['note']}" for r in notes]
-    return "\n".join(out) + "\n"
+def _layout(cell: dict, rows: list[dict]) -> Layout:
+    def text(c: dict, spec: str) -> str:
+        return f"{with_interval(c['value'], *c['ci'], spec)} ({c['printed']})"
 
-
-def _latex(cell: dict) -> str:
-    out = [r"\begin{table}[htbp]", r"\centering",
-           rf"\caption{{{TITLE[len('Table 5-1. '):]} (reduced; printed value in parentheses)}}",
-           r"\label{tab:5-1}", r"\begin{tabular}{lcccc}", r"\toprule",
-           r" & \multicolumn{2}{c}{First Mode} & \multicolumn{2}{c}{Second Mode} \\",
-           r"\cmidrule(lr){2-3}\cmidrule(lr){4-5}",
-           r"parameter & uncontrolled & controlled & uncontrolled & controlled \\", r"\midrule"]
-    for key, _, label, spec in _ROWS:
-        cells = [f"{spec.format(cell[f'T5-1/{key}/mode{m}/{c}']['value'])} "
-                 f"({cell[f'T5-1/{key}/mode{m}/{c}']['printed']})" for m, c in COLS]
-        out.append(f"{label} & " + " & ".join(cells) + r" \\")
-    fb = [cell[f"T5-1/feedback/mode{m}/controlled"] for m in (1, 2)]
-    rr = [cell[f"T5-1/R/mode{m}"] for m in (1, 2)]
-    out.append(r"feedback (V p-p) & " + " & ".join(
-        rf"\multicolumn{{2}}{{c}}{{{c['value']:.1f} ({c['printed']})}}" for c in fb) + r" \\")
-    out.append(r"d.\ factor, $R$ & " + " & ".join(
-        rf"\multicolumn{{2}}{{c}}{{{c['value']:.3f} ({c['printed']})}}" for c in rr) + r" \\")
-    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(out) + "\n"
+    cells = [(label, (MODE_NAMES[mode], cond), text(cell[f"T5-1/{key}/mode{mode}/{cond}"], spec))
+             for key, label, spec in _ROWS for mode, cond in COLS]
+    for mode in (1, 2):
+        cells += [("feedback (V peak-to-peak)¹", (MODE_NAMES[mode], "controlled"),
+                   text(cell[f"T5-1/feedback/mode{mode}/controlled"], ".1f")),
+                  ("d. factor, R¹", (MODE_NAMES[mode], "controlled"),
+                   text(cell[f"T5-1/R/mode{mode}"], ".3f"))]
+    notes = ["¹ The thesis prints these cells across both columns of the mode."]
+    misprints = [r for r in rows if r["note"].startswith("thesis inconsistency")]
+    if misprints:
+        notes.append("Notes:\n\n" + "\n".join(f"- `{r['cell_id']}`: {r['note']}" for r in misprints))
+    return Layout(TITLE, grid(cells, index="parameter",
+                              columns=[(MODE_NAMES[m], c) for m, c in COLS]), "5-1",
+                  intro="Reduced from the recordings; the thesis's printed value in parentheses, the "
+                        "95 % interval in brackets.", notes=tuple(notes))

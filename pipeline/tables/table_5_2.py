@@ -12,7 +12,8 @@ from pipeline.errors import InputError
 from pipeline.io.toml import read_toml
 from pipeline.manifest import Manifest
 from pipeline.sensor import charge_constant_c, neutral_axis_m, sensor_distance_m
-from pipeline.tables import fmt, printed_cells, tex_escape
+from pipeline.tables import fmt, printed_cells
+from pipeline.tables.render import Layout, grid
 
 TITLE = "Table 5-2. Structural parameters for smart components used in the control experiment"
 
@@ -54,8 +55,8 @@ def _parameters(manifest: Manifest) -> tuple[dict, str]:
     return out, str(path)
 
 
-def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
-    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 5-2."""
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
+    """Rows of the long-form CSV and the printed layout of Table 5-2."""
     params, source = _parameters(manifest)
     printed = printed_cells("5-2")
     rows, view = [], {}
@@ -91,24 +92,11 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                  "method": "Q0 / C_f", "source": source,
                  "note": "new cell: Section 6.2 uses 32 V/rad"})
     view["T5-2/Q0/pvf2"] = ("Q0 (C), Eq. (2-9)", q0, p_q0)
-    md = [TITLE, "", "Parameters as recorded; Q0 derived. The thesis's printed value in "
-          "parentheses.", "", "| parameter | beam | PVF2 |", "|---|---|---|"]
-    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{TITLE[len('Table 5-2. '):]}}}",
-           r"\label{tab:5-2}", r"\begin{tabular}{lcc}", r"\toprule",
-           r"parameter & beam & PVF$_2$ \\", r"\midrule"]
-    labels = []
-    for cell, (label, _, _) in view.items():
-        if label not in labels:
-            labels.append(label)
-    for label in labels:
-        cells = []
-        for part in ("beam", "pvf2"):
-            match = [v for c, v in view.items() if v[0] == label and
-                     (c.endswith("/" + part) or (part == "pvf2" and c == "T5-2/Q0/pvf2"))]
-            cells.append(f"{match[0][1]:.4g} ({match[0][2]})" if match else "")
-        md.append(f"| {label} | {cells[0]} | {cells[1]} |")
-        tex.append(f"{tex_escape(label)} & {tex_escape(cells[0])} & {tex_escape(cells[1])} \\\\")
-    md += ["", f"Notes: D = {d1 * 1e6:.2f} um (first term of Eq. 2-2; {d2 * 1e6:.2f} um in full); "
-           f"Q0 / C_f = {gain:.2f} V/rad."]
-    tex += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    column = {"beam": "beam", "pvf2": "PVF2"}
+    cells = [(label, column[cell.rsplit("/", 1)[1]], f"{value:.4g} ({p})")
+             for cell, (label, value, p) in view.items()]
+    return rows, Layout(
+        TITLE, grid(cells, index="parameter", columns=["beam", "PVF2"]), "5-2",
+        intro="Parameters as recorded; Q0 derived. The thesis's printed value in parentheses.",
+        notes=(f"Notes: D = {d1 * 1e6:.2f} um (first term of Eq. 2-2; {d2 * 1e6:.2f} um in full); "
+               f"Q0 / C_f = {gain:.2f} V/rad.",))

@@ -13,7 +13,8 @@ from __future__ import annotations
 from pipeline.errors import InputError
 from pipeline.inference import ratio_interval
 from pipeline.manifest import Manifest
-from pipeline.tables import agreement, fmt, printed_cells, tex_escape, text_values
+from pipeline.tables import agreement, fmt, printed_cells, text_values
+from pipeline.tables.render import Layout, grid, with_interval
 
 TITLE = "Table 5-3. Smart Structure Control Analysis Results"
 
@@ -47,8 +48,8 @@ def mode_estimates(manifest: Manifest, results: dict) -> dict[int, dict[str, dic
     return out
 
 
-def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
-    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 5-3."""
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
+    """Rows of the long-form CSV and the printed layout of Table 5-3."""
     est = mode_estimates(manifest, results)
     printed = printed_cells("5-3")
     rows, view = [], {}
@@ -116,47 +117,27 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                      "note": f"the printed zetas give {p_ratio:.3g}; the text says "
                              f"{factors[mode]}" + (" (and 29, line 951)" if mode == 2 else "")})
         view[f"factor{mode}"] = (ratio, factors[mode])
-    return rows, _markdown(view), _latex(view)
+    return rows, _layout(view)
 
 
-_LAYOUT = [("omega_n (Hz)", "omega_n", "{:.4f}"), ("zeta (uncontrolled)", "zeta_uncontrolled", "{:.5f}"),
-           ("zeta (controlled)", "zeta_controlled", "{:.5f}"), ("V_max, act. 1 (V)", "Vmax_act1", "{:.1f}"),
-           ("V_max, act. 2 (V)", "Vmax_act2", "{:.1f}"), ("V_max, act. 3 (V)", "Vmax_act3", "{:.1f}")]
+_LAYOUT = [("omega_n (Hz)", "omega_n", ".4f"), ("zeta (uncontrolled)", "zeta_uncontrolled", ".5f"),
+           ("zeta (controlled)", "zeta_controlled", ".5f"), ("V_max, act. 1 (V)", "Vmax_act1", ".1f"),
+           ("V_max, act. 2 (V)", "Vmax_act2", ".1f"), ("V_max, act. 3 (V)", "Vmax_act3", ".1f")]
+MODES = {1: "First Mode", 2: "Second Mode", 3: "Third Mode", 4: "Fourth Mode"}
 
 
 def _cell(value: float, printed: str, ci, spec: str) -> str:
-    """The value with its 95 % interval (as many decimals as tell the bounds apart, at least
-    `spec`'s) and the printed value in parentheses."""
-    if ci is None:
-        return f"{spec.format(value)} ({printed})"
-    decimals = int(spec.split(".")[1].rstrip("f}"))
-    while decimals < 9 and f"{ci[0]:.{decimals}f}" == f"{ci[1]:.{decimals}f}":
-        decimals += 1
-    return (f"{value:.{decimals}f} [{ci[0]:.{decimals}f}, {ci[1]:.{decimals}f}] "
-            f"({printed})")
+    """The value with its 95 % interval where the method gives one, the printed value in
+    parentheses."""
+    shown = format(value, spec) if ci is None else with_interval(value, *ci, spec)
+    return f"{shown} ({printed})"
 
 
-def _markdown(view: dict) -> str:
-    out = [TITLE, "", "Reduced from the recordings, with 95 % intervals where the method gives "
-           "one; the thesis's printed value in parentheses.",
-           "", "| parameter | First Mode | Second Mode | Third Mode | Fourth Mode |",
-           "|---|---|---|---|---|"]
-    for label, key, spec in _LAYOUT:
-        cells = [_cell(*view[f"T5-3/{key}/mode{m}"], spec) for m in range(1, 5)]
-        out.append(f"| {label} | " + " | ".join(cells) + " |")
-    out.append("| damping factor ζc/ζu (text) | " + " | ".join(
-        f"{view[f'factor{m}'][0]:.2f} ({view[f'factor{m}'][1]})" for m in range(1, 5)) + " |")
-    return "\n".join(out) + "\n"
-
-
-def _latex(view: dict) -> str:
-    out = [r"\begin{table}[htbp]", r"\centering",
-           rf"\caption{{{TITLE[len('Table 5-3. '):]} (printed value in parentheses)}}",
-           r"\label{tab:5-3}", r"\begin{tabular}{lcccc}", r"\toprule",
-           r"parameter & First Mode & Second Mode & Third Mode & Fourth Mode \\", r"\midrule"]
-    for label, key, spec in _LAYOUT:
-        cells = [f"{spec.format(view[f'T5-3/{key}/mode{m}'][0])} ({view[f'T5-3/{key}/mode{m}'][1]})"
-                 for m in range(1, 5)]
-        out.append(f"{tex_escape(label)} & " + " & ".join(tex_escape(c) for c in cells) + r" \\")
-    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(out) + "\n"
+def _layout(view: dict) -> Layout:
+    cells = [(label, MODES[m], _cell(*view[f"T5-3/{key}/mode{m}"], spec))
+             for label, key, spec in _LAYOUT for m in MODES]
+    cells += [("damping factor ζc/ζu (text)", MODES[m],
+               f"{view[f'factor{m}'][0]:.2f} ({view[f'factor{m}'][1]})") for m in MODES]
+    return Layout(TITLE, grid(cells, index="parameter"), "5-3",
+                  intro="Reduced from the recordings, with 95 % intervals where the method gives "
+                        "one; the thesis's printed value in parentheses.")

@@ -17,6 +17,7 @@ from pipeline.errors import InputError
 from pipeline.io.listing import read_eigenvalues
 from pipeline.manifest import Manifest
 from pipeline.tables import agreement, fmt, printed_cells
+from pipeline.tables.render import Layout, table
 
 TITLE = "Table 6-1. Modal Frequency Estimates"
 N_MODES = 10
@@ -54,8 +55,8 @@ def _truncates(value: float, printed: str) -> bool:
     return int(value * scale) / scale == float(printed) and round(value, decimals) != float(printed)
 
 
-def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
-    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 6-1."""
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
+    """Rows of the long-form CSV and the printed layout of Table 6-1."""
     inputs = manifest.table_inputs("6-1")
     decks = [r for r in inputs if r.kind == "deck"]
     listings = [r for r in inputs if r.kind == "listing"]
@@ -136,42 +137,26 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
                      "source": "", "note": err_note})
         view[k] = {"nastran": lm.cycles_hz, "fe": f_fe, "p_n": p, "p_e": pe, "p_err": perr,
                    "err_fp": from_printed, "exp": f_exp, "err": error}
-    return rows, _markdown(view, rows), _latex(view)
+    return rows, _layout(view, rows)
 
 
-def _markdown(view: dict, rows: list[dict]) -> str:
-    out = [TITLE, "", "NASTRAN from its printed listing, this pipeline's FE of the same deck, and "
-           "the experiment; the thesis's printed value in parentheses. The error is "
-           "|NASTRAN − experiment| / experiment; — where the thesis has a dash or the "
-           "recordings are not reduced yet.", "",
-           "| mode | NASTRAN (Hz) | this FE (Hz) | experiment (Hz) | error (%) |",
-           "|---|---|---|---|---|"]
+def _layout(view: dict, rows: list[dict]) -> Layout:
+    lines = []
     for k, v in view.items():
         e_val = "—" if v["exp"] is None else f"{v['exp']:.4f}"
         r_val = "—" if v["err"] is None else f"{v['err']:.2f}"
         exp = f"{e_val} ({v['p_e']})" if v["p_e"] != "-" else "—"
         err = (f"{r_val} ({v['p_err']}; {v['err_fp']:.2f} from the printed frequencies)"
                if v["err_fp"] is not None else "—")
-        out.append(f"| {k} | {v['nastran']:.4f} ({v['p_n']}) | {v['fe']:.4f} | {exp} | {err} |")
-    notes = [r for r in rows if "inconsistency" in r["note"] or "misprint" in r["note"]
-             or "truncated" in r["note"]]
-    out += ["", "Notes:", ""]
-    out += [f"- `{r['cell_id']}`: {r['note']}" for r in notes]
+        lines.append([str(k), f"{v['nastran']:.4f} ({v['p_n']})", f"{v['fe']:.4f}", exp, err])
+    notes = [f"- `{r['cell_id']}`: {r['note']}" for r in rows if "inconsistency" in r["note"]
+             or "misprint" in r["note"] or "truncated" in r["note"]]
     if any(v["exp"] is None and v["p_e"] != "-" for v in view.values()):
-        out.append(f"- experiment: {EXPERIMENT_PENDING}.")
-    return "\n".join(out) + "\n"
-
-
-def _latex(view: dict) -> str:
-    out = [r"\begin{table}[htbp]", r"\centering",
-           rf"\caption{{{TITLE[len('Table 6-1. '):]} (printed value in parentheses)}}",
-           r"\label{tab:6-1}", r"\begin{tabular}{rcccc}", r"\toprule",
-           r"mode & NASTRAN (Hz) & this FE (Hz) & experiment (Hz) & error (\%) \\", r"\midrule"]
-    for k, v in view.items():
-        e_val = "--" if v["exp"] is None else f"{v['exp']:.4f}"
-        r_val = "--" if v["err"] is None else f"{v['err']:.2f}"
-        exp = f"{e_val} ({v['p_e']})" if v["p_e"] != "-" else "--"
-        err = f"{r_val} ({v['p_err']})" if v["err_fp"] is not None else "--"
-        out.append(f"{k} & {v['nastran']:.4f} ({v['p_n']}) & {v['fe']:.4f} & {exp} & {err} \\\\")
-    out += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return "\n".join(out) + "\n"
+        notes.append(f"- experiment: {EXPERIMENT_PENDING}.")
+    head = ["mode", "NASTRAN (Hz)", "this FE (Hz)", "experiment (Hz)", "error (%)"]
+    return Layout(TITLE, table(lines, head), "6-1", align="rcccc",
+                  intro="NASTRAN from its printed listing, this pipeline's FE of the same deck, "
+                        "and the experiment; the thesis's printed value in parentheses. The error "
+                        "is |NASTRAN − experiment| / experiment; — where the thesis has a dash or "
+                        "the recordings are not reduced yet.",
+                  notes=("Notes:\n\n" + "\n".join(notes),))

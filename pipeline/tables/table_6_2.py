@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
-from pipeline.tables import fmt, tex_escape
+from pipeline.tables import fmt
+from pipeline.tables.render import Layout, table
 
 TITLE = "Table 6-2 (new). Closed-loop damping: simulation of Section 6.2 against measurement"
 
 
-def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str, str]:
-    """Rows of the long-form CSV, the Markdown and the LaTeX text of Table 6-2."""
+def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
+    """Rows of the long-form CSV and the printed layout of Table 6-2."""
     sims = [r for r in manifest.table_inputs("6-2") if r.method == "simulate"]
     if len(sims) != 1 or sims[0].key not in results:
         raise InputError("Table 6-2 needs the result of one simulation", manifest.path)
@@ -79,21 +80,14 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], str
             r["note"] = remarks[0]
         if r["cell_id"] == "T6-2/bandpass_phase/mode4":
             r["note"] = remarks[2]
-    md = [TITLE, "", f"Closed-loop poles of the FE modes 1-4 under the three component "
-          f"controllers; matched gain = {g:.3g} x printed.", "",
-          "| mode | f_n FE (Hz) | ζ open loop | ζ predicted, printed gains | ζ predicted, matched "
-          "gain | ζ measured | predicted / measured | band-pass phase (deg) |",
-          "|---|---|---|---|---|---|---|---|"]
-    tex = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{tex_escape(TITLE)}}}",
-           r"\label{tab:6-2}", r"\begin{tabular}{rccccccc}", r"\toprule",
-           r"mode & $f_n$ FE (Hz) & $\zeta$ open & $\zeta$ printed gains & $\zeta$ matched gain & "
-           r"$\zeta$ measured & ratio & phase (deg) \\", r"\midrule"]
-    for k, m, ratio in lines:
-        vals = [f"{m['fn_fe_hz']:.4f}", f"{m['zeta_open']:.5f}", f"{m['zeta_pred_printed']:.6f}",
-                f"{m['zeta_pred_matched']:.5f}", f"{m['zeta_measured']:.5f}", f"{ratio:.3g}",
-                f"{m['bandpass_phase_deg']:.2f}"]
-        md.append(f"| {k} | " + " | ".join(vals) + " |")
-        tex.append(f"{k} & " + " & ".join(vals) + r" \\")
-    md += ["", "Remarks checked:", ""] + [f"- {r}" for r in remarks]
-    tex += [r"\bottomrule", r"\end{tabular}", r"\end{table}"]
-    return rows, "\n".join(md) + "\n", "\n".join(tex) + "\n"
+    values = [[str(k), f"{m['fn_fe_hz']:.4f}", f"{m['zeta_open']:.5f}",
+               f"{m['zeta_pred_printed']:.6f}", f"{m['zeta_pred_matched']:.5f}",
+               f"{m['zeta_measured']:.5f}", f"{ratio:.3g}", f"{m['bandpass_phase_deg']:.2f}"]
+              for k, m, ratio in lines]
+    head = ["mode", "f_n FE (Hz)", "ζ open loop", "ζ predicted, printed gains",
+            "ζ predicted, matched gain", "ζ measured", "predicted / measured",
+            "band-pass phase (deg)"]
+    return rows, Layout(TITLE, table(values, head), "6-2", align="rccccccc",
+                        intro=f"Closed-loop poles of the FE modes 1-4 under the three component "
+                              f"controllers; matched gain = {g:.3g} x printed.",
+                        notes=("Remarks checked:\n\n" + "\n".join(f"- {r}" for r in remarks),))
