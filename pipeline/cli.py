@@ -160,6 +160,7 @@ def cmd_compare(args: argparse.Namespace) -> None:
               if kind == "frf" else read_time(args.input, args.dataset))
     out = stages.compare(record, file=args.input, recording=rec, band_hz=_pair(args.band),
                          n_modes=args.modes or 1)
+    _plot(args, record, out)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -444,6 +445,7 @@ def _parser() -> argparse.ArgumentParser:
                    "both")
     add_form_arg(s)
     add_manifest_args(s)
+    add_plot_arg(s)
     s.set_defaults(func=cmd_compare)
 
     s = sub.add_parser("fe", help="normal modes of a NASTRAN bulk-data deck (planar frames)",

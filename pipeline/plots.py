@@ -15,9 +15,9 @@ from matplotlib.figure import Figure
 
 from pipeline.records import FRFRecord, TimeRecord
 
-STYLE = {"figure.dpi": 100, "savefig.dpi": 100, "font.size": 9, "axes.grid": True,
+STYLE = {"figure.dpi": 100, "savefig.dpi": 150, "font.size": 9, "axes.grid": True,
          "grid.alpha": 0.3, "lines.linewidth": 1.2, "legend.fontsize": 8,
-         "figure.figsize": (6.4, 4.2), "svg.hashsalt": "pipeline", "path.simplify": False}
+         "figure.figsize": (8.0, 4.2), "svg.hashsalt": "pipeline", "path.simplify": True}
 STYLES = {"uncontrolled": {"color": "C0", "linestyle": "-"},
           "controlled": {"color": "C3", "linestyle": "--"}}
 
@@ -31,8 +31,15 @@ def style():
 
 #: Fixed margins (fractions of the figure) for the figures this module makes: a layout engine
 #: (tight or constrained) draws every figure twice to measure it, which doubles the report's
-#: drawing time; these hold the labels of the report's figures at its size and font.
-MARGINS = {"left": 0.13, "right": 0.97, "bottom": 0.12, "top": 0.95, "hspace": 0.32}
+#: drawing time; these hold the labels of the report's figures at its size and font, and the
+#: legends to the right of the axes (:func:`_legend`), off the data.
+MARGINS = {"left": 0.1, "right": 0.72, "bottom": 0.12, "top": 0.95, "hspace": 0.32}
+
+
+def _legend(ax, **kwargs) -> None:
+    """The legend of `ax` beside it, right of the axes, so that it never covers a curve."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False,
+              **kwargs)
 
 
 def _layout(fig, mine: bool, *, title: bool = False, **margins) -> None:
@@ -55,10 +62,13 @@ def _axes(axes, n: int, sharex: bool = True):
 
 
 def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | None = None,
-         marks: dict[str, tuple[float, float]] | None = None, axes=None, title: str = ""):
+         marks: dict[str, tuple[float, ...]] | None = None, axes=None, title: str = ""):
     """Magnitude and phase of FRFs, one line per (record, condition); optional fitted models
-    (complex arrays on each record's lines, by condition) and real-part extrema (f_a, f_b)."""
-    fig, (ax_m, ax_p) = _axes(axes, 2)
+    (complex arrays on each record's lines, by condition), drawn with a third panel of the
+    residual |H - model|, and marked frequencies (vertical lines: real-part extrema, found
+    modes)."""
+    fig, panels = _axes(axes, 3 if models else 2)
+    ax_m, ax_p = panels[:2]
     for frf, cond in frfs:
         st = STYLES.get(cond, {})
         ax_m.semilogy(frf.freq_hz, np.abs(frf.h), label=f"{cond} (measured)", **st)
@@ -66,34 +76,78 @@ def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | N
         if models and cond in models:
             ax_m.semilogy(frf.freq_hz, np.abs(models[cond]), color="k", linewidth=0.7,
                           linestyle=":", label=f"{cond} (fitted model)")
+            ax_p.plot(frf.freq_hz, _phase_deg(models[cond]), color="k", linewidth=0.7,
+                      linestyle=":")
+            panels[2].semilogy(frf.freq_hz, np.abs(frf.h - models[cond]), label=cond, **st)
         if marks and cond in marks:
             for f0 in marks[cond]:
                 ax_m.axvline(f0, color=st.get("color", "k"), linewidth=0.6, alpha=0.6)
     ax_m.set_ylabel(f"|H| ({frfs[0][0].unit})")
     ax_p.set_ylabel("phase (deg)")
-    ax_p.set_xlabel("frequency (Hz)")
-    ax_m.legend(loc="best")
+    if models:
+        panels[2].set_ylabel(f"|H - model| ({frfs[0][0].unit})")
+    panels[-1].set_xlabel("frequency (Hz)")
+    _legend(ax_m)
     if title:
         ax_m.set_title(title)
     _layout(fig, axes is None, title=bool(title))
     return fig
 
 
+def real_part(frf: FRFRecord, extrema: list[tuple[float, float]], *, axes=None,
+              title: str = ""):
+    """The real part of an FRF (top; a mobility divided by j omega, as the real-part method
+    reads it) with the extrema (f_a, f_b) of each mode marked and named in the legend, and |H|
+    below.
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        The band the method read.
+    extrema : list of (float, float)
+        Per mode, the frequencies of the two extrema of Re H (Hz), Eq. (5-1)'s omega_a, omega_b.
+    """
+    fig, (ax_r, ax_m) = _axes(axes, 2)
+    w = 2 * np.pi * frf.freq_hz
+    h = frf.h / (1j * w) if frf.motion_order == 1 else frf.h
+    ax_r.plot(frf.freq_hz, h.real, color="C0", label="Re H (measured)")
+    ax_m.semilogy(frf.freq_hz, np.abs(frf.h), color="C0")
+    for k, pair in enumerate(extrema):
+        for f0, name, marker in zip(pair, ("f_a", "f_b"), ("v", "^")):
+            y = np.interp(f0, frf.freq_hz, h.real)
+            ax_r.plot([f0], [y], marker, color=f"C{k + 1}", linestyle="none",
+                      label=f"{name} = {f0:.5g} Hz" + (f" (mode {k + 1})" if len(extrema) > 1
+                                                       else ""))
+            ax_m.axvline(f0, color=f"C{k + 1}", linewidth=0.6, alpha=0.6)
+    ax_r.set_ylabel("Re H" + (" / (j omega)" if frf.motion_order == 1 else "") +
+                    f" ({frf.unit}{' s' if frf.motion_order == 1 else ''})")
+    ax_m.set_ylabel(f"|H| ({frf.unit})")
+    ax_m.set_xlabel("frequency (Hz)")
+    _legend(ax_r)
+    if title:
+        ax_r.set_title(title)
+    _layout(fig, axes is None, title=bool(title))
+    return fig
+
+
 def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: str = ""):
-    """Free decays (one panel per record), with the fitted envelope A exp(-zeta omega t) where a
-    decrement result is given ({"zeta", "fn_hz", "onset_s", "amplitude"})."""
+    """Free decays (one panel per record), with the fitted envelope A exp(-zeta omega t) and the
+    decay's onset marked where a decrement result is given ({"zeta", "fn_hz", "onset_s",
+    "amplitude"} and optionally "start_s", where the envelope's amplitude was fitted)."""
     fig, axs = _axes(axes, len(recs))
     for ax, (rec, cond, fit) in zip(axs, recs):
         x = rec.values - np.median(rec.values)
         ax.plot(rec.time_s, x, linewidth=0.6, **STYLES.get(cond, {}), label=cond)
         if fit:
-            t = rec.time_s[rec.time_s >= fit["onset_s"]]
+            t = rec.time_s[rec.time_s >= fit.get("start_s", fit["onset_s"])]
             env = fit["amplitude"] * np.exp(-fit["zeta"] * 2 * np.pi * fit["fn_hz"] *
                                            (t - t[0]))
             ax.plot(t, env, "k:", linewidth=0.9, label=f"envelope, zeta = {fit['zeta']:.4f}")
             ax.plot(t, -env, "k:", linewidth=0.9)
+            ax.axvline(fit["onset_s"], color="0.4", linewidth=0.8, linestyle="--",
+                       label=f"decay onset, t = {fit['onset_s']:.3g} s")
         ax.set_ylabel(f"{rec.channel.name} ({rec.unit})")
-        ax.legend(loc="upper right")
+        _legend(ax)
     axs[-1].set_xlabel("time (s)")
     if title:
         axs[0].set_title(title)
@@ -123,7 +177,7 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
     ax.set_ylabel("y (m)")
     if title:
         ax.set_title(title)
-    _layout(fig, mine, title=bool(title), left=0.2, bottom=0.12)
+    _layout(fig, mine, title=bool(title), left=0.2, right=0.97, bottom=0.12)
     return fig
 
 
@@ -139,10 +193,10 @@ def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, 
     ax_m.set_ylabel(ylabel)
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel("frequency (Hz)")
-    ax_m.legend(loc="best")
+    _legend(ax_m)
     if title:
         ax_m.set_title(title)
-    _layout(fig, axes is None, title=bool(title), left=0.16)
+    _layout(fig, axes is None, title=bool(title), left=0.13)
     return fig
 
 
@@ -160,7 +214,7 @@ def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax
         ax.axhline(measured[r], color=f"C{r}", linestyle=":", linewidth=0.8)
     ax.set_xlabel("gain / printed gain")
     ax.set_ylabel("predicted damping ratio")
-    ax.legend(loc="best")
+    _legend(ax)
     _layout(fig, mine, bottom=0.12)
     return fig
 
@@ -181,7 +235,7 @@ def ratio(frf: FRFRecord, curves: dict[str, np.ndarray], *, axes=None, title: st
     ax_c.set_ylabel("coherence")
     ax_c.set_ylim(0, 1.05)
     ax_c.set_xlabel("frequency (Hz)")
-    ax_m.legend(loc="best")
+    _legend(ax_m)
     if title:
         ax_m.set_title(title)
     _layout(fig, axes is None, title=bool(title))
@@ -198,7 +252,7 @@ def spectra(freq_hz: np.ndarray, panels: list[tuple[str, dict[str, np.ndarray]]]
             ax.plot(freq_hz, 20 * np.log10(np.maximum(np.asarray(v, dtype=float), 1e-300)),
                     color=f"C{k}", linestyle="-" if k == 0 else ":", label=label)
         ax.set_ylabel(ylabel)
-        ax.legend(loc="best")
+        _legend(ax)
     np.atleast_1d(axs)[-1].set_xlabel("frequency (Hz)")
     if title:
         np.atleast_1d(axs)[0].set_title(title)
@@ -215,7 +269,7 @@ def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, ti
     ax.axhline(0.0, color="0.5", linewidth=0.8)
     ax.set_ylabel("structural / coupled (dB)")
     ax.set_xlabel("frequency (Hz)")
-    ax.legend(loc="best")
+    _legend(ax)
     if title:
         ax.set_title(title)
     _layout(fig, mine, title=bool(title), bottom=0.12)
@@ -241,17 +295,72 @@ def predicted_vs_measured(modes: list[int], damping: dict[str, list[float]],
         ax_f.plot(x, 100 * (f / ref - 1), marks[k % len(marks)], color=f"C{k}", label=label,
                   linestyle="none")
     ax_z.set_ylabel("damping ratio")
-    lo, hi = ax_z.get_ylim()
-    ax_z.set_ylim(lo, hi * (hi / lo) ** 0.6)  # room above the markers for the legend
     ax_f.set_ylabel("frequency re measured (%)")
     ax_f.axhline(0.0, color="0.5", linewidth=0.8)
     ax_f.set_xticks(list(modes))
     ax_f.set_xlabel("mode")
-    ax_z.legend(loc="upper left", ncol=2)
-    ax_f.legend(loc="upper left")
+    _legend(ax_z)
+    _legend(ax_f)
     if title:
         ax_z.set_title(title)
     _layout(fig, axes is None, title=bool(title))
+    return fig
+
+
+def methods(record, result: dict, *, axes=None, title: str = ""):
+    """Every damping estimate of one recording (``pipeline compare``'s `result`): the recording
+    on top (|H| with each mode's frequency marked, or the decay), below each method's zeta with
+    its 95 % interval per mode, in % of the mode's reference estimate (the first: the fit or the
+    decrement); a hollow marker: the method gives no interval; a method that does not apply is
+    left out."""
+    fig, (ax_d, ax_z) = _axes(axes, 2, sharex=False)
+    if isinstance(record, TimeRecord):
+        ax_d.plot(record.time_s, record.values - np.median(record.values), color="C0",
+                  linewidth=0.6)
+        ax_d.set_xlabel("time (s)")
+        ax_d.set_ylabel(f"{record.channel.name} ({record.unit})")
+    else:
+        bands = [e["band_hz"] for m in result["modes"] for e in m["estimates"] if e["band_hz"]]
+        frf = record.band(min(b[0] for b in bands), max(b[1] for b in bands)) if bands else record
+        ax_d.semilogy(frf.freq_hz, np.abs(frf.h), color="C0", label="measured")
+        ax_d.set_xlabel("frequency (Hz)")
+        ax_d.set_ylabel(f"|H| ({frf.unit})")
+    names = list(dict.fromkeys(e["method"] for m in result["modes"] for e in m["estimates"]
+                               if e["zeta"] is not None))
+    n = len(result["modes"])
+    for k, mode in enumerate(result["modes"]):
+        color = f"C{k + 1}"
+        if not isinstance(record, TimeRecord):
+            ax_d.axvline(mode["fn_hz"], color=color, linewidth=0.8, alpha=0.7,
+                         label=f"mode {k + 1}: {mode['fn_hz']:.5g} Hz")
+        ref = mode["estimates"][0]
+        for e in mode["estimates"]:
+            if e["zeta"] is None:
+                continue
+            x = names.index(e["method"]) + 0.15 * (k - (n - 1) / 2)
+            y = 100 * (e["zeta"] / ref["zeta"] - 1)
+            ci = e["zeta_ci95"]
+            if ci is None:
+                ax_z.plot([x], [y], "o", mfc="none", color=color)
+            else:
+                lo, hi = (100 * (c / ref["zeta"] - 1) for c in ci)
+                ax_z.errorbar([x], [y], yerr=[[y - lo], [hi - y]], fmt="o", color=color,
+                              capsize=3)
+        ax_z.plot([], [], "o", color=color,
+                  label=f"mode {k + 1}, reference:\n{ref['method']} zeta = {ref['zeta']:.4g}")
+    if any(e["zeta"] is not None and e["zeta_ci95"] is None for m in result["modes"]
+           for e in m["estimates"]):
+        ax_z.plot([], [], "o", mfc="none", color="0.3", label="no interval")
+    ax_z.set_xticks(range(len(names)), names)
+    ax_z.set_xlim(-0.5, len(names) - 0.5)
+    ax_z.axhline(0.0, color="0.5", linewidth=0.8)
+    ax_z.set_ylabel("zeta re the reference (%)")
+    if not isinstance(record, TimeRecord):
+        _legend(ax_d)
+    _legend(ax_z)
+    if title:
+        ax_d.set_title(title)
+    _layout(fig, axes is None, title=bool(title), hspace=0.45)
     return fig
 
 
@@ -264,18 +373,28 @@ def k31_curves(freq_hz: np.ndarray, params: dict, k31: float) -> dict[str, np.nd
             f"model, k31 = {100 * k31:.2f} % (fitted)": ratio_model(freq_hz, params, k31)}
 
 
+def decay_fit(result: dict) -> dict:
+    """What :func:`decay` draws of a decrement `result` (its JSON): the first mode's zeta, fn and
+    onset, and the envelope's amplitude where the cross-check's sine fit starts."""
+    mode, sine = result["modes"][0], result["cross_checks"]["sine_fit"]
+    return {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"], "onset_s": mode["onset_s"],
+            "start_s": sine["start_s"], "amplitude": sine["amplitude"]}
+
+
 def stage_figure(record, result: dict, *, params: dict | None = None, title: str = ""):
     """The figure of one stage's `result` on its `record` (``--plot``), drawn as the report draws
-    that method's figures: an FRF with the fitted model (fit), with the real part's extrema marked
-    (real-part), with the found modes marked (modes); a free decay with the decrement's envelope;
-    a ratio against the sensor model at the nominal and the fitted k31 (k31, with `params`)."""
+    that method's figures: every method's zeta with its interval (compare); an FRF with the
+    fitted model and its residual (fit), Re H with the two
+    extrema marked (real-part), an FRF with the found modes marked (modes); a free decay with the
+    decrement's envelope and its onset; a ratio against the sensor model at the nominal and the
+    fitted k31 (k31, with `params`)."""
     method = result.get("method")
+    if method == "compare":
+        return methods(record, result, title=title)
     if isinstance(record, TimeRecord):
         fit = None
         if method == "log-decrement":
-            mode, sine = result["modes"][0], result["cross_checks"]["sine_fit"]
-            fit = {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"], "onset_s": sine["start_s"],
-                   "amplitude": sine["amplitude"]}
+            fit = decay_fit(result)
         return decay([(record, record.channel.name, fit)], title=title)
     if method == "k31":
         return ratio(record, k31_curves(record.freq_hz, params, result["k31"]), title=title)
@@ -288,7 +407,8 @@ def stage_figure(record, result: dict, *, params: dict | None = None, title: str
 
         models = {name: model_frf(frf.freq_hz, result["modes"], result, result["motion_order"])}
     elif method == "real-part":
-        marks = {name: tuple(f for m in result["modes"] for f in (m["f_a_hz"], m["f_b_hz"]))}
+        return real_part(frf, [(m["f_a_hz"], m["f_b_hz"]) for m in result["modes"]],
+                         title=title)
     elif method == "modes":
         marks = {name: tuple(m["fn_hz"] for m in result["modes"])}
     return bode([(frf, name)], models=models, marks=marks, title=title)
@@ -296,6 +416,22 @@ def stage_figure(record, result: dict, *, params: dict | None = None, title: str
 
 #: The formats ``--plot`` writes, by suffix.
 PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+
+
+#: What a figure file may not carry, by format: no software name or date, so that the same data
+#: give the same bytes.
+METADATA = {"png": {"Software": None}, "svg": {"Date": None, "Creator": None},
+            "pdf": {"Creator": None, "CreationDate": None}}
+
+
+def to_bytes(fig, fmt: str) -> bytes:
+    """The file of `fig` in format `fmt` (``"png"`` at the style's 150 dpi, ``"svg"``, ``"pdf"``),
+    without dates or software names."""
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, metadata=METADATA[fmt])
+    return buf.getvalue()
 
 
 def save(fig, path) -> None:
@@ -310,9 +446,5 @@ def save(fig, path) -> None:
     fmt = PLOT_FORMATS.get(path.suffix.lower())
     if fmt is None:
         raise InputError(f"--plot {path}: give a .png, .svg or .pdf file name")
-    meta = {"Software": None} if fmt == "png" else {"Creator": None} if fmt == "pdf" else \
-        {"Date": None, "Creator": None}
-    if fmt == "pdf":
-        meta["CreationDate"] = None
     with style(), atomic_path(path) as tmp:
-        fig.savefig(tmp, format=fmt, dpi=150, metadata=meta)
+        tmp.write_bytes(to_bytes(fig, fmt))

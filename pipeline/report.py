@@ -12,7 +12,6 @@ from __future__ import annotations
 import base64
 import csv
 import html
-import io
 import re
 from dataclasses import dataclass
 from importlib import metadata
@@ -57,10 +56,6 @@ FIGURE_5_8 = "5.2-ystructure-mode1-free-decay"
 SHAPE_FIGURES = {1: "Fig. 5-7", 2: "Fig. 5-9", 3: "Fig. 5-11", 4: "Fig. 5-13"}
 
 
-def _png(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    return buf.getvalue()
 
 
 @dataclass(frozen=True)
@@ -78,10 +73,12 @@ class _Plot:
         return cls(function, args, kwargs)
 
 
-def render(plot: _Plot) -> bytes:
-    """The PNG of `plot`, in the report's style (runs in a worker or in this process)."""
+def render(plot: _Plot) -> tuple[bytes, bytes]:
+    """The PNG (150 dpi) and the SVG of `plot`, in the report's style (runs in a worker or in
+    this process)."""
     with plots.style():
-        return _png(getattr(plots, plot.function)(*plot.args, **plot.kwargs))
+        fig = getattr(plots, plot.function)(*plot.args, **plot.kwargs)
+        return plots.to_bytes(fig, "png"), plots.to_bytes(fig, "svg")
 
 
 def _json(path: Path) -> dict:
@@ -124,17 +121,11 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
                         "fitted modal model)", fig, ""))
         decays = [r for r in exp.recordings if r.method == "log-decrement"]
         if decays and exp.id == FIGURE_5_8:  # the thesis figure, not one per decay
-            items = []
-            for r in decays:
-                res = _json(build / f"{r.key}.json")
-                mode = res["modes"][0]
-                sine = res["cross_checks"]["sine_fit"]
-                items.append((read_time(build / f"{r.key}.csv"), r.condition,
-                              {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"],
-                               "onset_s": sine["start_s"], "amplitude": sine["amplitude"]}))
+            items = [(read_time(build / f"{r.key}.csv"), r.condition,
+                      plots.decay_fit(_json(build / f"{r.key}.json"))) for r in decays]
             fig = _Plot.of("decay", items, title="Fig. 5-8: first-mode free decays, film sensor 1")
             out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
-                        "closed loop bottom) with the envelope of the decrement", fig, ""))
+                        "closed loop bottom) with the envelope of the decrement and the decay's onset", fig, ""))
         for r in (r for r in exp.recordings if r.method == "k31"):
             from pipeline.sensor import load_params
 
@@ -381,7 +372,7 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
     described = (_figures if thesis else _recording_figures)(m, Path(build_dir))
     drawn = (executor.map(render, [f[2] for f in described]) if executor is not None and
              len(described) > 1 else map(render, [f[2] for f in described]))
-    figures = [(name, caption, png, note) for (name, caption, _, note), png in
+    figures = [(name, caption, files, note) for (name, caption, _, note), files in
                zip(described, drawn)]
     sections, misprints, sources = _table_sections(Path(reports))
     src_digest = source_digest()
@@ -435,11 +426,13 @@ def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
 def _write(md: list[str], figures, reports) -> None:
     text_md = "\n".join(md) + "\n"
     fig_dir = Path(reports) / "figures"
-    for name, _, png, _ in figures:
+    for name, _, (png, _svg), _ in figures:
         with atomic_path(fig_dir / f"{name}.png") as tmp:
             tmp.write_bytes(png)
-    embedded = {f"figures/{name}.png": "data:image/png;base64," + base64.b64encode(png).decode()
-                for name, _, png, _ in figures}
+    # the HTML holds each figure as SVG (vector, and the page stays one file); the PNG beside
+    # the report is the fallback of a browser without SVG
+    embedded = {f"figures/{name}.png": "data:image/svg+xml;base64," +
+                base64.b64encode(svg).decode() for name, _, (_png, svg), _ in figures}
     write_texts({Path(reports) / "report.md": text_md,
                  Path(reports) / "report.html": to_html(text_md, embedded)})
 
@@ -465,8 +458,9 @@ def to_html(md: str, images: dict[str, str]) -> str:
             body.append(f"<h{level}>{_inline(line[level:].strip(), images)}</h{level}>")
         elif line.startswith("!["):
             mm = re.match(r"!\[(.*)\]\((.*)\)", line)
-            body.append(f'<figure><img src="{images[mm.group(2)]}" alt="{html.escape(mm.group(1))}">'
-                        "</figure>")
+            body.append(f'<figure><picture><source type="image/svg+xml" '
+                        f'srcset="{images[mm.group(2)]}"><img src="{html.escape(mm.group(2))}" '
+                        f'alt="{html.escape(mm.group(1))}"></picture></figure>')
         elif line.startswith("|"):
             rows = []
             while i < len(lines) and lines[i].startswith("|"):

@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 
 from pipeline import plots, stages
 from pipeline.io import read_frf, read_time
@@ -35,7 +36,51 @@ def results():
         (ratio, stages.k31(stages.as_ratio(ratio), params, file="r", params_path="p",
                            band_hz=(15.0, 60.0)), params),
         (drive, stages.modes(drive, file="m"), None),
+        (frf, stages.compare(frf, file="c", band_hz=(6.8, 8.2)), None),
+        (decay, stages.compare(decay, file="c"), None),
     ]
+
+
+def _texts(fig) -> list[str]:
+    return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+
+
+def test_each_figure_shows_what_its_method_read(results):
+    """The fit with its model and a residual panel, Re H with both extrema named, the decay
+    with its envelope and onset, the comparison with every method that applies."""
+    with plots.style():
+        figs = [plots.stage_figure(rec, res, params=params) for rec, res, params in results]
+    fit, real, decay, _, _, compare_frf, compare_decay = figs
+    assert [ax.get_ylabel() for ax in fit.axes] == ["|H| (V/V)", "phase (deg)", "|H - model| (V/V)"]
+    assert any("fitted model" in t for t in _texts(fit))
+    assert real.axes[0].get_ylabel().startswith("Re H")
+    mode = results[1][1]["modes"][0]
+    assert [t for t in _texts(real) if t.startswith("f_")] == [
+        f"f_a = {mode['f_a_hz']:.5g} Hz", f"f_b = {mode['f_b_hz']:.5g} Hz"]
+    onset = results[2][1]["modes"][0]["onset_s"]
+    assert f"decay onset, t = {onset:.3g} s" in _texts(decay)
+    assert any(t.startswith("envelope, zeta") for t in _texts(decay))
+    assert [t.get_text() for t in compare_frf.axes[1].get_xticklabels()] == [
+        "fit", "real-part", "half-power"]
+    assert [t.get_text() for t in compare_decay.axes[1].get_xticklabels()] == [
+        "log-decrement", "sine-fit", "hilbert-envelope"]
+    assert "no interval" in _texts(compare_decay)
+
+
+def test_legends_are_off_the_data(results):
+    """Every legend lies beside its axes, never over a curve."""
+    for rec, res, params in results:
+        with plots.style():
+            fig = plots.stage_figure(rec, res, params=params)
+            canvas = FigureCanvasAgg(fig)
+            canvas.draw()
+        renderer = canvas.get_renderer()
+        legends = [ax for ax in fig.axes if ax.get_legend()]
+        assert legends, res["method"]
+        for ax in legends:
+            box = ax.get_legend().get_window_extent(renderer)
+            assert box.x0 >= ax.get_window_extent(renderer).x1, res["method"]
+            assert box.x1 <= fig.bbox.x1 + 1, res["method"]  # and inside the figure
 
 
 def test_every_methods_figure_is_written(tmp_path, results):

@@ -13,7 +13,7 @@ from pipeline.report import TABLES
 
 from conftest import ROOT
 
-VOID = {"meta", "img", "br", "hr", "link", "input"}
+VOID = {"meta", "img", "br", "hr", "link", "input", "source"}
 
 
 class _Balance(HTMLParser):
@@ -59,7 +59,12 @@ def test_html_is_well_formed_and_self_contained(built):
     parser.feed(page)
     assert not parser.errors and parser.stack == []
     assert set(parser.hrefs) <= parser.ids
-    assert page.count("data:image/png;base64,") >= 10 and 'src="figures/' not in page
+    # every figure is in the page itself, as SVG; its PNG beside the report is the fallback
+    svgs = page.count('<source type="image/svg+xml" srcset="data:image/svg+xml;base64,')
+    fallbacks = re.findall(r'<img src="(figures/[^"]+\.png)"', page)
+    assert svgs >= 10 and svgs == len(fallbacks) == page.count("<picture>")
+    for rel in fallbacks:
+        assert (out / "reports" / rel).is_file(), rel
 
 
 def test_committed_report_is_exactly_what_make_produces(built):

@@ -547,6 +547,8 @@ def _time(path: Path, settings: dict[str, str], header: list[str], rows: _Body) 
             rec_settings = settings
         with np.errstate(over="ignore"):  # a non-finite sample is refused by the record
             values = data[:, j] * factor
+        if len(header) == 2 and settings.get("channel"):
+            channel = settings["channel"]  # the name as the canonical file states it
         record = TimeRecord(t0_s=float(t[0]), dt_s=float(dt), values=values,
                             channel=Channel(channel, q), source=str(path),
                             dataset=j, settings=rec_settings)
@@ -595,7 +597,8 @@ def format_frf(rec: FRFRecord) -> str:
 
 def format_time(rec: TimeRecord) -> str:
     """The canonical CSV text of one time record (SI units; the sample times are t0 + k dt)."""
-    name = "_".join(rec.channel.name.replace(":", " ").replace("+", "p").replace("-", "m").split())
+    name = "_".join(re.sub(r"[^0-9A-Za-z]+", " ", rec.channel.name.replace("+", "p")
+                           .replace("-", "m")).split())
     column = f"{name or 'value'}_{_SI_SUFFIX.get(rec.unit, '1')}" \
         if rec.channel.quantity != UNSPECIFIED else f"{name or 'value'} [unspecified]"
     settings = {"kind": "time", "channel": rec.channel.name, "unit": rec.unit,

@@ -159,8 +159,8 @@ def _channel(dset: dict, side: str, quantity: str) -> Channel:
     node = int(dset.get(f"{side}_node", 0))
     direction = int(dset.get(f"{side}_dir", 0))
     label = name if name and name.upper() != "NONE" else quantity
-    return Channel(name=f"{label} {node}:{_DIRECTIONS.get(direction, direction)}",
-                   quantity=quantity, node=node, direction=direction)
+    where = f"node {node}" + (f", {_DIRECTIONS.get(direction, direction)}" if direction else "")
+    return Channel(name=f"{label} ({where})", quantity=quantity, node=node, direction=direction)
 
 
 def _n_averages(settings: dict[str, str], k: int) -> int | None:

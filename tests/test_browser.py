@@ -1,0 +1,121 @@
+"""The report in a real headless browser (Chromium, driven by its own --dump-dom and
+--screenshot): every figure loads, as SVG; no table overflows an 800 px window; a screenshot of
+each section is kept under build/test-artifacts/browser/. Skipped, saying why, where no Chromium
+is installed (.ci/run installs Debian's)."""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+import re
+import shutil
+import subprocess
+
+import pytest
+
+from conftest import ROOT
+
+CHROMIUM = (os.environ.get("CHROMIUM") or shutil.which("chromium") or
+            shutil.which("chromium-browser") or shutil.which("google-chrome"))
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="no Chromium to test the report in: install Debian's chromium "
+    "(apt-get install chromium; .ci/run does) or set CHROMIUM=/path/to/chrome")
+
+ARTIFACTS = ROOT / "build" / "test-artifacts" / "browser"
+WIDTH = 800
+#: headless, no sandbox (CI runs as root), and no connections of its own (the machine's network
+#: is closed; without these Chromium retries its background services at every start)
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--hide-scrollbars"]
+
+#: run when the page has loaded (images included): what a reader would see go wrong
+PROBE = """<script>
+window.addEventListener('load', () => {
+  const root = document.documentElement, imgs = [...document.images];
+  const out = document.createElement('pre'); out.id = 'probe';
+  out.textContent = JSON.stringify({
+    images: imgs.length,
+    broken: imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt),
+    svg: imgs.filter(i => i.currentSrc.startsWith('data:image/svg+xml')).length,
+    wide: [...document.querySelectorAll('table')]
+      .filter(t => t.getBoundingClientRect().right > root.clientWidth + 0.5)
+      .map(t => t.rows[0].innerText.slice(0, 80)),
+    client_width: root.clientWidth, scroll_width: root.scrollWidth,
+    height: root.scrollHeight,
+    sections: [...document.querySelectorAll('a[id]')]
+      .map(a => [a.id, a.getBoundingClientRect().top + window.scrollY])});
+  document.body.appendChild(out);
+});
+</script>"""
+
+
+def _chromium(tmp_path, *args: str) -> str:
+    profile = tmp_path / f"profile{len(list(tmp_path.glob('profile*')))}"
+    res = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", *args],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return res.stdout
+
+
+def _probe(tmp_path, page: str, height: int = 1000) -> dict:
+    path = tmp_path / "probed.html"
+    path.write_text(page.replace("</body>", PROBE + "</body>"), encoding="utf-8")
+    dom = _chromium(tmp_path, f"--window-size={WIDTH},{height}", "--dump-dom", path.as_uri())
+    found = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
+    assert found, "the probe did not run: " + dom[-500:]
+    return json.loads(html.unescape(found.group(1)))
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    page = (ROOT / "reports/report.html").read_text(encoding="utf-8")
+    return page, _probe(tmp_path_factory.mktemp("browser"), page)
+
+
+def test_every_figure_loads_as_svg(report):
+    _, seen = report
+    n_figures = (ROOT / "reports/report.md").read_text(encoding="utf-8").count("\n![")
+    assert seen["images"] == n_figures > 0
+    assert seen["broken"] == []
+    assert seen["svg"] == n_figures  # the vector figure, not the PNG fallback
+
+
+def test_no_table_overflows_at_800_px(report):
+    _, seen = report
+    assert seen["client_width"] <= WIDTH
+    assert seen["wide"] == []
+    assert seen["scroll_width"] <= seen["client_width"]
+
+
+def test_the_probe_sees_a_broken_figure_and_a_wide_table(tmp_path):
+    """The checks above can fail: a missing image and an unbreakable wide cell are caught."""
+    page = ("<!DOCTYPE html><html><body><img src='missing.png' alt='lost'>"
+            "<table><tr><td>" + "x" * 400 + "</td></tr></table></body></html>")
+    seen = _probe(tmp_path, page)
+    assert seen["broken"] == ["lost"]
+    assert len(seen["wide"]) == 1 and seen["scroll_width"] > seen["client_width"]
+
+
+def test_a_screenshot_of_each_section(report, tmp_path):
+    """One screenshot of the whole page at 800 px, cut at the section anchors; each section's
+    picture is kept as a test artifact, and none is blank."""
+    from PIL import Image
+
+    page, seen = report
+    path = tmp_path / "report.html"
+    path.write_text(page, encoding="utf-8")
+    shot = tmp_path / "page.png"
+    _chromium(tmp_path, f"--window-size={WIDTH},{seen['height']}", f"--screenshot={shot}",
+              path.as_uri())
+    image = Image.open(shot).convert("L")
+    assert image.size == (WIDTH, seen["height"])
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    tops = [(name, int(top)) for name, top in seen["sections"]]
+    assert len(tops) >= 10
+    for (name, top), (_, bottom) in zip(tops, tops[1:] + [("end", seen["height"])]):
+        part = image.crop((0, top, WIDTH, max(bottom, top + 1)))
+        part.save(ARTIFACTS / f"{name}.png")
+        lo, hi = part.getextrema()
+        assert hi - lo > 100, f"section {name} is blank in the browser"
