@@ -47,6 +47,21 @@ def test_half_power_on_a_finely_resolved_noisy_peak_is_unbiased_and_covers():
     assert covered >= 36
 
 
+def test_half_power_gives_fn_without_an_interval_because_a_neighbour_moves_the_peak():
+    """A second mode 1.5 Hz away (60 bandwidths) shifts the peak of |H| by more than the noise
+    does at SNR 100 (half the peak's 95 % interval), and |H| alone cannot show it: f_n comes
+    with the reason instead of an interval that would miss (80 % coverage in make bench)."""
+    h = sdof_receptance(F, 7.60, 0.0015) + sdof_receptance(F, 9.09, 0.0023)
+    sigma = np.abs(h).max() / 100
+    rng = np.random.default_rng(3)
+    noisy = h + sigma * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)) / 2 ** .5
+    res = half_power_damping(make_frf(F, noisy), (7.45, 7.75), n_boot=200)
+    assert res.fn_ci95_hz is None and "neighbouring mode" in res.fn_interval
+    clean = half_power_damping(make_frf(F, h + 1e-9 * sigma), (7.45, 7.75), n_boot=200)
+    half_width = 0.5 * (res.f_peak_ci95_hz[1] - res.f_peak_ci95_hz[0])
+    assert abs(clean.fn_hz - 7.60) > 0.5 * half_width
+
+
 def test_half_power_refuses_a_band_without_both_points():
     h = sdof_receptance(F, 7.6, 0.0146)
     with pytest.raises(InputError, match="half-power points"):

@@ -1,7 +1,7 @@
 """``python -m pipeline.bench OUTDIR [PART...]``: run the benchmarks and write OUTDIR/*.csv, the
 plots and OUTDIR/README.md. Parts: accuracy, speed, pipeline, campaign, cluster (default: all).
 
-Environment: BENCH_DRAWS (Monte Carlo draws per case, 200), BENCH_CAMPAIGN (FRF campaign sizes,
+Environment: BENCH_DRAWS (Monte Carlo draws per case, 500), BENCH_CAMPAIGN (FRF campaign sizes,
 "10 100 1000 10000 100000"), BENCH_MIXED_MAX (largest campaign also run with as many decays,
 1000), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000"), BENCH_CLUSTER (fits and
 decays of the Dask campaign, 1000 each).
@@ -34,15 +34,22 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
     return buf.getvalue()
 
 
+#: Monte Carlo draws per case. A coverage row is held to 95 +/- 3 %: at 200 draws its binomial
+#: standard error at 95 % is 1.5 %, so each row leaves the band by chance one time in twenty and a
+#: run of some forty rows fails two (seen: the sine fit's f_n covered 99 % at 10 Hz on 200 draws,
+#: 93.7 % on 600 others); at 500 it is 0.97 %, and a row leaves by chance one time in 500.
+DRAWS = 500
+
+
 def accuracy(out: Path) -> None:
     from pipeline.bench import accuracy as acc
 
-    rows = acc.run(n_draws=int(os.environ.get("BENCH_DRAWS", "200")), workers=os.cpu_count() or 1)
+    draws = int(os.environ.get("BENCH_DRAWS", str(DRAWS)))
+    rows = acc.run(n_draws=draws, workers=os.cpu_count() or 1)
     (out / "accuracy.csv").write_text(acc.to_csv(rows), encoding="utf-8")
     from pipeline.bench import k31
 
-    (out / "k31.csv").write_text(k31.to_csv(k31.run(int(os.environ.get("BENCH_DRAWS", "200")))),
-                                 encoding="utf-8")
+    (out / "k31.csv").write_text(k31.to_csv(k31.run(draws)), encoding="utf-8")
     fig = Figure(figsize=(8, 5))
     ax = fig.subplots()
     labels, values, colors = [], [], []
@@ -166,7 +173,7 @@ are seeded and reproduce.
 
 ## accuracy.csv, accuracy.png
 
-Monte Carlo ({os.environ.get('BENCH_DRAWS', '200')} draws per case) of every damping estimator
+Monte Carlo ({os.environ.get('BENCH_DRAWS', str(DRAWS))} draws per case) of every damping estimator
 against the Cramér-Rao lower bound of the parameter model it assumes (`crlb_model`): bias, RMS
 error, both over sqrt(CRLB), and the coverage of the estimator's 95 % interval (blank where the
 estimator gives none). Targets: the transfer-function fit (`fit`) and the decaying-sinusoid fit

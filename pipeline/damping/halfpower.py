@@ -7,8 +7,15 @@ two frequencies where |H| falls to the peak over sqrt 2 by linear interpolation 
 For a single mode of a receptance the formula is accurate to O(zeta^2); neighbouring modes and
 coarse lines bias it, which is why it stands beside the fit as a check. The 95 % intervals of zeta and of the peak frequency
 are the parametric bootstrap of :mod:`pipeline.damping.realpart` (line noise from coherence and
-averages): they cover at 95-97 % on lone modes, a close pair and an H1 estimate, 98.7 % at SNR
-15, in make bench. Neighbouring modes beyond the band's reach and coarse lines still bias it.
+averages): zeta's covers at 96-98 % on lone modes, a close pair, an H1 estimate and at SNR 15
+in make bench. Neighbouring modes beyond the band's reach and coarse lines still bias it.
+
+The natural frequency f_n = f_peak / sqrt(1 - 2 zeta^2) comes without an interval: a neighbour
+adds a nearly constant term to H that moves the peak of |H| by about the peak's own interval (a
+mode 1.5 Hz, some 60 bandwidths, away at SNR 100 put the bootstrap interval of f_n over its truth
+on 80 % of make bench's draws), and |H| alone cannot show that shift (without the phase it looks
+like a lone mode). The interval of f_peak is that of the measured peak of |H|; the modal fit
+gives f_n with one.
 
 References
 ----------
@@ -38,9 +45,16 @@ class HalfPowerResult:
     f_2_hz: float
     band_hz: tuple[float, float]
     #: the natural frequency from the peak's, f_peak / sqrt(1 - 2 zeta^2) (the receptance's peak
-    #: lies below f_n), with its interval from the same bootstrap
+    #: lies below f_n); no interval (see :data:`FN_INTERVAL`)
     fn_hz: float = float("nan")
-    fn_ci95_hz: tuple[float, float] = (float("nan"), float("nan"))
+    fn_ci95_hz: None = None
+    fn_interval: str = ""
+
+
+#: Why the half-power f_n has no interval.
+FN_INTERVAL = ("none: a neighbouring mode moves the peak of |H| by about its interval and |H| "
+               "alone cannot show it (80 % coverage on a pair in make bench); the modal fit "
+               "gives f_n with an interval")
 
 
 #: The peak is fitted over the contiguous lines at least this fraction of the highest one.
@@ -137,21 +151,19 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     sigma, _ = line_noise(sub)
     sigma = sigma / w ** order
     rng = np.random.default_rng(seed)
-    zs, fs, ns = [], [], []
+    zs, fs = [], []
     for _ in range(n_boot):
         noise = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
         e = _estimate(f, np.abs(g + sigma * noise))
         if e is not None:
             zs.append(e[0])
             fs.append(e[1])
-            ns.append(_natural(e[1], e[0]))
     if len(zs) < 0.95 * n_boot:
         raise InputError(f"the half-power points in band {band_hz[0]}..{band_hz[1]} Hz are not "
                          "resolved above the noise", src)
     lo, hi = np.percentile(zs, [2.5, 97.5])
     f_lo, f_hi = np.percentile(fs, [2.5, 97.5])
-    n_lo, n_hi = np.percentile(ns, [2.5, 97.5])
     return HalfPowerResult(zeta=float(zeta), zeta_ci95=(float(lo), float(hi)), f_peak_hz=float(f_pk),
                            f_peak_ci95_hz=(float(f_lo), float(f_hi)), f_1_hz=float(f1), f_2_hz=float(f2),
                            band_hz=(float(band_hz[0]), float(band_hz[1])),
-                           fn_hz=_natural(f_pk, zeta), fn_ci95_hz=(float(n_lo), float(n_hi)))
+                           fn_hz=_natural(f_pk, zeta), fn_interval=FN_INTERVAL)
