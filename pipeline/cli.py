@@ -177,6 +177,38 @@ def cmd_compare(args: argparse.Namespace) -> None:
                   f"{verdict}")
 
 
+# --- modal ---------------------------------------------------------------------------------------
+
+def cmd_modal(args: argparse.Namespace) -> None:
+    from pipeline.modal.analysis import modal_analysis
+    from pipeline.modal.frfset import read_set
+
+    fs = read_set(args.inputs)
+    res = modal_analysis(fs, _pair(args.band), n_modes=args.modes, max_order=args.max_order)
+    out = res.to_dict()
+    if args.plot:
+        from pipeline import plots
+
+        with plots.style():
+            fig = plots.modal(fs.band(*res.band_hz), res)
+        plots.save(fig, args.plot)
+    if args.json or args.output:
+        _emit(out, args.output)
+        return
+    print(f"{len(args.inputs)} file(s): {res.n_frf} FRFs ({res.form}), {res.n_references} "
+          f"reference(s), band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz")
+    print(f"  {res.selection}")
+    for k, m in enumerate(res.modes, start=1):
+        print(f"  mode {k}: fn = {m.fn_hz:.6g} Hz (95 % CI {m.fn_ci95_hz[0]:.6g} .. "
+              f"{m.fn_ci95_hz[1]:.6g}), zeta = {m.zeta:.6f} ({_ci_text(m.zeta_ci95)}), "
+              f"MPC {m.mpc:.3f}, MPD {m.mpd_deg:.1f} deg")
+    if res.misfit:
+        print(f"  FLAG {res.misfit}")
+    print("  AutoMAC:")
+    for row in res.mac:
+        print("    " + " ".join(f"{v:5.3f}" for v in row))
+
+
 # --- fe ------------------------------------------------------------------------------------------
 
 def cmd_fe(args: argparse.Namespace) -> None:
@@ -447,6 +479,23 @@ def _parser() -> argparse.ArgumentParser:
     add_manifest_args(s)
     add_plot_arg(s)
     s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("modal", help="modal analysis of an FRF set: global poles, shapes, MAC",
+                       description="Every FRF of the given files as one set: poles over LSCF "
+                       "model orders (the stabilization diagram), chosen automatically (or "
+                       "--modes N), refined by a maximum-likelihood fit shared by every FRF; per "
+                       "mode fn, zeta and the shape with 95 %% intervals, MPC, MPD, and the "
+                       "AutoMAC of the shapes.")
+    s.add_argument("inputs", nargs="+", help="files holding the FRFs (.uff, .csv, ...)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
+    s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
+                   "stabilization diagram)")
+    s.add_argument("--max-order", type=int, default=40, help="highest LSCF model order "
+                   "(%(default)s)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+    add_plot_arg(s)
+    s.set_defaults(func=cmd_modal)
 
     s = sub.add_parser("fe", help="normal modes of a NASTRAN bulk-data deck (planar frames)",
                        description="Normal modes of a planar frame model given as a NASTRAN "

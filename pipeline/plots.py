@@ -364,6 +364,69 @@ def methods(record, result: dict, *, axes=None, title: str = ""):
     return fig
 
 
+#: Stabilization codes: marker, colour and legend text.
+_CODES = {"o": ("o", "0.7", "new pole"), "f": ("x", "C1", "stable f"),
+          "d": ("^", "C2", "stable f, zeta"), "s": ("s", "C0", "stable f, zeta, shape")}
+
+
+def modal(fs, result, *, title: str = ""):
+    """A modal analysis of an FRF set: the stabilization diagram over the sum of |H| (top), the
+    AutoMAC of the shapes (bottom left) and each shape's real part along the responses, with its
+    interval (bottom right).
+
+    Parameters
+    ----------
+    fs : pipeline.modal.frfset.FRFSet
+        The set, in the result's band.
+    result : pipeline.modal.analysis.ModalResult
+    """
+    fig = Figure(figsize=(8.0, 6.4))
+    grid = fig.add_gridspec(2, 2, height_ratios=(1.3, 1.0), left=0.1, right=0.72, bottom=0.09,
+                            top=0.93 if title else 0.97, hspace=0.35, wspace=0.35)
+    ax_s = fig.add_subplot(grid[0, :])
+    ax_h = ax_s.twinx()
+    ax_h.semilogy(fs.freq_hz, np.sum(np.abs(fs.g), axis=0), color="0.5", linewidth=0.8)
+    ax_h.tick_params(axis="y", which="both", right=False, labelright=False)
+    for code, (marker, color, text) in _CODES.items():
+        pts = [(f, o) for o, f, _, c in result.diagram if c == code]
+        if pts:
+            ax_s.plot(*zip(*pts), marker, color=color, markersize=3.5, linestyle="none",
+                      mfc="none" if code == "o" else color, label=text)
+    for m in result.modes:
+        ax_s.axvline(m.fn_hz, color="C3", linewidth=0.8, alpha=0.7)
+    ax_s.plot([], [], color="C3", linewidth=0.8, label="selected modes")
+    ax_s.plot([], [], color="0.5", linewidth=0.8, label="sum of |H| (log)")
+    ax_s.set_xlabel("frequency (Hz)")
+    ax_s.set_ylabel("model order")
+    ax_s.set_xlim(fs.freq_hz[0], fs.freq_hz[-1])
+    _legend(ax_s)
+    ax_m = fig.add_subplot(grid[1, 0])
+    n = len(result.modes)
+    ax_m.imshow(result.mac, vmin=0, vmax=1, cmap="Greys", origin="upper")
+    for i in range(n):
+        for j in range(n):
+            ax_m.text(j, i, f"{result.mac[i, j]:.2f}", ha="center", va="center", fontsize=7,
+                      color="w" if result.mac[i, j] > 0.5 else "k")
+    ax_m.set_xticks(range(n), [str(k + 1) for k in range(n)])
+    ax_m.set_yticks(range(n), [str(k + 1) for k in range(n)])
+    ax_m.set_title("AutoMAC", fontsize=9)
+    ax_m.grid(False)
+    ax_v = fig.add_subplot(grid[1, 1])
+    for k, m in enumerate(result.modes):
+        x = np.arange(1, len(m.shape) + 1)
+        re = np.array([c.re for c in m.shape])
+        err = np.array([[c.re - c.re_ci95[0] for c in m.shape],
+                        [c.re_ci95[1] - c.re for c in m.shape]])
+        ax_v.errorbar(x, re, yerr=err, color=f"C{k}", marker=".", capsize=2, linewidth=0.9,
+                      label=f"mode {k + 1}: {m.fn_hz:.4g} Hz")
+    ax_v.set_xlabel("response (file order)")
+    ax_v.set_ylabel("shape, real part")
+    _legend(ax_v)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
 def k31_curves(freq_hz: np.ndarray, params: dict, k31: float) -> dict[str, np.ndarray]:
     """The sensor model's ratio at the nominal and at the fitted k31 (Eqs. 4-3, 4-6), labelled."""
     from pipeline.sensor import ratio_model

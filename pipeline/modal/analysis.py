@@ -1,0 +1,259 @@
+"""The modal analysis of an FRF set (``pipeline modal``): poles from the stabilization diagram,
+chosen automatically, refined by the global maximum-likelihood fit; per mode f_n, zeta and the
+mode shape with 95 % intervals, its complexity, and the AutoMAC of the shapes.
+
+Shapes: for one reference, mode r's shape is its residues over the responses, scaled so that
+the largest is 1 + 0j (the scaling divides by that residue; its interval propagates through the
+ratio by the delta method, with the residues' covariance across FRFs through the shared poles).
+With several references, each reference's shape is given (its own scaling) and the one of the
+reference that excites the mode most is the mode's shape.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from pipeline.errors import InputError
+from pipeline.modal import lscf
+from pipeline.modal.frfset import FRFSet
+from pipeline.modal.globalfit import fit_set, natural
+from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
+
+#: Highest LSCF model order of the stabilization diagram by default.
+MAX_ORDER = 40
+
+
+@dataclass(frozen=True)
+class ShapeValue:
+    """One component of a mode shape: its channel, the value and 95 % intervals of its parts."""
+
+    node: int | None
+    direction: int | None
+    name: str
+    re: float
+    im: float
+    re_ci95: tuple[float, float]
+    im_ci95: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        return {"node": self.node, "dir": self.direction, "name": self.name, "re": self.re,
+                "im": self.im, "re_ci95": list(self.re_ci95), "im_ci95": list(self.im_ci95)}
+
+
+@dataclass(frozen=True)
+class ModalMode:
+    """One mode of the set (Hz; 95 % intervals)."""
+
+    fn_hz: float
+    fn_ci95_hz: tuple[float, float]
+    zeta: float
+    zeta_ci95: tuple[float, float]
+    shape: tuple[ShapeValue, ...]
+    reference: str
+    mpc: float
+    mpd_deg: float
+    stable_orders: int
+
+    def to_dict(self) -> dict:
+        return {"fn_hz": self.fn_hz, "fn_ci95_hz": list(self.fn_ci95_hz), "zeta": self.zeta,
+                "zeta_ci95": list(self.zeta_ci95), "shape": [s.to_dict() for s in self.shape],
+                "reference": self.reference, "mpc": self.mpc, "mpd_deg": self.mpd_deg,
+                "stable_orders": self.stable_orders}
+
+
+@dataclass(frozen=True)
+class ModalResult:
+    """Outcome of :func:`modal_analysis`."""
+
+    modes: tuple[ModalMode, ...]
+    mac: np.ndarray
+    n_frf: int
+    n_references: int
+    band_hz: tuple[float, float]
+    selection: str
+    frf_correlation: tuple[float, ...]
+    chi2_reduced: float
+    misfit: str
+    noise: str
+    form: str
+    sources: tuple[str, ...]
+    #: every pole of the stabilization diagram: (order, f_n Hz, zeta, stability code)
+    diagram: tuple[tuple[int, float, float, str], ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"method": "modal", "modes": [m.to_dict() for m in self.modes],
+                "mac": np.round(self.mac, 6).tolist(), "n_frf": self.n_frf,
+                "n_references": self.n_references, "band_hz": list(self.band_hz),
+                "selection": self.selection, "frf_correlation": list(self.frf_correlation),
+                "chi2_reduced": self.chi2_reduced, "misfit": self.misfit, "noise": self.noise,
+                "form": self.form, "sources": list(self.sources),
+                "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
+                                  for o, f, z, c in self.diagram]}
+
+
+def _ratio_ci(theta: np.ndarray, cov4: np.ndarray, t95: float):
+    """a / b of two complex residues (Re a, Im a, Re b, Im b) with the 4 x 4 covariance, and the
+    95 % intervals of the ratio's real and imaginary parts (delta method)."""
+    a = complex(theta[0], theta[1])
+    b = complex(theta[2], theta[3])
+    z = a / b
+    # dz = da / b - a db / b^2; as real 2 x 4
+    d_a, d_b = 1 / b, -a / b ** 2
+    jac = np.array([[d_a.real, -d_a.imag, d_b.real, -d_b.imag],
+                    [d_a.imag, d_a.real, d_b.imag, d_b.real]])
+    c = jac @ cov4 @ jac.T
+    se = np.sqrt(np.clip(np.diag(c), 0, None))
+    return z, (z.real - t95 * se[0], z.real + t95 * se[0]), (z.imag - t95 * se[1],
+                                                             z.imag + t95 * se[1])
+
+
+def _shape(fs: FRFSet, fit, r: int, rows: list[int]) -> tuple[list[ShapeValue], np.ndarray]:
+    """Mode r's shape over the FRFs `rows` (one reference), scaled by its largest residue."""
+    res = fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]
+    k = int(np.argmax(np.abs(res)))
+    ref_row = rows[k]
+    ir = [2 * r, 2 * r + 1]
+    out, vec = [], []
+    for o in rows:
+        if o == ref_row:
+            z, re_ci, im_ci = 1.0 + 0j, (1.0, 1.0), (0.0, 0.0)
+        else:
+            cov4 = np.zeros((4, 4))
+            cov4[:2, :2] = fit.theta_cov[o][np.ix_(ir, ir)]
+            cov4[2:, 2:] = fit.theta_cov[ref_row][np.ix_(ir, ir)]
+            cross = (fit.sens[o] @ fit.lam_cov @ fit.sens[ref_row].T)[np.ix_(ir, ir)]
+            cov4[:2, 2:], cov4[2:, :2] = cross, cross.T
+            z, re_ci, im_ci = _ratio_ci(np.r_[fit.theta[o, ir], fit.theta[ref_row, ir]], cov4,
+                                        fit.t95)
+        ch = fs.responses[o]
+        out.append(ShapeValue(ch.node, ch.direction, ch.name, float(z.real), float(z.imag),
+                              (float(re_ci[0]), float(re_ci[1])),
+                              (float(im_ci[0]), float(im_ci[1]))))
+        vec.append(z)
+    return out, np.asarray(vec)
+
+
+#: A candidate mode is added where the chi-square falls beyond this quantile of the chi-square
+#: of its added parameters (a likelihood-ratio test; spurious poles do not pass it).
+ADD_LEVEL = 1e-4
+#: Candidates tried: clusters with stable poles at this many orders at least, then up to
+#: ADD_MAX_RESIDUAL poles where the residuals' weighted power peaks.
+ADD_MIN_ORDERS = 3
+ADD_MAX_RESIDUAL = 3
+
+
+def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
+    """Modes the diagram holds too weakly for the selection (a weakly excited mode is stable at
+    fewer orders, or at none where each FRF alone is too noisy), added while the fit shows lack
+    of fit and each lowers the chi-square beyond chance: a likelihood-ratio test of the pole and
+    its residues (2 + 2 n_frf parameters). Candidates: the diagram's other clusters, then the
+    peak of the residuals' weighted power summed over the set."""
+    from scipy.special import chdtri
+
+    added = []
+
+    def attempt(candidates, where: str) -> None:
+        nonlocal clusters, fit
+        for cand in candidates:
+            if not fit.misfit:
+                return
+            if any(abs(cand.fn_hz - c.fn_hz) < lscf.STABLE_FREQ * c.fn_hz for c in clusters):
+                continue
+            trial_clusters = sorted(clusters + [cand], key=lambda c: c.fn_hz)
+            try:
+                trial = fit_set(sub, np.array([c.start.lam for c in trial_clusters]))
+            except InputError:
+                continue
+            df = 2 + 2 * sub.n_frf
+            drop = fit.cost - trial.cost
+            limit = float(chdtri(df, ADD_LEVEL)) * trial.chi2_reduced
+            if drop > limit:
+                clusters, fit = trial_clusters, trial
+                stable = f", stable at {len(cand.orders)} orders" if cand.orders else ""
+                added.append(f"{cand.fn_hz:.5g} Hz (from {where}{stable}; the chi-square fell by "
+                             f"{drop:.4g}, beyond {limit:.4g}, its {1 - ADD_LEVEL:.2%} level for "
+                             f"{df} parameters)")
+
+    attempt([c for c in others if len(c.orders) >= ADD_MIN_ORDERS], "the set's diagram")
+    for _ in range(ADD_MAX_RESIDUAL):
+        if not fit.misfit:
+            break
+        # what the fitted modes leave: a weak mode, too noisy in any one FRF for the diagram,
+        # stands out in the weighted residual power summed over the set; a pole there, damped
+        # as the modes found, starts the test
+        excess = uniform_filter1d(np.sum(np.abs(sub.g - fit.model) ** 2 / sub.sigma ** 2, axis=0),
+                                  5, mode="nearest")
+        f0 = float(sub.freq_hz[int(np.argmax(excess))])
+        z0 = float(np.median([-lam.real / abs(lam) for lam in fit.lam]))
+        start = lscf.Pole(0, f0, z0, "o", np.zeros(sub.n_frf))
+        before = len(added)
+        attempt([lscf.Cluster(f0, z0, 0, (), start)], "the residuals' largest excess")
+        if len(added) == before:
+            break
+    if added:
+        evidence += "; added by the likelihood-ratio test of the global fit: " + ", ".join(added)
+    return clusters, fit, evidence
+
+
+def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
+                   n_modes: int | None = None, max_order: int = MAX_ORDER) -> ModalResult:
+    """Poles, damping and mode shapes of the FRF set `fs` in `band_hz`.
+
+    Parameters
+    ----------
+    fs : FRFSet
+        The set (:func:`pipeline.modal.frfset.read_set`).
+    band_hz : (float, float), optional
+        Analysis band, Hz (default: every line).
+    n_modes : int, optional
+        The number of modes; chosen from the stabilization diagram where not given.
+    max_order : int
+        Highest LSCF model order of the diagram (even).
+
+    Raises
+    ------
+    InputError
+        No stable poles, fewer clusters than `n_modes`, or a fit that the set does not support.
+    """
+    if n_modes is not None and n_modes < 1:
+        raise InputError(f"{n_modes=} must be at least 1")
+    if max_order < 4 or max_order % 2:
+        raise InputError(f"{max_order=} must be an even number of at least 4")
+    sub = fs.band(*band_hz) if band_hz else fs
+    if n_modes is not None and 2 * n_modes > max_order:
+        max_order = 2 * n_modes + 10
+    diagram = lscf.poles(sub, max_order)
+    clusters, evidence, others = lscf.select(diagram, n_modes)
+    fit = fit_set(sub, np.array([c.start.lam for c in clusters]))
+    if n_modes is None:
+        clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence)
+    evidence = f"{len(clusters)} mode(s): {evidence}"
+    refs: dict[tuple, list[int]] = {}
+    for o, ch in enumerate(sub.references):
+        refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)
+    modes, vectors = [], []
+    for r, cluster in enumerate(clusters):
+        fn, zeta, se_f, se_z = natural(fit.lam[r], fit.lam_cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
+        # the reference that excites mode r most gives its shape
+        rows = max(refs.values(), key=lambda rows: float(np.sum(
+            np.abs(fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]))))
+        shape, vec = _shape(sub, fit, r, rows)
+        ref = sub.references[rows[0]].name
+        vectors.append(vec)
+        modes.append(ModalMode(fn, (fn - fit.t95 * se_f, fn + fit.t95 * se_f), zeta,
+                               (zeta - fit.t95 * se_z, zeta + fit.t95 * se_z), tuple(shape), ref,
+                               mpc(vec), mpd_deg(vec), len(cluster.orders)))
+    g, model = sub.g, fit.model
+    corr = tuple(float(abs(np.vdot(model[o], g[o])) ** 2 /
+                       (np.vdot(g[o], g[o]).real * np.vdot(model[o], model[o]).real))
+                 for o in range(sub.n_frf))
+    noise = "; ".join(sorted(set(sub.noise)))
+    same_rows = len({len(v) for v in vectors}) == 1
+    return ModalResult(tuple(modes), mac_matrix(vectors) if same_rows else np.full(
+        (len(vectors),) * 2, np.nan), sub.n_frf, len(refs),
+        (float(sub.freq_hz[0]), float(sub.freq_hz[-1])), evidence, corr, fit.chi2_reduced,
+        fit.misfit, noise, sub.form, sub.sources,
+        tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order))

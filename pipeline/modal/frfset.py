@@ -1,0 +1,144 @@
+"""An FRF set: the FRFs of one modal test on one frequency grid, checked, with each line's noise.
+
+The models of :mod:`pipeline.modal` are written for a receptance: an accelerance is divided by
+(j omega)^2 and a mobility by j omega on reading the set (their noise with them), as the
+single-FRF estimators do; a ratio (V/V) is taken as receptance-like.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from pipeline.damping.lines import line_noise
+from pipeline.errors import InputError
+from pipeline.records import Channel, FRFRecord
+
+
+@dataclass(frozen=True)
+class FRFSet:
+    """The FRFs of one test on common lines, receptance-like.
+
+    Attributes
+    ----------
+    freq_hz : ndarray, shape (n_f,)
+        The lines, Hz (no 0 Hz line).
+    g : ndarray of complex, shape (n_frf, n_f)
+        Each FRF, receptance-like: the record divided by (j omega)^order, SI.
+    sigma : ndarray, shape (n_frf, n_f)
+        Standard deviation of each line's noise per real component, in the unit of `g`.
+    responses, references : tuple of Channel
+        Each FRF's response and reference channel (node and direction where the file gives
+        them).
+    form : str
+        The records' form as read (``"accelerance"``, ``"receptance"``...).
+    unit : str
+        The records' unit as read (``"m/s^2/N"``...).
+    order : int
+        The power of j omega divided out (2 accelerance, 1 mobility, 0 otherwise).
+    sources : tuple of str
+        Each FRF's file and dataset (``"file.uff#3"``).
+    noise : tuple of str
+        How each FRF's line noise was obtained.
+    """
+
+    freq_hz: np.ndarray
+    g: np.ndarray
+    sigma: np.ndarray
+    responses: tuple[Channel, ...]
+    references: tuple[Channel, ...]
+    form: str
+    unit: str
+    order: int
+    sources: tuple[str, ...]
+    noise: tuple[str, ...]
+
+    @property
+    def n_frf(self) -> int:
+        return int(self.g.shape[0])
+
+    def band(self, lo_hz: float, hi_hz: float) -> "FRFSet":
+        """The lines with ``lo_hz <= f <= hi_hz``."""
+        keep = (self.freq_hz >= lo_hz) & (self.freq_hz <= hi_hz)
+        if np.count_nonzero(keep) < 8:
+            raise InputError(f"band {lo_hz:g}..{hi_hz:g} Hz holds {np.count_nonzero(keep)} lines "
+                             f"of the set ({self.freq_hz[0]:g}..{self.freq_hz[-1]:g} Hz); a "
+                             "modal fit needs at least 8")
+        return FRFSet(self.freq_hz[keep], self.g[:, keep], self.sigma[:, keep], self.responses,
+                      self.references, self.form, self.unit, self.order, self.sources, self.noise)
+
+
+def _where(rec: FRFRecord) -> str:
+    return f"{rec.source}#{rec.dataset}" if rec.dataset else rec.source
+
+
+def frf_set(records: Sequence[FRFRecord]) -> FRFSet:
+    """Check `records` against each other and stack them as one set.
+
+    Raises
+    ------
+    InputError
+        Fewer than two FRFs; lines, form or unit that differ between FRFs; the same response
+        and reference twice.
+    """
+    if len(records) < 2:
+        raise InputError(f"a modal analysis of an FRF set needs at least 2 FRFs, got "
+                         f"{len(records)}; for one FRF use 'pipeline damping FILE --method fit'")
+    first = records[0]
+    base, _ = first.without_dc()
+    seen: dict[tuple, str] = {}
+    g, sigma, noise = [], [], []
+    for rec in records:
+        where = _where(rec)
+        sub, _ = rec.without_dc()
+        if sub.form != base.form or sub.unit != base.unit:
+            raise InputError(f"mixed units in the set: {where} is {sub.form} ({sub.unit}), "
+                             f"{_where(first)} is {base.form} ({base.unit})")
+        if sub.freq_hz.shape != base.freq_hz.shape or not np.allclose(
+                sub.freq_hz, base.freq_hz, rtol=1e-9, atol=0.0):
+            raise InputError(f"different frequency lines in the set: {where} has "
+                             f"{sub.freq_hz.size} lines {sub.freq_hz[0]:g}..{sub.freq_hz[-1]:g} "
+                             f"Hz, {_where(first)} {base.freq_hz.size} lines "
+                             f"{base.freq_hz[0]:g}..{base.freq_hz[-1]:g} Hz")
+        key = (rec.response.node, rec.response.direction, rec.response.name,
+               rec.reference.node, rec.reference.direction, rec.reference.name)
+        if key in seen:
+            raise InputError(f"{where} and {seen[key]} are the same response over the same "
+                             f"reference ({rec.response.name} / {rec.reference.name})")
+        seen[key] = where
+        s, how = line_noise(sub)
+        order = sub.motion_order or 0
+        jw = (2j * np.pi * sub.freq_hz) ** order
+        g.append(sub.h / jw)
+        sigma.append(s / np.abs(jw))
+        noise.append(how.removeprefix("parametric bootstrap; "))
+    return FRFSet(np.asarray(base.freq_hz, dtype=float), np.asarray(g), np.asarray(sigma),
+                  tuple(r.response for r in records), tuple(r.reference for r in records),
+                  base.form, base.unit, base.motion_order or 0,
+                  tuple(_where(r) for r in records), tuple(noise))
+
+
+def read_set(paths: Sequence[str]) -> FRFSet:
+    """Every FRF of the files `paths` (UFF, CSV, ...) as one set, in file and dataset order.
+
+    Raises
+    ------
+    InputError
+        A file that holds no FRF (naming what it holds), and what :func:`frf_set` refuses.
+    """
+    from pipeline.io import read_entries
+
+    records = []
+    for path in paths:
+        entries = read_entries(path)
+        for e in entries:
+            if e.kind == "unreadable":
+                raise InputError(f"dataset {e.index}: {e.error}", path)
+        frfs = [e.record for e in entries if e.kind == "frf"]
+        if not frfs:
+            kinds = ", ".join(sorted({e.kind for e in entries})) or "nothing"
+            raise InputError(f"holds no FRF (it holds: {kinds})", path)
+        records += frfs
+    return frf_set(records)

@@ -1,0 +1,229 @@
+"""Maximum-likelihood fit of an FRF set: poles shared by every FRF, residues and residual terms
+per FRF, each line weighted by its noise.
+
+Model of FRF o (receptance-like, omega in rad/s):
+
+.. math::  g_o(\\omega) = \\sum_r \\frac{A_{or}}{j\\omega - \\lambda_r}
+           + \\frac{A_{or}^*}{j\\omega - \\lambda_r^*}
+           + R_{0,o} + U_{2,o} (\\omega / \\omega_{max})^2 + R_{2,o} (\\omega_{min} / \\omega)^2
+
+with complex residues A and residual terms R0, U2, R2 (as the single-FRF fit,
+:mod:`pipeline.damping.fit`). Given the poles the model is linear in the residues and residuals,
+so they are eliminated (variable projection, Golub & Pereyra 1973, Kaufman's Jacobian) and
+Levenberg-Marquardt steps move the 2 x n_modes pole parameters (sigma_r, omega_d,r) only. The
+poles' covariance is the inverse of the reduced information sum_o J_o^T J_o (exactly the
+Schur complement of the full Gauss-Newton information), scaled by the reduced chi-square; the
+residues' covariance adds the poles' share through their sensitivity to the poles. Where the
+weighted residuals are correlated from line to line beyond white noise (lag-1 over the set), the
+intervals widen by the AR(1) factor and the result says so (model error).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.inference import ar1_inflation, lag_one, t_quantile
+from pipeline.modal.frfset import FRFSet
+
+#: Residual terms per FRF: complex R0, U2, R2.
+N_RESIDUAL = 3
+#: Lag-1 correlation of the weighted residuals beyond this many standard errors of white noise
+#: is lack of fit.
+LAG1_SE = 4.0
+
+
+@dataclass(frozen=True)
+class GlobalFit:
+    """Outcome of :func:`fit_set`.
+
+    Attributes
+    ----------
+    cost : float
+        Sum of the squared weighted residuals (chi-square), over `dof` degrees of freedom.
+    lam : ndarray of complex, shape (n_modes,)
+        Poles, rad/s (negative real part, positive imaginary part).
+    lam_cov : ndarray, shape (2 n_modes, 2 n_modes)
+        Covariance of (sigma_1, omega_d1, sigma_2, ...), sigma = -Re lambda, (rad/s)^2, with the
+        chi-square scale and the lack-of-fit widening (squared) in it.
+    theta : ndarray, shape (n_frf, 2 n_modes + 6)
+        Per FRF: Re and Im of each residue, then of R0, U2, R2.
+    theta_cov : ndarray, shape (n_frf, 2 n_modes + 6, 2 n_modes + 6)
+        Their covariance (noise and poles' share).
+    sens : ndarray, shape (n_frf, 2 n_modes + 6, 2 n_modes)
+        d theta / d pole parameters (the cross-FRF covariance of residues is
+        ``sens[o] @ lam_cov @ sens[k].T``).
+    chi2_reduced : float
+    lag1 : float
+        Mean lag-1 correlation of the weighted residuals.
+    inflate : float
+        The AR(1) widening of the intervals (1 where the residuals are white).
+    misfit : str
+        Lack of fit, in words ('' where none).
+    t95 : float
+        The 97.5 % t quantile at the fit's degrees of freedom.
+    iterations : int
+    model : ndarray of complex, shape (n_frf, n_f)
+        The fitted model on the set's lines.
+    """
+
+    lam: np.ndarray
+    lam_cov: np.ndarray
+    theta: np.ndarray
+    theta_cov: np.ndarray
+    sens: np.ndarray
+    chi2_reduced: float
+    cost: float
+    dof: int
+    lag1: float
+    inflate: float
+    misfit: str
+    t95: float
+    iterations: int
+    model: np.ndarray
+
+
+def _basis(w: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The model's columns on lines `w` (n_f, 2m + 6) and their derivatives with respect to
+    (sigma_r, omega_d,r) for each mode's two columns, shape (m, 2, n_f, 2)."""
+    jw = 1j * w[:, None]
+    p = 1.0 / (jw - lam[None, :])
+    q = 1.0 / (jw - np.conj(lam)[None, :])
+    cols = np.empty((w.size, 2 * lam.size + 2 * N_RESIDUAL), dtype=complex)
+    cols[:, 0:2 * lam.size:2] = p + q
+    cols[:, 1:2 * lam.size:2] = 1j * (p - q)
+    u, v = (w / w.max()) ** 2, (w.min() / w) ** 2
+    k = 2 * lam.size
+    cols[:, k], cols[:, k + 1] = 1.0, 1j
+    cols[:, k + 2], cols[:, k + 3] = u, 1j * u
+    cols[:, k + 4], cols[:, k + 5] = v, 1j * v
+    p2, q2 = (p ** 2).T, (q ** 2).T                            # (m, n_f)
+    d = np.empty((lam.size, 2, w.size, 2), dtype=complex)
+    # d/d sigma: d lambda = -1, d lambda* = -1; d/d omega_d: d lambda = j, d lambda* = -j
+    d[:, 0, :, 0] = -(p2 + q2)            # re column, sigma
+    d[:, 0, :, 1] = 1j * (p2 - q2)        # re column, omega_d
+    d[:, 1, :, 0] = -1j * (p2 - q2)       # im column, sigma
+    d[:, 1, :, 1] = -(p2 + q2)            # im column, omega_d
+    return cols, d
+
+
+def _stack(z: np.ndarray) -> np.ndarray:
+    """Complex (..., n_f, k) as real (..., 2 n_f, k): real parts, then imaginary parts."""
+    return np.concatenate([z.real, z.imag], axis=-2)
+
+
+def _project(fs: FRFSet, lam: np.ndarray, w: np.ndarray):
+    """Residues by weighted least squares given the poles, the weighted residuals and Kaufman's
+    Jacobian of them with respect to the pole parameters."""
+    cols, d = _basis(w, lam)
+    wt = 1.0 / fs.sigma                                           # (n_frf, n_f)
+    a = _stack(cols[None, :, :] * wt[:, :, None])                 # (n_frf, 2n_f, p)
+    b = _stack((fs.g * wt)[:, :, None])[..., 0]                   # (n_frf, 2n_f)
+    q, r = np.linalg.qr(a)
+    qt = np.transpose(q, (0, 2, 1))
+    qtb = qt @ b[..., None]
+    theta = np.linalg.solve(r, qtb)[..., 0]
+    resid = b - (q @ qtb)[..., 0]
+    m = lam.size
+    # d(model)/d(pole parameter k), weighted: mode r's two columns times their coefficients
+    dm = np.zeros((fs.n_frf, w.size, 2 * m), dtype=complex)
+    for r_ in range(m):
+        for par in range(2):
+            dm[:, :, 2 * r_ + par] = (d[r_, 0, :, par][None, :] * theta[:, 2 * r_, None] +
+                                      d[r_, 1, :, par][None, :] * theta[:, 2 * r_ + 1, None])
+    dm = _stack(dm * wt[:, :, None])                                # (n_frf, 2n_f, 2m)
+    jac = -(dm - q @ (qt @ dm))                                     # P_perp dm, with the sign
+    return theta, resid, jac, a, r, dm, cols
+
+
+def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
+    """The maximum-likelihood poles, residues and residual terms of the set `fs` from the
+    starting poles `lam0` (rad/s; one per mode).
+
+    Raises
+    ------
+    InputError
+        Where too few lines remain for the parameters, or a pole leaves the band or turns
+        unstable (the start was not a mode the set supports).
+    """
+    w = 2 * np.pi * fs.freq_hz
+    lam = np.asarray(lam0, dtype=complex).copy()
+    m = lam.size
+    n_par = fs.n_frf * (2 * m + 2 * N_RESIDUAL) + 2 * m
+    dof = 2 * fs.g.size - n_par
+    if dof < 10:
+        raise InputError(f"{fs.freq_hz.size} lines x {fs.n_frf} FRFs are too few for {m} mode(s) "
+                         "with residues and residual terms per FRF")
+    theta, resid, jac, *_ = _project(fs, lam, w)
+    cost = float(np.sum(resid ** 2))
+    mu = 1e-3
+    it = 0
+    for it in range(1, max_iter + 1):
+        jj = np.einsum("oik,oil->kl", jac, jac)
+        grad = np.einsum("oik,oi->k", jac, resid)
+        scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
+        # the Gauss-Newton step's predicted decrease of the chi-square: far below one unit of
+        # it (the residuals are weighted to unit variance), the fit has converged
+        if grad / scale @ np.linalg.lstsq(jj / np.outer(scale, scale), grad / scale,
+                                          rcond=None)[0] < 1e-8 * max(cost, 1.0):
+            break
+        improved = False
+        for _ in range(12):
+            step = -np.linalg.solve(jj / np.outer(scale, scale) + mu * np.eye(2 * m),
+                                    grad / scale) / scale
+            trial = lam + (-step[0::2] + 1j * step[1::2])          # sigma = -Re lambda
+            if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
+                mu *= 10
+                continue
+            t_theta, t_resid, t_jac, *_ = _project(fs, trial, w)
+            t_cost = float(np.sum(t_resid ** 2))
+            if t_cost < cost:
+                lam, theta, resid, jac = trial, t_theta, t_resid, t_jac
+                done = cost - t_cost <= 1e-12 * cost
+                cost, mu, improved = t_cost, max(mu / 10, 1e-12), True
+                break
+            mu *= 10
+        if not improved or done:
+            break
+    band = (w[0], w[-1])
+    for r_ in range(m):
+        if not (band[0] <= abs(lam[r_]) <= band[1]):
+            raise InputError(f"the fitted pole {abs(lam[r_]) / (2 * np.pi):.5g} Hz left the band "
+                             f"{fs.freq_hz[0]:g}..{fs.freq_hz[-1]:g} Hz: the set does not support "
+                             "that mode")
+    theta, resid, jac, a, r, dm, cols = _project(fs, lam, w)
+    chi2 = float(np.sum(resid ** 2)) / dof
+    n_f = w.size
+    rho = float(np.mean([lag_one(x[:n_f] + 1j * x[n_f:]) for x in resid]))
+    se_white = 1.0 / np.sqrt(fs.n_frf * n_f)
+    inflate, misfit = 1.0, ""
+    if rho > LAG1_SE * se_white:
+        inflate = ar1_inflation(rho, cap=0.95)
+        misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
+                  f"{rho:.2f} over the set, white noise gives 0 +/- {se_white:.3f}): a mode or "
+                  f"structure the model misses; intervals widened x{inflate:.2f}")
+    info = np.einsum("oik,oil->kl", jac, jac)
+    lam_cov = np.linalg.inv(info) * chi2 * inflate ** 2
+    rinv = np.linalg.inv(r)                                           # (n_frf, p, p)
+    ata_inv = rinv @ np.transpose(rinv, (0, 2, 1))
+    # d theta / d p = -(A^T A)^-1 A^T dm (A weighted, dm the weighted model derivative)
+    sens = -ata_inv @ np.einsum("oik,oil->okl", a, dm)
+    theta_cov = ata_inv * chi2 * inflate ** 2 + sens @ lam_cov @ np.transpose(sens, (0, 2, 1))
+    model = np.einsum("fk,ok->of", cols, theta)
+    return GlobalFit(lam=lam, lam_cov=lam_cov, theta=theta, theta_cov=theta_cov, sens=sens,
+                     chi2_reduced=chi2, cost=float(np.sum(resid ** 2)), dof=int(dof), lag1=rho, inflate=inflate, misfit=misfit,
+                     t95=t_quantile(0.975, dof), iterations=it, model=model)
+
+
+def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:
+    """f_n (Hz), zeta and their standard errors from a pole and the 2 x 2 covariance of
+    (sigma, omega_d)."""
+    s, wd = -lam.real, lam.imag
+    wn = float(np.hypot(s, wd))
+    j_wn = np.array([s / wn, wd / wn])
+    j_z = np.array([wd ** 2 / wn ** 3, -s * wd / wn ** 3])
+    se_wn = float(np.sqrt(max(j_wn @ cov @ j_wn, 0.0)))
+    se_z = float(np.sqrt(max(j_z @ cov @ j_z, 0.0)))
+    return wn / (2 * np.pi), s / wn, se_wn / (2 * np.pi), se_z

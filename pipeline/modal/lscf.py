@@ -1,0 +1,206 @@
+"""Poles of an FRF set over model orders (the stabilization diagram) by the least-squares
+complex-frequency estimator, and the automatic selection of the physical ones.
+
+LSCF (Guillaume et al. 2003): every FRF is a ratio N_o(z) / D(z) of polynomials in
+z = exp(j omega dt), dt = 1 / (2 f_max), with real coefficients and one denominator common to
+the set. Linearised (D H_o - N_o = 0, each FRF weighted by its median noise), the numerators are
+eliminated in closed form, which leaves the reduced normal equations M a = 0 for the denominator
+(a_n = 1). The sums over lines are Toeplitz in z^(k - j), so one pass over the lines serves
+every order up to the highest; the roots of D are the poles, lambda = ln(z) / dt.
+
+Selection: a pole is stable at order n where a pole of order n - 2 lies within 1 % in frequency,
+5 % in damping and MAC >= 0.98 in its shape (the residues of the numerators). Stable poles are
+clustered across orders (hierarchical, single linkage, distance |df| / f + |dzeta| / zeta / 10
++ (1 - MAC), cut at 0.05; Magalhães et al. 2009, Neu et al. 2017); a cluster holding poles of at
+least half the orders is a physical mode, and its member nearest the cluster's median starts the
+global fit.
+
+References
+----------
+P. Guillaume, P. Verboven, S. Vanlanduit, H. Van der Auweraer, B. Peeters, "A poly-reference
+implementation of the least-squares complex frequency-domain estimator", IMAC XXI, 2003.
+F. Magalhães, Á. Cunha, E. Caetano, "Online automatic identification of the modal parameters of
+a long span arch bridge", Mech. Syst. Signal Process. 23 (2009) 316-329.
+E. Neu et al., "Fully automated operational modal analysis using multi-stage clustering", Mech.
+Syst. Signal Process. 84 (2017) 308-323.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.modal.frfset import FRFSet
+from pipeline.modal.shapes import mac
+
+#: Stability tolerances between consecutive orders: frequency, damping (relative), shape MAC.
+STABLE_FREQ, STABLE_ZETA, STABLE_MAC = 0.01, 0.10, 0.98
+#: Poles with a damping ratio outside (0, MAX_ZETA) are not physical candidates.
+MAX_ZETA = 0.2
+#: Clustering cut and the share of the orders a cluster must hold poles of.
+CLUSTER_CUT, CLUSTER_SHARE = 0.05, 0.4
+
+
+@dataclass(frozen=True)
+class Pole:
+    """One pole of one model order: frequency (Hz), damping ratio, its stability code (``o`` new,
+    ``f`` frequency, ``d`` frequency and damping, ``s`` also the shape) and its LSCF shape."""
+
+    order: int
+    fn_hz: float
+    zeta: float
+    code: str
+    shape: np.ndarray
+
+    @property
+    def lam(self) -> complex:
+        wn = 2 * np.pi * self.fn_hz
+        return complex(-self.zeta * wn, wn * np.sqrt(1 - self.zeta ** 2))
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """The stable poles of one physical mode across orders, and the one that starts the fit."""
+
+    fn_hz: float
+    zeta: float
+    n_poles: int
+    orders: tuple[int, ...]
+    start: Pole
+
+
+def _toeplitz_sums(fs: FRFSet, n_max: int, dt: float):
+    """Re sum_f z^m (R), Re sum_f g_o z^m and Re sum_f |g_o|^2 z^m for m = -n..n, the FRFs
+    weighted by their median noise."""
+    w = 2 * np.pi * fs.freq_hz
+    m = np.arange(-n_max, n_max + 1)
+    zm = np.exp(1j * np.outer(w * dt, m))                      # (n_f, 2n+1)
+    weight = 1.0 / np.median(fs.sigma, axis=1) ** 2            # (n_frf,)
+    r = zm.sum(axis=0)
+    s = (fs.g * weight[:, None]) @ zm                            # (n_frf, 2n+1)
+    t = (np.abs(fs.g) ** 2 * weight[:, None]) @ zm
+    return r, s, t, weight
+
+
+def _block(c: np.ndarray, n: int, n_max: int) -> np.ndarray:
+    """The (n+1) x (n+1) real Toeplitz block [Re c(k - j)] of sums over m = -n_max..n_max."""
+    j = np.arange(n + 1)
+    return c[..., (j[None, :] - j[:, None]) + n_max].real
+
+
+def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
+    """The poles in the set's band at every even order 2..`n_max` (one list per order)."""
+    f_hi = float(fs.freq_hz[-1])
+    dt = 1.0 / (2.0 * f_hi * 1.05)
+    r, s, t, weight = _toeplitz_sums(fs, n_max, dt)
+    out = []
+    for n in range(2, n_max + 1, 2):
+        R = _block(r, n, n_max)
+        S = -_block(s, n, n_max)                               # (n_frf, n+1, n+1)
+        T = _block(t, n, n_max)
+        try:
+            RiS = np.linalg.solve(R, S)
+        except np.linalg.LinAlgError:
+            continue
+        # R_o = w_o^2 R: the weight of FRF o divides the eliminated numerator's share
+        M = np.sum(T - np.transpose(S, (0, 2, 1)) @ RiS / weight[:, None, None], axis=0)
+        try:
+            a = np.append(np.linalg.solve(M[:n, :n], -M[:n, n]), 1.0)
+        except np.linalg.LinAlgError:
+            continue
+        z = np.roots(a[::-1])
+        lam = np.log(z.astype(complex)) / dt
+        beta = -(RiS @ a)                                      # numerators (n_frf, n+1)
+        found = []
+        for zp, lp in zip(z, lam):
+            wn = abs(lp)
+            if lp.imag <= 0 or wn == 0:
+                continue
+            zeta = -lp.real / wn
+            fn = wn / (2 * np.pi)
+            if not (0 < zeta < MAX_ZETA and fs.freq_hz[0] <= fn <= f_hi):
+                continue
+            shape = beta @ (zp ** np.arange(n + 1))           # N_o(z_p), up to scale
+            found.append(Pole(n, float(fn), float(zeta), "o", shape))
+        out.append(_stability(found, out[-1] if out else []))
+    return out
+
+
+def _stability(now: list[Pole], before: list[Pole]) -> list[Pole]:
+    coded = []
+    for p in now:
+        code = "o"
+        if before:
+            q = min(before, key=lambda q: abs(q.fn_hz - p.fn_hz))
+            if abs(q.fn_hz - p.fn_hz) <= STABLE_FREQ * p.fn_hz:
+                code = "f"
+                if abs(q.zeta - p.zeta) <= STABLE_ZETA * p.zeta:
+                    code = "d"
+                    if mac(q.shape, p.shape) >= STABLE_MAC:
+                        code = "s"
+        coded.append(Pole(p.order, p.fn_hz, p.zeta, code, p.shape))
+    return coded
+
+
+def select(diagram: list[list[Pole]], n_modes: int | None = None
+           ) -> tuple[list[Cluster], str, list[Cluster]]:
+    """The physical modes of a stabilization diagram (lowest frequency first), the evidence in
+    one sentence, and the other clusters (most poles first: candidates the global fit may add).
+
+    With `n_modes`, the `n_modes` clusters with the most poles; without, every cluster holding
+    poles of at least :data:`CLUSTER_SHARE` of the orders.
+
+    Raises
+    ------
+    InputError
+        Where no (or fewer than `n_modes`) clusters of stable poles exist.
+    """
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    stable = [p for order in diagram for p in order if p.code == "s"]
+    n_orders = len(diagram)
+    if not stable:
+        raise InputError(f"no pole is stable in frequency, damping and shape over the "
+                         f"{n_orders} model orders: the band holds no mode the set resolves")
+    if len(stable) == 1:
+        groups = np.array([1])
+    else:
+        n = len(stable)
+        d = []
+        for i in range(n):
+            for j in range(i + 1, n):
+                a, b = stable[i], stable[j]
+                d.append(abs(a.fn_hz - b.fn_hz) / max(a.fn_hz, b.fn_hz) +
+                         0.1 * abs(a.zeta - b.zeta) / max(a.zeta, b.zeta) +
+                         (1 - mac(a.shape, b.shape)))
+        groups = fcluster(linkage(np.asarray(d), method="single"), CLUSTER_CUT,
+                          criterion="distance")
+    clusters = []
+    for g in np.unique(groups):
+        members = [p for p, k in zip(stable, groups) if k == g]
+        orders = tuple(sorted({p.order for p in members}))
+        fn = float(np.median([p.fn_hz for p in members]))
+        zeta = float(np.median([p.zeta for p in members]))
+        start = min(members, key=lambda p: abs(p.fn_hz - fn) / fn + abs(p.zeta - zeta) / zeta)
+        clusters.append(Cluster(fn, zeta, len(members), orders, start))
+    clusters.sort(key=lambda c: -len(c.orders))
+    if n_modes is None:
+        chosen = [c for c in clusters if len(c.orders) >= CLUSTER_SHARE * n_orders]
+        rule = f"clusters with stable poles at >= {CLUSTER_SHARE:.0%} of the {n_orders} orders"
+    else:
+        chosen = clusters[:n_modes]
+        rule = f"the {n_modes} clusters with the most stable poles (--modes)"
+    if not chosen or (n_modes is not None and len(chosen) < n_modes):
+        raise InputError(f"{len(chosen)} cluster(s) of stable poles found, "
+                         f"{n_modes or 'at least one'} needed ({len(clusters)} in all, at "
+                         + ", ".join(f"{c.fn_hz:.5g} Hz ({len(c.orders)} orders)"
+                                     for c in clusters[:6]) + ")")
+    chosen.sort(key=lambda c: c.fn_hz)
+    others = [c for c in clusters if c not in chosen]
+    evidence = (f"{rule}; " +
+                ", ".join(f"{c.fn_hz:.5g} Hz at {len(c.orders)}/{n_orders}" for c in chosen) +
+                ("; left out: " + ", ".join(f"{c.fn_hz:.5g} Hz at {len(c.orders)}/{n_orders}"
+                                             for c in others[:5]) if others else ""))
+    return chosen, evidence, others

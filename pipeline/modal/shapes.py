@@ -1,0 +1,54 @@
+"""Correlation and complexity of mode shapes: MAC, modal phase collinearity (MPC) and mean phase
+deviation (MPD).
+
+References
+----------
+R. J. Allemang, D. L. Brown, "A correlation coefficient for modal vector analysis", IMAC I, 1982.
+R. S. Pappa, K. B. Elliott, A. Schenk, "Consistent-mode indicator for the eigensystem
+realization algorithm", J. Guid. Control Dyn. 16 (1993) 852-858 (MPC).
+E. Reynders, J. Houbrechts, G. De Roeck, "Fully automated (operational) modal analysis", Mech.
+Syst. Signal Process. 29 (2012) 228-250 (MPD).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def mac(a: np.ndarray, b: np.ndarray) -> float:
+    """Modal assurance criterion |a^H b|^2 / ((a^H a)(b^H b)) of two shapes, in [0, 1]."""
+    a, b = np.asarray(a), np.asarray(b)
+    den = float(np.vdot(a, a).real * np.vdot(b, b).real)
+    return float(abs(np.vdot(a, b)) ** 2 / den) if den > 0 else 0.0
+
+
+def mac_matrix(shapes: list[np.ndarray], others: list[np.ndarray] | None = None) -> np.ndarray:
+    """MAC of every shape against every other (AutoMAC), or against `others`."""
+    others = shapes if others is None else others
+    return np.array([[mac(a, b) for b in others] for a in shapes])
+
+
+def mpc(shape: np.ndarray) -> float:
+    """Modal phase collinearity: 1 for a real (normal) mode, 0 for a fully complex one."""
+    x, y = np.asarray(shape).real, np.asarray(shape).imag
+    sxx, syy, sxy = float(x @ x), float(y @ y), float(x @ y)
+    if sxy == 0:
+        return 1.0
+    eta = (syy - sxx) / (2 * sxy)
+    root = sxy * np.sqrt(eta ** 2 + 1)
+    l1, l2 = (sxx + syy) / 2 + root, (sxx + syy) / 2 - root
+    return float(((l1 - l2) / (l1 + l2)) ** 2)
+
+
+def mpd_deg(shape: np.ndarray) -> float:
+    """Mean phase deviation (degrees) of the shape's components from their best straight line
+    in the complex plane, weighted by magnitude: 0 for a real mode."""
+    s = np.asarray(shape)
+    mag = np.abs(s)
+    if mag.sum() == 0:
+        return 0.0
+    _, _, vt = np.linalg.svd(np.column_stack([s.real, s.imag]), full_matrices=False)
+    v12, v22 = vt[-1, 0], vt[-1, 1]
+    num = np.abs(s.real * v22 - s.imag * v12)
+    cos = np.clip(num / (np.sqrt(v12 ** 2 + v22 ** 2) * np.where(mag > 0, mag, 1.0)), 0, 1)
+    return float(np.degrees(np.sum(mag * np.arccos(cos)) / mag.sum()))

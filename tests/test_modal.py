@@ -1,0 +1,226 @@
+"""Modal analysis of FRF sets (pipeline/modal/): analytic MDOF sets with known poles and shapes
+(a close pair, a weakly excited mode, low SNR), analysed as an analyzer's H1 estimates with their
+coherence; the stabilization diagram's automatic choice; intervals that hold the truth; bad
+sets refused by name; the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from pipeline.errors import InputError
+from pipeline.io import uff
+from pipeline.modal.analysis import modal_analysis
+from pipeline.modal.frfset import frf_set, read_set
+from pipeline.modal.shapes import mac, mpc, mpd_deg
+from pipeline.records import Channel, FRFRecord
+
+from conftest import ROOT
+
+MODES = ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008))
+
+
+def _shapes(n_out: int, n_modes: int) -> list[np.ndarray]:
+    x = np.linspace(0.05, 1.0, n_out)
+    return [np.sin((k + 1) * np.pi * x / 2 + 0.3 * k) for k in range(n_modes)]
+
+
+def h1_set(seed: int, *, modes=MODES, n_out: int = 8, snr: float = 100.0, averages: int = 40,
+           freq_hz=None, response: str = "displacement", scale=None) -> tuple[list, list]:
+    """An analyzer's H1 estimates of a roving-response test (one reference at response 3):
+    `averages` blocks of unit random force and output noise at peak |H| / snr per block, then H1
+    and its coherence. Returns the records and the true shapes."""
+    rng = np.random.default_rng(seed)
+    f = np.arange(20.0, 75.0, 0.1) if freq_hz is None else freq_hz
+    w = 2 * np.pi * f
+    shapes = _shapes(n_out, len(modes))
+    scale = scale or [1.0] * len(modes)
+    ref = 2
+    order = {"displacement": 0, "velocity": 1, "acceleration": 2}[response]
+    g = np.array([sum(c * s[o] * s[ref] / ((2 * np.pi * fn) ** 2 - w ** 2 + 2j * z * 2 * np.pi * fn * w)
+                      for (fn, z), s, c in zip(modes, shapes, scale)) for o in range(n_out)])
+    h = g * (1j * w) ** order
+    noise = np.abs(h).max() / snr
+    recs = []
+    for o in range(n_out):
+        x = (rng.standard_normal((averages, f.size)) + 1j * rng.standard_normal((averages, f.size))) / 2 ** .5
+        e = (rng.standard_normal((averages, f.size)) + 1j * rng.standard_normal((averages, f.size))) / 2 ** .5
+        y = h[o] * x + noise * e
+        sxy, sxx, syy = (np.sum(y * np.conj(x), 0), np.sum(np.abs(x) ** 2, 0),
+                         np.sum(np.abs(y) ** 2, 0))
+        recs.append(FRFRecord(f, sxy / sxx, Channel(f"acc{o + 1}", response, o + 1, 3),
+                              Channel("hammer", "force", ref + 1, 3),
+                              coherence=np.abs(sxy) ** 2 / (sxx * syy), n_averages=averages,
+                              source="synthetic", dataset=o + 1))
+    return recs, shapes
+
+
+def _covers(m, fn, zeta) -> tuple[bool, bool]:
+    return (m.fn_ci95_hz[0] <= fn <= m.fn_ci95_hz[1], m.zeta_ci95[0] <= zeta <= m.zeta_ci95[1])
+
+
+def _close(m, fn, zeta, k: float = 3.5) -> bool:
+    """The estimate within `k` standard errors (half its 95 % interval over 1.96) of the truth:
+    a single draw's check that fails by chance once in 2,000 per parameter (coverage is the
+    Monte Carlo test's)."""
+    se_f = (m.fn_ci95_hz[1] - m.fn_ci95_hz[0]) / (2 * 1.96)
+    se_z = (m.zeta_ci95[1] - m.zeta_ci95[0]) / (2 * 1.96)
+    return abs(m.fn_hz - fn) <= k * se_f and abs(m.zeta - zeta) <= k * se_z
+
+
+def _vector(m) -> np.ndarray:
+    return np.array([c.re + 1j * c.im for c in m.shape])
+
+
+def test_the_modes_of_a_set_are_found_without_being_told_how_many():
+    recs, shapes = h1_set(1)
+    res = modal_analysis(frf_set(recs))
+    assert [round(m.fn_hz) for m in res.modes] == [30, 33, 61]
+    assert "3 mode(s)" in res.selection and "orders" in res.selection
+    for m, (fn, zeta), s in zip(res.modes, MODES, shapes):
+        assert m.fn_hz == pytest.approx(fn, rel=2e-4) and m.zeta == pytest.approx(zeta, rel=0.03)
+        assert mac(_vector(m), s) >= 0.999
+        assert m.mpc > 0.99 and m.mpd_deg < 3  # a proportionally damped (real) mode
+    assert res.misfit == "" and 0.7 < res.chi2_reduced < 1.3
+    assert min(res.frf_correlation) > 0.99
+    assert res.mac.shape == (3, 3) and np.allclose(np.diag(res.mac), 1.0)
+    # the shape is scaled by its largest residue: that component is exactly 1 + 0j
+    top = max(res.modes[0].shape, key=lambda c: abs(c.re + 1j * c.im))
+    assert (top.re, top.im, top.re_ci95) == (1.0, 0.0, (1.0, 1.0))
+
+
+def test_intervals_of_poles_and_shapes_hold_the_truth():
+    """30 draws: every mode's f_n and zeta interval holds the truth on 25 or more (95 % gives
+    28.5, and 25 or fewer has probability 3 %), and so do the shape components' intervals."""
+    hits = np.zeros((3, 2))
+    shape_hits = shape_n = 0
+    for seed in range(100, 130):
+        recs, shapes = h1_set(seed, n_out=6)
+        res = modal_analysis(frf_set(recs))
+        assert len(res.modes) == 3
+        for k, (m, (fn, zeta)) in enumerate(zip(res.modes, MODES)):
+            hits[k] += _covers(m, fn, zeta)
+            s = shapes[k] / shapes[k][int(np.argmax(np.abs(_vector(m))))]  # the same scaling
+            for c, truth in zip(m.shape, s):
+                if c.re_ci95 != (1.0, 1.0):
+                    shape_n += 1
+                    shape_hits += c.re_ci95[0] <= truth <= c.re_ci95[1]
+    assert hits.min() >= 25, hits
+    assert shape_hits >= 0.9 * shape_n, (shape_hits, shape_n)
+
+
+def test_a_weakly_excited_mode_and_low_snr():
+    """Mode 3 at a twentieth of the others' residues, and SNR 20: still found, and covered."""
+    recs, _ = h1_set(7, scale=[1.0, 1.0, 0.05], snr=20)
+    res = modal_analysis(frf_set(recs))
+    assert [round(m.fn_hz) for m in res.modes] == [30, 33, 61]
+    assert all(_close(m, fn, z) for m, (fn, z) in zip(res.modes, MODES))
+
+
+def test_an_accelerance_set_is_read_as_receptance():
+    recs, _ = h1_set(3, response="acceleration")
+    fs = frf_set(recs)
+    assert fs.order == 2 and fs.form == "accelerance"
+    res = modal_analysis(fs)
+    assert all(_close(m, fn, z) for m, (fn, z) in zip(res.modes, MODES))
+
+
+def test_a_mode_left_out_is_lack_of_fit_and_widens_the_intervals():
+    recs, _ = h1_set(4)
+    res = modal_analysis(frf_set(recs), n_modes=2)  # told two: the third is not added
+    assert len(res.modes) == 2 and {round(m.fn_hz) for m in res.modes} < {30, 33, 61}
+    assert res.misfit.startswith("lack of fit") and "widened" in res.misfit
+
+
+def test_a_band_without_modes_is_refused():
+    recs, _ = h1_set(5)
+    with pytest.raises(InputError, match="no pole is stable|cluster"):
+        modal_analysis(frf_set(recs), (40.0, 55.0))
+
+
+@pytest.mark.parametrize("change, match", [
+    ("units", "mixed units"), ("grid", "different frequency lines"), ("single", "at least 2 FRFs"),
+    ("duplicate", "same response over the same reference")])
+def test_a_bad_set_is_refused_by_name(change, match):
+    recs, _ = h1_set(6, n_out=4)
+    if change == "units":
+        r = recs[1]
+        recs[1] = FRFRecord(r.freq_hz, r.h, Channel("v", "velocity", 2, 3), r.reference,
+                            r.coherence, r.n_averages, "synthetic", 2)
+    elif change == "grid":
+        r = recs[2]
+        recs[2] = FRFRecord(r.freq_hz[:-1], r.h[:-1], r.response, r.reference, r.coherence[:-1],
+                            r.n_averages, "synthetic", 3)
+    elif change == "single":
+        recs = recs[:1]
+    else:
+        recs[3] = recs[0]
+    with pytest.raises(InputError, match=match):
+        frf_set(recs)
+
+
+def test_a_frf_without_coherence_gets_its_noise_from_its_scatter():
+    recs, _ = h1_set(8, n_out=5)
+    r = recs[4]
+    recs[4] = FRFRecord(r.freq_hz, r.h, r.response, r.reference, source="synthetic", dataset=5)
+    fs = frf_set(recs)
+    assert "scatter" in fs.noise[4] and "coherence" in fs.noise[0]
+    res = modal_analysis(fs)
+    assert all(_close(m, fn, z) for m, (fn, z) in zip(res.modes, MODES))
+
+
+def test_shape_complexity_measures():
+    real = np.array([1.0, -0.5, 0.25])
+    assert mpc(real) == pytest.approx(1.0) and mpd_deg(real) == pytest.approx(0.0, abs=1e-9)
+    assert mpc(real * np.exp(0.7j)) == pytest.approx(1.0)  # a rotated real mode is still real
+    rotating = np.exp(1j * np.array([0.0, np.pi / 2, np.pi, 3 * np.pi / 2]))
+    assert mpc(rotating) == pytest.approx(0.0, abs=1e-12) and mpd_deg(rotating) > 40
+    assert mac(real, 2j * real) == pytest.approx(1.0)
+    assert mac(np.array([1.0, 0.0]), np.array([0.0, 1.0])) == 0.0
+
+
+@pytest.fixture(scope="module")
+def set_file(tmp_path_factory):
+    """The set as one UFF file of FRFs and coherences, as an analyzer exports it."""
+    recs, _ = h1_set(9, n_out=6)
+    path = tmp_path_factory.mktemp("modal") / "roving.uff"
+    datasets = []
+    for r in recs:
+        datasets += uff.frf_datasets(r.freq_hz, r.h, r.coherence, response=r.response,
+                                     reference=r.reference,
+                                     settings={"averages": str(r.n_averages)})
+    uff.write(path, datasets)
+    return path
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "pipeline", "modal", *args],
+                          capture_output=True, text=True, cwd=ROOT)
+
+
+def test_the_command_line_reads_a_uff_set_and_prints_json(set_file, tmp_path):
+    fs = read_set([str(set_file)])
+    assert fs.n_frf == 6 and fs.responses[0].node == 1 and fs.references[0].node == 3
+    res = _run(str(set_file), "--json", "--plot", str(tmp_path / "modal.png"))
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["n_frf"] == 6 and len(out["mac"]) == len(out["modes"]) == 3
+    m = out["modes"][0]
+    assert {"fn_hz", "zeta", "zeta_ci95", "fn_ci95_hz", "shape", "mpc", "mpd_deg"} <= set(m)
+    assert {"node", "dir", "re", "im", "re_ci95", "im_ci95"} <= set(m["shape"][0])
+    assert [s["node"] for s in m["shape"]] == [1, 2, 3, 4, 5, 6]
+    assert out["stabilization"] and (tmp_path / "modal.png").read_bytes().startswith(b"\x89PNG")
+    text = _run(str(set_file), "--modes", "2")
+    assert text.returncode == 0 and "mode 2: fn = " in text.stdout
+    assert "mode 3" not in text.stdout and "FLAG lack of fit" in text.stdout
+
+
+def test_the_command_line_refuses_a_file_without_frfs():
+    res = _run(str(ROOT / "raw/5.2/mode1_uncontrolled_decay.uff"))
+    assert res.returncode == 2
+    assert res.stderr.startswith("error: ") and "holds no FRF" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
