@@ -179,6 +179,20 @@ def cmd_compare(args: argparse.Namespace) -> None:
 
 # --- modal ---------------------------------------------------------------------------------------
 
+def _write_modal_uff(path: str, fs, res) -> None:
+    """The mode shapes (UFF 55) and the synthesized FRFs (UFF 58) of `res`, atomically."""
+    from pipeline.io import uff
+    from pipeline.io.atomic import atomic_path
+
+    datasets = uff.mode_datasets(res.modes, settings={})
+    for o in range(res.synthesized.shape[0]):
+        datasets += uff.frf_datasets(res.freq_hz, res.synthesized[o], None,
+                                     response=fs.responses[o], reference=fs.references[o],
+                                     settings={"description": "synthesized by pipeline modal"})
+    with atomic_path(Path(path)) as tmp:
+        uff.write(tmp, datasets)
+
+
 def cmd_modal(args: argparse.Namespace) -> None:
     from pipeline.modal.analysis import modal_analysis
     from pipeline.modal.frfset import read_set
@@ -192,6 +206,8 @@ def cmd_modal(args: argparse.Namespace) -> None:
         with plots.style():
             fig = plots.modal(fs.band(*res.band_hz), res)
         plots.save(fig, args.plot)
+    if args.uff:
+        _write_modal_uff(args.uff, fs, res)
     if args.json or args.output:
         _emit(out, args.output)
         return
@@ -494,6 +510,8 @@ def _parser() -> argparse.ArgumentParser:
                    "(%(default)s)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+    s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "
+                   "synthesized FRFs (UFF 58), readable by other modal tools")
     add_plot_arg(s)
     s.set_defaults(func=cmd_modal)
 

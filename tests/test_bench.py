@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 from pipeline.bench import accuracy, k31, speed
+from pipeline.bench import modal as modal_bench
 
 from conftest import ROOT
 
@@ -52,3 +53,12 @@ def test_k31_coverage_rows():
     assert all(0.0 <= float(r["coverage"]) <= 1.0 and r["target"][:4] in ("PASS", "FAIL")
                for r in rows)
     assert k31.to_csv(rows).startswith(",".join(k31.COLUMNS))
+
+
+def test_modal_rows_for_one_case():
+    rows = modal_bench.run(n_draws=2, workers=1, cases=modal_bench.CASES[:1])
+    assert {(r["parameter"], r["mode"]) for r in rows} == {
+        (p, str(k)) for p in ("fn_hz", "zeta") for k in (1, 2, 3)}
+    assert all(float(r["crlb_sd"]) > 0 and r["target"][:4] in ("PASS", "FAIL") for r in rows)
+    speed_rows = modal_bench.speed(n_frf=4, with_ema=False)
+    assert speed_rows[0]["modes_found"] == "3" and float(speed_rows[0]["wall_s"]) > 0

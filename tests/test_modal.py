@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import pytest
 
+from pipeline.bench.modal import SetCase, h1_records, shapes
 from pipeline.errors import InputError
 from pipeline.io import uff
 from pipeline.modal.analysis import modal_analysis
@@ -24,39 +25,12 @@ from conftest import ROOT
 MODES = ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008))
 
 
-def _shapes(n_out: int, n_modes: int) -> list[np.ndarray]:
-    x = np.linspace(0.05, 1.0, n_out)
-    return [np.sin((k + 1) * np.pi * x / 2 + 0.3 * k) for k in range(n_modes)]
-
-
-def h1_set(seed: int, *, modes=MODES, n_out: int = 8, snr: float = 100.0, averages: int = 40,
-           freq_hz=None, response: str = "displacement", scale=None) -> tuple[list, list]:
-    """An analyzer's H1 estimates of a roving-response test (one reference at response 3):
-    `averages` blocks of unit random force and output noise at peak |H| / snr per block, then H1
-    and its coherence. Returns the records and the true shapes."""
-    rng = np.random.default_rng(seed)
-    f = np.arange(20.0, 75.0, 0.1) if freq_hz is None else freq_hz
-    w = 2 * np.pi * f
-    shapes = _shapes(n_out, len(modes))
-    scale = scale or [1.0] * len(modes)
-    ref = 2
-    order = {"displacement": 0, "velocity": 1, "acceleration": 2}[response]
-    g = np.array([sum(c * s[o] * s[ref] / ((2 * np.pi * fn) ** 2 - w ** 2 + 2j * z * 2 * np.pi * fn * w)
-                      for (fn, z), s, c in zip(modes, shapes, scale)) for o in range(n_out)])
-    h = g * (1j * w) ** order
-    noise = np.abs(h).max() / snr
-    recs = []
-    for o in range(n_out):
-        x = (rng.standard_normal((averages, f.size)) + 1j * rng.standard_normal((averages, f.size))) / 2 ** .5
-        e = (rng.standard_normal((averages, f.size)) + 1j * rng.standard_normal((averages, f.size))) / 2 ** .5
-        y = h[o] * x + noise * e
-        sxy, sxx, syy = (np.sum(y * np.conj(x), 0), np.sum(np.abs(x) ** 2, 0),
-                         np.sum(np.abs(y) ** 2, 0))
-        recs.append(FRFRecord(f, sxy / sxx, Channel(f"acc{o + 1}", response, o + 1, 3),
-                              Channel("hammer", "force", ref + 1, 3),
-                              coherence=np.abs(sxy) ** 2 / (sxx * syy), n_averages=averages,
-                              source="synthetic", dataset=o + 1))
-    return recs, shapes
+def h1_set(seed: int, *, modes=MODES, n_out: int = 8, snr: float = 100.0,
+           response: str = "displacement", scale=None) -> tuple[list, list]:
+    """A roving-response test's H1 estimates with their coherence (the benchmark's sets: one
+    reference at response 3, 40 averages, lines 20..75 Hz), and the true shapes."""
+    case = SetCase("test", modes, n_out, snr, scale=scale)
+    return h1_records(case, seed, response), shapes(n_out, len(modes))
 
 
 def _covers(m, fn, zeta) -> tuple[bool, bool]:
@@ -205,9 +179,23 @@ def _run(*args):
 def test_the_command_line_reads_a_uff_set_and_prints_json(set_file, tmp_path):
     fs = read_set([str(set_file)])
     assert fs.n_frf == 6 and fs.responses[0].node == 1 and fs.references[0].node == 3
-    res = _run(str(set_file), "--json", "--plot", str(tmp_path / "modal.png"))
+    res = _run(str(set_file), "--json", "--plot", str(tmp_path / "modal.png"), "--uff",
+               str(tmp_path / "modes.uff"))
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
+    # UFF 55 (one per mode, the shape in the DOF of its direction) and 58 (synthesized FRFs),
+    # read back by pyuff as another tool would
+    import pyuff
+
+    written = pyuff.UFF(str(tmp_path / "modes.uff"))
+    assert list(written.get_set_types()) == [55] * 3 + [58] * 6
+    first = written.read_sets(0)
+    assert first["analysis_type"] == 3 and list(first["node_nums"]) == [1, 2, 3, 4, 5, 6]
+    assert np.allclose(first["r3"], [c["re"] + 1j * c["im"] for c in out["modes"][0]["shape"]],
+                       rtol=1e-5, atol=1e-9) and not np.any(first["r1"])
+    assert abs(first["eig"]) / (2 * np.pi) == pytest.approx(out["modes"][0]["fn_hz"], rel=1e-5)
+    synth = written.read_sets(3)
+    assert synth["func_type"] == 4 and synth["rsp_node"] == 1 and synth["rsp_dir"] == 3
     assert out["n_frf"] == 6 and len(out["mac"]) == len(out["modes"]) == 3
     m = out["modes"][0]
     assert {"fn_hz", "zeta", "zeta_ci95", "fn_ci95_hz", "shape", "mpc", "mpd_deg"} <= set(m)

@@ -22,7 +22,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 ROOT = Path(__file__).resolve().parents[2]
-PARTS = ("accuracy", "speed", "pipeline", "campaign", "cluster")
+PARTS = ("accuracy", "modal", "speed", "pipeline", "campaign", "cluster")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -67,6 +67,21 @@ def accuracy(out: Path) -> None:
     ax.set_ylabel("RMS error of zeta / sqrt(CRLB)")
     fig.tight_layout()
     fig.savefig(out / "accuracy.png", metadata={"Software": None})
+
+
+def modal(out: Path) -> None:
+    from pipeline.bench import modal as mb
+
+    try:
+        import sdypy.EMA  # noqa: F401
+        with_ema = True
+    except ImportError:
+        with_ema = False
+    rows = mb.run(n_draws=int(os.environ.get("BENCH_DRAWS", str(DRAWS))),
+                  workers=os.cpu_count() or 1)
+    (out / "modal.csv").write_text(_csv(rows, mb.COLUMNS), encoding="utf-8")
+    (out / "modal_speed.csv").write_text(_csv(mb.speed(with_ema=with_ema), mb.SPEED_COLUMNS),
+                                         encoding="utf-8")
 
 
 def speed(out: Path) -> None:
@@ -207,6 +222,20 @@ draws flagged; where it does not (Va/Vf of Section 4.3, whose film carries the p
 fit flagged on >= 99 % of the draws and the widened interval covering >= 92 %; the bound
 covering >= 95 %. See `pipeline/bench/k31.py`.
 
+## modal.csv, modal_speed.csv
+
+The modal analysis of FRF sets (`pipeline modal`) over the same number of draws per case:
+roving-response sets of 8, 12 and 20 H1 estimates (40 averages) of three modes, a close pair at
+30/33 Hz and one at 61 Hz, at SNR 100 and 15, and with the 61 Hz mode excited at a twentieth.
+Per mode: bias, RMS and both over sqrt(CRLB) of the shared-pole model (the poles' reduced
+information at the truth), coverage of the 95 % intervals, the shapes' smallest MAC against the
+truth, and how often the automatic choice found exactly the three modes (`right_count`).
+Targets: RMS <= 1.2 sqrt(CRLB), |bias| <= 0.25 sqrt(CRLB), coverage 95 +/- 3 %, MAC >= 0.999,
+the right count on >= 98 % of the draws. `modal_speed.csv`: one set of 100 FRFs x 2,000 lines,
+this pipeline (automatic choice and global fit) against sdypy-EMA's LSCF + LSFD at orders 40
+and 60 (the modes picked nearest the true frequencies, which this pipeline is not told), wall
+time and each one's largest relative error. See `pipeline/bench/modal.py`.
+
 ## speed.csv, speed.png
 
 Wall time per FRF (800 lines, 20-100 Hz used) of this pipeline's fit, one by one and as a batch,
@@ -273,7 +302,7 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for part in parts:
         t = time.perf_counter()
-        {"accuracy": accuracy, "speed": speed, "pipeline": pipeline_time,
+        {"accuracy": accuracy, "modal": modal, "speed": speed, "pipeline": pipeline_time,
          "campaign": campaign, "cluster": cluster}[part](out)
         print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
     readme(out, parts)

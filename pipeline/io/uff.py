@@ -393,6 +393,33 @@ def time_dataset(t0_s: float, dt_s: float, values: np.ndarray, *, channel: Chann
         x=t0_s + dt_s * np.arange(n), **_ids(settings))
 
 
+def mode_datasets(modes, *, settings: dict[str, str]) -> list[dict]:
+    """pyuff dataset-55 dictionaries (data at nodes, complex eigenvalue, displacement) for the
+    mode shapes of :class:`pipeline.modal.analysis.ModalMode` objects: one dataset per mode, the
+    components at their nodes in the DOF of their direction (1-3 translations, 4-6 rotations; a
+    scalar component in DOF 1), the pole as eigenvalue."""
+    out = []
+    for k, mode in enumerate(modes, start=1):
+        nodes = sorted({c.node if c.node is not None else i + 1 for i, c in enumerate(mode.shape)})
+        rotations = any(abs(c.direction or 0) > 3 for c in mode.shape)
+        r = np.zeros((6 if rotations else 3, len(nodes)), dtype=complex)
+        for i, c in enumerate(mode.shape):
+            node = c.node if c.node is not None else i + 1
+            dof = abs(c.direction or 1) - 1
+            sign = -1.0 if (c.direction or 1) < 0 else 1.0
+            r[dof, nodes.index(node)] += sign * complex(c.re, c.im)
+        wn = 2 * np.pi * mode.fn_hz
+        eig = complex(-mode.zeta * wn, wn * np.sqrt(1 - mode.zeta ** 2))
+        out.append(pyuff.prepare_55(
+            model_type=1, analysis_type=3, data_ch=2, spec_data_type=8, data_type=5,
+            n_data_per_node=r.shape[0], node_nums=np.asarray(nodes),
+            load_case=1, mode_n=k, eig=eig, modal_a=0j, modal_b=0j,
+            **{f"r{d + 1}": r[d] for d in range(r.shape[0])},
+            id1=f"mode {k}: {mode.fn_hz:.6g} Hz, zeta {mode.zeta:.6g}", id2="pipeline modal",
+            id3=settings.get("date", "NONE"), id4="NONE", id5="NONE"))
+    return out
+
+
 def write(path: Path, datasets: list[dict]) -> None:
     """Write pyuff dataset dictionaries to a new file at `path` (replacing any old one).
 

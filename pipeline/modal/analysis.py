@@ -11,7 +11,7 @@ reference that excites the mode most is the mode's shape.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
@@ -82,6 +82,10 @@ class ModalResult:
     sources: tuple[str, ...]
     #: every pole of the stabilization diagram: (order, f_n Hz, zeta, stability code)
     diagram: tuple[tuple[int, float, float, str], ...] = ()
+    #: the lines of the band (Hz) and the fitted model of each FRF on them, in the records' own
+    #: form (not in to_dict: ``--uff`` writes them as synthesized FRFs)
+    freq_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    synthesized: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), complex))
 
     def to_dict(self) -> dict:
         return {"method": "modal", "modes": [m.to_dict() for m in self.modes],
@@ -256,4 +260,5 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         (len(vectors),) * 2, np.nan), sub.n_frf, len(refs),
         (float(sub.freq_hz[0]), float(sub.freq_hz[-1])), evidence, corr, fit.chi2_reduced,
         fit.misfit, noise, sub.form, sub.sources,
-        tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order))
+        tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
+        sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order)

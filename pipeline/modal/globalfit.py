@@ -161,8 +161,8 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
     mu = 1e-3
     it = 0
     for it in range(1, max_iter + 1):
-        jj = np.einsum("oik,oil->kl", jac, jac)
-        grad = np.einsum("oik,oi->k", jac, resid)
+        flat = jac.reshape(-1, jac.shape[-1])
+        jj, grad = flat.T @ flat, flat.T @ resid.ravel()
         scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
         # the Gauss-Newton step's predicted decrease of the chi-square: far below one unit of
         # it (the residuals are weighted to unit variance), the fit has converged
@@ -204,14 +204,15 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
         misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
                   f"{rho:.2f} over the set, white noise gives 0 +/- {se_white:.3f}): a mode or "
                   f"structure the model misses; intervals widened x{inflate:.2f}")
-    info = np.einsum("oik,oil->kl", jac, jac)
+    flat = jac.reshape(-1, jac.shape[-1])
+    info = flat.T @ flat
     lam_cov = np.linalg.inv(info) * chi2 * inflate ** 2
     rinv = np.linalg.inv(r)                                           # (n_frf, p, p)
     ata_inv = rinv @ np.transpose(rinv, (0, 2, 1))
     # d theta / d p = -(A^T A)^-1 A^T dm (A weighted, dm the weighted model derivative)
-    sens = -ata_inv @ np.einsum("oik,oil->okl", a, dm)
+    sens = -ata_inv @ (np.transpose(a, (0, 2, 1)) @ dm)
     theta_cov = ata_inv * chi2 * inflate ** 2 + sens @ lam_cov @ np.transpose(sens, (0, 2, 1))
-    model = np.einsum("fk,ok->of", cols, theta)
+    model = theta @ cols.T
     return GlobalFit(lam=lam, lam_cov=lam_cov, theta=theta, theta_cov=theta_cov, sens=sens,
                      chi2_reduced=chi2, cost=float(np.sum(resid ** 2)), dof=int(dof), lag1=rho, inflate=inflate, misfit=misfit,
                      t95=t_quantile(0.975, dof), iterations=it, model=model)

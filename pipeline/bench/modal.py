@@ -1,0 +1,239 @@
+"""Modal analysis of FRF sets against the Cramér-Rao bound of the shared-pole model, the
+automatic choice of the modes, and the speed against sdypy-EMA's LSCF + LSFD (one run).
+
+Each case is a roving-response test of known modes and shapes (one reference), measured as an
+analyzer's H1 estimates: `averages` blocks of unit random force with output noise at peak |H| /
+snr per block. The bound is the inverse of the reduced Fisher information of the poles
+(residues and residual terms eliminated, the information sum_o J_o^T J_o of the global fit at the
+truth with the lines' expected noise, sigma^2 = noise^2 / (2 (n_d - 1)) per real component).
+
+Targets (the FRF-set issue): RMS of f_n and zeta <= 1.2 sqrt(CRLB), |bias| <= 0.25 sqrt(CRLB),
+shape MAC against the truth >= 0.999, coverage 95 +/- 3 %, the right number of modes on >= 98 %
+of the draws with no spurious mode.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.modal.analysis import modal_analysis
+from pipeline.modal.frfset import FRFSet, frf_set
+from pipeline.modal.globalfit import _project, natural
+from pipeline.modal.shapes import mac
+from pipeline.records import Channel, FRFRecord
+
+SEED = 20261217
+TARGET = {"rms_over_crlb": 1.2, "bias_over_crlb": 0.25, "coverage": (0.92, 0.98),
+          "mac": 0.999, "right_count": 0.98}
+COLUMNS = ["case", "parameter", "mode", "truth", "mean", "bias", "rms", "crlb_sd",
+           "rms_over_crlb", "bias_over_crlb", "coverage", "min_mac", "right_count", "n_draws",
+           "target"]
+SPEED_COLUMNS = ["tool", "how", "n_frf", "lines", "wall_s", "fn_max_rel_error",
+                 "zeta_max_rel_error", "modes_found"]
+
+
+@dataclass(frozen=True)
+class SetCase:
+    name: str
+    modes: tuple[tuple[float, float], ...]
+    n_out: int
+    snr: float
+    averages: int = 40
+    f_lo_hz: float = 20.0
+    f_hi_hz: float = 75.0
+    step_hz: float = 0.1
+    scale: tuple[float, ...] | None = None
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        return np.arange(self.f_lo_hz, self.f_hi_hz, self.step_hz)
+
+
+CASES = (
+    SetCase("8frf-pair-30-33hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 8, 100.0),
+    SetCase("20frf-snr15", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 20, 15.0),
+    SetCase("12frf-weak-61hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 12, 100.0,
+            scale=(1.0, 1.0, 0.05)),
+)
+
+
+def shapes(n_out: int, n_modes: int) -> list[np.ndarray]:
+    """The cases' true mode shapes over the responses."""
+    x = np.linspace(0.05, 1.0, n_out)
+    return [np.sin((k + 1) * np.pi * x / 2 + 0.3 * k) for k in range(n_modes)]
+
+
+REF = 2  # the reference sits at response 3
+
+
+def receptances(case: SetCase) -> np.ndarray:
+    """The true receptances of the set, shape (n_out, n_f)."""
+    w = 2 * np.pi * case.freq_hz
+    scale = case.scale or (1.0,) * len(case.modes)
+    return np.array([sum(c * s[o] * s[REF] / ((2 * np.pi * fn) ** 2 - w ** 2 +
+                                                2j * z * 2 * np.pi * fn * w)
+                         for (fn, z), s, c in zip(case.modes, shapes(case.n_out, len(case.modes)),
+                                                  scale))
+                     for o in range(case.n_out)])
+
+
+def h1_records(case: SetCase, seed: int, response: str = "displacement") -> list[FRFRecord]:
+    """One draw of the case: each FRF an H1 estimate with its coherence."""
+    rng = np.random.default_rng(seed)
+    f = case.freq_hz
+    order = {"displacement": 0, "velocity": 1, "acceleration": 2}[response]
+    h = receptances(case) * (2j * np.pi * f) ** order
+    noise = np.abs(h).max() / case.snr
+    nd = case.averages
+    out = []
+    for o in range(case.n_out):
+        x = (rng.standard_normal((nd, f.size)) + 1j * rng.standard_normal((nd, f.size))) / 2 ** .5
+        e = (rng.standard_normal((nd, f.size)) + 1j * rng.standard_normal((nd, f.size))) / 2 ** .5
+        y = h[o] * x + noise * e
+        sxy, sxx, syy = (np.sum(y * np.conj(x), 0), np.sum(np.abs(x) ** 2, 0),
+                         np.sum(np.abs(y) ** 2, 0))
+        out.append(FRFRecord(f, sxy / sxx, Channel(f"acc{o + 1}", response, o + 1, 3),
+                             Channel("hammer", "force", REF + 1, 3),
+                             coherence=np.abs(sxy) ** 2 / (sxx * syy), n_averages=nd,
+                             source="bench", dataset=o + 1))
+    return out
+
+
+def bound(case: SetCase) -> list[tuple[float, float]]:
+    """sqrt(CRLB) of (f_n Hz, zeta) per mode: the reduced information of the poles at the truth."""
+    g = receptances(case)
+    f = case.freq_hz
+    sigma = np.abs(g).max() / case.snr / np.sqrt(2 * (case.averages - 1))
+    fs = FRFSet(f, g, np.full(g.shape, sigma), (), (), "receptance", "m/N", 0, (), ())
+    lam = np.array([complex(-z * 2 * np.pi * fn, 2 * np.pi * fn * np.sqrt(1 - z ** 2))
+                    for fn, z in case.modes])
+    _, _, jac, *_ = _project(fs, lam, 2 * np.pi * f)
+    cov = np.linalg.inv(np.einsum("oik,oil->kl", jac, jac))
+    out = []
+    for r in range(lam.size):
+        _, _, se_f, se_z = natural(lam[r], cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
+        out.append((se_f, se_z))
+    return out
+
+
+def _draw(args) -> dict:
+    case, seed = args
+    truth = shapes(case.n_out, len(case.modes))
+    try:
+        res = modal_analysis(frf_set(h1_records(case, seed)))
+    except InputError as err:
+        return {"modes": None, "error": err.message}
+    found = []
+    for m in res.modes:
+        k = int(np.argmin([abs(m.fn_hz - fn) for fn, _ in case.modes]))
+        v = np.array([c.re + 1j * c.im for c in m.shape])
+        found.append((k, m.fn_hz, m.fn_ci95_hz, m.zeta, m.zeta_ci95, mac(v, truth[k])))
+    return {"modes": found}
+
+
+def run(n_draws: int = 500, workers: int = 2, cases=CASES) -> list[dict]:
+    """Monte Carlo over every case; rows of :data:`COLUMNS`."""
+    rows = []
+    ss = np.random.SeedSequence(SEED)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for case, child in zip(cases, ss.spawn(len(cases))):
+            seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
+            draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
+            sds = bound(case)
+            right = [d["modes"] is not None and sorted(x[0] for x in d["modes"]) ==
+                     list(range(len(case.modes))) for d in draws]
+            rate = float(np.mean(right))
+            for k, (fn, zeta) in enumerate(case.modes):
+                got = [next(x for x in d["modes"] if x[0] == k) for d, ok in zip(draws, right)
+                       if ok]
+                macs = [x[5] for x in got]
+                for par, idx, truth, sd in (("fn_hz", 1, fn, sds[k][0]),
+                                            ("zeta", 3, zeta, sds[k][1])):
+                    v = np.array([x[idx] for x in got])
+                    err = v - truth
+                    rms, bias = float(np.sqrt(np.mean(err ** 2))), float(err.mean())
+                    cov = float(np.mean([x[idx + 1][0] <= truth <= x[idx + 1][1] for x in got]))
+                    row = {"case": case.name, "parameter": par, "mode": str(k + 1),
+                           "truth": f"{truth:.6g}", "mean": f"{v.mean():.8g}",
+                           "bias": f"{bias:.4g}", "rms": f"{rms:.4g}", "crlb_sd": f"{sd:.4g}",
+                           "rms_over_crlb": f"{rms / sd:.3f}",
+                           "bias_over_crlb": f"{bias / sd:+.3f}", "coverage": f"{cov:.3f}",
+                           "min_mac": f"{min(macs):.6f}", "right_count": f"{rate:.3f}",
+                           "n_draws": str(n_draws)}
+                    row["target"] = _target(row)
+                    rows.append(row)
+    return rows
+
+
+def _target(row: dict) -> str:
+    t = TARGET
+    misses = [name for name, ok in (
+        ("rms", float(row["rms_over_crlb"]) <= t["rms_over_crlb"]),
+        ("bias", abs(float(row["bias_over_crlb"])) <= t["bias_over_crlb"]),
+        ("coverage", t["coverage"][0] <= float(row["coverage"]) <= t["coverage"][1]),
+        ("mac", float(row["min_mac"]) >= t["mac"]),
+        ("count", float(row["right_count"]) >= t["right_count"])) if not ok]
+    return "PASS" if not misses else "FAIL (" + ", ".join(misses) + ")"
+
+
+def _ema(f: np.ndarray, h: np.ndarray, band: tuple[float, float], freqs: list[float],
+         order: int):
+    """sdypy-EMA as its README runs it: a Model of the whole set, LSCF poles, the stable poles
+    nearest the given frequencies, then LSFD constants (its documented pipeline)."""
+    import sdypy.EMA as EMA  # the bench extra only
+
+    f0 = np.concatenate([[0.0], f])  # its LSCF assumes lines at k df from 0 Hz
+    h0 = np.concatenate([h[:, :1], h], axis=1)
+    m = EMA.Model(frf=h0, freq=f0, lower=band[0], upper=band[1], pol_order_high=order,
+                  frf_form="receptance")
+    m.get_poles(show_progress=False)
+    m.select_closest_poles(freqs)
+    m.get_constants(whose_poles="own")
+    return np.asarray(m.nat_freq, float), np.asarray(m.nat_xi, float)
+
+
+def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> list[dict]:
+    """Wall time of one set of `n_frf` FRFs x about 2,000 lines, this pipeline against
+    sdypy-EMA (one thread), and each one's largest relative error of f_n and zeta."""
+    # lines from df (sdypy-EMA's LSCF assumes lines at k df from 0 Hz); both tools use 20..75 Hz
+    case = SetCase("speed", CASES[0].modes, n_frf, 100.0, f_lo_hz=step_hz, step_hz=step_hz)
+    recs = h1_records(case, 1)
+    fs = frf_set(recs)
+    band = (20.0, 75.0)
+    truth = np.array(case.modes)
+    rows = []
+    modal_analysis(frf_set(h1_records(SetCase("warm", case.modes, 4, 100.0), 2)))  # warm-up
+    t0 = time.perf_counter()
+    res = modal_analysis(fs, band)
+    wall = time.perf_counter() - t0
+    fn = np.array([m.fn_hz for m in res.modes])
+    zeta = np.array([m.zeta for m in res.modes])
+    rows.append(_speed_row("pipeline modal", "automatic choice, global ML fit", n_frf,
+                           fs.band(*band), wall, fn, zeta, truth))
+    if with_ema:
+        for order in (40, 60):
+            t0 = time.perf_counter()
+            fn_e, z_e = _ema(fs.freq_hz, fs.g, band, [m[0] for m in case.modes], order)
+            wall = time.perf_counter() - t0
+            rows.append(_speed_row("sdypy-EMA LSCF + LSFD", f"order {order}, poles picked "
+                                   "nearest the true frequencies", n_frf, fs.band(*band), wall,
+                                   fn_e, z_e, truth))
+    return rows
+
+
+def _speed_row(tool, how, n_frf, fs, wall, fn, zeta, truth) -> dict:
+    if fn.size == len(truth):
+        e_f = float(np.max(np.abs(np.sort(fn) / truth[:, 0] - 1)))
+        order = np.argsort(fn)
+        e_z = float(np.max(np.abs(zeta[order] / truth[:, 1] - 1)))
+        errs = (f"{e_f:.3g}", f"{e_z:.3g}")
+    else:
+        errs = ("", "")
+    return {"tool": tool, "how": how, "n_frf": str(n_frf), "lines": str(fs.freq_hz.size),
+            "wall_s": f"{wall:.4g}", "fn_max_rel_error": errs[0], "zeta_max_rel_error": errs[1],
+            "modes_found": str(fn.size)}
