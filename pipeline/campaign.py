@@ -46,7 +46,8 @@ RESULTS_FILE = "results.csv"
 #: Table name -> output base below REPORTS/tables.
 TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "4-4": "table_4_4",
                "4-5": "table_4_5", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3",
-               "6-1": "table_6_1", "6-2": "table_6_2", "methods": "damping_methods"}
+               "6-1": "table_6_1", "6-2": "table_6_2", "6-3": "table_6_3",
+               "methods": "damping_methods"}
 #: Methods whose recordings the damping-methods comparison reduces again by every method.
 COMPARED = ("fit", "real-part", "log-decrement")
 #: Kinds read as they are by the tables (no reduction).
@@ -118,6 +119,8 @@ class Job:
         rec = self.recording
         if rec.kind == "deck":
             return [self.out(".json"), self.out(".shapes.csv")]
+        if rec.kind == "frf-set":
+            return [self.out(".json")]
         return [self.out(".csv"), self.out(".json")] + \
             ([self.out(".methods.json")] if self.compared else [])
 
@@ -182,6 +185,10 @@ def _compute(job: Job) -> dict[str, str]:
         out, modes = stages.fe(bdf.read(rec.path), file=str(rec.path), recording=rec)
         return {job.out(".json"): stages.json_text(out),
                 job.out(".shapes.csv"): stages.shapes_csv(modes)}
+    if rec.kind == "frf-set":
+        out, _, _ = stages.modal([str(rec.path)], band_hz=rec.band_hz, n_modes=rec.modes,
+                                 recording=rec)
+        return {job.out(".json"): stages.json_text(out)}
     csv_path = job.out(".csv")
     text, record = _ingest(rec, csv_path)
     texts = {csv_path: text}

@@ -194,17 +194,13 @@ def _write_modal_uff(path: str, fs, res) -> None:
 
 
 def cmd_modal(args: argparse.Namespace) -> None:
-    from pipeline.modal.analysis import modal_analysis
-    from pipeline.modal.frfset import read_set
-
-    fs = read_set(args.inputs)
-    res = modal_analysis(fs, _pair(args.band), n_modes=args.modes, max_order=args.max_order)
-    out = res.to_dict()
+    out, fs, res = stages.modal(args.inputs, band_hz=_pair(args.band), n_modes=args.modes,
+                                max_order=args.max_order)
     if args.plot:
         from pipeline import plots
 
         with plots.style():
-            fig = plots.modal(fs.band(*res.band_hz), res)
+            fig = plots.modal(fs.band(*res.band_hz), out)
         plots.save(fig, args.plot)
     if args.uff:
         _write_modal_uff(args.uff, fs, res)

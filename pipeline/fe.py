@@ -28,6 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from pipeline.errors import InputError
+from pipeline.modal.shapes import mac  # noqa: F401 (one definition, re-exported here)
 from pipeline.io.bdf import Deck
 
 PLANAR = (0, 1, 5)  # T1, T2, R3 as 0-based NASTRAN component indices
@@ -325,8 +326,3 @@ def along(modes: Modes, grids: list[int], s_m: float, component: int) -> np.ndar
     vals = modes.shapes[:, [idx[g] for g in grids], component]
     return np.array([np.interp(s_m, dist, v) for v in vals])
 
-
-def mac(a: np.ndarray, b: np.ndarray) -> float:
-    """Modal assurance criterion of two real shape vectors."""
-    a, b = np.ravel(a), np.ravel(b)
-    return float((a @ b) ** 2 / ((a @ a) * (b @ b)))

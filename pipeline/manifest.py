@@ -4,7 +4,8 @@ Written by the experimenter, never by a stage. Each ``[[experiment]]`` has an ``
 thesis reference's ``experiments.json``), a thesis ``section``, a ``title``, the ``mode`` it
 studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
-``kind`` (``frf`` or ``time`` for recordings; ``deck`` for a finite-element model and
+``kind`` (``frf`` or ``time`` for recordings, ``frf-set`` for a file of many FRFs of one test,
+reduced by the method ``modal``; ``deck`` for a finite-element model and
 ``listing`` for published reference results and ``parameters`` for a TOML file of component
 parameters, all with the condition ``model``), ``role``
 (defaults to the kind; ``actuator`` for the actuator voltage; a ``coupling`` film recording is
@@ -30,9 +31,9 @@ from pipeline.errors import InputError
 from pipeline.io.toml import read_toml
 
 METHODS = {"frf": ("real-part", "fit", "k31", "modes", "coupling"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
-           "listing": ("reference",), "parameters": ("reference",)}
+           "listing": ("reference",), "parameters": ("reference",), "frf-set": ("modal",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
-MEASURED = ("frf", "time")
+MEASURED = ("frf", "time", "frf-set")
 
 
 @dataclass(frozen=True, slots=True)
@@ -311,7 +312,7 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
     if (condition == "model") == (kind in MEASURED):
         raise InputError(f"{rwhere}: a {kind} is {'not ' if kind in MEASURED else ''}"
                          "recorded under the condition 'model'", path)
-    role = rec.get("role", None if kind == "time" else kind)
+    role = rec.get("role", None if kind == "time" else "set" if kind == "frf-set" else kind)
     if role is None:
         raise InputError(f"{rwhere}: a time record needs a role (what it records, e.g. "
                          "role = \"decay\")", path)
@@ -320,8 +321,10 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
     dataset = rec.get("dataset")
     if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
         raise InputError(f"{rwhere}: dataset = {dataset!r} is not a positive integer", path)
-    n_modes = rec.get("modes", 1)
-    if not isinstance(n_modes, int) or isinstance(n_modes, bool) or n_modes < 1:
+    # a set's modes are chosen from its stabilization diagram unless the manifest says how many
+    n_modes = rec.get("modes", None if kind == "frf-set" else 1)
+    if n_modes is not None and (not isinstance(n_modes, int) or isinstance(n_modes, bool) or
+                                n_modes < 1):
         raise InputError(f"{rwhere}: modes = {n_modes!r} is not a positive integer", path)
     form = rec.get("form")
     if form is not None and form not in ("receptance", "mobility", "accelerance", "ratio"):

@@ -369,7 +369,7 @@ _CODES = {"o": ("o", "0.7", "new pole"), "f": ("x", "C1", "stable f"),
           "d": ("^", "C2", "stable f, zeta"), "s": ("s", "C0", "stable f, zeta, shape")}
 
 
-def modal(fs, result, *, title: str = ""):
+def modal(fs, result: dict, *, title: str = ""):
     """A modal analysis of an FRF set: the stabilization diagram over the sum of |H| (top), the
     AutoMAC of the shapes (bottom left) and each shape's real part along the responses, with its
     interval (bottom right).
@@ -378,7 +378,9 @@ def modal(fs, result, *, title: str = ""):
     ----------
     fs : pipeline.modal.frfset.FRFSet
         The set, in the result's band.
-    result : pipeline.modal.analysis.ModalResult
+    result : dict
+        The result as ``pipeline modal --json`` writes it
+        (:meth:`pipeline.modal.analysis.ModalResult.to_dict`).
     """
     fig = Figure(figsize=(8.0, 6.4))
     grid = fig.add_gridspec(2, 2, height_ratios=(1.3, 1.0), left=0.1, right=0.72, bottom=0.09,
@@ -388,12 +390,12 @@ def modal(fs, result, *, title: str = ""):
     ax_h.semilogy(fs.freq_hz, np.sum(np.abs(fs.g), axis=0), color="0.5", linewidth=0.8)
     ax_h.tick_params(axis="y", which="both", right=False, labelright=False)
     for code, (marker, color, text) in _CODES.items():
-        pts = [(f, o) for o, f, _, c in result.diagram if c == code]
+        pts = [(p["fn_hz"], p["order"]) for p in result["stabilization"] if p["code"] == code]
         if pts:
             ax_s.plot(*zip(*pts), marker, color=color, markersize=3.5, linestyle="none",
                       mfc="none" if code == "o" else color, label=text)
-    for m in result.modes:
-        ax_s.axvline(m.fn_hz, color="C3", linewidth=0.8, alpha=0.7)
+    for m in result["modes"]:
+        ax_s.axvline(m["fn_hz"], color="C3", linewidth=0.8, alpha=0.7)
     ax_s.plot([], [], color="C3", linewidth=0.8, label="selected modes")
     ax_s.plot([], [], color="0.5", linewidth=0.8, label="sum of |H| (log)")
     ax_s.set_xlabel("frequency (Hz)")
@@ -401,25 +403,28 @@ def modal(fs, result, *, title: str = ""):
     ax_s.set_xlim(fs.freq_hz[0], fs.freq_hz[-1])
     _legend(ax_s)
     ax_m = fig.add_subplot(grid[1, 0])
-    n = len(result.modes)
-    ax_m.imshow(result.mac, vmin=0, vmax=1, cmap="Greys", origin="upper")
+    mac = np.asarray(result["mac"], dtype=float)
+    n = mac.shape[0]
+    ax_m.imshow(mac, vmin=0, vmax=1, cmap="Greys", origin="upper")
     for i in range(n):
         for j in range(n):
-            ax_m.text(j, i, f"{result.mac[i, j]:.2f}", ha="center", va="center", fontsize=7,
-                      color="w" if result.mac[i, j] > 0.5 else "k")
+            ax_m.text(j, i, f"{mac[i, j]:.2f}", ha="center", va="center", fontsize=7,
+                      color="w" if mac[i, j] > 0.5 else "k")
     ax_m.set_xticks(range(n), [str(k + 1) for k in range(n)])
     ax_m.set_yticks(range(n), [str(k + 1) for k in range(n)])
     ax_m.set_title("AutoMAC", fontsize=9)
     ax_m.grid(False)
     ax_v = fig.add_subplot(grid[1, 1])
-    for k, m in enumerate(result.modes):
-        x = np.arange(1, len(m.shape) + 1)
-        re = np.array([c.re for c in m.shape])
-        err = np.array([[c.re - c.re_ci95[0] for c in m.shape],
-                        [c.re_ci95[1] - c.re for c in m.shape]])
+    for k, m in enumerate(result["modes"]):
+        x = np.arange(1, len(m["shape"]) + 1)
+        re = np.array([c["re"] for c in m["shape"]])
+        err = np.array([[c["re"] - c["re_ci95"][0] for c in m["shape"]],
+                        [c["re_ci95"][1] - c["re"] for c in m["shape"]]])
         ax_v.errorbar(x, re, yerr=err, color=f"C{k}", marker=".", capsize=2, linewidth=0.9,
-                      label=f"mode {k + 1}: {m.fn_hz:.4g} Hz")
-    ax_v.set_xlabel("response (file order)")
+                      label=f"mode {k + 1}: {m['fn_hz']:.4g} Hz")
+    ax_v.set_xticks(x, [str(c["node"]) if c["node"] is not None else str(i + 1)
+                        for i, c in enumerate(result["modes"][0]["shape"])], fontsize=6)
+    ax_v.set_xlabel("response node")
     ax_v.set_ylabel("shape, real part")
     _legend(ax_v)
     if title:

@@ -38,6 +38,7 @@ TABLES = [("table_4_1", "Table 4-1: uniform sensor parameters (Section 4.1)"),
           ("table_5_3", "Table 5-3: the Y-structure under rate feedback (Section 5.2)"),
           ("table_6_1", "Table 6-1: modal frequency estimates (Section 6.1)"),
           ("table_6_2", "Table 6-2 (new): closed-loop damping, simulated against measured"),
+          ("table_6_3", "Table 6-3 (new): roving modal test of the Y-structure against the FE"),
           ("damping_methods", "Every damping method beside every other")]
 PACKAGES = ("numpy", "scipy", "matplotlib", "pyuff", "filterpy", "pandas")
 FIGURES_5_1 = {"5.1-component-mode1": ("fig5_2", "Fig. 5-2: acceleration / coil, first mode"),
@@ -197,6 +198,17 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
                 fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
                 out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
                             "pipeline's FE of the Appendix A deck", fig, ""))
+        for r in (r for r in exp.recordings if r.kind == "frf-set"):
+            from pipeline.modal.frfset import read_set
+
+            res = _json(build / f"{r.key}.json")
+            band = res["band_hz"]
+            cap = (f"Roving test, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): "
+                   "stabilization diagram over the sum of |H|, AutoMAC and the measured mode "
+                   "shapes with their 95 % intervals (Table 6-3)")
+            fig = _Plot.of("modal", read_set([str(r.path)]).band(*band), res,
+                           title=f"Roving test, {band[0]:g}-{band[1]:g} Hz")
+            out.append((_figure_name(r.key), cap, fig, ""))
     if coupled:
         f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
         curves = {f"{exp_id} (circuit: {circuit})":
@@ -405,7 +417,7 @@ def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
           "printed one therefore shows that the estimators recover the laboratory's truth, not "
           "that the thesis was right. That each table follows its recordings, and not the "
           "printed values, is shown by the metamorphic tests (`tests/test_pipeline.py`: Tables "
-          "4-3, 4-4, 4-5, 5-1, 5-3, 6-1 and 6-2 re-created with other true damping, frequencies, "
+          "4-3, 4-4, 4-5, 5-1, 5-3, 6-1, 6-2 and 6-3 re-created with other true damping, frequencies, "
           "k31, coupling and voltages, then reduced); that the intervals mean 95 % by the "
           "benchmarks (`make bench`). Tables 4-1, 4-2 and 5-2 are computed from the transcribed "
           "parameter files, and Table 6-1's NASTRAN column is the transcribed listing.", ""]

@@ -62,7 +62,7 @@ def recording_rows(base: dict, result: dict, compared: dict | None = None) -> li
     base = dict(base, band_lo_hz=band[0], band_hi_hz=band[1],
                 noise_model=result.get("noise_model", ""))
     rows = []
-    top = _flags(result.get("flags"), result.get("notes"), result.get("note"),
+    top = _flags(result.get("flags"), result.get("notes"), result.get("note"), result.get("misfit"),
                  [f"rejected: {r}" for r in result.get("rejected", ())]
                  if isinstance(result.get("rejected"), list) else None)
     if isinstance(result.get("modes"), list) and result["modes"] and \

@@ -258,6 +258,21 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
     return _stamp(out, recording)
 
 
+def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None, max_order: int = 40,
+          recording=None) -> tuple[dict, Any, Any]:
+    """The modal analysis of the FRF set in the files `paths` (:mod:`pipeline.modal`): the
+    result's JSON dict, the set and the result."""
+    from pipeline.modal.analysis import modal_analysis
+    from pipeline.modal.frfset import read_set
+
+    fs = read_set(paths)
+    res = modal_analysis(fs, band_hz, n_modes=n_modes, max_order=max_order)
+    out = {"file": ", ".join(str(p) for p in paths), "source": ", ".join(str(p) for p in paths)}
+    out.update(res.to_dict())
+    out["noise_model"] = res.noise
+    return _stamp(out, recording), fs, res
+
+
 def params_file(experiment) -> Path | None:
     """The sensor parameter file an experiment names (its ``parameters`` recording), if any."""
     found = [r.path for r in experiment.recordings if r.kind == "parameters"]

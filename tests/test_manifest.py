@@ -19,7 +19,7 @@ GOOD = (ROOT / "raw/experiments.toml").read_text()
 
 @pytest.fixture
 def campaign(tmp_path):
-    for folder in ("4", "5.1", "5.2", "fe"):
+    for folder in ("4", "5.1", "5.2", "6.3", "fe"):
         shutil.copytree(ROOT / "raw" / folder, tmp_path / folder)
     return tmp_path
 

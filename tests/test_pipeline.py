@@ -183,6 +183,25 @@ def test_golden_table_6_1(built, golden):
         assert "truncated" in row["note"]
 
 
+def test_table_6_3_pairs_the_roving_test_with_the_fe_by_mac(built):
+    """The roving test's four modes pair with FE modes 1-4 by MAC (>= 0.999 on the diagonal, the
+    shapes recovered), each frequency difference is the test's over the FE's, and every MAC
+    column of the other FE modes is below the pair's."""
+    out, _ = built
+    rows = _rows(out / "reports/tables/table_6_3.csv")
+    fe = _rows(out / "reports/tables/table_6_1.csv")
+    for k in (1, 2, 3, 4):
+        assert rows[f"T6-3/test{k}/fe_mode"]["value"] == str(k)
+        assert float(rows[f"T6-3/test{k}/mac_fe{k}"]["value"]) >= 0.999
+        others = [float(rows[f"T6-3/test{k}/mac_fe{j}"]["value"]) for j in range(1, 7) if j != k]
+        assert max(others) < 0.5
+        f_test, f_fe = float(rows[f"T6-3/test{k}/fn_hz"]["value"]), float(fe[f"T6-1/fe/mode{k}"]["value"])
+        assert float(rows[f"T6-3/test{k}/df_percent"]["value"]) == pytest.approx(
+            100 * (f_test / f_fe - 1), abs=1e-3)
+    md = (out / "reports/tables/table_6_3.md").read_text()
+    assert "MAC FE 1" in md and "| 4 |" in md
+
+
 def test_table_6_1_takes_the_experiment_from_table_5_3_and_flags_the_printed_errors(built):
     out, _ = built
     rows = _rows(out / "reports/tables/table_6_1.csv")
@@ -530,6 +549,15 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
         # and names the recording it was reduced from, not the deck
         assert t62[f"T6-2/zeta_measured/mode{mode}"]["source"] == \
             new[f"T5-3/zeta_controlled/mode{mode}"]["source"]
+    # Table 6-3: the roving test is re-created with the same (uncontrolled) truths: modes 1 and
+    # 3 damped x0.8 and x0.7, mode 4 2 % up, each within its interval; mode 2 unchanged
+    t63 = _rows(tmp_path / "out/build/reports/tables/table_6_3.csv")
+    for mode in (1, 3):
+        cell = t63[f"T6-3/test{mode}/zeta"]
+        assert float(cell["ci95_lo"]) <= truth[mode, "uncontrolled"] <= float(cell["ci95_hi"])
+    assert _holds(t63["T6-3/test4/fn_hz"], fn4)
+    assert _holds(t63["T6-3/test2/zeta"], scenario["modes"]["zeta_uncontrolled"][1])
+    assert [t63[f"T6-3/test{k}/fe_mode"]["value"] for k in (1, 2, 3, 4)] == ["1", "2", "3", "4"]
 
 
 def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):

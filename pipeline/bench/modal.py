@@ -34,7 +34,10 @@ COLUMNS = ["case", "parameter", "mode", "truth", "mean", "bias", "rms", "crlb_sd
            "rms_over_crlb", "bias_over_crlb", "coverage", "min_mac", "right_count", "n_draws",
            "target"]
 SPEED_COLUMNS = ["tool", "how", "n_frf", "lines", "wall_s", "fn_max_rel_error",
-                 "zeta_max_rel_error", "modes_found"]
+                 "zeta_max_rel_error", "modes_found", "target"]
+#: The speed targets (the FRF-set issue): a set of 100 FRFs x 2,000 lines in under a second on one
+#: core, and at least 5 x faster than sdypy-EMA's LSCF + LSFD at equal or better accuracy.
+SPEED_TARGET_S, SPEED_TARGET_X = 1.0, 5.0
 
 
 @dataclass(frozen=True)
@@ -204,7 +207,7 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
     case = SetCase("speed", CASES[0].modes, n_frf, 100.0, f_lo_hz=step_hz, step_hz=step_hz)
     recs = h1_records(case, 1)
     fs = frf_set(recs)
-    band = (20.0, 75.0)
+    band = (20.0, 74.9)  # inside the lines (sdypy-EMA warns where a bound lies beyond them)
     truth = np.array(case.modes)
     rows = []
     modal_analysis(frf_set(h1_records(SetCase("warm", case.modes, 4, 100.0), 2)))  # warm-up
@@ -215,6 +218,9 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
     zeta = np.array([m.zeta for m in res.modes])
     rows.append(_speed_row("pipeline modal", "automatic choice, global ML fit", n_frf,
                            fs.band(*band), wall, fn, zeta, truth))
+    ours = rows[0]
+    ours["target"] = ("PASS" if wall < SPEED_TARGET_S else "FAIL") + \
+        f" (under {SPEED_TARGET_S:g} s)"
     if with_ema:
         for order in (40, 60):
             t0 = time.perf_counter()
@@ -223,6 +229,14 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
             rows.append(_speed_row("sdypy-EMA LSCF + LSFD", f"order {order}, poles picked "
                                    "nearest the true frequencies", n_frf, fs.band(*band), wall,
                                    fn_e, z_e, truth))
+            peer = rows[-1]
+            as_good = (peer["zeta_max_rel_error"] != "" and
+                       float(ours["zeta_max_rel_error"]) <= float(peer["zeta_max_rel_error"]) and
+                       float(ours["fn_max_rel_error"]) <= float(peer["fn_max_rel_error"]))
+            times = wall / float(ours["wall_s"])
+            peer["target"] = (("PASS" if times >= SPEED_TARGET_X and as_good else "FAIL") +
+                              f" (the pipeline {times:.2f} x as fast, "
+                              f"{'as accurate or more' if as_good else 'less accurate'})")
     return rows
 
 

@@ -9,7 +9,9 @@ point force near the tip of beam 2, normal to it. Written under the campaign fol
 * ``5.2/mode1_<condition>_decay.uff`` (58b): beam-1 film sensor, steady forcing at 1.380 Hz,
   then the coil switched off and the free decay (exact modal superposition);
 * ``5.2/<stem>_<condition>.uff`` (58): H1 of film sensor 2 / coil drive with coherence, per sweep;
-* ``5.2/mode<k>_controlled_actuators.uff`` (58b): the three actuator voltages at resonance.
+* ``5.2/mode<k>_controlled_actuators.uff`` (58b): the three actuator voltages at resonance;
+* ``6.3/roving_<band>.uff`` (58b): a roving-accelerometer modal test (not in the thesis), H1 of
+  the acceleration at grid points over the coil force, with coherence, one file per zoom band.
 """
 
 from __future__ import annotations
@@ -103,7 +105,48 @@ def recreate(out_dir: Path, scenario: dict | None = None) -> list[Path]:
         written.append(_decay(out_dir, sc, st, cond, j, np.random.default_rng(next(streams))))
     for k in range(1, 5):
         written.append(_actuators(out_dir, sc, k, np.random.default_rng(next(streams))))
+    for band in sc["roving"]["band"]:
+        written.append(_roving(out_dir, sc, band, np.random.default_rng(next(streams))))
     return written
+
+
+def _roving(out_dir, sc, band, rng) -> Path:
+    """One zoom band of the roving-accelerometer test: accelerance of each grid point (along X
+    on beam 1, along Y on beams 2 and 3) over the coil force, H1 with coherence, uncontrolled."""
+    rv, g = sc["roving"], sc["geometry"]
+    modes = normal_modes(bdf.read(out_dir / sc["scenario"]["deck"]), n_modes=6)
+    idx = {int(k): i for i, k in enumerate(modes.grids)}
+    beam2 = [11] + list(range(12, 23))
+    normal = np.array([-1.0, 1.0]) / np.sqrt(2)
+    coil = (_along(modes, beam2, g["coil_beam2_m"], 0) * normal[0] +
+            _along(modes, beam2, g["coil_beam2_m"], 1) * normal[1])
+    fn = np.asarray(sc["modes"]["fn_hz"])
+    zeta = np.asarray(sc["modes"]["zeta_uncontrolled"])
+    lines = band["lines"]
+    f = lines["start_hz"] + lines["step_hz"] * np.arange(lines["count"])
+    w = 2 * np.pi * f
+    wn = 2 * np.pi * fn
+    modal = 1.0 / (wn[None, :] ** 2 - w[:, None] ** 2 + 2j * zeta * wn * w[:, None])
+    force = Channel("COIL", "force", node=21, direction=0)
+    datasets = []
+    for grid in rv["grids"]:
+        comp = 0 if grid <= 11 else 1                       # T1 on beam 1, T2 on beams 2, 3
+        phi = modes.shapes[:, idx[grid], comp]
+        h = -w ** 2 * (modal @ (phi * coil))
+        h1, coh = analyzer.h1_estimate(h, rng, n_avg=rv["averages"], drive=rv["force_n"],
+                                       drive_noise=rv["force_noise_n"],
+                                       response_noise=rv["accel_noise_m_s2"])
+        settings = _settings(sc, "6.3-ystructure-roving", "uncontrolled",
+                             f"H1 accelerometer grid {grid} / coil force", rv["time"],
+                             f"averages={rv['averages']}")
+        datasets += uff.frf_datasets(f, h1, coh, response=Channel(f"ACC{grid}", "acceleration",
+                                                                   node=grid, direction=comp + 1),
+                                     reference=force, settings=settings, binary=True)
+    target = out_dir / f"{band['stem']}.uff"
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(target) as tmp:
+        uff.write(tmp, datasets)
+    return target
 
 
 def _decay(out_dir, sc, st, cond, j, rng) -> Path:

@@ -87,11 +87,12 @@ def to_csv(rows: list[dict]) -> str:
 def build_table(table: str, manifest: Manifest, result_paths: list[str], outbase: str) -> None:
     """Build `table` from the results and write ``outbase`` + ``.csv``, ``.md``, ``.tex``."""
     from pipeline.tables import methods, table_4, table_5_1, table_5_2, table_5_3, table_6_1
-    from pipeline.tables import table_4_3, table_4_4, table_4_5, table_6_2
+    from pipeline.tables import table_4_3, table_4_4, table_4_5, table_6_2, table_6_3
 
     builders = {"4-1": table_4.build_4_1, "4-2": table_4.build_4_2, "4-3": table_4_3.build, "4-4": table_4_4.build,
                 "4-5": table_4_5.build, "5-1": table_5_1.build, "5-2": table_5_2.build, "5-3": table_5_3.build,
-                "6-1": table_6_1.build, "6-2": table_6_2.build, "methods": methods.build}
+                "6-1": table_6_1.build, "6-2": table_6_2.build, "6-3": table_6_3.build,
+                "methods": methods.build}
     if table not in builders:
         raise InputError(f"unknown table {table!r}; tables: {', '.join(builders)}")
     from pipeline.tables import render
