@@ -23,7 +23,7 @@ import numpy as np
 from pipeline.errors import InputError
 from pipeline.modal.analysis import modal_analysis
 from pipeline.modal.frfset import FRFSet, frf_set
-from pipeline.modal.globalfit import _project, natural
+from pipeline.modal.globalfit import natural, project
 from pipeline.modal.shapes import mac
 from pipeline.records import Channel, FRFRecord
 
@@ -115,8 +115,7 @@ def bound(case: SetCase) -> list[tuple[float, float]]:
     fs = FRFSet(f, g, np.full(g.shape, sigma), (), (), "receptance", "m/N", 0, (), ())
     lam = np.array([complex(-z * 2 * np.pi * fn, 2 * np.pi * fn * np.sqrt(1 - z ** 2))
                     for fn, z in case.modes])
-    _, _, jac, *_ = _project(fs, lam, 2 * np.pi * f)
-    cov = np.linalg.inv(np.einsum("oik,oil->kl", jac, jac))
+    cov = np.linalg.inv(project(fs, lam, 2 * np.pi * f).normal()[0])
     out = []
     for r in range(lam.size):
         _, _, se_f, se_z = natural(lam[r], cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
@@ -202,7 +201,8 @@ def _ema(f: np.ndarray, h: np.ndarray, band: tuple[float, float], freqs: list[fl
 
 def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> list[dict]:
     """Wall time of one set of `n_frf` FRFs x about 2,000 lines, this pipeline against
-    sdypy-EMA (one thread), and each one's largest relative error of f_n and zeta."""
+    sdypy-EMA (one thread; the fastest of repeats), and each one's largest relative error of f_n
+    and zeta."""
     # lines from df (sdypy-EMA's LSCF assumes lines at k df from 0 Hz); both tools use 20..75 Hz
     case = SetCase("speed", CASES[0].modes, n_frf, 100.0, f_lo_hz=step_hz, step_hz=step_hz)
     recs = h1_records(case, 1)
@@ -211,9 +211,7 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
     truth = np.array(case.modes)
     rows = []
     modal_analysis(frf_set(h1_records(SetCase("warm", case.modes, 4, 100.0), 2)))  # warm-up
-    t0 = time.perf_counter()
-    res = modal_analysis(fs, band)
-    wall = time.perf_counter() - t0
+    wall, res = _fastest(lambda: modal_analysis(fs, band))
     fn = np.array([m.fn_hz for m in res.modes])
     zeta = np.array([m.zeta for m in res.modes])
     rows.append(_speed_row("pipeline modal", "automatic choice, global ML fit", n_frf,
@@ -223,9 +221,8 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
         f" (under {SPEED_TARGET_S:g} s)"
     if with_ema:
         for order in (40, 60):
-            t0 = time.perf_counter()
-            fn_e, z_e = _ema(fs.freq_hz, fs.g, band, [m[0] for m in case.modes], order)
-            wall = time.perf_counter() - t0
+            wall, (fn_e, z_e) = _fastest(
+                lambda: _ema(fs.freq_hz, fs.g, band, [m[0] for m in case.modes], order))
             rows.append(_speed_row("sdypy-EMA LSCF + LSFD", f"order {order}, poles picked "
                                    "nearest the true frequencies", n_frf, fs.band(*band), wall,
                                    fn_e, z_e, truth))
@@ -238,6 +235,24 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
                               f" (the pipeline {times:.2f} x as fast, "
                               f"{'as accurate or more' if as_good else 'less accurate'})")
     return rows
+
+
+#: Each timing is repeated while the repeats take less than this (at most MAX_REPEATS times) and
+#: the fastest is reported, as ``timeit`` does and as the fit's speed benchmark does.
+REPEAT_BUDGET_S, MAX_REPEATS = 5.0, 5
+
+
+def _fastest(fun):
+    """The fastest wall time of repeated calls of `fun`, and its result."""
+    best, spent, out = float("inf"), 0.0, None
+    for _ in range(MAX_REPEATS):
+        t0 = time.perf_counter()
+        out = fun()
+        wall = time.perf_counter() - t0
+        best, spent = min(best, wall), spent + wall
+        if spent >= REPEAT_BUDGET_S:
+            break
+    return best, out
 
 
 def _speed_row(tool, how, n_frf, fs, wall, fn, zeta, truth) -> dict:

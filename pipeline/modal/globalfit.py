@@ -109,33 +109,77 @@ def _basis(w: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cols, d
 
 
-def _stack(z: np.ndarray) -> np.ndarray:
-    """Complex (..., n_f, k) as real (..., 2 n_f, k): real parts, then imaginary parts."""
-    return np.concatenate([z.real, z.imag], axis=-2)
+@dataclass(frozen=True)
+class Projection:
+    """The linear part of the fit at given poles (:func:`project`), weighted to unit noise.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n_frf, p)
+        Residues and residual terms (real and imaginary parts), p = 2 n_modes + 6.
+    resid : ndarray of complex, shape (n_frf, n_f)
+        Weighted residuals (g - model) / sigma.
+    jac : ndarray of complex, shape (n_frf, n_f, 2 n_modes)
+        Kaufman's Jacobian of `resid` with respect to (sigma_r, omega_d,r).
+    gram : ndarray, shape (n_frf, p, p)
+        A^T A of each FRF's weighted (real) basis.
+    a_t_dm : ndarray, shape (n_frf, p, 2 n_modes)
+        A^T of the weighted model derivative with respect to the pole parameters.
+    cols : ndarray of complex, shape (n_f, p)
+        The model's columns.
+    """
+
+    theta: np.ndarray
+    resid: np.ndarray
+    jac: np.ndarray
+    gram: np.ndarray
+    a_t_dm: np.ndarray
+    cols: np.ndarray
+
+    @property
+    def cost(self) -> float:
+        return float(np.sum(np.abs(self.resid) ** 2))
+
+    def normal(self) -> tuple[np.ndarray, np.ndarray]:
+        """J^T J and J^T r of the pole parameters, summed over every FRF and line."""
+        flat = self.jac.reshape(-1, self.jac.shape[-1])
+        return (flat.conj().T @ flat).real, (flat.conj().T @ self.resid.ravel()).real
 
 
-def _project(fs: FRFSet, lam: np.ndarray, w: np.ndarray):
+def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray) -> Projection:
     """Residues by weighted least squares given the poles, the weighted residuals and Kaufman's
-    Jacobian of them with respect to the pole parameters."""
+    Jacobian of them with respect to the pole parameters.
+
+    The real least-squares problem of each FRF (rows: real and imaginary parts of its weighted
+    lines) is solved through its normal equations, A^T A = Re(Phi^H W^2 Phi) and
+    A^T b = Re(Phi^H W^2 g), each a matrix product over the lines for the whole set; its columns
+    are scaled to unit norm first, so that the Gram matrix is well conditioned.
+    """
     cols, d = _basis(w, lam)
-    wt = 1.0 / fs.sigma                                           # (n_frf, n_f)
-    a = _stack(cols[None, :, :] * wt[:, :, None])                 # (n_frf, 2n_f, p)
-    b = _stack((fs.g * wt)[:, :, None])[..., 0]                   # (n_frf, 2n_f)
-    q, r = np.linalg.qr(a)
-    qt = np.transpose(q, (0, 2, 1))
-    qtb = qt @ b[..., None]
-    theta = np.linalg.solve(r, qtb)[..., 0]
-    resid = b - (q @ qtb)[..., 0]
+    w2 = fs.sigma ** -2.0                                             # (n_frf, n_f)
+    p = cols.shape[1]
+    norm = np.sqrt(w2 @ (np.abs(cols) ** 2))                          # (n_frf, p) column norms
+    outer = (np.conj(cols)[:, :, None] * cols[:, None, :]).reshape(w.size, p * p)
+    gram = (w2 @ outer).real.reshape(-1, p, p) / (norm[:, :, None] * norm[:, None, :])
+    atb = ((w2 * fs.g) @ np.conj(cols)).real / norm
+    theta = np.linalg.solve(gram, atb[..., None])[..., 0] / norm
+    model = theta @ cols.T
+    wt = np.sqrt(w2)
+    resid = (fs.g - model) * wt
     m = lam.size
-    # d(model)/d(pole parameter k), weighted: mode r's two columns times their coefficients
-    dm = np.zeros((fs.n_frf, w.size, 2 * m), dtype=complex)
+    # d(model)/d(pole parameter k): mode r's two columns times their coefficients
+    dm = np.empty((fs.n_frf, w.size, 2 * m), dtype=complex)
     for r_ in range(m):
         for par in range(2):
             dm[:, :, 2 * r_ + par] = (d[r_, 0, :, par][None, :] * theta[:, 2 * r_, None] +
                                       d[r_, 1, :, par][None, :] * theta[:, 2 * r_ + 1, None])
-    dm = _stack(dm * wt[:, :, None])                                # (n_frf, 2n_f, 2m)
-    jac = -(dm - q @ (qt @ dm))                                     # P_perp dm, with the sign
-    return theta, resid, jac, a, r, dm, cols
+    # A^T dm = Re(Phi^H W^2 dm), per FRF
+    a_t_dm = (np.conj(cols).T @ (w2[:, :, None] * dm)).real
+    # P_perp (W dm) = W dm - W Phi (A^T A)^-1 A^T dm, with the sign of the residual's derivative
+    gram_full = gram * (norm[:, :, None] * norm[:, None, :])
+    coef = np.linalg.solve(gram_full, a_t_dm)                         # (n_frf, p, 2m)
+    jac = -(dm - cols @ coef) * wt[:, :, None]
+    return Projection(theta, resid, jac, gram_full, a_t_dm, cols)
 
 
 def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
@@ -156,20 +200,19 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
     if dof < 10:
         raise InputError(f"{fs.freq_hz.size} lines x {fs.n_frf} FRFs are too few for {m} mode(s) "
                          "with residues and residual terms per FRF")
-    theta, resid, jac, *_ = _project(fs, lam, w)
-    cost = float(np.sum(resid ** 2))
+    fit = project(fs, lam, w)
+    cost = fit.cost
     mu = 1e-3
     it = 0
     for it in range(1, max_iter + 1):
-        flat = jac.reshape(-1, jac.shape[-1])
-        jj, grad = flat.T @ flat, flat.T @ resid.ravel()
+        jj, grad = fit.normal()
         scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
         # the Gauss-Newton step's predicted decrease of the chi-square: far below one unit of
         # it (the residuals are weighted to unit variance), the fit has converged
         if grad / scale @ np.linalg.lstsq(jj / np.outer(scale, scale), grad / scale,
                                           rcond=None)[0] < 1e-8 * max(cost, 1.0):
             break
-        improved = False
+        improved = done = False
         for _ in range(12):
             step = -np.linalg.solve(jj / np.outer(scale, scale) + mu * np.eye(2 * m),
                                     grad / scale) / scale
@@ -177,12 +220,11 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
             if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
                 mu *= 10
                 continue
-            t_theta, t_resid, t_jac, *_ = _project(fs, trial, w)
-            t_cost = float(np.sum(t_resid ** 2))
-            if t_cost < cost:
-                lam, theta, resid, jac = trial, t_theta, t_resid, t_jac
-                done = cost - t_cost <= 1e-12 * cost
-                cost, mu, improved = t_cost, max(mu / 10, 1e-12), True
+            t_fit = project(fs, trial, w)
+            if t_fit.cost < cost:
+                done = cost - t_fit.cost <= 1e-12 * cost
+                lam, fit, cost = trial, t_fit, t_fit.cost
+                mu, improved = max(mu / 10, 1e-12), True
                 break
             mu *= 10
         if not improved or done:
@@ -193,10 +235,9 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
             raise InputError(f"the fitted pole {abs(lam[r_]) / (2 * np.pi):.5g} Hz left the band "
                              f"{fs.freq_hz[0]:g}..{fs.freq_hz[-1]:g} Hz: the set does not support "
                              "that mode")
-    theta, resid, jac, a, r, dm, cols = _project(fs, lam, w)
-    chi2 = float(np.sum(resid ** 2)) / dof
+    chi2 = cost / dof
     n_f = w.size
-    rho = float(np.mean([lag_one(x[:n_f] + 1j * x[n_f:]) for x in resid]))
+    rho = float(np.mean([lag_one(x) for x in fit.resid]))
     se_white = 1.0 / np.sqrt(fs.n_frf * n_f)
     inflate, misfit = 1.0, ""
     if rho > LAG1_SE * se_white:
@@ -204,18 +245,16 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
         misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
                   f"{rho:.2f} over the set, white noise gives 0 +/- {se_white:.3f}): a mode or "
                   f"structure the model misses; intervals widened x{inflate:.2f}")
-    flat = jac.reshape(-1, jac.shape[-1])
-    info = flat.T @ flat
+    info, _ = fit.normal()
     lam_cov = np.linalg.inv(info) * chi2 * inflate ** 2
-    rinv = np.linalg.inv(r)                                           # (n_frf, p, p)
-    ata_inv = rinv @ np.transpose(rinv, (0, 2, 1))
-    # d theta / d p = -(A^T A)^-1 A^T dm (A weighted, dm the weighted model derivative)
-    sens = -ata_inv @ (np.transpose(a, (0, 2, 1)) @ dm)
+    ata_inv = np.linalg.inv(fit.gram)                                 # (n_frf, p, p)
+    # d theta / d p = -(A^T A)^-1 A^T dm (A weighted, dm the model derivative)
+    sens = -ata_inv @ fit.a_t_dm
     theta_cov = ata_inv * chi2 * inflate ** 2 + sens @ lam_cov @ np.transpose(sens, (0, 2, 1))
-    model = theta @ cols.T
-    return GlobalFit(lam=lam, lam_cov=lam_cov, theta=theta, theta_cov=theta_cov, sens=sens,
-                     chi2_reduced=chi2, cost=float(np.sum(resid ** 2)), dof=int(dof), lag1=rho, inflate=inflate, misfit=misfit,
-                     t95=t_quantile(0.975, dof), iterations=it, model=model)
+    return GlobalFit(lam=lam, lam_cov=lam_cov, theta=fit.theta, theta_cov=theta_cov, sens=sens,
+                     chi2_reduced=chi2, cost=cost, dof=int(dof), lag1=rho, inflate=inflate,
+                     misfit=misfit, t95=t_quantile(0.975, dof), iterations=it,
+                     model=fit.theta @ fit.cols.T)
 
 
 def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:
