@@ -57,6 +57,7 @@ PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv
            "pipeline.io.bdf", "pipeline.damping.fit", "pipeline.damping.realpart",
            "pipeline.damping.decay", "pipeline.compare", "pipeline.peaks", "pipeline.k31",
            "pipeline.coupling", "pipeline.amplitude", "pipeline.fe", "pipeline.sensor",
+           "pipeline.modal.analysis", "scipy.cluster.hierarchy", "scipy.special",
            # the report's figures are drawn on the workers too (Matplotlib's Agg)
            "pipeline.report", "threadpoolctl"]
 #: What the client needs once the recordings are reduced (the simulation, the tables, the
