@@ -82,6 +82,75 @@ def render(plot: _Plot) -> tuple[bytes, bytes]:
         return plots.to_bytes(fig, "png"), plots.to_bytes(fig, "svg")
 
 
+#: Below the build folder: each figure drawn, by the digest of what it is drawn from.
+FIGURE_CACHE = ".figures"
+
+
+def _feed(h, obj) -> None:
+    """Feed `obj` (a figure's arguments: arrays, records, results, numbers, text) to the hash
+    `h`, type and content; a type it does not know is an error, never a guessed key."""
+    import dataclasses
+    from collections.abc import Mapping
+
+    if isinstance(obj, np.ndarray):
+        h.update(f"A{obj.dtype.str}{obj.shape}".encode())
+        h.update(np.ascontiguousarray(obj).tobytes())
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        h.update(f"D{type(obj).__qualname__}".encode())
+        for f in dataclasses.fields(obj):
+            _feed(h, f.name)
+            _feed(h, getattr(obj, f.name))
+    elif isinstance(obj, Mapping):
+        h.update(f"M{len(obj)}".encode())
+        for k, v in obj.items():
+            _feed(h, k)
+            _feed(h, v)
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"L{len(obj)}".encode())
+        for v in obj:
+            _feed(h, v)
+    elif obj is None or isinstance(obj, (str, bool, int, float, complex, np.generic)):
+        h.update(f"S{type(obj).__name__}:{obj!r};".encode())
+    else:
+        raise TypeError(f"a figure argument of type {type(obj).__name__} has no cache key")
+
+
+def _drawn(described: list["_Plot"], cache: Path, executor=None) -> list[tuple[bytes, bytes]]:
+    """The PNG and SVG of every figure in `described`: from `cache` where the same function drew
+    them from the same arguments with the same code, drawn (on `executor`, where given) and
+    kept there otherwise. Drawing is the report's costly part, and a campaign whose one
+    recording changed changes one figure; entries no figure uses any more are removed."""
+    import hashlib
+
+    from pipeline.digest import code_digest
+
+    code = code_digest().encode()
+    keys = []
+    for p in described:
+        h = hashlib.sha256(code)
+        _feed(h, (p.function, p.args, p.kwargs))
+        keys.append(h.hexdigest()[:32])
+    files: list[tuple[bytes, bytes] | None] = []
+    for key in keys:
+        png, svg = cache / f"{key}.png", cache / f"{key}.svg"
+        files.append((png.read_bytes(), svg.read_bytes()) if png.is_file() and svg.is_file()
+                     else None)
+    todo = [i for i, f in enumerate(files) if f is None]
+    plots_todo = [described[i] for i in todo]
+    drawn = (executor.map(render, plots_todo) if executor is not None and len(todo) > 1 else
+             map(render, plots_todo))
+    for i, (png, svg) in zip(todo, drawn):
+        files[i] = (png, svg)
+        for suffix, data in ((".png", png), (".svg", svg)):
+            with atomic_path(cache / f"{keys[i]}{suffix}") as tmp:
+                tmp.write_bytes(data)
+    if cache.is_dir():
+        for old in cache.iterdir():
+            if old.stem not in keys and old.suffix in (".png", ".svg"):
+                old.unlink()
+    return files
+
+
 def _json(path: Path) -> dict:
     import json
 
@@ -382,8 +451,7 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
     results (from ``results.csv``) and one figure per recording, and the refusals."""
     thesis = _is_thesis(m)
     described = (_figures if thesis else _recording_figures)(m, Path(build_dir))
-    drawn = (executor.map(render, [f[2] for f in described]) if executor is not None and
-             len(described) > 1 else map(render, [f[2] for f in described]))
+    drawn = _drawn([f[2] for f in described], Path(build_dir) / FIGURE_CACHE, executor)
     figures = [(name, caption, files, note) for (name, caption, _, note), files in
                zip(described, drawn)]
     sections, misprints, sources = _table_sections(Path(reports))

@@ -19,6 +19,7 @@ import pytest
 
 from conftest import ROOT, tree_hashes
 from pipeline.campaign import STATE_FILE, SUMMARY_FILE
+from pipeline.report import FIGURE_CACHE
 from pipeline.results import COLUMNS as RESULTS_COLUMNS
 
 #: The thesis experiments of the small campaign: component control (Table 5-1) and the decoupling
@@ -57,9 +58,11 @@ def _reduce(campaign: Path, build: Path, *extra: str, check: bool = True, **kw):
 
 
 def _outputs(build: Path) -> dict[str, str]:
-    """Every output of a run (not the engine's state and summary)."""
+    """Every output of a run (not the engine's state and summary, nor the report's figure
+    cache)."""
     return {k: v for k, v in tree_hashes(build).items()
-            if not k.startswith(STATE_FILE) and k != SUMMARY_FILE}
+            if not k.startswith(STATE_FILE) and k != SUMMARY_FILE and
+            not k.startswith(FIGURE_CACHE + "/")}
 
 
 @pytest.fixture(scope="module")

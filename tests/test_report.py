@@ -136,3 +136,28 @@ def test_provenance_lists_each_file_once_with_the_parameters_read():
     assert "the manufacturer" not in provenance and "line 873" not in provenance
     assert provenance.count("`raw/4/linear_sensor.toml`") == 1
     assert "`raw/5.2/smart_components.toml` (beam.E_pa" in provenance
+
+
+def test_figures_are_drawn_once_and_kept_by_what_they_are_drawn_from(tmp_path, monkeypatch):
+    """The figure cache: a figure drawn from the same arguments with the same code is read back,
+    not drawn again; a changed argument draws that figure only; entries no figure uses go."""
+    import numpy as np
+
+    from pipeline import report
+
+    calls = []
+    real = report.render
+    monkeypatch.setattr(report, "render", lambda plot: calls.append(plot) or real(plot))
+    gains = np.array([0.5, 1.0, 2.0])
+    plot = [report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.02], [0.04]]), [0.02]),
+            report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.05]]), [0.03])]
+    cache = tmp_path / "cache"
+    first = report._drawn(plot, cache)
+    assert len(calls) == 2 and len(list(cache.iterdir())) == 4
+    assert report._drawn(plot, cache) == first and len(calls) == 2  # read back, not drawn
+    changed = [plot[0], report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.06]]),
+                                        [0.03])]
+    again = report._drawn(changed, cache)
+    assert len(calls) == 3 and again[0] == first[0] and again[1] != first[1]
+    assert len(list(cache.iterdir())) == 4  # the replaced figure's files are gone
+    assert first[0][0].startswith(b"\x89PNG") and b"<svg" in first[0][1]

@@ -53,8 +53,9 @@ def structure(sc: dict, campaign: Path) -> dict:
     normal = np.array([-1.0, 1.0]) / np.sqrt(2)  # beam 2 runs along (1, 1)/sqrt 2
     t1 = _along(modes, beam2, g["coil_beam2_m"], 0)
     t2 = _along(modes, beam2, g["coil_beam2_m"], 1)
-    coil = (t1 * normal[0] + t2 * normal[1]) * sc["transducers"]["coil_n_per_v"]
-    return {"films": films, "coil": coil}
+    coil_shape = t1 * normal[0] + t2 * normal[1]
+    return {"films": films, "coil": coil_shape * sc["transducers"]["coil_n_per_v"],
+            "coil_shape": coil_shape, "modes": modes}
 
 
 def _buffer(freq_hz, rc):
@@ -106,20 +107,16 @@ def recreate(out_dir: Path, scenario: dict | None = None) -> list[Path]:
     for k in range(1, 5):
         written.append(_actuators(out_dir, sc, k, np.random.default_rng(next(streams))))
     for band in sc["roving"]["band"]:
-        written.append(_roving(out_dir, sc, band, np.random.default_rng(next(streams))))
+        written.append(_roving(out_dir, sc, st, band, np.random.default_rng(next(streams))))
     return written
 
 
-def _roving(out_dir, sc, band, rng) -> Path:
+def _roving(out_dir, sc, st, band, rng) -> Path:
     """One zoom band of the roving-accelerometer test: accelerance of each grid point (along X
     on beam 1, along Y on beams 2 and 3) over the coil force, H1 with coherence, uncontrolled."""
-    rv, g = sc["roving"], sc["geometry"]
-    modes = normal_modes(bdf.read(out_dir / sc["scenario"]["deck"]), n_modes=6)
+    rv = sc["roving"]
+    modes, coil = st["modes"], st["coil_shape"]
     idx = {int(k): i for i, k in enumerate(modes.grids)}
-    beam2 = [11] + list(range(12, 23))
-    normal = np.array([-1.0, 1.0]) / np.sqrt(2)
-    coil = (_along(modes, beam2, g["coil_beam2_m"], 0) * normal[0] +
-            _along(modes, beam2, g["coil_beam2_m"], 1) * normal[1])
     fn = np.asarray(sc["modes"]["fn_hz"])
     zeta = np.asarray(sc["modes"]["zeta_uncontrolled"])
     lines = band["lines"]
