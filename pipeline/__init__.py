@@ -23,6 +23,8 @@ stays cheap; every function's docstring has an example.
 ``cross_coupling``         actuator-to-sensor pickup separated from the structure (Section 4.3)
 ``read_deck``,             a NASTRAN bulk-data deck and its normal modes
 ``normal_modes``
+``read_set``,              an FRF set (every FRF of the files) and its modal analysis: global
+``modal_analysis``         poles, shapes with intervals, MAC
 ``FRFRecord``,             the records (frozen dataclasses) and their channels
 ``TimeRecord``, ``Channel``
 ``InputError``             what every refusal raises (a ``ValueError``)
@@ -50,6 +52,7 @@ API = {"read_frf": "pipeline.io", "read_time": "pipeline.io", "read_record": "pi
        "compare_decay": "pipeline.compare", "fit_k31": "pipeline.k31",
        "load_params": "pipeline.sensor", "cross_coupling": "pipeline.coupling",
        "read_deck": ("pipeline.io.bdf", "read"), "normal_modes": "pipeline.fe",
+       "read_set": "pipeline.modal.frfset", "modal_analysis": "pipeline.modal.analysis",
        "FRFRecord": "pipeline.records", "TimeRecord": "pipeline.records",
        "Channel": "pipeline.records", "InputError": "pipeline.errors"}
 

@@ -268,16 +268,7 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
                 out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
                             "pipeline's FE of the Appendix A deck", fig, ""))
         for r in (r for r in exp.recordings if r.kind == "frf-set"):
-            from pipeline.modal.frfset import read_set
-
-            res = _json(build / f"{r.key}.json")
-            band = res["band_hz"]
-            cap = (f"Roving test, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): "
-                   "stabilization diagram over the sum of |H|, AutoMAC and the measured mode "
-                   "shapes with their 95 % intervals (Table 6-3)")
-            fig = _Plot.of("modal", read_set([str(r.path)]).band(*band), res,
-                           title=f"Roving test, {band[0]:g}-{band[1]:g} Hz")
-            out.append((_figure_name(r.key), cap, fig, ""))
+            out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
     if coupled:
         f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
         curves = {f"{exp_id} (circuit: {circuit})":
@@ -364,6 +355,22 @@ def _figure_name(key: str) -> str:
     return "rec_" + re.sub(r"[^A-Za-z0-9_-]+", "_", key)
 
 
+def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str, "_Plot", str]:
+    """The figure of an FRF set's modal analysis (:func:`pipeline.plots.modal`): the
+    stabilization diagram over the sum of |H|, the AutoMAC and the shapes, from the set's file
+    and its result."""
+    from pipeline.modal.frfset import read_set
+
+    res = _json(build / f"{rec.key}.json")
+    band = res["band_hz"]
+    cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): stabilization diagram "
+           f"over the sum of |H|, AutoMAC and the measured mode shapes with their 95 % "
+           f"intervals{where}")
+    fig = _Plot.of("modal", read_set([str(rec.path)]).band(*band), res,
+                   title=f"{what}, {band[0]:g}-{band[1]:g} Hz")
+    return _figure_name(rec.key), cap, fig, ""
+
+
 def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
     """One figure per reduced recording of a generic campaign: the figure of its method
     (:func:`pipeline.plots.stage_figure`), drawn from its ingested CSV and its result."""
@@ -373,6 +380,9 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     for exp in m.experiments:
         for rec in exp.recordings:
             result_path, csv_path = build / f"{rec.key}.json", build / f"{rec.key}.csv"
+            if rec.kind == "frf-set" and result_path.is_file():
+                out.append(_set_figure(rec, build, rec.key))
+                continue
             if rec.kind not in ("frf", "time") or not result_path.is_file() or \
                     not csv_path.is_file():
                 continue

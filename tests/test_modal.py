@@ -212,3 +212,30 @@ def test_the_command_line_refuses_a_file_without_frfs():
     assert res.returncode == 2
     assert res.stderr.startswith("error: ") and "holds no FRF" in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_a_users_campaign_reduces_an_frf_set_into_its_report(tmp_path):
+    """A manifest of one FRF set (kind frf-set, method modal, no thesis table): the campaign
+    reduces it, results.csv holds a row per mode, and the generic report draws the set's
+    figure."""
+    import csv as csv_module
+    import shutil
+
+    campaign = tmp_path / "rig"
+    campaign.mkdir()
+    shutil.copy(ROOT / "raw/6.3/roving_mode4.uff", campaign / "roving.uff")
+    (campaign / "experiments.toml").write_text(
+        '[campaign]\ntitle = "A roving test of my own"\n\n[[experiment]]\nid = "roving"\n'
+        'title = "Roving accelerometer, 34-40 Hz"\n\n[[experiment.recording]]\n'
+        'condition = "bare"\nkind = "frf-set"\nfile = "roving.uff"\nmethod = "modal"\n'
+        'band_hz = [34.0, 40.0]\n')
+    res = subprocess.run([sys.executable, "-m", "pipeline", "reduce", str(campaign), "--build",
+                          str(tmp_path / "build"), "--reports", str(tmp_path / "reports"),
+                          "--jobs", "1"], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 0, res.stderr
+    rows = list(csv_module.DictReader((tmp_path / "reports/results.csv").read_text().splitlines()))
+    assert [(r["method"], r["mode"]) for r in rows] == [("modal", "1")]
+    assert abs(float(rows[0]["fn_hz"]) - 36.91) < 0.01
+    md = (tmp_path / "reports/report.md").read_text()
+    assert "figures/rec_roving_bare_set.png" in md and "stabilization diagram" in md
+    assert (tmp_path / "reports/figures/rec_roving_bare_set.png").is_file()

@@ -221,6 +221,13 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     ------
     InputError
         No stable poles, fewer clusters than `n_modes`, or a fit that the set does not support.
+
+    Examples
+    --------
+    >>> from pipeline import read_set, modal_analysis
+    >>> res = modal_analysis(read_set(["raw/6.3/roving_modes1-3.uff"]), (0.5, 12.0))
+    >>> [f"{m.fn_hz:.3f}" for m in res.modes]
+    ['1.380', '7.600', '9.092']
     """
     if n_modes is not None and n_modes < 1:
         raise InputError(f"{n_modes=} must be at least 1")

@@ -127,6 +127,13 @@ def read_set(paths: Sequence[str]) -> FRFSet:
     ------
     InputError
         A file that holds no FRF (naming what it holds), and what :func:`frf_set` refuses.
+
+    Examples
+    --------
+    >>> from pipeline import read_set
+    >>> fs = read_set(["raw/6.3/roving_mode4.uff"])
+    >>> print(fs.n_frf, fs.form, fs.responses[0].name)
+    12 accelerance ACC3 (node 3, +X)
     """
     from pipeline.io import read_entries
 
