@@ -657,23 +657,21 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         code = code_digest()
         all_jobs, simulations = plan(m, build, code)
         digests: dict[str, str | None] = {}
-        pending, refused = [], []
-        refusal_of: dict[str, str] = {}  # recording key -> why it was refused (results.csv)
+        pending = []
+        refusal_of: dict[str, str] = {}  # recording key -> why it was refused, in order
         up_to_date = 0
         for job in all_jobs:
             paths = job.inputs()
             try:
                 inputs = [state.file_hash(p) for p in paths]
             except OSError as err:
-                refused.append(f"{err.filename}: {err.strerror or err}")
-                refusal_of[job.key] = refused[-1]
+                refusal_of[job.key] = f"{err.filename}: {err.strerror or err}"
                 digests[job.key] = None
                 continue
             digest = _digest(code, job.description(paths), *inputs)
             skip, refusal = state.known(job.key, digest, job.outputs())
             if skip:
                 if refusal:
-                    refused.append(refusal)
                     refusal_of[job.key] = refusal
                 else:
                     up_to_date += 1
@@ -688,7 +686,6 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                                 total=len(pending), stream=stream):
             digest = digests[outcome.key]
             if outcome.refusal is not None:
-                refused.append(outcome.refusal)
                 refusal_of[outcome.key] = outcome.refusal
                 digests[outcome.key] = None
                 state.done(outcome.key, digest, outcome.refusal)
@@ -701,7 +698,6 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             reduced += what == "reduced"
             up_to_date += what == "up to date"
             if refusal:
-                refused.append(refusal)
                 refusal_of[rec.key] = refusal
         manifest_hash = state.file_hash(m.path)
         built, blocked, table_digests = [], [], []
@@ -742,14 +738,14 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 report.build(m, Path(build), Path(reports), workers.executor())
                 state.done(name, digest)
         summary = Summary(reduced=reduced, up_to_date=up_to_date,
-                          refused=tuple(refused), tables_built=tuple(built),
+                          refused=tuple(refusal_of.values()), tables_built=tuple(built),
                           tables_blocked=tuple(blocked), report=report_path,
                           wall_s=time.perf_counter() - start)
-        if not refused:
+        if not refusal_of:
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
         if imports is not None:
             imports.join()
         state.close()
         workers.close()
-    return summary, (2 if refused else 0)
+    return summary, (2 if summary.refused else 0)

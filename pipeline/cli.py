@@ -27,14 +27,19 @@ def _emit(obj: dict, out: str | None) -> None:
         sys.stdout.write(text)
 
 
+def _draw(path: str, function: str, *args, **kwargs) -> None:
+    """Draw :mod:`pipeline.plots` `function` in the report's style and save it to `path`."""
+    from pipeline import plots
+
+    with plots.style():
+        fig = getattr(plots, function)(*args, **kwargs)
+    plots.save(fig, path)
+
+
 def _plot(args: argparse.Namespace, record, out: dict, params: dict | None = None) -> None:
     """Draw the stage's figure into ``--plot`` where it was given (the report's figure)."""
     if getattr(args, "plot", None):
-        from pipeline import plots
-
-        with plots.style():
-            fig = plots.stage_figure(record, out, params=params, title=str(args.input))
-        plots.save(fig, args.plot)
+        _draw(args.plot, "stage_figure", record, out, params=params, title=str(args.input))
 
 
 def _ci_text(ci) -> str:
@@ -197,11 +202,7 @@ def cmd_modal(args: argparse.Namespace) -> None:
     out, fs, res = stages.modal(args.inputs, band_hz=_pair(args.band), n_modes=args.modes,
                                 max_order=args.max_order)
     if args.plot:
-        from pipeline import plots
-
-        with plots.style():
-            fig = plots.modal(fs.band(*res.band_hz), out)
-        plots.save(fig, args.plot)
+        _draw(args.plot, "modal", fs.band(*res.band_hz), out)
     if args.uff:
         _write_modal_uff(args.uff, fs, res)
     if args.json or args.output:
@@ -502,8 +503,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
-    s.add_argument("--max-order", type=int, default=40, help="highest LSCF model order "
-                   "(%(default)s)")
+    s.add_argument("--max-order", type=int, help="highest LSCF model order (default 40)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "

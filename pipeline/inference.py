@@ -29,6 +29,21 @@ def lag_one(resid) -> float:
     return float(np.vdot(r[:-1], r[1:]).real / power) if power > 0 else 0.0
 
 
+#: The lag-1 correlation of white residuals over n lines or samples stays below
+#: WHITENESS_Z / sqrt(n) (a 4-sigma test: correct models on the recordings of raw/ give
+#: |rho| <= 0.04 at n = 400-1200, the one-mode fits of Table 5-3's mode 2, where mode 3 leaks in,
+#: 0.50 and 0.71 without the fit's leak terms).
+WHITENESS_Z = 4.0
+
+
+def white_limit(n: int, z: float = WHITENESS_Z) -> float:
+    """The largest lag-1 correlation (:func:`lag_one`) that `n` white residuals reach at `z`
+    standard errors (1 / sqrt(n) each); beyond it a model misses structure."""
+    import math
+
+    return z / math.sqrt(n)
+
+
 def ar1_inflation(rho: float, cap: float | None = None) -> float:
     """sqrt((1 + rho) / (1 - rho)): how much AR(1)-correlated residuals with lag-1 correlation
     `rho` widen the standard error of a mean or a slope; `rho` taken at most `cap` where given

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.inference import ar1_inflation, lag_one, t_quantile
+from pipeline.inference import ar1_inflation, lag_one, t_quantile, white_limit
 from pipeline.records import FRFRecord
 from pipeline.sensor import ratio_model
 
@@ -170,10 +170,10 @@ def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
     r = resid * np.sqrt(wts)
     rho = lag_one(r) if n > 2 else 0.0
     notes = []
-    if rho > 3 / np.sqrt(n):
+    if rho > white_limit(n, 3.0):
         se *= ar1_inflation(rho)
         notes.append(f"LACK OF FIT: residuals correlated along frequency (lag-one {rho:.2f}, "
-                     f"white noise {3 / np.sqrt(n):.2f} at most): the film carries a path the "
+                     f"white noise {white_limit(n, 3.0):.2f} at most): the film carries a path the "
                      "sensor model lacks (an actuator's pickup, a wrong parameter)"
                      + (", or its channel noise biases H1 (give the drive FRF)"
                         if share is None and sub.coherence is not None else "")

@@ -312,7 +312,8 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
     if (condition == "model") == (kind in MEASURED):
         raise InputError(f"{rwhere}: a {kind} is {'not ' if kind in MEASURED else ''}"
                          "recorded under the condition 'model'", path)
-    role = rec.get("role", None if kind == "time" else "set" if kind == "frf-set" else kind)
+    # the role defaults to the kind, as a simple name (frf-set -> frf_set)
+    role = rec.get("role", None if kind == "time" else kind.replace("-", "_"))
     if role is None:
         raise InputError(f"{rwhere}: a time record needs a role (what it records, e.g. "
                          "role = \"decay\")", path)

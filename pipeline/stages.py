@@ -258,10 +258,11 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
     return _stamp(out, recording)
 
 
-def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None, max_order: int = 40,
-          recording=None) -> tuple[dict, Any, Any]:
-    """The modal analysis of the FRF set in the files `paths` (:mod:`pipeline.modal`): the
-    result's JSON dict, the set and the result."""
+def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
+          max_order: int | None = None, recording=None) -> tuple[dict, Any, Any]:
+    """The modal analysis of the FRF set in the files `paths` (:mod:`pipeline.modal`; the
+    highest model order `max_order` by default its ``MAX_ORDER``): the result's JSON dict, the
+    set and the result."""
     from pipeline.modal.analysis import modal_analysis
     from pipeline.modal.frfset import read_set
 

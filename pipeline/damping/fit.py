@@ -50,16 +50,12 @@ from scipy.special import fdtri
 
 from pipeline.damping.lines import half_power_bounds, line_noise
 from pipeline.errors import InputError
-from pipeline.inference import ar1_inflation, gauss_newton_covariance, lag_one, t_quantile
+from pipeline.inference import (ar1_inflation, gauss_newton_covariance, lag_one, t_quantile,
+                                white_limit)
 from pipeline.records import FRFRecord
 
 #: A fitted mode's peak must exceed this many times the median line noise.
 SNR_MIN = 10.0
-#: The lag-1 correlation of white residuals over n lines stays below WHITENESS_Z / sqrt(n) (a
-#: 4-sigma test: correct models on the recordings of raw/ give |rho| <= 0.04 at n = 400-1200,
-#: the one-mode fits of Table 5-3's mode 2, where mode 3 leaks in, 0.50 and 0.71 without the
-#: residual terms of LEAK_P).
-WHITENESS_Z = 4.0
 #: Above PROBE_Z / sqrt(n) the fit is repeated over the band's central 60 %; a shift of more
 #: than SHIFT_Z standard errors of the difference is model error, added to the intervals.
 PROBE_Z = 2.0
@@ -435,7 +431,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     # a missing mode (in the band, or leaking in from outside) leaves them correlated
     r = sol.fun[:w.size] + 1j * sol.fun[w.size:]
     rho = lag_one(r)
-    rho_max = WHITENESS_Z / np.sqrt(w.size)
+    rho_max = white_limit(w.size)
     misfit = ""
     inflate = 1.0
     if rho > rho_max:

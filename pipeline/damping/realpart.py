@@ -79,12 +79,11 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.damping.lines import half_power_bounds, line_noise
-from pipeline.inference import gauss_newton_covariance
+from pipeline.inference import WHITENESS_Z, gauss_newton_covariance
 from pipeline.records import FRFRecord
 
-#: Residuals of a model that holds stay white: their lag-1 sum stays within WHITENESS_Z standard
-#: errors of zero (see :func:`_whiteness`).
-WHITENESS_Z = 4.0
+# Residuals of a model that holds stay white: their lag-1 sum stays within WHITENESS_Z standard
+# errors of zero (see :func:`_whiteness`), the same test level as every other estimator's.
 
 
 def _whiteness(fun: np.ndarray) -> float:

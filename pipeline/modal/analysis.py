@@ -203,7 +203,7 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
 
 
 def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
-                   n_modes: int | None = None, max_order: int = MAX_ORDER) -> ModalResult:
+                   n_modes: int | None = None, max_order: int | None = None) -> ModalResult:
     """Poles, damping and mode shapes of the FRF set `fs` in `band_hz`.
 
     Parameters
@@ -214,8 +214,8 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         Analysis band, Hz (default: every line).
     n_modes : int, optional
         The number of modes; chosen from the stabilization diagram where not given.
-    max_order : int
-        Highest LSCF model order of the diagram (even).
+    max_order : int, optional
+        Highest LSCF model order of the diagram (even; default :data:`MAX_ORDER`).
 
     Raises
     ------
@@ -229,6 +229,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     >>> [f"{m.fn_hz:.3f}" for m in res.modes]
     ['1.380', '7.600', '9.092']
     """
+    max_order = MAX_ORDER if max_order is None else max_order
     if n_modes is not None and n_modes < 1:
         raise InputError(f"{n_modes=} must be at least 1")
     if max_order < 4 or max_order % 2:

@@ -15,7 +15,8 @@ poles' covariance is the inverse of the reduced information sum_o J_o^T J_o (exa
 Schur complement of the full Gauss-Newton information), scaled by the reduced chi-square; the
 residues' covariance adds the poles' share through their sensitivity to the poles. Where the
 weighted residuals are correlated from line to line beyond white noise (lag-1 over the set), the
-intervals widen by the AR(1) factor and the result says so (model error).
+intervals widen by the AR(1) factor and the result says so (model error): the single-FRF fit's
+whiteness test (:func:`pipeline.inference.white_limit`).
 """
 
 from __future__ import annotations
@@ -25,14 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.inference import ar1_inflation, lag_one, t_quantile
+from pipeline.inference import ar1_inflation, lag_one, t_quantile, white_limit
 from pipeline.modal.frfset import FRFSet
 
 #: Residual terms per FRF: complex R0, U2, R2.
 N_RESIDUAL = 3
-#: Lag-1 correlation of the weighted residuals beyond this many standard errors of white noise
-#: is lack of fit.
-LAG1_SE = 4.0
 
 
 @dataclass(frozen=True)
@@ -238,12 +236,12 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
     chi2 = cost / dof
     n_f = w.size
     rho = float(np.mean([lag_one(x) for x in fit.resid]))
-    se_white = 1.0 / np.sqrt(fs.n_frf * n_f)
     inflate, misfit = 1.0, ""
-    if rho > LAG1_SE * se_white:
+    limit = white_limit(fs.n_frf * n_f)  # the single-FRF fit's whiteness test, over the set
+    if rho > limit:
         inflate = ar1_inflation(rho, cap=0.95)
         misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
-                  f"{rho:.2f} over the set, white noise gives 0 +/- {se_white:.3f}): a mode or "
+                  f"{rho:.2f} over the set, white noise stays below {limit:.3f}): a mode or "
                   f"structure the model misses; intervals widened x{inflate:.2f}")
     info, _ = fit.normal()
     lam_cov = np.linalg.inv(info) * chi2 * inflate ** 2
