@@ -580,26 +580,6 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
     return digest, "reduced", None
 
 
-def _results_table(m: Manifest, build: str, reports: str, state: State, code: str,
-                   manifest_hash: str, digests: dict, refusal_of: dict[str, str]) -> str:
-    """``REPORTS/results.csv`` (:mod:`pipeline.results`), rebuilt where a result, a refusal or
-    the manifest changed; returns its digest (the generic report lists it)."""
-    from pipeline.io.atomic import write_text
-
-    path = f"{reports}/{RESULTS_FILE}"
-    digest = _digest(code, "results", build, reports, manifest_hash,
-                     *sorted(d for d in digests.values() if d),
-                     *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
-    if state.known(f"results:{path}", digest, [path])[0]:
-        return digest
-    from pipeline import results
-
-    rows = results.campaign_rows(m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS)
-    write_text(Path(path), results.to_csv(rows))
-    state.done(f"results:{path}", digest)
-    return digest
-
-
 def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
     """The result keys a table reads (in make's order, once each) and its reference files."""
     recs = m.table_inputs(table)
@@ -700,7 +680,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             if refusal:
                 refusal_of[rec.key] = refusal
         manifest_hash = state.file_hash(m.path)
-        built, blocked, table_digests = [], [], []
+        blocked, tables = [], []  # tables: (table, digest, stem, keys) of the buildable ones
         for table, base in TABLE_FILES.items():
             keys, refs = table_inputs(m, table)
             if not keys and not refs:
@@ -708,10 +688,31 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             if any(digests.get(k) is None for k in keys):
                 blocked.append(table)
                 continue
-            digest = _digest(code, "table", table, reports, manifest_hash,
-                             *(digests[k] for k in keys), *(state.file_hash(r.path) for r in refs))
-            table_digests.append(digest)
-            stem = f"{reports}/tables/{base}"
+            tables.append((table, _digest(code, "table", table, reports, manifest_hash,
+                                          *(digests[k] for k in keys),
+                                          *(state.file_hash(r.path) for r in refs)),
+                           f"{reports}/tables/{base}", keys))
+        results_path = f"{reports}/{RESULTS_FILE}"
+        results_digest = _digest(code, "results", build, reports, manifest_hash,
+                                 *sorted(d for d in digests.values() if d),
+                                 *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
+        report_path, drawn = None, None
+        if not blocked:
+            refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
+            report_digest = _digest(code, "report", build, reports, manifest_hash,
+                                    *sorted(d for d in digests.values() if d),
+                                    *(t[1] for t in tables), results_digest,
+                                    *(state.file_hash(r.path) for r in refs))
+            report_path = f"{reports}/report.html"
+            report_name = f"report:{reports}"
+            if not state.known(report_name, report_digest, [f"{reports}/report{ext}"
+                                                     for ext in (".md", ".html")])[0]:
+                from pipeline import report
+
+                # the workers draw the figures while this process builds the tables
+                drawn = report.draw(m, Path(build), workers.executor())
+        built = []
+        for table, digest, stem, keys in tables:
             name = f"table:{stem}"
             if state.known(name, digest, [f"{stem}{ext}" for ext in (".csv", ".md", ".tex")])[0]:
                 continue
@@ -721,22 +722,16 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
             state.done(name, digest)
             built.append(table)
-        results_digest = _results_table(m, build, reports, state, code, manifest_hash, digests,
-                                        refusal_of)
-        report_path = None
-        if not blocked:
-            refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
-            digest = _digest(code, "report", build, reports, manifest_hash,
-                             *sorted(d for d in digests.values() if d), *table_digests,
-                             results_digest, *(state.file_hash(r.path) for r in refs))
-            report_path = f"{reports}/report.html"
-            name = f"report:{reports}"
-            if not state.known(name, digest, [f"{reports}/report{ext}" for ext in (".md",
-                                                                                 ".html")])[0]:
-                from pipeline import report
+        if not state.known(f"results:{results_path}", results_digest, [results_path])[0]:
+            from pipeline import results
 
-                report.build(m, Path(build), Path(reports), workers.executor())
-                state.done(name, digest)
+            rows = results.campaign_rows(m, Path(build), state.file_hash, refusal_of,
+                                         REFERENCE_KINDS)
+            write_text(Path(results_path), results.to_csv(rows))
+            state.done(f"results:{results_path}", results_digest)
+        if drawn is not None:
+            report.build(m, Path(build), Path(reports), drawn=drawn)
+            state.done(report_name, report_digest)
         summary = Summary(reduced=reduced, up_to_date=up_to_date,
                           refused=tuple(refusal_of.values()), tables_built=tuple(built),
                           tables_blocked=tuple(blocked), report=report_path,

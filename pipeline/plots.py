@@ -12,12 +12,16 @@ from contextlib import contextmanager
 import matplotlib
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatter
 
 from pipeline.records import FRFRecord, TimeRecord
 
 STYLE = {"figure.dpi": 100, "savefig.dpi": 150, "font.size": 9, "axes.grid": True,
          "grid.alpha": 0.3, "lines.linewidth": 1.2, "legend.fontsize": 8,
-         "figure.figsize": (8.0, 4.2), "svg.hashsalt": "pipeline", "path.simplify": True}
+         "figure.figsize": (8.0, 4.2), "svg.hashsalt": "pipeline", "path.simplify": True,
+         # titles at the top of their axes: no axes here has labels above it, and placing
+         # them automatically measures every tick label once more per draw
+         "axes.titley": 1.0}
 STYLES = {"uncontrolled": {"color": "C0", "linestyle": "-"},
           "controlled": {"color": "C3", "linestyle": "--"}}
 
@@ -42,10 +46,37 @@ def _legend(ax, **kwargs) -> None:
               **kwargs)
 
 
+_SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076"
+                                            "\u2077\u2078\u2079")
+
+
+class _LogLabels(LogFormatter):
+    """Tick labels of a log axis as plain text with Unicode superscripts (``10⁻³``,
+    ``2×10⁻³``), which ticks Matplotlib's default labels the same way but without TeX-like
+    mathtext: its parser is about a fifth of the report's drawing time. Which ticks get a label
+    (decades, or the minor ticks of an axis spanning less than one) is Matplotlib's."""
+
+    def _num_to_string(self, x, vmin, vmax):
+        exponent = int(np.floor(np.log10(x) + 1e-10))
+        coeff = round(x / 10.0 ** exponent)
+        power = "10" + str(exponent).translate(_SUPERSCRIPT)
+        return power if coeff == 1 else f"{coeff}\u00d7{power}"
+
+
 def _layout(fig, mine: bool, *, title: bool = False, **margins) -> None:
-    """Fixed margins on a figure made here (`mine`); a caller's own figure keeps its layout."""
+    """Fixed margins and plain log-axis labels (:class:`_LogLabels`) on a figure made here
+    (`mine`); a caller's own figure keeps its layout and labels."""
     if mine:
         fig.subplots_adjust(**(MARGINS | {"top": 0.92 if title else 0.97} | margins))
+        _log_labels(fig)
+
+
+def _log_labels(fig) -> None:
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if axis.get_scale() == "log":
+                axis.set_major_formatter(_LogLabels(10.0))
+                axis.set_minor_formatter(_LogLabels(10.0, labelOnlyBase=False))
 
 
 def _phase_deg(h: np.ndarray) -> np.ndarray:
@@ -427,6 +458,7 @@ def modal(fs, result: dict, *, title: str = ""):
     ax_v.set_xlabel("response node")
     ax_v.set_ylabel("shape, real part")
     _legend(ax_v)
+    _log_labels(fig)
     if title:
         fig.suptitle(title, fontsize=10)
     return fig

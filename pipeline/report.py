@@ -115,11 +115,47 @@ def _feed(h, obj) -> None:
         raise TypeError(f"a figure argument of type {type(obj).__name__} has no cache key")
 
 
-def _drawn(described: list["_Plot"], cache: Path, executor=None) -> list[tuple[bytes, bytes]]:
-    """The PNG and SVG of every figure in `described`: from `cache` where the same function drew
-    them from the same arguments with the same code, drawn (on `executor`, where given) and
-    kept there otherwise. Drawing is the report's costly part, and a campaign whose one
-    recording changed changes one figure; entries no figure uses any more are removed."""
+@dataclass
+class Drawing:
+    """Figures being drawn (:func:`_start`); :meth:`files` waits for them. The campaign starts
+    the report's before it builds the tables, so that the workers draw while the client builds
+    them."""
+
+    keys: list[str]
+    cache: Path
+    _files: list
+    _todo: list[int]
+    _drawing: object  # an iterator over the drawn (PNG, SVG) of the figures at `_todo`
+
+    def files(self) -> list[tuple[bytes, bytes]]:
+        """The PNG and SVG of every figure, in order, each drawn one kept in the cache; entries
+        no figure uses any more are removed from it."""
+        for i, (png, svg) in zip(self._todo, self._drawing):
+            self._files[i] = (png, svg)
+            for suffix, data in ((".png", png), (".svg", svg)):
+                with atomic_path(self.cache / f"{self.keys[i]}{suffix}") as tmp:
+                    tmp.write_bytes(data)
+        self._todo = []
+        if self.cache.is_dir():
+            for old in self.cache.iterdir():
+                if old.stem not in self.keys and old.suffix in (".png", ".svg"):
+                    old.unlink()
+        return self._files
+
+
+def draw(m: Manifest, build_dir: Path, executor=None) -> tuple[list, Drawing]:
+    """The figures of manifest `m`'s report, described from the stage results in `build_dir`
+    ((name, caption, plot, data note) each), and their drawing started (:func:`_start`, on
+    `executor`, a :class:`concurrent.futures.Executor`, where given)."""
+    described = (_figures if _is_thesis(m) else _recording_figures)(m, Path(build_dir))
+    return described, _start([d[2] for d in described], Path(build_dir) / FIGURE_CACHE,
+                             executor)
+
+
+def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
+    """Start drawing the figures `described` (on `executor` where given): each is taken from
+    `cache` where the same function drew it from the same arguments with the same code (a
+    campaign whose one recording changed changes one figure), drawn otherwise."""
     import hashlib
 
     from pipeline.digest import code_digest
@@ -137,18 +173,9 @@ def _drawn(described: list["_Plot"], cache: Path, executor=None) -> list[tuple[b
                      else None)
     todo = [i for i, f in enumerate(files) if f is None]
     plots_todo = [described[i] for i in todo]
-    drawn = (executor.map(render, plots_todo) if executor is not None and len(todo) > 1 else
-             map(render, plots_todo))
-    for i, (png, svg) in zip(todo, drawn):
-        files[i] = (png, svg)
-        for suffix, data in ((".png", png), (".svg", svg)):
-            with atomic_path(cache / f"{keys[i]}{suffix}") as tmp:
-                tmp.write_bytes(data)
-    if cache.is_dir():
-        for old in cache.iterdir():
-            if old.stem not in keys and old.suffix in (".png", ".svg"):
-                old.unlink()
-    return files
+    drawing = (executor.map(render, plots_todo) if executor is not None and len(todo) > 1 else
+               map(render, plots_todo))
+    return Drawing(keys, cache, files, todo, drawing)
 
 
 def _json(path: Path) -> dict:
@@ -454,16 +481,17 @@ def _generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]
     return md
 
 
-def build(m: Manifest, build_dir: Path, reports: Path, executor=None) -> None:
-    """Write the report for manifest `m` from the stage results in `build_dir`, its figures
-    drawn on `executor` (a :class:`concurrent.futures.Executor`) where given. The thesis's
+def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
+          drawn: tuple[list, Drawing] | None = None) -> None:
+    """Write the report for manifest `m` from the stage results in `build_dir` and the tables
+    and ``results.csv`` in `reports`, its figures those `drawn` (started by :func:`draw`), or
+    drawn here on `executor` (a :class:`concurrent.futures.Executor`) where given. The thesis's
     campaign gets the thesis's layout; any other campaign a generic report: per experiment its
     results (from ``results.csv``) and one figure per recording, and the refusals."""
     thesis = _is_thesis(m)
-    described = (_figures if thesis else _recording_figures)(m, Path(build_dir))
-    drawn = _drawn([f[2] for f in described], Path(build_dir) / FIGURE_CACHE, executor)
+    described, drawing = drawn or draw(m, build_dir, executor)
     figures = [(name, caption, files, note) for (name, caption, _, note), files in
-               zip(described, drawn)]
+               zip(described, drawing.files())]
     sections, misprints, sources = _table_sections(Path(reports))
     src_digest = source_digest()
     versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)

@@ -152,12 +152,12 @@ def test_figures_are_drawn_once_and_kept_by_what_they_are_drawn_from(tmp_path, m
     plot = [report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.02], [0.04]]), [0.02]),
             report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.05]]), [0.03])]
     cache = tmp_path / "cache"
-    first = report._drawn(plot, cache)
+    first = report._start(plot, cache).files()
     assert len(calls) == 2 and len(list(cache.iterdir())) == 4
-    assert report._drawn(plot, cache) == first and len(calls) == 2  # read back, not drawn
+    assert report._start(plot, cache).files() == first and len(calls) == 2  # read back, not drawn
     changed = [plot[0], report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.06]]),
                                         [0.03])]
-    again = report._drawn(changed, cache)
+    again = report._start(changed, cache).files()
     assert len(calls) == 3 and again[0] == first[0] and again[1] != first[1]
     assert len(list(cache.iterdir())) == 4  # the replaced figure's files are gone
     assert first[0][0].startswith(b"\x89PNG") and b"<svg" in first[0][1]
