@@ -20,6 +20,8 @@ REPORTS ?= $(if $(filter $(abspath raw),$(abspath $(RAW))),reports,$(BUILD)/repo
 # interpreter of their own set BOOTSTRAP= and PIPELINE=.
 BOOTSTRAP ?= $(VENV)/.installed
 PIPELINE ?= $(VENV)/bin/python -m pipeline
+# The virtual laboratory has its own command line, apart from the reduction's.
+LAB ?= $(VENV)/bin/python -m pipeline.lab
 PYTEST ?= $(VENV)/bin/python -m pytest
 
 # The campaign engine (`pipeline reduce`, pipeline/campaign.py) reduces the recordings on a pool
@@ -84,7 +86,7 @@ fuzz: $(BOOTSTRAP) ## a long fuzzing run of the readers (thousands of mutated fi
 	HYPOTHESIS_PROFILE=fuzz $(PYTEST) tests/test_fuzz.py
 
 raw: $(BOOTSTRAP) ## re-create the recordings of raw/ in the virtual laboratory (byte-identical)
-	$(PIPELINE) lab recreate $(RAW)
+	$(LAB) recreate $(RAW)
 
 clean: ## remove build outputs (keeps .venv and the committed reports)
 	rm -rf build

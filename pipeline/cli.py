@@ -248,7 +248,7 @@ def cmd_fe(args: argparse.Namespace) -> None:
         print(f"{m['mode']:5d}   {m['eigenvalue']:22.7e}   {m['freq_hz']:14.6f}")
 
 
-# --- manifest, tables, lab -----------------------------------------------------------------------
+# --- manifest, tables, report -----------------------------------------------------------------------
 
 def cmd_manifest(args: argparse.Namespace) -> None:
     from pipeline import campaign, manifest
@@ -279,9 +279,11 @@ def cmd_tables(args: argparse.Namespace) -> None:
 def cmd_simulate(args: argparse.Namespace) -> None:
     from pipeline import manifest
     from pipeline.tables import load_results
+    from pipeline.tables.table_5_3 import mode_estimates
 
     m = manifest.load(args.manifest)
-    out = stages.simulate(m, m.recording(args.recording), load_results(args.results))
+    out = stages.simulate(m, m.recording(args.recording),
+                          mode_estimates(m, load_results(args.results)))
     _emit(out, args.output)
 
 
@@ -402,13 +404,6 @@ def cmd_report(args: argparse.Namespace) -> None:
     from pipeline import manifest, report
 
     report.build(manifest.load(args.manifest), Path(args.build), Path(args.reports))
-
-
-def cmd_lab(args: argparse.Namespace) -> None:
-    from pipeline.lab import recreate
-
-    for path in recreate.recreate_all(Path(args.output)):
-        print(path)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -634,14 +629,6 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("reports", help="the reports folder (tables in, report out)")
     s.set_defaults(func=cmd_report)
 
-    s = sub.add_parser("lab", help="the virtual laboratory", description="The virtual "
-                       "laboratory re-creates the thesis's lost recordings from its scenarios.")
-    lab = s.add_subparsers(dest="lab_command", required=True, metavar="COMMAND")
-    r = lab.add_parser("recreate", help="re-create the recordings under a campaign folder",
-                       description="Write the re-created analyzer recordings (UFF) under OUTPUT "
-                       "(default raw/). Seeded: byte-identical on every run.")
-    r.add_argument("output", nargs="?", default="raw", help="campaign folder (raw)")
-    r.set_defaults(func=cmd_lab)
     return p
 
 

@@ -369,18 +369,17 @@ def fe(deck, *, file: str, n_modes: int | None = None, mass: str | None = None,
     return _stamp(out, recording), modes
 
 
-def simulate(manifest, recording, results: dict[str, dict]) -> dict:
+def simulate(manifest, recording, est: dict[int, dict[str, dict]]) -> dict:
     """The closed-loop simulation of Section 6.2 from the deck of `recording` and the measured
-    damping of Table 5-3 (`results`: stage results by recording key)."""
+    modes of Table 5-3 (`est`: {mode: {condition: mode dict}}, as
+    :func:`pipeline.tables.table_5_3.mode_estimates` selects them from the stage results)."""
     import numpy as np
 
     from pipeline import simulate as sim
     from pipeline.fe import normal_modes
     from pipeline.io import bdf
-    from pipeline.tables.table_5_3 import mode_estimates
 
     exp = manifest.experiment(recording.experiment)
-    est = mode_estimates(manifest, results)
     n = len(est)
     zeta_open = np.array([est[k]["uncontrolled"]["zeta"] for k in range(1, n + 1)])
     zeta_meas = np.array([est[k]["controlled"]["zeta"] for k in range(1, n + 1)])

@@ -56,10 +56,17 @@ def test_damping_summary_and_console_script(uff_file):
 
 
 def test_every_stage_has_help():
-    for stage in ("ingest", "damping", "voltage", "manifest", "tables", "lab"):
+    for stage in ("ingest", "damping", "voltage", "manifest", "tables", "modal", "reduce"):
         result = _run(stage, "--help")
         assert result.returncode == 0 and "usage:" in result.stdout
-    assert _run("lab", "recreate", "--help").returncode == 0
+
+
+def test_the_lab_has_its_own_command_line_and_the_reduction_has_none():
+    """`python -m pipeline.lab` re-creates recordings; `pipeline` has no way into the lab."""
+    lab = subprocess.run([sys.executable, "-m", "pipeline.lab", "recreate", "--help"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert lab.returncode == 0 and "OUTPUT" in lab.stdout
+    assert _run("lab", "recreate", "--help").returncode == 2
 
 
 def _refused(capsys, argv: list[str], expect: str) -> str:

@@ -19,9 +19,9 @@ def test_no_stage_imports_the_benchmarks():
         assert "pipeline.bench" not in path.read_text(), path
 
 
-def _lab_imports(tree: ast.AST, module: str, top_level_only: bool) -> list[str]:
-    """Imports of pipeline.lab in `tree` (only module-level statements if `top_level_only`)."""
-    nodes = tree.body if top_level_only else list(ast.walk(tree))
+def _lab_imports(tree: ast.AST, module: str) -> list[str]:
+    """Imports of pipeline.lab anywhere in `tree` (lazy ones inside functions too)."""
+    nodes = list(ast.walk(tree))
     found = []
     package = module.rsplit(".", 1)[0]
     for node in nodes:
@@ -42,11 +42,7 @@ def test_no_reduction_module_imports_the_lab():
     for path in REDUCTION:
         module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
         tree = ast.parse(path.read_text(), filename=str(path))
-        if path.name == "cli.py":
-            # the command line may reach the lab only inside `pipeline lab ...`, lazily
-            assert not _lab_imports(tree, module, top_level_only=True), path
-            continue
-        assert not _lab_imports(tree, module, top_level_only=False), path
+        assert not _lab_imports(tree, module), path
 
 
 def test_no_reduction_module_names_the_scenarios():

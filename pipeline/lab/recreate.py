@@ -1,4 +1,4 @@
-"""Re-create every experiment the lab knows, under a campaign folder (``pipeline lab recreate``)."""
+"""Re-create every experiment the lab knows, under a campaign folder (``python -m pipeline.lab recreate``)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,116 @@
+"""ARCHITECTURE.md's layer table is the import rule: every import in the package, lazy ones
+inside functions too, goes to a layer above (or within its own folder), the lab and the
+benchmarks stay apart, and the table lists exactly the package's modules."""
+
+from __future__ import annotations
+
+import ast
+import re
+
+from conftest import ROOT
+
+PKG = ROOT / "pipeline"
+
+
+def _text() -> str:
+    return (ROOT / "ARCHITECTURE.md").read_text()
+
+
+def lab_max_layer() -> int:
+    """The highest layer the lab may import (it solves the FE and writes UFF like the pipeline)."""
+    return int(re.search(r"`lab` may import layers 1 to (\d+)", _text()).group(1))
+
+
+def layers() -> dict[str, int]:
+    """Module or folder name -> layer number, from ARCHITECTURE.md's table."""
+    text = _text()
+    table = text[text.index("<!-- layers: begin -->"):text.index("<!-- layers: end -->")]
+    out = {}
+    for line in table.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) >= 2 and cells[0].isdigit():
+            for name in re.findall(r"`([\w_]+)`", cells[1]):
+                assert name not in out, f"{name} is listed twice in ARCHITECTURE.md"
+                out[name] = int(cells[0])
+    return out
+
+
+def group_of(path) -> str:
+    """The table's name for the module at `path`: its top folder or module below pipeline/."""
+    parts = path.relative_to(PKG).with_suffix("").parts
+    return "pipeline" if parts == ("__init__",) else parts[0]
+
+
+def imported_groups(source: str, module: str) -> list[str]:
+    """The groups (as :func:`group_of` names them) that `source`, the module `module`
+    (``pipeline.x.y``), imports from the package, anywhere in it."""
+    found = []
+    package = module.rsplit(".", 1)[0]
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join(parts + ([base] if base else []))
+            if base == "pipeline":  # `from pipeline import stages` names a module
+                targets = [f"pipeline.{a.name}" for a in node.names]
+            else:
+                targets = [base]
+        else:
+            continue
+        for t in targets:
+            if t == "pipeline" or t.startswith("pipeline."):
+                name = t.split(".")[1] if "." in t else "pipeline"
+                is_module = (PKG / name).is_dir() or (PKG / f"{name}.py").is_file()
+                found.append(name if is_module else "pipeline")
+    return found
+
+
+def violations(group: str, targets: list[str], table: dict[str, int]) -> list[str]:
+    """What of `targets` the module group `group` may not import."""
+    bad = []
+    for t in targets:
+        if t == group or group == "bench":
+            continue
+        if t in ("lab", "bench"):
+            bad.append(f"{group} imports {t}")
+        elif group == "lab":
+            if table[t] > lab_max_layer():
+                bad.append(f"lab imports {t} (layer {table[t]} > {lab_max_layer()})")
+        elif table[t] >= table[group]:
+            bad.append(f"{group} (layer {table[group]}) imports {t} (layer {table[t]})")
+    return bad
+
+
+def test_every_import_goes_up_the_layers():
+    table = layers()
+    bad = []
+    for path in sorted(PKG.rglob("*.py")):
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        group = group_of(path)
+        bad += [f"{path.relative_to(ROOT)}: {v}" for v in
+                violations(group, imported_groups(path.read_text(), module), table)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_table_lists_exactly_the_package():
+    table = layers()
+    groups = {group_of(p) for p in PKG.rglob("*.py")} - {"lab", "bench"}
+    assert groups == set(table), (sorted(groups - set(table)), sorted(set(table) - groups))
+
+
+def test_the_rule_catches_an_import_down_the_layers():
+    table = layers()
+    source = "def f():\n    from pipeline.tables import table_5_3\n"
+    assert violations("stages", imported_groups(source, "pipeline.stages"), table)
+    source = "from pipeline import campaign\n"
+    assert violations("tables", imported_groups(source, "pipeline.tables.x"), table)
+    assert violations("cli", imported_groups("import pipeline.lab.recreate\n",
+                                             "pipeline.cli"), table)
+    assert violations("lab", imported_groups("from pipeline import report\n",
+                                             "pipeline.lab.x"), table)
+    assert not violations("report", imported_groups("from pipeline import plots, __version__\n"
+                                                    "from ..tables import render\n",
+                                                    "pipeline.report"), table)
