@@ -185,11 +185,13 @@ def cmd_compare(args: argparse.Namespace) -> None:
 # --- modal ---------------------------------------------------------------------------------------
 
 def _write_modal_uff(path: str, fs, res) -> None:
-    """The mode shapes (UFF 55) and the synthesized FRFs (UFF 58) of `res`, atomically."""
-    from pipeline.io import uff
+    """The test's geometry where the set has one (UFF 164, 2420, 2411, 82), the mode shapes
+    (UFF 55) and the synthesized FRFs (UFF 58) of `res`, atomically."""
+    from pipeline.io import geometry, uff
     from pipeline.io.atomic import atomic_path
 
-    datasets = uff.mode_datasets(res.modes, settings={})
+    datasets = geometry.datasets(res.geometry) if res.geometry is not None else []
+    datasets += uff.mode_datasets(res.modes, settings={})
     for o in range(res.synthesized.shape[0]):
         datasets += uff.frf_datasets(res.freq_hz, res.synthesized[o], None,
                                      response=fs.responses[o], reference=fs.references[o],

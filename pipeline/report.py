@@ -284,6 +284,7 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
             xy = np.zeros((len(grids), 2))
             edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
             edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
+            tested = _tested_shapes(m, build, _json(build / f"{r.key}.json"), shapes)
             for k, fig_name in SHAPE_FIGURES.items():
                 shape = np.zeros((len(grids), 3))
                 for row in rows:
@@ -291,9 +292,21 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
                         i = index[int(row["grid"])]
                         xy[i] = (float(row["x_m"]), float(row["y_m"]))
                         shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
-                fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
-                out.append((f"fig_mode{k}", f"{fig_name}: mode {k} of the Y-structure, this "
-                            "pipeline's FE of the Appendix A deck", fig, ""))
+                cap = (f"{fig_name}: mode {k} of the Y-structure, this pipeline's FE of the "
+                       "Appendix A deck")
+                if k in tested:
+                    geometry, mode, value, sign, where = tested[k]
+                    fig = _Plot.of("fe_and_test", xy, shape, edges, geometry, mode["shape"],
+                                   sign=sign, title=f"{fig_name}: FE mode {k}",
+                                   measured_title=f"measured, {mode['fn_hz']:.4g} Hz")
+                    cap += (f" (left), beside the roving test's mode paired with it by MAC "
+                            f"({value:.4f}; {where}, Table 6-3) on the test's geometry (right): "
+                            "each measured point moved along its direction, with its 95 % "
+                            "interval as a black bar; open circles are nodes without a "
+                            "measurement, drawn at rest")
+                else:
+                    fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
+                out.append((f"fig_mode{k}", cap, fig, ""))
         for r in (r for r in exp.recordings if r.kind == "frf-set"):
             out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
     if coupled:
@@ -380,6 +393,35 @@ def _results(reports: Path) -> list[dict]:
 
 def _figure_name(key: str) -> str:
     return "rec_" + re.sub(r"[^A-Za-z0-9_-]+", "_", key)
+
+
+def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict[int, tuple]:
+    """{FE mode: (geometry, measured mode, MAC, sign, where)} for each FE mode of
+    :data:`SHAPE_FIGURES` that a measured mode of the campaign's FRF sets pairs with (the
+    largest MAC, as Table 6-3 pairs them), where the set has a geometry; `sign` aligns the
+    measured shape's arbitrary sign with the FE's."""
+    from pipeline.tables.table_6_3 import fe_at_points, fe_modes, mac_against
+
+    f_fe, fe_shapes = fe_modes(fe, shapes_csv)
+    n_fe = min(len(fe_shapes), max(SHAPE_FIGURES))
+    best: dict[int, tuple] = {}
+    for rec in (r for e in m.experiments for r in e.recordings if r.kind == "frf-set"):
+        path = build / f"{rec.key}.json"
+        if not path.is_file():
+            continue
+        res = _json(path)
+        if res.get("geometry") is None:
+            continue
+        for i, mode in enumerate(res["modes"]):
+            macs = mac_against(fe_shapes, n_fe, mode["shape"])
+            k = int(np.argmax(macs)) + 1
+            if k in SHAPE_FIGURES and (k not in best or macs[k - 1] > best[k][2]):
+                fe_k = fe_at_points(fe_shapes[k], mode["shape"])
+                test = np.array([p["re"] + 1j * p["im"] for p in mode["shape"]])
+                sign = 1.0 if np.real(np.vdot(fe_k, test)) >= 0 else -1.0
+                best[k] = (res["geometry"], mode, macs[k - 1], sign,
+                           f"{rec.key}, mode {i + 1}")
+    return best
 
 
 def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str, "_Plot", str]:

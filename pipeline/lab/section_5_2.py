@@ -24,10 +24,10 @@ from scipy.signal import bilinear, lfilter
 
 from pipeline.fe import along as _along
 from pipeline.fe import normal_modes
-from pipeline.io import bdf, uff
+from pipeline.io import bdf, geometry, uff
 from pipeline.io.atomic import atomic_path
 from pipeline.lab import analyzer
-from pipeline.records import Channel
+from pipeline.records import Channel, Geometry
 
 SCENARIO = Path(__file__).with_name("scenarios") / "section_5_2.toml"
 CONDITIONS = ("uncontrolled", "controlled")
@@ -139,10 +139,17 @@ def _roving(out_dir, sc, st, band, rng) -> Path:
         datasets += uff.frf_datasets(f, h1, coh, response=Channel(f"ACC{grid}", "acceleration",
                                                                    node=grid, direction=comp + 1),
                                      reference=force, settings=settings, binary=True)
+    nodes = sorted({n for line in rv["trace_lines"] for n in line} | set(rv["grids"]))
+    xyz = np.zeros((len(nodes), 3))
+    xyz[:, :2] = np.round(modes.xy_m[[idx[n] for n in nodes]], 6)  # surveyed to a micrometre
+    test = Geometry(nodes=np.array(nodes), xyz=xyz, length_unit="m",
+                    frames=np.repeat(np.eye(3)[None], len(nodes), axis=0),
+                    lines=tuple((a, b) for line in rv["trace_lines"] for a, b in zip(line, line[1:])),
+                    source="lab")
     target = out_dir / f"{band['stem']}.uff"
     target.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(target) as tmp:
-        uff.write(tmp, datasets)
+        uff.write(tmp, geometry.datasets(test) + datasets)
     return target
 
 

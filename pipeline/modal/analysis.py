@@ -21,6 +21,7 @@ from pipeline.modal import lscf
 from pipeline.modal.frfset import FRFSet
 from pipeline.modal.globalfit import fit_set, natural
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
+from pipeline.records import Geometry
 
 #: Highest LSCF model order of the stabilization diagram by default.
 MAX_ORDER = 40
@@ -37,10 +38,17 @@ class ShapeValue:
     im: float
     re_ci95: tuple[float, float]
     im_ci95: tuple[float, float]
+    #: where the set has a geometry with this node: its position and the measured direction as
+    #: a global unit vector (a local ``+X`` of a rotated node system may point along -X)
+    xyz: tuple[float, float, float] | None = None
+    direction_xyz: tuple[float, float, float] | None = None
 
     def to_dict(self) -> dict:
         return {"node": self.node, "dir": self.direction, "name": self.name, "re": self.re,
-                "im": self.im, "re_ci95": list(self.re_ci95), "im_ci95": list(self.im_ci95)}
+                "im": self.im, "re_ci95": list(self.re_ci95), "im_ci95": list(self.im_ci95),
+                "xyz": None if self.xyz is None else list(self.xyz),
+                "direction_xyz": None if self.direction_xyz is None else
+                list(self.direction_xyz)}
 
 
 @dataclass(frozen=True)
@@ -86,6 +94,8 @@ class ModalResult:
     #: form (not in to_dict: ``--uff`` writes them as synthesized FRFs)
     freq_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
     synthesized: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), complex))
+    #: the test's nodes and lines, where a file of the set has them
+    geometry: Geometry | None = None
 
     def to_dict(self) -> dict:
         return {"method": "modal", "modes": [m.to_dict() for m in self.modes],
@@ -95,7 +105,8 @@ class ModalResult:
                 "chi2_reduced": self.chi2_reduced, "misfit": self.misfit, "noise": self.noise,
                 "form": self.form, "sources": list(self.sources),
                 "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
-                                  for o, f, z, c in self.diagram]}
+                                  for o, f, z, c in self.diagram],
+                "geometry": None if self.geometry is None else self.geometry.to_dict()}
 
 
 def _ratio_ci(theta: np.ndarray, cov4: np.ndarray, t95: float):
@@ -133,9 +144,14 @@ def _shape(fs: FRFSet, fit, r: int, rows: list[int]) -> tuple[list[ShapeValue], 
             z, re_ci, im_ci = _ratio_ci(np.r_[fit.theta[o, ir], fit.theta[ref_row, ir]], cov4,
                                         fit.t95)
         ch = fs.responses[o]
+        placed = (None if fs.geometry is None or ch.node is None or ch.direction is None else
+                  fs.geometry.direction(ch.node, ch.direction))
         out.append(ShapeValue(ch.node, ch.direction, ch.name, float(z.real), float(z.imag),
                               (float(re_ci[0]), float(re_ci[1])),
-                              (float(im_ci[0]), float(im_ci[1]))))
+                              (float(im_ci[0]), float(im_ci[1])),
+                              None if placed is None else tuple(
+                                  float(v) for v in fs.geometry.xyz[fs.geometry.index(ch.node)]),
+                              None if placed is None else tuple(float(v) for v in placed)))
         vec.append(z)
     return out, np.asarray(vec)
 
@@ -269,4 +285,4 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         (float(sub.freq_hz[0]), float(sub.freq_hz[-1])), evidence, corr, fit.chi2_reduced,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
-        sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order)
+        sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry)

@@ -7,14 +7,14 @@ single-FRF estimators do; a ratio (V/V) is taken as receptance-like.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 
 from pipeline.damping.lines import line_noise
 from pipeline.errors import InputError
-from pipeline.records import Channel, FRFRecord
+from pipeline.records import Channel, FRFRecord, Geometry
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,8 @@ class FRFSet:
         Each FRF's file and dataset (``"file.uff#3"``).
     noise : tuple of str
         How each FRF's line noise was obtained.
+    geometry : Geometry or None
+        The test's nodes and lines, where a file of the set has them (UFF 15/2411, 82, 2412).
     """
 
     freq_hz: np.ndarray
@@ -54,6 +56,7 @@ class FRFSet:
     order: int
     sources: tuple[str, ...]
     noise: tuple[str, ...]
+    geometry: Geometry | None = None
 
     @property
     def n_frf(self) -> int:
@@ -66,16 +69,17 @@ class FRFSet:
             raise InputError(f"band {lo_hz:g}..{hi_hz:g} Hz holds {np.count_nonzero(keep)} lines "
                              f"of the set ({self.freq_hz[0]:g}..{self.freq_hz[-1]:g} Hz); a "
                              "modal fit needs at least 8")
-        return FRFSet(self.freq_hz[keep], self.g[:, keep], self.sigma[:, keep], self.responses,
-                      self.references, self.form, self.unit, self.order, self.sources, self.noise)
+        return replace(self, freq_hz=self.freq_hz[keep], g=self.g[:, keep],
+                       sigma=self.sigma[:, keep])
 
 
 def _where(rec: FRFRecord) -> str:
     return f"{rec.source}#{rec.dataset}" if rec.dataset else rec.source
 
 
-def frf_set(records: Sequence[FRFRecord]) -> FRFSet:
-    """Check `records` against each other and stack them as one set.
+def frf_set(records: Sequence[FRFRecord], geometry: Geometry | None = None) -> FRFSet:
+    """Check `records` against each other and stack them as one set (with the test's
+    `geometry`, where known).
 
     Raises
     ------
@@ -117,16 +121,19 @@ def frf_set(records: Sequence[FRFRecord]) -> FRFSet:
     return FRFSet(np.asarray(base.freq_hz, dtype=float), np.asarray(g), np.asarray(sigma),
                   tuple(r.response for r in records), tuple(r.reference for r in records),
                   base.form, base.unit, base.motion_order or 0,
-                  tuple(_where(r) for r in records), tuple(noise))
+                  tuple(_where(r) for r in records), tuple(noise), geometry)
 
 
 def read_set(paths: Sequence[str]) -> FRFSet:
-    """Every FRF of the files `paths` (UFF, CSV, ...) as one set, in file and dataset order.
+    """Every FRF of the files `paths` (UFF, CSV, ...) as one set, in file and dataset order,
+    with the test's geometry where a UFF file holds one (:func:`pipeline.io.geometry.read`;
+    a file may hold the geometry alone, as test systems export it).
 
     Raises
     ------
     InputError
-        A file that holds no FRF (naming what it holds), and what :func:`frf_set` refuses.
+        A file that holds neither an FRF nor a geometry (naming what it holds), geometries of
+        two files that place a node differently, and what :func:`frf_set` refuses.
 
     Examples
     --------
@@ -135,17 +142,21 @@ def read_set(paths: Sequence[str]) -> FRFSet:
     >>> print(fs.n_frf, fs.form, fs.responses[0].name)
     12 accelerance ACC3 (node 3, +X)
     """
-    from pipeline.io import read_entries
+    from pathlib import Path
 
-    records = []
+    from pipeline.io import geometry, read_entries
+
+    records, geometries = [], []
     for path in paths:
         entries = read_entries(path)
         for e in entries:
             if e.kind == "unreadable":
                 raise InputError(f"dataset {e.index}: {e.error}", path)
         frfs = [e.record for e in entries if e.kind == "frf"]
-        if not frfs:
+        g = geometry.read(path) if Path(path).suffix.lower() in geometry.SUFFIXES else None
+        if not frfs and g is None:
             kinds = ", ".join(sorted({e.kind for e in entries})) or "nothing"
-            raise InputError(f"holds no FRF (it holds: {kinds})", path)
+            raise InputError(f"holds no FRF and no geometry (it holds: {kinds})", path)
         records += frfs
-    return frf_set(records)
+        geometries += [g] if g is not None else []
+    return frf_set(records, geometry.merge(geometries) if geometries else None)

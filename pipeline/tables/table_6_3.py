@@ -26,9 +26,11 @@ TITLE = "Table 6-3 (new). Roving-accelerometer modal test of the Y-structure aga
 N_FE = 6
 
 
-def _fe_shapes(fe: dict) -> tuple[np.ndarray, dict[int, dict[int, tuple[float, float]]]]:
-    """The FE frequencies and {mode: {grid: (t1, t2)}} from the deck's result and shapes CSV."""
-    path = Path(fe["_path"].removesuffix(".json") + ".shapes.csv")  # beside the JSON
+def fe_modes(fe: dict, path: str | Path | None = None
+             ) -> tuple[np.ndarray, dict[int, dict[int, tuple[float, float]]]]:
+    """The FE frequencies and {mode: {grid: (t1, t2)}} from the deck's result and its shapes
+    CSV (beside the result's JSON, or at `path`)."""
+    path = Path(path or fe["_path"].removesuffix(".json") + ".shapes.csv")
     try:
         rows = list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
     except OSError as err:
@@ -39,7 +41,7 @@ def _fe_shapes(fe: dict) -> tuple[np.ndarray, dict[int, dict[int, tuple[float, f
     return np.array([m["freq_hz"] for m in fe["modes"]]), shapes
 
 
-def _fe_vector(shape: dict[int, tuple[float, float]], points: list[dict]) -> np.ndarray:
+def fe_at_points(shape: dict[int, tuple[float, float]], points: list[dict]) -> np.ndarray:
     """An FE mode at the measured points: its translation along each point's direction."""
     out = []
     for p in points:
@@ -49,6 +51,14 @@ def _fe_vector(shape: dict[int, tuple[float, float]], points: list[dict]) -> np.
         sign = -1.0 if p["dir"] < 0 else 1.0
         out.append(sign * shape[p["node"]][abs(p["dir"]) - 1])
     return np.asarray(out)
+
+
+def mac_against(fe_shapes: dict[int, dict[int, tuple[float, float]]], n_fe: int,
+                points: list[dict]) -> list[float]:
+    """The MAC of a measured shape (its ``shape`` entries) against each of the first `n_fe` FE
+    modes at the measured points; the largest pairs them."""
+    test = np.array([p["re"] + 1j * p["im"] for p in points])
+    return [mac(test, fe_at_points(fe_shapes[j + 1], points)) for j in range(n_fe)]
 
 
 def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
@@ -64,7 +74,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
         if r.key not in results:
             raise InputError(f"Table 6-3 needs the result of {r.key!r}; not given", manifest.path)
     fe = results[decks[0].key]
-    f_fe, fe_shapes = _fe_shapes(fe)
+    f_fe, fe_shapes = fe_modes(fe)
     n_fe = min(N_FE, f_fe.size)
     rows, lines = [], []
     k = 0
@@ -72,9 +82,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
         res = results[rec.key]
         for m in res["modes"]:
             k += 1
-            points = m["shape"]
-            test = np.array([p["re"] + 1j * p["im"] for p in points])
-            macs = [mac(test, _fe_vector(fe_shapes[j + 1], points)) for j in range(n_fe)]
+            macs = mac_against(fe_shapes, n_fe, m["shape"])
             pair = int(np.argmax(macs))
             diff = 100 * (m["fn_hz"] / f_fe[pair] - 1)
             base = f"T6-3/test{k}"

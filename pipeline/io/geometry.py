@@ -1,0 +1,266 @@
+"""The geometry of a modal test from a UFF file: nodes (datasets 15 and 2411) in the global
+Cartesian system, the lines between them (82 trace lines, 2412 element edges), each node's
+displacement coordinate system (18, 2420), lengths in metres where the file states its units
+(164).
+
+Node coordinates and measured directions may be given in local coordinate systems (Simcenter
+Testlab writes one per node, rotated). Both are turned into global coordinates here, so a
+direction ``+X`` at a node whose system points the other way becomes ``-X`` globally; a node
+or a trace line that names a system or a node the file does not define is refused by name, as
+is a cylindrical or spherical system (not supported).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.errors import InputError
+from pipeline.records import Geometry
+
+#: The suffixes of the files read for a geometry (the UFF reader's).
+SUFFIXES = (".uff", ".unv")
+NODES = (15, 2411)
+#: The datasets this module reads.
+TYPES = (15, 18, 82, 164, 2411, 2412, 2420)
+#: Linear 2-node elements (rods, beams) and linear shells (triangles, quadrilaterals) of 2412,
+#: by FE descriptor; their edges are drawn. Other elements (solids, parabolic) are not.
+_LINES = {11, 21, 22, 23, 24}
+_SHELLS = {41, 44, 51, 54, 61, 64, 71, 74, 81, 84, 91, 94}
+
+
+def _sets(path: Path) -> list[dict]:
+    import pyuff
+
+    try:
+        uff = pyuff.UFF(str(path))
+        types = [int(t) for t in uff.get_set_types()]
+        return [uff.read_sets(i) for i, t in enumerate(types) if t in TYPES]
+    except Exception as err:  # pyuff raises bare Exception for any defect of the file
+        raise InputError(f"its geometry cannot be parsed as UFF ({err})", path) from None
+
+
+def _frame_18(d: dict, i: int) -> tuple[np.ndarray, np.ndarray]:
+    """Origin and axes (columns) of system `i` of a dataset 18, in its reference system: the
+    x axis through `x_point`, the z axis in the plane of `xz_point`."""
+    o = np.asarray(d["ref_o"][i], dtype=float)
+    ex = np.asarray(d["x_point"][i], dtype=float) - o
+    v = np.asarray(d["xz_point"][i], dtype=float) - o
+    ez = v - (v @ ex) / (ex @ ex) * ex
+    if not (np.linalg.norm(ex) > 0 and np.linalg.norm(ez) > 0):
+        raise InputError(f"coordinate system {int(d['cs_num'][i])}: its three points do not "
+                         "define axes")
+    ex, ez = ex / np.linalg.norm(ex), ez / np.linalg.norm(ez)
+    return o, np.column_stack([ex, np.cross(ez, ex), ez])
+
+
+def _systems(sets: list[dict]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Every coordinate system of the file as global (origin, axes)."""
+    local: dict[int, tuple[int, int, np.ndarray, np.ndarray]] = {}  # cs -> ref, type, o, axes
+    for d in sets:
+        if d["type"] == 18:
+            for i, cs in enumerate(d["cs_num"]):
+                o, axes = _frame_18(d, i)
+                local[int(cs)] = (int(d["ref_cs_num"][i]), int(d["cs_type"][i]), o, axes)
+        elif d["type"] == 2420:
+            for cs, kind, m in zip(d["CS_sys_labels"], d["CS_types"], d["CS_matrices"]):
+                m = np.asarray(m, dtype=float)  # rows: the local x, y, z axes, then the origin
+                local[int(cs)] = (0, int(kind), m[3], m[:3].T)
+    out: dict[int, tuple[np.ndarray, np.ndarray]] = {0: (np.zeros(3), np.eye(3))}
+
+    def resolve(cs: int, seen: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        if cs in out:
+            return out[cs]
+        if cs not in local:
+            raise InputError(f"coordinate system {cs} is used but the file does not define it")
+        ref, kind, o, axes = local[cs]
+        if kind != 0:
+            raise InputError(f"coordinate system {cs} is {('cylindrical', 'spherical')[kind - 1] if kind in (1, 2) else f'of type {kind}'}; "
+                             "only Cartesian systems are supported")
+        if ref in seen:
+            raise InputError(f"coordinate system {cs} is defined through itself")
+        ro, raxes = resolve(ref, seen + (cs,))
+        out[cs] = (ro + raxes @ o, raxes @ axes)
+        return out[cs]
+
+    for cs in local:
+        resolve(cs, ())
+    return {cs: resolve(cs, ()) for cs in set(local) | {0}}
+
+
+def _edges(sets: list[dict], known: set[int]) -> list[tuple[int, int]]:
+    edges: list[tuple[int, int]] = []
+    for d in sets:
+        if d["type"] == 82:
+            nodes = [int(n) for n in np.asarray(d["nodes"], dtype=float)[: int(d["n_nodes"])]]
+            for a, b in zip(nodes, nodes[1:]):
+                if a and b:
+                    edges.append((a, b))
+            where = f"trace line {d['trace_num']}"
+            used = [n for n in nodes if n]
+        elif d["type"] == 2412:
+            used = []
+            for key, elements in d.items():
+                if not isinstance(key, int):
+                    continue
+                for e in elements:
+                    nodes = [int(n) for n in e["nodes_nums"]]
+                    used += nodes
+                    if key in _LINES:
+                        edges.append((nodes[0], nodes[1]))
+                    elif key in _SHELLS:
+                        edges += list(zip(nodes, nodes[1:] + nodes[:1]))
+            where = "an element"
+        else:
+            continue
+        missing = sorted(set(used) - known)
+        if missing:
+            raise InputError(f"{where} names node(s) {', '.join(map(str, missing[:5]))}, which "
+                             "the file does not define")
+    return list(dict.fromkeys((min(a, b), max(a, b)) for a, b in edges if a != b))
+
+
+def read(path: str | Path) -> Geometry | None:
+    """The geometry of the UFF file `path`, or None where it holds no nodes.
+
+    Returns
+    -------
+    Geometry or None
+        Nodes in global Cartesian coordinates (metres where the file has a units dataset 164:
+        its coordinates divided by the length factor, as the UFF definition says), each
+        node's displacement system, and the lines of its trace lines and linear elements.
+
+    Raises
+    ------
+    InputError
+        A node defined twice at different places, a system or node named but not defined, a
+        cylindrical or spherical system, trace lines or elements without nodes.
+
+    Examples
+    --------
+    >>> from pipeline.io import geometry
+    >>> g = geometry.read("tests/data/real/pyuff/TestLab_161_164_18_15_82.uff")
+    >>> print(g.nodes.size, g.length_unit, len(g.lines), g.direction(1, 1).round(6) + 0.0)
+    36 m 30 [-1.  0.  0.]
+    """
+    path = Path(path)
+    sets = _sets(path)
+    nodes = [d for d in sets if d["type"] in NODES]
+    if not nodes:
+        if any(d["type"] in (82, 2412) for d in sets):
+            raise InputError("has trace lines or elements but no nodes (dataset 15 or 2411)",
+                             path)
+        return None
+    try:
+        systems = _systems(sets)
+        units = [d for d in sets if d["type"] == 164]
+        factor = float(units[0]["length"]) if units else 1.0
+        if not factor > 0:
+            raise InputError(f"its units dataset 164 gives a length factor of {factor}")
+        position: dict[int, np.ndarray] = {}
+        frame: dict[int, np.ndarray] = {}
+        for d in nodes:
+            for n, dcs, pcs, x, y, z in zip(d["node_nums"], d["def_cs"], d["disp_cs"], d["x"],
+                                            d["y"], d["z"]):
+                n = int(n)
+                if int(dcs) not in systems or int(pcs) not in systems:
+                    cs = int(dcs) if int(dcs) not in systems else int(pcs)
+                    raise InputError(f"node {n} uses coordinate system {cs}, which the file "
+                                     "does not define")
+                o, axes = systems[int(dcs)]
+                p = (o + axes @ np.array([x, y, z], dtype=float)) / factor
+                if n in position and not np.allclose(position[n], p, rtol=1e-9, atol=1e-12):
+                    raise InputError(f"node {n} is defined twice, at different places")
+                position[n], frame[n] = p, systems[int(pcs)][1]
+        lines = _edges(sets, set(position))
+    except InputError as err:
+        raise err.with_file(path) from None
+    order = sorted(position)
+    return Geometry(nodes=np.array(order), xyz=np.array([position[n] for n in order]),
+                    length_unit="m" if units else "file units",
+                    frames=np.array([frame[n] for n in order]), lines=tuple(lines),
+                    source=str(path))
+
+
+def merge(geometries: list[Geometry]) -> Geometry:
+    """One geometry of several files' (a test system may export the geometry and each FRF
+    file with the nodes it measured): their nodes and lines together.
+
+    Raises
+    ------
+    InputError
+        Two files that place one node differently, or give it different axes, or state their
+        units differently.
+    """
+    if len(geometries) == 1:
+        return geometries[0]
+    units = {g.length_unit for g in geometries}
+    if len(units) > 1:
+        raise InputError("the files' geometries state their units differently ("
+                         + ", ".join(f"{g.source}: {g.length_unit}" for g in geometries) + ")")
+    position: dict[int, tuple[np.ndarray, np.ndarray, str]] = {}
+    for g in geometries:
+        for n, p, f in zip(g.nodes, g.xyz, g.frames):
+            n = int(n)
+            if n in position and not (np.allclose(position[n][0], p, rtol=1e-9, atol=1e-12)
+                                      and np.allclose(position[n][1], f, atol=1e-9)):
+                raise InputError(f"node {n} is placed differently by {position[n][2]} and "
+                                 f"{g.source}")
+            position.setdefault(n, (p, f, g.source))
+    order = sorted(position)
+    lines = tuple(dict.fromkeys(line for g in geometries for line in g.lines))
+    return Geometry(nodes=np.array(order), xyz=np.array([position[n][0] for n in order]),
+                    length_unit=units.pop(), frames=np.array([position[n][1] for n in order]),
+                    lines=lines, source="; ".join(g.source for g in geometries))
+
+
+def datasets(geometry: Geometry) -> list[dict]:
+    """pyuff dataset dictionaries for `geometry`, as test systems export it: units (164, SI
+    where its length unit is metres), the nodes' displacement systems (2420) where any is
+    rotated, the nodes (2411, global positions) and one trace line (82) per chain of lines."""
+    import pyuff
+
+    out = []
+    if geometry.length_unit == "m":
+        out.append(pyuff.prepare_164(units_code=1, units_description="SI", temp_mode=1,
+                                     length=1.0, force=1.0, temp=1.0, temp_offset=273.15))
+    systems: list[np.ndarray] = []
+    disp = []
+    for frame in geometry.frames:
+        if np.allclose(frame, np.eye(3)):
+            disp.append(0)
+            continue
+        k = next((i for i, s in enumerate(systems) if np.allclose(s, frame)), None)
+        if k is None:
+            systems.append(frame)
+            k = len(systems) - 1
+        disp.append(k + 1)
+    if systems:
+        out.append(pyuff.prepare_2420(
+            Part_UID=1, Part_Name="pipeline", CS_sys_labels=list(range(1, len(systems) + 1)),
+            CS_types=[0] * len(systems), CS_colors=[8] * len(systems),
+            CS_names=[f"node system {i + 1}" for i in range(len(systems))],
+            CS_matrices=[np.vstack([s.T, np.zeros(3)]) for s in systems]))
+    n = geometry.nodes.size
+    out.append(pyuff.prepare_2411(node_nums=np.asarray(geometry.nodes, dtype=int),
+                                  def_cs=np.zeros(n, dtype=int), disp_cs=np.asarray(disp, dtype=int),
+                                  color=np.full(n, 8, dtype=int),
+                                  x=geometry.xyz[:, 0], y=geometry.xyz[:, 1],
+                                  z=geometry.xyz[:, 2]))
+    for k, chain in enumerate(_chains(geometry.lines), start=1):
+        out.append(pyuff.prepare_82(trace_num=k, n_nodes=len(chain), color=8, id=f"line {k}",
+                                    nodes=np.asarray(chain, dtype=int)))
+    return out
+
+
+def _chains(lines: tuple[tuple[int, int], ...]) -> list[list[int]]:
+    """The lines as chains of nodes (a chain goes on while the next line starts where the last
+    ended), so that each trace line draws a path."""
+    chains: list[list[int]] = []
+    for a, b in lines:
+        if chains and chains[-1][-1] == a:
+            chains[-1].append(b)
+        else:
+            chains.append([a, b])
+    return chains

@@ -1,0 +1,162 @@
+"""Test geometry from UFF files (15/2411 nodes, 18/2420 systems, 82 trace lines, 2412 elements,
+164 units): real exports read to the values they hold, local systems turned global, defects
+refused by name, and the geometry carried through an FRF set's modal analysis."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from pipeline.errors import InputError
+from pipeline.io import geometry, uff
+from pipeline.records import Geometry
+
+from conftest import ROOT
+
+REAL = ROOT / "tests/data/real/pyuff"
+
+
+def test_a_testlab_export_with_a_rotated_system_per_node():
+    """Simcenter Testlab's geometry export: 36 nodes in global coordinates, each with its own
+    displacement system (dataset 18). pyuff's test_18 asserts SYS1's points: origin
+    (-2.4, -0.95, 0), x point (-3.4, -0.95, 0), xz point (-3.4, -0.95, -1), so node 1's local
+    +x is global -X, its local +z global -Z."""
+    g = geometry.read(REAL / "TestLab_161_164_18_15_82.uff")
+    assert g.nodes.size == 36 and g.length_unit == "m"  # dataset 164, length factor 1
+    assert np.allclose(g.xyz[g.index(1)], [-2.4, -0.95, 0.0])
+    assert np.allclose(g.direction(1, 1), [-1, 0, 0], atol=1e-6)
+    assert np.allclose(g.direction(1, 3), [0, 0, -1], atol=1e-6)
+    assert np.allclose(g.direction(1, 2), [0, 1, 0], atol=1e-6)
+    assert np.allclose(g.direction(1, -1), [1, 0, 0], atol=1e-6)
+    assert g.direction(1, 4) is None and g.direction(999, 1) is None
+    # the three trace lines ("Massif", "Stator", "Dalle"): 7 + 16 + 7 segments, 0 = pen up
+    assert len(g.lines) == 30 and (2, 5) in g.lines and (18, 30) in g.lines
+    assert (3, 4) in g.lines and (0, 30) not in g.lines
+
+
+def test_millimetres_are_turned_into_metres_by_the_units_dataset():
+    """heat_engine_housing.uff: dataset 164 is code 5 (mm) with a length factor of 1000; node 1
+    is written at (-171.1755676269531, 103.6403427124023, 138.48291015625) mm."""
+    g = geometry.read(REAL / "heat_engine_housing.uff")
+    assert g.length_unit == "m" and g.nodes.size == 10
+    assert np.allclose(g.xyz[g.index(1)], [-0.1711755676269531, 0.1036403427124023,
+                                           0.13848291015625], rtol=1e-12)
+
+
+def test_element_edges_and_a_file_without_units():
+    """mesh_test_uff2412_mixed.uff: one quadrilateral (3-4-5-6) and four triangles to node 11,
+    no dataset 164: eight distinct edges, lengths in the file's own units."""
+    g = geometry.read(REAL / "mesh_test_uff2412_mixed.uff")
+    assert g.length_unit == "file units"
+    assert set(g.lines) == {(3, 4), (4, 5), (5, 6), (3, 6), (3, 11), (4, 11), (5, 11), (6, 11)}
+
+
+def test_files_without_nodes_have_no_geometry():
+    assert geometry.read(REAL / "uff55_translation.uff") is None
+    assert geometry.read(REAL / "binary8byte.uff") is None
+
+
+def _write(path, sets):
+    uff.write(path, sets)
+    return path
+
+
+def _nodes(**kw):
+    import pyuff
+
+    base = dict(node_nums=np.array([1, 2]), def_cs=np.array([0, 0]), disp_cs=np.array([0, 0]),
+                color=np.array([8, 8]), x=np.array([0.0, 1.0]), y=np.array([0.0, 0.0]),
+                z=np.array([0.0, 0.0]))
+    return pyuff.prepare_2411(**(base | kw))
+
+
+@pytest.mark.parametrize("sets, expect", [
+    (lambda p: [_nodes(disp_cs=np.array([0, 7]))], "uses coordinate system 7, which the file "
+                                                    "does not define"),
+    (lambda p: [_nodes(), p.prepare_82(trace_num=1, n_nodes=2, color=8, id="l",
+                                       nodes=np.array([1, 5]))],
+     "trace line 1 names node(s) 5, which the file does not define"),
+    (lambda p: [p.prepare_82(trace_num=1, n_nodes=2, color=8, id="l", nodes=np.array([1, 2]))],
+     "has trace lines or elements but no nodes"),
+    (lambda p: [_nodes(), _nodes(x=np.array([0.0, 2.0]))], "node 2 is defined twice"),
+    (lambda p: [p.prepare_2420(Part_UID=1, Part_Name="x", CS_sys_labels=[3], CS_types=[1],
+                               CS_colors=[8], CS_names=["cyl"],
+                               CS_matrices=[np.vstack([np.eye(3), np.zeros(3)])]),
+                _nodes(def_cs=np.array([3, 0]))], "coordinate system 3 is cylindrical"),
+])
+def test_defects_are_refused_by_name(tmp_path, sets, expect):
+    import pyuff
+
+    path = _write(tmp_path / "g.uff", sets(pyuff))
+    with pytest.raises(InputError, match=re.escape(expect)) as err:
+        geometry.read(path)
+    assert str(path) in str(err.value)
+
+
+def test_a_geometry_with_rotated_node_systems_is_written_and_read_back(tmp_path):
+    """geometry.datasets writes what geometry.read reads: positions, each node's axes (as a
+    dataset 2420 where rotated), units and lines."""
+    c, s = np.cos(0.3), np.sin(0.3)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    g = Geometry(nodes=np.array([1, 2, 5]), xyz=np.array([[0, 0, 0], [0.5, 0, 0], [1, 0.2, 0]]),
+                 length_unit="m", frames=np.array([np.eye(3), rot, rot]),
+                 lines=((1, 2), (2, 5)), source="test")
+    back = geometry.read(_write(tmp_path / "g.uff", geometry.datasets(g)))
+    assert np.array_equal(back.nodes, g.nodes) and back.length_unit == "m"
+    assert np.allclose(back.xyz, g.xyz) and np.allclose(back.frames, g.frames)
+    assert back.lines == g.lines
+    assert np.allclose(back.direction(5, 1), [c, s, 0])
+
+
+def test_the_roving_set_carries_its_geometry_into_the_shapes():
+    """The lab's roving test ships the test geometry with its FRFs (UFF 164, 2411, 82): the
+    set reads it, and every shape value is placed on it with its direction."""
+    from pipeline.modal.analysis import modal_analysis
+    from pipeline.modal.frfset import read_set
+
+    fs = read_set([str(ROOT / "raw/6.3/roving_mode4.uff")])
+    assert fs.geometry is not None and fs.geometry.length_unit == "m"
+    assert {c.node for c in fs.responses} <= set(fs.geometry.nodes.tolist())
+    res = modal_analysis(fs, n_modes=1).to_dict()
+    assert res["geometry"]["nodes"][0] == {"node": 1, "x": 0.0, "y": 0.0, "z": 0.0}
+    for c in res["modes"][0]["shape"]:
+        assert c["direction_xyz"] == ([1.0, 0.0, 0.0] if c["dir"] == 1 else [0.0, 1.0, 0.0])
+        node = next(n for n in res["geometry"]["nodes"] if n["node"] == c["node"])
+        assert c["xyz"] == [node["x"], node["y"], node["z"]]
+
+
+def test_a_geometry_file_beside_the_frf_files_and_a_conflict(tmp_path):
+    """Test systems export the geometry as a file of its own: the set takes it from there; two
+    files placing one node differently are refused, naming both."""
+    from pipeline.modal.frfset import read_set
+
+    frfs = ROOT / "raw/6.3/roving_mode4.uff"
+    g = geometry.read(frfs)
+    only = _write(tmp_path / "geometry.uff", geometry.datasets(g))
+    fs = read_set([str(only), str(frfs)])
+    assert np.array_equal(fs.geometry.nodes, g.nodes)
+    moved = Geometry(g.nodes, g.xyz + 0.01, g.length_unit, g.frames, g.lines, "x")
+    other = _write(tmp_path / "moved.uff", geometry.datasets(moved))
+    with pytest.raises(InputError, match="node 1 is placed differently by .*geometry.uff and "
+                                         ".*moved.uff"):
+        read_set([str(only), str(other), str(frfs)])
+
+
+def test_the_modal_command_writes_the_geometry_with_the_shapes(tmp_path):
+    """`pipeline modal --uff` writes the set's geometry before the shapes, so that another
+    tool draws them on it: read back by pyuff, every shape node is a geometry node."""
+    import pyuff
+
+    from pipeline.cli import main
+
+    out = tmp_path / "modes.uff"
+    assert main(["modal", str(ROOT / "raw/6.3/roving_mode4.uff"), "--uff", str(out)]) == 0
+    written = pyuff.UFF(str(out))
+    types = [int(t) for t in written.get_set_types()]
+    assert types[:2] == [164, 2411] and 82 in types and 55 in types
+    nodes = set(int(n) for n in written.read_sets(1)["node_nums"])
+    shape = written.read_sets(types.index(55))
+    assert set(int(n) for n in shape["node_nums"]) <= nodes
+    assert geometry.read(out).nodes.tolist() == sorted(nodes)
