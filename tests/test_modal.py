@@ -95,6 +95,68 @@ def test_a_weakly_excited_mode_and_low_snr():
     assert all(_close(m, fn, z) for m, (fn, z) in zip(res.modes, MODES))
 
 
+def mimo_set(seed: int, *, n_out: int = 6, refs=(2, 4), measured=None) -> tuple[list, list]:
+    """A test with several references (the benchmark's modes and shapes): each response's H1
+    estimate against each reference, 40 averages; `measured` maps a reference to the
+    responses measured against it (default: all)."""
+    rng = np.random.default_rng(seed)
+    f = np.arange(20.0, 75.0, 0.1)
+    w = 2 * np.pi * f
+    true = shapes(n_out, len(MODES))
+    out = []
+    for j in refs:
+        g = np.array([sum(s[o] * s[j] / ((2 * np.pi * fn) ** 2 - w ** 2 +
+                                         2j * z * 2 * np.pi * fn * w)
+                          for (fn, z), s in zip(MODES, true)) for o in range(n_out)])
+        noise = np.abs(g).max() / 100.0
+        for o in (measured or {}).get(j, range(n_out)):
+            x = (rng.standard_normal((40, f.size)) + 1j * rng.standard_normal((40, f.size))) / 2 ** .5
+            e = (rng.standard_normal((40, f.size)) + 1j * rng.standard_normal((40, f.size))) / 2 ** .5
+            y = g[o] * x + noise * e
+            sxy, sxx, syy = (np.sum(y * np.conj(x), 0), np.sum(np.abs(x) ** 2, 0),
+                             np.sum(np.abs(y) ** 2, 0))
+            out.append(FRFRecord(f, sxy / sxx, Channel(f"acc{o + 1}", "displacement", o + 1, 3),
+                                 Channel(f"hammer{j + 1}", "force", j + 1, 3),
+                                 coherence=np.abs(sxy) ** 2 / (sxx * syy), n_averages=40,
+                                 source="mimo", dataset=len(out) + 1))
+    return out, true
+
+
+def test_a_shape_is_combined_over_several_references():
+    """Two references: each mode's shape is the rank-one fit of its residues against both,
+    over every response, and its intervals (percentiles of the fit over draws of the residues)
+    hold the truth: 30 draws, real and imaginary parts, at 90 % or more of the components."""
+    hits = n = 0
+    for seed in range(200, 230):
+        recs, true = mimo_set(seed)
+        res = modal_analysis(frf_set(recs))
+        assert [round(m.fn_hz) for m in res.modes] == [30, 33, 61]
+        for k, m in enumerate(res.modes):
+            assert m.reference.startswith("combined over 2 references")
+            v = _vector(m)
+            assert len(v) == 6 and mac(v, true[k]) >= 0.999
+            s = true[k] / true[k][int(np.argmax(np.abs(v)))]
+            for c, t in zip(m.shape, s):
+                if c.re_ci95 != (1.0, 1.0):
+                    n += 2
+                    hits += int(c.re_ci95[0] <= t.real <= c.re_ci95[1]) + \
+                        int(c.im_ci95[0] <= t.imag <= c.im_ci95[1])
+    assert hits >= 0.9 * n, (hits, n)
+
+
+def test_references_with_partly_shared_responses_and_with_none():
+    """A second reference that measured three responses only still adds to the shape of all
+    six; references that share no response cannot be scaled against each other, and the one
+    that excites the mode most gives the shape alone."""
+    recs, true = mimo_set(5, measured={4: (0, 3, 5)})
+    res = modal_analysis(frf_set(recs))
+    assert all(m.reference.startswith("combined over 2") and len(m.shape) == 6 and
+               mac(_vector(m), true[k]) >= 0.999 for k, m in enumerate(res.modes))
+    recs, true = mimo_set(5, measured={2: (0, 1, 2), 4: (3, 4, 5)})
+    res = modal_analysis(frf_set(recs))
+    assert all(m.reference in ("hammer3", "hammer5") and len(m.shape) == 3 for m in res.modes)
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

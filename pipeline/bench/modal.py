@@ -56,12 +56,31 @@ class SetCase:
     def freq_hz(self) -> np.ndarray:
         return np.arange(self.f_lo_hz, self.f_hi_hz, self.step_hz)
 
+    @property
+    def inside(self) -> list[int]:
+        """The modes inside the band (the others leak in from outside it: model error)."""
+        return [k for k, (fn, _) in enumerate(self.modes) if self.f_lo_hz < fn < self.f_hi_hz]
+
+    @property
+    def leak_terms(self) -> tuple[tuple[str, int], ...]:
+        """The residual terms of the sides a mode outside the band leaks in from."""
+        from pipeline.damping.fit import LEAK_POWERS
+
+        sides = ([("upper", p) for p in LEAK_POWERS] if any(fn >= self.f_hi_hz for fn, _ in
+                                                           self.modes) else []) + \
+                ([("lower", p) for p in LEAK_POWERS] if any(fn <= self.f_lo_hz for fn, _ in
+                                                           self.modes) else [])
+        return tuple(sides)
+
 
 CASES = (
     SetCase("8frf-pair-30-33hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 8, 100.0),
     SetCase("20frf-snr15", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 20, 15.0),
     SetCase("12frf-weak-61hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 12, 100.0,
             scale=(1.0, 1.0, 0.05)),
+    # model error: the 61 Hz mode lies 6 Hz above the band's edge and leaks in
+    SetCase("8frf-leak-61hz-above-55hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 8,
+            100.0, f_hi_hz=55.0),
 )
 
 
@@ -108,14 +127,16 @@ def h1_records(case: SetCase, seed: int, response: str = "displacement") -> list
 
 
 def bound(case: SetCase) -> list[tuple[float, float]]:
-    """sqrt(CRLB) of (f_n Hz, zeta) per mode: the reduced information of the poles at the truth."""
+    """sqrt(CRLB) of (f_n Hz, zeta) per mode inside the band: the reduced information of the
+    poles at the truth (with the leak terms of the side a mode outside the band leaks in from,
+    the model the fit then uses)."""
     g = receptances(case)
     f = case.freq_hz
     sigma = np.abs(g).max() / case.snr / np.sqrt(2 * (case.averages - 1))
     fs = FRFSet(f, g, np.full(g.shape, sigma), (), (), "receptance", "m/N", 0, (), ())
     lam = np.array([complex(-z * 2 * np.pi * fn, 2 * np.pi * fn * np.sqrt(1 - z ** 2))
-                    for fn, z in case.modes])
-    cov = np.linalg.inv(project(fs, lam, 2 * np.pi * f).normal()[0])
+                    for fn, z in (case.modes[k] for k in case.inside)])
+    cov = np.linalg.inv(project(fs, lam, 2 * np.pi * f, case.leak_terms).normal()[0])
     out = []
     for r in range(lam.size):
         _, _, se_f, se_z = natural(lam[r], cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
@@ -146,11 +167,12 @@ def run(n_draws: int = 500, workers: int = 2, cases=CASES) -> list[dict]:
         for case, child in zip(cases, ss.spawn(len(cases))):
             seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
             draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
-            sds = bound(case)
+            sds = dict(zip(case.inside, bound(case)))
             right = [d["modes"] is not None and sorted(x[0] for x in d["modes"]) ==
-                     list(range(len(case.modes))) for d in draws]
+                     case.inside for d in draws]
             rate = float(np.mean(right))
-            for k, (fn, zeta) in enumerate(case.modes):
+            for k in case.inside:
+                fn, zeta = case.modes[k]
                 got = [next(x for x in d["modes"] if x[0] == k) for d, ok in zip(draws, right)
                        if ok]
                 macs = [x[5] for x in got]

@@ -196,7 +196,8 @@ def _term_names(terms) -> str:
                      for side, p in terms)
 
 
-def _term(s: np.ndarray, side: str, power: int, w_max: float, w_min: float) -> np.ndarray:
+def residual_term(s: np.ndarray, side: str, power: int, w_max: float,
+                  w_min: float) -> np.ndarray:
     """A residual term beyond R0, U2 and R2 at s = j omega: upper (s / w_max)^power, lower
     (w_min / s)^power (the fit's scales: the band's highest and lowest line, rad/s)."""
     return (s / w_max) ** power if side == "upper" else (w_min / s) ** power
@@ -204,10 +205,10 @@ def _term(s: np.ndarray, side: str, power: int, w_max: float, w_min: float) -> n
 
 def _residual_columns(w: np.ndarray, terms) -> np.ndarray:
     """Complex residual columns, shape (n, 3 + len(terms)): R0, R2 / (j w)^2, U2 (j w / w_max)^2,
-    then each extra term (:func:`_term`)."""
+    then each extra term (:func:`residual_term`)."""
     s = 1j * w
     cols = [np.ones_like(s), 1 / s ** 2, s ** 2 / np.max(w) ** 2]
-    cols += [_term(s, side, p, np.max(w), np.min(w)) for side, p in terms]
+    cols += [residual_term(s, side, p, np.max(w), np.min(w)) for side, p in terms]
     return np.stack(cols, axis=1)
 
 
@@ -307,7 +308,7 @@ def _scores(w: np.ndarray, weight: np.ndarray, sol, candidates) -> list[float]:
     for side, power in candidates:
         # an even power of j omega is real, so the term's two columns are the real column on
         # the real lines and on the imaginary ones
-        col = _term(1j * w, side, power, np.max(w), np.min(w)).real * weight
+        col = residual_term(1j * w, side, power, np.max(w), np.min(w)).real * weight
         cj = np.vstack([col @ jac[:n], col @ jac[n:]])            # (2, p)
         gram = np.block([[base_gram, cj.T], [cj, np.eye(2) * float(col @ col)]])
         grad = np.concatenate([base_grad, [col @ fun[:n], col @ fun[n:]]])
@@ -575,7 +576,7 @@ def model_frf(freq_hz: np.ndarray, modes: list[dict], residuals: dict, motion_or
                                                     "residual_lower"))
     g += r0 + u2 * s ** 2 / residuals["omega_scale_rad_s"] ** 2 + r2 / s ** 2
     for t in residuals.get("residual_terms", ()):
-        g += complex(*t["value"]) * _term(s, t["side"], t["power"],
+        g += complex(*t["value"]) * residual_term(s, t["side"], t["power"],
                                           residuals["omega_scale_rad_s"],
                                           residuals.get("omega_min_rad_s", np.nan))
     return g * s ** motion_order

@@ -5,8 +5,12 @@ mode shape with 95 % intervals, its complexity, and the AutoMAC of the shapes.
 Shapes: for one reference, mode r's shape is its residues over the responses, scaled so that
 the largest is 1 + 0j (the scaling divides by that residue; its interval propagates through the
 ratio by the delta method, with the residues' covariance across FRFs through the shared poles).
-With several references, each reference's shape is given (its own scaling) and the one of the
-reference that excites the mode most is the mode's shape.
+With several references (a MIMO test: each response measured against each of them, or a part
+of them), mode r's residues A_il form a rank-one matrix psi_i L_l: the shape is psi over every
+response, by a weighted rank-one fit of all its residues (each weighted by its variance), with
+intervals from the fit repeated over draws of the residues from their joint distribution.
+References that share no response cannot be scaled against each other; there the reference that
+excites the mode most gives its shape alone.
 """
 
 from __future__ import annotations
@@ -125,6 +129,18 @@ def _ratio_ci(theta: np.ndarray, cov4: np.ndarray, t95: float):
                                                              z.imag + t95 * se[1])
 
 
+def _value(fs: FRFSet, ch, z: complex, re_ci, im_ci) -> ShapeValue:
+    """One shape component at response channel `ch`, placed on the set's geometry where it has
+    the node."""
+    placed = (None if fs.geometry is None or ch.node is None or ch.direction is None else
+              fs.geometry.direction(ch.node, ch.direction))
+    return ShapeValue(ch.node, ch.direction, ch.name, float(z.real), float(z.imag),
+                      (float(re_ci[0]), float(re_ci[1])), (float(im_ci[0]), float(im_ci[1])),
+                      None if placed is None else tuple(
+                          float(v) for v in fs.geometry.xyz[fs.geometry.index(ch.node)]),
+                      None if placed is None else tuple(float(v) for v in placed))
+
+
 def _shape(fs: FRFSet, fit, r: int, rows: list[int]) -> tuple[list[ShapeValue], np.ndarray]:
     """Mode r's shape over the FRFs `rows` (one reference), scaled by its largest residue."""
     res = fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]
@@ -143,22 +159,101 @@ def _shape(fs: FRFSet, fit, r: int, rows: list[int]) -> tuple[list[ShapeValue], 
             cov4[:2, 2:], cov4[2:, :2] = cross, cross.T
             z, re_ci, im_ci = _ratio_ci(np.r_[fit.theta[o, ir], fit.theta[ref_row, ir]], cov4,
                                         fit.t95)
-        ch = fs.responses[o]
-        placed = (None if fs.geometry is None or ch.node is None or ch.direction is None else
-                  fs.geometry.direction(ch.node, ch.direction))
-        out.append(ShapeValue(ch.node, ch.direction, ch.name, float(z.real), float(z.imag),
-                              (float(re_ci[0]), float(re_ci[1])),
-                              (float(im_ci[0]), float(im_ci[1])),
-                              None if placed is None else tuple(
-                                  float(v) for v in fs.geometry.xyz[fs.geometry.index(ch.node)]),
-                              None if placed is None else tuple(float(v) for v in placed)))
+        out.append(_value(fs, fs.responses[o], z, re_ci, im_ci))
         vec.append(z)
     return out, np.asarray(vec)
+
+
+#: Draws of the residues (their joint normal distribution) that give a shape combined over
+#: several references its intervals (seeded: the same set gives the same intervals).
+COMBINE_DRAWS, COMBINE_SEED = 400, 20261217
+
+
+def _rank_one(a: np.ndarray, w: np.ndarray, psi: np.ndarray, iters: int = 50) -> np.ndarray:
+    """The responses' factor psi of the weighted rank-one fit a[..., i, l] = psi_i L_l of the
+    residues `a` (responses x references, any leading axes), weights `w` (0 where response i
+    was not measured against reference l), by alternating least squares from `psi`."""
+    for _ in range(iters):
+        ref = np.sum(w * np.conj(psi)[..., :, None] * a, axis=-2) / \
+            np.sum(w * np.abs(psi[..., :, None]) ** 2, axis=-2)
+        psi = np.sum(w * np.conj(ref)[..., None, :] * a, axis=-1) / \
+            np.sum(w * np.abs(ref[..., None, :]) ** 2, axis=-1)
+    return psi
+
+
+def _connected(pairs: list[tuple[int, int]], n_resp: int, n_ref: int) -> bool:
+    """Whether the measured (response, reference) pairs link every response and reference (a
+    rank-one fit scales references against each other only through shared responses)."""
+    seen, todo = {("i", 0)}, [("i", 0)]
+    while todo:
+        kind, k = todo.pop()
+        for i, l in pairs:
+            for node in ((("l", l),) if kind == "i" and i == k else
+                         (("i", i),) if kind == "l" and l == k else ()):
+                if node not in seen:
+                    seen.add(node)
+                    todo.append(node)
+    return len(seen) == n_resp + n_ref
+
+
+def _combined_shape(fs: FRFSet, fit, r: int, refs: dict[tuple, list[int]]
+                    ) -> tuple[list[ShapeValue], np.ndarray] | None:
+    """Mode r's shape over every response, from its residues against every reference: the
+    weighted rank-one fit A_il = psi_i L_l (each residue weighted by its variance), scaled so
+    that its largest component is 1 + 0j. Its intervals are the 2.5 and 97.5 percentiles of
+    the same fit over :data:`COMBINE_DRAWS` draws of the residues from their joint normal
+    distribution (their covariance across FRFs through the shared poles included). None where
+    the references share no response to scale them against each other."""
+    keys = list(dict.fromkeys((c.node, c.direction, c.name) for c in fs.responses))
+    chans = {(c.node, c.direction, c.name): c for c in fs.responses}
+    ref_of = {o: l for l, rows in enumerate(refs.values()) for o in rows}
+    rows = sorted(ref_of)
+    pairs = [(keys.index((fs.responses[o].node, fs.responses[o].direction,
+                          fs.responses[o].name)), ref_of[o]) for o in rows]
+    n_i, n_l = len(keys), len(refs)
+    if not _connected(pairs, n_i, n_l) or len(pairs) < n_i + n_l:
+        return None
+    ir = [2 * r, 2 * r + 1]
+    est = fit.theta[rows][:, ir]                                        # (n, 2)
+    sens = fit.sens[rows][:, ir, :]                                     # (n, 2, 2m)
+    cov = np.einsum("oap,pq,kbq->oakb", sens, fit.lam_cov, sens)
+    for j, o in enumerate(rows):
+        cov[j, :, j, :] = fit.theta_cov[o][np.ix_(ir, ir)]
+    cov = cov.reshape(2 * len(rows), 2 * len(rows))
+    var = np.array([fit.theta_cov[o][ir[0], ir[0]] + fit.theta_cov[o][ir[1], ir[1]]
+                    for o in rows])
+    w = np.zeros((n_i, n_l))
+    for (i, l), v in zip(pairs, var):
+        w[i, l] = 1.0 / v
+
+    def fit_of(values: np.ndarray) -> np.ndarray:               # (..., n) complex residues
+        a = np.zeros(values.shape[:-1] + (n_i, n_l), dtype=complex)
+        for j, (i, l) in enumerate(pairs):
+            a[..., i, l] = values[..., j]
+        best = int(np.argmax(np.sum(w * np.abs(a.reshape(-1, n_i, n_l)[0]), axis=0)))
+        return _rank_one(a, w, a[..., :, best] + (w[:, best] == 0))
+
+    psi = fit_of(est[:, 0] + 1j * est[:, 1])
+    k = int(np.argmax(np.abs(psi)))
+    psi = psi / psi[k]
+    vals, vecs = np.linalg.eigh((cov + cov.T) / 2)
+    root = vecs * np.sqrt(np.clip(vals, 0.0, None))
+    rng = np.random.default_rng(COMBINE_SEED)
+    draws = est.ravel() + rng.standard_normal((COMBINE_DRAWS, est.size)) @ root.T
+    sample = fit_of(draws[:, 0::2] + 1j * draws[:, 1::2])
+    sample = sample / sample[:, k:k + 1]
+    lo, hi = np.percentile(sample.real, [2.5, 97.5], axis=0)
+    ilo, ihi = np.percentile(sample.imag, [2.5, 97.5], axis=0)
+    out = [_value(fs, chans[key], psi[i], (lo[i], hi[i]) if i != k else (1.0, 1.0),
+                  (ilo[i], ihi[i]) if i != k else (0.0, 0.0)) for i, key in enumerate(keys)]
+    return out, psi
 
 
 #: A candidate mode is added where the chi-square falls beyond this quantile of the chi-square
 #: of its added parameters (a likelihood-ratio test; spurious poles do not pass it).
 ADD_LEVEL = 1e-4
+#: The leak terms' likelihood-ratio test level (:func:`_add_leak`).
+LEAK_LEVEL = 1e-4
 #: Candidates tried: clusters with stable poles at this many orders at least, then up to
 #: ADD_MAX_RESIDUAL poles where the residuals' weighted power peaks.
 ADD_MIN_ORDERS = 3
@@ -184,7 +279,8 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
                 continue
             trial_clusters = sorted(clusters + [cand], key=lambda c: c.fn_hz)
             try:
-                trial = fit_set(sub, np.array([c.start.lam for c in trial_clusters]))
+                trial = fit_set(sub, np.array([c.start.lam for c in trial_clusters]),
+                                terms=fit.terms)
             except InputError:
                 continue
             df = 2 + 2 * sub.n_frf
@@ -216,6 +312,44 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
     if added:
         evidence += "; added by the likelihood-ratio test of the global fit: " + ", ".join(added)
     return clusters, fit, evidence
+
+
+def _add_leak(sub: FRFSet, fit) -> tuple:
+    """The single-FRF fit's leak terms (:data:`pipeline.damping.fit.LEAK_POWERS`, on the
+    side a mode just outside the band leaks in from) in every FRF, where they lower the
+    chi-square beyond chance: a likelihood-ratio test of their 2 x len(LEAK_POWERS) x n_frf
+    parameters at :data:`LEAK_LEVEL`, with the poles held where the fit put them (a drop that
+    the poles' freedom could only enlarge), then the fit repeated with them. The side that
+    lowers it more is taken, then the other side is tested. Tested whether or not the residuals
+    look correlated: a leak biases the modes near the edge before the whiteness test sees it.
+    Returns the fit and the evidence."""
+    from scipy.special import chdtri
+
+    from pipeline.damping.fit import LEAK_POWERS
+    from pipeline.modal.globalfit import added_drop
+
+    df = 2 * len(LEAK_POWERS) * sub.n_frf
+    notes = []
+    for _ in range(2):
+        sides = [s for s in ("upper", "lower") if all(t[0] != s for t in fit.terms)]
+        if not sides:
+            break
+        drops = dict(zip(sides, added_drop(sub, fit.lam, fit.terms, [
+            tuple((s, p) for p in LEAK_POWERS) for s in sides])))
+        side = max(drops, key=drops.get)
+        limit = float(chdtri(df, LEAK_LEVEL)) * fit.chi2_reduced
+        if drops[side] <= limit:
+            break
+        try:
+            trial = fit_set(sub, fit.lam, terms=fit.terms + tuple((side, p) for p in LEAK_POWERS))
+        except InputError:
+            break
+        notes.append(f"{side} residual terms of powers {', '.join(map(str, LEAK_POWERS))} in "
+                     f"every FRF (a mode leaking in from {'above' if side == 'upper' else 'below'}"
+                     f" the band; the chi-square fell by {fit.cost - trial.cost:.4g}, beyond "
+                     f"{limit:.4g}, its {1 - LEAK_LEVEL:.2%} level for {df} parameters)")
+        fit = trial
+    return fit, "; ".join(notes)
 
 
 def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
@@ -256,20 +390,26 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     diagram = lscf.poles(sub, max_order)
     clusters, evidence, others = lscf.select(diagram, n_modes)
     fit = fit_set(sub, np.array([c.start.lam for c in clusters]))
-    if n_modes is None:
+    if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence)
-    evidence = f"{len(clusters)} mode(s): {evidence}"
+    fit, leak = _add_leak(sub, fit)
+    evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "")
     refs: dict[tuple, list[int]] = {}
     for o, ch in enumerate(sub.references):
         refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)
     modes, vectors = [], []
     for r, cluster in enumerate(clusters):
         fn, zeta, se_f, se_z = natural(fit.lam[r], fit.lam_cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
-        # the reference that excites mode r most gives its shape
-        rows = max(refs.values(), key=lambda rows: float(np.sum(
-            np.abs(fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]))))
-        shape, vec = _shape(sub, fit, r, rows)
-        ref = sub.references[rows[0]].name
+        combined = _combined_shape(sub, fit, r, refs) if len(refs) > 1 else None
+        if combined is not None:
+            shape, vec = combined
+            ref = (f"combined over {len(refs)} references (rank-one fit of the residues): "
+                   + ", ".join(sub.references[rows[0]].name for rows in refs.values()))
+        else:  # the reference that excites mode r most gives its shape
+            rows = max(refs.values(), key=lambda rows: float(np.sum(
+                np.abs(fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]))))
+            shape, vec = _shape(sub, fit, r, rows)
+            ref = sub.references[rows[0]].name
         vectors.append(vec)
         modes.append(ModalMode(fn, (fn - fit.t95 * se_f, fn + fit.t95 * se_f), zeta,
                                (zeta - fit.t95 * se_z, zeta + fit.t95 * se_z), tuple(shape), ref,

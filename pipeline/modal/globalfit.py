@@ -8,7 +8,10 @@ Model of FRF o (receptance-like, omega in rad/s):
            + R_{0,o} + U_{2,o} (\\omega / \\omega_{max})^2 + R_{2,o} (\\omega_{min} / \\omega)^2
 
 with complex residues A and residual terms R0, U2, R2 (as the single-FRF fit,
-:mod:`pipeline.damping.fit`). Given the poles the model is linear in the residues and residuals,
+:mod:`pipeline.damping.fit`), and where a mode just outside the band leaks in, the single fit's
+higher terms of that side, (j omega / omega_max)^p or (omega_min / j omega)^p for p in
+:data:`pipeline.damping.fit.LEAK_POWERS` (`terms`; :func:`pipeline.modal.analysis` adds them by
+a likelihood-ratio test). Given the poles the model is linear in the residues and residuals,
 so they are eliminated (variable projection, Golub & Pereyra 1973, Kaufman's Jacobian) and
 Levenberg-Marquardt steps move the 2 x n_modes pole parameters (sigma_r, omega_d,r) only. The
 poles' covariance is the inverse of the reduced information sum_o J_o^T J_o (exactly the
@@ -25,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.damping.fit import residual_term
 from pipeline.errors import InputError
 from pipeline.inference import ar1_inflation, lag_one, t_quantile, white_limit
 from pipeline.modal.frfset import FRFSet
@@ -46,8 +50,8 @@ class GlobalFit:
     lam_cov : ndarray, shape (2 n_modes, 2 n_modes)
         Covariance of (sigma_1, omega_d1, sigma_2, ...), sigma = -Re lambda, (rad/s)^2, with the
         chi-square scale and the lack-of-fit widening (squared) in it.
-    theta : ndarray, shape (n_frf, 2 n_modes + 6)
-        Per FRF: Re and Im of each residue, then of R0, U2, R2.
+    theta : ndarray, shape (n_frf, 2 n_modes + 6 + 2 len(terms))
+        Per FRF: Re and Im of each residue, then of R0, U2, R2 and the `terms`.
     theta_cov : ndarray, shape (n_frf, 2 n_modes + 6, 2 n_modes + 6)
         Their covariance (noise and poles' share).
     sens : ndarray, shape (n_frf, 2 n_modes + 6, 2 n_modes)
@@ -81,15 +85,18 @@ class GlobalFit:
     t95: float
     iterations: int
     model: np.ndarray
+    #: the higher residual terms fitted beside R0, U2 and R2: (side, power) each
+    terms: tuple[tuple[str, int], ...] = ()
 
 
-def _basis(w: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The model's columns on lines `w` (n_f, 2m + 6) and their derivatives with respect to
-    (sigma_r, omega_d,r) for each mode's two columns, shape (m, 2, n_f, 2)."""
+def _basis(w: np.ndarray, lam: np.ndarray, terms: tuple[tuple[str, int], ...] = ()
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """The model's columns on lines `w` (n_f, 2m + 6 + 2 len(terms)) and their derivatives with
+    respect to (sigma_r, omega_d,r) for each mode's two columns, shape (m, 2, n_f, 2)."""
     jw = 1j * w[:, None]
     p = 1.0 / (jw - lam[None, :])
     q = 1.0 / (jw - np.conj(lam)[None, :])
-    cols = np.empty((w.size, 2 * lam.size + 2 * N_RESIDUAL), dtype=complex)
+    cols = np.empty((w.size, 2 * lam.size + 2 * (N_RESIDUAL + len(terms))), dtype=complex)
     cols[:, 0:2 * lam.size:2] = p + q
     cols[:, 1:2 * lam.size:2] = 1j * (p - q)
     u, v = (w / w.max()) ** 2, (w.min() / w) ** 2
@@ -97,6 +104,9 @@ def _basis(w: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     cols[:, k], cols[:, k + 1] = 1.0, 1j
     cols[:, k + 2], cols[:, k + 3] = u, 1j * u
     cols[:, k + 4], cols[:, k + 5] = v, 1j * v
+    for i, (side, power) in enumerate(terms):
+        t = residual_term(1j * w, side, power, w.max(), w.min())
+        cols[:, k + 6 + 2 * i], cols[:, k + 7 + 2 * i] = t, 1j * t
     p2, q2 = (p ** 2).T, (q ** 2).T                            # (m, n_f)
     d = np.empty((lam.size, 2, w.size, 2), dtype=complex)
     # d/d sigma: d lambda = -1, d lambda* = -1; d/d omega_d: d lambda = j, d lambda* = -j
@@ -144,7 +154,8 @@ class Projection:
         return (flat.conj().T @ flat).real, (flat.conj().T @ self.resid.ravel()).real
 
 
-def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray) -> Projection:
+def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
+            terms: tuple[tuple[str, int], ...] = ()) -> Projection:
     """Residues by weighted least squares given the poles, the weighted residuals and Kaufman's
     Jacobian of them with respect to the pole parameters.
 
@@ -153,7 +164,7 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray) -> Projection:
     A^T b = Re(Phi^H W^2 g), each a matrix product over the lines for the whole set; its columns
     are scaled to unit norm first, so that the Gram matrix is well conditioned.
     """
-    cols, d = _basis(w, lam)
+    cols, d = _basis(w, lam, terms)
     w2 = fs.sigma ** -2.0                                             # (n_frf, n_f)
     p = cols.shape[1]
     norm = np.sqrt(w2 @ (np.abs(cols) ** 2))                          # (n_frf, p) column norms
@@ -180,9 +191,46 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray) -> Projection:
     return Projection(theta, resid, jac, gram_full, a_t_dm, cols)
 
 
-def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
+def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
+               candidates: list[tuple[tuple[str, int], ...]]) -> list[float]:
+    """The fall of the chi-square that each group of `candidates` residual terms would give if
+    added to the model (poles `lam`, residual terms `terms`) with the poles held: per FRF
+    b' S^-1 b, b the new columns' products with the weighted residuals, S their Gram matrix
+    with the model's columns projected out. What :func:`project` with the terms added gives,
+    at the cost of the model's Gram matrix and the new columns' products only."""
+    w = 2 * np.pi * fs.freq_hz
+    cols, _ = _basis(w, lam, terms)
+    w2 = fs.sigma ** -2.0
+    p = cols.shape[1]
+    norm = np.sqrt(w2 @ (np.abs(cols) ** 2))
+    outer = (np.conj(cols)[:, :, None] * cols[:, None, :]).reshape(w.size, p * p)
+    g_aa = (w2 @ outer).real.reshape(-1, p, p) / (norm[:, :, None] * norm[:, None, :])
+    theta = np.linalg.solve(g_aa, (((w2 * fs.g) @ np.conj(cols)).real / norm)[..., None])[..., 0]
+    resid = fs.g - (theta / norm) @ cols.T                            # (n_frf, n_f)
+    out = []
+    for cand in candidates:
+        extra = []
+        for side, power in cand:
+            t = residual_term(1j * w, side, power, w.max(), w.min())
+            extra += [t, 1j * t]
+        b_cols = np.array(extra).T                                    # (n_f, q)
+        q = b_cols.shape[1]
+        b_norm = np.sqrt(w2 @ (np.abs(b_cols) ** 2))
+        g_ab = (w2 @ (np.conj(cols)[:, :, None] * b_cols[:, None, :]).reshape(w.size, p * q)
+                ).real.reshape(-1, p, q) / (norm[:, :, None] * b_norm[:, None, :])
+        g_bb = (w2 @ (np.conj(b_cols)[:, :, None] * b_cols[:, None, :]).reshape(w.size, q * q)
+                ).real.reshape(-1, q, q) / (b_norm[:, :, None] * b_norm[:, None, :])
+        b = ((w2 * resid) @ np.conj(b_cols)).real / b_norm            # (n_frf, q)
+        schur = g_bb - np.transpose(g_ab, (0, 2, 1)) @ np.linalg.solve(g_aa, g_ab)
+        out.append(float(np.sum(b * np.linalg.solve(schur, b[..., None])[..., 0])))
+    return out
+
+
+def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
+            terms: tuple[tuple[str, int], ...] = ()) -> GlobalFit:
     """The maximum-likelihood poles, residues and residual terms of the set `fs` from the
-    starting poles `lam0` (rad/s; one per mode).
+    starting poles `lam0` (rad/s; one per mode), with the higher residual terms `terms`
+    ((side, power) each) beside R0, U2 and R2.
 
     Raises
     ------
@@ -193,12 +241,12 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
     w = 2 * np.pi * fs.freq_hz
     lam = np.asarray(lam0, dtype=complex).copy()
     m = lam.size
-    n_par = fs.n_frf * (2 * m + 2 * N_RESIDUAL) + 2 * m
+    n_par = fs.n_frf * (2 * m + 2 * (N_RESIDUAL + len(terms))) + 2 * m
     dof = 2 * fs.g.size - n_par
     if dof < 10:
         raise InputError(f"{fs.freq_hz.size} lines x {fs.n_frf} FRFs are too few for {m} mode(s) "
                          "with residues and residual terms per FRF")
-    fit = project(fs, lam, w)
+    fit = project(fs, lam, w, terms)
     cost = fit.cost
     mu = 1e-3
     it = 0
@@ -218,7 +266,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
             if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
                 mu *= 10
                 continue
-            t_fit = project(fs, trial, w)
+            t_fit = project(fs, trial, w, terms)
             if t_fit.cost < cost:
                 done = cost - t_fit.cost <= 1e-12 * cost
                 lam, fit, cost = trial, t_fit, t_fit.cost
@@ -252,7 +300,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60) -> GlobalFit:
     return GlobalFit(lam=lam, lam_cov=lam_cov, theta=fit.theta, theta_cov=theta_cov, sens=sens,
                      chi2_reduced=chi2, cost=cost, dof=int(dof), lag1=rho, inflate=inflate,
                      misfit=misfit, t95=t_quantile(0.975, dof), iterations=it,
-                     model=fit.theta @ fit.cols.T)
+                     model=fit.theta @ fit.cols.T, terms=tuple(terms))
 
 
 def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:
