@@ -559,7 +559,6 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
     from pipeline import stages
     from pipeline.io.atomic import write_text
     from pipeline.tables import load_results
-    from pipeline.tables.table_5_3 import mode_estimates
 
     measured = [r.key for r in m.table_inputs("5-3") if r.method in ("fit", "log-decrement")]
     if any(digests.get(k) is None for k in measured):
@@ -570,6 +569,8 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
     skip, refusal = state.known(rec.key, digest, [target])
     if skip:
         return (None, "refused", refusal) if refusal else (digest, "up to date", None)
+    from pipeline.tables.table_5_3 import mode_estimates  # pandas: only where it runs
+
     try:
         out = stages.simulate(m, rec, mode_estimates(
             m, load_results([f"{build}/{k}.json" for k in measured])))

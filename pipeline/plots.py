@@ -84,6 +84,15 @@ def _phase_deg(h: np.ndarray) -> np.ndarray:
     return np.degrees(np.unwrap(np.angle(np.asarray(h))))
 
 
+def _one(ax, figsize=None):
+    """The figure of the caller's axes `ax`, or a new figure with one axes; and whether the
+    figure is made here (its layout is then this module's)."""
+    if ax is not None:
+        return ax.figure, ax, False
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(), True
+
+
 def _axes(axes, n: int, sharex: bool = True):
     if axes is not None:
         return axes[0].figure, axes
@@ -190,12 +199,7 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
                title: str = ""):
     """A planar mode shape: undeformed frame (grey) and the deformed one (translations scaled to
     a tenth of the structure's size)."""
-    mine = ax is None
-    if mine:
-        fig = Figure(figsize=(4.2, 4.2))
-        ax = fig.subplots()
-    else:
-        fig = ax.figure
+    fig, ax, mine = _one(ax, (4.2, 4.2))
     size = float(np.ptp(xy_m, axis=0).max())
     trans = shape[:, :2]
     scale = 0.1 * size / max(float(np.abs(trans).max()), 1e-300)
@@ -234,12 +238,7 @@ def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, 
 def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax=None):
     """Predicted damping of each mode against the controller gain factor (log-log), with the
     measured controlled damping as dotted lines."""
-    mine = ax is None
-    if mine:
-        fig = Figure()
-        ax = fig.subplots()
-    else:
-        fig = ax.figure
+    fig, ax, mine = _one(ax)
     for r in range(zeta.shape[1]):
         ax.loglog(gains, zeta[:, r], color=f"C{r}", label=f"mode {r + 1}")
         ax.axhline(measured[r], color=f"C{r}", linestyle=":", linewidth=0.8)
@@ -419,12 +418,7 @@ def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str 
         +1 or -1: the sign the shape is drawn with (a shape's sign is arbitrary; a caller
         comparing it with another aligns it).
     """
-    mine = ax is None
-    if mine:
-        fig = Figure(figsize=(4.2, 4.2))
-        ax = fig.subplots()
-    else:
-        fig = ax.figure
+    fig, ax, mine = _one(ax, (4.2, 4.2))
     nodes = [n["node"] for n in geometry["nodes"]]
     at = {n["node"]: np.array([n["x"], n["y"], n["z"]]) for n in geometry["nodes"]}
     xyz = np.array([at[n] for n in nodes])
