@@ -1,0 +1,38 @@
+"""The ``pipeline`` command: one subcommand per stage.
+
+Stages read their inputs, run a pure function on records, and write their output atomically.
+Bad input ends with exit status 2 and one line on stderr, ``error: <file>: <what is wrong>``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from pipeline.errors import InputError, located
+
+EXIT_INPUT = 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    from pipeline.cli.parser import parser
+
+    args = parser().parse_args(argv)
+    try:
+        status = args.func(args)
+    except InputError as err:
+        manifest, key = getattr(args, "manifest", None), getattr(args, "recording", None)
+        # a campaign's stage reads an intermediate file: name the manifest entry instead
+        own = (getattr(args, "input", None), getattr(args, "film", None))
+        print(f"error: {located(err, manifest if isinstance(manifest, str) else None, key, own)}",
+              file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("error: interrupted; every output written so far is whole, and a rerun resumes",
+              file=sys.stderr)
+        return 130
+    except OSError as err:
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"error: {where}{err.strerror or err}", file=sys.stderr)
+        return EXIT_INPUT
+    return status or 0

@@ -1,0 +1,67 @@
+"""The campaign's stages: ``manifest``, ``tables``, ``simulate``, ``reduce`` and ``report``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from pipeline import stages
+from pipeline.cli.common import emit
+
+
+def cmd_manifest(args: argparse.Namespace) -> None:
+    from pipeline import campaign, manifest
+
+    m = manifest.load(args.manifest)
+    jobs, simulations = campaign.plan(m, args.build)
+    print(f"{args.manifest}: {m.title}: {len(jobs) + len(simulations)} recordings to reduce")
+    for job in jobs:
+        rec = job.recording
+        print(f"  {job.key}: {rec.method} of {rec.path} -> {', '.join(job.outputs())}")
+    for rec in simulations:
+        print(f"  {rec.key}: simulate ({rec.path} and the Table 5-3 results) -> "
+              f"{args.build}/{rec.key}.json")
+    for table in campaign.TABLE_FILES:
+        keys, refs = campaign.table_inputs(m, table)
+        if keys or refs:
+            print(f"  table {table}: from {len(keys)} results" +
+                  (f" and {', '.join(str(r.path) for r in refs)}" if refs else ""))
+
+
+def cmd_tables(args: argparse.Namespace) -> None:
+    from pipeline import manifest
+    from pipeline.tables import build_table
+
+    build_table(args.table, manifest.load(args.manifest), args.results, args.output)
+
+
+def cmd_simulate(args: argparse.Namespace) -> None:
+    from pipeline import manifest
+    from pipeline.tables import load_results
+    from pipeline.tables.table_5_3 import mode_estimates
+
+    m = manifest.load(args.manifest)
+    out = stages.simulate(m, m.recording(args.recording),
+                          mode_estimates(m, load_results(args.results)))
+    emit(out, args.output)
+
+
+
+def cmd_reduce(args: argparse.Namespace) -> int:
+    from pipeline.campaign import reduce_campaign
+
+    summary, status = reduce_campaign(args.campaign, build=args.build, reports=args.reports,
+                                      jobs=args.jobs, scheduler=args.scheduler)
+    for line in summary.refused:
+        print(f"error: {line}", file=sys.stderr)
+    print(summary.line())
+    return status
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    from pipeline import manifest, report
+
+    report.build(manifest.load(args.manifest), Path(args.build), Path(args.reports))
+
+

@@ -1,0 +1,239 @@
+"""The command line's parser: one subcommand per stage, each with its help."""
+
+from __future__ import annotations
+
+import argparse
+
+from pipeline import stages
+from pipeline.cli.batch import cmd_manifest, cmd_reduce, cmd_report, cmd_simulate, cmd_tables
+from pipeline.cli.common import DAMPING_METHODS
+from pipeline.cli.single import (cmd_compare, cmd_coupling, cmd_damping, cmd_fe, cmd_ingest,
+                                 cmd_k31, cmd_modal, cmd_modes, cmd_voltage)
+
+
+def parser() -> argparse.ArgumentParser:
+    from pipeline.campaign import TABLE_FILES
+
+    from pipeline import __version__
+
+    p = argparse.ArgumentParser(prog="pipeline", description=(
+        "Data reduction for vibration-control experiments on smart structures. "
+        "Each subcommand is one stage; `pipeline STAGE --help` says what it reads and writes."))
+    p.add_argument("--version", action="version", version=f"pipeline {__version__}")
+    sub = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
+
+    s = sub.add_parser("ingest", help="read a recording (UFF 58/58b or CSV), check it, write "
+                       "canonical SI CSV", description="Read one dataset of a recording, check "
+                       "it, and write it as canonical CSV in SI units (readable by every stage).")
+    s.add_argument("input", help="recording: .uff/.unv (UFF 58/58b) or .csv")
+    s.add_argument("output", help="canonical CSV to write")
+    s.add_argument("--kind", choices=("frf", "time"), default="frf", help="record kind")
+    s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
+    s.set_defaults(func=cmd_ingest)
+
+    def add_form_arg(s):
+        s.add_argument("--form", choices=("receptance", "mobility", "accelerance", "ratio"),
+                       help="what the FRF relates, for a file that states no units (values are "
+                       "then taken as SI); refused where the file states another form")
+
+    def add_plot_arg(s):
+        s.add_argument("--plot", metavar="OUT", help="also draw the result's figure here "
+                       "(.png, .svg or .pdf), as the report draws it")
+
+    def add_manifest_args(s):
+        s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
+                       "--recording it supplies band, method and dataset")
+        s.add_argument("--recording", help="recording key <experiment>/<condition>.<role>")
+        s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
+        s.add_argument("--json", action="store_true", help="print one JSON object")
+        s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+
+    s = sub.add_parser("damping", help="damping ratios from an FRF or a free decay",
+                       description="Damping ratios. real-part: Eq. (5-1) of the thesis from the "
+                       "two extrema of Re H in the band (bootstrap 95 %% interval). fit: modes "
+                       "with modal constants and residuals fitted to the complex FRF (--modes N). "
+                       "log-decrement: a free-decay time record (Kalman/RTS-smoothed peaks), with "
+                       "a decaying-sinusoid fit and the Hilbert envelope as cross-checks.")
+    s.add_argument("input", help="FRF (or, for log-decrement, time record): .uff/.unv or .csv")
+    s.add_argument("--method", choices=DAMPING_METHODS, help="estimator (default real-part)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
+                   help="analysis band, Hz (optional for log-decrement)")
+    s.add_argument("--modes", type=int, help="modes in the band, for fit (default 1)")
+    s.add_argument("--n-boot", type=int, default=stages.N_BOOT,
+                   help="bootstrap replicates (%(default)s)")
+    s.add_argument("--seed", type=int, default=stages.SEED,
+                   help="bootstrap seed (%(default)s)")
+    add_form_arg(s)
+    add_manifest_args(s)
+    add_plot_arg(s)
+    s.set_defaults(func=cmd_damping)
+
+    s = sub.add_parser("voltage", help="peak-to-peak amplitude of a swept-sine time record",
+                       description="Peak-to-peak value of a swept sine (the actuator voltage of "
+                       "Table 5-1) from the Hilbert envelope in the sweep band.")
+    s.add_argument("input", help="time record: .uff/.unv or .csv")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="sweep band, Hz")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_voltage)
+
+    s = sub.add_parser("compare", help="every applicable damping estimate of a recording",
+                       description="Every damping estimate that applies to one recording of a "
+                       "manifest (FRF: fit, real-part, half-power per fitted mode; decay: log "
+                       "decrement, sine fit, Hilbert envelope), flagged where the intervals "
+                       "disagree with the reference (the fit or the decrement). A single file "
+                       "needs no manifest: give the band (and the mode count) for an FRF.")
+    s.add_argument("input", help="the recording: an FRF or a free decay (.uff, .csv, .lvm, ...)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz (an "
+                   "FRF's modes; a decay's band-pass, default around its dominant frequency)")
+    s.add_argument("--modes", type=int, help="modes the fit gives the band (default 1)")
+    s.add_argument("--kind", choices=("frf", "time"), help="what to read from a file that holds "
+                   "both")
+    add_form_arg(s)
+    add_manifest_args(s)
+    add_plot_arg(s)
+    s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("modal", help="modal analysis of an FRF set: global poles, shapes, MAC",
+                       description="Every FRF of the given files as one set: poles over LSCF "
+                       "model orders (the stabilization diagram), chosen automatically (or "
+                       "--modes N), refined by a maximum-likelihood fit shared by every FRF; per "
+                       "mode fn, zeta and the shape with 95 %% intervals, MPC, MPD, and the "
+                       "AutoMAC of the shapes.")
+    s.add_argument("inputs", nargs="+", help="files holding the FRFs (.uff, .csv, ...)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
+    s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
+                   "stabilization diagram)")
+    s.add_argument("--max-order", type=int, help="highest LSCF model order (default 40)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+    s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "
+                   "synthesized FRFs (UFF 58), readable by other modal tools")
+    add_plot_arg(s)
+    s.set_defaults(func=cmd_modal)
+
+    s = sub.add_parser("fe", help="normal modes of a NASTRAN bulk-data deck (planar frames)",
+                       description="Normal modes of a planar frame model given as a NASTRAN "
+                       "bulk-data deck (GRID, CBAR, PBAR, MAT1, CONM2, CORD2R, RBAR, SPC1, EIGR, "
+                       "BAROR, PARAM; small, large and free field).")
+    s.add_argument("input", help="bulk-data deck (.bdf, .dat, .nas)")
+    s.add_argument("--modes", type=int, help="number of modes (default: the EIGR's ND, or 10)")
+    s.add_argument("--mass", choices=("lumped", "consistent"),
+                   help="mass matrix (default lumped, NASTRAN's default; consistent with "
+                   "PARAM COUPMASS)")
+    s.add_argument("--shapes", help="also write the mode shapes (CSV) here")
+    add_manifest_args(s)
+    s.set_defaults(func=cmd_fe)
+
+    s = sub.add_parser("manifest", help="check a manifest and list what reducing it does",
+                       description="Check a campaign manifest (every file it names exists inside "
+                       "the campaign folder) and list each recording's reduction and outputs and "
+                       "the tables it feeds; `pipeline reduce` runs them.")
+    s.add_argument("manifest", help="campaign manifest (experiments.toml)")
+    s.add_argument("--build", default="build/CAMPAIGN", help="build folder the outputs are "
+                   "listed in (%(default)s)")
+    s.set_defaults(func=cmd_manifest)
+
+    s = sub.add_parser("tables", help="emit a thesis table from stage results",
+                       description="Assemble a table in the thesis layout from the JSON results "
+                       "of the stages: OUTBASE.csv (long form), OUTBASE.md and OUTBASE.tex.")
+    s.add_argument("table", choices=tuple(TABLE_FILES), help="which table")
+    s.add_argument("manifest", help="campaign manifest")
+    s.add_argument("results", nargs="*", help="stage results (JSON) of the table's recordings")
+    s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
+    s.set_defaults(func=cmd_tables)
+
+    s = sub.add_parser("k31", help="fit the PVF2 coupling factor to a Va/Vf ratio FRF",
+                       description="Fit k31 to a measured accelerometer / film-sensor ratio by "
+                       "weighted least squares on log-magnitude against Eq. (4-3) (uniform film) "
+                       "or Eq. (4-6) (linearly varying film), over the bins whose coherence and "
+                       "phase can be trusted.")
+    s.add_argument("input", help="ratio FRF (Va/Vf): .uff/.unv or .csv")
+    s.add_argument("--params", help="sensor parameter file (TOML, SI): sensor, E_b, E_f, h_b, "
+                   "h_f, b_0, L, C_f, R_b, G_a, g31, k31_nominal")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="fit band, Hz")
+    s.add_argument("--coherence-min", type=float, default=stages.K31_COHERENCE_MIN,
+                   help="coherence threshold (%(default)s)")
+    s.add_argument("--phase-tol-deg", type=float, default=stages.K31_PHASE_TOL_DEG,
+                   help="largest phase difference from the model, deg (%(default)s)")
+    s.add_argument("--drive", help="accelerometer over drive, Va/V, from the same averages (with "
+                   "coherence): separates the film channel's noise from the accelerometer's "
+                   "(default: the manifest recording's accelerometer partner; without one the "
+                   "interval spans H1 and H2)")
+    s.add_argument("--drive-dataset", type=int, help="dataset of DRIVE, from 1")
+    add_manifest_args(s)
+    add_plot_arg(s)
+    s.set_defaults(func=cmd_k31)
+
+    s = sub.add_parser("modes", help="modal frequencies found from an FRF (peaks, then fits)",
+                       description="Find the resonances of an FRF: local maxima of its magnitude "
+                       "PROMINENCE dB above their surroundings (on lines with enough coherence), "
+                       "each refined by a single-mode transfer-function fit with a 95 % interval.")
+    s.add_argument("input", help="FRF: .uff/.unv or .csv")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
+    s.add_argument("--prominence-db", type=float, default=stages.PROMINENCE_DB,
+                   help="least prominence, dB (%(default)s)")
+    s.add_argument("--coherence-min", type=float, default=stages.MODES_COHERENCE_MIN,
+                   help="coherence threshold (%(default)s)")
+    add_form_arg(s)
+    add_manifest_args(s)
+    add_plot_arg(s)
+    s.set_defaults(func=cmd_modes)
+
+    s = sub.add_parser("coupling", help="radiative actuator-to-sensor coupling (Section 4.3)",
+                       description="Separate the structural and the radiatively coupled parts of "
+                       "a film sensor's FRF against the actuator voltage, using the "
+                       "accelerometer's FRF and the sensor model of Eq. (4-3)/(4-6).")
+    s.add_argument("film", help="film sensor over actuator voltage, Vf/V (FRF with coherence)")
+    s.add_argument("accel", help="accelerometer over actuator voltage, Va/V")
+    s.add_argument("--film-dataset", type=int, help="dataset of FILM, from 1")
+    s.add_argument("--accel-dataset", type=int, help="dataset of ACCEL, from 1")
+    s.add_argument("--params", help="sensor parameter file (TOML, SI), as for `pipeline k31`")
+    s.add_argument("--drive-v", type=float, help="actuator drive, V RMS (else the manifest's "
+                   "drive_v_rms)")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
+    s.add_argument("--manifest", help="campaign manifest (with --recording)")
+    s.add_argument("--recording", help="the film recording's key in the manifest")
+    s.add_argument("-o", "--output", help="JSON to write (default: a summary line on stdout)")
+    s.add_argument("--json", action="store_true", help="print JSON on stdout")
+    s.set_defaults(func=cmd_coupling)
+
+    s = sub.add_parser("simulate", help="the closed-loop simulation of Section 6.2",
+                       description="Closed-loop poles of the FE modes under the three component "
+                       "controllers (Eqs. 6-1 to 6-11): at the printed gains, at the gain that "
+                       "matches the measured damping of mode 2, over a gain sweep; and the film "
+                       "sensors' responses to a disturbance torque at point 3.")
+    s.add_argument("manifest", help="campaign manifest")
+    s.add_argument("recording", help="the simulation's deck recording key")
+    s.add_argument("results", nargs="+", help="the Table 5-3 stage results (measured damping)")
+    s.add_argument("output", help="JSON to write")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("reduce", help="reduce a whole campaign: every recording that is missing "
+                       "or out of date, then the tables and the report",
+                       description="Reduce the campaign folder CAMPAIGN (its experiments.toml): "
+                       "every recording whose result is missing or out of date (its file, its "
+                       "manifest entry or the reduction's code changed) on a pool of worker "
+                       "processes, or on a Dask cluster with --scheduler; then the tables and the "
+                       "report. Refused recordings are listed (exit status 2); the rest is "
+                       "reduced all the same.")
+    s.add_argument("campaign", help="campaign folder (holds experiments.toml), e.g. raw")
+    s.add_argument("--build", help="build folder (default build/<campaign folder name>)")
+    s.add_argument("--reports", help="tables and report folder (default <build>/reports)")
+    s.add_argument("--jobs", type=int, help="local worker processes (default: the CPUs; 1 "
+                   "reduces in this process)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="Dask distributed scheduler to reduce "
+                   "on, e.g. tcp://host:8786 (its workers must see CAMPAIGN at the same path)")
+    s.set_defaults(func=cmd_reduce)
+
+    s = sub.add_parser("report", help="the report: every table and figure, with provenance",
+                       description="Assemble REPORTS/report.md and a self-contained "
+                       "REPORTS/report.html (figures in REPORTS/figures/) from the tables in "
+                       "REPORTS/tables and the stage results in BUILD.")
+    s.add_argument("manifest", help="campaign manifest")
+    s.add_argument("build", help="the build folder of the campaign (stage results)")
+    s.add_argument("reports", help="the reports folder (tables in, report out)")
+    s.set_defaults(func=cmd_report)
+
+    return p
+
+

@@ -1,0 +1,288 @@
+"""The single-file stages: ``ingest``, ``damping``, ``voltage``, ``compare``, ``modal``, ``fe``,
+``modes``, ``coupling`` and ``k31``; each reads its file(s), calls the estimator and emits its
+result (JSON, or text for ``compare``), with ``--plot`` the report's figure."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from pipeline import stages
+from pipeline.errors import InputError
+from pipeline.cli.common import (DAMPING_METHODS, ci_text, draw, emit, experiment_of, pair,
+                                 params_file, plot_stage, recording_of)
+
+
+# --- ingest --------------------------------------------------------------------------------------
+
+def cmd_ingest(args: argparse.Namespace) -> None:
+    from pipeline.io import csv as csv_format
+    from pipeline.io import read_record
+    from pipeline.io.atomic import write_text
+
+    write_text(args.output,
+               csv_format.format_record(read_record(args.input, args.kind, args.dataset)))
+
+
+def _print_assumed(out: dict) -> None:
+    for key, value in out.get("assumed", {}).items():
+        print(f"  assumed ({key}): {value}")
+
+
+def cmd_damping(args: argparse.Namespace) -> None:
+    from pipeline.io import read_frf, read_time
+
+    rec = recording_of(args)
+    method = args.method or (rec.method if rec else "real-part")
+    if method not in DAMPING_METHODS:
+        raise InputError(f"--method {method} is not a damping method; methods: "
+                         f"{', '.join(DAMPING_METHODS)}")
+    band = pair(args.band) or (rec.band_hz if rec else None)
+    if band is None and method != "log-decrement":
+        raise InputError("give --band LO HI, or --manifest and --recording")
+    # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
+    record = (read_time(args.input, args.dataset) if method == "log-decrement" else
+              stages.stated_form(read_frf(args.input, args.dataset), args.form, rec))
+    out = stages.damping(record, file=args.input, method=method, band_hz=band,
+                         n_modes=args.modes or (rec.modes if rec else 1), recording=rec,
+                         n_boot=args.n_boot, seed=args.seed)
+    plot_stage(args, record, out)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    print(f"{args.input}: {method}" + (f", {out['form']}" if "form" in out else "") +
+          f", band {out['band_hz'][0]:g}-{out['band_hz'][1]:g} Hz")
+    for m in out["modes"]:
+        extra = (f", f_a = {m['f_a_hz']:.5f} Hz, f_b = {m['f_b_hz']:.5f} Hz" if "f_a_hz" in m
+                 else f", {m['n_cycles']} cycles from {m['onset_s']:.4g} s" if "n_cycles" in m
+                 else "")
+        print(f"  f_n = {m['fn_hz']:.5f} Hz{extra}\n"
+              f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. "
+              f"{m['zeta_ci95'][1]:.6f})")
+    for name, check in out.get("cross_checks", {}).items():
+        print(f"  cross-check {name.replace('_', ' ')}: zeta = {check['zeta']:.6f}  "
+              f"({ci_text(check['zeta_ci95'])})"
+              + (f"  [{check['flag']}]" if check.get("flag") else ""))
+    if "chi2_reduced" in out:
+        print(f"  fit: reduced chi2 {out['chi2_reduced']:.3g}" +
+              (f"; {out['misfit']}" if out.get("misfit") else ""))
+    if out.get("note"):
+        print(f"  note: {out['note']}")
+    for flag in out.get("flags", []):
+        print(f"  FLAG: {flag}")
+    _print_assumed(out)
+
+
+# --- voltage -------------------------------------------------------------------------------------
+
+def cmd_voltage(args: argparse.Namespace) -> None:
+    from pipeline.io import read_time
+
+    rec = recording_of(args)
+    band = pair(args.band) or (rec.band_hz if rec else None)
+    if band is None:
+        raise InputError("give --band LO HI (the sweep band), or --manifest and --recording")
+    out = stages.voltage(read_time(args.input, args.dataset), file=args.input, band_hz=band,
+                         recording=rec)
+    if args.json or args.output:
+        emit(out, args.output)
+    else:
+        print(f"{args.input}: {out['v_pp']:.2f} {out['unit']} peak-to-peak at t = "
+              f"{out['t_max_s']:.2f} s ({out['detail']})")
+
+
+# --- compare -------------------------------------------------------------------------------------
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    from pipeline.io import read_entries, read_frf, read_time
+
+    rec = recording_of(args)
+    kind = rec.kind if rec is not None else args.kind
+    if kind is None:  # a single file: what it holds decides
+        entries = read_entries(args.input)
+        picked = [entries[args.dataset - 1]] if args.dataset and args.dataset <= len(entries) \
+            else entries
+        kinds = {e.kind for e in picked} & {"frf", "time"}
+        kind = kinds.pop() if len(kinds) == 1 else "frf"
+    record = (stages.stated_form(read_frf(args.input, args.dataset), args.form, rec)
+              if kind == "frf" else read_time(args.input, args.dataset))
+    out = stages.compare(record, file=args.input, recording=rec, band_hz=pair(args.band),
+                         n_modes=args.modes or 1)
+    plot_stage(args, record, out)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    print(f"{args.input}: damping by every applicable method (reference first)")
+    for m in out["modes"]:
+        print(f"  mode at {m['fn_hz']:.5g} Hz")
+        for e in m["estimates"]:
+            if e["zeta"] is None:
+                print(f"    {e['method']:17s} n/a: {e['note'].removeprefix('not applicable: ')}")
+                continue
+            verdict = ("" if "agrees" not in e or e is m["estimates"][0] else
+                       "  agrees" if e["agrees"] else "  DISAGREES with the reference")
+            print(f"    {e['method']:17s} zeta = {e['zeta']:.6f}  ({ci_text(e['zeta_ci95'])})"
+                  f"{verdict}")
+
+
+# --- modal ---------------------------------------------------------------------------------------
+
+def _write_modal_uff(path: str, fs, res) -> None:
+    """The test's geometry where the set has one (UFF 164, 2420, 2411, 82), the mode shapes
+    (UFF 55) and the synthesized FRFs (UFF 58) of `res`, atomically."""
+    from pipeline.io import geometry, uff
+    from pipeline.io.atomic import atomic_path
+
+    datasets = geometry.datasets(res.geometry) if res.geometry is not None else []
+    datasets += uff.mode_datasets(res.modes, settings={})
+    for o in range(res.synthesized.shape[0]):
+        datasets += uff.frf_datasets(res.freq_hz, res.synthesized[o], None,
+                                     response=fs.responses[o], reference=fs.references[o],
+                                     settings={"description": "synthesized by pipeline modal"})
+    with atomic_path(Path(path)) as tmp:
+        uff.write(tmp, datasets)
+
+
+def cmd_modal(args: argparse.Namespace) -> None:
+    out, fs, res = stages.modal(args.inputs, band_hz=pair(args.band), n_modes=args.modes,
+                                max_order=args.max_order)
+    if args.plot:
+        draw(args.plot, "modal", fs.band(*res.band_hz), out)
+    if args.uff:
+        _write_modal_uff(args.uff, fs, res)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    print(f"{len(args.inputs)} file(s): {res.n_frf} FRFs ({res.form}), {res.n_references} "
+          f"reference(s), band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz")
+    print(f"  {res.selection}")
+    for k, m in enumerate(res.modes, start=1):
+        print(f"  mode {k}: fn = {m.fn_hz:.6g} Hz (95 % CI {m.fn_ci95_hz[0]:.6g} .. "
+              f"{m.fn_ci95_hz[1]:.6g}), zeta = {m.zeta:.6f} ({ci_text(m.zeta_ci95)}), "
+              f"MPC {m.mpc:.3f}, MPD {m.mpd_deg:.1f} deg")
+    if res.misfit:
+        print(f"  FLAG {res.misfit}")
+    print("  AutoMAC:")
+    for row in res.mac:
+        print("    " + " ".join(f"{v:5.3f}" for v in row))
+
+
+# --- fe ------------------------------------------------------------------------------------------
+
+def cmd_fe(args: argparse.Namespace) -> None:
+    from pipeline.io import bdf
+    from pipeline.io.atomic import write_texts
+
+    rec = recording_of(args)
+    out, modes = stages.fe(bdf.read(args.input), file=args.input, n_modes=args.modes,
+                           mass=args.mass, recording=rec)
+    texts = {}
+    if args.shapes:
+        texts[args.shapes] = stages.shapes_csv(modes)
+    if args.output:
+        texts[args.output] = stages.json_text(out)
+    write_texts(texts)
+    if args.output:
+        return
+    if args.json:
+        sys.stdout.write(stages.json_text(out))
+        return
+    print(f"{args.input}: {modes.grids.size} grids, {modes.mass} mass")
+    print(" mode   eigenvalue (rad^2/s^2)   frequency (Hz)")
+    for m in out["modes"]:
+        print(f"{m['mode']:5d}   {m['eigenvalue']:22.7e}   {m['freq_hz']:14.6f}")
+
+
+
+def cmd_modes(args: argparse.Namespace) -> None:
+    from pipeline.io import read_frf
+
+    rec = recording_of(args)
+    frf = stages.stated_form(read_frf(args.input, args.dataset), args.form, rec)
+    out = stages.modes(frf, file=args.input, band_hz=pair(args.band) or (rec.band_hz if rec
+                                                                          else None),
+                       prominence_db=args.prominence_db, coherence_min=args.coherence_min,
+                       recording=rec)
+    plot_stage(args, frf, out)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    for p in out["modes"]:
+        zeta = (f", zeta {p['zeta']:.4g} (95 % CI {p['zeta_ci95'][0]:.4g} .. "
+                f"{p['zeta_ci95'][1]:.4g})" if p["zeta"] is not None else "")
+        print(f"{args.input}: mode at {p['fn_hz']:.3f} Hz (95 % CI {p['fn_ci95_hz'][0]:.3f} .. "
+              f"{p['fn_ci95_hz'][1]:.3f}){zeta}, {p['prominence_db']:.1f} dB above its "
+              "surroundings")
+        if p.get("flag"):
+            print(f"  flag: {p['flag']}")
+    for r in out.get("rejected", []):
+        print(f"  not a mode: peak at {r['peak_hz']:.3f} Hz ({r['prominence_db']:.1f} dB): "
+              f"{r['reason']}")
+    _print_assumed(out)
+
+
+def cmd_coupling(args: argparse.Namespace) -> None:
+    import math
+
+    from pipeline.io import read_frf
+    from pipeline.sensor import load_params
+
+    rec = recording_of(args)
+    params_path = params_file(args, rec)
+    params = load_params(params_path)
+    drive = args.drive_v
+    if drive is None and rec is not None:
+        drive = stages.drive_v_rms(experiment_of(args, rec), args.manifest)
+    if drive is None:
+        raise InputError("give --drive-v (the actuator drive, V RMS)")
+    # ratios against the actuator voltage by definition: a file without units is taken as one
+    film = stages.as_ratio(read_frf(args.film, args.film_dataset))
+    accel = stages.as_ratio(read_frf(args.accel, args.accel_dataset))
+    out = stages.coupling(film, accel, params, film_file=args.film, accel_file=args.accel,
+                          params_path=params_path, drive_v_rms=drive,
+                          band_hz=pair(args.band) or (rec.band_hz if rec else None),
+                          recording=rec)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    bands = ", ".join(f"{lo:g}-{hi:g}" for lo, hi in out["dominant_bands_hz"]) or "none"
+    print(f"{args.film}: coupling {out['coupling_db']:.1f} dB at "
+          f"{out['coupling_phase_deg']:.1f} deg; k31 = {100 * out['k31']:.2f} %; structural "
+          f"signal dominates in {bands} Hz; noise floor "
+          f"{20 * math.log10(out['noise_floor_median_v']):.1f} dB re 1 V")
+
+
+def cmd_k31(args: argparse.Namespace) -> None:
+    from pipeline.io import read_frf
+    from pipeline.sensor import load_params
+
+    rec = recording_of(args)
+    params_path = params_file(args, rec)
+    params = load_params(params_path)
+    frf = stages.as_ratio(read_frf(args.input, args.dataset))  # Va/Vf: a voltage ratio
+    drive_file, drive_dataset = args.drive, args.drive_dataset
+    if drive_file is None and rec is not None:
+        from pipeline.campaign import partner_of
+
+        partner = partner_of(experiment_of(args, rec), rec)
+        if partner is not None:
+            drive_file, drive_dataset = str(partner.path), partner.dataset
+    drive = read_frf(drive_file, drive_dataset) if drive_file is not None else None
+    out = stages.k31(frf, params, file=args.input, params_path=params_path,
+                     band_hz=pair(args.band) or (rec.band_hz if rec else None),
+                     coherence_min=args.coherence_min, phase_tol_deg=args.phase_tol_deg,
+                     drive=drive, drive_file=drive_file, recording=rec)
+    plot_stage(args, frf, out, params)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    lo, hi = out["k31_ci95"]
+    print(f"{args.input}: k31 = {100 * out['k31']:.2f} % (95 % CI {100 * lo:.2f} .. "
+          f"{100 * hi:.2f} %) from {out['n_bins']} bins; {out['offset_db']:+.2f} dB from "
+          f"the nominal {100 * params['k31_nominal']:.0f} %; polarity {out['polarity']}")
+    print(f"  film channel noise: {out['input_noise']}")
+    for note in out["notes"]:
+        print(f"  {note}")
+
+
