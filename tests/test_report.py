@@ -144,10 +144,11 @@ def test_figures_are_drawn_once_and_kept_by_what_they_are_drawn_from(tmp_path, m
     import numpy as np
 
     from pipeline import report
+    from pipeline.report import drawing
 
     calls = []
-    real = report.render
-    monkeypatch.setattr(report, "render", lambda plot: calls.append(plot) or real(plot))
+    real = drawing.render
+    monkeypatch.setattr(drawing, "render", lambda plot: calls.append(plot) or real(plot))
     gains = np.array([0.5, 1.0, 2.0])
     plot = [report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.02], [0.04]]), [0.02]),
             report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.05]]), [0.03])]

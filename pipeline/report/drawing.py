@@ -1,0 +1,126 @@
+"""Drawing the report's figures: a figure is described (:class:`_Plot`: the
+:mod:`pipeline.plots` function and its arguments), drawn as a 150 dpi PNG and an SVG
+(:func:`render`, on the engine's workers) and kept in a cache below the build folder keyed on
+what it is drawn from (:func:`_start`, :class:`Drawing`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import plots
+from pipeline.io.atomic import atomic_path
+
+
+@dataclass(frozen=True)
+class _Plot:
+    """A figure to draw: the :mod:`pipeline.plots` function and its arguments. Drawing is the
+    report's costly part, so the figures are described first and drawn side by side on the
+    engine's workers (:func:`render`)."""
+
+    function: str
+    args: tuple
+    kwargs: dict
+
+    @classmethod
+    def of(cls, function: str, *args, **kwargs) -> "_Plot":
+        return cls(function, args, kwargs)
+
+
+def render(plot: _Plot) -> tuple[bytes, bytes]:
+    """The PNG (150 dpi) and the SVG of `plot`, in the report's style (runs in a worker or in
+    this process)."""
+    with plots.style():
+        fig = getattr(plots, plot.function)(*plot.args, **plot.kwargs)
+        return plots.to_bytes(fig, "png"), plots.to_bytes(fig, "svg")
+
+
+#: Below the build folder: each figure drawn, by the digest of what it is drawn from.
+FIGURE_CACHE = ".figures"
+
+
+def _feed(h, obj) -> None:
+    """Feed `obj` (a figure's arguments: arrays, records, results, numbers, text) to the hash
+    `h`, type and content; a type it does not know is an error, never a guessed key."""
+    import dataclasses
+    from collections.abc import Mapping
+
+    if isinstance(obj, np.ndarray):
+        h.update(f"A{obj.dtype.str}{obj.shape}".encode())
+        h.update(np.ascontiguousarray(obj).tobytes())
+    elif dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        h.update(f"D{type(obj).__qualname__}".encode())
+        for f in dataclasses.fields(obj):
+            _feed(h, f.name)
+            _feed(h, getattr(obj, f.name))
+    elif isinstance(obj, Mapping):
+        h.update(f"M{len(obj)}".encode())
+        for k, v in obj.items():
+            _feed(h, k)
+            _feed(h, v)
+    elif isinstance(obj, (list, tuple)):
+        h.update(f"L{len(obj)}".encode())
+        for v in obj:
+            _feed(h, v)
+    elif obj is None or isinstance(obj, (str, bool, int, float, complex, np.generic)):
+        h.update(f"S{type(obj).__name__}:{obj!r};".encode())
+    else:
+        raise TypeError(f"a figure argument of type {type(obj).__name__} has no cache key")
+
+
+@dataclass
+class Drawing:
+    """Figures being drawn (:func:`_start`); :meth:`files` waits for them. The campaign starts
+    the report's before it builds the tables, so that the workers draw while the client builds
+    them."""
+
+    keys: list[str]
+    cache: Path
+    _files: list
+    _todo: list[int]
+    _drawing: object  # an iterator over the drawn (PNG, SVG) of the figures at `_todo`
+
+    def files(self) -> list[tuple[bytes, bytes]]:
+        """The PNG and SVG of every figure, in order, each drawn one kept in the cache; entries
+        no figure uses any more are removed from it."""
+        for i, (png, svg) in zip(self._todo, self._drawing):
+            self._files[i] = (png, svg)
+            for suffix, data in ((".png", png), (".svg", svg)):
+                with atomic_path(self.cache / f"{self.keys[i]}{suffix}") as tmp:
+                    tmp.write_bytes(data)
+        self._todo = []
+        if self.cache.is_dir():
+            for old in self.cache.iterdir():
+                if old.stem not in self.keys and old.suffix in (".png", ".svg"):
+                    old.unlink()
+        return self._files
+
+
+def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
+    """Start drawing the figures `described` (on `executor` where given): each is taken from
+    `cache` where the same function drew it from the same arguments with the same code (a
+    campaign whose one recording changed changes one figure), drawn otherwise."""
+    import hashlib
+
+    from pipeline.digest import code_digest
+
+    code = code_digest().encode()
+    keys = []
+    for p in described:
+        h = hashlib.sha256(code)
+        _feed(h, (p.function, p.args, p.kwargs))
+        keys.append(h.hexdigest()[:32])
+    files: list[tuple[bytes, bytes] | None] = []
+    for key in keys:
+        png, svg = cache / f"{key}.png", cache / f"{key}.svg"
+        files.append((png.read_bytes(), svg.read_bytes()) if png.is_file() and svg.is_file()
+                     else None)
+    todo = [i for i, f in enumerate(files) if f is None]
+    plots_todo = [described[i] for i in todo]
+    drawing = (executor.map(render, plots_todo) if executor is not None and len(todo) > 1 else
+               map(render, plots_todo))
+    return Drawing(keys, cache, files, todo, drawing)
+
+

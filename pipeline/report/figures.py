@@ -1,0 +1,298 @@
+"""The report's figures, described from the stage results in the build folder: the thesis's
+figures for the thesis's campaign (:func:`_figures`), one per recording for any other
+(:func:`_recording_figures`), and an FRF set's modal figure; :func:`draw` describes them and
+starts drawing them (:mod:`pipeline.report.drawing`)."""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import plots
+from pipeline.damping.fit import model_frf
+from pipeline.errors import InputError
+from pipeline.io import bdf, read_frf, read_time
+from pipeline.manifest import Manifest
+from pipeline.progress import progress
+from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start
+
+FIGURES_5_1 = {"5.1-component-mode1": ("fig5_2", "Fig. 5-2: acceleration / coil, first mode"),
+               "5.1-component-mode2": ("fig5_3", "Fig. 5-3: acceleration / coil, second mode")}
+FIGURES_5_2 = {"5.2-ystructure-mode2": ("fig5_10", "Fig. 5-10: film sensor 2 / coil, second mode"),
+               "5.2-ystructure-mode2-3": ("fig5_12", "Fig. 5-12: film sensor 2 / coil, second "
+                                                     "and third modes"),
+               "5.2-ystructure-mode4": ("fig5_14", "Fig. 5-14: film sensor 2 / coil, fourth mode")}
+#: The thesis figure each Chapter 4 ratio recording re-creates.
+FIGURES_4 = {"4.1-uniform-sensor": ("fig4_3", "Fig. 4-3"),
+             "4.2-linear-sensor": ("fig4_5", "Fig. 4-5"),
+             "4.3-pvf2-actuator-crosscoupling": ("fig4_6", "Fig. 4-6"),
+             "4.3-decoupling-circuit": ("fig4_9", "Fig. 4-9")}
+#: The experiment whose free decays Fig. 5-8 shows.
+FIGURE_5_8 = "5.2-ystructure-mode1-free-decay"
+SHAPE_FIGURES = {1: "Fig. 5-7", 2: "Fig. 5-9", 3: "Fig. 5-11", 4: "Fig. 5-13"}
+
+
+
+
+
+def _json(path: Path) -> dict:
+    import json
+
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise InputError(f"cannot read the stage result ({err})", path) from None
+
+
+def _is_thesis(m: Manifest) -> bool:
+    """Whether `m` is the thesis's campaign (its experiments name the thesis's tables), which
+    gets the thesis's layout; any other campaign gets the generic report."""
+    return any(exp.tables for exp in m.experiments)
+
+
+def draw(m: Manifest, build_dir: Path, executor=None) -> tuple[list, Drawing]:
+    """The figures of manifest `m`'s report, described from the stage results in `build_dir`
+    ((name, caption, plot, data note) each), and their drawing started (:func:`_start`, on
+    `executor`, a :class:`concurrent.futures.Executor`, where given)."""
+    described = (_figures if _is_thesis(m) else _recording_figures)(m, Path(build_dir))
+    return described, _start([d[2] for d in described], Path(build_dir) / FIGURE_CACHE,
+                             executor)
+
+
+def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
+    """(name, caption, the plot to draw, data note) of every figure the campaign's data
+    support."""
+    out = []
+    coupled = []
+    for exp in progress(m.experiments, label="report: figures"):
+        frfs = [r for r in exp.recordings if r.kind == "frf"]
+        if exp.id in FIGURES_5_1 and frfs:
+            name, cap = FIGURES_5_1[exp.id]
+            recs, marks = [], {}
+            for r in frfs:
+                recs.append((read_frf(build / f"{r.key}.csv").band(*r.band_hz), r.condition))
+                res = _json(build / f"{r.key}.json")["modes"][0]
+                marks[r.condition] = (res["f_a_hz"], res["f_b_hz"])
+            fig = _Plot.of("bode", recs, marks=marks, title=cap)
+            out.append((name, cap + " (uncontrolled solid, controlled dashed; vertical lines: "
+                        "the real-part extrema of Eq. 5-1)", fig, ""))
+        if exp.id in FIGURES_5_2 and frfs:
+            name, cap = FIGURES_5_2[exp.id]
+            recs, models = [], {}
+            for r in frfs:
+                frf = read_frf(build / f"{r.key}.csv")
+                res = _json(build / f"{r.key}.json")
+                recs.append((frf, r.condition))
+                models[r.condition] = model_frf(frf.freq_hz, res["modes"], res,
+                                                res["motion_order"])
+            fig = _Plot.of("bode", recs, models=models, title=cap)
+            out.append((name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
+                        "fitted modal model)", fig, ""))
+        decays = [r for r in exp.recordings if r.method == "log-decrement"]
+        if decays and exp.id == FIGURE_5_8:  # the thesis figure, not one per decay
+            items = [(read_time(build / f"{r.key}.csv"), r.condition,
+                      plots.decay_fit(_json(build / f"{r.key}.json"))) for r in decays]
+            fig = _Plot.of("decay", items, title="Fig. 5-8: first-mode free decays, film sensor 1")
+            out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
+                        "closed loop bottom) with the envelope of the decrement and the decay's onset", fig, ""))
+        for r in (r for r in exp.recordings if r.method == "k31"):
+            from pipeline.sensor import load_params
+
+            res = _json(build / f"{r.key}.json")
+            params = load_params(res["params"])
+            frf = read_frf(build / f"{r.key}.csv")
+            name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{len(out)}", "Ratio"))
+            curves = plots.k31_curves(frf.freq_hz, params, res["k31"])
+            fig = _Plot.of("ratio", frf, curves,
+                           title=f"{fig_no}: accelerometer / {params['sensor']} film sensor")
+            out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
+                        "Eq. (4-3)/(4-6) at the nominal and the fitted k31", fig, ""))
+        for r in (r for r in exp.recordings if r.method == "coupling"):
+            res = _json(build / f"{r.key}.json")
+            circuit = exp.parameters.get("circuit", {}).get("value", "none")
+            coupled.append((exp.id, circuit, res))
+        for r in (r for r in exp.recordings if r.method == "simulate"):
+            sim = _json(build / f"{r.key}.json")
+            f = np.asarray(sim["response"]["freq_hz"])
+            for film, names in ((0, "Figs. 6-2 and 6-3: film sensor on beam 1"),
+                                (1, "Figs. 6-4 and 6-5: film sensor on beam 2")):
+                curves = {label: np.array([complex(*v) for v in sim["response"][key][film]])
+                          for key, label in (("open", "open loop"),
+                                             ("closed_matched", "closed loop, matched gain"))}
+                fig = _Plot.of("responses", f, curves, title=names)
+                out.append((f"fig6_film{film + 1}", names + ": simulated response to a "
+                            "disturbance torque at the joint (point 3), open loop and closed "
+                            f"loop at {sim['gain_factor_matched']:.3g} times the printed gain",
+                            fig, ""))
+            fig = _Plot.of("gain_sweep", np.asarray(sim["sweep"]["gain_factor"]),
+                                   np.asarray(sim["sweep"]["zeta"]),
+                                   [m["zeta_measured"] for m in sim["modes"]])
+            out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
+                        "controller gain (dotted: measured controlled damping)", fig, ""))
+            meas = [mm for mm in sim["modes"] if "fn_measured_hz" in mm]
+            fig = _Plot.of("predicted_vs_measured", 
+                [mm["mode"] for mm in meas],
+                {"measured, open loop": [mm["zeta_open"] for mm in meas],
+                 "measured, closed loop": [mm["zeta_measured"] for mm in meas],
+                 "simulated, printed gains": [mm["zeta_pred_printed"] for mm in meas],
+                 "simulated, matched gain": [mm["zeta_pred_matched"] for mm in meas]},
+                {"measured": [mm["fn_measured_hz"] for mm in meas],
+                 "FE (Table 6-1)": [mm["fn_fe_hz"] for mm in meas],
+                 "simulated closed loop, matched gain":
+                 [mm["fn_pred_matched_hz"] for mm in meas]},
+                title="Section 6.2: simulated against measured")
+            out.append(("fig6_measured", "Section 6.2, simulated against measured: damping "
+                        "ratios of each mode (top: measured open and closed loop, simulated "
+                        "at the printed gains and at the gain matched to mode "
+                        f"{sim['match_mode']}) and natural frequencies relative to the "
+                        "measured ones (bottom)", fig, ""))
+        decks = [r for r in exp.recordings if r.kind == "deck" and r.method == "fe"]
+        for r in decks:
+            deck = bdf.read(r.path)
+            shapes = build / f"{r.key}.shapes.csv"
+            rows = list(csv.DictReader(shapes.read_text().splitlines()))
+            grids = sorted({int(row["grid"]) for row in rows})
+            index = {g: i for i, g in enumerate(grids)}
+            xy = np.zeros((len(grids), 2))
+            edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
+            edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
+            tested = _tested_shapes(m, build, _json(build / f"{r.key}.json"), shapes)
+            for k, fig_name in SHAPE_FIGURES.items():
+                shape = np.zeros((len(grids), 3))
+                for row in rows:
+                    if int(row["mode"]) == k:
+                        i = index[int(row["grid"])]
+                        xy[i] = (float(row["x_m"]), float(row["y_m"]))
+                        shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
+                cap = (f"{fig_name}: mode {k} of the Y-structure, this pipeline's FE of the "
+                       "Appendix A deck")
+                if k in tested:
+                    geometry, mode, value, sign, where = tested[k]
+                    fig = _Plot.of("fe_and_test", xy, shape, edges, geometry, mode["shape"],
+                                   sign=sign, title=f"{fig_name}: FE mode {k}",
+                                   measured_title=f"measured, {mode['fn_hz']:.4g} Hz")
+                    cap += (f" (left), beside the roving test's mode paired with it by MAC "
+                            f"({value:.4f}; {where}, Table 6-3) on the test's geometry (right): "
+                            "each measured point moved along its direction, with its 95 % "
+                            "interval as a black bar; open circles are nodes without a "
+                            "measurement, drawn at rest")
+                else:
+                    fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
+                out.append((f"fig_mode{k}", cap, fig, ""))
+        for r in (r for r in exp.recordings if r.kind == "frf-set"):
+            out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
+    if coupled:
+        f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
+        curves = {f"{exp_id} (circuit: {circuit})":
+                  np.asarray(res["lines"]["structural_to_coupled_db"])
+                  for exp_id, circuit, res in coupled
+                  if np.array_equal(np.asarray(res["lines"]["freq_hz"]), f)}
+        fig = _Plot.of("dominance", f, curves, title="Section 4.3: structural over coupled film "
+                              "signal")
+        out.append(("fig4_coupling", "Section 4.3: the structural film signal over its "
+                    "radiatively coupled part, from the separation of Table 4-4, with and "
+                    "without the decoupling circuit (above 0 dB the film senses the "
+                    "structure)", fig, ""))
+        for exp_id, circuit, res in coupled:
+            if circuit == "none":
+                continue
+            lines = res["lines"]
+            f = np.asarray(lines["freq_hz"])
+            fig = _Plot.of("spectra", f, [
+                ("film sensor (dB re 1 V)", {"film sensor": lines["film_spectrum_v"],
+                                             "non-coherent part (noise floor)":
+                                             lines["noise_floor_v"]}),
+                ("accelerometer (dB re 1 V)", {"accelerometer": lines["accel_spectrum_v"]})],
+                title="Fig. 4-10: spectra with the decoupling circuit")
+            out.append(("fig4_10", "Fig. 4-10: spectra of the film sensor (top) and the "
+                        f"accelerometer (bottom) at {res['drive_v_rms']:g} V RMS on the "
+                        "actuator, with the decoupling circuit; |H| V / gamma from the "
+                        "recorded FRFs and coherences", fig, ""))
+    return out
+
+
+# A table cell's `source`: files separated by "; ", each optionally with the parameter read from
+# it ("raw/4/linear_sensor.toml: E_b", "raw/5.2/smart_components.toml [pvf2] k31: <where it is
+# printed>"); that description may hold "; " itself, so a new source starts only at a file name.
+def _figure_name(key: str) -> str:
+    return "rec_" + re.sub(r"[^A-Za-z0-9_-]+", "_", key)
+
+
+def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict[int, tuple]:
+    """{FE mode: (geometry, measured mode, MAC, sign, where)} for each FE mode of
+    :data:`SHAPE_FIGURES` that a measured mode of the campaign's FRF sets pairs with (the
+    largest MAC, as Table 6-3 pairs them), where the set has a geometry; `sign` aligns the
+    measured shape's arbitrary sign with the FE's."""
+    from pipeline.tables.table_6_3 import fe_at_points, fe_modes, mac_against
+
+    f_fe, fe_shapes = fe_modes(fe, shapes_csv)
+    n_fe = min(len(fe_shapes), max(SHAPE_FIGURES))
+    best: dict[int, tuple] = {}
+    for rec in (r for e in m.experiments for r in e.recordings if r.kind == "frf-set"):
+        path = build / f"{rec.key}.json"
+        if not path.is_file():
+            continue
+        res = _json(path)
+        if res.get("geometry") is None:
+            continue
+        for i, mode in enumerate(res["modes"]):
+            macs = mac_against(fe_shapes, n_fe, mode["shape"])
+            k = int(np.argmax(macs)) + 1
+            if k in SHAPE_FIGURES and (k not in best or macs[k - 1] > best[k][2]):
+                fe_k = fe_at_points(fe_shapes[k], mode["shape"])
+                test = np.array([p["re"] + 1j * p["im"] for p in mode["shape"]])
+                sign = 1.0 if np.real(np.vdot(fe_k, test)) >= 0 else -1.0
+                best[k] = (res["geometry"], mode, macs[k - 1], sign,
+                           f"{rec.key}, mode {i + 1}")
+    return best
+
+
+def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str, "_Plot", str]:
+    """The figure of an FRF set's modal analysis (:func:`pipeline.plots.modal`): the
+    stabilization diagram over the sum of |H|, the AutoMAC and the shapes, from the set's file
+    and its result."""
+    from pipeline.modal.frfset import read_set
+
+    res = _json(build / f"{rec.key}.json")
+    band = res["band_hz"]
+    cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): stabilization diagram "
+           f"over the sum of |H|, AutoMAC and the measured mode shapes with their 95 % "
+           f"intervals{where}")
+    fig = _Plot.of("modal", read_set([str(rec.path)]).band(*band), res,
+                   title=f"{what}, {band[0]:g}-{band[1]:g} Hz")
+    return _figure_name(rec.key), cap, fig, ""
+
+
+def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
+    """One figure per reduced recording of a generic campaign: the figure of its method
+    (:func:`pipeline.plots.stage_figure`), drawn from its ingested CSV and its result."""
+    from pipeline.io import read_frf, read_time
+
+    out = []
+    for exp in m.experiments:
+        for rec in exp.recordings:
+            result_path, csv_path = build / f"{rec.key}.json", build / f"{rec.key}.csv"
+            if rec.kind == "frf-set" and result_path.is_file():
+                out.append(_set_figure(rec, build, rec.key))
+                continue
+            if rec.kind not in ("frf", "time") or not result_path.is_file() or \
+                    not csv_path.is_file():
+                continue
+            res = _json(result_path)
+            params = None
+            if res.get("method") == "k31":
+                from pipeline.sensor import load_params
+
+                params = load_params(res["params"])
+            elif res.get("method") == "coupling":
+                continue  # its figures need the accelerometer's record beside it
+            record = read_frf(csv_path) if rec.kind == "frf" else read_time(csv_path)
+            caption = f"{rec.key}: {res.get('method', rec.method)} of `{rec.file}`"
+            out.append((_figure_name(rec.key), caption,
+                        _Plot.of("stage_figure", record, res, params=params, title=rec.key), ""))
+    return out
+
+

@@ -1,0 +1,63 @@
+"""The report's HTML: its Markdown rendered, with the figures embedded (SVG, the PNG as
+fallback)."""
+
+from __future__ import annotations
+
+import html
+import re
+
+
+def _inline(text: str, images: dict[str, str]) -> str:
+    out = html.escape(text, quote=False)
+    out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+    out = re.sub(r"\*([^*]+)\*", r"<em>\1</em>", out)
+    out = re.sub(r"\[([^\]]+)\]\((#[^)]+)\)", r'<a href="\2">\1</a>', out)
+    return out
+
+
+def to_html(md: str, images: dict[str, str]) -> str:
+    """A self-contained HTML page from the report's Markdown subset (headings, paragraphs,
+    lists, pipe tables, images, anchors, inline code and emphasis)."""
+    body, lines, i = [], md.splitlines(), 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("<a id="):
+            body.append(line)
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{_inline(line[level:].strip(), images)}</h{level}>")
+        elif line.startswith("!["):
+            mm = re.match(r"!\[(.*)\]\((.*)\)", line)
+            body.append(f'<figure><picture><source type="image/svg+xml" '
+                        f'srcset="{images[mm.group(2)]}"><img src="{html.escape(mm.group(2))}" '
+                        f'alt="{html.escape(mm.group(1))}"></picture></figure>')
+        elif line.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                cells = re.split(r"(?<!\\)\|", lines[i].strip().strip("|"))
+                rows.append([c.strip().replace("\\|", "|") for c in cells])
+                i += 1
+            head, rest = rows[0], [r for r in rows[1:] if not set("".join(r)) <= set("-: ")]
+            body.append("<table><thead><tr>" + "".join(f"<th>{_inline(c, images)}</th>"
+                                                      for c in head) + "</tr></thead><tbody>")
+            body += ["<tr>" + "".join(f"<td>{_inline(c, images)}</td>" for c in r) + "</tr>"
+                     for r in rest]
+            body.append("</tbody></table>")
+            continue
+        elif line.lstrip().startswith("- "):
+            items = []
+            while i < len(lines) and lines[i].lstrip().startswith("- "):
+                items.append(f"<li>{_inline(lines[i].lstrip()[2:], images)}</li>")
+                i += 1
+            body.append("<ul>" + "".join(items) + "</ul>")
+            continue
+        elif line.strip():
+            body.append(f"<p>{_inline(line, images)}</p>")
+        i += 1
+    style = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;font-size:90%;margin:1em 0}"
+             "td,th{border:1px solid #bbb;padding:.25em .5em}th{background:#eee}"
+             "img{max-width:100%}code{background:#f4f4f4}")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            "<title>Data reduction report</title><style>" + style + "</style></head><body>\n" +
+            "\n".join(body) + "\n</body></html>\n")
