@@ -24,7 +24,7 @@ PIPELINE ?= $(VENV)/bin/python -m pipeline
 LAB ?= $(VENV)/bin/python -m pipeline.lab
 PYTEST ?= $(VENV)/bin/python -m pytest
 
-# The campaign engine (`pipeline reduce`, pipeline/campaign.py) reduces the recordings on a pool
+# The campaign engine (`pipeline reduce`, pipeline/campaign/) reduces the recordings on a pool
 # of worker processes: `make -j N` or JOBS=N sets their number (default: every CPU), and
 # SCHEDULER=tcp://host:8786 reduces on that Dask cluster instead. Each worker keeps its numerical
 # libraries on one thread (BLAS threads of parallel workers oversubscribe the CPUs: a

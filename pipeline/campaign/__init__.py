@@ -1,0 +1,300 @@
+"""The campaign engine: ``pipeline reduce CAMPAIGN [--build DIR] [--jobs N] [--scheduler ADDRESS]``.
+
+One process reads the manifest once, finds the recordings whose results are missing or out of
+date, reduces them on a pool of workers, then builds the tables and the report. A recording is
+the unit of work (:class:`Job`): a worker reads its raw file, ingests it, reduces it by the
+manifest's method (:mod:`pipeline.stages`, as the per-stage commands do) and returns the texts of
+its outputs; this process writes every output atomically and records, in a small SQLite state
+file in the build folder, the digest each result was computed from. A killed worker or client
+therefore loses nothing, and a rerun picks up where it stopped.
+
+Up to date means: the same digest, over the content of the job's input files (SHA-256, cached
+by size and modification time), its manifest entry, the paths its outputs name, and the
+reduction's code and library versions (:func:`pipeline.digest.code_digest`). A table is rebuilt
+when the digests of its inputs change; the report when anything it shows changed.
+
+The pool is a :class:`concurrent.futures.Executor`: by default a local process pool (start
+method ``forkserver`` with the numerical libraries preloaded, so that every worker starts warm and
+none is forked from a process with threads); with ``scheduler`` a Dask distributed cluster
+(:meth:`distributed.Client.get_executor`, the same interface). Workers of a cluster must see the
+campaign folder at the same path (shared storage); only the client writes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from pipeline import manifest as manifest_module
+from pipeline.errors import InputError, located
+from pipeline.manifest import Manifest, Recording
+from pipeline.campaign.jobs import Job, Outcome, partner_of, reduce_job
+from pipeline.campaign.pool import CLIENT_MODULES, Workers, _import_meanwhile
+from pipeline.campaign.state import State, _digest
+
+__all__ = ["Job", "Outcome", "Summary", "partner_of", "plan", "reduce_campaign", "reduce_job",
+           "table_inputs"]
+
+#: The campaign's results, one row per recording, mode and method (below REPORTS).
+RESULTS_FILE = "results.csv"
+#: Table name -> output base below REPORTS/tables.
+TABLE_FILES = {"4-1": "table_4_1", "4-2": "table_4_2", "4-3": "table_4_3", "4-4": "table_4_4",
+               "4-5": "table_4_5", "5-1": "table_5_1", "5-2": "table_5_2", "5-3": "table_5_3",
+               "6-1": "table_6_1", "6-2": "table_6_2", "6-3": "table_6_3",
+               "methods": "damping_methods"}
+#: Methods whose recordings the damping-methods comparison reduces again by every method.
+COMPARED = ("fit", "real-part", "log-decrement")
+#: Kinds read as they are by the tables (no reduction).
+REFERENCE_KINDS = ("listing", "parameters")
+#: Where the engine keeps its state, below the build folder.
+STATE_FILE = ".campaign.sqlite"
+#: The summary of the last complete run (also make's stamp of the campaign).
+SUMMARY_FILE = "campaign.json"
+
+
+# --- the campaign --------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Summary:
+    """What a run did."""
+
+    reduced: int
+    up_to_date: int
+    refused: tuple[str, ...]
+    tables_built: tuple[str, ...]
+    tables_blocked: tuple[str, ...]
+    report: str | None
+    wall_s: float
+
+    def to_dict(self) -> dict:
+        return {"reduced": self.reduced, "up_to_date": self.up_to_date,
+                "refused": list(self.refused), "tables_built": list(self.tables_built),
+                "tables_blocked": list(self.tables_blocked), "report": self.report}
+
+    def line(self) -> str:
+        """The one-line summary a run ends with."""
+        parts = [f"{self.reduced} reduced", f"{self.up_to_date} up to date",
+                 f"{len(self.refused)} refused"]
+        if self.tables_blocked:
+            parts.append(f"tables not rebuilt for refused inputs: {', '.join(self.tables_blocked)}")
+        tail = f"; report: {self.report}" if self.report else ""
+        return f"campaign: {', '.join(parts)} ({self.wall_s:.1f} s){tail}"
+
+
+def plan(m: Manifest, build: str, code: str = "") -> tuple[list[Job], list[Recording]]:
+    """The recording jobs of manifest `m` (for the code of digest `code`), and the simulation
+    recordings (reduced after them)."""
+    jobs, simulations = [], []
+    for exp in m.experiments:
+        for rec in exp.recordings:
+            if rec.kind in REFERENCE_KINDS:
+                continue
+            if rec.kind == "deck" and rec.method == "simulate":
+                simulations.append(rec)
+                continue
+            jobs.append(Job(rec, exp, build, str(m.path),
+                            compared="methods" in exp.tables and rec.method in COMPARED,
+                            cwd=os.getcwd(), code=code))
+    return jobs, simulations
+
+
+def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
+              digests: dict) -> tuple[str | None, str, str | None]:
+    """The Section 6.2 simulation of `rec`, run in this process where its inputs changed: its
+    digest (None where it or an input was refused), what happened (``"reduced"``, ``"up to
+    date"``, ``"refused"`` or ``"blocked"`` by a refused input) and the refusal's text."""
+    from pipeline import stages
+    from pipeline.io.atomic import write_text
+    from pipeline.tables import load_results
+
+    measured = [r.key for r in m.table_inputs("5-3") if r.method in ("fit", "log-decrement")]
+    if any(digests.get(k) is None for k in measured):
+        return None, "blocked", None
+    digest = _digest(code, "simulate", repr(rec), build, state.file_hash(rec.path),
+                     *(digests[k] for k in measured))
+    target = f"{build}/{rec.key}.json"
+    skip, refusal = state.known(rec.key, digest, [target])
+    if skip:
+        return (None, "refused", refusal) if refusal else (digest, "up to date", None)
+    from pipeline.tables.table_5_3 import mode_estimates  # pandas: only where it runs
+
+    try:
+        out = stages.simulate(m, rec, mode_estimates(
+            m, load_results([f"{build}/{k}.json" for k in measured])))
+    except InputError as err:
+        refusal = located(err, str(m.path), rec.key, (str(m.path),))
+        state.done(rec.key, digest, refusal)
+        return None, "refused", refusal
+    write_text(target, stages.json_text(out))
+    state.done(rec.key, digest)
+    return digest, "reduced", None
+
+
+def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
+    """The result keys a table reads (in make's order, once each) and its reference files."""
+    recs = m.table_inputs(table)
+    if table == "methods":
+        keys = [r.key for r in recs if r.method in COMPARED]
+        return list(dict.fromkeys(keys)), []
+    keys = [r.key for r in recs if r.kind not in REFERENCE_KINDS]
+    return list(dict.fromkeys(keys)), [r for r in recs if r.kind in REFERENCE_KINDS]
+
+
+def reduce_campaign(campaign: str | Path, *, build: str | None = None,
+                    reports: str | None = None, jobs: int | None = None,
+                    scheduler: str | None = None, stream=None) -> tuple[Summary, int]:
+    """Reduce every recording of the campaign folder `campaign` (its ``experiments.toml``) that is
+    missing or out of date, then its tables and report.
+
+    Parameters
+    ----------
+    campaign : str or Path
+        The campaign folder (holds ``experiments.toml`` and the recordings it names).
+    build : str, optional
+        The build folder (default ``build/<campaign folder name>``).
+    reports : str, optional
+        Where the tables and the report go (default ``<build>/reports``).
+    jobs : int, optional
+        Local worker processes (default: the CPUs); 1 reduces in this process.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler (``tcp://host:8786``) to reduce on instead.
+    stream : text stream, optional
+        Where the progress bar is drawn (standard error).
+
+    Returns
+    -------
+    summary : Summary
+    status : int
+        0, or 2 where a recording was refused (its ``error:`` lines go to `stream`).
+    """
+    from pipeline.digest import code_digest
+    from pipeline.io.atomic import write_text, write_texts
+    from pipeline.progress import progress
+
+    start = time.perf_counter()
+    stream = sys.stderr if stream is None else stream
+    campaign = Path(campaign)
+    m = manifest_module.load(campaign / "experiments.toml")
+    build = build or f"build/{campaign.resolve().name}"
+    reports = reports or f"{build}/reports"
+    jobs = jobs or os.cpu_count() or 1
+    if jobs < 1:
+        raise InputError(f"--jobs {jobs} must be at least 1")
+    workers = Workers(jobs, scheduler)
+    state = State(Path(build) / STATE_FILE)
+    imports = None
+    try:
+        code = code_digest()
+        all_jobs, simulations = plan(m, build, code)
+        digests: dict[str, str | None] = {}
+        pending = []
+        refusal_of: dict[str, str] = {}  # recording key -> why it was refused, in order
+        up_to_date = 0
+        for job in all_jobs:
+            paths = job.inputs()
+            try:
+                inputs = [state.file_hash(p) for p in paths]
+            except OSError as err:
+                refusal_of[job.key] = f"{err.filename}: {err.strerror or err}"
+                digests[job.key] = None
+                continue
+            digest = _digest(code, job.description(paths), *inputs)
+            skip, refusal = state.known(job.key, digest, job.outputs())
+            if skip:
+                if refusal:
+                    refusal_of[job.key] = refusal
+                else:
+                    up_to_date += 1
+                digests[job.key] = None if refusal else digest
+                continue
+            digests[job.key] = digest
+            pending.append(job)
+        reduced = 0
+        if pending:
+            imports = _import_meanwhile(CLIENT_MODULES)
+        for outcome in progress(workers.run(pending), label="reduce",
+                                total=len(pending), stream=stream):
+            digest = digests[outcome.key]
+            if outcome.refusal is not None:
+                refusal_of[outcome.key] = outcome.refusal
+                digests[outcome.key] = None
+                state.done(outcome.key, digest, outcome.refusal)
+                continue
+            write_texts(outcome.texts)
+            state.done(outcome.key, digest)
+            reduced += 1
+        for rec in simulations:
+            digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
+            reduced += what == "reduced"
+            up_to_date += what == "up to date"
+            if refusal:
+                refusal_of[rec.key] = refusal
+        manifest_hash = state.file_hash(m.path)
+        blocked, tables = [], []  # tables: (table, digest, stem, keys) of the buildable ones
+        for table, base in TABLE_FILES.items():
+            keys, refs = table_inputs(m, table)
+            if not keys and not refs:
+                continue
+            if any(digests.get(k) is None for k in keys):
+                blocked.append(table)
+                continue
+            tables.append((table, _digest(code, "table", table, reports, manifest_hash,
+                                          *(digests[k] for k in keys),
+                                          *(state.file_hash(r.path) for r in refs)),
+                           f"{reports}/tables/{base}", keys))
+        results_path = f"{reports}/{RESULTS_FILE}"
+        results_digest = _digest(code, "results", build, reports, manifest_hash,
+                                 *sorted(d for d in digests.values() if d),
+                                 *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
+        report_path, drawn = None, None
+        if not blocked:
+            refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
+            report_digest = _digest(code, "report", build, reports, manifest_hash,
+                                    *sorted(d for d in digests.values() if d),
+                                    *(t[1] for t in tables), results_digest,
+                                    *(state.file_hash(r.path) for r in refs))
+            report_path = f"{reports}/report.html"
+            report_name = f"report:{reports}"
+            if not state.known(report_name, report_digest, [f"{reports}/report{ext}"
+                                                     for ext in (".md", ".html")])[0]:
+                from pipeline import report
+
+                # the workers draw the figures while this process builds the tables
+                drawn = report.draw(m, Path(build), workers.executor())
+        built = []
+        for table, digest, stem, keys in tables:
+            name = f"table:{stem}"
+            if state.known(name, digest, [f"{stem}{ext}" for ext in (".csv", ".md", ".tex")])[0]:
+                continue
+            from pipeline.tables import build_table
+
+            suffix = ".methods.json" if table == "methods" else ".json"
+            build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
+            state.done(name, digest)
+            built.append(table)
+        if not state.known(f"results:{results_path}", results_digest, [results_path])[0]:
+            from pipeline import results
+
+            rows = results.campaign_rows(m, Path(build), state.file_hash, refusal_of,
+                                         REFERENCE_KINDS)
+            write_text(Path(results_path), results.to_csv(rows))
+            state.done(f"results:{results_path}", results_digest)
+        if drawn is not None:
+            report.build(m, Path(build), Path(reports), drawn=drawn)
+            state.done(report_name, report_digest)
+        summary = Summary(reduced=reduced, up_to_date=up_to_date,
+                          refused=tuple(refusal_of.values()), tables_built=tuple(built),
+                          tables_blocked=tuple(blocked), report=report_path,
+                          wall_s=time.perf_counter() - start)
+        if not refusal_of:
+            write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
+    finally:
+        if imports is not None:
+            imports.join()
+        state.close()
+        workers.close()
+    return summary, (2 if summary.refused else 0)

@@ -1,0 +1,242 @@
+"""The unit of work of the campaign engine: a recording's :class:`Job`, what a worker computes
+for it (:func:`reduce_job`) and returns (:class:`Outcome`), and the spool a local pool's worker
+writes its outcome through."""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from dataclasses import dataclass, field
+from hashlib import sha256
+from pathlib import Path
+
+from pipeline.errors import InputError, located
+from pipeline.manifest import Experiment, Recording
+
+
+@dataclass(frozen=True, slots=True)
+class Job:
+    """One recording of the manifest and what reducing it writes.
+
+    Parameters
+    ----------
+    recording : Recording
+        The manifest entry (raw file, kind, method, band, dataset, modes, form).
+    experiment : Experiment
+        Its experiment (parameters, the partner and parameter-file recordings).
+    build : str
+        The build folder, as given (the paths of the outputs, and named inside them).
+    manifest_path : str
+        The manifest (named in refusals).
+    compared : bool
+        Whether the damping-methods comparison also reduces it by every method.
+    cwd : str
+        The client's working directory: relative paths (and the names the outputs give them)
+        are relative to it, on whichever machine the job runs.
+    code : str
+        The client's :func:`~pipeline.digest.code_digest`: a worker running other code refuses
+        the job (a cluster's workers outlive the client and may hold an older version).
+    """
+
+    recording: Recording
+    experiment: Experiment
+    build: str
+    manifest_path: str
+    compared: bool = False
+    cwd: str = ""
+    code: str = ""
+
+    @property
+    def key(self) -> str:
+        return self.recording.key
+
+    def out(self, suffix: str, key: str | None = None) -> str:
+        """The output path of `key` (this recording's) with `suffix`, as make named it."""
+        return f"{self.build}/{key or self.key}{suffix}"
+
+    def outputs(self) -> list[str]:
+        """Every file this job writes."""
+        rec = self.recording
+        if rec.kind == "deck":
+            return [self.out(".json"), self.out(".shapes.csv")]
+        if rec.kind == "frf-set":
+            return [self.out(".json")]
+        return [self.out(".csv"), self.out(".json")] + \
+            ([self.out(".methods.json")] if self.compared else [])
+
+    def inputs(self) -> list[Path]:
+        """Every file this job reads."""
+        rec = self.recording
+        found = [rec.path]
+        if rec.method in ("coupling", "k31"):
+            partner = partner_of(self.experiment, rec)
+            found += [partner.path] if partner is not None else []
+        if rec.method in ("coupling", "k31"):
+            from pipeline.stages import params_file
+
+            params = params_file(self.experiment)
+            found += [params] if params is not None else []
+        return found
+
+    def description(self, inputs: list[Path]) -> str:
+        """What the result depends on besides the contents of its `inputs` (:meth:`inputs`) and
+        the code."""
+        return repr((self.recording, self.experiment.parameters, self.build, self.compared,
+                     [str(p) for p in inputs]))
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """What a worker returns: the outputs' texts by path, or the reason the data were refused."""
+
+    key: str
+    texts: dict[str, str] = field(default_factory=dict)
+    refusal: str | None = None
+    #: a local pool's worker leaves the texts and the refusal in this JSON file (see
+    #: :func:`_reduce_spooled`)
+    spool: str | None = None
+
+
+def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
+    """The accelerometer recording a coupling or k31 recording is reduced with: its FRF against
+    the drive, from the same measurement."""
+    for r in experiment.recordings:
+        if r.condition == rec.condition and r.role == "accelerometer" and r.kind == "frf":
+            return r
+    return None
+
+
+def _ingest(rec: Recording, csv_path: str):
+    """Ingest `rec`'s raw file: the canonical CSV text, and the record read back from it."""
+    from pipeline.io import csv as csv_format
+    from pipeline.io import read_canonical, read_record
+
+    text = csv_format.format_record(read_record(rec.path, rec.kind, rec.dataset))
+    return text, read_canonical(csv_path, text, rec.kind)
+
+
+def _compute(job: Job) -> dict[str, str]:
+    from pipeline import stages
+
+    rec, exp = job.recording, job.experiment
+    if rec.kind == "deck":
+        from pipeline.io import bdf
+
+        out, modes = stages.fe(bdf.read(rec.path), file=str(rec.path), recording=rec)
+        return {job.out(".json"): stages.json_text(out),
+                job.out(".shapes.csv"): stages.shapes_csv(modes)}
+    if rec.kind == "frf-set":
+        out, _, _ = stages.modal([str(rec.path)], band_hz=rec.band_hz, n_modes=rec.modes,
+                                 recording=rec)
+        return {job.out(".json"): stages.json_text(out)}
+    csv_path = job.out(".csv")
+    text, record = _ingest(rec, csv_path)
+    texts = {csv_path: text}
+    if rec.method in ("k31", "coupling"):
+        from pipeline.sensor import load_params
+
+        params_path = stages.params_file(exp)
+        if params_path is None:
+            raise InputError(f"recording {rec.key!r} ({rec.method}) needs a parameter file: its "
+                             "experiment names none (a recording of kind 'parameters')")
+        params = load_params(params_path)
+    if rec.method == "coupling":
+        partner = partner_of(exp, rec)
+        if partner is None:
+            raise InputError(f"recording {rec.key!r} (method coupling) needs an FRF recording "
+                             f"with role 'accelerometer' under the condition {rec.condition!r}")
+        accel_path = job.out(".csv", partner.key)
+        _, accel = _ingest(partner, accel_path)
+        out = stages.coupling(stages.as_ratio(record), stages.as_ratio(accel), params,
+                              film_file=csv_path, accel_file=accel_path, params_path=params_path,
+                              drive_v_rms=stages.drive_v_rms(exp, job.manifest_path),
+                              band_hz=rec.band_hz, recording=rec)
+    elif rec.method == "k31":
+        partner = partner_of(exp, rec)
+        drive = drive_path = None
+        if partner is not None:  # the drive FRF separates the film channel's noise (pipeline.k31)
+            drive_path = job.out(".csv", partner.key)
+            _, drive = _ingest(partner, drive_path)
+        out = stages.k31(stages.as_ratio(record), params, file=csv_path, params_path=params_path,
+                         band_hz=rec.band_hz, drive=drive, drive_file=drive_path, recording=rec)
+    elif rec.method == "modes":
+        out = stages.modes(stages.stated_form(record, None, rec), file=csv_path,
+                           band_hz=rec.band_hz, recording=rec)
+    elif rec.method == "peak-to-peak":
+        out = stages.voltage(record, file=csv_path, band_hz=rec.band_hz, recording=rec)
+    else:
+        if rec.kind == "frf":
+            record = stages.stated_form(record, None, rec)
+        out = stages.damping(record, file=csv_path, method=rec.method, band_hz=rec.band_hz,
+                             n_modes=rec.modes, recording=rec)
+    texts[job.out(".json")] = stages.json_text(out)
+    if job.compared:
+        texts[job.out(".methods.json")] = stages.json_text(
+            stages.compare(record, file=csv_path, recording=rec))
+    return texts
+
+
+@functools.cache
+def _worker_code() -> str:
+    from pipeline.digest import code_digest
+
+    return code_digest()
+
+
+def reduce_job(job: Job) -> Outcome:
+    """Reduce one recording (runs in a worker): the texts of its outputs, or why it is refused.
+
+    Reads only the job's input files; writes nothing.
+    """
+    if job.code and job.code != _worker_code():
+        raise InputError("a worker runs other pipeline code or library versions than this "
+                         "client; restart the cluster's workers from this installation")
+    if job.cwd and os.getcwd() != job.cwd:
+        # a cluster worker started elsewhere: every job of a campaign has the same folder, so
+        # that worker threads running jobs side by side agree on it
+        os.chdir(job.cwd)
+    try:
+        texts = _compute(job)
+    except InputError as err:
+        return Outcome(job.key, refusal=located(err, job.manifest_path, job.key,
+                                                (*job.outputs(), job.manifest_path)))
+    except OSError as err:
+        return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}")
+    return Outcome(job.key, texts=texts)
+
+
+def _reduce_spooled(job: Job, spool: str) -> Outcome:
+    """:func:`reduce_job` in a local pool's worker: the outcome goes to a file in the folder
+    `spool` (JSON, written atomically), and the message back names that file.
+
+    CPython's process pool reads each result message whole: where a worker is killed half-way
+    through sending one, the pool's manager thread waits for the rest forever, never sees the
+    worker's death, and the run hangs. A pipe writes at most PIPE_BUF bytes (4 KiB on Linux) at
+    once, so a message that short is never half-sent: a killed worker's job is then simply
+    lost, the pool reports itself broken, and :meth:`Workers.run` resubmits it.
+    """
+    from pipeline.io.atomic import write_text
+
+    out = reduce_job(job)
+    path = Path(spool) / f"outcome.{sha256(job.key.encode()).hexdigest()[:24]}.json"
+    write_text(path, json.dumps({"texts": out.texts, "refusal": out.refusal}))
+    return Outcome(out.key, spool=str(path))
+
+
+def _clear(spool: Path) -> None:
+    """Empty the spool folder (outcomes a killed run or worker left)."""
+    for stale in spool.iterdir():
+        stale.unlink(missing_ok=True)
+
+
+def _unspooled(outcome: Outcome) -> Outcome:
+    """The outcome a local pool's worker left in its spool file (which is removed)."""
+    if outcome.spool is None:
+        return outcome
+    path = Path(outcome.spool)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    path.unlink()
+    return Outcome(outcome.key, texts=data["texts"], refusal=data["refusal"])
+
+

@@ -1,0 +1,172 @@
+"""Where the campaign's work runs: a local process pool (forkserver, the libraries preloaded)
+or a Dask cluster's executor, and the loop that keeps a pool fed and resubmits what a killed
+worker lost."""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import threading
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+from typing import Iterator
+
+from pipeline.campaign.jobs import Job, Outcome, _clear, _reduce_spooled, _unspooled, reduce_job
+from pipeline.errors import InputError
+
+#: Modules a local worker imports before its first job (the forkserver preloads them).
+PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv",
+           "pipeline.io.bdf", "pipeline.damping.fit", "pipeline.damping.realpart",
+           "pipeline.damping.decay", "pipeline.compare", "pipeline.peaks", "pipeline.k31",
+           "pipeline.coupling", "pipeline.amplitude", "pipeline.fe", "pipeline.sensor",
+           "pipeline.modal.analysis", "scipy.cluster.hierarchy", "scipy.special",
+           # the report's figures are drawn on the workers too (Matplotlib's Agg)
+           "pipeline.report", "threadpoolctl"]
+#: What the client needs once the recordings are reduced (the simulation, the tables, the
+#: report): imported on a thread of its own while the pool starts and reduces, where the client
+#: waits anyway, rather than after it (about a second on the critical path).
+CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report", "pipeline.results",
+                  "pandas")
+#: Times a local pool may break (a worker killed) before the run gives up.
+POOL_RESTARTS = 3
+
+
+def _import_meanwhile(names) -> threading.Thread:
+    """Import the modules `names` on a thread started now (joined by the caller)."""
+    def load():
+        for name in names:
+            try:
+                importlib.import_module(name)
+            except ImportError:
+                return  # the client's own import of it raises the error where it is needed
+
+    thread = threading.Thread(target=load, name="pipeline-client-imports", daemon=True)
+    thread.start()
+    return thread
+
+
+def _one_thread() -> None:
+    """A pool worker's initializer: the numerical libraries' thread pools (OpenBLAS, MKL, BLIS,
+    OpenMP) on one thread. The pool's workers are the parallelism; each with a BLAS pool of its
+    own as wide as the machine oversubscribes it (on 2 CPUs the shipped campaign's reductions
+    took 1.7 x longer). A Dask worker's nanny sets the same limits by default."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
+
+
+def local_pool(jobs: int) -> Executor:
+    """A process pool of `jobs` workers started by a forkserver that preloaded the libraries,
+    each on one thread of the numerical libraries (:func:`_one_thread`)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_one_thread)
+
+
+def dask_executor(address: str):
+    """The executor of the Dask cluster whose scheduler is at `address` (and its client).
+
+    Connecting waits as long as Dask's configuration says (``distributed.comm.timeouts.connect``,
+    30 s unless set, e.g. by ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT=5s``).
+
+    Raises
+    ------
+    InputError
+        The scheduler cannot be reached (never a silent local run instead).
+    """
+    try:
+        from distributed import Client
+        from distributed.comm.addressing import parse_address, parse_host_port
+    except ImportError as err:  # the Makefile installs it; a bare install may lack it
+        raise InputError(f"--scheduler needs Dask distributed ({err})", address) from None
+    try:  # before a client exists: a half-made one hangs on its way out
+        parse_host_port(parse_address(address)[1])
+    except ValueError as err:
+        raise InputError(f"not a scheduler address ({err}); e.g. tcp://host:8786",
+                         address) from None
+    try:
+        client = Client(address, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise InputError(f"cannot reach the Dask scheduler ({err})", address) from None
+    return client, client.get_executor(pure=False)
+
+
+class Workers:
+    """Where the work runs: a Dask cluster (`scheduler`), else a local pool of `jobs` processes
+    (started on first use, started again where a worker was killed), else, for one job, this
+    process. The recordings run on it, then the report's figures."""
+
+    def __init__(self, jobs: int, scheduler: str | None = None):
+        self.jobs = jobs
+        self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
+
+    def executor(self) -> Executor | None:
+        """The executor (None: work in this process)."""
+        if self._executor is None and self.jobs > 1:
+            self._executor = local_pool(self.jobs)
+        return self._executor
+
+    def run(self, pending: list[Job]) -> Iterator[Outcome]:
+        """The outcomes of `pending`, as they complete."""
+        if self.client is None and (self.jobs <= 1 or len(pending) <= 1):
+            for job in pending:
+                yield reduce_job(job)
+            return
+        in_flight = 4 * (self.jobs if self.client is None else
+                         max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {}))))
+        queue = dict(enumerate(pending))
+        work = reduce_job
+        if self.client is None:  # results come back through a spool folder (_reduce_spooled)
+            spool = Path(pending[0].build).resolve() / ".spool"
+            spool.mkdir(parents=True, exist_ok=True)
+            _clear(spool)  # what a killed run or worker left
+            work = functools.partial(_reduce_spooled, spool=str(spool))
+        for attempt in range(POOL_RESTARTS + 1):
+            try:
+                for outcome in _drain(self.executor(), queue, in_flight, work):
+                    yield _unspooled(outcome)
+                if self.client is None:
+                    _clear(spool)
+                return
+            except BrokenProcessPool:  # a local worker was killed: a new pool, the rest on it
+                self._executor.shutdown(wait=True, cancel_futures=True)
+                self._executor = None
+                if attempt == POOL_RESTARTS:
+                    raise RuntimeError(f"the worker pool broke {POOL_RESTARTS + 1} times (a "
+                                       "worker was killed each time); rerun to resume") from None
+
+    def close(self) -> None:
+        if self.client is not None:
+            self._executor.shutdown(wait=False)
+            self.client.close()
+        elif self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+
+
+def _drain(executor: Executor, queue: dict[int, Job], in_flight: int,
+           work=reduce_job) -> Iterator[Outcome]:
+    """Submit the jobs of `queue` in order (at most `in_flight` at a time) and yield their
+    outcomes as they complete; a job leaves `queue` only once its outcome has been yielded, so
+    that whatever a broken pool lost is still there to resubmit."""
+    futures: dict[Future, int] = {}
+    order = iter(list(queue))
+    while True:
+        while len(futures) < in_flight:
+            k = next(order, None)
+            if k is None:
+                break
+            futures[executor.submit(work, queue[k])] = k
+        if not futures:
+            return
+        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+        for fut in done:
+            k = futures.pop(fut)
+            outcome = fut.result()
+            del queue[k]
+            yield outcome
+
+
