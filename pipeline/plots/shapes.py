@@ -1,0 +1,189 @@
+"""Mode shapes: the FE's on its frame, a measured one on the test's geometry, the two side by
+side, and an FRF set's modal analysis (stabilization diagram, AutoMAC, shapes)."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pipeline.plots.base import _layout, _legend, _log_labels, _one
+
+
+def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]], *, ax=None,
+               title: str = ""):
+    """A planar mode shape: undeformed frame (grey) and the deformed one (translations scaled to
+    a tenth of the structure's size)."""
+    fig, ax, mine = _one(ax, (4.2, 4.2))
+    size = float(np.ptp(xy_m, axis=0).max())
+    trans = shape[:, :2]
+    scale = 0.1 * size / max(float(np.abs(trans).max()), 1e-300)
+    deformed = xy_m + scale * trans
+    for a, b in edges:
+        ax.plot(*xy_m[[a, b]].T, color="0.7", linewidth=1.0)
+        ax.plot(*deformed[[a, b]].T, color="C0", linewidth=1.5)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    if title:
+        ax.set_title(title)
+    _layout(fig, mine, title=bool(title), left=0.2, right=0.97, bottom=0.12)
+    return fig
+
+
+def _plane(xyz: np.ndarray) -> tuple[int, int]:
+    """The two global axes along which a geometry extends most (its drawing plane)."""
+    order = np.argsort(-np.ptp(xyz, axis=0), kind="stable")
+    return tuple(sorted(int(i) for i in order[:2]))
+
+
+def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str = "",
+                      sign: float = 1.0):
+    """A measured mode shape on the test's geometry: the lines at rest (grey), the measured
+    points moved along their directions by the shape's real part (scaled to a tenth of the
+    structure's size), each with its 95 % interval as a bar along its direction; nodes without
+    a measurement stay at rest (open circles).
+
+    Parameters
+    ----------
+    geometry : dict
+        ``result["geometry"]`` of ``pipeline modal --json``: nodes (``node``, ``x``, ``y``,
+        ``z``) and ``lines`` (node pairs).
+    shape : list of dict
+        One mode's ``shape`` entries (``node``, ``re``, ``re_ci95``, ``direction_xyz``).
+    sign : float
+        +1 or -1: the sign the shape is drawn with (a shape's sign is arbitrary; a caller
+        comparing it with another aligns it).
+    """
+    fig, ax, mine = _one(ax, (4.2, 4.2))
+    nodes = [n["node"] for n in geometry["nodes"]]
+    at = {n["node"]: np.array([n["x"], n["y"], n["z"]]) for n in geometry["nodes"]}
+    xyz = np.array([at[n] for n in nodes])
+    i, j = _plane(xyz)
+    moved = {n: np.zeros(3) for n in nodes}
+    placed = [c for c in shape if c.get("direction_xyz") is not None and c["node"] in at]
+    size = float(np.ptp(xyz, axis=0).max()) or 1.0
+    peak = max((abs(c["re"]) for c in placed), default=0.0)
+    scale = sign * 0.1 * size / (peak if peak > 0 else 1.0)
+    for c in placed:
+        moved[c["node"]] = moved[c["node"]] + scale * c["re"] * np.asarray(c["direction_xyz"])
+    for a, b in geometry["lines"]:
+        ax.plot([at[a][i], at[b][i]], [at[a][j], at[b][j]], color="0.75", linewidth=1.0)
+        pa, pb = at[a] + moved[a], at[b] + moved[b]
+        ax.plot([pa[i], pb[i]], [pa[j], pb[j]], color="C1", linewidth=1.5)
+    for c in placed:
+        d = np.asarray(c["direction_xyz"])
+        lo, hi = (at[c["node"]] + scale * v * d for v in c["re_ci95"])
+        ax.plot([lo[i], hi[i]], [lo[j], hi[j]], color="k", linewidth=2.5, solid_capstyle="butt")
+    rest = [n for n in nodes if not any(c["node"] == n for c in placed)]
+    ax.plot([at[n][i] for n in rest], [at[n][j] for n in rest], "o", color="C1", mfc="w",
+            markersize=3.5, linestyle="none")
+    unit = geometry.get("length_unit", "m")
+    unit = "m" if unit == "m" else "file units"
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{'xyz'[i]} ({unit})")
+    ax.set_ylabel(f"{'xyz'[j]} ({unit})")
+    if title:
+        ax.set_title(title)
+    _layout(fig, mine, title=bool(title), left=0.2, right=0.97, bottom=0.12)
+    return fig
+
+
+def fe_and_test(xy_m: np.ndarray, fe_shape: np.ndarray, edges: list[tuple[int, int]],
+                geometry: dict | None, measured: list[dict] | None, *, sign: float = 1.0,
+                title: str = "", measured_title: str = ""):
+    """An FE mode shape (left, :func:`mode_shape`) beside the measured one paired with it
+    (right, :func:`shape_on_geometry`), where there is one."""
+    if geometry is None or measured is None:
+        return mode_shape(xy_m, fe_shape, edges, title=title)
+    fig = Figure(figsize=(8.0, 4.2))
+    ax_fe, ax_test = fig.subplots(1, 2)
+    mode_shape(xy_m, fe_shape, edges, ax=ax_fe, title=title)
+    shape_on_geometry(geometry, measured, ax=ax_test, title=measured_title, sign=sign)
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.9, wspace=0.35)
+    _log_labels(fig)
+    return fig
+
+
+#: Stabilization codes: marker, colour and legend text.
+_CODES = {"o": ("o", "0.7", "new pole"), "f": ("x", "C1", "stable f"),
+          "d": ("^", "C2", "stable f, zeta"), "s": ("s", "C0", "stable f, zeta, shape")}
+
+
+def modal(fs, result: dict, *, title: str = ""):
+    """A modal analysis of an FRF set: the stabilization diagram over the sum of |H| (top), the
+    AutoMAC of the shapes (middle left) and each shape's real part along the responses, with its
+    interval (middle right); where the set has a geometry, each mode on it below
+    (:func:`shape_on_geometry`).
+
+    Parameters
+    ----------
+    fs : pipeline.modal.frfset.FRFSet
+        The set, in the result's band.
+    result : dict
+        The result as ``pipeline modal --json`` writes it
+        (:meth:`pipeline.modal.analysis.ModalResult.to_dict`).
+    """
+    geometry = result.get("geometry")
+    placed = geometry is not None and any(c.get("direction_xyz") is not None
+                                          for m in result["modes"] for c in m["shape"])
+    fig = Figure(figsize=(8.0, 9.4 if placed else 6.4))
+    grid = fig.add_gridspec(3 if placed else 2, 2,
+                            height_ratios=(1.3, 1.0, 1.1) if placed else (1.3, 1.0),
+                            left=0.1, right=0.72, bottom=0.06 if placed else 0.09,
+                            top=0.95 if title else 0.97, hspace=0.35, wspace=0.35)
+    ax_s = fig.add_subplot(grid[0, :])
+    ax_h = ax_s.twinx()
+    ax_h.semilogy(fs.freq_hz, np.sum(np.abs(fs.g), axis=0), color="0.5", linewidth=0.8)
+    ax_h.tick_params(axis="y", which="both", right=False, labelright=False)
+    for code, (marker, color, text) in _CODES.items():
+        pts = [(p["fn_hz"], p["order"]) for p in result["stabilization"] if p["code"] == code]
+        if pts:
+            ax_s.plot(*zip(*pts), marker, color=color, markersize=3.5, linestyle="none",
+                      mfc="none" if code == "o" else color, label=text)
+    for m in result["modes"]:
+        ax_s.axvline(m["fn_hz"], color="C3", linewidth=0.8, alpha=0.7)
+    ax_s.plot([], [], color="C3", linewidth=0.8, label="selected modes")
+    ax_s.plot([], [], color="0.5", linewidth=0.8, label="sum of |H| (log)")
+    ax_s.set_xlabel("frequency (Hz)")
+    ax_s.set_ylabel("model order")
+    ax_s.set_xlim(fs.freq_hz[0], fs.freq_hz[-1])
+    _legend(ax_s)
+    ax_m = fig.add_subplot(grid[1, 0])
+    mac = np.asarray(result["mac"], dtype=float)
+    n = mac.shape[0]
+    ax_m.imshow(mac, vmin=0, vmax=1, cmap="Greys", origin="upper")
+    for i in range(n):
+        for j in range(n):
+            ax_m.text(j, i, f"{mac[i, j]:.2f}", ha="center", va="center", fontsize=7,
+                      color="w" if mac[i, j] > 0.5 else "k")
+    ax_m.set_xticks(range(n), [str(k + 1) for k in range(n)])
+    ax_m.set_yticks(range(n), [str(k + 1) for k in range(n)])
+    ax_m.set_title("AutoMAC", fontsize=9)
+    ax_m.grid(False)
+    ax_v = fig.add_subplot(grid[1, 1])
+    for k, m in enumerate(result["modes"]):
+        x = np.arange(1, len(m["shape"]) + 1)
+        re = np.array([c["re"] for c in m["shape"]])
+        err = np.array([[c["re"] - c["re_ci95"][0] for c in m["shape"]],
+                        [c["re_ci95"][1] - c["re"] for c in m["shape"]]])
+        ax_v.errorbar(x, re, yerr=err, color=f"C{k}", marker=".", capsize=2, linewidth=0.9,
+                      label=f"mode {k + 1}: {m['fn_hz']:.4g} Hz")
+    ax_v.set_xticks(x, [str(c["node"]) if c["node"] is not None else str(i + 1)
+                        for i, c in enumerate(result["modes"][0]["shape"])], fontsize=6)
+    ax_v.set_xlabel("response node")
+    ax_v.set_ylabel("shape, real part")
+    _legend(ax_v)
+    if placed:  # each mode on the test's geometry
+        row = grid[2, :].subgridspec(1, len(result["modes"]), wspace=0.15)
+        for k, m in enumerate(result["modes"]):
+            ax = fig.add_subplot(row[0, k])
+            shape_on_geometry(geometry, m["shape"], ax=ax, title=f"mode {k + 1}")
+            if k:
+                ax.set_ylabel("")
+                ax.tick_params(labelleft=False)
+    _log_labels(fig)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+

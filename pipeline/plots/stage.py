@@ -1,0 +1,87 @@
+"""The figure of a stage's result (``--plot``, and the generic report's figure per
+recording): the decay with its fit, and dispatch to each method's figure."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.records import TimeRecord
+from pipeline.plots.base import STYLES, _axes, _layout, _legend
+from pipeline.plots.frf import bode, methods, ratio, real_part
+
+
+def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: str = ""):
+    """Free decays (one panel per record), with the fitted envelope A exp(-zeta omega t) and the
+    decay's onset marked where a decrement result is given ({"zeta", "fn_hz", "onset_s",
+    "amplitude"} and optionally "start_s", where the envelope's amplitude was fitted)."""
+    fig, axs = _axes(axes, len(recs))
+    for ax, (rec, cond, fit) in zip(axs, recs):
+        x = rec.values - np.median(rec.values)
+        ax.plot(rec.time_s, x, linewidth=0.6, **STYLES.get(cond, {}), label=cond)
+        if fit:
+            t = rec.time_s[rec.time_s >= fit.get("start_s", fit["onset_s"])]
+            env = fit["amplitude"] * np.exp(-fit["zeta"] * 2 * np.pi * fit["fn_hz"] *
+                                           (t - t[0]))
+            ax.plot(t, env, "k:", linewidth=0.9, label=f"envelope, zeta = {fit['zeta']:.4f}")
+            ax.plot(t, -env, "k:", linewidth=0.9)
+            ax.axvline(fit["onset_s"], color="0.4", linewidth=0.8, linestyle="--",
+                       label=f"decay onset, t = {fit['onset_s']:.3g} s")
+        ax.set_ylabel(f"{rec.channel.name} ({rec.unit})")
+        _legend(ax)
+    axs[-1].set_xlabel("time (s)")
+    if title:
+        axs[0].set_title(title)
+    _layout(fig, axes is None, title=bool(title))
+    return fig
+
+
+def k31_curves(freq_hz: np.ndarray, params: dict, k31: float) -> dict[str, np.ndarray]:
+    """The sensor model's ratio at the nominal and at the fitted k31 (Eqs. 4-3, 4-6), labelled."""
+    from pipeline.sensor import ratio_model
+
+    return {f"model, k31 = {100 * params['k31_nominal']:.0f} % (nominal)":
+            ratio_model(freq_hz, params, params["k31_nominal"]),
+            f"model, k31 = {100 * k31:.2f} % (fitted)": ratio_model(freq_hz, params, k31)}
+
+
+def decay_fit(result: dict) -> dict:
+    """What :func:`decay` draws of a decrement `result` (its JSON): the first mode's zeta, fn and
+    onset, and the envelope's amplitude where the cross-check's sine fit starts."""
+    mode, sine = result["modes"][0], result["cross_checks"]["sine_fit"]
+    return {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"], "onset_s": mode["onset_s"],
+            "start_s": sine["start_s"], "amplitude": sine["amplitude"]}
+
+
+def stage_figure(record, result: dict, *, params: dict | None = None, title: str = ""):
+    """The figure of one stage's `result` on its `record` (``--plot``), drawn as the report draws
+    that method's figures: every method's zeta with its interval (compare); an FRF with the
+    fitted model and its residual (fit), Re H with the two
+    extrema marked (real-part), an FRF with the found modes marked (modes); a free decay with the
+    decrement's envelope and its onset; a ratio against the sensor model at the nominal and the
+    fitted k31 (k31, with `params`)."""
+    method = result.get("method")
+    if method == "compare":
+        return methods(record, result, title=title)
+    if isinstance(record, TimeRecord):
+        fit = None
+        if method == "log-decrement":
+            fit = decay_fit(result)
+        return decay([(record, record.channel.name, fit)], title=title)
+    if method == "k31":
+        return ratio(record, k31_curves(record.freq_hz, params, result["k31"]), title=title)
+    band = result.get("band_hz")
+    frf = record.band(*band) if band else record
+    name = frf.response.name or "H"
+    models, marks = None, None
+    if method == "fit":
+        from pipeline.damping.fit import model_frf
+
+        models = {name: model_frf(frf.freq_hz, result["modes"], result, result["motion_order"])}
+    elif method == "real-part":
+        return real_part(frf, [(m["f_a_hz"], m["f_b_hz"]) for m in result["modes"]],
+                         title=title)
+    elif method == "modes":
+        marks = {name: tuple(m["fn_hz"] for m in result["modes"])}
+    return bode([(frf, name)], models=models, marks=marks, title=title)
+
+
