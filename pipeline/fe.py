@@ -29,7 +29,7 @@ import scipy.linalg
 
 from pipeline.errors import InputError
 from pipeline.modal.shapes import mac  # noqa: F401 (one definition, re-exported here)
-from pipeline.io.bdf import Deck
+from pipeline.io.bdf import CoordSystem, Deck
 
 PLANAR = (0, 1, 5)  # T1, T2, R3 as 0-based NASTRAN component indices
 OUT_OF_PLANE = "345"
@@ -63,7 +63,7 @@ class Modes:
     mass: str
 
 
-def _frame(c: "CoordSystem", coords: dict, path: str) -> tuple[np.ndarray, np.ndarray]:  # noqa: F821
+def _frame(c: CoordSystem, coords: dict, path: str) -> tuple[np.ndarray, np.ndarray]:
     """Origin and rotation (columns: x, y, z in basic) of a CORD2R, resolving RID chains."""
     a, b, cc = (np.asarray(p, dtype=float) for p in (c.a, c.b, c.c))
     if c.rid != 0:
