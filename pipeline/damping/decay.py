@@ -260,22 +260,32 @@ def _release(x: np.ndarray, env: np.ndarray, k_on: int, period_n: int) -> int:
     return lo + int(np.flatnonzero(seg >= 0.3 * seg.max())[0])
 
 
-def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -> DecayResult:
-    """Damping ratio of a free decay by the logarithmic decrement (see the module docstring).
+@dataclass(frozen=True, eq=False)
+class _Isolated:
+    """A record's decay isolated in its band (:func:`_isolate`): the band-passed signal, its
+    envelope, the noise in the band and where the usable decay lies (sample indices)."""
 
-    Raises
-    ------
-    InputError
-        If the band is outside the record's bandwidth, or the record has no decay with at
-        least three cycles above the noise floor.
+    x: np.ndarray            # the record less its median
+    y: np.ndarray            # band-passed (zero phase)
+    sos: np.ndarray          # the band-pass
+    lo: float
+    hi: float
+    noise: float             # white-noise RMS in the band
+    sigma_raw: float         # white-noise RMS per sample of the record
+    env: np.ndarray          # the band-passed signal's envelope
+    env_s: np.ndarray        # smoothed over a period
+    smooth_n: int            # samples per period of the band's centre
+    edge: int                # the band-pass's start-up transient
+    settle: int              # where its ringing from the record's start has fallen to 1e-2
+    z_max: float             # the band-pass's slowest pole
+    floor: float             # the envelope's noise floor
+    usable_end: int          # last sample above the floor
 
-    Examples
-    --------
-    >>> from pipeline import read_time, log_decrement
-    >>> res = log_decrement(read_time("raw/5.2/mode1_uncontrolled_decay.uff"), (0.9, 2.0))
-    >>> print(f"{res.zeta:.4f} over {res.n_cycles} cycles")
-    0.0122 over 61 cycles
-    """
+
+def _isolate(rec: TimeRecord, band_hz: tuple[float, float] | None) -> _Isolated:
+    """The decay of `rec` in `band_hz` (from the spectrum's peak where not given): band-passed,
+    its envelope and noise, the part above the noise floor. Refuses a record too short, a band
+    outside its bandwidth, and a record with no decay above the noise."""
     src = rec.source or None
     fs, dt = rec.fs_hz, rec.dt_s
     if rec.values.size < 64:
@@ -301,12 +311,13 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     if f_hp < 0.45 * fs:
         hp = sosfiltfilt(butter(4, f_hp, btype="highpass", fs=fs, output="sos"), x)
         noise = float(np.std(hp) * np.sqrt((hi - lo) / (0.5 * fs - f_hp)))
+        sigma_raw = float(np.std(hp) * np.sqrt(0.5 * fs / (0.5 * fs - f_hp)))
     else:
         resid = x - y
         noise = float(np.std(resid) * np.sqrt((hi - lo) / max(0.5 * fs - (hi - lo), 1e-12)))
+        sigma_raw = noise * np.sqrt(0.5 * fs / (hi - lo))
     env = analytic_envelope(y)
-    f_c = 0.5 * (lo + hi)
-    period = 1.0 / f_c
+    period = 1.0 / (0.5 * (lo + hi))
     smooth_n = max(1, int(round(period / dt)))
     env_s = uniform_filter1d(env, smooth_n, mode="nearest")
     edge = int(np.ceil(2.0 / lo / dt))  # the band-pass's start-up transient: two periods of lo
@@ -323,15 +334,46 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     usable_end = min(k_max + int(below[0]) if below.size else x.size - 1, x.size - 1 - edge)
     if usable_end <= edge + 8 * smooth_n:
         raise InputError("the record is too short for a decay of its frequency", src)
-    log_env = np.log(np.maximum(env_s[edge:usable_end + 1], floor))
-    k_on = edge + _onset(log_env, dt, max(1, smooth_n // 2))
-    k_on = _release(x, env, k_on, smooth_n)
+    return _Isolated(x, y, sos, lo, hi, noise, float(sigma_raw), env, env_s, smooth_n, edge,
+                     settle, z_max, floor, usable_end)
+
+
+def _decay_start(iso: _Isolated, dt: float) -> tuple[int, int]:
+    """The decay's onset (where the envelope starts to fall and the drive let go) and the first
+    sample whose peaks are used: a period later, and past the band-pass's ringing."""
+    log_env = np.log(np.maximum(iso.env_s[iso.edge:iso.usable_end + 1], iso.floor))
+    k_on = iso.edge + _onset(log_env, dt, max(1, iso.smooth_n // 2))
+    k_on = _release(iso.x, iso.env, k_on, iso.smooth_n)
     # one period after the onset, and past the band-pass's ringing from the switch-off kink
     # (the forced response's frequency and decay rate change there): its slowest pole down to 0.1
-    ring = int(np.ceil(np.log(RING_LEVEL) / np.log(z_max)))
-    start = min(max(k_on + max(smooth_n, ring), settle), usable_end)
-    seg = y[k_on:usable_end + 1]
+    ring = int(np.ceil(np.log(RING_LEVEL) / np.log(iso.z_max)))
+    return k_on, min(max(k_on + max(iso.smooth_n, ring), iso.settle), iso.usable_end)
 
+
+@dataclass(frozen=True, eq=False)
+class _Peaks:
+    """The smoothed decay's peaks (:func:`_decay_peaks`) and the decrement's line through them."""
+
+    cycles: np.ndarray       # cycle number of each peak
+    t_s: np.ndarray          # peak times
+    height: np.ndarray
+    pos: np.ndarray          # peak positions in the decimated segment
+    delta: float             # the logarithmic decrement per cycle
+    se: float                # its standard error from the peaks' scatter
+    f_hz: float              # the damped frequency of the model smoothed with
+    zeta: float              # and its damping
+    step: int                # the decimation of the smoothed segment
+    n_seg: int               # its samples
+    dt_d: float              # its sample interval
+    r_var: float             # the smoother's measurement variance
+
+
+def _decay_peaks(iso: _Isolated, rec: TimeRecord, k_on: int, start: int) -> _Peaks:
+    """The decay from `k_on` smoothed with a self-consistent model (Kalman/RTS) and its peaks
+    from `start`, until the model's damping and frequency are those the peaks give; refuses
+    fewer than MIN_CYCLES cycles and peaks that do not decay."""
+    src, fs, dt = rec.source or None, rec.fs_hz, rec.dt_s
+    seg = iso.y[k_on:iso.usable_end + 1]
     # frequency of the decay from its zero crossings, then smoothing with a self-consistent model
     zc = np.flatnonzero((seg[:-1] < 0) & (seg[1:] >= 0))
     if zc.size < MIN_CYCLES + 1:
@@ -340,16 +382,16 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     f_d0 = (zc.size - 1) / ((zc[-1] - zc[0]) * dt)
     zeta_model = 0.01
     # the band-passed decay holds nothing above the band: smooth it at about 16 samples a period
-    step = max(1, int(fs / (SAMPLES_PER_PERIOD * hi)))
+    step = max(1, int(fs / (SAMPLES_PER_PERIOD * iso.hi)))
     seg_d, dt_d = seg[::step], dt * step
-    r_var = max(noise ** 2, 1e-12 * float(np.var(seg)))
+    r_var = max(iso.noise ** 2, 1e-12 * float(np.var(seg)))
     f_model = f_d0
     for _ in range(MAX_ITER):
         # the model's damped frequency is the decay's: its natural frequency fd / sqrt(1 - zeta^2)
         ys = _smooth(seg_d, dt_d, f_model / np.sqrt(1 - zeta_model ** 2), zeta_model, r_var)
         pos, height = _peaks(ys)
         t_pk = k_on * dt + pos * dt_d
-        keep = (t_pk >= start * dt) & (height > floor)
+        keep = (t_pk >= start * dt) & (height > iso.floor)
         if keep.sum() < MIN_CYCLES:
             raise InputError(f"only {int(keep.sum())} cycle(s) of decay above the noise floor "
                              f"(at least {MIN_CYCLES})", src)
@@ -369,18 +411,27 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         zeta_model, f_model = float(_zeta(delta)), float(f_peaks)
         if settled:
             break
-    n = cycles.size
+    return _Peaks(cycles.astype(float), t_pk, height, pos[keep], float(delta), float(se),
+                  f_model, zeta_model, step, seg_d.size, dt_d, r_var)
+
+
+def _decrement(iso: _Isolated, pk: _Peaks, src) -> tuple:
+    """The decrement's zeta and damped frequency with their 95 % intervals: the larger of the
+    peaks' scatter and the record's noise propagated through the band-pass and the smoother
+    where the scatter shows more than one component, the noise's otherwise; refuses a scatter
+    no free decay of one mode has, and an envelope that does not fall significantly.
+    Returns (zeta, zeta_ci, fd, fd_ci, interval_from)."""
+    n = pk.cycles.size
     q = _t95(n - 2)
-    wts = (height / height[0]) ** 2
-    tslope, _, tse = _line(cycles.astype(float), t_pk, serial=True, weights=wts)
+    wts = (pk.height / pk.height[0]) ** 2
+    tslope, _, tse = _line(pk.cycles, pk.t_s, serial=True, weights=wts)
     # The smoothed peaks' errors are correlated over several cycles, more than the residuals of
     # ~20 peaks can show: propagate the record's white noise through the same band-pass and
     # smoother (linear in the data) and take the larger of the two standard errors.
-    sigma_raw = float(np.std(hp) * np.sqrt(0.5 * fs / (0.5 * fs - f_hp))) if f_hp < 0.45 * fs \
-        else noise * np.sqrt(0.5 * fs / (hi - lo))
-    se_n, tse_n = _propagated_se(sos, sigma_raw, step, seg_d.size, dt_d,
-                                 f_model / np.sqrt(1 - zeta_model ** 2), zeta_model, r_var,
-                                 pos[keep], height, cycles.astype(float), wts, f_model)
+    se_n, tse_n = _propagated_se(iso.sos, iso.sigma_raw, pk.step, pk.n_seg, pk.dt_d,
+                                 pk.f_hz / np.sqrt(1 - pk.zeta ** 2), pk.zeta, pk.r_var,
+                                 pk.pos, pk.height, pk.cycles, wts, pk.f_hz)
+    se, delta = pk.se, pk.delta
     if se > LACK_OF_FIT * se_n and se > 1e-3 * delta:
         # a free decay's log peaks follow its line to within the record's noise (0.2-3 times
         # the propagated error in seeded decays); a random or forced response, or beating
@@ -395,8 +446,6 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         se, tse = max(se, se_n), max(tse, tse_n)
     else:
         se, tse = se_n, tse_n
-    fd = 1.0 / tslope
-    zeta = float(_zeta(delta))
     if delta - q * se <= 0:
         # never an interval clipped at zero: a record whose envelope does not fall significantly
         # is not a free decay (a stationary operational record, a band without a mode)
@@ -404,14 +453,18 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
                          f"{q * se:.3g} per cycle (95 %) over {n} cycles; not a free decay", src)
     zeta_ci = (float(_zeta(delta - q * se)), float(_zeta(delta + q * se)))
     fd_ci = (1.0 / (tslope + q * tse), 1.0 / (tslope - q * tse))
+    return float(_zeta(delta)), zeta_ci, 1.0 / tslope, fd_ci, interval_from
 
-    # cross-check 1: decaying sinusoid fitted to the band-passed decay
-    t_seg = (np.arange(start, usable_end + 1) - start) * dt
-    y_seg = y[start:usable_end + 1]
+
+def _sine_check(iso: _Isolated, rec: TimeRecord, start: int, zeta: float, fd: float) -> dict:
+    """Cross-check 1: a decaying sinusoid fitted to the band-passed decay from `start`."""
+    dt = rec.dt_s
+    t_seg = (np.arange(start, iso.usable_end + 1) - start) * dt
+    y_seg = iso.y[start:iso.usable_end + 1]
     sigma0 = zeta * 2 * np.pi * fd
     # starting values from the first cycles (a whole record's transform costs O(n log n) memory)
-    head = y_seg[:8 * smooth_n]
-    a0 = float(analytic_envelope(head)[:smooth_n].mean())
+    head = y_seg[:8 * iso.smooth_n]
+    a0 = float(analytic_envelope(head)[:iso.smooth_n].mean())
 
     def resid_fn(p):
         a, s, wd, phi = p
@@ -424,29 +477,60 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     # No interval: the band-passed record's noise is coloured, its residuals correlated over the
     # filter's memory; the white-noise covariance covered 18 %, inflated by the residuals'
     # correlation time 68-77 % (make bench). The raw-sample fit (decaying_sinusoid_fit) has one.
-    sine = {"zeta": float(z_f), "zeta_ci95": None, "interval": NO_INTERVAL,
+    return {"zeta": float(z_f), "zeta_ci95": None, "interval": NO_INTERVAL,
             "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f),
             "start_s": float(rec.t0_s + start * dt)}
 
-    # cross-check 2: slope of the log Hilbert envelope over the same cycles
+
+def _hilbert_check(iso: _Isolated, dt: float, start: int, fd: float) -> dict:
+    """Cross-check 2: the slope of the log Hilbert envelope over the same cycles."""
     # the whole record's envelope (a segment's own would carry end effects), over the cycles that
     # stand HILBERT_SNR noise levels above the floor (the envelope of signal and noise flattens)
-    strong = np.flatnonzero(env_s[start:usable_end + 1] > HILBERT_SNR * max(noise, 1e-300))
+    strong = np.flatnonzero(iso.env_s[start:iso.usable_end + 1] >
+                            HILBERT_SNR * max(iso.noise, 1e-300))
     stop = start + (int(strong[-1]) if strong.size else 0)
-    if stop - start < 3 * smooth_n:
-        stop = usable_end
-    x_h = t_seg[:stop - start]
-    y_h = np.log(np.maximum(env[start:stop], floor))
-    hs, h0, _ = _line(x_h, y_h)
+    if stop - start < 3 * iso.smooth_n:
+        stop = iso.usable_end
+    x_h = (np.arange(start, iso.usable_end + 1) - start)[:stop - start] * dt
+    y_h = np.log(np.maximum(iso.env[start:stop], iso.floor))
+    hs, _, _ = _line(x_h, y_h)
     z_h = -hs / np.hypot(hs, 2 * np.pi * fd)
     # no interval either: the envelope's errors are correlated over the band-pass's memory (the
     # scatter inflated by their correlation time covered 62-89 %)
-    hil = {"zeta": float(z_h), "zeta_ci95": None, "interval": NO_INTERVAL}
-    return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=float(delta), fd_hz=float(fd),
+    return {"zeta": float(z_h), "zeta_ci95": None, "interval": NO_INTERVAL}
+
+
+def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -> DecayResult:
+    """Damping ratio of a free decay by the logarithmic decrement (see the module docstring):
+    the decay isolated in its band (:func:`_isolate`), its onset (:func:`_decay_start`), the
+    peaks of its smoothed envelope (:func:`_decay_peaks`), the decrement with its interval
+    (:func:`_decrement`), and two cross-checks without intervals (a decaying sinusoid and the
+    Hilbert envelope's slope).
+
+    Raises
+    ------
+    InputError
+        If the band is outside the record's bandwidth, or the record has no decay with at
+        least three cycles above the noise floor.
+
+    Examples
+    --------
+    >>> from pipeline import read_time, log_decrement
+    >>> res = log_decrement(read_time("raw/5.2/mode1_uncontrolled_decay.uff"), (0.9, 2.0))
+    >>> print(f"{res.zeta:.4f} over {res.n_cycles} cycles")
+    0.0122 over 61 cycles
+    """
+    iso = _isolate(rec, band_hz)
+    k_on, start = _decay_start(iso, rec.dt_s)
+    pk = _decay_peaks(iso, rec, k_on, start)
+    zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(iso, pk, rec.source or None)
+    return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=pk.delta, fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
-                       fn_hz=float(fd / np.sqrt(1 - zeta ** 2)), onset_s=float(rec.t0_s + k_on * dt),
-                       n_cycles=int(n), band_hz=(lo, hi), sine_fit=sine, hilbert=hil,
-                       noise_rms=noise, interval_from=interval_from)
+                       fn_hz=float(fd / np.sqrt(1 - zeta ** 2)),
+                       onset_s=float(rec.t0_s + k_on * rec.dt_s), n_cycles=int(pk.cycles.size),
+                       band_hz=(iso.lo, iso.hi), sine_fit=_sine_check(iso, rec, start, zeta, fd),
+                       hilbert=_hilbert_check(iso, rec.dt_s, start, fd), noise_rms=iso.noise,
+                       interval_from=interval_from)
 
 
 @dataclass(frozen=True)
