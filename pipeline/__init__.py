@@ -48,7 +48,7 @@ API = {"read_frf": "pipeline.io", "read_time": "pipeline.io", "read_record": "pi
        "fit_modes": "pipeline.damping.fit", "real_part_damping": "pipeline.damping.realpart",
        "half_power_damping": "pipeline.damping.halfpower",
        "log_decrement": "pipeline.damping.decay",
-       "decaying_sinusoid_fit": "pipeline.damping.decay", "compare_frf": "pipeline.compare",
+       "decaying_sinusoid_fit": "pipeline.damping.sinefit", "compare_frf": "pipeline.compare",
        "compare_decay": "pipeline.compare", "fit_k31": "pipeline.k31",
        "load_params": "pipeline.sensor", "cross_coupling": "pipeline.coupling",
        "read_deck": ("pipeline.io.bdf", "read"), "normal_modes": "pipeline.fe",

@@ -90,7 +90,7 @@ def test_cli_log_decrement_on_a_pyuff_time_record(tmp_path, rng):
 
 def test_decaying_sinusoid_fit_recovers_a_synthetic_decay_with_covering_interval():
     from pipeline.crlb import decay_bound
-    from pipeline.damping.decay import decaying_sinusoid_fit
+    from pipeline.damping.sinefit import decaying_sinusoid_fit
     from pipeline.records import Channel, TimeRecord
 
     rng = np.random.default_rng(20261213)

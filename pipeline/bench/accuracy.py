@@ -26,7 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline import crlb
-from pipeline.damping.decay import decaying_sinusoid_fit, log_decrement
+from pipeline.damping.decay import log_decrement
+from pipeline.damping.sinefit import decaying_sinusoid_fit
 from pipeline.damping.fit import fit_modes
 from pipeline.damping.halfpower import half_power_damping
 from pipeline.damping.realpart import real_part_damping
