@@ -89,15 +89,15 @@ def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[
     # correlated over the band-pass's memory; none covered at 95 % in make bench). The raw
     # samples' decaying-sinusoid fit has one, but a record holding other modes biases it (+1.6 %
     # on the Y-structure's controlled decay, outside its interval): not a cross-check here.
-    sine = {"method": "sine-fit", "zeta": res.sine_fit["zeta"], "zeta_ci95": None,
+    sine = {"method": "sine-fit", "zeta": res.sine_fit.zeta, "zeta_ci95": None,
             "band_hz": band, "note": "decaying sinusoid fitted to the band-passed decay; no "
-            "interval: " + res.sine_fit["interval"].removeprefix("none: ")}
+            "interval: " + res.sine_fit.interval.removeprefix("none: ")}
     estimates = [
         {"method": "log-decrement", "zeta": res.zeta, "zeta_ci95": list(res.zeta_ci95),
          "fn_hz": res.fn_hz, "band_hz": band, "note": f"{res.n_cycles} cycles"},
         sine,
-        {"method": "hilbert-envelope", "zeta": res.hilbert["zeta"], "zeta_ci95": None,
+        {"method": "hilbert-envelope", "zeta": res.hilbert.zeta, "zeta_ci95": None,
          "band_hz": band, "note": "slope of the log envelope; no interval: " +
-         res.hilbert["interval"].removeprefix("none: ")},
+         res.hilbert.interval.removeprefix("none: ")},
     ]
     return [{"fn_hz": res.fn_hz, "estimates": _flag(estimates)}]

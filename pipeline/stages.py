@@ -119,12 +119,13 @@ def fit_json(file: str, frf, res, recording=None) -> dict:
     return _stamp(out, recording)
 
 
-def _checked(check: dict, zeta_ci95) -> dict:
-    """A decay cross-check with a flag where its interval and the decrement's do not overlap."""
-    out = dict(check)
-    if check["zeta_ci95"] is None:  # a cross-check without an interval flags nothing
+def _checked(check, zeta_ci95) -> dict:
+    """A decay cross-check (:class:`pipeline.damping.decay.CrossCheck`) as JSON, with a flag
+    where its interval and the decrement's do not overlap."""
+    out = check.to_dict()
+    if check.zeta_ci95 is None:  # a cross-check without an interval flags nothing
         return out
-    lo, hi = check["zeta_ci95"]
+    lo, hi = check.zeta_ci95
     if hi < zeta_ci95[0] or lo > zeta_ci95[1]:
         out["flag"] = "disagrees with the log decrement beyond both 95 % intervals"
     return out

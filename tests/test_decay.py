@@ -41,8 +41,8 @@ def test_decrement_recovers_zeta_and_frequency(rng, zeta, f):
     assert res.fn_hz == pytest.approx(f, rel=1e-3)
     assert res.onset_s == pytest.approx(5.0, abs=0.5)
     assert res.n_cycles >= 10
-    assert res.sine_fit["zeta"] == pytest.approx(zeta, rel=0.02)
-    assert res.hilbert["zeta"] == pytest.approx(zeta, rel=0.1)
+    assert res.sine_fit.zeta == pytest.approx(zeta, rel=0.02)
+    assert res.hilbert.zeta == pytest.approx(zeta, rel=0.1)
 
 
 def test_a_second_mode_is_filtered_out(rng):

@@ -80,9 +80,9 @@ def test_beam_natural_frequencies_match_the_source(band, lo, hi):
     res = log_decrement(read_time(BEAM), band)
     assert lo <= res.fn_hz <= hi
     # the cross-checks give no interval (correlated errors after the band-pass): by value
-    assert res.sine_fit["zeta_ci95"] is None and res.hilbert["zeta_ci95"] is None
+    assert res.sine_fit.zeta_ci95 is None and res.hilbert.zeta_ci95 is None
     for check in (res.sine_fit, res.hilbert):
-        assert check["zeta"] == pytest.approx(res.zeta, rel=0.1), "the decay estimates disagree"
+        assert check.zeta == pytest.approx(res.zeta, rel=0.1), "the decay estimates disagree"
 
 
 def test_beam_mode_3_matches_the_records_own_periodogram():
@@ -119,7 +119,8 @@ def test_decay_flags_estimates_that_disagree(capsys):
 
     rec = read_time(BEAM)
     res = log_decrement(rec, (5.0, 8.5))
-    off = dict(res.sine_fit, zeta=2 * res.zeta, zeta_ci95=[1.9 * res.zeta, 2.1 * res.zeta])
+    off = dataclasses.replace(res.sine_fit, zeta=2 * res.zeta,
+                              zeta_ci95=(1.9 * res.zeta, 2.1 * res.zeta))
     out = decay_json("x", rec, dataclasses.replace(res, sine_fit=off))
     # the decrement against the one cross-check given an interval; none without
     assert len(out["flags"]) == 1 and "disagree" in out["flags"][0]

@@ -202,8 +202,8 @@ def _decay_draw(case: DecayCase, seed: int) -> dict:
         # the decrement's cross-checks (pipeline.compare flags disagreement from their
         # intervals): zeta only
         for name, check in (("sine-bandpassed", r.sine_fit), ("hilbert", r.hilbert)):
-            ci = check["zeta_ci95"]
-            out[name] = [(None, None, check["zeta"], tuple(ci) if ci is not None else None)]
+            ci = check.zeta_ci95
+            out[name] = [(None, None, check.zeta, tuple(ci) if ci is not None else None)]
     except InputError:
         out["log-decrement"] = out["sine-bandpassed"] = out["hilbert"] = [None]
     try:

@@ -76,6 +76,26 @@ RING_LEVEL = 1e-2
 
 
 @dataclass(frozen=True)
+class CrossCheck:
+    """A cross-check of the decrement (:func:`log_decrement`): its damping ratio, no interval
+    (`interval` says why), and for the decaying sinusoid its damped frequency (Hz), amplitude
+    and start time (s)."""
+
+    zeta: float
+    zeta_ci95: tuple[float, float] | None = None
+    interval: str = NO_INTERVAL
+    fd_hz: float | None = None
+    amplitude: float | None = None
+    start_s: float | None = None
+
+    def to_dict(self) -> dict:
+        out = {"zeta": self.zeta, "zeta_ci95": None if self.zeta_ci95 is None else
+               list(self.zeta_ci95), "interval": self.interval}
+        return out | {k: v for k, v in (("fd_hz", self.fd_hz), ("amplitude", self.amplitude),
+                                        ("start_s", self.start_s)) if v is not None}
+
+
+@dataclass(frozen=True)
 class DecayResult:
     """Outcome of :func:`log_decrement` (frequencies in Hz, times in s, 95 % intervals)."""
 
@@ -88,8 +108,8 @@ class DecayResult:
     onset_s: float
     n_cycles: int
     band_hz: tuple[float, float]
-    sine_fit: dict
-    hilbert: dict
+    sine_fit: CrossCheck
+    hilbert: CrossCheck
     noise_rms: float
     #: what set the intervals: the record's noise propagated, or the residual scatter
     interval_from: str = "the record's white noise propagated through the band-pass and smoother"
@@ -456,7 +476,8 @@ def _decrement(iso: _Isolated, pk: _Peaks, src) -> tuple:
     return float(_zeta(delta)), zeta_ci, 1.0 / tslope, fd_ci, interval_from
 
 
-def _sine_check(iso: _Isolated, rec: TimeRecord, start: int, zeta: float, fd: float) -> dict:
+def _sine_check(iso: _Isolated, rec: TimeRecord, start: int, zeta: float,
+                fd: float) -> CrossCheck:
     """Cross-check 1: a decaying sinusoid fitted to the band-passed decay from `start`."""
     dt = rec.dt_s
     t_seg = (np.arange(start, iso.usable_end + 1) - start) * dt
@@ -477,12 +498,11 @@ def _sine_check(iso: _Isolated, rec: TimeRecord, start: int, zeta: float, fd: fl
     # No interval: the band-passed record's noise is coloured, its residuals correlated over the
     # filter's memory; the white-noise covariance covered 18 %, inflated by the residuals'
     # correlation time 68-77 % (make bench). The raw-sample fit (decaying_sinusoid_fit) has one.
-    return {"zeta": float(z_f), "zeta_ci95": None, "interval": NO_INTERVAL,
-            "fd_hz": float(wd_f / (2 * np.pi)), "amplitude": float(a_f),
-            "start_s": float(rec.t0_s + start * dt)}
+    return CrossCheck(float(z_f), fd_hz=float(wd_f / (2 * np.pi)), amplitude=float(a_f),
+                      start_s=float(rec.t0_s + start * dt))
 
 
-def _hilbert_check(iso: _Isolated, dt: float, start: int, fd: float) -> dict:
+def _hilbert_check(iso: _Isolated, dt: float, start: int, fd: float) -> CrossCheck:
     """Cross-check 2: the slope of the log Hilbert envelope over the same cycles."""
     # the whole record's envelope (a segment's own would carry end effects), over the cycles that
     # stand HILBERT_SNR noise levels above the floor (the envelope of signal and noise flattens)
@@ -497,7 +517,7 @@ def _hilbert_check(iso: _Isolated, dt: float, start: int, fd: float) -> dict:
     z_h = -hs / np.hypot(hs, 2 * np.pi * fd)
     # no interval either: the envelope's errors are correlated over the band-pass's memory (the
     # scatter inflated by their correlation time covered 62-89 %)
-    return {"zeta": float(z_h), "zeta_ci95": None, "interval": NO_INTERVAL}
+    return CrossCheck(float(z_h))
 
 
 def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -> DecayResult:
