@@ -250,7 +250,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         results_digest = _digest(code, "results", build, reports, manifest_hash,
                                  *sorted(d for d in digests.values() if d),
                                  *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
-        report_path, drawn = None, None
+        report_path, drawn, unreported = None, None, None
         if not blocked:
             refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
             report_digest = _digest(code, "report", build, reports, manifest_hash,
@@ -264,7 +264,10 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 from pipeline import report
 
                 # the workers draw the figures while this process builds the tables
-                drawn = report.draw(m, Path(build), workers.executor())
+                try:
+                    drawn = report.draw(m, Path(build), workers.executor())
+                except InputError as err:  # the tables and results.csv are still built
+                    unreported = err
         built = []
         for table, digest, stem, keys in tables:
             name = f"table:{stem}"
@@ -283,6 +286,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                                          REFERENCE_KINDS)
             write_text(Path(results_path), results.to_csv(rows))
             state.done(f"results:{results_path}", results_digest)
+        if unreported is not None:
+            raise unreported
         if drawn is not None:
             report.build(m, Path(build), Path(reports), drawn=drawn)
             state.done(report_name, report_digest)
