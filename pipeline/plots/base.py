@@ -22,9 +22,34 @@ STYLES = {"uncontrolled": {"color": "C0", "linestyle": "-"},
 
 @contextmanager
 def style():
-    """The report's fixed plotting style."""
+    """The report's fixed plotting style, in Matplotlib's own fonts (:func:`_own_fonts_first`)."""
+    _own_fonts_first()
     with matplotlib.rc_context(STYLE):
         yield
+
+
+def _own_fonts_first() -> None:
+    """Matplotlib's bundled fonts, and before any system copy of the same family. Its font list
+    is cached once per machine, in the order a set of file names gave (it varies with the hash
+    seed of the process that built the cache), and with the bundled fonts of whichever
+    installation built it; Debian's fonts-dejavu (which Chromium brings) numbers its glyphs
+    otherwise than the bundled DejaVu, so an SVG's glyph ids, and the report's bytes, depended
+    on which process had built the cache. Idempotent."""
+    from pathlib import Path
+
+    from matplotlib import font_manager
+
+    own = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
+    manager = font_manager.fontManager
+    listed = {str(f.fname) for f in manager.ttflist}
+    for path in sorted(own.glob("*.ttf")):
+        if str(path) not in listed:
+            manager.addfont(str(path))
+    fonts = manager.ttflist
+    order = sorted(fonts, key=lambda f: not str(f.fname).startswith(str(own)))
+    if order != fonts:
+        fonts[:] = order
+        manager._findfont_cached.cache_clear()
 
 
 #: Fixed margins (fractions of the figure) for the figures this module makes: a layout engine
