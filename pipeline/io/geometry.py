@@ -86,7 +86,7 @@ def _systems(sets: list[dict]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
 
     for cs in local:
         resolve(cs, ())
-    return {cs: resolve(cs, ()) for cs in set(local) | {0}}
+    return out
 
 
 def _edges(sets: list[dict], known: set[int]) -> list[tuple[int, int]]:

@@ -154,6 +154,24 @@ class Projection:
         return (flat.conj().T @ flat).real, (flat.conj().T @ self.resid.ravel()).real
 
 
+def _cross(w2: np.ndarray, a: np.ndarray, b: np.ndarray, a_norm: np.ndarray,
+           b_norm: np.ndarray) -> np.ndarray:
+    """Re(A^H W^2 B) of every FRF (weights `w2`, shape (n_frf, n_f)) for the columns `a`
+    (n_f, p) and `b` (n_f, q), divided by their norms: shape (n_frf, p, q)."""
+    p, q = a.shape[1], b.shape[1]
+    products = (np.conj(a)[:, :, None] * b[:, None, :]).reshape(a.shape[0], p * q)
+    return (w2 @ products).real.reshape(-1, p, q) / (a_norm[:, :, None] * b_norm[:, None, :])
+
+
+def _least_squares(fs: FRFSet, cols: np.ndarray, w2: np.ndarray):
+    """Each FRF's coefficients of the columns `cols` by weighted least squares, through the
+    normal equations on columns scaled to unit norm: (norms, scaled Gram matrices, theta)."""
+    norm = np.sqrt(w2 @ (np.abs(cols) ** 2))                          # (n_frf, p) column norms
+    gram = _cross(w2, cols, cols, norm, norm)
+    atb = ((w2 * fs.g) @ np.conj(cols)).real / norm
+    return norm, gram, np.linalg.solve(gram, atb[..., None])[..., 0] / norm
+
+
 def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
             terms: tuple[tuple[str, int], ...] = ()) -> Projection:
     """Residues by weighted least squares given the poles, the weighted residuals and Kaufman's
@@ -166,12 +184,7 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     """
     cols, d = _basis(w, lam, terms)
     w2 = fs.sigma ** -2.0                                             # (n_frf, n_f)
-    p = cols.shape[1]
-    norm = np.sqrt(w2 @ (np.abs(cols) ** 2))                          # (n_frf, p) column norms
-    outer = (np.conj(cols)[:, :, None] * cols[:, None, :]).reshape(w.size, p * p)
-    gram = (w2 @ outer).real.reshape(-1, p, p) / (norm[:, :, None] * norm[:, None, :])
-    atb = ((w2 * fs.g) @ np.conj(cols)).real / norm
-    theta = np.linalg.solve(gram, atb[..., None])[..., 0] / norm
+    norm, gram, theta = _least_squares(fs, cols, w2)
     model = theta @ cols.T
     wt = np.sqrt(w2)
     resid = (fs.g - model) * wt
@@ -201,12 +214,8 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     w = 2 * np.pi * fs.freq_hz
     cols, _ = _basis(w, lam, terms)
     w2 = fs.sigma ** -2.0
-    p = cols.shape[1]
-    norm = np.sqrt(w2 @ (np.abs(cols) ** 2))
-    outer = (np.conj(cols)[:, :, None] * cols[:, None, :]).reshape(w.size, p * p)
-    g_aa = (w2 @ outer).real.reshape(-1, p, p) / (norm[:, :, None] * norm[:, None, :])
-    theta = np.linalg.solve(g_aa, (((w2 * fs.g) @ np.conj(cols)).real / norm)[..., None])[..., 0]
-    resid = fs.g - (theta / norm) @ cols.T                            # (n_frf, n_f)
+    norm, g_aa, theta = _least_squares(fs, cols, w2)
+    resid = fs.g - theta @ cols.T                                     # (n_frf, n_f)
     out = []
     for cand in candidates:
         extra = []
@@ -214,12 +223,9 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
             t = residual_term(1j * w, side, power, w.max(), w.min())
             extra += [t, 1j * t]
         b_cols = np.array(extra).T                                    # (n_f, q)
-        q = b_cols.shape[1]
         b_norm = np.sqrt(w2 @ (np.abs(b_cols) ** 2))
-        g_ab = (w2 @ (np.conj(cols)[:, :, None] * b_cols[:, None, :]).reshape(w.size, p * q)
-                ).real.reshape(-1, p, q) / (norm[:, :, None] * b_norm[:, None, :])
-        g_bb = (w2 @ (np.conj(b_cols)[:, :, None] * b_cols[:, None, :]).reshape(w.size, q * q)
-                ).real.reshape(-1, q, q) / (b_norm[:, :, None] * b_norm[:, None, :])
+        g_ab = _cross(w2, cols, b_cols, norm, b_norm)
+        g_bb = _cross(w2, b_cols, b_cols, b_norm, b_norm)
         b = ((w2 * resid) @ np.conj(b_cols)).real / b_norm            # (n_frf, q)
         schur = g_bb - np.transpose(g_ab, (0, 2, 1)) @ np.linalg.solve(g_aa, g_ab)
         out.append(float(np.sum(b * np.linalg.solve(schur, b[..., None])[..., 0])))

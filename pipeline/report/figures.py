@@ -226,7 +226,7 @@ def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict
     :data:`SHAPE_FIGURES` that a measured mode of the campaign's FRF sets pairs with (the
     largest MAC, as Table 6-3 pairs them), where the set has a geometry; `sign` aligns the
     measured shape's arbitrary sign with the FE's."""
-    from pipeline.tables.table_6_3 import fe_at_points, fe_modes, mac_against
+    from pipeline.tables.table_6_3 import fe_at_points, fe_modes, mac_against, measured
 
     f_fe, fe_shapes = fe_modes(fe, shapes_csv)
     n_fe = min(len(fe_shapes), max(SHAPE_FIGURES))
@@ -243,8 +243,7 @@ def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict
             k = int(np.argmax(macs)) + 1
             if k in SHAPE_FIGURES and (k not in best or macs[k - 1] > best[k][2]):
                 fe_k = fe_at_points(fe_shapes[k], mode["shape"])
-                test = np.array([p["re"] + 1j * p["im"] for p in mode["shape"]])
-                sign = 1.0 if np.real(np.vdot(fe_k, test)) >= 0 else -1.0
+                sign = 1.0 if np.real(np.vdot(fe_k, measured(mode["shape"]))) >= 0 else -1.0
                 best[k] = (res["geometry"], mode, macs[k - 1], sign,
                            f"{rec.key}, mode {i + 1}")
     return best

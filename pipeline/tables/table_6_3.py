@@ -57,8 +57,13 @@ def mac_against(fe_shapes: dict[int, dict[int, tuple[float, float]]], n_fe: int,
                 points: list[dict]) -> list[float]:
     """The MAC of a measured shape (its ``shape`` entries) against each of the first `n_fe` FE
     modes at the measured points; the largest pairs them."""
-    test = np.array([p["re"] + 1j * p["im"] for p in points])
+    test = measured(points)
     return [mac(test, fe_at_points(fe_shapes[j + 1], points)) for j in range(n_fe)]
+
+
+def measured(points: list[dict]) -> np.ndarray:
+    """A measured shape (its ``shape`` entries of ``pipeline modal --json``) as complex values."""
+    return np.array([p["re"] + 1j * p["im"] for p in points])
 
 
 def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
