@@ -35,7 +35,8 @@ def _flag(estimates: list[dict]) -> list[dict]:
     return estimates
 
 
-def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> list[dict]:
+def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
+                fit=None) -> list[dict]:
     """Per fitted mode: {"fn_hz", "estimates": [fit, real-part, half-power]}.
 
     Parameters
@@ -46,6 +47,9 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> l
         The fit band, Hz.
     n_modes : int
         Modes in it.
+    fit : FitResult, optional
+        :func:`~pipeline.damping.fit.fit_modes` of this `frf`, `band_hz` and `n_modes`, where
+        the caller has it already (a campaign's fit recording): not computed again.
 
     Returns
     -------
@@ -60,7 +64,7 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> l
     >>> [e["method"] for e in mode["estimates"]]
     ['fit', 'real-part', 'half-power']
     """
-    fit = fit_modes(frf, band_hz, n_modes)
+    fit = fit_modes(frf, band_hz, n_modes) if fit is None else fit
     f_lo, f_hi = max(band_hz[0], frf.freq_hz[0]), min(band_hz[1], frf.freq_hz[-1])
     centres = [m.fn_hz for m in fit.modes]
     out = []
@@ -88,7 +92,8 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int) -> l
     return out
 
 
-def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[dict]:
+def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None,
+                  decrement=None) -> list[dict]:
     """The decrement and its two cross-checks, as one mode.
 
     Parameters
@@ -97,6 +102,9 @@ def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[
         The free decay.
     band_hz : (float, float) or None
         Band of the mode, Hz.
+    decrement : DecayResult, optional
+        :func:`~pipeline.damping.decay.log_decrement` of this `rec` and `band_hz`, where the
+        caller has it already (a campaign's decay recording): not computed again.
 
     Returns
     -------
@@ -110,7 +118,7 @@ def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None) -> list[
     >>> [e["method"] for e in mode["estimates"]]
     ['log-decrement', 'sine-fit', 'hilbert-envelope']
     """
-    res = log_decrement(rec, band_hz)
+    res = log_decrement(rec, band_hz) if decrement is None else decrement
     band = list(res.band_hz)
     # Both cross-checks run on the band-passed record and give no interval (their errors are
     # correlated over the band-pass's memory; none covered at 95 % in make bench). The raw

@@ -96,6 +96,32 @@ def test_compare_decay_reports_the_cross_checks(rng):
         assert e["zeta"] == pytest.approx(zeta, rel=0.03)
 
 
+def test_a_campaign_compares_with_the_recordings_own_estimate_not_a_second_one(monkeypatch):
+    """A campaign reduces a recording, then compares its methods: the comparison takes the
+    recording's own fit (an FRF whose method is ``fit``) or decrement rather than computing it
+    again, and gives what it gives computed afresh."""
+    import pipeline.compare as cmp
+    from pipeline import manifest, stages
+    from pipeline.io import read_record
+
+    m = manifest.load("raw/experiments.toml")
+    recs = {r.method: r for e in m.experiments if "methods" in e.tables for r in e.recordings
+            if r.method in ("fit", "log-decrement")}
+    for method, rec in sorted(recs.items()):
+        record = read_record(rec.path, rec.kind, rec.dataset)
+        if rec.kind == "frf":
+            record = stages.stated_form(record, None, rec)
+        fresh = stages.compare(record, file="f", recording=rec)
+        own = stages.estimate(record, file="f", method=method, band_hz=rec.band_hz,
+                              n_modes=rec.modes)
+        calls = []
+        for name in ("fit_modes", "log_decrement"):
+            monkeypatch.setattr(cmp, name, lambda *a, _n=name, **k: calls.append(_n))
+        assert stages.compare(record, file="f", recording=rec, known=own) == fresh, method
+        assert calls == [], method
+        monkeypatch.undo()
+
+
 def test_decay_cross_checks_give_no_interval_and_flag_nothing(rng):
     """The band-passed cross-checks' errors are correlated over the filter's memory and their
     intervals covered 18-89 % (make bench): they are compared by value, never flagged from an

@@ -182,6 +182,7 @@ def _compute(job: Job) -> dict[str, str]:
     csv_path = job.out(".csv")
     text, record = _ingest(rec, csv_path)
     texts = {csv_path: text}
+    estimate = None  # the damping estimate, where the recording has one
     if rec.method in ("k31", "coupling"):
         from pipeline.sensor import load_params
 
@@ -217,12 +218,14 @@ def _compute(job: Job) -> dict[str, str]:
     else:
         if rec.kind == "frf":
             record = stages.stated_form(record, None, rec)
+        estimate = stages.estimate(record, file=csv_path, method=rec.method,
+                                   band_hz=rec.band_hz, n_modes=rec.modes)
         out = stages.damping(record, file=csv_path, method=rec.method, band_hz=rec.band_hz,
-                             n_modes=rec.modes, recording=rec)
+                             n_modes=rec.modes, recording=rec, result=estimate)
     texts[job.out(".json")] = stages.json_text(out)
-    if job.compared:
+    if job.compared:  # the recording's own estimate is one of those compared: not redone
         texts[job.out(".methods.json")] = stages.json_text(
-            stages.compare(record, file=csv_path, recording=rec))
+            stages.compare(record, file=csv_path, recording=rec, known=estimate))
     return texts
 
 

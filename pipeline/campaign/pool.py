@@ -18,9 +18,9 @@ from pipeline.errors import InputError
 #: Modules a local worker imports before its first job (the forkserver preloads them).
 PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv",
            "pipeline.io.bdf", "pipeline.damping.fit", "pipeline.damping.realpart",
-           "pipeline.damping.decay", "pipeline.compare", "pipeline.peaks", "pipeline.k31",
-           "pipeline.coupling", "pipeline.amplitude", "pipeline.fe", "pipeline.sensor",
-           "pipeline.modal.analysis", "scipy.cluster.hierarchy", "scipy.special",
+           "pipeline.damping.decay", "filterpy.kalman", "pipeline.compare", "pipeline.peaks",
+           "pipeline.k31", "pipeline.coupling", "pipeline.amplitude", "pipeline.fe",
+           "pipeline.sensor", "pipeline.modal.analysis", "scipy.cluster.hierarchy", "scipy.special",
            # the report's figures are drawn on the workers too (Matplotlib's Agg)
            "pipeline.report", "threadpoolctl"]
 #: What the client needs once the recordings are reduced (the simulation, the tables, the

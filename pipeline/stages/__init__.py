@@ -11,12 +11,13 @@ the file it reduced. The defaults of the estimators' options live here, once, fo
 from pipeline.stages.common import (ASSUMPTION_KEYS, K31_COHERENCE_MIN, K31_PHASE_TOL_DEG,
                                     MODES_COHERENCE_MIN, N_BOOT, PROMINENCE_DB, SEED, as_ratio,
                                     assumed, json_text, noise_model, stamp, stated_form)
-from pipeline.stages.estimates import compare, damping, decay_json, frf_json, modes, voltage
+from pipeline.stages.estimates import (compare, damping, decay_json, estimate, frf_json, modes,
+                                       voltage)
 from pipeline.stages.sensors import coupling, drive_v_rms, k31, params_file
 from pipeline.stages.structure import fe, modal, shapes_csv, simulate
 
 __all__ = ["ASSUMPTION_KEYS", "K31_COHERENCE_MIN", "K31_PHASE_TOL_DEG", "MODES_COHERENCE_MIN",
            "N_BOOT", "PROMINENCE_DB", "SEED", "as_ratio", "assumed", "compare", "coupling",
-           "damping", "decay_json", "drive_v_rms", "fe", "frf_json", "json_text", "k31", "modal",
-           "modes", "noise_model", "params_file", "shapes_csv", "simulate", "stamp",
-           "stated_form", "voltage"]
+           "damping", "decay_json", "drive_v_rms", "estimate", "fe", "frf_json", "json_text",
+           "k31", "modal", "modes", "noise_model", "params_file", "shapes_csv", "simulate",
+           "stamp", "stated_form", "voltage"]

@@ -62,8 +62,54 @@ def decay_json(file: str, rec, res, recording=None) -> dict:
     return stamp(out, recording)
 
 
+def estimate(record, *, file: str, method: str, band_hz, n_modes: int = 1,
+             n_boot: int = N_BOOT, seed: int = SEED):
+    """The estimator's result for the damping of one record by `method` (what :func:`damping`
+    writes as JSON; :func:`compare` takes it to not compute it again).
+
+    Parameters
+    ----------
+    record : FRFRecord or TimeRecord
+        The FRF (its form as stated) or, for ``log-decrement``, the free decay.
+    file : str
+        The file the record was read from (named in errors).
+    method : str
+        ``real-part`` (Eq. 5-1), ``fit`` or ``log-decrement``.
+    band_hz : (float, float) or None
+        Analysis band, Hz (optional for ``log-decrement``).
+    n_modes : int
+        Modes in the band, for ``fit``.
+    n_boot, seed : int
+        Bootstrap replicates and seed of the real-part interval.
+
+    Returns
+    -------
+    DecayResult, FitResult or RealPartResult
+        The estimate.
+
+    Raises
+    ------
+    InputError
+        The estimator's refusal, attributed to `file`.
+    """
+    try:
+        if method == "log-decrement":
+            from pipeline.damping.decay import log_decrement  # imports kept to what runs
+
+            return log_decrement(record, band_hz)
+        if method == "fit":
+            from pipeline.damping.fit import fit_modes
+
+            return fit_modes(record, band_hz, n_modes)
+        from pipeline.damping.realpart import real_part_damping
+
+        return real_part_damping(record, band_hz, n_boot=n_boot, seed=seed)
+    except InputError as err:
+        raise err.with_file(file) from None
+
+
 def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, recording=None,
-            n_boot: int = N_BOOT, seed: int = SEED) -> dict:
+            n_boot: int = N_BOOT, seed: int = SEED, result=None) -> dict:
     """Damping of one record by `method` (``real-part``, ``fit`` or ``log-decrement``).
 
     Parameters
@@ -83,6 +129,8 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
         result).
     n_boot, seed : int
         Bootstrap replicates and seed of the real-part interval.
+    result : optional
+        :func:`estimate` of the same arguments, where the caller has it already.
 
     Returns
     -------
@@ -94,21 +142,12 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     InputError
         The estimator's refusal, attributed to `file`.
     """
-    try:
-        if method == "log-decrement":
-            from pipeline.damping.decay import log_decrement  # imports kept to what runs
-
-            return decay_json(file, record, log_decrement(record, band_hz), recording)
-        if method == "fit":
-            from pipeline.damping.fit import fit_modes
-
-            return frf_json(file, record, fit_modes(record, band_hz, n_modes), "fit", recording)
-        from pipeline.damping.realpart import real_part_damping
-
-        res = real_part_damping(record, band_hz, n_boot=n_boot, seed=seed)
-        return frf_json(file, record, res, "real-part", recording)
-    except InputError as err:
-        raise err.with_file(file) from None
+    if result is None:
+        result = estimate(record, file=file, method=method, band_hz=band_hz, n_modes=n_modes,
+                          n_boot=n_boot, seed=seed)
+    if method == "log-decrement":
+        return decay_json(file, record, result, recording)
+    return frf_json(file, record, result, "fit" if method == "fit" else "real-part", recording)
 
 
 def voltage(record, *, file: str, band_hz, recording=None) -> dict:
@@ -141,7 +180,8 @@ def voltage(record, *, file: str, band_hz, recording=None) -> dict:
     return stamp(out, recording)
 
 
-def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1) -> dict:
+def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1,
+            known=None) -> dict:
     """Every applicable damping estimate of one recording, side by side.
 
     An FRF's modes in `band_hz` get the fit, the real part and the half power; a free decay the
@@ -160,6 +200,10 @@ def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1
         Analysis band, Hz (required for an FRF without a recording).
     n_modes : int
         Modes in the band.
+    known : optional
+        The :func:`estimate` of `recording`'s own method on this record, where the caller has it
+        (a campaign reduces the recording, then compares): the fit of an FRF recording whose
+        method is ``fit``, or the decrement of a decay, is then not computed again.
 
     Returns
     -------
@@ -178,9 +222,10 @@ def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1
         if isinstance(record, FRFRecord):
             if band_hz is None:
                 raise InputError("an FRF's damping is compared over a band: give --band LO HI")
-            modes = compare_frf(record, band_hz, n_modes)
+            reuse = recording is not None and recording.method == "fit"
+            modes = compare_frf(record, band_hz, n_modes, fit=known if reuse else None)
         else:
-            modes = compare_decay(record, band_hz)
+            modes = compare_decay(record, band_hz, decrement=known)
     except InputError as err:
         raise err.with_file(file) from None
     return stamp({"file": file, "method": "compare", "modes": modes, "source": record.origin},
