@@ -62,6 +62,30 @@ def test_half_power_gives_fn_without_an_interval_because_a_neighbour_moves_the_p
     assert abs(clean.fn_hz - 7.60) > 0.5 * half_width
 
 
+def test_half_power_replicates_estimated_together_are_each_its_own_estimate(monkeypatch):
+    """The bootstrap estimates its replicates as rows of one array: a row's estimate is that of
+    the row alone (whatever the others, the quadratic peak or the three-line parabola, with or
+    without both half-power points), and the interval does not depend on how many replicates
+    are estimated at a time (the same draws, in the same order)."""
+    from pipeline.damping import halfpower
+
+    rng = np.random.default_rng(11)
+    f = 45.0 + 0.02 * np.arange(301)
+    h = np.abs(sdof_receptance(f, 47.86, 0.014))
+    rows = np.abs(h + h.max() * 10 ** rng.uniform(-3, -0.3, (60, 1)) *
+                  (rng.standard_normal((60, f.size)) + 1j * rng.standard_normal((60, f.size))))
+    rows[0, :] = np.linspace(1.0, 2.0, f.size)  # the peak at the band's edge: no estimate
+    together = np.array(halfpower._estimates(f, rows))
+    alone = np.array([halfpower._estimates(f, r[None, :]) for r in rows])[..., 0].T
+    assert np.isnan(together[0, 0]) and np.isfinite(together[0, 1:]).sum() > 40
+    np.testing.assert_allclose(together, alone, rtol=1e-12)
+    frf = make_frf(f, sdof_receptance(f, 47.86, 0.014), coherence=np.full(f.size, 0.99),
+                   n_averages=20)
+    ref = half_power_damping(frf, (45.0, 51.0), n_boot=250)
+    monkeypatch.setattr(halfpower, "CHUNK", 7)
+    assert half_power_damping(frf, (45.0, 51.0), n_boot=250) == ref
+
+
 def test_half_power_refuses_a_band_without_both_points():
     h = sdof_receptance(F, 7.6, 0.0146)
     with pytest.raises(InputError, match="half-power points"):

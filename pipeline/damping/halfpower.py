@@ -71,34 +71,56 @@ FN_INTERVAL = ("none: a neighbouring mode moves the peak of |H| by about its int
 PEAK_FRACTION = 0.8
 
 
-def _peak(f: np.ndarray, mag: np.ndarray, k: int) -> tuple[float, float]:
-    """Frequency and height of the peak of |H| around its highest line `k`.
+#: Bootstrap replicates estimated together (bounds the memory of a wide band's replicates).
+CHUNK = 100
+
+
+def _peaks(f: np.ndarray, mags: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency and height of the peak of each row of |H| `mags` (shape (r, n)) around its
+    highest line `k` (shape (r,), interior).
 
     For a lone mode of a receptance 1/|H|^2 = (f_n^2 - f^2)^2 + (2 zeta f_n f)^2 (times a
-    constant) is a quadratic in f^2, so a least-squares quadratic over the lines at PEAK_FRACTION
-    of the highest one and more locates the peak without the bias of its highest line: on a peak
-    that fine lines resolve, the highest of several near-equal noisy lines stands above the peak
-    by about the noise, which narrowed the bandwidth (zeta 1.8 % low at SNR 100, 6.8 % at SNR 15
-    in make bench, its interval covering 45-77 %). Where fewer than four lines stand that high,
-    a parabola through the three highest (between-line interpolation)."""
-    lo, hi = k, k
-    while lo > 0 and mag[lo - 1] >= PEAK_FRACTION * mag[k]:
-        lo -= 1
-    while hi < mag.size - 1 and mag[hi + 1] >= PEAK_FRACTION * mag[k]:
-        hi += 1
-    if hi - lo + 1 >= 4:
-        u = f[lo:hi + 1] ** 2
-        centre = float(u.mean())
-        c = np.polyfit(u - centre, 1.0 / mag[lo:hi + 1] ** 2, 2)
-        if c[0] > 0:
-            u_pk = -c[1] / (2 * c[0])
-            inv2 = float(np.polyval(c, u_pk))
-            if inv2 > 0 and u[0] <= u_pk + centre <= u[-1]:
-                return float(np.sqrt(u_pk + centre)), float(1.0 / np.sqrt(inv2))
-    shift, height = parabolic_vertex(mag[k - 1], mag[k], mag[k + 1])
-    shift = float(shift)
-    step = f[k + 1] - f[k] if shift > 0 else f[k] - f[k - 1]
-    return float(f[k] + shift * step), float(height)
+    constant) is a quadratic in f^2, so a least-squares quadratic over the contiguous lines at
+    PEAK_FRACTION of the highest one and more locates the peak without the bias of its highest
+    line: on a peak that fine lines resolve, the highest of several near-equal noisy lines
+    stands above the peak by about the noise, which narrowed the bandwidth (zeta 1.8 % low at
+    SNR 100, 6.8 % at SNR 15 in make bench, its interval covering 45-77 %). Where fewer than
+    four lines stand that high, or the quadratic has no peak among them, a parabola through the
+    three highest (between-line interpolation)."""
+    rows, n = mags.shape
+    r = np.arange(rows)
+    idx = np.arange(n)
+    high = mags >= PEAK_FRACTION * mags[r, k][:, None]
+    lo = np.where((idx < k[:, None]) & ~high, idx, -1).max(axis=1) + 1
+    hi = np.where((idx > k[:, None]) & ~high, idx, n).min(axis=1) - 1
+    window = (idx >= lo[:, None]) & (idx <= hi[:, None])
+    count = hi - lo + 1
+    # the quadratic in t = (f^2 - centre) / half-range, by the normal equations of its three
+    # columns (well conditioned on [-1, 1]), per row over its window
+    u = f ** 2
+    quad = count >= 4
+    centre = np.where(window, u, 0.0).sum(axis=1) / count
+    scale = np.where(quad, 0.5 * (u[hi] - u[lo]), 1.0)
+    t = np.where(window, (u - centre[:, None]) / scale[:, None], 0.0)
+    with np.errstate(divide="ignore"):
+        y = np.where(window, 1.0 / mags ** 2, 0.0)
+    quad &= np.isfinite(y).all(axis=1)
+    y[~quad] = 0.0
+    powers = np.stack([(t ** p * window).sum(axis=1) for p in range(5)], axis=1)
+    gram = powers[:, [[4, 3, 2], [3, 2, 1], [2, 1, 0]]]
+    rhs = np.stack([(t ** 2 * y).sum(axis=1), (t * y).sum(axis=1), y.sum(axis=1)], axis=1)
+    gram[~quad] = np.eye(3)  # rows without a quadratic: any solvable system
+    a, b, c = np.linalg.solve(gram, rhs[..., None])[..., 0].T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_pk = -b / (2 * a)
+        inv2 = (a * t_pk + b) * t_pk + c
+        u_pk = t_pk * scale + centre
+        quad &= (a > 0) & (inv2 > 0) & (u[lo] <= u_pk) & (u_pk <= u[hi])
+        f_quad = np.sqrt(np.where(quad, u_pk, 1.0))
+        h_quad = 1.0 / np.sqrt(np.where(quad, inv2, 1.0))
+    shift, height = parabolic_vertex(mags[r, k - 1], mags[r, k], mags[r, k + 1])
+    step = np.where(shift > 0, f[k + 1] - f[k], f[k] - f[k - 1])
+    return np.where(quad, f_quad, f[k] + shift * step), np.where(quad, h_quad, height)
 
 
 def _natural(f_peak_hz: float, zeta: float) -> float:
@@ -106,21 +128,33 @@ def _natural(f_peak_hz: float, zeta: float) -> float:
     return float(f_peak_hz / np.sqrt(max(1.0 - 2.0 * zeta ** 2, 1e-12)))
 
 
-def _estimate(f: np.ndarray, mag: np.ndarray) -> tuple[float, float, float] | None:
-    k = int(np.argmax(mag))
-    if k in (0, mag.size - 1):
-        return None
-    f_pk, peak = _peak(f, mag, k)
+def _estimates(f: np.ndarray, mags: np.ndarray):
+    """The half-power estimate of each row of |H| `mags` (shape (r, n)) on the lines `f`.
+
+    Returns
+    -------
+    zeta, f_peak_hz, f_1_hz, f_2_hz : ndarray, shape (r,)
+        NaN in the rows without an interior peak and both half-power points.
+    """
+    rows, n = mags.shape
+    r = np.arange(rows)
+    idx = np.arange(n)
+    k = np.argmax(mags, axis=1)
+    ok = (k > 0) & (k < n - 1)
+    k = np.clip(k, 1, n - 2)
+    f_pk, peak = _peaks(f, mags, k)
     half = peak / np.sqrt(2)
-    below_left = np.flatnonzero(mag[:k] < half)
-    below_right = np.flatnonzero(mag[k + 1:] < half)
-    if below_left.size == 0 or below_right.size == 0:
-        return None
-    i = int(below_left[-1])
-    j = k + 1 + int(below_right[0])
-    f1 = f[i] + (half - mag[i]) / (mag[i + 1] - mag[i]) * (f[i + 1] - f[i])
-    f2 = f[j - 1] + (mag[j - 1] - half) / (mag[j - 1] - mag[j]) * (f[j] - f[j - 1])
-    return (f2 - f1) / (2 * f_pk), f_pk, (f1, f2)
+    below = mags < half[:, None]
+    i = np.where((idx < k[:, None]) & below, idx, -1).max(axis=1)
+    j = np.where((idx > k[:, None]) & below, idx, n).min(axis=1)
+    ok &= (i >= 0) & (j < n)
+    i, j = np.clip(i, 0, n - 2), np.clip(j, 1, n - 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f1 = f[i] + (half - mags[r, i]) / (mags[r, i + 1] - mags[r, i]) * (f[i + 1] - f[i])
+        f2 = f[j - 1] + (mags[r, j - 1] - half) / (mags[r, j - 1] - mags[r, j]) * (f[j] - f[j - 1])
+        zeta = (f2 - f1) / (2 * f_pk)
+    nan = np.where(ok, 1.0, np.nan)
+    return zeta * nan, f_pk * nan, f1 * nan, f2 * nan
 
 
 def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 500,
@@ -164,11 +198,10 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     w = 2 * np.pi * f
     order = sub.motion_order or 0
     g = np.asarray(sub.h) / (1j * w) ** order
-    est = _estimate(f, np.abs(g))
-    if est is None:
+    zeta, f_pk, f1, f2 = (float(v[0]) for v in _estimates(f, np.abs(g)[None, :]))
+    if np.isnan(zeta):
         raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz does not hold a peak of |H| with "
                          "both half-power points", src)
-    zeta, f_pk, (f1, f2) = est
     if np.count_nonzero((f > f1) & (f < f2)) < 3:
         raise InputError(f"fewer than 3 lines between the half-power points {f1:.5g} and "
                          f"{f2:.5g} Hz: the lines do not resolve the mode", src)
@@ -176,13 +209,13 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     sigma = sigma / w ** order
     rng = np.random.default_rng(seed)
     zs, fs = [], []
-    for _ in range(n_boot):
-        noise = rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)
-        e = _estimate(f, np.abs(g + sigma * noise))
-        if e is not None:
-            zs.append(e[0])
-            fs.append(e[1])
-    if len(zs) < 0.95 * n_boot:
+    for first in range(0, n_boot, CHUNK):  # the draws of replicate after replicate, as one
+        noise = rng.standard_normal((min(CHUNK, n_boot - first), 2, f.size))
+        z, fp, _, _ = _estimates(f, np.abs(g + sigma * (noise[:, 0] + 1j * noise[:, 1])))
+        zs.append(z[~np.isnan(z)])
+        fs.append(fp[~np.isnan(z)])
+    zs, fs = np.concatenate(zs), np.concatenate(fs)
+    if zs.size < 0.95 * n_boot:
         raise InputError(f"the half-power points in band {band_hz[0]}..{band_hz[1]} Hz are not "
                          "resolved above the noise", src)
     lo, hi = np.percentile(zs, [2.5, 97.5])
