@@ -79,7 +79,7 @@ def test_every_figure_loads_as_svg(report):
     n_figures = (ROOT / "reports/report.md").read_text(encoding="utf-8").count("\n![")
     assert seen["images"] == n_figures > 0
     assert seen["broken"] == []
-    assert seen["svg"] == n_figures  # the vector figure, not the PNG fallback
+    assert seen["svg"] == n_figures  # each embedded in the page
 
 
 def test_no_table_overflows_at_800_px(report):

@@ -215,7 +215,7 @@ def test_a_changed_recording_is_reduced_again_alone(synthetic):
         # every other recording's figure is untouched
         assert changed == {"run-0003/uncontrolled.frf.csv", "run-0003/uncontrolled.frf.json",
                            "reports/results.csv", "reports/report.md", "reports/report.html",
-                           "reports/figures/rec_run-0003_uncontrolled_frf.png"}
+                           "reports/figures/rec_run-0003_uncontrolled_frf.svg"}
     finally:
         target.write_bytes(saved)
     res = _reduce(campaign, build, "--jobs", "1")
@@ -343,8 +343,8 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
     for exp_id, _, _ in entries:
         assert f"| {exp_id}/uncontrolled.decay |" in report
     for exp_id in ("beam-mode1", "beam-mode2"):
-        assert f"figures/rec_{exp_id}_uncontrolled_decay.png" in report
-        assert (build / f"reports/figures/rec_{exp_id}_uncontrolled_decay.png").is_file()
+        assert f"figures/rec_{exp_id}_uncontrolled_decay.svg" in report
+        assert (build / f"reports/figures/rec_{exp_id}_uncontrolled_decay.svg").is_file()
     assert f"- `{key}` (`{campaign / 'sine.uff'}`): " in report
     assert "html" in (build / "reports/report.html").read_text()[:200]
 

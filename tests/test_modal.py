@@ -299,5 +299,5 @@ def test_a_users_campaign_reduces_an_frf_set_into_its_report(tmp_path):
     assert [(r["method"], r["mode"]) for r in rows] == [("modal", "1")]
     assert abs(float(rows[0]["fn_hz"]) - 36.91) < 0.01
     md = (tmp_path / "reports/report.md").read_text()
-    assert "figures/rec_roving_bare_frf_set.png" in md and "stabilization diagram" in md
-    assert (tmp_path / "reports/figures/rec_roving_bare_frf_set.png").is_file()
+    assert "figures/rec_roving_bare_frf_set.svg" in md and "stabilization diagram" in md
+    assert (tmp_path / "reports/figures/rec_roving_bare_frf_set.svg").is_file()

@@ -142,8 +142,8 @@ def test_changing_a_true_damping_ratio_changes_the_table(tmp_path, built):
         1.5 * float(base["T5-1/R/mode2"]["value"]), rel=0.02)
     # the figure of that run follows the recording; the first mode's does not change
     new_fig = tmp_path / "out/build/reports/figures"
-    assert (new_fig / "fig5_3.png").read_bytes() != (out / "reports/figures/fig5_3.png").read_bytes()
-    assert (new_fig / "fig5_2.png").read_bytes() == (out / "reports/figures/fig5_2.png").read_bytes()
+    assert (new_fig / "fig5_3.svg").read_bytes() != (out / "reports/figures/fig5_3.svg").read_bytes()
+    assert (new_fig / "fig5_2.svg").read_bytes() == (out / "reports/figures/fig5_2.svg").read_bytes()
     # the uncontrolled recordings and the first mode are untouched
     for cell in ("zeta/mode2/uncontrolled", "zeta/mode1/controlled", "omega_a/mode1/uncontrolled",
                  "R/mode1"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import re
 from html.parser import HTMLParser
 
@@ -59,18 +60,19 @@ def test_html_is_well_formed_and_self_contained(built):
     parser.feed(page)
     assert not parser.errors and parser.stack == []
     assert set(parser.hrefs) <= parser.ids
-    # every figure is in the page itself, as SVG; its PNG beside the report is the fallback
-    svgs = page.count('<source type="image/svg+xml" srcset="data:image/svg+xml;base64,')
-    fallbacks = re.findall(r'<img src="(figures/[^"]+\.png)"', page)
-    assert svgs >= 10 and svgs == len(fallbacks) == page.count("<picture>")
-    for rel in fallbacks:
-        assert (out / "reports" / rel).is_file(), rel
+    # every figure of the Markdown is in the page itself, the SVG file beside the report
+    md = (out / "reports/report.md").read_text()
+    files = re.findall(r"^!\[[^\]]*\]\((figures/[^)]+\.svg)\)$", md, flags=re.M)
+    embedded = re.findall(r'<img src="data:image/svg\+xml;base64,([^"]+)"', page)
+    assert len(files) >= 10 and len(embedded) == len(files) == page.count("<figure>")
+    for rel, data in zip(files, embedded):
+        assert base64.b64decode(data) == (out / "reports" / rel).read_bytes(), rel
 
 
 def test_committed_report_is_exactly_what_make_produces(built):
     out, _ = built
     for rel in ["report.md", "report.html"] + [f"figures/{p.name}" for p in
-                                               (ROOT / "reports/figures").glob("*.png")]:
+                                               (ROOT / "reports/figures").glob("*.svg")]:
         assert (out / "reports" / rel).read_bytes() == (ROOT / "reports" / rel).read_bytes(), rel
 
 
@@ -104,7 +106,7 @@ def test_chapter_4_figures_are_in_the_report(built):
     md = (out / "reports/report.md").read_text()
     for name in ("fig4_3", "fig4_5", "fig4_6", "fig4_9", "fig4_10", "fig4_coupling",
                  "fig6_measured"):
-        assert f"figures/{name}.png" in md, name
+        assert f"figures/{name}.svg" in md, name
     assert "Fig. 4-10: spectra of the film sensor (top) and the accelerometer (bottom)" in md
 
 
@@ -154,11 +156,28 @@ def test_figures_are_drawn_once_and_kept_by_what_they_are_drawn_from(tmp_path, m
             report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.05]]), [0.03])]
     cache = tmp_path / "cache"
     first = report._start(plot, cache).files()
-    assert len(calls) == 2 and len(list(cache.iterdir())) == 4
+    assert len(calls) == 2 and len(list(cache.iterdir())) == 2
     assert report._start(plot, cache).files() == first and len(calls) == 2  # read back, not drawn
     changed = [plot[0], report._Plot.of("gain_sweep", gains, np.array([[0.01], [0.03], [0.06]]),
                                         [0.03])]
+    (cache / "0123abcd.png").write_bytes(b"a PNG of a version that drew both formats")
     again = report._start(changed, cache).files()
     assert len(calls) == 3 and again[0] == first[0] and again[1] != first[1]
-    assert len(list(cache.iterdir())) == 4  # the replaced figure's files are gone
-    assert first[0][0].startswith(b"\x89PNG") and b"<svg" in first[0][1]
+    assert len(list(cache.iterdir())) == 2  # the replaced figure's file is gone, and the PNG
+    assert all(f.startswith(b"<?xml") and b"<svg" in f for f in first + again)
+
+
+def test_the_report_keeps_only_the_figures_it_shows(tmp_path):
+    """Writing the report removes the figure files of its folder that it no longer shows (a
+    recording left the campaign, the PNGs of a version that drew them), and nothing else."""
+    from pipeline import report
+
+    figures = tmp_path / "figures"
+    figures.mkdir()
+    for name in ("gone.svg", "old.png", "notes.txt"):
+        (figures / name).write_text("x")
+    report._write(["# r", "", "![a](figures/kept.svg)"], [("kept", "a", b"<svg/>", None)],
+                  tmp_path)
+    assert sorted(p.name for p in figures.iterdir()) == ["kept.svg", "notes.txt"]
+    assert (figures / "kept.svg").read_bytes() == b"<svg/>"
+    assert "data:image/svg+xml;base64," in (tmp_path / "report.html").read_text()

@@ -139,7 +139,7 @@ def _generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]
         for rec in exp.recordings:
             name = _figure_name(rec.key)
             if name in drawn:
-                md += [f"![{drawn[name]}](figures/{name}.png)", "", f"*{drawn[name]}*", ""]
+                md += [f"![{drawn[name]}](figures/{name}.svg)", "", f"*{drawn[name]}*", ""]
     refused = [r for r in rows if r["flags"].startswith("REFUSED")]
     md += ['<a id="refused"></a>', "", "## Refused recordings", ""]
     md += ([f"- `{r['recording']}` (`{r['source']}`): {r['flags'].removeprefix('REFUSED: ')}"
@@ -219,7 +219,7 @@ def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
         md += [f'<a id="{stem}"></a>', "", f"## {title}", "", text.strip(), ""]
     md += ['<a id="figures"></a>', "", "## Figures", ""]
     for name, caption, _, _ in figures:
-        md += [f"![{caption}](figures/{name}.png)", "", f"*{caption}*", ""]
+        md += [f"![{caption}](figures/{name}.svg)", "", f"*{caption}*", ""]
     md += ['<a id="misprints"></a>', "", "## Thesis misprints found", "",
            "Each is reported, not reproduced: the tables carry the recomputed value and the printed "
            "one beside it.", ""] + [f"- {x}" for x in misprints] + [""]
@@ -229,14 +229,19 @@ def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
 def _write(md: list[str], figures, reports) -> None:
     text_md = "\n".join(md) + "\n"
     fig_dir = Path(reports) / "figures"
-    for name, _, (png, _svg), _ in figures:
-        with atomic_path(fig_dir / f"{name}.png") as tmp:
-            tmp.write_bytes(png)
-    # the HTML holds each figure as SVG (vector, and the page stays one file); the PNG beside
-    # the report is the fallback of a browser without SVG
-    embedded = {f"figures/{name}.png": "data:image/svg+xml;base64," +
-                base64.b64encode(svg).decode() for name, _, (_png, svg), _ in figures}
+    for name, _, svg, _ in figures:
+        with atomic_path(fig_dir / f"{name}.svg") as tmp:
+            tmp.write_bytes(svg)
+    # the HTML holds each figure too (the page stays one file)
+    embedded = {f"figures/{name}.svg": "data:image/svg+xml;base64," +
+                base64.b64encode(svg).decode() for name, _, svg, _ in figures}
     write_texts({Path(reports) / "report.md": text_md,
                  Path(reports) / "report.html": to_html(text_md, embedded)})
+    # the report written, the figures it no longer shows go (a recording left the campaign; the
+    # PNGs of a version that drew both formats)
+    shown = {f"{name}.svg" for name, _, _, _ in figures}
+    for old in fig_dir.glob("*"):
+        if old.suffix in (".png", ".svg") and old.name not in shown:
+            old.unlink()
 
 

@@ -1,7 +1,12 @@
 """Drawing the report's figures: a figure is described (:class:`_Plot`: the
-:mod:`pipeline.plots` function and its arguments), drawn as a 150 dpi PNG and an SVG
-(:func:`render`, on the engine's workers) and kept in a cache below the build folder keyed on
-what it is drawn from (:func:`_start`, :class:`Drawing`)."""
+:mod:`pipeline.plots` function and its arguments), drawn as an SVG (:func:`render`, on the
+engine's workers) and kept in a cache below the build folder keyed on what it is drawn from
+(:func:`_start`, :class:`Drawing`).
+
+One format only: the Markdown report and the HTML page (which embeds them) show the same
+vector files, and drawing is the report's costly part (a PNG beside each SVG, as the report
+once had, took 1.6 x the drawing time of the SVG alone: Matplotlib lays out and draws a figure
+again for every format)."""
 
 from __future__ import annotations
 
@@ -29,9 +34,8 @@ class _Plot:
         return cls(function, args, kwargs)
 
 
-def render(plot: _Plot) -> tuple[bytes, bytes]:
-    """The PNG (150 dpi) and the SVG of `plot`, in the report's style (runs in a worker or in
-    this process).
+def render(plot: _Plot) -> bytes:
+    """The SVG of `plot`, in the report's style (runs in a worker or in this process).
 
     Parameters
     ----------
@@ -40,12 +44,11 @@ def render(plot: _Plot) -> tuple[bytes, bytes]:
 
     Returns
     -------
-    png, svg : bytes
-        The files.
+    bytes
+        The SVG file.
     """
     with plots.style():
-        fig = getattr(plots, plot.function)(*plot.args, **plot.kwargs)
-        return plots.to_bytes(fig, "png"), plots.to_bytes(fig, "svg")
+        return plots.to_bytes(getattr(plots, plot.function)(*plot.args, **plot.kwargs), "svg")
 
 
 #: Below the build folder: each figure drawn, by the digest of what it is drawn from.
@@ -91,26 +94,26 @@ class Drawing:
     cache: Path
     _files: list
     _todo: list[int]
-    _drawing: object  # an iterator over the drawn (PNG, SVG) of the figures at `_todo`
+    _drawing: object  # an iterator over the drawn SVGs of the figures at `_todo`
 
-    def files(self) -> list[tuple[bytes, bytes]]:
-        """The PNG and SVG of every figure, in order, each drawn one kept in the cache; entries
-        no figure uses any more are removed from it.
+    def files(self) -> list[bytes]:
+        """The SVG of every figure, in order, each drawn one kept in the cache; entries no
+        figure uses any more are removed from it.
 
         Returns
         -------
-        list of (bytes, bytes)
-            PNG and SVG per figure.
+        list of bytes
+            The SVG file per figure.
         """
-        for i, (png, svg) in zip(self._todo, self._drawing):
-            self._files[i] = (png, svg)
-            for suffix, data in ((".png", png), (".svg", svg)):
-                with atomic_path(self.cache / f"{self.keys[i]}{suffix}") as tmp:
-                    tmp.write_bytes(data)
+        for i, svg in zip(self._todo, self._drawing):
+            self._files[i] = svg
+            with atomic_path(self.cache / f"{self.keys[i]}.svg") as tmp:
+                tmp.write_bytes(svg)
         self._todo = []
         if self.cache.is_dir():
-            for old in self.cache.iterdir():
-                if old.stem not in self.keys and old.suffix in (".png", ".svg"):
+            for old in self.cache.iterdir():  # (a .png: the cache of a version that drew both)
+                if old.suffix in (".png", ".svg") and (old.stem not in self.keys or
+                                                       old.suffix == ".png"):
                     old.unlink()
         return self._files
 
@@ -129,11 +132,10 @@ def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
         h = hashlib.sha256(code)
         _feed(h, (p.function, p.args, p.kwargs))
         keys.append(h.hexdigest()[:32])
-    files: list[tuple[bytes, bytes] | None] = []
+    files: list[bytes | None] = []
     for key in keys:
-        png, svg = cache / f"{key}.png", cache / f"{key}.svg"
-        files.append((png.read_bytes(), svg.read_bytes()) if png.is_file() and svg.is_file()
-                     else None)
+        svg = cache / f"{key}.svg"
+        files.append(svg.read_bytes() if svg.is_file() else None)
     todo = [i for i, f in enumerate(files) if f is None]
     plots_todo = [described[i] for i in todo]
     drawing = (executor.map(render, plots_todo) if executor is not None and len(todo) > 1 else

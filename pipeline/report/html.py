@@ -1,5 +1,4 @@
-"""The report's HTML: its Markdown rendered, with the figures embedded (SVG, the PNG as
-fallback)."""
+"""The report's HTML: its Markdown rendered, with the figures embedded (SVG)."""
 
 from __future__ import annotations
 
@@ -24,7 +23,7 @@ def to_html(md: str, images: dict[str, str]) -> str:
     md : str
         The report's Markdown.
     images : dict of str to str
-        Image path (the Markdown's PNG) -> a data URI of its SVG, embedded in the page.
+        Image path (the Markdown's SVG file) -> a data URI of it, embedded in the page.
 
     Returns
     -------
@@ -41,9 +40,8 @@ def to_html(md: str, images: dict[str, str]) -> str:
             body.append(f"<h{level}>{_inline(line[level:].strip(), images)}</h{level}>")
         elif line.startswith("!["):
             mm = re.match(r"!\[(.*)\]\((.*)\)", line)
-            body.append(f'<figure><picture><source type="image/svg+xml" '
-                        f'srcset="{images[mm.group(2)]}"><img src="{html.escape(mm.group(2))}" '
-                        f'alt="{html.escape(mm.group(1))}"></picture></figure>')
+            body.append(f'<figure><img src="{images[mm.group(2)]}" '
+                        f'alt="{html.escape(mm.group(1))}"></figure>')
         elif line.startswith("|"):
             rows = []
             while i < len(lines) and lines[i].startswith("|"):
