@@ -181,3 +181,54 @@ def test_the_report_keeps_only_the_figures_it_shows(tmp_path):
     assert sorted(p.name for p in figures.iterdir()) == ["kept.svg", "notes.txt"]
     assert (figures / "kept.svg").read_bytes() == b"<svg/>"
     assert "data:image/svg+xml;base64," in (tmp_path / "report.html").read_text()
+
+
+def test_a_large_campaign_is_summarised_with_its_trend_and_bounded_figures(tmp_path, monkeypatch):
+    """A campaign past RESULT_ROWS rows gets the summary per method and mode, the trend over its
+    recordings and at most RECORDING_FIGURES figures of single recordings, the flagged ones
+    first; never one figure per recording (10^5 of them were hours of drawing)."""
+    import json
+
+    from pipeline import manifest
+    from pipeline.bench import campaign
+    from pipeline.campaign import reduce_campaign
+    from pipeline.report import figures, generic
+
+    monkeypatch.setattr(figures, "RECORDING_FIGURES", 4)
+    monkeypatch.setattr(generic, "RESULT_ROWS", 10)
+    path = campaign.write(tmp_path / "c", 30, decays=False)
+    build = tmp_path / "build"
+    summary, status = reduce_campaign(tmp_path / "c", build=str(build),
+                                      reports=str(build / "reports"), jobs=1)
+    assert status == 0 and summary.reduced == 30
+    md = (build / "reports/report.md").read_text()
+    assert "## Summary" in md and "| fit | 1 | 30 |" in md and "## Flagged results" in md
+    shown = sorted(p.name for p in (build / "reports/figures").iterdir())
+    assert shown == ["campaign_trend.svg"] + [f"rec_run-{k:04d}_uncontrolled_frf.svg"
+                                              for k in range(4)]
+    assert md.index("figures/campaign_trend.svg") < md.index("figures/rec_run-0000")
+    assert "... and 20 more" in md  # the provenance's sources stop at RESULT_ROWS
+    # a flagged recording's figure comes before the unflagged ones'
+    result = build / "run-0017/uncontrolled.frf.json"
+    flagged = json.loads(result.read_text()) | {"flags": ["a flag the reader should see"]}
+    result.write_text(json.dumps(flagged))
+    names = [d[0] for d in figures._recording_figures(manifest.load(path), build)]
+    assert names == ["campaign_trend", "rec_run-0000_uncontrolled_frf",
+                     "rec_run-0001_uncontrolled_frf", "rec_run-0002_uncontrolled_frf",
+                     "rec_run-0017_uncontrolled_frf"]
+
+
+def test_the_campaign_trend_draws_every_recording_with_its_interval():
+    idx = np.arange(3000)
+    fn = 5.0 + 1e-4 * np.sin(idx / 300)
+    group = {"label": "fit, mode 1", "index": idx, "fn_hz": fn, "fn_lo_hz": fn - 1e-4,
+             "fn_hi_hz": fn + 1e-4, "zeta": np.full(idx.size, 0.007),
+             "zeta_lo": np.full(idx.size, np.nan), "zeta_hi": np.full(idx.size, np.nan)}
+    with plots.style():
+        fig = plots.campaign_trend([group], title="t")
+    ax_f, ax_z = fig.axes
+    assert np.array_equal(ax_f.get_lines()[0].get_ydata(), fn)
+    assert len(ax_f.collections[0].get_segments()) == 3000  # an interval per recording
+    assert len(ax_z.collections[0].get_segments()) == 0  # none where the method gives none
+    assert ax_f.get_lines()[0].get_rasterized()  # past RASTER_POINTS: an image in the SVG
+    assert "fit, mode 1 (3000)" in [t.get_text() for t in ax_f.get_legend().get_texts()]

@@ -1,5 +1,6 @@
 """The figure of a stage's result (``--plot``, and the generic report's figure per
-recording): the decay with its fit, and dispatch to each method's figure."""
+recording): the decay with its fit, and dispatch to each method's figure; and a campaign's
+trend over its recordings."""
 
 from __future__ import annotations
 
@@ -148,3 +149,51 @@ def stage_figure(record, result: dict, *, params: dict | None = None, title: str
     return bode([(frf, name)], models=models, marks=marks, title=title)
 
 
+
+
+#: Past this many recordings a trend's points and intervals are rasterized inside the SVG (one
+#: image of the data in the vector figure, its axes and labels still vector).
+RASTER_POINTS = 2000
+
+
+def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
+    """The natural frequency and the damping ratio of every recording of a campaign, in
+    campaign order, with their 95 % intervals: a monitoring campaign's trend, one series per
+    method and mode.
+
+    Parameters
+    ----------
+    groups : list of dict
+        One series each: ``label`` (str), ``index`` (ndarray of int, the recordings' positions
+        in the campaign), ``fn_hz``, ``fn_lo_hz``, ``fn_hi_hz``, ``zeta``, ``zeta_lo``,
+        ``zeta_hi`` (ndarray, shape like ``index``; NaN where the method gives no interval).
+    axes : sequence of two Axes, optional
+        Where to draw (f_n above, zeta below).
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
+    fig, (ax_f, ax_z) = _axes(axes, 2)
+    for k, g in enumerate(groups):
+        colour = f"C{k % 10}"
+        dense = g["index"].size > RASTER_POINTS
+        for ax, v, lo, hi in ((ax_f, g["fn_hz"], g["fn_lo_hz"], g["fn_hi_hz"]),
+                              (ax_z, g["zeta"], g["zeta_lo"], g["zeta_hi"])):
+            has = np.isfinite(lo) & np.isfinite(hi)
+            ax.vlines(g["index"][has], lo[has], hi[has], color=colour, alpha=0.4, linewidth=0.8,
+                      rasterized=dense)
+            ax.plot(g["index"], v, ".", color=colour, markersize=2 if dense else 4,
+                    label=f"{g['label']} ({g['index'].size})", rasterized=dense)
+    ax_f.set_ylabel("f_n (Hz)")
+    ax_z.set_ylabel("zeta")
+    ax_z.set_xlabel("recording (campaign order)")
+    if title:
+        ax_f.set_title(title)
+    if groups:
+        _legend(ax_f)
+    _layout(fig, axes is None, title=bool(title))
+    return fig

@@ -20,7 +20,8 @@ from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_path, write_texts
 from pipeline.manifest import Manifest
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start, render
-from pipeline.report.figures import _figure_name, _is_thesis, draw
+from pipeline.report.figures import _is_thesis, draw
+from pipeline.report.generic import generic_markdown, generic_sources
 from pipeline.report.html import to_html
 
 __all__ = ["TABLES", "FIGURE_CACHE", "Drawing", "build", "cell_sources", "draw", "render",
@@ -94,66 +95,13 @@ def _results(reports: Path) -> list[dict]:
         raise InputError(f"cannot read the campaign's results ({err})", path) from None
 
 
-def _number(row: dict, value: str, lo: str, hi: str) -> str:
-    """A value with its interval (6 significant digits, more where the bounds need them)."""
-    if not row[value]:
-        return ""
-    if not row[lo]:
-        return f"{float(row[value]):.6g}"
-    from pipeline.tables.render import with_interval
-
-    return with_interval(float(row[value]), float(row[lo]), float(row[hi]))
-
-
-_RESULT_HEAD = ["recording", "condition", "method", "mode", "f_n (Hz) [95 %]", "zeta [95 %]",
-                "value [95 %]", "flags"]
-
-
-def _generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
-    """The body of a generic campaign's report: per experiment its results and figures, then
-    the refused recordings with their reasons."""
-    # here, not at the top: the workers import this module to draw figures, and pandas (the
-    # renderer's) is the client's alone
-    from pipeline.tables.render import pipe_table, table
-
-    md = ["Every recording of the campaign with its result (95 % intervals where the method gives "
-          "one) and its figure, drawn from the same data, and the recordings refused with the "
-          "reason. `results.csv` beside this report holds the same numbers, one row per "
-          "recording, mode and method.", "", "## Contents", ""]
-    md += [f"- [{exp.title}](#exp_{_figure_name(exp.id)})" for exp in m.experiments]
-    md += ["- [Refused recordings](#refused)", "- [Provenance](#provenance)", ""]
-    drawn = {name: caption for name, caption, _, _ in figures}
-    for exp in m.experiments:
-        md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
-               f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "") +
-               ".", ""]
-        lines = []
-        for row in (r for r in rows if r["experiment"] == exp.id):
-            value = _number(row, "value", "value_ci95_lo", "value_ci95_hi")
-            lines.append([row["recording"], row["condition"], row["method"], row["mode"],
-                          _number(row, "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz"),
-                          _number(row, "zeta", "zeta_ci95_lo", "zeta_ci95_hi"),
-                          value + (" " + row["unit"] if value and row["unit"] else ""),
-                          row["flags"]])
-        md += pipe_table(table(lines, _RESULT_HEAD)) + [""]
-        for rec in exp.recordings:
-            name = _figure_name(rec.key)
-            if name in drawn:
-                md += [f"![{drawn[name]}](figures/{name}.svg)", "", f"*{drawn[name]}*", ""]
-    refused = [r for r in rows if r["flags"].startswith("REFUSED")]
-    md += ['<a id="refused"></a>', "", "## Refused recordings", ""]
-    md += ([f"- `{r['recording']}` (`{r['source']}`): {r['flags'].removeprefix('REFUSED: ')}"
-            for r in refused] or ["None: every recording was reduced."]) + [""]
-    return md
-
-
 def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
           drawn: tuple[list, Drawing] | None = None) -> None:
     """Write the report for manifest `m` from the stage results in `build_dir` and the tables
     and ``results.csv`` in `reports`, its figures those `drawn` (started by :func:`draw`), or
     drawn here on `executor` (a :class:`concurrent.futures.Executor`) where given. The thesis's
-    campaign gets the thesis's layout; any other campaign a generic report: per experiment its
-    results (from ``results.csv``) and one figure per recording, and the refusals.
+    campaign gets the thesis's layout; any other campaign a generic report
+    (:mod:`pipeline.report.generic`): its results (from ``results.csv``), figures, refusals.
 
     Parameters
     ----------
@@ -181,9 +129,9 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
     src_digest = source_digest()
     versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)
     if not thesis:
-        md = [f"# Data reduction: {m.title}", ""] + _generic_markdown(m, _results(reports),
-                                                                       figures)
-        sources = [f"`{r.path}`" for e in m.experiments for r in e.recordings]
+        rows = _results(reports)
+        md = [f"# Data reduction: {m.title}", ""] + generic_markdown(m, rows, figures)
+        sources = generic_sources(m, rows)
     else:
         md = _thesis_markdown(m, sections, figures, misprints)
     md += ['<a id="provenance"></a>', "", "## Provenance", "",

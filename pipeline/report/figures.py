@@ -287,33 +287,83 @@ def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str,
     return _figure_name(rec.key), cap, fig, ""
 
 
-def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
-    """One figure per reduced recording of a generic campaign: the figure of its method
-    (:func:`pipeline.plots.stage_figure`), drawn from its ingested CSV and its result."""
-    from pipeline.io import read_frf, read_time
+#: The generic report's figures of single recordings: at most this many, the flagged
+#: recordings' first (in campaign order), then the others'. A campaign of more gets its trend
+#: figure (:func:`_trend_figure`) besides; any recording's figure is drawn by its stage's
+#: ``--plot``. One figure per recording of a monitoring campaign of 10^5 would be hours of
+#: drawing and gigabytes of report.
+RECORDING_FIGURES = 24
 
-    out = []
+
+def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
+    """The figures of a generic campaign: the figure of each reduced recording's method
+    (:func:`pipeline.plots.stage_figure`, from its ingested CSV and its result; an FRF set's
+    modal figure), at most :data:`RECORDING_FIGURES` of them, and past that many the campaign's
+    trend."""
+    from pipeline.results import recording_rows
+
+    candidates, trend_rows = [], []  # candidates: (flagged, position, recording, result)
+    position = -1  # of the recording among those with a result
     for exp in m.experiments:
         for rec in exp.recordings:
             result_path, csv_path = build / f"{rec.key}.json", build / f"{rec.key}.csv"
-            if rec.kind == "frf-set" and result_path.is_file():
-                out.append(_set_figure(rec, build, rec.key))
-                continue
-            if rec.kind not in ("frf", "time") or not result_path.is_file() or \
-                    not csv_path.is_file():
+            if not result_path.is_file() or rec.kind not in ("frf", "time", "frf-set") or \
+                    rec.kind != "frf-set" and not csv_path.is_file():
                 continue
             res = _json(result_path)
-            params = None
-            if res.get("method") == "k31":
-                from pipeline.sensor import load_params
-
-                params = load_params(res["params"])
-            elif res.get("method") == "coupling":
+            methods = build / f"{rec.key}.methods.json"
+            rows = recording_rows({}, res, _json(methods) if methods.is_file() else None)
+            position += 1
+            trend_rows += [dict(r, position=position) for r in rows]
+            if rec.kind != "frf-set" and res.get("method") == "coupling":
                 continue  # its figures need the accelerometer's record beside it
-            record = read_frf(csv_path) if rec.kind == "frf" else read_time(csv_path)
-            caption = f"{rec.key}: {res.get('method', rec.method)} of `{rec.file}`"
-            out.append((_figure_name(rec.key), caption,
-                        _Plot.of("stage_figure", record, res, params=params, title=rec.key), ""))
+            candidates.append((any(r.get("flags") for r in rows), position, rec, res))
+    chosen = sorted(sorted(candidates, key=lambda c: (not c[0], c[1]))[:RECORDING_FIGURES],
+                    key=lambda c: c[1])
+    out = [_recording_figure(rec, res, build) for _, _, rec, res in chosen]
+    if position + 1 > RECORDING_FIGURES:
+        out.insert(0, _trend_figure(trend_rows, position + 1))
     return out
 
 
+def _recording_figure(rec, res: dict, build: Path) -> tuple[str, str, "_Plot", str]:
+    """The figure of one recording's result `res`."""
+    if rec.kind == "frf-set":
+        return _set_figure(rec, build, rec.key)
+    params = None
+    if res.get("method") == "k31":
+        from pipeline.sensor import load_params
+
+        params = load_params(res["params"])
+    csv_path = build / f"{rec.key}.csv"
+    record = read_frf(csv_path) if rec.kind == "frf" else read_time(csv_path)
+    caption = f"{rec.key}: {res.get('method', rec.method)} of `{rec.file}`"
+    return (_figure_name(rec.key), caption,
+            _Plot.of("stage_figure", record, res, params=params, title=rec.key), "")
+
+
+#: The name of a campaign's trend figure.
+TREND_FIGURE = "campaign_trend"
+
+
+def _trend_figure(rows: list[dict], n: int) -> tuple[str, str, "_Plot", str]:
+    """The trend of f_n and zeta over the campaign's `n` recordings, one series per method and
+    mode, from their result `rows` (:func:`pipeline.results.recording_rows`, each with its
+    recording's ``position``)."""
+    def values(group: list[dict], key: str) -> np.ndarray:
+        return np.array([np.nan if r.get(key) is None else float(r[key]) for r in group])
+
+    series: dict[tuple[str, int], list[dict]] = {}
+    for r in rows:
+        if r.get("fn_hz") is not None and r.get("zeta") is not None:
+            series.setdefault((r["method"], r["mode"]), []).append(r)
+    groups = [{"label": f"{method}, mode {mode}",
+               "index": np.array([r["position"] for r in group]),
+               "fn_hz": values(group, "fn_hz"), "fn_lo_hz": values(group, "fn_ci95_lo_hz"),
+               "fn_hi_hz": values(group, "fn_ci95_hi_hz"), "zeta": values(group, "zeta"),
+               "zeta_lo": values(group, "zeta_ci95_lo"), "zeta_hi": values(group, "zeta_ci95_hi")}
+              for (method, mode), group in sorted(series.items())]
+    caption = (f"The campaign's trend: f_n and zeta of its {n} reduced recordings in campaign "
+               "order, with their 95 % intervals, by method and mode (the figures of single "
+               f"recordings below are at most {RECORDING_FIGURES}, the flagged ones first)")
+    return TREND_FIGURE, caption, _Plot.of("campaign_trend", groups), ""
