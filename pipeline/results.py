@@ -104,7 +104,7 @@ def recording_rows(base: dict, result: dict, compared: dict | None = None) -> li
 
 
 def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
-                  reference_kinds=("parameters", "listing")) -> list[dict]:
+                  reference_kinds=("parameters", "listing")):
     """Rows for every recording of `manifest` reduced under `build`; `sha256(path)` hashes a raw
     file, `refusals` maps a refused recording's key to its reason; recordings of
     `reference_kinds` are read as they are by the tables and have no result of their own.
@@ -122,13 +122,12 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
     reference_kinds : tuple of str
         Recording kinds without results.
 
-    Returns
-    -------
-    list of dict
+    Yields
+    ------
+    dict
         The rows, in manifest order (a recording without a result has none; a refused one
-        its reason).
+        its reason), read one recording at a time (a campaign of 10^5 is never held whole).
     """
-    rows = []
     for exp in manifest.experiments:
         for rec in exp.recordings:
             if rec.kind in reference_kinds:
@@ -137,7 +136,7 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
                     "role": rec.role or "", "kind": rec.kind, "method": rec.method,
                     "source": str(rec.path), "source_sha256": sha256(Path(rec.path))}
             if rec.key in refusals:
-                rows.append(dict(base, flags=f"REFUSED: {refusals[rec.key]}"))
+                yield dict(base, flags=f"REFUSED: {refusals[rec.key]}")
                 continue
             path = build / f"{rec.key}.json"
             if not path.exists():
@@ -146,8 +145,33 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
             methods = build / f"{rec.key}.methods.json"
             compared = (json.loads(methods.read_text(encoding="utf-8"))
                         if methods.exists() else None)
-            rows += recording_rows(base, result, compared)
-    return rows
+            yield from recording_rows(base, result, compared)
+
+
+#: Rows formatted at a time by :func:`write_csv`.
+CSV_CHUNK = 2000
+
+
+def write_csv(path: Path, rows) -> None:
+    """Write `rows` to `path` atomically as :func:`to_csv` formats them, CSV_CHUNK rows at a
+    time (the file of a campaign of 10^5 recordings without its rows or their text in memory).
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+    rows : iterable of dict
+        The rows (:func:`campaign_rows`).
+    """
+    from itertools import islice
+
+    from pipeline.io.atomic import atomic_path
+
+    rows = iter(rows)
+    with atomic_path(path) as tmp, tmp.open("w", encoding="utf-8", newline="") as out:
+        out.write(to_csv(list(islice(rows, CSV_CHUNK))))  # the header, with or without rows
+        while chunk := list(islice(rows, CSV_CHUNK)):
+            out.write(to_csv(chunk).split("\n", 1)[1])
 
 
 def to_csv(rows: list[dict]) -> str:

@@ -232,3 +232,22 @@ def test_the_campaign_trend_draws_every_recording_with_its_interval():
     assert len(ax_z.collections[0].get_segments()) == 0  # none where the method gives none
     assert ax_f.get_lines()[0].get_rasterized()  # past RASTER_POINTS: an image in the SVG
     assert "fit, mode 1 (3000)" in [t.get_text() for t in ax_f.get_legend().get_texts()]
+
+
+def test_results_csv_written_chunk_by_chunk_is_the_whole_table(built, tmp_path, monkeypatch):
+    """results.csv is written CSV_CHUNK rows at a time (a campaign's rows never held whole):
+    the file is byte for byte the table formatted at once, for the thesis campaign's rows of
+    every kind (modal, compared, scalar, refused) in chunks of 1, 7 and all."""
+    from pipeline import manifest, results
+
+    m = manifest.load(ROOT / "raw/experiments.toml")
+    rows = list(results.campaign_rows(m, built[0] / "build", lambda p: "hash",
+                                      {"5.1-component-mode1/controlled.frf": "a reason"}))
+    assert len(rows) > 50 and any(r["flags"].startswith("REFUSED") for r in rows)
+    whole = results.to_csv(rows)
+    for size in (1, 7, len(rows)):
+        monkeypatch.setattr(results, "CSV_CHUNK", size)
+        results.write_csv(tmp_path / "r.csv", iter(rows))
+        assert (tmp_path / "r.csv").read_text(encoding="utf-8") == whole, size
+    results.write_csv(tmp_path / "empty.csv", iter([]))
+    assert (tmp_path / "empty.csv").read_text() == ",".join(results.COLUMNS) + "\n"

@@ -327,9 +327,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         if not state.known(f"results:{results_path}", results_digest, [results_path])[0]:
             from pipeline import results
 
-            rows = results.campaign_rows(m, Path(build), state.file_hash, refusal_of,
-                                         REFERENCE_KINDS)
-            write_text(Path(results_path), results.to_csv(rows))
+            results.write_csv(Path(results_path), results.campaign_rows(
+                m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS))
             state.done(f"results:{results_path}", results_digest)
         if unreported is not None:
             raise unreported

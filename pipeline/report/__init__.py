@@ -16,12 +16,11 @@ from importlib import metadata
 from pathlib import Path
 
 from pipeline.digest import source_digest
-from pipeline.errors import InputError
 from pipeline.io.atomic import atomic_path, write_texts
 from pipeline.manifest import Manifest
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start, render
 from pipeline.report.figures import _is_thesis, draw
-from pipeline.report.generic import generic_markdown, generic_sources
+from pipeline.report.generic import generic_markdown, generic_sources, read_results
 from pipeline.report.html import to_html
 
 __all__ = ["TABLES", "FIGURE_CACHE", "Drawing", "build", "cell_sources", "draw", "render",
@@ -86,15 +85,6 @@ def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str
     return sections, misprints, listed
 
 
-def _results(reports: Path) -> list[dict]:
-    """The rows of ``REPORTS/results.csv`` (:mod:`pipeline.results`), as text."""
-    path = Path(reports) / "results.csv"
-    try:
-        return list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
-    except OSError as err:
-        raise InputError(f"cannot read the campaign's results ({err})", path) from None
-
-
 def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
           drawn: tuple[list, Drawing] | None = None) -> None:
     """Write the report for manifest `m` from the stage results in `build_dir` and the tables
@@ -129,9 +119,9 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
     src_digest = source_digest()
     versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)
     if not thesis:
-        rows = _results(reports)
-        md = [f"# Data reduction: {m.title}", ""] + generic_markdown(m, rows, figures)
-        sources = generic_sources(m, rows)
+        results = read_results(Path(reports) / "results.csv")
+        md = [f"# Data reduction: {m.title}", ""] + generic_markdown(m, results, figures)
+        sources = generic_sources(m, results)
     else:
         md = _thesis_markdown(m, sections, figures, misprints)
     md += ['<a id="provenance"></a>', "", "## Provenance", "",

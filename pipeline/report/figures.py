@@ -299,10 +299,14 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     """The figures of a generic campaign: the figure of each reduced recording's method
     (:func:`pipeline.plots.stage_figure`, from its ingested CSV and its result; an FRF set's
     modal figure), at most :data:`RECORDING_FIGURES` of them, and past that many the campaign's
-    trend."""
+    trend. What it keeps of each recording is a few numbers of the trend (a campaign of 10^5 is
+    read through once, not held)."""
+    from array import array
+
     from pipeline.results import recording_rows
 
-    candidates, trend_rows = [], []  # candidates: (flagged, position, recording, result)
+    kept: dict[bool, list] = {True: [], False: []}  # flagged or not: (position, rec, result)
+    series: dict[tuple[str, int], tuple[array, ...]] = {}  # the trend's, by method and mode
     position = -1  # of the recording among those with a result
     for exp in m.experiments:
         for rec in exp.recordings:
@@ -314,15 +318,22 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
             methods = build / f"{rec.key}.methods.json"
             rows = recording_rows({}, res, _json(methods) if methods.is_file() else None)
             position += 1
-            trend_rows += [dict(r, position=position) for r in rows]
+            for r in rows:
+                if r.get("fn_hz") is not None and r.get("zeta") is not None:
+                    columns = series.setdefault((r["method"], r["mode"]),
+                                                tuple(array("d") for _ in TREND_KEYS))
+                    for column, key in zip(columns, TREND_KEYS):
+                        column.append(position if key == "position" else
+                                      np.nan if r.get(key) is None else float(r[key]))
             if rec.kind != "frf-set" and res.get("method") == "coupling":
                 continue  # its figures need the accelerometer's record beside it
-            candidates.append((any(r.get("flags") for r in rows), position, rec, res))
-    chosen = sorted(sorted(candidates, key=lambda c: (not c[0], c[1]))[:RECORDING_FIGURES],
-                    key=lambda c: c[1])
-    out = [_recording_figure(rec, res, build) for _, _, rec, res in chosen]
+            group = kept[any(r.get("flags") for r in rows)]
+            if len(group) < RECORDING_FIGURES:
+                group.append((position, rec, res))
+    chosen = sorted((kept[True] + kept[False])[:RECORDING_FIGURES], key=lambda c: c[0])
+    out = [_recording_figure(rec, res, build) for _, rec, res in chosen]
     if position + 1 > RECORDING_FIGURES:
-        out.insert(0, _trend_figure(trend_rows, position + 1))
+        out.insert(0, _trend_figure(series, position + 1))
     return out
 
 
@@ -344,25 +355,21 @@ def _recording_figure(rec, res: dict, build: Path) -> tuple[str, str, "_Plot", s
 
 #: The name of a campaign's trend figure.
 TREND_FIGURE = "campaign_trend"
+#: The trend's columns of a result row (and the recording's position in the campaign).
+TREND_KEYS = ("position", "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz", "zeta", "zeta_ci95_lo",
+              "zeta_ci95_hi")
 
 
-def _trend_figure(rows: list[dict], n: int) -> tuple[str, str, "_Plot", str]:
-    """The trend of f_n and zeta over the campaign's `n` recordings, one series per method and
-    mode, from their result `rows` (:func:`pipeline.results.recording_rows`, each with its
-    recording's ``position``)."""
-    def values(group: list[dict], key: str) -> np.ndarray:
-        return np.array([np.nan if r.get(key) is None else float(r[key]) for r in group])
-
-    series: dict[tuple[str, int], list[dict]] = {}
-    for r in rows:
-        if r.get("fn_hz") is not None and r.get("zeta") is not None:
-            series.setdefault((r["method"], r["mode"]), []).append(r)
-    groups = [{"label": f"{method}, mode {mode}",
-               "index": np.array([r["position"] for r in group]),
-               "fn_hz": values(group, "fn_hz"), "fn_lo_hz": values(group, "fn_ci95_lo_hz"),
-               "fn_hi_hz": values(group, "fn_ci95_hi_hz"), "zeta": values(group, "zeta"),
-               "zeta_lo": values(group, "zeta_ci95_lo"), "zeta_hi": values(group, "zeta_ci95_hi")}
-              for (method, mode), group in sorted(series.items())]
+def _trend_figure(series: dict, n: int) -> tuple[str, str, "_Plot", str]:
+    """The trend of f_n and zeta over the campaign's `n` recordings: one series per method and
+    mode (`series`: the columns TREND_KEYS of its result rows)."""
+    groups = []
+    for (method, mode), columns in sorted(series.items()):
+        v = dict(zip(TREND_KEYS, (np.asarray(c) for c in columns)))
+        groups.append({"label": f"{method}, mode {mode}", "index": v["position"].astype(int),
+                       "fn_hz": v["fn_hz"], "fn_lo_hz": v["fn_ci95_lo_hz"],
+                       "fn_hi_hz": v["fn_ci95_hi_hz"], "zeta": v["zeta"],
+                       "zeta_lo": v["zeta_ci95_lo"], "zeta_hi": v["zeta_ci95_hi"]})
     caption = (f"The campaign's trend: f_n and zeta of its {n} reduced recordings in campaign "
                "order, with their 95 % intervals, by method and mode (the figures of single "
                f"recordings below are at most {RECORDING_FIGURES}, the flagged ones first)")

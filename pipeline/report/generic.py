@@ -5,8 +5,13 @@ results and the refusals, each list bounded, with ``results.csv`` holding every 
 
 from __future__ import annotations
 
+import csv
 import statistics
+from array import array
+from dataclasses import dataclass, field
+from pathlib import Path
 
+from pipeline.errors import InputError
 from pipeline.manifest import Manifest
 from pipeline.report.figures import RECORDING_FIGURES, TREND_FIGURE, _figure_name
 
@@ -38,14 +43,75 @@ def _result_line(row: dict) -> list[str]:
             value + (" " + row["unit"] if value and row["unit"] else ""), row["flags"]]
 
 
-def _bounded(items: list[str], what: str) -> list[str]:
-    """`items`, the first RESULT_ROWS of them and the count of the rest."""
-    more = len(items) - RESULT_ROWS
-    return items[:RESULT_ROWS] + ([f"- ... and {more} more {what}: `results.csv` lists them."]
-                                  if more > 0 else [])
+@dataclass
+class Results:
+    """What the generic report shows of ``results.csv``, read in one pass (:func:`read_results`):
+    every row of a campaign of at most RESULT_ROWS, and of any campaign the summary per method
+    and mode, the first RESULT_ROWS flagged and refused rows and how many there are."""
+
+    n_rows: int = 0
+    rows: list[dict] | None = field(default_factory=list)  # None past RESULT_ROWS rows
+    flagged: list[dict] = field(default_factory=list)
+    n_flagged: int = 0
+    refused: list[dict] = field(default_factory=list)
+    n_refused: int = 0
+    groups: dict = field(default_factory=dict)  # (method, mode) -> [rows, f_n's, zetas, flagged]
+
+    @property
+    def large(self) -> bool:
+        """Whether the report summarises (past RESULT_ROWS rows)."""
+        return self.rows is None
 
 
-def generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
+def read_results(path: Path) -> Results:
+    """The generic report's view of the campaign's ``results.csv`` at `path`, one row at a time.
+
+    Parameters
+    ----------
+    path : Path
+        The file.
+
+    Returns
+    -------
+    Results
+        Its rows (a small campaign's), summary, flagged and refused rows.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read.
+    """
+    out = Results()
+    try:
+        with open(path, encoding="utf-8", newline="") as f:
+            for row in csv.DictReader(f):
+                out.n_rows += 1
+                if out.rows is not None:
+                    out.rows.append(row)
+                    if len(out.rows) > RESULT_ROWS:
+                        out.rows = None
+                if row["flags"].startswith("REFUSED"):
+                    out.n_refused += 1
+                    if len(out.refused) < RESULT_ROWS:
+                        out.refused.append(row)
+                    continue
+                group = out.groups.setdefault((row["method"], row["mode"]),
+                                              [0, array("d"), array("d"), 0])
+                group[0] += 1
+                for column, key in ((group[1], "fn_hz"), (group[2], "zeta")):
+                    if row[key]:
+                        column.append(float(row[key]))
+                if row["flags"]:
+                    group[3] += 1
+                    out.n_flagged += 1
+                    if len(out.flagged) < RESULT_ROWS:
+                        out.flagged.append(row)
+    except OSError as err:
+        raise InputError(f"cannot read the campaign's results ({err})", path) from None
+    return out
+
+
+def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
     """The body of a generic campaign's report (Markdown lines).
 
     Up to RESULT_ROWS result rows: per experiment its results and its recordings' figures, then
@@ -57,8 +123,8 @@ def generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
     ----------
     m : Manifest
         The campaign.
-    rows : list of dict
-        The rows of its ``results.csv``, as text.
+    results : Results
+        Its ``results.csv`` (:func:`read_results`).
     figures : list of tuple
         (name, caption, SVG, note) of each figure drawn.
 
@@ -72,13 +138,12 @@ def generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
     from pipeline.tables.render import pipe_table, table
 
     drawn = {name: caption for name, caption, _, _ in figures}
-    refused = [r for r in rows if r["flags"].startswith("REFUSED")]
-    large = len(rows) > RESULT_ROWS
+    large = results.large
     md = ["Every recording of the campaign with its result (95 % intervals where the method gives "
           "one) and its figure, drawn from the same data, and the recordings refused with the "
           "reason. `results.csv` beside this report holds the same numbers, one row per "
           "recording, mode and method." if not large else
-          f"A campaign of {len(rows)} result rows: the summary of each method and mode, the "
+          f"A campaign of {results.n_rows} result rows: the summary of each method and mode, the "
           f"trend over the recordings, the figures of at most {RECORDING_FIGURES} recordings "
           "(the flagged ones first), the flagged results and the refused recordings. "
           "`results.csv` beside this report holds every row, one per recording, mode and "
@@ -90,41 +155,35 @@ def generic_markdown(m: Manifest, rows: list[dict], figures: list) -> list[str]:
         md += [f"- [{exp.title}](#exp_{_figure_name(exp.id)})" for exp in m.experiments]
     md += ["- [Refused recordings](#refused)", "- [Provenance](#provenance)", ""]
     if large:
-        md += _summary(rows, pipe_table, table, drawn)
+        md += _summary(results, pipe_table, table, drawn)
     else:
         for exp in m.experiments:
             md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
                    f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "")
                    + ".", ""]
-            lines = [_result_line(row) for row in rows if row["experiment"] == exp.id]
+            lines = [_result_line(row) for row in results.rows if row["experiment"] == exp.id]
             md += pipe_table(table(lines, _RESULT_HEAD)) + [""]
             for rec in exp.recordings:
                 name = _figure_name(rec.key)
                 if name in drawn:
                     md += [f"![{drawn[name]}](figures/{name}.svg)", "", f"*{drawn[name]}*", ""]
     md += ['<a id="refused"></a>', "", "## Refused recordings", ""]
-    md += (_bounded([f"- `{r['recording']}` (`{r['source']}`): "
-                     f"{r['flags'].removeprefix('REFUSED: ')}" for r in refused],
-                    "refused recordings")
-           or ["None: every recording was reduced."]) + [""]
-    return md
+    md += [f"- `{r['recording']}` (`{r['source']}`): {r['flags'].removeprefix('REFUSED: ')}"
+           for r in results.refused] or ["None: every recording was reduced."]
+    more = results.n_refused - len(results.refused)
+    md += [f"- ... and {more} more refused recordings: `results.csv` lists them."] * (more > 0)
+    return md + [""]
 
 
-def _summary(rows: list[dict], pipe_table, table, drawn: dict) -> list[str]:
+def _summary(results: Results, pipe_table, table, drawn: dict) -> list[str]:
     """A large campaign's summary, figures and flagged results (Markdown lines)."""
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for r in rows:
-        if not r["flags"].startswith("REFUSED"):
-            groups.setdefault((r["method"], r["mode"]), []).append(r)
     lines = []
-    for (method, mode), group in sorted(groups.items()):
-        line = [method, mode or "", str(len(group))]
-        for key in ("fn_hz", "zeta"):
-            v = [float(r[key]) for r in group if r[key]]
+    for (method, mode), (n, fn, zeta, flagged) in sorted(results.groups.items()):
+        line = [method, mode, str(n)]
+        for v in (fn, zeta):
             line += ([f"{statistics.median(v):.6g}", f"{min(v):.6g} .. {max(v):.6g}"] if v else
                      ["", ""])
-        line.append(str(sum(bool(r["flags"]) for r in group)))
-        lines.append(line)
+        lines.append(line + [str(flagged)])
     md = ['<a id="summary"></a>', "", "## Summary", ""]
     md += pipe_table(table(lines, ["method", "mode", "rows", "f_n median (Hz)", "f_n range (Hz)",
                                    "zeta median", "zeta range", "flagged"])) + [""]
@@ -132,20 +191,17 @@ def _summary(rows: list[dict], pipe_table, table, drawn: dict) -> list[str]:
     for name, caption in ([(TREND_FIGURE, drawn[TREND_FIGURE])] if TREND_FIGURE in drawn
                           else []) + [(n, c) for n, c in drawn.items() if n != TREND_FIGURE]:
         md += [f"![{caption}](figures/{name}.svg)", "", f"*{caption}*", ""]
-    flagged = [_result_line(r) for r in rows
-               if r["flags"] and not r["flags"].startswith("REFUSED")]
     md += ['<a id="flagged"></a>', "", "## Flagged results", ""]
-    if flagged:
-        md += pipe_table(table(flagged[:RESULT_ROWS], _RESULT_HEAD))
-        more = len(flagged) - RESULT_ROWS
-        md += (["", f"... and {more} more flagged rows: `results.csv` lists them."]
-               if more > 0 else [])
+    if results.flagged:
+        md += pipe_table(table([_result_line(r) for r in results.flagged], _RESULT_HEAD))
+        more = results.n_flagged - len(results.flagged)
+        md += ["", f"... and {more} more flagged rows: `results.csv` lists them."] * (more > 0)
     else:
         md += ["None: no result carries a flag."]
     return md + [""]
 
 
-def generic_sources(m: Manifest, rows: list[dict]) -> list[str]:
+def generic_sources(m: Manifest, results: Results) -> list[str]:
     """The recordings a generic report names in its provenance: every one, or past
     RESULT_ROWS rows the first of them and where the others are listed.
 
@@ -153,8 +209,8 @@ def generic_sources(m: Manifest, rows: list[dict]) -> list[str]:
     ----------
     m : Manifest
         The campaign.
-    rows : list of dict
-        The rows of its ``results.csv``.
+    results : Results
+        Its ``results.csv`` (:func:`read_results`).
 
     Returns
     -------
@@ -162,7 +218,7 @@ def generic_sources(m: Manifest, rows: list[dict]) -> list[str]:
         Markdown list items' text.
     """
     sources = [f"`{r.path}`" for e in m.experiments for r in e.recordings]
-    if len(rows) <= RESULT_ROWS or len(sources) <= RESULT_ROWS:
+    if not results.large or len(sources) <= RESULT_ROWS:
         return sources
     return sources[:RESULT_ROWS] + [f"... and {len(sources) - RESULT_ROWS} more: the `source` and "
                                     "`source_sha256` columns of `results.csv`"]
