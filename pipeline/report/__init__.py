@@ -2,7 +2,7 @@
 provenance (``pipeline report MANIFEST BUILD REPORTS``).
 
 Writes ``REPORTS/report.md`` (figures linked from ``REPORTS/figures/``) and a self-contained
-``REPORTS/report.html`` (figures embedded). Deterministic: fixed figure style and PNG metadata,
+``REPORTS/report.html`` (figures embedded). Deterministic: fixed figure style and SVG metadata,
 no dates, and provenance by content (package versions, SHA-256 of the inputs and of the
 pipeline's sources) rather than by a git revision, which a committed report could never match.
 """
