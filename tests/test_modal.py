@@ -157,6 +157,16 @@ def test_references_with_partly_shared_responses_and_with_none():
     assert all(m.reference in ("hammer3", "hammer5") and len(m.shape) == 3 for m in res.modes)
 
 
+def test_a_pole_at_the_bands_edge_is_left_out_not_reported():
+    """The band starting at the 30 Hz mode: its peak and lower flank lie outside the lines, so
+    its poles are left out by name (a free-free test's rigid-body mode below the first line
+    looks the same) and the modes the band resolves are reported."""
+    recs, _ = h1_set(3)
+    res = modal_analysis(frf_set(recs), (30.0, 75.0))
+    assert [round(m.fn_hz) for m in res.modes] == [33, 61]
+    assert "left out: within 2 lines of the band's ends" in res.selection
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

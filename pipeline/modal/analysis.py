@@ -243,7 +243,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if n_modes is not None and 2 * n_modes > max_order:
         max_order = 2 * n_modes + 10
     diagram = lscf.poles(sub, max_order)
-    clusters, evidence, others = lscf.select(diagram, n_modes)
+    clusters, evidence, others = lscf.select(diagram, n_modes, lscf.resolved(sub.freq_hz))
     fit = fit_set(sub, np.array([c.start.lam for c in clusters]))
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence)

@@ -157,13 +157,17 @@ def _stability(now: list[Pole], before: list[Pole]) -> list[Pole]:
     return coded
 
 
-def select(diagram: list[list[Pole]], n_modes: int | None = None
+def select(diagram: list[list[Pole]], n_modes: int | None = None,
+           resolved_hz: tuple[float, float] | None = None
            ) -> tuple[list[Cluster], str, list[Cluster]]:
     """The physical modes of a stabilization diagram (lowest frequency first), the evidence in
     one sentence, and the other clusters (most poles first: candidates the global fit may add).
 
     With `n_modes`, the `n_modes` clusters with the most poles; without, every cluster holding
-    poles of at least :data:`CLUSTER_SHARE` of the orders.
+    poles of at least :data:`CLUSTER_SHARE` of the orders. Stable poles outside `resolved_hz`
+    are no mode's: a pole at the band's first or last lines has its peak and one flank outside
+    the lines (a free-free test's rigid-body mode below the first line looks like one), and
+    the evidence says they were left out.
 
     Parameters
     ----------
@@ -171,6 +175,8 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None
         The stabilization diagram (:func:`poles`).
     n_modes : int, optional
         The number of modes.
+    resolved_hz : (float, float), optional
+        The frequencies the lines resolve, Hz (:func:`resolved`).
 
     Returns
     -------
@@ -190,6 +196,15 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None
 
     stable = [p for order in diagram for p in order if p.code == "s"]
     n_orders = len(diagram)
+    edge = ""
+    if resolved_hz is not None:
+        outside = [p for p in stable if not resolved_hz[0] <= p.fn_hz <= resolved_hz[1]]
+        stable = [p for p in stable if resolved_hz[0] <= p.fn_hz <= resolved_hz[1]]
+        if outside:
+            lo, hi = min(p.fn_hz for p in outside), max(p.fn_hz for p in outside)
+            at = f"{lo:.5g} Hz" if f"{lo:.5g}" == f"{hi:.5g}" else f"{lo:.5g}..{hi:.5g} Hz"
+            edge = (f"; {len(outside)} stable pole(s) at {at} left out: within {EDGE_LINES} "
+                    "lines of the band's ends, where the lines do not resolve a mode")
     if not stable:
         raise InputError(f"no pole is stable in frequency, damping and shape over the "
                          f"{n_orders} model orders: the band holds no mode the set resolves")
@@ -231,5 +246,27 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None
     evidence = (f"{rule}; " +
                 ", ".join(f"{c.fn_hz:.5g} Hz at {len(c.orders)}/{n_orders}" for c in chosen) +
                 ("; left out: " + ", ".join(f"{c.fn_hz:.5g} Hz at {len(c.orders)}/{n_orders}"
-                                             for c in others[:5]) if others else ""))
+                                             for c in others[:5]) if others else "") + edge)
     return chosen, evidence, others
+
+
+#: A pole within this many lines of the band's first or last line is not a mode the lines
+#: resolve (:func:`select`).
+EDGE_LINES = 2
+
+
+def resolved(freq_hz: np.ndarray) -> tuple[float, float]:
+    """The frequencies at which lines `freq_hz` resolve a mode: EDGE_LINES lines inside either
+    end.
+
+    Parameters
+    ----------
+    freq_hz : ndarray
+        The lines, Hz (increasing).
+
+    Returns
+    -------
+    (float, float)
+        Lowest and highest resolved frequency, Hz.
+    """
+    return float(freq_hz[EDGE_LINES]), float(freq_hz[-1 - EDGE_LINES])
