@@ -157,6 +157,21 @@ def test_references_with_partly_shared_responses_and_with_none():
     assert all(m.reference in ("hammer3", "hammer5") and len(m.shape) == 3 for m in res.modes)
 
 
+def test_a_roving_hammer_set_gives_its_shapes_over_the_excitation_points():
+    """One accelerometer, the hammer at six points: by reciprocity the FRF from the hammer at j
+    to the accelerometer is that from j's accelerometer to a hammer there, so the shapes are
+    over the six excitation points (over the one response each would be a single value, and
+    every MAC 1)."""
+    recs, true = mimo_set(9, refs=range(6), measured={j: (2,) for j in range(6)})
+    res = modal_analysis(frf_set(recs))
+    assert "roving hammer" in res.selection and "reciprocity" in res.selection
+    assert [round(m.fn_hz) for m in res.modes] == [30, 33, 61]
+    for k, m in enumerate(res.modes):
+        assert [c.node for c in m.shape] == [1, 2, 3, 4, 5, 6]
+        assert mac(_vector(m), true[k]) >= 0.999
+    assert res.mac[0, 2] < 0.9
+
+
 def test_a_pole_at_the_bands_edge_is_left_out_not_reported():
     """The band starting at the 30 Hz mode: its peak and lower flank lie outside the lines, so
     its poles are left out by name (a free-free test's rigid-body mode below the first line

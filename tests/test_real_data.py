@@ -3,6 +3,8 @@ held to reference values from those sources."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,34 @@ def test_decay_flags_estimates_that_disagree(capsys):
     # the decrement against the one cross-check given an interval; none without
     assert len(out["flags"]) == 1 and "disagree" in out["flags"][0]
     assert "flags" not in decay_json("x", rec, res)
+
+
+#: The free-free Euler-Bernoulli beam's eigenvalues beta_n L of its first six flexural modes
+#: (cosh(x) cos(x) = 1; Blevins, *Formulas for natural frequency and mode shape*, Table 8-1).
+FREE_FREE_BETA_L = np.array([4.730041, 7.853205, 10.995608, 14.137165, 17.278760, 20.420352])
+
+
+def test_pyuffs_measured_beam_set_gives_the_free_free_beams_modes():
+    """pyuff's showcase accelerances of a beam (one accelerometer, the hammer at three points,
+    1 Hz lines to 1 kHz, no coherence) as one roving-hammer set. The source gives no modal
+    values; the beam's physics does: a free-free beam's natural frequencies stand in the ratios
+    (beta_n L / beta_1 L)^2 (2.757, 5.404, 8.933, 13.34, 18.64), whatever its size and material.
+    The six modes found hold them within 0.5 % (a real beam's shear, rotary inertia and
+    accelerometer mass depart from the Euler-Bernoulli model by that order; a missed or
+    spurious mode moves a ratio by 30 % or more). The rigid-body mode on the soft suspension,
+    below the second line, is left out by name; the shapes are over the three hammer points."""
+    from pipeline.modal.analysis import modal_analysis
+    from pipeline.modal.frfset import read_set
+
+    fs = read_set([str(PYUFF / "measurement.uff")])
+    assert fs.n_frf == 3 and fs.form == "accelerance" and fs.freq_hz[-1] == 1000.0
+    res = modal_analysis(fs)
+    fn = np.array([m.fn_hz for m in res.modes])
+    assert fn.size == 6
+    np.testing.assert_allclose(fn[1:] / fn[0], (FREE_FREE_BETA_L[1:] / FREE_FREE_BETA_L[0]) ** 2,
+                               rtol=0.005)
+    assert re.search(r"stable pole\(s\) at 1\.\d+(\.\.1\.\d+)? Hz left out: within 2 lines of "
+                     "the band's ends", res.selection)  # the rigid-body mode, at about 1 Hz
+    assert "roving hammer" in res.selection
+    assert all(len(m.shape) == 3 and m.mpc > 0.98 for m in res.modes)  # a lightly damped beam
+    assert all(0 < m.zeta_ci95[0] < m.zeta < m.zeta_ci95[1] < 0.01 for m in res.modes)

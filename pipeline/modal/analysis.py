@@ -10,7 +10,7 @@ shape alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
@@ -202,6 +202,20 @@ def _add_leak(sub: FRFSet, fit) -> tuple:
     return fit, "; ".join(notes)
 
 
+def _roving_hammer(fs: FRFSet) -> str:
+    """Why the set's shapes are over its references, or "": a set of one response and several
+    references is a roving-hammer test, whose FRF from the hammer at j to the accelerometer at
+    i is, by Maxwell-Betti reciprocity, the FRF from i to j; its modes' shapes are over the
+    excitation points (over its one response each would be a single value, every MAC 1)."""
+    responses = {(c.node, c.direction, c.name) for c in fs.responses}
+    references = {(c.node, c.direction, c.name) for c in fs.references}
+    if len(responses) == 1 and len(references) > 1:
+        return (f"one response ({fs.responses[0].name}) over {len(references)} references, a "
+                "roving hammer: the shapes are over the excitation points, by reciprocity "
+                "(H_ij = H_ji)")
+    return ""
+
+
 def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
                    n_modes: int | None = None, max_order: int | None = None) -> ModalResult:
     """Poles, damping and mode shapes of the FRF set `fs` in `band_hz`.
@@ -240,6 +254,9 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if max_order < 4 or max_order % 2:
         raise InputError(f"{max_order=} must be an even number of at least 4")
     sub = fs.band(*band_hz) if band_hz else fs
+    roving = _roving_hammer(sub)
+    if roving:
+        sub = replace(sub, responses=sub.references, references=sub.responses)
     if n_modes is not None and 2 * n_modes > max_order:
         max_order = 2 * n_modes + 10
     diagram = lscf.poles(sub, max_order)
@@ -248,7 +265,8 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence)
     fit, leak = _add_leak(sub, fit)
-    evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "")
+    evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
+        (f"; {roving}" if roving else "")
     refs: dict[tuple, list[int]] = {}
     for o, ch in enumerate(sub.references):
         refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)
