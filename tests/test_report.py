@@ -208,6 +208,14 @@ def test_a_large_campaign_is_summarised_with_its_trend_and_bounded_figures(tmp_p
                                               for k in range(4)]
     assert md.index("figures/campaign_trend.svg") < md.index("figures/rec_run-0000")
     assert "... and 20 more" in md  # the provenance's sources stop at RESULT_ROWS
+    # fewer rows than RESULT_ROWS, more recordings than RECORDING_FIGURES: listed one by one,
+    # the trend shown above them
+    monkeypatch.setattr(generic, "RESULT_ROWS", 200)
+    (build / "reports/report.md").unlink()  # the same results: only a missing report is redone
+    reduce_campaign(tmp_path / "c", build=str(build), reports=str(build / "reports"), jobs=1)
+    md = (build / "reports/report.md").read_text()
+    assert "## Summary" not in md and "## run 29" in md
+    assert md.index("figures/campaign_trend.svg") < md.index("## run 0")
     # a flagged recording's figure comes before the unflagged ones'
     result = build / "run-0017/uncontrolled.frf.json"
     flagged = json.loads(result.read_text()) | {"flags": ["a flag the reader should see"]}

@@ -157,6 +157,9 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
     if large:
         md += _summary(results, pipe_table, table, drawn)
     else:
+        if TREND_FIGURE in drawn:  # more recordings than figures of single ones
+            md += [f"![{drawn[TREND_FIGURE]}](figures/{TREND_FIGURE}.svg)", "",
+                   f"*{drawn[TREND_FIGURE]}*", ""]
         for exp in m.experiments:
             md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
                    f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "")
