@@ -20,7 +20,8 @@ from pipeline.io.atomic import atomic_path, write_texts
 from pipeline.manifest import Manifest
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start, render
 from pipeline.report.figures import _is_thesis, draw
-from pipeline.report.generic import generic_markdown, generic_sources, read_results
+from pipeline.report.generic import (figure_lines, generic_markdown, generic_sources,
+                                     read_results)
 from pipeline.report.html import to_html
 
 __all__ = ["TABLES", "FIGURE_CACHE", "Drawing", "build", "cell_sources", "draw", "render",
@@ -157,7 +158,7 @@ def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
         md += [f'<a id="{stem}"></a>', "", f"## {title}", "", text.strip(), ""]
     md += ['<a id="figures"></a>', "", "## Figures", ""]
     for name, caption, _, _ in figures:
-        md += [f"![{caption}](figures/{name}.svg)", "", f"*{caption}*", ""]
+        md += figure_lines(name, caption)
     md += ['<a id="misprints"></a>', "", "## Thesis misprints found", "",
            "Each is reported, not reproduced: the tables carry the recomputed value and the printed "
            "one beside it.", ""] + [f"- {x}" for x in misprints] + [""]

@@ -35,6 +35,24 @@ def _number(row: dict, value: str, lo: str, hi: str) -> str:
     return with_interval(float(row[value]), float(row[lo]), float(row[hi]))
 
 
+def figure_lines(name: str, caption: str) -> list[str]:
+    """The Markdown of the report's figure `name` (its SVG beside the report) with `caption`.
+
+    Parameters
+    ----------
+    name : str
+        The figure's file name without ``.svg``.
+    caption : str
+        Its caption.
+
+    Returns
+    -------
+    list of str
+        The lines.
+    """
+    return [f"![{caption}](figures/{name}.svg)", "", f"*{caption}*", ""]
+
+
 def _result_line(row: dict) -> list[str]:
     value = _number(row, "value", "value_ci95_lo", "value_ci95_hi")
     return [row["recording"], row["condition"], row["method"], row["mode"],
@@ -158,8 +176,7 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
         md += _summary(results, pipe_table, table, drawn)
     else:
         if TREND_FIGURE in drawn:  # more recordings than figures of single ones
-            md += [f"![{drawn[TREND_FIGURE]}](figures/{TREND_FIGURE}.svg)", "",
-                   f"*{drawn[TREND_FIGURE]}*", ""]
+            md += figure_lines(TREND_FIGURE, drawn[TREND_FIGURE])
         for exp in m.experiments:
             md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
                    f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "")
@@ -169,7 +186,7 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
             for rec in exp.recordings:
                 name = _figure_name(rec.key)
                 if name in drawn:
-                    md += [f"![{drawn[name]}](figures/{name}.svg)", "", f"*{drawn[name]}*", ""]
+                    md += figure_lines(name, drawn[name])
     md += ['<a id="refused"></a>', "", "## Refused recordings", ""]
     md += [f"- `{r['recording']}` (`{r['source']}`): {r['flags'].removeprefix('REFUSED: ')}"
            for r in results.refused] or ["None: every recording was reduced."]
@@ -193,7 +210,7 @@ def _summary(results: Results, pipe_table, table, drawn: dict) -> list[str]:
     md += ['<a id="figures"></a>', "", "## Figures", ""]
     for name, caption in ([(TREND_FIGURE, drawn[TREND_FIGURE])] if TREND_FIGURE in drawn
                           else []) + [(n, c) for n, c in drawn.items() if n != TREND_FIGURE]:
-        md += [f"![{caption}](figures/{name}.svg)", "", f"*{caption}*", ""]
+        md += figure_lines(name, caption)
     md += ['<a id="flagged"></a>', "", "## Flagged results", ""]
     if results.flagged:
         md += pipe_table(table([_result_line(r) for r in results.flagged], _RESULT_HEAD))
