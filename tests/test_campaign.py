@@ -389,3 +389,61 @@ def test_the_readmes_user_manifest_reduces(tmp_path):
     results = pd.read_csv(build / "reports/results.csv")
     assert list(results["condition"]) == ["open-loop", "open-loop"]
     assert list(results["fn_hz"].round(2)) == [7.6, 9.09]
+
+
+def test_a_local_workers_batch_lands_as_the_recordings_own_outputs(synthetic, tmp_path):
+    """A batch reduced by a local pool's worker (outputs spooled, the message naming only keys and
+    suffixes) lands byte for byte as each job's own texts, readable (0644) whatever the umask,
+    and a refusal comes back with its text; nothing is left in the spool."""
+    from pipeline import manifest
+    from pipeline.campaign import plan
+    import pickle
+    from dataclasses import replace
+
+    from pipeline.campaign.jobs import _reduce_spooled, _unspooled, land, reduce_job
+
+    campaign, _, _ = synthetic
+    m = manifest.load(campaign / "experiments.toml")
+    jobs, _ = plan(m, str(tmp_path / "build"))
+    batch = jobs[:3]
+    broken = tmp_path / "broken.uff"
+    broken.write_text("    -1\n    58\nnot a dataset\n    -1\n")
+    batch.append(replace(jobs[3], recording=replace(jobs[3].recording, path=broken)))
+    spool = tmp_path / "build/.spool"
+    spool.mkdir(parents=True)
+    old = os.umask(0o077)
+    try:
+        messages = _reduce_spooled(batch, str(spool))
+    finally:
+        os.umask(old)
+    assert len(pickle.dumps(messages)) < 4096  # the pipe writes it whole (PIPE_BUF)
+    folders: set[str] = set()
+    for job, message in zip(batch, messages):
+        outcome = _unspooled(message, spool, job.build)
+        expected = reduce_job(job)
+        if expected.refusal is not None:
+            assert outcome.refusal == expected.refusal and "broken.uff" in outcome.refusal
+            continue
+        land(outcome, folders)
+        for path, text in expected.texts.items():
+            assert Path(path).read_text(encoding="utf-8") == text
+            assert Path(path).stat().st_mode & 0o777 == 0o644
+    assert messages[-1][1] is None and not list(spool.iterdir())
+
+
+def test_a_local_pool_batches_many_recordings_and_keeps_each_message_short():
+    """Many recordings go to a local worker in batches of up to BATCH, in order, with enough
+    tasks left for the workers to finish together; long keys make shorter batches."""
+    from types import SimpleNamespace
+
+    from pipeline.campaign.pool import BATCH, BATCH_KEY_BYTES, batches
+
+    few = [SimpleNamespace(key=f"run-{k}/uncontrolled.frf") for k in range(41)]
+    assert [len(t) for t in batches(few, 2)] == [1] * 41  # the thesis campaign: one by one
+    many = [SimpleNamespace(key=f"run-{k}/uncontrolled.frf") for k in range(1000)]
+    tasks = batches(many, 2)
+    assert {len(t) for t in tasks[:-1]} == {BATCH} and sum(tasks, []) == many
+    assert len(tasks) >= 16 * 2
+    long = [SimpleNamespace(key="x" * 700 + str(k)) for k in range(1000)]
+    assert all(sum(len(j.key) for j in t) <= BATCH_KEY_BYTES for t in batches(long, 2))
+    assert sum(batches(long, 2), []) == long

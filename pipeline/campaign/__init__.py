@@ -4,8 +4,10 @@ One process reads the manifest once, finds the recordings whose results are miss
 date, reduces them on a pool of workers, then builds the tables and the report. A recording is
 the unit of work (:class:`Job`): a worker reads its raw file, ingests it, reduces it by the
 manifest's method (:mod:`pipeline.stages`, as the per-stage commands do) and returns the texts of
-its outputs; this process writes every output atomically and records, in a small SQLite state
-file in the build folder, the digest each result was computed from. A killed worker or client
+its outputs (a local worker, many recordings per task, leaves them in a spool folder and names
+them); this process puts every output in place atomically (writes it, or renames the spooled
+file onto its path) and records, in a small SQLite state file in the build folder, the digest
+each result was computed from. A killed worker or client
 therefore loses nothing, and a rerun picks up where it stopped.
 
 Up to date means: the same digest, over the content of the job's input files (SHA-256, cached
@@ -32,7 +34,7 @@ from pathlib import Path
 from pipeline import manifest as manifest_module
 from pipeline.errors import InputError, located
 from pipeline.manifest import Manifest, Recording
-from pipeline.campaign.jobs import Job, Outcome, partner_of, reduce_job
+from pipeline.campaign.jobs import Job, Outcome, land, partner_of, reduce_job
 from pipeline.campaign.pool import CLIENT_MODULES, Workers, _import_meanwhile
 from pipeline.campaign.state import State, _digest
 
@@ -217,7 +219,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         0, or 2 where a recording was refused (its ``error:`` lines go to `stream`).
     """
     from pipeline.digest import code_digest
-    from pipeline.io.atomic import write_text, write_texts
+    from pipeline.io.atomic import write_text
     from pipeline.progress import progress
 
     start = time.perf_counter()
@@ -259,6 +261,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             digests[job.key] = digest
             pending.append(job)
         reduced = 0
+        folders: set[str] = set()  # the output folders made
         if pending:
             imports = _import_meanwhile(CLIENT_MODULES)
         for outcome in progress(workers.run(pending), label="reduce",
@@ -269,7 +272,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 digests[outcome.key] = None
                 state.done(outcome.key, digest, outcome.refusal)
                 continue
-            write_texts(outcome.texts)
+            land(outcome, folders)
             state.done(outcome.key, digest)
             reduced += 1
         for rec in simulations:

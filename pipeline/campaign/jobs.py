@@ -4,8 +4,8 @@ writes its outcome through."""
 
 from __future__ import annotations
 
+import errno
 import functools
-import json
 import os
 from dataclasses import dataclass, field
 from hashlib import sha256
@@ -129,9 +129,9 @@ class Outcome:
     key: str
     texts: dict[str, str] = field(default_factory=dict)
     refusal: str | None = None
-    #: a local pool's worker leaves the texts and the refusal in this JSON file (see
-    #: :func:`_reduce_spooled`)
-    spool: str | None = None
+    #: a local pool's worker leaves the outputs in its spool folder instead: output path ->
+    #: spool file (see :func:`_reduce_spooled` and :func:`land`)
+    spooled: dict[str, str] | None = None
 
 
 def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
@@ -268,22 +268,69 @@ def reduce_job(job: Job) -> Outcome:
     return Outcome(job.key, texts=texts)
 
 
-def _reduce_spooled(job: Job, spool: str) -> Outcome:
-    """:func:`reduce_job` in a local pool's worker: the outcome goes to a file in the folder
-    `spool` (JSON, written atomically), and the message back names that file.
+def reduce_jobs(batch: list[Job]) -> list[Outcome]:
+    """:func:`reduce_job` on each job of `batch` (a task of a cluster's worker).
+
+    Parameters
+    ----------
+    batch : list of Job
+        The jobs.
+
+    Returns
+    -------
+    list of Outcome
+        Their outcomes, in order.
+    """
+    return [reduce_job(job) for job in batch]
+
+
+#: A local pool's message back for one recording: its key, then the suffixes of the outputs it
+#: spooled (in order) or None where it left a refusal's text instead.
+Spooled = tuple[str, "tuple[str, ...] | None"]
+
+
+def _spool_name(key: str) -> str:
+    """The stem of recording `key`'s files in a spool folder."""
+    return sha256(key.encode()).hexdigest()[:24]
+
+
+def _reduce_spooled(batch: list[Job], spool: str) -> list[Spooled]:
+    """:func:`reduce_job` on each job of `batch` in a local pool's worker: the outputs (and a
+    refusal's text) go to files in the folder `spool`, and the message back names only the
+    recordings and their outputs' suffixes; :func:`_unspooled` and :func:`land` put the files in
+    place.
 
     CPython's process pool reads each result message whole: where a worker is killed half-way
     through sending one, the pool's manager thread waits for the rest forever, never sees the
     worker's death, and the run hangs. A pipe writes at most PIPE_BUF bytes (4 KiB on Linux) at
-    once, so a message that short is never half-sent: a killed worker's job is then simply
-    lost, the pool reports itself broken, and :meth:`Workers.run` resubmits it.
+    once, so a message that short is never half-sent (the client keeps a batch's keys short
+    enough): a killed worker's batch is then simply lost, the pool reports itself broken, and
+    :meth:`~pipeline.campaign.pool.Workers.run` resubmits it. A spool file a killed worker left
+    half-written is never named in a message, and the next run clears it.
     """
-    from pipeline.io.atomic import write_text
+    messages = []
+    for job in batch:
+        out = reduce_job(job)
+        stem = os.path.join(spool, _spool_name(job.key))
+        if out.refusal is not None:
+            _spool_write(f"{stem}.refusal", out.refusal)
+            messages.append((out.key, None))
+            continue
+        suffixes = []
+        for k, (target, text) in enumerate(out.texts.items()):
+            if not target.startswith(job.out("")):  # every output is the recording's own
+                raise ValueError(f"output {target!r} is not below {job.out('')!r}")
+            suffixes.append(target.removeprefix(job.out("")))
+            _spool_write(f"{stem}.{k}", text)
+        messages.append((out.key, tuple(suffixes)))
+    return messages
 
-    out = reduce_job(job)
-    path = Path(spool) / f"outcome.{sha256(job.key.encode()).hexdigest()[:24]}.json"
-    write_text(path, json.dumps({"texts": out.texts, "refusal": out.refusal}))
-    return Outcome(out.key, spool=str(path))
+
+def _spool_write(path: str, text: str) -> None:
+    """Write `text` (UTF-8) to the spool file `path`, readable as an output is (0644)."""
+    with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), "wb") as f:
+        os.fchmod(f.fileno(), 0o644)  # whatever the umask: as pipeline.io.atomic leaves outputs
+        f.write(text.encode("utf-8"))
 
 
 def _clear(spool: Path) -> None:
@@ -292,13 +339,45 @@ def _clear(spool: Path) -> None:
         stale.unlink(missing_ok=True)
 
 
-def _unspooled(outcome: Outcome) -> Outcome:
-    """The outcome a local pool's worker left in its spool file (which is removed)."""
-    if outcome.spool is None:
-        return outcome
-    path = Path(outcome.spool)
-    data = json.loads(path.read_text(encoding="utf-8"))
-    path.unlink()
-    return Outcome(outcome.key, texts=data["texts"], refusal=data["refusal"])
+def _unspooled(message: Spooled, spool: Path, build: str) -> Outcome:
+    """The outcome of a local pool's `message` (:func:`_reduce_spooled`) for the build folder
+    `build`: the spooled outputs by path, or the refusal read from its spool file (removed)."""
+    key, suffixes = message
+    stem = spool / _spool_name(key)
+    if suffixes is None:
+        path = Path(f"{stem}.refusal")
+        refusal = path.read_text(encoding="utf-8")
+        path.unlink()
+        return Outcome(key, refusal=refusal)
+    return Outcome(key, spooled={f"{build}/{key}{suffix}": f"{stem}.{k}"
+                                 for k, suffix in enumerate(suffixes)})
 
 
+def land(outcome: Outcome, folders: set[str]) -> None:
+    """Put a reduced recording's outputs in place, each atomically: its texts written through
+    :mod:`pipeline.io.atomic`, or the files a local worker spooled renamed onto their paths.
+
+    Parameters
+    ----------
+    outcome : Outcome
+        A recording's outcome (not a refusal).
+    folders : set of str
+        The output folders known to exist (updated): each is made once.
+    """
+    from pipeline.io.atomic import write_text, write_texts
+
+    if outcome.spooled is None:
+        write_texts(outcome.texts)
+        return
+    for target, path in outcome.spooled.items():
+        folder = os.path.dirname(target)
+        if folder not in folders:
+            os.makedirs(folder or ".", exist_ok=True)
+            folders.add(folder)
+        try:
+            os.replace(path, target)
+        except OSError as err:
+            if err.errno != errno.EXDEV:  # the output folder on another file system: copied
+                raise
+            write_text(target, Path(path).read_text(encoding="utf-8"))
+            os.unlink(path)

@@ -12,7 +12,8 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Iterator
 
-from pipeline.campaign.jobs import Job, Outcome, _clear, _reduce_spooled, _unspooled, reduce_job
+from pipeline.campaign.jobs import (Job, Outcome, _clear, _reduce_spooled, _unspooled, reduce_job,
+                                   reduce_jobs)
 from pipeline.errors import InputError
 
 #: Modules a local worker imports before its first job (the forkserver preloads them).
@@ -28,6 +29,12 @@ PRELOAD = ["pipeline.stages", "pipeline.io", "pipeline.io.uff", "pipeline.io.csv
 #: waits anyway, rather than after it (about a second on the critical path).
 CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report", "pipeline.results",
                   "pandas")
+#: Recordings a local worker reduces per task at most: the pool's own cost per task (about
+#: 0.25 ms of CPU, pickling and queues) is then shared (see :func:`batches`).
+BATCH = 8
+#: Bytes of recording keys per batch at most: the worker's message back names them, and must
+#: stay under PIPE_BUF (see :func:`pipeline.campaign.jobs._reduce_spooled`).
+BATCH_KEY_BYTES = 2048
 #: Times a local pool may break (a worker killed) before the run gives up.
 POOL_RESTARTS = 3
 
@@ -156,21 +163,27 @@ class Workers:
             for job in pending:
                 yield reduce_job(job)
             return
-        in_flight = 4 * (self.jobs if self.client is None else
-                         max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {}))))
-        queue = dict(enumerate(pending))
-        work = reduce_job
-        if self.client is None:  # results come back through a spool folder (_reduce_spooled)
+        if self.client is not None:  # a Dask cluster: one recording per task
+            in_flight = 4 * max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {})))
+            tasks = [[job] for job in pending]
+        else:  # batches, their outcomes back through a spool folder (_reduce_spooled)
+            in_flight = 4 * self.jobs
+            tasks = batches(pending, self.jobs)
             spool = Path(pending[0].build).resolve() / ".spool"
             spool.mkdir(parents=True, exist_ok=True)
             _clear(spool)  # what a killed run or worker left
-            work = functools.partial(_reduce_spooled, spool=str(spool))
+        queue = dict(enumerate(tasks))
         for attempt in range(POOL_RESTARTS + 1):
             try:
-                for outcome in _drain(self.executor(), queue, in_flight, work):
-                    yield _unspooled(outcome)
-                if self.client is None:
-                    _clear(spool)
+                if self.client is not None:
+                    for outcomes in _drain(self.executor(), queue, in_flight, reduce_jobs):
+                        yield from outcomes
+                    return
+                work = functools.partial(_reduce_spooled, spool=str(spool))
+                for messages in _drain(self.executor(), queue, in_flight, work):
+                    for message in messages:
+                        yield _unspooled(message, spool, pending[0].build)
+                _clear(spool)
                 return
             except BrokenProcessPool:  # a local worker was killed: a new pool, the rest on it
                 self._executor.shutdown(wait=True, cancel_futures=True)
@@ -187,11 +200,38 @@ class Workers:
             self._executor.shutdown(wait=True, cancel_futures=True)
 
 
-def _drain(executor: Executor, queue: dict[int, Job], in_flight: int,
-           work=reduce_job) -> Iterator[Outcome]:
-    """Submit the jobs of `queue` in order (at most `in_flight` at a time) and yield their
-    outcomes as they complete; a job leaves `queue` only once its outcome has been yielded, so
-    that whatever a broken pool lost is still there to resubmit."""
+def batches(pending: list[Job], jobs: int) -> list[list[Job]]:
+    """`pending` cut into the local pool's tasks, in order: up to :data:`BATCH` recordings each
+    where there are many (at least 16 tasks per worker remain, so that the workers finish
+    together), and no more than :data:`BATCH_KEY_BYTES` of keys.
+
+    Parameters
+    ----------
+    pending : list of Job
+        The jobs.
+    jobs : int
+        Worker processes.
+
+    Returns
+    -------
+    list of list of Job
+        The tasks.
+    """
+    size = max(1, min(BATCH, len(pending) // (16 * jobs)))
+    tasks: list[list[Job]] = []
+    for job in pending:
+        if not tasks or len(tasks[-1]) >= size or \
+                sum(len(j.key.encode()) for j in tasks[-1]) + len(job.key.encode()) > BATCH_KEY_BYTES:
+            tasks.append([])
+        tasks[-1].append(job)
+    return tasks
+
+
+def _drain(executor: Executor, queue: dict[int, list[Job]], in_flight: int,
+           work) -> Iterator[list]:
+    """Submit the tasks of `queue` in order (at most `in_flight` at a time) to `work` and yield
+    their results as they complete; a task leaves `queue` only once its result has been yielded,
+    so that whatever a broken pool lost is still there to resubmit."""
     futures: dict[Future, int] = {}
     order = iter(list(queue))
     while True:
@@ -205,8 +245,6 @@ def _drain(executor: Executor, queue: dict[int, Job], in_flight: int,
         done, _ = wait(futures, return_when=FIRST_COMPLETED)
         for fut in done:
             k = futures.pop(fut)
-            outcome = fut.result()
+            result = fut.result()
             del queue[k]
-            yield outcome
-
-
+            yield result

@@ -349,13 +349,9 @@ def format_frf(rec: FRFRecord) -> str:
         if key in rec.settings:
             settings[key] = rec.settings[key]
     cols = "freq_hz,re,im" + (",coherence" if rec.coherence is not None else "")
-    body = []
-    for i in range(rec.freq_hz.size):
-        cells = [repr(float(rec.freq_hz[i])), repr(float(rec.h[i].real)), repr(float(rec.h[i].imag))]
-        if rec.coherence is not None:
-            cells.append(repr(float(rec.coherence[i])))
-        body.append(",".join(cells))
-    return _comments(settings) + cols + "\n" + "\n".join(body) + "\n"
+    columns = [rec.freq_hz, np.real(rec.h), np.imag(rec.h)] + \
+        ([rec.coherence] if rec.coherence is not None else [])
+    return _comments(settings) + cols + "\n" + _rows(columns) + "\n"
 
 
 def format_time(rec: TimeRecord) -> str:
@@ -381,6 +377,11 @@ def format_time(rec: TimeRecord) -> str:
         settings["source_dataset"] = str(rec.dataset)
     if "date" in rec.settings:
         settings["date"] = rec.settings["date"]
-    t = rec.time_s
-    body = "\n".join(f"{float(t[i])!r},{float(rec.values[i])!r}" for i in range(t.size))
-    return _comments(settings) + f"time_s,{column}\n" + body + "\n"
+    return _comments(settings) + f"time_s,{column}\n" + _rows([rec.time_s, rec.values]) + "\n"
+
+
+def _rows(columns: list) -> str:
+    """The CSV lines of equal-length `columns`, each value as the shortest text that reads back
+    as the same double (``repr``): the canonical CSV's exact round trip."""
+    cells = [map(repr, np.asarray(c, dtype=float).tolist()) for c in columns]
+    return "\n".join(map(",".join, zip(*cells)))
