@@ -417,14 +417,13 @@ def test_a_local_workers_batch_lands_as_the_recordings_own_outputs(synthetic, tm
     finally:
         os.umask(old)
     assert len(pickle.dumps(messages)) < 4096  # the pipe writes it whole (PIPE_BUF)
-    folders: set[str] = set()
     for job, message in zip(batch, messages):
         outcome = _unspooled(message, spool, job.build)
         expected = reduce_job(job)
         if expected.refusal is not None:
             assert outcome.refusal == expected.refusal and "broken.uff" in outcome.refusal
             continue
-        land(outcome, folders)
+        land(outcome)
         for path, text in expected.texts.items():
             assert Path(path).read_text(encoding="utf-8") == text
             assert Path(path).stat().st_mode & 0o777 == 0o644
@@ -439,11 +438,33 @@ def test_a_local_pool_batches_many_recordings_and_keeps_each_message_short():
     from pipeline.campaign.pool import BATCH, BATCH_KEY_BYTES, batches
 
     few = [SimpleNamespace(key=f"run-{k}/uncontrolled.frf") for k in range(41)]
-    assert [len(t) for t in batches(few, 2)] == [1] * 41  # the thesis campaign: one by one
+    assert [len(t) for t in batches(few, len(few), 2)] == [1] * 41  # the thesis campaign: one by one
     many = [SimpleNamespace(key=f"run-{k}/uncontrolled.frf") for k in range(1000)]
-    tasks = batches(many, 2)
+    tasks = list(batches(iter(many), len(many), 2))
     assert {len(t) for t in tasks[:-1]} == {BATCH} and sum(tasks, []) == many
     assert len(tasks) >= 16 * 2
     long = [SimpleNamespace(key="x" * 700 + str(k)) for k in range(1000)]
-    assert all(sum(len(j.key) for j in t) <= BATCH_KEY_BYTES for t in batches(long, 2))
-    assert sum(batches(long, 2), []) == long
+    assert all(sum(len(j.key) for j in t) <= BATCH_KEY_BYTES for t in batches(long, 1000, 2))
+    assert sum(batches(long, 1000, 2), []) == long
+
+
+def test_a_campaign_whose_manifest_is_kept_on_disk_gives_the_same_outputs(synthetic,
+                                                                          monkeypatch):
+    """The engine on a manifest whose experiments were spilled to disk (as a campaign of more
+    than store.IN_MEMORY experiments is) writes the sequential run's outputs byte for byte."""
+    from pipeline.campaign import reduce_campaign
+    from pipeline.manifest import store
+
+    campaign, build, reference = synthetic
+    monkeypatch.setattr(store, "IN_MEMORY", 3)
+    build.mkdir()
+    monkeypatch.chdir(build.parent)
+    try:
+        with open(os.devnull, "w") as quiet:
+            summary, status = reduce_campaign(campaign, build=str(build),
+                                              reports=str(build / "reports"), jobs=1,
+                                              stream=quiet)
+        assert status == 0 and summary.reduced == 24
+        assert _outputs(build) == reference
+    finally:
+        shutil.rmtree(build)

@@ -220,3 +220,43 @@ def test_free_condition_names_and_optional_section_and_mode(campaign):
     no_role = GOOD.replace('role = "actuator"\n', "", 1)
     with pytest.raises(InputError, match="a time record needs a role"):
         manifest.load(_write(campaign, no_role))
+
+
+def test_a_large_campaigns_experiments_are_kept_on_disk_and_read_back_whole(tmp_path,
+                                                                           monkeypatch):
+    """Past store.IN_MEMORY experiments the checked experiments go to an anonymous temporary
+    file (a campaign of 10^5 recordings would hold a kilobyte of objects per recording): the
+    sequence read back equals the whole file's manifest, item by item, in nested loops, by
+    index and slice, and pickles as the tuple it stands for."""
+    import pickle
+
+    from pipeline.bench import campaign as synthetic
+    from pipeline.manifest import store
+
+    monkeypatch.setattr(store, "IN_MEMORY", 4)
+    monkeypatch.setattr(store, "CHUNK_BYTES", 900)  # several chunks per iteration
+    path = synthetic.write(tmp_path / "campaign", 11, decay_samples=64)
+    m = manifest.load(path)
+    whole = _whole(path)
+    assert isinstance(m.experiments, store.Spilled) and len(m.experiments) == 11
+    assert m == whole and m.experiments == whole.experiments
+    assert [e.id for e in m.experiments] == [f"run-{k:04d}" for k in range(11)]
+    pairs = [(a.id, b.id) for a in m.experiments for b in m.experiments]
+    assert len(pairs) == 121 and pairs[12] == ("run-0001", "run-0001")
+    assert m.experiments[-1] == whole.experiments[-1] and m.experiments[3:6] == \
+        whole.experiments[3:6]
+    with pytest.raises(IndexError):
+        m.experiments[11]
+    back = pickle.loads(pickle.dumps(m))
+    assert isinstance(back.experiments, tuple) and back == whole
+    assert m.recording("run-0007/uncontrolled.decay") == \
+        whole.recording("run-0007/uncontrolled.decay")
+    # a TOML date in the last experiment's parameters (marshal cannot hold it): all in memory
+    path.write_text(path.read_text().replace(
+        'title = "run 10"', 'title = "run 10"\nparameters.when = {value = 2026-12-18, '
+        'source = "log book"}'))
+    dated = manifest.load(path)
+    assert isinstance(dated.experiments, tuple) and dated == _whole(path)
+    assert str(dated.experiments[-1].parameters["when"]["value"]) == "2026-12-18"
+    monkeypatch.setattr(store, "IN_MEMORY", 512)
+    assert isinstance(manifest.load(path).experiments, tuple)  # a small campaign: in memory

@@ -28,7 +28,9 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from array import array
+from dataclasses import dataclass, replace
+from hashlib import sha256
 from pathlib import Path
 
 from pipeline import manifest as manifest_module
@@ -120,18 +122,52 @@ def plan(m: Manifest, build: str, code: str = "") -> tuple[list[Job], list[Recor
     simulations : list of Recording
         The simulation recordings.
     """
-    jobs, simulations = [], []
+    jobs = list(iter_jobs(m, build, code))
+    return jobs, [r for e in m.experiments for r in e.recordings if _is_simulation(r)]
+
+
+def _is_simulation(rec: Recording) -> bool:
+    return rec.kind == "deck" and rec.method == "simulate"
+
+
+def iter_jobs(m: Manifest, build: str, code: str = ""):
+    """The recording jobs of :func:`plan`, one at a time (none held: a campaign's engine keeps
+    its memory flat in the number of recordings).
+
+    Parameters
+    ----------
+    m : Manifest
+        The campaign.
+    build : str
+        The build folder.
+    code : str
+        The reduction code's digest.
+
+    Yields
+    ------
+    Job
+        One per recording to reduce, in manifest order.
+    """
+    cwd, manifest_path = os.getcwd(), str(m.path)
     for exp in m.experiments:
+        compared = "methods" in exp.tables
         for rec in exp.recordings:
-            if rec.kind in REFERENCE_KINDS:
+            if rec.kind in REFERENCE_KINDS or _is_simulation(rec):
                 continue
-            if rec.kind == "deck" and rec.method == "simulate":
-                simulations.append(rec)
-                continue
-            jobs.append(Job(rec, exp, build, str(m.path),
-                            compared="methods" in exp.tables and rec.method in COMPARED,
-                            cwd=os.getcwd(), code=code))
-    return jobs, simulations
+            yield Job(rec, exp, build, manifest_path, compared=compared and rec.method in COMPARED,
+                      cwd=cwd, code=code)
+
+
+def _pending(m: Manifest, build: str, code: str, at: array, digests: bytearray):
+    """The jobs of :func:`iter_jobs` at the places `at` (ascending), each with its digest (32
+    bytes each in `digests`, in the same order)."""
+    n = 0
+    for k, job in enumerate(iter_jobs(m, build, code)):
+        if n == len(at):
+            return
+        if k == at[n]:
+            yield replace(job, digest=digests[32 * n:32 * n + 32].hex())
+            n += 1
 
 
 def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
@@ -183,12 +219,42 @@ def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
     references : list of Recording
         Its reference files.
     """
-    recs = m.table_inputs(table)
+    return _inputs(table, m.table_inputs(table))
+
+
+def _inputs(table: str, recs: list[Recording]) -> tuple[list[str], list[Recording]]:
     if table == "methods":
         keys = [r.key for r in recs if r.method in COMPARED]
         return list(dict.fromkeys(keys)), []
     keys = [r.key for r in recs if r.kind not in REFERENCE_KINDS]
     return list(dict.fromkeys(keys)), [r for r in recs if r.kind in REFERENCE_KINDS]
+
+
+@dataclass(frozen=True)
+class _Index:
+    """What the tables and the simulations of a campaign read, found in one pass over it."""
+
+    tables: dict[str, tuple[list[str], list[Recording]]]  # table -> (result keys, references)
+    simulations: list[Recording]
+    references: list[Recording]  # every reference file (the report shows them)
+
+    @property
+    def needed(self) -> set[str]:
+        """The result keys whose digests the tables and simulations are built from."""
+        return {k for keys, _ in self.tables.values() for k in keys}
+
+
+def _index(m: Manifest) -> _Index:
+    recs: dict[str, list[Recording]] = {t: [] for t in TABLE_FILES}
+    simulations, references = [], []
+    for exp in m.experiments:
+        for table in exp.tables:
+            if table in recs:
+                recs[table].extend(exp.recordings)
+        simulations += [r for r in exp.recordings if _is_simulation(r)]
+        references += [r for r in exp.recordings if r.kind in REFERENCE_KINDS]
+    tables = {t: _inputs(t, rs) for t, rs in recs.items()}
+    return _Index({t: v for t, v in tables.items() if v[0] or v[1]}, simulations, references)
 
 
 def reduce_campaign(campaign: str | Path, *, build: str | None = None,
@@ -236,57 +302,66 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     imports = None
     try:
         code = code_digest()
-        all_jobs, simulations = plan(m, build, code)
+        index = _index(m)
+        needed = index.needed
+        # what is kept per recording is flat: the digests the tables need, the pending ones'
+        # places in manifest order (8 bytes each) and digests (32 bytes), every digest folded
+        # into one hash in manifest order (the results' and report's digests)
         digests: dict[str, str | None] = {}
-        pending = []
+        pending_at, pending_digests = array("q"), bytearray()
+        every = sha256()
         refusal_of: dict[str, str] = {}  # recording key -> why it was refused, in order
         up_to_date = 0
-        for job in all_jobs:
+        for k, job in enumerate(iter_jobs(m, build, code)):
             paths = job.inputs()
             try:
                 inputs = [state.file_hash(p) for p in paths]
             except OSError as err:
                 refusal_of[job.key] = f"{err.filename}: {err.strerror or err}"
-                digests[job.key] = None
+                if job.key in needed:
+                    digests[job.key] = None
                 continue
             digest = _digest(code, job.description(paths), *inputs)
+            every.update(digest.encode())
             skip, refusal = state.known(job.key, digest, job.outputs())
+            if job.key in needed:
+                digests[job.key] = None if refusal else digest
             if skip:
                 if refusal:
                     refusal_of[job.key] = refusal
                 else:
                     up_to_date += 1
-                digests[job.key] = None if refusal else digest
                 continue
-            digests[job.key] = digest
-            pending.append(job)
+            pending_at.append(k)
+            pending_digests += bytes.fromhex(digest)
         reduced = 0
-        folders: set[str] = set()  # the output folders made
-        if pending:
+        if pending_at:
             imports = _import_meanwhile(CLIENT_MODULES)
-        for outcome in progress(workers.run(pending), label="reduce",
-                                total=len(pending), stream=stream):
-            digest = digests[outcome.key]
+        for job, outcome in progress(workers.run(_pending(m, build, code, pending_at,
+                                                          pending_digests), len(pending_at),
+                                                 build),
+                                     label="reduce", total=len(pending_at), stream=stream):
             if outcome.refusal is not None:
                 refusal_of[outcome.key] = outcome.refusal
-                digests[outcome.key] = None
-                state.done(outcome.key, digest, outcome.refusal)
+                if job.key in needed:
+                    digests[job.key] = None
+                state.done(outcome.key, job.digest, outcome.refusal)
                 continue
-            land(outcome, folders)
-            state.done(outcome.key, digest)
+            land(outcome)
+            state.done(outcome.key, job.digest)
             reduced += 1
-        for rec in simulations:
+        del pending_at, pending_digests
+        for rec in index.simulations:
             digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
+            every.update((digests[rec.key] or "").encode())
             reduced += what == "reduced"
             up_to_date += what == "up to date"
             if refusal:
                 refusal_of[rec.key] = refusal
         manifest_hash = state.file_hash(m.path)
         blocked, tables = [], []  # tables: (table, digest, stem, keys) of the buildable ones
-        for table, base in TABLE_FILES.items():
-            keys, refs = table_inputs(m, table)
-            if not keys and not refs:
-                continue
+        for table, (keys, refs) in index.tables.items():
+            base = TABLE_FILES[table]
             if any(digests.get(k) is None for k in keys):
                 blocked.append(table)
                 continue
@@ -295,16 +370,13 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                                           *(state.file_hash(r.path) for r in refs)),
                            f"{reports}/tables/{base}", keys))
         results_path = f"{reports}/{RESULTS_FILE}"
-        results_digest = _digest(code, "results", build, reports, manifest_hash,
-                                 *sorted(d for d in digests.values() if d),
+        results_digest = _digest(code, "results", build, reports, manifest_hash, every.hexdigest(),
                                  *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
         report_path, drawn, unreported = None, None, None
         if not blocked:
-            refs = [r for e in m.experiments for r in e.recordings if r.kind in REFERENCE_KINDS]
             report_digest = _digest(code, "report", build, reports, manifest_hash,
-                                    *sorted(d for d in digests.values() if d),
-                                    *(t[1] for t in tables), results_digest,
-                                    *(state.file_hash(r.path) for r in refs))
+                                    every.hexdigest(), *(t[1] for t in tables), results_digest,
+                                    *(state.file_hash(r.path) for r in index.references))
             report_path = f"{reports}/report.html"
             report_name = f"report:{reports}"
             if not state.known(report_name, report_digest, [f"{reports}/report{ext}"

@@ -37,6 +37,9 @@ class Job:
     code : str
         The client's :func:`~pipeline.digest.code_digest`: a worker running other code refuses
         the job (a cluster's workers outlive the client and may hold an older version).
+    digest : str
+        What the client computed its result from (:mod:`pipeline.campaign.state`), recorded
+        once the outcome is in place.
     """
 
     recording: Recording
@@ -46,6 +49,7 @@ class Job:
     compared: bool = False
     cwd: str = ""
     code: str = ""
+    digest: str = ""
 
     @property
     def key(self) -> str:
@@ -353,16 +357,15 @@ def _unspooled(message: Spooled, spool: Path, build: str) -> Outcome:
                                  for k, suffix in enumerate(suffixes)})
 
 
-def land(outcome: Outcome, folders: set[str]) -> None:
+def land(outcome: Outcome) -> None:
     """Put a reduced recording's outputs in place, each atomically: its texts written through
-    :mod:`pipeline.io.atomic`, or the files a local worker spooled renamed onto their paths.
+    :mod:`pipeline.io.atomic`, or the files a local worker spooled renamed onto their paths
+    (their folder made where the rename finds none: nothing is remembered per recording).
 
     Parameters
     ----------
     outcome : Outcome
         A recording's outcome (not a refusal).
-    folders : set of str
-        The output folders known to exist (updated): each is made once.
     """
     from pipeline.io.atomic import write_text, write_texts
 
@@ -370,12 +373,12 @@ def land(outcome: Outcome, folders: set[str]) -> None:
         write_texts(outcome.texts)
         return
     for target, path in outcome.spooled.items():
-        folder = os.path.dirname(target)
-        if folder not in folders:
-            os.makedirs(folder or ".", exist_ok=True)
-            folders.add(folder)
         try:
-            os.replace(path, target)
+            try:
+                os.replace(path, target)
+            except FileNotFoundError:
+                os.makedirs(os.path.dirname(target) or ".", exist_ok=True)
+                os.replace(path, target)
         except OSError as err:
             if err.errno != errno.EXDEV:  # the output folder on another file system: copied
                 raise

@@ -10,7 +10,7 @@ import threading
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
-from typing import Iterator
+from typing import Iterable, Iterator
 
 from pipeline.campaign.jobs import (Job, Outcome, _clear, _reduce_spooled, _unspooled, reduce_job,
                                    reduce_jobs)
@@ -146,44 +146,50 @@ class Workers:
             self._executor = local_pool(self.jobs)
         return self._executor
 
-    def run(self, pending: list[Job]) -> Iterator[Outcome]:
+    def run(self, pending: Iterable[Job], count: int, build: str) -> Iterator[tuple[Job, Outcome]]:
         """The outcomes of `pending`, as they complete.
 
         Parameters
         ----------
-        pending : list of Job
-            The jobs to reduce.
+        pending : iterable of Job
+            The jobs to reduce, consumed as the workers take them (none held beyond those in
+            flight).
+        count : int
+            How many there are.
+        build : str
+            Their build folder.
 
         Yields
         ------
-        Outcome
-            Each job's outcome, in completion order.
+        job : Job
+            A job...
+        outcome : Outcome
+            ... and its outcome, in completion order.
         """
-        if self.client is None and (self.jobs <= 1 or len(pending) <= 1):
+        if self.client is None and (self.jobs <= 1 or count <= 1):
             for job in pending:
-                yield reduce_job(job)
+                yield job, reduce_job(job)
             return
         if self.client is not None:  # a Dask cluster: one recording per task
             in_flight = 4 * max(1, len(self.client.scheduler_info(n_workers=-1).get("workers", {})))
-            tasks = [[job] for job in pending]
+            tasks = ([job] for job in pending)
+            work = reduce_jobs
         else:  # batches, their outcomes back through a spool folder (_reduce_spooled)
             in_flight = 4 * self.jobs
-            tasks = batches(pending, self.jobs)
-            spool = Path(pending[0].build).resolve() / ".spool"
+            tasks = batches(pending, count, self.jobs)
+            spool = Path(build).resolve() / ".spool"
             spool.mkdir(parents=True, exist_ok=True)
             _clear(spool)  # what a killed run or worker left
-        queue = dict(enumerate(tasks))
+            work = functools.partial(_reduce_spooled, spool=str(spool))
+        unfinished: dict[int, list[Job]] = {}  # submitted, outcomes not yet yielded
         for attempt in range(POOL_RESTARTS + 1):
             try:
-                if self.client is not None:
-                    for outcomes in _drain(self.executor(), queue, in_flight, reduce_jobs):
-                        yield from outcomes
-                    return
-                work = functools.partial(_reduce_spooled, spool=str(spool))
-                for messages in _drain(self.executor(), queue, in_flight, work):
-                    for message in messages:
-                        yield _unspooled(message, spool, pending[0].build)
-                _clear(spool)
+                for task, results in _drain(self.executor(), unfinished, tasks, in_flight, work):
+                    for job, result in zip(task, results):
+                        yield job, (result if self.client is not None else
+                                    _unspooled(result, spool, build))
+                if self.client is None:
+                    _clear(spool)
                 return
             except BrokenProcessPool:  # a local worker was killed: a new pool, the rest on it
                 self._executor.shutdown(wait=True, cancel_futures=True)
@@ -200,51 +206,61 @@ class Workers:
             self._executor.shutdown(wait=True, cancel_futures=True)
 
 
-def batches(pending: list[Job], jobs: int) -> list[list[Job]]:
-    """`pending` cut into the local pool's tasks, in order: up to :data:`BATCH` recordings each
-    where there are many (at least 16 tasks per worker remain, so that the workers finish
-    together), and no more than :data:`BATCH_KEY_BYTES` of keys.
+def batches(pending: Iterable[Job], count: int, jobs: int) -> Iterator[list[Job]]:
+    """The `count` jobs `pending` cut into the local pool's tasks, in order: up to
+    :data:`BATCH` recordings each where there are many (at least 16 tasks per worker remain, so
+    that the workers finish together), and no more than :data:`BATCH_KEY_BYTES` of keys.
 
     Parameters
     ----------
-    pending : list of Job
+    pending : iterable of Job
         The jobs.
+    count : int
+        How many.
     jobs : int
         Worker processes.
 
-    Returns
-    -------
-    list of list of Job
+    Yields
+    ------
+    list of Job
         The tasks.
     """
-    size = max(1, min(BATCH, len(pending) // (16 * jobs)))
-    tasks: list[list[Job]] = []
+    size = max(1, min(BATCH, count // (16 * jobs)))
+    task: list[Job] = []
+    key_bytes = 0
     for job in pending:
-        if not tasks or len(tasks[-1]) >= size or \
-                sum(len(j.key.encode()) for j in tasks[-1]) + len(job.key.encode()) > BATCH_KEY_BYTES:
-            tasks.append([])
-        tasks[-1].append(job)
-    return tasks
+        n = len(job.key.encode())
+        if task and (len(task) >= size or key_bytes + n > BATCH_KEY_BYTES):
+            yield task
+            task, key_bytes = [], 0
+        task.append(job)
+        key_bytes += n
+    if task:
+        yield task
 
 
-def _drain(executor: Executor, queue: dict[int, list[Job]], in_flight: int,
-           work) -> Iterator[list]:
-    """Submit the tasks of `queue` in order (at most `in_flight` at a time) to `work` and yield
-    their results as they complete; a task leaves `queue` only once its result has been yielded,
-    so that whatever a broken pool lost is still there to resubmit."""
+def _drain(executor: Executor, unfinished: dict[int, list[Job]], tasks: Iterator[list[Job]],
+           in_flight: int, work) -> Iterator[tuple[list[Job], list]]:
+    """Submit the tasks `unfinished` (those a broken pool lost) then those of `tasks`, at most
+    `in_flight` at a time, to `work`, and yield each task with its results as they complete; a
+    task leaves `unfinished` only once its results have been yielded, so that whatever a broken
+    pool lost is still there to resubmit."""
     futures: dict[Future, int] = {}
-    order = iter(list(queue))
+    lost = iter(sorted(unfinished))
     while True:
         while len(futures) < in_flight:
-            k = next(order, None)
+            k = next(lost, None)
             if k is None:
-                break
-            futures[executor.submit(work, queue[k])] = k
+                task = next(tasks, None)
+                if task is None:
+                    break
+                k = len(unfinished) and max(unfinished) + 1
+                unfinished[k] = task
+            futures[executor.submit(work, unfinished[k])] = k
         if not futures:
             return
         done, _ = wait(futures, return_when=FIRST_COMPLETED)
         for fut in done:
             k = futures.pop(fut)
-            result = fut.result()
-            del queue[k]
-            yield result
+            results = fut.result()
+            yield unfinished.pop(k), results

@@ -37,9 +37,11 @@ def load(path: str | Path) -> Manifest:
     """Read and check a manifest; every recording it names must exist inside its folder.
 
     A campaign of 10^5 recordings is a manifest of tens of megabytes, whose parsed form takes
-    several times the memory of the objects made from it: the text is cut at its
-    ``[[experiment]]`` headers (as :func:`load_experiment` does) and each block is parsed and
-    checked on its own, so that only one experiment's parsed tables exist at a time. Wherever a
+    several times the memory of the objects made from it: the file is read a line at a time and
+    cut at its ``[[experiment]]`` headers (as :func:`load_experiment` does), and each block is
+    parsed and checked on its own, so that only one experiment's text and parsed tables exist at
+    a time (and past :data:`pipeline.manifest.store.IN_MEMORY` experiments, the checked ones are
+    kept on disk: :mod:`pipeline.manifest.store`). Wherever a
     cut might not be exact (multi-line strings, a block that does not parse on its own or holds
     more than its experiment), the whole file is parsed, which also gives TOML errors their
     line numbers.
@@ -60,30 +62,50 @@ def load(path: str | Path) -> Manifest:
         A TOML error, a missing key or file, a bad value (named).
     """
     path = Path(path)
+    pieces = _pieces(path)
     try:
-        text = path.read_text(encoding="utf-8") if path.is_file() else None
-    except (OSError, UnicodeDecodeError):
-        text = None
-    blocks = _blocks(text)
-    try:
-        header = tomllib.loads(text[:blocks[0][0]]) if blocks else None
-    except tomllib.TOMLDecodeError:
+        header = tomllib.loads(next(pieces)) if path.is_file() else None
+    except (tomllib.TOMLDecodeError, _Uncut, OSError, UnicodeDecodeError):
         header = None
     if header is None or "experiment" in header or "campaign" not in header:
+        pieces.close()
         return checked(read_toml(path, "manifest"), path)
 
     def experiments():
-        for begin, end in blocks:
-            block = tomllib.loads(text[begin:end])
+        n = 0
+        for piece in pieces:
+            block = tomllib.loads(piece)
             exps = block.get("experiment")
             if set(block) != {"experiment"} or not isinstance(exps, list) or len(exps) != 1:
                 raise _Uncut
+            n += 1
             yield exps[0]
+        if n == 0:
+            raise _Uncut  # no [[experiment]] header: the whole file says what is wrong
 
     try:
         return checked(header, path, experiments())
-    except (tomllib.TOMLDecodeError, _Uncut):
+    except (tomllib.TOMLDecodeError, _Uncut, OSError, UnicodeDecodeError):
         return checked(read_toml(path, "manifest"), path)
+    finally:
+        pieces.close()
+
+
+def _pieces(path: Path):
+    """The text of a manifest before its first ``[[experiment]]`` header, then each experiment's
+    block, read a line at a time (never the whole file at once); raises :class:`_Uncut` at a
+    multi-line string (where a cut at the headers might not be exact)."""
+    with open(path, encoding="utf-8") as f:
+        piece: list[str] = []
+        for line in f:
+            if '"""' in line or "'''" in line:
+                raise _Uncut
+            if line.lstrip(" \t").startswith("[[") and _EXPERIMENT.match(line.rstrip("\n")):
+                yield "".join(piece)
+                piece = [line]
+            else:
+                piece.append(line)
+        yield "".join(piece)
 
 
 class _Uncut(Exception):

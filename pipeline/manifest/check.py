@@ -9,6 +9,7 @@ from pathlib import Path
 
 from pipeline.errors import InputError
 from pipeline.manifest.model import MEASURED, METHODS, Experiment, Manifest, Recording
+from pipeline.manifest.store import Builder
 
 
 def _need(d: dict, key: str, kind: type | tuple[type, ...], where: str, path: Path):
@@ -191,7 +192,7 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
     inside = _Inside(root, path)
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)
-    experiments = []
+    experiments = Builder()
     seen: set[str] = set()
     problems = _Problems(path)
     intern = sys.intern
@@ -232,10 +233,10 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             tables = exp.get("tables", [])
             if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
                 raise InputError(f"{where}: tables must be a list of table names", path)
-            experiments.append(Experiment(
+            experiments.add(Experiment(
                 id=exp_id, section=intern(section), title=_need(exp, "title", str, where, path),
                 mode=mode, tables=tuple(tables), parameters=params, recordings=tuple(recordings)))
         except InputError as err:
             problems.add(err, i)
     problems.raise_all()
-    return Manifest(path=path, root=root, title=title, experiments=tuple(experiments))
+    return Manifest(path=path, root=root, title=title, experiments=experiments.done())

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,7 +58,9 @@ class Manifest:
     path: Path
     root: Path
     title: str
-    experiments: tuple[Experiment, ...]
+    #: a tuple, or for a large campaign a sequence read back from disk
+    #: (:class:`pipeline.manifest.store.Spilled`)
+    experiments: Sequence[Experiment]
 
     def recording(self, key: str) -> Recording:
         """The recording named `key`; the error lists the keys there are.
