@@ -242,6 +242,50 @@ def test_the_campaign_trend_draws_every_recording_with_its_interval():
     assert "fit, mode 1 (3000)" in [t.get_text() for t in ax_f.get_legend().get_texts()]
 
 
+def test_a_long_campaigns_trend_is_binned_as_it_is_read(monkeypatch):
+    """Past 2 x TREND_BINS recordings a trend series is binned as it is read (the figure and the
+    report's memory stay bounded in the campaign's size): each bin holds consecutive recordings,
+    its point their mean, its band their range and its bars the range of their intervals; up to
+    2 x TREND_BINS it is every recording as it is. The plot draws the bins' band."""
+    from pipeline.report import figures
+
+    monkeypatch.setattr(figures, "TREND_BINS", 50)
+    rng = np.random.default_rng(7)
+    n = 1234
+    fn = 5.0 + 1e-3 * rng.standard_normal(n)
+    zeta = 0.007 + 1e-4 * rng.standard_normal(n)
+    rows = [{"fn_hz": fn[k], "fn_ci95_lo_hz": fn[k] - 1e-3, "fn_ci95_hi_hz": fn[k] + 2e-3,
+             "zeta": zeta[k], "zeta_ci95_lo": None if k % 3 == 0 else zeta[k] - 1e-4,
+             "zeta_ci95_hi": None if k % 3 == 0 else zeta[k] + 1e-4} for k in range(n)]
+    short = figures._Trend()
+    for k in range(100):
+        short.add(k, rows[k])
+    g = short.group("fit, mode 1")
+    assert g["width"] == 1 and np.array_equal(g["fn_hz"], fn[:100])
+    assert np.array_equal(g["index"], np.arange(100))
+    trend = figures._Trend()
+    for k in range(n):
+        trend.add(k, rows[k])
+    g = trend.group("fit, mode 1")
+    w = g["width"]
+    assert w == 16 and g["n"] == n and g["index"].size <= 2 * figures.TREND_BINS
+    for b, start in enumerate(g["index"]):
+        part = slice(start, min(start + w, n))
+        assert start % w == 0
+        assert np.isclose(g["fn_hz"][b], fn[part].mean(), rtol=1e-14)
+        assert g["fn_min_hz"][b] == fn[part].min() and g["fn_max_hz"][b] == fn[part].max()
+        assert g["fn_lo_hz"][b] == (fn[part] - 1e-3).min()
+        assert g["fn_hi_hz"][b] == (fn[part] + 2e-3).max()
+        with_ci = [k for k in range(part.start, part.stop) if k % 3]
+        assert g["zeta_lo"][b] == min(zeta[k] - 1e-4 for k in with_ci)
+    with plots.style():
+        fig = plots.campaign_trend([g], title="t")
+    ax_f, _ = fig.axes
+    assert len(ax_f.collections) == 2  # the intervals' bars and the values' band
+    assert f"fit, mode 1 ({n}, means of 16)" in [t.get_text()
+                                                 for t in ax_f.get_legend().get_texts()]
+
+
 def test_results_csv_written_chunk_by_chunk_is_the_whole_table(built, tmp_path, monkeypatch):
     """results.csv is written CSV_CHUNK rows at a time (a campaign's rows never held whole):
     the file is byte for byte the table formatted at once, for the thesis campaign's rows of

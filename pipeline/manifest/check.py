@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import re
 import sys
+from array import array
+from bisect import bisect_left
+from hashlib import blake2b
 from pathlib import Path
 
 from pipeline.errors import InputError
@@ -193,7 +196,11 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)
     experiments = Builder()
-    seen: set[str] = set()
+    # the ids' 64-bit hashes and experiment numbers (16 bytes each, no object per experiment:
+    # a campaign of 10^5 experiments would hold its ids for the whole check); twice-named ids
+    # are found at the end
+    seen, seen_at = array("Q"), array("q")
+    added, failed = array("q"), {}  # the experiments checked whole; the ids of the others
     problems = _Problems(path)
     intern = sys.intern
     for i, exp in enumerate(blocks if blocks is not None else
@@ -204,9 +211,9 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
                 raise InputError(f"{where} is not a table", path)
             exp_id = _need(exp, "id", str, where, path)
             where = f"experiment {exp_id!r}"
-            if exp_id in seen:
-                raise InputError(f"{where} appears twice", path)
-            seen.add(exp_id)
+            seen.append(int.from_bytes(blake2b(exp_id.encode(), digest_size=8).digest(),
+                                       "little"))
+            seen_at.append(i)
             params = exp.get("parameters", {})
             if not isinstance(params, dict):
                 raise InputError(f"{where}: parameters is not a table", path)
@@ -236,7 +243,32 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             experiments.add(Experiment(
                 id=exp_id, section=intern(section), title=_need(exp, "title", str, where, path),
                 mode=mode, tables=tuple(tables), parameters=params, recordings=tuple(recordings)))
+            added.append(i)
         except InputError as err:
             problems.add(err, i)
+            if len(seen_at) and seen_at[-1] == i:
+                failed[i] = exp_id  # its id was read: it may be another's twin
+    done = experiments.done()
+    _twice(seen, seen_at, lambda n: failed[n] if n in failed else done[bisect_left(added, n)].id,
+           problems, path)
     problems.raise_all()
-    return Manifest(path=path, root=root, title=title, experiments=experiments.done())
+    return Manifest(path=path, root=root, title=title, experiments=done)
+
+
+def _twice(hashes: array, numbers: array, id_of, problems: "_Problems", path: Path) -> None:
+    """Add a problem for every experiment whose id an earlier one has (`hashes` of the ids of
+    the experiments `numbers`, 1-based; `id_of(number)` reads an experiment's id back)."""
+    if len(hashes) < 2:
+        return
+    import numpy as np
+
+    h = np.frombuffer(hashes, dtype=np.uint64)
+    order = np.argsort(h, kind="stable")
+    same = np.flatnonzero(h[order][1:] == h[order][:-1])
+    if not same.size:
+        return
+    for a, b in zip(order[same], order[same + 1]):
+        first, later = int(numbers[a]), int(numbers[b])
+        if id_of(first) == id_of(later):  # not merely a collision of the hashes
+            problems.add(InputError(f"experiment {id_of(later)!r} appears twice", path), later)
+    problems.found.sort(key=lambda found: found[0] or 0)

@@ -166,7 +166,10 @@ def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
     groups : list of dict
         One series each: ``label`` (str), ``index`` (ndarray of int, the recordings' positions
         in the campaign), ``fn_hz``, ``fn_lo_hz``, ``fn_hi_hz``, ``zeta``, ``zeta_lo``,
-        ``zeta_hi`` (ndarray, shape like ``index``; NaN where the method gives no interval).
+        ``zeta_hi`` (ndarray, shape like ``index``; NaN where the method gives no interval);
+        where binned, ``width`` (recordings per bin, more than 1), ``n`` (recordings), the bins'
+        means as the values, the range of their intervals as ``*_lo``/``*_hi`` and the range of
+        their values as ``fn_min_hz``, ``fn_max_hz``, ``zeta_min``, ``zeta_max``.
     axes : sequence of two Axes, optional
         Where to draw (f_n above, zeta below).
     title : str
@@ -181,13 +184,20 @@ def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
     for k, g in enumerate(groups):
         colour = f"C{k % 10}"
         dense = g["index"].size > RASTER_POINTS
-        for ax, v, lo, hi in ((ax_f, g["fn_hz"], g["fn_lo_hz"], g["fn_hi_hz"]),
-                              (ax_z, g["zeta"], g["zeta_lo"], g["zeta_hi"])):
+        width = g.get("width", 1)
+        x = g["index"] + (width - 1) / 2  # a bin's middle
+        label = (f"{g['label']} ({g['n']}, means of {width})" if width > 1 else
+                 f"{g['label']} ({g['index'].size})")
+        for ax, q, unit in ((ax_f, "fn", "_hz"), (ax_z, "zeta", "")):
+            v, lo, hi = g[f"{q}{unit}"], g[f"{q}_lo{unit}"], g[f"{q}_hi{unit}"]
             has = np.isfinite(lo) & np.isfinite(hi)
-            ax.vlines(g["index"][has], lo[has], hi[has], color=colour, alpha=0.4, linewidth=0.8,
+            ax.vlines(x[has], lo[has], hi[has], color=colour, alpha=0.4, linewidth=0.8,
                       rasterized=dense)
-            ax.plot(g["index"], v, ".", color=colour, markersize=2 if dense else 4,
-                    label=f"{g['label']} ({g['index'].size})", rasterized=dense)
+            if width > 1:  # each point a bin's mean: the range of its values as a band
+                ax.fill_between(x, g[f"{q}_min{unit}"], g[f"{q}_max{unit}"], step="mid",
+                                color=colour, alpha=0.35, linewidth=0)
+            ax.plot(x, v, ".", color=colour, markersize=2 if dense or width > 1 else 4,
+                    label=label, rasterized=dense)
     ax_f.set_ylabel("f_n (Hz)")
     ax_z.set_ylabel("zeta")
     ax_z.set_xlabel("recording (campaign order)")

@@ -299,14 +299,12 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     """The figures of a generic campaign: the figure of each reduced recording's method
     (:func:`pipeline.plots.stage_figure`, from its ingested CSV and its result; an FRF set's
     modal figure), at most :data:`RECORDING_FIGURES` of them, and past that many the campaign's
-    trend. What it keeps of each recording is a few numbers of the trend (a campaign of 10^5 is
-    read through once, not held)."""
-    from array import array
-
+    trend. What it keeps of the recordings is the trend's bins (:class:`_Trend`; a campaign of
+    10^5 is read through once, not held)."""
     from pipeline.results import recording_rows
 
     kept: dict[bool, list] = {True: [], False: []}  # flagged or not: (position, rec, result)
-    series: dict[tuple[str, int], tuple[array, ...]] = {}  # the trend's, by method and mode
+    series: dict[tuple[str, int], _Trend] = {}  # the trend's, by method and mode
     position = -1  # of the recording among those with a result
     for exp in m.experiments:
         for rec in exp.recordings:
@@ -320,11 +318,7 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
             position += 1
             for r in rows:
                 if r.get("fn_hz") is not None and r.get("zeta") is not None:
-                    columns = series.setdefault((r["method"], r["mode"]),
-                                                tuple(array("d") for _ in TREND_KEYS))
-                    for column, key in zip(columns, TREND_KEYS):
-                        column.append(position if key == "position" else
-                                      np.nan if r.get(key) is None else float(r[key]))
+                    series.setdefault((r["method"], r["mode"]), _Trend()).add(position, r)
             if rec.kind != "frf-set" and res.get("method") == "coupling":
                 continue  # its figures need the accelerometer's record beside it
             group = kept[any(r.get("flags") for r in rows)]
@@ -355,22 +349,94 @@ def _recording_figure(rec, res: dict, build: Path) -> tuple[str, str, "_Plot", s
 
 #: The name of a campaign's trend figure.
 TREND_FIGURE = "campaign_trend"
-#: The trend's columns of a result row (and the recording's position in the campaign).
-TREND_KEYS = ("position", "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz", "zeta", "zeta_ci95_lo",
-              "zeta_ci95_hi")
+#: The trend's bins per series at most: past twice as many recordings, each point of the trend
+#: is the mean of a bin of recordings, drawn with their range (the figure and the memory
+#: stay bounded however large the campaign).
+TREND_BINS = 1000
+#: The trend's columns of a result row: value, interval's ends.
+TREND_KEYS = (("fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz"), ("zeta", "zeta_ci95_lo", "zeta_ci95_hi"))
+
+
+class _Trend:
+    """One series of the trend, binned as it is read: bins of `width` consecutive recordings
+    (1 until more than 2 x TREND_BINS, then doubled as often as needed), each with its first
+    position, its count and, for f_n and zeta, the sum, least and largest value and the lowest
+    and highest interval end."""
+
+    FIELDS = ("position", "count") + tuple(f"{q}_{s}" for q in ("fn", "zeta")
+                                           for s in ("sum", "min", "max", "lo", "hi"))
+
+    def __init__(self) -> None:
+        from array import array
+
+        self.width = 1
+        self.bins = {f: array("d") for f in self.FIELDS}
+
+    def add(self, position: int, row: dict) -> None:
+        """Add recording `position`'s result `row` (its f_n and zeta set)."""
+        b = self.bins
+        values = []
+        for keys in TREND_KEYS:
+            v, lo, hi = (np.nan if row.get(k) is None else float(row[k]) for k in keys)
+            values.append((v, lo, hi))
+        if b["position"] and int(b["position"][-1]) // self.width == position // self.width:
+            b["count"][-1] += 1
+            for q, (v, lo, hi) in zip(("fn", "zeta"), values):
+                b[f"{q}_sum"][-1] += v
+                b[f"{q}_min"][-1] = min(b[f"{q}_min"][-1], v)
+                b[f"{q}_max"][-1] = max(b[f"{q}_max"][-1], v)
+                b[f"{q}_lo"][-1] = float(np.fmin(b[f"{q}_lo"][-1], lo))
+                b[f"{q}_hi"][-1] = float(np.fmax(b[f"{q}_hi"][-1], hi))
+            return
+        b["position"].append(position)
+        b["count"].append(1)
+        for q, (v, lo, hi) in zip(("fn", "zeta"), values):
+            for s, x in zip(("sum", "min", "max", "lo", "hi"), (v, v, v, lo, hi)):
+                b[f"{q}_{s}"].append(x)
+        if len(b["position"]) > 2 * TREND_BINS:
+            self._merge()
+
+    def _merge(self) -> None:
+        """Double the bins' width: neighbours of the new width are combined."""
+        from array import array
+
+        self.width *= 2
+        a = {f: np.asarray(v) for f, v in self.bins.items()}
+        group = (a["position"].astype(np.int64) // self.width)
+        starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]])
+        out = {"position": a["position"][starts], "count": np.add.reduceat(a["count"], starts)}
+        for q in ("fn", "zeta"):
+            out[f"{q}_sum"] = np.add.reduceat(a[f"{q}_sum"], starts)
+            out[f"{q}_min"] = np.minimum.reduceat(a[f"{q}_min"], starts)
+            out[f"{q}_max"] = np.maximum.reduceat(a[f"{q}_max"], starts)
+            out[f"{q}_lo"] = np.fmin.reduceat(a[f"{q}_lo"], starts)
+            out[f"{q}_hi"] = np.fmax.reduceat(a[f"{q}_hi"], starts)
+        self.bins = {f: array("d", out[f].tolist()) for f in self.FIELDS}
+
+    def group(self, label: str) -> dict:
+        """The series as :func:`pipeline.plots.campaign_trend` draws it."""
+        a = {f: np.asarray(v) for f, v in self.bins.items()}
+        n = a["count"]
+        out = {"label": label, "index": a["position"].astype(int), "width": self.width,
+               "n": int(n.sum())}
+        for q, key in (("fn", "fn_hz"), ("zeta", "zeta")):
+            out[key] = a[f"{q}_sum"] / n
+            unit = "_hz" if q == "fn" else ""
+            out[f"{q}_lo{unit}"], out[f"{q}_hi{unit}"] = a[f"{q}_lo"], a[f"{q}_hi"]
+            out[f"{q}_min{unit}"], out[f"{q}_max{unit}"] = a[f"{q}_min"], a[f"{q}_max"]
+        return out
 
 
 def _trend_figure(series: dict, n: int) -> tuple[str, str, "_Plot", str]:
     """The trend of f_n and zeta over the campaign's `n` recordings: one series per method and
-    mode (`series`: the columns TREND_KEYS of its result rows)."""
-    groups = []
-    for (method, mode), columns in sorted(series.items()):
-        v = dict(zip(TREND_KEYS, (np.asarray(c) for c in columns)))
-        groups.append({"label": f"{method}, mode {mode}", "index": v["position"].astype(int),
-                       "fn_hz": v["fn_hz"], "fn_lo_hz": v["fn_ci95_lo_hz"],
-                       "fn_hi_hz": v["fn_ci95_hi_hz"], "zeta": v["zeta"],
-                       "zeta_lo": v["zeta_ci95_lo"], "zeta_hi": v["zeta_ci95_hi"]})
+    mode (`series`: its :class:`_Trend` by (method, mode))."""
+    groups = [t.group(f"{method}, mode {mode}") for (method, mode), t in sorted(series.items())]
+    width = max((g["width"] for g in groups), default=1)
+    binned = (f"; past {2 * TREND_BINS} recordings of a series, each point is the mean of a "
+              f"bin of up to {width} consecutive ones, the dark band their range and the bars "
+              "the range of their intervals" if width > 1 else "")
     caption = (f"The campaign's trend: f_n and zeta of its {n} reduced recordings in campaign "
-               "order, with their 95 % intervals, by method and mode (the figures of single "
-               f"recordings below are at most {RECORDING_FIGURES}, the flagged ones first)")
+               "order, with their 95 % intervals, by method and mode" + binned +
+               f" (the figures of single recordings below are at most {RECORDING_FIGURES}, the "
+               "flagged ones first)")
     return TREND_FIGURE, caption, _Plot.of("campaign_trend", groups), ""
