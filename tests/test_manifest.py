@@ -84,6 +84,17 @@ def test_link_out_of_the_campaign_is_refused(campaign, tmp_path_factory):
         manifest.load(_write(campaign, GOOD))
 
 
+def test_a_folder_linked_out_of_the_campaign_is_refused(campaign, tmp_path_factory):
+    """Folders are resolved once each: a folder that is a link leading out of the campaign is
+    refused as a file link is."""
+    outside = tmp_path_factory.mktemp("outside_folder") / "5.1"
+    shutil.copytree(campaign / "5.1", outside)
+    shutil.rmtree(campaign / "5.1")
+    os.symlink(outside, campaign / "5.1")
+    with pytest.raises(InputError, match="leads outside the campaign folder"):
+        manifest.load(_write(campaign, GOOD))
+
+
 def test_the_plan_names_every_recording_and_the_table(campaign, capsys):
     path = _write(campaign, GOOD)
     assert main(["manifest", str(path), "--build", "B"]) == 0

@@ -3,7 +3,9 @@ problem with the line of its header, raised together (see :mod:`pipeline.manifes
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 import sys
 from array import array
 from bisect import bisect_left
@@ -27,11 +29,25 @@ def _need(d: dict, key: str, kind: type | tuple[type, ...], where: str, path: Pa
 
 class _Inside:
     """Resolves a manifest's file names inside its campaign folder `root` (resolved once): it
-    refuses absolute paths, ``..``, links leading out and files that do not exist."""
+    refuses absolute paths, ``..``, links leading out and files that do not exist. Folders are
+    resolved once each (a campaign's 10^5 files lie in a few): a file costs one ``lstat``, and a
+    full resolution only where it is itself a link."""
+
+    #: Resolved folders remembered at most (then forgotten together).
+    FOLDERS = 4096
 
     def __init__(self, root: Path, manifest: Path):
         self.root, self.manifest = root, manifest
         self.resolved = root.resolve()
+        self._folders: dict[Path, Path] = {}
+
+    def _folder(self, folder: Path) -> Path:
+        found = self._folders.get(folder)
+        if found is None:
+            if len(self._folders) >= self.FOLDERS:
+                self._folders.clear()
+            found = self._folders[folder] = folder.resolve()
+        return found
 
     def __call__(self, relative: str) -> Path:
         rel = Path(relative)
@@ -39,11 +55,16 @@ class _Inside:
             raise InputError(f"file {relative!r} must be a path inside the campaign folder",
                              self.manifest)
         path = self.root / rel
-        full = path.resolve()
+        try:
+            st = os.lstat(path)
+        except OSError:
+            st = None
+        link = st is not None and stat.S_ISLNK(st.st_mode)
+        full = path.resolve() if link else self._folder(path.parent) / path.name
         if not full.is_relative_to(self.resolved):
             raise InputError(f"file {relative!r} leads outside the campaign folder",
                              self.manifest)
-        if not full.is_file():
+        if not (full.is_file() if link else st is not None and stat.S_ISREG(st.st_mode)):
             raise InputError(f"file {relative!r} named by the manifest does not exist",
                              self.manifest)
         return path
