@@ -165,6 +165,7 @@ def test_a_roving_hammer_set_gives_its_shapes_over_the_excitation_points():
     recs, true = mimo_set(9, refs=range(6), measured={j: (2,) for j in range(6)})
     res = modal_analysis(frf_set(recs))
     assert "roving hammer" in res.selection and "reciprocity" in res.selection
+    assert res.n_references == 6  # the hammer's points, as measured (not the one response)
     assert [round(m.fn_hz) for m in res.modes] == [30, 33, 61]
     for k, m in enumerate(res.modes):
         assert [c.node for c in m.shape] == [1, 2, 3, 4, 5, 6]

@@ -155,6 +155,6 @@ def test_pyuffs_measured_beam_set_gives_the_free_free_beams_modes():
                                rtol=0.005)
     assert re.search(r"stable pole\(s\) at 1\.\d+(\.\.1\.\d+)? Hz left out: within 2 lines of "
                      "the band's ends", res.selection)  # the rigid-body mode, at about 1 Hz
-    assert "roving hammer" in res.selection
+    assert "roving hammer" in res.selection and res.n_references == 3  # the hammer's points
     assert all(len(m.shape) == 3 and m.mpc > 0.98 for m in res.modes)  # a lightly damped beam
     assert all(0 < m.zeta_ci95[0] < m.zeta < m.zeta_ci95[1] < 0.01 for m in res.modes)

@@ -62,6 +62,8 @@ class ModalResult:
     modes: tuple[ModalMode, ...]
     mac: np.ndarray
     n_frf: int
+    #: the references the set was measured with (a roving hammer's excitation points, which
+    #: the analysis takes as responses by reciprocity)
     n_references: int
     band_hz: tuple[float, float]
     selection: str
@@ -254,6 +256,8 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if max_order < 4 or max_order % 2:
         raise InputError(f"{max_order=} must be an even number of at least 4")
     sub = fs.band(*band_hz) if band_hz else fs
+    # the references the set was measured with (a roving hammer's are analysed as responses)
+    n_measured_refs = len({(c.node, c.direction, c.name) for c in sub.references})
     roving = _roving_hammer(sub)
     if roving:
         sub = replace(sub, responses=sub.references, references=sub.responses)
@@ -294,7 +298,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     noise = "; ".join(sorted(set(sub.noise)))
     same_rows = len({len(v) for v in vectors}) == 1
     return ModalResult(tuple(modes), mac_matrix(vectors) if same_rows else np.full(
-        (len(vectors),) * 2, np.nan), sub.n_frf, len(refs),
+        (len(vectors),) * 2, np.nan), sub.n_frf, n_measured_refs,
         (float(sub.freq_hz[0]), float(sub.freq_hz[-1])), evidence, corr, fit.chi2_reduced,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
