@@ -235,6 +235,27 @@ def test_an_unreachable_scheduler_is_an_error_never_a_local_run(small, tmp_path)
     assert not build.exists()
 
 
+def test_a_second_engine_on_the_same_build_folder_is_an_error(small, tmp_path):
+    """One engine per build folder: a second `pipeline reduce` while one runs ends with one
+    error line and exit status 2 (its state file would be locked: a traceback), and leaves the
+    first one's outputs alone; once the first has ended, the folder is free again."""
+    from pipeline.campaign.state import State
+
+    campaign, _, _ = small
+    build = tmp_path / "build"
+    first = State(build / STATE_FILE)  # an engine at work on `build`
+    try:
+        res = _reduce(campaign, build, "--jobs", "1", check=False)
+    finally:
+        first.close()
+    assert res.returncode == 2
+    assert res.stderr.splitlines() == [
+        f"error: {build}: another `pipeline reduce` is working on this build folder; run again "
+        "once it has ended"]
+    assert sorted(p.name for p in build.iterdir()) == [STATE_FILE, STATE_FILE + ".lock"]
+    _reduce(campaign, build, "--jobs", "1")
+
+
 def test_a_failing_table_keeps_the_tables_it_had(small, tmp_path):
     """A table whose input has become unreadable fails with an error line and leaves its old
     CSV, Markdown and LaTeX in place (make's .DELETE_ON_ERROR removed the .md and .tex)."""

@@ -297,8 +297,12 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise InputError(f"--jobs {jobs} must be at least 1")
-    workers = Workers(jobs, scheduler)
-    state = State(Path(build) / STATE_FILE)
+    workers = Workers(jobs, scheduler)  # first: an unreachable scheduler leaves no build folder
+    try:
+        state = State(Path(build) / STATE_FILE)
+    except BaseException:
+        workers.close()
+        raise
     imports = None
     try:
         code = code_digest()

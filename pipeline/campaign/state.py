@@ -3,10 +3,13 @@ file in the build folder, and the content hashes of the input files."""
 
 from __future__ import annotations
 
+import fcntl
 import sqlite3
 import time
 from hashlib import sha256
 from pathlib import Path
+
+from pipeline.errors import InputError
 
 
 class State:
@@ -14,6 +17,15 @@ class State:
 
     def __init__(self, path: Path):
         path.parent.mkdir(parents=True, exist_ok=True)
+        # one engine per build folder at a time: a second one would find the state locked and
+        # end in a traceback; the lock goes with its process, however that ends
+        self._lock = open(path.with_name(path.name + ".lock"), "a")
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            raise InputError("another `pipeline reduce` is working on this build folder; run "
+                             "again once it has ended", path.parent) from None
         self.db = sqlite3.connect(path)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
@@ -101,6 +113,7 @@ class State:
     def close(self) -> None:
         self.commit()
         self.db.close()
+        self._lock.close()  # and with it the lock
 
 
 def _digest(*parts: str) -> str:
