@@ -219,7 +219,7 @@ def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
     references : list of Recording
         Its reference files.
     """
-    return _inputs(table, m.table_inputs(table))
+    return _index(m).tables.get(table, ([], []))
 
 
 def _inputs(table: str, recs: list[Recording]) -> tuple[list[str], list[Recording]]:
@@ -248,7 +248,7 @@ def _index(m: Manifest) -> _Index:
     recs: dict[str, list[Recording]] = {t: [] for t in TABLE_FILES}
     simulations, references = [], []
     for exp in m.experiments:
-        for table in exp.tables:
+        for table in dict.fromkeys(exp.tables):  # a table named twice reads it once
             if table in recs:
                 recs[table].extend(exp.recordings)
         simulations += [r for r in exp.recordings if _is_simulation(r)]

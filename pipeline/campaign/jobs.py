@@ -320,11 +320,11 @@ def _reduce_spooled(batch: list[Job], spool: str) -> list[Spooled]:
             _spool_write(f"{stem}.refusal", out.refusal)
             messages.append((out.key, None))
             continue
-        suffixes = []
+        suffixes, own = [], job.out("")
         for k, (target, text) in enumerate(out.texts.items()):
-            if not target.startswith(job.out("")):  # every output is the recording's own
-                raise ValueError(f"output {target!r} is not below {job.out('')!r}")
-            suffixes.append(target.removeprefix(job.out("")))
+            if not target.startswith(own):  # every output is the recording's own
+                raise ValueError(f"output {target!r} is not below {own!r}")
+            suffixes.append(target.removeprefix(own))
             _spool_write(f"{stem}.{k}", text)
         messages.append((out.key, tuple(suffixes)))
     return messages

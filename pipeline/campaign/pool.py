@@ -254,7 +254,7 @@ def _drain(executor: Executor, unfinished: dict[int, list[Job]], tasks: Iterator
                 task = next(tasks, None)
                 if task is None:
                     break
-                k = len(unfinished) and max(unfinished) + 1
+                k = max(unfinished, default=-1) + 1
                 unfinished[k] = task
             futures[executor.submit(work, unfinished[k])] = k
         if not futures:

@@ -135,15 +135,17 @@ class Spilled(Sequence):
         return f"<{len(self)} experiments in {self._file.name!r}>"
 
 
-_PATH_FIELD = [f.name for f in fields(Recording)].index("path")
+#: The fields written, in order (an experiment's without its recordings, then each recording's).
+_HEAD = tuple(f.name for f in fields(Experiment) if f.name != "recordings")
+_RECORDING = tuple(f.name for f in fields(Recording))
+_PATH_FIELD = _RECORDING.index("path")
 
 
 def _encode(exp: Experiment) -> bytes:
     """The marshal data of `exp` (ValueError where its parameters hold what marshal cannot)."""
     recordings = tuple(tuple(str(v) if k == _PATH_FIELD else v for k, v in enumerate(
-        getattr(r, f.name) for f in fields(Recording))) for r in exp.recordings)
-    head = tuple(getattr(exp, f.name) for f in fields(Experiment) if f.name != "recordings")
-    return marshal.dumps((head, recordings))
+        getattr(r, name) for name in _RECORDING)) for r in exp.recordings)
+    return marshal.dumps((tuple(getattr(exp, name) for name in _HEAD), recordings))
 
 
 def _decode(data) -> Experiment:
