@@ -33,7 +33,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.modal.frfset import FRFSet
-from pipeline.modal.shapes import mac
+from pipeline.modal.shapes import mac, mac_matrix
 
 #: Stability tolerances between consecutive orders: frequency, damping (relative), shape MAC.
 STABLE_FREQ, STABLE_ZETA, STABLE_MAC = 0.01, 0.10, 0.98
@@ -41,6 +41,8 @@ STABLE_FREQ, STABLE_ZETA, STABLE_MAC = 0.01, 0.10, 0.98
 MAX_ZETA = 0.2
 #: Clustering cut and the share of the orders a cluster must hold poles of.
 CLUSTER_CUT, CLUSTER_SHARE = 0.05, 0.4
+#: The ridge added to the lines' Gram matrix R, in units of its rounding (:func:`poles`).
+RIDGE = 10.0
 
 
 @dataclass(frozen=True)
@@ -72,15 +74,21 @@ class Cluster:
 
 
 def _toeplitz_sums(fs: FRFSet, n_max: int, dt: float):
-    """Re sum_f z^m (R), Re sum_f g_o z^m and Re sum_f |g_o|^2 z^m for m = -n..n, the FRFs
-    weighted by their median noise."""
+    """Sum_f z^m (r), sum_f g_o z^m (s) and sum_o sum_f |g_o|^2 z^m (t) for m = -n..n, the FRFs
+    weighted by their median noise: one matrix product over the lines for m >= 0, the negative
+    m by conjugation (sum g z^-m = conj(sum conj(g) z^m); r and t are real-weighted)."""
     w = 2 * np.pi * fs.freq_hz
-    m = np.arange(-n_max, n_max + 1)
-    zm = np.exp(1j * np.outer(w * dt, m))                      # (n_f, 2n+1)
+    m = np.arange(n_max + 1)
+    zm = np.exp(1j * np.outer(w * dt, m))                      # (n_f, n + 1)
     weight = 1.0 / np.median(fs.sigma, axis=1) ** 2            # (n_frf,)
-    r = zm.sum(axis=0)
-    s = (fs.g * weight[:, None]) @ zm                            # (n_frf, 2n+1)
-    t = (np.abs(fs.g) ** 2 * weight[:, None]) @ zm
+    gw = fs.g * weight[:, None]
+    pos = zm.sum(axis=0)
+    r = np.concatenate([np.conj(pos[:0:-1]), pos])
+    both = np.concatenate([gw, np.conj(gw)]) @ zm              # (2 n_frf, n + 1)
+    n = fs.n_frf
+    s = np.concatenate([np.conj(both[n:, :0:-1]), both[:n]], axis=1)
+    pos = (np.abs(fs.g) ** 2 * weight[:, None]).sum(axis=0) @ zm
+    t = np.concatenate([np.conj(pos[:0:-1]), pos])
     return r, s, t, weight
 
 
@@ -92,6 +100,14 @@ def _block(c: np.ndarray, n: int, n_max: int) -> np.ndarray:
 
 def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     """The poles in the set's band at every even order 2..`n_max` (one list per order).
+
+    Every order's normal equations are the leading blocks of the highest order's, so one
+    Cholesky factor R = L L^T of the highest order's serves all (the leading block of L is the
+    factor of the leading block of R), as does one triangular solve Y_o = L^-1 S_o: the reduced
+    matrix of order n, sum_o T_o - S_o^T R^-1 S_o / w_o, is the leading block of
+    sum_o T_o - sum_(i <= n) y_i^T y_i / w_o (y_i the rows of Y_o), a running sum over the
+    rows. R gets a ridge just above the rounding of its sums (:data:`RIDGE`); orders beyond a
+    leading block that is still not numerically positive definite are left out.
 
     Parameters
     ----------
@@ -105,27 +121,45 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     list of list of Pole
         Per order, its stable poles in the band (Hz, zeta, participation).
     """
+    from scipy.linalg import lapack, solve_triangular
+
     f_hi = float(fs.freq_hz[-1])
     dt = 1.0 / (2.0 * f_hi * 1.05)
     r, s, t, weight = _toeplitz_sums(fs, n_max, dt)
+    R = _block(r, n_max, n_max)
+    S = -_block(s, n_max, n_max)                               # (n_frf, n+1, n+1)
+    T = _block(t, n_max, n_max)
+    # R's entries are sums of n_f terms of unit modulus, exact to about sqrt(n_f) eps of its
+    # diagonal; its eigenvalues below that (a band covering a short arc of the unit circle, at
+    # high orders) are rounding, which the LU solve of each order met as noise and the Cholesky
+    # factor meets as a lost definiteness: a ridge RIDGE x size x sqrt(n_f) eps x diagonal
+    # above the rounding keeps them factorable and leaves every resolved direction as it was
+    size = n_max + 1
+    ridge = RIDGE * size * np.sqrt(fs.freq_hz.size) * np.finfo(float).eps * float(R[0, 0])
+    L, info = lapack.dpotrf(R + ridge * np.eye(size), lower=1, clean=1)
+    usable = size if info == 0 else info - 1                   # leading blocks L holds
+    n_frf = S.shape[0]
+    Y = np.zeros_like(S)                                       # (n_frf, rows, cols)
+    if usable:
+        rhs = np.transpose(S[:, :usable], (1, 0, 2)).reshape(usable, n_frf * size)
+        Y[:, :usable] = np.transpose(solve_triangular(
+            L[:usable, :usable], rhs, lower=True, check_finite=False
+        ).reshape(usable, n_frf, size), (1, 0, 2))
+    # the rows' products y_i^T y_i / w_o summed over the FRFs, then run over the rows
+    Yw = np.transpose(Y / np.sqrt(weight)[:, None, None], (1, 0, 2))    # (rows, n_frf, cols)
+    run = np.cumsum(np.transpose(Yw, (0, 2, 1)) @ Yw, axis=0)          # (rows, cols, cols)
     out = []
-    for n in range(2, n_max + 1, 2):
-        R = _block(r, n, n_max)
-        S = -_block(s, n, n_max)                               # (n_frf, n+1, n+1)
-        T = _block(t, n, n_max)
-        try:
-            RiS = np.linalg.solve(R, S)
-        except np.linalg.LinAlgError:
-            continue
-        # R_o = w_o^2 R: the weight of FRF o divides the eliminated numerator's share
-        M = np.sum(T - np.transpose(S, (0, 2, 1)) @ RiS / weight[:, None, None], axis=0)
+    for n in range(2, min(n_max, usable - 1) + 1, 2):
+        M = T[:n + 1, :n + 1] - run[n, :n + 1, :n + 1]
         try:
             a = np.append(np.linalg.solve(M[:n, :n], -M[:n, n]), 1.0)
         except np.linalg.LinAlgError:
             continue
         z = np.roots(a[::-1])
         lam = np.log(z.astype(complex)) / dt
-        beta = -(RiS @ a)                                      # numerators (n_frf, n+1)
+        # numerators beta_o = -R^-1 S_o a = -L^-T (Y_o a)
+        beta = -solve_triangular(L[:n + 1, :n + 1], (Y[:, :n + 1, :n + 1] @ a).T, lower=True,
+                                 trans="T", check_finite=False).T      # (n_frf, n+1)
         found = []
         for zp, lp in zip(z, lam):
             wn = abs(lp)
@@ -211,15 +245,13 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None,
     if len(stable) == 1:
         groups = np.array([1])
     else:
-        n = len(stable)
-        d = []
-        for i in range(n):
-            for j in range(i + 1, n):
-                a, b = stable[i], stable[j]
-                d.append(abs(a.fn_hz - b.fn_hz) / max(a.fn_hz, b.fn_hz) +
-                         0.1 * abs(a.zeta - b.zeta) / max(a.zeta, b.zeta) +
-                         (1 - mac(a.shape, b.shape)))
-        groups = fcluster(linkage(np.asarray(d), method="single"), CLUSTER_CUT,
+        fn = np.array([p.fn_hz for p in stable])
+        zeta = np.array([p.zeta for p in stable])
+        i, j = np.triu_indices(len(stable), 1)                 # scipy's condensed order
+        d = (np.abs(fn[i] - fn[j]) / np.maximum(fn[i], fn[j]) +
+             0.1 * np.abs(zeta[i] - zeta[j]) / np.maximum(zeta[i], zeta[j]) +
+             (1 - mac_matrix([p.shape for p in stable])[i, j]))
+        groups = fcluster(linkage(d, method="single"), CLUSTER_CUT,
                           criterion="distance")
     clusters = []
     for g in np.unique(groups):

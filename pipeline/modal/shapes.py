@@ -48,8 +48,11 @@ def mac_matrix(shapes: list[np.ndarray], others: list[np.ndarray] | None = None)
     ndarray, shape (len(shapes), len(others))
         The MAC values.
     """
-    others = shapes if others is None else others
-    return np.array([[mac(a, b) for b in others] for a in shapes])
+    a = np.asarray(shapes, dtype=complex).reshape(len(shapes), -1)
+    b = a if others is None else np.asarray(others, dtype=complex).reshape(len(others), -1)
+    den = np.outer(np.sum(np.abs(a) ** 2, axis=1), np.sum(np.abs(b) ** 2, axis=1))
+    num = np.abs(np.conj(a) @ b.T) ** 2
+    return np.divide(num, den, out=np.zeros(den.shape), where=den > 0)
 
 
 def mpc(shape: np.ndarray) -> float:
