@@ -183,6 +183,28 @@ def test_a_pole_at_the_bands_edge_is_left_out_not_reported():
     assert "left out: within 2 lines of the band's ends" in res.selection
 
 
+def test_a_candidate_the_fit_damps_beyond_any_mode_is_not_added():
+    """A draw of the bench's leak case (the 61 Hz mode above a 20-55 Hz band): a cluster of
+    noise poles at the band's lower edge, tried as a missed mode, was moved by the global fit to
+    25 Hz with zeta = 1.0 (a pole shaping the leak's background) and reported as a third mode.
+    A fitted pole damped beyond the diagram's bound is refused, and the two modes remain."""
+    from pipeline.modal.globalfit import fit_set
+    from pipeline.modal.lscf import MAX_ZETA
+
+    case = SetCase("leak", ((30.0, 0.01), (33.0, 0.012), (61.0, 0.008)), 8, 100.0,
+                   f_lo_hz=20.0, f_hi_hz=55.0, step_hz=0.1, refs=(2,))
+    res = modal_analysis(frf_set(h1_records(case, 1643853546)))
+    assert [round(m.fn_hz) for m in res.modes] == [30, 33]
+    assert all(m.zeta < MAX_ZETA for m in res.modes)
+    # the refusal itself: the edge cluster's pole (20.2168 Hz, zeta 0.00162), started beside
+    # the two modes, goes to zeta = 1
+    fs = frf_set(h1_records(case, 1643853546))
+    lam = np.array([complex(-z * 2 * np.pi * f, 2 * np.pi * f * np.sqrt(1 - z ** 2))
+                    for f, z in ((20.2168, 0.00162), (30.0, 0.01), (33.0, 0.012))])
+    with pytest.raises(InputError, match=r"damping ratio of .* beyond 0\.2"):
+        fit_set(fs, lam)
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

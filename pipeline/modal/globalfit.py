@@ -32,6 +32,7 @@ from pipeline.damping.tfmodel import residual_term
 from pipeline.errors import InputError
 from pipeline.inference import ar1_inflation, lag_one, t95, white_limit
 from pipeline.modal.frfset import FRFSet
+from pipeline.modal.lscf import MAX_ZETA
 
 #: Residual terms per FRF: complex R0, U2, R2.
 N_RESIDUAL = 3
@@ -325,8 +326,9 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     Raises
     ------
     InputError
-        Where too few lines remain for the parameters, or a pole leaves the band or turns
-        unstable (the start was not a mode the set supports).
+        Where too few lines remain for the parameters, or a pole leaves the band, turns
+        unstable or damped beyond :data:`pipeline.modal.lscf.MAX_ZETA` (the start was not a
+        mode the set supports).
     """
     w = 2 * np.pi * fs.freq_hz
     lam = np.asarray(lam0, dtype=complex).copy()
@@ -371,6 +373,11 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
             raise InputError(f"the fitted pole {abs(lam[r_]) / (2 * np.pi):.5g} Hz left the band "
                              f"{fs.freq_hz[0]:g}..{fs.freq_hz[-1]:g} Hz: the set does not support "
                              "that mode")
+        zeta = -lam[r_].real / abs(lam[r_])
+        if zeta >= MAX_ZETA:  # the diagram's own bound on a physical candidate
+            raise InputError(f"the fitted pole at {abs(lam[r_]) / (2 * np.pi):.5g} Hz has a "
+                             f"damping ratio of {zeta:.3g}, beyond {MAX_ZETA:g}: a pole that "
+                             "shapes the background, not a mode the set supports")
     chi2 = cost / dof
     n_f = w.size
     rho = float(np.mean([lag_one(x) for x in fit.resid]))
