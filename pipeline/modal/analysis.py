@@ -187,7 +187,7 @@ def _add_leak(sub: FRFSet, fit) -> tuple:
         if not sides:
             break
         drops = dict(zip(sides, added_drop(sub, fit.lam, fit.terms, [
-            tuple((s, p) for p in LEAK_POWERS) for s in sides])))
+            tuple((s, p) for p in LEAK_POWERS) for s in sides], fit.model)))
         side = max(drops, key=drops.get)
         limit = float(chdtri(df, LEAK_LEVEL)) * fit.chi2_reduced
         if drops[side] <= limit:

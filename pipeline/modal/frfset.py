@@ -85,6 +85,9 @@ class FRFSet:
             raise InputError(f"band {lo_hz:g}..{hi_hz:g} Hz holds {np.count_nonzero(keep)} lines "
                              f"of the set ({self.freq_hz[0]:g}..{self.freq_hz[-1]:g} Hz); a "
                              "modal fit needs at least 8")
+        idx = np.flatnonzero(keep)
+        if idx[-1] - idx[0] + 1 == idx.size:  # a run of lines: views, not copies
+            keep = slice(int(idx[0]), int(idx[-1]) + 1)
         return replace(self, freq_hz=self.freq_hz[keep], g=self.g[:, keep],
                        sigma=self.sigma[:, keep])
 

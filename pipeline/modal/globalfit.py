@@ -157,7 +157,8 @@ class Projection:
 
     @property
     def cost(self) -> float:
-        return float(np.sum(np.abs(self.resid) ** 2))
+        flat = self.resid.view(float).ravel()
+        return float(flat @ flat)
 
     def normal(self) -> tuple[np.ndarray, np.ndarray]:
         """J^T J and J^T r of the pole parameters, summed over every FRF and line.
@@ -184,15 +185,25 @@ def _cross(w2: np.ndarray, a: np.ndarray, a_norm: np.ndarray, b: np.ndarray | No
 def _re_cross(w2: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
     """Re(A^H W^2 B) of every FRF, shape (n_frf, p, q): one real matrix product over the lines
     (Re(conj(a) b) = Re a Re b + Im a Im b; the weights are real). Without `b`, A's own Gram
-    matrices, from the products of the upper triangle only (they are symmetric)."""
+    matrices, from the products of the upper triangle only (they are symmetric). The products
+    are formed row by row on the columns laid out as rows, contiguous in the lines."""
+    ar, ai = a.real.T.copy(), a.imag.T.copy()                         # (p, n_f)
+    p, n_f = ar.shape
     if b is not None:
-        p, q = a.shape[1], b.shape[1]
-        products = (a.real[:, :, None] * b.real[:, None, :] +
-                    a.imag[:, :, None] * b.imag[:, None, :]).reshape(a.shape[0], p * q)
-        return (w2 @ products).reshape(-1, p, q)
-    p = a.shape[1]
+        br, bi = b.real.T.copy(), b.imag.T.copy()
+        q = br.shape[0]
+        products = np.multiply(ar[:, None, :], br[None, :, :])
+        products += ai[:, None, :] * bi[None, :, :]
+        return (w2 @ products.reshape(p * q, n_f).T).reshape(-1, p, q)
+    products = np.empty((p * (p + 1) // 2, n_f))
+    k = 0
+    for r in range(p):                                                # np.triu_indices' order
+        rows = products[k:k + p - r]
+        np.multiply(ar[r], ar[r:], out=rows)
+        rows += ai[r] * ai[r:]
+        k += p - r
     i, j = np.triu_indices(p)
-    upper = w2 @ (a.real[:, i] * a.real[:, j] + a.imag[:, i] * a.imag[:, j])
+    upper = w2 @ products.T
     out = np.empty((w2.shape[0], p, p))
     out[:, i, j] = upper
     out[:, j, i] = upper
@@ -208,15 +219,25 @@ def _least_squares(fs: FRFSet, cols: np.ndarray, w2: np.ndarray):
     return norm, gram, np.linalg.solve(gram, atb[..., None])[..., 0] / norm
 
 
+def _weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The set's line weights W^2 = sigma^-2, W and W^2 g (each (n_frf, n_f)), once per fit."""
+    sw = 1.0 / fs.sigma
+    w2 = sw * sw
+    return w2, sw, w2 * fs.g
+
+
 def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
-            terms: tuple[tuple[str, int], ...] = ()) -> Projection:
+            terms: tuple[tuple[str, int], ...] = (),
+            weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Projection:
     """Residues by weighted least squares given the poles, the weighted residuals and Kaufman's
     Jacobian of them with respect to the pole parameters.
 
     The real least-squares problem of each FRF (rows: real and imaginary parts of its weighted
     lines) is solved through its normal equations, A^T A = Re(Phi^H W^2 Phi) and
     A^T b = Re(Phi^H W^2 g), each a matrix product over the lines for the whole set; its columns
-    are scaled to unit norm first, so that the Gram matrix is well conditioned.
+    are scaled to unit norm first, so that the Gram matrix is well conditioned. The products
+    the Jacobian needs come from the same matrix product (the model's columns and their
+    derivatives side by side).
 
     Parameters
     ----------
@@ -228,6 +249,8 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
         Lines, rad/s.
     terms : tuple of (str, int)
         Further residual terms.
+    weights : tuple of ndarray, optional
+        W^2, W and W^2 g of the set's lines, each (n_frf, n_f), where the caller has them.
 
     Returns
     -------
@@ -235,24 +258,31 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
         Residues, weighted residuals, the Jacobian and the Gram matrices.
     """
     cols, d = _basis(w, lam, terms)
-    w2 = fs.sigma ** -2.0                                             # (n_frf, n_f)
-    norm, gram, theta = _least_squares(fs, cols, w2)
-    resid = (fs.g - theta @ cols.T) * np.sqrt(w2)
-    m, n = lam.size, fs.n_frf
+    w2, sw, w2g = _weights(fs) if weights is None else weights
+    m, n, p = lam.size, fs.n_frf, cols.shape[1]
     # d(model)/d(pole parameter (r, a)) = sum_j d[r, j, :, a] theta[2r + j]: every product the
     # normal equations need comes from the 4m columns e_(r, a, j) = d[r, j, :, a], per FRF
     e = np.transpose(d, (2, 0, 3, 1)).reshape(w.size, 4 * m)          # (n_f, 4m): (r, a, j)
+    both = np.concatenate([cols, e], axis=1)
+    products = _re_cross(w2, both)                                    # Re(both^H W^2 both)
+    gram_full = products[:, :p, :p]                                   # A^T A
+    c5 = products[:, :p, p:].reshape(n, p, m, 2, 2)                   # Re(Phi^H W^2 e)
+    t7 = products[:, p:, p:].reshape(n, m, 2, 2, m, 2, 2)             # Re(e^H W^2 e)
+    with_g = (w2g @ np.conj(both)).real
+    atb, u = with_g[:, :p], with_g[:, p:].reshape(n, m, 2, 2)         # Re(Phi^H W^2 g), e's
+    norm = np.sqrt(np.einsum("fpp->fp", gram_full))                   # unit-norm columns
+    gram = gram_full / (norm[:, :, None] * norm[:, None, :])
+    theta = np.linalg.solve(gram, (atb / norm)[..., None])[..., 0] / norm
+    resid = theta.astype(complex) @ np.ascontiguousarray(cols.T)     # the model, then
+    np.subtract(fs.g, resid, out=resid)                               # (g - model) W
+    resid *= sw
     th = theta[:, :2 * m].reshape(n, m, 2)                            # (n_frf, m, j)
-    c5 = _re_cross(w2, cols, e).reshape(n, -1, m, 2, 2)               # Re(Phi^H W^2 e)
-    t7 = _re_cross(w2, e).reshape(n, m, 2, 2, m, 2, 2)                # Re(e^H W^2 e)
-    u = ((w2 * fs.g) @ np.conj(e)).real.reshape(n, m, 2, 2)           # Re(e^H W^2 g)
     # A^T dm = Re(Phi^H W^2 dm) and Re(dm^H W^2 dm), per FRF
     a_t_dm = np.einsum("fpraj,frj->fpra", c5, th).reshape(n, -1, 2 * m)
     dm_dm = np.einsum("frj,frajsbk,fsk->frasb", th, t7, th).reshape(n, 2 * m, 2 * m)
     # J = -P_perp W dm (P_perp projects out each FRF's weighted columns): J^T J is
     # Re(dm^H W^2 dm) - (A^T dm)^T (A^T A)^-1 A^T dm, and J^T r = -Re(dm^H W^2 (g - model))
     # (the residual is orthogonal to the columns)
-    gram_full = gram * (norm[:, :, None] * norm[:, None, :])
     coef = np.linalg.solve(gram_full, a_t_dm)                         # (n_frf, p, 2m)
     jtj = np.sum(dm_dm - np.transpose(a_t_dm, (0, 2, 1)) @ coef, axis=0)
     dm_r = u - np.einsum("fpraj,fp->fraj", c5, theta)                 # Re(e^H W^2 (g - model))
@@ -261,12 +291,13 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
 
 
 def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
-               candidates: list[tuple[tuple[str, int], ...]]) -> list[float]:
+               candidates: list[tuple[tuple[str, int], ...]],
+               model: np.ndarray | None = None) -> list[float]:
     """The fall of the chi-square that each group of `candidates` residual terms would give if
     added to the model (poles `lam`, residual terms `terms`) with the poles held: per FRF
     b' S^-1 b, b the new columns' products with the weighted residuals, S their Gram matrix
     with the model's columns projected out. What :func:`project` with the terms added gives,
-    at the cost of the model's Gram matrix and the new columns' products only.
+    at the cost of one matrix product of the model's and the new columns over the lines.
 
     Parameters
     ----------
@@ -278,6 +309,8 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
         The model's residual terms.
     candidates : list of tuple of (str, int)
         Groups of terms to try.
+    model : ndarray of complex, shape (n_frf, n_f), optional
+        The model's least-squares fit at `lam` (:attr:`GlobalFit.model`), where known.
 
     Returns
     -------
@@ -287,17 +320,26 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     w = 2 * np.pi * fs.freq_hz
     cols, _ = _basis(w, lam, terms)
     w2 = fs.sigma ** -2.0
-    norm, g_aa, theta = _least_squares(fs, cols, w2)
-    resid = fs.g - theta @ cols.T                                     # (n_frf, n_f)
-    out = []
-    for cand in candidates:
-        b_cols = _term_columns(w, cand)                               # (n_f, q)
-        b_norm = np.sqrt(w2 @ (np.abs(b_cols) ** 2))
-        g_ab = _cross(w2, cols, norm, b_cols, b_norm)
-        g_bb = _cross(w2, b_cols, b_norm)
-        b = ((w2 * resid) @ np.conj(b_cols)).real / b_norm            # (n_frf, q)
-        schur = g_bb - np.transpose(g_ab, (0, 2, 1)) @ np.linalg.solve(g_aa, g_ab)
+    p = cols.shape[1]
+    groups = [_term_columns(w, cand) for cand in candidates]
+    both = np.concatenate([cols] + groups, axis=1)
+    gram = _re_cross(w2, both)                                        # (n_frf, p + q, p + q)
+    norm = np.sqrt(np.einsum("fpp->fp", gram))                        # unit-norm columns
+    gram /= norm[:, :, None] * norm[:, None, :]
+    g_aa = gram[:, :p, :p]
+    if model is None:
+        atb = ((w2 * fs.g) @ np.conj(cols)).real / norm[:, :p]
+        theta = np.linalg.solve(g_aa, atb[..., None])[..., 0] / norm[:, :p]
+        model = theta @ cols.T
+    # the new columns' products with the weighted residuals, every group at once
+    b_all = ((w2 * (fs.g - model)) @ np.conj(both[:, p:])).real / norm[:, p:]
+    out, k = [], p
+    for b_cols in groups:
+        sl = slice(k, k + b_cols.shape[1])
+        g_ab, b = gram[:, :p, sl], b_all[:, sl.start - p:sl.stop - p]
+        schur = gram[:, sl, sl] - np.transpose(g_ab, (0, 2, 1)) @ np.linalg.solve(g_aa, g_ab)
         out.append(float(np.sum(b * np.linalg.solve(schur, b[..., None])[..., 0])))
+        k = sl.stop
     return out
 
 
@@ -338,7 +380,8 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     if dof < 10:
         raise InputError(f"{fs.freq_hz.size} lines x {fs.n_frf} FRFs are too few for {m} mode(s) "
                          "with residues and residual terms per FRF")
-    fit = project(fs, lam, w, terms)
+    weights = _weights(fs)
+    fit = project(fs, lam, w, terms, weights)
     cost = fit.cost
     mu = 1e-3
     it = 0
@@ -358,7 +401,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
             if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
                 mu *= 10
                 continue
-            t_fit = project(fs, trial, w, terms)
+            t_fit = project(fs, trial, w, terms, weights)
             if t_fit.cost < cost:
                 done = cost - t_fit.cost <= 1e-12 * cost
                 lam, fit, cost = trial, t_fit, t_fit.cost

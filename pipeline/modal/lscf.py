@@ -41,7 +41,8 @@ STABLE_FREQ, STABLE_ZETA, STABLE_MAC = 0.01, 0.10, 0.98
 MAX_ZETA = 0.2
 #: Clustering cut and the share of the orders a cluster must hold poles of.
 CLUSTER_CUT, CLUSTER_SHARE = 0.05, 0.4
-#: The ridge added to the lines' Gram matrix R, in units of its rounding (:func:`poles`).
+#: The ridge added to the lines' Gram matrix R and to the reduced normal matrix, in units of
+#: their rounding (:func:`poles`).
 RIDGE = 10.0
 
 
@@ -74,28 +75,27 @@ class Cluster:
 
 
 def _toeplitz_sums(fs: FRFSet, n_max: int, dt: float):
-    """Sum_f z^m (r), sum_f g_o z^m (s) and sum_o sum_f |g_o|^2 z^m (t) for m = -n..n, the FRFs
-    weighted by their median noise: one matrix product over the lines for m >= 0, the negative
-    m by conjugation (sum g z^-m = conj(sum conj(g) z^m); r and t are real-weighted)."""
-    w = 2 * np.pi * fs.freq_hz
-    m = np.arange(n_max + 1)
-    zm = np.exp(1j * np.outer(w * dt, m))                      # (n_f, n + 1)
+    """Re sum_f z^m (r), Re sum_f g_o z^m (s) and Re sum_o sum_f |g_o|^2 z^m (t) for
+    m = -n..n, the FRFs weighted by their median noise (only the real parts enter the normal
+    equations): with z^m = cos(m w dt) + j sin(m w dt), Re(g z^(+-m)) = Re g cos -+ Im g sin,
+    two real matrix products over the lines for all m."""
+    theta = np.outer(2 * np.pi * fs.freq_hz * dt, np.arange(n_max + 1))   # (n_f, n + 1)
+    cos, sin = np.cos(theta), np.sin(theta)
     weight = 1.0 / np.median(fs.sigma, axis=1) ** 2            # (n_frf,)
-    gw = fs.g * weight[:, None]
-    pos = zm.sum(axis=0)
-    r = np.concatenate([np.conj(pos[:0:-1]), pos])
-    both = np.concatenate([gw, np.conj(gw)]) @ zm              # (2 n_frf, n + 1)
-    n = fs.n_frf
-    s = np.concatenate([np.conj(both[n:, :0:-1]), both[:n]], axis=1)
-    pos = (np.abs(fs.g) ** 2 * weight[:, None]).sum(axis=0) @ zm
-    t = np.concatenate([np.conj(pos[:0:-1]), pos])
+
+    def both_signs(c: np.ndarray, d: np.ndarray) -> np.ndarray:  # m = -n..-1 from +m
+        return np.concatenate([(c + d)[..., :0:-1], c - d], axis=-1)
+
+    r = both_signs(cos.sum(axis=0), 0.0)
+    s = both_signs(fs.g.real @ cos, fs.g.imag @ sin) * weight[:, None]
+    t = both_signs((np.abs(fs.g) ** 2 * weight[:, None]).sum(axis=0) @ cos, 0.0)
     return r, s, t, weight
 
 
 def _block(c: np.ndarray, n: int, n_max: int) -> np.ndarray:
-    """The (n+1) x (n+1) real Toeplitz block [Re c(k - j)] of sums over m = -n_max..n_max."""
+    """The (n+1) x (n+1) Toeplitz block [c(k - j)] of sums over m = -n_max..n_max."""
     j = np.arange(n + 1)
-    return c[..., (j[None, :] - j[:, None]) + n_max].real
+    return c[..., (j[None, :] - j[:, None]) + n_max]
 
 
 def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
@@ -106,8 +106,9 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     factor of the leading block of R), as does one triangular solve Y_o = L^-1 S_o: the reduced
     matrix of order n, sum_o T_o - S_o^T R^-1 S_o / w_o, is the leading block of
     sum_o T_o - sum_(i <= n) y_i^T y_i / w_o (y_i the rows of Y_o), a running sum over the
-    rows. R gets a ridge just above the rounding of its sums (:data:`RIDGE`); orders beyond a
-    leading block that is still not numerically positive definite are left out.
+    rows. R and the reduced matrix get a ridge just above the rounding of their sums
+    (:data:`RIDGE`); orders beyond a leading block of R that is still not numerically positive
+    definite are left out.
 
     Parameters
     ----------
@@ -151,8 +152,12 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     out = []
     for n in range(2, min(n_max, usable - 1) + 1, 2):
         M = T[:n + 1, :n + 1] - run[n, :n + 1, :n + 1]
+        # M is T less the numerators' share, which cancels most of it, so M carries the
+        # rounding of T (whose diagonal is t_0): the same ridge, just above that rounding, keeps
+        # a short arc's nearly singular M solvable
+        m_ridge = RIDGE * (n + 1) * np.finfo(float).eps * float(T[0, 0])
         try:
-            a = np.append(np.linalg.solve(M[:n, :n], -M[:n, n]), 1.0)
+            a = np.append(np.linalg.solve(M[:n, :n] + m_ridge * np.eye(n), -M[:n, n]), 1.0)
         except np.linalg.LinAlgError:
             continue
         z = np.roots(a[::-1])
@@ -176,17 +181,26 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
 
 
 def _stability(now: list[Pole], before: list[Pole]) -> list[Pole]:
+    """`now`'s poles coded against the nearest in frequency of the order before."""
+    if not before:
+        return list(now)
+    f_before = np.array([q.fn_hz for q in before])
+    order = np.argsort(f_before, kind="stable")
+    f_sorted = f_before[order]
     coded = []
     for p in now:
+        # the nearest of the sorted frequencies (a tie, which distinct poles do not make, goes
+        # to the lower)
+        k = int(np.searchsorted(f_sorted, p.fn_hz))
+        near = [i for i in (k - 1, k) if 0 <= i < f_sorted.size]
+        q = before[int(order[min(near, key=lambda i: abs(f_sorted[i] - p.fn_hz))])]
         code = "o"
-        if before:
-            q = min(before, key=lambda q: abs(q.fn_hz - p.fn_hz))
-            if abs(q.fn_hz - p.fn_hz) <= STABLE_FREQ * p.fn_hz:
-                code = "f"
-                if abs(q.zeta - p.zeta) <= STABLE_ZETA * p.zeta:
-                    code = "d"
-                    if mac(q.shape, p.shape) >= STABLE_MAC:
-                        code = "s"
+        if abs(q.fn_hz - p.fn_hz) <= STABLE_FREQ * p.fn_hz:
+            code = "f"
+            if abs(q.zeta - p.zeta) <= STABLE_ZETA * p.zeta:
+                code = "d"
+                if mac(q.shape, p.shape) >= STABLE_MAC:
+                    code = "s"
         coded.append(Pole(p.order, p.fn_hz, p.zeta, code, p.shape))
     return coded
 
