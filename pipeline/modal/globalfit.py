@@ -261,15 +261,23 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     w2, sw, w2g = _weights(fs) if weights is None else weights
     m, n, p = lam.size, fs.n_frf, cols.shape[1]
     # d(model)/d(pole parameter (r, a)) = sum_j d[r, j, :, a] theta[2r + j]: every product the
-    # normal equations need comes from the 4m columns e_(r, a, j) = d[r, j, :, a], per FRF
-    e = np.transpose(d, (2, 0, 3, 1)).reshape(w.size, 4 * m)          # (n_f, 4m): (r, a, j)
-    both = np.concatenate([cols, e], axis=1)
+    # normal equations need comes from the 4m columns e_(r, a, j) = d[r, j, :, a], per FRF. Of
+    # them only 2m differ: e_(r, sigma, re) = e_(r, omega, im) = -(p^2 + q^2) and
+    # e_(r, omega, re) = -e_(r, sigma, im) = j (p^2 - q^2); the products are formed with those
+    # (E) and spread onto the 4m by index and sign
+    E = np.empty((w.size, 2 * m), dtype=complex)
+    E[:, 0::2], E[:, 1::2] = d[:, 0, :, 0].T, d[:, 0, :, 1].T
+    idx = (2 * np.arange(m)[:, None] + np.array([0, 1, 1, 0])).ravel()   # e's (r, a, j) order
+    sign = np.tile([1.0, -1.0, 1.0, 1.0], m)
+    both = np.concatenate([cols, E], axis=1)
     products = _re_cross(w2, both)                                    # Re(both^H W^2 both)
     gram_full = products[:, :p, :p]                                   # A^T A
-    c5 = products[:, :p, p:].reshape(n, p, m, 2, 2)                   # Re(Phi^H W^2 e)
-    t7 = products[:, p:, p:].reshape(n, m, 2, 2, m, 2, 2)             # Re(e^H W^2 e)
+    c5 = (products[:, :p, p + idx] * sign).reshape(n, p, m, 2, 2)     # Re(Phi^H W^2 e)
+    t7 = (products[:, p + idx[:, None], p + idx[None, :]] * np.outer(sign, sign)
+          ).reshape(n, m, 2, 2, m, 2, 2)                              # Re(e^H W^2 e)
     with_g = (w2g @ np.conj(both)).real
-    atb, u = with_g[:, :p], with_g[:, p:].reshape(n, m, 2, 2)         # Re(Phi^H W^2 g), e's
+    atb = with_g[:, :p]                                               # Re(Phi^H W^2 g)
+    u = (with_g[:, p + idx] * sign).reshape(n, m, 2, 2)               # Re(e^H W^2 g)
     norm = np.sqrt(np.einsum("fpp->fp", gram_full))                   # unit-norm columns
     gram = gram_full / (norm[:, :, None] * norm[:, None, :])
     theta = np.linalg.solve(gram, (atb / norm)[..., None])[..., 0] / norm
