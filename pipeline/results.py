@@ -148,8 +148,9 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
             yield from recording_rows(base, result, compared)
 
 
-#: Rows formatted at a time by :func:`write_csv`.
-CSV_CHUNK = 2000
+#: Rows formatted at a time by :func:`write_csv`: a chunk's rows, frame and text are what the
+#: file costs in memory (at 500 rows about 5 MB of the client's peak, at 2000 about 10 MB).
+CSV_CHUNK = 500
 
 
 def write_csv(path: Path, rows) -> None:
