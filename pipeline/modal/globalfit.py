@@ -157,8 +157,7 @@ class Projection:
 
     @property
     def cost(self) -> float:
-        flat = self.resid.view(float).ravel()
-        return float(flat @ flat)
+        return float(np.vdot(self.resid, self.resid).real)
 
     def normal(self) -> tuple[np.ndarray, np.ndarray]:
         """J^T J and J^T r of the pole parameters, summed over every FRF and line.
@@ -171,15 +170,6 @@ class Projection:
             J^T r.
         """
         return self.jtj, self.jtr
-
-
-def _cross(w2: np.ndarray, a: np.ndarray, a_norm: np.ndarray, b: np.ndarray | None = None,
-           b_norm: np.ndarray | None = None) -> np.ndarray:
-    """Re(A^H W^2 B) of every FRF (weights `w2`, shape (n_frf, n_f)) for the columns `a`
-    (n_f, p) and `b` (n_f, q; `a` itself by default), divided by their norms: shape
-    (n_frf, p, q)."""
-    b_norm = a_norm if b is None else b_norm
-    return _re_cross(w2, a, b) / (a_norm[:, :, None] * b_norm[:, None, :])
 
 
 def _re_cross(w2: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> np.ndarray:
@@ -208,15 +198,6 @@ def _re_cross(w2: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> np.
     out[:, i, j] = upper
     out[:, j, i] = upper
     return out
-
-
-def _least_squares(fs: FRFSet, cols: np.ndarray, w2: np.ndarray):
-    """Each FRF's coefficients of the columns `cols` by weighted least squares, through the
-    normal equations on columns scaled to unit norm: (norms, scaled Gram matrices, theta)."""
-    norm = np.sqrt(w2 @ (np.abs(cols) ** 2))                          # (n_frf, p) column norms
-    gram = _cross(w2, cols, norm)
-    atb = ((w2 * fs.g) @ np.conj(cols)).real / norm
-    return norm, gram, np.linalg.solve(gram, atb[..., None])[..., 0] / norm
 
 
 def _weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -327,7 +308,7 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     """
     w = 2 * np.pi * fs.freq_hz
     cols, _ = _basis(w, lam, terms)
-    w2 = fs.sigma ** -2.0
+    w2, _, w2g = _weights(fs)
     p = cols.shape[1]
     groups = [_term_columns(w, cand) for cand in candidates]
     both = np.concatenate([cols] + groups, axis=1)
@@ -336,7 +317,7 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     gram /= norm[:, :, None] * norm[:, None, :]
     g_aa = gram[:, :p, :p]
     if model is None:
-        atb = ((w2 * fs.g) @ np.conj(cols)).real / norm[:, :p]
+        atb = (w2g @ np.conj(cols)).real / norm[:, :p]
         theta = np.linalg.solve(g_aa, atb[..., None])[..., 0] / norm[:, :p]
         model = theta @ cols.T
     # the new columns' products with the weighted residuals, every group at once
