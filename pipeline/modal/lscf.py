@@ -132,9 +132,9 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     T = _block(t, n_max, n_max)
     # R's entries are sums of n_f terms of unit modulus, exact to about sqrt(n_f) eps of its
     # diagonal; its eigenvalues below that (a band covering a short arc of the unit circle, at
-    # high orders) are rounding, which the LU solve of each order met as noise and the Cholesky
-    # factor meets as a lost definiteness: a ridge RIDGE x size x sqrt(n_f) eps x diagonal
-    # above the rounding keeps them factorable and leaves every resolved direction as it was
+    # high orders) are rounding, which an LU solve meets as noise and a Cholesky factor as a
+    # lost definiteness: a ridge RIDGE x size x sqrt(n_f) eps x diagonal, above the rounding,
+    # keeps R factorable and leaves every resolved direction as it was
     size = n_max + 1
     ridge = RIDGE * size * np.sqrt(fs.freq_hz.size) * np.finfo(float).eps * float(R[0, 0])
     L, info = lapack.dpotrf(R + ridge * np.eye(size), lower=1, clean=1)
