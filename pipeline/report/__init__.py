@@ -12,17 +12,18 @@ from __future__ import annotations
 import base64
 import csv
 import re
+from collections.abc import Mapping
 from importlib import metadata
 from pathlib import Path
 
 from pipeline.digest import source_digest
-from pipeline.io.atomic import atomic_path, write_texts
+from pipeline.io.atomic import atomic_path, write_text
 from pipeline.manifest import Manifest
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start, render
 from pipeline.report.figures import _is_thesis, draw
 from pipeline.report.generic import (figure_lines, generic_markdown, generic_sources,
                                      read_results)
-from pipeline.report.html import to_html
+from pipeline.report.html import html_parts, to_html
 
 __all__ = ["TABLES", "FIGURE_CACHE", "Drawing", "build", "cell_sources", "draw", "render",
            "to_html", "_Plot", "_start"]
@@ -165,17 +166,37 @@ def _thesis_markdown(m: Manifest, sections, figures, misprints) -> list[str]:
     return md
 
 
+class _DataURIs(Mapping):
+    """Figure path -> its SVG's data URI, encoded when looked up (one at a time)."""
+
+    def __init__(self, svgs: dict[str, bytes]):
+        self._svgs = svgs
+
+    def __getitem__(self, path: str) -> str:
+        return "data:image/svg+xml;base64," + base64.b64encode(self._svgs[path]).decode()
+
+    def __iter__(self):
+        return iter(self._svgs)
+
+    def __len__(self) -> int:
+        return len(self._svgs)
+
+
 def _write(md: list[str], figures, reports) -> None:
     text_md = "\n".join(md) + "\n"
     fig_dir = Path(reports) / "figures"
     for name, _, svg, _ in figures:
         with atomic_path(fig_dir / f"{name}.svg") as tmp:
             tmp.write_bytes(svg)
-    # the HTML holds each figure too (the page stays one file)
-    embedded = {f"figures/{name}.svg": "data:image/svg+xml;base64," +
-                base64.b64encode(svg).decode() for name, _, svg, _ in figures}
-    write_texts({Path(reports) / "report.md": text_md,
-                 Path(reports) / "report.html": to_html(text_md, embedded)})
+    # the HTML holds each figure too (the page stays one file), written part by part with
+    # each figure encoded as it is reached: the page (about 4 MB with a campaign's trend) is
+    # never held whole, nor all of its data URIs; the HTML first, so that a page that cannot
+    # be made leaves both files as they were
+    with atomic_path(Path(reports) / "report.html") as tmp, \
+            tmp.open("w", encoding="utf-8", newline="\n") as out:
+        out.writelines(html_parts(text_md, _DataURIs(
+            {f"figures/{name}.svg": svg for name, _, svg, _ in figures})))
+    write_text(Path(reports) / "report.md", text_md)
     # the report written, the figures it no longer shows go (a recording left the campaign; the
     # PNGs of a version that drew both formats)
     shown = {f"{name}.svg" for name, _, _, _ in figures}

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import html
 import re
+from typing import Iterator, Mapping
 
 
-def _inline(text: str, images: dict[str, str]) -> str:
+def _inline(text: str, images: Mapping[str, str]) -> str:
     out = html.escape(text, quote=False)
     out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
     out = re.sub(r"\*([^*]+)\*", r"<em>\1</em>", out)
@@ -14,7 +15,7 @@ def _inline(text: str, images: dict[str, str]) -> str:
     return out
 
 
-def to_html(md: str, images: dict[str, str]) -> str:
+def to_html(md: str, images: Mapping[str, str]) -> str:
     """A self-contained HTML page from the report's Markdown subset (headings, paragraphs,
     lists, pipe tables, images, anchors, inline code and emphasis).
 
@@ -22,7 +23,7 @@ def to_html(md: str, images: dict[str, str]) -> str:
     ----------
     md : str
         The report's Markdown.
-    images : dict of str to str
+    images : mapping of str to str
         Image path (the Markdown's SVG file) -> a data URI of it, embedded in the page.
 
     Returns
@@ -30,18 +31,56 @@ def to_html(md: str, images: dict[str, str]) -> str:
     str
         The HTML page.
     """
-    body, lines, i = [], md.splitlines(), 0
+    return "".join(html_parts(md, images))
+
+
+#: The page's style sheet.
+STYLE = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}"
+         "table{border-collapse:collapse;font-size:90%;margin:1em 0}"
+         "td,th{border:1px solid #bbb;padding:.25em .5em}th{background:#eee}"
+         "img{max-width:100%}code{background:#f4f4f4}")
+
+
+def html_parts(md: str, images: Mapping[str, str]) -> Iterator[str]:
+    """The page of :func:`to_html` in consecutive parts, each image's data URI looked up in
+    `images` as its line is reached: written part by part, a report of many figures is never
+    held whole.
+
+    Parameters
+    ----------
+    md : str
+        The report's Markdown.
+    images : mapping of str to str
+        Image path -> data URI (a mapping that encodes on lookup keeps one image at a time).
+
+    Yields
+    ------
+    str
+        Consecutive parts of the page.
+    """
+    yield ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+           "<title>Data reduction report</title><style>" + STYLE + "</style></head><body>\n")
+    for k, part in enumerate(_body(md, images)):
+        if k:
+            yield "\n"
+        yield part
+    yield "\n</body></html>\n"
+
+
+def _body(md: str, images: Mapping[str, str]) -> Iterator[str]:
+    """The page's body elements, in order."""
+    lines, i = md.splitlines(), 0
     while i < len(lines):
         line = lines[i]
         if line.startswith("<a id="):
-            body.append(line)
+            yield line
         elif line.startswith("#"):
             level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{_inline(line[level:].strip(), images)}</h{level}>")
+            yield f"<h{level}>{_inline(line[level:].strip(), images)}</h{level}>"
         elif line.startswith("!["):
             mm = re.match(r"!\[(.*)\]\((.*)\)", line)
-            body.append(f'<figure><img src="{images[mm.group(2)]}" '
-                        f'alt="{html.escape(mm.group(1))}"></figure>')
+            yield (f'<figure><img src="{images[mm.group(2)]}" '
+                   f'alt="{html.escape(mm.group(1))}"></figure>')
         elif line.startswith("|"):
             rows = []
             while i < len(lines) and lines[i].startswith("|"):
@@ -49,26 +88,19 @@ def to_html(md: str, images: dict[str, str]) -> str:
                 rows.append([c.strip().replace("\\|", "|") for c in cells])
                 i += 1
             head, rest = rows[0], [r for r in rows[1:] if not set("".join(r)) <= set("-: ")]
-            body.append("<table><thead><tr>" + "".join(f"<th>{_inline(c, images)}</th>"
-                                                      for c in head) + "</tr></thead><tbody>")
-            body += ["<tr>" + "".join(f"<td>{_inline(c, images)}</td>" for c in r) + "</tr>"
-                     for r in rest]
-            body.append("</tbody></table>")
+            yield ("<table><thead><tr>" + "".join(f"<th>{_inline(c, images)}</th>"
+                                                  for c in head) + "</tr></thead><tbody>")
+            for r in rest:
+                yield "<tr>" + "".join(f"<td>{_inline(c, images)}</td>" for c in r) + "</tr>"
+            yield "</tbody></table>"
             continue
         elif line.lstrip().startswith("- "):
             items = []
             while i < len(lines) and lines[i].lstrip().startswith("- "):
                 items.append(f"<li>{_inline(lines[i].lstrip()[2:], images)}</li>")
                 i += 1
-            body.append("<ul>" + "".join(items) + "</ul>")
+            yield "<ul>" + "".join(items) + "</ul>"
             continue
         elif line.strip():
-            body.append(f"<p>{_inline(line, images)}</p>")
+            yield f"<p>{_inline(line, images)}</p>"
         i += 1
-    style = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}"
-             "table{border-collapse:collapse;font-size:90%;margin:1em 0}"
-             "td,th{border:1px solid #bbb;padding:.25em .5em}th{background:#eee}"
-             "img{max-width:100%}code{background:#f4f4f4}")
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<title>Data reduction report</title><style>" + style + "</style></head><body>\n" +
-            "\n".join(body) + "\n</body></html>\n")
