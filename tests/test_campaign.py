@@ -176,8 +176,9 @@ def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
     campaign, build, reference = synthetic
     # a loaded machine can starve this process until the whole campaign has finished: such a
     # run was not interrupted, and is started again from an empty build (a run that ignores
-    # Ctrl-C finishes every time and fails)
-    for attempt in range(3):
+    # Ctrl-C finishes every time and fails). Three attempts were all starved once, with a
+    # second test suite running on the same two CPUs; an attempt costs a few seconds
+    for attempt in range(8):
         shutil.rmtree(build, ignore_errors=True)
         build.mkdir()
         proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
