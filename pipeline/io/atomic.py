@@ -33,8 +33,15 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
-    for stale in target.parent.glob(f".{target.name}.*.tmp"):  # left by a killed earlier write
-        stale.unlink(missing_ok=True)
+    # temporaries left by a killed earlier write: found entry by entry, not by a glob, which
+    # lists the whole folder (a campaign's build folder holds a folder per experiment: 10^5
+    # names, 18 MB, for each file written there)
+    prefix = f".{target.name}."
+    with os.scandir(target.parent) as entries:
+        stale = [e.path for e in entries if e.name.startswith(prefix) and
+                 e.name.endswith(".tmp") and len(e.name) >= len(prefix) + 4]
+    for path in stale:
+        Path(path).unlink(missing_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     os.close(fd)
     tmp_path = Path(tmp)
