@@ -197,6 +197,57 @@ def test_csv_frf_round_trip(tmp_path):
     assert back.origin == "raw/x.uff"
 
 
+def _same_record(a, b):
+    """Records equal in every field, arrays to the bit (a signed zero included)."""
+    assert type(a) is type(b)
+    for name in a.__dataclass_fields__:
+        x, y = getattr(a, name), getattr(b, name)
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name
+        else:
+            assert x == y, name
+
+
+def test_canonical_numbers_are_what_the_text_reads_back_as(monkeypatch):
+    """The campaign engine passes canonical()'s numbers instead of parsing its text again: the
+    record must be the one the text alone gives, to the bit, for FRFs with and without coherence,
+    of unspecified form, and time records (awkward doubles: subnormals, -0.0, 17 digits)."""
+    from pipeline.io import read_canonical
+
+    rng = np.random.default_rng(20261218)
+    h = H * rng.lognormal(0, 3, F.size)
+    h[3] = complex(-0.0, 5e-324)
+    frfs = [FRFRecord(F, h, Channel("tip", "acceleration"), Channel("coil", "force"),
+                      coherence=rng.uniform(0, 1, F.size), n_averages=10, source="raw/x.uff",
+                      settings={"date": "02-FEB-88"}),
+            FRFRecord(F, H, Channel("film", "unspecified"), Channel("drive", "unspecified"))]
+    values = rng.normal(size=500) * 10.0 ** rng.integers(-300, 300, 500)
+    times = [TimeRecord(t0_s=0.1, dt_s=1 / 2560, values=values, channel=Channel("tip", "velocity"),
+                        source="raw/d.uff", dataset=2)]
+    parsed = []
+    for rec, kind in [(r, "frf") for r in frfs] + [(r, "time") for r in times]:
+        text, numbers = csv_format.canonical(rec)
+        assert text == csv_format.format_record(rec)
+        parsed.append((read_canonical("b/x.csv", text, kind), text, kind, numbers))
+
+    def unparsed(*args, **kwargs):
+        raise AssertionError("the body was parsed although its numbers were given")
+
+    monkeypatch.setattr(np, "loadtxt", unparsed)
+    monkeypatch.setattr(delimited, "parse_rows", unparsed)
+    for back, text, kind, numbers in parsed:
+        _same_record(read_canonical("b/x.csv", text, kind, numbers), back)
+
+
+def test_canonical_numbers_of_another_shape_are_parsed_instead():
+    from pipeline.io import read_canonical
+
+    rec = FRFRecord(F, H, Channel("tip", "acceleration"), Channel("coil", "force"))
+    text, numbers = csv_format.canonical(rec)
+    _same_record(read_canonical("b/x.csv", text, "frf", numbers[:-1]),
+                 read_canonical("b/x.csv", text, "frf"))
+
+
 def test_csv_frf_user_file_with_units_and_crlf(tmp_path):
     rows = "".join(f"{f},{h.real * 1e3},{h.imag * 1e3}\r\n" for f, h in zip(F, H))
     path = tmp_path / "u.csv"

@@ -165,8 +165,8 @@ def _ingest(rec: Recording, csv_path: str):
     from pipeline.io import csv as csv_format
     from pipeline.io import read_canonical, read_record
 
-    text = csv_format.format_record(read_record(rec.path, rec.kind, rec.dataset))
-    return text, read_canonical(csv_path, text, rec.kind)
+    text, numbers = csv_format.canonical(read_record(rec.path, rec.kind, rec.dataset))
+    return text, read_canonical(csv_path, text, rec.kind, numbers)
 
 
 def _compute(job: Job) -> dict[str, str]:

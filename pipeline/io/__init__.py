@@ -247,7 +247,8 @@ def read_record(path: str | Path, kind: str, dataset: int | None = None) -> FRFR
     return _pick(path, kind, dataset)
 
 
-def read_canonical(path: str | Path, text: str, kind: str) -> FRFRecord | TimeRecord:
+def read_canonical(path: str | Path, text: str, kind: str, numbers=None,
+                   ) -> FRFRecord | TimeRecord:
     """The record of canonical CSV `text` (what ``pipeline ingest`` writes to `path`), read from
     memory as if from the file: the campaign engine reduces what a stage would read back.
 
@@ -259,6 +260,9 @@ def read_canonical(path: str | Path, text: str, kind: str) -> FRFRecord | TimeRe
         Canonical CSV text.
     kind : {"frf", "time"}
         What it holds.
+    numbers : ndarray, shape (lines, columns), optional
+        The numbers `text` was written from (:func:`pipeline.io.csv.canonical`): the same array
+        its body reads back as, so taken instead of parsed.
 
     Returns
     -------
@@ -268,7 +272,7 @@ def read_canonical(path: str | Path, text: str, kind: str) -> FRFRecord | TimeRe
     from pipeline.io import csv as csv_format
 
     try:
-        entries = csv_format.read(Path(path), text.encode("utf-8"))
+        entries = csv_format.read(Path(path), text.encode("utf-8"), numbers)
     except InputError as err:
         raise err.with_file(path) from None
     return _select(entries, path, kind, None)

@@ -63,7 +63,8 @@ UNIT_SUFFIXES = {
 _SI_SUFFIX = {"m/s^2": "m_s2", "m/s": "m_s", "m": "m", "N": "N", "V": "V", "rad": "rad", "1": "1",
               "Pa": "Pa", "A": "A", "m/m": "1"}
 
-def read(path: Path, data: bytes | None = None) -> list[Entry]:
+def read(path: Path, data: bytes | None = None, numbers: np.ndarray | None = None,
+         ) -> list[Entry]:
     """The datasets of a text table: one FRF, or one time record per value column.
 
     `data`, where given, are the file's bytes already in memory (`path` then only names it).
@@ -74,6 +75,9 @@ def read(path: Path, data: bytes | None = None) -> list[Entry]:
         The file.
     data : bytes, optional
         Its bytes, where already in memory.
+    numbers : ndarray, shape (rows, columns), optional
+        The numbers of `data`'s body where the caller wrote it from them (:func:`canonical`):
+        taken as they are instead of parsed.
 
     Returns
     -------
@@ -86,6 +90,8 @@ def read(path: Path, data: bytes | None = None) -> list[Entry]:
         A table these rules cannot read, naming the line or column.
     """
     settings, header, rows = split_table(path, data)
+    if numbers is not None:
+        rows.known(numbers)
     first = header[0]
     first_name, first_unit = name_and_unit(first)
     first_key = column_key(first_name)
@@ -318,7 +324,29 @@ def format_record(rec: FRFRecord | TimeRecord) -> str:
     str
         The CSV text.
     """
-    return format_frf(rec) if isinstance(rec, FRFRecord) else format_time(rec)
+    return canonical(rec)[0]
+
+
+def canonical(rec: FRFRecord | TimeRecord) -> tuple[str, np.ndarray]:
+    """The canonical CSV of a record and the numbers of its body: each value is written as the
+    shortest text that reads back as the same double, so reading the text gives this array
+    exactly (the campaign engine passes it to :func:`read` instead of parsing it again).
+
+    Parameters
+    ----------
+    rec : FRFRecord or TimeRecord
+        The record.
+
+    Returns
+    -------
+    text : str
+        The CSV text.
+    numbers : ndarray, shape (lines, columns)
+        Its body's numbers.
+    """
+    head, columns = _frf_parts(rec) if isinstance(rec, FRFRecord) else _time_parts(rec)
+    numbers = np.column_stack([np.asarray(c, dtype=float) for c in columns])
+    return head + _rows(numbers) + "\n", numbers
 
 
 def format_frf(rec: FRFRecord) -> str:
@@ -334,6 +362,11 @@ def format_frf(rec: FRFRecord) -> str:
     str
         ``freq_hz,re,im[,coherence]`` after its comment settings.
     """
+    return canonical(rec)[0]
+
+
+def _frf_parts(rec: FRFRecord) -> tuple[str, list]:
+    """An FRF's canonical comment lines and header line, and its columns."""
     settings = {"kind": "frf", "form": rec.form, "response": rec.response.name,
                 "response_unit": rec.response.unit, "reference": rec.reference.name,
                 "reference_unit": rec.reference.unit}
@@ -351,7 +384,7 @@ def format_frf(rec: FRFRecord) -> str:
     cols = "freq_hz,re,im" + (",coherence" if rec.coherence is not None else "")
     columns = [rec.freq_hz, np.real(rec.h), np.imag(rec.h)] + \
         ([rec.coherence] if rec.coherence is not None else [])
-    return _comments(settings) + cols + "\n" + _rows(columns) + "\n"
+    return _comments(settings) + cols + "\n", columns
 
 
 def format_time(rec: TimeRecord) -> str:
@@ -367,6 +400,11 @@ def format_time(rec: TimeRecord) -> str:
     str
         ``time_s,<channel>_<unit>`` after its comment settings.
     """
+    return canonical(rec)[0]
+
+
+def _time_parts(rec: TimeRecord) -> tuple[str, list]:
+    """A time record's canonical comment lines and header line, and its columns."""
     name = "_".join(re.sub(r"[^0-9A-Za-z]+", " ", rec.channel.name.replace("+", "p")
                            .replace("-", "m")).split())
     column = f"{name or 'value'}_{_SI_SUFFIX.get(rec.unit, '1')}" \
@@ -377,11 +415,11 @@ def format_time(rec: TimeRecord) -> str:
         settings["source_dataset"] = str(rec.dataset)
     if "date" in rec.settings:
         settings["date"] = rec.settings["date"]
-    return _comments(settings) + f"time_s,{column}\n" + _rows([rec.time_s, rec.values]) + "\n"
+    return _comments(settings) + f"time_s,{column}\n", [rec.time_s, rec.values]
 
 
-def _rows(columns: list) -> str:
-    """The CSV lines of equal-length `columns`, each value as the shortest text that reads back
-    as the same double (``repr``): the canonical CSV's exact round trip."""
-    cells = [map(repr, np.asarray(c, dtype=float).tolist()) for c in columns]
-    return "\n".join(map(",".join, zip(*cells)))
+def _rows(numbers: np.ndarray) -> str:
+    """The CSV lines of the (lines, columns) array `numbers`, each value as the shortest text
+    that reads back as the same double (``repr``): the canonical CSV's exact round trip."""
+    cells = map(repr, numbers.ravel().tolist())
+    return "\n".join(map(",".join, zip(*[cells] * numbers.shape[1])))

@@ -100,6 +100,21 @@ class Body:
         self.encoding = encoding
         self._rows: list[tuple[int, list[str]]] | None = None
         self._bulk = False
+        #: the numbers the lines hold, where the caller formatted them (see :meth:`known`)
+        self._known: np.ndarray | None = None
+
+    def known(self, numbers: np.ndarray) -> None:
+        """Take `numbers` as what the lines hold, unparsed: the caller formatted the lines from
+        them as text that reads back exactly (``repr`` of each double, the canonical CSV), so
+        parsing would give the same array. Where the shape disagrees with the lines they are
+        parsed after all.
+
+        Parameters
+        ----------
+        numbers : ndarray, shape (rows, columns)
+            Finite doubles, one row per data line.
+        """
+        self._known = np.ascontiguousarray(numbers, dtype=float)
 
     def rows(self) -> list[tuple[int, list[str]]]:
         """Numbered data rows (record number, cells), without blank and comment rows.
@@ -178,6 +193,11 @@ class Body:
         InputError
             A bad cell or row (:func:`parse_rows`).
         """
+        if self._known is not None and not complex_cols:
+            lines = self.data.count(b"\n") + (not self.data.endswith(b"\n"))
+            if self._known.shape == (lines, len(header)) and np.isfinite(self._known).all():
+                self._bulk = True
+                return self._known
         if self._plain() and not complex_cols:
             data = self.data.replace(b",", b".") if self.dialect.decimal_comma else self.data
             lines = data.count(b"\n") + (not data.endswith(b"\n"))
