@@ -392,6 +392,51 @@ def test_records_travel_to_workers_whole():
             back.settings["x"] = "y"
 
 
+def test_a_job_carries_only_the_recordings_it_reads(tmp_path):
+    """A task pickles its jobs: each carries its experiment's parameters but of its recordings
+    only those it reads (itself, its accelerometer partner, the parameter file), so that a job
+    of an experiment of many recordings costs what one of a small experiment does; and it reads
+    the same files and has the same digest as with the whole experiment."""
+    import pickle
+    from dataclasses import replace
+
+    from pipeline import manifest
+    from pipeline.campaign import iter_jobs
+    from pipeline.stages import params_file
+
+    from pipeline.campaign.jobs import partner_of
+
+    m = manifest.load(ROOT / "raw/experiments.toml")
+    full = {e.id: e for e in m.experiments}
+    jobs = list(iter_jobs(m, "build"))
+    assert any(j.recording.method in ("coupling", "k31") for j in jobs)
+    for job in jobs:
+        exp, rec = full[job.recording.experiment], job.recording
+        assert job.experiment.parameters == exp.parameters
+        assert set(job.experiment.recordings) <= set(exp.recordings) and \
+            job.experiment.recordings[0] is rec and len(job.experiment.recordings) <= 3
+        whole = replace(job, experiment=exp)
+        assert job.inputs() == whole.inputs()
+        assert job.description(job.inputs()) == whole.description(whole.inputs())
+        assert partner_of(job.experiment, rec) == partner_of(exp, rec)
+        assert params_file(job.experiment) == params_file(exp)
+
+    def one_experiment(n: int) -> Path:
+        folder = tmp_path / f"one{n:04d}"  # paths of one length: the sizes compare
+        folder.mkdir()
+        blocks = "".join(f'[[experiment.recording]]\ncondition = "c{k}"\nkind = "frf"\n'
+                         f'file = "r.uff"\nmethod = "fit"\nband_hz = [4, 6]\n\n' for k in range(n))
+        (folder / "experiments.toml").write_text(
+            '[campaign]\ntitle = "t"\n\n[[experiment]]\nid = "daily"\nsection = "s"\n'
+            'title = "t"\nmode = 1\n\n' + blocks)
+        shutil.copy(ROOT / "raw/5.1/mode1_controlled.uff", folder / "r.uff")
+        return folder / "experiments.toml"
+
+    sizes = {n: len(pickle.dumps(next(iter_jobs(manifest.load(one_experiment(n)), "b"))))
+             for n in (2, 400)}
+    assert sizes[400] == sizes[2]
+
+
 def test_the_readmes_user_manifest_reduces(tmp_path):
     """The manifest the README shows a user (own condition name, no section or mode) reduces as
     written, with one FRF of the shipped raw/ in the place it names; results.csv holds its modes

@@ -151,11 +151,21 @@ def iter_jobs(m: Manifest, build: str, code: str = ""):
     cwd, manifest_path = os.getcwd(), str(m.path)
     for exp in m.experiments:
         compared = "methods" in exp.tables
+        # what a recording's reduction reads besides itself, found once per experiment; a job
+        # carries only those of its experiment's recordings (a task is serialized to its
+        # worker: with the whole experiment, n recordings would cost O(n) each, O(n^2) in all)
+        params = next((r for r in exp.recordings if r.kind == "parameters"), None)
+        partners: dict[str, Recording] = {}
+        for r in exp.recordings:
+            if r.role == "accelerometer" and r.kind == "frf":
+                partners.setdefault(r.condition, r)
         for rec in exp.recordings:
             if rec.kind in REFERENCE_KINDS or _is_simulation(rec):
                 continue
-            yield Job(rec, exp, build, manifest_path, compared=compared and rec.method in COMPARED,
-                      cwd=cwd, code=code)
+            own = (rec,) + tuple(r for r in (partners.get(rec.condition), params)
+                                 if r is not None and r is not rec)
+            yield Job(rec, replace(exp, recordings=own), build, manifest_path,
+                      compared=compared and rec.method in COMPARED, cwd=cwd, code=code)
 
 
 def _pending(m: Manifest, build: str, code: str, at: array, digests: bytearray):

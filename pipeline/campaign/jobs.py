@@ -24,7 +24,8 @@ class Job:
     recording : Recording
         The manifest entry (raw file, kind, method, band, dataset, modes, form).
     experiment : Experiment
-        Its experiment (parameters, the partner and parameter-file recordings).
+        Its experiment, with only the recordings the job reads (this one, its partner and the
+        parameter file; see :func:`pipeline.campaign.iter_jobs`).
     build : str
         The build folder, as given (the paths of the outputs, and named inside them).
     manifest_path : str
