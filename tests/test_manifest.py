@@ -219,6 +219,24 @@ def test_every_problem_is_listed_at_once_with_its_line(campaign):
     assert "must be a simple name" in msg and "modes = 0" in msg and "appears twice" in msg
 
 
+def test_a_mistake_repeated_over_many_recordings_lists_the_first_problems(campaign):
+    """One error line stays readable: the first MAX_LISTED problems, and how many more."""
+    from pipeline.manifest.check import MAX_LISTED
+
+    block = GOOD.split("[[experiment.recording]]")[1]
+    text = GOOD.replace("[[experiment.recording]]", "".join(
+        "[[experiment.recording]]" + block.replace('condition = "uncontrolled"',
+                                                   f'condition = "c{k} x"') for k in range(60))
+        + "[[experiment.recording]]", 1)
+    path = _write(campaign, text)
+    with pytest.raises(InputError) as err:
+        manifest.load(path)
+    msg = err.value.message
+    n = int(msg.split(" problems: ")[0])
+    assert n >= 60 and msg.count("must be a simple name") == MAX_LISTED
+    assert msg.endswith(f"; and {n - MAX_LISTED} more (fix these, then run again to see the rest)")
+
+
 def test_free_condition_names_and_optional_section_and_mode(campaign):
     """A user's manifest names its own conditions (not only uncontrolled/controlled) and may
     leave out the thesis's section and mode number; a time record without a role says so."""

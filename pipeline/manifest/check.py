@@ -106,6 +106,11 @@ def _header_lines(text: str | None) -> list[tuple[int, list[int]]]:
     return out
 
 
+#: Problems an error lists at most (a mistake repeated over 10^4 recordings would otherwise
+#: fill the terminal with one line).
+MAX_LISTED = 20
+
+
 class _Problems:
     """Every problem of a manifest, each with where it is; raised together at the end."""
 
@@ -133,8 +138,12 @@ class _Problems:
             at, recs = lines[exp - 1]
             return f"line {recs[rec - 1] if rec is not None and rec <= len(recs) else at}: "
 
+        shown = self.found[:MAX_LISTED]
+        more = len(self.found) - len(shown)
         raise InputError(f"{len(self.found)} problems: " + "; ".join(
-            f"{line(exp, rec)}{msg}" for exp, rec, msg in self.found), self.path)
+            f"{line(exp, rec)}{msg}" for exp, rec, msg in shown) +
+            (f"; and {more} more (fix these, then run again to see the rest)" if more else ""),
+            self.path)
 
 
 def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Recording:
