@@ -18,7 +18,7 @@ from scipy.ndimage import uniform_filter1d
 from pipeline.errors import InputError
 from pipeline.modal import lscf
 from pipeline.modal.frfset import FRFSet
-from pipeline.modal.globalfit import fit_set, natural
+from pipeline.modal.globalfit import fit_set, line_weights, natural
 from pipeline.modal.residues import ShapeValue, combined_shape, shape_values
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
 from pipeline.records import Geometry
@@ -112,7 +112,7 @@ ADD_MIN_ORDERS = 3
 ADD_MAX_RESIDUAL = 3
 
 
-def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
+def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, weights):
     """Modes the diagram holds too weakly for the selection (a weakly excited mode is stable at
     fewer orders, or at none where each FRF alone is too noisy), added while the fit shows lack
     of fit and each lowers the chi-square beyond chance: a likelihood-ratio test of the pole and
@@ -132,7 +132,7 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
             trial_clusters = sorted(clusters + [cand], key=lambda c: c.fn_hz)
             try:
                 trial = fit_set(sub, np.array([c.start.lam for c in trial_clusters]),
-                                terms=fit.terms)
+                                terms=fit.terms, weights=weights)
             except InputError:
                 continue
             df = 2 + 2 * sub.n_frf
@@ -166,7 +166,7 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str):
     return clusters, fit, evidence
 
 
-def _add_leak(sub: FRFSet, fit) -> tuple:
+def _add_leak(sub: FRFSet, fit, weights) -> tuple:
     """The single-FRF fit's leak terms (:data:`pipeline.damping.fit.LEAK_POWERS`, on the
     side a mode just outside the band leaks in from) in every FRF, where they lower the
     chi-square beyond chance: a likelihood-ratio test of their 2 x len(LEAK_POWERS) x n_frf
@@ -187,13 +187,14 @@ def _add_leak(sub: FRFSet, fit) -> tuple:
         if not sides:
             break
         drops = dict(zip(sides, added_drop(sub, fit.lam, fit.terms, [
-            tuple((s, p) for p in LEAK_POWERS) for s in sides], fit.model)))
+            tuple((s, p) for p in LEAK_POWERS) for s in sides], fit.model, fit.gram, weights)))
         side = max(drops, key=drops.get)
         limit = float(chdtri(df, LEAK_LEVEL)) * fit.chi2_reduced
         if drops[side] <= limit:
             break
         try:
-            trial = fit_set(sub, fit.lam, terms=fit.terms + tuple((side, p) for p in LEAK_POWERS))
+            trial = fit_set(sub, fit.lam, terms=fit.terms + tuple((side, p) for p in LEAK_POWERS),
+                            weights=weights)
         except InputError:
             break
         notes.append(f"{side} residual terms of powers {', '.join(map(str, LEAK_POWERS))} in "
@@ -265,10 +266,11 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         max_order = 2 * n_modes + 10
     diagram = lscf.poles(sub, max_order)
     clusters, evidence, others = lscf.select(diagram, n_modes, lscf.resolved(sub.freq_hz))
-    fit = fit_set(sub, np.array([c.start.lam for c in clusters]))
+    weights = line_weights(sub)  # the lines' weights, once for every fit of the set
+    fit = fit_set(sub, np.array([c.start.lam for c in clusters]), weights=weights)
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
-        clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence)
-    fit, leak = _add_leak(sub, fit)
+        clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights)
+    fit, leak = _add_leak(sub, fit, weights)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
         (f"; {roving}" if roving else "")
     refs: dict[tuple, list[int]] = {}

@@ -24,6 +24,7 @@ whiteness test (:func:`pipeline.inference.white_limit`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,6 +71,9 @@ class GlobalFit:
     iterations : int
     model : ndarray of complex, shape (n_frf, n_f)
         The fitted model on the set's lines.
+    gram : ndarray, shape (n_frf, p, p)
+        Re(Phi^H W^2 Phi) of each FRF's model columns Phi (unscaled), for
+        :func:`added_drop`.
     """
 
     lam: np.ndarray
@@ -88,6 +92,7 @@ class GlobalFit:
     model: np.ndarray
     #: the higher residual terms fitted beside R0, U2 and R2: (side, power) each
     terms: tuple[tuple[str, int], ...] = ()
+    gram: np.ndarray | None = None
 
 
 def _term_columns(w: np.ndarray, terms: tuple[tuple[str, int], ...]) -> np.ndarray:
@@ -155,8 +160,15 @@ class Projection:
     a_t_dm: np.ndarray
     cols: np.ndarray
 
-    @property
+    @functools.cached_property
     def cost(self) -> float:
+        """The chi-square: the sum of the squared weighted residuals (formed once).
+
+        Returns
+        -------
+        float
+            The chi-square.
+        """
         return float(np.vdot(self.resid, self.resid).real)
 
     def normal(self) -> tuple[np.ndarray, np.ndarray]:
@@ -200,8 +212,21 @@ def _re_cross(w2: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> np.
     return out
 
 
-def _weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The set's line weights W^2 = sigma^-2, W and W^2 g (each (n_frf, n_f)), once per fit."""
+def line_weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The set's line weights W^2 = sigma^-2, W and W^2 g, formed once for every fit of the set.
+
+    Parameters
+    ----------
+    fs : FRFSet
+        The set (its noise `sigma` and FRFs `g`).
+
+    Returns
+    -------
+    w2, w : ndarray, shape (n_frf, n_f)
+        sigma^-2 and sigma^-1.
+    w2g : ndarray of complex, shape (n_frf, n_f)
+        W^2 g.
+    """
     sw = 1.0 / fs.sigma
     w2 = sw * sw
     return w2, sw, w2 * fs.g
@@ -239,7 +264,7 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
         Residues, weighted residuals, the Jacobian and the Gram matrices.
     """
     cols, d = _basis(w, lam, terms)
-    w2, sw, w2g = _weights(fs) if weights is None else weights
+    w2, sw, w2g = line_weights(fs) if weights is None else weights
     m, n, p = lam.size, fs.n_frf, cols.shape[1]
     # d(model)/d(pole parameter (r, a)) = sum_j d[r, j, :, a] theta[2r + j]: every product the
     # normal equations need comes from the 4m columns e_(r, a, j) = d[r, j, :, a], per FRF. Of
@@ -281,7 +306,8 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
 
 def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
                candidates: list[tuple[tuple[str, int], ...]],
-               model: np.ndarray | None = None) -> list[float]:
+               model: np.ndarray | None = None, gram: np.ndarray | None = None,
+               weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> list[float]:
     """The fall of the chi-square that each group of `candidates` residual terms would give if
     added to the model (poles `lam`, residual terms `terms`) with the poles held: per FRF
     b' S^-1 b, b the new columns' products with the weighted residuals, S their Gram matrix
@@ -300,6 +326,11 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
         Groups of terms to try.
     model : ndarray of complex, shape (n_frf, n_f), optional
         The model's least-squares fit at `lam` (:attr:`GlobalFit.model`), where known.
+    gram : ndarray, shape (n_frf, p, p), optional
+        The model columns' own products (:attr:`GlobalFit.gram`), where known: only the new
+        columns' products are formed.
+    weights : tuple of ndarray, optional
+        W^2, W and W^2 g of the set's lines (:func:`line_weights`), where the caller has them.
 
     Returns
     -------
@@ -308,20 +339,29 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     """
     w = 2 * np.pi * fs.freq_hz
     cols, _ = _basis(w, lam, terms)
-    w2, _, w2g = _weights(fs)
+    w2, _, w2g = line_weights(fs) if weights is None else weights
     p = cols.shape[1]
     groups = [_term_columns(w, cand) for cand in candidates]
-    both = np.concatenate([cols] + groups, axis=1)
-    gram = _re_cross(w2, both)                                        # (n_frf, p + q, p + q)
+    new = np.concatenate(groups, axis=1)
+    if gram is None:
+        gram = _re_cross(w2, np.concatenate([cols, new], axis=1))     # (n_frf, p + q, p + q)
+    else:  # the model's block is known: the cross and the new block only
+        q = new.shape[1]
+        full = np.empty((fs.n_frf, p + q, p + q))
+        full[:, :p, :p] = gram
+        full[:, :p, p:] = _re_cross(w2, cols, new)
+        full[:, p:, :p] = np.transpose(full[:, :p, p:], (0, 2, 1))
+        full[:, p:, p:] = _re_cross(w2, new)
+        gram = full
     norm = np.sqrt(np.einsum("fpp->fp", gram))                        # unit-norm columns
-    gram /= norm[:, :, None] * norm[:, None, :]
+    gram = gram / (norm[:, :, None] * norm[:, None, :])
     g_aa = gram[:, :p, :p]
     if model is None:
         atb = (w2g @ np.conj(cols)).real / norm[:, :p]
         theta = np.linalg.solve(g_aa, atb[..., None])[..., 0] / norm[:, :p]
         model = theta @ cols.T
     # the new columns' products with the weighted residuals, every group at once
-    b_all = ((w2 * (fs.g - model)) @ np.conj(both[:, p:])).real / norm[:, p:]
+    b_all = ((w2 * (fs.g - model)) @ np.conj(new)).real / norm[:, p:]
     out, k = [], p
     for b_cols in groups:
         sl = slice(k, k + b_cols.shape[1])
@@ -333,7 +373,8 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
 
 
 def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
-            terms: tuple[tuple[str, int], ...] = ()) -> GlobalFit:
+            terms: tuple[tuple[str, int], ...] = (),
+            weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> GlobalFit:
     """The maximum-likelihood poles, residues and residual terms of the set `fs` from the
     starting poles `lam0` (rad/s; one per mode), with the higher residual terms `terms`
     ((side, power) each) beside R0, U2 and R2.
@@ -348,6 +389,8 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
         Most Gauss-Newton iterations.
     terms : tuple of (str, int)
         Higher residual terms beside R0, U2 and R2.
+    weights : tuple of ndarray, optional
+        W^2, W and W^2 g of the set's lines (:func:`line_weights`), where the caller has them.
 
     Returns
     -------
@@ -369,7 +412,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     if dof < 10:
         raise InputError(f"{fs.freq_hz.size} lines x {fs.n_frf} FRFs are too few for {m} mode(s) "
                          "with residues and residual terms per FRF")
-    weights = _weights(fs)
+    weights = line_weights(fs) if weights is None else weights
     fit = project(fs, lam, w, terms, weights)
     cost = fit.cost
     mu = 1e-3
@@ -429,7 +472,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     return GlobalFit(lam=lam, lam_cov=lam_cov, theta=fit.theta, theta_cov=theta_cov, sens=sens,
                      chi2_reduced=chi2, cost=cost, dof=int(dof), lag1=rho, inflate=inflate,
                      misfit=misfit, t95=t95(dof), iterations=it,
-                     model=fit.theta @ fit.cols.T, terms=tuple(terms))
+                     model=fit.theta @ fit.cols.T, terms=tuple(terms), gram=fit.gram)
 
 
 def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:

@@ -165,17 +165,15 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
         # numerators beta_o = -R^-1 S_o a = -L^-T (Y_o a)
         beta = -solve_triangular(L[:n + 1, :n + 1], (Y[:, :n + 1, :n + 1] @ a).T, lower=True,
                                  trans="T", check_finite=False).T      # (n_frf, n+1)
-        found = []
-        for zp, lp in zip(z, lam):
-            wn = abs(lp)
-            if lp.imag <= 0 or wn == 0:
-                continue
-            zeta = -lp.real / wn
-            fn = wn / (2 * np.pi)
-            if not (0 < zeta < MAX_ZETA and fs.freq_hz[0] <= fn <= f_hi):
-                continue
-            shape = beta @ (zp ** np.arange(n + 1))           # N_o(z_p), up to scale
-            found.append(Pole(n, float(fn), float(zeta), "o", shape))
+        wn = np.abs(lam)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            zeta = -lam.real / wn
+        fn = wn / (2 * np.pi)
+        keep = np.flatnonzero((lam.imag > 0) & (wn != 0) & (zeta > 0) & (zeta < MAX_ZETA) &
+                              (fs.freq_hz[0] <= fn) & (fn <= f_hi))
+        shapes = beta @ (z[keep, None] ** np.arange(n + 1)).T    # N_o(z_p), up to scale
+        found = [Pole(n, float(fn[k]), float(zeta[k]), "o", shapes[:, i])
+                 for i, k in enumerate(keep)]
         out.append(_stability(found, out[-1] if out else []))
     return out
 
