@@ -21,6 +21,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from pipeline.errors import InputError
+
 #: The columns of results.csv, in order.
 COLUMNS = ("experiment", "recording", "condition", "role", "kind", "method", "mode",
            "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz", "zeta", "zeta_ci95_lo", "zeta_ci95_hi",
@@ -104,7 +106,7 @@ def recording_rows(base: dict, result: dict, compared: dict | None = None) -> li
 
 
 def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
-                  reference_kinds=("parameters", "listing")):
+                  reference_kinds=("parameters", "listing"), each=None):
     """Rows for every recording of `manifest` reduced under `build`; `sha256(path)` hashes a raw
     file, `refusals` maps a refused recording's key to its reason; recordings of
     `reference_kinds` are read as they are by the tables and have no result of their own.
@@ -121,6 +123,10 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
         Refused recordings' reasons by key.
     reference_kinds : tuple of str
         Recording kinds without results.
+    each : callable, optional
+        ``each(rec, result, rows)``, called with every recording that has a result, its result
+        and its rows as they are read (the generic report chooses its figures from them in the
+        same pass).
 
     Yields
     ------
@@ -141,11 +147,20 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
             path = build / f"{rec.key}.json"
             if not path.exists():
                 continue
-            result = json.loads(path.read_text(encoding="utf-8"))
+            result = _json(path)
             methods = build / f"{rec.key}.methods.json"
-            compared = (json.loads(methods.read_text(encoding="utf-8"))
-                        if methods.exists() else None)
-            yield from recording_rows(base, result, compared)
+            compared = _json(methods) if methods.exists() else None
+            rows = recording_rows(base, result, compared)
+            if each is not None:
+                each(rec, result, rows)
+            yield from rows
+
+
+def _json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise InputError(f"cannot read the stage result ({err})", path) from None
 
 
 #: Rows formatted at a time by :func:`write_csv`: a chunk's rows, frame and text are what the

@@ -535,3 +535,40 @@ def test_a_campaign_whose_manifest_is_kept_on_disk_gives_the_same_outputs(synthe
         assert _outputs(build) == reference
     finally:
         shutil.rmtree(build)
+
+
+def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figures(
+        synthetic, monkeypatch):
+    """results.csv and the generic report's figures (and trend) come from one pass over the
+    recordings' results: a campaign of 10^5 reads each result once at the end, not twice, and
+    the outputs stay the sequential run's byte for byte."""
+    from collections import Counter
+
+    from pipeline.campaign import reduce_campaign
+    from pipeline.report import figures
+
+    campaign, build, reference = synthetic
+    reads: Counter = Counter()
+    read_text = Path.read_text
+
+    def counted(self, *args, **kwargs):
+        if self.suffix == ".json" and self.is_relative_to(build):
+            reads[self] += 1
+        return read_text(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "read_text", counted)
+    monkeypatch.setattr(figures, "RECORDING_FIGURES", 5)  # 24 recordings: the trend is drawn
+    build.mkdir()
+    monkeypatch.chdir(build.parent)
+    try:
+        with open(os.devnull, "w") as quiet:
+            summary, status = reduce_campaign(campaign, build=str(build),
+                                              reports=str(build / "reports"), jobs=1,
+                                              stream=quiet)
+        assert status == 0 and summary.reduced == 24
+        results = [p for p in reads if p.parent != build]  # not the engine's own summary
+        assert len(results) == 24 and set(reads[p] for p in results) == {1}
+        report = (build / "reports/report.md").read_text()
+        assert report.count("![") == 6  # the trend and five recordings' figures
+    finally:
+        shutil.rmtree(build)

@@ -387,6 +387,16 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         results_digest = _digest(code, "results", build, reports, manifest_hash, every.hexdigest(),
                                  *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
         report_path, drawn, unreported = None, None, None
+        results_stale = not state.known(f"results:{results_path}", results_digest,
+                                        [results_path])[0]
+
+        def write_results(each=None) -> None:
+            from pipeline import results
+
+            results.write_csv(Path(results_path), results.campaign_rows(
+                m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS, each))
+            state.done(f"results:{results_path}", results_digest)
+
         if not blocked:
             report_digest = _digest(code, "report", build, reports, manifest_hash,
                                     every.hexdigest(), *(t[1] for t in tables), results_digest,
@@ -396,10 +406,24 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             if not state.known(report_name, report_digest, [f"{reports}/report{ext}"
                                                      for ext in (".md", ".html")])[0]:
                 from pipeline import report
+                from pipeline.report.figures import RecordingFigures, _is_thesis
 
                 # the workers draw the figures while this process builds the tables
                 try:
-                    drawn = report.draw(m, Path(build), workers.executor())
+                    described = None
+                    if results_stale and not _is_thesis(m):
+                        # a generic report's figures are chosen from the results as
+                        # results.csv reads them: every result is read once, not twice
+                        chosen = RecordingFigures(Path(build))
+
+                        def choose(rec, res, rows) -> None:
+                            if chosen.wants(rec):
+                                chosen.add(rec, res, rows)
+
+                        write_results(choose)
+                        results_stale = False
+                        described = chosen.figures()
+                    drawn = report.draw(m, Path(build), workers.executor(), described)
                 except InputError as err:  # the tables and results.csv are still built
                     unreported = err
         built = []
@@ -413,12 +437,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
             state.done(name, digest)
             built.append(table)
-        if not state.known(f"results:{results_path}", results_digest, [results_path])[0]:
-            from pipeline import results
-
-            results.write_csv(Path(results_path), results.campaign_rows(
-                m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS))
-            state.done(f"results:{results_path}", results_digest)
+        if results_stale:
+            write_results()
         if unreported is not None:
             raise unreported
         if drawn is not None:

@@ -53,7 +53,8 @@ def _is_thesis(m: Manifest) -> bool:
     return any(exp.tables for exp in m.experiments)
 
 
-def draw(m: Manifest, build_dir: Path, executor=None) -> tuple[list, Drawing]:
+def draw(m: Manifest, build_dir: Path, executor=None, described: list | None = None,
+         ) -> tuple[list, Drawing]:
     """The figures of manifest `m`'s report, described from the stage results in `build_dir`
     ((name, caption, plot, data note) each), and their drawing started (:func:`_start`, on
     `executor`, a :class:`concurrent.futures.Executor`, where given).
@@ -66,6 +67,9 @@ def draw(m: Manifest, build_dir: Path, executor=None) -> tuple[list, Drawing]:
         The stage results.
     executor : concurrent.futures.Executor, optional
         Where figures are drawn.
+    described : list of tuple, optional
+        The figures, where the caller described them already (a generic campaign's
+        :meth:`RecordingFigures.figures`, chosen while its results were read for results.csv).
 
     Returns
     -------
@@ -79,7 +83,8 @@ def draw(m: Manifest, build_dir: Path, executor=None) -> tuple[list, Drawing]:
     InputError
         A result a figure needs that is defective.
     """
-    described = (_figures if _is_thesis(m) else _recording_figures)(m, Path(build_dir))
+    if described is None:
+        described = (_figures if _is_thesis(m) else _recording_figures)(m, Path(build_dir))
     return described, _start([d[2] for d in described], Path(build_dir) / FIGURE_CACHE,
                              executor)
 
@@ -299,36 +304,96 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     """The figures of a generic campaign: the figure of each reduced recording's method
     (:func:`pipeline.plots.stage_figure`, from its ingested CSV and its result; an FRF set's
     modal figure), at most :data:`RECORDING_FIGURES` of them, and past that many the campaign's
-    trend. What it keeps of the recordings is the trend's bins (:class:`_Trend`; a campaign of
-    10^5 is read through once, not held)."""
+    trend (:class:`RecordingFigures`, fed one recording at a time: a campaign of 10^5 is read
+    through once, not held)."""
     from pipeline.results import recording_rows
 
-    kept: dict[bool, list] = {True: [], False: []}  # flagged or not: (position, rec, result)
-    series: dict[tuple[str, int], _Trend] = {}  # the trend's, by method and mode
-    position = -1  # of the recording among those with a result
+    chosen = RecordingFigures(build)
     for exp in m.experiments:
         for rec in exp.recordings:
-            result_path, csv_path = build / f"{rec.key}.json", build / f"{rec.key}.csv"
-            if not result_path.is_file() or rec.kind not in ("frf", "time", "frf-set") or \
-                    rec.kind != "frf-set" and not csv_path.is_file():
+            result_path = build / f"{rec.key}.json"
+            if not result_path.is_file() or not chosen.wants(rec):
                 continue
             res = _json(result_path)
             methods = build / f"{rec.key}.methods.json"
-            rows = recording_rows({}, res, _json(methods) if methods.is_file() else None)
-            position += 1
-            for r in rows:
-                if r.get("fn_hz") is not None and r.get("zeta") is not None:
-                    series.setdefault((r["method"], r["mode"]), _Trend()).add(position, r)
-            if rec.kind != "frf-set" and res.get("method") == "coupling":
-                continue  # its figures need the accelerometer's record beside it
-            group = kept[any(r.get("flags") for r in rows)]
-            if len(group) < RECORDING_FIGURES:
-                group.append((position, rec, res))
-    chosen = sorted((kept[True] + kept[False])[:RECORDING_FIGURES], key=lambda c: c[0])
-    out = [_recording_figure(rec, res, build) for _, rec, res in chosen]
-    if position + 1 > RECORDING_FIGURES:
-        out.insert(0, _trend_figure(series, position + 1))
-    return out
+            chosen.add(rec, res, recording_rows({}, res, _json(methods) if methods.is_file()
+                                                else None))
+    return chosen.figures()
+
+
+class RecordingFigures:
+    """The generic report's figures chosen as the recordings' results go by, in campaign order:
+    each reduced recording's own figure, the flagged recordings' first, at most
+    :data:`RECORDING_FIGURES` in all, and past that many the campaign's trend. What it keeps of
+    the recordings is the trend's bins (:class:`_Trend`) and the chosen ones.
+
+    Parameters
+    ----------
+    build : Path
+        The build folder (the recordings' ingested CSVs).
+    """
+
+    def __init__(self, build: Path):
+        self.build = Path(build)
+        self.kept: dict[bool, list] = {True: [], False: []}  # flagged or not: (position, rec, res)
+        self.series: dict[tuple[str, int], _Trend] = {}  # the trend's, by method and mode
+        self.count = 0  # recordings with a result so far
+
+    def wants(self, rec) -> bool:
+        """Whether recording `rec` (with a result) has a figure of its own: an FRF or time
+        record with its ingested CSV, or an FRF set.
+
+        Parameters
+        ----------
+        rec : Recording
+            The recording.
+
+        Returns
+        -------
+        bool
+            Whether to :meth:`add` it.
+        """
+        return rec.kind == "frf-set" or (rec.kind in ("frf", "time") and
+                                         (self.build / f"{rec.key}.csv").is_file())
+
+    def add(self, rec, res: dict, rows: list[dict]) -> None:
+        """Take the next recording: `rec`, its result `res` and its result rows `rows`
+        (:func:`pipeline.results.recording_rows`).
+
+        Parameters
+        ----------
+        rec : Recording
+            The recording (one :meth:`wants`).
+        res : dict
+            Its stage result.
+        rows : list of dict
+            Its rows.
+        """
+        position = self.count
+        self.count += 1
+        for r in rows:
+            if r.get("fn_hz") is not None and r.get("zeta") is not None:
+                self.series.setdefault((r["method"], r["mode"]), _Trend()).add(position, r)
+        if rec.kind != "frf-set" and res.get("method") == "coupling":
+            return  # its figures need the accelerometer's record beside it
+        group = self.kept[any(r.get("flags") for r in rows)]
+        if len(group) < RECORDING_FIGURES:
+            group.append((position, rec, res))
+
+    def figures(self) -> list[tuple[str, str, "_Plot", str]]:
+        """The figures chosen.
+
+        Returns
+        -------
+        list of tuple
+            (name, caption, plot, data note) per figure, the trend first where there is one.
+        """
+        chosen = sorted((self.kept[True] + self.kept[False])[:RECORDING_FIGURES],
+                        key=lambda c: c[0])
+        out = [_recording_figure(rec, res, self.build) for _, rec, res in chosen]
+        if self.count > RECORDING_FIGURES:
+            out.insert(0, _trend_figure(self.series, self.count))
+        return out
 
 
 def _recording_figure(rec, res: dict, build: Path) -> tuple[str, str, "_Plot", str]:
