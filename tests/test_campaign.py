@@ -172,6 +172,13 @@ def test_a_worker_killed_mid_campaign_loses_nothing_on_the_local_pool(synthetic)
     _run_killing_a_worker(synthetic, ["--jobs", "2"], lambda client: psutil.Process(client.pid))
 
 
+def _ctrl_c_as_a_terminal_delivers_it() -> None:
+    """In the child before it runs: SIGINT's default action. A suite run as a background job of
+    a non-interactive shell (``make test &``) inherits SIGINT ignored, and Python then leaves it
+    ignored: the run would finish whatever it is sent."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
     campaign, build, reference = synthetic
     # a loaded machine can starve this process until the whole campaign has finished: such a
@@ -183,7 +190,8 @@ def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
         build.mkdir()
         proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
                                  "--build", str(build), "--jobs", "2"], env=ENV,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=_ctrl_c_as_a_terminal_delivers_it)
         deadline = time.monotonic() + 120
         while len(list(build.rglob("*.json"))) < 3 and time.monotonic() < deadline:
             time.sleep(0.005)
