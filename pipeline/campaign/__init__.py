@@ -247,6 +247,9 @@ class _Index:
     tables: dict[str, tuple[list[str], list[Recording]]]  # table -> (result keys, references)
     simulations: list[Recording]
     references: list[Recording]  # every reference file (the report shows them)
+    #: whether any experiment names a thesis table (the report's thesis layout;
+    #: pipeline.report.figures._is_thesis without a pass of its own)
+    thesis: bool = False
 
     @property
     def needed(self) -> set[str]:
@@ -257,14 +260,17 @@ class _Index:
 def _index(m: Manifest) -> _Index:
     recs: dict[str, list[Recording]] = {t: [] for t in TABLE_FILES}
     simulations, references = [], []
+    thesis = False
     for exp in m.experiments:
+        thesis = thesis or bool(exp.tables)
         for table in dict.fromkeys(exp.tables):  # a table named twice reads it once
             if table in recs:
                 recs[table].extend(exp.recordings)
         simulations += [r for r in exp.recordings if _is_simulation(r)]
         references += [r for r in exp.recordings if r.kind in REFERENCE_KINDS]
     tables = {t: _inputs(t, rs) for t, rs in recs.items()}
-    return _Index({t: v for t, v in tables.items() if v[0] or v[1]}, simulations, references)
+    return _Index({t: v for t, v in tables.items() if v[0] or v[1]}, simulations, references,
+                  thesis)
 
 
 def reduce_campaign(campaign: str | Path, *, build: str | None = None,
@@ -406,12 +412,12 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             if not state.known(report_name, report_digest, [f"{reports}/report{ext}"
                                                      for ext in (".md", ".html")])[0]:
                 from pipeline import report
-                from pipeline.report.figures import RecordingFigures, _is_thesis
+                from pipeline.report.figures import RecordingFigures
 
                 # the workers draw the figures while this process builds the tables
                 try:
                     described = None
-                    if results_stale and not _is_thesis(m):
+                    if results_stale and not index.thesis:
                         # a generic report's figures are chosen from the results as
                         # results.csv reads them: every result is read once, not twice
                         chosen = RecordingFigures(Path(build))

@@ -422,6 +422,17 @@ TREND_BINS = 1000
 TREND_KEYS = (("fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz"), ("zeta", "zeta_ci95_lo", "zeta_ci95_hi"))
 
 
+def _fmin(a: float, b: float) -> float:
+    """``numpy.fmin`` of two floats (the other where one is NaN), without NumPy's cost per call
+    (a campaign of 10^5 recordings makes 4 x 10^5 of them)."""
+    return a if b != b or a <= b else b
+
+
+def _fmax(a: float, b: float) -> float:
+    """``numpy.fmax`` of two floats (:func:`_fmin`'s counterpart)."""
+    return a if b != b or a >= b else b
+
+
 class _Trend:
     """One series of the trend, binned as it is read: bins of `width` consecutive recordings
     (1 until more than 2 x TREND_BINS, then doubled as often as needed), each with its first
@@ -450,8 +461,8 @@ class _Trend:
                 b[f"{q}_sum"][-1] += v
                 b[f"{q}_min"][-1] = min(b[f"{q}_min"][-1], v)
                 b[f"{q}_max"][-1] = max(b[f"{q}_max"][-1], v)
-                b[f"{q}_lo"][-1] = float(np.fmin(b[f"{q}_lo"][-1], lo))
-                b[f"{q}_hi"][-1] = float(np.fmax(b[f"{q}_hi"][-1], hi))
+                b[f"{q}_lo"][-1] = _fmin(b[f"{q}_lo"][-1], lo)
+                b[f"{q}_hi"][-1] = _fmax(b[f"{q}_hi"][-1], hi)
             return
         b["position"].append(position)
         b["count"].append(1)
