@@ -326,9 +326,10 @@ repeat byte for byte, each still a recording of its own) reduced by
 {os.environ.get('BENCH_MIXED_MAX', '1000')}, N fits with N log decrements. `per_recording_ms`:
 wall time over recordings (start-up included); `marginal_ms`: the wall time a recording adds
 between two sizes (start-up cancels); `estimator_ms`: the estimator alone on one thread (median
-of 40 records through the stage function, no I/O); `overhead_x_estimator`: (`marginal_ms` x jobs
-- `estimator_ms`) / `estimator_ms`, the CPU time a recording costs beyond its estimator, in
-units of the estimator. Targets: overhead at most 2 x the estimator; wall time linear and peak
+of 40 records through the stage function, no I/O), timed just before each campaign (this
+machine's speed drifts over minutes); `overhead_x_estimator`: (`marginal_ms` x jobs - e) / e, e
+the mean `estimator_ms` of the two campaigns the marginal spans: the CPU time a recording costs
+beyond its estimator, in units of the estimator. Targets: overhead at most 2 x the estimator; wall time linear and peak
 memory flat in the number of recordings. Then one decay record of 10^3 to 10^6 samples through
 `ingest` and the logarithmic decrement, each in a process of its own.
 

@@ -190,30 +190,33 @@ def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]
     with tempfile.TemporaryDirectory() as tmp:
         for decays in (False, True):
             prev = None
-            est = None
             for n in sizes:
                 if decays and n > mixed_max:
                     continue
                 raw = Path(tmp) / f"c{n}"
                 camp.write(raw, n, decays=decays, distinct=1000)
-                if est is None:
-                    est = estimator_ms(raw)
+                # the estimator is timed just before each campaign: this machine's speed drifts
+                # by a quarter over minutes, and an estimator timed once, at another speed,
+                # would move the overhead by as much
+                est = estimator_ms(raw)
+                own = est["fit"] + (est["log-decrement"] if decays else 0.0)
+                own /= 2 if decays else 1  # mean estimator time per recording
                 build = Path(tmp) / "build"
                 wall, rss = measured([sys.executable, "-m", "pipeline", "reduce", raw, "--build",
                                       build, "--jobs", str(jobs)], cwd=Path(tmp))
                 count = 2 * n if decays else n
-                own = est["fit"] + (est["log-decrement"] if decays else 0.0)
-                own /= 2 if decays else 1  # mean estimator time per recording
                 row = {"what": "fits and log decrements" if decays else "fits",
                        "recordings": str(count), "jobs": str(jobs), "wall_s": f"{wall:.2f}",
                        "per_recording_ms": f"{1e3 * wall / count:.2f}",
                        "estimator_ms": f"{own:.2f}", "peak_rss_mib": f"{rss:.0f}"}
                 if prev is not None:  # the marginal cost: startup cancels out
                     marginal = 1e3 * (wall - prev[1]) / (count - prev[0])
+                    # the estimator's time over both runs the marginal spans
+                    both = (own + prev[2]) / 2
                     row["marginal_ms"] = f"{marginal:.2f}"
-                    row["overhead_x_estimator"] = f"{(marginal * jobs - own) / own:.2f}"
+                    row["overhead_x_estimator"] = f"{(marginal * jobs - both) / both:.2f}"
                 rows.append(row)
-                prev = (count, wall)
+                prev = (count, wall, own)
                 shutil.rmtree(build)
                 shutil.rmtree(raw)
     return rows
