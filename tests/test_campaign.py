@@ -523,22 +523,27 @@ def test_a_local_pool_batches_many_recordings_and_keeps_each_message_short():
     assert sum(batches(long, 1000, 2), []) == long
 
 
+def _reduce_in_process(campaign: Path, build: Path):
+    """`reduce_campaign` in this process, one job at a time, quietly: (summary, status)."""
+    from pipeline.campaign import reduce_campaign
+
+    build.mkdir()
+    with open(os.devnull, "w") as quiet:
+        return reduce_campaign(campaign, build=str(build), reports=str(build / "reports"),
+                               jobs=1, stream=quiet)
+
+
 def test_a_campaign_whose_manifest_is_kept_on_disk_gives_the_same_outputs(synthetic,
                                                                           monkeypatch):
     """The engine on a manifest whose experiments were spilled to disk (as a campaign of more
     than store.IN_MEMORY experiments is) writes the sequential run's outputs byte for byte."""
-    from pipeline.campaign import reduce_campaign
     from pipeline.manifest import store
 
     campaign, build, reference = synthetic
     monkeypatch.setattr(store, "IN_MEMORY", 3)
-    build.mkdir()
     monkeypatch.chdir(build.parent)
     try:
-        with open(os.devnull, "w") as quiet:
-            summary, status = reduce_campaign(campaign, build=str(build),
-                                              reports=str(build / "reports"), jobs=1,
-                                              stream=quiet)
+        summary, status = _reduce_in_process(campaign, build)
         assert status == 0 and summary.reduced == 24
         assert _outputs(build) == reference
     finally:
@@ -548,11 +553,9 @@ def test_a_campaign_whose_manifest_is_kept_on_disk_gives_the_same_outputs(synthe
 def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figures(
         synthetic, monkeypatch):
     """results.csv and the generic report's figures (and trend) come from one pass over the
-    recordings' results: a campaign of 10^5 reads each result once at the end, not twice, and
-    the outputs stay the sequential run's byte for byte."""
+    recordings' results: a campaign of 10^5 reads each result once at the end, not twice."""
     from collections import Counter
 
-    from pipeline.campaign import reduce_campaign
     from pipeline.report import figures
 
     campaign, build, reference = synthetic
@@ -566,13 +569,9 @@ def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figur
 
     monkeypatch.setattr(Path, "read_text", counted)
     monkeypatch.setattr(figures, "RECORDING_FIGURES", 5)  # 24 recordings: the trend is drawn
-    build.mkdir()
     monkeypatch.chdir(build.parent)
     try:
-        with open(os.devnull, "w") as quiet:
-            summary, status = reduce_campaign(campaign, build=str(build),
-                                              reports=str(build / "reports"), jobs=1,
-                                              stream=quiet)
+        summary, status = _reduce_in_process(campaign, build)
         assert status == 0 and summary.reduced == 24
         results = [p for p in reads if p.parent != build]  # not the engine's own summary
         assert len(results) == 24 and set(reads[p] for p in results) == {1}
