@@ -149,7 +149,7 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     # the rows' products y_i^T y_i / w_o summed over the FRFs, then run over the rows
     Yw = np.transpose(Y / np.sqrt(weight)[:, None, None], (1, 0, 2))    # (rows, n_frf, cols)
     run = np.cumsum(np.transpose(Yw, (0, 2, 1)) @ Yw, axis=0)          # (rows, cols, cols)
-    out = []
+    denominators = []                                          # (order, a) of each order
     for n in range(2, min(n_max, usable - 1) + 1, 2):
         M = T[:n + 1, :n + 1] - run[n, :n + 1, :n + 1]
         # M is T less the numerators' share, which cancels most of it, so M carries the
@@ -160,10 +160,19 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
             a = np.append(np.linalg.solve(M[:n, :n] + m_ridge * np.eye(n), -M[:n, n]), 1.0)
         except np.linalg.LinAlgError:
             continue
+        denominators.append((n, a))
+    # Y_o a of every FRF and order in one product over Y's rows (each a padded with zeros to
+    # the highest order's columns): (n_frf x rows, cols) @ (cols, orders)
+    padded = np.zeros((size, len(denominators)))
+    for k, (n, a) in enumerate(denominators):
+        padded[:n + 1, k] = a
+    y_a = (Y.reshape(n_frf * size, size) @ padded).reshape(n_frf, size, -1)
+    out = []
+    for k, (n, a) in enumerate(denominators):
         z = np.roots(a[::-1])
         lam = np.log(z.astype(complex)) / dt
         # numerators beta_o = -R^-1 S_o a = -L^-T (Y_o a)
-        beta = -solve_triangular(L[:n + 1, :n + 1], (Y[:, :n + 1, :n + 1] @ a).T, lower=True,
+        beta = -solve_triangular(L[:n + 1, :n + 1], y_a[:, :n + 1, k].T, lower=True,
                                  trans="T", check_finite=False).T      # (n_frf, n+1)
         wn = np.abs(lam)
         with np.errstate(divide="ignore", invalid="ignore"):
