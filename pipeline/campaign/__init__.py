@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import sys
+import tempfile
 import time
-from array import array
 from dataclasses import dataclass, replace
 from hashlib import sha256
 from pathlib import Path
@@ -168,16 +169,23 @@ def iter_jobs(m: Manifest, build: str, code: str = ""):
                       compared=compared and rec.method in COMPARED, cwd=cwd, code=code)
 
 
-def _pending(m: Manifest, build: str, code: str, at: array, digests: bytearray):
-    """The jobs of :func:`iter_jobs` at the places `at` (ascending), each with its digest (32
-    bytes each in `digests`, in the same order)."""
+#: A pending job in the planning's temporary file: its place among the jobs, its digest.
+_PENDING = struct.Struct("<q32s")
+
+
+def _pending(m: Manifest, build: str, code: str, places, count: int):
+    """The `count` jobs of :func:`iter_jobs` whose places and digests the binary file `places`
+    holds (:data:`_PENDING` records, places ascending), each with its digest."""
     n = 0
+    place, digest = _PENDING.unpack(places.read(_PENDING.size)) if count else (-1, b"")
     for k, job in enumerate(iter_jobs(m, build, code)):
-        if n == len(at):
+        if n == count:
             return
-        if k == at[n]:
-            yield replace(job, digest=digests[32 * n:32 * n + 32].hex())
+        if k == place:
+            yield replace(job, digest=digest.hex())
             n += 1
+            if n < count:
+                place, digest = _PENDING.unpack(places.read(_PENDING.size))
 
 
 def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
@@ -319,16 +327,17 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     except BaseException:
         workers.close()
         raise
-    imports = None
+    imports = pending = None
     try:
         code = code_digest()
         index = _index(m)
         needed = index.needed
-        # what is kept per recording is flat: the digests the tables need, the pending ones'
-        # places in manifest order (8 bytes each) and digests (32 bytes), every digest folded
-        # into one hash in manifest order (the results' and report's digests)
+        # what is kept per recording is flat: the digests the tables need, every digest folded
+        # into one hash in manifest order (the results' and report's digests); the pending
+        # ones' places and digests wait in an anonymous temporary file (40 bytes each)
         digests: dict[str, str | None] = {}
-        pending_at, pending_digests = array("q"), bytearray()
+        pending = tempfile.TemporaryFile()
+        n_pending = 0
         every = sha256()
         refusal_of: dict[str, str] = {}  # recording key -> why it was refused, in order
         up_to_date = 0
@@ -352,15 +361,15 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 else:
                     up_to_date += 1
                 continue
-            pending_at.append(k)
-            pending_digests += bytes.fromhex(digest)
+            pending.write(_PENDING.pack(k, bytes.fromhex(digest)))
+            n_pending += 1
         reduced = 0
-        if pending_at:
+        if n_pending:
             imports = _import_meanwhile(CLIENT_MODULES)
-        for job, outcome in progress(workers.run(_pending(m, build, code, pending_at,
-                                                          pending_digests), len(pending_at),
-                                                 build),
-                                     label="reduce", total=len(pending_at), stream=stream):
+        pending.seek(0)
+        for job, outcome in progress(workers.run(_pending(m, build, code, pending, n_pending),
+                                                 n_pending, build),
+                                     label="reduce", total=n_pending, stream=stream):
             if outcome.refusal is not None:
                 refusal_of[outcome.key] = outcome.refusal
                 if job.key in needed:
@@ -370,7 +379,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             land(outcome)
             state.done(outcome.key, job.digest)
             reduced += 1
-        del pending_at, pending_digests
+        pending.close()
         for rec in index.simulations:
             digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
             every.update((digests[rec.key] or "").encode())
@@ -457,6 +466,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         if not refusal_of:
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
+        if pending is not None:
+            pending.close()
         if imports is not None:
             imports.join()
         state.close()
