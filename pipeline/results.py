@@ -147,16 +147,33 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
             path = build / f"{rec.key}.json"
             if not path.exists():
                 continue
-            result = _json(path)
+            result = read_result(path)
             methods = build / f"{rec.key}.methods.json"
-            compared = _json(methods) if methods.exists() else None
+            compared = read_result(methods) if methods.exists() else None
             rows = recording_rows(base, result, compared)
             if each is not None:
                 each(rec, result, rows)
             yield from rows
 
 
-def _json(path: Path) -> dict:
+def read_result(path: Path) -> dict:
+    """A stage's JSON result.
+
+    Parameters
+    ----------
+    path : Path
+        The result file.
+
+    Returns
+    -------
+    dict
+        The result.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read or is not JSON (naming it).
+    """
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as err:

@@ -379,7 +379,6 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             land(outcome)
             state.done(outcome.key, job.digest)
             reduced += 1
-        pending.close()
         for rec in index.simulations:
             digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
             every.update((digests[rec.key] or "").encode())
@@ -430,12 +429,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                         # a generic report's figures are chosen from the results as
                         # results.csv reads them: every result is read once, not twice
                         chosen = RecordingFigures(Path(build))
-
-                        def choose(rec, res, rows) -> None:
-                            if chosen.wants(rec):
-                                chosen.add(rec, res, rows)
-
-                        write_results(choose)
+                        write_results(chosen.offer)
                         results_stale = False
                         described = chosen.figures()
                     drawn = report.draw(m, Path(build), workers.executor(), described)

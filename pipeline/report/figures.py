@@ -13,11 +13,11 @@ import numpy as np
 
 from pipeline import plots
 from pipeline.damping.tfmodel import model_frf
-from pipeline.errors import InputError
 from pipeline.io import bdf, read_frf, read_time
 from pipeline.manifest import Manifest
 from pipeline.progress import progress
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start
+from pipeline.results import read_result as _json
 
 FIGURES_5_1 = {"5.1-component-mode1": ("fig5_2", "Fig. 5-2: acceleration / coil, first mode"),
                "5.1-component-mode2": ("fig5_3", "Fig. 5-3: acceleration / coil, second mode")}
@@ -36,15 +36,6 @@ SHAPE_FIGURES = {1: "Fig. 5-7", 2: "Fig. 5-9", 3: "Fig. 5-11", 4: "Fig. 5-13"}
 
 
 
-
-
-def _json(path: Path) -> dict:
-    import json
-
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise InputError(f"cannot read the stage result ({err})", path) from None
 
 
 def _is_thesis(m: Manifest) -> bool:
@@ -312,12 +303,12 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     for exp in m.experiments:
         for rec in exp.recordings:
             result_path = build / f"{rec.key}.json"
-            if not result_path.is_file() or not chosen.wants(rec):
+            if not result_path.is_file():
                 continue
             res = _json(result_path)
             methods = build / f"{rec.key}.methods.json"
-            chosen.add(rec, res, recording_rows({}, res, _json(methods) if methods.is_file()
-                                                else None))
+            chosen.offer(rec, res, recording_rows({}, res, _json(methods) if methods.is_file()
+                                                  else None))
     return chosen.figures()
 
 
@@ -351,24 +342,27 @@ class RecordingFigures:
         Returns
         -------
         bool
-            Whether to :meth:`add` it.
+            Whether :meth:`offer` takes it.
         """
         return rec.kind == "frf-set" or (rec.kind in ("frf", "time") and
                                          (self.build / f"{rec.key}.csv").is_file())
 
-    def add(self, rec, res: dict, rows: list[dict]) -> None:
-        """Take the next recording: `rec`, its result `res` and its result rows `rows`
-        (:func:`pipeline.results.recording_rows`).
+    def offer(self, rec, res: dict, rows: list[dict]) -> None:
+        """Take the next recording with a result, where it has a figure of its own
+        (:meth:`wants`): `rec`, its result `res` and its result rows `rows`
+        (:func:`pipeline.results.recording_rows`); the others are passed over.
 
         Parameters
         ----------
         rec : Recording
-            The recording (one :meth:`wants`).
+            The recording.
         res : dict
             Its stage result.
         rows : list of dict
             Its rows.
         """
+        if not self.wants(rec):
+            return
         position = self.count
         self.count += 1
         for r in rows:
