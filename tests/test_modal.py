@@ -349,3 +349,42 @@ def test_a_users_campaign_reduces_an_frf_set_into_its_report(tmp_path):
     md = (tmp_path / "reports/report.md").read_text()
     assert "figures/rec_roving_bare_frf_set.svg" in md and "stabilization diagram" in md
     assert (tmp_path / "reports/figures/rec_roving_bare_frf_set.svg").is_file()
+
+
+def test_the_diagrams_medians_roots_and_codes_are_those_of_the_plain_computations():
+    """The diagram's row medians, polynomial roots and stability codes, written for speed,
+    give exactly what np.median, np.roots and a pole-by-pole comparison give."""
+    from pipeline.modal import lscf
+    from pipeline.modal.shapes import mac as mac_of
+    from scipy.linalg import lapack
+
+    rng = np.random.default_rng(8)
+    for shape in [(5, 1001), (4, 1000), (1, 9), (3, 8)]:
+        x = rng.lognormal(size=shape)
+        assert np.array_equal(lscf._row_medians(x), np.median(x, axis=1))
+    for n in (2, 7, 20, 40):
+        a = np.append(rng.normal(size=n), 1.0)
+        assert np.array_equal(lscf._roots(a, lapack), np.roots(a[::-1]))
+    a = np.array([0.0, 0.5, -1.0, 1.0])                       # a root at 0: np.roots's own
+    assert np.array_equal(lscf._roots(a, lapack), np.roots(a[::-1]))
+    f_before = np.array([10.0, 20.0, 20.25, 40.0])
+    z_before = np.array([0.01, 0.02, 0.03, 0.05])
+    s_before = rng.normal(size=(6, 4)) + 1j * rng.normal(size=(6, 4))
+    fn = np.array([10.05, 20.125, 20.49, 30.0, 40.2, 10.02])
+    zeta = np.array([0.0105, 0.02, 0.03, 0.01, 0.0501, 0.02])
+    shapes_now = s_before[:, [0, 1, 2, 3, 3, 0]] + 0.05 * rng.normal(size=(6, 6))
+    shapes_now[:, 1] = s_before[:, 1]    # 20.125: a tie of 20 and 20.25, to the lower: "s"
+    codes = lscf._stability(fn, zeta, shapes_now, (f_before, z_before, s_before))
+    expected = []
+    for i in range(fn.size):
+        q = min(range(f_before.size), key=lambda j: (abs(f_before[j] - fn[i]), f_before[j]))
+        code = "o"
+        if abs(f_before[q] - fn[i]) <= lscf.STABLE_FREQ * fn[i]:
+            code = "f"
+            if abs(z_before[q] - zeta[i]) <= lscf.STABLE_ZETA * zeta[i]:
+                code = "d"
+                if mac_of(s_before[:, q], shapes_now[:, i]) >= lscf.STABLE_MAC:
+                    code = "s"
+        expected.append(code)
+    assert codes == expected and codes[1] == "s" and "o" in codes and "f" in codes
+    assert lscf._stability(fn, zeta, shapes_now, None) == ["o"] * fn.size

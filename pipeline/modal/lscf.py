@@ -81,7 +81,7 @@ def _toeplitz_sums(fs: FRFSet, n_max: int, dt: float):
     two real matrix products over the lines for all m."""
     theta = np.outer(2 * np.pi * fs.freq_hz * dt, np.arange(n_max + 1))   # (n_f, n + 1)
     cos, sin = np.cos(theta), np.sin(theta)
-    weight = 1.0 / np.median(fs.sigma, axis=1) ** 2            # (n_frf,)
+    weight = 1.0 / _row_medians(fs.sigma) ** 2                 # (n_frf,)
 
     def both_signs(c: np.ndarray, d: np.ndarray) -> np.ndarray:  # m = -n..-1 from +m
         return np.concatenate([(c + d)[..., :0:-1], c - d], axis=-1)
@@ -90,6 +90,14 @@ def _toeplitz_sums(fs: FRFSet, n_max: int, dt: float):
     s = both_signs(fs.g.real @ cos, fs.g.imag @ sin) * weight[:, None]
     t = both_signs((np.abs(fs.g) ** 2 * weight[:, None]).sum(axis=0) @ cos, 0.0)
     return r, s, t, weight
+
+
+def _row_medians(x: np.ndarray) -> np.ndarray:
+    """``np.median(x, axis=1)``, from a sort of the rows (numpy's vectorised sort is faster than
+    the selection ``np.median`` runs, on rows of thousands of lines)."""
+    n = x.shape[1]
+    srt = np.sort(x, axis=1)
+    return srt[:, n // 2] if n % 2 else (srt[:, n // 2 - 1] + srt[:, n // 2]) / 2
 
 
 def _block(c: np.ndarray, n: int, n_max: int) -> np.ndarray:
@@ -167,9 +175,10 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     for k, (n, a) in enumerate(denominators):
         padded[:n + 1, k] = a
     y_a = (Y.reshape(n_frf * size, size) @ padded).reshape(n_frf, size, -1)
-    out = []
+    out: list[list[Pole]] = []
+    before = None                                              # the order before's poles
     for k, (n, a) in enumerate(denominators):
-        z = np.roots(a[::-1])
+        z = _roots(a, lapack)
         lam = np.log(z.astype(complex)) / dt
         # numerators beta_o = -R^-1 S_o a = -L^-T (Y_o a)
         beta = -solve_triangular(L[:n + 1, :n + 1], y_a[:, :n + 1, k].T, lower=True,
@@ -181,35 +190,53 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
         keep = np.flatnonzero((lam.imag > 0) & (wn != 0) & (zeta > 0) & (zeta < MAX_ZETA) &
                               (fs.freq_hz[0] <= fn) & (fn <= f_hi))
         shapes = beta @ (z[keep, None] ** np.arange(n + 1)).T    # N_o(z_p), up to scale
-        found = [Pole(n, float(fn[k]), float(zeta[k]), "o", shapes[:, i])
-                 for i, k in enumerate(keep)]
-        out.append(_stability(found, out[-1] if out else []))
+        f_now, z_now = fn[keep], zeta[keep]
+        codes = _stability(f_now, z_now, shapes, before)
+        before = (f_now, z_now, shapes)
+        out.append([Pole(n, float(f_now[i]), float(z_now[i]), codes[i], shapes[:, i])
+                    for i in range(keep.size)])
     return out
 
 
-def _stability(now: list[Pole], before: list[Pole]) -> list[Pole]:
-    """`now`'s poles coded against the nearest in frequency of the order before."""
-    if not before:
-        return list(now)
-    f_before = np.array([q.fn_hz for q in before])
+def _roots(a: np.ndarray, lapack) -> np.ndarray:
+    """The roots of the monic polynomial sum_k a_k z^k (`a` ascending, a_n = 1): the
+    eigenvalues of its companion matrix, as ``np.roots(a[::-1])`` computes them (the same
+    LAPACK call, without its checks; a zero constant term, whose root ``np.roots`` takes out,
+    goes to it)."""
+    if a[0] == 0:
+        return np.roots(a[::-1])
+    n = a.size - 1
+    companion = np.diag(np.ones(n - 1), -1)
+    companion[0, :] = -a[-2::-1]
+    wr, wi, _, _, info = lapack.dgeev(companion, compute_vl=0, compute_vr=0, overwrite_a=1)
+    if info != 0:
+        return np.roots(a[::-1])
+    return wr + 1j * wi
+
+
+def _stability(fn: np.ndarray, zeta: np.ndarray, shapes: np.ndarray,
+               before: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> list[str]:
+    """The stability codes of one order's poles (frequencies `fn`, damping ratios `zeta`,
+    shapes the columns of `shapes`) against the nearest in frequency of the order `before`
+    (its fn, zeta and shapes; None for the first order, whose poles are all new)."""
+    if before is None or before[0].size == 0:
+        return ["o"] * fn.size
+    f_before, z_before, s_before = before
     order = np.argsort(f_before, kind="stable")
     f_sorted = f_before[order]
-    coded = []
-    for p in now:
-        # the nearest of the sorted frequencies (a tie, which distinct poles do not make, goes
-        # to the lower)
-        k = int(np.searchsorted(f_sorted, p.fn_hz))
-        near = [i for i in (k - 1, k) if 0 <= i < f_sorted.size]
-        q = before[int(order[min(near, key=lambda i: abs(f_sorted[i] - p.fn_hz))])]
-        code = "o"
-        if abs(q.fn_hz - p.fn_hz) <= STABLE_FREQ * p.fn_hz:
-            code = "f"
-            if abs(q.zeta - p.zeta) <= STABLE_ZETA * p.zeta:
-                code = "d"
-                if mac(q.shape, p.shape) >= STABLE_MAC:
-                    code = "s"
-        coded.append(Pole(p.order, p.fn_hz, p.zeta, code, p.shape))
-    return coded
+    # the nearest of the sorted frequencies (a tie, which distinct poles do not make, goes to
+    # the lower)
+    k = np.searchsorted(f_sorted, fn)
+    lo, hi = np.clip(k - 1, 0, f_sorted.size - 1), np.clip(k, 0, f_sorted.size - 1)
+    near = np.where(np.abs(f_sorted[hi] - fn) < np.abs(f_sorted[lo] - fn), hi, lo)
+    q = order[near]
+    freq_ok = np.abs(f_before[q] - fn) <= STABLE_FREQ * fn
+    damp_ok = freq_ok & (np.abs(z_before[q] - zeta) <= STABLE_ZETA * zeta)
+    codes = np.where(damp_ok, "d", np.where(freq_ok, "f", "o")).tolist()
+    for i in np.flatnonzero(damp_ok):
+        if mac(s_before[:, q[i]], shapes[:, i]) >= STABLE_MAC:
+            codes[i] = "s"
+    return codes
 
 
 def select(diagram: list[list[Pole]], n_modes: int | None = None,
