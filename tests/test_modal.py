@@ -388,3 +388,24 @@ def test_the_diagrams_medians_roots_and_codes_are_those_of_the_plain_computation
         expected.append(code)
     assert codes == expected and codes[1] == "s" and "o" in codes and "f" in codes
     assert lscf._stability(fn, zeta, shapes_now, None) == ["o"] * fn.size
+
+
+def test_the_pairs_products_are_the_products_of_their_columns():
+    """The residual terms' columns come in pairs [t, j t]: the fit forms their weighted
+    products from half as many real products, which must equal the columns' own."""
+    from pipeline.modal.globalfit import _re_cross, _re_cross_pairs
+
+    rng = np.random.default_rng(5)
+    w2 = rng.uniform(0.5, 2.0, (7, 50))
+    t = rng.normal(size=(50, 3)) + 1j * rng.normal(size=(50, 3))
+    s = rng.normal(size=(50, 4)) + 1j * rng.normal(size=(50, 4))
+
+    def pairs(x):
+        out = np.empty((x.shape[0], 2 * x.shape[1]), complex)
+        out[:, 0::2], out[:, 1::2] = x, 1j * x
+        return out
+
+    np.testing.assert_allclose(_re_cross_pairs(w2, t, s), _re_cross(w2, pairs(t), pairs(s)),
+                               rtol=1e-13, atol=1e-13 * 50)
+    np.testing.assert_allclose(_re_cross_pairs(w2, t), _re_cross(w2, pairs(t)),
+                               rtol=1e-13, atol=1e-13 * 50)

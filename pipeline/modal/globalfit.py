@@ -212,6 +212,42 @@ def _re_cross(w2: np.ndarray, a: np.ndarray, b: np.ndarray | None = None) -> np.
     return out
 
 
+def _re_cross_pairs(w2: np.ndarray, t: np.ndarray, s: np.ndarray | None = None) -> np.ndarray:
+    """:func:`_re_cross` of pairs of columns [t, j t] against pairs [s, j s] (each pair a
+    complex coefficient's real and imaginary parts, as the residual terms' columns are), from
+    the pairs' generators `t` (n_f, k) and `s` (n_f, l; `t` itself where not given): shape
+    (n_frf, 2k, 2l). With X + jY = sum_f w2 conj(t) s, the block of a pair of pairs is
+    [[X, -Y], [Y, X]], so half of the real products :func:`_re_cross` forms give all of it
+    (and of `t` against itself, only the pairs of pairs on and above the diagonal)."""
+    k = t.shape[1]
+    same = s is None
+    s = t if same else s
+    n_s = s.shape[1]
+    a, b = (np.triu_indices(k) if same else
+            (np.repeat(np.arange(k), n_s), np.tile(np.arange(n_s), k)))
+    prod = np.conj(t[:, a]) * s[:, b]                                 # (n_f, pairs)
+    xy = w2 @ np.concatenate([prod.real, prod.imag], axis=1)          # (n_frf, 2 pairs)
+    x, y = xy[:, :a.size], xy[:, a.size:]
+    out = np.empty((w2.shape[0], 2 * k, 2 * n_s))
+    out[:, 2 * a, 2 * b] = x
+    out[:, 2 * a + 1, 2 * b + 1] = x
+    out[:, 2 * a, 2 * b + 1] = -y
+    out[:, 2 * a + 1, 2 * b] = y
+    if same:  # the blocks below the diagonal: the transposes of those above
+        out[:, 2 * b, 2 * a] = x
+        out[:, 2 * b + 1, 2 * a + 1] = x
+        out[:, 2 * b + 1, 2 * a] = -y
+        out[:, 2 * b, 2 * a + 1] = y
+    return out
+
+
+def _real_times(theta: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """theta @ cols.T for real `theta` (n, p) and complex `cols` (n_f, p), shape (n, n_f): one
+    real product on the columns' (Re, Im) pairs (a complex array viewed as reals), half the
+    work of the complex product."""
+    return (theta @ np.ascontiguousarray(cols.T).view(float)).view(complex)
+
+
 def line_weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The set's line weights W^2 = sigma^-2, W and W^2 g, formed once for every fit of the set.
 
@@ -281,13 +317,17 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     c5 = (products[:, :p, p + idx] * sign).reshape(n, p, m, 2, 2)     # Re(Phi^H W^2 e)
     t7 = (products[:, p + idx[:, None], p + idx[None, :]] * np.outer(sign, sign)
           ).reshape(n, m, 2, 2, m, 2, 2)                              # Re(e^H W^2 e)
-    with_g = (w2g @ np.conj(both)).real
+    # Re(W^2 g conj(both)) as one real product: W^2 g's lines as (Re, Im) pairs (a complex
+    # array viewed as reals) against both's rows Re, Im interleaved alike
+    both_ri = both.view(float).reshape(w.size, -1, 2).transpose(0, 2, 1).reshape(2 * w.size,
+                                                                                -1)
+    with_g = np.ascontiguousarray(w2g).view(float) @ both_ri
     atb = with_g[:, :p]                                               # Re(Phi^H W^2 g)
     u = (with_g[:, p + idx] * sign).reshape(n, m, 2, 2)               # Re(e^H W^2 g)
     norm = np.sqrt(np.einsum("fpp->fp", gram_full))                   # unit-norm columns
     gram = gram_full / (norm[:, :, None] * norm[:, None, :])
     theta = np.linalg.solve(gram, (atb / norm)[..., None])[..., 0] / norm
-    resid = theta.astype(complex) @ np.ascontiguousarray(cols.T)     # the model, then
+    resid = _real_times(theta, cols)                                  # the model, then
     np.subtract(fs.g, resid, out=resid)                               # (g - model) W
     resid *= sw
     th = theta[:, :2 * m].reshape(n, m, 2)                            # (n_frf, m, j)
@@ -346,12 +386,15 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     if gram is None:
         gram = _re_cross(w2, np.concatenate([cols, new], axis=1))     # (n_frf, p + q, p + q)
     else:  # the model's block is known: the cross and the new block only
-        q = new.shape[1]
+        # the residual terms' columns, old and new, are pairs [t, j t]: their products come
+        # from half as many real products (:func:`_re_cross_pairs`); the modes' columns are not
+        q, k = new.shape[1], 2 * lam.size
         full = np.empty((fs.n_frf, p + q, p + q))
         full[:, :p, :p] = gram
-        full[:, :p, p:] = _re_cross(w2, cols, new)
+        full[:, :k, p:] = _re_cross(w2, cols[:, :k], new)
+        full[:, k:p, p:] = _re_cross_pairs(w2, cols[:, k::2], new[:, ::2])
         full[:, p:, :p] = np.transpose(full[:, :p, p:], (0, 2, 1))
-        full[:, p:, p:] = _re_cross(w2, new)
+        full[:, p:, p:] = _re_cross_pairs(w2, new[:, ::2])
         gram = full
     norm = np.sqrt(np.einsum("fpp->fp", gram))                        # unit-norm columns
     gram = gram / (norm[:, :, None] * norm[:, None, :])
@@ -360,8 +403,10 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
         atb = (w2g @ np.conj(cols)).real / norm[:, :p]
         theta = np.linalg.solve(g_aa, atb[..., None])[..., 0] / norm[:, :p]
         model = theta @ cols.T
-    # the new columns' products with the weighted residuals, every group at once
-    b_all = ((w2 * (fs.g - model)) @ np.conj(new)).real / norm[:, p:]
+    # the new columns' products with the weighted residuals, every group at once: of a pair
+    # [t, j t], Re(conj(t) r) and Re(conj(j t) r) = Im(conj(t) r)
+    half = (w2 * (fs.g - model)) @ np.conj(new[:, ::2])
+    b_all = np.stack([half.real, half.imag], axis=-1).reshape(fs.n_frf, -1) / norm[:, p:]
     out, k = [], p
     for b_cols in groups:
         sl = slice(k, k + b_cols.shape[1])
@@ -472,7 +517,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     return GlobalFit(lam=lam, lam_cov=lam_cov, theta=fit.theta, theta_cov=theta_cov, sens=sens,
                      chi2_reduced=chi2, cost=cost, dof=int(dof), lag1=rho, inflate=inflate,
                      misfit=misfit, t95=t95(dof), iterations=it,
-                     model=fit.theta @ fit.cols.T, terms=tuple(terms), gram=fit.gram)
+                     model=_real_times(fit.theta, fit.cols), terms=tuple(terms), gram=fit.gram)
 
 
 def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:

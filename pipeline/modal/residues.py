@@ -116,8 +116,8 @@ def shape_values(fs: FRFSet, fit, r: int, rows: list[int]) -> tuple[list[ShapeVa
                                 fit.theta_cov[rows_a, ir, ir], fit.theta_cov[ref_row, ir, ir],
                                 cov_nd, fit.t95)
     z[k], re_ci[k], im_ci[k] = 1.0, (1.0, 1.0), (0.0, 0.0)   # the reference component, exact
-    return [_value(fs, fs.responses[o], z[i], re_ci[i], im_ci[i])
-            for i, o in enumerate(rows)], z
+    zl, rl, il = z.tolist(), re_ci.tolist(), im_ci.tolist()   # Python numbers, once
+    return [_value(fs, fs.responses[o], zl[i], rl[i], il[i]) for i, o in enumerate(rows)], z
 
 
 #: Draws of the residues (their joint normal distribution) that give a shape combined over
