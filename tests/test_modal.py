@@ -351,6 +351,80 @@ def test_a_users_campaign_reduces_an_frf_set_into_its_report(tmp_path):
     assert (tmp_path / "reports/figures/rec_roving_bare_frf_set.svg").is_file()
 
 
+def test_the_fit_from_a_subsets_step_reaches_the_optimum_of_the_fit_from_the_diagram(
+        monkeypatch):
+    """Sets of 2 x PREFIT_FRFS FRFs or more start the global fit from one step of it on every
+    k-th FRF; the fit then goes on to its own optimum, the one it reaches from the diagram's
+    poles (within its convergence tolerance: far below one standard error)."""
+    from pipeline.modal import globalfit, lscf
+
+    recs, _ = h1_set(4, n_out=2 * globalfit.PREFIT_FRFS + 3)
+    fs = frf_set(recs)
+    clusters, _, _ = lscf.select(lscf.poles(fs, 40), None, lscf.resolved(fs.freq_hz))
+    lam0 = np.array([c.start.lam for c in clusters])
+    moved = globalfit._prefit(fs, lam0, 2 * np.pi * fs.freq_hz, (), globalfit.line_weights(fs),
+                              1e-3)
+    assert not np.array_equal(moved, lam0)          # the step was taken
+    assert np.all(np.abs(np.abs(moved) / np.abs(lam0) - 1) <= lscf.STABLE_FREQ)
+    fast = globalfit.fit_set(fs, lam0)
+    monkeypatch.setattr(globalfit, "PREFIT_FRFS", 10 ** 6)   # no subset: the diagram's poles
+    slow = globalfit.fit_set(fs, lam0)
+    se = np.sqrt(np.diag(slow.lam_cov))
+    diff = np.column_stack([fast.lam.real - slow.lam.real, fast.lam.imag - slow.lam.imag])
+    assert np.all(np.abs(diff.ravel()) <= 0.05 * se)
+    assert abs(fast.cost - slow.cost) <= 1e-7 * slow.cost
+
+
+def test_a_pole_the_subsets_step_moves_beyond_the_diagrams_tolerance_keeps_its_start(
+        monkeypatch):
+    from pipeline.modal import globalfit
+
+    recs, _ = h1_set(5, n_out=2 * globalfit.PREFIT_FRFS)
+    fs = frf_set(recs)
+    lam0 = np.array([complex(-1.9, 2 * np.pi * 30), complex(-2.5, 2 * np.pi * 33)])
+    shifted = lam0 * np.array([1.05, 1.001])        # the first 5 % away, the second 0.1 %
+    monkeypatch.setattr(globalfit, "_step", lambda fit, lam, mu: shifted)
+    out = globalfit._prefit(fs, lam0, 2 * np.pi * fs.freq_hz, (), globalfit.line_weights(fs),
+                            1e-3)
+    assert out[0] == lam0[0] and out[1] == shifted[1]
+    monkeypatch.setattr(globalfit, "_step", lambda fit, lam, mu: np.array(
+        [complex(1.0, lam0[0].imag), lam0[1]]))     # an unstable pole keeps its start too
+    out = globalfit._prefit(fs, lam0, 2 * np.pi * fs.freq_hz, (), globalfit.line_weights(fs),
+                            1e-3)
+    assert out[0] == lam0[0]
+
+
+def test_the_sets_rows_keep_their_channels_and_sources():
+    recs, _ = h1_set(6, n_out=6)
+    fs = frf_set(recs)
+    part = fs.rows(slice(1, None, 2))
+    assert part.n_frf == 3 and np.array_equal(part.g, fs.g[1::2])
+    assert np.array_equal(part.sigma, fs.sigma[1::2])
+    assert part.responses == fs.responses[1::2] and part.sources == fs.sources[1::2]
+    assert part.references == fs.references[1::2] and part.noise == fs.noise[1::2]
+
+
+def test_the_pairs_products_are_the_products_of_their_columns():
+    """The residual terms' columns come in pairs [t, j t]: the fit forms their weighted
+    products from half as many real products, which must equal the columns' own."""
+    from pipeline.modal.globalfit import _re_cross, _re_cross_pairs
+
+    rng = np.random.default_rng(5)
+    w2 = rng.uniform(0.5, 2.0, (7, 50))
+    t = rng.normal(size=(50, 3)) + 1j * rng.normal(size=(50, 3))
+    s = rng.normal(size=(50, 4)) + 1j * rng.normal(size=(50, 4))
+
+    def pairs(x):
+        out = np.empty((x.shape[0], 2 * x.shape[1]), complex)
+        out[:, 0::2], out[:, 1::2] = x, 1j * x
+        return out
+
+    np.testing.assert_allclose(_re_cross_pairs(w2, t, s), _re_cross(w2, pairs(t), pairs(s)),
+                               rtol=1e-13, atol=1e-13 * 50)
+    np.testing.assert_allclose(_re_cross_pairs(w2, t), _re_cross(w2, pairs(t)),
+                               rtol=1e-13, atol=1e-13 * 50)
+
+
 def test_the_diagrams_medians_roots_and_codes_are_those_of_the_plain_computations():
     """The diagram's row medians, polynomial roots and stability codes, written for speed,
     give exactly what np.median, np.roots and a pole-by-pole comparison give."""
@@ -388,24 +462,3 @@ def test_the_diagrams_medians_roots_and_codes_are_those_of_the_plain_computation
         expected.append(code)
     assert codes == expected and codes[1] == "s" and "o" in codes and "f" in codes
     assert lscf._stability(fn, zeta, shapes_now, None) == ["o"] * fn.size
-
-
-def test_the_pairs_products_are_the_products_of_their_columns():
-    """The residual terms' columns come in pairs [t, j t]: the fit forms their weighted
-    products from half as many real products, which must equal the columns' own."""
-    from pipeline.modal.globalfit import _re_cross, _re_cross_pairs
-
-    rng = np.random.default_rng(5)
-    w2 = rng.uniform(0.5, 2.0, (7, 50))
-    t = rng.normal(size=(50, 3)) + 1j * rng.normal(size=(50, 3))
-    s = rng.normal(size=(50, 4)) + 1j * rng.normal(size=(50, 4))
-
-    def pairs(x):
-        out = np.empty((x.shape[0], 2 * x.shape[1]), complex)
-        out[:, 0::2], out[:, 1::2] = x, 1j * x
-        return out
-
-    np.testing.assert_allclose(_re_cross_pairs(w2, t, s), _re_cross(w2, pairs(t), pairs(s)),
-                               rtol=1e-13, atol=1e-13 * 50)
-    np.testing.assert_allclose(_re_cross_pairs(w2, t), _re_cross(w2, pairs(t)),
-                               rtol=1e-13, atol=1e-13 * 50)

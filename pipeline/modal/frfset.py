@@ -91,6 +91,23 @@ class FRFSet:
         return replace(self, freq_hz=self.freq_hz[keep], g=self.g[:, keep],
                        sigma=self.sigma[:, keep])
 
+    def rows(self, rows: slice) -> "FRFSet":
+        """Some of the set's FRFs, with their channels, sources and noise.
+
+        Parameters
+        ----------
+        rows : slice
+            The FRFs.
+
+        Returns
+        -------
+        FRFSet
+            The set of those FRFs.
+        """
+        return replace(self, g=self.g[rows], sigma=self.sigma[rows],
+                       responses=self.responses[rows], references=self.references[rows],
+                       sources=self.sources[rows], noise=self.noise[rows])
+
 
 def _where(rec: FRFRecord) -> str:
     return f"{rec.source}#{rec.dataset}" if rec.dataset else rec.source

@@ -417,6 +417,47 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
     return out
 
 
+#: Sets of at least 2 x PREFIT_FRFS FRFs start the fit from the poles one step of it on every
+#: k-th FRF gives (PREFIT_FRFS of them at least, k = n_frf // PREFIT_FRFS; :func:`_prefit`).
+PREFIT_FRFS = 8
+
+
+def _step(fit: Projection, lam: np.ndarray, mu: float) -> np.ndarray:
+    """The poles one Levenberg-Marquardt step (damping `mu`) from `lam` reaches, given the
+    projection `fit` at `lam` (the step in the poles' parameters scaled to unit diagonal)."""
+    jj, grad = fit.normal()
+    scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
+    step = -np.linalg.solve(jj / np.outer(scale, scale) + mu * np.eye(lam.size * 2),
+                            grad / scale) / scale
+    return lam + (-step[0::2] + 1j * step[1::2])                    # sigma = -Re lambda
+
+
+def _prefit(fs: FRFSet, lam: np.ndarray, w: np.ndarray, terms: tuple[tuple[str, int], ...],
+            weights: tuple, mu: float) -> np.ndarray:
+    """Starting poles for the fit of the whole set `fs`: one step from `lam` of the fit of every
+    k-th of its FRFs (k = n_frf // PREFIT_FRFS). The LSCF's poles start the fit where its
+    bias (in damping above all) leaves them, and the first step of the whole set's fit, a
+    projection of every FRF, mostly removes that bias, which the subset's step removes for a
+    fraction of the cost; the whole set's fit then goes on from there to its own convergence,
+    as from any start (the result is its optimum, within its convergence tolerance). A pole
+    that the step moves beyond the stabilization diagram's frequency tolerance
+    (:data:`pipeline.modal.lscf.STABLE_FREQ`) or to a damping ratio outside (0, MAX_ZETA) (a
+    mode the subset hardly sees) keeps its start."""
+    from pipeline.modal.lscf import STABLE_FREQ
+
+    rows = slice(None, None, fs.n_frf // PREFIT_FRFS)
+    try:
+        moved = _step(project(fs.rows(rows), lam, w, terms, tuple(x[rows] for x in weights)),
+                      lam, mu)
+    except np.linalg.LinAlgError:  # a subset whose columns are singular: the start as given
+        return lam
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = -moved.real / np.abs(moved)
+    keep = ((np.abs(np.abs(moved) - np.abs(lam)) <= STABLE_FREQ * np.abs(lam)) &
+            (moved.imag > 0) & (zeta > 0) & (zeta < MAX_ZETA))
+    return np.where(keep, moved, lam)
+
+
 def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
             terms: tuple[tuple[str, int], ...] = (),
             weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> GlobalFit:
@@ -458,9 +499,11 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
         raise InputError(f"{fs.freq_hz.size} lines x {fs.n_frf} FRFs are too few for {m} mode(s) "
                          "with residues and residual terms per FRF")
     weights = line_weights(fs) if weights is None else weights
+    mu = 1e-3
+    if fs.n_frf >= 2 * PREFIT_FRFS:
+        lam = _prefit(fs, lam, w, terms, weights, mu)
     fit = project(fs, lam, w, terms, weights)
     cost = fit.cost
-    mu = 1e-3
     it = 0
     for it in range(1, max_iter + 1):
         jj, grad = fit.normal()
