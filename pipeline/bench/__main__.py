@@ -296,7 +296,8 @@ Targets: RMS <= 1.2 sqrt(CRLB), |bias| <= 0.25 sqrt(CRLB), coverage 95 +/- 3 %, 
 the right count on >= 98 % of the draws. `modal_speed.csv`: one set of 100 FRFs x 2,000 lines,
 this pipeline (automatic choice and global fit) against sdypy-EMA's LSCF + LSFD at orders 40
 and 60 (the modes picked nearest the true frequencies, which this pipeline is not told), wall
-time and each one's largest relative error. See `pipeline/bench/modal.py`.
+time (each tool's fastest call over rounds that call every tool once, so that a slow spell of
+the machine slows them alike) and each one's largest relative error. See `pipeline/bench/modal.py`.
 
 ## speed.csv, speed.png
 

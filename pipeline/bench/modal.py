@@ -310,8 +310,8 @@ def _ema(f: np.ndarray, h: np.ndarray, band: tuple[float, float], freqs: list[fl
 
 def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> list[dict]:
     """Wall time of one set of `n_frf` FRFs x about 2,000 lines, this pipeline against
-    sdypy-EMA (one thread; the fastest of repeats), and each one's largest relative error of f_n
-    and zeta.
+    sdypy-EMA (one thread; each one's fastest call over interleaved rounds), and each one's
+    largest relative error of f_n and zeta.
 
     Parameters
     ----------
@@ -335,46 +335,56 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
     truth = np.array(case.modes)
     rows = []
     modal_analysis(frf_set(h1_records(SetCase("warm", case.modes, 4, 100.0), 2)))  # warm-up
-    wall, res = _fastest(lambda: modal_analysis(fs, band))
+    funs = {"ours": lambda: modal_analysis(fs, band)}
+    if with_ema:
+        for order in (40, 60):
+            funs[order] = (lambda order=order: _ema(fs.freq_hz, fs.g, band,
+                                                    [m[0] for m in case.modes], order))
+    walls, results = _fastest(funs)
+    res = results["ours"]
     fn = np.array([m.fn_hz for m in res.modes])
     zeta = np.array([m.zeta for m in res.modes])
     rows.append(_speed_row("pipeline modal", "automatic choice, global ML fit", n_frf,
-                           fs.band(*band), wall, fn, zeta, truth))
+                           fs.band(*band), walls["ours"], fn, zeta, truth))
     ours = rows[0]
-    ours["target"] = ("PASS" if wall < SPEED_TARGET_S else "FAIL") + \
+    ours["target"] = ("PASS" if walls["ours"] < SPEED_TARGET_S else "FAIL") + \
         f" (under {SPEED_TARGET_S:g} s)"
-    if with_ema:
-        for order in (40, 60):
-            wall, (fn_e, z_e) = _fastest(
-                lambda: _ema(fs.freq_hz, fs.g, band, [m[0] for m in case.modes], order))
-            how = f"order {order}" + (" (its README's)" if order == 60 else "")
-            rows.append(_speed_row("sdypy-EMA LSCF + LSFD", f"{how}, poles picked nearest the "
-                                   "true frequencies", n_frf, fs.band(*band), wall, fn_e, z_e,
-                                   truth))
-            peer = rows[-1]
-            as_good = (peer["zeta_max_rel_error"] != "" and
-                       float(ours["zeta_max_rel_error"]) <= float(peer["zeta_max_rel_error"]) and
-                       float(ours["fn_max_rel_error"]) <= float(peer["fn_max_rel_error"]))
-            times = wall / float(ours["wall_s"])
-            peer["target"] = (("PASS" if times >= SPEED_TARGET_X and as_good else "FAIL") +
-                              f" (the pipeline {times:.2f} x as fast, "
-                              f"{'as accurate or more' if as_good else 'less accurate'})")
+    for order in (40, 60) if with_ema else ():
+        fn_e, z_e = results[order]
+        how = f"order {order}" + (" (its README's)" if order == 60 else "")
+        rows.append(_speed_row("sdypy-EMA LSCF + LSFD", f"{how}, poles picked nearest the "
+                               "true frequencies", n_frf, fs.band(*band), walls[order], fn_e,
+                               z_e, truth))
+        peer = rows[-1]
+        as_good = (peer["zeta_max_rel_error"] != "" and
+                   float(ours["zeta_max_rel_error"]) <= float(peer["zeta_max_rel_error"]) and
+                   float(ours["fn_max_rel_error"]) <= float(peer["fn_max_rel_error"]))
+        times = walls[order] / float(ours["wall_s"])
+        peer["target"] = (("PASS" if times >= SPEED_TARGET_X and as_good else "FAIL") +
+                          f" (the pipeline {times:.2f} x as fast, "
+                          f"{'as accurate or more' if as_good else 'less accurate'})")
     return rows
 
 
-#: Each timing is repeated while the repeats take less than this (at most MAX_REPEATS times) and
-#: the fastest is reported, as ``timeit`` does and as the fit's speed benchmark does.
-REPEAT_BUDGET_S, MAX_REPEATS = 5.0, 5
+#: The tools are timed in rounds, each round calling every tool once, while the rounds take
+#: less than this (at most MAX_REPEATS rounds), and each tool's fastest call is reported, as
+#: ``timeit`` does and as the fit's speed benchmark does: interleaved, a slow spell of the
+#: machine (another tenant's load) slows every tool's calls alike instead of one tool's.
+REPEAT_BUDGET_S, MAX_REPEATS = 15.0, 5
 
 
-def _fastest(fun):
-    """The fastest wall time of repeated calls of `fun`, and its result."""
-    best, spent, out = float("inf"), 0.0, None
+def _fastest(funs: dict) -> tuple[dict, dict]:
+    """The fastest wall time of each of `funs` (name -> callable) over interleaved rounds of
+    calls, and each one's result."""
+    best = {name: float("inf") for name in funs}
+    out: dict = {}
+    spent = 0.0
     for _ in range(MAX_REPEATS):
-        t0 = time.perf_counter()
-        out = fun()
-        wall = time.perf_counter() - t0
-        best, spent = min(best, wall), spent + wall
+        for name, fun in funs.items():
+            t0 = time.perf_counter()
+            out[name] = fun()
+            wall = time.perf_counter() - t0
+            best[name], spent = min(best[name], wall), spent + wall
         if spent >= REPEAT_BUDGET_S:
             break
     return best, out
