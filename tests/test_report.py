@@ -240,6 +240,19 @@ def test_the_campaign_trend_draws_every_recording_with_its_interval():
     assert len(ax_z.collections[0].get_segments()) == 0  # none where the method gives none
     assert ax_f.get_lines()[0].get_rasterized()  # past RASTER_POINTS: an image in the SVG
     assert "fit, mode 1 (3000)" in [t.get_text() for t in ax_f.get_legend().get_texts()]
+    # a binned series past RASTER_POINTS bins: its points, bars and band are an image too;
+    # up to RASTER_POINTS, vector
+    for n, dense in ((plots.stage.RASTER_POINTS + 1, True), (plots.stage.RASTER_POINTS, False)):
+        idx = 4 * np.arange(n)
+        v = np.full(n, 5.0)
+        binned = {"label": "fit, mode 1", "index": idx, "width": 4, "n": 4 * n}
+        for q, unit in (("fn", "_hz"), ("zeta", "")):
+            for part in ("", "_lo", "_hi", "_min", "_max"):
+                binned[f"{q}{part}{unit}"] = v
+        with plots.style():
+            ax_f = plots.campaign_trend([binned]).axes[0]
+        assert [a.get_rasterized() for a in ax_f.collections + ax_f.get_lines()] == \
+            [dense] * (len(ax_f.collections) + 1)
 
 
 def test_a_long_campaigns_trend_is_binned_as_it_is_read(monkeypatch):

@@ -151,9 +151,11 @@ def stage_figure(record, result: dict, *, params: dict | None = None, title: str
 
 
 
-#: Past this many recordings a trend's points and intervals are rasterized inside the SVG (one
-#: image of the data in the vector figure, its axes and labels still vector).
-RASTER_POINTS = 2000
+#: Past this many points (recordings, or bins of them) a trend's points, intervals and bands are
+#: rasterized inside the SVG (one image of the data in the vector figure, its axes and labels
+#: still vector): a vector trend of 2,000 bins is an SVG of 1.5 MB, which the report embeds and a
+#: browser redraws at every scroll.
+RASTER_POINTS = 500
 
 
 def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
@@ -195,7 +197,7 @@ def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
                       rasterized=dense)
             if width > 1:  # each point a bin's mean: the range of its values as a band
                 ax.fill_between(x, g[f"{q}_min{unit}"], g[f"{q}_max{unit}"], step="mid",
-                                color=colour, alpha=0.35, linewidth=0)
+                                color=colour, alpha=0.35, linewidth=0, rasterized=dense)
             ax.plot(x, v, ".", color=colour, markersize=2 if dense or width > 1 else 4,
                     label=label, rasterized=dense)
     ax_f.set_ylabel("f_n (Hz)")

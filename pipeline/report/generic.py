@@ -237,8 +237,15 @@ def generic_sources(m: Manifest, results: Results) -> list[str]:
     list of str
         Markdown list items' text.
     """
-    sources = [f"`{r.path}`" for e in m.experiments for r in e.recordings]
-    if not results.large or len(sources) <= RESULT_ROWS:
+    # the first RESULT_ROWS + 1 and a count: a list of every name would hold a string per
+    # recording (10^5 of them) for a list that shows 200
+    sources, n = [], 0
+    for e in m.experiments:
+        for r in e.recordings:
+            n += 1
+            if not results.large or len(sources) <= RESULT_ROWS:
+                sources.append(f"`{r.path}`")
+    if not results.large or n <= RESULT_ROWS:
         return sources
-    return sources[:RESULT_ROWS] + [f"... and {len(sources) - RESULT_ROWS} more: the `source` and "
+    return sources[:RESULT_ROWS] + [f"... and {n - RESULT_ROWS} more: the `source` and "
                                     "`source_sha256` columns of `results.csv`"]
