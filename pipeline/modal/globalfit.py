@@ -515,9 +515,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
             break
         improved = done = False
         for _ in range(12):
-            step = -np.linalg.solve(jj / np.outer(scale, scale) + mu * np.eye(2 * m),
-                                    grad / scale) / scale
-            trial = lam + (-step[0::2] + 1j * step[1::2])          # sigma = -Re lambda
+            trial = _step(fit, lam, mu)
             if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
                 mu *= 10
                 continue
