@@ -430,17 +430,15 @@ def test_the_diagrams_medians_roots_and_codes_are_those_of_the_plain_computation
     give exactly what np.median, np.roots and a pole-by-pole comparison give."""
     from pipeline.modal import lscf
     from pipeline.modal.shapes import mac as mac_of
-    from scipy.linalg import lapack
-
     rng = np.random.default_rng(8)
     for shape in [(5, 1001), (4, 1000), (1, 9), (3, 8)]:
         x = rng.lognormal(size=shape)
         assert np.array_equal(lscf._row_medians(x), np.median(x, axis=1))
     for n in (2, 7, 20, 40):
         a = np.append(rng.normal(size=n), 1.0)
-        assert np.array_equal(lscf._roots(a, lapack), np.roots(a[::-1]))
+        assert np.array_equal(lscf._roots(a), np.roots(a[::-1]))
     a = np.array([0.0, 0.5, -1.0, 1.0])                       # a root at 0: np.roots's own
-    assert np.array_equal(lscf._roots(a, lapack), np.roots(a[::-1]))
+    assert np.array_equal(lscf._roots(a), np.roots(a[::-1]))
     f_before = np.array([10.0, 20.0, 20.25, 40.0])
     z_before = np.array([0.01, 0.02, 0.03, 0.05])
     s_before = rng.normal(size=(6, 4)) + 1j * rng.normal(size=(6, 4))

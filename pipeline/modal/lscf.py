@@ -178,7 +178,7 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     out: list[list[Pole]] = []
     before = None                                              # the order before's poles
     for k, (n, a) in enumerate(denominators):
-        z = _roots(a, lapack)
+        z = _roots(a)
         lam = np.log(z.astype(complex)) / dt
         # numerators beta_o = -R^-1 S_o a = -L^-T (Y_o a)
         beta = -solve_triangular(L[:n + 1, :n + 1], y_a[:, :n + 1, k].T, lower=True,
@@ -198,11 +198,13 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     return out
 
 
-def _roots(a: np.ndarray, lapack) -> np.ndarray:
+def _roots(a: np.ndarray) -> np.ndarray:
     """The roots of the monic polynomial sum_k a_k z^k (`a` ascending, a_n = 1): the
     eigenvalues of its companion matrix, as ``np.roots(a[::-1])`` computes them (the same
     LAPACK call, without its checks; a zero constant term, whose root ``np.roots`` takes out,
     goes to it)."""
+    from scipy.linalg import lapack
+
     if a[0] == 0:
         return np.roots(a[::-1])
     n = a.size - 1
