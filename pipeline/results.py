@@ -19,6 +19,7 @@ stages' own, written with 9 significant digits.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from pipeline.errors import InputError
@@ -134,34 +135,35 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
         The rows, in manifest order (a recording without a result has none; a refused one
         its reason), read one recording at a time (a campaign of 10^5 is never held whole).
     """
+    top = str(build)  # paths as strings: no Path (interning its parts) per recording
     for exp in manifest.experiments:
         for rec in exp.recordings:
             if rec.kind in reference_kinds:
                 continue
             base = {"experiment": exp.id, "recording": rec.key, "condition": rec.condition,
                     "role": rec.role or "", "kind": rec.kind, "method": rec.method,
-                    "source": str(rec.path), "source_sha256": sha256(Path(rec.path))}
+                    "source": rec.path, "source_sha256": sha256(rec.path)}
             if rec.key in refusals:
                 yield dict(base, flags=f"REFUSED: {refusals[rec.key]}")
                 continue
-            path = build / f"{rec.key}.json"
-            if not path.exists():
+            path = os.path.join(top, f"{rec.key}.json")
+            if not os.path.exists(path):
                 continue
             result = read_result(path)
-            methods = build / f"{rec.key}.methods.json"
-            compared = read_result(methods) if methods.exists() else None
+            methods = os.path.join(top, f"{rec.key}.methods.json")
+            compared = read_result(methods) if os.path.exists(methods) else None
             rows = recording_rows(base, result, compared)
             if each is not None:
                 each(rec, result, rows)
             yield from rows
 
 
-def read_result(path: Path) -> dict:
+def read_result(path: str | Path) -> dict:
     """A stage's JSON result.
 
     Parameters
     ----------
-    path : Path
+    path : str or Path
         The result file.
 
     Returns
@@ -175,7 +177,8 @@ def read_result(path: Path) -> dict:
         The file cannot be read or is not JSON (naming it).
     """
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        with open(path, encoding="utf-8") as f:
+            return json.loads(f.read())
     except (OSError, ValueError) as err:
         raise InputError(f"cannot read the stage result ({err})", path) from None
 

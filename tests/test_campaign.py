@@ -556,18 +556,21 @@ def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figur
     recordings' results: a campaign of 10^5 reads each result once at the end, not twice."""
     from collections import Counter
 
+    from pipeline import results as results_module
     from pipeline.report import figures
 
     campaign, build, reference = synthetic
     reads: Counter = Counter()
-    read_text = Path.read_text
+    read_result = results_module.read_result  # what reads a stage's result, wherever
 
-    def counted(self, *args, **kwargs):
-        if self.suffix == ".json" and self.is_relative_to(build):
-            reads[self] += 1
-        return read_text(self, *args, **kwargs)
+    def counted(path):
+        full = Path(path).resolve()
+        if full.suffix == ".json" and full.is_relative_to(build):
+            reads[full] += 1
+        return read_result(path)
 
-    monkeypatch.setattr(Path, "read_text", counted)
+    monkeypatch.setattr(results_module, "read_result", counted)
+    monkeypatch.setattr(figures, "_json", counted)
     monkeypatch.setattr(figures, "RECORDING_FIGURES", 5)  # 24 recordings: the trend is drawn
     monkeypatch.chdir(build.parent)
     try:

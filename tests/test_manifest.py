@@ -95,6 +95,31 @@ def test_a_folder_linked_out_of_the_campaign_is_refused(campaign, tmp_path_facto
         manifest.load(_write(campaign, GOOD))
 
 
+@pytest.mark.parametrize("written", ["5.1/mode1_uncontrolled.uff", "./5.1//mode1_uncontrolled.uff",
+                                     "5.1/./mode1_uncontrolled.uff/"])
+@pytest.mark.parametrize("here", [False, True])
+def test_a_recordings_path_is_its_folder_joined_as_pathlib_joins(campaign, monkeypatch, written,
+                                                                  here):
+    """A recording's path is a string (no Path, interning its parts, per recording), the same
+    text as ``str(campaign / file)``: redundant separators and ``.`` dropped, and a manifest in
+    the working folder (campaign ``.``) adds no ``./``; a link inside the campaign is kept as
+    named."""
+    from pathlib import Path
+
+    text = GOOD.replace('file = "5.1/mode1_uncontrolled.uff"', f'file = "{written}"', 1)
+    path = _write(campaign, text)
+    if here:
+        monkeypatch.chdir(campaign)
+        path = Path(path.name)
+    rec = manifest.load(path).recording("5.1-component-mode1/uncontrolled.frf")
+    assert isinstance(rec.path, str) and rec.path == str(path.parent / written)
+    assert rec.path == ("" if here else f"{campaign}/") + "5.1/mode1_uncontrolled.uff"
+    os.symlink("mode1_uncontrolled.uff", campaign / "5.1/linked.uff")
+    _write(campaign, text.replace(written, "5.1/linked.uff"))
+    linked = manifest.load(path).recording("5.1-component-mode1/uncontrolled.frf")
+    assert linked.path == ("" if here else f"{campaign}/") + "5.1/linked.uff"
+
+
 def test_the_plan_names_every_recording_and_the_table(campaign, capsys):
     path = _write(campaign, GOOD)
     assert main(["manifest", str(path), "--build", "B"]) == 0

@@ -89,12 +89,12 @@ class Job:
         return [self.out(".csv"), self.out(".json")] + \
             ([self.out(".methods.json")] if self.compared else [])
 
-    def inputs(self) -> list[Path]:
+    def inputs(self) -> list[str]:
         """Every file this job reads.
 
         Returns
         -------
-        list of Path
+        list of str
             The recording, its partner and parameter files.
         """
         rec = self.recording
@@ -109,13 +109,13 @@ class Job:
             found += [params] if params is not None else []
         return found
 
-    def description(self, inputs: list[Path]) -> str:
+    def description(self, inputs: list[str]) -> str:
         """What the result depends on besides the contents of its `inputs` (:meth:`inputs`) and
         the code.
 
         Parameters
         ----------
-        inputs : list of Path
+        inputs : list of str
             The job's input files.
 
         Returns
@@ -177,11 +177,11 @@ def _compute(job: Job) -> dict[str, str]:
     if rec.kind == "deck":
         from pipeline.io import bdf
 
-        out, modes = stages.fe(bdf.read(rec.path), file=str(rec.path), recording=rec)
+        out, modes = stages.fe(bdf.read(rec.path), file=rec.path, recording=rec)
         return {job.out(".json"): stages.json_text(out),
                 job.out(".shapes.csv"): stages.shapes_csv(modes)}
     if rec.kind == "frf-set":
-        out, _, _ = stages.modal([str(rec.path)], band_hz=rec.band_hz, n_modes=rec.modes,
+        out, _, _ = stages.modal([rec.path], band_hz=rec.band_hz, n_modes=rec.modes,
                                  recording=rec)
         return {job.out(".json"): stages.json_text(out)}
     csv_path = job.out(".csv")
@@ -348,11 +348,11 @@ def _unspooled(message: Spooled, spool: Path, build: str) -> Outcome:
     """The outcome of a local pool's `message` (:func:`_reduce_spooled`) for the build folder
     `build`: the spooled outputs by path, or the refusal read from its spool file (removed)."""
     key, suffixes = message
-    stem = spool / _spool_name(key)
+    stem = f"{spool}/{_spool_name(key)}"  # a string: no Path (interning its parts) per recording
     if suffixes is None:
-        path = Path(f"{stem}.refusal")
-        refusal = path.read_text(encoding="utf-8")
-        path.unlink()
+        with open(f"{stem}.refusal", encoding="utf-8") as f:
+            refusal = f.read()
+        os.unlink(f"{stem}.refusal")
         return Outcome(key, refusal=refusal)
     return Outcome(key, spooled={f"{build}/{key}{suffix}": f"{stem}.{k}"
                                  for k, suffix in enumerate(suffixes)})

@@ -4,6 +4,7 @@ file in the build folder, and the content hashes of the input files."""
 from __future__ import annotations
 
 import fcntl
+import os
 import sqlite3
 import time
 from hashlib import sha256
@@ -29,6 +30,10 @@ class State:
         self.db = sqlite3.connect(path)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.execute("PRAGMA synchronous=NORMAL")
+        # a page cache of 256 KiB, not SQLite's 2 MiB: rows are looked up in manifest order, so
+        # the pages a run reads follow each other (measured: the same speed), and a cache that
+        # fills with the campaign would show as 2 MiB of engine memory more at 10^4 recordings
+        self.db.execute("PRAGMA cache_size=-256")
         self.db.execute("CREATE TABLE IF NOT EXISTS files (path TEXT PRIMARY KEY, size INTEGER, "
                         "mtime_ns INTEGER, sha256 TEXT)")
         self.db.execute("CREATE TABLE IF NOT EXISTS results (name TEXT PRIMARY KEY, "
@@ -37,12 +42,12 @@ class State:
         # with its recordings, the engine's memory should not
         self._last_commit = time.monotonic()
 
-    def file_hash(self, path: Path) -> str:
+    def file_hash(self, path: str | Path) -> str:
         """SHA-256 of a file, recomputed only where its size or modification time changed.
 
         Parameters
         ----------
-        path : Path
+        path : str or Path
             The file.
 
         Returns
@@ -52,7 +57,7 @@ class State:
         """
         from pipeline.digest import file_sha256
 
-        st = path.stat()
+        st = os.stat(path)
         cached = self.db.execute("SELECT size, mtime_ns, sha256 FROM files WHERE path = ?",
                                  (str(path),)).fetchone()
         if cached is not None and cached[0] == st.st_size and cached[1] == st.st_mtime_ns:
@@ -88,7 +93,7 @@ class State:
             return False, None
         if found[1] is not None:
             return True, found[1]
-        return all(Path(p).is_file() for p in outputs), None
+        return all(os.path.isfile(p) for p in outputs), None
 
     def done(self, name: str, digest: str, refusal: str | None = None) -> None:
         """Record that `name` was computed from `digest` (and refused, where `refusal` says why).

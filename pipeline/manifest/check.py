@@ -31,40 +31,50 @@ class _Inside:
     """Resolves a manifest's file names inside its campaign folder `root` (resolved once): it
     refuses absolute paths, ``..``, links leading out and files that do not exist. Folders are
     resolved once each (a campaign's 10^5 files lie in a few): a file costs one ``lstat``, and a
-    full resolution only where it is itself a link."""
+    full resolution only where it is itself a link.
+
+    Paths are strings joined as :mod:`pathlib` joins them (``a//b/./c`` is ``a/b/c``; a root of
+    ``.`` is left out), without a ``Path`` per file: CPython 3.11's pathlib interns every part of
+    every path it parses, and the file names of 10^5 recordings would churn the interpreter's
+    table of interned strings, whose reallocations leave the engine's memory growing with the
+    campaign."""
 
     #: Resolved folders remembered at most (then forgotten together).
     FOLDERS = 4096
 
     def __init__(self, root: Path, manifest: Path):
         self.root, self.manifest = root, manifest
-        self.resolved = root.resolve()
-        self._folders: dict[Path, Path] = {}
+        self.resolved = os.path.realpath(root)
+        top = str(root)
+        self._prefix = "" if top == "." else top if top.endswith("/") else top + "/"
+        self._folders: dict[str, str] = {}
 
-    def _folder(self, folder: Path) -> Path:
+    def _folder(self, folder: str) -> str:
         found = self._folders.get(folder)
         if found is None:
             if len(self._folders) >= self.FOLDERS:
                 self._folders.clear()
-            found = self._folders[folder] = folder.resolve()
+            found = self._folders[folder] = os.path.realpath(folder or ".")
         return found
 
-    def __call__(self, relative: str) -> Path:
-        rel = Path(relative)
-        if rel.is_absolute() or ".." in rel.parts:
+    def __call__(self, relative: str) -> str:
+        parts = [p for p in relative.split("/") if p and p != "."]
+        if relative.startswith("/") or ".." in parts:
             raise InputError(f"file {relative!r} must be a path inside the campaign folder",
                              self.manifest)
-        path = self.root / rel
+        path = self._prefix + "/".join(parts) if parts else str(self.root)
         try:
             st = os.lstat(path)
         except OSError:
             st = None
         link = st is not None and stat.S_ISLNK(st.st_mode)
-        full = path.resolve() if link else self._folder(path.parent) / path.name
-        if not full.is_relative_to(self.resolved):
+        folder, name = os.path.split(path)
+        full = os.path.realpath(path) if link else os.path.join(self._folder(folder), name)
+        inside = self.resolved.rstrip("/") + "/"
+        if not (full == self.resolved or full.startswith(inside)):
             raise InputError(f"file {relative!r} leads outside the campaign folder",
                              self.manifest)
-        if not (full.is_file() if link else st is not None and stat.S_ISREG(st.st_mode)):
+        if not (os.path.isfile(full) if link else st is not None and stat.S_ISREG(st.st_mode)):
             raise InputError(f"file {relative!r} named by the manifest does not exist",
                              self.manifest)
         return path

@@ -25,7 +25,9 @@ class Recording:
     kind: str
     role: str
     file: str
-    path: Path
+    #: `file` inside the campaign folder, as a string (``str(root / file)``; see
+    #: :class:`pipeline.manifest.check._Inside` for why not a Path)
+    path: str
     method: str
     band_hz: tuple[float, float] | None
     dataset: int | None = None

@@ -21,14 +21,15 @@ import tempfile
 from array import array
 from collections.abc import Iterator, Sequence
 from dataclasses import fields
-from pathlib import Path
 
 from pipeline.manifest.model import Experiment, Recording
 
 #: Experiments kept in memory (a tuple); a manifest of more goes to a temporary file.
 IN_MEMORY = 512
-#: Bytes read back at a time while iterating.
-CHUNK_BYTES = 1 << 20
+#: Bytes read back at a time while iterating: small (below glibc's initial mmap threshold), since
+#: a buffer of 1 MiB, freed and taken again for every chunk of every pass, was measured to leave
+#: the engine's heap ~2 MiB larger per 3 x 10^4 experiments.
+CHUNK_BYTES = 1 << 16
 
 
 class Builder:
@@ -138,18 +139,14 @@ class Spilled(Sequence):
 #: The fields written, in order (an experiment's without its recordings, then each recording's).
 _HEAD = tuple(f.name for f in fields(Experiment) if f.name != "recordings")
 _RECORDING = tuple(f.name for f in fields(Recording))
-_PATH_FIELD = _RECORDING.index("path")
 
 
 def _encode(exp: Experiment) -> bytes:
     """The marshal data of `exp` (ValueError where its parameters hold what marshal cannot)."""
-    recordings = tuple(tuple(str(v) if k == _PATH_FIELD else v for k, v in enumerate(
-        getattr(r, name) for name in _RECORDING)) for r in exp.recordings)
+    recordings = tuple(tuple(getattr(r, name) for name in _RECORDING) for r in exp.recordings)
     return marshal.dumps((tuple(getattr(exp, name) for name in _HEAD), recordings))
 
 
 def _decode(data) -> Experiment:
     head, recordings = marshal.loads(data)
-    return Experiment(*head, recordings=tuple(
-        Recording(*r[:_PATH_FIELD], Path(r[_PATH_FIELD]), *r[_PATH_FIELD + 1:])
-        for r in recordings))
+    return Experiment(*head, recordings=tuple(Recording(*r) for r in recordings))

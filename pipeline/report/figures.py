@@ -6,6 +6,7 @@ starts drawing them (:mod:`pipeline.report.drawing`)."""
 from __future__ import annotations
 
 import csv
+import os
 import re
 from pathlib import Path
 
@@ -300,15 +301,16 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     from pipeline.results import recording_rows
 
     chosen = RecordingFigures(build)
+    top = str(build)  # paths as strings: no Path (interning its parts) per recording
     for exp in m.experiments:
         for rec in exp.recordings:
-            result_path = build / f"{rec.key}.json"
-            if not result_path.is_file():
+            result_path = os.path.join(top, f"{rec.key}.json")
+            if not os.path.isfile(result_path):
                 continue
             res = _json(result_path)
-            methods = build / f"{rec.key}.methods.json"
-            chosen.offer(rec, res, recording_rows({}, res, _json(methods) if methods.is_file()
-                                                  else None))
+            methods = os.path.join(top, f"{rec.key}.methods.json")
+            chosen.offer(rec, res, recording_rows({}, res, _json(methods)
+                                                  if os.path.isfile(methods) else None))
     return chosen.figures()
 
 
@@ -345,7 +347,7 @@ class RecordingFigures:
             Whether :meth:`offer` takes it.
         """
         return rec.kind == "frf-set" or (rec.kind in ("frf", "time") and
-                                         (self.build / f"{rec.key}.csv").is_file())
+                                         os.path.isfile(f"{self.build}/{rec.key}.csv"))
 
     def offer(self, rec, res: dict, rows: list[dict]) -> None:
         """Take the next recording with a result, where it has a figure of its own
