@@ -314,3 +314,34 @@ def test_a_large_campaigns_experiments_are_kept_on_disk_and_read_back_whole(tmp_
     assert str(dated.experiments[-1].parameters["when"]["value"]) == "2026-12-18"
     monkeypatch.setattr(store, "IN_MEMORY", 512)
     assert isinstance(manifest.load(path).experiments, tuple)  # a small campaign: in memory
+
+
+@pytest.mark.parametrize("collide", [False, True])
+def test_a_large_campaigns_twice_named_experiments_are_each_named_at_their_line(
+        tmp_path, monkeypatch, collide):
+    """The check keeps 8 bytes per experiment (its id's hash) and reads the experiments again
+    only where two hashes are equal: an id named three times (once by an experiment that fails
+    its own checks) gives a problem at each later one's header line; ids whose hashes merely
+    collide (every hash made equal) are not twins."""
+    from pipeline.bench import campaign as synthetic
+    from pipeline.manifest import check, store
+
+    monkeypatch.setattr(store, "IN_MEMORY", 4)
+    if collide:
+        monkeypatch.setattr(check, "_id_hash", lambda exp_id: 7)
+    path = synthetic.write(tmp_path / "campaign", 11, decay_samples=64)
+    text = path.read_text()
+    text = text.replace('id = "run-0006"', 'id = "run-0002"').replace(
+        'id = "run-0009"', 'id = "run-0002"').replace(  # twice more; the last one fails
+        'title = "run 9"\nmode = 1', 'title = "run 9"\nmode = "one"')
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        manifest.load(path)
+    msg, lines = err.value.message, text.splitlines()
+    assert msg.startswith("3 problems: "), msg
+    found = [(int(part.removeprefix("line ").split(":")[0]), part.split(": ", 1)[1])
+             for part in msg.split(": ", 1)[1].split("; line ")]
+    headers = [n for n, line in enumerate(lines, 1) if line == "[[experiment]]"]
+    assert found == [(headers[6], "experiment 'run-0002' appears twice"),
+                     (headers[9], "experiment 'run-0002': mode = 'one' is not a int"),
+                     (headers[9], "experiment 'run-0002' appears twice")], found

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import base64
+import csv
 import re
+import statistics
 from html.parser import HTMLParser
 
 import numpy as np
@@ -183,6 +185,22 @@ def test_the_report_keeps_only_the_figures_it_shows(tmp_path):
     assert "data:image/svg+xml;base64," in (tmp_path / "report.html").read_text()
 
 
+def test_the_summarys_median_and_range_are_the_exact_ones():
+    """The summary's median (the middle two's mean for an even count), least and greatest value
+    come from one partitioned copy of the values; they are exactly statistics.median, min and
+    max, ties and single values included."""
+    from array import array
+
+    from pipeline.report.generic import _median_range
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3, 4, 11, 1000, 1001):
+        for values in (rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6, n),
+                       np.round(rng.standard_normal(n), 1)):  # ties
+            v = array("d", values)
+            assert _median_range(v) == (statistics.median(v), min(v), max(v)), n
+
+
 def test_a_large_campaign_is_summarised_with_its_trend_and_bounded_figures(tmp_path, monkeypatch):
     """A campaign past RESULT_ROWS rows gets the summary per method and mode, the trend over its
     recordings and at most RECORDING_FIGURES figures of single recordings, the flagged ones
@@ -203,6 +221,15 @@ def test_a_large_campaign_is_summarised_with_its_trend_and_bounded_figures(tmp_p
     assert status == 0 and summary.reduced == 30
     md = (build / "reports/report.md").read_text()
     assert "## Summary" in md and "| fit | 1 | 30 |" in md and "## Flagged results" in md
+    # its median and range are those of results.csv's values (30 rows: the middle two's mean)
+    with open(build / "reports/results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    cells = [c.strip() for c in next(line for line in md.splitlines()
+                                     if line.startswith("| fit | 1 | 30 |")).strip("|").split("|")]
+    for (median, span), key in ((cells[3:5], "fn_hz"), (cells[5:7], "zeta")):
+        values = [float(r[key]) for r in rows if r[key]]
+        assert len(values) == 30 and median == f"{statistics.median(values):.6g}"
+        assert span == f"{min(values):.6g} .. {max(values):.6g}"
     shown = sorted(p.name for p in (build / "reports/figures").iterdir())
     assert shown == ["campaign_trend.svg"] + [f"rec_run-{k:04d}_uncontrolled_frf.svg"
                                               for k in range(4)]

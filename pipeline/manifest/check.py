@@ -8,7 +8,6 @@ import re
 import stat
 import sys
 from array import array
-from bisect import bisect_left
 from hashlib import blake2b
 from pathlib import Path
 
@@ -236,24 +235,22 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)
     experiments = Builder()
-    # the ids' 64-bit hashes and experiment numbers (16 bytes each, no object per experiment:
-    # a campaign of 10^5 experiments would hold its ids for the whole check); twice-named ids
-    # are found at the end
-    seen, seen_at = array("Q"), array("q")
-    added, failed = array("q"), {}  # the experiments checked whole; the ids of the others
+    # the ids' 64-bit hashes, in order (8 bytes each, no object per experiment: a campaign of
+    # 10^5 experiments would hold its ids for the whole check); twice-named ids are found at
+    # the end. The experiments not checked whole are few: number -> id (None where unread)
+    seen = array("Q")
+    failed: dict[int, str | None] = {}
     problems = _Problems(path)
     intern = sys.intern
     for i, exp in enumerate(blocks if blocks is not None else
                             _need(data, "experiment", list, "manifest", path), start=1):
-        where = f"experiment {i}"
+        where, exp_id = f"experiment {i}", None
         try:
             if not isinstance(exp, dict):
                 raise InputError(f"{where} is not a table", path)
             exp_id = _need(exp, "id", str, where, path)
             where = f"experiment {exp_id!r}"
-            seen.append(int.from_bytes(blake2b(exp_id.encode(), digest_size=8).digest(),
-                                       "little"))
-            seen_at.append(i)
+            seen.append(_id_hash(exp_id))
             params = exp.get("parameters", {})
             if not isinstance(params, dict):
                 raise InputError(f"{where}: parameters is not a table", path)
@@ -283,32 +280,43 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             experiments.add(Experiment(
                 id=exp_id, section=intern(section), title=_need(exp, "title", str, where, path),
                 mode=mode, tables=tuple(tables), parameters=params, recordings=tuple(recordings)))
-            added.append(i)
         except InputError as err:
             problems.add(err, i)
-            if len(seen_at) and seen_at[-1] == i:
-                failed[i] = exp_id  # its id was read: it may be another's twin
+            failed[i] = exp_id  # where its id was read, it may be another's twin
     done = experiments.done()
-    _twice(seen, seen_at, lambda n: failed[n] if n in failed else done[bisect_left(added, n)].id,
-           problems, path)
+    _twice(seen, done, failed, problems, path)
     problems.raise_all()
     return Manifest(path=path, root=root, title=title, experiments=done)
 
 
-def _twice(hashes: array, numbers: array, id_of, problems: "_Problems", path: Path) -> None:
-    """Add a problem for every experiment whose id an earlier one has (`hashes` of the ids of
-    the experiments `numbers`, 1-based; `id_of(number)` reads an experiment's id back)."""
+def _id_hash(exp_id: str) -> int:
+    """An experiment id's 64-bit hash (BLAKE2b)."""
+    return int.from_bytes(blake2b(exp_id.encode(), digest_size=8).digest(), "little")
+
+
+def _twice(hashes: array, done, failed: dict, problems: "_Problems", path: Path) -> None:
+    """Add a problem for every experiment whose id an earlier one has: `hashes` are the
+    :func:`_id_hash` of every id read, in order (sorted here, in place: no copy of them), `done`
+    the experiments checked whole and `failed` the ids of the others by number (1-based). Only
+    where two hashes are equal are the experiments read again, to name the twins."""
     if len(hashes) < 2:
         return
     import numpy as np
 
     h = np.frombuffer(hashes, dtype=np.uint64)
-    order = np.argsort(h, kind="stable")
-    same = np.flatnonzero(h[order][1:] == h[order][:-1])
-    if not same.size:
+    h.sort()
+    twins = {int(x) for x in h[1:][h[1:] == h[:-1]]}
+    del h
+    if not twins:
         return
-    for a, b in zip(order[same], order[same + 1]):
-        first, later = int(numbers[a]), int(numbers[b])
-        if id_of(first) == id_of(later):  # not merely a collision of the hashes
-            problems.add(InputError(f"experiment {id_of(later)!r} appears twice", path), later)
+    first: dict[str, int] = {}
+    checked_whole = iter(done)
+    for number in range(1, len(done) + len(failed) + 1):
+        exp_id = failed[number] if number in failed else next(checked_whole).id
+        if exp_id is None or _id_hash(exp_id) not in twins:
+            continue
+        if exp_id in first:  # not merely a collision of the hashes
+            problems.add(InputError(f"experiment {exp_id!r} appears twice", path), number)
+        else:
+            first[exp_id] = number
     problems.found.sort(key=lambda found: found[0] or 0)

@@ -6,7 +6,6 @@ results and the refusals, each list bounded, with ``results.csv`` holding every 
 from __future__ import annotations
 
 import csv
-import statistics
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -195,14 +194,32 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
     return md + [""]
 
 
+def _median_range(values: array) -> tuple[float, float, float]:
+    """The median (as :func:`statistics.median`: the mean of the middle two of an even count),
+    least and greatest of `values` (``array("d")``, not empty), from one partitioned copy of 8
+    bytes a value (sorting them as Python floats took 32 bytes a value, 3 MB at 10^5 rows).
+    """
+    import numpy as np
+
+    n = len(values)
+    i = n // 2
+    part = np.partition(np.frombuffer(values, dtype=np.float64), sorted({0, i - (n % 2 == 0), i,
+                                                                         n - 1}))
+    median = part[i] if n % 2 else (part[i - 1] + part[i]) / 2
+    return float(median), float(part[0]), float(part[n - 1])
+
+
 def _summary(results: Results, pipe_table, table, drawn: dict) -> list[str]:
     """A large campaign's summary, figures and flagged results (Markdown lines)."""
     lines = []
     for (method, mode), (n, fn, zeta, flagged) in sorted(results.groups.items()):
         line = [method, mode, str(n)]
         for v in (fn, zeta):
-            line += ([f"{statistics.median(v):.6g}", f"{min(v):.6g} .. {max(v):.6g}"] if v else
-                     ["", ""])
+            if v:
+                median, lo, hi = _median_range(v)
+                line += [f"{median:.6g}", f"{lo:.6g} .. {hi:.6g}"]
+            else:
+                line += ["", ""]
         lines.append(line + [str(flagged)])
     md = ['<a id="summary"></a>', "", "## Summary", ""]
     md += pipe_table(table(lines, ["method", "mode", "rows", "f_n median (Hz)", "f_n range (Hz)",
