@@ -177,7 +177,8 @@ def campaign(out: Path) -> None:
                          "recordings": "1", "samples": str(n), "wall_s": f"{w1 + w2:.2f}",
                          "peak_rss_mib": f"{max(r1, r2):.1f}"})
     columns = ["what", "recordings", "samples", "jobs", "wall_s", "per_recording_ms",
-               "marginal_ms", "estimator_ms", "overhead_x_estimator", "peak_rss_mib"]
+               "marginal_ms", "estimator_ms", "overhead_x_estimator", "peak_rss_mib",
+               "peak_x_smallest", "target"]
     (out / "campaign.csv").write_text(_csv(rows, columns), encoding="utf-8")
     fig = Figure(figsize=(8, 3.5))
     ax1, ax2 = fig.subplots(1, 2)
@@ -330,8 +331,11 @@ between two sizes (start-up cancels); `estimator_ms`: the estimator alone on one
 of 40 records through the stage function, no I/O), timed just before each campaign (this
 machine's speed drifts over minutes); `overhead_x_estimator`: (`marginal_ms` x jobs - e) / e, e
 the mean `estimator_ms` of the two campaigns the marginal spans: the CPU time a recording costs
-beyond its estimator, in units of the estimator. Targets: overhead at most 2 x the estimator; wall time linear and peak
-memory flat in the number of recordings. Then one decay record of 10^3 to 10^6 samples through
+beyond its estimator, in units of the estimator; `peak_x_smallest`: the peak RSS (the largest
+process's: the client) over the smallest campaign's of the same kind. Targets (`target`):
+overhead at most 2 x the estimator from 10^4 recordings; wall time linear; peak memory flat in
+the number of recordings, at most 1.05 x the smallest campaign's at the largest (one size's
+peak varies by ~3 % from run to run). Then one decay record of 10^3 to 10^6 samples through
 `ingest` and the logarithmic decrement, each in a process of its own.
 
 ## cluster.csv

@@ -166,6 +166,15 @@ def estimator_ms(campaign: Path, n: int = 40) -> dict[str, float]:
     return out
 
 
+#: The issue's targets for a campaign: a recording's overhead at most this many times its
+#: estimator's own time (at 10^4 recordings and more) ...
+OVERHEAD_TARGET_X = 2.0
+#: ... and the peak memory flat in the number of recordings: at the largest campaign at most this
+#: many times the smallest's (the peak of one campaign size varies by ~3 % from run to run,
+#: measured: 142-146 MiB at 10^3 recordings).
+PEAK_TARGET_X = 1.05
+
+
 def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]:
     """Throughput and memory of `pipeline reduce --jobs 2`: FRF campaigns of every size in
     `sizes` and campaigns of FRFs and decays up to `mixed_max` recordings of each.
@@ -189,7 +198,7 @@ def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for decays in (False, True):
-            prev = None
+            prev = smallest = None
             for n in sizes:
                 if decays and n > mixed_max:
                     continue
@@ -209,12 +218,25 @@ def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]
                        "recordings": str(count), "jobs": str(jobs), "wall_s": f"{wall:.2f}",
                        "per_recording_ms": f"{1e3 * wall / count:.2f}",
                        "estimator_ms": f"{own:.2f}", "peak_rss_mib": f"{rss:.0f}"}
+                smallest = smallest or rss
+                row["peak_x_smallest"] = f"{rss / smallest:.3f}"
+                verdicts = []
                 if prev is not None:  # the marginal cost: startup cancels out
                     marginal = 1e3 * (wall - prev[1]) / (count - prev[0])
                     # the estimator's time over both runs the marginal spans
                     both = (own + prev[2]) / 2
+                    overhead = (marginal * jobs - both) / both
                     row["marginal_ms"] = f"{marginal:.2f}"
-                    row["overhead_x_estimator"] = f"{(marginal * jobs - both) / both:.2f}"
+                    row["overhead_x_estimator"] = f"{overhead:.2f}"
+                    if count >= 10 ** 4:
+                        verdicts.append(("PASS" if overhead <= OVERHEAD_TARGET_X else "FAIL") +
+                                        f" overhead (at most {OVERHEAD_TARGET_X:g} x)")
+                if n == max(m for m in sizes if not decays or m <= mixed_max) and prev:
+                    verdicts.append(("PASS" if rss <= PEAK_TARGET_X * smallest else "FAIL") +
+                                    f" peak flat (at most {PEAK_TARGET_X:g} x the smallest "
+                                    "campaign's)")
+                if verdicts:
+                    row["target"] = "; ".join(verdicts)
                 rows.append(row)
                 prev = (count, wall, own)
                 shutil.rmtree(build)
