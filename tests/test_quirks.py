@@ -11,11 +11,10 @@ from __future__ import annotations
 import struct
 
 import numpy as np
-import pytest
 
 from pipeline.io import read_frf
 
-from conftest import ROOT, sdof_receptance
+from conftest import sdof_receptance
 
 F = 4.0 + 0.01 * np.arange(64)
 H = sdof_receptance(F, 4.3, 0.02)
