@@ -1,7 +1,8 @@
 """The campaign manifest (``raw/experiments.toml``): what was recorded, and how to reduce it.
 
 Written by the experimenter, never by a stage. Each ``[[experiment]]`` has an ``id`` (as in the
-thesis reference's ``experiments.json``), a thesis ``section``, a ``title``, the ``mode`` it
+thesis reference's ``experiments.json``; a simple name, since it names the experiment's folder in
+the build: letters, digits and ``_ . + -`` after the first), a thesis ``section``, a ``title``, the ``mode`` it
 studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
 ``kind`` (``frf`` or ``time`` for recordings, ``frf-set`` for a file of many FRFs of one test,

@@ -44,6 +44,7 @@ class _Inside:
     def __init__(self, root: Path, manifest: Path):
         self.root, self.manifest = root, manifest
         self.resolved = os.path.realpath(root)
+        self._inside = self.resolved.rstrip("/") + "/"  # what a path inside begins with
         top = str(root)
         self._prefix = "" if top == "." else top if top.endswith("/") else top + "/"
         self._folders: dict[str, str] = {}
@@ -57,6 +58,9 @@ class _Inside:
         return found
 
     def __call__(self, relative: str) -> str:
+        if "\0" in relative:  # no file system takes it (os.lstat would raise ValueError)
+            raise InputError(f"file {relative!r} is not a file name (it holds a NUL character)",
+                             self.manifest)
         parts = [p for p in relative.split("/") if p and p != "."]
         if relative.startswith("/") or ".." in parts:
             raise InputError(f"file {relative!r} must be a path inside the campaign folder",
@@ -69,8 +73,7 @@ class _Inside:
         link = st is not None and stat.S_ISLNK(st.st_mode)
         folder, name = os.path.split(path)
         full = os.path.realpath(path) if link else os.path.join(self._folder(folder), name)
-        inside = self.resolved.rstrip("/") + "/"
-        if not (full == self.resolved or full.startswith(inside)):
+        if not (full == self.resolved or full.startswith(self._inside)):
             raise InputError(f"file {relative!r} leads outside the campaign folder",
                              self.manifest)
         if not (os.path.isfile(full) if link else st is not None and stat.S_ISREG(st.st_mode)):
@@ -93,6 +96,10 @@ def _band(value, where: str, path: Path) -> tuple[float, float]:
 _EXPERIMENT = re.compile(r"^[ \t]*\[\[[ \t]*experiment[ \t]*\]\][ \t]*(?:#.*)?$", re.M)
 #: A condition's name: free (``open-loop``, ``gain_2``...), "model" being the reference kinds'.
 _CONDITION = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
+#: An experiment's id: it names the experiment's folder in the build and its make targets, so a
+#: simple name (a ``/``, ``..``, a space or a NUL would lead out of the build folder, break make
+#: or the file system).
+_ID = re.compile(r"\w[\w.+-]*")
 _RECORDING = re.compile(
     r"^[ \t]*\[\[[ \t]*experiment[ \t]*\.[ \t]*recording[ \t]*\]\][ \t]*(?:#.*)?$", re.M)
 
@@ -251,6 +258,10 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             exp_id = _need(exp, "id", str, where, path)
             where = f"experiment {exp_id!r}"
             seen.append(_id_hash(exp_id))
+            if not _ID.fullmatch(exp_id):
+                raise InputError(f"{where}: the id must be a simple name (letters, digits and "
+                                 "'_', '.', '+', '-' after the first; it names the experiment's "
+                                 "folder in the build)", path)
             params = exp.get("parameters", {})
             if not isinstance(params, dict):
                 raise InputError(f"{where}: parameters is not a table", path)
