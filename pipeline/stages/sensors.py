@@ -4,13 +4,11 @@ read."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from pipeline.errors import InputError
 from pipeline.stages.common import K31_COHERENCE_MIN, K31_PHASE_TOL_DEG, stamp
 
 
-def params_file(experiment) -> Path | None:
+def params_file(experiment) -> str | None:
     """The sensor parameter file an experiment names (its ``parameters`` recording), if any.
 
     Parameters
@@ -20,8 +18,8 @@ def params_file(experiment) -> Path | None:
 
     Returns
     -------
-    Path or None
-        The parameter file.
+    str or None
+        The parameter file's path (as :attr:`pipeline.manifest.Recording.path`).
     """
     found = [r.path for r in experiment.recordings if r.kind == "parameters"]
     return found[0] if found else None
