@@ -135,7 +135,6 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
         The rows, in manifest order (a recording without a result has none; a refused one
         its reason), read one recording at a time (a campaign of 10^5 is never held whole).
     """
-    top = str(build)  # paths as strings: no Path (interning its parts) per recording
     for exp in manifest.experiments:
         for rec in exp.recordings:
             if rec.kind in reference_kinds:
@@ -146,16 +145,39 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
             if rec.key in refusals:
                 yield dict(base, flags=f"REFUSED: {refusals[rec.key]}")
                 continue
-            path = os.path.join(top, f"{rec.key}.json")
-            if not os.path.exists(path):
+            stored = stored_result(build, rec.key)
+            if stored is None:
                 continue
-            result = read_result(path)
-            methods = os.path.join(top, f"{rec.key}.methods.json")
-            compared = read_result(methods) if os.path.exists(methods) else None
+            result, compared = stored
             rows = recording_rows(base, result, compared)
             if each is not None:
                 each(rec, result, rows)
             yield from rows
+
+
+def stored_result(build: str | Path, key: str) -> tuple[dict, dict | None] | None:
+    """Recording `key`'s stage result under the build folder `build` and its damping-methods
+    comparison, where it has them (paths as strings: no Path, which interns its parts, per
+    recording of a campaign).
+
+    Parameters
+    ----------
+    build : str or Path
+        The build folder.
+    key : str
+        The recording's key.
+
+    Returns
+    -------
+    (dict, dict or None) or None
+        Its result and comparison (None where it has none); None where it has no result.
+    """
+    top = str(build)
+    path = os.path.join(top, f"{key}.json")
+    if not os.path.exists(path):
+        return None
+    methods = os.path.join(top, f"{key}.methods.json")
+    return read_result(path), (read_result(methods) if os.path.exists(methods) else None)
 
 
 def read_result(path: str | Path) -> dict:

@@ -350,9 +350,10 @@ def _unspooled(message: Spooled, spool: Path, build: str) -> Outcome:
     key, suffixes = message
     stem = f"{spool}/{_spool_name(key)}"  # a string: no Path (interning its parts) per recording
     if suffixes is None:
-        with open(f"{stem}.refusal", encoding="utf-8") as f:
+        path = f"{stem}.refusal"
+        with open(path, encoding="utf-8") as f:
             refusal = f.read()
-        os.unlink(f"{stem}.refusal")
+        os.unlink(path)
         return Outcome(key, refusal=refusal)
     return Outcome(key, spooled={f"{build}/{key}{suffix}": f"{stem}.{k}"
                                  for k, suffix in enumerate(suffixes)})

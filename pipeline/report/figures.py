@@ -298,19 +298,15 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     modal figure), at most :data:`RECORDING_FIGURES` of them, and past that many the campaign's
     trend (:class:`RecordingFigures`, fed one recording at a time: a campaign of 10^5 is read
     through once, not held)."""
-    from pipeline.results import recording_rows
+    from pipeline.results import recording_rows, stored_result
 
     chosen = RecordingFigures(build)
-    top = str(build)  # paths as strings: no Path (interning its parts) per recording
     for exp in m.experiments:
         for rec in exp.recordings:
-            result_path = os.path.join(top, f"{rec.key}.json")
-            if not os.path.isfile(result_path):
-                continue
-            res = _json(result_path)
-            methods = os.path.join(top, f"{rec.key}.methods.json")
-            chosen.offer(rec, res, recording_rows({}, res, _json(methods)
-                                                  if os.path.isfile(methods) else None))
+            stored = stored_result(build, rec.key)
+            if stored is not None:
+                res, compared = stored
+                chosen.offer(rec, res, recording_rows({}, res, compared))
     return chosen.figures()
 
 
