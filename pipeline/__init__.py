@@ -11,6 +11,8 @@ stays cheap; every function's docstring has an example.
 
 =========================  =====================================================================
 ``read_frf``, ``read_time`` one FRF (with coherence) or time record from UFF 58/58b, CSV, LVM, MAT
+``estimate_frfs``,         FRFs with coherence from force and response time records (H1, H2,
+``FRFSettings``            Hv, impact hits, the local polynomial method)
 ``fit_modes``              modal fit of an FRF band: fn, zeta with 95 % intervals, residuals
 ``real_part_damping``      Eq. (5-1), the half-power real-part formula, with its interval
 ``half_power_damping``     half-power bandwidth of |H|
@@ -45,6 +47,7 @@ __version__ = "0.1.0"
 
 #: The public names and the module each comes from (``(module, attribute)`` where they differ).
 API = {"read_frf": "pipeline.io", "read_time": "pipeline.io", "read_record": "pipeline.io",
+       "estimate_frfs": "pipeline.spectral", "FRFSettings": "pipeline.spectral",
        "fit_modes": "pipeline.damping.fit", "real_part_damping": "pipeline.damping.realpart",
        "half_power_damping": "pipeline.damping.halfpower",
        "log_decrement": "pipeline.damping.decay",

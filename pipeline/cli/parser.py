@@ -7,8 +7,8 @@ import argparse
 from pipeline import stages
 from pipeline.cli.batch import cmd_manifest, cmd_reduce, cmd_report, cmd_simulate, cmd_tables
 from pipeline.cli.common import DAMPING_METHODS
-from pipeline.cli.single import (cmd_compare, cmd_coupling, cmd_damping, cmd_fe, cmd_ingest,
-                                 cmd_k31, cmd_modal, cmd_modes, cmd_voltage)
+from pipeline.cli.single import (cmd_compare, cmd_coupling, cmd_damping, cmd_fe, cmd_frf,
+                                 cmd_ingest, cmd_k31, cmd_modal, cmd_modes, cmd_voltage)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -37,6 +37,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--kind", choices=("frf", "time"), default="frf", help="record kind")
     s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
     s.set_defaults(func=cmd_ingest)
+    _add_frf(sub)
 
     def add_form_arg(s):
         s.add_argument("--form", choices=("receptance", "mobility", "accelerance", "ratio"),
@@ -244,3 +245,45 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+
+
+def _add_frf(sub) -> None:
+    """The ``frf`` subcommand: FRFs with coherence from force and response time records."""
+    s = sub.add_parser("frf", help="FRFs with coherence from force and response time records",
+                       description="Estimate FRFs and their coherence from multi-channel time "
+                       "records (UFF 58 time datasets, CSV with a time column, .mat, .lvm): H1, "
+                       "H2 or Hv from windowed, overlapped and averaged segments (the numbers of "
+                       "scipy.signal.csd and welch for the same settings), one segment per hit "
+                       "with --impact, or the local polynomial method (--estimator lpm) on the "
+                       "whole record. Writes UFF 58 FRFs and coherences with the settings in "
+                       "their ID lines, where the pipeline's readers get them back.")
+    s.add_argument("inputs", nargs="+", metavar="TIME_FILE", help="time-record files")
+    s.add_argument("--input", required=True, metavar="CH", help="the input (force or drive) "
+                   "channel: its name, its dataset number (FILE:K among several files) or its "
+                   "node and direction (12:+Z)")
+    s.add_argument("--output", nargs="+", metavar="CH", help="the response channels (default: "
+                   "every other channel)")
+    s.add_argument("--estimator", choices=("h1", "h2", "hv", "lpm"), default="h1",
+                   help="estimator (%(default)s)")
+    s.add_argument("--window", choices=("hann", "flattop", "rect", "force-exponential"),
+                   help="window (default hann; force-exponential with --impact)")
+    size = s.add_mutually_exclusive_group()
+    size.add_argument("--df", type=float, metavar="HZ", help="line spacing, Hz (the segment is "
+                      "the nearest whole number of samples)")
+    size.add_argument("--segment", type=float, metavar="S", help="segment length, s")
+    s.add_argument("--overlap", type=float, default=0.5, help="overlap of segments, a fraction "
+                   "(%(default)s)")
+    s.add_argument("--impact", action="store_true", help="impact test: one segment per hit of "
+                   "the hammer; double hits and clipped channels are left out, by name")
+    s.add_argument("--trigger", type=float, default=0.1, help="impact trigger level, a fraction "
+                   "of the largest force (%(default)s)")
+    s.add_argument("--pretrigger", type=float, metavar="S", help="impact pre-trigger, s "
+                   "(default 1 %% of the segment)")
+    s.add_argument("--exp-tau", type=float, metavar="S", help="exponential window's time "
+                   "constant, s (default a quarter of the segment); its damping is removed "
+                   "downstream")
+    s.add_argument("-o", "--uff", required=True, metavar="OUT.uff", help="UFF file to write "
+                   "(FRFs and coherences, dataset 58)")
+    s.add_argument("--json", action="store_true", help="print the estimation's settings and "
+                   "hits as one JSON object")
+    s.set_defaults(func=cmd_frf)

@@ -174,6 +174,51 @@ def cmd_compare(args: argparse.Namespace) -> None:
                   f"{verdict}")
 
 
+# --- frf -----------------------------------------------------------------------------------------
+
+def cmd_frf(args: argparse.Namespace) -> None:
+    """``pipeline frf``: FRFs with coherence from time records, written as UFF 58.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`pipeline.cli.parser.parser`).
+
+    Raises
+    ------
+    InputError
+        A bad input file, channel or option (printed as ``error: <file>: ...``).
+    """
+    from pipeline.io import uffwrite
+    from pipeline.io.atomic import atomic_path
+    from pipeline.spectral import FRFSettings
+    from pipeline.stages.spectra import frf
+
+    if Path(args.uff).suffix.lower() not in (".uff", ".unv"):
+        raise InputError(f"-o {args.uff}: write the FRFs to a .uff or .unv file")
+    settings = FRFSettings(estimator=args.estimator, window=args.window, overlap=args.overlap,
+                           impact=args.impact, trigger=args.trigger,
+                           pretrigger_s=args.pretrigger, exp_tau_s=args.exp_tau)
+    out, est = frf(args.inputs, input_channel=args.input, outputs=args.output,
+                   settings=settings, df_hz=args.df, segment_s=args.segment)
+    datasets = []
+    for rec in est.frfs:
+        ids = uffwrite.settings_lines(dict(est.settings), f"pipeline frf {rec.response.name}")
+        datasets += uffwrite.frf_datasets(rec.freq_hz, rec.h, rec.coherence, response=rec.response,
+                                          reference=rec.reference, settings=ids)
+    with atomic_path(Path(args.uff)) as tmp:
+        uffwrite.write(tmp, datasets)
+    if args.json:
+        emit(out, None)
+        return
+    words = " ".join(f"{k}={v}" for k, v in est.settings.items())
+    print(f"{args.uff}: {out['n_frf']} FRF(s) over {out['input']!r}, {out['lines']} lines at "
+          f"{out['df_hz']:.6g} Hz ({words})")
+    for hit in est.hits:
+        print(f"  hit at {hit.t_s:.6g} s, peak {hit.peak:.4g}: "
+              f"{'REFUSED, ' + hit.refused if hit.refused else 'used'}")
+
+
 # --- modal ---------------------------------------------------------------------------------------
 
 def _write_modal_uff(path: str, fs, res) -> None:

@@ -31,6 +31,42 @@ def _ids(settings: dict[str, str]) -> dict[str, str]:
     return out
 
 
+def settings_lines(words: dict[str, str], first: str) -> dict[str, str]:
+    """ID lines 1-5 holding `first` on line 1 and `words` as ``key=value`` words on lines 2, 4
+    and 5 (where :mod:`pipeline.io.uff` reads settings back; line 3 is the date).
+
+    Parameters
+    ----------
+    words : dict of str to str
+        Settings without spaces in keys or values.
+    first : str
+        Line 1, a description (cut to 80 characters).
+
+    Returns
+    -------
+    dict of str to str
+        ``id1``..``id5``.
+
+    Raises
+    ------
+    InputError
+        Words that do not fit three lines of 80 characters.
+    """
+    lines, line = [], ""
+    for key, value in words.items():
+        word = f"{key}={value}"
+        if line and len(line) + 1 + len(word) > 80:
+            lines.append(line)
+            line = ""
+        line = f"{line} {word}" if line else word
+    lines.append(line)
+    if len(lines) > 3 or any(len(t) > 80 for t in lines):
+        raise InputError(f"the settings {' '.join(f'{k}={v}' for k, v in words.items())} do not "
+                         "fit the UFF's three ID lines")
+    lines += ["NONE"] * (3 - len(lines))
+    return {"id1": first[:80], "id2": lines[0], "id3": "NONE", "id4": lines[1], "id5": lines[2]}
+
+
 def _entity(name: str) -> str:
     return (name or "NONE")[:10]
 
