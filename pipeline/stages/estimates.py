@@ -4,8 +4,13 @@
 from __future__ import annotations
 
 from pipeline.errors import InputError
+from pipeline.stages.chain import corrected
 from pipeline.stages.common import (MODES_COHERENCE_MIN, N_BOOT, PROMINENCE_DB, SEED, assumed,
                                     noise_model, stamp)
+
+
+#: Bootstrap replicates of the real part on a smoothed model (only its point estimate is used).
+CHAIN_N_BOOT = 100
 
 
 def frf_json(file: str, frf, res, method: str, recording=None) -> dict:
@@ -147,7 +152,11 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
                           n_boot=n_boot, seed=seed)
     if method == "log-decrement":
         return decay_json(file, record, result, recording)
-    return frf_json(file, record, result, "fit" if method == "fit" else "real-part", recording)
+    name = "fit" if method == "fit" else "real-part"
+    out = frf_json(file, record, result, name, recording)
+    return corrected(record, out, name, lambda frf: estimate(
+        frf, file=file, method=method, band_hz=band_hz, n_modes=n_modes, n_boot=CHAIN_N_BOOT,
+        seed=seed).to_dict())
 
 
 def voltage(record, *, file: str, band_hz, recording=None) -> dict:

@@ -1,0 +1,135 @@
+"""The measurement chain taken out of a damping result: the resolution bias of a windowed
+FRF estimate, the correlation of its lines, and an impact test's exponential window.
+
+Where an FRF's settings state its window (``pipeline frf`` writes them; so do analyzers that
+export their settings), the estimator is run again on the window-smoothed model of its own
+result (:func:`pipeline.damping.chain.smoothed`) until the smoothed model gives back what the
+data gave (a fixed point, at most :data:`ITERATIONS` runs): the difference is the resolution
+bias, removed from fn and zeta, its interval shifted with it. The interval's half-widths grow
+by the square root of the correlated lines' variance factor
+(:func:`pipeline.damping.chain.variance_factor`), and by a fifth of the bias removed, the
+correction's own uncertainty. A correction of more than half of zeta is flagged
+``RESOLUTION``: the lines are too coarse for the model to be trusted. An exponential window's
+damping is removed afterwards (:func:`pipeline.spectral.exponential_correction`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.damping.chain import chain_of, smoothed, variance_factor
+from pipeline.damping.lines import line_noise
+from pipeline.damping.tfmodel import model_frf
+from pipeline.records import FRFRecord
+from pipeline.spectral import exponential_correction
+
+ITERATIONS = 3
+#: Share of the removed bias added to each side of the interval.
+BIAS_UNCERTAINTY = 0.2
+#: A removed bias above this share of zeta is flagged RESOLUTION.
+RESOLUTION_LIMIT = 0.5
+
+
+def _sdof(order: int):
+    def model(freq_hz, modes):
+        s = 2j * np.pi * freq_hz
+        out = 0
+        for fn, zeta in modes:
+            wn = 2 * np.pi * fn
+            out = out + s ** order / (s ** 2 + 2 * zeta * wn * s + wn ** 2)
+        return out
+    return model
+
+
+def _model(out: dict, method: str, frf: FRFRecord):
+    """``model(freq_hz, [(fn, zeta), ...])``: the result's own model with other poles."""
+    if method == "fit":
+        def model(freq_hz, modes):
+            ms = [dict(m, fn_hz=fn, zeta=z) for m, (fn, z) in zip(out["modes"], modes)]
+            return model_frf(freq_hz, ms, out, out["motion_order"])
+        return model
+    return _sdof(frf.motion_order or 0)
+
+
+def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
+    """The resolution bias of fn and zeta per mode, at the fixed point."""
+    seen = [(m["fn_hz"], m["zeta"]) for m in out["modes"]]
+    model = _model(out, method, frf)
+    theta = list(seen)
+    df = frf.freq_hz[1] - frf.freq_hz[0]
+    near = ((frf.freq_hz >= out["band_hz"][0] - 4 * df) &
+            (frf.freq_hz <= out["band_hz"][1] + 4 * df))
+    lines = frf.freq_hz[near]
+    for _ in range(ITERATIONS):
+        h = smoothed(lambda f: model(f, theta), lines, chain)
+        sm = FRFRecord(freq_hz=lines, h=h, response=frf.response, reference=frf.reference,
+                       coherence=None if frf.coherence is None else frf.coherence[near],
+                       n_averages=frf.n_averages)
+        got = [(m["fn_hz"], m["zeta"]) for m in estimate(sm)["modes"]]
+        theta = [(t[0] + s[0] - g[0], t[1] + s[1] - g[1]) for t, s, g in zip(theta, seen, got)]
+    return [(s[0] - t[0], s[1] - t[1]) for s, t in zip(seen, theta)]
+
+
+def _shift(ci, centre_old, centre_new, factor, extra):
+    lo, hi = ci
+    return [centre_new - (centre_old - lo) * factor - extra,
+            centre_new + (hi - centre_old) * factor + extra]
+
+
+def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
+    """`out` (a ``pipeline damping`` JSON object of `frf`) with the chain taken out, where the
+    FRF's settings state one; `out` itself otherwise.
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        The FRF reduced.
+    out : dict
+        Its result (``modes`` with ``fn_hz``, ``zeta`` and their ``*_ci95``).
+    method : {"fit", "real-part"}
+        The estimator that made `out`.
+    estimate : callable
+        ``estimate(frf) -> dict``: the same estimator on another FRF (the smoothed model).
+
+    Returns
+    -------
+    dict
+        The corrected result, with ``chain`` saying what was done and ``flags``.
+    """
+    chain = chain_of(frf)
+    if chain is None:
+        return out
+    bias = ([(0.0, 0.0)] * len(out["modes"]) if chain.impact else
+            _bias(frf, out, method, estimate, chain))
+    sigma, _ = line_noise(frf)
+    inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
+    modes, flags, notes = [], list(out.get("flags", [])), []
+    for m, (dfn, dz) in zip(out["modes"], bias):
+        kf, kz = variance_factor(frf.freq_hz[inside], sigma[inside], m["fn_hz"], m["zeta"], chain)
+        fn, zeta = m["fn_hz"] - dfn, m["zeta"] - dz
+        new = dict(m, fn_hz=fn, zeta=zeta,
+                   fn_ci95_hz=_shift(m["fn_ci95_hz"], m["fn_hz"], fn, np.sqrt(max(kf, 1.0)),
+                                     BIAS_UNCERTAINTY * abs(dfn)),
+                   zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, np.sqrt(max(kz, 1.0)),
+                                    BIAS_UNCERTAINTY * abs(dz)))
+        if chain.exp_tau_s:
+            new = _exponential(new, chain.exp_tau_s)
+        if abs(dz) > RESOLUTION_LIMIT * max(abs(zeta), 1e-12):
+            flags.append(f"RESOLUTION: the {chain.window} window's resolution bias of zeta "
+                         f"({dz:+.3g}) is more than {RESOLUTION_LIMIT:g} of zeta; finer lines "
+                         "are needed")
+        notes.append({"fn_bias_hz": dfn, "zeta_bias": dz, "fn_variance_factor": kf,
+                      "zeta_variance_factor": kz})
+        modes.append(new)
+    chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
+                 "modes": notes}
+    return dict(out, modes=modes, chain=chain_out, **({"flags": flags} if flags else {}))
+
+
+def _exponential(m: dict, tau: float) -> dict:
+    fn, zeta = exponential_correction(m["fn_hz"], m["zeta"], tau)
+    lo = exponential_correction(m["fn_hz"], m["zeta_ci95"][0], tau)[1]
+    hi = exponential_correction(m["fn_hz"], m["zeta_ci95"][1], tau)[1]
+    dfn = fn - m["fn_hz"]
+    return dict(m, fn_hz=fn, zeta=zeta, zeta_ci95=[lo, hi],
+                fn_ci95_hz=[m["fn_ci95_hz"][0] + dfn, m["fn_ci95_hz"][1] + dfn])
