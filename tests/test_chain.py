@@ -106,3 +106,20 @@ def test_an_impact_frf_s_exponential_window_is_taken_out_of_its_damping():
     assert out["chain"]["exp_tau_s"] == 0.5 and out["chain"]["impact"]
     # the window alone adds 1 / (omega_n tau) = 0.016 to the true 0.02
     assert abs(mode["zeta"] - 0.02) < 5e-4 and mode["zeta_ci95"][0] <= 0.02 <= mode["zeta_ci95"][1]
+
+
+def test_a_bias_that_cannot_be_computed_is_flagged_not_hidden(monkeypatch):
+    from pipeline.errors import InputError
+    from pipeline.stages import chain
+
+    frf = _h1(4, 0)
+    out = stages.damping(frf, file="x", method="fit", band_hz=(FN - 6 * BW, FN + 6 * BW))
+
+    def refuse(_):
+        raise InputError("no pair of extrema")
+
+    plain = dict(out, modes=[{k: v for k, v in m.items()} for m in out["modes"]])
+    plain.pop("chain")
+    res = chain.corrected(frf, plain, "fit", refuse)
+    assert res["modes"] == plain["modes"]
+    assert res["flags"][-1].startswith("RESOLUTION: the hann window's resolution bias could not")

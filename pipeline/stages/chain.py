@@ -20,6 +20,7 @@ import numpy as np
 from pipeline.damping.chain import chain_of, smoothed, variance_factor
 from pipeline.damping.lines import line_noise
 from pipeline.damping.tfmodel import model_frf
+from pipeline.errors import InputError
 from pipeline.records import FRFRecord
 from pipeline.spectral import exponential_correction
 
@@ -99,11 +100,18 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     chain = chain_of(frf)
     if chain is None:
         return out
-    bias = ([(0.0, 0.0)] * len(out["modes"]) if chain.impact else
-            _bias(frf, out, method, estimate, chain))
+    flags = list(out.get("flags", []))
+    try:
+        bias = ([(0.0, 0.0)] * len(out["modes"]) if chain.impact else
+                _bias(frf, out, method, estimate, chain))
+    except InputError as err:
+        flags.append(f"RESOLUTION: the {chain.window} window's resolution bias could not be "
+                     f"computed (the estimator refused its smoothed model: {err.message}); "
+                     "the result is not corrected")
+        return dict(out, flags=flags)
     sigma, _ = line_noise(frf)
     inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
-    modes, flags, notes = [], list(out.get("flags", [])), []
+    modes, notes = [], []
     for m, (dfn, dz) in zip(out["modes"], bias):
         kf, kz = variance_factor(frf.freq_hz[inside], sigma[inside], m["fn_hz"], m["zeta"], chain)
         fn, zeta = m["fn_hz"] - dfn, m["zeta"] - dz
