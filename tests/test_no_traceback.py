@@ -27,6 +27,8 @@ def _commands(path: str, out: str) -> list[list[str]]:
             ["coupling", path, path, "--params", PARAMS, "--drive-v", "200"],
             ["fe", path, "--modes", "3"],
             ["modal", path], ["modal", path, path, "--band", "0", "30"],
+            ["frf", path, "--input", "1", "-o", out + ".uff"],
+            ["frf", path, path, "--input", "1", "--impact", "-o", out + ".uff"],
             ["compare", path, "--manifest", str(ROOT / "raw/experiments.toml"), "--recording",
              "5.2-ystructure-mode2/controlled.frf"]]
     for band in (("0", "30"), ("4.8", "5.2"), ("6.8", "8.2")):
