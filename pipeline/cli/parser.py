@@ -245,8 +245,6 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
-
-
 def _add_frf(sub) -> None:
     """The ``frf`` subcommand: FRFs with coherence from force and response time records."""
     s = sub.add_parser("frf", help="FRFs with coherence from force and response time records",

@@ -31,25 +31,26 @@ BIAS_UNCERTAINTY = 0.2
 RESOLUTION_LIMIT = 0.5
 
 
-def _sdof(order: int):
-    def model(freq_hz, modes):
-        s = 2j * np.pi * freq_hz
-        out = 0
-        for fn, zeta in modes:
-            wn = 2 * np.pi * fn
-            out = out + s ** order / (s ** 2 + 2 * zeta * wn * s + wn ** 2)
-        return out
-    return model
-
-
 def _model(out: dict, method: str, frf: FRFRecord):
-    """``model(freq_hz, [(fn, zeta), ...])``: the result's own model with other poles."""
+    """``model(freq_hz, [(fn, zeta), ...])``: the result's own model with other poles (the fit's
+    modes and residual terms; for the real part, one mode of unit residue in the FRF's form)."""
     if method == "fit":
-        def model(freq_hz, modes):
-            ms = [dict(m, fn_hz=fn, zeta=z) for m, (fn, z) in zip(out["modes"], modes)]
-            return model_frf(freq_hz, ms, out, out["motion_order"])
-        return model
-    return _sdof(frf.motion_order or 0)
+        base, order = out, out["motion_order"]
+    else:
+        zero = [0.0, 0.0]
+        base = {"modes": [{} for _ in out["modes"]], "residual_upper": zero,
+                "residual_upper_2": zero, "residual_lower": zero, "omega_scale_rad_s": 1.0}
+        order = frf.motion_order or 0
+
+    def model(freq_hz, modes):
+        ms = []
+        for m, (fn, z) in zip(base["modes"], modes):
+            # the real part's mode: 1 / (s^2 + 2 zeta wn s + wn^2), residue -j / (2 wd)
+            wd = 2 * np.pi * fn * np.sqrt(1 - z ** 2)
+            ms.append(dict(m, fn_hz=fn, zeta=z) if method == "fit" else
+                      {"fn_hz": fn, "zeta": z, "modal_constant": [0.0, -0.5 / wd]})
+        return model_frf(freq_hz, ms, base, order)
+    return model
 
 
 def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
