@@ -69,6 +69,63 @@ def lag_one(resid) -> float:
     return float(np.vdot(r[:-1], r[1:]).real / power) if power > 0 else 0.0
 
 
+def lag_k(resid, k: int) -> float:
+    """Lag-`k` autocorrelation of a residual sequence (:func:`lag_one` at lag `k`).
+
+    Parameters
+    ----------
+    resid : array_like
+        Residuals in order (real or complex).
+    k : int
+        The lag (>= 1).
+
+    Returns
+    -------
+    float
+        rho in [-1, 1]; 0 where the sequence is shorter than the lag or all zero.
+    """
+    import numpy as np
+
+    r = np.asarray(resid)
+    power = float(np.vdot(r, r).real)
+    return float(np.vdot(r[:-k], r[k:]).real / power) if power > 0 and r.size > k else 0.0
+
+
+def hac_covariance(jac, fun, lags: int):
+    """The sandwich covariance of a least-squares fit whose residuals on neighbouring lines are
+    correlated up to `lags` - 1 lines apart (Newey and West, *Econometrica* 55 (1987) 703, with
+    Bartlett weights).
+
+    Parameters
+    ----------
+    jac : ndarray, shape (2 n, p)
+        Jacobian of the whitened residuals, the n lines' real parts then their imaginary parts.
+    fun : ndarray, shape (2 n,)
+        The whitened residuals, in the same order.
+    lags : int
+        Lines over which the residuals may be correlated (1: only each line with itself).
+
+    Returns
+    -------
+    ndarray, shape (p, p)
+        The covariance, with the small-sample factor 2 n / (2 n - p).
+    """
+    import numpy as np
+
+    two_n, p = jac.shape
+    n = two_n // 2
+    norms = np.linalg.norm(jac, axis=0)
+    norms = np.where(norms > 0, norms, 1.0)
+    js = jac / norms
+    score = js[:n] * fun[:n, None] + js[n:] * fun[n:, None]  # (n, p): each line's share
+    meat = score.T @ score
+    for lag in range(1, lags):
+        cross = score[:-lag].T @ score[lag:]
+        meat += (1 - lag / lags) * (cross + cross.T)
+    bread = np.linalg.pinv(js.T @ js)
+    return bread @ meat @ bread / np.outer(norms, norms) * two_n / max(two_n - p, 1)
+
+
 #: The lag-1 correlation of white residuals over n lines or samples stays below
 #: WHITENESS_Z / sqrt(n) (a 4-sigma test: correct models on the recordings of raw/ give
 #: |rho| <= 0.04 at n = 400-1200, the one-mode fits of Table 5-3's mode 2, where mode 3 leaks in,

@@ -67,24 +67,31 @@ def test_only_an_frf_that_states_its_window_is_corrected():
 def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
     band = (FN - 6 * BW, FN + 6 * BW)
     raw, fixed = [], []
-    for seed in range(6):
+    for seed in range(20):
         frf = _h1(lines, seed)
         bare = FRFRecord(frf.freq_hz, frf.h, frf.response, frf.reference,
                          coherence=frf.coherence, n_averages=frf.n_averages)
         raw.append(stages.damping(bare, file="x", method="fit", band_hz=band)["modes"][0])
         out = stages.damping(frf, file="x", method="fit", band_hz=band)
-        assert not out.get("flags"), out.get("flags")
+        assert not out.get("flags") and not out.get("misfit"), (out.get("flags"), out.get("misfit"))
         fixed.append(out["modes"][0])
     bias_raw = np.mean([m["zeta"] for m in raw]) / ZETA - 1
     bias = np.mean([m["zeta"] for m in fixed]) / ZETA - 1
     # the bias the window makes, about (line spacing / half-power band)^2, from 24 % at 2 lines
     assert bias_raw > {2: 0.15, 4: 0.03, 10: 0.005}[lines]
     # what is left: about 1/20 of the raw bias at 2 and 4 lines; at 10 lines the correction
-    # overshoots by about a third of the raw bias (-0.2 % of zeta in 40 draws, one standard
-    # deviation of the estimate), which the interval's bias allowance covers
-    assert abs(bias) < bias_raw * {2: 0.25, 4: 0.25, 10: 0.5}[lines]
-    assert all(m["zeta_ci95"][0] <= ZETA <= m["zeta_ci95"][1] for m in fixed)
-    assert sum(m["zeta_ci95"][0] <= ZETA <= m["zeta_ci95"][1] for m in raw) <= 2
+    # overshoots by about a fifth of the raw bias (-0.2 % of zeta in 40 draws, under one standard
+    # deviation of the estimate), which the correction's uncertainty in the interval takes
+    assert abs(bias) < bias_raw * {2: 0.25, 4: 0.25, 10: 0.4}[lines]
+    covered = sum(m["zeta_ci95"][0] <= ZETA <= m["zeta_ci95"][1] for m in fixed)
+    # 95 % intervals: at least 17 of 20 cover with probability 0.98; an interval that covered
+    # at 85 % would pass only with probability 0.65
+    assert covered >= 17, covered
+    assert sum(m["zeta_ci95"][0] <= ZETA <= m["zeta_ci95"][1] for m in raw) <= {2: 0, 4: 2, 10: 10}[lines]
+    # the intervals are not merely wide: their mean half-width is within a factor 1.6 of
+    # 1.96 x the scatter of the estimates
+    half = np.mean([(m["zeta_ci95"][1] - m["zeta_ci95"][0]) / 2 for m in fixed])
+    assert half < 1.6 * 1.96 * np.std([m["zeta"] for m in fixed])
 
 
 def test_coarser_lines_than_the_model_can_take_are_flagged():

@@ -137,54 +137,41 @@ def line_correlation(window: str, lags: int = 4) -> np.ndarray:
     return np.abs(rho / w2.sum()) ** 2
 
 
-def variance_factor(freq_hz: np.ndarray, sigma: np.ndarray, fn_hz: float, zeta: float,
-                    chain: Chain) -> tuple[float, float]:
-    """How much more the fn and zeta of a mode vary when the lines' errors are correlated as
-    the chain makes them than when they are independent, for a single-mode fit.
-
-    The fit's influence on each line, g = W^(1/2) J (J^T W J)^(-1) e, for the mode's
-    parameters (fn, zeta, complex residue), gives the ratio g^T R g / g^T g with R the lines'
-    correlation (:func:`line_correlation`), for the real and imaginary parts alike.
+@lru_cache(maxsize=8)
+def decorrelation_lag(window: str) -> int:
+    """The fewest lines apart at which a windowed estimate's errors are uncorrelated: the first
+    lag where the window's |sum w^2 e^(-2 pi j lag n / N)| / sum w^2 falls below 0.02 (rect 1,
+    Hann 3). Both the measurement noise (which correlates as its square) and the leakage error
+    (as the coefficient itself) are then uncorrelated.
 
     Parameters
     ----------
-    freq_hz : ndarray, shape (n,)
-        The lines fitted, Hz.
-    sigma : ndarray, shape (n,)
-        Each line's noise per real component.
-    fn_hz, zeta : float
-        The mode.
-    chain : Chain
-        The windowing.
+    window : str
+        A key of :data:`WINDOWS`.
 
     Returns
     -------
-    fn_factor, zeta_factor : float
-        Variance ratios (>= 0; 1 for independent lines).
+    int
+        The lag, >= 1.
     """
-    if chain.impact:
-        return 1.0, 1.0
-    w = 2 * np.pi * freq_hz
+    rho = np.sqrt(line_correlation(window, lags=16))
+    small = np.flatnonzero(rho[1:] < 0.02)
+    return int(small[0]) + 1 if small.size else 16
 
-    def h(p):
-        wn = 2 * np.pi * p[0]
-        return (p[2] + 1j * p[3]) / (wn ** 2 - w ** 2 + 2j * p[1] * wn * w)
 
-    p0 = np.array([fn_hz, zeta, 1.0, 0.0])
-    scale = np.abs(h(p0))
-    steps = np.array([1e-6 * fn_hz, 1e-6 * max(zeta, 1e-6), 1e-6, 1e-6])
-    cols = [(h(p0 + np.eye(4)[i] * steps[i]) - h(p0 - np.eye(4)[i] * steps[i])) / (2 * steps[i])
-            for i in range(4)]
-    wgt = scale / np.maximum(sigma, 1e-300 * scale.max())  # relative noise, whitened
-    jac = np.concatenate([np.stack([c.real for c in cols], 1), np.stack([c.imag for c in cols], 1)])
-    jac = jac / np.concatenate([scale, scale])[:, None] * np.concatenate([wgt, wgt])[:, None]
-    g = jac @ np.linalg.pinv(jac.T @ jac)  # (2n, 4): each parameter's influence
-    rho = line_correlation(chain.window)
-    n = w.size
-    out = []
-    for j in (0, 1):
-        gr, gi = g[:n, j], g[n:, j]
-        num = sum(rho[lag] * (gr[:n - lag] @ gr[lag:] + gi[:n - lag] @ gi[lag:]) * (1 if lag == 0 else 2)
-                  for lag in range(rho.size))
-        out.append(float(num / (gr @ gr + gi @ gi)))
-    return out[0], out[1]
+def correlated_lines(frf: FRFRecord) -> int:
+    """Lines apart at which the FRF's errors are uncorrelated: 1 unless its settings state a
+    window on random data (:func:`decorrelation_lag`).
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        The FRF.
+
+    Returns
+    -------
+    int
+        The lag, >= 1.
+    """
+    chain = chain_of(frf)
+    return 1 if chain is None or chain.impact else decorrelation_lag(chain.window)

@@ -47,12 +47,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import fdtri
 
+from pipeline.damping.chain import correlated_lines
 from pipeline.damping.lines import line_noise
 from pipeline.damping.tfmodel import (linear_coefficients, peak_poles, receptance_like, rfp_poles,
                                        score_test, solve, term_names)
 from pipeline.errors import InputError
-from pipeline.inference import (ar1_inflation, gauss_newton_covariance, lag_one, t95,
-                                white_limit)
+from pipeline.inference import (ar1_inflation, gauss_newton_covariance, hac_covariance, lag_k,
+                                lag_one, t95, white_limit)
 from pipeline.records import FRFRecord, fields_dict, plain
 
 #: A fitted mode's peak must exceed this many times the median line noise.
@@ -179,7 +180,8 @@ def _leak_terms(w, g, weight, sol, terms, band_hz, src, nfev: int):
         "the intervals are those of the model with them",)
 
 
-def _band_shift(frf, band_hz, n_modes: int, terms, modes: list, misfit: str, rho: float):
+def _band_shift(frf, band_hz, n_modes: int, terms, modes: list, misfit: str, rho: float,
+                lag: int = 1):
     """Model error: the same fit over the band's central 60 %, where leaking modes and the
     residuals' series matter less; where it moves a mode beyond noise, its shift is added to
     the intervals: (modes, misfit)."""
@@ -213,7 +215,7 @@ def _band_shift(frf, band_hz, n_modes: int, terms, modes: list, misfit: str, rho
             modal_constant=m.modal_constant))
     worst = max(abs(p.zeta / m.zeta - 1) for m, p in pairs)
     misfit = (misfit or "lack of fit: the estimate depends on the band beyond its noise "
-              f"(weighted residuals' lag-1 correlation {rho:.2f})")
+              f"(weighted residuals' lag-{lag} correlation {rho:.2f})")
     misfit += (f"; a fit over the band's central 60 % ({inner[0]:.4g}..{inner[1]:.4g} Hz) moves "
                f"zeta by up to {100 * worst:.2g} %: the intervals are widened by that shift "
                "(model error)")
@@ -321,18 +323,23 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     # a missing mode (in the band, or leaking in from outside) leaves them correlated
     r = sol.fun[:w.size] + 1j * sol.fun[w.size:]
     rho = lag_one(r)
+    # a windowed estimate's errors are correlated over `lag` - 1 neighbouring lines: the test
+    # looks `lag` lines apart, where noise is white, and the covariance is a sandwich over them
+    lag = correlated_lines(frf)
+    rho_test = rho if lag == 1 else lag_k(r, lag)
     rho_max = white_limit(w.size)
     misfit = ""
     inflate = 1.0
-    if rho > rho_max:
-        inflate = ar1_inflation(rho, cap=0.95)
-        misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
-                  f"{rho:.2f}; white noise stays below {rho_max:.2f}), so the model misses "
-                  f"structure, a mode in or near the band; intervals widened x{inflate:.2f} for "
-                  "the correlation")
+    if rho_test > rho_max:
+        inflate = ar1_inflation(rho_test, cap=0.95)
+        misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-"
+                  f"{lag} {rho_test:.2f}; white noise stays below {rho_max:.2f}), so the model "
+                  f"misses structure, a mode in or near the band; intervals widened "
+                  f"x{inflate:.2f} for the correlation")
     jac = sol.jac
     try:
-        cov = gauss_newton_covariance(jac, chi2)
+        cov = (gauss_newton_covariance(jac, chi2) if lag == 1 else
+               hac_covariance(jac, sol.fun, lag))
     except np.linalg.LinAlgError:
         raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
                          src) from None
@@ -363,8 +370,8 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
                              f"bandwidth of {2 * m.zeta * m.fn_hz:.3g} Hz, narrower than the "
                              f"line spacing {df:.3g} Hz: its damping is not resolved by these "
                              "lines (leakage and the window bias it)",)
-    if rho > PROBE_Z / np.sqrt(w.size) and not _probe:
-        modes, misfit = _band_shift(frf, band_hz, n_modes, terms, modes, misfit, rho)
+    if rho_test > PROBE_Z / np.sqrt(w.size) and not _probe:
+        modes, misfit = _band_shift(frf, band_hz, n_modes, terms, modes, misfit, rho_test, lag)
     if misfit and not _probe:
         misfit += _one_more_mode(frf, band_hz, n_modes, terms)
     order_idx = np.argsort([m.fn_hz for m in modes])

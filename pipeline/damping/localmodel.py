@@ -17,9 +17,11 @@ import numpy as np
 # errors of zero (see :func:`whiteness`; the test level WHITENESS_Z of :mod:`pipeline.inference`).
 
 
-def whiteness(fun: np.ndarray) -> float:
-    """How far the lag-1 sum of weighted residuals (real parts, then imaginary) lies above zero,
-    in its standard errors under the stated noise: Re sum r_k* r_(k+1) / sqrt(2 (n - 1)).
+def whiteness(fun: np.ndarray, lag: int = 1) -> float:
+    """How far the lag-`lag` sum of weighted residuals (real parts, then imaginary) lies above
+    zero, in its standard errors under the stated noise: Re sum r_k* r_(k+lag) / sqrt(2 (n - lag)).
+    A windowed estimate's lines are tested as many lines apart as its errors are correlated
+    (:func:`pipeline.damping.chain.correlated_lines`).
 
     Residuals far below the noise (a model error smaller than the noise, or noise-free data)
     are no evidence against the model; correlated residuals at the noise's level are.
@@ -28,15 +30,17 @@ def whiteness(fun: np.ndarray) -> float:
     ----------
     fun : ndarray, shape (2n,)
         Weighted residuals, real parts then imaginary.
+    lag : int
+        Lines apart.
 
     Returns
     -------
     float
-        The lag-1 sum in standard errors (compare with ``WHITENESS_Z``).
+        The lag sum in standard errors (compare with ``WHITENESS_Z``).
     """
     n = fun.size // 2
     r = fun[:n] + 1j * fun[n:]
-    return float(np.real(np.vdot(r[:-1], r[1:])) / np.sqrt(2.0 * max(n - 1, 1)))
+    return float(np.real(np.vdot(r[:-lag], r[lag:])) / np.sqrt(2.0 * max(n - lag, 1)))
 
 
 #: A second peak of |H| counts as a resonance where it stands this many dB above the lower of its

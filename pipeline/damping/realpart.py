@@ -78,6 +78,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.damping.chain import correlated_lines
 from pipeline.damping.lines import half_power_bounds, line_noise
 from pipeline.damping.localmodel import (N_PARAMS, fit_local, resonances, stationary,
                                          stationary_near, whiteness)
@@ -297,16 +298,17 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     theta, jac, chi2, fun = fit_local(u, h, 1.0 / sigma, order, zeta0)
     # Eq. (5-1) assumes one mode: lines that the lone mode on a smooth residual does not follow
     # leave residuals correlated from line to line beyond what their noise allows
-    z_white = whiteness(fun)
+    lag = correlated_lines(frf)
+    z_white = whiteness(fun, lag)
     straight = None
     if z_white > WHITENESS_Z:
         # the structure may be the other modes' curvature across the band: a curved residual
         theta2, jac2, chi22, fun2 = fit_local(u, h, 1.0 / sigma, order, zeta0, curvature=True)
-        if whiteness(fun2) > WHITENESS_Z:
+        if whiteness(fun2, lag) > WHITENESS_Z:
             raise InputError(
                 f"the lines of band {lo:.6g}..{hi:.6g} Hz do not follow one mode on a smooth "
                 f"residual (their residuals are correlated from line to line, {z_white:.0f} "
-                f"standard errors beyond white noise, {whiteness(fun2):.0f} with a curved "
+                f"standard errors beyond white noise, {whiteness(fun2, lag):.0f} with a curved "
                 "residual): Eq. (5-1)'s lone-mode assumption fails here (another mode, a "
                 "frequency-dependent phase); narrow the band, or use the modal fit", src)
         straight = stationary(theta, order, float(u[0]), float(u[-1]))

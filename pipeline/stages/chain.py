@@ -5,10 +5,13 @@ Where an FRF's settings state its window (``pipeline frf`` writes them; so do an
 export their settings), the estimator is run again on the window-smoothed model of its own
 result (:func:`pipeline.damping.chain.smoothed`) until the smoothed model gives back what the
 data gave (a fixed point, at most :data:`ITERATIONS` runs): the difference is the resolution
-bias, removed from fn and zeta, its interval shifted with it. The interval's half-widths grow
-by the square root of the correlated lines' variance factor
-(:func:`pipeline.damping.chain.variance_factor`), and by a fifth of the bias removed, the
-correction's own uncertainty. A correction of more than half of zeta is flagged
+bias, removed from fn and zeta, its interval shifted with it. The correction's own standard
+uncertainty, :data:`BIAS_UNCERTAINTY` of the bias removed, is added to the half-widths in
+quadrature. The lines' correlation is the estimators' own business: the fit's covariance is a
+sandwich over the correlated lines (:func:`pipeline.inference.hac_covariance`), and both test
+the lines' whiteness as many lines apart as the window correlates them
+(:func:`pipeline.damping.chain.correlated_lines`).
+A correction of more than half of zeta is flagged
 ``RESOLUTION``: the lines are too coarse for the model to be trusted. An exponential window's
 damping is removed afterwards (:func:`pipeline.spectral.exponential_correction`).
 """
@@ -17,16 +20,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.damping.chain import chain_of, smoothed, variance_factor
-from pipeline.damping.lines import line_noise
+from pipeline.damping.chain import chain_of, smoothed
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
 from pipeline.records import FRFRecord
 from pipeline.spectral import exponential_correction
 
 ITERATIONS = 3
-#: Share of the removed bias added to each side of the interval.
-BIAS_UNCERTAINTY = 0.2
+#: Standard uncertainty of the bias correction, a share of the bias removed: what the
+#: correction left in a time-domain Monte Carlo of Hann / 50 % overlap H1 was 1-18 % of what it
+#: removed at 2-40 lines per half-power band (docs/chain.md).
+BIAS_UNCERTAINTY = 0.1
+Z95 = 1.959964
 #: A removed bias above this share of zeta is flagged RESOLUTION.
 RESOLUTION_LIMIT = 0.5
 
@@ -72,10 +77,13 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
     return [(s[0] - t[0], s[1] - t[1]) for s, t in zip(seen, theta)]
 
 
-def _shift(ci, centre_old, centre_new, factor, extra):
+def _shift(ci, centre_old, centre_new, bias):
+    """The interval moved with its centre, with the bias correction's standard uncertainty
+    BIAS_UNCERTAINTY x |bias| added to its half-widths in quadrature."""
     lo, hi = ci
-    return [centre_new - (centre_old - lo) * factor - extra,
-            centre_new + (hi - centre_old) * factor + extra]
+    extra = (Z95 * BIAS_UNCERTAINTY * bias) ** 2
+    return [centre_new - float((centre_old - lo) ** 2 + extra) ** 0.5,
+            centre_new + float((hi - centre_old) ** 2 + extra) ** 0.5]
 
 
 def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
@@ -110,25 +118,19 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
                      f"computed (the estimator refused its smoothed model: {err.message}); "
                      "the result is not corrected")
         return dict(out, flags=flags)
-    sigma, _ = line_noise(frf)
-    inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
     modes, notes = [], []
     for m, (dfn, dz) in zip(out["modes"], bias):
-        kf, kz = variance_factor(frf.freq_hz[inside], sigma[inside], m["fn_hz"], m["zeta"], chain)
         fn, zeta = m["fn_hz"] - dfn, m["zeta"] - dz
         new = dict(m, fn_hz=fn, zeta=zeta,
-                   fn_ci95_hz=_shift(m["fn_ci95_hz"], m["fn_hz"], fn, np.sqrt(max(kf, 1.0)),
-                                     BIAS_UNCERTAINTY * abs(dfn)),
-                   zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, np.sqrt(max(kz, 1.0)),
-                                    BIAS_UNCERTAINTY * abs(dz)))
+                   fn_ci95_hz=_shift(m["fn_ci95_hz"], m["fn_hz"], fn, dfn),
+                   zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, dz))
         if chain.exp_tau_s:
             new = _exponential(new, chain.exp_tau_s)
         if abs(dz) > RESOLUTION_LIMIT * max(abs(zeta), 1e-12):
             flags.append(f"RESOLUTION: the {chain.window} window's resolution bias of zeta "
                          f"({dz:+.3g}) is more than {RESOLUTION_LIMIT:g} of zeta; finer lines "
                          "are needed")
-        notes.append({"fn_bias_hz": dfn, "zeta_bias": dz, "fn_variance_factor": kf,
-                      "zeta_variance_factor": kz})
+        notes.append({"fn_bias_hz": dfn, "zeta_bias": dz})
         modes.append(new)
     chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
                  "modes": notes}
