@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.signal as ss
 
+from conftest import ROOT
 from pipeline import stages
 from pipeline.damping.chain import Chain, chain_of, kernel, line_correlation, smoothed
 from pipeline.records import Channel, FRFRecord, TimeRecord
@@ -71,7 +72,8 @@ def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
         frf = _h1(lines, seed)
         bare = FRFRecord(frf.freq_hz, frf.h, frf.response, frf.reference,
                          coherence=frf.coherence, n_averages=frf.n_averages)
-        raw.append(stages.damping(bare, file="x", method="fit", band_hz=band)["modes"][0])
+        m = stages.estimate(bare, file="x", method="fit", band_hz=band).modes[0]
+        raw.append({"zeta": m.zeta, "zeta_ci95": m.zeta_ci95})
         out = stages.damping(frf, file="x", method="fit", band_hz=band)
         assert not out.get("flags") and not out.get("misfit"), (out.get("flags"), out.get("misfit"))
         fixed.append(out["modes"][0])
@@ -130,3 +132,83 @@ def test_a_bias_that_cannot_be_computed_is_flagged_not_hidden(monkeypatch):
     res = chain.corrected(frf, plain, "fit", refuse)
     assert res["modes"] == plain["modes"]
     assert res["flags"][-1].startswith("RESOLUTION: the hann window's resolution bias could not")
+
+
+def test_an_frf_that_does_not_say_how_it_was_made_gets_the_hann_bound_flagged():
+    frf = _h1(4, 0)
+    bare = FRFRecord(frf.freq_hz, frf.h, frf.response, frf.reference, coherence=frf.coherence,
+                     n_averages=frf.n_averages)
+    band = (FN - 6 * BW, FN + 6 * BW)
+    out = stages.damping(bare, file="x", method="fit", band_hz=band)
+    raw = stages.estimate(bare, file="x", method="fit", band_hz=band).modes[0]
+    m = out["modes"][0]
+    # the value stays; the interval reaches down over a Hann window's bias, the upper end stays
+    assert m["zeta"] == raw.zeta and m["zeta_ci95"][1] == raw.zeta_ci95[1]
+    assert m["zeta_ci95"][0] < raw.zeta_ci95[0] - 0.03 * ZETA
+    assert m["zeta_ci95"][0] <= ZETA
+    assert any(f.startswith("RESOLUTION: the file does not say how the FRF was made; had a Hann")
+               for f in out["flags"])
+    # a swept sine says so, and is left alone
+    swept = FRFRecord(frf.freq_hz, frf.h, frf.response, frf.reference, coherence=frf.coherence,
+                      n_averages=frf.n_averages, settings={"measurement": "swept sine"})
+    assert stages.damping(swept, file="x", method="fit", band_hz=band)["modes"][0]["zeta_ci95"] \
+        == list(raw.zeta_ci95)
+
+
+def test_the_chain_survives_the_canonical_csv_and_a_swept_sine_is_read_from_the_id_lines(tmp_path):
+    from pipeline.io import csv as csv_format, read_frf
+
+    frf = _h1(4, 0)
+    path = tmp_path / "frf.csv"
+    path.write_text(csv_format.format_record(frf), encoding="utf-8")
+    back = read_frf(path)
+    assert chain_of(back) == Chain("hann") and back.settings["segment_n"] == frf.settings["segment_n"]
+    swept = read_frf(ROOT / "raw/5.2/mode2_uncontrolled.uff")
+    assert swept.settings["measurement"] == "swept sine"
+    assert read_frf(ROOT / "raw/5.1/mode1_uncontrolled.uff").settings["measurement"] == "swept sine"
+
+
+def test_damping_offers_half_power_and_the_sine_fit():
+    from pipeline.cli import main
+    import contextlib
+    import io
+    import json
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["damping", str(ROOT / "raw/5.2/mode1_uncontrolled_decay.uff"), "--method",
+                     "sine-fit", "--json"]) == 0
+    sine = json.loads(buf.getvalue())
+    assert sine["method"] == "sine-fit" and abs(sine["modes"][0]["fn_hz"] - 1.38) < 0.01
+    assert sine["modes"][0]["zeta_ci95"][0] < sine["modes"][0]["zeta"] < sine["modes"][0]["zeta_ci95"][1]
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["damping", str(ROOT / "raw/5.1/mode1_uncontrolled.uff"), "--method",
+                     "half-power", "--band", "4.85", "5.12", "--json"]) == 0
+    half = json.loads(buf.getvalue())
+    assert half["method"] == "half-power" and half["band_hz"] == [4.85, 5.12]
+    assert abs(half["modes"][0]["zeta"] / 0.00697 - 1) < 0.02  # Table 5-1's mode 1
+
+
+def test_half_power_on_windowed_lines_takes_the_bias_out_too():
+    frf = _h1(4, 0)
+    band = (FN - 6 * BW, FN + 6 * BW)
+    raw = stages.estimate(frf, file="x", method="half-power", band_hz=band).zeta
+    out = stages.damping(frf, file="x", method="half-power", band_hz=band)
+    assert out["chain"]["modes"][0]["zeta_bias"] > 0.02 * ZETA
+    assert abs(out["modes"][0]["zeta"] - ZETA) < abs(raw - ZETA)
+
+
+def test_an_interval_that_reaches_zero_damping_is_a_refusal():
+    from pipeline.damping.sinefit import decaying_sinusoid_fit
+    from pipeline.errors import InputError
+
+    rng = np.random.default_rng(0)
+    t = np.arange(400) / 200
+    y = np.exp(-0.0002 * 2 * np.pi * 5 * t) * np.cos(2 * np.pi * 5 * t) + 0.3 * rng.standard_normal(t.size)
+    rec = TimeRecord(0.0, 1 / 200, y, Channel("y", "displacement"))
+    res = decaying_sinusoid_fit(rec)
+    assert res.zeta_ci95[0] < 0
+    with pytest.raises(InputError, match=r"the damping near 5\.\d+ Hz is not resolved: its 95 % "
+                                         r"interval -0\.\d+ \.\. 0\.\d+ reaches zeta <= 0"):
+        stages.damping(rec, file="x", method="sine-fit", band_hz=None, result=res)

@@ -285,3 +285,19 @@ def test_cli_refuses_a_file_without_time_records(tmp_path):
                   str(tmp_path / "x.uff"))
     assert res.returncode == 2
     assert "holds no time record for pipeline frf" in res.stderr
+
+
+def test_lpm_frfs_have_one_line_per_local_window_and_carry_its_variance():
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal(8192)
+    b, a = sdof(20.0, 0.02)
+    y = ss.lfilter(b, a, x) + 0.05 * rng.standard_normal(x.size)
+    frf = estimate_frfs(*records(x, [y]), FRFSettings(estimator="lpm")).frfs[0]
+    full = lpm(x, y[None, :], fs_hz=FS)
+    # lines 5, 14, 23, ...: each estimate from 9 DFT lines of its own
+    np.testing.assert_allclose(frf.freq_hz, full.freq_hz[4::9][:frf.freq_hz.size])
+    np.testing.assert_allclose(frf.h, full.h[0, 4::9][:frf.freq_hz.size], rtol=1e-12)
+    assert frf.settings["estimator"] == "lpm" and frf.n_averages == full.dof + 1
+    # the equivalent coherence gives the LPM's variance back through Bendat & Piersol 9.90
+    var = np.abs(frf.h) ** 2 * (1 - frf.coherence) / (frf.coherence * (frf.n_averages - 1))
+    np.testing.assert_allclose(var, full.var_h[0, 4::9][:frf.freq_hz.size], rtol=1e-9)

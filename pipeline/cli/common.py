@@ -9,7 +9,9 @@ import sys
 from pipeline import stages
 from pipeline.errors import InputError
 
-DAMPING_METHODS = ("real-part", "fit", "log-decrement")
+DAMPING_METHODS = ("real-part", "fit", "half-power", "log-decrement", "sine-fit")
+#: The methods that read a time record (a free decay), not an FRF.
+DECAY_METHODS = ("log-decrement", "sine-fit")
 
 
 def emit(obj: dict, out: str | None) -> None:

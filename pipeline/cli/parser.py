@@ -60,8 +60,10 @@ def parser() -> argparse.ArgumentParser:
                        description="Damping ratios. real-part: Eq. (5-1) of the thesis from the "
                        "two extrema of Re H in the band (bootstrap 95 %% interval). fit: modes "
                        "with modal constants and residuals fitted to the complex FRF (--modes N). "
-                       "log-decrement: a free-decay time record (Kalman/RTS-smoothed peaks), with "
-                       "a decaying-sinusoid fit and the Hilbert envelope as cross-checks.")
+                       "half-power: the half-power bandwidth of |H|. log-decrement: a free-decay "
+                       "time record (Kalman/RTS-smoothed peaks), with a decaying-sinusoid fit and "
+                       "the Hilbert envelope as cross-checks. sine-fit: the maximum-likelihood "
+                       "decaying sinusoid of a free decay, from its onset found automatically.")
     s.add_argument("input", help="FRF (or, for log-decrement, time record): .uff/.unv or .csv")
     s.add_argument("--method", choices=DAMPING_METHODS, help="estimator (default real-part)")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from pipeline import stages
 from pipeline.errors import InputError
-from pipeline.cli.common import (DAMPING_METHODS, ci_text, draw, emit, experiment_of, pair,
-                                 params_file, plot_stage, recording_of)
+from pipeline.cli.common import (DAMPING_METHODS, DECAY_METHODS, ci_text, draw, emit,
+                                 experiment_of, pair, params_file, plot_stage, recording_of)
 
 
 # --- ingest --------------------------------------------------------------------------------------
@@ -63,10 +63,10 @@ def cmd_damping(args: argparse.Namespace) -> None:
         raise InputError(f"--method {method} is not a damping method; methods: "
                          f"{', '.join(DAMPING_METHODS)}")
     band = pair(args.band) or (rec.band_hz if rec else None)
-    if band is None and method != "log-decrement":
+    if band is None and method not in DECAY_METHODS:
         raise InputError("give --band LO HI, or --manifest and --recording")
     # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
-    record = (read_time(args.input, args.dataset) if method == "log-decrement" else
+    record = (read_time(args.input, args.dataset) if method in DECAY_METHODS else
               stages.stated_form(read_frf(args.input, args.dataset), args.form, rec))
     out = stages.damping(record, file=args.input, method=method, band_hz=band,
                          n_modes=args.modes or (rec.modes if rec else 1), recording=rec,
@@ -76,10 +76,11 @@ def cmd_damping(args: argparse.Namespace) -> None:
         emit(out, args.output)
         return
     print(f"{args.input}: {method}" + (f", {out['form']}" if "form" in out else "") +
-          f", band {out['band_hz'][0]:g}-{out['band_hz'][1]:g} Hz")
+          (f", band {out['band_hz'][0]:g}-{out['band_hz'][1]:g} Hz" if "band_hz" in out else ""))
     for m in out["modes"]:
         extra = (f", f_a = {m['f_a_hz']:.5f} Hz, f_b = {m['f_b_hz']:.5f} Hz" if "f_a_hz" in m
                  else f", {m['n_cycles']} cycles from {m['onset_s']:.4g} s" if "n_cycles" in m
+                 else f", {m['n_samples']} samples from {m['start_s']:.4g} s" if "start_s" in m
                  else "")
         print(f"  f_n = {m['fn_hz']:.5f} Hz{extra}\n"
               f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. "

@@ -161,7 +161,9 @@ def decorrelation_lag(window: str) -> int:
 
 def correlated_lines(frf: FRFRecord) -> int:
     """Lines apart at which the FRF's errors are uncorrelated: 1 unless its settings state a
-    window on random data (:func:`decorrelation_lag`).
+    window on random data (:func:`decorrelation_lag`). The local polynomial method's lines are
+    independent as ``pipeline frf`` writes them (one per local window). An impact test's
+    exponential window correlates its lines too, over about T / tau lines: not yet modelled.
 
     Parameters
     ----------

@@ -303,6 +303,11 @@ def _time(path: Path, settings: dict[str, str], header: list[str], rows: Body) -
     return entries
 
 
+#: How an FRF was made, kept in the canonical CSV for the estimators (``pipeline frf`` and the
+#: readers write them; :mod:`pipeline.damping.chain` reads them).
+CHAIN_SETTINGS = ("measurement", "estimator", "window", "segment_n", "overlap", "trigger", "pretrigger_n", "hits", "refused_hits", "exp_tau_s", "lpm_dof")
+
+
 def _comments(settings: dict[str, str]) -> str:
     lines = []
     for key, value in settings.items():
@@ -378,7 +383,7 @@ def _frf_parts(rec: FRFRecord) -> tuple[str, list]:
     settings["source"] = rec.origin
     if rec.dataset is not None:
         settings["source_dataset"] = str(rec.dataset)
-    for key in ("date", "id1"):
+    for key in ("date", "id1") + CHAIN_SETTINGS:
         if key in rec.settings:
             settings[key] = rec.settings[key]
     cols = "freq_hz,re,im" + (",coherence" if rec.coherence is not None else "")

@@ -8,8 +8,9 @@ The FRF form follows from the ordinate numerator and denominator *specific data 
 records 9 and 10: 8 displacement, 11 velocity, 12 acceleration, 9/13 force; a *general* (0/1)
 type takes its quantity from the axis units label (``V`` for a film sensor or amplifier). Units
 labels are calibrated to SI here; a missing label (``NONE``) on a typed axis means SI, as the
-format's default unit system does. Settings are taken from the ID lines: line 3 is the date, and
-``key=value`` words on lines 2-5 are analyzer settings (``averages=50``).
+format's default unit system does. Settings are taken from the ID lines: line 3 is the date,
+``key=value`` words on lines 2-5 are analyzer settings (``averages=50``), and "swept sine",
+"stepped sine" or "sine sweep" anywhere in them is the measurement mode (``measurement``).
 
 pyuff accepts much that is broken (it drops a dataset whose closing ``-1`` is missing and
 never checks the point count), so the structure is checked here first.
@@ -62,6 +63,7 @@ _DIRECTIONS = {0: "scalar", 1: "+X", 2: "+Y", 3: "+Z", 4: "+RX", 5: "+RY", 6: "+
                -1: "-X", -2: "-Y", -3: "-Z", -4: "-RX", -5: "-RY", -6: "-RZ"}
 
 _SETTING = re.compile(r"([A-Za-z_][\w.-]*)=(\S+)")
+_SINE = re.compile(r"\b(swept|stepped)[ -]+sine\b|\bsine[ -]+(sweep|dwell)\b", re.IGNORECASE)
 
 
 def _block_count(data: bytes) -> int:
@@ -151,6 +153,9 @@ def _settings(dset: dict) -> dict[str, str]:
             out.update({m.group(1).lower(): m.group(2) for m in _SETTING.finditer(text)})
     if "id3" in out:
         out.setdefault("date", out["id3"])
+    sweep = _SINE.search(" ".join(out.get(f"id{i}", "") for i in range(1, 6)))
+    if sweep:  # an analyzer's measurement mode: a sine on each line, no window on random data
+        out.setdefault("measurement", " ".join(sweep.group(0).lower().replace("-", " ").split()))
     return out
 
 

@@ -88,9 +88,9 @@ def _buffer(freq_hz, rc):
     return s * rc / (1 + s * rc)
 
 
-def _settings(sc, exp_id, condition, what, time, extra=""):
+def _settings(sc, exp_id, condition, what, time, extra="", mode="NONE"):
     return {"id1": what, "id2": f"run={exp_id}/{condition} {extra}".strip(),
-            "id3": f"{sc['scenario']['date']} {time}", "id4": "NONE",
+            "id3": f"{sc['scenario']['date']} {time}", "id4": mode,
             "id5": sc["scenario"]["analyzer"]}
 
 
@@ -134,7 +134,8 @@ def recreate(out_dir: Path, scenario: dict | None = None) -> list[Path]:
                                            drive_noise=tr["coil_noise_rel"] * sw["drive_v"],
                                            response_noise=tr["sensor_noise_v"])
             settings = _settings(sc, sw["experiment"], cond, "H1 film sensor 2 / coil drive",
-                                 f"{11 + i:02d}:{20 * j:02d}:00", f"averages={sw['averages']}")
+                                 f"{11 + i:02d}:{20 * j:02d}:00", f"averages={sw['averages']}",
+                                 mode="swept sine")
             target = out_dir / f"{sw['stem']}_{cond}.uff"
             with atomic_path(target) as tmp:
                 uffwrite.write(tmp, uffwrite.frf_datasets(f, h1, coh, response=film2, reference=coil,
@@ -173,7 +174,7 @@ def _roving(out_dir, sc, st, band, rng) -> Path:
                                        response_noise=rv["accel_noise_m_s2"])
         settings = _settings(sc, "6.3-ystructure-roving", "uncontrolled",
                              f"H1 accelerometer grid {grid} / coil force", rv["time"],
-                             f"averages={rv['averages']}")
+                             f"averages={rv['averages']}", mode="swept sine")
         datasets += uffwrite.frf_datasets(f, h1, coh, response=Channel(f"ACC{grid}", "acceleration",
                                                                    node=grid, direction=comp + 1),
                                      reference=force, settings=settings, binary=True)

@@ -23,10 +23,14 @@ import numpy as np
 from pipeline.errors import InputError
 from pipeline.records import FRFRecord, TimeRecord
 from pipeline.spectral.impact import Hit, default_segment, impact_spectra
-from pipeline.spectral.lpm import lpm
+from pipeline.spectral.lpm import HALF_N, lpm
 from pipeline.spectral.welch import ESTIMATORS, WINDOWS, check_segment, frf_of, welch_spectra
 
 __all__ = ["FRFSettings", "FRFEstimate", "Hit", "estimate_frfs", "exponential_correction"]
+
+#: The LPM's lines: one estimate per local window of its own (2 HALF_N + 1 lines of the record's
+#: DFT), so that neighbouring estimates share no data and their errors are independent.
+LPM_STEP = 2 * HALF_N + 1
 
 #: Impact windows: the force window with an exponential one on both channels, or none.
 IMPACT_WINDOWS = ("force-exponential", "rect")
@@ -173,7 +177,7 @@ def estimate_frfs(force: TimeRecord, responses: Sequence[TimeRecord],
     hits: list[Hit] = []
     words = {"estimator": settings.estimator}
     if settings.estimator == "lpm":
-        est = lpm(x, y, fs_hz=fs_hz)
+        est = lpm(x, y, fs_hz=fs_hz, step=LPM_STEP)
         freq = est.freq_hz
         h = est.h
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -55,7 +55,7 @@ class LPMEstimate:
 
 
 def lpm(x: np.ndarray, y: np.ndarray, *, fs_hz: float, degree: int = DEGREE,
-        half_n: int = HALF_N) -> LPMEstimate:
+        half_n: int = HALF_N, step: int = 1) -> LPMEstimate:
     """The local polynomial estimate of the FRFs from input `x` to outputs `y`.
 
     Parameters
@@ -70,6 +70,9 @@ def lpm(x: np.ndarray, y: np.ndarray, *, fs_hz: float, degree: int = DEGREE,
         Degree of the local polynomials.
     half_n : int
         Lines either side of the estimated line.
+    step : int
+        Estimate every `step`-th line only (``2 half_n + 1``: each estimate from lines of its
+        own, so that the estimates' errors are independent).
 
     Returns
     -------
@@ -90,7 +93,7 @@ def lpm(x: np.ndarray, y: np.ndarray, *, fs_hz: float, degree: int = DEGREE,
     m = u.size - 1  # lines 1..m (DC left out)
     if m < width:
         raise InputError(f"the record's {m} lines are fewer than the LPM's window ({width})")
-    k = np.arange(1, m + 1)
+    k = np.arange(1 + (half_n if step > 1 else 0), m + 1, step)
     centre = np.clip(k, 1 + half_n, m - half_n)
     j = centre[:, None] + np.arange(-half_n, half_n + 1)[None, :]  # (m, width) lines used
     r = (j - k[:, None]) / half_n

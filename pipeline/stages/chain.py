@@ -14,19 +14,31 @@ the lines' whiteness as many lines apart as the window correlates them
 A correction of more than half of zeta is flagged
 ``RESOLUTION``: the lines are too coarse for the model to be trusted. An exponential window's
 damping is removed afterwards (:func:`pipeline.spectral.exponential_correction`).
+
+Where an FRF does not say how it was made (no window, no swept or stepped sine, evenly spaced
+lines), the bias a Hann window would make is computed the same way, once, at the estimate; the
+value stays, the interval reaches over the bias on its side, and the result is flagged
+``RESOLUTION`` saying it assumed a Hann window. A bias below :data:`BOUND_SHARE` of the
+interval's half-width is left out.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from pipeline.damping.chain import chain_of, smoothed
+from pipeline.damping.chain import Chain, chain_of, smoothed
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
 from pipeline.records import FRFRecord
 from pipeline.spectral import exponential_correction
 
 ITERATIONS = 3
+#: The Hann kernel's resolution bias of zeta, about HANN_BIAS zeta / L^2 at L lines per
+#: half-power band (1.5 fits 9.5 % at 4 lines and 1.5 % at 10, a bound at 2 where it is 28 %).
+HANN_BIAS = 1.5
+#: A bias bound below this share of the interval's half-width is left out (it moves coverage by
+#: less than half a percent).
+BOUND_SHARE = 0.1
 #: Standard uncertainty of the bias correction, a share of the bias removed: what the
 #: correction left in a time-domain Monte Carlo of Hann / 50 % overlap H1 was 1-18 % of what it
 #: removed at 2-40 lines per half-power band (docs/chain.md).
@@ -58,21 +70,27 @@ def _model(out: dict, method: str, frf: FRFRecord):
     return model
 
 
+def _smoothed_record(frf: FRFRecord, out: dict, model, theta, chain) -> FRFRecord:
+    """The window-smoothed `model` at poles `theta` on the FRF's lines in the result's band (and
+    4 lines either side), with the FRF's coherence and averages."""
+    df = frf.freq_hz[1] - frf.freq_hz[0]
+    near = ((frf.freq_hz >= out["band_hz"][0] - 4 * df) &
+            (frf.freq_hz <= out["band_hz"][1] + 4 * df))
+    lines = frf.freq_hz[near]
+    h = smoothed(lambda f: model(f, theta), lines, chain)
+    return FRFRecord(freq_hz=lines, h=h, response=frf.response, reference=frf.reference,
+                     coherence=None if frf.coherence is None else frf.coherence[near],
+                     n_averages=frf.n_averages)
+
+
 def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
     """The resolution bias of fn and zeta per mode, at the fixed point."""
     seen = [(m["fn_hz"], m["zeta"]) for m in out["modes"]]
     model = _model(out, method, frf)
     theta = list(seen)
-    df = frf.freq_hz[1] - frf.freq_hz[0]
-    near = ((frf.freq_hz >= out["band_hz"][0] - 4 * df) &
-            (frf.freq_hz <= out["band_hz"][1] + 4 * df))
-    lines = frf.freq_hz[near]
     for _ in range(ITERATIONS):
-        h = smoothed(lambda f: model(f, theta), lines, chain)
-        sm = FRFRecord(freq_hz=lines, h=h, response=frf.response, reference=frf.reference,
-                       coherence=None if frf.coherence is None else frf.coherence[near],
-                       n_averages=frf.n_averages)
-        got = [(m["fn_hz"], m["zeta"]) for m in estimate(sm)["modes"]]
+        got = [(m["fn_hz"], m["zeta"]) for m in
+               estimate(_smoothed_record(frf, out, model, theta, chain))["modes"]]
         theta = [(t[0] + s[0] - g[0], t[1] + s[1] - g[1]) for t, s, g in zip(theta, seen, got)]
     return [(s[0] - t[0], s[1] - t[1]) for s, t in zip(seen, theta)]
 
@@ -96,7 +114,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
         The FRF reduced.
     out : dict
         Its result (``modes`` with ``fn_hz``, ``zeta`` and their ``*_ci95``).
-    method : {"fit", "real-part"}
+    method : {"fit", "real-part", "half-power"}
         The estimator that made `out`.
     estimate : callable
         ``estimate(frf) -> dict``: the same estimator on another FRF (the smoothed model).
@@ -108,7 +126,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     """
     chain = chain_of(frf)
     if chain is None:
-        return out
+        return _bounded(frf, out, method, estimate)
     flags = list(out.get("flags", []))
     try:
         bias = ([(0.0, 0.0)] * len(out["modes"]) if chain.impact else
@@ -122,7 +140,8 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     for m, (dfn, dz) in zip(out["modes"], bias):
         fn, zeta = m["fn_hz"] - dfn, m["zeta"] - dz
         new = dict(m, fn_hz=fn, zeta=zeta,
-                   fn_ci95_hz=_shift(m["fn_ci95_hz"], m["fn_hz"], fn, dfn),
+                   fn_ci95_hz=(None if m.get("fn_ci95_hz") is None else
+                               _shift(m["fn_ci95_hz"], m["fn_hz"], fn, dfn)),
                    zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, dz))
         if chain.exp_tau_s:
             new = _exponential(new, chain.exp_tau_s)
@@ -135,6 +154,53 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
                  "modes": notes}
     return dict(out, modes=modes, chain=chain_out, **({"flags": flags} if flags else {}))
+
+
+def _stated_without_leakage(frf: FRFRecord) -> bool:
+    """The FRF says it was made without a window on random data (a swept or stepped sine, as
+    its reader found the measurement mode; the LPM), or its lines are uneven (no FFT's)."""
+    return (frf.settings.get("estimator") == "lpm" or "measurement" in frf.settings
+            or not np.allclose(np.diff(frf.freq_hz), frf.freq_hz[1] - frf.freq_hz[0],
+                               rtol=1e-6, atol=0))
+
+
+def _bounded(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
+    """An FRF that does not say how it was made: the resolution bias a Hann window would make,
+    on the side it would have, added to the interval and flagged, where it is more than
+    BOUND_SHARE of the interval's half-width (predicted first, to spare the extra run)."""
+    if _stated_without_leakage(frf):
+        return out
+    df = float(frf.freq_hz[1] - frf.freq_hz[0])
+    big = [abs(HANN_BIAS * m["zeta"] * (df / (2 * m["zeta"] * m["fn_hz"])) ** 2) >
+           BOUND_SHARE * (m["zeta_ci95"][1] - m["zeta_ci95"][0]) / 2 for m in out["modes"]]
+    if not any(big):
+        return out
+    seen = [(m["fn_hz"], m["zeta"]) for m in out["modes"]]
+    flags = list(out.get("flags", []))
+    try:
+        got = estimate(_smoothed_record(frf, out, _model(out, method, frf), seen,
+                                        Chain("hann")))["modes"]
+    except InputError as err:
+        flags.append("RESOLUTION: the file does not say how the FRF was made, and the bias a "
+                     f"Hann window would make could not be computed ({err.message})")
+        return dict(out, flags=flags)
+    modes = []
+    for m, g in zip(out["modes"], got):
+        dz, dfn = g["zeta"] - m["zeta"], g["fn_hz"] - m["fn_hz"]
+        half = (m["zeta_ci95"][1] - m["zeta_ci95"][0]) / 2
+        if abs(dz) <= BOUND_SHARE * half:
+            modes.append(m)
+            continue
+        fn_ci = m.get("fn_ci95_hz")
+        modes.append(dict(m, zeta_ci95=[min(m["zeta_ci95"][0], m["zeta_ci95"][0] - dz),
+                                        max(m["zeta_ci95"][1], m["zeta_ci95"][1] - dz)],
+                          fn_ci95_hz=None if fn_ci is None else
+                          [min(fn_ci[0], fn_ci[0] - dfn), max(fn_ci[1], fn_ci[1] - dfn)]))
+        flags.append(f"RESOLUTION: the file does not say how the FRF was made; had a Hann "
+                     f"window made it, its resolution bias of zeta near {m['fn_hz']:.5g} Hz "
+                     f"would be {dz:+.3g} ({100 * dz / m['zeta']:+.2g} %): the interval reaches "
+                     "over it (state the window, as pipeline frf writes it, to have it removed)")
+    return dict(out, modes=modes, **({"flags": flags} if flags else {}))
 
 
 def _exponential(m: dict, tau: float) -> dict:

@@ -41,6 +41,18 @@ def frf_json(file: str, frf, res, method: str, recording=None) -> dict:
     return stamp(out, recording)
 
 
+def _one_mode_json(file: str, rec, res, method: str, recording, extra: tuple) -> dict:
+    """The JSON object of a one-mode estimator whose result is flat (half power, sine fit):
+    ``modes`` with fn, zeta and their intervals, and `extra` fields beside them."""
+    d = res.to_dict()
+    mode = {k: d[k] for k in ("fn_hz", "fn_ci95_hz", "zeta", "zeta_ci95") + extra}
+    out = {"file": file, "method": method, "modes": [mode], "source": rec.origin}
+    if "band_hz" in d:
+        out["band_hz"] = d["band_hz"]
+    out.update(assumed(rec))
+    return stamp(out, recording)
+
+
 def decay_json(file: str, rec, res, recording=None) -> dict:
     """The JSON object of ``pipeline damping --method log-decrement``.
 
@@ -106,6 +118,14 @@ def estimate(record, *, file: str, method: str, band_hz, n_modes: int = 1,
             from pipeline.damping.fit import fit_modes
 
             return fit_modes(record, band_hz, n_modes)
+        if method == "half-power":
+            from pipeline.damping.halfpower import half_power_damping
+
+            return half_power_damping(record, band_hz, seed=seed)
+        if method == "sine-fit":
+            from pipeline.damping.sinefit import decaying_sinusoid_fit
+
+            return decaying_sinusoid_fit(record, onset_s="auto")
         from pipeline.damping.realpart import real_part_damping
 
         return real_part_damping(record, band_hz, n_boot=n_boot, seed=seed)
@@ -115,7 +135,8 @@ def estimate(record, *, file: str, method: str, band_hz, n_modes: int = 1,
 
 def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, recording=None,
             n_boot: int = N_BOOT, seed: int = SEED, result=None) -> dict:
-    """Damping of one record by `method` (``real-part``, ``fit`` or ``log-decrement``).
+    """Damping of one record by `method` (``real-part``, ``fit``, ``half-power``,
+    ``log-decrement`` or ``sine-fit``).
 
     Parameters
     ----------
@@ -150,13 +171,35 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     if result is None:
         result = estimate(record, file=file, method=method, band_hz=band_hz, n_modes=n_modes,
                           n_boot=n_boot, seed=seed)
-    if method == "log-decrement":
-        return decay_json(file, record, result, recording)
-    name = "fit" if method == "fit" else "real-part"
-    out = frf_json(file, record, result, name, recording)
-    return corrected(record, out, name, lambda frf: estimate(
-        frf, file=file, method=method, band_hz=band_hz, n_modes=n_modes, n_boot=CHAIN_N_BOOT,
-        seed=seed).to_dict())
+    if method in ("log-decrement", "sine-fit"):
+        out = (decay_json(file, record, result, recording) if method == "log-decrement" else
+               _one_mode_json(file, record, result, method, recording,
+                              ("start_s", "n_samples", "noise_rms")))
+        return _resolved(out, file)
+    if method == "half-power":
+        out = _one_mode_json(file, record, result, method, recording,
+                             ("f_peak_hz", "f_peak_ci95_hz", "f_1_hz", "f_2_hz", "fn_interval"))
+        name = method
+    else:
+        name = "fit" if method == "fit" else "real-part"
+        out = frf_json(file, record, result, name, recording)
+
+    def again(frf) -> dict:
+        d = estimate(frf, file=file, method=method, band_hz=band_hz, n_modes=n_modes,
+                     n_boot=CHAIN_N_BOOT, seed=seed).to_dict()
+        return d if "modes" in d else {"modes": [d]}  # the half power's flat result
+    return _resolved(corrected(record, out, name, again), file)
+
+
+def _resolved(out: dict, file: str) -> dict:
+    """`out`, unless a mode's zeta interval reaches zero or below: then the damping is not
+    resolved, and the stage refuses."""
+    for m in out["modes"]:
+        if m["zeta_ci95"] is not None and m["zeta_ci95"][0] <= 0:
+            raise InputError(f"the damping near {m['fn_hz']:.5g} Hz is not resolved: its 95 % "
+                             f"interval {m['zeta_ci95'][0]:.3g} .. {m['zeta_ci95'][1]:.3g} "
+                             "reaches zeta <= 0", file)
+    return out
 
 
 def voltage(record, *, file: str, band_hz, recording=None) -> dict:
