@@ -78,3 +78,16 @@ def test_the_mimo_case_is_a_set_of_two_references():
     assert res.n_references == 2 and len(res.modes) == 3
     assert all(len(m.shape) == case.n_out for m in res.modes)  # one value per response
 
+
+
+def test_chain_rows_for_one_case():
+    from pipeline.bench import chain
+
+    rows = chain.run(n_draws=2, workers=1, cases=(chain.CASES[1],))
+    assert [r["estimator"] for r in rows] == ["fit", "real-part"]
+    assert all(r["draws"] == 2 and r["answered"] == 2 and r["verdict"] for r in rows)
+    assert all(abs(float(r["bias_pct"])) < 10 for r in rows)  # two draws: a sanity bound
+    speed_rows = chain.speed(n_outputs=2, n=2 ** 14, segment_n=512, repeats=1)
+    assert [r["tool"] for r in speed_rows] == ["pipeline frf (estimate_frfs)",
+                                               "scipy.signal csd + welch"]
+    assert speed_rows[0]["verdict"].split()[0] in ("PASS", "FAIL")

@@ -1,10 +1,10 @@
 """``python -m pipeline.bench OUTDIR [PART...]``: run the benchmarks and write OUTDIR/*.csv, the
-plots and OUTDIR/README.md. Parts: accuracy, speed, pipeline, campaign, cluster (default: all).
+plots and OUTDIR/README.md. Parts: accuracy, modal, chain, speed, pipeline, campaign, cluster (default: all).
 
 Environment: BENCH_DRAWS (Monte Carlo draws per case, 500), BENCH_CAMPAIGN (FRF campaign sizes,
 "10 100 1000 10000 100000"), BENCH_MIXED_MAX (largest campaign also run with as many decays,
 1000), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000"), BENCH_CLUSTER (fits and
-decays of the Dask campaign, 1000 each).
+decays of the Dask campaign, 1000 each), BENCH_CHAIN_DRAWS (draws per chain case, 200).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 ROOT = Path(__file__).resolve().parents[2]
-PARTS = ("accuracy", "modal", "speed", "pipeline", "campaign", "cluster")
+PARTS = ("accuracy", "modal", "chain", "speed", "pipeline", "campaign", "cluster")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -39,6 +39,9 @@ def _csv(rows: list[dict], columns: list[str]) -> str:
 #: run of some forty rows fails two (seen: the sine fit's f_n covered 99 % at 10 Hz on 200 draws,
 #: 93.7 % on 600 others); at 500 it is 0.97 %, and a row leaves by chance one time in 500.
 DRAWS = 500
+#: Draws per chain case: each simulates and reduces a time record (0.1-1 s); at 200 the
+#: coverage's binomial standard error at 95 % is 1.5 %.
+CHAIN_DRAWS = 200
 
 
 def accuracy(out: Path) -> None:
@@ -98,6 +101,24 @@ def modal(out: Path) -> None:
     (out / "modal.csv").write_text(_csv(rows, mb.COLUMNS), encoding="utf-8")
     (out / "modal_speed.csv").write_text(_csv(mb.speed(with_ema=with_ema), mb.SPEED_COLUMNS),
                                          encoding="utf-8")
+
+
+def chain(out: Path) -> None:
+    """The chain part: damping on FRFs estimated from time-domain simulations, through
+    ``pipeline frf`` and through scipy's csd (``chain.csv``), and the estimator's speed against
+    scipy.signal.csd (``chain_speed.csv``).
+
+    Parameters
+    ----------
+    out : Path
+        The benchmark's output folder.
+    """
+    from pipeline.bench import chain as cb
+
+    rows = cb.run(n_draws=int(os.environ.get("BENCH_CHAIN_DRAWS", str(CHAIN_DRAWS))),
+                  workers=os.cpu_count() or 1)
+    (out / "chain.csv").write_text(_csv(rows, cb.COLUMNS), encoding="utf-8")
+    (out / "chain_speed.csv").write_text(_csv(cb.speed(), cb.SPEED_COLUMNS), encoding="utf-8")
 
 
 def speed(out: Path) -> None:
@@ -300,6 +321,23 @@ and 60 (the modes picked nearest the true frequencies, which this pipeline is no
 time (each tool's fastest call over rounds that call every tool once, so that a slow spell of
 the machine slows them alike) and each one's largest relative error. See `pipeline/bench/modal.py`.
 
+## chain.csv, chain_speed.csv
+
+Damping on FRFs made as analyzers make them: an SDOF accelerance (20 Hz, zeta 0.02) simulated
+in the time domain (first-order hold, exact poles; a random force, 2 % output noise), H1 with a
+Hann window, 50 % overlap and 30 segments at 2, 4, 10 and 40 lines per half-power band, through
+`pipeline frf` (the FRF states its window, so the resolution bias is removed and the lines'
+correlation is in the intervals) and through a third party's H1 (scipy.signal.csd and welch
+written to a CSV with coherence, stating no window: the bias a Hann window would make is bounded
+and flagged); the LPM on the same record length as the 2-line H1; an impact test (5 hits,
+exponential window, 1 % noise on both channels, simulated at 16 x the sampling rate). Each row:
+`pipeline damping --method fit` and `real-part` over `BENCH_CHAIN_DRAWS` draws (200): bias,
+scatter, the intervals' mean standard deviation, coverage of the unflagged draws and of all.
+Targets: coverage 95 +/- 3 % where unflagged and at most 5 % of clean draws flagged or refused,
+or at least 90 % flagged. `chain_speed.csv`: `pipeline frf`'s estimator against scipy.signal's
+csd and welch called directly for the same set (one input, 8 outputs, 2^18 samples), fastest of
+5 interleaved rounds; target: at least as fast. See `pipeline/bench/chain.py`.
+
 ## speed.csv, speed.png
 
 Wall time per FRF (800 lines, 20-100 Hz used) of this pipeline's fit, one by one and as a batch,
@@ -382,7 +420,8 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for part in parts:
         t = time.perf_counter()
-        {"accuracy": accuracy, "modal": modal, "speed": speed, "pipeline": pipeline_time,
+        {"accuracy": accuracy, "modal": modal, "chain": chain, "speed": speed,
+         "pipeline": pipeline_time,
          "campaign": campaign, "cluster": cluster}[part](out)
         print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
     readme(out, parts)
