@@ -18,7 +18,6 @@ is the coverage over every draw, flagged or not.
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -211,14 +210,16 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     list of dict
         Two rows per case (fit, real part).
     """
+    from loky import get_reusable_executor  # its workers die with this process
+
     rows = []
     seq = np.random.SeedSequence(SEED)
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for case, child in zip(cases, seq.spawn(len(cases))):
-            seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
-            draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
-            for k, method in enumerate(("fit", "real-part")):
-                rows.append(_row(case, method, [d[k] for d in draws]))
+    pool = get_reusable_executor(max_workers=workers)
+    for case, child in zip(cases, seq.spawn(len(cases))):
+        seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
+        draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
+        for k, method in enumerate(("fit", "real-part")):
+            rows.append(_row(case, method, [d[k] for d in draws]))
     return rows
 
 
