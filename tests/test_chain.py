@@ -212,3 +212,37 @@ def test_an_interval_that_reaches_zero_damping_is_a_refusal():
     with pytest.raises(InputError, match=r"the damping near 5\.\d+ Hz is not resolved: its 95 % "
                                          r"interval -0\.\d+ \.\. 0\.\d+ reaches zeta <= 0"):
         stages.damping(rec, file="x", method="sine-fit", band_hz=None, result=res)
+
+
+def test_modal_and_modes_bound_what_they_do_not_take_out(tmp_path):
+    from test_frf import _write_time_uff, random_test
+
+    from pipeline.cli import main
+    import contextlib
+    import io
+    import json
+
+    x, ys = random_test()
+    _write_time_uff(tmp_path / "run.uff", x, ys)
+
+    def run(*args):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            assert main(list(args)) == 0
+        return json.loads(buf.getvalue())
+
+    run("frf", str(tmp_path / "run.uff"), "--input", "1:+Z", "--df", "0.25", "-o",
+        str(tmp_path / "set.uff"), "--json")
+    # 3.4 lines per half-power band at 20 Hz (zeta 0.02): Hann's bias is about +6 % of zeta
+    modal = run("modal", str(tmp_path / "set.uff"), "--band", "10", "70", "--json")
+    first = modal["modes"][0]
+    assert first["zeta"] > 0.0205 and first["zeta_ci95"][0] <= 0.02 <= first["zeta_ci95"][1]
+    assert any(f.startswith("RESOLUTION: the mode near 19.99") for f in modal["flags"])
+    modes = run("modes", str(tmp_path / "set.uff"), "--dataset", "1", "--json")
+    assert modes["modes"][0]["zeta_ci95"][0] <= 0.02 <= modes["modes"][0]["zeta_ci95"][1]
+    assert modes["flags"][0].startswith("RESOLUTION: the mode near 19.9")
+    # the measured beam of pyuff's showcase: 1 Hz lines, half-power bands of 0.05-0.25 lines
+    beam = run("modal", str(ROOT / "tests/data/real/pyuff/measurement.uff"), "--band", "2",
+               "1000", "--json")
+    assert all(m["zeta_ci95"][0] == 0.0 for m in beam["modes"])
+    assert sum("the lines do not resolve its zeta" in f for f in beam["flags"]) == len(beam["modes"])

@@ -263,12 +263,14 @@ def cmd_modal(args: argparse.Namespace) -> None:
     print(f"{len(args.inputs)} file(s): {res.n_frf} FRFs ({res.form}), {res.n_references} "
           f"reference(s), band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz")
     print(f"  {res.selection}")
-    for k, m in enumerate(res.modes, start=1):
-        print(f"  mode {k}: fn = {m.fn_hz:.6g} Hz (95 % CI {m.fn_ci95_hz[0]:.6g} .. "
-              f"{m.fn_ci95_hz[1]:.6g}), zeta = {m.zeta:.6f} ({ci_text(m.zeta_ci95)}), "
-              f"MPC {m.mpc:.3f}, MPD {m.mpd_deg:.1f} deg")
+    for k, m in enumerate(out["modes"], start=1):
+        print(f"  mode {k}: fn = {m['fn_hz']:.6g} Hz (95 % CI {m['fn_ci95_hz'][0]:.6g} .. "
+              f"{m['fn_ci95_hz'][1]:.6g}), zeta = {m['zeta']:.6f} ({ci_text(m['zeta_ci95'])}), "
+              f"MPC {m['mpc']:.3f}, MPD {m['mpd_deg']:.1f} deg")
     if res.misfit:
         print(f"  FLAG {res.misfit}")
+    for flag in out.get("flags", []):
+        print(f"  FLAG {flag}")
     print("  AutoMAC:")
     for row in res.mac:
         print("    " + " ".join(f"{v:5.3f}" for v in row))

@@ -7,12 +7,13 @@ single-FRF estimators do; a ratio (V/V) is taken as receptance-like.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from pipeline.damping.lines import line_noise
+from pipeline.io.csv import CHAIN_SETTINGS
 from pipeline.errors import InputError
 from pipeline.records import Channel, FRFRecord, Geometry
 
@@ -44,6 +45,8 @@ class FRFSet:
         How each FRF's line noise was obtained.
     geometry : Geometry or None
         The test's nodes and lines, where a file of the set has them (UFF 15/2411, 82, 2412).
+    settings : mapping of str to str
+        How the set's first FRF was made (:data:`pipeline.io.csv.CHAIN_SETTINGS`).
     """
 
     freq_hz: np.ndarray
@@ -57,6 +60,7 @@ class FRFSet:
     sources: tuple[str, ...]
     noise: tuple[str, ...]
     geometry: Geometry | None = None
+    settings: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def n_frf(self) -> int:
@@ -169,7 +173,8 @@ def frf_set(records: Sequence[FRFRecord], geometry: Geometry | None = None) -> F
     return FRFSet(np.asarray(base.freq_hz, dtype=float), np.asarray(g), np.asarray(sigma),
                   tuple(r.response for r in records), tuple(r.reference for r in records),
                   base.form, base.unit, base.motion_order or 0,
-                  tuple(_where(r) for r in records), tuple(noise), geometry)
+                  tuple(_where(r) for r in records), tuple(noise), geometry,
+                  {k: base.settings[k] for k in CHAIN_SETTINGS if k in base.settings})
 
 
 def read_set(paths: Sequence[str]) -> FRFSet:

@@ -26,13 +26,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.damping.chain import Chain, chain_of, smoothed
+from pipeline.damping.chain import Chain, chain_of, kernel, smoothed
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
-from pipeline.records import FRFRecord
+from pipeline.records import Channel, FRFRecord
 from pipeline.spectral import exponential_correction
 
 ITERATIONS = 3
+_ANY = Channel("any", "dimensionless")
 #: The Hann kernel's resolution bias of zeta, about HANN_BIAS zeta / L^2 at L lines per
 #: half-power band (1.5 fits 9.5 % at 4 lines and 1.5 % at 10, a bound at 2 where it is 28 %).
 HANN_BIAS = 1.5
@@ -210,3 +211,65 @@ def _exponential(m: dict, tau: float) -> dict:
     dfn = fn - m["fn_hz"]
     return dict(m, fn_hz=fn, zeta=zeta, zeta_ci95=[lo, hi],
                 fn_ci95_hz=[m["fn_ci95_hz"][0] + dfn, m["fn_ci95_hz"][1] + dfn])
+
+
+def spacing_bound(out: dict, settings, freq_hz) -> dict:
+    """`out` (``pipeline modal`` or ``modes``, which do not take the chain out) with each mode's
+    zeta interval reaching over the resolution bias its lines' window could make, flagged
+    ``RESOLUTION``, where that bias is more than :data:`BOUND_SHARE` of the half-width.
+
+    The bias is predicted as HANN_BIAS zeta / L^2 (L lines per half-power band), scaled by the
+    window's kernel width against Hann's; a set that states no window and no swept or stepped
+    sine is taken as Hann, and the flag says so.
+
+    Parameters
+    ----------
+    out : dict
+        The result (``modes`` with ``fn_hz``, ``zeta``, ``zeta_ci95``).
+    settings : mapping of str to str
+        How the FRFs were made (``window``, ``measurement``, ``estimator``, ``hits``).
+    freq_hz : ndarray
+        Their lines.
+
+    Returns
+    -------
+    dict
+        `out`, bounded where it needs to be.
+    """
+    probe = FRFRecord(freq_hz=freq_hz, h=np.ones(freq_hz.size), response=_ANY, reference=_ANY,
+                      settings=settings)
+    chain = chain_of(probe)
+    if chain is None and _stated_without_leakage(probe):
+        return out
+    if chain is not None and chain.impact:
+        return out
+    window = chain.window if chain is not None else "hann"
+    u, k = kernel(window)
+    hu, hk = kernel("hann")
+    scale = HANN_BIAS * float(k @ u ** 2) / float(hk @ hu ** 2)
+    df = float(np.median(np.diff(freq_hz)))
+    modes, flags = [], list(out.get("flags", []))
+    for m in out["modes"]:
+        ci = m.get("zeta_ci95")
+        if not ci or m.get("zeta") is None:
+            modes.append(m)
+            continue
+        lines = 2 * m["zeta"] * m["fn_hz"] / df
+        if lines < 1:  # no line inside the half-power band: the lines do not resolve zeta
+            modes.append(dict(m, zeta_ci95=[0.0, ci[1]]))
+            flags.append(f"RESOLUTION: the mode near {m['fn_hz']:.5g} Hz has {lines:.2g} lines "
+                         "per half-power band: the lines do not resolve its zeta, which can lie "
+                         "anywhere below the interval's upper end")
+            continue
+        bias = scale * m["zeta"] / lines ** 2
+        if bias <= BOUND_SHARE * (ci[1] - ci[0]) / 2:
+            modes.append(m)
+            continue
+        modes.append(dict(m, zeta_ci95=[ci[0] - bias, ci[1]]))
+        said = "its FRFs' " + window if chain is not None else "a Hann (assumed: the files do not say)"
+        flags.append(f"RESOLUTION: the mode near {m['fn_hz']:.5g} Hz has {lines:.3g} lines per "
+                     f"half-power band; {said} window's resolution bias of zeta may reach "
+                     f"{bias:+.3g} ({100 * bias / m['zeta']:+.2g} %), not removed here (pipeline "
+                     "damping removes it from FRFs that state their window): the interval "
+                     "reaches over it")
+    return dict(out, modes=modes, **({"flags": flags} if flags else {}))

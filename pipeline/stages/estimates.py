@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from pipeline.errors import InputError
-from pipeline.stages.chain import corrected
+from pipeline.stages.chain import corrected, spacing_bound
 from pipeline.stages.common import (MODES_COHERENCE_MIN, N_BOOT, PROMINENCE_DB, SEED, assumed,
                                     noise_model, stamp)
 
@@ -328,5 +328,6 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
            "modes": [p.to_dict() for p in peaks]}
     if rejected:
         out["rejected"] = [r.to_dict() for r in rejected]
+    out = spacing_bound(out, frf.settings, frf.freq_hz)
     out.update(assumed(frf))
     return stamp(out, recording)
