@@ -115,6 +115,9 @@ def test_an_impact_frf_s_exponential_window_is_taken_out_of_its_damping():
     assert out["chain"]["exp_tau_s"] == 0.5 and out["chain"]["impact"]
     # the window alone adds 1 / (omega_n tau) = 0.016 to the true 0.02
     assert abs(mode["zeta"] - 0.02) < 5e-4 and mode["zeta_ci95"][0] <= 0.02 <= mode["zeta_ci95"][1]
+    # its lines' correlation over about T / tau = 8 lines is not in the interval: said
+    assert any(f.startswith("CORRELATED LINES: the exponential window (tau = 0.5 s) correlates "
+                            "the FRF's errors over about 8 lines") for f in out["flags"])
 
 
 def test_a_bias_that_cannot_be_computed_is_flagged_not_hidden(monkeypatch):

@@ -152,6 +152,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
                          "are needed")
         notes.append({"fn_bias_hz": dfn, "zeta_bias": dz})
         modes.append(new)
+    flags += _exponential_flag(frf, chain)
     chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
                  "modes": notes}
     return dict(out, modes=modes, chain=chain_out, **({"flags": flags} if flags else {}))
@@ -204,6 +205,18 @@ def _bounded(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     return dict(out, modes=modes, **({"flags": flags} if flags else {}))
 
 
+def _exponential_flag(frf: FRFRecord, chain: Chain) -> list[str]:
+    """An impact test's exponential window correlates the FRF's errors over about T / tau lines,
+    which no interval here models yet (tried: a sandwich over so many of a band's lines
+    under-covers): said, where it applies."""
+    if not (chain.impact and chain.exp_tau_s):
+        return []
+    span = 1.0 / (chain.exp_tau_s * float(frf.freq_hz[1] - frf.freq_hz[0]))
+    return [f"CORRELATED LINES: the exponential window (tau = {chain.exp_tau_s:.4g} s) "
+            f"correlates the FRF's errors over about {span:.2g} lines, which the interval does "
+            "not take into account: it may be too narrow"]
+
+
 def _exponential(m: dict, tau: float) -> dict:
     fn, zeta = exponential_correction(m["fn_hz"], m["zeta"], tau)
     lo = exponential_correction(m["fn_hz"], m["zeta_ci95"][0], tau)[1]
@@ -242,7 +255,8 @@ def spacing_bound(out: dict, settings, freq_hz) -> dict:
     if chain is None and _stated_without_leakage(probe):
         return out
     if chain is not None and chain.impact:
-        return out
+        flags = list(out.get("flags", [])) + _exponential_flag(probe, chain)
+        return dict(out, **({"flags": flags} if flags else {}))
     window = chain.window if chain is not None else "hann"
     u, k = kernel(window)
     hu, hk = kernel("hann")
