@@ -33,6 +33,9 @@ from pipeline.records import Channel, FRFRecord
 from pipeline.spectral import exponential_correction
 
 ITERATIONS = 3
+#: Simulated H1 estimates for the fit's noise-induced bias (:func:`_noise_bias`), and their seed.
+NOISE_DRAWS = 8
+NOISE_SEED = 20261224
 _ANY = Channel("any", "dimensionless")
 #: The Hann kernel's resolution bias of zeta, about HANN_BIAS zeta / L^2 at L lines per
 #: half-power band (1.5 fits 9.5 % at 4 lines and 1.5 % at 10, a bound at 2 where it is 28 %).
@@ -85,7 +88,8 @@ def _smoothed_record(frf: FRFRecord, out: dict, model, theta, chain) -> FRFRecor
 
 
 def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
-    """The resolution bias of fn and zeta per mode, at the fixed point."""
+    """The resolution bias of fn and zeta per mode, at the fixed point; for the fit, with its
+    noise-induced bias on such lines (:func:`_noise_bias`) added."""
     seen = [(m["fn_hz"], m["zeta"]) for m in out["modes"]]
     model = _model(out, method, frf)
     theta = list(seen)
@@ -93,14 +97,59 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
         got = [(m["fn_hz"], m["zeta"]) for m in
                estimate(_smoothed_record(frf, out, model, theta, chain))["modes"]]
         theta = [(t[0] + s[0] - g[0], t[1] + s[1] - g[1]) for t, s, g in zip(theta, seen, got)]
-    return [(s[0] - t[0], s[1] - t[1]) for s, t in zip(seen, theta)]
+    bias = [(s[0] - t[0], s[1] - t[1], 0.0, 0.0) for s, t in zip(seen, theta)]
+    if method != "fit" or not {"segment_n", "overlap", "averages"} <= set(frf.settings):
+        return bias
+    noise = _noise_bias(frf, out, estimate, chain, theta,
+                        [(m["fn_hz"], m["zeta"]) for m in
+                         estimate(_smoothed_record(frf, out, model, theta, chain))["modes"]])
+    return [(b[0] + n[0], b[1] + n[1], n[2], n[3]) for b, n in zip(bias, noise)]
 
 
-def _shift(ci, centre_old, centre_new, bias):
+def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float, float]]:
+    """The fit's own bias on windowed, averaged lines: the mean of its results on NOISE_DRAWS
+    H1 estimates simulated through the FRF's chain (the result's modes driven by white force
+    over a record as long as its segments and overlap need, output noise at the level of its
+    coherence), less its result on their expectation, `expected`."""
+    from pipeline.records import TimeRecord
+    from pipeline.spectral import FRFSettings, estimate_frfs
+
+    seg, n_avg = int(frf.settings["segment_n"]), int(frf.settings["averages"])
+    overlap = float(frf.settings["overlap"])
+    df = float(frf.freq_hz[1] - frf.freq_hz[0])
+    hop = seg - int(round(overlap * seg))
+    n = hop * (n_avg - 1) + seg
+    fs = seg * df
+    zero = [0.0, 0.0]
+    bare = {"modes": out["modes"], "residual_upper": zero, "residual_upper_2": zero,
+            "residual_lower": zero, "omega_scale_rad_s": 1.0, "motion_order": out["motion_order"]}
+    f = np.fft.rfftfreq(n, 1 / fs)
+    h = _model(bare, "fit", frf)(np.maximum(f, 1e-9 * df), theta) * (f > 0)
+    inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
+    g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
+    ratio = float(np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2))  # noise / input power
+    rng = np.random.default_rng(NOISE_SEED)
+    got = []
+    for _ in range(NOISE_DRAWS):
+        x = rng.standard_normal(n)
+        y = np.fft.irfft(h * np.fft.rfft(x), n) + np.sqrt(ratio) * rng.standard_normal(n)
+        sim = estimate_frfs(TimeRecord(0.0, 1 / fs, x, frf.reference),
+                            [TimeRecord(0.0, 1 / fs, y, frf.response)],
+                            FRFSettings(segment_n=seg, overlap=overlap,
+                                        window=chain.window)).frfs[0]
+        got.append([(m["fn_hz"], m["zeta"]) for m in estimate(sim)["modes"]])
+    got = np.asarray(got)
+    mean, se = got.mean(axis=0), got.std(axis=0, ddof=1) / np.sqrt(NOISE_DRAWS)
+    return [(float(m[0] - e[0]), float(m[1] - e[1]), float(u[0]), float(u[1]))
+            for m, u, e in zip(mean, se, expected)]
+
+
+def _shift(ci, centre_old, centre_new, bias, sd=0.0):
     """The interval moved with its centre, with the bias correction's standard uncertainty
-    BIAS_UNCERTAINTY x |bias| added to its half-widths in quadrature."""
+    BIAS_UNCERTAINTY x |bias| (and the standard error `sd` of a simulated share of it) added to
+    its half-widths in quadrature."""
     lo, hi = ci
-    extra = (Z95 * BIAS_UNCERTAINTY * bias) ** 2
+    extra = (Z95 * BIAS_UNCERTAINTY * bias) ** 2 + (Z95 * sd) ** 2
     return [centre_new - float((centre_old - lo) ** 2 + extra) ** 0.5,
             centre_new + float((hi - centre_old) ** 2 + extra) ** 0.5]
 
@@ -130,7 +179,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
         return _bounded(frf, out, method, estimate)
     flags = list(out.get("flags", []))
     try:
-        bias = ([(0.0, 0.0)] * len(out["modes"]) if chain.impact else
+        bias = ([(0.0, 0.0, 0.0, 0.0)] * len(out["modes"]) if chain.impact else
                 _bias(frf, out, method, estimate, chain))
     except InputError as err:
         flags.append(f"RESOLUTION: the {chain.window} window's resolution bias could not be "
@@ -138,12 +187,12 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
                      "the result is not corrected")
         return dict(out, flags=flags)
     modes, notes = [], []
-    for m, (dfn, dz) in zip(out["modes"], bias):
+    for m, (dfn, dz, sfn, sz) in zip(out["modes"], bias):
         fn, zeta = m["fn_hz"] - dfn, m["zeta"] - dz
         new = dict(m, fn_hz=fn, zeta=zeta,
                    fn_ci95_hz=(None if m.get("fn_ci95_hz") is None else
-                               _shift(m["fn_ci95_hz"], m["fn_hz"], fn, dfn)),
-                   zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, dz))
+                               _shift(m["fn_ci95_hz"], m["fn_hz"], fn, dfn, sfn)),
+                   zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, dz, sz))
         if chain.exp_tau_s:
             new = _exponential(new, chain.exp_tau_s)
         if abs(dz) > RESOLUTION_LIMIT * max(abs(zeta), 1e-12):
