@@ -180,6 +180,23 @@ def _leak_terms(w, g, weight, sol, terms, band_hz, src, nfev: int):
         "the intervals are those of the model with them",)
 
 
+def _whiteness(frf: FRFRecord, r: np.ndarray) -> tuple[int, float, str, float]:
+    """The lack-of-fit test of the weighted residuals `r` (complex, one per line): (lag, the
+    residuals' correlation at it, the misfit text or "", the intervals' widening). A windowed
+    estimate's errors are correlated over `lag` - 1 neighbouring lines: the test looks `lag`
+    lines apart, where noise is white (and the covariance is a sandwich over them)."""
+    lag = correlated_lines(frf)
+    rho = lag_one(r) if lag == 1 else lag_k(r, lag)
+    rho_max = white_limit(r.size)
+    if rho <= rho_max:
+        return lag, rho, "", 1.0
+    inflate = ar1_inflation(rho, cap=0.95)
+    return lag, rho, (f"lack of fit: the weighted residuals are correlated from line to line "
+                      f"(lag-{lag} {rho:.2f}; white noise stays below {rho_max:.2f}), so the "
+                      f"model misses structure, a mode in or near the band; intervals widened "
+                      f"x{inflate:.2f} for the correlation"), inflate
+
+
 def _band_shift(frf, band_hz, n_modes: int, terms, modes: list, misfit: str, rho: float,
                 lag: int = 1):
     """Model error: the same fit over the band's central 60 %, where leaking modes and the
@@ -323,19 +340,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     # a missing mode (in the band, or leaking in from outside) leaves them correlated
     r = sol.fun[:w.size] + 1j * sol.fun[w.size:]
     rho = lag_one(r)
-    # a windowed estimate's errors are correlated over `lag` - 1 neighbouring lines: the test
-    # looks `lag` lines apart, where noise is white, and the covariance is a sandwich over them
-    lag = correlated_lines(frf)
-    rho_test = rho if lag == 1 else lag_k(r, lag)
-    rho_max = white_limit(w.size)
-    misfit = ""
-    inflate = 1.0
-    if rho_test > rho_max:
-        inflate = ar1_inflation(rho_test, cap=0.95)
-        misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-"
-                  f"{lag} {rho_test:.2f}; white noise stays below {rho_max:.2f}), so the model "
-                  f"misses structure, a mode in or near the band; intervals widened "
-                  f"x{inflate:.2f} for the correlation")
+    lag, rho_test, misfit, inflate = _whiteness(frf, r)
     jac = sol.jac
     try:
         cov = (gauss_newton_covariance(jac, chi2) if lag == 1 else
