@@ -149,7 +149,8 @@ def test_an_frf_that_does_not_say_how_it_was_made_gets_the_hann_bound_flagged():
     assert m["zeta"] == raw.zeta and m["zeta_ci95"][1] == raw.zeta_ci95[1]
     assert m["zeta_ci95"][0] < raw.zeta_ci95[0] - 0.03 * ZETA
     assert m["zeta_ci95"][0] <= ZETA
-    assert any(f.startswith("RESOLUTION: the file does not say how the FRF was made; had a Hann")
+    assert any(f.startswith("RESOLUTION: the mode near") and
+               "a Hann (assumed: the files do not say) window's resolution bias" in f
                for f in out["flags"])
     # a swept sine says so, and is left alone
     swept = FRFRecord(frf.freq_hz, frf.h, frf.response, frf.reference, coherence=frf.coherence,

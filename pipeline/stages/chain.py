@@ -16,10 +16,9 @@ A correction of more than half of zeta is flagged
 damping is removed afterwards (:func:`pipeline.spectral.exponential_correction`).
 
 Where an FRF does not say how it was made (no window, no swept or stepped sine, evenly spaced
-lines), the bias a Hann window would make is computed the same way, once, at the estimate; the
-value stays, the interval reaches over the bias on its side, and the result is flagged
-``RESOLUTION`` saying it assumed a Hann window. A bias below :data:`BOUND_SHARE` of the
-interval's half-width is left out.
+lines), the bias a Hann window would make is bounded as ``pipeline modal`` and ``modes`` bound
+theirs (:func:`spacing_bound`): the value stays, the interval reaches over the bias on its
+side, and the result is flagged ``RESOLUTION`` saying it assumed a Hann window.
 """
 
 from __future__ import annotations
@@ -176,7 +175,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     """
     chain = chain_of(frf)
     if chain is None:
-        return _bounded(frf, out, method, estimate)
+        return spacing_bound(out, frf.settings, frf.freq_hz)
     flags = list(out.get("flags", []))
     try:
         bias = ([(0.0, 0.0, 0.0, 0.0)] * len(out["modes"]) if chain.impact else
@@ -215,45 +214,6 @@ def _stated_without_leakage(frf: FRFRecord) -> bool:
                                rtol=1e-6, atol=0))
 
 
-def _bounded(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
-    """An FRF that does not say how it was made: the resolution bias a Hann window would make,
-    on the side it would have, added to the interval and flagged, where it is more than
-    BOUND_SHARE of the interval's half-width (predicted first, to spare the extra run)."""
-    if _stated_without_leakage(frf):
-        return out
-    df = float(frf.freq_hz[1] - frf.freq_hz[0])
-    big = [abs(HANN_BIAS * m["zeta"] * (df / (2 * m["zeta"] * m["fn_hz"])) ** 2) >
-           BOUND_SHARE * (m["zeta_ci95"][1] - m["zeta_ci95"][0]) / 2 for m in out["modes"]]
-    if not any(big):
-        return out
-    seen = [(m["fn_hz"], m["zeta"]) for m in out["modes"]]
-    flags = list(out.get("flags", []))
-    try:
-        got = estimate(_smoothed_record(frf, out, _model(out, method, frf), seen,
-                                        Chain("hann")))["modes"]
-    except InputError as err:
-        flags.append("RESOLUTION: the file does not say how the FRF was made, and the bias a "
-                     f"Hann window would make could not be computed ({err.message})")
-        return dict(out, flags=flags)
-    modes = []
-    for m, g in zip(out["modes"], got):
-        dz, dfn = g["zeta"] - m["zeta"], g["fn_hz"] - m["fn_hz"]
-        half = (m["zeta_ci95"][1] - m["zeta_ci95"][0]) / 2
-        if abs(dz) <= BOUND_SHARE * half:
-            modes.append(m)
-            continue
-        fn_ci = m.get("fn_ci95_hz")
-        modes.append(dict(m, zeta_ci95=[min(m["zeta_ci95"][0], m["zeta_ci95"][0] - dz),
-                                        max(m["zeta_ci95"][1], m["zeta_ci95"][1] - dz)],
-                          fn_ci95_hz=None if fn_ci is None else
-                          [min(fn_ci[0], fn_ci[0] - dfn), max(fn_ci[1], fn_ci[1] - dfn)]))
-        flags.append(f"RESOLUTION: the file does not say how the FRF was made; had a Hann "
-                     f"window made it, its resolution bias of zeta near {m['fn_hz']:.5g} Hz "
-                     f"would be {dz:+.3g} ({100 * dz / m['zeta']:+.2g} %): the interval reaches "
-                     "over it (state the window, as pipeline frf writes it, to have it removed)")
-    return dict(out, modes=modes, **({"flags": flags} if flags else {}))
-
-
 def _exponential_flag(frf: FRFRecord, chain: Chain) -> list[str]:
     """An impact test's exponential window correlates the FRF's errors over about T / tau lines,
     which no interval here models yet (tried: a sandwich over so many of a band's lines
@@ -276,7 +236,8 @@ def _exponential(m: dict, tau: float) -> dict:
 
 
 def spacing_bound(out: dict, settings, freq_hz) -> dict:
-    """`out` (``pipeline modal`` or ``modes``, which do not take the chain out) with each mode's
+    """`out` (``pipeline modal`` or ``modes``, which do not take the chain out, or ``damping`` on
+    an FRF that does not say how it was made) with each mode's
     zeta interval reaching over the resolution bias its lines' window could make, flagged
     ``RESOLUTION``, where that bias is more than :data:`BOUND_SHARE` of the half-width.
 
