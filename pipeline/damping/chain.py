@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.signal import get_window
 
 from pipeline.records import FRFRecord
 
@@ -82,6 +81,8 @@ def kernel(window: str) -> tuple[np.ndarray, np.ndarray]:
     k : ndarray
         Weights.
     """
+    from scipy.signal import get_window  # SciPy's signal module only where a window is used
+
     w = get_window(WINDOWS[window], N_REF)
     p = np.abs(np.fft.fft(w, SUB * N_REF)) ** 2
     u = np.fft.fftfreq(SUB * N_REF, 1.0 / N_REF)
@@ -131,6 +132,8 @@ def line_correlation(window: str, lags: int = 4) -> np.ndarray:
     ndarray, shape (lags,)
         |sum w^2 e^(-2 pi j lag n / N) / sum w^2|^2, 1 at lag 0.
     """
+    from scipy.signal import get_window
+
     w2 = get_window(WINDOWS[window], N_REF) ** 2
     n = np.arange(N_REF)
     rho = np.array([np.sum(w2 * np.exp(-2j * np.pi * lag * n / N_REF)) for lag in range(lags)])

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from pipeline.errors import InputError
-from pipeline.stages.chain import corrected, spacing_bound
 from pipeline.stages.common import (MODES_COHERENCE_MIN, N_BOOT, PROMINENCE_DB, SEED, assumed,
                                     noise_model, stamp)
 
@@ -188,6 +187,8 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
         d = estimate(frf, file=file, method=method, band_hz=band_hz, n_modes=n_modes,
                      n_boot=CHAIN_N_BOOT, seed=seed).to_dict()
         return d if "modes" in d else {"modes": [d]}  # the half power's flat result
+    from pipeline.stages.chain import corrected  # SciPy's signal module: only where it runs
+
     return _resolved(corrected(record, out, name, again), file)
 
 
@@ -328,6 +329,8 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
            "modes": [p.to_dict() for p in peaks]}
     if rejected:
         out["rejected"] = [r.to_dict() for r in rejected]
+    from pipeline.stages.chain import spacing_bound
+
     out = spacing_bound(out, frf.settings, frf.freq_hz)
     out.update(assumed(frf))
     return stamp(out, recording)

@@ -6,7 +6,6 @@ from __future__ import annotations
 from typing import Any
 
 from pipeline.errors import InputError
-from pipeline.stages.chain import spacing_bound
 from pipeline.stages.common import stamp
 
 
@@ -45,6 +44,8 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
     out = {"file": ", ".join(str(p) for p in paths), "source": ", ".join(str(p) for p in paths)}
     out.update(res.to_dict())
     out["noise_model"] = res.noise
+    from pipeline.stages.chain import spacing_bound
+
     out = spacing_bound(out, fs.settings, fs.freq_hz)
     return stamp(out, recording), fs, res
 
