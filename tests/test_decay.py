@@ -60,6 +60,94 @@ def test_interval_coverage(rng):
     assert hits >= 51  # binomial error 2.8 % over 60: 85 % is 3.6 below 95 %
 
 
+def _released(rng, *, second=True, fs=1000.0, pre_s=0.5, length_s=8.0):
+    """A hammer-like release from rest after a pre-trigger: 10 Hz at zeta 0.02, a 30 Hz mode
+    ringing at half its amplitude, a DC of 0.3, white noise 1e-3 and a 12-bit converter."""
+    t = np.arange(int((pre_s + length_s) * fs)) / fs - pre_s
+    on = t >= 0
+    y = np.zeros(t.size)
+    for f, z, a in ((10.0, 0.02, 1.0),) + (((30.0, 0.01, 0.5),) if second else ()):
+        wn = 2 * np.pi * f
+        y[on] += a * np.exp(-z * wn * t[on]) * np.sin(wn * np.sqrt(1 - z * z) * t[on])
+    y = y + 0.3 + 1e-3 * rng.standard_normal(t.size)
+    q = 4.0 / 2 ** 12  # +-2 V over 12 bits
+    return TimeRecord(0.0, 1 / fs, np.round(y / q) * q, Channel("a", "acceleration"))
+
+
+def test_another_mode_ringing_is_not_read_as_noise(rng):
+    """The 30 Hz mode lies above the band's top: the noise floor is the spectrum's median
+    there, not the RMS above the band (which read the ringing as noise, 13 times the white
+    noise here, and an interval 35 times wider than the decrement's scatter). Over 20 draws
+    the interval is about as wide as the scatter (95 % half-width / 1.96 sd in 0.6-1.6) and
+    covers (at least 16 of 20: at 95 % fewer happen in 1.6 % of runs)."""
+    zs, half, hits = [], [], 0
+    for _ in range(20):
+        r = log_decrement(_released(rng))
+        zs.append(r.zeta)
+        half.append(0.5 * (r.zeta_ci95[1] - r.zeta_ci95[0]))
+        hits += r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1]
+    ratio = np.mean(half) / (1.96 * np.std(zs))
+    assert 0.6 < ratio < 1.6, ratio
+    assert hits >= 16
+    # in-band white noise: (1e-3^2 + q^2/12) over 7 Hz of 500: the floor within a factor 1.6
+    q = 4.0 / 2 ** 12
+    assert r.noise_rms == pytest.approx(np.sqrt((1e-6 + q * q / 12) * 7 / 500), rel=0.6)
+
+
+def test_a_slow_component_in_the_tail_ends_the_decay(rng):
+    """A slowly decaying offset (a sensor's high-pass recovering from the switch-off, 5 % of
+    the mode, 10 s) leaks into the band and stands above the white-noise floor late in the record: the decay ends where
+    the envelope leaves the mode's line, and the switch-off is found where it is (8 s)."""
+    fs, f, zeta, t_off = 128.0, 1.38, 0.03435, 8.0
+    t = np.arange(int(60 * fs)) / fs
+    wn = 2 * np.pi * f
+    tau = np.maximum(t - t_off, 0)
+    y = np.where(t < t_off, np.sin(wn * t), np.exp(-zeta * wn * tau) *
+                 np.sin(wn * np.sqrt(1 - zeta ** 2) * tau + wn * t_off))
+    y = y + 0.05 * np.exp(-tau / 10.0) * (t >= t_off)  # the high-pass's recovery, 10 s
+    y = y + 2e-4 * rng.standard_normal(t.size)
+    r = log_decrement(TimeRecord(0.0, 1 / fs, y, Channel("film", "voltage")), (0.9, 2.0))
+    assert r.onset_s == pytest.approx(t_off, abs=0.5 / f)
+    assert r.zeta_ci95[0] <= zeta <= r.zeta_ci95[1]
+    assert r.zeta == pytest.approx(zeta, rel=0.01)
+
+
+def test_the_sine_fits_onset_tells_a_release_from_a_switch_off(rng):
+    """``onset_s="auto"``: a record that decays from its first sample is fitted from it (the
+    onset search, held up by the band-pass's start-up, put it 3.3 cycles late and the fit
+    then modelled a forced response before it: zeta +1.2 %, no interval covering); one after a
+    pre-trigger from the release (the forced model did not converge); a forced response from
+    its switch-off. Over 10 draws each the interval covers at least 8 (95 %: 8 or fewer in
+    1.2 % of runs)."""
+    from pipeline.damping.sinefit import decaying_sinusoid_fit
+
+    for pre_s, kind in ((0.0, "decaying"), (0.5, "release")):
+        hits = 0
+        for _ in range(10):
+            r = decaying_sinusoid_fit(_released(rng, second=False, pre_s=pre_s), onset_s="auto")
+            assert r.onset == kind and not r.flags
+            assert pre_s <= r.start_s < pre_s + 0.1  # within a period of the release
+            hits += r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1]
+        assert hits >= 8, (kind, hits)
+    forced = decaying_sinusoid_fit(_decay(rng, 0.0122, 1.38), onset_s="auto")
+    assert forced.onset == "switch-off" and forced.start_s == pytest.approx(5.0, abs=0.2)
+
+
+def test_the_sine_fit_widens_and_flags_residuals_another_mode_leaves():
+    """The raw-sample fit of a record with a second mode ringing: its residuals are that mode
+    (lag-1 correlation about 0.98), which the white-noise interval ignored; it is widened for
+    the correlation and flagged, and covers over 10 draws (at least 8)."""
+    from pipeline.damping.sinefit import decaying_sinusoid_fit
+
+    rng = np.random.default_rng(7)
+    hits = 0
+    for _ in range(10):
+        r = decaying_sinusoid_fit(_released(rng), onset_s="auto")
+        assert r.flags and "CORRELATED RESIDUALS" in r.flags[0]
+        hits += r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1]
+    assert hits >= 8
+
+
 def test_refusals(rng):
     noise = TimeRecord(0.0, 1 / FS, rng.standard_normal(6000), Channel("n", "voltage"))
     with pytest.raises(InputError, match="decay|cycle"):

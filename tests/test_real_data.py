@@ -106,10 +106,26 @@ def test_every_real_file_is_read_or_refused_by_name():
 
 
 def test_decay_text_shows_every_cross_check(capsys):
-    assert main(["damping", str(PYUFF / "Sample_UFF58b_bin.uff"), "--method",
-                 "log-decrement"]) == 0
+    assert main(["damping", str(BEAM), "--method", "log-decrement"]) == 0
     out = capsys.readouterr().out
     assert "cross-check sine fit" in out and "cross-check hilbert envelope" in out
+
+
+def test_a_microphone_record_that_does_not_decay_is_refused(capsys):
+    """pyuff's sound-pressure record is no free decay: the envelope of its strongest band
+    (22-44 Hz) rises over the record's first two thirds (computed here with SciPy alone); the
+    decrement refuses it by that reason rather than answering from a noise level read high."""
+    from scipy.signal import butter, hilbert, sosfiltfilt
+
+    rec = read_time(PYUFF / "Sample_UFF58b_bin.uff")
+    x = rec.values - np.median(rec.values)
+    env = np.abs(hilbert(sosfiltfilt(butter(4, (22, 44), "bandpass", fs=rec.fs_hz,
+                                            output="sos"), x)))
+    tenths = [float(np.mean(b)) for b in np.array_split(env, 10)]
+    assert max(tenths[5:8]) > 1.3 * tenths[0]  # the band's envelope grows: no decay
+    assert main(["damping", str(PYUFF / "Sample_UFF58b_bin.uff"), "--method",
+                 "log-decrement"]) == 2
+    assert "not the free decay of one mode" in capsys.readouterr().err
 
 
 def test_decay_flags_estimates_that_disagree(capsys):

@@ -80,7 +80,9 @@ def cmd_damping(args: argparse.Namespace) -> None:
     for m in out["modes"]:
         extra = (f", f_a = {m['f_a_hz']:.5f} Hz, f_b = {m['f_b_hz']:.5f} Hz" if "f_a_hz" in m
                  else f", {m['n_cycles']} cycles from {m['onset_s']:.4g} s" if "n_cycles" in m
-                 else f", {m['n_samples']} samples from {m['start_s']:.4g} s" if "start_s" in m
+                 else f", {m['n_samples']} samples from {m['start_s']:.4g} s"
+                 + (f" ({m['onset']})" if m.get("onset", "given") != "given" else "")
+                 if "start_s" in m
                  else "")
         print(f"  f_n = {m['fn_hz']:.5f} Hz{extra}\n"
               f"  zeta = {m['zeta']:.6f}  (95 % CI {m['zeta_ci95'][0]:.6f} .. "

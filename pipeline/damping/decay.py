@@ -13,7 +13,12 @@ switched off at resonance) is reduced in five steps:
    re-estimated from the smoothed peaks and the smoothing repeated until it agrees (so the
    model's guess does not imprint itself); the process noise lets the data dominate.
 4. **Peaks**: positive peaks of the smoothed decay, located between samples by a parabola, from
-   one period after the onset down to ten times the noise floor.
+   one period after the onset (and past the band-pass's ringing from the onset's kink, down to
+   RING_LEVEL) down to ten times the noise floor. The floor is the white noise in the band:
+   the median of the record's spectrum above the band (the record's other modes and the
+   mode's leakage are peaks the median passes over). Where the envelope then leaves the peaks'
+   line upwards for good (a slower component in the band, such as a sensor's high-pass
+   recovering), the decay ends there and steps 2-4 are repeated on the shorter record.
 5. **Decrement**: delta is the least-squares slope of ln(peak) against cycle number over all
    usable cycles, zeta = delta / sqrt(4 pi^2 + delta^2); the damped frequency follows from the
    least-squares slope of peak time against cycle number, fn = fd / sqrt(1 - zeta^2). 95 %
@@ -37,14 +42,14 @@ H. E. Rauch, F. Tung and C. T. Striebel, AIAA J. 3 (1965) 1445.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import hilbert
 
 from pipeline.filters import analytic_envelope
-from pipeline.damping.isolation import Isolated, decay_start, isolate, peak_samples
+from pipeline.damping.isolation import FLOOR_FACTOR, Isolated, decay_start, isolate, peak_samples
 from pipeline.damping.smoother import propagated_se, rts_smooth
 from pipeline.errors import InputError
 from pipeline.inference import ar1_inflation, lag_one, t95
@@ -258,6 +263,20 @@ def _decay_peaks(iso: Isolated, rec: TimeRecord, k_on: int, start: int) -> _Peak
                   f_model, zeta_model, step, seg_d.size, dt_d, r_var)
 
 
+def _mode_end(iso: Isolated, pk: _Peaks, dt: float, start: int) -> int:
+    """Where the band's envelope leaves the mode's decay line upwards for good: past there
+    something other than the mode stands above a tenth of it (a slower component such as a
+    sensor's high-pass recovering from the switch-off, a neighbouring mode in the band), which
+    the white-noise floor does not see. The line is the peaks' (weighted) fit; the envelope must
+    exceed it by more than a factor 1 + 1/FLOOR_FACTOR, the floor's own margin."""
+    wts = (pk.height / pk.height[0]) ** 2
+    slope, icpt, _ = _line(pk.t_s, np.log(pk.height), weights=wts)
+    k = np.arange(start, iso.usable_end + 1)
+    excess = np.log(np.maximum(iso.env_s[k], 1e-300)) - (icpt + slope * k * dt)
+    inside = np.flatnonzero(excess <= np.log1p(1.0 / FLOOR_FACTOR))
+    return int(k[inside[-1]]) if inside.size else iso.usable_end
+
+
 def _decrement(iso: Isolated, pk: _Peaks, src) -> tuple:
     """The decrement's zeta and damped frequency with their 95 % intervals: the larger of the
     peaks' scatter and the record's noise propagated through the band-pass and the smoother
@@ -373,11 +392,16 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     >>> from pipeline import read_time, log_decrement
     >>> res = log_decrement(read_time("raw/5.2/mode1_uncontrolled_decay.uff"), (0.9, 2.0))
     >>> print(f"{res.zeta:.4f} over {res.n_cycles} cycles")
-    0.0122 over 61 cycles
+    0.0122 over 59 cycles
     """
     iso = isolate(rec, band_hz)
     k_on, start = decay_start(iso, rec.dt_s)
     pk = _decay_peaks(iso, rec, k_on, start)
+    end = _mode_end(iso, pk, rec.dt_s, start)
+    if end < iso.usable_end:  # the tail holds another component: the decay ends before it
+        iso = replace(iso, usable_end=end)
+        k_on, start = decay_start(iso, rec.dt_s)
+        pk = _decay_peaks(iso, rec, k_on, start)
     zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(iso, pk, rec.source or None)
     return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=pk.delta, fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),

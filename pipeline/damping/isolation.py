@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
-from scipy.signal import butter, sosfiltfilt
+from scipy.signal import welch
+from scipy.stats import chi2
 
 from pipeline.filters import analytic_envelope, zero_phase_bandpass
 from pipeline.damping.lines import parabolic_vertex
@@ -19,7 +20,9 @@ from pipeline.records import TimeRecord
 #: Peaks must stand this many noise standard deviations above the floor to be used.
 FLOOR_FACTOR = 10.0
 #: The peaks used start where the band-pass's ringing from the onset kink has fallen to this.
-RING_LEVEL = 1e-2
+RING_LEVEL = 3e-3
+#: Longest Welch segment of the noise spectrum, samples.
+NOISE_SEGMENT = 1024
 
 def peak_samples(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sub-sample positions (in samples) and heights of the positive local maxima of `y`.
@@ -123,6 +126,47 @@ def release(x: np.ndarray, env: np.ndarray, k_on: int, period_n: int) -> int:
     return lo + int(np.flatnonzero(seg >= 0.3 * seg.max())[0])
 
 
+def white_noise(x: np.ndarray, fs: float, lo: float, hi: float,
+                y: np.ndarray) -> tuple[float, float]:
+    """The record's white-noise RMS in the band `lo`..`hi` and per sample.
+
+    The noise density is the median of the Welch spectrum above twice the band's top (Hann,
+    50 % overlap, the median of a chi-squared line over its mean removed): the record's other
+    modes and the mode's own leakage are peaks a few lines wide, which the median passes over,
+    where the RMS of a high-pass counts their ringing as noise (a 30 Hz mode beside a 10 Hz one
+    read as 40 times the noise). Where twice the top lies beyond 0.45 fs, the band-pass's
+    residual is used instead.
+
+    Parameters
+    ----------
+    x : ndarray
+        The record less its median.
+    fs : float
+        Sample rate, Hz.
+    lo, hi : float
+        The mode's band, Hz.
+    y : ndarray
+        The band-passed record.
+
+    Returns
+    -------
+    noise : float
+        White-noise RMS in the band.
+    sigma_raw : float
+        White-noise RMS per sample.
+    """
+    f_hp = 2.0 * hi
+    if f_hp >= 0.45 * fs:
+        resid = x - y
+        noise = float(np.std(resid) * np.sqrt((hi - lo) / max(0.5 * fs - (hi - lo), 1e-12)))
+        return noise, noise * float(np.sqrt(0.5 * fs / (hi - lo)))
+    nper = int(min(max(x.size // 8, 64), NOISE_SEGMENT))
+    freqs, psd = welch(x, fs, nperseg=nper)  # one-sided density, Hann, 50 % overlap
+    n_avg = max(1, (x.size - nper) // (nper // 2) + 1)
+    dens = float(np.median(psd[freqs >= f_hp])) * 2 * n_avg / chi2.median(2 * n_avg)
+    return float(np.sqrt(dens * (hi - lo))), float(np.sqrt(dens * 0.5 * fs))
+
+
 @dataclass(frozen=True, eq=False)
 class Isolated:
     """A record's decay isolated in its band (:func:`isolate`): the band-passed signal, its
@@ -186,17 +230,7 @@ def isolate(rec: TimeRecord, band_hz: tuple[float, float] | None) -> Isolated:
         raise InputError(f"band_hz=({lo}, {hi}) must lie inside 0..{0.5 * fs} Hz (the record's "
                          "Nyquist frequency)", src)
     y, sos = zero_phase_bandpass(x, (lo, hi), fs, src)
-    # white-noise level from above the mode (twice the band's top), scaled to the band's width;
-    # the band-pass's own residual would hold the signal's leakage through the filter skirts
-    f_hp = 2.0 * hi
-    if f_hp < 0.45 * fs:
-        hp = sosfiltfilt(butter(4, f_hp, btype="highpass", fs=fs, output="sos"), x)
-        noise = float(np.std(hp) * np.sqrt((hi - lo) / (0.5 * fs - f_hp)))
-        sigma_raw = float(np.std(hp) * np.sqrt(0.5 * fs / (0.5 * fs - f_hp)))
-    else:
-        resid = x - y
-        noise = float(np.std(resid) * np.sqrt((hi - lo) / max(0.5 * fs - (hi - lo), 1e-12)))
-        sigma_raw = noise * np.sqrt(0.5 * fs / (hi - lo))
+    noise, sigma_raw = white_noise(x, fs, lo, hi, y)
     env = analytic_envelope(y)
     period = 1.0 / (0.5 * (lo + hi))
     smooth_n = max(1, int(round(period / dt)))
@@ -241,6 +275,6 @@ def decay_start(iso: Isolated, dt: float) -> tuple[int, int]:
     k_on = iso.edge + onset(log_env, dt, max(1, iso.smooth_n // 2))
     k_on = release(iso.x, iso.env, k_on, iso.smooth_n)
     # one period after the onset, and past the band-pass's ringing from the switch-off kink
-    # (the forced response's frequency and decay rate change there): its slowest pole down to 0.1
+    # (the forced response's frequency and decay rate change there): its slowest pole down to RING_LEVEL
     ring = int(np.ceil(np.log(RING_LEVEL) / np.log(iso.z_max)))
     return k_on, min(max(k_on + max(iso.smooth_n, ring), iso.settle), iso.usable_end)

@@ -7,15 +7,16 @@ response, the switch-off itself is fitted (the response before and after, with t
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import hilbert
 
 from pipeline.damping.decay import MIN_CYCLES, DecayResult, log_decrement
+from pipeline.damping.isolation import isolate
 from pipeline.errors import InputError
-from pipeline.inference import gauss_newton_covariance, t95
+from pipeline.inference import ar1_inflation, gauss_newton_covariance, lag_one, t95, white_limit
 from pipeline.damping.lines import parabolic_vertex
 from pipeline.records import TimeRecord, fields_dict
 
@@ -34,6 +35,11 @@ class SineFitResult:
     noise_rms: float
     n_samples: int
     start_s: float
+    #: where the fit starts: "given" (`onset_s`), or :func:`onset_kind`'s "switch-off",
+    #: "release" or "decaying"
+    onset: str = "given"
+    #: what the user must know: residuals that are not white noise (the interval widened)
+    flags: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """Every field, JSON-ready.
@@ -65,17 +71,56 @@ def _sine_start(t: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return fd, max(-float(slope), 1e-6 * 2 * np.pi * fd)
 
 
+def onset_kind(rec: TimeRecord, found: DecayResult) -> str:
+    """How the free decay that :func:`log_decrement` found begins.
+
+    Compared over the mode's band, cycle by cycle: ``"switch-off"`` where three cycles before
+    the onset hold a steady response (forcing switched off: the envelope falls over them by
+    less than half the decrement's rate), ``"release"`` where the record is at rest before it
+    (under a quarter of the first cycle's amplitude: a pre-trigger before a hammer blow or a
+    pluck), and ``"decaying"`` otherwise (the record starts within the decay, the onset the
+    search found is the band-pass's start-up).
+
+    Parameters
+    ----------
+    rec : TimeRecord
+        The record.
+    found : DecayResult
+        Its log decrement.
+
+    Returns
+    -------
+    str
+        ``"switch-off"``, ``"release"`` or ``"decaying"``.
+    """
+    iso = isolate(rec, found.band_hz)
+    per = iso.smooth_n
+    k_on = int(round((found.onset_s - rec.t0_s) / rec.dt_s))
+
+    def amp(a: int) -> float:  # the band's largest value over the cycle from sample a
+        return float(np.max(np.abs(iso.y[a:a + per])))
+
+    after = amp(k_on)
+    before = [amp(k_on - (j + 1) * per) for j in range(1, 4) if k_on - (j + 1) * per >= 0]
+    if before and max(before) < 0.25 * after:
+        return "release"
+    if len(before) == 3 and np.log(before[2] / max(before[0], 1e-300)) < found.delta:
+        return "switch-off"
+    return "decaying"
+
+
 def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None,
                           decrement: DecayResult | None = None) -> SineFitResult:
     """Maximum-likelihood fit of a free decay in white noise: y = a e^{-zeta omega_n t}
     cos(omega_d t + phi) + c, omega_d = omega_n sqrt(1 - zeta^2), by nonlinear least squares on
     the raw samples from `onset_s` (default: the record's start).
 
-    With ``onset_s="auto"`` the record may be forced before it decays (Section 5.2's first
-    mode): the onset that :func:`log_decrement` finds starts a fit of the whole record to
-    :func:`pipeline.crlb.switch_off_decay`, the forced sinusoid until a switch-off time that is
-    fitted too, then the free decay from the displacement and velocity reached there. Where the
-    onset lies within three cycles of the record's start, the free decay is fitted from it.
+    With ``onset_s="auto"`` the onset that :func:`log_decrement` finds is told apart
+    (:func:`onset_kind`): after a forced steady state (Section 5.2's first mode) the whole
+    record is fitted to :func:`pipeline.crlb.switch_off_decay`, the forced sinusoid until a
+    switch-off time that is fitted too, then the free decay from the displacement and velocity
+    reached there; after rest (a pre-trigger) the free decay is fitted from the release; a
+    record that decays from its start is fitted from its first sample.
     `decrement` may pass the record's :func:`log_decrement` result when it is at hand.
 
     This is the exact model of :func:`pipeline.crlb.decay_bound`; with white noise the fit is
@@ -116,9 +161,11 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None
     t_all = rec.t0_s + rec.dt_s * np.arange(rec.values.size)
     if onset_s == "auto":
         found = decrement if decrement is not None else log_decrement(rec)
-        if (found.onset_s - rec.t0_s) * found.fd_hz >= 3:  # forced for three cycles or more
-            return _switch_off_fit(rec, t_all, found)
-        onset_s = found.onset_s
+        kind = onset_kind(rec, found)
+        if kind == "switch-off":
+            return replace(_switch_off_fit(rec, t_all, found), onset=kind)
+        onset_s = found.onset_s if kind == "release" else None
+        return replace(decaying_sinusoid_fit(rec, onset_s=onset_s), onset=kind)
     start = 0 if onset_s is None else int(np.searchsorted(t_all, onset_s))
     y = np.asarray(rec.values[start:], dtype=float)
     t = t_all[start:] - t_all[start]
@@ -147,16 +194,35 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None
                         x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
     if not sol.success or sol.x[1] >= 0.9 - 1e-6:
         raise InputError("the decaying-sinusoid fit did not converge to a decay", src)
-    dof = y.size - 5
-    s2 = float(sol.fun @ sol.fun / dof)
-    cov = gauss_newton_covariance(sol.jac, s2)
-    se = np.sqrt(np.clip(np.diag(cov), 0, None))
-    q95 = t95(dof)
+    se, q95, s2, flags = _errors(sol, src)
     a, zeta, fn, phi, c = (float(v) for v in sol.x)
     return SineFitResult(zeta=zeta, zeta_ci95=(zeta - q95 * se[1], zeta + q95 * se[1]),
                          fn_hz=fn, fn_ci95_hz=(fn - q95 * se[2], fn + q95 * se[2]), amplitude=a,
                          phase_rad=phi, offset=c, noise_rms=float(np.sqrt(s2)),
-                         n_samples=int(y.size), start_s=float(t_all[start]))
+                         n_samples=int(y.size), start_s=float(t_all[start]), flags=flags)
+
+
+def _errors(sol, src) -> tuple[np.ndarray, float, float, tuple[str, ...]]:
+    """Standard errors of a least-squares fit to samples, the Student-t factor, the residual
+    variance, and the flags: the Gauss-Newton errors, widened by sqrt((1 + rho) / (1 - rho))
+    for the residuals' lag-1 correlation rho (a record holding other modes, a drift or
+    coloured noise beside the mode; :func:`~pipeline.inference.ar1_inflation`), and flagged
+    where rho exceeds what white residuals show. Refuses residuals correlated to rho = 1."""
+    dof = sol.fun.size - sol.x.size
+    s2 = float(sol.fun @ sol.fun / dof)
+    se = np.sqrt(np.clip(np.diag(gauss_newton_covariance(sol.jac, s2)), 0, None))
+    rho = lag_one(sol.fun)
+    if rho <= white_limit(sol.fun.size):
+        return se, t95(dof), s2, ()
+    widen = ar1_inflation(rho)
+    if not np.isfinite(widen):
+        raise InputError("the decaying sinusoid's residuals are fully correlated (lag-1 "
+                         f"{rho:.3f}): the record is not one mode in noise", src)
+    return se * widen, t95(dof), s2, (
+        f"CORRELATED RESIDUALS: lag-1 correlation {rho:.3f} over {sol.fun.size} samples (the "
+        f"record holds more than one mode in white noise: other modes, a drift or coloured "
+        f"noise); the interval is widened {widen:.3g} times for it; band-pass the mode or use "
+        "the log decrement",)
 
 
 def _switch_off_fit(rec: TimeRecord, t_all: np.ndarray, found: DecayResult) -> SineFitResult:
@@ -186,14 +252,10 @@ def _switch_off_fit(rec: TimeRecord, t_all: np.ndarray, found: DecayResult) -> S
         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
     if not sol.success:
         raise InputError("the forced-then-free decay fit did not converge", src)
-    dof = y.size - sol.x.size
-    s2 = float(sol.fun @ sol.fun / dof)
-    cov = gauss_newton_covariance(sol.jac, s2)
-    se = np.sqrt(np.clip(np.diag(cov), 0, None))
-    q95 = t95(dof)
+    se, q95, s2, flags = _errors(sol, src)
     b, c_, _, t_off, zeta, fn, off = (float(v) for v in sol.x)
     return SineFitResult(zeta=zeta, zeta_ci95=(zeta - q95 * se[4], zeta + q95 * se[4]),
                          fn_hz=fn, fn_ci95_hz=(fn - q95 * se[5], fn + q95 * se[5]),
                          amplitude=float(np.hypot(b, c_)), phase_rad=float(np.arctan2(-c_, b)),
                          offset=off, noise_rms=float(np.sqrt(s2)), n_samples=int(y.size),
-                         start_s=float(t_all[0] + t_off))
+                         start_s=float(t_all[0] + t_off), flags=flags)

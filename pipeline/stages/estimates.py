@@ -48,6 +48,8 @@ def _one_mode_json(file: str, rec, res, method: str, recording, extra: tuple) ->
     out = {"file": file, "method": method, "modes": [mode], "source": rec.origin}
     if "band_hz" in d:
         out["band_hz"] = d["band_hz"]
+    if d.get("flags"):
+        out["flags"] = list(d["flags"])
     out.update(assumed(rec))
     return stamp(out, recording)
 
@@ -173,7 +175,7 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     if method in ("log-decrement", "sine-fit"):
         out = (decay_json(file, record, result, recording) if method == "log-decrement" else
                _one_mode_json(file, record, result, method, recording,
-                              ("start_s", "n_samples", "noise_rms")))
+                              ("start_s", "n_samples", "noise_rms", "onset")))
         return _resolved(out, file)
     if method == "half-power":
         out = _one_mode_json(file, record, result, method, recording,
