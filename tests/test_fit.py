@@ -206,3 +206,60 @@ def test_a_lone_mode_gains_no_leak_terms():
                                               + 1j * rng.standard_normal(f.size))
         gained += bool(fit_modes(make_frf(f, noisy), (40.0, 56.0), 1).residual_terms)
     assert gained <= 1
+
+
+def _stepped_sine(rng, lines_per_band, rel_error, spike=0.0):
+    """A stepped-sine accelerance of one mode (20 Hz, zeta 0.02) over +-6 half-power bands, a
+    complex multiplicative error of `rel_error` per line, no coherence, and optionally one line
+    off by `spike` times the peak."""
+    bw = 2 * 0.02 * 20.0
+    f = np.arange(20.0 - 6 * bw, 20.0 + 6 * bw, bw / lines_per_band)
+    h = -(2 * np.pi * f) ** 2 * sdof_receptance(f, 20.0, 0.02)
+    e = rel_error * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    h = h * (1 + e)
+    if spike:
+        h[f.size // 3] += spike * np.abs(h).max()
+    return make_frf(f, h, "acceleration")
+
+
+def test_a_multiplicative_error_is_modelled_from_the_residuals(rng):
+    """1 % multiplicative error at 10 lines per half-power band, no coherence: with one
+    variance for every line the interval covered 60 of 100; with the a + b |H|^2 noise the
+    residuals show, refitted, and the leverage-corrected sandwich, at least 90 (nominal 95,
+    binomial error 2.2 %). Equal-variance lines keep the one variance (Breusch-Pagan at 0.1 %)."""
+    covered = grown = 0
+    for _ in range(100):
+        res = fit_modes(_stepped_sine(rng, 10, 0.01), (15.2, 24.8))
+        grown += "growing with |H|" in res.noise
+        m = res.modes[0]
+        covered += m.zeta_ci95[0] <= 0.02 <= m.zeta_ci95[1]
+    assert grown >= 90 and covered >= 90, (grown, covered)
+    flat = make_frf(F, sdof_receptance(F, 8.0, 0.01) + 1e-3 * (
+        rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)))
+    assert "growing" not in fit_modes(flat, (7.5, 8.5)).noise
+
+
+def test_an_outlying_line_is_flagged(rng):
+    """One line off by 5 % of the peak (a dropped sample, a mains line): flagged by its
+    frequency; clean lines raise no flag in 49 of 50 fits or more (the test is at 0.1 %)."""
+    spiked = _stepped_sine(rng, 10, 0.0, spike=0.05)
+    res = fit_modes(spiked, (15.2, 24.8))
+    assert res.flags and "OUTLIER: 1 line(s)" in res.flags[0]
+    assert f"{spiked.freq_hz[spiked.freq_hz.size // 3]:.6g} Hz" in res.flags[0]
+    clean = sum(bool(fit_modes(_stepped_sine(rng, 10, 0.01), (15.2, 24.8)).flags)
+                for _ in range(50))
+    assert clean <= 1
+
+
+def test_half_power_models_a_multiplicative_error(rng):
+    """The half-power bootstrap with the scatter's one variance covered 36 of 100 at 1 %
+    multiplicative error and 10 lines per band; with the noise a local model's residuals show,
+    at least 85 (the method's own line-interpolation bias, +0.25 % of zeta against a scatter
+    of 1.2 %, costs it a few)."""
+    from pipeline.damping.halfpower import half_power_damping
+
+    covered = sum(
+        lo <= 0.02 <= hi for lo, hi in (
+            half_power_damping(_stepped_sine(rng, 10, 0.01), (15.2, 24.8), n_boot=300,
+                               seed=k).zeta_ci95 for k in range(100)))
+    assert covered >= 85, covered

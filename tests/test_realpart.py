@@ -98,16 +98,34 @@ def test_interval_covers_truth_near_nominal_rate(rng):
 
 
 def test_scatter_noise_fallback_is_conservative(rng):
-    """Without coherence the noise comes from the line scatter; coverage is at least nominal."""
+    """Without coherence the noise comes from the line scatter (or, where the fit's residuals
+    grow with |H|, from them: a Breusch-Pagan test at 0.1 %, which these equal-variance lines
+    pass in all but a few draws); coverage is at least nominal."""
     h_true = REC
     noise = 0.01 * np.abs(h_true).max()
-    covered = 0
+    covered = grown = 0
     for _ in range(100):
         h, _ = _h1(rng, h_true, 10, noise)
         res = real_part_damping(make_frf(F, h), BAND, n_boot=400, seed=int(rng.integers(1 << 31)))
-        assert "scatter" in res.ci_method
+        grown += "growing with |H|" in res.ci_method
+        assert "scatter" in res.ci_method or "growing with |H|" in res.ci_method
         covered += res.zeta_ci95[0] <= ZETA <= res.zeta_ci95[1]
     assert covered >= 90  # nominal 95 with binomial error 2.2: at least nominal - 2.3 sigma
+    assert grown <= 3
+
+
+def test_a_multiplicative_error_is_modelled_from_the_residuals(rng):
+    """A stepped sine's 1 % multiplicative error (noise growing with |H|, no coherence): with one
+    variance for every line the interval covered 59-67 %; with the residuals' a + b |H|^2
+    and the leverage-corrected sandwich, at least 90 of 100 (nominal 95, 2.2 % binomial)."""
+    covered = grown = 0
+    for _ in range(100):
+        e = 0.01 * (rng.standard_normal(F.size) + 1j * rng.standard_normal(F.size)) / np.sqrt(2)
+        res = real_part_damping(make_frf(F, REC * (1 + e)), BAND, n_boot=400,
+                                seed=int(rng.integers(1 << 31)))
+        grown += "growing with |H|" in res.ci_method
+        covered += res.zeta_ci95[0] <= ZETA <= res.zeta_ci95[1]
+    assert grown >= 90 and covered >= 90, (grown, covered)
 
 
 def test_refusals():

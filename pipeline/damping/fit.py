@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import fdtri
 
-from pipeline.damping.chain import correlated_lines
-from pipeline.damping.lines import line_noise
+from pipeline.damping.chain import chain_of, correlated_lines
+from pipeline.damping.lines import growing_noise, line_noise
 from pipeline.damping.tfmodel import (linear_coefficients, peak_poles, receptance_like, rfp_poles,
                                        score_test, solve, term_names)
 from pipeline.errors import InputError
@@ -115,6 +115,8 @@ class FitResult:
     #: time-derivative order of the FRF's response (0 receptance or ratio, 1 mobility, 2
     #: accelerance): the FRF was divided by (j omega)^order before the fit
     motion_order: int = 0
+    #: what the user must know beside the misfit: lines that stand off the model (OUTLIER)
+    flags: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline damping --method fit`` writes it (JSON-ready; Hz, rad/s;
@@ -130,7 +132,9 @@ class FitResult:
         out |= {k: plain(getattr(self, k)) for k in (
             "band_hz", "form", "n_lines", "residual_upper", "residual_upper_2", "residual_lower",
             "omega_scale_rad_s", "motion_order", "chi2_reduced", "rms_residual", "start")}
-        out["ci_method"] = f"Jacobian of the weighted fit, scaled by chi2; {self.noise}"
+        out["ci_method"] = ("the weighted fit's sandwich covariance, each line's leverage removed "
+                            f"(HC3); {self.noise}" if "growing with |H|" in self.noise else
+                            f"Jacobian of the weighted fit, scaled by chi2; {self.noise}")
         if self.residual_terms:
             out["omega_min_rad_s"] = self.omega_min_rad_s
             out["residual_terms"] = [{"side": side, "power": power, "value": plain(v)}
@@ -140,6 +144,8 @@ class FitResult:
         out["residual_lag1"] = self.residual_lag1
         if self.misfit:
             out["misfit"] = self.misfit
+        if self.flags:
+            out["flags"] = list(self.flags)
         return out
 
 
@@ -251,6 +257,34 @@ def _one_more_mode(frf, band_hz, n_modes: int, terms) -> str:
     return f"; --modes {n_modes + 1} fits white residuals (modes at {found} Hz)"
 
 
+#: A line is an outlier where its squared standardised residual (chi-squared, 2 degrees of
+#: freedom, on a correct model) exceeds the level that n lines reach in 1 of 1,000 fits.
+OUTLIER_P = 1e-3
+
+
+def _noise_known(frf: FRFRecord) -> bool:
+    return frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
+
+
+def _outliers(freq_hz: np.ndarray, fun: np.ndarray, scale: float) -> tuple[str, ...]:
+    """An OUTLIER flag naming the lines whose residuals stand beyond what their noise allows
+    (Bonferroni over the lines at :data:`OUTLIER_P`): a dropped sample, a mains line, a
+    transient in one average. Not tested on FRFs whose settings state a window: their
+    resonance lines carry the resolution bias until the chain's correction (a 4.6-sigma line at
+    2 lines per half-power band)."""
+    n = freq_hz.size
+    d = (fun[:n] ** 2 + fun[n:] ** 2) / max(scale, 1e-300)
+    limit = -2.0 * np.log(OUTLIER_P / n)  # P(chi2_2 > limit) = OUTLIER_P / n
+    bad = np.flatnonzero(d > limit)
+    if bad.size == 0:
+        return ()
+    where = ", ".join(f"{freq_hz[k]:.6g} Hz ({np.sqrt(d[k]):.1f} sigma)" for k in bad[:5])
+    more = f" and {bad.size - 5} more" if bad.size > 5 else ""
+    return (f"OUTLIER: {bad.size} line(s) stand off the model beyond their noise: {where}{more} "
+            f"(expected beyond {np.sqrt(limit):.1f} sigma in 1 of {1 / OUTLIER_P:.0f} fits); "
+            "check them, or leave them out of the band",)
+
+
 def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
               start_from: FitResult | None = None, _probe: bool = False,
               _terms: tuple[tuple[str, int], ...] = ()) -> FitResult:
@@ -330,6 +364,14 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     nfev = PROBE_NFEV if _probe else MAX_NFEV
     sol = solve(w, g, weight, x0, nm, terms, nfev)
     _check_inside(sol, nm, w, n_modes, band_hz, src)
+    grown = None
+    if sub.coherence is None and not _probe:  # one variance for every line, from the scatter
+        grown = growing_noise(np.abs(g), (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight)
+        if grown is not None:
+            sigma, noise = grown
+            weight = 1.0 / np.maximum(sigma, floor)
+            sol = solve(w, g, weight, sol.x, nm, terms, nfev)
+            _check_inside(sol, nm, w, n_modes, band_hz, src)
     if not _probe:
         sol, terms, leak_note = _leak_terms(w, g, weight, sol, terms, band_hz, src, nfev)
         notes = notes + leak_note
@@ -343,8 +385,8 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     lag, rho_test, misfit, inflate = _whiteness(frf, r)
     jac = sol.jac
     try:
-        cov = (gauss_newton_covariance(jac, chi2) if lag == 1 else
-               hac_covariance(jac, sol.fun, lag))
+        cov = (gauss_newton_covariance(jac, chi2) if lag == 1 and grown is None else
+               hac_covariance(jac, sol.fun, lag, leverage=grown is not None))
     except np.linalg.LinAlgError:
         raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
                          src) from None
@@ -381,6 +423,10 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         misfit += _one_more_mode(frf, band_hz, n_modes, terms)
     order_idx = np.argsort([m.fn_hz for m in modes])
     e = (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight   # model - lines
+    # an FRF made through a window (its settings say so) has model error at the resonance
+    # before the chain's correction (resolution bias): a leaked line is not an outlier
+    flags = (_outliers(sub.freq_hz, sol.fun, 1.0 if _noise_known(sub) else chi2)
+             if chain_of(frf) is None else ())
     return FitResult(
         modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),
         residual_upper_2=complex(c[2 * nm + 4], c[2 * nm + 5]),
@@ -390,7 +436,8 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         noise=noise, notes=notes, misfit=misfit, residual_lag1=rho,
         omega_min_rad_s=float(np.min(w)),
         residual_terms=tuple((side, power, complex(c[2 * nm + 6 + 2 * k], c[2 * nm + 7 + 2 * k]))
-                             for k, (side, power) in enumerate(terms)), motion_order=order)
+                             for k, (side, power) in enumerate(terms)), motion_order=order,
+        flags=flags)
 
 
 def fit_batch(frfs: list[FRFRecord], band_hz: tuple[float, float], n_modes: int = 1

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.damping.lines import line_noise, parabolic_vertex
+from pipeline.damping.lines import growing_noise, line_noise, parabolic_vertex
 from pipeline.errors import InputError
 from pipeline.records import FRFRecord, fields_dict
 
@@ -157,6 +157,26 @@ def _estimates(f: np.ndarray, mags: np.ndarray):
     return zeta * nan, f_pk * nan, f1 * nan, f2 * nan
 
 
+def _grown_noise(f: np.ndarray, g: np.ndarray, sigma: np.ndarray, zeta: float,
+                 f_pk: float) -> np.ndarray:
+    """The line noise where the file gives no coherence: the one variance of the lines'
+    scatter, or, where a local model's residuals (:func:`~pipeline.damping.localmodel.fit_local`,
+    one mode on a straight residual, as the real part fits) grow with |H|, the noise they show
+    (:func:`~pipeline.damping.lines.growing_noise`): a multiplicative error peaks at the
+    resonance, which the half-power points stand on (the bootstrap with the scatter's one
+    variance covered 36-45 % at 1 %)."""
+    from pipeline.damping.localmodel import fit_local
+
+    floor = 1e-9 * float(np.max(np.abs(g)))
+    weight = 1.0 / np.maximum(sigma, floor)
+    u = f / f_pk
+    if u.size < 12:
+        return sigma
+    _, _, _, fun = fit_local(u, g, weight, 0, float(np.clip(zeta, 1e-5, 0.3)))
+    grown = growing_noise(np.abs(g), (fun[:u.size] + 1j * fun[u.size:]) / weight)
+    return sigma if grown is None else np.maximum(grown[0], floor)
+
+
 def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 500,
                        seed: int = 0) -> HalfPowerResult:
     """Damping ratio of the mode in `band_hz` from the half-power bandwidth of |H|.
@@ -207,6 +227,8 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
                          f"{f2:.5g} Hz: the lines do not resolve the mode", src)
     sigma, _ = line_noise(sub)
     sigma = sigma / w ** order
+    if sub.coherence is None:
+        sigma = _grown_noise(f, g, sigma, zeta, f_pk)
     rng = np.random.default_rng(seed)
     zs, fs = [], []
     for first in range(0, n_boot, CHUNK):  # the draws of replicate after replicate, as one

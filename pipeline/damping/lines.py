@@ -73,6 +73,54 @@ def line_noise(frf: FRFRecord) -> tuple[np.ndarray, str]:
                                      f"lines (the file gives no {missing})")
 
 
+#: Koenker's studentised Breusch-Pagan statistic n R^2 beyond which the residuals' variance
+#: grows with |H| (chi-squared, one degree of freedom: 10.83 is its 99.9 % point, so clean
+#: equal-variance lines are taken as such in all but one fit in a thousand).
+GROWING_NOISE_CHI2 = 10.83
+
+
+def growing_noise(mag: np.ndarray, resid: np.ndarray) -> tuple[np.ndarray, str] | None:
+    """The line noise a fit's residuals show where it grows with |H| (a multiplicative error,
+    as a stepped sine's gain error peaks at resonance), or None where they show one variance.
+
+    Koenker's form of the Breusch-Pagan test regresses |r_k|^2 on |H_k|^2; where n R^2 exceeds
+    :data:`GROWING_NOISE_CHI2`, the variance a + b |H_k|^2 (a, b >= 0, least squares on
+    |r_k|^2) replaces the one variance of every line.
+
+    Parameters
+    ----------
+    mag : ndarray, shape (n,)
+        |H| on the lines.
+    resid : ndarray, shape (n,), complex
+        The fit's residuals, in the unit of H.
+
+    Returns
+    -------
+    (sigma, how) or None
+        Standard deviation per real component of each line's noise, and a sentence for the
+        result's provenance.
+    """
+    from scipy.optimize import nnls
+
+    u = np.abs(resid) ** 2
+    z = mag ** 2
+    if u.size < 8 or np.ptp(z) <= 0:
+        return None
+    design = np.column_stack([np.ones_like(z), z])
+    coef, *_ = np.linalg.lstsq(design, u, rcond=None)
+    r2 = 1.0 - float(np.sum((u - design @ coef) ** 2) / np.sum((u - u.mean()) ** 2))
+    stat = u.size * r2
+    if coef[1] <= 0 or stat <= GROWING_NOISE_CHI2:
+        return None
+    (a, b), _ = nnls(design, u)
+    sigma = np.sqrt(np.maximum(a + b * z, 1e-300) / 2.0)
+    rel = float(np.sqrt(b))
+    return sigma, (f"line noise growing with |H| from the fit's residuals (Breusch-Pagan n R^2 "
+                   f"= {stat:.0f} over {u.size} lines: a multiplicative error of "
+                   f"{100 * rel:.2g} % beside an additive {np.sqrt(a / 2):.3g}); the file gives "
+                   "no coherence")
+
+
 def half_power_bounds(mag: np.ndarray, k: int) -> tuple[int, int]:
     """Indices of the first lines either side of peak `k` at or below |H_k| / sqrt(2).
 

@@ -79,10 +79,10 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.damping.chain import correlated_lines
-from pipeline.damping.lines import half_power_bounds, line_noise
+from pipeline.damping.lines import growing_noise, half_power_bounds, line_noise
 from pipeline.damping.localmodel import (N_PARAMS, fit_local, resonances, stationary,
                                          stationary_near, whiteness)
-from pipeline.inference import WHITENESS_Z, gauss_newton_covariance
+from pipeline.inference import WHITENESS_Z, gauss_newton_covariance, hac_covariance
 from pipeline.records import FRFRecord, plain
 
 @dataclass(frozen=True)
@@ -296,6 +296,12 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     k_lo, k_hi = half_power_bounds(np.abs(h), k_pk)
     zeta0 = float(np.clip((f[k_hi] - f[k_lo]) / (2 * f[k_pk]), 1e-5, 0.3))
     theta, jac, chi2, fun = fit_local(u, h, 1.0 / sigma, order, zeta0)
+    grown = None
+    if sub.coherence is None:  # one variance for every line, from the scatter
+        grown = growing_noise(np.abs(h), (fun[:u.size] + 1j * fun[u.size:]) * sigma)
+        if grown is not None:
+            sigma, how = np.maximum(grown[0], floor), grown[1]
+            theta, jac, chi2, fun = fit_local(u, h, 1.0 / sigma, order, zeta0)
     # Eq. (5-1) assumes one mode: lines that the lone mode on a smooth residual does not follow
     # leave residuals correlated from line to line beyond what their noise allows
     lag = correlated_lines(frf)
@@ -312,7 +318,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
                 "residual): Eq. (5-1)'s lone-mode assumption fails here (another mode, a "
                 "frequency-dependent phase); narrow the band, or use the modal fit", src)
         straight = stationary(theta, order, float(u[0]), float(u[-1]))
-        theta, jac, chi2 = theta2, jac2, chi22
+        theta, jac, chi2, fun = theta2, jac2, chi22, fun2
         note = "; ".join(filter(None, [note, "the other modes' share needed a curved residual"]))
     found = stationary(theta, order, float(u[0]), float(u[-1]))
     if found is None:
@@ -338,7 +344,10 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     known = frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
     scale = max(chi2, 1.0) if known else chi2
     try:
-        cov = gauss_newton_covariance(jac, scale)
+        # noise grown with |H|: its level is estimated from the residuals, which the lines at
+        # the resonance (high leverage) draw in: the sandwich with their leverage removed
+        cov = (gauss_newton_covariance(jac, scale) if grown is None else
+               hac_covariance(jac, fun, 1, leverage=True))
     except np.linalg.LinAlgError:
         raise InputError(f"the local model of the mode in band {lo:.6g}..{hi:.6g} Hz is not "
                          "identifiable from these lines", src) from None
