@@ -133,19 +133,44 @@ def test_the_sine_fits_onset_tells_a_release_from_a_switch_off(rng):
     assert forced.onset == "switch-off" and forced.start_s == pytest.approx(5.0, abs=0.2)
 
 
-def test_the_sine_fit_widens_and_flags_residuals_another_mode_leaves():
-    """The raw-sample fit of a record with a second mode ringing: its residuals are that mode
-    (lag-1 correlation about 0.98), which the white-noise interval ignored; it is widened for
-    the correlation and flagged, and covers over 10 draws (at least 8)."""
+def test_the_sine_fit_fits_another_mode_ringing_beside_the_mode():
+    """The raw-sample fit of a record with a second mode ringing (30 Hz at half the 10 Hz
+    mode's amplitude): fitted as one more decaying component, its residuals white, no flag,
+    and the interval covers over 20 draws (at least 16: at 95 % fewer happen in 1.6 % of runs;
+    30 draws in development covered 27, the half-width 0.92 x 1.96 sd). With the mode alone the
+    residuals were the other mode (lag-1 correlation 0.98) and the interval ignored them."""
     from pipeline.damping.sinefit import decaying_sinusoid_fit
 
     rng = np.random.default_rng(7)
     hits = 0
-    for _ in range(10):
+    for _ in range(20):
         r = decaying_sinusoid_fit(_released(rng), onset_s="auto")
+        assert not r.flags and len(r.other_components_hz) >= 1
+        assert r.other_components_hz[0] == pytest.approx(30.0, rel=1e-3)
+        hits += r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1]
+    assert hits >= 16
+
+
+def test_the_sine_fit_widens_and_flags_coloured_noise():
+    """Noise that is not white (an AR(1) process, lag-1 correlation 0.9, as a sensor's
+    anti-alias filter leaves when oversampled) is no decaying component: the interval is
+    widened for the residuals' correlation and flagged, and covers over 20 draws (at least 16).
+    The fit starts at the record's start: the log decrement, which reads the noise above the
+    band as white, refuses such records (left open)."""
+    from scipy.signal import lfilter
+
+    from pipeline.damping.sinefit import decaying_sinusoid_fit
+
+    rng = np.random.default_rng(8)
+    hits = 0
+    for _ in range(20):
+        rec = _released(rng, second=False, pre_s=0.0)
+        coloured = lfilter([1.0], [1.0, -0.9], 3e-3 * rng.standard_normal(rec.values.size))
+        r = decaying_sinusoid_fit(TimeRecord(0.0, rec.dt_s, rec.values + coloured, rec.channel),
+                                  onset_s=0.0)
         assert r.flags and "CORRELATED RESIDUALS" in r.flags[0]
         hits += r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1]
-    assert hits >= 8
+    assert hits >= 16
 
 
 def test_refusals(rng):

@@ -82,6 +82,9 @@ def cmd_damping(args: argparse.Namespace) -> None:
                  else f", {m['n_cycles']} cycles from {m['onset_s']:.4g} s" if "n_cycles" in m
                  else f", {m['n_samples']} samples from {m['start_s']:.4g} s"
                  + (f" ({m['onset']})" if m.get("onset", "given") != "given" else "")
+                 + ("; other components fitted at " + ", ".join(
+                     f"{f:.5g}" for f in m["other_components_hz"]) + " Hz"
+                    if m.get("other_components_hz") else "")
                  if "start_s" in m
                  else "")
         print(f"  f_n = {m['fn_hz']:.5f} Hz{extra}\n"

@@ -40,6 +40,8 @@ class SineFitResult:
     onset: str = "given"
     #: what the user must know: residuals that are not white noise (the interval widened)
     flags: tuple[str, ...] = ()
+    #: frequencies of the other decaying components fitted beside the mode, Hz
+    other_components_hz: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
         """Every field, JSON-ready.
@@ -175,31 +177,70 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None
     if fd0 * t[-1] < MIN_CYCLES:
         raise InputError(f"the record holds {fd0 * t[-1]:.1f} cycles after the onset; at least "
                          f"{MIN_CYCLES} are needed", src)
-    wn0 = np.hypot(2 * np.pi * fd0, s0)
-    z0 = s0 / wn0
-    basis = np.stack([np.exp(-s0 * t) * np.cos(2 * np.pi * fd0 * t),
-                      np.exp(-s0 * t) * np.sin(2 * np.pi * fd0 * t), np.ones_like(t)], axis=1)
-    (p, q, c0), *_ = np.linalg.lstsq(basis, y, rcond=None)
-    a0, ph0 = float(np.hypot(p, q)), float(np.arctan2(-q, p))
-
-    def resid(x):
-        a, zeta, fn, phi, c = x
-        wn = 2 * np.pi * fn
-        return a * np.exp(-zeta * wn * t) * np.cos(wn * np.sqrt(1 - zeta ** 2) * t + phi) + c - y
-
-    x0 = np.array([a0, z0, wn0 / (2 * np.pi), ph0, c0])
-    lo = np.array([0.0, 1e-8, 0.0, -np.inf, -np.inf])
-    hi = np.array([np.inf, 0.9, 0.5 / rec.dt_s, np.inf, np.inf])
-    sol = least_squares(resid, np.clip(x0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi),
-                        x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
-    if not sol.success or sol.x[1] >= 0.9 - 1e-6:
-        raise InputError("the decaying-sinusoid fit did not converge to a decay", src)
+    sol = _free_fit(t, y, rec.dt_s, src)
     se, q95, s2, flags = _errors(sol, src)
-    a, zeta, fn, phi, c = (float(v) for v in sol.x)
-    return SineFitResult(zeta=zeta, zeta_ci95=(zeta - q95 * se[1], zeta + q95 * se[1]),
-                         fn_hz=fn, fn_ci95_hz=(fn - q95 * se[2], fn + q95 * se[2]), amplitude=a,
+    c, a, zeta, fn, phi = (float(v) for v in sol.x[:5])
+    others = tuple(float(f) for f in sol.x[1:].reshape(-1, 4)[1:, 2])
+    return SineFitResult(zeta=zeta, zeta_ci95=(zeta - q95 * se[2], zeta + q95 * se[2]),
+                         fn_hz=fn, fn_ci95_hz=(fn - q95 * se[3], fn + q95 * se[3]), amplitude=a,
                          phase_rad=phi, offset=c, noise_rms=float(np.sqrt(s2)),
-                         n_samples=int(y.size), start_s=float(t_all[start]), flags=flags)
+                         n_samples=int(y.size), start_s=float(t_all[start]), flags=flags,
+                         other_components_hz=others)
+
+
+#: Most decaying components beside the mode that the free-decay fit adds (other modes ringing,
+#: a sensor's drift): one at a time while the residuals are not white and each removes at
+#: least a fifth of the residual sum of squares.
+MAX_COMPONENTS = 4
+
+
+def _sum_of_decays(t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """c + sum_j a_j exp(-zeta_j omega_j t) cos(omega_j sqrt(1 - zeta_j^2) t + phi_j) for
+    x = [c, a_1, zeta_1, fn_1, phi_1, a_2, ...] (fn in Hz)."""
+    y = np.full(t.size, float(x[0]))
+    for a, z, fn, phi in x[1:].reshape(-1, 4):
+        wn = 2 * np.pi * fn
+        y = y + a * np.exp(-z * wn * t) * np.cos(wn * np.sqrt(1 - z * z) * t + phi)
+    return y
+
+
+def _component(t: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """(a, zeta, fn, phi) of the strongest decaying sinusoid in `r`: the zero-padded spectrum's
+    peak, the log envelope's slope, then amplitude and phase by linear least squares."""
+    fd, s = _sine_start(t, r)
+    wn = np.hypot(2 * np.pi * fd, s)
+    e = np.exp(-s * t)
+    basis = np.stack([e * np.cos(2 * np.pi * fd * t), e * np.sin(2 * np.pi * fd * t),
+                      np.ones_like(t)], axis=1)
+    (p, q, _), *_ = np.linalg.lstsq(basis, r, rcond=None)
+    return np.array([np.hypot(p, q), s / wn, wn / (2 * np.pi), np.arctan2(-q, p)])
+
+
+def _free_fit(t: np.ndarray, y: np.ndarray, dt: float, src):
+    """The least-squares fit of the mode, an offset and up to :data:`MAX_COMPONENTS` other
+    decaying components (see there); the mode is the first component. Refuses a fit that does
+    not converge to a decay."""
+    def solve(x0):
+        k = (x0.size - 1) // 4
+        lo = np.concatenate([[-np.inf], np.tile([0.0, 1e-8, 0.0, -np.inf], k)])
+        hi = np.concatenate([[np.inf], np.tile([np.inf, 0.9, 0.5 / dt, np.inf], k)])
+        return least_squares(lambda x: _sum_of_decays(t, x) - y,
+                             np.clip(x0, lo + 1e-12, hi - 1e-12), bounds=(lo, hi),
+                             x_scale="jac", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=500)
+
+    first = _component(t, y)
+    c0 = float(np.mean(y - _sum_of_decays(t, np.concatenate([[0.0], first]))))
+    sol = solve(np.concatenate([[c0], first]))
+    if not sol.success or sol.x[2] >= 0.9 - 1e-6:
+        raise InputError("the decaying-sinusoid fit did not converge to a decay", src)
+    for _ in range(MAX_COMPONENTS):
+        if lag_one(sol.fun) <= white_limit(sol.fun.size):
+            break
+        trial = solve(np.concatenate([sol.x, _component(t, -sol.fun)]))
+        if not trial.success or trial.cost > 0.8 * sol.cost or trial.x[2] >= 0.9 - 1e-6:
+            break
+        sol = trial
+    return sol
 
 
 def _errors(sol, src) -> tuple[np.ndarray, float, float, tuple[str, ...]]:

@@ -175,7 +175,8 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     if method in ("log-decrement", "sine-fit"):
         out = (decay_json(file, record, result, recording) if method == "log-decrement" else
                _one_mode_json(file, record, result, method, recording,
-                              ("start_s", "n_samples", "noise_rms", "onset")))
+                              ("start_s", "n_samples", "noise_rms", "onset",
+                               "other_components_hz")))
         return _resolved(out, file)
     if method == "half-power":
         out = _one_mode_json(file, record, result, method, recording,
