@@ -83,8 +83,11 @@ def test_the_mimo_case_is_a_set_of_two_references():
 def test_chain_rows_for_one_case():
     from pipeline.bench import chain
 
-    rows = chain.run(n_draws=2, workers=1, cases=(chain.CASES[1],))
-    assert [r["estimator"] for r in rows] == ["fit", "real-part"]
+    stepped = next(c for c in chain.CASES if c.path == "stepped-sine")
+    decay = next(c for c in chain.CASES if c.path == "time")
+    rows = chain.run(n_draws=2, workers=1, cases=(chain.CASES[1], stepped, decay))
+    assert [r["estimator"] for r in rows] == ["fit", "real-part", "half-power"] * 2 + [
+        "log-decrement", "sine-fit"]
     assert all(r["draws"] == 2 and r["answered"] == 2 and r["verdict"] for r in rows)
     assert all(abs(float(r["bias_pct"])) < 10 for r in rows)  # two draws: a sanity bound
     speed_rows = chain.speed(n_outputs=2, n=2 ** 14, segment_n=512, repeats=1)

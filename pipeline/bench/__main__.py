@@ -330,9 +330,14 @@ Hann window, 50 % overlap and 30 segments at 2, 4, 10 and 40 lines per half-powe
 correlation is in the intervals) and through a third party's H1 (scipy.signal.csd and welch
 written to a CSV with coherence, stating no window: the bias a Hann window would make is bounded
 and flagged); the LPM on the same record length as the 2-line H1; an impact test (5 hits,
-exponential window, 1 % noise on both channels, simulated at 16 x the sampling rate). Each row:
-`pipeline damping --method fit` and `real-part` over `BENCH_CHAIN_DRAWS` draws (200): bias,
-scatter, the intervals' mean standard deviation, coverage of the unflagged draws and of all.
+exponential window, 1 % noise on both channels, simulated at 16 x the sampling rate); the 10-line
+H1 with a second mode at 30 or 40 Hz outside the band; a stepped sine's exact lines times a 1 or
+2 % complex multiplicative error, in a CSV without coherence, at 10 and 4 lines; free decays of
+the 20 Hz mode with a 61 Hz mode ringing, a DC, white noise and a 12-bit converter, after a
+pre-trigger or recorded from the release. Each row: `pipeline damping --method fit`,
+`real-part` and `half-power` (`log-decrement` and `sine-fit` for decays) over
+`BENCH_CHAIN_DRAWS` draws (200): bias, scatter, the intervals' mean standard deviation,
+coverage of the unflagged draws and of all.
 Targets: coverage 95 +/- 3 % where unflagged and at most 5 % of clean draws flagged or refused,
 or at least 90 % flagged. `chain_speed.csv`: `pipeline frf`'s estimator against scipy.signal's
 csd and welch called directly for the same set (one input, 8 outputs, 2^18 samples), fastest of

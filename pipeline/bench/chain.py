@@ -5,8 +5,10 @@ simulations, through ``pipeline frf`` (its settings in the FRF) and through a th
 
 The structure is simulated in the time domain with a first-order hold (exact poles; an
 analyzer samples a band-limited force and the response at the same instants, so no hold lag),
-a random force, output noise; an impact case has hammer hits with noise on both channels. The
-truth is the continuous system's damping ratio.
+a random force, output noise; an impact case has hammer hits with noise on both channels. A
+stepped sine's lines are the exact FRF times a multiplicative error (no coherence), and the
+decays are the analytic free response of two modes sampled, with a DC, noise and a 12-bit
+converter. The truth is the continuous system's damping ratio.
 
 Each row's verdict: coverage of the 95 % interval in 95 +/- 3 % over the draws that are not
 flagged (where at least a tenth of them are unflagged) with at most 5 % of the draws flagged or
@@ -38,7 +40,10 @@ OVERSAMPLE = 16
 IMPACT_NOISE = 0.01
 COLUMNS = ["case", "path", "estimator", "lines_per_band", "draws", "answered", "flagged",
            "refused", "bias_pct", "sd_pct", "ci_sd_pct", "coverage_unflagged", "coverage_all",
-           "flag_or_refuse_rate", "verdict", "note"]
+           "flag_or_refuse_rate", "verdict", "rms_pct", "crlb_sd_pct", "rms_over_crlb",
+           "rms_verdict", "note"]
+#: RMS error at most this many times sqrt(CRLB) where the chain's bias is modelled.
+RMS_TARGET = 1.3
 
 
 @dataclass(frozen=True)
@@ -52,26 +57,54 @@ class Case:
     lines_per_band : float
         Lines per half-power band of the FRF (Welch segments, or the LPM's whole record).
     path : str
-        ``pipeline-frf`` or ``scipy-csd`` (an H1 CSV with coherence that states no window).
+        ``pipeline-frf``, ``scipy-csd`` (an H1 CSV with coherence that states no window),
+        ``stepped-sine`` (a CSV of exact lines times a multiplicative error, no coherence) or
+        ``time`` (a free decay, to the decay estimators).
     estimator : str
-        ``h1`` or ``lpm`` (``pipeline frf --estimator``), or ``impact``.
+        ``h1`` or ``lpm`` (``pipeline frf --estimator``), ``impact``; for ``stepped-sine`` the
+        error in percent (``1``, ``2``); for ``time`` ``release`` (after a pre-trigger) or
+        ``t0`` (recorded from the release).
+    second_mode : float
+        A second mode's frequency, Hz (zeta 0.02, outside the band), in the structure (FRF
+        cases; 0: none); decays always ring a second mode.
     """
 
     name: str
     lines_per_band: float
     path: str = "pipeline-frf"
     estimator: str = "h1"
+    second_mode: float = 0.0
+
+    @property
+    def methods(self) -> tuple[str, ...]:
+        """The damping estimators the row runs."""
+        if self.path == "time":
+            return ("log-decrement", "sine-fit")
+        return ("fit", "real-part", "half-power")
 
 
 CASES = tuple([Case(f"h1-hann-{n:g}-lines", n) for n in (2, 4, 10, 40)] +
+              [Case(f"h1-hann-10-lines-second-mode-{f:g}hz", 10, second_mode=f)
+               for f in (30.0, 40.0)] +
               [Case(f"scipy-csd-{n:g}-lines", n, path="scipy-csd") for n in (2, 10)] +
               [Case("lpm-2-lines-per-h1-band", 2, estimator="lpm"),
-               Case("impact-exponential-window", 0, estimator="impact")])
+               Case("impact-exponential-window", 0, estimator="impact")] +
+              [Case(f"stepped-sine-{e}pct-multiplicative-{n:g}-lines", n, path="stepped-sine",
+                    estimator=e) for e, n in (("1", 10), ("2", 10), ("1", 4))] +
+              [Case(f"decay-{k}-second-mode-dc-12bit", 0, path="time", estimator=k)
+               for k in ("release", "t0")])
+#: The second mode of the FRF cases: zeta and its modal constant against the first's.
+SECOND = (0.02, 0.7)
+#: The decays: sampling rate, pre-trigger and length (s), the second mode ringing (Hz, zeta,
+#: amplitude against the first's), DC offset, white noise and a 12-bit converter over +-2.
+DECAY_FS_HZ, DECAY_PRE_S, DECAY_S = 1024.0, 0.5, 5.0
+DECAY_SECOND = (61.0, 0.01, 0.5)
+DECAY_DC, DECAY_NOISE, DECAY_BITS, DECAY_RANGE = 0.3, 1e-3, 12, 4.0
 
 
-def _system():
-    wn = 2 * np.pi * FN_HZ
-    b, a, _ = ss.cont2discrete(([1.0, 0, 0], [1.0, 2 * ZETA * wn, wn ** 2]), 1 / FS_HZ,
+def _system(fn_hz: float = FN_HZ, zeta: float = ZETA):
+    wn = 2 * np.pi * fn_hz
+    b, a, _ = ss.cont2discrete(([1.0, 0, 0], [1.0, 2 * zeta * wn, wn ** 2]), 1 / FS_HZ,
                                method="foh")
     return b.ravel(), a
 
@@ -83,7 +116,10 @@ def _random(case: Case, seed: int):
     n = seg * 31 // 2
     rng = np.random.default_rng(seed)
     x = rng.standard_normal(n + 4096)
-    y = ss.lfilter(b, a, x)[4096:]
+    y = ss.lfilter(b, a, x)
+    if case.second_mode:  # modes in parallel: the accelerances add
+        y = y + SECOND[1] * ss.lfilter(*_system(case.second_mode, SECOND[0]), x)
+    y = y[4096:]
     x = x[4096:]
     return x, y + NOISE * np.std(y) * rng.standard_normal(n), seg
 
@@ -111,7 +147,90 @@ def _impact(seed: int):
             y + IMPACT_NOISE * np.max(np.abs(y)) * rng.standard_normal(y.size))
 
 
+def _crlb_var(case: Case, rec, band) -> float:
+    """The Cramer-Rao bound on the variance of zeta from the data the estimators are given
+    (nan where not computed: the impact test, and the third party's path, whose bias is not
+    modelled).
+
+    FRF paths: the true mode (and the second one) with the fit's residuals over the band's
+    lines, each with the noise its coherence and averages state (Bendat and Piersol 9.90, the
+    estimate's own line noise; a stepped sine's known multiplicative error), taken as
+    independent (:func:`pipeline.crlb.frf_fit_bound`): a Hann window's correlated lines hold
+    less, so the bound is optimistic there. Decays: the decaying sinusoid with an offset in the
+    noise and quantisation (:func:`pipeline.crlb.decay_bound`), the second mode left out."""
+    from pipeline import crlb
+    from pipeline.damping.lines import line_noise
+
+    if case.estimator == "impact" or case.path == "scipy-csd":
+        return float("nan")
+    if case.path == "time":
+        t = np.arange(int(DECAY_S * DECAY_FS_HZ)) / DECAY_FS_HZ
+        q = DECAY_RANGE / 2 ** DECAY_BITS
+        sigma = float(np.hypot(DECAY_NOISE, q / np.sqrt(12)))
+        return crlb.decay_bound(t, 1.0, ZETA, FN_HZ, -np.pi / 2, sigma)["zeta_sd"] ** 2
+    sub, _ = rec.band(*band).without_dc()
+    f = sub.freq_hz
+    w2 = (2 * np.pi * f) ** 2
+    if case.path == "stepped-sine":
+        wn = 2 * np.pi * FN_HZ
+        sigma = float(case.estimator) / 100 * np.abs(
+            1.0 / (wn ** 2 - w2 + 2j * ZETA * wn * 2 * np.pi * f))
+    else:
+        sigma = line_noise(sub)[0] * np.sqrt(2) / w2  # E|n|^2, receptance-like
+    modes = [(fn, ZETA if fn == FN_HZ else SECOND[0],
+              (1.0 if fn == FN_HZ else SECOND[1]) * crlb.modal_constant(
+                  fn, ZETA if fn == FN_HZ else SECOND[0], (2 * np.pi * fn) ** 2))
+             for fn in (FN_HZ, case.second_mode) if fn]
+    return crlb.frf_fit_bound(f, modes, sigma)["zeta_sd"][0] ** 2
+
+
+def _stepped_sine_lines(case: Case, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The stepped sine's lines (Hz) and accelerance (see :func:`_stepped_sine`)."""
+    rng = np.random.default_rng(seed)
+    bw = 2 * ZETA * FN_HZ
+    f = np.arange(FN_HZ - 8 * bw, FN_HZ + 8 * bw, bw / case.lines_per_band)
+    s = 2j * np.pi * f
+    wn = 2 * np.pi * FN_HZ
+    h = s ** 2 / (s ** 2 + 2 * ZETA * wn * s + wn ** 2)
+    e = float(case.estimator) / 100 * (rng.standard_normal(f.size) +
+                                       1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    return f, h * (1 + e)
+
+
+def _stepped_sine(case: Case, seed: int, tmp) -> FRFRecord:
+    """Exact accelerance lines at `lines_per_band` over +-8 half-power bands, each times
+    1 + e with e complex normal of `estimator` percent RMS (a stepped sine's gain and phase
+    error), written to a CSV that states the measurement and no coherence."""
+    f, h = _stepped_sine_lines(case, seed)
+    lines = ["# response_unit: m/s^2", "# reference_unit: N", "# measurement: stepped sine",
+             "freq_hz,re,im"]
+    lines += [f"{a:.17g},{c.real:.17g},{c.imag:.17g}" for a, c in zip(f, h)]
+    path = tmp / "stepped.csv"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return next(e.record for e in read_csv(path) if e.kind == "frf")
+
+
+def _decay(case: Case, seed: int) -> TimeRecord:
+    """A free decay of the 20 Hz mode (zeta 0.02) released from rest with a random phase of
+    the two modes' shares, the second mode ringing, DC, noise and quantisation; after a
+    pre-trigger (``release``) or from the release (``t0``). Exact: the analytic response
+    sampled."""
+    rng = np.random.default_rng(seed)
+    pre = DECAY_PRE_S if case.estimator == "release" else 0.0
+    t = np.arange(int((pre + DECAY_S) * DECAY_FS_HZ)) / DECAY_FS_HZ - pre
+    on = t >= 0
+    y = np.zeros(t.size)
+    for f, z, a in ((FN_HZ, ZETA, 1.0), DECAY_SECOND):
+        wn = 2 * np.pi * f
+        y[on] += a * np.exp(-z * wn * t[on]) * np.sin(wn * np.sqrt(1 - z * z) * t[on])
+    y = y + DECAY_DC + DECAY_NOISE * rng.standard_normal(t.size)
+    q = DECAY_RANGE / 2 ** DECAY_BITS
+    return TimeRecord(0.0, 1 / DECAY_FS_HZ, np.round(y / q) * q, Channel("acc", "acceleration"))
+
+
 def _frf(case: Case, seed: int, tmp) -> FRFRecord:
+    if case.path == "stepped-sine":
+        return _stepped_sine(case, seed, tmp)
     if case.estimator == "impact":
         x, y = _impact(seed)
         settings = FRFSettings(impact=True, segment_n=int(4 * FS_HZ), exp_tau_s=0.5)
@@ -142,25 +261,30 @@ def _scipy_csv(x, y, seg, tmp) -> FRFRecord:
 
 
 def _draw(args) -> list[tuple]:
-    """(estimator, zeta, lo, hi, flagged, refused) of one draw, for fit and real part."""
+    """(estimator, zeta, lo, hi, flagged, refused, CRLB variance of zeta) of one draw, for
+    each of the case's methods."""
     import tempfile
     from pathlib import Path
 
     case, seed = args
-    with tempfile.TemporaryDirectory() as tmp:
-        frf = _frf(case, seed, Path(tmp))
-    bw = 2 * ZETA * FN_HZ
-    band = (15.0, 25.0) if case.estimator == "impact" else (FN_HZ - 6 * bw, FN_HZ + 6 * bw)
+    if case.path == "time":
+        rec, band = _decay(case, seed), None
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            rec = _frf(case, seed, Path(tmp))
+        bw = 2 * ZETA * FN_HZ
+        band = (15.0, 25.0) if case.estimator == "impact" else (FN_HZ - 6 * bw, FN_HZ + 6 * bw)
     out = []
-    for method in ("fit", "real-part"):
+    var = _crlb_var(case, rec, band)
+    for method in case.methods:
         try:
-            res = stages.damping(frf, file="bench", method=method, band_hz=band, n_boot=500)
+            res = stages.damping(rec, file="bench", method=method, band_hz=band, n_boot=500)
         except InputError:
-            out.append((method, np.nan, np.nan, np.nan, False, True))
+            out.append((method, np.nan, np.nan, np.nan, False, True, var))
             continue
         m = res["modes"][0]
         flagged = bool(res.get("flags") or res.get("misfit"))
-        out.append((method, m["zeta"], *m["zeta_ci95"], flagged, False))
+        out.append((method, m["zeta"], *m["zeta_ci95"], flagged, False, var))
     return out
 
 
@@ -179,6 +303,11 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
     else:
         verdict = "FAIL"
     za = z[answered]
+    var = np.array([d[6] for d in draws])
+    rms = float(np.sqrt(np.mean((za - ZETA) ** 2))) if za.size else np.nan
+    crlb_sd = float(np.sqrt(np.nanmean(var))) if np.isfinite(var).any() else np.nan
+    ratio = rms / crlb_sd if np.isfinite(crlb_sd) and crlb_sd > 0 else np.nan
+    modelled = case.path != "scipy-csd" and case.estimator != "impact"
     return {"case": case.name, "path": case.path, "estimator": method,
             "lines_per_band": case.lines_per_band or "", "draws": len(draws),
             "answered": int(answered.sum()), "flagged": int(flagged.sum()),
@@ -190,7 +319,12 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
             "coverage_unflagged": "" if np.isnan(cover) else f"{cover:.3f}",
             "coverage_all": (f"{np.mean((lo <= ZETA) & (ZETA <= hi)):.3f}" if answered.all()
                              else ""),
-            "flag_or_refuse_rate": f"{bad_rate:.3f}", "verdict": verdict}
+            "flag_or_refuse_rate": f"{bad_rate:.3f}", "verdict": verdict,
+            "rms_pct": "" if np.isnan(rms) else f"{100 * rms / ZETA:.3f}",
+            "crlb_sd_pct": "" if np.isnan(crlb_sd) else f"{100 * crlb_sd / ZETA:.3f}",
+            "rms_over_crlb": "" if np.isnan(ratio) else f"{ratio:.2f}",
+            "rms_verdict": ("" if np.isnan(ratio) or not modelled else
+                            "PASS" if ratio <= RMS_TARGET else "FAIL")}
 
 
 def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
@@ -208,7 +342,7 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     Returns
     -------
     list of dict
-        Two rows per case (fit, real part).
+        One row per case and method (fit, real part, half power; decrement, sine fit).
     """
     from loky import get_reusable_executor  # its workers die with this process
 
@@ -218,7 +352,7 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     for case, child in zip(cases, seq.spawn(len(cases))):
         seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
         draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
-        for k, method in enumerate(("fit", "real-part")):
+        for k, method in enumerate(case.methods):
             rows.append(_row(case, method, [d[k] for d in draws]))
     return rows
 
