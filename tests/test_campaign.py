@@ -582,3 +582,32 @@ def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figur
         assert report.count("![") == 6  # the trend and five recordings' figures
     finally:
         shutil.rmtree(build)
+
+
+def test_every_damping_estimator_is_a_manifest_method(tmp_path):
+    """Half power (an FRF) and the decaying-sinusoid fit (a free decay) reduce in a campaign as
+    `pipeline damping --method` gives them: results.csv holds their values and intervals."""
+    import pandas as pd
+
+    from pipeline.damping.halfpower import half_power_damping
+    from pipeline.io import read_frf
+
+    campaign = tmp_path / "beam"
+    campaign.mkdir()
+    shutil.copy(ROOT / "raw/5.1/mode1_uncontrolled.uff", campaign / "frf.uff")
+    shutil.copy(ROOT / "raw/5.2/mode1_uncontrolled_decay.uff", campaign / "decay.uff")
+    (campaign / "experiments.toml").write_text(
+        '[campaign]\ntitle = "methods"\n\n[[experiment]]\nid = "beam"\ntitle = "beam"\n\n'
+        '[[experiment.recording]]\ncondition = "open-loop"\nkind = "frf"\nfile = "frf.uff"\n'
+        'method = "half-power"\nband_hz = [4.85, 5.12]\n\n'
+        '[[experiment.recording]]\ncondition = "open-loop"\nkind = "time"\nrole = "decay"\n'
+        'file = "decay.uff"\nmethod = "sine-fit"\nband_hz = [0.9, 2.0]\n')
+    build = tmp_path / "build"
+    res = _reduce(campaign, build, "--jobs", "1")
+    assert "2 reduced, 0 up to date, 0 refused" in res.stdout, res.stdout + res.stderr
+    rows = pd.read_csv(build / "reports/results.csv").set_index("method")
+    direct = half_power_damping(read_frf(campaign / "frf.uff"), (4.85, 5.12))
+    assert rows.loc["half-power", "zeta"] == pytest.approx(direct.zeta, rel=1e-8)
+    sine = rows.loc["sine-fit"]
+    assert sine["zeta_ci95_lo"] <= sine["zeta"] <= sine["zeta_ci95_hi"]
+    assert sine["zeta"] == pytest.approx(0.0122, rel=0.05)  # Table 5-3's uncontrolled mode 1

@@ -10,7 +10,8 @@ from typing import Any
 
 from pipeline.errors import InputError
 
-METHODS = {"frf": ("real-part", "fit", "k31", "modes", "coupling"), "time": ("peak-to-peak", "log-decrement"), "deck": ("fe", "simulate"),
+METHODS = {"frf": ("real-part", "fit", "half-power", "k31", "modes", "coupling"),
+           "time": ("peak-to-peak", "log-decrement", "sine-fit"), "deck": ("fe", "simulate"),
            "listing": ("reference",), "parameters": ("reference",), "frf-set": ("modal",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
 MEASURED = ("frf", "time", "frf-set")
