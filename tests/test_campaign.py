@@ -14,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import psutil
 import pytest
 
@@ -611,3 +612,54 @@ def test_every_damping_estimator_is_a_manifest_method(tmp_path):
     sine = rows.loc["sine-fit"]
     assert sine["zeta_ci95_lo"] <= sine["zeta"] <= sine["zeta_ci95_hi"]
     assert sine["zeta"] == pytest.approx(0.0122, rel=0.05)  # Table 5-3's uncontrolled mode 1
+
+
+def _force_response_csv(path, seed=0, n=2 ** 14, fs=500.0):
+    """A random-excitation test as an acquisition system writes it: time, force and an
+    accelerometer of one mode (20 Hz, zeta 0.02), 1 % noise."""
+    import scipy.signal as ss
+
+    rng = np.random.default_rng(seed)
+    wn = 2 * np.pi * 20.0
+    b, a, _ = ss.cont2discrete(([1.0, 0, 0], [1.0, 2 * 0.02 * wn, wn ** 2]), 1 / fs, method="foh")
+    x = rng.standard_normal(n + 2048)
+    y = ss.lfilter(b.ravel(), a, x)[2048:]
+    x = x[2048:]
+    y = y + 0.01 * np.std(y) * rng.standard_normal(n)
+    np.savetxt(path, np.c_[np.arange(n) / fs, x, y], delimiter=",",
+               header="time_s,force [N],tip [m/s^2]", comments="", fmt="%.17g")
+
+
+def test_a_time_frf_recording_is_made_into_its_frf_and_reduced(tmp_path):
+    """A manifest recording of force and response time data (kind time-frf, its channels and
+    FRF settings): the campaign estimates its FRF as `pipeline frf` does, keeps the settings in
+    its canonical CSV, and reduces it as the chain-aware stages do; a setting the estimator
+    does not know is refused with the recording's line."""
+    import pandas as pd
+
+    from pipeline.io import read_frf
+
+    campaign = tmp_path / "shaker"
+    campaign.mkdir()
+    _force_response_csv(campaign / "run1.csv")
+    head = ('[campaign]\ntitle = "shaker"\n\n[[experiment]]\nid = "plate"\ntitle = "plate"\n\n'
+            '[[experiment.recording]]\ncondition = "open-loop"\nkind = "time-frf"\n'
+            'file = "run1.csv"\ninput = "force"\noutput = "tip"\nrole = "tip"\n'
+            'method = "fit"\nband_hz = [15.0, 25.0]\n')
+    (campaign / "experiments.toml").write_text(
+        head + '\n[experiment.recording.frf]\nwindow = "hann"\ndf_hz = 0.25\n')
+    build = tmp_path / "build"
+    res = _reduce(campaign, build, "--jobs", "1")
+    assert "1 reduced, 0 up to date, 0 refused" in res.stdout, res.stdout + res.stderr
+    frf = read_frf(build / "plate/open-loop.tip.csv")
+    assert frf.settings["window"] == "hann" and frf.settings["estimator"] == "h1"
+    assert np.median(np.diff(frf.freq_hz)) == pytest.approx(0.25)
+    out = json.loads((build / "plate/open-loop.tip.json").read_text())
+    assert out["chain"]["window"] == "hann"  # the chain's resolution correction ran
+    row = pd.read_csv(build / "reports/results.csv").iloc[0]
+    assert row["kind"] == "time-frf" and row["zeta_ci95_lo"] <= 0.02 <= row["zeta_ci95_hi"]
+    (campaign / "experiments.toml").write_text(head + '\n[experiment.recording.frf]\n'
+                                                      'window = "kaiser"\n')
+    bad = _reduce(campaign, build, "--jobs", "1", check=False)
+    assert bad.returncode == 2
+    assert "recording 1: frf: window kaiser is not one for random excitation" in bad.stderr

@@ -118,6 +118,9 @@ def test_an_impact_frf_s_exponential_window_is_taken_out_of_its_damping():
     # its lines' correlation over about T / tau = 8 lines is not in the interval: said
     assert any(f.startswith("CORRELATED LINES: the exponential window (tau = 0.5 s) correlates "
                             "the FRF's errors over about 8 lines") for f in out["flags"])
+    # half power, whose fn has no interval, loses the window's damping too
+    hp = stages.damping(frf, file="x", method="half-power", band_hz=(15.0, 25.0))["modes"][0]
+    assert hp["fn_ci95_hz"] is None and abs(hp["zeta"] - 0.02) < 2e-3
 
 
 def test_a_bias_that_cannot_be_computed_is_flagged_not_hidden(monkeypatch):

@@ -66,6 +66,17 @@ def test_shipped_manifest_loads():
      "a deck is recorded under the condition 'model'"),
     ('condition = "uncontrolled"\nkind = "frf"', 'condition = "model"\nkind = "frf"',
      "a frf is not recorded under the condition 'model'"),
+    ('kind = "frf"\nfile = "5.1/mode1_uncontrolled.uff"',
+     'kind = "time-frf"\nfile = "5.1/mode1_uncontrolled.uff"', "missing key 'input'"),
+    ('kind = "frf"\nfile = "5.1/mode1_uncontrolled.uff"',
+     'kind = "time-frf"\ninput = "force"\noutput = "tip"\nfrf = { segment = 2 }\n'
+     'file = "5.1/mode1_uncontrolled.uff"', "frf.segment is not one of estimator, window"),
+    ('kind = "frf"\nfile = "5.1/mode1_uncontrolled.uff"',
+     'kind = "time-frf"\ninput = "force"\noutput = "tip"\nfrf = { overlap = "half" }\n'
+     'file = "5.1/mode1_uncontrolled.uff"', "frf.overlap = 'half' is not a number"),
+    ('kind = "frf"\nfile = "5.1/mode1_uncontrolled.uff"',
+     'kind = "time-frf"\ninput = "force"\noutput = "tip"\nfrf = { df_hz = 1, segment_s = 1 }'
+     '\nfile = "5.1/mode1_uncontrolled.uff"', "give frf.df_hz or frf.segment_s, not both"),
 ])
 def test_manifest_refusals(campaign, capsys, old, new, message):
     assert old in GOOD

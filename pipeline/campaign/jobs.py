@@ -162,12 +162,32 @@ def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
 
 
 def _ingest(rec: Recording, csv_path: str):
-    """Ingest `rec`'s raw file: the canonical CSV text, and the record read back from it."""
+    """Ingest `rec`'s raw file: the canonical CSV text, and the record read back from it. A
+    ``time-frf`` recording's FRF is estimated from its time records first (as ``pipeline frf``
+    does, its settings kept in the CSV)."""
     from pipeline.io import csv as csv_format
     from pipeline.io import read_canonical, read_record
 
-    text, numbers = csv_format.canonical(read_record(rec.path, rec.kind, rec.dataset))
-    return text, read_canonical(csv_path, text, rec.kind, numbers)
+    if rec.kind == "time-frf":
+        record = _estimated_frf(rec)
+    else:
+        record = read_record(rec.path, rec.kind, rec.dataset)
+    text, numbers = csv_format.canonical(record)
+    return text, read_canonical(csv_path, text, "frf" if rec.kind == "time-frf" else rec.kind,
+                                numbers)
+
+
+def _estimated_frf(rec: Recording):
+    """The FRF of a ``time-frf`` recording: its output channel over its input channel."""
+    from pipeline.spectral import FRFSettings
+    from pipeline.stages.spectra import frf
+
+    opts = rec.frf_options()
+    settings = FRFSettings(**{k: v for k, v in opts.items()
+                              if k not in ("input", "output", "df_hz", "segment_s")})
+    _, est = frf([rec.path], input_channel=opts["input"], outputs=[opts["output"]],
+                 settings=settings, df_hz=opts.get("df_hz"), segment_s=opts.get("segment_s"))
+    return est.frfs[0]
 
 
 def _compute(job: Job) -> dict[str, str]:
@@ -221,7 +241,7 @@ def _compute(job: Job) -> dict[str, str]:
     elif rec.method == "peak-to-peak":
         out = stages.voltage(record, file=csv_path, band_hz=rec.band_hz, recording=rec)
     else:
-        if rec.kind == "frf":
+        if rec.kind in ("frf", "time-frf"):
             record = stages.stated_form(record, None, rec)
         estimate = stages.estimate(record, file=csv_path, method=rec.method,
                                    band_hz=rec.band_hz, n_modes=rec.modes)

@@ -6,7 +6,9 @@ the build: letters, digits and ``_ . + -`` after the first), a thesis ``section`
 studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
 ``kind`` (``frf`` or ``time`` for recordings, ``frf-set`` for a file of many FRFs of one test,
-reduced by the method ``modal``; ``deck`` for a finite-element model and
+reduced by the method ``modal``; ``time-frf`` for force and response time records, with their
+``input`` and ``output`` channels and an optional ``frf`` table of the estimation's settings,
+made into an FRF as ``pipeline frf`` makes it; ``deck`` for a finite-element model and
 ``listing`` for published reference results and ``parameters`` for a TOML file of component
 parameters, all with the condition ``model``), ``role``
 (defaults to the kind; ``actuator`` for the actuator voltage; a ``coupling`` film recording is

@@ -12,7 +12,7 @@ from hashlib import blake2b
 from pathlib import Path
 
 from pipeline.errors import InputError
-from pipeline.manifest.model import MEASURED, METHODS, Experiment, Manifest, Recording
+from pipeline.manifest.model import FRF_KEYS, MEASURED, METHODS, Experiment, Manifest, Recording
 from pipeline.manifest.store import Builder
 
 
@@ -162,6 +162,41 @@ class _Problems:
             self.path)
 
 
+def _frf_options(rec: dict, where: str, path: Path) -> tuple[tuple[str, object], ...]:
+    """A ``time-frf`` recording's channels (``input``, ``output``: a column name, a dataset
+    number or node:direction, as ``pipeline frf`` reads them) and its optional ``frf`` table of
+    settings, checked as :class:`pipeline.spectral.FRFSettings` checks them."""
+    from pipeline.spectral import FRFSettings
+
+    found = {}
+    for key in ("input", "output"):
+        value = _need(rec, key, (str, int), where, path)
+        found[key] = str(value)
+    table = rec.get("frf", {})
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: frf = {table!r} is not a table", path)
+    for key, value in table.items():
+        if key not in FRF_KEYS:
+            raise InputError(f"{where}: frf.{key} is not one of {', '.join(FRF_KEYS)}", path)
+        want = FRF_KEYS[key]
+        ok = (isinstance(value, bool) if want is bool else
+              isinstance(value, (int, float)) and not isinstance(value, bool) if want is float
+              else isinstance(value, want))
+        if not ok:
+            raise InputError(f"{where}: frf.{key} = {value!r} is not a "
+                             f"{'number' if want is float else want.__name__}", path)
+        found[key] = float(value) if want is float else value
+    if "df_hz" in found and "segment_s" in found:
+        raise InputError(f"{where}: give frf.df_hz or frf.segment_s, not both", path)
+    settings = {k: v for k, v in found.items() if k not in ("input", "output", "df_hz",
+                                                            "segment_s")}
+    try:
+        FRFSettings(**settings)
+    except InputError as err:
+        raise InputError(f"{where}: frf: {err.message.replace('--', '')}", path) from None
+    return tuple(sorted(found.items()))
+
+
 def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Recording:
     """One recording table, checked (raises the first problem it finds)."""
     intern = sys.intern  # the names every recording repeats are kept once
@@ -202,12 +237,13 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
         raise InputError(f"{rwhere}: form = {form!r} is not one of receptance, mobility, "
                          "accelerance, ratio", path)
     file = _need(rec, "file", str, rwhere, path)
+    frf = _frf_options(rec, rwhere, path) if kind == "time-frf" else None
     return Recording(
         experiment=exp_id, condition=intern(condition), kind=intern(kind),
         role=intern(role), file=file, path=inside(file), method=intern(method),
         band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
                  if kind in MEASURED else None),
-        dataset=dataset, modes=n_modes, form=form)
+        dataset=dataset, modes=n_modes, form=form, frf=frf)
 
 
 def checked(data: dict, path: Path, blocks=None) -> Manifest:

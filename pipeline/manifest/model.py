@@ -12,9 +12,15 @@ from pipeline.errors import InputError
 
 METHODS = {"frf": ("real-part", "fit", "half-power", "k31", "modes", "coupling"),
            "time": ("peak-to-peak", "log-decrement", "sine-fit"), "deck": ("fe", "simulate"),
-           "listing": ("reference",), "parameters": ("reference",), "frf-set": ("modal",)}
+           "listing": ("reference",), "parameters": ("reference",), "frf-set": ("modal",),
+           "time-frf": ("fit", "real-part", "half-power", "modes")}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
-MEASURED = ("frf", "time", "frf-set")
+MEASURED = ("frf", "time", "frf-set", "time-frf")
+#: What a ``time-frf`` recording's ``[experiment.recording.frf]`` table may set, with the type
+#: of each (:class:`pipeline.spectral.FRFSettings`, and the line spacing or segment length).
+FRF_KEYS = {"estimator": str, "window": str, "overlap": float, "impact": bool,
+            "trigger": float, "pretrigger_s": float, "exp_tau_s": float, "df_hz": float,
+            "segment_s": float}
 
 
 @dataclass(frozen=True, slots=True)
@@ -34,6 +40,19 @@ class Recording:
     dataset: int | None = None
     modes: int = 1
     form: str | None = None
+    #: a ``time-frf`` recording's input and output channels and its FRF settings, as sorted
+    #: (name, value) pairs: ``input``, ``output`` and the keys of :data:`FRF_KEYS` given
+    frf: tuple[tuple[str, object], ...] | None = None
+
+    def frf_options(self) -> dict:
+        """The ``time-frf`` pairs as a dict (empty for other kinds).
+
+        Returns
+        -------
+        dict
+            ``{"input", "output", ...}``.
+        """
+        return dict(self.frf or ())
 
     @property
     def key(self) -> str:

@@ -342,7 +342,7 @@ class RecordingFigures:
         bool
             Whether :meth:`offer` takes it.
         """
-        return rec.kind == "frf-set" or (rec.kind in ("frf", "time") and
+        return rec.kind == "frf-set" or (rec.kind in ("frf", "time", "time-frf") and
                                          os.path.isfile(f"{self.build}/{rec.key}.csv"))
 
     def offer(self, rec, res: dict, rows: list[dict]) -> None:
@@ -398,7 +398,7 @@ def _recording_figure(rec, res: dict, build: Path) -> tuple[str, str, "_Plot", s
 
         params = load_params(res["params"])
     csv_path = build / f"{rec.key}.csv"
-    record = read_frf(csv_path) if rec.kind == "frf" else read_time(csv_path)
+    record = read_frf(csv_path) if rec.kind in ("frf", "time-frf") else read_time(csv_path)
     caption = f"{rec.key}: {res.get('method', rec.method)} of `{rec.file}`"
     return (_figure_name(rec.key), caption,
             _Plot.of("stage_figure", record, res, params=params, title=rec.key), "")

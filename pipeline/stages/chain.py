@@ -231,8 +231,9 @@ def _exponential(m: dict, tau: float) -> dict:
     lo = exponential_correction(m["fn_hz"], m["zeta_ci95"][0], tau)[1]
     hi = exponential_correction(m["fn_hz"], m["zeta_ci95"][1], tau)[1]
     dfn = fn - m["fn_hz"]
+    ci = m.get("fn_ci95_hz")  # half power gives fn without an interval
     return dict(m, fn_hz=fn, zeta=zeta, zeta_ci95=[lo, hi],
-                fn_ci95_hz=[m["fn_ci95_hz"][0] + dfn, m["fn_ci95_hz"][1] + dfn])
+                fn_ci95_hz=None if ci is None else [ci[0] + dfn, ci[1] + dfn])
 
 
 def spacing_bound(out: dict, settings, freq_hz) -> dict:

@@ -271,7 +271,7 @@ def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1
 
     if recording is not None:
         band_hz, n_modes = recording.band_hz, recording.modes
-        if recording.kind != "frf" and recording.method != "log-decrement":
+        if recording.kind not in ("frf", "time-frf") and recording.method != "log-decrement":
             raise InputError(f"recording {recording.key!r} ({recording.method}) has no damping "
                              "to compare", file)
     try:
