@@ -35,8 +35,22 @@ def _flag(estimates: list[dict]) -> list[dict]:
     return estimates
 
 
+def _direct(frf: FRFRecord, fit):
+    """The estimators as they stand, in the form of :func:`compare_frf`'s `stage`."""
+    def stage(method: str, band: tuple[float, float], n_modes: int) -> dict:
+        if method == "fit":
+            res = fit_modes(frf, band, n_modes) if fit is None else fit
+            return {"modes": [{"fn_hz": m.fn_hz, "zeta": m.zeta, "zeta_ci95": list(m.zeta_ci95)}
+                              for m in res.modes]}
+        res = (real_part_damping(frf, band, n_boot=500) if method == "real-part" else
+               half_power_damping(frf, band))
+        return {"modes": [{"fn_hz": res.fn_hz, "zeta": res.zeta,
+                           "zeta_ci95": list(res.zeta_ci95)}], "note": getattr(res, "note", "")}
+    return stage
+
+
 def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
-                fit=None) -> list[dict]:
+                fit=None, stage=None) -> list[dict]:
     """Per fitted mode: {"fn_hz", "estimates": [fit, real-part, half-power]}.
 
     Parameters
@@ -50,12 +64,18 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
     fit : FitResult, optional
         :func:`~pipeline.damping.fit.fit_modes` of this `frf`, `band_hz` and `n_modes`, where
         the caller has it already (a campaign's fit recording): not computed again.
+    stage : callable, optional
+        ``stage(method, band_hz, n_modes) -> {"modes": [{fn_hz, zeta, zeta_ci95}], "note",
+        "flags"}`` for ``fit``, ``real-part`` and ``half-power``, raising InputError where the
+        method does not apply: how each estimate is made (``pipeline compare`` passes the
+        stages', which take the measurement chain out as ``pipeline damping`` does); the
+        estimators as they stand by default.
 
     Returns
     -------
     list of dict
-        Per fitted mode, its frequency (Hz) and each method's zeta, 95 % interval, band and note,
-        flagged where the intervals disagree.
+        Per fitted mode, its frequency (Hz) and each method's zeta, 95 % interval, band, note
+        and flags, flagged where the intervals disagree.
 
     Examples
     --------
@@ -64,32 +84,40 @@ def compare_frf(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
     >>> [e["method"] for e in mode["estimates"]]
     ['fit', 'real-part', 'half-power']
     """
-    fit = fit_modes(frf, band_hz, n_modes) if fit is None else fit
+    stage = _direct(frf, fit) if stage is None else stage
+    ref = stage("fit", band_hz, n_modes)
     f_lo, f_hi = max(band_hz[0], frf.freq_hz[0]), min(band_hz[1], frf.freq_hz[-1])
-    centres = [m.fn_hz for m in fit.modes]
+    fitted = sorted(ref["modes"], key=lambda m: m["fn_hz"])
+    centres = [m["fn_hz"] for m in fitted]
     out = []
-    for r, m in enumerate(fit.modes):
-        lo = max(f_lo, m.fn_hz * (1 - BAND_ZETAS * m.zeta))
-        hi = min(f_hi, m.fn_hz * (1 + BAND_ZETAS * m.zeta))
+    for r, m in enumerate(fitted):
+        lo = max(f_lo, m["fn_hz"] * (1 - BAND_ZETAS * m["zeta"]))
+        hi = min(f_hi, m["fn_hz"] * (1 + BAND_ZETAS * m["zeta"]))
         if r > 0:
-            lo = max(lo, 0.5 * (centres[r - 1] + m.fn_hz))
+            lo = max(lo, 0.5 * (centres[r - 1] + m["fn_hz"]))
         if r < len(centres) - 1:
-            hi = min(hi, 0.5 * (centres[r + 1] + m.fn_hz))
-        estimates = [{"method": "fit", "zeta": m.zeta, "zeta_ci95": list(m.zeta_ci95),
-                      "fn_hz": m.fn_hz, "band_hz": list(fit.band_hz),
-                      "note": f"{n_modes} mode(s) with residuals"}]
-        for name, fn in (("real-part", lambda: real_part_damping(frf, (lo, hi), n_boot=500)),
-                         ("half-power", lambda: half_power_damping(frf, (lo, hi)))):
+            hi = min(hi, 0.5 * (centres[r + 1] + m["fn_hz"]))
+        estimates = [_entry("fit", m, ref, list(band_hz), f"{n_modes} mode(s) with residuals")]
+        estimates[0]["fn_hz"] = m["fn_hz"]
+        for name in ("real-part", "half-power"):
             try:
-                res = fn()
-                estimates.append({"method": name, "zeta": res.zeta,
-                                  "zeta_ci95": list(res.zeta_ci95), "band_hz": [lo, hi],
-                                  "note": getattr(res, "note", "")})
+                res = stage(name, (lo, hi), 1)
+                estimates.append(_entry(name, res["modes"][0], res, [lo, hi], res.get("note", "")))
             except InputError as err:
                 estimates.append({"method": name, "zeta": None, "zeta_ci95": None,
                                   "band_hz": [lo, hi], "note": f"not applicable: {err.message}"})
-        out.append({"fn_hz": m.fn_hz, "estimates": _flag(estimates)})
+        out.append({"fn_hz": m["fn_hz"], "estimates": _flag(estimates)})
     return out
+
+
+def _entry(method: str, mode: dict, res: dict, band: list, note: str) -> dict:
+    """One estimate of :func:`compare_frf`: the mode's zeta and interval, the band, the note,
+    and the result's flags where it has any."""
+    entry = {"method": method, "zeta": mode["zeta"], "zeta_ci95": list(mode["zeta_ci95"]),
+             "band_hz": band, "note": note}
+    if res.get("flags"):
+        entry["flags"] = list(res["flags"])
+    return entry
 
 
 def compare_decay(rec: TimeRecord, band_hz: tuple[float, float] | None,

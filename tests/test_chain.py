@@ -253,3 +253,18 @@ def test_modal_and_modes_bound_what_they_do_not_take_out(tmp_path):
                "1000", "--json")
     assert all(m["zeta_ci95"][0] == 0.0 for m in beam["modes"])
     assert sum("the lines do not resolve its zeta" in f for f in beam["flags"]) == len(beam["modes"])
+
+
+def test_compare_takes_the_chain_out_as_damping_does():
+    """`pipeline compare` on an FRF that states its window gives each method's estimate as
+    `pipeline damping` gives it (the resolution bias removed), not the estimators' raw values."""
+    frf = _h1(4, 1)
+    band = (FN - 6 * BW, FN + 6 * BW)
+    (mode,) = stages.compare(frf, file="x", band_hz=band, n_modes=1)["modes"]
+    by = {e["method"]: e for e in mode["estimates"]}
+    fit = stages.damping(frf, file="x", method="fit", band_hz=band)["modes"][0]
+    assert by["fit"]["zeta"] == pytest.approx(fit["zeta"], rel=1e-12)
+    raw = stages.estimate(frf, file="x", method="fit", band_hz=band).modes[0].zeta
+    assert abs(raw - fit["zeta"]) > 0.01 * ZETA  # the correction is not negligible at 4 lines
+    rp = stages.damping(frf, file="x", method="real-part", band_hz=tuple(by["real-part"]["band_hz"]))
+    assert by["real-part"]["zeta"] == pytest.approx(rp["modes"][0]["zeta"], rel=1e-12)

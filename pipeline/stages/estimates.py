@@ -279,7 +279,11 @@ def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1
             if band_hz is None:
                 raise InputError("an FRF's damping is compared over a band: give --band LO HI")
             reuse = recording is not None and recording.method == "fit"
-            modes = compare_frf(record, band_hz, n_modes, fit=known if reuse else None)
+
+            def stage(method, band, n):
+                return damping(record, file=file, method=method, band_hz=band, n_modes=n,
+                               result=known if reuse and method == "fit" else None)
+            modes = compare_frf(record, band_hz, n_modes, stage=stage)
         else:
             modes = compare_decay(record, band_hz, decrement=known)
     except InputError as err:
