@@ -266,15 +266,22 @@ def _noise_known(frf: FRFRecord) -> bool:
     return frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
 
 
-def _outliers(freq_hz: np.ndarray, fun: np.ndarray, scale: float) -> tuple[str, ...]:
+def _outliers(freq_hz: np.ndarray, fun: np.ndarray, scale: float,
+              noise_dof: int | None = None) -> tuple[str, ...]:
     """An OUTLIER flag naming the lines whose residuals stand beyond what their noise allows
     (Bonferroni over the lines at :data:`OUTLIER_P`): a dropped sample, a mains line, a
-    transient in one average. Not tested on FRFs whose settings state a window: their
-    resonance lines carry the resolution bias until the chain's correction (a 4.6-sigma line at
-    2 lines per half-power band)."""
+    transient in one average. Where each line's noise variance is itself estimated with
+    `noise_dof` degrees of freedom (coherence and averages; the local polynomial method's few),
+    half the squared standardised residual follows F(2, noise_dof), not chi-squared (the
+    LPM's lines raised 7.5 % false flags with the chi-squared level). Not tested on FRFs whose
+    settings state a window: their resonance lines carry the resolution bias until the chain's
+    correction (a 4.6-sigma line at 2 lines per half-power band)."""
+    from scipy.stats import f as f_dist
+
     n = freq_hz.size
     d = (fun[:n] ** 2 + fun[n:] ** 2) / max(scale, 1e-300)
-    limit = -2.0 * np.log(OUTLIER_P / n)  # P(chi2_2 > limit) = OUTLIER_P / n
+    limit = (-2.0 * np.log(OUTLIER_P / n) if noise_dof is None else  # chi2_2 tail
+             2.0 * float(f_dist.isf(OUTLIER_P / n, 2, max(noise_dof, 1))))
     bad = np.flatnonzero(d > limit)
     if bad.size == 0:
         return ()
@@ -425,7 +432,9 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     e = (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight   # model - lines
     # an FRF made through a window (its settings say so) has model error at the resonance
     # before the chain's correction (resolution bias): a leaked line is not an outlier
-    flags = (_outliers(sub.freq_hz, sol.fun, 1.0 if _noise_known(sub) else chi2)
+    known = _noise_known(sub)
+    flags = (_outliers(sub.freq_hz, sol.fun, 1.0 if known else chi2,
+                       2 * (sub.n_averages - 1) if known else None)
              if chain_of(frf) is None else ())
     return FitResult(
         modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),

@@ -124,6 +124,13 @@ def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float,
             "residual_lower": zero, "omega_scale_rad_s": 1.0, "motion_order": out["motion_order"]}
     f = np.fft.rfftfreq(n, 1 / fs)
     h = _model(bare, "fit", frf)(np.maximum(f, 1e-9 * df), theta) * (f > 0)
+    # over the band (and 6 lines either side) the result's whole model, its residual terms with
+    # it: a mode leaking in from outside needs them in the simulated lines as in the measured
+    # ones, and more parameters carry more noise-induced bias (without them a mode at 1.5 fn
+    # left +0.39 % of zeta and 81.5 % coverage); outside, where the residual terms grow without
+    # bound, the modes alone
+    near = (f >= out["band_hz"][0] - 6 * df) & (f <= out["band_hz"][1] + 6 * df) & (f > 0)
+    h[near] = _model(out, "fit", frf)(f[near], theta)
     inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
     g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
     ratio = float(np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2))  # noise / input power
