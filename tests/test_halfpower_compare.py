@@ -183,3 +183,22 @@ def test_compare_a_single_file_needs_no_manifest():
     assert "no interval" in decay.stdout
     refused = run("raw/5.2/mode2_uncontrolled.uff")
     assert refused.returncode == 2 and refused.stderr.strip().endswith("give --band LO HI")
+
+
+@pytest.mark.parametrize("lines_per_band", [3.5, 6.0])
+def test_half_power_takes_out_its_own_error_at_coarse_lines(lines_per_band):
+    """The half-power points are interpolated between lines and the peak lies between them: on
+    an exact receptance (20 Hz, zeta 0.02) at 3.5 lines per half-power band, off the peak by a
+    third of a line, the raw reading is several percent off; the estimator's own error on these
+    lines, computed on the lone mode it reads and taken out, leaves less than 0.2 %, inside the
+    interval."""
+    from pipeline.damping.halfpower import _estimates
+
+    bw = 2 * 0.02 * 20.0
+    df = bw / lines_per_band
+    f = 20.0 + df / 3 + df * np.arange(-40, 41)
+    h = sdof_receptance(f, 20.0, 0.02)
+    raw = float(_estimates(f, np.abs(h)[None, :])[0][0])
+    res = half_power_damping(make_frf(f, h + 1e-9), (f[0], f[-1]))
+    assert abs(res.zeta / 0.02 - 1) < 0.002 < abs(raw / 0.02 - 1)
+    assert res.zeta_ci95[0] <= 0.02 <= res.zeta_ci95[1]

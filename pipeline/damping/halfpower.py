@@ -172,9 +172,44 @@ def _grown_noise(f: np.ndarray, g: np.ndarray, sigma: np.ndarray, zeta: float,
     u = f / f_pk
     if u.size < 12:
         return sigma
-    _, _, _, fun = fit_local(u, g, weight, 0, float(np.clip(zeta, 1e-5, 0.3)))
-    grown = growing_noise(np.abs(g), (fun[:u.size] + 1j * fun[u.size:]) / weight)
+    _, jac, _, fun = fit_local(u, g, weight, 0, float(np.clip(zeta, 1e-5, 0.3)))
+    # each line's residual with its leverage removed: the few lines at the resonance, whose
+    # noise the half-power points stand on, draw the local model to themselves (unscaled, their
+    # noise read 25 % low at 4 lines per band and the interval covered 84 %)
+    norms = np.where(np.linalg.norm(jac, axis=0) > 0, np.linalg.norm(jac, axis=0), 1.0)
+    js = jac / norms
+    hat = np.einsum("ij,jk,ik->i", js, np.linalg.pinv(js.T @ js), js)
+    keep = np.clip(1.0 - (hat[:u.size] + hat[u.size:]), 1e-3, None)
+    resid = (fun[:u.size] + 1j * fun[u.size:]) / weight / np.sqrt(keep)  # E r^2 = s^2 (1 - h)
+    grown = growing_noise(np.abs(g), resid)
     return sigma if grown is None else np.maximum(grown[0], floor)
+
+
+#: Share of the sampling bias (:func:`_sampling_bias`) added to each side of the interval: the
+#: lone mode it is computed on is not quite the lines' (residuals of other modes, the noise);
+#: on the chain bench's local-polynomial FRFs about 1 % of the bias was left after the correction.
+SAMPLING_UNCERTAINTY = 0.02
+#: Fixed-point steps of :func:`_sampling_bias`.
+SAMPLING_STEPS = 6
+
+
+def _sampling_bias(f: np.ndarray, zeta: float, f_pk: float) -> float:
+    """The half-power estimator's own error on these lines: its estimate of the exact lone
+    receptance whose damping and peak make it return `zeta` and `f_pk` (a fixed point in both,
+    SAMPLING_STEPS steps: the peak read between lines is off too), less that damping. The half-power points are interpolated between lines and the peak lies
+    between them: at 3.4 lines per half-power band (the local polynomial method's) zeta read
+    4.7 % high, at 4 lines of a stepped sine 0.46 %, and the bootstrap of the noise, which holds
+    the same error in every replicate, covered 0-82 %. NaN where the model loses its points."""
+    z, peak = zeta, f_pk
+    w = 2 * np.pi * f
+    for _ in range(SAMPLING_STEPS):
+        wn = 2 * np.pi * peak / np.sqrt(max(1.0 - 2.0 * z * z, 1e-12))
+        got_z, got_pk, _, _ = (float(v[0]) for v in _estimates(
+            f, 1.0 / np.abs(wn ** 2 - w ** 2 + 2j * z * wn * w)[None, :]))
+        if not (np.isfinite(got_z) and np.isfinite(got_pk)):
+            return float("nan")
+        z, peak = max(z + (zeta - got_z), 1e-9), peak + (f_pk - got_pk)
+    return float(zeta - z)
 
 
 def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 500,
@@ -242,6 +277,10 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
                          "resolved above the noise", src)
     lo, hi = np.percentile(zs, [2.5, 97.5])
     f_lo, f_hi = np.percentile(fs, [2.5, 97.5])
+    bias = _sampling_bias(f, zeta, f_pk)
+    if np.isfinite(bias):  # the estimator's own error at these lines, taken out with its share
+        zeta, lo, hi = zeta - bias, lo - bias - SAMPLING_UNCERTAINTY * abs(bias), \
+            hi - bias + SAMPLING_UNCERTAINTY * abs(bias)
     return HalfPowerResult(zeta=float(zeta), zeta_ci95=(float(lo), float(hi)), f_peak_hz=float(f_pk),
                            f_peak_ci95_hz=(float(f_lo), float(f_hi)), f_1_hz=float(f1), f_2_hz=float(f2),
                            band_hz=(float(band_hz[0]), float(band_hz[1])),
