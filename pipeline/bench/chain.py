@@ -42,8 +42,11 @@ COLUMNS = ["case", "path", "estimator", "lines_per_band", "draws", "answered", "
            "refused", "bias_pct", "sd_pct", "ci_sd_pct", "coverage_unflagged", "coverage_all",
            "flag_or_refuse_rate", "verdict", "rms_pct", "crlb_sd_pct", "rms_over_crlb",
            "rms_verdict", "note"]
-#: RMS error at most this many times sqrt(CRLB) where the chain's bias is modelled.
+#: RMS error at most this many times sqrt(CRLB) where the chain's bias is modelled, for the
+#: estimators that use every line or sample (EFFICIENT); half power and the decrement read a
+#: few lines or peaks by design and are reported against the bound without a verdict.
 RMS_TARGET = 1.3
+EFFICIENT = ("fit", "real-part", "sine-fit")
 
 
 @dataclass(frozen=True)
@@ -307,7 +310,8 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
     rms = float(np.sqrt(np.mean((za - ZETA) ** 2))) if za.size else np.nan
     crlb_sd = float(np.sqrt(np.nanmean(var))) if np.isfinite(var).any() else np.nan
     ratio = rms / crlb_sd if np.isfinite(crlb_sd) and crlb_sd > 0 else np.nan
-    modelled = case.path != "scipy-csd" and case.estimator != "impact"
+    modelled = (case.path != "scipy-csd" and case.estimator != "impact" and
+                method in EFFICIENT)
     return {"case": case.name, "path": case.path, "estimator": method,
             "lines_per_band": case.lines_per_band or "", "draws": len(draws),
             "answered": int(answered.sum()), "flagged": int(flagged.sum()),
