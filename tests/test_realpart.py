@@ -251,3 +251,20 @@ def test_noise_free_lines_without_coherence_give_the_exact_value():
     assert res.zeta == pytest.approx(0.01, rel=1e-6)  # as the exact SDOF cases above
     assert res.zeta_ci95[0] <= res.zeta <= res.zeta_ci95[1]
     assert "LEAK" not in res.note
+
+
+def test_a_peak_outside_the_extrema_is_refused_on_either_side(monkeypatch):
+    """The guard reads `not (f_a <= f_pk and f_pk <= f_b)`: it used to parse as `(not ...) and
+    ...`, so that a peak of |H| above both extrema passed (issue 36, item 1)."""
+    import pipeline.damping.realpart as rp
+
+    frf = make_frf(F, REC, coherence=COH, n_averages=10)
+    real = rp.stationary
+
+    for side in (0.9, 1.1):  # both extrema below, then above, the peak
+        def moved(theta, order, u0, u1, side=side):
+            found = real(theta, order, u0, u1)
+            return None if found is None else (found[0] * side, found[1] * side)
+        monkeypatch.setattr(rp, "stationary", moved)
+        with pytest.raises(InputError, match="no resonance between the extrema"):
+            real_part_damping(frf, BAND)

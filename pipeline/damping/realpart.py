@@ -327,7 +327,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     u_max, u_min = found
     f_a, f_b = sorted((u_max * wc / (2 * np.pi), u_min * wc / (2 * np.pi)))
     f_pk = float(f[k_pk])
-    if not f_a <= f_pk * (1 + 1e-9) and f_pk <= f_b * (1 + 1e-9):
+    if not (f_a <= f_pk * (1 + 1e-9) and f_pk <= f_b * (1 + 1e-9)):
         raise InputError(f"no resonance between the extrema of Re H ({f_a:.6g}..{f_b:.6g} Hz): "
                          f"|H| peaks at {f_pk:.6g} Hz; the band holds no clean mode", src)
     between = int(np.count_nonzero((f > f_a) & (f < f_b)))
