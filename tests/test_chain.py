@@ -268,3 +268,13 @@ def test_compare_takes_the_chain_out_as_damping_does():
     assert abs(raw - fit["zeta"]) > 0.01 * ZETA  # the correction is not negligible at 4 lines
     rp = stages.damping(frf, file="x", method="real-part", band_hz=tuple(by["real-part"]["band_hz"]))
     assert by["real-part"]["zeta"] == pytest.approx(rp["modes"][0]["zeta"], rel=1e-12)
+
+
+def test_half_power_on_windowed_lines_too_coarse_for_its_interval_is_flagged():
+    """Below 6 lines per half-power band of a Hann FRF half power's interval covered 85-90 % in
+    the chain bench: flagged RESOLUTION; at 10 lines it holds and is not."""
+    band = (FN - 6 * BW, FN + 6 * BW)
+    coarse = stages.damping(_h1(4, 2), file="x", method="half-power", band_hz=band)
+    assert any(f.startswith("RESOLUTION: half power on") for f in coarse.get("flags", []))
+    fine = stages.damping(_h1(10, 2), file="x", method="half-power", band_hz=band)
+    assert not any(f.startswith("RESOLUTION: half power") for f in fine.get("flags", []))

@@ -160,6 +160,24 @@ def _shift(ci, centre_old, centre_new, bias, sd=0.0):
             centre_new + float((hi - centre_old) ** 2 + extra) ** 0.5]
 
 
+#: Lines per half-power band below which half power's interval on windowed random-excitation
+#: lines does not hold: in the chain bench (Hann, 50 %, 30 averages, 200 draws) it covered 85,
+#: 88.5, 90, 94, 97.5 % at 2, 4, 5, 6, 8 lines.
+HALF_POWER_MIN_LINES = 6.0
+
+
+def _half_power_lines(method: str, mode: dict, frf: FRFRecord, chain) -> list[str]:
+    """A RESOLUTION flag for half power on windowed lines too coarse for its interval."""
+    if method != "half-power" or chain.impact:
+        return []
+    lines = 2 * mode["zeta"] * mode["fn_hz"] / float(frf.freq_hz[1] - frf.freq_hz[0])
+    if lines >= HALF_POWER_MIN_LINES:
+        return []
+    return [f"RESOLUTION: half power on {lines:.2g} lines per half-power band of a "
+            f"{chain.window}-windowed FRF: its interval does not hold below "
+            f"{HALF_POWER_MIN_LINES:g} (85-90 % coverage in make bench); use the fit"]
+
+
 def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     """`out` (a ``pipeline damping`` JSON object of `frf`) with the chain taken out, where the
     FRF's settings state one; `out` itself otherwise.
@@ -207,6 +225,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
                          "are needed")
         notes.append({"fn_bias_hz": dfn, "zeta_bias": dz})
         modes.append(new)
+        flags += _half_power_lines(method, new, frf, chain)
     flags += _exponential_flag(frf, chain)
     chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
                  "modes": notes}
