@@ -91,6 +91,30 @@ def lag_k(resid, k: int) -> float:
     return float(np.vdot(r[:-k], r[k:]).real / power) if power > 0 and r.size > k else 0.0
 
 
+def line_leverage(jac):
+    """Each line's leverage in a least-squares fit: the diagonal of the hat matrix
+    J (J^T J)^-1 J^T summed over the line's real and imaginary rows (columns scaled to unit
+    norm first, as :func:`gauss_newton_covariance` does).
+
+    Parameters
+    ----------
+    jac : ndarray, shape (2 n, p)
+        Jacobian of the whitened residuals, the n lines' real parts then their imaginary parts.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The leverages, in [0, 1].
+    """
+    import numpy as np
+
+    norms = np.linalg.norm(jac, axis=0)
+    js = jac / np.where(norms > 0, norms, 1.0)
+    hat = np.einsum("ij,jk,ik->i", js, np.linalg.pinv(js.T @ js), js)
+    n = jac.shape[0] // 2
+    return hat[:n] + hat[n:]
+
+
 def hac_covariance(jac, fun, lags: int, leverage: bool = False):
     """The sandwich covariance of a least-squares fit whose residuals on neighbouring lines are
     correlated up to `lags` - 1 lines apart (Newey and West, *Econometrica* 55 (1987) 703, with
@@ -124,8 +148,7 @@ def hac_covariance(jac, fun, lags: int, leverage: bool = False):
     js = jac / norms
     bread = np.linalg.pinv(js.T @ js)
     if leverage:
-        hat = np.einsum("ij,jk,ik->i", js, bread, js)
-        fun = fun / np.tile(np.clip(1.0 - (hat[:n] + hat[n:]), 1e-3, None), 2)
+        fun = fun / np.tile(np.clip(1.0 - line_leverage(jac), 1e-3, None), 2)
     score = js[:n] * fun[:n, None] + js[n:] * fun[n:, None]  # (n, p): each line's share
     meat = score.T @ score
     for lag in range(1, lags):

@@ -183,10 +183,9 @@ def _estimated_frf(rec: Recording):
     from pipeline.stages.spectra import frf
 
     opts = rec.frf_options()
-    settings = FRFSettings(**{k: v for k, v in opts.items()
-                              if k not in ("input", "output", "df_hz", "segment_s")})
     _, est = frf([rec.path], input_channel=opts["input"], outputs=[opts["output"]],
-                 settings=settings, df_hz=opts.get("df_hz"), segment_s=opts.get("segment_s"))
+                 settings=FRFSettings(**rec.frf_settings()), df_hz=opts.get("df_hz"),
+                 segment_s=opts.get("segment_s"))
     return est.frfs[0]
 
 

@@ -48,7 +48,7 @@ import numpy as np
 from scipy.special import fdtri
 
 from pipeline.damping.chain import chain_of, correlated_lines
-from pipeline.damping.lines import growing_noise, line_noise
+from pipeline.damping.lines import growing_noise, line_noise, noise_known
 from pipeline.damping.tfmodel import (linear_coefficients, peak_poles, receptance_like, rfp_poles,
                                        score_test, solve, term_names)
 from pipeline.errors import InputError
@@ -262,30 +262,38 @@ def _one_more_mode(frf, band_hz, n_modes: int, terms) -> str:
 OUTLIER_P = 1e-3
 
 
-def _noise_known(frf: FRFRecord) -> bool:
-    return frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
+def _grown(g: np.ndarray, sol, weight: np.ndarray):
+    """The line noise the fit's residuals show where it grows with |H|
+    (:func:`~pipeline.damping.lines.growing_noise`), or None."""
+    n = g.size
+    return growing_noise(np.abs(g), (sol.fun[:n] + 1j * sol.fun[n:]) / weight)
 
 
-def _outliers(freq_hz: np.ndarray, fun: np.ndarray, scale: float,
-              noise_dof: int | None = None) -> tuple[str, ...]:
-    """An OUTLIER flag naming the lines whose residuals stand beyond what their noise allows
-    (Bonferroni over the lines at :data:`OUTLIER_P`): a dropped sample, a mains line, a
-    transient in one average. Where each line's noise variance is itself estimated with
-    `noise_dof` degrees of freedom (coherence and averages; the local polynomial method's few),
-    half the squared standardised residual follows F(2, noise_dof), not chi-squared (the
-    LPM's lines raised 7.5 % false flags with the chi-squared level). Not tested on FRFs whose
-    settings state a window: their resonance lines carry the resolution bias until the chain's
-    correction (a 4.6-sigma line at 2 lines per half-power band)."""
+def _outliers(frf: FRFRecord, sub: FRFRecord, fun: np.ndarray,
+              chi2: float) -> tuple[str, ...]:
+    """An OUTLIER flag naming the lines of `sub` (the band of `frf`) whose weighted residuals
+    `fun` stand beyond what their noise allows (Bonferroni over the lines at
+    :data:`OUTLIER_P`): a dropped sample, a mains line, a transient in one average. Where the
+    noise is stated (coherence and averages; the local polynomial method's few degrees of
+    freedom), each line's variance is itself estimated with 2 (averages - 1) degrees of
+    freedom, and half the squared standardised residual follows F(2, that), not chi-squared
+    (the LPM's lines raised 7.5 % false flags with the chi-squared level); where it comes from
+    the scatter, the residuals are scaled by the reduced `chi2`. Not tested on FRFs whose
+    settings state a window: their resonance lines carry the resolution bias until the
+    chain's correction (a 4.6-sigma line at 2 lines per half-power band)."""
     from scipy.stats import f as f_dist
 
-    n = freq_hz.size
-    d = (fun[:n] ** 2 + fun[n:] ** 2) / max(scale, 1e-300)
-    limit = (-2.0 * np.log(OUTLIER_P / n) if noise_dof is None else  # chi2_2 tail
-             2.0 * float(f_dist.isf(OUTLIER_P / n, 2, max(noise_dof, 1))))
+    if chain_of(frf) is not None:
+        return ()
+    known = noise_known(sub)
+    n = sub.freq_hz.size
+    d = (fun[:n] ** 2 + fun[n:] ** 2) / (1.0 if known else max(chi2, 1e-300))
+    limit = (2.0 * float(f_dist.isf(OUTLIER_P / n, 2, max(2 * (sub.n_averages - 1), 1)))
+             if known else -2.0 * np.log(OUTLIER_P / n))  # else chi-squared(2)'s tail
     bad = np.flatnonzero(d > limit)
     if bad.size == 0:
         return ()
-    where = ", ".join(f"{freq_hz[k]:.6g} Hz ({np.sqrt(d[k]):.1f} sigma)" for k in bad[:5])
+    where = ", ".join(f"{sub.freq_hz[k]:.6g} Hz ({np.sqrt(d[k]):.1f} sigma)" for k in bad[:5])
     more = f" and {bad.size - 5} more" if bad.size > 5 else ""
     return (f"OUTLIER: {bad.size} line(s) stand off the model beyond their noise: {where}{more} "
             f"(expected beyond {np.sqrt(limit):.1f} sigma in 1 of {1 / OUTLIER_P:.0f} fits); "
@@ -371,14 +379,11 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     nfev = PROBE_NFEV if _probe else MAX_NFEV
     sol = solve(w, g, weight, x0, nm, terms, nfev)
     _check_inside(sol, nm, w, n_modes, band_hz, src)
-    grown = None
-    if sub.coherence is None and not _probe:  # one variance for every line, from the scatter
-        grown = growing_noise(np.abs(g), (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight)
-        if grown is not None:
-            sigma, noise = grown
-            weight = 1.0 / np.maximum(sigma, floor)
-            sol = solve(w, g, weight, sol.x, nm, terms, nfev)
-            _check_inside(sol, nm, w, n_modes, band_hz, src)
+    grown = None if sub.coherence is not None or _probe else _grown(g, sol, weight)
+    if grown is not None:  # the scatter's one variance for every line does not hold
+        (sigma, noise), weight = grown, 1.0 / np.maximum(grown[0], floor)
+        sol = solve(w, g, weight, sol.x, nm, terms, nfev)
+        _check_inside(sol, nm, w, n_modes, band_hz, src)
     if not _probe:
         sol, terms, leak_note = _leak_terms(w, g, weight, sol, terms, band_hz, src, nfev)
         notes = notes + leak_note
@@ -430,12 +435,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         misfit += _one_more_mode(frf, band_hz, n_modes, terms)
     order_idx = np.argsort([m.fn_hz for m in modes])
     e = (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight   # model - lines
-    # an FRF made through a window (its settings say so) has model error at the resonance
-    # before the chain's correction (resolution bias): a leaked line is not an outlier
-    known = _noise_known(sub)
-    flags = (_outliers(sub.freq_hz, sol.fun, 1.0 if known else chi2,
-                       2 * (sub.n_averages - 1) if known else None)
-             if chain_of(frf) is None else ())
+    flags = _outliers(frf, sub, sol.fun, chi2)
     return FitResult(
         modes=tuple(modes[i] for i in order_idx), residual_upper=complex(c[2 * nm], c[2 * nm + 1]),
         residual_upper_2=complex(c[2 * nm + 4], c[2 * nm + 5]),

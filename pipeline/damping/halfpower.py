@@ -166,6 +166,7 @@ def _grown_noise(f: np.ndarray, g: np.ndarray, sigma: np.ndarray, zeta: float,
     resonance, which the half-power points stand on (the bootstrap with the scatter's one
     variance covered 36-45 % at 1 %)."""
     from pipeline.damping.localmodel import fit_local
+    from pipeline.inference import line_leverage
 
     floor = 1e-9 * float(np.max(np.abs(g)))
     weight = 1.0 / np.maximum(sigma, floor)
@@ -176,10 +177,7 @@ def _grown_noise(f: np.ndarray, g: np.ndarray, sigma: np.ndarray, zeta: float,
     # each line's residual with its leverage removed: the few lines at the resonance, whose
     # noise the half-power points stand on, draw the local model to themselves (unscaled, their
     # noise read 25 % low at 4 lines per band and the interval covered 84 %)
-    norms = np.where(np.linalg.norm(jac, axis=0) > 0, np.linalg.norm(jac, axis=0), 1.0)
-    js = jac / norms
-    hat = np.einsum("ij,jk,ik->i", js, np.linalg.pinv(js.T @ js), js)
-    keep = np.clip(1.0 - (hat[:u.size] + hat[u.size:]), 1e-3, None)
+    keep = np.clip(1.0 - line_leverage(jac), 1e-3, None)
     resid = (fun[:u.size] + 1j * fun[u.size:]) / weight / np.sqrt(keep)  # E r^2 = s^2 (1 - h)
     grown = growing_noise(np.abs(g), resid)
     return sigma if grown is None else np.maximum(grown[0], floor)
@@ -196,10 +194,11 @@ SAMPLING_STEPS = 6
 def _sampling_bias(f: np.ndarray, zeta: float, f_pk: float) -> float:
     """The half-power estimator's own error on these lines: its estimate of the exact lone
     receptance whose damping and peak make it return `zeta` and `f_pk` (a fixed point in both,
-    SAMPLING_STEPS steps: the peak read between lines is off too), less that damping. The half-power points are interpolated between lines and the peak lies
-    between them: at 3.4 lines per half-power band (the local polynomial method's) zeta read
-    4.7 % high, at 4 lines of a stepped sine 0.46 %, and the bootstrap of the noise, which holds
-    the same error in every replicate, covered 0-82 %. NaN where the model loses its points."""
+    SAMPLING_STEPS steps: the peak read between lines is off too), less that damping. The
+    half-power points are interpolated between lines and the peak lies between them: at 3.4
+    lines per half-power band (the local polynomial method's) zeta read 4.7 % high, at 4 lines
+    of a stepped sine 0.46 %, and the bootstrap of the noise, which holds the same error in
+    every replicate, covered 0-82 %. NaN where the model loses its points."""
     z, peak = zeta, f_pk
     w = 2 * np.pi * f
     for _ in range(SAMPLING_STEPS):

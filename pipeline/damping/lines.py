@@ -19,6 +19,23 @@ from pipeline.records import FRFRecord
 POOL_LINES = 9
 
 
+def noise_known(frf: FRFRecord) -> bool:
+    """Whether the FRF states its line noise: a coherence and at least two averages
+    (Bendat and Piersol 9.90), so that no level is estimated from the lines' scatter.
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        The lines.
+
+    Returns
+    -------
+    bool
+        True where :func:`line_noise` takes the noise from the coherence and the averages.
+    """
+    return frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
+
+
 def line_noise(frf: FRFRecord) -> tuple[np.ndarray, str]:
     """Standard deviation per real component of each line's noise, and how it was obtained.
 
@@ -35,7 +52,7 @@ def line_noise(frf: FRFRecord) -> tuple[np.ndarray, str]:
         A sentence for the result's provenance.
     """
     h = frf.h
-    if frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2:
+    if noise_known(frf):
         g2 = np.clip(frf.coherence, 1e-12, 1.0)
         # n_d - 1: the coherence is estimated from the same averages; this makes the per-line
         # variance unbiased (with n_d it is low by (n_d - 1) / n_d, and more through Jensen).

@@ -79,7 +79,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.damping.chain import correlated_lines
-from pipeline.damping.lines import growing_noise, half_power_bounds, line_noise
+from pipeline.damping.lines import growing_noise, half_power_bounds, line_noise, noise_known
 from pipeline.damping.localmodel import (N_PARAMS, fit_local, resonances, stationary,
                                          stationary_near, whiteness)
 from pipeline.inference import WHITENESS_Z, gauss_newton_covariance, hac_covariance
@@ -216,6 +216,20 @@ def _own_extrema(theta, draws, order, u_lo, u_hi, wc):
             keep)
 
 
+def _fitted(u, h, sigma, floor: float, order: int, zeta0: float, scatter: bool):
+    """:func:`fit_local` with the line noise `sigma`; where it comes from the lines' scatter
+    (`scatter`) and the residuals grow with |H| (:func:`growing_noise`), fitted again with the
+    noise they show. Returns theta, jac, chi2, fun, the noise used and how it was found (None
+    where it is `sigma`)."""
+    theta, jac, chi2, fun = fit_local(u, h, 1.0 / sigma, order, zeta0)
+    grown = (growing_noise(np.abs(h), (fun[:u.size] + 1j * fun[u.size:]) * sigma) if scatter
+             else None)
+    if grown is None:
+        return theta, jac, chi2, fun, sigma, None
+    sigma = np.maximum(grown[0], floor)
+    return (*fit_local(u, h, 1.0 / sigma, order, zeta0), sigma, grown[1])
+
+
 def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 2000,
                       seed: int = 0, min_lines_between: int = 2) -> RealPartResult:
     """Damping ratio of the mode in `band_hz` from the extrema of Re H, Eq. (5-1).
@@ -295,13 +309,9 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     u = w / wc
     k_lo, k_hi = half_power_bounds(np.abs(h), k_pk)
     zeta0 = float(np.clip((f[k_hi] - f[k_lo]) / (2 * f[k_pk]), 1e-5, 0.3))
-    theta, jac, chi2, fun = fit_local(u, h, 1.0 / sigma, order, zeta0)
-    grown = None
-    if sub.coherence is None:  # one variance for every line, from the scatter
-        grown = growing_noise(np.abs(h), (fun[:u.size] + 1j * fun[u.size:]) * sigma)
-        if grown is not None:
-            sigma, how = np.maximum(grown[0], floor), grown[1]
-            theta, jac, chi2, fun = fit_local(u, h, 1.0 / sigma, order, zeta0)
+    theta, jac, chi2, fun, sigma, grown = _fitted(u, h, sigma, floor, order, zeta0,
+                                                  sub.coherence is None)
+    how = grown or how
     # Eq. (5-1) assumes one mode: lines that the lone mode on a smooth residual does not follow
     # leave residuals correlated from line to line beyond what their noise allows
     lag = correlated_lines(frf)
@@ -341,7 +351,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     # interval: parameters resampled about the fitted model (Gaussian, the fit's covariance;
     # scaled by the reduced chi-square where the noise level is estimated, and where a misfit
     # makes it exceed one), each replicate's extrema found as roots again
-    known = frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
+    known = noise_known(frf)
     scale = max(chi2, 1.0) if known else chi2
     try:
         # noise grown with |H|: its level is estimated from the residuals, which the lines at

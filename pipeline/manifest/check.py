@@ -12,7 +12,8 @@ from hashlib import blake2b
 from pathlib import Path
 
 from pipeline.errors import InputError
-from pipeline.manifest.model import FRF_KEYS, MEASURED, METHODS, Experiment, Manifest, Recording
+from pipeline.manifest.model import (FRF_KEYS, MEASURED, METHODS, Experiment, Manifest,
+                                     Recording, frf_settings)
 from pipeline.manifest.store import Builder
 
 
@@ -179,8 +180,8 @@ def _frf_options(rec: dict, where: str, path: Path) -> tuple[tuple[str, object],
         if key not in FRF_KEYS:
             raise InputError(f"{where}: frf.{key} is not one of {', '.join(FRF_KEYS)}", path)
         want = FRF_KEYS[key]
-        ok = (isinstance(value, bool) if want is bool else
-              isinstance(value, (int, float)) and not isinstance(value, bool) if want is float
+        # a number is an int or a float, never a bool (TOML's true is no overlap)
+        ok = (isinstance(value, (int, float)) and not isinstance(value, bool) if want is float
               else isinstance(value, want))
         if not ok:
             raise InputError(f"{where}: frf.{key} = {value!r} is not a "
@@ -188,10 +189,8 @@ def _frf_options(rec: dict, where: str, path: Path) -> tuple[tuple[str, object],
         found[key] = float(value) if want is float else value
     if "df_hz" in found and "segment_s" in found:
         raise InputError(f"{where}: give frf.df_hz or frf.segment_s, not both", path)
-    settings = {k: v for k, v in found.items() if k not in ("input", "output", "df_hz",
-                                                            "segment_s")}
     try:
-        FRFSettings(**settings)
+        FRFSettings(**frf_settings(found))
     except InputError as err:
         raise InputError(f"{where}: frf: {err.message.replace('--', '')}", path) from None
     return tuple(sorted(found.items()))

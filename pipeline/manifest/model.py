@@ -23,6 +23,27 @@ FRF_KEYS = {"estimator": str, "window": str, "overlap": float, "impact": bool,
             "segment_s": float}
 
 
+#: Options of a ``time-frf`` recording that are not FRFSettings' own: its channels and spacing.
+NOT_SETTINGS = ("input", "output", "df_hz", "segment_s")
+
+
+def frf_settings(options: dict) -> dict:
+    """The keyword arguments of :class:`pipeline.spectral.FRFSettings` among a ``time-frf``
+    recording's `options` (``input``, ``output``, ``df_hz`` and ``segment_s`` left out).
+
+    Parameters
+    ----------
+    options : dict
+        The recording's options.
+
+    Returns
+    -------
+    dict
+        The settings.
+    """
+    return {k: v for k, v in options.items() if k not in NOT_SETTINGS}
+
+
 @dataclass(frozen=True, slots=True)
 class Recording:
     """One recorded file of an experiment and how it is reduced."""
@@ -43,6 +64,17 @@ class Recording:
     #: a ``time-frf`` recording's input and output channels and its FRF settings, as sorted
     #: (name, value) pairs: ``input``, ``output`` and the keys of :data:`FRF_KEYS` given
     frf: tuple[tuple[str, object], ...] | None = None
+
+    def frf_settings(self) -> dict:
+        """A ``time-frf`` recording's keyword arguments of
+        :class:`pipeline.spectral.FRFSettings` (its options but the channels and the spacing).
+
+        Returns
+        -------
+        dict
+            The settings given.
+        """
+        return frf_settings(self.frf_options())
 
     def frf_options(self) -> dict:
         """The ``time-frf`` pairs as a dict (empty for other kinds).
