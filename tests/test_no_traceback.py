@@ -21,6 +21,8 @@ def _commands(path: str, out: str) -> list[list[str]]:
     cmds = [["ingest", path, out, "--kind", "frf"], ["ingest", path, out, "--kind", "time"],
             ["damping", path, "--method", "log-decrement"],
             ["damping", path, "--method", "log-decrement", "--band", "5", "8.5"],
+            ["damping", path, "--method", "sine-fit"],
+            ["compare", path, "--band", "4.8", "5.2"],
             ["modes", path], ["modes", path, "--band", "0", "30", "--form", "accelerance"],
             ["voltage", path, "--band", "1", "10"],
             ["k31", path, "--params", PARAMS],
@@ -34,6 +36,7 @@ def _commands(path: str, out: str) -> list[list[str]]:
     for band in (("0", "30"), ("4.8", "5.2"), ("6.8", "8.2")):
         cmds += [["damping", path, "--band", *band, "--n-boot", "200"],
                  ["damping", path, "--band", *band, "--method", "fit"],
+                 ["damping", path, "--band", *band, "--method", "half-power"],
                  ["damping", path, "--band", *band, "--method", "fit", "--modes", "2",
                   "--form", "accelerance"]]
     return cmds

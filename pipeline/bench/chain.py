@@ -180,10 +180,9 @@ def _crlb_var(case: Case, rec, band) -> float:
             1.0 / (wn ** 2 - w2 + 2j * ZETA * wn * 2 * np.pi * f))
     else:
         sigma = line_noise(sub)[0] * np.sqrt(2) / w2  # E|n|^2, receptance-like
-    modes = [(fn, ZETA if fn == FN_HZ else SECOND[0],
-              (1.0 if fn == FN_HZ else SECOND[1]) * crlb.modal_constant(
-                  fn, ZETA if fn == FN_HZ else SECOND[0], (2 * np.pi * fn) ** 2))
-             for fn in (FN_HZ, case.second_mode) if fn]
+    shares = [(FN_HZ, ZETA, 1.0)] + ([(case.second_mode, *SECOND)] if case.second_mode else [])
+    modes = [(fn, z, a * crlb.modal_constant(fn, z, (2 * np.pi * fn) ** 2))
+             for fn, z, a in shares]
     return crlb.frf_fit_bound(f, modes, sigma)["zeta_sd"][0] ** 2
 
 
@@ -331,6 +330,23 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
                             "PASS" if ratio <= RMS_TARGET else "FAIL")}
 
 
+def _die_with_parent() -> None:
+    """A worker's initializer: the kernel kills the worker when the process that started it
+    dies (Linux's PR_SET_PDEATHSIG). Without it loky's workers outlived a kill -9 of the
+    client, idle, until their 300 s timeout, and its resource tracker with them."""
+    import ctypes
+    import os
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    parent = os.getppid()
+    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before the call
+        os._exit(1)
+
+
 def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     """Monte Carlo of every case; rows of :data:`COLUMNS`.
 
@@ -348,11 +364,11 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     list of dict
         One row per case and method (fit, real part, half power; decrement, sine fit).
     """
-    from loky import get_reusable_executor  # its workers die with this process
+    from loky import get_reusable_executor
 
     rows = []
     seq = np.random.SeedSequence(SEED)
-    pool = get_reusable_executor(max_workers=workers)
+    pool = get_reusable_executor(max_workers=workers, initializer=_die_with_parent)
     for case, child in zip(cases, seq.spawn(len(cases))):
         seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
         draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
