@@ -274,6 +274,24 @@ def test_a_pre_trigger_release_is_found_at_the_release_and_zeta_covers():
     assert res.zeta == pytest.approx(0.01, rel=1e-3)
 
 
+@pytest.mark.parametrize("fs,fn,zeta,phase", [(256.0, 20.0, 0.01, 0.0), (256.0, 20.0, 0.02, 1.0),
+                                              (1024.0, 5.0, 0.02, np.pi / 2),
+                                              (1024.0, 20.0, 0.005, 0.0)])
+def test_a_release_after_a_pre_trigger_has_the_band_pass_ringing_taken_out(fs, fn, zeta, phase):
+    """Noise-free releases after 3 s at rest: the band-pass's ringing from the release biased
+    the decrement by -1e-4 to -1.4e-3 of zeta, outside its interval; the bias simulated on the
+    record's own model is removed and bounds the interval."""
+    t = np.arange(int(40 * fs)) / fs
+    wn = 2 * np.pi * fn
+    tt = t - 3.0
+    y = np.where(tt >= 0, np.exp(-zeta * wn * tt) * np.cos(wn * np.sqrt(1 - zeta ** 2) * tt
+                                                          + phase), 0.0)
+    res = log_decrement(TimeRecord(0.0, 1 / fs, y, Channel("a", "acceleration")),
+                        (0.6 * fn, 1.4 * fn))
+    assert res.zeta_ci95[0] <= zeta <= res.zeta_ci95[1]
+    assert res.zeta == pytest.approx(zeta, rel=2e-4)
+
+
 def test_records_that_do_not_decay_are_refused(rng):
     """A stationary response to white noise (an operational record) and a band without a mode
     are not free decays: refused, never an interval clipped at zero."""

@@ -28,6 +28,9 @@ switched off at resonance) is reduced in five steps:
    are not independent) is the check: up to MODEL_ERROR times the propagated error it is the
    noise's own scatter, beyond it the residual scatter sets the interval and the result says
    so, and beyond LACK_OF_FIT times the record is refused as not one mode's free decay.
+   Where the decay begins inside the record (a release after a pre-trigger, a switch-off),
+   the band-pass's ringing from that kink biases the first peaks: the bias is simulated on the
+   record's own model (:func:`_onset_bias`), removed, and added to the interval.
 
 Cross-checks reported beside it: a nonlinear least-squares fit of a decaying sinusoid to the
 band-passed decay, and the slope of the Hilbert envelope's logarithm.
@@ -46,7 +49,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import hilbert
+from scipy.signal import hilbert, sosfiltfilt
 
 from pipeline.filters import analytic_envelope
 from pipeline.damping.isolation import FLOOR_FACTOR, Isolated, decay_start, isolate, peak_samples
@@ -277,11 +280,40 @@ def _mode_end(iso: Isolated, pk: _Peaks, dt: float, start: int) -> int:
     return int(k[inside[-1]]) if inside.size else iso.usable_end
 
 
-def _decrement(iso: Isolated, pk: _Peaks, src) -> tuple:
+def _onset_bias(iso: Isolated, rec: TimeRecord, pk: _Peaks, k_on: int, start: int) -> float:
+    """The decrement's bias from the band-pass's ringing at an onset inside the record: the
+    record's own model (the decay found, cos-phased on its first peak, after `k_on`; before it
+    the band's steady level there, zero for a release from rest), band-passed and reduced as
+    the record was; its decrement less the model's. Skipping the ringing to RING_LEVEL leaves
+    -1e-4 to -5e-3 of zeta after a release (noise-free), under the noise in most records but
+    not in clean ones. 0 for a record that starts with its decay."""
+    per = iso.smooth_n
+    if k_on - 4 * per < iso.edge:  # no record before the onset past the band-pass's start-up
+        return 0.0
+    dt = rec.dt_s
+    wd = 2 * np.pi * pk.f_hz
+    sig = pk.delta * pk.f_hz
+    t = (np.arange(iso.x.size) - k_on) * dt
+    t_pk = pk.t_s[0] - k_on * dt
+    amp = pk.height[0] * np.exp(sig * t_pk)
+    near = float(np.abs(iso.y[k_on - 2 * per:k_on - per]).max()) / amp
+    far = float(np.abs(iso.y[k_on - 4 * per:k_on - 3 * per]).max()) / amp
+    if far > near * np.exp(pk.delta):  # still the decay before the onset: no kink to model
+        envelope = np.exp(-sig * t)
+    else:  # steady before the onset (a switch-off), at rest (a release: the ringing's level)
+        envelope = np.where(t >= 0, np.exp(-sig * t), near if near >= 0.25 else 0.0)
+    model = amp * envelope * np.cos(wd * (t - t_pk))
+    m_iso = replace(iso, x=model, y=sosfiltfilt(iso.sos, model))
+    m_pk = _decay_peaks(m_iso, rec, k_on, start)
+    return float(m_pk.delta - pk.delta)
+
+
+def _decrement(iso: Isolated, pk: _Peaks, src, ringing: float = 0.0) -> tuple:
     """The decrement's zeta and damped frequency with their 95 % intervals: the larger of the
     peaks' scatter and the record's noise propagated through the band-pass and the smoother
-    where the scatter shows more than one component, the noise's otherwise; refuses a scatter
-    no free decay of one mode has, and an envelope that does not fall significantly.
+    where the scatter shows more than one component, the noise's otherwise, with the bound
+    `ringing` on the onset's bias in delta added in quadrature; refuses a scatter no free decay
+    of one mode has, and an envelope that does not fall significantly.
     Returns (zeta, zeta_ci, fd, fd_ci, interval_from)."""
     n = pk.cycles.size
     q = t95(n - 2)
@@ -313,7 +345,8 @@ def _decrement(iso: Isolated, pk: _Peaks, src) -> tuple:
         # is not a free decay (a stationary operational record, a band without a mode)
         raise InputError(f"the envelope does not decay significantly: delta = {delta:.3g} +- "
                          f"{q * se:.3g} per cycle (95 %) over {n} cycles; not a free decay", src)
-    zeta_ci = (float(_zeta(delta - q * se)), float(_zeta(delta + q * se)))
+    half = float(np.hypot(q * se, ringing))
+    zeta_ci = (float(_zeta(delta - half)), float(_zeta(delta + half)))
     fd_ci = (1.0 / (tslope + q * tse), 1.0 / (tslope - q * tse))
     return float(_zeta(delta)), zeta_ci, 1.0 / tslope, fd_ci, interval_from
 
@@ -402,7 +435,9 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
         iso = replace(iso, usable_end=end)
         k_on, start = decay_start(iso, rec.dt_s)
         pk = _decay_peaks(iso, rec, k_on, start)
-    zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(iso, pk, rec.source or None)
+    bias = _onset_bias(iso, rec, pk, k_on, start)
+    pk = replace(pk, delta=pk.delta - bias)
+    zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(iso, pk, rec.source or None, abs(bias))
     return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=pk.delta, fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
                        fn_hz=float(fd / np.sqrt(1 - zeta ** 2)),
