@@ -102,13 +102,9 @@ def cluster(tmp_path_factory):
 
 
 def _workers(parent: psutil.Process) -> list[psutil.Process]:
-    """The worker processes below `parent`: a local pool's are the children of its forkserver;
-    a Dask nanny's is its child (not the multiprocessing resource tracker)."""
-    children = parent.children()
-    servers = [c for c in children if "forkserver" in " ".join(c.cmdline())]
-    if servers:
-        return servers[0].children()
-    return [c for c in children if "resource_tracker" not in " ".join(c.cmdline())]
+    """The worker processes below `parent`: a local (loky) pool's are its children, as a Dask
+    nanny's is (not the resource tracker)."""
+    return [c for c in parent.children() if "resource_tracker" not in " ".join(c.cmdline())]
 
 
 def _kill_one_worker_when(build: Path, parent: psutil.Process, n_outputs: int, total: int,
@@ -206,6 +202,40 @@ def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
     res = _reduce(campaign, build, "--jobs", "2")
     up_to_date = int(res.stdout.split(" up to date")[0].rsplit(", ", 1)[1])
     assert up_to_date >= 1, res.stdout  # what the interrupted run finished is not done again
+    assert _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_a_client_killed_mid_run_leaves_no_process_and_the_rerun_is_clean(synthetic, tmp_path):
+    """kill -9 of `pipeline reduce` while its local pool works: none of its processes survive
+    it (loky's workers and its resource tracker lived on for minutes, 100 MB each), no
+    multiprocessing folder is left in the temporary directory, and the rerun gives the clean
+    run's outputs byte for byte."""
+    campaign, build, reference = synthetic
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    shutil.rmtree(build, ignore_errors=True)
+    build.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
+                             "--build", str(build), "--jobs", "2"], env=dict(ENV, TMPDIR=str(tmp)),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    family: set[int] = set()
+    while len(list(build.rglob("*.json"))) < 2 and time.monotonic() < deadline:
+        try:
+            family |= {c.pid for c in psutil.Process(proc.pid).children(recursive=True)}
+        except psutil.NoSuchProcess:
+            break
+        time.sleep(0.005)
+    family |= {c.pid for c in psutil.Process(proc.pid).children(recursive=True)}
+    proc.kill()
+    proc.wait()
+    assert family  # the pool had started
+    gone, alive = psutil.wait_procs([psutil.Process(p) for p in family if psutil.pid_exists(p)],
+                                    timeout=10)
+    assert not alive, [p.cmdline() for p in alive]
+    assert not [p for p in tmp.iterdir() if p.name.startswith("pymp-")]
+    _reduce(campaign, build, "--jobs", "2")
     assert _outputs(build) == reference
     shutil.rmtree(build)
 
@@ -467,61 +497,45 @@ def test_the_readmes_user_manifest_reduces(tmp_path):
     assert list(results["fn_hz"].round(2)) == [7.6, 9.09]
 
 
-def test_a_local_workers_batch_lands_as_the_recordings_own_outputs(synthetic, tmp_path):
-    """A batch reduced by a local pool's worker (outputs spooled, the message naming only keys and
-    suffixes) lands byte for byte as each job's own texts, readable (0644) whatever the umask,
-    and a refusal comes back with its text; nothing is left in the spool."""
-    from pipeline import manifest
-    from pipeline.campaign import plan
-    import pickle
-    from dataclasses import replace
+def test_a_recording_changed_and_restored_mid_run_is_dropped_then_reduced(synthetic, tmp_path,
+                                                                          monkeypatch):
+    """A recording truncated after the run planned with it, before its worker read it, and
+    restored byte for byte after the run (size and modification time too): the outcome,
+    computed from other bytes than planned, is dropped and named; nothing is stored for it,
+    and the next run reduces it (the refusal "file is empty" was stored under the planned hash
+    and returned on every later run)."""
+    import shutil as sh
 
-    from pipeline.campaign.jobs import _reduce_spooled, _unspooled, land, reduce_job
+    from pipeline.campaign import pool
 
-    campaign, _, _ = synthetic
-    m = manifest.load(campaign / "experiments.toml")
-    jobs, _ = plan(m, str(tmp_path / "build"))
-    batch = jobs[:3]
-    broken = tmp_path / "broken.uff"
-    broken.write_text("    -1\n    58\nnot a dataset\n    -1\n")
-    batch.append(replace(jobs[3], recording=replace(jobs[3].recording, path=broken)))
-    spool = tmp_path / "build/.spool"
-    spool.mkdir(parents=True)
-    old = os.umask(0o077)
-    try:
-        messages = _reduce_spooled(batch, str(spool))
-    finally:
-        os.umask(old)
-    assert len(pickle.dumps(messages)) < 4096  # the pipe writes it whole (PIPE_BUF)
-    for job, message in zip(batch, messages):
-        outcome = _unspooled(message, spool, job.build)
-        expected = reduce_job(job)
-        if expected.refusal is not None:
-            assert outcome.refusal == expected.refusal and "broken.uff" in outcome.refusal
-            continue
-        land(outcome)
-        for path, text in expected.texts.items():
-            assert Path(path).read_text(encoding="utf-8") == text
-            assert Path(path).stat().st_mode & 0o777 == 0o644
-    assert messages[-1][1] is None and not list(spool.iterdir())
+    campaign, _, reference = synthetic
+    camp = tmp_path / "campaign"
+    sh.copytree(campaign, camp)
+    victim = sorted(camp.rglob("*.uff"))[0]
+    original, st = victim.read_bytes(), victim.stat()
+    reduce_job = pool.reduce_job
 
+    def truncating(job):
+        if Path(job.recording.path).name == victim.name:
+            victim.write_bytes(b"")
+        return reduce_job(job)
 
-def test_a_local_pool_batches_many_recordings_and_keeps_each_message_short():
-    """Many recordings go to a local worker in batches of up to BATCH, in order, with enough
-    tasks left for the workers to finish together; long keys make shorter batches."""
-    from types import SimpleNamespace
+    monkeypatch.setattr(pool, "reduce_job", truncating)
+    monkeypatch.chdir(tmp_path)
+    summary, status = _reduce_in_process(camp, tmp_path / "build")
+    assert status == 2 and len(summary.refused) == 1
+    assert "changed while it was reduced" in summary.refused[0]
+    assert victim.name in summary.refused[0]
+    victim.write_bytes(original)
+    os.utime(victim, ns=(st.st_atime_ns, st.st_mtime_ns))
+    monkeypatch.setattr(pool, "reduce_job", reduce_job)
+    with open(os.devnull, "w") as quiet:
+        from pipeline.campaign import reduce_campaign
 
-    from pipeline.campaign.pool import BATCH, BATCH_KEY_BYTES, batches
-
-    few = [SimpleNamespace(key=f"run-{k}/uncontrolled.frf") for k in range(41)]
-    assert [len(t) for t in batches(few, len(few), 2)] == [1] * 41  # the thesis campaign: one by one
-    many = [SimpleNamespace(key=f"run-{k}/uncontrolled.frf") for k in range(1000)]
-    tasks = list(batches(iter(many), len(many), 2))
-    assert {len(t) for t in tasks[:-1]} == {BATCH} and sum(tasks, []) == many
-    assert len(tasks) >= 16 * 2
-    long = [SimpleNamespace(key="x" * 700 + str(k)) for k in range(1000)]
-    assert all(sum(len(j.key) for j in t) <= BATCH_KEY_BYTES for t in batches(long, 1000, 2))
-    assert sum(batches(long, 1000, 2), []) == long
+        summary, status = reduce_campaign(camp, build=str(tmp_path / "build"),
+                                          reports=str(tmp_path / "build/reports"), jobs=1,
+                                          stream=quiet)
+    assert status == 0 and summary.reduced == 1
 
 
 def _reduce_in_process(campaign: Path, build: Path):

@@ -199,7 +199,7 @@ def campaign(out: Path) -> None:
                          "peak_rss_mib": f"{max(r1, r2):.1f}"})
     columns = ["what", "recordings", "samples", "jobs", "wall_s", "per_recording_ms",
                "marginal_ms", "estimator_ms", "overhead_x_estimator", "peak_rss_mib",
-               "peak_x_smallest", "target"]
+               "peak_x_smallest", "peak_kib_per_recording", "target"]
     (out / "campaign.csv").write_text(_csv(rows, columns), encoding="utf-8")
     fig = Figure(figsize=(8, 3.5))
     ax1, ax2 = fig.subplots(1, 2)
@@ -375,10 +375,10 @@ of 40 records through the stage function, no I/O), timed just before each campai
 machine's speed drifts over minutes); `overhead_x_estimator`: (`marginal_ms` x jobs - e) / e, e
 the mean `estimator_ms` of the two campaigns the marginal spans: the CPU time a recording costs
 beyond its estimator, in units of the estimator; `peak_x_smallest`: the peak RSS (the largest
-process's: the client) over the smallest campaign's of the same kind. Targets (`target`):
-overhead at most 2 x the estimator from 10^4 recordings; wall time linear; peak memory flat in
-the number of recordings, at most 1.05 x the smallest campaign's at the largest (one size's
-peak varies by ~3 % from run to run). Then one decay record of 10^3 to 10^6 samples through
+process's: the client) over the smallest campaign's of the same kind; `peak_kib_per_recording`:
+its growth from there per recording. Targets (`target`): overhead at most 2 x the estimator from
+10^4 recordings; wall time linear; peak memory growing by at most 2 KiB per recording (the
+engine keeps the jobs it has still to reduce in memory). Then one decay record of 10^3 to 10^6 samples through
 `ingest` and the logarithmic decrement, each in a process of its own.
 
 ## cluster.csv

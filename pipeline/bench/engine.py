@@ -169,10 +169,10 @@ def estimator_ms(campaign: Path, n: int = 40) -> dict[str, float]:
 #: The issue's targets for a campaign: a recording's overhead at most this many times its
 #: estimator's own time (at 10^4 recordings and more) ...
 OVERHEAD_TARGET_X = 2.0
-#: ... and the peak memory flat in the number of recordings: at the largest campaign at most this
-#: many times the smallest's (the peak of one campaign size varies by ~3 % from run to run,
-#: measured: 142-146 MiB at 10^3 recordings).
-PEAK_TARGET_X = 1.05
+#: ... and the peak memory growing by at most this many KiB per recording over the smallest
+#: campaign's (issue 34: the engine keeps its pending jobs in memory rather than in a packed
+#: temporary file of its own).
+PEAK_KIB_PER_RECORDING = 2.0
 
 
 def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]:
@@ -198,7 +198,7 @@ def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for decays in (False, True):
-            prev = smallest = None
+            prev = smallest = first = None
             for n in sizes:
                 if decays and n > mixed_max:
                     continue
@@ -218,7 +218,8 @@ def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]
                        "recordings": str(count), "jobs": str(jobs), "wall_s": f"{wall:.2f}",
                        "per_recording_ms": f"{1e3 * wall / count:.2f}",
                        "estimator_ms": f"{own:.2f}", "peak_rss_mib": f"{rss:.0f}"}
-                smallest = smallest or rss
+                if smallest is None:
+                    smallest, first = rss, count
                 row["peak_x_smallest"] = f"{rss / smallest:.3f}"
                 verdicts = []
                 if prev is not None:  # the marginal cost: startup cancels out
@@ -232,9 +233,11 @@ def campaign_rows(sizes: list[int], mixed_max: int, jobs: int = 2) -> list[dict]
                         verdicts.append(("PASS" if overhead <= OVERHEAD_TARGET_X else "FAIL") +
                                         f" overhead (at most {OVERHEAD_TARGET_X:g} x)")
                 if n == max(m for m in sizes if not decays or m <= mixed_max) and prev:
-                    verdicts.append(("PASS" if rss <= PEAK_TARGET_X * smallest else "FAIL") +
-                                    f" peak flat (at most {PEAK_TARGET_X:g} x the smallest "
-                                    "campaign's)")
+                    grown_kib = 1024 * (rss - smallest) / (count - first)
+                    row["peak_kib_per_recording"] = f"{grown_kib:.3f}"
+                    verdicts.append(("PASS" if grown_kib <= PEAK_KIB_PER_RECORDING else "FAIL") +
+                                    f" peak growth (at most {PEAK_KIB_PER_RECORDING:g} KiB per "
+                                    "recording over the smallest campaign's)")
                 if verdicts:
                     row["target"] = "; ".join(verdicts)
                 rows.append(row)

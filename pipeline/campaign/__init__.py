@@ -4,20 +4,19 @@ One process reads the manifest once, finds the recordings whose results are miss
 date, reduces them on a pool of workers, then builds the tables and the report. A recording is
 the unit of work (:class:`Job`): a worker reads its raw file, ingests it, reduces it by the
 manifest's method (:mod:`pipeline.stages`, as the per-stage commands do) and returns the texts of
-its outputs (a local worker, many recordings per task, leaves them in a spool folder and names
-them); this process puts every output in place atomically (writes it, or renames the spooled
-file onto its path) and records, in a small SQLite state file in the build folder, the digest
-each result was computed from. A killed worker or client
-therefore loses nothing, and a rerun picks up where it stopped.
+its outputs with the SHA-256 of the bytes it read; this process drops an outcome computed from
+other bytes than it planned with, puts every output in place atomically and records, in a small
+SQLite state file in the build folder, the digest each result was computed from. A killed
+worker or client therefore loses nothing, and a rerun picks up where it stopped.
 
 Up to date means: the same digest, over the content of the job's input files (SHA-256, cached
 by size and modification time), its manifest entry, the paths its outputs name, and the
 reduction's code and library versions (:func:`pipeline.digest.code_digest`). A table is rebuilt
 when the digests of its inputs change; the report when anything it shows changed.
 
-The pool is a :class:`concurrent.futures.Executor`: by default a local process pool (start
-method ``forkserver`` with the numerical libraries preloaded, so that every worker starts warm and
-none is forked from a process with threads); with ``scheduler`` a Dask distributed cluster
+The pool is a :class:`concurrent.futures.Executor`: by default a local loky process pool whose
+workers die with this process (:mod:`pipeline.campaign.pool`); with ``scheduler`` a Dask
+distributed cluster
 (:meth:`distributed.Client.get_executor`, the same interface). Workers of a cluster must see the
 campaign folder at the same path (shared storage); only the client writes.
 """
@@ -26,9 +25,7 @@ from __future__ import annotations
 
 import json
 import os
-import struct
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, replace
 from hashlib import sha256
@@ -38,7 +35,7 @@ from pipeline import manifest as manifest_module
 from pipeline.errors import InputError, located
 from pipeline.manifest import Manifest, Recording
 from pipeline.campaign.jobs import Job, Outcome, land, partner_of, reduce_job
-from pipeline.campaign.pool import CLIENT_MODULES, Workers, _import_meanwhile
+from pipeline.campaign.pool import Workers
 from pipeline.campaign.state import State, _digest
 
 __all__ = ["Job", "Outcome", "Summary", "partner_of", "plan", "reduce_campaign", "reduce_job",
@@ -167,25 +164,6 @@ def iter_jobs(m: Manifest, build: str, code: str = ""):
                                  if r is not None and r is not rec)
             yield Job(rec, replace(exp, recordings=own), build, manifest_path,
                       compared=compared and rec.method in COMPARED, cwd=cwd, code=code)
-
-
-#: A pending job in the planning's temporary file: its place among the jobs, its digest.
-_PENDING = struct.Struct("<q32s")
-
-
-def _pending(m: Manifest, build: str, code: str, places, count: int):
-    """The `count` jobs of :func:`iter_jobs` whose places and digests the binary file `places`
-    holds (:data:`_PENDING` records, places ascending), each with its digest."""
-    n = 0
-    place, digest = _PENDING.unpack(places.read(_PENDING.size)) if count else (-1, b"")
-    for k, job in enumerate(iter_jobs(m, build, code)):
-        if n == count:
-            return
-        if k == place:
-            yield replace(job, digest=digest.hex())
-            n += 1
-            if n < count:
-                place, digest = _PENDING.unpack(places.read(_PENDING.size))
 
 
 def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
@@ -327,24 +305,19 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     except BaseException:
         workers.close()
         raise
-    imports = pending = None
     try:
         code = code_digest()
         index = _index(m)
         needed = index.needed
-        # what is kept per recording is flat: the digests the tables need, every digest folded
-        # into one hash in manifest order (the results' and report's digests); the pending
-        # ones' places and digests wait in an anonymous temporary file (40 bytes each)
-        digests: dict[str, str | None] = {}
-        pending = tempfile.TemporaryFile()
-        n_pending = 0
-        every = sha256()
+        digests: dict[str, str | None] = {}  # the digests the tables need
+        every = sha256()  # every digest in manifest order (the results' and report's digests)
         refusal_of: dict[str, str] = {}  # recording key -> why it was refused, in order
+        pending: list[Job] = []
         up_to_date = 0
-        for k, job in enumerate(iter_jobs(m, build, code)):
+        for job in iter_jobs(m, build, code):
             paths = job.inputs()
             try:
-                inputs = [state.file_hash(p) for p in paths]
+                inputs = tuple(state.file_hash(p) for p in paths)
             except OSError as err:
                 refusal_of[job.key] = f"{err.filename}: {err.strerror or err}"
                 if job.key in needed:
@@ -361,15 +334,15 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 else:
                     up_to_date += 1
                 continue
-            pending.write(_PENDING.pack(k, bytes.fromhex(digest)))
-            n_pending += 1
+            pending.append(replace(job, digest=digest, input_sha256=inputs))
         reduced = 0
-        if n_pending:
-            imports = _import_meanwhile(CLIENT_MODULES)
-        pending.seek(0)
-        for job, outcome in progress(workers.run(_pending(m, build, code, pending, n_pending),
-                                                 n_pending, build),
-                                     label="reduce", total=n_pending, stream=stream):
+        for job, outcome in progress(workers.run(pending, len(pending)), label="reduce",
+                                     total=len(pending), stream=stream):
+            if outcome.input_sha256 != job.input_sha256:  # not the bytes planned with: dropped
+                refusal_of[job.key] = (f"{job.recording.path}: changed while it was reduced (its "
+                                       "bytes differ from those the run planned with); run again")
+                digests[job.key] = None
+                continue
             if outcome.refusal is not None:
                 refusal_of[outcome.key] = outcome.refusal
                 if job.key in needed:
@@ -460,10 +433,6 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         if not refusal_of:
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
-        if pending is not None:
-            pending.close()
-        if imports is not None:
-            imports.join()
         state.close()
         workers.close()
     return summary, (2 if summary.refused else 0)

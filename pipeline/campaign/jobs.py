@@ -1,15 +1,12 @@
 """The unit of work of the campaign engine: a recording's :class:`Job`, what a worker computes
-for it (:func:`reduce_job`) and returns (:class:`Outcome`), and the spool a local pool's worker
-writes its outcome through."""
+for it (:func:`reduce_job`) and returns (:class:`Outcome`), and how the engine puts it in place
+(:func:`land`)."""
 
 from __future__ import annotations
 
-import errno
 import functools
 import os
 from dataclasses import dataclass, field
-from hashlib import sha256
-from pathlib import Path
 
 from pipeline.errors import InputError, located
 from pipeline.manifest import Experiment, Recording
@@ -41,6 +38,9 @@ class Job:
     digest : str
         What the client computed its result from (:mod:`pipeline.campaign.state`), recorded
         once the outcome is in place.
+    input_sha256 : tuple of str
+        The SHA-256 of each of :meth:`inputs` when the client planned the job: an outcome
+        computed from other bytes is dropped (:attr:`Outcome.input_sha256`).
     """
 
     recording: Recording
@@ -51,6 +51,7 @@ class Job:
     cwd: str = ""
     code: str = ""
     digest: str = ""
+    input_sha256: tuple[str, ...] = ()
 
     @property
     def key(self) -> str:
@@ -129,14 +130,14 @@ class Job:
 
 @dataclass(frozen=True, slots=True)
 class Outcome:
-    """What a worker returns: the outputs' texts by path, or the reason the data were refused."""
+    """What a worker returns: the outputs' texts by path, or the reason the data were refused,
+    and the SHA-256 of each input file as the worker read it (before and after reducing it:
+    empty where they differ, the file changed meanwhile)."""
 
     key: str
     texts: dict[str, str] = field(default_factory=dict)
     refusal: str | None = None
-    #: a local pool's worker leaves the outputs in its spool folder instead: output path ->
-    #: spool file (see :func:`_reduce_spooled` and :func:`land`)
-    spooled: dict[str, str] | None = None
+    input_sha256: tuple[str, ...] = ()
 
 
 def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
@@ -283,125 +284,40 @@ def reduce_job(job: Job) -> Outcome:
         # that worker threads running jobs side by side agree on it
         os.chdir(job.cwd)
     try:
+        before = _hashes(job)
         texts = _compute(job)
+        read = before if _hashes(job) == before else ()
     except InputError as err:
         return Outcome(job.key, refusal=located(err, job.manifest_path, job.key,
-                                                (*job.outputs(), job.manifest_path)))
+                                                (*job.outputs(), job.manifest_path)),
+                       input_sha256=_settled(job, before))
     except OSError as err:
         return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}")
-    return Outcome(job.key, texts=texts)
+    return Outcome(job.key, texts=texts, input_sha256=read)
 
 
-def reduce_jobs(batch: list[Job]) -> list[Outcome]:
-    """:func:`reduce_job` on each job of `batch` (a task of a cluster's worker).
+def _hashes(job: Job) -> tuple[str, ...]:
+    from pipeline.digest import file_sha256
 
-    Parameters
-    ----------
-    batch : list of Job
-        The jobs.
-
-    Returns
-    -------
-    list of Outcome
-        Their outcomes, in order.
-    """
-    return [reduce_job(job) for job in batch]
+    return tuple(file_sha256(p) for p in job.inputs())
 
 
-#: A local pool's message back for one recording: its key, then the suffixes of the outputs it
-#: spooled (in order) or None where it left a refusal's text instead.
-Spooled = tuple[str, "tuple[str, ...] | None"]
-
-
-def _spool_name(key: str) -> str:
-    """The stem of recording `key`'s files in a spool folder."""
-    return sha256(key.encode()).hexdigest()[:24]
-
-
-def _reduce_spooled(batch: list[Job], spool: str) -> list[Spooled]:
-    """:func:`reduce_job` on each job of `batch` in a local pool's worker: the outputs (and a
-    refusal's text) go to files in the folder `spool`, and the message back names only the
-    recordings and their outputs' suffixes; :func:`_unspooled` and :func:`land` put the files in
-    place.
-
-    CPython's process pool reads each result message whole: where a worker is killed half-way
-    through sending one, the pool's manager thread waits for the rest forever, never sees the
-    worker's death, and the run hangs. A pipe writes at most PIPE_BUF bytes (4 KiB on Linux) at
-    once, so a message that short is never half-sent (the client keeps a batch's keys short
-    enough): a killed worker's batch is then simply lost, the pool reports itself broken, and
-    :meth:`~pipeline.campaign.pool.Workers.run` resubmits it. A spool file a killed worker left
-    half-written is never named in a message, and the next run clears it.
-    """
-    messages = []
-    for job in batch:
-        out = reduce_job(job)
-        stem = os.path.join(spool, _spool_name(job.key))
-        if out.refusal is not None:
-            _spool_write(f"{stem}.refusal", out.refusal)
-            messages.append((out.key, None))
-            continue
-        suffixes, own = [], job.out("")
-        for k, (target, text) in enumerate(out.texts.items()):
-            if not target.startswith(own):  # every output is the recording's own
-                raise ValueError(f"output {target!r} is not below {own!r}")
-            suffixes.append(target.removeprefix(own))
-            _spool_write(f"{stem}.{k}", text)
-        messages.append((out.key, tuple(suffixes)))
-    return messages
-
-
-def _spool_write(path: str, text: str) -> None:
-    """Write `text` (UTF-8) to the spool file `path`, readable as an output is (0644)."""
-    with open(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644), "wb") as f:
-        os.fchmod(f.fileno(), 0o644)  # whatever the umask: as pipeline.io.atomic leaves outputs
-        f.write(text.encode("utf-8"))
-
-
-def _clear(spool: Path) -> None:
-    """Empty the spool folder (outcomes a killed run or worker left)."""
-    for stale in spool.iterdir():
-        stale.unlink(missing_ok=True)
-
-
-def _unspooled(message: Spooled, spool: Path, build: str) -> Outcome:
-    """The outcome of a local pool's `message` (:func:`_reduce_spooled`) for the build folder
-    `build`: the spooled outputs by path, or the refusal read from its spool file (removed)."""
-    key, suffixes = message
-    stem = f"{spool}/{_spool_name(key)}"  # a string: no Path (interning its parts) per recording
-    if suffixes is None:
-        path = f"{stem}.refusal"
-        with open(path, encoding="utf-8") as f:
-            refusal = f.read()
-        os.unlink(path)
-        return Outcome(key, refusal=refusal)
-    return Outcome(key, spooled={f"{build}/{key}{suffix}": f"{stem}.{k}"
-                                 for k, suffix in enumerate(suffixes)})
+def _settled(job: Job, before) -> tuple[str, ...]:
+    """The input hashes `before` where the files still hold them (a refusal's), else ()."""
+    try:
+        return before if _hashes(job) == before else ()
+    except OSError:
+        return ()
 
 
 def land(outcome: Outcome) -> None:
-    """Put a reduced recording's outputs in place, each atomically: its texts written through
-    :mod:`pipeline.io.atomic`, or the files a local worker spooled renamed onto their paths
-    (their folder made where the rename finds none: nothing is remembered per recording).
+    """Put a reduced recording's outputs in place, each atomically (:mod:`pipeline.io.atomic`).
 
     Parameters
     ----------
     outcome : Outcome
         A recording's outcome (not a refusal).
     """
-    from pipeline.io.atomic import write_text, write_texts
+    from pipeline.io.atomic import write_texts
 
-    if outcome.spooled is None:
-        write_texts(outcome.texts)
-        return
-    for target, path in outcome.spooled.items():
-        try:
-            try:
-                os.replace(path, target)
-            except FileNotFoundError:
-                os.makedirs(os.path.dirname(target) or ".", exist_ok=True)
-                os.replace(path, target)
-        except OSError as err:
-            if err.errno != errno.EXDEV:  # the output folder on another file system: copied
-                raise
-            write_text(target, Path(path).read_text(encoding="utf-8"))
-            os.unlink(path)
+    write_texts(outcome.texts)
