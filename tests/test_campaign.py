@@ -4,6 +4,7 @@ byte for byte, or a clear error."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -304,9 +305,15 @@ def test_a_failing_table_keeps_the_tables_it_had(small, tmp_path):
     tables = build / "reports/tables"
     before = {p.name: p.read_bytes() for p in tables.glob("table_5_1.*")}
     assert set(before) == {"table_5_1.csv", "table_5_1.md", "table_5_1.tex"}
-    (build / "5.1-component-mode1/controlled.frf.json").write_text("not json")
+    bad = build / "5.1-component-mode1/controlled.frf.json"
+    bad.write_text("not json")
+    st = bad.stat()
     with sqlite3.connect(build / STATE_FILE) as db:  # the engine believes the table out of date
         db.execute("DELETE FROM results WHERE name LIKE 'table:%table_5_1'")
+        # and the result what it wrote (its digest checked, a garbled result is made again)
+        db.execute("UPDATE outputs SET size = ?, mtime_ns = ?, sha256 = ? WHERE path LIKE ?",
+                   (st.st_size, st.st_mtime_ns, hashlib.sha256(b"not json").hexdigest(),
+                    "%5.1-component-mode1/controlled.frf.json"))
     res = _reduce(campaign, build, "--jobs", "1", check=False)
     assert res.returncode == 2 and "not a readable JSON result" in res.stderr
     assert {p.name: p.read_bytes() for p in tables.glob("table_5_1.*")} == before
@@ -677,3 +684,76 @@ def test_a_time_frf_recording_is_made_into_its_frf_and_reduced(tmp_path):
     bad = _reduce(campaign, build, "--jobs", "1", check=False)
     assert bad.returncode == 2
     assert "recording 1: frf: window kaiser is not one for random excitation" in bad.stderr
+
+
+@pytest.mark.parametrize("damage", ["garbled", "truncated"])
+def test_a_broken_state_file_is_set_aside_and_the_run_completes(small, damage):
+    """A state file SQLite cannot read (bytes overwritten, or cut in half) is set aside with one
+    line saying so and the campaign reduced again, to the clean run's outputs (it was
+    sqlite3.DatabaseError, with a traceback, on every run)."""
+    campaign, build, reference = small
+    _reduce(campaign, build, "--jobs", "1")
+    state = build / STATE_FILE
+    data = bytearray(state.read_bytes())
+    if damage == "garbled":
+        data[100:4000] = np.random.default_rng(3).integers(0, 256, 3900, dtype=np.uint8).tobytes()
+    else:
+        data = data[:len(data) // 2]
+    state.write_bytes(bytes(data))
+    for wal in build.glob(STATE_FILE + "-*"):
+        wal.unlink()
+    res = _reduce(campaign, build, "--jobs", "1")
+    warnings = [line for line in res.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "set aside" in warnings[0] and "Traceback" not in res.stderr
+    assert "9 reduced" in res.stdout and _outputs(build) == reference
+    again = _reduce(campaign, build, "--jobs", "1")
+    assert "0 reduced, 9 up to date" in again.stdout and "warning" not in again.stderr
+    shutil.rmtree(build)
+
+
+def test_outputs_edited_garbled_or_deleted_are_made_again(small):
+    """A result JSON edited by hand (zeta = 0.05) or garbled, a table, the report's figure
+    deleted, and garbage in the figure cache: each output's digest is checked, so each is made
+    again and the run gives the clean outputs (the edited zeta went into Table 5-1, a garbled
+    result made every run exit 2, the cache's garbage went into report.html and a deleted
+    figure was never drawn again)."""
+    campaign, build, reference = small
+    _reduce(campaign, build, "--jobs", "1")
+    result = next(p for p in sorted(build.rglob("*.json")) if '"zeta"' in p.read_text())
+    text = result.read_text()
+    result.write_text(text.replace('"zeta": 0', '"zeta": 0.05', 1))
+    assert result.read_text() != text
+    res = _reduce(campaign, build, "--jobs", "1")
+    assert "1 reduced, 8 up to date" in res.stdout and _outputs(build) == reference
+    result.write_text("{ garbled")
+    (build / "reports/tables/table_5_1.md").unlink()
+    figure = sorted((build / "reports/figures").glob("*.svg"))[0]
+    figure.unlink()
+    for cached in sorted((build / FIGURE_CACHE).glob("*.svg"))[:3]:
+        cached.write_bytes(b"<svg>garbage</svg>")
+    res = _reduce(campaign, build, "--jobs", "1")
+    assert "1 reduced, 8 up to date" in res.stdout, res.stderr
+    assert _outputs(build) == reference
+    shutil.rmtree(build)
+
+
+def test_a_state_that_cannot_be_written_is_one_error_line(small, tmp_path, monkeypatch, capsys):
+    """A full disk while the state is written (a write wrapper that fails as SQLite does): one
+    `error:` line naming the state file, exit status 2, no traceback (it was
+    sqlite3.OperationalError)."""
+    import sqlite3
+
+    from pipeline.campaign import state as state_module
+    from pipeline.cli import main
+
+    campaign, _, _ = small
+
+    def full(self, *args):
+        raise sqlite3.OperationalError("database or disk is full")
+
+    monkeypatch.setattr(state_module.State, "_record", full)
+    monkeypatch.chdir(tmp_path)
+    status = main(["reduce", str(campaign), "--build", str(tmp_path / "build"), "--jobs", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and err[-1].startswith("error: ") and STATE_FILE in err[-1]
+    assert "disk is full" in err[-1] and not any("Traceback" in line for line in err)

@@ -194,7 +194,7 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
         state.done(rec.key, digest, refusal)
         return None, "refused", refusal
     write_text(target, stages.json_text(out))
-    state.done(rec.key, digest)
+    state.done(rec.key, digest, outputs=[target])
     return digest, "reduced", None
 
 
@@ -305,6 +305,8 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     except BaseException:
         workers.close()
         raise
+    if state.set_aside:
+        print(f"warning: {state.set_aside}", file=stream)
     try:
         code = code_digest()
         index = _index(m)
@@ -350,7 +352,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                 state.done(outcome.key, job.digest, outcome.refusal)
                 continue
             land(outcome)
-            state.done(outcome.key, job.digest)
+            state.done(outcome.key, job.digest, outputs=outcome.texts)
             reduced += 1
         for rec in index.simulations:
             digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
@@ -382,7 +384,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
 
             results.write_csv(Path(results_path), results.campaign_rows(
                 m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS, each))
-            state.done(f"results:{results_path}", results_digest)
+            state.done(f"results:{results_path}", results_digest, outputs=[results_path])
 
         if not blocked:
             report_digest = _digest(code, "report", build, reports, manifest_hash,
@@ -417,7 +419,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
 
             suffix = ".methods.json" if table == "methods" else ".json"
             build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
-            state.done(name, digest)
+            state.done(name, digest, outputs=[f"{stem}{ext}" for ext in (".csv", ".md", ".tex")])
             built.append(table)
         if results_stale:
             write_results()
@@ -425,7 +427,10 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             raise unreported
         if drawn is not None:
             report.build(m, Path(build), Path(reports), drawn=drawn)
-            state.done(report_name, report_digest)
+            # its figures among its outputs: one deleted or changed is drawn again
+            state.done(report_name, report_digest, outputs=[
+                f"{reports}/report.md", f"{reports}/report.html",
+                *sorted(str(p) for p in Path(reports, "figures").glob("*.svg"))])
         summary = Summary(reduced=reduced, up_to_date=up_to_date,
                           refused=tuple(refusal_of.values()), tables_built=tuple(built),
                           tables_blocked=tuple(blocked), report=report_path,

@@ -107,15 +107,32 @@ class Drawing:
         """
         for i, svg in zip(self._todo, self._drawing):
             self._files[i] = svg
-            with atomic_path(self.cache / f"{self.keys[i]}.svg") as tmp:
+            with atomic_path(self.cache / _cached_name(self.keys[i], svg)) as tmp:
                 tmp.write_bytes(svg)
         self._todo = []
         if self.cache.is_dir():
+            wanted = {_cached_name(k, f) for k, f in zip(self.keys, self._files)}
             for old in self.cache.iterdir():  # (a .png: the cache of a version that drew both)
-                if old.suffix in (".png", ".svg") and (old.stem not in self.keys or
-                                                       old.suffix == ".png"):
+                if old.suffix in (".png", ".svg") and old.name not in wanted:
                     old.unlink()
         return self._files
+
+
+def _cached_name(key: str, svg: bytes) -> str:
+    """A cached figure's file name: its key and the SHA-256 of its SVG (checked on reading)."""
+    import hashlib
+
+    return f"{key}.{hashlib.sha256(svg).hexdigest()[:16]}.svg"
+
+
+def _cached(cache: Path, key: str) -> bytes | None:
+    """The SVG cached under `key`, None where there is none or its bytes are not those it was
+    written with (garbage in the cache is drawn again, never shown)."""
+    for path in cache.glob(f"{key}.*.svg"):
+        svg = path.read_bytes()
+        if path.name == _cached_name(key, svg):
+            return svg
+    return None
 
 
 def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
@@ -132,10 +149,7 @@ def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
         h = hashlib.sha256(code)
         _feed(h, (p.function, p.args, p.kwargs))
         keys.append(h.hexdigest()[:32])
-    files: list[bytes | None] = []
-    for key in keys:
-        svg = cache / f"{key}.svg"
-        files.append(svg.read_bytes() if svg.is_file() else None)
+    files = [_cached(cache, key) for key in keys]
     todo = [i for i, f in enumerate(files) if f is None]
     plots_todo = [described[i] for i in todo]
     drawing = (executor.map(render, plots_todo) if executor is not None and len(todo) > 1 else
