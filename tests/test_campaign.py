@@ -139,6 +139,8 @@ def test_a_dask_cluster_gives_the_sequential_outputs(small, cluster):
     address, _ = cluster
     res = _reduce(campaign, build, "--scheduler", address)
     assert "9 reduced" in res.stdout
+    # the figures' map closed while the client lives (it printed "IOLoop is closed")
+    assert "Traceback" not in res.stderr and "Exception ignored" not in res.stderr
     assert _outputs(build) == reference
     shutil.rmtree(build)
 

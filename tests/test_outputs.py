@@ -74,3 +74,22 @@ def test_no_unsafe_deserialisation_in_the_package():
         text = path.read_text()
         for needle in ("pickle", "eval(", "exec(", "allow_pickle", "yaml.load"):
             assert needle not in text, f"{path} uses {needle}"
+
+
+def test_a_full_disk_while_an_output_is_written_names_the_output(tmp_path, monkeypatch, capsys):
+    """ENOSPC from write() names no file: the error line names the output being written (it
+    read `error: No space left on device`), and nothing half-written is left."""
+    import errno
+    from pathlib import Path
+
+    from pipeline.cli import main
+
+    def full(self, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_text", full)
+    out = tmp_path / "out.csv"
+    assert main(["ingest", str(ROOT / "tests/data/bad/good.uff"), str(out)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"error: {out}: No space left on device"]
+    assert not list(tmp_path.iterdir())

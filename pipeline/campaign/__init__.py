@@ -23,6 +23,7 @@ campaign folder at the same path (shared storage); only the client writes.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys
@@ -259,6 +260,36 @@ def _index(m: Manifest) -> _Index:
                   thesis)
 
 
+def _input_hash(state: State, path: str) -> str:
+    """The SHA-256 of input file `path` (:meth:`State.file_hash`), its size checked first
+    against the readers' limit (a 2 GB file was hashed for 40 s, then refused)."""
+    from pipeline.io import MAX_FILE_BYTES
+
+    size = os.stat(path).st_size
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"file is {size} bytes, more than the {MAX_FILE_BYTES}-byte limit", path)
+    return state.file_hash(path)
+
+
+def _source_hash(state: State, path: str) -> str:
+    """A recording's SHA-256 for results.csv, empty where it was refused unread (too large,
+    gone)."""
+    try:
+        return _input_hash(state, path)
+    except (InputError, OSError):
+        return ""
+
+
+def _utf8(path: str | Path, whose: str) -> None:
+    """Refuse a path that is not UTF-8 text: its name goes into the state, the results and the
+    report, all UTF-8 (the OS's undecodable bytes would end in a UnicodeEncodeError)."""
+    try:
+        os.fsencode(path).decode("utf-8")
+    except UnicodeDecodeError:
+        shown = os.fsencode(path).decode("utf-8", "backslashreplace")
+        raise InputError(f"{whose} name is not UTF-8 text; rename it", shown) from None
+
+
 def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                     reports: str | None = None, jobs: int | None = None,
                     scheduler: str | None = None, stream=None) -> tuple[Summary, int]:
@@ -293,9 +324,13 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     start = time.perf_counter()
     stream = sys.stderr if stream is None else stream
     campaign = Path(campaign)
+    _utf8(campaign, "the campaign folder's")
+    _utf8(os.getcwd(), "the working folder's")
     m = manifest_module.load(campaign / "experiments.toml")
     build = build or f"build/{campaign.resolve().name}"
     reports = reports or f"{build}/reports"
+    _utf8(build, "the build folder's")
+    _utf8(reports, "the reports folder's")
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1:
         raise InputError(f"--jobs {jobs} must be at least 1")
@@ -319,9 +354,10 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         for job in iter_jobs(m, build, code):
             paths = job.inputs()
             try:
-                inputs = tuple(state.file_hash(p) for p in paths)
-            except OSError as err:
-                refusal_of[job.key] = f"{err.filename}: {err.strerror or err}"
+                inputs = tuple(_input_hash(state, p) for p in paths)
+            except (OSError, InputError) as err:
+                refusal_of[job.key] = (str(err) if isinstance(err, InputError) else
+                                       f"{err.filename}: {err.strerror or err}")
                 if job.key in needed:
                     digests[job.key] = None
                 continue
@@ -383,7 +419,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
             from pipeline import results
 
             results.write_csv(Path(results_path), results.campaign_rows(
-                m, Path(build), state.file_hash, refusal_of, REFERENCE_KINDS, each))
+                m, Path(build), functools.partial(_source_hash, state), refusal_of, REFERENCE_KINDS, each))
             state.done(f"results:{results_path}", results_digest, outputs=[results_path])
 
         if not blocked:

@@ -115,7 +115,12 @@ class Workers:
     def __init__(self, jobs: int, scheduler: str | None = None):
         self.jobs = jobs
         self.scheduler = scheduler
-        self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
+        self._levels = _quiet(DASK_LOGGERS) if scheduler else {}
+        try:
+            self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
+        except BaseException:
+            _restore(self._levels)
+            raise
 
     def executor(self) -> Executor | None:
         """The executor (None: work in this process).
@@ -212,8 +217,39 @@ class Workers:
     def close(self) -> None:
         """Shut the executor down (a local pool's workers with it) and close the cluster's
         client."""
-        if self.client is not None:
-            self._executor.shutdown(wait=False)
-            self.client.close()
-        elif self._executor is not None:
-            self._executor.shutdown(wait=True, kill_workers=True)
+        try:
+            if self.client is not None:
+                self._executor.shutdown(wait=False)
+                self.client.close()
+            elif self._executor is not None:
+                self._executor.shutdown(wait=True, kill_workers=True)
+        finally:
+            _restore(self._levels)
+
+
+#: The Dask client's loggers: a lost scheduler is reported by the run's one error line, not by
+#: their tracebacks (three of them, as the client retried) before it.
+DASK_LOGGERS = ("distributed.client", "distributed.comm", "distributed.core",
+                "distributed.batched", "distributed.utils")
+
+
+def _quiet(names) -> dict:
+    """Set the loggers `names` to CRITICAL (after Dask's import, which sets them from its
+    configuration); their previous levels."""
+    import logging
+
+    try:
+        import distributed  # noqa: F401
+    except ImportError:  # dask_executor says so
+        return {}
+    levels = {name: logging.getLogger(name).level for name in names}
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    return levels
+
+
+def _restore(levels: dict) -> None:
+    import logging
+
+    for name, level in levels.items():
+        logging.getLogger(name).setLevel(level)

@@ -38,3 +38,6 @@ def read_toml(path: str | Path, what: str = "file") -> dict:
         raise InputError(f"not valid TOML ({err})", path) from None
     except UnicodeDecodeError:
         raise InputError("not a UTF-8 text file", path) from None
+    except RecursionError:  # tomllib recurses once per level of nesting
+        raise InputError("nested too deeply to read (arrays or tables within each other beyond "
+                         "Python's recursion limit)", path) from None

@@ -71,6 +71,7 @@ def _block_count(data: bytes) -> int:
     tags = 0
     ind = -1
     n = len(data)
+    end = 0  # where the last delimiter line ends
     while True:
         ind = data.find(b"    -1", ind + 1)
         if ind == -1:
@@ -79,9 +80,14 @@ def _block_count(data: bytes) -> int:
         if after == n or (after < n and data[after] in (10, 13)) or \
                 (ind + 80 < n and data[after:ind + 80] == b" " * 74):
             tags += 1
+            end = after
     if tags % 2:
         raise InputError(f"truncated: {tags} dataset delimiter line(s) ('    -1'), so the last "
                          "dataset has no closing delimiter")
+    tail = data[end:].lstrip(b"\r\n")  # the delimiter line's own end
+    if tags and tail.strip(b" \t\r\n\x1a"):  # (Ctrl-Z: the end-of-file mark DOS-era writers leave)
+        raise InputError(f"{len(tail)} bytes after the last dataset's closing delimiter line are "
+                         "not blank (trailing garbage: a damaged or concatenated file)")
     return tags // 2
 
 

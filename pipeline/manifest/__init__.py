@@ -68,7 +68,7 @@ def load(path: str | Path) -> Manifest:
     pieces = _pieces(path)
     try:
         header = tomllib.loads(next(pieces)) if path.is_file() else None
-    except (tomllib.TOMLDecodeError, _Uncut, OSError, UnicodeDecodeError):
+    except (tomllib.TOMLDecodeError, _Uncut, OSError, UnicodeDecodeError, RecursionError):
         header = None
     if header is None or "experiment" in header or "campaign" not in header:
         pieces.close()
@@ -88,7 +88,7 @@ def load(path: str | Path) -> Manifest:
 
     try:
         return checked(header, path, experiments())
-    except (tomllib.TOMLDecodeError, _Uncut, OSError, UnicodeDecodeError):
+    except (tomllib.TOMLDecodeError, _Uncut, OSError, UnicodeDecodeError, RecursionError):
         return checked(read_toml(path, "manifest"), path)
     finally:
         pieces.close()
@@ -175,5 +175,5 @@ def load_experiment(path: str | Path, exp_id: str) -> Manifest:
         return load(path)  # the id line belongs to a sub-table, not to the experiment
     try:
         return checked(tomllib.loads(text[:blocks[0][0]] + text[begin:end]), path)
-    except (tomllib.TOMLDecodeError, InputError):
+    except (tomllib.TOMLDecodeError, InputError, RecursionError):
         return load(path)

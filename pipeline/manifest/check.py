@@ -77,9 +77,21 @@ class _Inside:
         if not (full == self.resolved or full.startswith(self._inside)):
             raise InputError(f"file {relative!r} leads outside the campaign folder",
                              self.manifest)
-        if not (os.path.isfile(full) if link else st is not None and stat.S_ISREG(st.st_mode)):
+        if link:
+            try:
+                st = os.stat(full)
+            except OSError:
+                st = None
+        if st is None:
             raise InputError(f"file {relative!r} named by the manifest does not exist",
                              self.manifest)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)"
+                    if stat.S_ISFIFO(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                    else "not a regular file")
+            raise InputError(f"file {relative!r} named by the manifest is {kind}, not a file "
+                             "of data", self.manifest)
         return path
 
 
@@ -101,6 +113,9 @@ _CONDITION = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
 #: simple name (a ``/``, ``..``, a space or a NUL would lead out of the build folder, break make
 #: or the file system).
 _ID = re.compile(r"\w[\w.+-]*")
+#: Experiment ids the build folder reserves: the engine's summary and the default reports folder
+#: (an experiment's folder of that name would collide with them; compared case-blind).
+RESERVED_IDS = ("campaign.json", "reports")
 _RECORDING = re.compile(
     r"^[ \t]*\[\[[ \t]*experiment[ \t]*\.[ \t]*recording[ \t]*\]\][ \t]*(?:#.*)?$", re.M)
 
@@ -297,6 +312,9 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
                 raise InputError(f"{where}: the id must be a simple name (letters, digits and "
                                  "'_', '.', '+', '-' after the first; it names the experiment's "
                                  "folder in the build)", path)
+            if exp_id.casefold() in RESERVED_IDS:
+                raise InputError(f"{where}: the id is reserved (the build folder's "
+                                 f"{exp_id.casefold()!r}); choose another", path)
             params = exp.get("parameters", {})
             if not isinstance(params, dict):
                 raise InputError(f"{where}: parameters is not a table", path)

@@ -110,6 +110,9 @@ class Drawing:
             with atomic_path(self.cache / _cached_name(self.keys[i], svg)) as tmp:
                 tmp.write_bytes(svg)
         self._todo = []
+        close = getattr(self._drawing, "close", None)
+        if close is not None:  # an executor's map ends now, while its executor is alive (a
+            close()  # Dask client's, collected after the client closed: "IOLoop is closed")
         if self.cache.is_dir():
             wanted = {_cached_name(k, f) for k, f in zip(self.keys, self._files)}
             for old in self.cache.iterdir():  # (a .png: the cache of a version that drew both)

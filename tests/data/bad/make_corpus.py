@@ -111,19 +111,30 @@ def main():
     minimal = ('[campaign]\ntitle = "a bad campaign"\n\n[[experiment]]\nid = "x"\nsection = "5.1"\n'
                'title = "x"\nmode = 1\n\n[[experiment.recording]]\ncondition = "uncontrolled"\n'
                'kind = "frf"\nfile = "{file}"\nmethod = "real-part"\nband_hz = [4.85, 5.12]\n')
-    for name, file in (("manifest_missing_file", "5.1/lost.uff"),
-                       ("manifest_outside_campaign", "../good.uff")):
+    deep = "[" * 1000 + "]" * 1000  # tomllib recurses once per level: RecursionError
+    for name, file, extra in (("manifest_missing_file", "5.1/lost.uff", ""),
+                              ("manifest_outside_campaign", "../good.uff", ""),
+                              ("manifest_too_deep", "5.1/lost.uff", f"nested = {deep}\n"),
+                              ("manifest_reserved_id", "5.1/lost.uff", ""),
+                              ("manifest_names_a_folder", "data.uff", "")):
         folder = HERE / name
         shutil.rmtree(folder, ignore_errors=True)
         folder.mkdir()
-        (folder / "experiments.toml").write_text(minimal.replace("{file}", file))
+        text = minimal.replace("{file}", file) + extra
+        if name == "manifest_reserved_id":
+            text = text.replace('id = "x"', 'id = "campaign.json"')
+        (folder / "experiments.toml").write_text(text)
+    (HERE / "manifest_names_a_folder/data.uff").mkdir()
+    (HERE / "manifest_names_a_folder/data.uff/README.md").write_text("a folder, not a UFF file\n")
+    (HERE / "uff_trailing_nul.uff").write_bytes((HERE / "good.uff").read_bytes() + bytes(1024))
     params = (ROOT / "raw/5.2/smart_components.toml").read_text()
     t52 = manifest[manifest.index('[[experiment]]\nid = "5.2-smart-components"'):]
     t52 = t52[:t52.index("\n[[experiment]]", 10)] if "\n[[experiment]]" in t52[10:] else t52
     for name, old, new in (
             ("params_missing_key", 'g31_m2_C = { value = 216e-3, printed = "216 x 10^-3", '
              'source = "Table 5-2 (approximately)" }\n', ""),
-            ("params_non_physical", "E_pa = { value = 210e9,", "E_pa = { value = -210e9,")):
+            ("params_non_physical", "E_pa = { value = 210e9,", "E_pa = { value = -210e9,"),
+            ("params_too_deep", "[beam]", f"nested = {deep}\n[beam]")):
         folder = HERE / name
         shutil.rmtree(folder, ignore_errors=True)
         (folder / "5.2").mkdir(parents=True)
