@@ -129,8 +129,12 @@ def test_a_local_pool_gives_the_sequential_outputs(small):
     res = _reduce(campaign, build, "--jobs", "2")
     assert "9 reduced" in res.stdout
     assert _outputs(build) == reference
+    clean = (build / SUMMARY_FILE).read_bytes()
     again = _reduce(campaign, build, "--jobs", "2")
     assert "0 reduced, 9 up to date, 0 refused" in again.stdout
+    # what the campaign holds, not what this run did: the same after a rerun or a resumed run
+    assert (build / SUMMARY_FILE).read_bytes() == clean
+    assert json.loads(clean)["recordings"] == 9
     shutil.rmtree(build)
 
 

@@ -72,18 +72,21 @@ class Summary:
     tables_blocked: tuple[str, ...]
     report: str | None
     wall_s: float
+    tables: tuple[str, ...] = ()  # every table the campaign has, built now or before
 
     def to_dict(self) -> dict:
-        """The summary as the campaign writes it to ``campaign.json`` in the build folder.
+        """What the campaign holds once the run is complete, as it writes it to
+        ``campaign.json`` in the build folder: the same after a clean run and a resumed one
+        (what this run did, reduced or up to date, is its summary line's).
 
         Returns
         -------
         dict
-            Counts, refusals, the wall time and where the report is.
+            The recordings, refusals, tables and where the report is.
         """
-        return {"reduced": self.reduced, "up_to_date": self.up_to_date,
-                "refused": list(self.refused), "tables_built": list(self.tables_built),
-                "tables_blocked": list(self.tables_blocked), "report": self.report}
+        return {"recordings": self.reduced + self.up_to_date, "refused": list(self.refused),
+                "tables": list(self.tables), "tables_blocked": list(self.tables_blocked),
+                "report": self.report}
 
     def line(self) -> str:
         """The one-line summary a run ends with.
@@ -470,7 +473,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         summary = Summary(reduced=reduced, up_to_date=up_to_date,
                           refused=tuple(refusal_of.values()), tables_built=tuple(built),
                           tables_blocked=tuple(blocked), report=report_path,
-                          wall_s=time.perf_counter() - start)
+                          wall_s=time.perf_counter() - start, tables=tuple(t[0] for t in tables))
         if not refusal_of:
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
