@@ -28,7 +28,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from hashlib import sha256
 from pathlib import Path
 
@@ -321,8 +321,6 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
         0, or 2 where a recording was refused (its ``error:`` lines go to `stream`).
     """
     from pipeline.digest import code_digest
-    from pipeline.io.atomic import write_text
-    from pipeline.progress import progress
 
     start = time.perf_counter()
     stream = sys.stderr if stream is None else stream
@@ -346,137 +344,211 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     if state.set_aside:
         print(f"warning: {state.set_aside}", file=stream)
     try:
-        code = code_digest()
-        index = _index(m)
-        needed = index.needed
-        digests: dict[str, str | None] = {}  # the digests the tables need
-        every = sha256()  # every digest in manifest order (the results' and report's digests)
-        refusal_of: dict[str, str] = {}  # recording key -> why it was refused, in order
-        pending: list[Job] = []
-        up_to_date = 0
-        for job in iter_jobs(m, build, code):
-            paths = job.inputs()
-            try:
-                inputs = tuple(_input_hash(state, p) for p in paths)
-            except (OSError, InputError) as err:
-                refusal_of[job.key] = (str(err) if isinstance(err, InputError) else
-                                       f"{err.filename}: {err.strerror or err}")
-                if job.key in needed:
-                    digests[job.key] = None
-                continue
-            digest = _digest(code, job.description(paths), *inputs)
-            every.update(digest.encode())
-            skip, refusal = state.known(job.key, digest, job.outputs())
-            if job.key in needed:
-                digests[job.key] = None if refusal else digest
-            if skip:
-                if refusal:
-                    refusal_of[job.key] = refusal
-                else:
-                    up_to_date += 1
-                continue
-            pending.append(replace(job, digest=digest, input_sha256=inputs))
-        reduced = 0
-        for job, outcome in progress(workers.run(pending, len(pending)), label="reduce",
-                                     total=len(pending), stream=stream):
-            if outcome.input_sha256 != job.input_sha256:  # not the bytes planned with: dropped
-                refusal_of[job.key] = (f"{job.recording.path}: changed while it was reduced (its "
-                                       "bytes differ from those the run planned with); run again")
-                digests[job.key] = None
-                continue
-            if outcome.refusal is not None:
-                refusal_of[outcome.key] = outcome.refusal
-                if job.key in needed:
-                    digests[job.key] = None
-                state.done(outcome.key, job.digest, outcome.refusal)
-                continue
-            land(outcome)
-            state.done(outcome.key, job.digest, outputs=outcome.texts)
-            reduced += 1
-        for rec in index.simulations:
-            digests[rec.key], what, refusal = _simulate(m, rec, build, state, code, digests)
-            every.update((digests[rec.key] or "").encode())
-            reduced += what == "reduced"
-            up_to_date += what == "up to date"
-            if refusal:
-                refusal_of[rec.key] = refusal
-        manifest_hash = state.file_hash(m.path)
-        blocked, tables = [], []  # tables: (table, digest, stem, keys) of the buildable ones
-        for table, (keys, refs) in index.tables.items():
-            base = TABLE_FILES[table]
-            if any(digests.get(k) is None for k in keys):
-                blocked.append(table)
-                continue
-            tables.append((table, _digest(code, "table", table, reports, manifest_hash,
-                                          *(digests[k] for k in keys),
-                                          *(state.file_hash(r.path) for r in refs)),
-                           f"{reports}/tables/{base}", keys))
-        results_path = f"{reports}/{RESULTS_FILE}"
-        results_digest = _digest(code, "results", build, reports, manifest_hash, every.hexdigest(),
-                                 *sorted(f"{k}: {v}" for k, v in refusal_of.items()))
-        report_path, drawn, unreported = None, None, None
-        results_stale = not state.known(f"results:{results_path}", results_digest,
-                                        [results_path])[0]
+        run = _Run(m, build, reports, state, code_digest(), _index(m))
+        run.reduce(workers, run.plan(), stream)
+        run.simulate()
+        built, report_path = run.outputs(workers)
+        summary = Summary(reduced=run.reduced, up_to_date=run.up_to_date,
+                          refused=tuple(run.refusal_of.values()), tables_built=tuple(built),
+                          tables_blocked=tuple(run.blocked), report=report_path,
+                          wall_s=time.perf_counter() - start,
+                          tables=tuple(t[0] for t in run.tables))
+        if not run.refusal_of:
+            from pipeline.io.atomic import write_text
 
-        def write_results(each=None) -> None:
-            from pipeline import results
-
-            results.write_csv(Path(results_path), results.campaign_rows(
-                m, Path(build), functools.partial(_source_hash, state), refusal_of, REFERENCE_KINDS, each))
-            state.done(f"results:{results_path}", results_digest, outputs=[results_path])
-
-        if not blocked:
-            report_digest = _digest(code, "report", build, reports, manifest_hash,
-                                    every.hexdigest(), *(t[1] for t in tables), results_digest,
-                                    *(state.file_hash(r.path) for r in index.references))
-            report_path = f"{reports}/report.html"
-            report_name = f"report:{reports}"
-            if not state.known(report_name, report_digest, [f"{reports}/report{ext}"
-                                                     for ext in (".md", ".html")])[0]:
-                from pipeline import report
-                from pipeline.report.figures import RecordingFigures
-
-                # the workers draw the figures while this process builds the tables
-                try:
-                    described = None
-                    if results_stale and not index.thesis:
-                        # a generic report's figures are chosen from the results as
-                        # results.csv reads them: every result is read once, not twice
-                        chosen = RecordingFigures(Path(build))
-                        write_results(chosen.offer)
-                        results_stale = False
-                        described = chosen.figures()
-                    drawn = report.draw(m, Path(build), workers.executor(), described)
-                except InputError as err:  # the tables and results.csv are still built
-                    unreported = err
-        built = []
-        for table, digest, stem, keys in tables:
-            name = f"table:{stem}"
-            if state.known(name, digest, [f"{stem}{ext}" for ext in (".csv", ".md", ".tex")])[0]:
-                continue
-            from pipeline.tables import build_table
-
-            suffix = ".methods.json" if table == "methods" else ".json"
-            build_table(table, m, [f"{build}/{k}{suffix}" for k in keys], stem)
-            state.done(name, digest, outputs=[f"{stem}{ext}" for ext in (".csv", ".md", ".tex")])
-            built.append(table)
-        if results_stale:
-            write_results()
-        if unreported is not None:
-            raise unreported
-        if drawn is not None:
-            report.build(m, Path(build), Path(reports), drawn=drawn)
-            # its figures among its outputs: one deleted or changed is drawn again
-            state.done(report_name, report_digest, outputs=[
-                f"{reports}/report.md", f"{reports}/report.html",
-                *sorted(str(p) for p in Path(reports, "figures").glob("*.svg"))])
-        summary = Summary(reduced=reduced, up_to_date=up_to_date,
-                          refused=tuple(refusal_of.values()), tables_built=tuple(built),
-                          tables_blocked=tuple(blocked), report=report_path,
-                          wall_s=time.perf_counter() - start, tables=tuple(t[0] for t in tables))
-        if not refusal_of:
             write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
         state.close()
         workers.close()
     return summary, (2 if summary.refused else 0)
+
+
+@dataclass
+class _Run:
+    """One run of the engine, in its phases: :meth:`plan` (what is out of date), :meth:`reduce`
+    (on the workers), :meth:`simulate`, :meth:`outputs` (tables, results.csv, the report). It
+    keeps the digests the tables need, every digest folded in manifest order, and the
+    refusals."""
+
+    m: Manifest
+    build: str
+    reports: str
+    state: State
+    code: str
+    index: _Index
+    digests: dict = field(default_factory=dict)  # result key -> digest (None: refused)
+    every: object = field(default_factory=sha256)  # the results' and the report's digest
+    refusal_of: dict = field(default_factory=dict)  # recording key -> why, in order
+    reduced: int = 0
+    up_to_date: int = 0
+    blocked: list = field(default_factory=list)  # tables not built for a refused input
+    tables: list = field(default_factory=list)  # (table, digest, stem, keys) of the others
+
+    def refuse(self, key: str, why: str) -> None:
+        self.refusal_of[key] = why
+        if key in self.index.needed:
+            self.digests[key] = None
+
+    def plan(self) -> list[Job]:
+        """The jobs out of date, each with its digest and its inputs' SHA-256."""
+        pending = []
+        for job in iter_jobs(self.m, self.build, self.code):
+            paths = job.inputs()
+            try:
+                inputs = tuple(_input_hash(self.state, p) for p in paths)
+            except (OSError, InputError) as err:
+                self.refuse(job.key, str(err) if isinstance(err, InputError) else
+                            f"{err.filename}: {err.strerror or err}")
+                continue
+            digest = _digest(self.code, job.description(paths), *inputs)
+            self.every.update(digest.encode())
+            skip, refusal = self.state.known(job.key, digest, job.outputs())
+            if job.key in self.index.needed:
+                self.digests[job.key] = None if refusal else digest
+            if skip and refusal:
+                self.refusal_of[job.key] = refusal
+            elif skip:
+                self.up_to_date += 1
+            else:
+                pending.append(replace(job, digest=digest, input_sha256=inputs))
+        return pending
+
+    def reduce(self, workers: Workers, pending: list[Job], stream) -> None:
+        """Reduce `pending` on `workers`: each outcome put in place and recorded, or its
+        refusal recorded; one computed from other bytes than planned dropped and named."""
+        from pipeline.progress import progress
+
+        for job, outcome in progress(workers.run(pending, len(pending)), label="reduce",
+                                     total=len(pending), stream=stream):
+            if outcome.input_sha256 != job.input_sha256:
+                self.refuse(job.key, f"{job.recording.path}: changed while it was reduced (its "
+                                     "bytes differ from those the run planned with); run again")
+            elif outcome.refusal is not None:
+                self.refuse(job.key, outcome.refusal)
+                self.state.done(job.key, job.digest, outcome.refusal)
+            else:
+                land(outcome)
+                self.state.done(job.key, job.digest, outputs=outcome.texts)
+                self.reduced += 1
+
+    def simulate(self) -> None:
+        """The simulations (after the recordings they read)."""
+        for rec in self.index.simulations:
+            digest, what, refusal = _simulate(self.m, rec, self.build, self.state, self.code,
+                                              self.digests)
+            self.digests[rec.key] = digest
+            self.every.update((digest or "").encode())
+            self.reduced += what == "reduced"
+            self.up_to_date += what == "up to date"
+            if refusal:
+                self.refusal_of[rec.key] = refusal
+
+    def outputs(self, workers: Workers) -> tuple[list[str], str | None]:
+        """The tables, results.csv and the report, each where out of date (the report's
+        figures drawn on the workers while the tables are built); the tables built and the
+        report's path (None where a table was blocked)."""
+        manifest_hash = self.state.file_hash(self.m.path)
+        for table, (keys, refs) in self.index.tables.items():
+            if any(self.digests.get(k) is None for k in keys):
+                self.blocked.append(table)
+                continue
+            self.tables.append((table, _digest(self.code, "table", table, self.reports,
+                                               manifest_hash, *(self.digests[k] for k in keys),
+                                               *(self.state.file_hash(r.path) for r in refs)),
+                                f"{self.reports}/tables/{TABLE_FILES[table]}", keys))
+        results = _Results(self, manifest_hash)
+        report = None if self.blocked else _Report(self, manifest_hash, results)
+        drawing = report.start(workers) if report is not None else None
+        built = [t for t in self.tables if self._table(*t)]
+        if results.stale:
+            results.write()
+        if report is not None:
+            report.finish(drawing)
+        return [t[0] for t in built], (None if report is None else report.path)
+
+    def _table(self, table: str, digest: str, stem: str, keys: list[str]) -> bool:
+        """Build `table` where out of date; whether it was built."""
+        outputs = [f"{stem}{ext}" for ext in (".csv", ".md", ".tex")]
+        if self.state.known(f"table:{stem}", digest, outputs)[0]:
+            return False
+        from pipeline.tables import build_table
+
+        suffix = ".methods.json" if table == "methods" else ".json"
+        build_table(table, self.m, [f"{self.build}/{k}{suffix}" for k in keys], stem)
+        self.state.done(f"table:{stem}", digest, outputs=outputs)
+        return True
+
+
+class _Results:
+    """results.csv of a run: out of date where its digest changed or an output did."""
+
+    def __init__(self, run: _Run, manifest_hash: str):
+        self.run = run
+        self.path = f"{run.reports}/{RESULTS_FILE}"
+        self.digest = _digest(run.code, "results", run.build, run.reports, manifest_hash,
+                              run.every.hexdigest(),
+                              *sorted(f"{k}: {v}" for k, v in run.refusal_of.items()))
+        self.stale = not run.state.known(f"results:{self.path}", self.digest, [self.path])[0]
+
+    def write(self, each=None) -> None:
+        """Write it (calling `each` with every result as it is read)."""
+        from pipeline import results
+
+        run = self.run
+        results.write_csv(Path(self.path), results.campaign_rows(
+            run.m, Path(run.build), functools.partial(_source_hash, run.state), run.refusal_of,
+            REFERENCE_KINDS, each))
+        run.state.done(f"results:{self.path}", self.digest, outputs=[self.path])
+        self.stale = False
+
+
+class _Report:
+    """The report of a run: out of date where its digest changed or one of its outputs (the
+    Markdown, the HTML page, its figures) did."""
+
+    def __init__(self, run: _Run, manifest_hash: str, results: _Results):
+        self.run, self.results = run, results
+        self.path = f"{run.reports}/report.html"
+        self.name = f"report:{run.reports}"
+        self.digest = _digest(run.code, "report", run.build, run.reports, manifest_hash,
+                              run.every.hexdigest(), *(t[1] for t in run.tables),
+                              results.digest,
+                              *(run.state.file_hash(r.path) for r in run.index.references))
+        self.stale = not run.state.known(self.name, self.digest, [
+            f"{run.reports}/report.md", self.path])[0]
+
+    def start(self, workers: Workers):
+        """Start drawing its figures on the workers (None where it is up to date); an
+        InputError is kept for :meth:`finish`, so that the tables are built all the same."""
+        if not self.stale:
+            return None
+        from pipeline import report
+        from pipeline.report.figures import RecordingFigures
+
+        run = self.run
+        try:
+            described = None
+            if self.results.stale and not run.index.thesis:
+                # a generic report's figures are chosen from the results as results.csv reads
+                # them: every result is read once, not twice
+                chosen = RecordingFigures(Path(run.build))
+                self.results.write(chosen.offer)
+                described = chosen.figures()
+            return report.draw(run.m, Path(run.build), workers.executor(), described)
+        except InputError as err:
+            return err
+
+    def finish(self, drawing) -> None:
+        """Write it from the figures `drawing` (raising the error :meth:`start` kept)."""
+        if drawing is None:
+            return
+        if isinstance(drawing, InputError):
+            raise drawing
+        from pipeline import report
+
+        run = self.run
+        report.build(run.m, Path(run.build), Path(run.reports), drawn=drawing)
+        # its figures among its outputs: one deleted or changed is drawn again
+        figures = sorted(str(p) for p in Path(run.reports, "figures").glob("*.svg"))
+        run.state.done(self.name, self.digest, outputs=[
+            f"{run.reports}/report.md", self.path, *figures])
