@@ -551,6 +551,39 @@ def test_a_recording_changed_and_restored_mid_run_is_dropped_then_reduced(synthe
     assert status == 0 and summary.reduced == 1
 
 
+def test_results_csv_gives_the_bytes_a_result_was_computed_from(synthetic, tmp_path,
+                                                                  monkeypatch):
+    """A recording truncated once its worker has reduced it: results.csv's source_sha256 is the
+    hash the result was computed from (it was the truncated file's, read at the end of the run,
+    and stayed so on every rerun)."""
+    import hashlib
+    import shutil as sh
+
+    import pandas as pd
+
+    from pipeline.campaign import pool
+
+    campaign, _, _ = synthetic
+    camp = tmp_path / "campaign"
+    sh.copytree(campaign, camp)
+    victim = sorted(camp.rglob("*.uff"))[0]
+    original = hashlib.sha256(victim.read_bytes()).hexdigest()
+    reduce_job = pool.reduce_job
+
+    def then_truncate(job):
+        outcome = reduce_job(job)
+        if Path(job.recording.path).name == victim.name:
+            victim.write_bytes(b"")
+        return outcome
+
+    monkeypatch.setattr(pool, "reduce_job", then_truncate)
+    monkeypatch.chdir(tmp_path)
+    _, status = _reduce_in_process(camp, tmp_path / "build")
+    assert status == 0
+    rows = pd.read_csv(tmp_path / "build/reports/results.csv")
+    assert set(rows[rows["source"].str.endswith(victim.name)]["source_sha256"]) == {original}
+
+
 def _reduce_in_process(campaign: Path, build: Path):
     """`reduce_campaign` in this process, one job at a time, quietly: (summary, status)."""
     from pipeline.campaign import reduce_campaign

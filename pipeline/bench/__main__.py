@@ -1,5 +1,6 @@
 """``python -m pipeline.bench OUTDIR [PART...]``: run the benchmarks and write OUTDIR/*.csv, the
-plots and OUTDIR/README.md. Parts: accuracy, modal, chain, speed, pipeline, campaign, cluster (default: all).
+plots and OUTDIR/README.md. Parts: accuracy, modal, chain, speed, pipeline, campaign, cluster,
+faults (default: all).
 
 Environment: BENCH_DRAWS (Monte Carlo draws per case, 500), BENCH_CAMPAIGN (FRF campaign sizes,
 "10 100 1000 10000 100000"), BENCH_MIXED_MAX (largest campaign also run with as many decays,
@@ -22,7 +23,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 ROOT = Path(__file__).resolve().parents[2]
-PARTS = ("accuracy", "modal", "chain", "speed", "pipeline", "campaign", "cluster")
+PARTS = ("accuracy", "modal", "chain", "speed", "pipeline", "campaign", "cluster", "faults")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -242,6 +243,20 @@ def cluster(out: Path) -> None:
                                      encoding="utf-8")
 
 
+def faults(out: Path) -> None:
+    """The faults part: the campaign engine killed, its files corrupted, a recording changed
+    mid-run, a full disk, a Dask worker and scheduler lost (``faults.csv``).
+
+    Parameters
+    ----------
+    out : Path
+        The benchmark's output folder.
+    """
+    from pipeline.bench import faults as fb
+
+    (out / "faults.csv").write_text(_csv(fb.run(), fb.COLUMNS), encoding="utf-8")
+
+
 def readme(out: Path, parts: list[str]) -> None:
     """The benchmark's README: what each part measured, with its rows.
 
@@ -390,6 +405,19 @@ and 4 workers; this machine has {os.cpu_count()} CPUs, so 4 oversubscribes it): 
 throughput, and whether every output equals the local pool's byte for byte. Then the 2-worker
 cluster with one worker process killed (SIGKILL) mid-campaign: its recordings are recomputed on
 the other worker and by the one the nanny restarts, and the outputs must still be identical.
+
+## faults.csv
+
+The campaign engine attacked (`pipeline/bench/faults.py`), each case against a clean run of the
+same campaign of 20 fits and 20 log decrements, every run in the one build folder: kill -9 of
+the client at 20 seeded random moments (no process of the run may survive it, no `pymp-` folder
+be left, the rerun's outputs and `campaign.json` must be the clean run's byte for byte); each
+kind of state and output file garbled, cut in half and deleted (the rerun: status 0, no
+traceback, the clean outputs); a recording truncated mid-run and restored after it (bytes and
+modification time); the build folder on a 1 MiB tmpfs (where `mount` is allowed: one `error:`
+line naming a file, then the clean outputs with room again); on a real Dask cluster a worker
+killed, and the scheduler killed (one `error:` line naming it, then a new cluster). A case
+passes when every trial does.
 """
     (out / "README.md").write_text(text, encoding="utf-8")
 
@@ -427,7 +455,7 @@ def main(argv: list[str]) -> int:
         t = time.perf_counter()
         {"accuracy": accuracy, "modal": modal, "chain": chain, "speed": speed,
          "pipeline": pipeline_time,
-         "campaign": campaign, "cluster": cluster}[part](out)
+         "campaign": campaign, "cluster": cluster, "faults": faults}[part](out)
         print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
     readme(out, parts)
     return 0

@@ -274,9 +274,12 @@ def _input_hash(state: State, path: str) -> str:
     return state.file_hash(path)
 
 
-def _source_hash(state: State, path: str) -> str:
-    """A recording's SHA-256 for results.csv, empty where it was refused unread (too large,
-    gone)."""
+def _source_hash(state: State, planned: dict, path: str) -> str:
+    """A recording's SHA-256 for results.csv: the one the run planned with (`planned`, by path:
+    a file changed since has its result computed from those bytes), else the file's; empty where
+    it was refused unread (too large, gone)."""
+    if str(path) in planned:
+        return planned[str(path)]
     try:
         return _input_hash(state, path)
     except (InputError, OSError):
@@ -379,6 +382,7 @@ class _Run:
     digests: dict = field(default_factory=dict)  # result key -> digest (None: refused)
     every: object = field(default_factory=sha256)  # the results' and the report's digest
     refusal_of: dict = field(default_factory=dict)  # recording key -> why, in order
+    planned: dict = field(default_factory=dict)  # input path -> the SHA-256 planned with
     reduced: int = 0
     up_to_date: int = 0
     blocked: list = field(default_factory=list)  # tables not built for a refused input
@@ -401,6 +405,7 @@ class _Run:
                             f"{err.filename}: {err.strerror or err}")
                 continue
             digest = _digest(self.code, job.description(paths), *inputs)
+            self.planned.update(zip(map(str, paths), inputs))
             self.every.update(digest.encode())
             skip, refusal = self.state.known(job.key, digest, job.outputs())
             if job.key in self.index.needed:
@@ -496,7 +501,8 @@ class _Results:
 
         run = self.run
         results.write_csv(Path(self.path), results.campaign_rows(
-            run.m, Path(run.build), functools.partial(_source_hash, run.state), run.refusal_of,
+            run.m, Path(run.build), functools.partial(_source_hash, run.state, run.planned),
+            run.refusal_of,
             REFERENCE_KINDS, each))
         run.state.done(f"results:{self.path}", self.digest, outputs=[self.path])
         self.stale = False
