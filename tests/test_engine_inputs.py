@@ -97,3 +97,11 @@ def test_a_pool_that_keeps_losing_workers_ends_in_one_error_line(monkeypatch):
     with pytest.raises(InputError, match=r"lost a worker 4 times \(TerminatedWorkerError"):
         list(pool.Workers(2).run(iter(["a", "b", "c"]), 3))
     assert len(started) == pool.POOL_RESTARTS + 1
+
+
+def test_the_engine_starts_no_thread_of_its_own():
+    """The engine's background import thread imported scipy.ndimage beside the main thread
+    (KeyError: 'scipy' under load): the pool's libraries own every thread and process."""
+    for path in sorted((ROOT / "pipeline/campaign").glob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        assert "threading" not in text and "Thread(" not in text, path.name
