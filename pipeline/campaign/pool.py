@@ -17,11 +17,44 @@ from typing import Iterable, Iterator
 from pipeline.campaign.jobs import Job, Outcome, reduce_job
 from pipeline.errors import InputError
 
+#: Recordings a local worker reduces per task at most where there are many (at least 16 tasks
+#: per worker remain, so that the workers finish together): the pool's cost per task (pickling,
+#: its queues) is shared. At 10^4 fits of 1.25 ms each on 2 workers one per task cost the engine
+#: 2.1 x the estimator's time beyond it.
+BATCH = 8
 #: Times a local pool may lose a worker (killed, out of memory) before the run gives up.
 POOL_RESTARTS = 3
 #: Seconds a Dask cluster may go without finishing a task while it has no worker, before the
 #: run ends with an error naming the scheduler.
 NO_WORKER_S = 30.0
+
+
+def reduce_jobs(task: list[Job]) -> list[Outcome]:
+    """:func:`~pipeline.campaign.jobs.reduce_job` on each job of `task`, in a worker.
+
+    Parameters
+    ----------
+    task : list of Job
+        The jobs.
+
+    Returns
+    -------
+    list of Outcome
+        Their outcomes, in order.
+    """
+    return [reduce_job(job) for job in task]
+
+
+def _batches(pending: Iterable[Job], size: int) -> Iterator[list[Job]]:
+    """`pending` cut into tasks of `size` jobs (the last shorter)."""
+    task: list[Job] = []
+    for job in pending:
+        task.append(job)
+        if len(task) == size:
+            yield task
+            task = []
+    if task:
+        yield task
 
 
 def die_with_parent() -> None:
@@ -161,12 +194,13 @@ class Workers:
             for job in pending:
                 yield job, reduce_job(job)
             return
-        jobs = iter(pending)
-        unfinished: dict[int, Job] = {}  # submitted, outcomes not yet yielded
+        size = 1 if self.client is not None else max(1, min(BATCH, count // (16 * self.jobs)))
+        tasks = _batches(pending, size)
+        unfinished: dict[int, list[Job]] = {}  # submitted, outcomes not yet yielded
         in_flight = 4 * (self.jobs if self.client is None else self._cluster_size())
         for attempt in range(POOL_RESTARTS + 1):
             try:
-                yield from self._drain(unfinished, jobs, max(in_flight, 4))
+                yield from self._drain(unfinished, tasks, max(in_flight, 4))
                 return
             except BrokenProcessPool as err:  # loky's TerminatedWorkerError among them
                 if self.client is not None:
@@ -185,11 +219,12 @@ class Workers:
     def _cluster_size(self) -> int:
         return len(self.client.scheduler_info(n_workers=-1).get("workers", {}))
 
-    def _drain(self, unfinished: dict[int, Job], jobs: Iterator[Job],
+    def _drain(self, unfinished: dict[int, list[Job]], tasks: Iterator[list[Job]],
                in_flight: int) -> Iterator[tuple[Job, Outcome]]:
-        """Submit the jobs `unfinished` (those a lost worker held) then those of `jobs`, at most
-        `in_flight` at a time, and yield each with its outcome as it completes; a job leaves
-        `unfinished` only once yielded, so that what a broken pool lost is resubmitted."""
+        """Submit the tasks `unfinished` (those a lost worker held) then those of `tasks`, at
+        most `in_flight` at a time, and yield each job with its outcome as its task completes;
+        a task leaves `unfinished` only once yielded, so that what a broken pool lost is
+        resubmitted."""
         executor = self.executor()
         futures: dict[Future, int] = {}
         lost = iter(sorted(unfinished))
@@ -197,12 +232,12 @@ class Workers:
             while len(futures) < in_flight:
                 k = next(lost, None)
                 if k is None:
-                    job = next(jobs, None)
-                    if job is None:
+                    task = next(tasks, None)
+                    if task is None:
                         break
                     k = max(unfinished, default=-1) + 1
-                    unfinished[k] = job
-                futures[executor.submit(reduce_job, unfinished[k])] = k
+                    unfinished[k] = task
+                futures[executor.submit(reduce_jobs, unfinished[k])] = k
             if not futures:
                 return
             done, _ = wait(futures, timeout=NO_WORKER_S, return_when=FIRST_COMPLETED)
@@ -211,8 +246,8 @@ class Workers:
                                  "start workers, then rerun to resume", self.scheduler)
             for fut in done:
                 k = futures.pop(fut)
-                outcome = fut.result()
-                yield unfinished.pop(k), outcome
+                outcomes = fut.result()
+                yield from zip(unfinished.pop(k), outcomes)
 
     def close(self) -> None:
         """Shut the executor down (a local pool's workers with it) and close the cluster's
