@@ -286,6 +286,20 @@ def _source_hash(state: State, planned: dict, path: str) -> str:
         return ""
 
 
+#: What the client needs once the recordings are reduced (the simulation, the tables, the
+#: report): imported while the workers reduce, where the client waits anyway (about a second
+#: off the critical path of `make` on raw/).
+CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report", "pipeline.results",
+                  "pandas")
+
+
+def _client_imports() -> None:
+    import importlib
+
+    for name in CLIENT_MODULES:
+        importlib.import_module(name)
+
+
 def _utf8(path: str | Path, whose: str) -> None:
     """Refuse a path that is not UTF-8 text: its name goes into the state, the results and the
     report, all UTF-8 (the OS's undecodable bytes would end in a UnicodeEncodeError)."""
@@ -423,8 +437,8 @@ class _Run:
         refusal recorded; one computed from other bytes than planned dropped and named."""
         from pipeline.progress import progress
 
-        for job, outcome in progress(workers.run(pending, len(pending)), label="reduce",
-                                     total=len(pending), stream=stream):
+        for job, outcome in progress(workers.run(pending, len(pending), _client_imports),
+                                     label="reduce", total=len(pending), stream=stream):
             if outcome.input_sha256 != job.input_sha256:
                 self.refuse(job.key, f"{job.recording.path}: changed while it was reduced (its "
                                      "bytes differ from those the run planned with); run again")

@@ -148,6 +148,7 @@ class Workers:
     def __init__(self, jobs: int, scheduler: str | None = None):
         self.jobs = jobs
         self.scheduler = scheduler
+        self._meanwhile = None
         self._levels = _quiet(DASK_LOGGERS) if scheduler else {}
         try:
             self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
@@ -167,7 +168,8 @@ class Workers:
             self._executor = local_pool(self.jobs)
         return self._executor
 
-    def run(self, pending: Iterable[Job], count: int) -> Iterator[tuple[Job, Outcome]]:
+    def run(self, pending: Iterable[Job], count: int,
+            meanwhile=None) -> Iterator[tuple[Job, Outcome]]:
         """The outcomes of `pending`, as they complete.
 
         Parameters
@@ -176,6 +178,9 @@ class Workers:
             The jobs to reduce, consumed as the workers take them.
         count : int
             How many there are.
+        meanwhile : callable, optional
+            Called once, in this thread, as soon as the workers have their first tasks (what
+            the client needs after the reduction, imported while it waits anyway).
 
         Yields
         ------
@@ -194,6 +199,7 @@ class Workers:
             for job in pending:
                 yield job, reduce_job(job)
             return
+        self._meanwhile = meanwhile
         size = 1 if self.client is not None else max(1, min(BATCH, count // (16 * self.jobs)))
         tasks = _batches(pending, size)
         unfinished: dict[int, list[Job]] = {}  # submitted, outcomes not yet yielded
@@ -240,6 +246,9 @@ class Workers:
                 futures[executor.submit(reduce_jobs, unfinished[k])] = k
             if not futures:
                 return
+            if self._meanwhile is not None:
+                self._meanwhile, meanwhile = None, self._meanwhile
+                meanwhile()
             done, _ = wait(futures, timeout=NO_WORKER_S, return_when=FIRST_COMPLETED)
             if not done and self.client is not None and self._cluster_size() == 0:
                 raise InputError(f"the Dask cluster has had no worker for {NO_WORKER_S:g} s; "
