@@ -424,6 +424,23 @@ def test_csv_time_without_units_and_with_rounded_times(tmp_path):
     np.testing.assert_allclose(rec.values, v * 9.80665)
 
 
+@pytest.mark.parametrize("fs,n", [(1024.0, 4000), (2048.0, 20000), (1651.6, 4000)])
+def test_a_time_column_printed_to_6_decimals_is_read_at_its_rate(tmp_path, fs, n):
+    """Times printed to 6 decimals at 1,024, 2,048 and 1,651.6 Hz (it was refused as "not evenly
+    sampled (steps 0.000976..0.000977 s)": the fitted line's own error put the residuals 3e-4 of
+    the rounding step above its half); a time column off its grid by 10 % of a step is not."""
+    t = np.arange(n) / fs
+    v = np.exp(-2 * t) * np.sin(2 * np.pi * 41 * t)
+    path = tmp_path / "t.csv"
+    path.write_text("time_s,acc_V\n" + "".join(f"{ti:.6f},{vi:.6f}\n" for ti, vi in zip(t, v)))
+    rec = read_time(path)
+    assert rec.dt_s == pytest.approx(1 / fs, rel=1e-7)
+    t[n // 2:] += 0.1 / fs
+    path.write_text("time_s,acc_V\n" + "".join(f"{ti:.6f},{vi:.6f}\n" for ti, vi in zip(t, v)))
+    with pytest.raises(InputError, match="not evenly sampled"):
+        read_time(path)
+
+
 def test_mat_files_dewesoft_and_generic(tmp_path):
     """A Dewesoft-style export (amplitude and phase in radians on their own abscissae, a
     coherence paired by the channel pair, from 0 Hz) and generic variables."""

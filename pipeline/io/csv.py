@@ -264,9 +264,13 @@ def _time(path: Path, settings: dict[str, str], header: list[str], rows: Body) -
         slope = float(kc @ (t - t.mean()) / (kc @ kc))
         off = float(t.mean() - slope * k.mean())
         resid = t - (off + slope * k)
-        # (the printing must resolve the step: rounding to 5 % of it or finer)
+        # (the printing must resolve the step: rounding to 5 % of it or finer). The residuals
+        # about the fitted line are the rounding (at most q/2) less the line's own error, which
+        # the rounding's scatter (q/sqrt(12)) gives it: at the record's ends sqrt(4/n) of that,
+        # taken 4 times (a 1,024 Hz time column printed to 6 decimals reached q/2 + 3e-4 q)
+        line = 4.0 * q / np.sqrt(12.0) * np.sqrt(4.0 / t.size)
         if not (0 < q <= 0.05 * slope and
-                np.max(np.abs(resid)) <= 0.5 * q * (1 + 1e-6) + 1e-12 * abs(t).max()):
+                np.max(np.abs(resid)) <= 0.5 * q + line + 1e-12 * abs(t).max()):
             raise InputError(f"{header[0]} is not evenly sampled (steps {steps.min():g}.."
                              f"{steps.max():g} s)")
         dt = slope
