@@ -77,6 +77,13 @@ def test_shipped_manifest_loads():
     ('kind = "frf"\nfile = "5.1/mode1_uncontrolled.uff"',
      'kind = "time-frf"\ninput = "force"\noutput = "tip"\nfrf = { df_hz = 1, segment_s = 1 }'
      '\nfile = "5.1/mode1_uncontrolled.uff"', "give frf.df_hz or frf.segment_s, not both"),
+    # misspelt keys were ignored (a fit with one mode, the default band, without a word)
+    ('method = "real-part"', 'method = "real-part"\nmode = 2',
+     r"recording 1: unknown key 'mode' \(did you mean 'modes'\?\)"),
+    ("band_hz = [4.85, 5.12]", "band_hz = [4.85, 5.12]\nbandhz = [4.85, 5.12]",
+     r"unknown key 'bandhz' \(did you mean 'band_hz'\?\)"),
+    ("mode = 1", "mode = 1\ntitel = 'x'", r"unknown key 'titel' \(did you mean 'title'\?\)"),
+    ("[campaign]", "[campaign]\nowner = 'lab'", r"\[campaign\]: unknown key 'owner' \(keys: title\)"),
 ])
 def test_manifest_refusals(campaign, capsys, old, new, message):
     assert old in GOOD
@@ -229,7 +236,8 @@ def test_block_wise_reading_gives_the_whole_files_manifest(campaign):
     # a table after the experiments: a block does not stand on its own
     (lambda t: t.replace('[campaign]\n', '') + '\n[campaign]\ntitle = "at the end"\n', None),
     # a multi-line string: the cut might fall inside it
-    (lambda t: t.replace('[campaign]\n', '[campaign]\nnote = """two\nlines"""\n', 1), None),
+    (lambda t: re.sub(r'(\[campaign\]\n)title = "[^"]*"', r'\1title = """two\nlines"""', t, count=1),
+     None),
     # a TOML error in the last block: the whole file's error, with its line number
     (lambda t: t + "\n[[experiment]]\nid = \n", r"not valid TOML .*line \d+"),
 ])

@@ -17,6 +17,25 @@ from pipeline.manifest.model import (FRF_KEYS, MEASURED, METHODS, Experiment, Ma
 from pipeline.manifest.store import Builder
 
 
+#: The keys each table of a manifest may hold (any other is refused, with the nearest of these).
+CAMPAIGN_KEYS = ("title",)
+EXPERIMENT_KEYS = ("id", "section", "title", "mode", "tables", "parameters", "recording")
+RECORDING_KEYS = ("condition", "kind", "method", "role", "file", "band_hz", "dataset", "modes",
+                  "form", "input", "output", "frf")
+
+
+def _known_keys(d: dict, allowed: tuple[str, ...], where: str, path: Path) -> None:
+    """Refuse a key of `d` not in `allowed`, naming the nearest allowed one (a misspelt key was
+    ignored: ``mode = 2`` for ``modes`` fitted one mode without a word)."""
+    from difflib import get_close_matches
+
+    for key in d:
+        if key not in allowed:
+            near = get_close_matches(str(key), allowed, n=1, cutoff=0.6)
+            hint = f"did you mean {near[0]!r}?" if near else f"keys: {', '.join(allowed)}"
+            raise InputError(f"{where}: unknown key {key!r} ({hint})", path)
+
+
 def _need(d: dict, key: str, kind: type | tuple[type, ...], where: str, path: Path):
     if key not in d:
         raise InputError(f"{where}: missing key {key!r}", path)
@@ -217,6 +236,7 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
     rwhere = f"{where}, recording {j}"
     if not isinstance(rec, dict):
         raise InputError(f"{rwhere} is not a table", path)
+    _known_keys(rec, RECORDING_KEYS, rwhere, path)
     condition = _need(rec, "condition", str, rwhere, path)
     if not _CONDITION.fullmatch(condition):
         raise InputError(f"{rwhere}: condition {condition!r} must be a simple name (letters, "
@@ -291,6 +311,7 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
     inside = _Inside(root, path)
     campaign = _need(data, "campaign", dict, "manifest", path)
     title = _need(campaign, "title", str, "[campaign]", path)
+    _known_keys(campaign, CAMPAIGN_KEYS, "[campaign]", path)
     experiments = Builder()
     # the ids' 64-bit hashes, in order (8 bytes each, no object per experiment: a campaign of
     # 10^5 experiments would hold its ids for the whole check); twice-named ids are found at
@@ -307,6 +328,7 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
                 raise InputError(f"{where} is not a table", path)
             exp_id = _need(exp, "id", str, where, path)
             where = f"experiment {exp_id!r}"
+            _known_keys(exp, EXPERIMENT_KEYS, where, path)
             seen.append(_id_hash(exp_id))
             if not _ID.fullmatch(exp_id):
                 raise InputError(f"{where}: the id must be a simple name (letters, digits and "
