@@ -362,6 +362,7 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
     build = tmp_path / "build"
     res = _reduce(campaign, build, "--jobs", "2", check=False)
     assert res.returncode == 2
+    assert len(res.stderr.splitlines()) == 1, res.stderr
     [line] = res.stderr.splitlines()
     assert line.startswith(f"error: {campaign}/experiments.toml: recording "
                            "sine/uncontrolled.decay: ")

@@ -369,3 +369,18 @@ def test_a_large_campaigns_twice_named_experiments_are_each_named_at_their_line(
     assert found == [(headers[6], "experiment 'run-0002' appears twice"),
                      (headers[9], "experiment 'run-0002': mode = 'one' is not a int"),
                      (headers[9], "experiment 'run-0002' appears twice")], found
+
+
+def test_every_problem_of_a_recording_is_reported_at_once(campaign):
+    """A misspelt key, a bad band and a missing file in one recording: all three in one error
+    (only the first was, so fixing them took three runs)."""
+    bad = GOOD.replace('method = "real-part"', 'method = "real-part"\nmode = 2', 1)
+    bad = bad.replace("band_hz = [4.85, 5.12]", "band_hz = [5.12, 4.85]", 1)
+    bad = bad.replace('file = "5.1/mode1_uncontrolled.uff"', 'file = "5.1/missing.uff"', 1)
+    with pytest.raises(InputError) as err:
+        manifest.load(_write(campaign, bad))
+    message = err.value.message
+    assert message.startswith("3 problems: ")
+    for part in ("unknown key 'mode' (did you mean 'modes'?)", "not an increasing pair",
+                 "'5.1/missing.uff' named by the manifest does not exist"):
+        assert part in message

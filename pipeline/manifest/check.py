@@ -230,54 +230,111 @@ def _frf_options(rec: dict, where: str, path: Path) -> tuple[tuple[str, object],
     return tuple(sorted(found.items()))
 
 
+class _Several(InputError):
+    """Several independent problems of one recording (:func:`_recording`), each listed."""
+
+    def __init__(self, errors: list[InputError]):
+        super().__init__("; ".join(e.message for e in errors), errors[0].file)
+        self.errors = errors
+
+
 def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Recording:
-    """One recording table, checked (raises the first problem it finds)."""
+    """One recording table, checked: every problem found that does not follow from another
+    (an unknown key, a bad condition, kind, role, dataset, modes, form, file or band) is raised
+    together (:class:`_Several`), not only the first."""
     intern = sys.intern  # the names every recording repeats are kept once
     rwhere = f"{where}, recording {j}"
     if not isinstance(rec, dict):
         raise InputError(f"{rwhere} is not a table", path)
-    _known_keys(rec, RECORDING_KEYS, rwhere, path)
-    condition = _need(rec, "condition", str, rwhere, path)
+    errors: list[InputError] = []
+
+    def attempt(check, default=None):
+        try:
+            return check()
+        except InputError as err:
+            errors.append(err)
+            return default
+
+    attempt(lambda: _known_keys(rec, RECORDING_KEYS, rwhere, path))
+    condition = attempt(lambda: _condition(rec, rwhere, path))
+    kind = attempt(lambda: _kind(rec, rwhere, path))
+    method = attempt(lambda: _method(rec, kind, condition, rwhere, path)) if kind else None
+    role = attempt(lambda: _role(rec, kind, rwhere, path)) if kind else None
+    dataset = attempt(lambda: _dataset(rec, rwhere, path))
+    n_modes = attempt(lambda: _modes(rec, kind, rwhere, path))
+    form = attempt(lambda: _form(rec, rwhere, path))
+    file = attempt(lambda: _need(rec, "file", str, rwhere, path))
+    full = attempt(lambda: inside(file)) if file is not None else None
+    frf = attempt(lambda: _frf_options(rec, rwhere, path)) if kind == "time-frf" else None
+    band = (attempt(lambda: _band(_need(rec, "band_hz", list, rwhere, path), rwhere, path))
+            if kind in MEASURED else None)
+    if errors:
+        raise errors[0] if len(errors) == 1 else _Several(errors)
+    return Recording(
+        experiment=exp_id, condition=intern(condition), kind=intern(kind),
+        role=intern(role), file=file, path=full, method=intern(method), band_hz=band,
+        dataset=dataset, modes=n_modes, form=form, frf=frf)
+
+
+def _condition(rec: dict, where: str, path: Path) -> str:
+    condition = _need(rec, "condition", str, where, path)
     if not _CONDITION.fullmatch(condition):
-        raise InputError(f"{rwhere}: condition {condition!r} must be a simple name (letters, "
+        raise InputError(f"{where}: condition {condition!r} must be a simple name (letters, "
                          "digits, '-' and '_'; e.g. uncontrolled, controlled, open-loop)", path)
-    kind = _need(rec, "kind", str, rwhere, path)
+    return condition
+
+
+def _kind(rec: dict, where: str, path: Path) -> str:
+    kind = _need(rec, "kind", str, where, path)
     if kind not in METHODS:
-        raise InputError(f"{rwhere}: kind {kind!r} is not one of {', '.join(METHODS)}", path)
-    method = _need(rec, "method", str, rwhere, path)
+        raise InputError(f"{where}: kind {kind!r} is not one of {', '.join(METHODS)}", path)
+    return kind
+
+
+def _method(rec: dict, kind: str, condition: str | None, where: str, path: Path) -> str:
+    method = _need(rec, "method", str, where, path)
     if method not in METHODS[kind]:
-        raise InputError(f"{rwhere}: method {method!r} does not reduce a {kind} record "
+        raise InputError(f"{where}: method {method!r} does not reduce a {kind} record "
                          f"(use {', '.join(METHODS[kind])})", path)
-    if (condition == "model") == (kind in MEASURED):
-        raise InputError(f"{rwhere}: a {kind} is {'not ' if kind in MEASURED else ''}"
+    if condition is not None and (condition == "model") == (kind in MEASURED):
+        raise InputError(f"{where}: a {kind} is {'not ' if kind in MEASURED else ''}"
                          "recorded under the condition 'model'", path)
+    return method
+
+
+def _role(rec: dict, kind: str, where: str, path: Path) -> str:
     # the role defaults to the kind, as a simple name (frf-set -> frf_set)
     role = rec.get("role", None if kind == "time" else kind.replace("-", "_"))
     if role is None:
-        raise InputError(f"{rwhere}: a time record needs a role (what it records, e.g. "
+        raise InputError(f"{where}: a time record needs a role (what it records, e.g. "
                          "role = \"decay\")", path)
     if not isinstance(role, str) or not role.isidentifier():
-        raise InputError(f"{rwhere}: role {role!r} must be a simple name", path)
+        raise InputError(f"{where}: role {role!r} must be a simple name", path)
+    return role
+
+
+def _dataset(rec: dict, where: str, path: Path) -> int | None:
     dataset = rec.get("dataset")
     if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
-        raise InputError(f"{rwhere}: dataset = {dataset!r} is not a positive integer", path)
+        raise InputError(f"{where}: dataset = {dataset!r} is not a positive integer", path)
+    return dataset
+
+
+def _modes(rec: dict, kind: str | None, where: str, path: Path) -> int | None:
     # a set's modes are chosen from its stabilization diagram unless the manifest says how many
     n_modes = rec.get("modes", None if kind == "frf-set" else 1)
     if n_modes is not None and (not isinstance(n_modes, int) or isinstance(n_modes, bool) or
                                 n_modes < 1):
-        raise InputError(f"{rwhere}: modes = {n_modes!r} is not a positive integer", path)
+        raise InputError(f"{where}: modes = {n_modes!r} is not a positive integer", path)
+    return n_modes
+
+
+def _form(rec: dict, where: str, path: Path) -> str | None:
     form = rec.get("form")
     if form is not None and form not in ("receptance", "mobility", "accelerance", "ratio"):
-        raise InputError(f"{rwhere}: form = {form!r} is not one of receptance, mobility, "
+        raise InputError(f"{where}: form = {form!r} is not one of receptance, mobility, "
                          "accelerance, ratio", path)
-    file = _need(rec, "file", str, rwhere, path)
-    frf = _frf_options(rec, rwhere, path) if kind == "time-frf" else None
-    return Recording(
-        experiment=exp_id, condition=intern(condition), kind=intern(kind),
-        role=intern(role), file=file, path=inside(file), method=intern(method),
-        band_hz=(_band(_need(rec, "band_hz", list, rwhere, path), rwhere, path)
-                 if kind in MEASURED else None),
-        dataset=dataset, modes=n_modes, form=form, frf=frf)
+    return form
 
 
 def checked(data: dict, path: Path, blocks=None) -> Manifest:
@@ -349,6 +406,9 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
                 try:
                     recordings.append(_recording(rec, j, where, exp_id, inside, path))
+                except _Several as several:
+                    for err in several.errors:
+                        problems.add(err, i, j)
                 except InputError as err:
                     problems.add(err, i, j)
             keys = [r.key for r in recordings]
