@@ -35,12 +35,13 @@ from pathlib import Path
 from pipeline import manifest as manifest_module
 from pipeline.errors import InputError, located
 from pipeline.manifest import Manifest, Recording
-from pipeline.campaign.jobs import Job, Outcome, land, partner_of, reduce_job
+from pipeline.campaign.jobs import Job, Outcome, partner_of, reduce_job
 from pipeline.campaign.pool import Workers
 from pipeline.campaign.state import State, _digest
+from pipeline.io.atomic import write_texts
 
-__all__ = ["Job", "Outcome", "Summary", "partner_of", "plan", "reduce_campaign", "reduce_job",
-           "table_inputs"]
+__all__ = ["Index", "Job", "Outcome", "Summary", "index", "iter_jobs", "partner_of",
+           "reduce_campaign", "reduce_job"]
 
 #: The campaign's results, one row per recording, mode and method (below REPORTS).
 RESULTS_FILE = "results.csv"
@@ -102,30 +103,6 @@ class Summary:
             parts.append(f"tables not rebuilt for refused inputs: {', '.join(self.tables_blocked)}")
         tail = f"; report: {self.report}" if self.report else ""
         return f"campaign: {', '.join(parts)} ({self.wall_s:.1f} s){tail}"
-
-
-def plan(m: Manifest, build: str, code: str = "") -> tuple[list[Job], list[Recording]]:
-    """The recording jobs of manifest `m` (for the code of digest `code`), and the simulation
-    recordings (reduced after them).
-
-    Parameters
-    ----------
-    m : Manifest
-        The campaign.
-    build : str
-        The build folder.
-    code : str
-        The reduction code's digest.
-
-    Returns
-    -------
-    jobs : list of Job
-        One per recording to reduce.
-    simulations : list of Recording
-        The simulation recordings.
-    """
-    jobs = list(iter_jobs(m, build, code))
-    return jobs, [r for e in m.experiments for r in e.recordings if _is_simulation(r)]
 
 
 def _is_simulation(rec: Recording) -> bool:
@@ -202,26 +179,6 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
     return digest, "reduced", None
 
 
-def table_inputs(m: Manifest, table: str) -> tuple[list[str], list[Recording]]:
-    """The result keys a table reads (in make's order, once each) and its reference files.
-
-    Parameters
-    ----------
-    m : Manifest
-        The campaign.
-    table : str
-        A table's number.
-
-    Returns
-    -------
-    keys : list of str
-        The result keys.
-    references : list of Recording
-        Its reference files.
-    """
-    return _index(m).tables.get(table, ([], []))
-
-
 def _inputs(table: str, recs: list[Recording]) -> tuple[list[str], list[Recording]]:
     if table == "methods":
         keys = [r.key for r in recs if r.method in COMPARED]
@@ -231,7 +188,7 @@ def _inputs(table: str, recs: list[Recording]) -> tuple[list[str], list[Recordin
 
 
 @dataclass(frozen=True)
-class _Index:
+class Index:
     """What the tables and the simulations of a campaign read, found in one pass over it."""
 
     tables: dict[str, tuple[list[str], list[Recording]]]  # table -> (result keys, references)
@@ -247,7 +204,19 @@ class _Index:
         return {k for keys, _ in self.tables.values() for k in keys}
 
 
-def _index(m: Manifest) -> _Index:
+def index(m: Manifest) -> Index:
+    """What the tables and the simulations of a campaign read.
+
+    Parameters
+    ----------
+    m : Manifest
+        The campaign.
+
+    Returns
+    -------
+    Index
+        Each table's result keys and reference files, the simulations, the reference files.
+    """
     recs: dict[str, list[Recording]] = {t: [] for t in TABLE_FILES}
     simulations, references = [], []
     thesis = False
@@ -259,7 +228,7 @@ def _index(m: Manifest) -> _Index:
         simulations += [r for r in exp.recordings if _is_simulation(r)]
         references += [r for r in exp.recordings if r.kind in REFERENCE_KINDS]
     tables = {t: _inputs(t, rs) for t, rs in recs.items()}
-    return _Index({t: v for t, v in tables.items() if v[0] or v[1]}, simulations, references,
+    return Index({t: v for t, v in tables.items() if v[0] or v[1]}, simulations, references,
                   thesis)
 
 
@@ -361,7 +330,7 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
     if state.set_aside:
         print(f"warning: {state.set_aside}", file=stream)
     try:
-        run = _Run(m, build, reports, state, code_digest(), _index(m))
+        run = _Run(m, build, reports, state, code_digest(), index(m))
         run.reduce(workers, run.plan(), stream)
         run.simulate()
         built, report_path = run.outputs(workers)
@@ -392,7 +361,7 @@ class _Run:
     reports: str
     state: State
     code: str
-    index: _Index
+    index: Index
     digests: dict = field(default_factory=dict)  # result key -> digest (None: refused)
     every: object = field(default_factory=sha256)  # the results' and the report's digest
     refusal_of: dict = field(default_factory=dict)  # recording key -> why, in order
@@ -446,7 +415,7 @@ class _Run:
                 self.refuse(job.key, outcome.refusal)
                 self.state.done(job.key, job.digest, outcome.refusal)
             else:
-                land(outcome)
+                write_texts(outcome.texts)
                 self.state.done(job.key, job.digest, outputs=outcome.texts)
                 self.reduced += 1
 

@@ -1,6 +1,6 @@
-"""The unit of work of the campaign engine: a recording's :class:`Job`, what a worker computes
-for it (:func:`reduce_job`) and returns (:class:`Outcome`), and how the engine puts it in place
-(:func:`land`)."""
+"""The unit of work of the campaign engine: a recording's :class:`Job` and what a worker returns
+for it (:func:`reduce_job`, :class:`Outcome`); the reduction itself is
+:func:`pipeline.stages.recording.reduce_recording`."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 from pipeline.errors import InputError, located
 from pipeline.manifest import Experiment, Recording
+from pipeline.stages.recording import partner_of, reduce_recording
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,120 +141,6 @@ class Outcome:
     input_sha256: tuple[str, ...] = ()
 
 
-def partner_of(experiment: Experiment, rec: Recording) -> Recording | None:
-    """The accelerometer recording a coupling or k31 recording is reduced with: its FRF against
-    the drive, from the same measurement.
-
-    Parameters
-    ----------
-    experiment : Experiment
-        The recording's experiment.
-    rec : Recording
-        A coupling or k31 recording.
-
-    Returns
-    -------
-    Recording or None
-        The accelerometer recording, None where the experiment has none.
-    """
-    for r in experiment.recordings:
-        if r.condition == rec.condition and r.role == "accelerometer" and r.kind == "frf":
-            return r
-    return None
-
-
-def _ingest(rec: Recording, csv_path: str):
-    """Ingest `rec`'s raw file: the canonical CSV text, and the record read back from it. A
-    ``time-frf`` recording's FRF is estimated from its time records first (as ``pipeline frf``
-    does, its settings kept in the CSV)."""
-    from pipeline.io import csv as csv_format
-    from pipeline.io import read_canonical, read_record
-
-    if rec.kind == "time-frf":
-        record = _estimated_frf(rec)
-    else:
-        record = read_record(rec.path, rec.kind, rec.dataset)
-    text, numbers = csv_format.canonical(record)
-    return text, read_canonical(csv_path, text, "frf" if rec.kind == "time-frf" else rec.kind,
-                                numbers)
-
-
-def _estimated_frf(rec: Recording):
-    """The FRF of a ``time-frf`` recording: its output channel over its input channel."""
-    from pipeline.spectral import FRFSettings
-    from pipeline.stages.spectra import frf
-
-    opts = rec.frf_options()
-    _, est = frf([rec.path], input_channel=opts["input"], outputs=[opts["output"]],
-                 settings=FRFSettings(**rec.frf_settings()), df_hz=opts.get("df_hz"),
-                 segment_s=opts.get("segment_s"))
-    return est.frfs[0]
-
-
-def _compute(job: Job) -> dict[str, str]:
-    from pipeline import stages
-
-    rec, exp = job.recording, job.experiment
-    if rec.kind == "deck":
-        from pipeline.io import bdf
-
-        out, modes = stages.fe(bdf.read(rec.path), file=rec.path, recording=rec)
-        return {job.out(".json"): stages.json_text(out),
-                job.out(".shapes.csv"): stages.shapes_csv(modes)}
-    if rec.kind == "frf-set":
-        out, _, _ = stages.modal([rec.path], band_hz=rec.band_hz, n_modes=rec.modes,
-                                 recording=rec)
-        return {job.out(".json"): stages.json_text(out)}
-    csv_path = job.out(".csv")
-    text, record = _ingest(rec, csv_path)
-    texts = {csv_path: text}
-    estimate = None  # the damping estimate, where the recording has one
-    if rec.method in ("k31", "coupling"):
-        from pipeline.sensor import load_params
-
-        params_path = stages.params_file(exp)
-        if params_path is None:
-            raise InputError(f"recording {rec.key!r} ({rec.method}) needs a parameter file: its "
-                             "experiment names none (a recording of kind 'parameters')")
-        params = load_params(params_path)
-    if rec.method == "coupling":
-        partner = partner_of(exp, rec)
-        if partner is None:
-            raise InputError(f"recording {rec.key!r} (method coupling) needs an FRF recording "
-                             f"with role 'accelerometer' under the condition {rec.condition!r}")
-        accel_path = job.out(".csv", partner.key)
-        _, accel = _ingest(partner, accel_path)
-        out = stages.coupling(stages.as_ratio(record), stages.as_ratio(accel), params,
-                              film_file=csv_path, accel_file=accel_path, params_path=params_path,
-                              drive_v_rms=stages.drive_v_rms(exp, job.manifest_path),
-                              band_hz=rec.band_hz, recording=rec)
-    elif rec.method == "k31":
-        partner = partner_of(exp, rec)
-        drive = drive_path = None
-        if partner is not None:  # the drive FRF separates the film channel's noise (pipeline.k31)
-            drive_path = job.out(".csv", partner.key)
-            _, drive = _ingest(partner, drive_path)
-        out = stages.k31(stages.as_ratio(record), params, file=csv_path, params_path=params_path,
-                         band_hz=rec.band_hz, drive=drive, drive_file=drive_path, recording=rec)
-    elif rec.method == "modes":
-        out = stages.modes(stages.stated_form(record, None, rec), file=csv_path,
-                           band_hz=rec.band_hz, recording=rec)
-    elif rec.method == "peak-to-peak":
-        out = stages.voltage(record, file=csv_path, band_hz=rec.band_hz, recording=rec)
-    else:
-        if rec.kind in ("frf", "time-frf"):
-            record = stages.stated_form(record, None, rec)
-        estimate = stages.estimate(record, file=csv_path, method=rec.method,
-                                   band_hz=rec.band_hz, n_modes=rec.modes)
-        out = stages.damping(record, file=csv_path, method=rec.method, band_hz=rec.band_hz,
-                             n_modes=rec.modes, recording=rec, result=estimate)
-    texts[job.out(".json")] = stages.json_text(out)
-    if job.compared:  # the recording's own estimate is one of those compared: not redone
-        texts[job.out(".methods.json")] = stages.json_text(
-            stages.compare(record, file=csv_path, recording=rec, known=estimate))
-    return texts
-
-
 @functools.cache
 def _worker_code() -> str:
     from pipeline.digest import code_digest
@@ -285,7 +172,8 @@ def reduce_job(job: Job) -> Outcome:
         os.chdir(job.cwd)
     try:
         before = _hashes(job)
-        texts = _compute(job)
+        texts = reduce_recording(job.recording, job.experiment, job.out, job.manifest_path,
+                                 job.compared)
         read = before if _hashes(job) == before else ()
     except InputError as err:
         return Outcome(job.key, refusal=located(err, job.manifest_path, job.key,
@@ -308,16 +196,3 @@ def _settled(job: Job, before) -> tuple[str, ...]:
         return before if _hashes(job) == before else ()
     except OSError:
         return ()
-
-
-def land(outcome: Outcome) -> None:
-    """Put a reduced recording's outputs in place, each atomically (:mod:`pipeline.io.atomic`).
-
-    Parameters
-    ----------
-    outcome : Outcome
-        A recording's outcome (not a refusal).
-    """
-    from pipeline.io.atomic import write_texts
-
-    write_texts(outcome.texts)

@@ -26,16 +26,16 @@ def cmd_manifest(args: argparse.Namespace) -> None:
     from pipeline import campaign, manifest
 
     m = manifest.load(args.manifest)
-    jobs, simulations = campaign.plan(m, args.build)
-    print(f"{args.manifest}: {m.title}: {len(jobs) + len(simulations)} recordings to reduce")
+    jobs, found = list(campaign.iter_jobs(m, args.build)), campaign.index(m)
+    print(f"{args.manifest}: {m.title}: {len(jobs) + len(found.simulations)} recordings to reduce")
     for job in jobs:
         rec = job.recording
         print(f"  {job.key}: {rec.method} of {rec.path} -> {', '.join(job.outputs())}")
-    for rec in simulations:
+    for rec in found.simulations:
         print(f"  {rec.key}: simulate ({rec.path} and the Table 5-3 results) -> "
               f"{args.build}/{rec.key}.json")
     for table in campaign.TABLE_FILES:
-        keys, refs = campaign.table_inputs(m, table)
+        keys, refs = found.tables.get(table, ([], []))
         if keys or refs:
             print(f"  table {table}: from {len(keys)} results" +
                   (f" and {', '.join(str(r.path) for r in refs)}" if refs else ""))

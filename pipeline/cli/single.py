@@ -424,7 +424,7 @@ def cmd_k31(args: argparse.Namespace) -> None:
     frf = stages.as_ratio(read_frf(args.input, args.dataset))  # Va/Vf: a voltage ratio
     drive_file, drive_dataset = args.drive, args.drive_dataset
     if drive_file is None and rec is not None:
-        from pipeline.campaign import partner_of
+        from pipeline.stages.recording import partner_of
 
         partner = partner_of(experiment_of(args, rec), rec)
         if partner is not None:
