@@ -392,9 +392,10 @@ def test_csv_dialects_analyzers_write(tmp_path, name, text):
     assert rec.form == "unspecified"
     np.testing.assert_allclose(rec.freq_hz, F, rtol=1e-12)
     np.testing.assert_allclose(rec.h, H, rtol=1e-9, atol=1e-12 * np.abs(H).max())
-    with pytest.raises(InputError, match="give --form receptance"):
+    with pytest.raises(InputError, match=r"give its form \(--form receptance"):
         rec.require_form("the real part")
     assert rec.with_form("accelerance").form == "accelerance"
+    assert read_frf(path, form="accelerance").form == "accelerance"  # the API's own form=
 
 
 def test_csv_frf_units_from_the_header_and_latin1(tmp_path):

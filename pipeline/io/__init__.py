@@ -169,7 +169,8 @@ def _select(entries: list[Entry], path: str | Path, kind: str,
                      path)
 
 
-def read_frf(path: str | Path, dataset: int | None = None) -> FRFRecord:
+def read_frf(path: str | Path, dataset: int | None = None, *,
+             form: str | None = None) -> FRFRecord:
     """Read one FRF (with its coherence where the file has one), SI units.
 
     Parameters
@@ -178,6 +179,9 @@ def read_frf(path: str | Path, dataset: int | None = None) -> FRFRecord:
         A ``.uff``/``.unv`` or ``.csv`` file.
     dataset : int, optional
         Position of the dataset in the file, from 1; needed when the file holds several FRFs.
+    form : {"receptance", "mobility", "accelerance", "ratio"}, optional
+        What the FRF relates, for a file that does not say (a CSV without units: its values
+        are taken as SI); a file that states another form is refused.
 
     Returns
     -------
@@ -191,7 +195,8 @@ def read_frf(path: str | Path, dataset: int | None = None) -> FRFRecord:
     >>> frf.form, frf.freq_hz.size, frf.n_averages
     ('accelerance', 451, 10)
     """
-    return _pick(path, "frf", dataset)
+    rec = _pick(path, "frf", dataset)
+    return rec if form is None else rec.with_form(form)
 
 
 def read_time(path: str | Path, dataset: int | None = None) -> TimeRecord:

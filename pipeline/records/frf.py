@@ -122,13 +122,14 @@ class FRFRecord:
         Raises
         ------
         InputError
-            Naming the forms the user may state with ``--form``.
+            Naming the forms the user may state (``--form``, ``form=``, the manifest's ``form``).
         """
         if self.form == UNSPECIFIED:
             raise InputError(
                 f"the file does not say what the FRF relates (no units), and {what} depends on "
-                f"it: give --form {'|'.join(STATED_FORMS)} (or '# response_unit:' and "
-                "'# reference_unit:' lines)", self.source or None)
+                f"it: give its form (--form {'|'.join(STATED_FORMS)}; form= in read_frf, "
+                "form = in a manifest; or '# response_unit:' and '# reference_unit:' lines)",
+                self.source or None)
 
     def with_form(self, form: str) -> "FRFRecord":
         """The same lines with the form stated by the user (values kept, taken as SI).
