@@ -330,23 +330,6 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
                             "PASS" if ratio <= RMS_TARGET else "FAIL")}
 
 
-def _die_with_parent() -> None:
-    """A worker's initializer: the kernel kills the worker when the process that started it
-    dies (Linux's PR_SET_PDEATHSIG). Without it loky's workers outlived a kill -9 of the
-    client, idle, until their 300 s timeout, and its resource tracker with them."""
-    import ctypes
-    import os
-    import signal
-    import sys
-
-    if not sys.platform.startswith("linux"):
-        return
-    parent = os.getppid()
-    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # the parent died before the call
-        os._exit(1)
-
-
 def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     """Monte Carlo of every case; rows of :data:`COLUMNS`.
 
@@ -364,11 +347,16 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     list of dict
         One row per case and method (fit, real part, half power; decrement, sine fit).
     """
+    import os
+
     from loky import get_reusable_executor
+
+    from pipeline.campaign.pool import die_with_parent
 
     rows = []
     seq = np.random.SeedSequence(SEED)
-    pool = get_reusable_executor(max_workers=workers, initializer=_die_with_parent)
+    pool = get_reusable_executor(max_workers=workers, initializer=die_with_parent,
+                                 initargs=(os.getpid(),))
     for case, child in zip(cases, seq.spawn(len(cases))):
         seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
         draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))

@@ -97,7 +97,13 @@ def _kills(campaign: Path, tmp: Path, reference: dict, summary: bytes) -> list[d
               (build / "campaign.json").read_bytes() == summary)
         passed += ok
         if not ok:
-            notes.append(f"kill {k}: {len(alive)} alive, {len(left)} pymp, rc {res.returncode}")
+            names = []
+            for p in alive:
+                try:
+                    names.append(" ".join(p.cmdline())[-60:])
+                except psutil.Error:
+                    names.append(str(p.pid))
+            notes.append(f"kill {k}: alive {names}, {len(left)} pymp, rc {res.returncode}")
     return [_row("kill -9 of the client at random moments, then a rerun", KILLS, passed, notes)]
 
 

@@ -57,29 +57,35 @@ def _batches(pending: Iterable[Job], size: int) -> Iterator[list[Job]]:
         yield task
 
 
-def die_with_parent() -> None:
+def die_with_parent(parent: int | None = None) -> None:
     """A worker's initializer: the kernel kills the worker when the process that started it dies
     (Linux's PR_SET_PDEATHSIG), and the numerical libraries' thread pools run on one thread.
 
     loky's workers otherwise outlive a kill -9 of the engine, idle until their timeout (300 s),
-    and go on writing what they were computing. The pool's workers are the parallelism: with a
-    BLAS pool each as wide as the machine, the shipped campaign's reductions took 1.7 x longer
-    on 2 CPUs (a Dask worker's nanny sets the same limits by default).
+    and go on writing what they were computing. `parent` is the engine's process id: a worker
+    whose engine died before this call ran (while it was starting) has another parent by then
+    and ends at once (its own parent id read here would be the orphan's, and match). The
+    pool's workers are the parallelism: with a BLAS pool each as wide as the machine, the
+    shipped campaign's reductions took 1.7 x longer on 2 CPUs.
+
+    Parameters
+    ----------
+    parent : int, optional
+        The process id the worker must still be the child of (default: its parent now).
     """
-    import ctypes
     import os
-    import signal
     import sys
 
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
+        if os.getppid() != (parent if parent is not None else os.getppid()):
+            os._exit(1)  # the engine died before the call
     from threadpoolctl import threadpool_limits
 
     threadpool_limits(limits=1)
-    if not sys.platform.startswith("linux"):
-        return
-    parent = os.getppid()
-    ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # the parent died before the call
-        os._exit(1)
 
 
 def local_pool(jobs: int) -> Executor:
@@ -97,7 +103,10 @@ def local_pool(jobs: int) -> Executor:
     """
     from loky import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent)
+    import os
+
+    return ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
+                               initargs=(os.getpid(),))
 
 
 def dask_executor(address: str):
