@@ -398,6 +398,24 @@ def test_csv_dialects_analyzers_write(tmp_path, name, text):
     assert read_frf(path, form="accelerance").form == "accelerance"  # the API's own form=
 
 
+@pytest.mark.parametrize("header,sep,comma", [
+    ("Frequency (Hz),Real Part,Imaginary Part", ",", False),
+    ("freq_hz,H1_real,H1_imag", ",", False),
+    ("Frequenz [Hz];Realteil;Imaginärteil", ";", True),  # a German export, decimal commas
+])
+def test_csv_frf_headers_as_analyzers_spell_them(tmp_path, header, sep, comma):
+    """Real and imaginary parts spelt Real Part / Imaginary Part, H1_real / H1_imag, Realteil /
+    Imaginärteil were refused (Real Part alone was accepted)."""
+    rows = "".join(f"{float(f)!r}{sep}{float(h.real)!r}{sep}{float(h.imag)!r}\n"
+                   for f, h in zip(F, H))
+    path = tmp_path / "x.csv"
+    path.write_text(header + "\n" + (rows.replace(".", ",") if comma else rows),
+                    encoding="utf-8")
+    rec = read_frf(path)
+    np.testing.assert_allclose(rec.freq_hz, F, rtol=1e-12)
+    np.testing.assert_allclose(rec.h, H, rtol=1e-9, atol=1e-12 * np.abs(H).max())
+
+
 def test_csv_frf_units_from_the_header_and_latin1(tmp_path):
     rows = _frf_text(zip(F, H), lambda f, h: f"{f!r};{abs(h) / 9.80665!r};"
                      f"{float(np.degrees(np.angle(h)))!r}\n")

@@ -11,11 +11,17 @@ import re
 
 #: Column roles by header name (lower case, unit removed, spaces and dashes as underscores).
 _ROLES = [
-    ("freq", re.compile(r"(f|freq|frequency|frequencies|hz|f_hz|freq_hz|frequency_hz|x_value)")),
-    ("time", re.compile(r"(t|time|time_s|t_s|x_value)")),
-    ("re", re.compile(r"(re|real|real_part|re_?h|h_?re|frf_?re|re_?frf)")),
-    ("im", re.compile(r"(im|imag|imaginary|imag_part|im_?h|h_?im|frf_?im|im_?frf)")),
-    ("mag", re.compile(r"(mag|magnitude|amp|ampl|amplitude|abs|\|h\||h_?mag|modulus|mod)")),
+    ("freq", re.compile(r"(f|freq|frequency|frequencies|frequenz|fréquence|frecuencia|hz|f_hz|"
+                        r"freq_hz|frequency_hz|x_value)")),
+    ("time", re.compile(r"(t|time|zeit|temps|tiempo|time_s|t_s|x_value)")),
+    # the real and imaginary parts as analyzers and spreadsheets spell them: Real Part,
+    # H1_real, Re(H), German Realteil / Imaginärteil
+    ("re", re.compile(r"(re|real|real_?part|re_?part|realteil|partie_réelle|parte_real|"
+                      r"(h\d?|frf)_?(re|real)|(re|real)_?(h\d?|frf))")),
+    ("im", re.compile(r"(im|imag|imaginary|imag_?part|imaginary_?part|im_?part|imaginärteil|"
+                      r"imaginaerteil|partie_imaginaire|parte_imaginaria|"
+                      r"(h\d?|frf)_?(im|imag|imaginary)|(im|imag|imaginary)_?(h\d?|frf))")),
+    ("mag", re.compile(r"(mag|magnitude|amp|ampl|amplitude|betrag|abs|\|h\||h_?mag|modulus|mod)")),
     ("mag_db", re.compile(r"(mag|magnitude|amp|ampl|amplitude|level|h)_?db|db")),
     ("phase", re.compile(r"(phase|ph|arg|angle|h_?phase)")),
     ("phase_deg", re.compile(r"(phase|ph|arg|angle)_?deg")),
