@@ -416,6 +416,18 @@ def test_csv_frf_headers_as_analyzers_spell_them(tmp_path, header, sep, comma):
     np.testing.assert_allclose(rec.h, H, rtol=1e-9, atol=1e-12 * np.abs(H).max())
 
 
+def test_an_uncommented_preamble_before_the_header_is_read_as_settings(tmp_path):
+    """Analyzers' text exports start with lines such as ``Units: Ratio`` or ``Title:<tab>...``,
+    uncommented: they are settings, as ``# key: value`` comments are (the first was read as the
+    header and the file refused)."""
+    rows = "".join(f"{float(f)!r},{float(h.real)!r},{float(h.imag)!r}\n" for f, h in zip(F, H))
+    path = tmp_path / "x.txt"
+    path.write_text("Title:\thammer test, point 7\nUnits: Ratio\nfreq_hz,re,im\n" + rows)
+    rec = read_frf(path)
+    assert rec.settings["title"] == "hammer test, point 7"
+    np.testing.assert_allclose(rec.h, H, rtol=1e-9, atol=1e-12 * np.abs(H).max())
+
+
 def test_csv_frf_units_from_the_header_and_latin1(tmp_path):
     rows = _frf_text(zip(F, H), lambda f, h: f"{f!r};{abs(h) / 9.80665!r};"
                      f"{float(np.degrees(np.angle(h)))!r}\n")

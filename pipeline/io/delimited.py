@@ -217,6 +217,11 @@ class Body:
 PREAMBLE_CHARS = 1 << 16
 
 
+#: A line before the header that states a setting, as analyzers' text exports write them
+#: uncommented (``Units: Ratio``, ``Title:\thammer test``): a name, a colon, its value.
+_PREAMBLE_LINE = re.compile(r"([A-Za-z][A-Za-z0-9 _./()-]*?)\s*:\s*(.*)", re.S)
+
+
 def _is_number(cell: str) -> bool:
     try:
         float(cell.strip().replace(",", "."))
@@ -244,6 +249,10 @@ def _preamble(text: str) -> tuple[dict[str, str], list[str] | None, int, int, Di
             if ":" in body:
                 key, value = body.split(":", 1)
                 settings[key.strip().lower()] = value.strip().strip(",;\t").strip()
+            continue
+        said = _PREAMBLE_LINE.fullmatch(line.strip())
+        if said is not None:  # an analyzer's uncommented "Units: Ratio" line before the header
+            settings[said.group(1).strip().lower()] = said.group(2).strip()
             continue
         line = line.rstrip("\r\n")
         rest = text[after:after + 4096].splitlines()
