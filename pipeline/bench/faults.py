@@ -52,6 +52,13 @@ def _reduce(campaign: Path, build: Path, *extra: str, env=None) -> subprocess.Co
                           env=env or ENV, cwd=build.parent)
 
 
+def _started(campaign: Path, build: Path, *extra: str) -> subprocess.Popen:
+    """`pipeline reduce` started on `campaign` into `build`, its output captured."""
+    return subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign), "--build",
+                             str(build), *extra], env=ENV, cwd=build.parent,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
 def _clean(res: subprocess.CompletedProcess) -> bool:
     return res.returncode == 0 and "Traceback" not in res.stderr
 
@@ -162,9 +169,7 @@ def _changed(campaign: Path, tmp: Path, reference: dict) -> list[dict]:
         build = _fresh(tmp)
         victim = files[len(files) // 2 + k]
         original, st = victim.read_bytes(), victim.stat()
-        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
-                                 "--build", str(build), "--jobs", "2"], env=ENV, cwd=tmp,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = _started(campaign, build, "--jobs", "2")
         deadline = time.monotonic() + 120
         while (not list(build.rglob("*.json")) and time.monotonic() < deadline and
                proc.poll() is None):
@@ -211,10 +216,7 @@ def _dask(campaign: Path, tmp: Path, reference: dict) -> list[dict]:
     rows = []
     build = _fresh(tmp)
     with Cluster(_folder(tmp / "cluster1"), 2) as cluster:
-        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
-                                 "--build", str(build), "--scheduler", cluster.address],
-                                env=ENV, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
+        proc = _started(campaign, build, "--scheduler", cluster.address)
         _when(build, 3, proc)
         cluster.kill_one_worker()
         _, err = proc.communicate(timeout=300)
@@ -223,10 +225,7 @@ def _dask(campaign: Path, tmp: Path, reference: dict) -> list[dict]:
                      [] if ok else [err.strip()[-200:]]))
     build = _fresh(tmp)
     with Cluster(_folder(tmp / "cluster2"), 2) as cluster:
-        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
-                                 "--build", str(build), "--scheduler", cluster.address],
-                                env=ENV, cwd=tmp, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                text=True)
+        proc = _started(campaign, build, "--scheduler", cluster.address)
         _when(build, 3, proc)
         cluster.procs[0].kill()
         _, err = proc.communicate(timeout=300)
