@@ -235,11 +235,9 @@ def index(m: Manifest) -> Index:
 def _input_hash(state: State, path: str) -> str:
     """The SHA-256 of input file `path` (:meth:`State.file_hash`), its size checked first
     against the readers' limit (a 2 GB file was hashed for 40 s, then refused)."""
-    from pipeline.io import MAX_FILE_BYTES
+    from pipeline.io import check_size
 
-    size = os.stat(path).st_size
-    if size > MAX_FILE_BYTES:
-        raise InputError(f"file is {size} bytes, more than the {MAX_FILE_BYTES}-byte limit", path)
+    check_size(path, os.stat(path).st_size)
     return state.file_hash(path)
 
 

@@ -174,14 +174,13 @@ def reduce_job(job: Job) -> Outcome:
         before = _hashes(job)
         texts = reduce_recording(job.recording, job.experiment, job.out, job.manifest_path,
                                  job.compared)
-        read = before if _hashes(job) == before else ()
     except InputError as err:
         return Outcome(job.key, refusal=located(err, job.manifest_path, job.key,
                                                 (*job.outputs(), job.manifest_path)),
                        input_sha256=_settled(job, before))
     except OSError as err:
         return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}")
-    return Outcome(job.key, texts=texts, input_sha256=read)
+    return Outcome(job.key, texts=texts, input_sha256=_settled(job, before))
 
 
 def _hashes(job: Job) -> tuple[str, ...]:
@@ -191,7 +190,8 @@ def _hashes(job: Job) -> tuple[str, ...]:
 
 
 def _settled(job: Job, before) -> tuple[str, ...]:
-    """The input hashes `before` where the files still hold them (a refusal's), else ()."""
+    """The input hashes `before` where the files still hold them after the reduction, else ()
+    (changed, or gone, meanwhile)."""
     try:
         return before if _hashes(job) == before else ()
     except OSError:

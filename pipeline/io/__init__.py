@@ -69,6 +69,26 @@ def check_file(path: Path, limit: int) -> None:
     size = path.stat().st_size
     if size == 0:
         raise InputError("file is empty", path)
+    check_size(path, size, limit)
+
+
+def check_size(path, size: int, limit: int = MAX_FILE_BYTES) -> None:
+    """Refuse a file of `size` bytes larger than `limit` (before it is read or hashed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (named in the refusal).
+    size : int
+        Its size, bytes.
+    limit : int
+        Largest size, bytes.
+
+    Raises
+    ------
+    InputError
+        Naming the size and the limit.
+    """
     if size > limit:
         raise InputError(f"file is {size} bytes, more than the {limit}-byte limit", path)
 
