@@ -86,10 +86,10 @@ def peak_to_peak(rec: TimeRecord, band_hz: tuple[float, float], *,
     lo, hi = float(band_hz[0]), float(band_hz[1])
     nyquist = 0.5 * rec.fs_hz
     if not 0 < lo < hi:
-        raise InputError(f"band_hz=({lo}, {hi}) is not an increasing pair of positive frequencies",
+        raise InputError(f"band_hz=({lo:g}, {hi:g}) is not an increasing pair of positive frequencies",
                          src)
     if hi >= nyquist:
-        raise InputError(f"band_hz=({lo}, {hi}) reaches the Nyquist frequency {nyquist} Hz of the "
+        raise InputError(f"band_hz=({lo:g}, {hi:g}) reaches the Nyquist frequency {nyquist:.6g} Hz of the "
                          "record", src)
     p_lo, p_hi = lo * WIDEN[0], min(hi * WIDEN[1], 0.95 * nyquist)
     # the band-pass's and the Hilbert transform's end effects: EDGE_PERIODS periods of the low
@@ -97,7 +97,7 @@ def peak_to_peak(rec: TimeRecord, band_hz: tuple[float, float], *,
     edge = int(np.ceil(max(EDGE_PERIODS / p_lo, 3.0 / (p_hi - p_lo)) * rec.fs_hz))
     need = 2 * edge + int(np.ceil(2.0 / lo * rec.fs_hz))  # two trimmed ends and two periods
     if rec.values.size < need:
-        raise InputError(f"{rec.values.size} samples are too few for a signal at {lo} Hz "
+        raise InputError(f"{rec.values.size} samples are too few for a signal at {lo:g} Hz "
                          f"(at least {need})", src)
     x = rec.values - np.mean(rec.values)
     y, _ = zero_phase_bandpass(x, (p_lo, p_hi), rec.fs_hz, src)

@@ -7,7 +7,12 @@ The command line turns it into exit status 2 and one line on stderr,
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from os import PathLike
+
+#: The most items a message lists; the rest are counted (a file of 2,000 columns or 500
+#: datasets would otherwise make a line of many thousand characters).
+LISTED = 12
 
 
 class InputError(ValueError):
@@ -74,3 +79,31 @@ def located(err: InputError, manifest: str | None = None, key: str | None = None
     if manifest and key and (err.file is None or err.file in own):
         return f"{manifest}: recording {key}: {err.message}"
     return str(err)
+
+
+def listed(items: Iterable[object], sep: str = ", ", limit: int = LISTED) -> str:
+    """`items` joined by `sep` for a message, the first `limit` of them and a count of the rest.
+
+    Parameters
+    ----------
+    items : iterable
+        What to list (each shown with ``str``).
+    sep : str
+        The separator.
+    limit : int
+        The most items shown.
+
+    Returns
+    -------
+    str
+        ``"a, b, c"``, or ``"a, b, ... (and 498 more)"``.
+
+    Examples
+    --------
+    >>> listed(range(20), limit=3)
+    '0, 1, 2, ... (and 17 more)'
+    """
+    items = [str(i) for i in items]
+    if len(items) <= limit:
+        return sep.join(items)
+    return sep.join(items[:limit]) + f"{sep}... (and {len(items) - limit} more)"

@@ -25,7 +25,7 @@ import numpy as np
 
 from pipeline.damping.fit import fit_modes
 from pipeline.damping.lines import half_power_bounds
-from pipeline.errors import InputError
+from pipeline.errors import InputError, listed
 from pipeline.records import FRFRecord, fields_dict, plain
 
 
@@ -176,7 +176,7 @@ def search_modes(frf: FRFRecord, *, band_hz: tuple[float, float] | None = None,
                         peak_hz=float(f[i]), prominence_db=float(p),
                         method=f"single-mode fit over {lo:g}..{hi:g} Hz", flag=flag))
     if not out:
-        why = "; ".join(f"{r.peak_hz:g} Hz: {r.reason}" for r in rejected)
+        why = listed((f"{r.peak_hz:g} Hz: {r.reason}" for r in rejected), "; ")
         raise InputError(f"no resonance {prominence_db:g} dB above its surroundings in "
                          f"{f[0]:g}..{f[-1]:g} Hz" + (f" that the data support ({why})"
                                                      if why else ""), src)

@@ -39,7 +39,7 @@ def test_noise_free_sweep_is_exact_to_the_smoothing(rng):
 
 def test_refusals(rng):
     rec = _sweep(rng, 10.0, 3.75, 6.0, 0.05, 5.0, 0.04, noise=0.1)
-    with pytest.raises(InputError, match="reaches the Nyquist frequency 128.0 Hz"):
+    with pytest.raises(InputError, match="reaches the Nyquist frequency 128 Hz"):
         peak_to_peak(rec, (100.0, 130.0))
     with pytest.raises(InputError, match="not an increasing pair"):
         peak_to_peak(rec, (6.0, 3.0))

@@ -87,7 +87,7 @@ def test_refusals_are_one_line_with_exit_2_and_no_output(tmp_path, capsys, uff_f
                     "truncated")
     assert line.startswith(f"error: {truncated}: ")
     _refused(capsys, ["damping", str(uff_file), "--band", "10", "20", "-o", str(out)],
-             "lies outside the data 46.0..52.0 Hz")
+             "lies outside the data 46..52 Hz")
     _refused(capsys, ["damping", str(uff_file), "--band", "50.5", "52", "-o", str(out)],
              f"error: {uff_file}: ")
     _refused(capsys, ["damping", str(tmp_path / "none.uff"), "--band", "1", "2"], "no such file")
@@ -147,3 +147,60 @@ def test_a_campaign_stage_error_names_the_manifest_entry_not_the_intermediate(tm
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"error: {ROOT / 'raw/experiments.toml'}: recording {key}: band 5.5..5.9")
     assert str(ingested) not in err
+
+
+def test_help_prints_percent_once_and_lists_every_readable_format():
+    """Issue 35: descriptions printed "95 %%"; ingest and damping help left out .lvm and .mat."""
+    from pipeline.io import readable_suffixes
+
+    for stage in ("damping", "modal", "ingest", "compare", "voltage"):
+        text = _run(stage, "--help").stdout
+        assert "%%" not in text, stage
+        flat = "".join(text.split())
+        assert all(suffix in flat for suffix in readable_suffixes()), stage
+
+
+def test_a_stated_form_replaces_the_units_not_stated_line(tmp_path):
+    """Issue 35: after --form the output still said "assumed (units): not stated"."""
+    path = tmp_path / "plain.csv"
+    h = sdof_receptance(F, FN, ZETA)
+    path.write_text("freq,re,im\n" + "".join(f"{f:.17g},{z.real:.17g},{z.imag:.17g}\n"
+                                             for f, z in zip(F, h)))
+    out = _run("damping", str(path), "--method", "half-power", "--band", "46.5", "49.5",
+               "--form", "receptance")
+    assert out.returncode == 0, out.stderr
+    assert "not stated" not in out.stdout
+    assert "assumed (form_assumed): receptance (stated by the user" in out.stdout
+
+
+def test_ingest_reads_a_time_file_without_kind_and_suggests_it_when_frf_is_asked(tmp_path):
+    """Issue 35: ingest on a time record said "holds no FRF" instead of reading it."""
+    decay = ROOT / "raw" / "5.2" / "mode1_uncontrolled_decay.uff"
+    out = _run("ingest", str(decay), str(tmp_path / "decay.csv"))
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "decay.csv").read_text().startswith("# kind: time")
+    asked = _run("ingest", str(decay), str(tmp_path / "frf.csv"), "--kind", "frf")
+    assert asked.returncode == 2 and "only time records (read it as one)" in asked.stderr
+    assert not (tmp_path / "frf.csv").exists()
+
+
+def test_an_error_about_a_wide_file_is_a_line_of_reasonable_length(tmp_path):
+    """Issue 35: errors listing a file's datasets or columns ran to about 10,000 characters."""
+    path = tmp_path / "wide.csv"
+    names = [f"accelerometer_channel_{k}" for k in range(500)]
+    rows = [",".join([f"{t * 1e-3:g}"] + ["0.5"] * len(names)) for t in range(64)]
+    path.write_text("time," + ",".join(names) + "\n" + "\n".join(rows) + "\n")
+    out = _run("damping", str(path), "--method", "log-decrement")
+    assert out.returncode == 2 and out.stderr.count("\n") == 1
+    assert "holds 500 time records" in out.stderr and "(and 488 more)" in out.stderr
+    assert len(out.stderr) < 1000
+
+
+def test_messages_print_frequencies_without_float_noise(tmp_path):
+    """Issue 35: a band outside the data was echoed as 0.9765649999999999 Hz."""
+    f = 0.1 * 9.765649999999999 * np.arange(1, 200)
+    path = pyuff_frf_file(tmp_path / "fine.uff", f, sdof_receptance(f, 50.0, 0.02))
+    out = _run("damping", str(path), "--method", "fit", "--band", str(0.1 + 0.2), "300")
+    assert out.returncode == 2
+    assert "0.30000000000000004" not in out.stderr and "0.9765649999999999" not in out.stderr
+    assert "band_hz=(0.3, 300) lies outside the data 0.976565..194.336 Hz" in out.stderr

@@ -130,7 +130,7 @@ def test_a_multiplicative_error_is_modelled_from_the_residuals(rng):
 
 def test_refusals():
     frf = make_frf(F, REC, coherence=COH, n_averages=10)
-    with pytest.raises(InputError, match=r"band_hz=\(3.0, 5.0\) lies outside the data 3.75..6.0 Hz"):
+    with pytest.raises(InputError, match=r"band_hz=\(3, 5\) lies outside the data 3.75..6 Hz"):
         real_part_damping(frf, (3.0, 5.0))
     with pytest.raises(InputError, match="cuts one off|no pair of extrema"):
         real_part_damping(frf, (4.95, 5.2))  # cuts off the lower extremum

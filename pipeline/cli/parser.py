@@ -22,6 +22,9 @@ def parser() -> argparse.ArgumentParser:
     from pipeline.campaign import TABLE_FILES
 
     from pipeline import __version__
+    from pipeline.io import readable_suffixes
+
+    files = "/".join(readable_suffixes())
 
     p = argparse.ArgumentParser(prog="pipeline", description=(
         "Data reduction for vibration-control experiments on smart structures. "
@@ -32,9 +35,10 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("ingest", help="read a recording (UFF 58/58b or CSV), check it, write "
                        "canonical SI CSV", description="Read one dataset of a recording, check "
                        "it, and write it as canonical CSV in SI units (readable by every stage).")
-    s.add_argument("input", help="recording: .uff/.unv (UFF 58/58b) or .csv")
+    s.add_argument("input", help=f"recording: {files}")
     s.add_argument("output", help="canonical CSV to write")
-    s.add_argument("--kind", choices=("frf", "time"), default="frf", help="record kind")
+    s.add_argument("--kind", choices=("frf", "time"), help="record kind (default: what the "
+                   "file holds, where it holds one kind)")
     s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
     s.set_defaults(func=cmd_ingest)
     _add_frf(sub)
@@ -58,13 +62,14 @@ def parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("damping", help="damping ratios from an FRF or a free decay",
                        description="Damping ratios. real-part: Eq. (5-1) of the thesis from the "
-                       "two extrema of Re H in the band (bootstrap 95 %% interval). fit: modes "
+                       "two extrema of Re H in the band (bootstrap 95 % interval). fit: modes "
                        "with modal constants and residuals fitted to the complex FRF (--modes N). "
                        "half-power: the half-power bandwidth of |H|. log-decrement: a free-decay "
                        "time record (Kalman/RTS-smoothed peaks), with a decaying-sinusoid fit and "
                        "the Hilbert envelope as cross-checks. sine-fit: the maximum-likelihood "
                        "decaying sinusoid of a free decay, from its onset found automatically.")
-    s.add_argument("input", help="FRF (or, for log-decrement, time record): .uff/.unv or .csv")
+    s.add_argument("input", help="FRF (or, for log-decrement or sine-fit, time record): "
+                   f"{files}")
     s.add_argument("--method", choices=DAMPING_METHODS, help="estimator (default real-part)")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                    help="analysis band, Hz (optional for log-decrement)")
@@ -81,7 +86,7 @@ def parser() -> argparse.ArgumentParser:
     s = sub.add_parser("voltage", help="peak-to-peak amplitude of a swept-sine time record",
                        description="Peak-to-peak value of a swept sine (the actuator voltage of "
                        "Table 5-1) from the Hilbert envelope in the sweep band.")
-    s.add_argument("input", help="time record: .uff/.unv or .csv")
+    s.add_argument("input", help=f"time record: {files}")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="sweep band, Hz")
     add_manifest_args(s)
     s.set_defaults(func=cmd_voltage)
@@ -92,7 +97,7 @@ def parser() -> argparse.ArgumentParser:
                        "decrement, sine fit, Hilbert envelope), flagged where the intervals "
                        "disagree with the reference (the fit or the decrement). A single file "
                        "needs no manifest: give the band (and the mode count) for an FRF.")
-    s.add_argument("input", help="the recording: an FRF or a free decay (.uff, .csv, .lvm, ...)")
+    s.add_argument("input", help=f"the recording, an FRF or a free decay: {files}")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz (an "
                    "FRF's modes; a decay's band-pass, default around its dominant frequency)")
     s.add_argument("--modes", type=int, help="modes the fit gives the band (default 1)")
@@ -107,9 +112,9 @@ def parser() -> argparse.ArgumentParser:
                        description="Every FRF of the given files as one set: poles over LSCF "
                        "model orders (the stabilization diagram), chosen automatically (or "
                        "--modes N), refined by a maximum-likelihood fit shared by every FRF; per "
-                       "mode fn, zeta and the shape with 95 %% intervals, MPC, MPD, and the "
+                       "mode fn, zeta and the shape with 95 % intervals, MPC, MPD, and the "
                        "AutoMAC of the shapes.")
-    s.add_argument("inputs", nargs="+", help="files holding the FRFs (.uff, .csv, ...)")
+    s.add_argument("inputs", nargs="+", help=f"files holding the FRFs: {files}")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
@@ -157,7 +162,7 @@ def parser() -> argparse.ArgumentParser:
                        "weighted least squares on log-magnitude against Eq. (4-3) (uniform film) "
                        "or Eq. (4-6) (linearly varying film), over the bins whose coherence and "
                        "phase can be trusted.")
-    s.add_argument("input", help="ratio FRF (Va/Vf): .uff/.unv or .csv")
+    s.add_argument("input", help=f"ratio FRF (Va/Vf): {files}")
     s.add_argument("--params", help="sensor parameter file (TOML, SI): sensor, E_b, E_f, h_b, "
                    "h_f, b_0, L, C_f, R_b, G_a, g31, k31_nominal")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="fit band, Hz")
@@ -178,7 +183,7 @@ def parser() -> argparse.ArgumentParser:
                        description="Find the resonances of an FRF: local maxima of its magnitude "
                        "PROMINENCE dB above their surroundings (on lines with enough coherence), "
                        "each refined by a single-mode transfer-function fit with a 95 % interval.")
-    s.add_argument("input", help="FRF: .uff/.unv or .csv")
+    s.add_argument("input", help=f"FRF: {files}")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
     s.add_argument("--prominence-db", type=float, default=stages.PROMINENCE_DB,
                    help="least prominence, dB (%(default)s)")

@@ -152,7 +152,7 @@ class FitResult:
 def _check_inside(sol, nm: int, w: np.ndarray, n_modes: int, band_hz, src) -> None:
     fn = sol.x[:nm]
     if not sol.success or np.any(fn < w[0] / (2 * np.pi)) or np.any(fn > w[-1] / (2 * np.pi)):
-        raise InputError(f"the fit of {n_modes} mode(s) in band {band_hz[0]}..{band_hz[1]} Hz "
+        raise InputError(f"the fit of {n_modes} mode(s) in band {band_hz[0]:g}..{band_hz[1]:g} Hz "
                          "did not converge to modes inside the band", src)
 
 
@@ -344,7 +344,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     notes = (dc_note,) if dc_note else ()
     n_par = 4 * n_modes + 6 + 2 * len(_terms)
     if 2 * sub.freq_hz.size < 2 * n_par:
-        raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz holds {sub.freq_hz.size} lines, too "
+        raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds {sub.freq_hz.size} lines, too "
                          f"few for {n_modes} mode(s) and residuals", src)
     w, g, order = receptance_like(sub)
     sigma, noise = line_noise(sub)
@@ -366,7 +366,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         start = "peak picking (the rational fraction polynomial found no poles in the band)"
         poles = peak_poles(w, g, n_modes)
     if poles is None:
-        raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz holds fewer than {n_modes} "
+        raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds fewer than {n_modes} "
                          "resonance(s) to fit", src)
     poles = np.asarray(poles[:n_modes])
     fn0 = np.abs(poles) / (2 * np.pi)
@@ -420,7 +420,7 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         peak = abs(m.modal_constant) / (m.zeta * 2 * np.pi * m.fn_hz)
         if peak < SNR_MIN * sig or m.zeta_ci95[0] <= 0:
             raise InputError(f"no resonance above the noise near {m.fn_hz:.4g} Hz in band "
-                             f"{band_hz[0]}..{band_hz[1]} Hz (peak {peak:.3g} against noise "
+                             f"{band_hz[0]:g}..{band_hz[1]:g} Hz (peak {peak:.3g} against noise "
                              f"{sig:.3g}, zeta {m.zeta:.3g} +- {q * se[nm + r]:.3g})", src)
     df = float(np.median(np.diff(sub.freq_hz)))
     for m in modes:

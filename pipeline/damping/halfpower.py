@@ -254,7 +254,7 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
     g = np.asarray(sub.h) / (1j * w) ** order
     zeta, f_pk, f1, f2 = (float(v[0]) for v in _estimates(f, np.abs(g)[None, :]))
     if np.isnan(zeta):
-        raise InputError(f"band {band_hz[0]}..{band_hz[1]} Hz does not hold a peak of |H| with "
+        raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz does not hold a peak of |H| with "
                          "both half-power points", src)
     if np.count_nonzero((f > f1) & (f < f2)) < 3:
         raise InputError(f"fewer than 3 lines between the half-power points {f1:.5g} and "
@@ -272,7 +272,7 @@ def half_power_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: 
         fs.append(fp[~np.isnan(z)])
     zs, fs = np.concatenate(zs), np.concatenate(fs)
     if zs.size < 0.95 * n_boot:
-        raise InputError(f"the half-power points in band {band_hz[0]}..{band_hz[1]} Hz are not "
+        raise InputError(f"the half-power points in band {band_hz[0]:g}..{band_hz[1]:g} Hz are not "
                          "resolved above the noise", src)
     lo, hi = np.percentile(zs, [2.5, 97.5])
     f_lo, f_hi = np.percentile(fs, [2.5, 97.5])

@@ -227,7 +227,7 @@ def isolate(rec: TimeRecord, band_hz: tuple[float, float] | None) -> Isolated:
         band_hz = (0.7 * f_peak, min(1.4 * f_peak, 0.45 * fs))
     lo, hi = float(band_hz[0]), float(band_hz[1])
     if not 0 < lo < hi < 0.5 * fs:
-        raise InputError(f"band_hz=({lo}, {hi}) must lie inside 0..{0.5 * fs} Hz (the record's "
+        raise InputError(f"band_hz=({lo:g}, {hi:g}) must lie inside 0..{0.5 * fs:.6g} Hz (the record's "
                          "Nyquist frequency)", src)
     y, sos = zero_phase_bandpass(x, (lo, hi), fs, src)
     noise, sigma_raw = white_noise(x, fs, lo, hi, y)

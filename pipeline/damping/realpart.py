@@ -284,19 +284,19 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
         order = 0
         note = "; ".join(filter(None, [note, f"ratio FRF ({sub.form}) treated as receptance-like"]))
     if f.size < N_PARAMS + 4:
-        raise InputError(f"band {lo}..{hi} Hz holds {f.size} lines; the local model of the mode "
+        raise InputError(f"band {lo:g}..{hi:g} Hz holds {f.size} lines; the local model of the mode "
                          f"needs at least {N_PARAMS + 4}", src)
     peaks = resonances(np.abs(h))
     if len(peaks) > 1:
         near = ", ".join(f"{f[k]:.5g}" for k in peaks)
         raise InputError(
-            f"band {lo}..{hi} Hz holds {len(peaks)} resonances of |H| (near {near} Hz); Eq. (5-1) "
+            f"band {lo:g}..{hi:g} Hz holds {len(peaks)} resonances of |H| (near {near} Hz); Eq. (5-1) "
             "needs the extrema of Re H around one mode: narrow the band to one of them", src)
     # a broad mode in a band cut close to its extrema stands less than 6 dB above the edges:
     # then the largest |H| is the resonance, provided it is not at an edge
     k_pk = peaks[0] if peaks else int(np.argmax(np.abs(h)))
     if not 2 <= k_pk <= f.size - 3:
-        raise InputError(f"band {lo}..{hi} Hz holds no resonance of |H| inside it (|H| is largest "
+        raise InputError(f"band {lo:g}..{hi:g} Hz holds no resonance of |H| inside it (|H| is largest "
                          f"at {f[k_pk]:.6g} Hz, its edge): it holds no clean mode, or cuts one off; "
                          "widen or re-centre it on the mode", src)
 
@@ -371,7 +371,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     failed = int((~ok).sum())
     if failed > 0.05 * n_boot:
         raise InputError(
-            f"the extrema of Re H in band {lo}..{hi} Hz are not resolved above the noise: "
+            f"the extrema of Re H in band {lo:g}..{hi:g} Hz are not resolved above the noise: "
             f"{failed} of {n_boot} resampled models lose them", src)
     zs = zeta_from_extrema(fa_s[ok], fb_s[ok])
     if straight is not None:

@@ -172,7 +172,7 @@ def decaying_sinusoid_fit(rec: TimeRecord, *, onset_s: float | str | None = None
     y = np.asarray(rec.values[start:], dtype=float)
     t = t_all[start:] - t_all[start]
     if y.size < 16:
-        raise InputError(f"only {y.size} samples follow the onset {onset_s} s", src)
+        raise InputError(f"only {y.size} samples follow the onset {onset_s:.6g} s", src)
     fd0, s0 = _sine_start(t, y)
     if fd0 * t[-1] < MIN_CYCLES:
         raise InputError(f"the record holds {fd0 * t[-1]:.1f} cycles after the onset; at least "

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, listed
 from pipeline.records import FRFRecord, TimeRecord
 
 #: Largest file a reader will open, bytes. Analyzer exports of a campaign are far smaller.
@@ -111,6 +111,17 @@ def _readers() -> dict[str, tuple[str, Callable[[Path], list[Entry]]]]:
     }
 
 
+def readable_suffixes() -> list[str]:
+    """The suffixes a reader is registered for.
+
+    Returns
+    -------
+    list of str
+        ``[".uff", ".unv", ".csv", ...]``, in the registry's order.
+    """
+    return list(_readers())
+
+
 def known_formats() -> str:
     """A one-line list of the readable suffixes.
 
@@ -156,17 +167,20 @@ def read_entries(path: str | Path) -> list[Entry]:
 
 
 def _listing(entries: list[Entry]) -> str:
-    return "; ".join(f"{e.index}: {e.description}" + (f" (unreadable: {e.error})" if e.error else "")
-                     for e in entries)
+    return listed((f"{e.index}: {e.description}" + (f" (unreadable: {e.error})" if e.error else "")
+                   for e in entries), "; ")
 
 
 def _pick(path: str | Path, kind: str, dataset: int | None) -> FRFRecord | TimeRecord:
     return _select(read_entries(path), path, kind, dataset)
 
 
+_NOUNS = {"frf": "FRF", "time": "time record"}
+
+
 def _select(entries: list[Entry], path: str | Path, kind: str,
             dataset: int | None) -> FRFRecord | TimeRecord:
-    noun = {"frf": "FRF", "time": "time record"}[kind]
+    noun = _NOUNS[kind]
     if dataset is not None:
         if not 1 <= dataset <= len(entries):
             raise InputError(f"--dataset {dataset} does not exist; the file holds {len(entries)} "
@@ -184,6 +198,10 @@ def _select(entries: list[Entry], path: str | Path, kind: str,
         broken = [e for e in entries if e.kind == "unreadable" and e.wanted == kind]
         if len(broken) == 1:
             raise InputError(f"dataset {broken[0].index}: {broken[0].error}", path)
+        other = {"frf": "time", "time": "frf"}[kind]
+        if any(e.kind == other for e in entries):
+            raise InputError(f"holds no {noun}, only {_NOUNS[other]}s (read it as one); it "
+                             f"holds: {_listing(entries)}", path)
         raise InputError(f"holds no {noun}; it holds: {_listing(entries)}", path)
     raise InputError(f"holds {len(matches)} {noun}s; choose one with --dataset K: {_listing(entries)}",
                      path)
@@ -244,15 +262,17 @@ def read_time(path: str | Path, dataset: int | None = None) -> TimeRecord:
     return _pick(path, "time", dataset)
 
 
-def read_record(path: str | Path, kind: str, dataset: int | None = None) -> FRFRecord | TimeRecord:
+def read_record(path: str | Path, kind: str | None,
+                dataset: int | None = None) -> FRFRecord | TimeRecord:
     """Read one record of `kind` (``"frf"`` or ``"time"``).
 
     Parameters
     ----------
     path : str or Path
         The file.
-    kind : {"frf", "time"}
-        What to read.
+    kind : {"frf", "time"} or None
+        What to read; ``None``: what the file holds, where it holds FRFs or time records but
+        not both (or the `dataset` named).
     dataset : int, optional
         Position of the dataset in the file, from 1.
 
@@ -267,9 +287,20 @@ def read_record(path: str | Path, kind: str, dataset: int | None = None) -> FRFR
     >>> read_record("raw/5.2/mode1_uncontrolled_decay.uff", "time").values.size
     7680
     """
-    if kind not in ("frf", "time"):
+    if kind not in ("frf", "time", None):
         raise InputError(f"{kind=} is not a record kind; use 'frf' or 'time'")
-    return _pick(path, kind, dataset)
+    if kind is not None:
+        return _pick(path, kind, dataset)
+    entries = read_entries(path)
+    if dataset is not None and 1 <= dataset <= len(entries):
+        kind = entries[dataset - 1].wanted or entries[dataset - 1].kind
+    else:
+        held = {e.wanted or e.kind for e in entries} & set(_NOUNS)
+        if len(held) > 1:
+            raise InputError("holds FRFs and time records; choose one with --kind or --dataset K: "
+                             f"{_listing(entries)}", path)
+        kind = held.pop() if held else "frf"
+    return _select(entries, path, kind if kind in _NOUNS else "frf", dataset)
 
 
 def read_canonical(path: str | Path, text: str, kind: str, numbers=None,

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, listed
 from pipeline.io import Entry
 from pipeline.io.columns import column_key, column_role, frequency_scale, name_and_unit
 from pipeline.io.delimited import Body, split_table
@@ -116,7 +116,7 @@ def _frf_roles(header: list[str]) -> dict[str, int]:
         role = column_role(column)
         if role is None or role in ("freq", "time"):
             raise InputError(f"FRF column {column!r} is none of re, im, mag, mag_db, phase, "
-                             f"coherence or a complex column (columns: {','.join(header)})")
+                             f"coherence or a complex column (columns: {listed(header, ',')})")
         if role in roles:
             raise InputError(f"FRF columns {header[roles[role]]!r} and {column!r} both hold the "
                              f"{role.replace('_', ' ')}")
@@ -127,7 +127,7 @@ def _frf_roles(header: list[str]) -> dict[str, int]:
     forms = [has_ri, bool(mags or phase), "complex" in roles]
     if sum(forms) != 1 or (has_ri and not ("re" in roles and "im" in roles)) or \
             (forms[1] and (len(mags) != 1 or len(phase) != 1)):
-        raise InputError(f"FRF columns are {','.join(header)}; expected the frequency and one of: "
+        raise InputError(f"FRF columns are {listed(header, ',')}; expected the frequency and one of: "
                          "re,im | mag,phase | mag_db,phase | one complex column, then optionally "
                          "coherence")
     return roles
@@ -242,7 +242,7 @@ def _time(path: Path, settings: dict[str, str], header: list[str], rows: Body) -
     if len(header) < 2:
         raise InputError("time file has no value column after the time column")
     if len(set(header)) != len(header):
-        raise InputError(f"duplicated column names in {','.join(header)}")
+        raise InputError(f"duplicated column names in {listed(header, ',')}")
     data = rows.numbers(header)
     t_unit = (name_and_unit(header[0])[1] or ("ms" if column_key(header[0]) == "time_ms" else "s"))
     with np.errstate(over="ignore"):

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, listed
 from pipeline.io import Entry
 from pipeline.records import Channel, FRFRecord, TimeRecord
 from pipeline.units import UNSPECIFIED, ratio_of_unit
@@ -210,7 +210,7 @@ def read(path: Path) -> list[Entry]:
     else:
         entries = _generic(path, variables, settings, units)
     if not entries:
-        names = ", ".join(sorted(variables)) or "none"
+        names = listed(sorted(variables)) or "none"
         raise InputError(f"holds no FRF or time record the pipeline recognises (variables: "
                          f"{names}); see the README on MAT-files")
     return entries

@@ -60,7 +60,7 @@ class FRFRecord:
             bad = int(np.flatnonzero(~np.isfinite(f))[0])
             raise InputError(f"frequency line {bad + 1} is not finite ({f[bad]})", src)
         if f[0] < 0:
-            raise InputError(f"negative frequency {f[0]} Hz at line 1", src)
+            raise InputError(f"negative frequency {f[0]:.6g} Hz at line 1", src)
         steps = np.diff(f)
         if np.any(steps <= 0):
             bad = int(np.flatnonzero(steps <= 0)[0])
@@ -160,8 +160,10 @@ class FRFRecord:
                 raise InputError(f"--form {form} contradicts the file, which states {self.form}",
                                  self.source or None)
             return self
-        settings = dict(self.settings)
-        settings["form_assumed"] = f"{form} (--form; the file states no units, values taken as SI)"
+        settings = {k: v for k, v in self.settings.items()
+                    if not (k == "units" and str(v).startswith("not stated"))}
+        settings["form_assumed"] = f"{form} (stated by the user; the file states no units, " \
+            "values taken as SI)"
         return FRFRecord(
             freq_hz=self.freq_hz, h=self.h,
             response=Channel(self.response.name, rq, self.response.node, self.response.direction),
@@ -225,14 +227,14 @@ class FRFRecord:
         """
         f = self.freq_hz
         if not (np.isfinite(lo_hz) and np.isfinite(hi_hz) and lo_hz < hi_hz):
-            raise InputError(f"band {lo_hz}..{hi_hz} Hz is not an increasing pair of frequencies",
+            raise InputError(f"band {lo_hz:g}..{hi_hz:g} Hz is not an increasing pair of frequencies",
                              self.source or None)
         if lo_hz < f[0] or hi_hz > f[-1]:
             raise InputError(
-                f"band_hz=({lo_hz}, {hi_hz}) lies outside the data {f[0]}..{f[-1]} Hz",
+                f"band_hz=({lo_hz:g}, {hi_hz:g}) lies outside the data {f[0]:.6g}..{f[-1]:.6g} Hz",
                 self.source or None)
         keep = (f >= lo_hz) & (f <= hi_hz)
         if keep.sum() < 2:
-            raise InputError(f"band {lo_hz}..{hi_hz} Hz holds {int(keep.sum())} lines",
+            raise InputError(f"band {lo_hz:g}..{hi_hz:g} Hz holds {int(keep.sum())} lines",
                              self.source or None)
         return self._lines(keep)

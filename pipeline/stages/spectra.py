@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, listed
 from pipeline.records import TimeRecord
 from pipeline.units import UNSPECIFIED
 
@@ -42,7 +42,7 @@ def time_channels(paths: list[str]) -> list[tuple[str, int, TimeRecord]]:
         entries = read_entries(path)
         found = [(str(path), e.index, e.record) for e in entries if e.kind == "time"]
         if not found:
-            held = "; ".join(f"{e.index}: {e.description}" for e in entries)
+            held = listed((f"{e.index}: {e.description}" for e in entries), "; ")
             raise InputError(f"holds no time record for pipeline frf; it holds: {held}", path)
         out += found
     return out
@@ -101,7 +101,7 @@ def pick(spec: str, channels: list[tuple[str, int, TimeRecord]], what: str) -> T
     found = [c for c in channels if _matches(spec, *c)]
     if len(found) == 1:
         return found[0][2]
-    listing = "; ".join(_label(f, k, r, several) for f, k, r in channels)
+    listing = listed((_label(f, k, r, several) for f, k, r in channels), "; ")
     if not found:
         raise InputError(f"{what} {spec!r} names no channel; the files hold: {listing}")
     raise InputError(f"{what} {spec!r} names {len(found)} channels; be more precise: {listing}")
