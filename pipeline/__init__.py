@@ -29,6 +29,9 @@ stays cheap; every function's docstring has an example.
 ``modal_analysis``         poles, shapes with intervals, MAC
 ``FRFRecord``,             the records (frozen dataclasses) and their channels
 ``TimeRecord``, ``Channel``
+``load_results``           a campaign's ``results.csv`` as a pandas DataFrame, typed per column
+``plot_result``            the figure of a record and its estimate, as ``--plot`` draws it
+                           (``pipeline.plots`` has each figure of the report)
 ``InputError``             what every refusal raises (a ``ValueError``)
 =========================  =====================================================================
 
@@ -57,7 +60,9 @@ API = {"read_frf": "pipeline.io", "read_time": "pipeline.io", "read_record": "pi
        "read_deck": ("pipeline.io.bdf", "read"), "normal_modes": "pipeline.fe",
        "read_set": "pipeline.modal.frfset", "modal_analysis": "pipeline.modal.analysis",
        "FRFRecord": "pipeline.records", "TimeRecord": "pipeline.records",
-       "Channel": "pipeline.records", "InputError": "pipeline.errors"}
+       "Channel": "pipeline.records", "InputError": "pipeline.errors",
+       "load_results": ("pipeline.results", "load"),
+       "plot_result": ("pipeline.plots.stage", "plot_result")}
 
 __all__ = sorted(API)
 

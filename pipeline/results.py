@@ -8,8 +8,8 @@ closed-loop simulation) with its headline quantity. A refused recording keeps it
 reason. Each row names the raw file it came from and that file's SHA-256, so a row can be traced
 to the bytes it was reduced from::
 
-    import pandas as pd
-    results = pd.read_csv("reports/results.csv")
+    from pipeline import load_results
+    results = load_results("reports/results.csv")
     results.pivot_table(index=["experiment", "mode"], columns="condition", values="zeta")
 
 Built with pandas from the stage results (JSON) under the build folder; the numbers are the
@@ -24,11 +24,19 @@ from pathlib import Path
 
 from pipeline.errors import InputError
 
-#: The columns of results.csv, in order.
-COLUMNS = ("experiment", "recording", "condition", "role", "kind", "method", "mode",
+#: The columns of results.csv, in order. ``verdict`` is ``ok``, ``flagged`` (a flag the user
+#: must weigh: lack of fit, resolution, disagreeing methods) or ``refused``; ``remarks`` holds the
+#: flags, notes and the refusal's reason (not ``flags``, which a pandas frame has already).
+COLUMNS = ("experiment", "recording", "condition", "role", "kind", "method", "mode", "verdict",
            "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz", "zeta", "zeta_ci95_lo", "zeta_ci95_hi",
            "quantity", "value", "value_ci95_lo", "value_ci95_hi", "unit", "band_lo_hz",
-           "band_hi_hz", "detail", "flags", "noise_model", "source", "source_sha256")
+           "band_hi_hz", "detail", "remarks", "noise_model", "source", "source_sha256")
+#: The columns of the results that are not modal: only in a campaign that has such a result.
+SCALAR_COLUMNS = ("quantity", "value", "value_ci95_lo", "value_ci95_hi", "unit")
+#: The dtype of each column as :func:`load` reads it (``mode`` an integer with missing values;
+#: the rest text, or float where not listed).
+_TEXT = ("experiment", "recording", "condition", "role", "kind", "method", "verdict",
+         "quantity", "unit", "detail", "remarks", "noise_model", "source", "source_sha256")
 
 #: Headline quantity of the results that are not modal: method -> (quantity, key, interval key,
 #: unit); the unit ``None`` takes the result's own ``unit``.
@@ -50,12 +58,21 @@ def _flags(*parts) -> str:
     return "; ".join(dict.fromkeys(out))
 
 
-def _modal(base: dict, mode: int, m: dict, method: str, flags: str) -> dict:
+def _modal(base: dict, mode: int, m: dict, method: str, remarks: str, flagged: bool) -> dict:
     fn_lo, fn_hi = _pair(m.get("fn_ci95_hz"))
     z_lo, z_hi = _pair(m.get("zeta_ci95"))
     return dict(base, method=method, mode=mode, fn_hz=m.get("fn_hz"), fn_ci95_lo_hz=fn_lo,
                 fn_ci95_hi_hz=fn_hi, zeta=m.get("zeta"), zeta_ci95_lo=z_lo, zeta_ci95_hi=z_hi,
-                flags=flags)
+                remarks=remarks, verdict="flagged" if flagged else "ok")
+
+
+def _rejected(result: dict) -> list[str] | None:
+    """The peaks a result rejected, as text: ``40.65 Hz (3.2 dB): why``."""
+    rejected = result.get("rejected")
+    if not isinstance(rejected, list):
+        return None
+    return [f"rejected {r['peak_hz']:.6g} Hz ({r['prominence_db']:.3g} dB): {r['reason']}"
+            if isinstance(r, dict) else f"rejected: {r}" for r in rejected]
 
 
 def recording_rows(base: dict, result: dict, compared: dict | None = None) -> list[dict]:
@@ -80,30 +97,50 @@ def recording_rows(base: dict, result: dict, compared: dict | None = None) -> li
     base = dict(base, band_lo_hz=band[0], band_hi_hz=band[1],
                 noise_model=result.get("noise_model", ""))
     rows = []
-    top = _flags(result.get("flags"), result.get("notes"), result.get("note"), result.get("misfit"),
-                 [f"rejected: {r}" for r in result.get("rejected", ())]
-                 if isinstance(result.get("rejected"), list) else None)
+    flagged = bool(result.get("flags") or result.get("misfit"))
+    top = _flags(result.get("flags"), result.get("misfit"), result.get("notes"), result.get("note"),
+                 _rejected(result))
     if isinstance(result.get("modes"), list) and result["modes"] and \
             isinstance(result["modes"][0], dict) and "zeta" in result["modes"][0]:
         for k, m in enumerate(result["modes"], start=1):
-            row = _modal(base, k, m, method, _flags(top, m.get("flag"), m.get("note")))
+            row = _modal(base, k, m, method, _flags(m.get("flag"), top, m.get("note")),
+                         flagged or bool(m.get("flag")))
             rows.append(dict(row, detail=m.get("method", "")))  # e.g. the modes' own fit band
         for k, mode in enumerate((compared or {}).get("modes", ()), start=1):
             for e in mode.get("estimates", ())[1:]:  # the first is the recording's own method
                 agrees = e.get("agrees")
                 rows.append(_modal(dict(base, noise_model=""), k, e, e["method"], _flags(
-                    e.get("note"), None if agrees is None else
-                    ("agrees with " if agrees else "DISAGREES with ") + mode["estimates"][0][
-                        "method"])))
+                    None if agrees is None else ("agrees with " if agrees else "DISAGREES with ")
+                    + mode["estimates"][0]["method"], e.get("note")), agrees is False))
     elif method in SCALARS:
         quantity, key, ci_key, unit = SCALARS[method]
         lo, hi = _pair(result.get(ci_key))
         rows.append(dict(base, method=method, quantity=quantity, value=result.get(key),
-                         value_ci95_lo=lo, value_ci95_hi=hi,
-                         unit=unit or result.get("unit", ""), flags=top))
+                         value_ci95_lo=lo, value_ci95_hi=hi, unit=unit or result.get("unit", ""),
+                         remarks=top, verdict="flagged" if flagged else "ok"))
     else:
-        rows.append(dict(base, method=method, flags=top))
+        rows.append(dict(base, method=method, remarks=top,
+                         verdict="flagged" if flagged else "ok"))
     return rows
+
+
+def columns(manifest) -> tuple[str, ...]:
+    """The columns of `manifest`'s results.csv: :data:`COLUMNS`, without
+    :data:`SCALAR_COLUMNS` where no recording's method gives a result that is not modal.
+
+    Parameters
+    ----------
+    manifest : Manifest
+        The campaign.
+
+    Returns
+    -------
+    tuple of str
+        The columns, in order.
+    """
+    if any(rec.method in SCALARS for exp in manifest.experiments for rec in exp.recordings):
+        return COLUMNS
+    return tuple(c for c in COLUMNS if c not in SCALAR_COLUMNS)
 
 
 def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
@@ -143,7 +180,7 @@ def campaign_rows(manifest, build: Path, sha256, refusals: dict[str, str],
                     "role": rec.role or "", "kind": rec.kind, "method": rec.method,
                     "source": rec.path, "source_sha256": sha256(rec.path)}
             if rec.key in refusals:
-                yield dict(base, flags=f"REFUSED: {refusals[rec.key]}")
+                yield dict(base, verdict="refused", remarks=refusals[rec.key])
                 continue
             stored = stored_result(build, rec.key)
             if stored is None:
@@ -210,7 +247,7 @@ def read_result(path: str | Path) -> dict:
 CSV_CHUNK = 500
 
 
-def write_csv(path: Path, rows) -> None:
+def write_csv(path: Path, rows, columns: tuple[str, ...] = COLUMNS) -> None:
     """Write `rows` to `path` atomically as :func:`to_csv` formats them, CSV_CHUNK rows at a
     time (the file of a campaign of 10^5 recordings without its rows or their text in memory).
 
@@ -220,6 +257,8 @@ def write_csv(path: Path, rows) -> None:
         The file.
     rows : iterable of dict
         The rows (:func:`campaign_rows`).
+    columns : tuple of str
+        The columns (:func:`columns`).
     """
     from itertools import islice
 
@@ -227,18 +266,20 @@ def write_csv(path: Path, rows) -> None:
 
     rows = iter(rows)
     with atomic_path(path) as tmp, tmp.open("w", encoding="utf-8", newline="") as out:
-        out.write(to_csv(list(islice(rows, CSV_CHUNK))))  # the header, with or without rows
+        out.write(to_csv(list(islice(rows, CSV_CHUNK)), columns))  # the header, rows or not
         while chunk := list(islice(rows, CSV_CHUNK)):
-            out.write(to_csv(chunk).split("\n", 1)[1])
+            out.write(to_csv(chunk, columns).split("\n", 1)[1])
 
 
-def to_csv(rows: list[dict]) -> str:
-    """The CSV text of `rows` (pandas; 9 significant digits, the columns of :data:`COLUMNS`).
+def to_csv(rows: list[dict], columns: tuple[str, ...] = COLUMNS) -> str:
+    """The CSV text of `rows` (pandas; 9 significant digits).
 
     Parameters
     ----------
     rows : list of dict
         The rows.
+    columns : tuple of str
+        The columns, in order (:data:`COLUMNS` or :func:`columns`).
 
     Returns
     -------
@@ -247,6 +288,50 @@ def to_csv(rows: list[dict]) -> str:
     """
     import pandas as pd
 
-    frame = pd.DataFrame.from_records(rows, columns=list(COLUMNS))
+    frame = pd.DataFrame.from_records(rows, columns=list(columns))
     frame["mode"] = frame["mode"].astype("Int64")
     return frame.to_csv(index=False, float_format="%.9g", lineterminator="\n")
+
+
+def load(path: str | Path):
+    """A campaign's results.csv as a pandas DataFrame with its columns' types: ``mode`` an
+    integer (``<NA>`` on rows without one: a refusal, a result that is not modal), text columns
+    as strings (empty where blank), the numbers as floats (NaN where blank).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (``reports/results.csv``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per recording, mode and method.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, or is not a results.csv.
+
+    Examples
+    --------
+    >>> from pipeline import load_results
+    >>> results = load_results("reports/results.csv")
+    >>> results["mode"].dtype, sorted(set(results["verdict"]))
+    (Int64Dtype(), ['flagged', 'ok'])
+    """
+    import pandas as pd
+
+    try:
+        head = pd.read_csv(path, nrows=0).columns
+        missing = [c for c in COLUMNS if c not in SCALAR_COLUMNS and c not in head]
+        if missing:
+            raise InputError(f"is not a campaign's results.csv (no column {missing[0]!r})", path)
+        text = {c: "string" for c in _TEXT if c in head}
+        frame = pd.read_csv(path, dtype={**text, "mode": "Int64"}, keep_default_na=False,
+                            na_values={c: [""] for c in head if c not in text})
+    except (OSError, ValueError) as err:
+        if isinstance(err, InputError):
+            raise
+        raise InputError(f"cannot read the results ({err})", path) from None
+    return frame

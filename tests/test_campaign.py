@@ -23,6 +23,7 @@ from conftest import ROOT, tree_hashes
 from pipeline.campaign import STATE_FILE, SUMMARY_FILE
 from pipeline.report import FIGURE_CACHE
 from pipeline.results import COLUMNS as RESULTS_COLUMNS
+from pipeline.results import SCALAR_COLUMNS
 
 #: The thesis experiments of the small campaign: component control (Table 5-1) and the decoupling
 #: circuit (Tables 4-3 to 4-5: ingest, k31 and a coupling reduced with its accelerometer).
@@ -401,7 +402,8 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
     import pandas as pd
 
     results = pd.read_csv(build / "reports/results.csv")
-    assert list(results.columns) == list(RESULTS_COLUMNS)
+    # decays only: no result that is not modal, no column for one (issue 35: always empty)
+    assert list(results.columns) == [c for c in RESULTS_COLUMNS if c not in SCALAR_COLUMNS]
     assert set(results["recording"]) == {f"{e}/uncontrolled.decay" for e, _, _ in entries}
     beam = results[results["experiment"] == "beam-mode1"].set_index("method")
     assert beam.loc["log-decrement", "fn_hz"] == pytest.approx(
@@ -409,8 +411,8 @@ def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_
             "fn_hz"], rel=1e-8)
     assert beam.loc["log-decrement", "source_sha256"] == hashlib.sha256(
         (campaign / "beam.lvm").read_bytes()).hexdigest()
-    [refused] = results.loc[results["recording"] == key, "flags"]
-    assert refused.startswith("REFUSED: ") and line.split(": ", 3)[-1] in refused
+    [(verdict, refused)] = results.loc[results["recording"] == key, ["verdict", "remarks"]].values
+    assert verdict == "refused" and refused in line
     # the generic report: titled after the campaign, no thesis wording, every recording with
     # its result and figure, the refusal with its reason
     report = (build / "reports/report.md").read_text()

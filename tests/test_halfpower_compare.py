@@ -96,14 +96,14 @@ def test_half_power_refuses_a_band_without_both_points():
 def test_compare_frf_agrees_on_a_clean_mode_and_flags_a_biased_one():
     h = 0.3 * sdof_receptance(F, 7.6, 0.00146) - 0.2 * sdof_receptance(F, 9.092, 0.0023)
     frf = make_frf(F, h, "voltage", "voltage", np.full(F.size, 0.9999), 50)
-    modes = compare_frf(frf, (7.0, 10.0), 2)
-    assert [m["fn_hz"] for m in modes] == pytest.approx([7.6, 9.092], rel=1e-6)
+    modes = compare_frf(frf, (7.0, 10.0), n_modes=2).modes
+    assert [m.fn_hz for m in modes] == pytest.approx([7.6, 9.092], rel=1e-6)
     for mode in modes:
-        methods = {e["method"]: e for e in mode["estimates"]}
+        methods = {e.method: e for e in mode.estimates}
         assert set(methods) == {"fit", "real-part", "half-power"}
-        assert methods["fit"]["agrees"] is True
+        assert methods["fit"].agrees is True
         for name in ("real-part", "half-power"):
-            assert methods[name]["zeta"] == pytest.approx(methods["fit"]["zeta"], rel=0.02)
+            assert methods[name].zeta == pytest.approx(methods["fit"].zeta, rel=0.02)
 
 
 def test_compare_decay_reports_the_cross_checks(rng):
@@ -113,11 +113,11 @@ def test_compare_decay_reports_the_cross_checks(rng):
     y = np.where(t < 5, np.cos(wn * t), np.exp(-zeta * wn * (t - 5)) *
                  np.cos(wn * np.sqrt(1 - zeta ** 2) * (t - 5) + wn * 5))
     rec = TimeRecord(0.0, 1 / fs, y + 0.01 * rng.standard_normal(t.size), Channel("f", "voltage"))
-    (mode,) = compare_decay(rec, None)
-    methods = {e["method"]: e for e in mode["estimates"]}
+    (mode,) = compare_decay(rec, None).modes
+    methods = {e.method: e for e in mode.estimates}
     assert set(methods) == {"log-decrement", "sine-fit", "hilbert-envelope"}
     for e in methods.values():
-        assert e["zeta"] == pytest.approx(zeta, rel=0.03)
+        assert e.zeta == pytest.approx(zeta, rel=0.03)
 
 
 def test_a_campaign_compares_with_the_recordings_own_estimate_not_a_second_one(monkeypatch):
@@ -155,7 +155,7 @@ def test_decay_cross_checks_give_no_interval_and_flag_nothing(rng):
     wn = 2 * np.pi * f
     y = np.exp(-zeta * wn * t) * np.cos(wn * np.sqrt(1 - zeta ** 2) * t)
     rec = TimeRecord(0.0, 1 / fs, y + 0.01 * rng.standard_normal(t.size), Channel("f", "voltage"))
-    (mode,) = compare_decay(rec, None)
+    (mode,) = compare_decay(rec, None).to_dict()["modes"]
     for e in mode["estimates"][1:]:
         assert e["zeta_ci95"] is None and "agrees" not in e and "no interval" in e["note"]
 
@@ -202,3 +202,18 @@ def test_half_power_takes_out_its_own_error_at_coarse_lines(lines_per_band):
     res = half_power_damping(make_frf(f, h + 1e-9), (f[0], f[-1]))
     assert abs(res.zeta / 0.02 - 1) < 0.002 < abs(raw / 0.02 - 1)
     assert res.zeta_ci95[0] <= 0.02 <= res.zeta_ci95[1]
+
+
+def test_a_comparison_is_a_result_object_that_round_trips_through_json():
+    """Issue 35: compare_frf needed n_modes positionally and returned a list of dicts."""
+    import json
+
+    from pipeline.compare import Comparison
+
+    h = 0.3 * sdof_receptance(F, 7.6, 0.00146)
+    frf = make_frf(F, h, "voltage", "voltage", np.full(F.size, 0.9999), 50)
+    result = compare_frf(frf, (7.0, 8.2))
+    assert isinstance(result, Comparison) and len(result.modes) == 1
+    back = Comparison.from_dict(json.loads(json.dumps(result.to_dict())))
+    assert back == result
+    assert back.modes[0].estimates[0].method == "fit" and back.modes[0].estimates[0].agrees

@@ -335,7 +335,7 @@ def test_results_csv_written_chunk_by_chunk_is_the_whole_table(built, tmp_path, 
     m = manifest.load(ROOT / "raw/experiments.toml")
     rows = list(results.campaign_rows(m, built[0] / "build", lambda p: "hash",
                                       {"5.1-component-mode1/controlled.frf": "a reason"}))
-    assert len(rows) > 50 and any(r["flags"].startswith("REFUSED") for r in rows)
+    assert len(rows) > 50 and any(r["verdict"] == "refused" for r in rows)
     whole = results.to_csv(rows)
     for size in (1, 7, len(rows)):
         monkeypatch.setattr(results, "CSV_CHUNK", size)
@@ -343,3 +343,54 @@ def test_results_csv_written_chunk_by_chunk_is_the_whole_table(built, tmp_path, 
         assert (tmp_path / "r.csv").read_text(encoding="utf-8") == whole, size
     results.write_csv(tmp_path / "empty.csv", iter([]))
     assert (tmp_path / "empty.csv").read_text() == ",".join(results.COLUMNS) + "\n"
+
+
+def test_a_small_campaign_opens_with_one_verdict_per_recording(tmp_path):
+    """Issue 35: the report had no table giving each recording's verdict, its "value [95 %]"
+    column was always empty, results.csv's `flags` collided with DataFrame.flags and its `mode`
+    read as float."""
+    from pipeline import load_results
+    from pipeline.bench import campaign
+    from pipeline.campaign import reduce_campaign
+
+    path = campaign.write(tmp_path / "c", 2)
+    broken = sorted((tmp_path / "c" / "decay").iterdir())[1]
+    broken.write_bytes(broken.read_bytes()[:200])  # a truncated recording: refused
+    build = tmp_path / "build"
+    summary, status = reduce_campaign(path.parent, build=str(build),
+                                      reports=str(build / "reports"), jobs=1)
+    assert status == 2 and len(summary.refused) == 1
+    results = load_results(build / "reports/results.csv")
+    assert str(results["mode"].dtype) == "Int64" and "flags" not in results.columns
+    assert "value" not in results.columns and "unit" not in results.columns
+    assert set(results["verdict"]) <= {"ok", "flagged", "refused"}
+    refused = results[results["verdict"] == "refused"]
+    assert len(refused) == 1 and refused["mode"].isna().all()
+    assert refused["source"].iloc[0].endswith(broken.name) and refused["remarks"].iloc[0]
+    md = (build / "reports/report.md").read_text()
+    head = md.index("## Verdicts")
+    assert head < min(md.index(f"## {e}") for e in ("run 0", "Refused recordings"))
+    lines = [line for line in md[head:].split("\n\n")[2].splitlines()[2:]]
+    keys = list(dict.fromkeys(results["recording"]))
+    assert [line.split("|")[1].strip() for line in lines] == keys
+    verdicts = {line.split("|")[1].strip(): line.split("|")[6].strip() for line in lines}
+    for key, verdict in verdicts.items():
+        mine = results[results["recording"] == key]
+        if (mine["verdict"] == "refused").any():
+            assert verdict == f"refused: {mine['remarks'].iloc[0]}"
+        else:
+            assert verdict.split(" ")[0] == ("flagged" if (mine["verdict"] == "flagged").any()
+                                             else "ok")
+    assert "value [95 %]" not in md and "| flags |" not in md
+
+
+def test_rejected_peaks_are_written_as_text_not_python_dicts():
+    """Issue 35: rejected peaks were printed as {'peak_hz': 40.649999999999984, ...}."""
+    from pipeline.results import recording_rows
+
+    result = {"method": "modes", "modes": [{"fn_hz": 30.0, "zeta": 0.01, "zeta_ci95": [0.009, 0.011]}],
+              "rejected": [{"peak_hz": 40.649999999999984, "prominence_db": 3.1234,
+                            "reason": "coherence 0.3 below 0.8"}]}
+    (row,) = recording_rows({"recording": "a"}, result)
+    assert row["remarks"] == "rejected 40.65 Hz (3.12 dB): coherence 0.3 below 0.8"
+    assert row["verdict"] == "ok"

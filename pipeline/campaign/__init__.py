@@ -483,8 +483,7 @@ class _Results:
         run = self.run
         results.write_csv(Path(self.path), results.campaign_rows(
             run.m, Path(run.build), functools.partial(_source_hash, run.state, run.planned),
-            run.refusal_of,
-            REFERENCE_KINDS, each))
+            run.refusal_of, REFERENCE_KINDS, each), results.columns(run.m))
         run.state.done(f"results:{self.path}", self.digest, outputs=[self.path])
         self.stale = False
 

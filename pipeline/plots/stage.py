@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.errors import InputError
 from pipeline.records import TimeRecord
 from pipeline.plots.base import STYLES, _axes, _layout, _legend
 from pipeline.plots.frf import bode, methods, ratio, real_part
@@ -149,6 +150,55 @@ def stage_figure(record, result: dict, *, params: dict | None = None, title: str
     return bode([(frf, name)], models=models, marks=marks, title=title)
 
 
+
+
+#: The stage method each estimator's result stands for (:func:`plot_result`).
+RESULT_METHODS = {"FitResult": "fit", "RealPartResult": "real-part",
+                  "HalfPowerResult": "half-power", "DecayResult": "log-decrement",
+                  "SineFitResult": "sine-fit", "Comparison": "compare", "K31Result": "k31"}
+
+
+def plot_result(record, result, *, params: dict | None = None, title: str = ""):
+    """The figure of an estimator's `result` on its `record`, as ``--plot`` and the report draw it
+    (:func:`stage_figure`), from the result object a notebook has.
+
+    Parameters
+    ----------
+    record : FRFRecord or TimeRecord
+        The recording.
+    result : FitResult, RealPartResult, HalfPowerResult, DecayResult, SineFitResult, \
+Comparison, K31Result or dict
+        The estimate (a stage's JSON object as it is).
+    params : dict, optional
+        Sensor parameters (k31).
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Figure
+        The figure drawn on.
+
+    Raises
+    ------
+    InputError
+        A result this figure cannot show.
+
+    Examples
+    --------
+    >>> from pipeline import read_frf, fit_modes, plot_result
+    >>> frf = read_frf("raw/5.2/mode2_uncontrolled.uff")
+    >>> fig = plot_result(frf, fit_modes(frf, (6.8, 8.2), 1))
+    >>> [line.get_label() for line in fig.axes[0].get_lines()][:2]
+    ['FILM2 (node 2) (measured)', 'FILM2 (node 2) (fitted model)']
+    """
+    if not isinstance(result, dict):
+        name = type(result).__name__
+        if name not in RESULT_METHODS:
+            raise InputError(f"a {name} is not a result plot_result draws; it draws "
+                             f"{', '.join(RESULT_METHODS)}")
+        result = {"method": RESULT_METHODS[name], **result.to_dict()}
+    return stage_figure(record, result, params=params, title=title)
 
 
 #: Past this many points (recordings, or bins of them) a trend's points, intervals and bands are

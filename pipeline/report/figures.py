@@ -368,7 +368,7 @@ class RecordingFigures:
                 self.series.setdefault((r["method"], r["mode"]), _Trend()).add(position, r)
         if rec.kind != "frf-set" and res.get("method") == "coupling":
             return  # its figures need the accelerometer's record beside it
-        group = self.kept[any(r.get("flags") for r in rows)]
+        group = self.kept[any(r.get("verdict") == "flagged" for r in rows)]
         if len(group) < RECORDING_FIGURES:
             group.append((position, rec, res))
 

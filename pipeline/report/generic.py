@@ -6,6 +6,7 @@ results and the refusals, each list bounded, with ``results.csv`` holding every 
 from __future__ import annotations
 
 import csv
+import re
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,14 +21,19 @@ from pipeline.report.figures import RECORDING_FIGURES, TREND_FIGURE, _figure_nam
 RESULT_ROWS = 200
 
 _RESULT_HEAD = ["recording", "condition", "method", "mode", "f_n (Hz) [95 %]", "zeta [95 %]",
-                "value [95 %]", "flags"]
+                "value [95 %]", "verdict", "remarks"]
+#: The head of the table of verdicts, one row per recording, that opens a small campaign's report.
+_VERDICT_HEAD = ["recording", "file", "method", "f_n (Hz) [95 %]", "zeta [95 %]", "verdict"]
+#: A flag's code at the start of a remark (``LACK OF FIT:``, ``RESOLUTION:``), or a
+#: disagreement: what the verdicts table names of a flagged recording.
+_CODE = re.compile(r"(?:^|; )([A-Z][A-Z0-9 -]*[A-Z])(?::| with)")
 
 
 def _number(row: dict, value: str, lo: str, hi: str) -> str:
     """A value with its interval (6 significant digits, more where the bounds need them)."""
-    if not row[value]:
+    if not row.get(value):
         return ""
-    if not row[lo]:
+    if not row.get(lo):
         return f"{float(row[value]):.6g}"
     from pipeline.tables.render import with_interval
 
@@ -52,12 +58,46 @@ def figure_lines(name: str, caption: str) -> list[str]:
     return [f"![{caption}](figures/{name}.svg)", "", f"*{caption}*", ""]
 
 
-def _result_line(row: dict) -> list[str]:
+def _result_line(row: dict, values: bool = True) -> list[str]:
     value = _number(row, "value", "value_ci95_lo", "value_ci95_hi")
     return [row["recording"], row["condition"], row["method"], row["mode"],
             _number(row, "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz"),
-            _number(row, "zeta", "zeta_ci95_lo", "zeta_ci95_hi"),
-            value + (" " + row["unit"] if value and row["unit"] else ""), row["flags"]]
+            _number(row, "zeta", "zeta_ci95_lo", "zeta_ci95_hi")] + (
+        [value + (" " + row["unit"] if value and row.get("unit") else "")] if values else []) + [
+        row["verdict"], row["remarks"]]
+
+
+def _result_table(rows: list[dict], pipe_table, table) -> list[str]:
+    """The Markdown table of result `rows`, its value column only where a row has a value."""
+    values = any(r.get("value") for r in rows)
+    head = _RESULT_HEAD if values else [h for h in _RESULT_HEAD if h != "value [95 %]"]
+    return pipe_table(table([_result_line(r, values) for r in rows], head))
+
+
+def _verdicts(rows: list[dict]) -> list[list[str]]:
+    """One line per recording of `rows` (in their order): its file, method, each mode's f_n and
+    zeta of its own method, and its verdict, the worst of its rows' (refused, flagged, ok), with
+    the refusal's reason or the flags' codes."""
+    by_key: dict[str, list[dict]] = {}
+    for r in rows:
+        by_key.setdefault(r["recording"], []).append(r)
+    lines = []
+    for key, mine in by_key.items():
+        own = [r for r in mine if r["method"] == mine[0]["method"]]
+        verdict = next((v for v in ("refused", "flagged") if any(r["verdict"] == v for r in mine)),
+                       "ok")
+        if verdict == "refused":
+            verdict += f": {mine[0]['remarks']}"
+        elif verdict == "flagged":
+            codes = [c for r in mine if r["verdict"] == "flagged"
+                     for c in _CODE.findall(r["remarks"])]
+            verdict += f" ({', '.join(dict.fromkeys(codes))})" if codes else ""
+        lines.append([key, f"`{mine[0]['source']}`", mine[0]["method"],
+                      "; ".join(filter(None, (_number(r, "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz")
+                                              for r in own))),
+                      "; ".join(filter(None, (_number(r, "zeta", "zeta_ci95_lo", "zeta_ci95_hi")
+                                              for r in own))), verdict])
+    return lines
 
 
 @dataclass
@@ -107,7 +147,7 @@ def read_results(path: Path) -> Results:
                     out.rows.append(row)
                     if len(out.rows) > RESULT_ROWS:
                         out.rows = None
-                if row["flags"].startswith("REFUSED"):
+                if row["verdict"] == "refused":
                     out.n_refused += 1
                     if len(out.refused) < RESULT_ROWS:
                         out.refused.append(row)
@@ -118,7 +158,7 @@ def read_results(path: Path) -> Results:
                 for column, key in ((group[1], "fn_hz"), (group[2], "zeta")):
                     if row[key]:
                         column.append(float(row[key]))
-                if row["flags"]:
+                if row["verdict"] == "flagged":
                     group[3] += 1
                     out.n_flagged += 1
                     if len(out.flagged) < RESULT_ROWS:
@@ -169,25 +209,31 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
     if large:
         md += ["- [Summary](#summary)", "- [Figures](#figures)", "- [Flagged results](#flagged)"]
     else:
+        md += ["- [Verdicts](#verdicts)"]
         md += [f"- [{exp.title}](#exp_{_figure_name(exp.id)})" for exp in m.experiments]
     md += ["- [Refused recordings](#refused)", "- [Provenance](#provenance)", ""]
     if large:
         md += _summary(results, pipe_table, table, drawn)
     else:
+        md += ['<a id="verdicts"></a>', "", "## Verdicts", "",
+               "One row per recording: its own method's f_n and zeta (each mode's, with the 95 % "
+               "interval), and whether the result stands (ok), carries a flag to weigh (the "
+               "flags' names; the remarks below say more), or was refused (with the reason).", ""]
+        md += pipe_table(table(_verdicts(results.rows), _VERDICT_HEAD)) + [""]
         if TREND_FIGURE in drawn:  # more recordings than figures of single ones
             md += figure_lines(TREND_FIGURE, drawn[TREND_FIGURE])
         for exp in m.experiments:
             md += [f'<a id="exp_{_figure_name(exp.id)}"></a>', "", f"## {exp.title}", "",
                    f"Experiment `{exp.id}`" + (f", section {exp.section}" if exp.section else "")
                    + ".", ""]
-            lines = [_result_line(row) for row in results.rows if row["experiment"] == exp.id]
-            md += pipe_table(table(lines, _RESULT_HEAD)) + [""]
+            md += _result_table([row for row in results.rows if row["experiment"] == exp.id],
+                                pipe_table, table) + [""]
             for rec in exp.recordings:
                 name = _figure_name(rec.key)
                 if name in drawn:
                     md += figure_lines(name, drawn[name])
     md += ['<a id="refused"></a>', "", "## Refused recordings", ""]
-    md += [f"- `{r['recording']}` (`{r['source']}`): {r['flags'].removeprefix('REFUSED: ')}"
+    md += [f"- `{r['recording']}` (`{r['source']}`): {r['remarks']}"
            for r in results.refused] or ["None: every recording was reduced."]
     more = results.n_refused - len(results.refused)
     md += [f"- ... and {more} more refused recordings: `results.csv` lists them."] * (more > 0)
@@ -230,7 +276,7 @@ def _summary(results: Results, pipe_table, table, drawn: dict) -> list[str]:
         md += figure_lines(name, caption)
     md += ['<a id="flagged"></a>', "", "## Flagged results", ""]
     if results.flagged:
-        md += pipe_table(table([_result_line(r) for r in results.flagged], _RESULT_HEAD))
+        md += _result_table(results.flagged, pipe_table, table)
         more = results.n_flagged - len(results.flagged)
         md += ["", f"... and {more} more flagged rows: `results.csv` lists them."] * (more > 0)
     else:

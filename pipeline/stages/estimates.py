@@ -283,9 +283,9 @@ def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1
             def stage(method, band, n):
                 return damping(record, file=file, method=method, band_hz=band, n_modes=n,
                                result=known if reuse and method == "fit" else None)
-            modes = compare_frf(record, band_hz, n_modes, stage=stage)
+            modes = compare_frf(record, band_hz, n_modes, stage=stage).to_dict()["modes"]
         else:
-            modes = compare_decay(record, band_hz, decrement=known)
+            modes = compare_decay(record, band_hz, decrement=known).to_dict()["modes"]
     except InputError as err:
         raise err.with_file(file) from None
     return stamp({"file": file, "method": "compare", "modes": modes, "source": record.origin},
