@@ -61,14 +61,16 @@ $(VENV)/.installed: pyproject.toml constraints.txt
 # reduction's code and the bootstrap in; the summary of a complete run out. The engine keeps the
 # finer graph itself (one result per recording, keyed on the content of what it was computed
 # from), so a changed recording is reduced again and the others are not; it writes every output
-# atomically and a failed run leaves the summary out of date, so the next `make` resumes.
+# atomically and its summary (campaign.json, refusals too). The stamp is touched only after a
+# run that refused nothing, so after a refusal the next `make` runs the engine again.
 RAW_FILES := $(shell find $(RAW) -type f ! -name '.*' 2>/dev/null | sed 's/ /\\ /g')
-SUMMARY := $(BUILD)/campaign.json
+REDUCED := $(BUILD)/.reduced
 
-all: $(BOOTSTRAP) $(SUMMARY) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables and report
+all: $(BOOTSTRAP) $(REDUCED) ## bootstrap .venv and reduce the campaign RAW (raw/) to its tables and report
 
-$(SUMMARY): $(RAW_FILES) $(STAGE_SRC) $(BOOTSTRAP)
+$(REDUCED): $(RAW_FILES) $(STAGE_SRC) $(BOOTSTRAP)
 	$(PIPELINE) reduce $(RAW) --build $(BUILD) --reports $(REPORTS) $(if $(JOBS),--jobs $(JOBS)) $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+	touch $@
 
 BENCH_STAMP := $(VENV)/.bench-installed
 $(BENCH_STAMP): pyproject.toml constraints.txt $(BOOTSTRAP)

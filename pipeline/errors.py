@@ -54,10 +54,11 @@ class InputError(ValueError):
 
 def located(err: InputError, manifest: str | None = None, key: str | None = None,
             intermediate: tuple = ()) -> str:
-    """The text of an ``error:`` line for `err`: ``<file>: <what is wrong>``; for a campaign's
-    recording (`manifest` and its `key`) whose error lies in no file or in one of its
-    `intermediate` files (an ingested CSV the user never wrote), the manifest entry instead:
-    ``<manifest>: recording <key>: <what is wrong>``.
+    """The text of an ``error:`` line for `err`: ``<file>: <what is wrong>``. For a campaign's
+    recording (`manifest` and its `key`) it always names the entry: where the error lies in no
+    file or in one of its `intermediate` files (an ingested CSV the user never wrote),
+    ``<manifest>: recording <key>: <what is wrong>``; where in the user's file,
+    ``<file>: <what is wrong> (recording <key>)``.
 
     Parameters
     ----------
@@ -78,6 +79,8 @@ def located(err: InputError, manifest: str | None = None, key: str | None = None
     own = {str(f) for f in intermediate if f is not None}
     if manifest and key and (err.file is None or err.file in own):
         return f"{manifest}: recording {key}: {err.message}"
+    if manifest and key:
+        return f"{err} (recording {key})"
     return str(err)
 
 

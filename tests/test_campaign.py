@@ -799,3 +799,28 @@ def test_a_state_that_cannot_be_written_is_one_error_line(small, tmp_path, monke
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and err[-1].startswith("error: ") and STATE_FILE in err[-1]
     assert "disk is full" in err[-1] and not any("Traceback" in line for line in err)
+
+
+def test_a_run_with_a_refusal_writes_its_summary_and_make_runs_again(tmp_path):
+    """Issue 35: with any refusal `make RAW=...` exited 2 and never wrote campaign.json. Now the
+    summary names the refusal; make's stamp stays unwritten, so the next make reports it again
+    rather than passing."""
+    from pipeline.bench import campaign
+
+    manifest = campaign.write(tmp_path / "c", 2, decays=False)
+    bad = sorted((tmp_path / "c" / "frf").iterdir())[0]
+    bad.write_bytes(bad.read_bytes()[:300])
+    cmd = ["make", "--no-print-directory", "-C", str(ROOT), f"RAW={manifest.parent}",
+           f"BUILD={tmp_path}/build", f"REPORTS={tmp_path}/reports", "BOOTSTRAP=",
+           f"PIPELINE={sys.executable} -m pipeline", "JOBS=1"]
+    for attempt in range(2):
+        run = subprocess.run(cmd, capture_output=True, text=True, env=ENV)
+        assert run.returncode == 2, run.stderr
+        # the refusal names the file and the manifest entry (issue 35: sometimes only one)
+        [line] = [x for x in run.stderr.splitlines() if x.startswith("error:")]
+        assert line.startswith(f"error: {bad}: ") and line.endswith(
+            " (recording run-0000/uncontrolled.frf)"), line
+        summary = json.loads((tmp_path / "build" / SUMMARY_FILE).read_text())
+        assert summary["complete"] is False and summary["recordings"] == 1
+        assert len(summary["refused"]) == 1 and str(bad) in summary["refused"][0]
+        assert not (tmp_path / "build" / ".reduced").exists()

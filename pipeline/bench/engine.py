@@ -123,7 +123,7 @@ def make_rows() -> list[dict]:
         wall, rss = measured(cmd)
         rows.append({"what": "make -j2, nothing to do", "wall_s": f"{wall:.3f}",
                      "x_import": f"{wall / imports:.2f}", "peak_rss_mib": f"{rss:.0f}"})
-        (Path(tmp) / "build/campaign.json").unlink()  # make must run the engine: all up to date
+        (Path(tmp) / "build/.reduced").unlink()  # make must run the engine: all up to date
         wall, rss = measured(cmd)
         rows.append({"what": "make -j2, engine finds every result up to date",
                      "wall_s": f"{wall:.3f}", "x_import": f"{wall / imports:.2f}",

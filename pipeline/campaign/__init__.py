@@ -83,9 +83,12 @@ class Summary:
         Returns
         -------
         dict
-            The recordings, refusals, tables and where the report is.
+            The recordings, whether none was refused, the refusals, tables and where the
+            report is.
         """
-        return {"recordings": self.reduced + self.up_to_date, "refused": list(self.refused),
+        return {"recordings": self.reduced + self.up_to_date,
+                "complete": not self.refused and not self.tables_blocked,
+                "refused": list(self.refused),
                 "tables": list(self.tables), "tables_blocked": list(self.tables_blocked),
                 "report": self.report}
 
@@ -337,10 +340,11 @@ def reduce_campaign(campaign: str | Path, *, build: str | None = None,
                           tables_blocked=tuple(run.blocked), report=report_path,
                           wall_s=time.perf_counter() - start,
                           tables=tuple(t[0] for t in run.tables))
-        if not run.refusal_of:
-            from pipeline.io.atomic import write_text
+        from pipeline.io.atomic import write_text
 
-            write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
+        # with refusals too: what was reduced, what was refused and why (make's own stamp says
+        # whether the run was complete)
+        write_text(Path(build) / SUMMARY_FILE, json.dumps(summary.to_dict(), indent=2) + "\n")
     finally:
         state.close()
         workers.close()

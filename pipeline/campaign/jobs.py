@@ -179,7 +179,8 @@ def reduce_job(job: Job) -> Outcome:
                                                 (*job.outputs(), job.manifest_path)),
                        input_sha256=_settled(job, before))
     except OSError as err:
-        return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err}")
+        return Outcome(job.key, refusal=f"{err.filename or job.key}: {err.strerror or err} "
+                       f"(recording {job.key})")
     return Outcome(job.key, texts=texts, input_sha256=_settled(job, before))
 
 
