@@ -119,3 +119,45 @@ def test_a_screenshot_of_each_section(report, tmp_path):
         part.save(ARTIFACTS / f"{name}.png")
         lo, hi = part.getextrema()
         assert hi - lo > 100, f"section {name} is blank in the browser"
+
+
+#: what a reader of a campaign's report should never see (issue 35): doubled percent signs,
+#: Python dicts, float noise, an axis of unspecified units
+UNREADABLE = (re.compile(r"%%"), re.compile(r"\{'"), re.compile(r"\d\.\d{12,}"),
+              re.compile(r"\(1/1\)"))
+
+
+def test_a_campaigns_report_opens_with_its_verdicts_and_reads_cleanly(tmp_path):
+    """A generic campaign of FRFs and decays, one recording refused, in Chromium: the verdicts
+    table is the first section, one row per recording with the refusal's reason; no table
+    overflows 800 px; neither the page nor its figures show float noise, dicts or "(1/1)"."""
+    import base64
+    import urllib.parse
+
+    from pipeline.bench import campaign
+    from pipeline.campaign import reduce_campaign
+
+    path = campaign.write(tmp_path / "c", 3)
+    broken = sorted((tmp_path / "c" / "frf").iterdir())[2]
+    broken.write_bytes(broken.read_bytes()[:300])
+    build = tmp_path / "build"
+    summary, _ = reduce_campaign(path.parent, build=str(build), reports=str(build / "reports"),
+                                 jobs=1)
+    assert len(summary.refused) == 1
+    page = (build / "reports/report.html").read_text(encoding="utf-8")
+    seen = _probe(tmp_path, page)
+    assert seen["broken"] == [] and seen["svg"] == seen["images"] > 0
+    assert seen["wide"] == [] and seen["scroll_width"] <= seen["client_width"]
+    anchors = [name for name, _ in seen["sections"]]
+    assert anchors[0] == "verdicts", anchors
+    dom = _chromium(tmp_path, f"--window-size={WIDTH},1000", "--dump-dom",
+                    (build / "reports/report.html").as_uri())
+    table = dom[dom.index('id="verdicts"'):].split("</table>")[0]
+    rows = re.findall(r"<tr>(.*?)</tr>", table, re.S)[1:]
+    assert len(rows) == 6 and sum("refused: " in r for r in rows) == 1
+    figures = [urllib.parse.unquote(src) if ";base64," not in src else
+               base64.b64decode(src.split(";base64,", 1)[1]).decode()
+               for src in re.findall(r'src="data:image/svg\+xml[^"]*', page)]
+    text = re.sub(r"<[^>]+>", " ", dom) + "".join(re.findall(r">([^<]*)</text>", "".join(figures)))
+    for pattern in UNREADABLE:
+        assert not pattern.search(text), pattern.pattern

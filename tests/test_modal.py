@@ -171,6 +171,13 @@ def test_a_roving_hammer_set_gives_its_shapes_over_the_excitation_points():
         assert [c.node for c in m.shape] == [1, 2, 3, 4, 5, 6]
         assert mac(_vector(m), true[k]) >= 0.999
     assert res.mac[0, 2] < 0.9
+    # its figure says what the shapes are over (issue 35: labelled "response node")
+    from pipeline import plots
+
+    assert res.shape_over == "excitation"
+    with plots.style():
+        fig = plots.modal(frf_set(recs), res.to_dict())
+    assert "excitation node" in [ax.get_xlabel() for ax in fig.axes]
 
 
 def test_a_pole_at_the_bands_edge_is_left_out_not_reported():

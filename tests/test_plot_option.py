@@ -8,6 +8,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 
@@ -121,3 +122,42 @@ def test_the_command_line_draws_its_figure_and_refuses_an_unknown_format(tmp_pat
     assert bad.returncode == 2 and bad.stderr.strip().endswith("give a .png, .svg or .pdf file "
                                                                "name")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.svg"]
+
+
+def test_no_legend_runs_off_its_figure():
+    """Issue 35: some legends were clipped at the figure's right edge. A channel's long name is
+    wrapped to the room beside the axes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from pipeline import plots
+    from pipeline.records import Channel, FRFRecord
+
+    f = np.linspace(4, 6, 50)
+    long = "accelerometer PCB 352C33 at the tip, point 17 +Z of the roving grid"
+    rec = FRFRecord(f, 1 / (25 - f ** 2 + 0.1j * f), Channel(long, "displacement"),
+                    Channel("hammer", "force"))
+    with plots.style():
+        fig = plots.bode([(rec, "a condition named at length by its experimenter")])
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        width = fig.bbox.width
+        texts = [t for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+        assert texts and all(t.get_window_extent(renderer).x1 <= width for t in texts)
+        assert any("\n" in t.get_text() for t in texts)  # wrapped, not cut
+
+
+def test_a_long_decay_is_drawn_zoomed_on_the_cycles_its_decrement_used(rng):
+    """Issue 35: a 50 s record whose decay is over in a few seconds was drawn whole, its
+    envelope invisible."""
+    from pipeline import log_decrement, plot_result
+    from pipeline.records import Channel, TimeRecord
+
+    fs, fn, zeta = 256.0, 12.0, 0.01
+    t = np.arange(int(50 * fs)) / fs
+    y = np.exp(-zeta * 2 * np.pi * fn * t) * np.cos(2 * np.pi * fn * t)
+    rec = TimeRecord(0.0, 1 / fs, y + 0.002 * rng.standard_normal(t.size), Channel("acc", "voltage"))
+    res = log_decrement(rec, (8.0, 16.0))
+    fig = plot_result(rec, res)
+    lo, hi = fig.axes[0].get_xlim()
+    used = res.onset_s + res.n_cycles / res.fd_hz
+    assert lo == 0.0 and used < hi <= 1.3 * used < 25.0
+    assert "the record runs to 50 s" in fig.axes[-1].get_xlabel()

@@ -322,7 +322,7 @@ def test_a_long_campaigns_trend_is_binned_as_it_is_read(monkeypatch):
         fig = plots.campaign_trend([g], title="t")
     ax_f, _ = fig.axes
     assert len(ax_f.collections) == 2  # the intervals' bars and the values' band
-    assert f"fit, mode 1 ({n}, means of 16)" in [t.get_text()
+    assert f"fit, mode 1 ({n}, means of 16)" in [" ".join(t.get_text().split())  # wrapped
                                                  for t in ax_f.get_legend().get_texts()]
 
 
@@ -394,3 +394,32 @@ def test_rejected_peaks_are_written_as_text_not_python_dicts():
     (row,) = recording_rows({"recording": "a"}, result)
     assert row["remarks"] == "rejected 40.65 Hz (3.12 dB): coherence 0.3 below 0.8"
     assert row["verdict"] == "ok"
+
+
+def test_a_campaigns_figures_carry_the_form_its_manifest_states(tmp_path):
+    """Issue 35: an FRF whose file states no units read "(1/1)" on its axes and "unspecified"
+    in its legend although the manifest gives its form."""
+    from pipeline.campaign import reduce_campaign
+
+    f = np.arange(1.0, 200.0, 0.25)
+    w = 2 * np.pi * f
+    h = -w ** 2 / ((2 * np.pi * 30) ** 2 - w ** 2 + 2j * 0.01 * 2 * np.pi * 30 * w)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c/plain.csv").write_text("freq,re,im\n" + "".join(
+        f"{a:.6f},{z.real:.9g},{z.imag:.9g}\n" for a, z in zip(f, h)))
+    (tmp_path / "c/experiments.toml").write_text(
+        '[campaign]\ntitle = "t"\n\n[[experiment]]\nid = "beam"\ntitle = "Beam"\n\n'
+        '[[experiment.recording]]\ncondition = "as-built"\nkind = "frf"\nfile = "plain.csv"\n'
+        'method = "fit"\nform = "accelerance"\nband_hz = [20, 40]\n')
+    build = tmp_path / "build"
+    _, status = reduce_campaign(tmp_path / "c", build=str(build), reports=str(build / "reports"),
+                                jobs=1)
+    assert status == 0
+    svg = (build / "reports/figures/rec_beam_as-built_frf.svg").read_text()
+    assert "(1/1)" not in svg and "unspecified" not in svg
+    assert "|H| (m/s^2/N)" in svg and "acceleration (measured)" in svg
+    import json
+
+    result = json.loads((build / "beam/as-built.frf.json").read_text())
+    assert result["form"] == "accelerance"
+    assert result["assumed"]["form_assumed"].startswith("accelerance (stated by the user")

@@ -387,7 +387,7 @@ def _frf_parts(rec: FRFRecord) -> tuple[str, list]:
     settings["source"] = rec.origin
     if rec.dataset is not None:
         settings["source_dataset"] = str(rec.dataset)
-    for key in ("date", "id1") + CHAIN_SETTINGS:
+    for key in ("date", "id1", "form_assumed") + CHAIN_SETTINGS:
         if key in rec.settings:
             settings[key] = rec.settings[key]
     cols = "freq_hz,re,im" + (",coherence" if rec.coherence is not None else "")

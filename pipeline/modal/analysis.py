@@ -81,6 +81,9 @@ class ModalResult:
     synthesized: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), complex))
     #: the test's nodes and lines, where a file of the set has them
     geometry: Geometry | None = None
+    #: the points the shapes are over: "response" (the responses measured), or "excitation" (a
+    #: roving hammer's excitation points, by reciprocity)
+    shape_over: str = "response"
 
     def to_dict(self) -> dict:
         """The result as ``pipeline modal --json`` writes it.
@@ -95,7 +98,7 @@ class ModalResult:
                 "n_references": self.n_references, "band_hz": list(self.band_hz),
                 "selection": self.selection, "frf_correlation": list(self.frf_correlation),
                 "chi2_reduced": self.chi2_reduced, "misfit": self.misfit, "noise": self.noise,
-                "form": self.form, "sources": list(self.sources),
+                "form": self.form, "sources": list(self.sources), "shape_over": self.shape_over,
                 "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
                                   for o, f, z, c in self.diagram],
                 "geometry": None if self.geometry is None else self.geometry.to_dict()}
@@ -304,4 +307,5 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         (float(sub.freq_hz[0]), float(sub.freq_hz[-1])), evidence, corr, fit.chi2_reduced,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
-        sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry)
+        sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
+        "excitation" if roving else "response")

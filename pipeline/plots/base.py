@@ -62,10 +62,24 @@ def _own_fonts_first() -> None:
 MARGINS = {"left": 0.1, "right": 0.72, "bottom": 0.12, "top": 0.95, "hspace": 0.32}
 
 
-def _legend(ax, **kwargs) -> None:
-    """The legend of `ax` beside it, right of the axes, so that it never covers a curve."""
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False,
-              **kwargs)
+#: The width of a legend's character, in units of its font size: DejaVu Sans's widest lower
+#: case letters and digits are 0.6 to 0.64 em (the SVG's text is drawn in the viewer's font).
+LEGEND_EM = 0.64
+
+
+def _legend(ax) -> None:
+    """The legend of `ax` beside it, right of the axes, so that it never covers a curve; each
+    label wrapped to the width beside the axes, so that none runs off the figure."""
+    import textwrap
+
+    from matplotlib.font_manager import FontProperties
+
+    size_pt = FontProperties(size=matplotlib.rcParams["legend.fontsize"]).get_size_in_points()
+    room_pt = (1.0 - MARGINS["right"] - 0.02) * ax.figure.get_figwidth() * 72.0
+    chars = max(12, int(room_pt / (LEGEND_EM * size_pt)))
+    handles, labels = ax.get_legend_handles_labels()
+    ax.legend(handles, [textwrap.fill(label, chars) for label in labels], loc="upper left",
+              bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, frameon=False)
 
 
 _SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076"

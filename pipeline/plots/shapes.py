@@ -211,7 +211,7 @@ def modal(fs, result: dict, *, title: str = ""):
                       label=f"mode {k + 1}: {m['fn_hz']:.4g} Hz")
     ax_v.set_xticks(x, [str(c["node"]) if c["node"] is not None else str(i + 1)
                         for i, c in enumerate(result["modes"][0]["shape"])], fontsize=6)
-    ax_v.set_xlabel("response node")
+    ax_v.set_xlabel(f"{result.get('shape_over', 'response')} node")
     ax_v.set_ylabel("shape, real part")
     _legend(ax_v)
     if placed:  # each mode on the test's geometry

@@ -32,6 +32,7 @@ def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: 
         The figure drawn on.
     """
     fig, axs = _axes(axes, len(recs))
+    zooms = []  # each panel's zoomed time span (or None) and where its record ends
     for ax, (rec, cond, fit) in zip(axs, recs):
         x = rec.values - np.median(rec.values)
         ax.plot(rec.time_s, x, linewidth=0.6, **STYLES.get(cond, {}), label=cond)
@@ -43,13 +44,35 @@ def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: 
             ax.plot(t, -env, "k:", linewidth=0.9)
             ax.axvline(fit["onset_s"], color="0.4", linewidth=0.8, linestyle="--",
                        label=f"decay onset, t = {fit['onset_s']:.3g} s")
+        zooms.append((_zoom(rec, fit) if fit else None, f"{rec.time_s[-1]:.4g} s"))
         ax.set_ylabel(f"{rec.channel.name} ({rec.unit})")
         _legend(ax)
-    axs[-1].set_xlabel("time (s)")
+    note = ""
+    if all(z is not None for z, _ in zooms):  # the panels share their time axis
+        for ax, (z, _) in zip(axs, zooms):
+            ax.set_xlim(min(z[0] for z, _ in zooms), max(z[1] for z, _ in zooms))
+        note = ("; zoomed on the cycles the decrement used (the record runs to "
+                f"{', '.join(dict.fromkeys(end for _, end in zooms))})")
+    axs[-1].set_xlabel("time (s)" + note)
     if title:
         axs[0].set_title(title)
     _layout(fig, axes is None, title=bool(title))
     return fig
+
+
+#: A decay is drawn zoomed on the cycles its decrement used where they span less than this
+#: share of the record (a 50 s record whose decay is over in 6 s shows its envelope).
+ZOOM_SHARE = 0.5
+
+
+def _zoom(rec: TimeRecord, fit: dict) -> tuple[float, float] | None:
+    """The time span of a decay's figure: from the record's start to a quarter past the end of
+    the cycles the decrement used (`fit`'s ``end_s``), where that is under ZOOM_SHARE of it."""
+    t0, t1 = float(rec.time_s[0]), float(rec.time_s[-1])
+    end = fit.get("end_s")
+    if end is None or end - t0 >= ZOOM_SHARE * (t1 - t0):
+        return None
+    return t0, min(t1, end + 0.25 * (end - fit["onset_s"]))
 
 
 def k31_curves(freq_hz: np.ndarray, params: dict, k31: float) -> dict[str, np.ndarray]:
@@ -88,11 +111,15 @@ def decay_fit(result: dict) -> dict:
     Returns
     -------
     dict
-        ``{"zeta", "fn_hz", "onset_s", "amplitude"[, "start_s"]}``.
+        ``{"zeta", "fn_hz", "onset_s", "amplitude", "start_s"[, "end_s"]}`` (``end_s``: the
+        end of the cycles the decrement used).
     """
     mode, sine = result["modes"][0], result["cross_checks"]["sine_fit"]
-    return {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"], "onset_s": mode["onset_s"],
-            "start_s": sine["start_s"], "amplitude": sine["amplitude"]}
+    out = {"zeta": mode["zeta"], "fn_hz": mode["fn_hz"], "onset_s": mode["onset_s"],
+           "start_s": sine["start_s"], "amplitude": sine["amplitude"]}
+    if mode.get("n_cycles") and mode.get("fd_hz"):
+        out["end_s"] = mode["onset_s"] + mode["n_cycles"] / mode["fd_hz"]
+    return out
 
 
 def stage_figure(record, result: dict, *, params: dict | None = None, title: str = ""):

@@ -164,10 +164,14 @@ class FRFRecord:
                     if not (k == "units" and str(v).startswith("not stated"))}
         settings["form_assumed"] = f"{form} (stated by the user; the file states no units, " \
             "values taken as SI)"
+        def named(channel: Channel, quantity: str) -> str:  # a channel named for its quantity
+            return quantity if channel.name == channel.quantity else channel.name
+
         return FRFRecord(
             freq_hz=self.freq_hz, h=self.h,
-            response=Channel(self.response.name, rq, self.response.node, self.response.direction),
-            reference=Channel(self.reference.name, fq, self.reference.node,
+            response=Channel(named(self.response, rq), rq, self.response.node,
+                             self.response.direction),
+            reference=Channel(named(self.reference, fq), fq, self.reference.node,
                               self.reference.direction),
             coherence=self.coherence, n_averages=self.n_averages, source=self.source,
             dataset=self.dataset, settings=settings)

@@ -74,10 +74,11 @@ def _result_table(rows: list[dict], pipe_table, table) -> list[str]:
     return pipe_table(table([_result_line(r, values) for r in rows], head))
 
 
-def _verdicts(rows: list[dict]) -> list[list[str]]:
-    """One line per recording of `rows` (in their order): its file, method, each mode's f_n and
-    zeta of its own method, and its verdict, the worst of its rows' (refused, flagged, ok), with
-    the refusal's reason or the flags' codes."""
+def _verdicts(rows: list[dict], folder: Path) -> list[list[str]]:
+    """One line per recording of `rows` (in their order): its file (relative to the campaign
+    `folder` where it lies inside), method, each mode's f_n and zeta of its own method, and its
+    verdict, the worst of its rows' (refused, flagged, ok), with the refusal's reason or the
+    flags' codes."""
     by_key: dict[str, list[dict]] = {}
     for r in rows:
         by_key.setdefault(r["recording"], []).append(r)
@@ -92,7 +93,9 @@ def _verdicts(rows: list[dict]) -> list[list[str]]:
             codes = [c for r in mine if r["verdict"] == "flagged"
                      for c in _CODE.findall(r["remarks"])]
             verdict += f" ({', '.join(dict.fromkeys(codes))})" if codes else ""
-        lines.append([key, f"`{mine[0]['source']}`", mine[0]["method"],
+        source = Path(mine[0]["source"])
+        shown = source.relative_to(folder) if source.is_relative_to(folder) else source
+        lines.append([key, f"`{shown.as_posix()}`", mine[0]["method"],
                       "; ".join(filter(None, (_number(r, "fn_hz", "fn_ci95_lo_hz", "fn_ci95_hi_hz")
                                               for r in own))),
                       "; ".join(filter(None, (_number(r, "zeta", "zeta_ci95_lo", "zeta_ci95_hi")
@@ -219,7 +222,8 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
                "One row per recording: its own method's f_n and zeta (each mode's, with the 95 % "
                "interval), and whether the result stands (ok), carries a flag to weigh (the "
                "flags' names; the remarks below say more), or was refused (with the reason).", ""]
-        md += pipe_table(table(_verdicts(results.rows), _VERDICT_HEAD)) + [""]
+        md += pipe_table(table(_verdicts(results.rows, Path(m.path).parent), _VERDICT_HEAD))
+        md += [""]
         if TREND_FIGURE in drawn:  # more recordings than figures of single ones
             md += figure_lines(TREND_FIGURE, drawn[TREND_FIGURE])
         for exp in m.experiments:

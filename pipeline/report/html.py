@@ -38,6 +38,8 @@ def to_html(md: str, images: Mapping[str, str]) -> str:
 STYLE = ("body{font-family:sans-serif;max-width:70em;margin:2em auto;line-height:1.4}"
          "table{border-collapse:collapse;font-size:90%;margin:1em 0}"
          "td,th{border:1px solid #bbb;padding:.25em .5em}th{background:#eee}"
+         # a long path or reason breaks inside its cell rather than widening the table
+         "td{overflow-wrap:anywhere}"
          "img{max-width:100%}code{background:#f4f4f4}")
 
 

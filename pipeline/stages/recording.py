@@ -35,12 +35,15 @@ def _ingest(rec: Recording, csv_path: str):
     ``time-frf`` recording's FRF is estimated from its time records first (as ``pipeline frf``
     does, its settings kept in the CSV)."""
     from pipeline.io import csv as csv_format
+    from pipeline import stages
     from pipeline.io import read_canonical, read_record
 
     if rec.kind == "time-frf":
         record = _estimated_frf(rec)
     else:
         record = read_record(rec.path, rec.kind, rec.dataset)
+        if rec.kind == "frf":  # the manifest's form: the ingested CSV (and its figure) state it
+            record = stages.stated_form(record, None, rec)
     text, numbers = csv_format.canonical(record)
     return text, read_canonical(csv_path, text, "frf" if rec.kind == "time-frf" else rec.kind,
                                 numbers)
