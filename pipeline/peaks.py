@@ -76,9 +76,48 @@ class Rejected:
         return fields_dict(self)
 
 
+#: A mode's fit band keeps at most this many lines, every k-th from the peak's (at +-3
+#: half-power bandwidths, 33 lines per bandwidth). A fine FRF (51,200 lines) puts thousands
+#: in one band: their fit took seconds, and a windowed estimate's neighbouring lines have
+#: correlated errors (Hann, 50 % overlap: lag-one +0.45) that the fit reads as lack of fit.
+#: Lines k apart are nearly independent; on a 358 Hz mode of 2,356 lines the fit at k = 12
+#: gave the same fn and zeta within their intervals in 0.01 s instead of 4.6 s.
+MAX_FIT_LINES = 200
+#: The residual after the modes found is searched once more (a weaker mode on the flank of a
+#: stronger one, 13 % apart, stands only 4 to 7 dB above the valley between them): within
+#: PEEL_SPAN of a found mode's frequency (a flank), at least PEEL_GUARD of its half-power
+#: bandwidths from it and from every peak already tried, where the residual is at least
+#: PEEL_SHARE of |H| (a mode's own peak; the residual's noise about a zero of it is not).
+PEEL_SPAN, PEEL_GUARD, PEEL_SHARE = 0.3, 2.0, 0.3
+
+
 def _half_power_width(f: np.ndarray, mag: np.ndarray, i: int) -> float:
     lo, hi = half_power_bounds(mag, i)
     return float(f[hi] - f[lo])
+
+
+def _fit_lines(sub: FRFRecord, lo: float, hi: float, f_peak: float) -> FRFRecord:
+    """The lines of `sub` in lo..hi, every k-th counted from the peak's where they are more than
+    :data:`MAX_FIT_LINES`."""
+    band = sub.band(lo, hi)
+    n = band.freq_hz.size
+    if n <= MAX_FIT_LINES:
+        return band
+    k = -(-n // MAX_FIT_LINES)
+    i = int(np.argmin(np.abs(band.freq_hz - f_peak)))
+    return band._lines((np.arange(n) - i) % k == 0)
+
+
+def _mode_terms(freq_hz: np.ndarray, peaks: list, motion_order: int) -> np.ndarray:
+    """The found modes' own terms (their poles and modal constants, no residuals) on
+    `freq_hz`, in the FRF's form."""
+    s = 2j * np.pi * freq_hz
+    g = np.zeros(freq_hz.size, complex)
+    for _, m in peaks:
+        wn = 2 * np.pi * m.fn_hz
+        lam = complex(-m.zeta * wn, wn * np.sqrt(1 - m.zeta ** 2))
+        g += m.modal_constant / (s - lam) + np.conj(m.modal_constant) / (s - np.conj(lam))
+    return g * s ** motion_order
 
 
 def find_modes(frf: FRFRecord, *, band_hz: tuple[float, float] | None = None,
@@ -142,42 +181,84 @@ def search_modes(frf: FRFRecord, *, band_hz: tuple[float, float] | None = None,
     sub = frf.band(*band_hz) if band_hz else frf
     sub, _ = sub.without_dc()
     f, mag = sub.freq_hz, np.abs(np.asarray(sub.h))
-    db = 20 * np.log10(np.maximum(mag, 1e-300))
     from scipy.signal import find_peaks  # lazily: scipy.signal's import is heavy
 
-    idx, props = find_peaks(db, prominence=prominence_db)
-    prom = props["prominences"]
-    df = float(np.median(np.diff(f)))
-    out, rejected = [], []
-    for i, p in zip(idx, prom):
-        k_lo, k_hi = half_power_bounds(mag, i)
-        if sub.coherence is not None:
-            coh = sub.coherence[k_lo:k_hi + 1]
-            if np.min(coh) < coherence_min:
-                rejected.append(Rejected(float(f[i]), float(p), (
-                    f"coherence {np.min(coh):.3g} below {coherence_min:g} on its half-power band "
-                    f"{f[k_lo]:g}..{f[k_hi]:g} Hz")))
-                continue
-        half = max(width * _half_power_width(f, mag, i), min_lines * df)
-        lo, hi = max(f[i] - half, f[0]), min(f[i] + half, f[-1])
-        try:
-            res = fit_modes(sub, (lo, hi), 1)
-        except InputError as err:
-            rejected.append(Rejected(float(f[i]), float(p), f"its fit failed: {err.message}"))
-            continue
-        m = res.modes[0]
-        flag = ""
-        if 2 * m.zeta * m.fn_hz < df:
-            flag = (f"half-power bandwidth {2 * m.zeta * m.fn_hz:.3g} Hz is narrower than the "
-                    f"line spacing {df:.3g} Hz: the lines do not resolve the damping")
-        out.append(Peak(fn_hz=m.fn_hz, fn_ci95_hz=m.fn_ci95_hz,
-                        zeta=None if flag else m.zeta,
-                        zeta_ci95=None if flag else m.zeta_ci95,
-                        peak_hz=float(f[i]), prominence_db=float(p),
-                        method=f"single-mode fit over {lo:g}..{hi:g} Hz", flag=flag))
+    rule = dict(coherence_min=coherence_min, width=width, min_lines=min_lines)
+    idx, props = find_peaks(20 * np.log10(np.maximum(mag, 1e-300)), prominence=prominence_db)
+    found, rejected = [], []
+    for i, p in zip(idx, props["prominences"]):
+        _take(_candidate(sub, mag, int(i), float(p), **rule), found, rejected)
+    if found:  # the residual of the modes found: a weaker mode on a stronger one's flank
+        rest = np.abs(sub.h - _mode_terms(f, found, frf.motion_order or 0))
+        more, props = find_peaks(20 * np.log10(np.maximum(rest, 1e-300)),
+                                 prominence=prominence_db)
+        modes = [m for _, m in found]
+        near = [(m.fn_hz, PEEL_GUARD * 2 * m.zeta * m.fn_hz) for m in modes] + \
+            [(f[i], PEEL_GUARD * _half_power_width(f, mag, i)) for i in idx]
+        for i, p in zip(more, props["prominences"]):
+            if rest[i] >= PEEL_SHARE * mag[i] and \
+                    any(abs(f[i] - m.fn_hz) <= PEEL_SPAN * m.fn_hz for m in modes) and \
+                    all(abs(f[i] - fc) > guard for fc, guard in near):
+                _take(_candidate(sub, rest, int(i), float(p), **rule), found, rejected)
+    out = _distinct(found, rejected)
     if not out:
         why = listed((f"{r.peak_hz:g} Hz: {r.reason}" for r in rejected), "; ")
         raise InputError(f"no resonance {prominence_db:g} dB above its surroundings in "
                          f"{f[0]:g}..{f[-1]:g} Hz" + (f" that the data support ({why})"
                                                      if why else ""), src)
-    return tuple(out), tuple(rejected)
+    return tuple(sorted(out, key=lambda p: p.fn_hz)), tuple(rejected)
+
+
+def _take(outcome, found: list, rejected: list) -> None:
+    (found if isinstance(outcome, tuple) else rejected).append(outcome)
+
+
+def _candidate(sub: FRFRecord, mag: np.ndarray, i: int, prominence: float, *,
+               coherence_min: float, width: float, min_lines: int):
+    """Peak `i` of `mag` (|H|, or the residual's after the modes found) as a mode: (Peak, its
+    fitted mode), or the Rejected and why."""
+    f = sub.freq_hz
+    k_lo, k_hi = half_power_bounds(mag, i)
+    if sub.coherence is not None:
+        coh = sub.coherence[k_lo:k_hi + 1]
+        if np.min(coh) < coherence_min:
+            return Rejected(float(f[i]), prominence, (
+                f"coherence {np.min(coh):.3g} below {coherence_min:g} on its half-power band "
+                f"{f[k_lo]:g}..{f[k_hi]:g} Hz"))
+    df = float(np.median(np.diff(f)))
+    half = max(width * _half_power_width(f, mag, i), min_lines * df)
+    lo, hi = max(f[i] - half, f[0]), min(f[i] + half, f[-1])
+    lines = _fit_lines(sub, lo, hi, f[i])
+    band = (lines.freq_hz[0], lines.freq_hz[-1])
+    try:
+        # a short probe first: a noise peak's fit fails there in a few hundred evaluations,
+        # not after the full fit's 2,000 in its bounded search (a second a peak on a long FRF)
+        fit_modes(lines, band, 1, _probe=True)
+        res = fit_modes(lines, band, 1)
+    except InputError as err:
+        return Rejected(float(f[i]), prominence, f"its fit failed: {err.message}")
+    m = res.modes[0]
+    flag = ""
+    if 2 * m.zeta * m.fn_hz < df:
+        flag = (f"half-power bandwidth {2 * m.zeta * m.fn_hz:.3g} Hz is narrower than the "
+                f"line spacing {df:.3g} Hz: the lines do not resolve the damping")
+    return Peak(fn_hz=m.fn_hz, fn_ci95_hz=m.fn_ci95_hz, zeta=None if flag else m.zeta,
+                zeta_ci95=None if flag else m.zeta_ci95, peak_hz=float(f[i]),
+                prominence_db=prominence, method=f"single-mode fit over {lo:g}..{hi:g} Hz",
+                flag=flag), m
+
+
+def _distinct(found: list, rejected: list) -> list:
+    """The modes of `found` ((Peak, fitted mode) pairs), one per mode: two peaks whose fits
+    converge within half a half-power bandwidth of each other are one mode, kept once (the more
+    prominent peak's fit); the other is listed in `rejected` saying so."""
+    out = []
+    for peak, m in sorted(found, key=lambda c: -c[0].prominence_db):
+        same = next((q for q, n in out if abs(m.fn_hz - n.fn_hz) <= n.zeta * n.fn_hz), None)
+        if same is None:
+            out.append((peak, m))
+        else:
+            rejected.append(Rejected(peak.peak_hz, peak.prominence_db, (
+                f"the same mode as the one at {same.fn_hz:.6g} Hz (its fit converged "
+                f"{abs(m.fn_hz - same.fn_hz):.2g} Hz from it)")))
+    return [peak for peak, _ in out]

@@ -178,3 +178,44 @@ def test_modes_refuses_noise_and_a_mains_harmonic_with_reasons():
     assert [round(m.fn_hz, 1) for m in found] == [60.0]
     assert found[0].zeta == pytest.approx(0.01, rel=0.02)
     assert [r.peak_hz for r in rejected] == [250.5] and "coherence 0.005" in rejected[0].reason
+
+
+def test_modes_on_a_long_h1_frf_is_fast_finds_the_weak_pair_mode_and_lists_none_twice():
+    """Issue 35: on 51,200 lines `modes` took minutes, listed one peak twice and dropped the
+    second mode of a pair 13 % apart (7 dB above the valley between them) without an entry.
+    The benchmark's FRF (scipy's H1 from simulated time data), with and without coherence."""
+    import time
+
+    from pipeline.bench import peaks as bench
+    from pipeline.peaks import search_modes
+    from pipeline.records import FRFRecord
+
+    frf = bench.long_frf()
+    for record in (frf, FRFRecord(frf.freq_hz, frf.h, frf.response, frf.reference)):
+        search_modes(record.band(20.0, 40.0))
+        start = time.perf_counter()
+        found, rejected = search_modes(record)
+        assert time.perf_counter() - start < 4 * bench.WALL_TARGET_S  # a loaded CI machine
+        assert len(found) == len(bench.MODES)
+        for p, (fn, zeta, _) in zip(found, bench.MODES):
+            assert p.fn_ci95_hz[0] - 0.01 <= fn <= p.fn_ci95_hz[1] + 0.01
+            assert p.zeta == pytest.approx(zeta, rel=0.05)
+        assert all("same mode" not in r.reason for r in rejected)
+
+
+def test_two_peaks_whose_fits_meet_are_one_mode_listed_once():
+    """A peak on a mode's flank whose one-mode fit converges to that mode is not a second
+    mode: it is listed among the rejected peaks, saying which mode it is."""
+    from pipeline.damping.fit import FittedMode
+    from pipeline.peaks import Peak, _distinct
+
+    def candidate(fn, prominence):
+        return (Peak(fn, (fn - 1e-3, fn + 1e-3), 0.01, fn, prominence, "fit"),
+                FittedMode(fn, (fn - 1e-3, fn + 1e-3), 0.01, (0.009, 0.011), 1.0 + 0j))
+
+    rejected = []
+    kept = _distinct([candidate(30.0002, 12.0), candidate(30.0, 40.0), candidate(34.0, 20.0)],
+                     rejected)
+    assert [p.fn_hz for p in kept] == [30.0, 34.0]
+    assert len(rejected) == 1 and rejected[0].reason.startswith(
+        "the same mode as the one at 30 Hz")

@@ -23,7 +23,8 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 ROOT = Path(__file__).resolve().parents[2]
-PARTS = ("accuracy", "modal", "chain", "speed", "pipeline", "campaign", "cluster", "faults")
+PARTS = ("accuracy", "modal", "chain", "speed", "modes", "pipeline", "campaign", "cluster",
+         "faults")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -120,6 +121,19 @@ def chain(out: Path) -> None:
                   workers=os.cpu_count() or 1)
     (out / "chain.csv").write_text(_csv(rows, cb.COLUMNS), encoding="utf-8")
     (out / "chain_speed.csv").write_text(_csv(cb.speed(), cb.SPEED_COLUMNS), encoding="utf-8")
+
+
+def modes(out: Path) -> None:
+    """The modes part: ``pipeline modes`` on a 51,200-line H1 FRF (``modes.csv``).
+
+    Parameters
+    ----------
+    out : Path
+        The benchmark's output folder.
+    """
+    from pipeline.bench import peaks
+
+    (out / "modes.csv").write_text(_csv(peaks.run(), peaks.COLUMNS), encoding="utf-8")
 
 
 def speed(out: Path) -> None:
@@ -368,6 +382,15 @@ single FRF, <= 2 ms per FRF in a batch of 100. See
 `pipeline/bench/speed.py` for how sdypy-EMA is run and its pitfalls (lines from 0 Hz; pole
 selection below about 25 Hz).
 
+## modes.csv
+
+`pipeline modes` (peak picking, each peak refined by a one-mode fit; the residual of the modes
+found searched once more) on a 51,200-line H1 FRF of five modes, among them a pair 13 % apart
+whose weaker mode stands 7 dB above the valley between them, made from simulated force and
+displacement time data by scipy's `csd`/`welch` (Hann, 50 % overlap, 15 averages), with its
+coherence and without (`pipeline/bench/peaks.py`). Targets: the whole band in under 2 s, no
+mode listed twice, none missed.
+
 ## pipeline.csv
 
 `make` on the shipped `raw/` from an empty build folder with a warm `.venv` (`make -j1` and
@@ -453,7 +476,7 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for part in parts:
         t = time.perf_counter()
-        {"accuracy": accuracy, "modal": modal, "chain": chain, "speed": speed,
+        {"accuracy": accuracy, "modal": modal, "chain": chain, "speed": speed, "modes": modes,
          "pipeline": pipeline_time,
          "campaign": campaign, "cluster": cluster, "faults": faults}[part](out)
         print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)
