@@ -504,6 +504,31 @@ def test_mat_files_dewesoft_and_generic(tmp_path):
         read_frf(tmp_path / "none.mat")
 
 
+def test_mat_signals_in_nested_structs_and_struct_arrays(tmp_path):
+    """Issue 35: signals in nested structs (s.Out.Time, s.Out.Acc) were refused, though the
+    refusal listed the variables. Every struct level is searched, each signal named by its
+    path; an FRF in a struct keeps the units stated beside it."""
+    from scipy.io import savemat
+
+    t = np.arange(2048) / 512.0
+    acc = np.exp(-2.5 * t) * np.sin(2 * np.pi * 8 * t)
+    savemat(tmp_path / "nested.mat", {"s": {"Out": {"Time": t, "Acc": acc}, "In": {"id": "x"}}})
+    (entry,) = read_entries(tmp_path / "nested.mat")
+    rec = entry.record
+    assert rec.channel.name == "s.Out.Acc" and rec.dt_s == pytest.approx(1 / 512.0)
+    np.testing.assert_array_equal(rec.values, acc)
+    savemat(tmp_path / "runs.mat", {"runs": np.array([{"t": t, "y": acc}, {"t": t, "y": 2 * acc}],
+                                                     dtype=object)})
+    names = [e.record.channel.name for e in read_entries(tmp_path / "runs.mat")]
+    assert names == ["runs(1).y", "runs(2).y"]
+    assert read_time(tmp_path / "runs.mat", dataset=2).values[100] == 2 * acc[100]
+    savemat(tmp_path / "frf.mat", {"test": {"freq": F, "H": H, "units": "m/s^2/N"}})
+    assert read_frf(tmp_path / "frf.mat").form == "accelerance"
+    savemat(tmp_path / "none.mat", {"s": {"Out": {"a": np.ones(3)}}})
+    with pytest.raises(InputError, match=r"\(variables: s\.Out\.a\)"):
+        read_frf(tmp_path / "none.mat")
+
+
 def test_lvm_with_decimal_commas_and_an_unknown_unit(tmp_path):
     head = ("LabVIEW Measurement\t\nWriter_Version\t2\nSeparator\tTab\nDecimal_Separator\t,\n"
             "X_Columns\tOne\n***End_of_Header***\t\n\t\nChannels\t2\t\nSamples\t64\t64\t\n"

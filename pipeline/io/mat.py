@@ -10,7 +10,8 @@ Two layouts are recognised:
 * **Generic** variables: a frequency vector (``f``, ``freq``, ``freq_hz``, ``frequency``) with a
   complex FRF (``H``, ``frf``, ``H1``) or magnitude and phase (``mag``/``amp`` and ``phase``),
   optionally ``coh``/``coherence``; or a time vector (``t``, ``time``) or a sampling rate
-  (``fs``) with signals.
+  (``fs``) with signals; at the top level, or in structs and struct arrays (``s.Out.Time``
+  with ``s.Out.Acc``, ``runs(2).y``), each signal named by its path.
 
 A MAT-file states no units: an FRF's form is *unspecified* unless a string variable
 ``units``/``unit`` names them (``m/s^2/N``), so the stages whose answer depends on the form ask
@@ -208,9 +209,9 @@ def read(path: Path) -> list[Entry]:
     if any(k.startswith("Data1_") for k in variables):
         entries = _dewesoft(path, variables, settings, units)
     else:
-        entries = _generic(path, variables, settings, units)
+        entries = _nested(path, variables, settings, units)
     if not entries:
-        names = listed(sorted(variables)) or "none"
+        names = listed(sorted(_flat(variables))) or "none"
         raise InputError(f"holds no FRF or time record the pipeline recognises (variables: "
                          f"{names}); see the README on MAT-files")
     return entries
@@ -320,7 +321,69 @@ def _time_record(path: Path, k: int, name: str, y: np.ndarray, t: np.ndarray | N
                       settings=dict(settings, unit="not stated"))
 
 
-def _generic(path, variables, settings, units) -> list[Entry]:
+#: Deepest struct nesting searched for signals (``s.Out.Time`` is depth 2).
+MAX_DEPTH = 8
+
+
+def _fields(value) -> dict | None:
+    """The fields of a MATLAB struct (scipy's ``mat_struct``), or None for any other value."""
+    names = getattr(value, "_fieldnames", None)
+    return None if names is None else {n: getattr(value, n) for n in names}
+
+
+def _namespaces(variables: dict, prefix: str = "", depth: int = 0):
+    """(prefix, variables) of the file's top level and of every struct in it, depth first:
+    ``s.Out.Time`` and ``s.Out.Acc`` are the variables ``Time`` and ``Acc`` of ``s.Out.``; a
+    struct array's elements are ``s(1).``, ``s(2).``, ..."""
+    yield prefix, variables
+    if depth >= MAX_DEPTH:
+        return
+    for key, value in variables.items():
+        if isinstance(value, np.ndarray) and value.dtype == object and value.ndim == 1:
+            for i, item in enumerate(value, start=1):
+                if (fields := _fields(item)) is not None:
+                    yield from _namespaces(fields, f"{prefix}{key}({i}).", depth + 1)
+        elif (fields := _fields(value)) is not None:
+            yield from _namespaces(fields, f"{prefix}{key}.", depth + 1)
+
+
+def _flat(variables: dict) -> list[str]:
+    """Every variable's name, a struct's fields as ``s.Out.Acc`` (for a refusal's list)."""
+    return [prefix + key for prefix, ns in _namespaces(variables) for key, value in ns.items()
+            if _fields(value) is None]
+
+
+def _nested(path, variables, settings, units) -> list[Entry]:
+    """The FRFs and time records of every struct level (the generic layout in each), named by
+    their path; where none holds any, the first level's refusal."""
+    entries: list[Entry] = []
+    refusal = None
+    for prefix, ns in _namespaces(variables):
+        local = next((ns[k] for k in ("units", "unit", "Units") if isinstance(ns.get(k), str)),
+                     units)
+        try:
+            entries += _generic(path, ns, settings, local, prefix)
+        except InputError as err:
+            refusal = refusal or InputError(f"{prefix}{err.message}" if prefix else err.message)
+    if not entries and refusal is not None:
+        raise refusal
+    return _renumbered(entries)
+
+
+def _renumbered(entries: list[Entry]) -> list[Entry]:
+    """`entries` numbered 1.. in order (each level's reader numbers its own from 1)."""
+    from dataclasses import replace
+
+    out = []
+    for k, e in enumerate(entries, start=1):
+        record = e.record
+        if record is not None and record.dataset != k:
+            record = replace(record, dataset=k)
+        out.append(replace(e, index=k, record=record))
+    return out
+
+
+def _generic(path, variables, settings, units, prefix: str = "") -> list[Entry]:
     lower = {k.lower(): k for k in variables}
 
     def find(names):
@@ -350,9 +413,10 @@ def _generic(path, variables, settings, units) -> list[Entry]:
             if h.size != f.size or (coh is not None and coh.size != f.size):
                 raise InputError(f"{f_key!r} has {f.size} lines, the FRF or coherence another "
                                  "length")
-            return _frf(path, k, f, h, coh, local, units, c_key or m_key)
+            return _frf(path, k, f, h, coh, local, units, prefix + (c_key or m_key))
 
-        _add(entries, "frf", f"MAT FRF {c_key or m_key} over {f_key}", build, "frf")
+        _add(entries, "frf", f"MAT FRF {prefix}{c_key or m_key} over {prefix}{f_key}", build,
+             "frf")
         return entries
     t_key = find(_TIME)
     fs = variables.get(lower.get("fs", ""), None)
@@ -365,7 +429,9 @@ def _generic(path, variables, settings, units) -> list[Entry]:
 
         def build_t(k, key=key, y=y):
             t = _vector(variables[t_key]) if t_key is not None else None
-            return _time_record(path, k, key, y, t, t_key, fs, settings)
+            return _time_record(path, k, prefix + key, y, t, t_key and prefix + t_key, fs,
+                                settings)
 
-        _add(entries, "time", f"MAT time record {key} ({y.size} samples)", build_t, "time")
+        _add(entries, "time", f"MAT time record {prefix}{key} ({y.size} samples)", build_t,
+             "time")
     return entries
