@@ -17,6 +17,7 @@ stays cheap; every function's docstring has an example.
 ``real_part_damping``      Eq. (5-1), the half-power real-part formula, with its interval
 ``half_power_damping``     half-power bandwidth of |H|
 ``log_decrement``          logarithmic decrement of a free decay (Kalman/RTS smoother)
+``damping_by_amplitude``   zeta of a free decay over bins of its amplitude, and its trend
 ``decaying_sinusoid_fit``  maximum-likelihood decaying sinusoid of a free decay
 ``compare_frf``,           every applicable damping estimate beside the reference
 ``compare_decay``
@@ -54,6 +55,7 @@ API = {"read_frf": "pipeline.io", "read_time": "pipeline.io", "read_record": "pi
        "fit_modes": "pipeline.damping.fit", "real_part_damping": "pipeline.damping.realpart",
        "half_power_damping": "pipeline.damping.halfpower",
        "log_decrement": "pipeline.damping.decay",
+       "damping_by_amplitude": "pipeline.damping.by_amplitude",
        "decaying_sinusoid_fit": "pipeline.damping.sinefit", "compare_frf": "pipeline.compare",
        "compare_decay": "pipeline.compare", "fit_k31": "pipeline.k31",
        "load_params": "pipeline.sensor", "cross_coupling": "pipeline.coupling",

@@ -13,6 +13,8 @@ import pyuff
 from pipeline.damping.decay import log_decrement
 from pipeline.errors import InputError
 from pipeline.records import Channel, TimeRecord
+from pipeline import stages
+from pipeline.io import read_time
 
 from conftest import ROOT
 
@@ -356,3 +358,61 @@ def test_beating_beyond_the_noise_sets_the_interval_from_the_residuals():
     assert beating.interval_from.startswith("the peaks' residual scatter")
     assert beating.zeta_ci95[0] <= 0.0122 <= beating.zeta_ci95[1]
     assert np.diff(beating.zeta_ci95)[0] > 3 * np.diff(clean.zeta_ci95)[0]
+
+
+def _amplitude_decay(z0: float, z1: float, seed: int, fn: float = 10.0, fs: float = 512.0,
+                     seconds: float = 60.0, noise: float = 1e-3) -> TimeRecord:
+    """A free decay whose damping grows with amplitude, zeta(A) = z0 + z1 A (a joint's, a
+    polymer's), integrated in time at four steps a sample, with white sensor noise."""
+    wn, dt = 2 * np.pi * fn, 1.0 / fs
+    n = int(seconds * fs)
+    y, x, v = np.zeros(n), 1.0, 0.0
+    for k in range(n):
+        zeta = z0 + z1 * np.hypot(x, v / wn)
+        for _ in range(4):
+            v += (-2 * zeta * wn * v - wn ** 2 * x) * dt / 4
+            x += v * dt / 4
+        y[k] = x
+    rng = np.random.default_rng(seed)
+    return TimeRecord(0.0, dt, y + noise * rng.standard_normal(n), Channel("acc", "acceleration"))
+
+
+def test_damping_against_amplitude_follows_an_amplitude_dependent_decay():
+    """Issue 35: a decay whose zeta changes with amplitude was flagged as "more than one
+    decaying component" (or refused). Each amplitude bin's interval covers zeta(A) at its
+    amplitude; the trend says it changes; a linear decay's bins agree with one zeta."""
+    from pipeline.damping.by_amplitude import damping_by_amplitude
+
+    rec = _amplitude_decay(0.004, 0.006, seed=3)
+    with pytest.raises(InputError, match="scatter about the decay line"):
+        log_decrement(rec, (7.0, 13.0))
+    res = damping_by_amplitude(rec, (7.0, 13.0))
+    assert res.varies and len(res.bins) >= 4
+    for b in res.bins:
+        true = 0.004 + 0.006 * b.amplitude
+        assert b.zeta_ci95[0] <= true <= b.zeta_ci95[1], (b.amplitude, b.zeta, b.zeta_ci95)
+    assert res.bins[0].amplitude > res.bins[-1].amplitude
+    assert res.reading().startswith("amplitude-dependent damping: zeta")
+    flat = damping_by_amplitude(_amplitude_decay(0.005, 0.0, seed=4), (7.0, 13.0))
+    assert not flat.varies
+    assert all(b.zeta_ci95[0] <= 0.005 <= b.zeta_ci95[1] for b in flat.bins)
+
+
+def test_the_decay_stage_reports_by_amplitude_what_one_zeta_cannot(tmp_path):
+    """The refusal says the decay's damping depends on amplitude; --amplitude reports it, with
+    a flag the user sees, and draws zeta over amplitude."""
+    rec = _amplitude_decay(0.004, 0.006, seed=3)
+    path = tmp_path / "joint.csv"
+    path.write_text("time,acc\n" + "".join(f"{t:.6f},{v:.9g}\n"
+                                           for t, v in zip(rec.time_s, rec.values)))
+    with pytest.raises(InputError, match=r"amplitude-dependent damping: zeta .*\(--amplitude reports it\)"):
+        stages.damping(read_time(path), file=str(path), method="log-decrement",
+                       band_hz=(7.0, 13.0))
+    out = stages.damping(read_time(path), file=str(path), method="log-decrement",
+                         band_hz=(7.0, 13.0), amplitude=True)
+    assert out["modes"] == [] and out["amplitude_dependence"]["varies"] is True
+    assert out["flags"][0].startswith("AMPLITUDE: amplitude-dependent damping")
+    from pipeline import plot_result
+
+    fig = plot_result(read_time(path), out)
+    assert fig.axes[-1].get_xscale() == "log" and fig.axes[-1].get_ylabel() == "damping ratio"

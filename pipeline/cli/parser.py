@@ -74,6 +74,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                    help="analysis band, Hz (optional for log-decrement)")
     s.add_argument("--modes", type=int, help="modes in the band, for fit (default 1)")
+    s.add_argument("--amplitude", action="store_true", help="log-decrement: also zeta over "
+                   "bins of the decay's amplitude, with 95 %% intervals and its trend (given "
+                   "anyway where the decrement sees more than one decaying component)")
     s.add_argument("--n-boot", type=int, default=stages.N_BOOT,
                    help="bootstrap replicates (%(default)s)")
     s.add_argument("--seed", type=int, default=stages.SEED,

@@ -70,7 +70,7 @@ def cmd_damping(args: argparse.Namespace) -> None:
               stages.stated_form(read_frf(args.input, args.dataset), args.form, rec))
     out = stages.damping(record, file=args.input, method=method, band_hz=band,
                          n_modes=args.modes or (rec.modes if rec else 1), recording=rec,
-                         n_boot=args.n_boot, seed=args.seed)
+                         n_boot=args.n_boot, seed=args.seed, amplitude=args.amplitude)
     plot_stage(args, record, out)
     if args.json or args.output:
         emit(out, args.output)
@@ -99,6 +99,10 @@ def cmd_damping(args: argparse.Namespace) -> None:
               (f"; {out['misfit']}" if out.get("misfit") else ""))
     if out.get("note"):
         print(f"  note: {out['note']}")
+    for b in out.get("amplitude_dependence", {}).get("bins", ()):
+        unit = "" if out["unit"] in ("", "1") else f" {out['unit']}"
+        print(f"  at {b['amplitude']:.4g}{unit} ({b['n_peaks']} peaks): zeta = "
+              f"{b['zeta']:.6f}  (95 % CI {b['zeta_ci95'][0]:.6f} .. {b['zeta_ci95'][1]:.6f})")
     for flag in out.get("flags", []):
         print(f"  FLAG: {flag}")
     _print_assumed(out)

@@ -395,6 +395,36 @@ def _hilbert_check(iso: Isolated, dt: float, start: int, fd: float) -> CrossChec
     return CrossCheck(float(z_h))
 
 
+def decay_peaks(rec: TimeRecord, band_hz: tuple[float, float] | None = None):
+    """Steps 1 to 4 of the module docstring: the decay isolated, its onset, its smoothed peaks
+    (the decay ended where another component takes over), and the onset's bias removed from
+    the peaks' decrement.
+
+    Parameters
+    ----------
+    rec : TimeRecord
+        The free decay.
+    band_hz : (float, float), optional
+        Band of the mode, Hz.
+
+    Returns
+    -------
+    tuple
+        (the isolated record, the onset's sample, the first peak's sample, the peaks, the
+        onset's bias in delta).
+    """
+    iso = isolate(rec, band_hz)
+    k_on, start = decay_start(iso, rec.dt_s)
+    pk = _decay_peaks(iso, rec, k_on, start)
+    end = _mode_end(iso, pk, rec.dt_s, start)
+    if end < iso.usable_end:  # the tail holds another component: the decay ends before it
+        iso = replace(iso, usable_end=end)
+        k_on, start = decay_start(iso, rec.dt_s)
+        pk = _decay_peaks(iso, rec, k_on, start)
+    bias = _onset_bias(iso, rec, pk, k_on, start)
+    return iso, k_on, start, replace(pk, delta=pk.delta - bias), bias
+
+
 def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -> DecayResult:
     """Damping ratio of a free decay by the logarithmic decrement (see the module docstring):
     the decay isolated in its band (:func:`isolate`), its onset (:func:`decay_start`), the
@@ -427,16 +457,7 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     >>> print(f"{res.zeta:.4f} over {res.n_cycles} cycles")
     0.0122 over 59 cycles
     """
-    iso = isolate(rec, band_hz)
-    k_on, start = decay_start(iso, rec.dt_s)
-    pk = _decay_peaks(iso, rec, k_on, start)
-    end = _mode_end(iso, pk, rec.dt_s, start)
-    if end < iso.usable_end:  # the tail holds another component: the decay ends before it
-        iso = replace(iso, usable_end=end)
-        k_on, start = decay_start(iso, rec.dt_s)
-        pk = _decay_peaks(iso, rec, k_on, start)
-    bias = _onset_bias(iso, rec, pk, k_on, start)
-    pk = replace(pk, delta=pk.delta - bias)
+    iso, k_on, start, pk, bias = decay_peaks(rec, band_hz)
     zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(iso, pk, rec.source or None, abs(bias))
     return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=pk.delta, fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),

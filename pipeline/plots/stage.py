@@ -60,6 +60,52 @@ def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: 
     return fig
 
 
+def decay_by_amplitude(rec: TimeRecord, fit: dict | None, dependence: dict, *, title: str = ""):
+    """A free decay (with its decrement's envelope where there is one) above its zeta over
+    amplitude: each bin's zeta with its 95 % interval at the bin's amplitude (log axis), its
+    span as a horizontal bar.
+
+    Parameters
+    ----------
+    rec : TimeRecord
+        The decay.
+    fit : dict or None
+        The decrement to draw (:func:`decay_fit`).
+    dependence : dict
+        The ``amplitude_dependence`` of the stage's result.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Figure
+        The figure drawn on.
+    """
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 6.0))
+    ax_d, ax_z = fig.subplots(2, 1)
+    decay([(rec, rec.channel.name, fit)], axes=[ax_d])
+    bins = dependence["bins"]
+    a = np.array([b["amplitude"] for b in bins])
+    z = np.array([b["zeta"] for b in bins])
+    lo, hi = (np.array([b["zeta_ci95"][i] for b in bins]) for i in (0, 1))
+    span = np.array([b["amplitude_span"] for b in bins]).T
+    ax_z.errorbar(a, z, yerr=[z - lo, hi - z], xerr=[a - span[0], span[1] - a], fmt="o",
+                  color="C0", capsize=2, linewidth=0.9,
+                  label="zeta of each amplitude bin, 95 % interval")
+    ax_z.set_xscale("log")
+    ax_z.set_xlabel(f"amplitude ({dependence['unit']})")
+    ax_z.set_ylabel("damping ratio")
+    ax_z.plot([], [], " ", label="changes with amplitude" if dependence["varies"] else
+              "no change beyond the intervals")
+    _legend(ax_z)
+    if title:
+        ax_d.set_title(title)
+    _layout(fig, True, title=bool(title), hspace=0.45)
+    return fig
+
+
 #: A decay is drawn zoomed on the cycles its decrement used where they span less than this
 #: share of the record (a 50 s record whose decay is over in 6 s shows its envelope).
 ZOOM_SHARE = 0.5
@@ -156,8 +202,10 @@ def stage_figure(record, result: dict, *, params: dict | None = None, title: str
         return methods(record, result, title=title)
     if isinstance(record, TimeRecord):
         fit = None
-        if method == "log-decrement":
+        if method == "log-decrement" and result.get("modes"):
             fit = decay_fit(result)
+        if "amplitude_dependence" in result:
+            return decay_by_amplitude(record, fit, result["amplitude_dependence"], title=title)
         return decay([(record, record.channel.name, fit)], title=title)
     if method == "k31":
         return ratio(record, k31_curves(record.freq_hz, params, result["k31"]), title=title)

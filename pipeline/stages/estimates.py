@@ -135,7 +135,7 @@ def estimate(record, *, file: str, method: str, band_hz, n_modes: int = 1,
 
 
 def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, recording=None,
-            n_boot: int = N_BOOT, seed: int = SEED, result=None) -> dict:
+            n_boot: int = N_BOOT, seed: int = SEED, result=None, amplitude: bool = False) -> dict:
     """Damping of one record by `method` (``real-part``, ``fit``, ``half-power``,
     ``log-decrement`` or ``sine-fit``).
 
@@ -158,6 +158,11 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
         Bootstrap replicates and seed of the real-part interval.
     result : optional
         :func:`estimate` of the same arguments, where the caller has it already.
+    amplitude : bool
+        For ``log-decrement``: also zeta over the decay's amplitude
+        (:func:`~pipeline.damping.by_amplitude.damping_by_amplitude`), given anyway where the
+        decrement sees more than one decaying component; a decay that no one zeta describes is
+        then reported by amplitude instead of refused.
 
     Returns
     -------
@@ -169,15 +174,14 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     InputError
         The estimator's refusal, attributed to `file`.
     """
+    if method == "log-decrement":
+        return _decay(record, file, band_hz, recording, result, amplitude)
     if result is None:
         result = estimate(record, file=file, method=method, band_hz=band_hz, n_modes=n_modes,
                           n_boot=n_boot, seed=seed)
-    if method in ("log-decrement", "sine-fit"):
-        out = (decay_json(file, record, result, recording) if method == "log-decrement" else
-               _one_mode_json(file, record, result, method, recording,
-                              ("start_s", "n_samples", "noise_rms", "onset",
-                               "other_components_hz")))
-        return _resolved(out, file)
+    if method == "sine-fit":
+        return _resolved(_one_mode_json(file, record, result, method, recording, (
+            "start_s", "n_samples", "noise_rms", "onset", "other_components_hz")), file)
     if method == "half-power":
         out = _one_mode_json(file, record, result, method, recording,
                              ("f_peak_hz", "f_peak_ci95_hz", "f_1_hz", "f_2_hz", "fn_interval"))
@@ -193,6 +197,46 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     from pipeline.stages.chain import corrected  # SciPy's signal module: only where it runs
 
     return _resolved(corrected(record, out, name, again), file)
+
+
+def _by_amplitude(record, file: str, band_hz):
+    """The decay's zeta over its amplitude, or None where its peaks do not fill two bins."""
+    from pipeline.damping.by_amplitude import damping_by_amplitude
+
+    try:
+        return damping_by_amplitude(record, band_hz)
+    except InputError:
+        return None
+
+
+def _decay(record, file: str, band_hz, recording, result, amplitude: bool) -> dict:
+    """The log-decrement stage (see :func:`damping`'s `amplitude`)."""
+    try:
+        if result is None:
+            result = estimate(record, file=file, method="log-decrement", band_hz=band_hz)
+    except InputError as err:
+        if "scatter about the decay line" not in err.message:
+            raise err.with_file(file) from None
+        by = _by_amplitude(record, file, band_hz)
+        if by is None or not by.varies:
+            raise err.with_file(file) from None
+        if not amplitude:
+            raise InputError(f"{err.message}; but {by.reading()} (--amplitude reports it)",
+                             file) from None
+        out = {"file": file, "method": "log-decrement", "modes": [], "unit": record.unit,
+               "source": record.origin, "amplitude_dependence": by.to_dict(),
+               "flags": [f"AMPLITUDE: {by.reading()}"],
+               "note": f"no one zeta for the whole decay ({err.message})"}
+        out.update(assumed(record))
+        return stamp(out, recording)
+    out = decay_json(file, record, result, recording)
+    if amplitude or "more than one decaying component" in result.interval_from:
+        by = _by_amplitude(record, file, band_hz)
+        if by is not None:
+            out["amplitude_dependence"] = by.to_dict()
+            if by.varies:
+                out["flags"] = list(out.get("flags", [])) + [f"AMPLITUDE: {by.reading()}"]
+    return _resolved(out, file)
 
 
 def _resolved(out: dict, file: str) -> dict:
