@@ -467,3 +467,58 @@ def test_the_diagrams_medians_roots_and_codes_are_those_of_the_plain_computation
         expected.append(code)
     assert codes == expected and codes[1] == "s" and "o" in codes and "f" in codes
     assert lscf._stability(fn, zeta, shapes_now, None) == ["o"] * fn.size
+
+
+def _csv_set(folder, with_points: bool) -> tuple[list, np.ndarray]:
+    """A roving-accelerometer test kept as one CSV per point (two modes, three points)."""
+    f = np.arange(1.0, 100.0, 0.25)
+    w = 2 * np.pi * f
+    true = np.array([[1.0, 0.6, -0.4], [1.0, -0.8, 0.9]])
+    rng = np.random.default_rng(5)
+    paths = []
+    for k in range(3):
+        h = -w ** 2 * sum(true[m, k] / ((2 * np.pi * fn) ** 2 - w ** 2 + 2j * z * 2 * np.pi * fn * w)
+                          for m, (fn, z) in enumerate(((20.0, 0.02), (55.0, 0.015))))
+        h = h * (1 + 0.003 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)))
+        head = "# response_unit: m/s^2\n# reference_unit: N\n"
+        if with_points:
+            head += (f"# response_node: {k + 1}\n# response_direction: +Z\n"
+                     "# reference_node: 1\n# reference_direction: -z\n")
+        path = folder / f"point{k + 1}.csv"
+        path.write_text(head + "freq_hz,re,im\n" + "".join(
+            f"{a:.6f},{z.real:.9g},{z.imag:.9g}\n" for a, z in zip(f, h)))
+        paths.append(path)
+    return paths, true
+
+
+def test_a_roving_test_kept_as_csvs_names_its_points_in_their_headers(tmp_path):
+    """Issue 35: `modal` refused CSV sets ("the same response over the same reference"), as a
+    CSV could not name its node and direction; now '# response_node' / '# response_direction'
+    lines do, and the shapes are over those points."""
+    paths, true = _csv_set(tmp_path, with_points=False)
+    with pytest.raises(InputError, match="a CSV names its points with '# response_node: 3'"):
+        read_set(paths)
+    paths, true = _csv_set(tmp_path, with_points=True)
+    fs = read_set(paths)
+    assert [(c.node, c.direction) for c in fs.responses] == [(1, 3), (2, 3), (3, 3)]
+    assert {(c.node, c.direction) for c in fs.references} == {(1, -3)}
+    res = modal_analysis(fs, (5.0, 90.0), n_modes=2)
+    for m, shape in zip(res.modes, true):
+        assert [c.node for c in m.shape] == [1, 2, 3]
+        assert mac(np.array([c.re + 1j * c.im for c in m.shape]), shape) > 0.999
+
+
+def test_an_ingested_csv_keeps_its_points(tmp_path):
+    """The canonical CSV of `ingest` writes the nodes and directions a UFF states, and reads
+    them back."""
+    from pipeline.io import csv as csv_format
+    from pipeline.io import read_frf
+
+    rec = read_frf(ROOT / "raw/5.2/mode2_uncontrolled.uff")
+    path = tmp_path / "ingested.csv"
+    path.write_text(csv_format.format_frf(rec))
+    back = read_frf(path)
+    assert (back.response.node, back.response.direction) == (rec.response.node,
+                                                             rec.response.direction)
+    assert (back.reference.node, back.reference.direction) == (rec.reference.node,
+                                                               rec.reference.direction)

@@ -208,12 +208,31 @@ def _frf_record(path, settings, header, rows, roles, data, resp_q, ref_q, scale,
         settings = dict(settings, units_from=where)
     record = FRFRecord(
         freq_hz=f, h=h * scale,
-        response=Channel(settings.get("response", resp_q), resp_q),
-        reference=Channel(settings.get("reference", ref_q), ref_q),
+        response=Channel(settings.get("response", resp_q), resp_q, *_point(settings, "response")),
+        reference=Channel(settings.get("reference", ref_q), ref_q,
+                          *_point(settings, "reference")),
         coherence=data[:, roles["coherence"]].real if "coherence" in roles else None,
         n_averages=n_avg, source=str(path), dataset=1, settings=settings)
     return Entry(1, "frf", f"CSV FRF {record.form} ({record.unit}), {record.freq_hz.size} lines",
                  record)
+
+
+def _point(settings: dict[str, str], side: str) -> tuple[int | None, int | None]:
+    """The node and direction of an FRF's `side` ("response" or "reference") from its
+    ``# response_node: 3`` and ``# response_direction: +Z`` lines (a roving test's CSV set);
+    ``# node`` and ``# direction`` name the response's."""
+    from pipeline.records.channel import direction_code
+
+    keys = (f"{side}_node", f"{side}_direction") + (("node", "direction") if side == "response"
+                                                    else ())
+    node = settings.get(keys[0], settings.get(keys[2]) if len(keys) > 2 else None)
+    direction = settings.get(keys[1], settings.get(keys[3]) if len(keys) > 2 else None)
+    if node is not None:
+        try:
+            node = int(node)
+        except ValueError:
+            raise InputError(f"'# {keys[0]}: {node}' is not a whole number") from None
+    return node, None if direction is None else direction_code(direction)
 
 
 def _unit_of_column(name: str) -> tuple[str, str | None]:
@@ -382,6 +401,11 @@ def _frf_parts(rec: FRFRecord) -> tuple[str, list]:
     if rec.form == UNSPECIFIED:  # read back as unspecified: no unit lines
         del settings["response_unit"], settings["reference_unit"]
         settings["units"] = "not stated"
+    for side, ch in (("response", rec.response), ("reference", rec.reference)):
+        if ch.node is not None:
+            settings[f"{side}_node"] = str(ch.node)
+        if ch.direction is not None:
+            settings[f"{side}_direction"] = str(ch.direction)
     if rec.n_averages is not None:
         settings["averages"] = str(rec.n_averages)
     settings["source"] = rec.origin

@@ -162,7 +162,9 @@ def frf_set(records: Sequence[FRFRecord], geometry: Geometry | None = None) -> F
                rec.reference.node, rec.reference.direction, rec.reference.name)
         if key in seen:
             raise InputError(f"{where} and {seen[key]} are the same response over the same "
-                             f"reference ({rec.response.name} / {rec.reference.name})")
+                             f"reference ({rec.response.name} / {rec.reference.name}); a CSV "
+                             "names its points with '# response_node: 3', '# response_direction: "
+                             "+Z' (and reference_) lines")
         seen[key] = where
         s, how = line_noise(sub)
         order = sub.motion_order or 0

@@ -56,6 +56,46 @@ class Channel:
         return SI_UNIT[self.quantity]
 
 
+#: Direction codes as UFF numbers them (1 = +X ... 6 = +RZ; negative for minus, 0 scalar).
+_AXES = {"x": 1, "y": 2, "z": 3, "rx": 4, "ry": 5, "rz": 6}
+
+
+def direction_code(text: str) -> int:
+    """The UFF direction code of a direction as labs write it.
+
+    Parameters
+    ----------
+    text : str
+        ``"+Z"``, ``"-y"``, ``"Z+"``, ``"RX"``, ``"3"``, ``"-3"`` or ``"scalar"``.
+
+    Returns
+    -------
+    int
+        1 to 6 for +X to +RZ, negative for minus, 0 for a scalar.
+
+    Raises
+    ------
+    InputError
+        A direction that is none of these, naming it.
+
+    Examples
+    --------
+    >>> direction_code("+Z"), direction_code("y-"), direction_code("-4")
+    (3, -2, -4)
+    """
+    t = text.strip().lower().replace(" ", "")
+    if t in ("0", "scalar", "none"):
+        return 0
+    sign = -1 if t.startswith("-") or t.endswith("-") else 1
+    t = t.strip("+-")
+    if t.isdigit() and 1 <= int(t) <= 6:
+        return sign * int(t)
+    if t in _AXES:
+        return sign * _AXES[t]
+    raise InputError(f"direction {text!r} is not one of +X, -Y, +Z, +RX ... (or 1 to 6, "
+                     "negative for minus)")
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, copy=True)
     a.setflags(write=False)
