@@ -204,3 +204,33 @@ def test_messages_print_frequencies_without_float_noise(tmp_path):
     assert out.returncode == 2
     assert "0.30000000000000004" not in out.stderr and "0.9765649999999999" not in out.stderr
     assert "band_hz=(0.3, 300) lies outside the data 0.976565..194.336 Hz" in out.stderr
+
+
+def test_every_channel_of_a_multichannel_record_in_one_command(tmp_path):
+    """Issue 35: a record of several channels took one --dataset per run. `--dataset all` (or a
+    list) reduces each, one result per dataset; a channel refused does not stop the others,
+    its error line is printed and the status is 2."""
+    t = np.arange(0, 20, 1 / 256.0)
+    rng = np.random.default_rng(2)
+    cols = [np.exp(-0.02 * 2 * np.pi * f * t) * np.cos(2 * np.pi * f * t)
+            + 1e-3 * rng.standard_normal(t.size) for f in (8.0, 12.0, 20.0)]
+    cols.append(0.01 * rng.standard_normal(t.size))
+    path = tmp_path / "multi.csv"
+    path.write_text("time,acc1,acc2,acc3,noise\n" + "".join(
+        f"{a:.6f}," + ",".join(f"{c[i]:.6g}" for c in cols) + "\n" for i, a in enumerate(t)))
+    out = _run("damping", str(path), "--method", "log-decrement", "--dataset", "all", "--json",
+               "--plot", str(tmp_path / "fig.svg"))
+    assert out.returncode == 2
+    assert out.stderr.strip() == (f"error: {path}: dataset 4: the record holds no decay above "
+                                  "the noise floor (0.00648 1 RMS in the band)")
+    res = json.loads(out.stdout)
+    assert [d["dataset"] for d in res["datasets"]] == [1, 2, 3]
+    assert [d["dataset"] for d in res["refused"]] == [4]
+    for d, fn in zip(res["datasets"], (8.0, 12.0, 20.0)):
+        assert d["modes"][0]["fn_hz"] == pytest.approx(fn, rel=1e-3)
+        assert d["modes"][0]["zeta"] == pytest.approx(0.02 / np.hypot(1, 0.02), rel=0.01)
+    assert sorted(p.name for p in tmp_path.glob("fig_*.svg")) == ["fig_1.svg", "fig_2.svg",
+                                                                  "fig_3.svg"]
+    two = _run("damping", str(path), "--method", "log-decrement", "--dataset", "1,3")
+    assert two.returncode == 0 and two.stdout.count("dataset ") == 2
+    assert _run("voltage", str(path), "--dataset", "all", "--band", "5", "10").returncode == 2

@@ -31,6 +31,10 @@ def main(argv: list[str] | None = None) -> int:
 
     args = parser().parse_args(argv)
     try:
+        if isinstance(getattr(args, "dataset", None), tuple) and \
+                args.func.__name__ not in ("cmd_damping", "cmd_modes"):
+            raise InputError(f"pipeline {args.stage} takes one --dataset; a list or all is for "
+                             "damping and modes")
         status = args.func(args)
     except InputError as err:
         manifest, key = getattr(args, "manifest", None), getattr(args, "recording", None)

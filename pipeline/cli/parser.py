@@ -11,6 +11,34 @@ from pipeline.cli.single import (cmd_compare, cmd_coupling, cmd_damping, cmd_fe,
                                  cmd_ingest, cmd_k31, cmd_modal, cmd_modes, cmd_voltage)
 
 
+def dataset_arg(text: str) -> int | tuple:
+    """``--dataset``: a position from 1, or a list of them (``1,3``) or ``all`` as a tuple.
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+
+    Returns
+    -------
+    int or tuple
+        The position, or ``(1, 3)`` / ``("all",)``.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        A value that is none of these.
+    """
+    if text.strip().lower() == "all":
+        return ("all",)
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a dataset number, a list of them "
+                                         "(1,3) or all") from None
+    return values[0] if len(values) == 1 else values
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line's argument parser: one subcommand per stage.
 
@@ -56,7 +84,8 @@ def parser() -> argparse.ArgumentParser:
         s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
                        "--recording it supplies band, method and dataset")
         s.add_argument("--recording", help="recording key <experiment>/<condition>.<role>")
-        s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
+        s.add_argument("--dataset", type=dataset_arg, help="dataset position in the file, from "
+                       "1 (damping and modes: also a list, 1,3, or all, one result each)")
         s.add_argument("--json", action="store_true", help="print one JSON object")
         s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
 

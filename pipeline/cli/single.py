@@ -42,7 +42,7 @@ def _print_assumed(out: dict) -> None:
         print(f"  assumed ({key}): {value}")
 
 
-def cmd_damping(args: argparse.Namespace) -> None:
+def cmd_damping(args: argparse.Namespace) -> int:
     """``pipeline damping``: the damping of one FRF or decay, as JSON or text.
 
     Parameters
@@ -50,13 +50,16 @@ def cmd_damping(args: argparse.Namespace) -> None:
     args : argparse.Namespace
         The parsed command line (:func:`pipeline.cli.parser.parser`).
 
+    Returns
+    -------
+    int
+        0, or 2 where a dataset of a ``--dataset`` list was refused.
+
     Raises
     ------
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_frf, read_time
-
     rec = recording_of(args)
     method = args.method or (rec.method if rec else "real-part")
     if method not in DAMPING_METHODS:
@@ -65,16 +68,83 @@ def cmd_damping(args: argparse.Namespace) -> None:
     band = pair(args.band) or (rec.band_hz if rec else None)
     if band is None and method not in DECAY_METHODS:
         raise InputError("give --band LO HI, or --manifest and --recording")
-    # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
-    record = (read_time(args.input, args.dataset) if method in DECAY_METHODS else
-              stages.stated_form(read_frf(args.input, args.dataset), args.form, rec))
-    out = stages.damping(record, file=args.input, method=method, band_hz=band,
-                         n_modes=args.modes or (rec.modes if rec else 1), recording=rec,
-                         n_boot=args.n_boot, seed=args.seed, amplitude=args.amplitude)
-    plot_stage(args, record, out)
+
+    def one(a: argparse.Namespace) -> dict:
+        from pipeline.io import read_frf, read_time
+
+        # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
+        record = (read_time(a.input, a.dataset) if method in DECAY_METHODS else
+                  stages.stated_form(read_frf(a.input, a.dataset), a.form, rec))
+        out = stages.damping(record, file=a.input, method=method, band_hz=band,
+                             n_modes=a.modes or (rec.modes if rec else 1), recording=rec,
+                             n_boot=a.n_boot, seed=a.seed, amplitude=a.amplitude)
+        plot_stage(a, record, out)
+        return out
+
+    kind = "time" if method in DECAY_METHODS else "frf"
+    return several(args, kind, one, lambda a, out: _print_damping(a, method, out))
+
+
+def several(args: argparse.Namespace, kind: str, one, show) -> int:
+    """Run `one(args)` on the dataset ``--dataset`` names, or on each of a list of them
+    (``--dataset 1,3`` or ``all``: every dataset of `kind`); print each with `show`, or emit the
+    JSON (``{"file", "datasets": [...], "refused": [...]}`` for a list). A dataset refused does
+    not stop the others: its ``error:`` line is printed and the status is 2.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line.
+    kind : {"frf", "time"}
+        What ``all`` takes.
+    one : callable
+        ``one(args) -> dict``: the stage's JSON object of ``args.dataset``.
+    show : callable
+        ``show(args, out)``: its text.
+
+    Returns
+    -------
+    int
+        0, or 2 where a dataset of the list was refused.
+    """
+    import copy
+
+    from pipeline.io import read_entries
+
+    if not isinstance(args.dataset, tuple):
+        out = one(args)
+        if args.json or args.output:
+            emit(out, args.output)
+        else:
+            show(args, out)
+        return 0
+    chosen = [e.index for e in read_entries(args.input) if kind in (e.kind, e.wanted)] \
+        if args.dataset == ("all",) else list(args.dataset)
+    if not chosen:
+        raise InputError(f"--dataset all: the file holds no {kind} dataset", args.input)
+    done, refused = [], []
+    for k in chosen:
+        a = copy.copy(args)
+        a.dataset = k
+        if args.plot:
+            a.plot = str(Path(args.plot).with_stem(f"{Path(args.plot).stem}_{k}"))
+        try:
+            done.append((a, dict(one(a), dataset=k)))
+        except InputError as err:
+            refused.append((k, err.message))
     if args.json or args.output:
-        emit(out, args.output)
-        return
+        emit({"file": args.input, "datasets": [out for _, out in done],
+              "refused": [{"dataset": k, "error": why} for k, why in refused]}, args.output)
+    else:
+        for a, out in done:
+            print(f"dataset {a.dataset}:")
+            show(a, out)
+    for k, why in refused:
+        print(f"error: {args.input}: dataset {k}: {why}", file=sys.stderr)
+    return 2 if refused else 0
+
+
+def _print_damping(args: argparse.Namespace, method: str, out: dict) -> None:
     print(f"{args.input}: {method}" + (f", {out['form']}" if "form" in out else "") +
           (f", band {out['band_hz'][0]:g}-{out['band_hz'][1]:g} Hz" if "band_hz" in out else ""))
     for m in out["modes"]:
@@ -324,7 +394,7 @@ def cmd_fe(args: argparse.Namespace) -> None:
 
 
 
-def cmd_modes(args: argparse.Namespace) -> None:
+def cmd_modes(args: argparse.Namespace) -> int:
     """``pipeline modes``: the resonances of an FRF and the rejected peaks.
 
     Parameters
@@ -332,23 +402,33 @@ def cmd_modes(args: argparse.Namespace) -> None:
     args : argparse.Namespace
         The parsed command line (:func:`pipeline.cli.parser.parser`).
 
+    Returns
+    -------
+    int
+        0, or 2 where a dataset of a ``--dataset`` list was refused.
+
     Raises
     ------
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_frf
-
     rec = recording_of(args)
-    frf = stages.stated_form(read_frf(args.input, args.dataset), args.form, rec)
-    out = stages.modes(frf, file=args.input, band_hz=pair(args.band) or (rec.band_hz if rec
-                                                                          else None),
-                       prominence_db=args.prominence_db, coherence_min=args.coherence_min,
-                       recording=rec)
-    plot_stage(args, frf, out)
-    if args.json or args.output:
-        emit(out, args.output)
-        return
+
+    def one(a: argparse.Namespace) -> dict:
+        from pipeline.io import read_frf
+
+        frf = stages.stated_form(read_frf(a.input, a.dataset), a.form, rec)
+        out = stages.modes(frf, file=a.input, band_hz=pair(a.band) or (rec.band_hz if rec
+                                                                       else None),
+                           prominence_db=a.prominence_db, coherence_min=a.coherence_min,
+                           recording=rec)
+        plot_stage(a, frf, out)
+        return out
+
+    return several(args, "frf", one, _print_modes)
+
+
+def _print_modes(args: argparse.Namespace, out: dict) -> None:
     for p in out["modes"]:
         zeta = (f", zeta {p['zeta']:.4g} (95 % CI {p['zeta_ci95'][0]:.4g} .. "
                 f"{p['zeta_ci95'][1]:.4g})" if p["zeta"] is not None else "")
