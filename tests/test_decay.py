@@ -416,3 +416,35 @@ def test_the_decay_stage_reports_by_amplitude_what_one_zeta_cannot(tmp_path):
 
     fig = plot_result(read_time(path), out)
     assert fig.axes[-1].get_xscale() == "log" and fig.axes[-1].get_ylabel() == "damping ratio"
+
+
+def test_a_campaign_reports_an_amplitude_dependent_decay_by_amplitude(tmp_path):
+    """`amplitude = true` on a log-decrement recording: the decay no one zeta describes is
+    reported by amplitude in its result, results.csv (flagged) and the report's figure; without
+    it the refusal says what the damping does."""
+    from pipeline import load_results
+    from pipeline.campaign import reduce_campaign
+
+    rec = _amplitude_decay(0.004, 0.006, seed=3)
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c/joint.csv").write_text("time,acc\n" + "".join(
+        f"{t:.6f},{v:.9g}\n" for t, v in zip(rec.time_s, rec.values)))
+    entry = ('[[experiment.recording]]\ncondition = "{c}"\nkind = "time"\nrole = "decay"\n'
+             'file = "joint.csv"\nmethod = "log-decrement"\nband_hz = [7, 13]\n{extra}\n')
+    (tmp_path / "c/experiments.toml").write_text(
+        '[campaign]\ntitle = "t"\n\n[[experiment]]\nid = "joint"\ntitle = "Joint"\n\n'
+        + entry.format(c="bolted", extra="amplitude = true") + "\n"
+        + entry.format(c="plain", extra=""))
+    build = tmp_path / "build"
+    summary, status = reduce_campaign(tmp_path / "c", build=str(build),
+                                      reports=str(build / "reports"), jobs=1)
+    assert status == 2 and len(summary.refused) == 1
+    assert "but amplitude-dependent damping: zeta" in summary.refused[0]
+    result = json.loads((build / "joint/bolted.decay.json").read_text())
+    assert result["amplitude_dependence"]["varies"] is True
+    rows = load_results(build / "reports/results.csv")
+    bolted = rows[rows["condition"] == "bolted"]
+    assert list(bolted["verdict"]) == ["flagged"]
+    assert bolted["remarks"].iloc[0].startswith("AMPLITUDE: amplitude-dependent damping")
+    svg = (build / "reports/figures/rec_joint_bolted_decay.svg").read_text()
+    assert "damping ratio" in svg

@@ -21,7 +21,7 @@ from pipeline.manifest.store import Builder
 CAMPAIGN_KEYS = ("title",)
 EXPERIMENT_KEYS = ("id", "section", "title", "mode", "tables", "parameters", "recording")
 RECORDING_KEYS = ("condition", "kind", "method", "role", "file", "band_hz", "dataset", "modes",
-                  "form", "input", "output", "frf")
+                  "form", "input", "output", "frf", "amplitude")
 
 
 def _known_keys(d: dict, allowed: tuple[str, ...], where: str, path: Path) -> None:
@@ -266,6 +266,7 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
     file = attempt(lambda: _need(rec, "file", str, rwhere, path))
     full = attempt(lambda: inside(file)) if file is not None else None
     frf = attempt(lambda: _frf_options(rec, rwhere, path)) if kind == "time-frf" else None
+    amplitude = attempt(lambda: _amplitude(rec, method, rwhere, path), False)
     band = (attempt(lambda: _band(_need(rec, "band_hz", list, rwhere, path), rwhere, path))
             if kind in MEASURED else None)
     if errors:
@@ -273,7 +274,18 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
     return Recording(
         experiment=exp_id, condition=intern(condition), kind=intern(kind),
         role=intern(role), file=file, path=full, method=intern(method), band_hz=band,
-        dataset=dataset, modes=n_modes, form=form, frf=frf)
+        dataset=dataset, modes=n_modes, form=form, frf=frf, amplitude=amplitude)
+
+
+def _amplitude(rec: dict, method: str | None, where: str, path: Path) -> bool:
+    """``amplitude = true``: a log decrement also gives zeta over the decay's amplitude."""
+    value = rec.get("amplitude", False)
+    if not isinstance(value, bool):
+        raise InputError(f"{where}: amplitude = {value!r} must be true or false", path)
+    if value and method != "log-decrement":
+        raise InputError(f"{where}: amplitude = true is for method log-decrement, not "
+                         f"{method}", path)
+    return value
 
 
 def _condition(rec: dict, where: str, path: Path) -> str:

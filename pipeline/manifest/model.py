@@ -64,6 +64,8 @@ class Recording:
     #: a ``time-frf`` recording's input and output channels and its FRF settings, as sorted
     #: (name, value) pairs: ``input``, ``output`` and the keys of :data:`FRF_KEYS` given
     frf: tuple[tuple[str, object], ...] | None = None
+    #: a log decrement's zeta over the decay's amplitude too (``amplitude = true``)
+    amplitude: bool = False
 
     def frf_settings(self) -> dict:
         """A ``time-frf`` recording's keyword arguments of

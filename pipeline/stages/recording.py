@@ -111,12 +111,18 @@ def reduce_recording(rec: Recording, exp: Experiment, out, manifest_path: str,
     else:
         if rec.kind in ("frf", "time-frf"):
             record = stages.stated_form(record, None, rec)
-        estimate = stages.estimate(record, file=csv_path, method=rec.method,
-                                   band_hz=rec.band_hz, n_modes=rec.modes)
+        try:
+            estimate = stages.estimate(record, file=csv_path, method=rec.method,
+                                       band_hz=rec.band_hz, n_modes=rec.modes)
+        except InputError:
+            if rec.method != "log-decrement":
+                raise
+            estimate = None  # the stage says why, or gives the decay's zeta by amplitude
         result = stages.damping(record, file=csv_path, method=rec.method, band_hz=rec.band_hz,
-                                n_modes=rec.modes, recording=rec, result=estimate)
+                                n_modes=rec.modes, recording=rec, result=estimate,
+                                amplitude=rec.amplitude)
     texts[out(".json")] = stages.json_text(result)
-    if compared:  # the recording's own estimate is one of those compared: not redone
+    if compared and estimate is not None:  # the recording's own estimate: not redone
         texts[out(".methods.json")] = stages.json_text(
             stages.compare(record, file=csv_path, recording=rec, known=estimate))
     return texts
