@@ -384,3 +384,21 @@ def test_every_problem_of_a_recording_is_reported_at_once(campaign):
     for part in ("unknown key 'mode' (did you mean 'modes'?)", "not an increasing pair",
                  "'5.1/missing.uff' named by the manifest does not exist"):
         assert part in message
+
+
+def test_a_multichannel_recording_is_one_manifest_entry(tmp_path):
+    """Issue 35: a manifest recording could name one channel only. `dataset = [1, 2, 3]` makes
+    one recording per dataset of the file, each its own result (role numbered); a bad list is
+    refused by name."""
+    head = ('[campaign]\ntitle = "t"\n\n[[experiment]]\nid = "beam"\ntitle = "Beam"\n\n'
+            '[[experiment.recording]]\ncondition = "impact"\nkind = "time"\nrole = "decay"\n'
+            'file = "multi.csv"\nmethod = "log-decrement"\nband_hz = [5, 25]\n')
+    (tmp_path / "multi.csv").write_text("time,a,b,c\n0,1,2,3\n0.01,1,2,3\n")
+    (tmp_path / "experiments.toml").write_text(head + "dataset = [1, 3]\n")
+    (exp,) = manifest.load(tmp_path / "experiments.toml").experiments
+    assert [(r.key, r.dataset) for r in exp.recordings] == [("beam/impact.decay-1", 1),
+                                                            ("beam/impact.decay-3", 3)]
+    for bad in ("[]", "[1, 1]", "[0, 2]", '["a"]', "[true]"):
+        (tmp_path / "experiments.toml").write_text(head + f"dataset = {bad}\n")
+        with pytest.raises(InputError, match="is not a positive integer or a list of distinct"):
+            manifest.load(tmp_path / "experiments.toml")

@@ -8,6 +8,7 @@ import re
 import stat
 import sys
 from array import array
+from dataclasses import replace
 from hashlib import blake2b
 from pathlib import Path
 
@@ -238,7 +239,7 @@ class _Several(InputError):
         self.errors = errors
 
 
-def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Recording:
+def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list[Recording]:
     """One recording table, checked: every problem found that does not follow from another
     (an unknown key, a bad condition, kind, role, dataset, modes, form, file or band) is raised
     together (:class:`_Several`), not only the first."""
@@ -271,10 +272,14 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> Reco
             if kind in MEASURED else None)
     if errors:
         raise errors[0] if len(errors) == 1 else _Several(errors)
-    return Recording(
+    one = Recording(
         experiment=exp_id, condition=intern(condition), kind=intern(kind),
         role=intern(role), file=file, path=full, method=intern(method), band_hz=band,
         dataset=dataset, modes=n_modes, form=form, frf=frf, amplitude=amplitude)
+    if not isinstance(dataset, tuple):
+        return [one]
+    # a multi-channel file: one recording per dataset, its role numbered (<role>-<dataset>)
+    return [replace(one, dataset=k, role=intern(f"{role}-{k}")) for k in dataset]
 
 
 def _amplitude(rec: dict, method: str | None, where: str, path: Path) -> bool:
@@ -325,11 +330,17 @@ def _role(rec: dict, kind: str, where: str, path: Path) -> str:
     return role
 
 
-def _dataset(rec: dict, where: str, path: Path) -> int | None:
+def _dataset(rec: dict, where: str, path: Path) -> int | tuple[int, ...] | None:
+    """``dataset = 3``, or a list of a multi-channel file's datasets (``dataset = [1, 2, 3]``:
+    one recording each)."""
     dataset = rec.get("dataset")
-    if dataset is not None and (not isinstance(dataset, int) or dataset < 1):
-        raise InputError(f"{where}: dataset = {dataset!r} is not a positive integer", path)
-    return dataset
+    many = isinstance(dataset, list)
+    values = dataset if many else [dataset]
+    if dataset is not None and (not values or len(set(map(str, values))) != len(values) or any(
+            not isinstance(d, int) or isinstance(d, bool) or d < 1 for d in values)):
+        raise InputError(f"{where}: dataset = {dataset!r} is not a positive integer or a list "
+                         "of distinct ones", path)
+    return tuple(values) if many else dataset
 
 
 def _modes(rec: dict, kind: str | None, where: str, path: Path) -> int | None:
@@ -417,7 +428,7 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             recordings = []
             for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
                 try:
-                    recordings.append(_recording(rec, j, where, exp_id, inside, path))
+                    recordings += _recording(rec, j, where, exp_id, inside, path)
                 except _Several as several:
                     for err in several.errors:
                         problems.add(err, i, j)
