@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import subprocess
 import sys
@@ -360,10 +361,12 @@ def test_beating_beyond_the_noise_sets_the_interval_from_the_residuals():
     assert np.diff(beating.zeta_ci95)[0] > 3 * np.diff(clean.zeta_ci95)[0]
 
 
+@functools.lru_cache(maxsize=None)
 def _amplitude_decay(z0: float, z1: float, seed: int, fn: float = 10.0, fs: float = 512.0,
-                     seconds: float = 60.0, noise: float = 1e-3) -> TimeRecord:
+                     seconds: float = 40.0, noise: float = 1e-3) -> TimeRecord:
     """A free decay whose damping grows with amplitude, zeta(A) = z0 + z1 A (a joint's, a
-    polymer's), integrated in time at four steps a sample, with white sensor noise."""
+    polymer's), integrated in time at four steps a sample, with white sensor noise (made once
+    per argument set: the records are frozen)."""
     wn, dt = 2 * np.pi * fn, 1.0 / fs
     n = int(seconds * fs)
     y, x, v = np.zeros(n), 1.0, 0.0

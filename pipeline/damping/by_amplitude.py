@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.damping.decay import MIN_CYCLES, _line, _zeta, decay_peaks
-from pipeline.damping.smoother import propagated_se
+from pipeline.damping.smoother import noise_covariance, propagated_se
 from pipeline.errors import InputError
 from pipeline.inference import t95
 from pipeline.records import TimeRecord, fields_dict, plain
@@ -105,14 +105,15 @@ class AmplitudeDamping:
                 "reading": self.reading(), "unit": self.unit}
 
 
-def _bin(iso, pk, keep: np.ndarray) -> AmplitudeBin:
-    """The decrement of the peaks `keep` of `pk`, with its interval."""
+def _bin(iso, pk, keep: np.ndarray, covariance) -> AmplitudeBin:
+    """The decrement of the peaks `keep` of `pk`, with its interval (`covariance`: the
+    smoothed noise's, :func:`~pipeline.damping.smoother.noise_covariance`)."""
     cycles, height = pk.cycles[keep], pk.height[keep]
     wts = (height / height[0]) ** 2
     slope, _, se = _line(cycles, np.log(height), serial=True, weights=wts)
     se_n, _ = propagated_se(iso.sos, iso.sigma_raw, pk.step, pk.n_seg, pk.dt_d,
                             pk.f_hz / np.sqrt(1 - pk.zeta ** 2), pk.zeta, pk.r_var,
-                            pk.pos[keep], height, cycles, wts, pk.f_hz)
+                            pk.pos[keep], height, cycles, wts, pk.f_hz, covariance)
     half = t95(cycles.size - 2) * max(se, se_n)
     delta = -slope
     return AmplitudeBin(amplitude=float(np.exp(np.mean(np.log(height)))),
@@ -181,7 +182,9 @@ def damping_by_amplitude(rec: TimeRecord, band_hz: tuple[float, float] | None = 
     if len(merged) < 2:
         raise InputError(f"the decay's {n} peaks fill fewer than two amplitude bins of "
                          f"{MIN_BIN_PEAKS}", src)
-    bins = tuple(_bin(iso, pk, g) for g in merged)
+    covariance = noise_covariance(iso.sos, iso.sigma_raw, pk.step, pk.n_seg, pk.dt_d,
+                                  pk.f_hz / np.sqrt(1 - pk.zeta ** 2), pk.zeta, pk.r_var)
+    bins = tuple(_bin(iso, pk, g, covariance) for g in merged)
     z = np.array([b.zeta for b in bins])
     se = np.array([(b.zeta_ci95[1] - b.zeta_ci95[0]) / (2 * t95(b.n_peaks - 2)) for b in bins])
     x = np.log([b.amplitude for b in bins])

@@ -55,7 +55,7 @@ def rts_smooth(y: np.ndarray, dt: float, f_hz: float, zeta: float, r_var: float)
 
 
 def propagated_se(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var, pos,
-                   height, cycles, wts, fd):
+                   height, cycles, wts, fd, covariance=None):
     """Standard errors of the ln(peak) slope and the peak-time slope due to white noise of
     `sigma_raw` on the raw record, propagated to first order through the band-pass and the
     smoother (both linear; the smoother taken as time-invariant, its kernel from one impulse
@@ -86,6 +86,9 @@ def propagated_se(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var
         The weights of the line fits.
     fd : float
         Damped frequency, Hz.
+    covariance : (ndarray, ndarray), optional
+        :func:`noise_covariance` of these smoother arguments, where the caller has it (the
+        bins of one decay share it).
 
     Returns
     -------
@@ -93,6 +96,40 @@ def propagated_se(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var
         Standard error of the ln(peak) slope per cycle.
     se_period : float
         Standard error of the peak-time slope, s per cycle.
+    """
+    lag, cov = noise_covariance(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model,
+                                r_var) if covariance is None else covariance
+
+    def c_at(d):
+        return np.interp(d, lag, cov, left=0.0, right=0.0)
+
+    a = np.column_stack([cycles, np.ones_like(cycles)]) * np.sqrt(wts)[:, None]
+    proj = np.linalg.pinv(a)[0] * np.sqrt(wts)  # slope = proj @ values
+    d = pos[:, None] - pos[None, :]
+    ch = proj / height
+    var_s = float(ch @ c_at(d) @ ch)
+    # the derivative's covariance, per decimated sample: 2 C(d) - C(d + 1) - C(d - 1)
+    cd = 2 * c_at(d) - c_at(d + 1) - c_at(d - 1)
+    ct = proj / (height * (2 * np.pi * fd * dt_d) ** 2) * dt_d
+    var_t = float(ct @ cd @ ct)
+    return float(np.sqrt(max(var_s, 0.0))), float(np.sqrt(max(var_t, 0.0)))
+
+
+def noise_covariance(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var):
+    """The covariance of the raw record's white noise after the band-pass and the smoother, by
+    lag on the smoothed grid (what :func:`propagated_se` evaluates at the peaks).
+
+    Parameters
+    ----------
+    sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var
+        As :func:`propagated_se`.
+
+    Returns
+    -------
+    lag : ndarray of int
+        Lags, samples of the smoothed grid.
+    cov : ndarray
+        The covariance at each lag, the record's unit squared.
     """
     # the band-pass noise's autocorrelation on the decimated grid
     m = 4096
@@ -114,18 +151,4 @@ def propagated_se(sos, sigma_raw, step, n_seg, dt_d, fn_model, zeta_model, r_var
     r_full = np.concatenate([r_b[:0:-1], r_b])  # symmetric, centred at index r_b.size - 1
     cov = fftconvolve(a_g, r_full)  # centred at (n - 1) + (r_b.size - 1)
     centre = n - 1 + r_b.size - 1
-    lag = np.arange(cov.size) - centre
-
-    def c_at(d):
-        return sigma_raw ** 2 * np.interp(d, lag, cov, left=0.0, right=0.0)
-
-    a = np.column_stack([cycles, np.ones_like(cycles)]) * np.sqrt(wts)[:, None]
-    proj = np.linalg.pinv(a)[0] * np.sqrt(wts)  # slope = proj @ values
-    d = pos[:, None] - pos[None, :]
-    ch = proj / height
-    var_s = float(ch @ c_at(d) @ ch)
-    # the derivative's covariance, per decimated sample: 2 C(d) - C(d + 1) - C(d - 1)
-    cd = 2 * c_at(d) - c_at(d + 1) - c_at(d - 1)
-    ct = proj / (height * (2 * np.pi * fd * dt_d) ** 2) * dt_d
-    var_t = float(ct @ cd @ ct)
-    return float(np.sqrt(max(var_s, 0.0))), float(np.sqrt(max(var_t, 0.0)))
+    return np.arange(cov.size) - centre, sigma_raw ** 2 * cov
