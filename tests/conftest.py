@@ -3,15 +3,33 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-import pytest
-import pyuff
 
-from pipeline.records import Channel, FRFRecord
+def _same_kernels_as_make() -> None:
+    """The CPU settings the Makefile exports (see its comment), for a bare ``pytest``: an
+    AVX-512 machine otherwise rounds OpenBLAS's and NumPy's kernels differently in the last bit,
+    and the byte-identity tests fail. Set before NumPy is imported; the environment overrides."""
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as f:
+            avx2 = " avx2" in f.read()
+    except OSError:
+        avx2 = False
+    if avx2 and "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_CORETYPE", "Haswell")
+        os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", "X86_V4 AVX512_ICL AVX512_SPR")
+
+
+_same_kernels_as_make()
+
+import numpy as np  # noqa: E402  (after the CPU settings)
+import pytest  # noqa: E402
+import pyuff  # noqa: E402
+
+from pipeline.records import Channel, FRFRecord  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
