@@ -158,6 +158,7 @@ class Workers:
         self.jobs = jobs
         self.scheduler = scheduler
         self._meanwhile = None
+        self._drained = True  # no task of the local pool left running (close need not kill)
         self._levels = _quiet(DASK_LOGGERS) if scheduler else {}
         try:
             self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
@@ -213,9 +214,11 @@ class Workers:
         tasks = _batches(pending, size)
         unfinished: dict[int, list[Job]] = {}  # submitted, outcomes not yet yielded
         in_flight = 4 * (self.jobs if self.client is None else self._cluster_size())
+        self._drained = False
         for attempt in range(POOL_RESTARTS + 1):
             try:
                 yield from self._drain(unfinished, tasks, max(in_flight, 4))
+                self._drained = True
                 return
             except BrokenProcessPool as err:  # loky's TerminatedWorkerError among them
                 if self.client is not None:
@@ -275,7 +278,10 @@ class Workers:
                 self._executor.shutdown(wait=False)
                 self.client.close()
             elif self._executor is not None:
-                self._executor.shutdown(wait=True, kill_workers=True)
+                # idle workers are let go (killing them could leave a semaphore registered with
+                # loky's resource tracker, which then warned on stderr after a run); a run cut
+                # short (an interrupt, an error) kills them
+                self._executor.shutdown(wait=True, kill_workers=not self._drained)
         finally:
             _restore(self._levels)
 
