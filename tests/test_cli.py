@@ -234,3 +234,12 @@ def test_every_channel_of_a_multichannel_record_in_one_command(tmp_path):
     two = _run("damping", str(path), "--method", "log-decrement", "--dataset", "1,3")
     assert two.returncode == 0 and two.stdout.count("dataset ") == 2
     assert _run("voltage", str(path), "--dataset", "all", "--band", "5", "10").returncode == 2
+
+
+def test_damping_of_a_decay_file_needs_no_method():
+    """A file that holds only time records is a decay: `damping FILE` reduces it by the log
+    decrement (it asked for a band, as for the real part of an FRF)."""
+    decay = ROOT / "raw" / "5.2" / "mode1_uncontrolled_decay.uff"
+    out = _run("damping", str(decay))
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f"{decay}: log-decrement")

@@ -99,7 +99,8 @@ def parser() -> argparse.ArgumentParser:
                        "decaying sinusoid of a free decay, from its onset found automatically.")
     s.add_argument("input", help="FRF (or, for log-decrement or sine-fit, time record): "
                    f"{files}")
-    s.add_argument("--method", choices=DAMPING_METHODS, help="estimator (default real-part)")
+    s.add_argument("--method", choices=DAMPING_METHODS, help="estimator (default real-part; "
+                   "log-decrement for a file of time records)")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"),
                    help="analysis band, Hz (optional for log-decrement)")
     s.add_argument("--modes", type=int, help="modes in the band, for fit (default 1)")

@@ -61,7 +61,7 @@ def cmd_damping(args: argparse.Namespace) -> int:
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
     rec = recording_of(args)
-    method = args.method or (rec.method if rec else "real-part")
+    method = args.method or (rec.method if rec else _default_method(args.input))
     if method not in DAMPING_METHODS:
         raise InputError(f"--method {method} is not a damping method; methods: "
                          f"{', '.join(DAMPING_METHODS)}")
@@ -83,6 +83,14 @@ def cmd_damping(args: argparse.Namespace) -> int:
 
     kind = "time" if method in DECAY_METHODS else "frf"
     return several(args, kind, one, lambda a, out: _print_damping(a, method, out))
+
+
+def _default_method(path: str) -> str:
+    """``real-part``, or ``log-decrement`` for a file that holds time records and no FRF."""
+    from pipeline.io import read_entries
+
+    kinds = {e.wanted or e.kind for e in read_entries(path)}
+    return "log-decrement" if "time" in kinds and "frf" not in kinds else "real-part"
 
 
 def several(args: argparse.Namespace, kind: str, one, show) -> int:
