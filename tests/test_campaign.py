@@ -824,3 +824,20 @@ def test_a_run_with_a_refusal_writes_its_summary_and_make_runs_again(tmp_path):
         assert summary["complete"] is False and summary["recordings"] == 1
         assert len(summary["refused"]) == 1 and str(bad) in summary["refused"][0]
         assert not (tmp_path / "build" / ".reduced").exists()
+
+
+def test_the_pools_resource_tracker_starts_without_its_harmless_shutdown_notice():
+    """A fresh clone's run once printed loky's resource-tracker notice ("There appear to be 1
+    leaked semlock objects", a semaphore of a worker killed at shutdown that the tracker had
+    already unlinked) after the run's one error line: the tracker starts with it filtered out,
+    and the caller's environment is left as it was."""
+    code = ("import os, psutil; from pipeline.campaign.pool import local_pool, TRACKER_NOTICE\n"
+            "ex = local_pool(1)\n"
+            "env = [c.environ().get('PYTHONWARNINGS') for c in psutil.Process().children()\n"
+            "       if 'resource_tracker' in ' '.join(c.cmdline())]\n"
+            "ex.shutdown(wait=True, kill_workers=True)\n"
+            "print(env == [TRACKER_NOTICE], os.environ.get('PYTHONWARNINGS'))\n")
+    env = {k: v for k, v in ENV.items() if k != "PYTHONWARNINGS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                         cwd=ROOT, timeout=60)
+    assert out.stdout.split() == ["True", "None"], out.stderr

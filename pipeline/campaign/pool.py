@@ -105,8 +105,24 @@ def local_pool(jobs: int) -> Executor:
 
     import os
 
-    return ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
-                               initargs=(os.getpid(),))
+    # loky's resource tracker, started with the first pool, reports at its exit a semaphore of
+    # a worker killed at shutdown that it has already unlinked itself ("There appear to be 1
+    # leaked semlock objects ...", "FileNotFoundError"): a notice on stderr after the run's one
+    # error line, with nothing left behind. It is started with that warning filtered out.
+    before = os.environ.get("PYTHONWARNINGS")
+    os.environ["PYTHONWARNINGS"] = ",".join(filter(None, (before, TRACKER_NOTICE)))
+    try:
+        return ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
+                                   initargs=(os.getpid(),))
+    finally:
+        if before is None:
+            del os.environ["PYTHONWARNINGS"]
+        else:
+            os.environ["PYTHONWARNINGS"] = before
+
+
+#: The warning filter the resource tracker of :func:`local_pool` starts with.
+TRACKER_NOTICE = "ignore:resource_tracker:UserWarning"
 
 
 def dask_executor(address: str):
@@ -158,7 +174,6 @@ class Workers:
         self.jobs = jobs
         self.scheduler = scheduler
         self._meanwhile = None
-        self._drained = True  # no task of the local pool left running (close need not kill)
         self._levels = _quiet(DASK_LOGGERS) if scheduler else {}
         try:
             self.client, self._executor = dask_executor(scheduler) if scheduler else (None, None)
@@ -214,11 +229,9 @@ class Workers:
         tasks = _batches(pending, size)
         unfinished: dict[int, list[Job]] = {}  # submitted, outcomes not yet yielded
         in_flight = 4 * (self.jobs if self.client is None else self._cluster_size())
-        self._drained = False
         for attempt in range(POOL_RESTARTS + 1):
             try:
                 yield from self._drain(unfinished, tasks, max(in_flight, 4))
-                self._drained = True
                 return
             except BrokenProcessPool as err:  # loky's TerminatedWorkerError among them
                 if self.client is not None:
@@ -278,10 +291,7 @@ class Workers:
                 self._executor.shutdown(wait=False)
                 self.client.close()
             elif self._executor is not None:
-                # idle workers are let go (killing them could leave a semaphore registered with
-                # loky's resource tracker, which then warned on stderr after a run); a run cut
-                # short (an interrupt, an error) kills them
-                self._executor.shutdown(wait=True, kill_workers=not self._drained)
+                self._executor.shutdown(wait=True, kill_workers=True)
         finally:
             _restore(self._levels)
 
