@@ -72,7 +72,7 @@ def _rejected(result: dict) -> list[str] | None:
     if not isinstance(rejected, list):
         return None
     return [f"rejected {r['peak_hz']:.6g} Hz ({r['prominence_db']:.3g} dB): {r['reason']}"
-            if isinstance(r, dict) else f"rejected: {r}" for r in rejected]
+            for r in rejected]
 
 
 def recording_rows(base: dict, result: dict, compared: dict | None = None) -> list[dict]:

@@ -188,12 +188,13 @@ def damping_by_amplitude(rec: TimeRecord, band_hz: tuple[float, float] | None = 
     z = np.array([b.zeta for b in bins])
     se = np.array([(b.zeta_ci95[1] - b.zeta_ci95[0]) / (2 * t95(b.n_peaks - 2)) for b in bins])
     x = np.log([b.amplitude for b in bins])
-    slope, _, slope_se = _line(x, z, weights=1.0 / se ** 2) if len(bins) > 2 else \
-        ((z[1] - z[0]) / (x[1] - x[0]), 0.0, float(np.hypot(*se) / abs(x[1] - x[0])))
-    if len(bins) > 2:  # the line's own scatter, or the bins' errors where they are larger
-        slope_se = max(slope_se, float(1.0 / np.sqrt(np.sum(
-            (x - np.average(x, weights=1 / se ** 2)) ** 2 / se ** 2))))
-    q = t95(max(len(bins) - 2, 1)) if len(bins) > 2 else 1.96
+    w = 1.0 / se ** 2
+    dx = x - np.average(x, weights=w)
+    slope = float(np.sum(w * dx * z) / np.sum(w * dx ** 2))  # weighted least squares
+    slope_se = float(1.0 / np.sqrt(np.sum(w * dx ** 2)))  # from the bins' own errors
+    if len(bins) > 2:  # or from the line's scatter about them, where that is larger
+        slope_se = max(slope_se, _line(x, z, weights=w)[2])
+    q = t95(len(bins) - 2) if len(bins) > 2 else 1.96
     return AmplitudeDamping(bins=bins, slope=float(slope),
                             slope_ci95=(float(slope - q * slope_se), float(slope + q * slope_se)),
                             unit=rec.unit, fd_hz=float(pk.f_hz))

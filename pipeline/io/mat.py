@@ -362,28 +362,18 @@ def _nested(path, variables, settings, units) -> list[Entry]:
         local = next((ns[k] for k in ("units", "unit", "Units") if isinstance(ns.get(k), str)),
                      units)
         try:
-            entries += _generic(path, ns, settings, local, prefix)
+            _generic(path, ns, settings, local, prefix, entries)
         except InputError as err:
             refusal = refusal or InputError(f"{prefix}{err.message}" if prefix else err.message)
     if not entries and refusal is not None:
         raise refusal
-    return _renumbered(entries)
+    return entries
 
 
-def _renumbered(entries: list[Entry]) -> list[Entry]:
-    """`entries` numbered 1.. in order (each level's reader numbers its own from 1)."""
-    from dataclasses import replace
-
-    out = []
-    for k, e in enumerate(entries, start=1):
-        record = e.record
-        if record is not None and record.dataset != k:
-            record = replace(record, dataset=k)
-        out.append(replace(e, index=k, record=record))
-    return out
-
-
-def _generic(path, variables, settings, units, prefix: str = "") -> list[Entry]:
+def _generic(path, variables, settings, units, prefix: str = "",
+             entries: list[Entry] | None = None) -> list[Entry]:
+    """The generic layout's FRF or time records of one struct level (`prefix` names it),
+    appended to `entries` (every level's in one list, numbered in file order)."""
     lower = {k.lower(): k for k in variables}
 
     def find(names):
@@ -392,7 +382,7 @@ def _generic(path, variables, settings, units, prefix: str = "") -> list[Entry]:
                 return lower[n]
         return None
 
-    entries: list[Entry] = []
+    entries = [] if entries is None else entries
     f_key = find(_FREQ)
     if f_key is not None:
         c_key, m_key, p_key, coh_key = find(_COMPLEX), find(_MAG), find(_PHASE), find(_COH)

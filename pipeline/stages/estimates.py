@@ -199,7 +199,7 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
     return _resolved(corrected(record, out, name, again), file)
 
 
-def _by_amplitude(record, file: str, band_hz):
+def _by_amplitude(record, band_hz):
     """The decay's zeta over its amplitude, or None where its peaks do not fill two bins."""
     from pipeline.damping.by_amplitude import damping_by_amplitude
 
@@ -217,7 +217,7 @@ def _decay(record, file: str, band_hz, recording, result, amplitude: bool) -> di
     except InputError as err:
         if "scatter about the decay line" not in err.message:
             raise err.with_file(file) from None
-        by = _by_amplitude(record, file, band_hz)
+        by = _by_amplitude(record, band_hz)
         if by is None or not by.varies:
             raise err.with_file(file) from None
         if not amplitude:
@@ -231,7 +231,7 @@ def _decay(record, file: str, band_hz, recording, result, amplitude: bool) -> di
         return stamp(out, recording)
     out = decay_json(file, record, result, recording)
     if amplitude or "more than one decaying component" in result.interval_from:
-        by = _by_amplitude(record, file, band_hz)
+        by = _by_amplitude(record, band_hz)
         if by is not None:
             out["amplitude_dependence"] = by.to_dict()
             if by.varies:
