@@ -69,12 +69,10 @@ def cmd_damping(args: argparse.Namespace) -> int:
     if band is None and method not in DECAY_METHODS:
         raise InputError("give --band LO HI, or --manifest and --recording")
 
-    def one(a: argparse.Namespace) -> dict:
-        from pipeline.io import read_frf, read_time
-
+    def one(a: argparse.Namespace, record) -> dict:
         # A manifest's dataset number applies to the raw file at ingest, not to the ingested CSV.
-        record = (read_time(a.input, a.dataset) if method in DECAY_METHODS else
-                  stages.stated_form(read_frf(a.input, a.dataset), a.form, rec))
+        if method not in DECAY_METHODS:
+            record = stages.stated_form(record, a.form, rec)
         out = stages.damping(record, file=a.input, method=method, band_hz=band,
                              n_modes=a.modes or (rec.modes if rec else 1), recording=rec,
                              n_boot=a.n_boot, seed=a.seed, amplitude=a.amplitude)
@@ -106,7 +104,8 @@ def several(args: argparse.Namespace, kind: str, one, show) -> int:
     kind : {"frf", "time"}
         What ``all`` takes.
     one : callable
-        ``one(args) -> dict``: the stage's JSON object of ``args.dataset``.
+        ``one(args, record) -> dict``: the stage's JSON object of the record of
+        ``args.dataset`` (the file is read once, whatever the datasets).
     show : callable
         ``show(args, out)``: its text.
 
@@ -117,16 +116,17 @@ def several(args: argparse.Namespace, kind: str, one, show) -> int:
     """
     import copy
 
-    from pipeline.io import read_entries
+    from pipeline.io import read_entries, read_record, select
 
     if not isinstance(args.dataset, tuple):
-        out = one(args)
+        out = one(args, read_record(args.input, kind, args.dataset))
         if args.json or args.output:
             emit(out, args.output)
         else:
             show(args, out)
         return 0
-    chosen = [e.index for e in read_entries(args.input) if kind in (e.kind, e.wanted)] \
+    entries = read_entries(args.input)
+    chosen = [e.index for e in entries if kind in (e.kind, e.wanted)] \
         if args.dataset == ("all",) else list(args.dataset)
     if not chosen:
         raise InputError(f"--dataset all: the file holds no {kind} dataset", args.input)
@@ -137,7 +137,7 @@ def several(args: argparse.Namespace, kind: str, one, show) -> int:
         if args.plot:
             a.plot = str(Path(args.plot).with_stem(f"{Path(args.plot).stem}_{k}"))
         try:
-            done.append((a, dict(one(a), dataset=k)))
+            done.append((a, dict(one(a, select(entries, args.input, kind, k)), dataset=k)))
         except InputError as err:
             refused.append((k, err.message))
     if args.json or args.output:
@@ -422,10 +422,8 @@ def cmd_modes(args: argparse.Namespace) -> int:
     """
     rec = recording_of(args)
 
-    def one(a: argparse.Namespace) -> dict:
-        from pipeline.io import read_frf
-
-        frf = stages.stated_form(read_frf(a.input, a.dataset), a.form, rec)
+    def one(a: argparse.Namespace, record) -> dict:
+        frf = stages.stated_form(record, a.form, rec)
         out = stages.modes(frf, file=a.input, band_hz=pair(a.band) or (rec.band_hz if rec
                                                                        else None),
                            prominence_db=a.prominence_db, coherence_min=a.coherence_min,

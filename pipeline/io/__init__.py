@@ -207,6 +207,35 @@ def _select(entries: list[Entry], path: str | Path, kind: str,
                      path)
 
 
+def select(entries: list[Entry], path: str | Path, kind: str,
+           dataset: int | None) -> FRFRecord | TimeRecord:
+    """The record of `kind` among a file's `entries` (:func:`read_entries`), as
+    :func:`read_record` picks it: a file read once gives each of its datasets.
+
+    Parameters
+    ----------
+    entries : list of Entry
+        The file's datasets.
+    path : str or Path
+        The file (named in refusals).
+    kind : {"frf", "time"}
+        What to take.
+    dataset : int or None
+        Its position, from 1 (None: the one dataset of `kind`).
+
+    Returns
+    -------
+    FRFRecord or TimeRecord
+        The record.
+
+    Raises
+    ------
+    InputError
+        No such dataset, or one of another kind.
+    """
+    return _select(entries, path, kind, dataset)
+
+
 def read_frf(path: str | Path, dataset: int | None = None, *,
              form: str | None = None) -> FRFRecord:
     """Read one FRF (with its coherence where the file has one), SI units.
