@@ -22,7 +22,9 @@ BOOTSTRAP ?= $(VENV)/.installed
 PIPELINE ?= $(VENV)/bin/python -m pipeline
 # The virtual laboratory has its own command line, apart from the reduction's.
 LAB ?= $(VENV)/bin/python -m pipeline.lab
-PYTEST ?= $(VENV)/bin/python -m pytest
+# The tests run on TEST_JOBS processes (pytest-xdist; 2: the 2-CPU budget of make test).
+TEST_JOBS ?= 2
+PYTEST ?= $(VENV)/bin/python -m pytest -n $(TEST_JOBS)
 
 # The campaign engine (`pipeline reduce`, pipeline/campaign/) reduces the recordings on a pool
 # of worker processes: `make -j N` or JOBS=N sets their number (default: every CPU), and
@@ -49,7 +51,7 @@ endif
 STAGE_SRC := $(filter-out pipeline/lab/% pipeline/bench/%,$(wildcard pipeline/*.py pipeline/*/*.py pipeline/*/*/*.csv))
 
 # Verbs only; every other target is a file.
-.PHONY: all test fuzz help clean raw bench
+.PHONY: all test test-fast fuzz help clean raw bench
 
 
 $(VENV)/.installed: pyproject.toml constraints.txt
@@ -83,6 +85,9 @@ bench: $(BENCH_STAMP) ## benchmarks: accuracy against the CRLB, speed against sd
 
 test: $(BOOTSTRAP) ## bootstrap .venv and run the test suite
 	$(PYTEST)
+
+test-fast: $(BOOTSTRAP) ## the tests not marked slow (under a minute)
+	$(PYTEST) -m "not slow"
 
 fuzz: $(BOOTSTRAP) ## a long fuzzing run of the readers (thousands of mutated files per format)
 	HYPOTHESIS_PROFILE=fuzz $(PYTEST) tests/test_fuzz.py

@@ -23,6 +23,7 @@ def test_every_public_name_resolves_and_every_function_has_an_example(name):
         assert ">>> " in (obj.__doc__ or ""), f"{name} has no example"
 
 
+@pytest.mark.slow
 def test_the_docstring_examples_run(monkeypatch):
     monkeypatch.chdir(ROOT)
     finder, runner = doctest.DocTestFinder(), doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)

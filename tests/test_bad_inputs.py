@@ -33,6 +33,7 @@ def test_bad_input_is_refused_with_one_exact_line(case, tmp_path, monkeypatch, c
     assert not any(tmp_path.iterdir()), "a refused stage wrote output"
 
 
+@pytest.mark.slow
 def test_no_traceback_from_the_real_command():
     """The same through the console entry point: a subprocess shows no traceback either."""
     for case in CASES[::6]:

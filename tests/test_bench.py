@@ -5,6 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 from pipeline.bench import accuracy, k31, speed
 from pipeline.bench import modal as modal_bench
 
@@ -22,6 +24,7 @@ def test_accuracy_rows_for_one_case():
     assert accuracy.to_csv(rows).startswith(",".join(accuracy.COLUMNS))
 
 
+@pytest.mark.slow
 def test_decay_case_bound_uses_the_switch_off_model():
     case = next(c for c in accuracy.CASES if c.name.startswith("decay-10hz"))
     rows = accuracy.run(n_draws=2, workers=1, cases=(case,))
@@ -80,6 +83,7 @@ def test_the_mimo_case_is_a_set_of_two_references():
 
 
 
+@pytest.mark.slow
 def test_chain_rows_for_one_case():
     from pipeline.bench import chain
 
@@ -94,3 +98,18 @@ def test_chain_rows_for_one_case():
     assert [r["tool"] for r in speed_rows] == ["pipeline frf (estimate_frfs)",
                                                "scipy.signal csd + welch"]
     assert speed_rows[0]["verdict"].split()[0] in ("PASS", "FAIL")
+
+
+def test_a_chain_rows_coverage_verdict_holds_at_the_edge_of_its_band():
+    from pipeline.bench import chain
+
+    def draws(covered, n=200):  # (method, zeta, lo, hi, flagged, refused, CRLB variance)
+        z = chain.ZETA
+        return [("fit", z, z * (0.99 if k < covered else 1.01), z * 1.02, False, False, 1e-8)
+                for k in range(n)]
+
+    case = chain.CASES[2]
+    assert chain._row(case, "fit", draws(196))["verdict"] == "PASS"   # 98.0 %, inside 95 +- 3
+    assert chain._row(case, "fit", draws(184))["verdict"] == "PASS"   # 92.0 %
+    assert chain._row(case, "fit", draws(197))["verdict"] == "FAIL"   # 98.5 %
+    assert chain._row(case, "fit", draws(183))["verdict"] == "FAIL"   # 91.5 %

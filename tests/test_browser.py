@@ -74,6 +74,7 @@ def report(tmp_path_factory):
     return page, _probe(tmp_path_factory.mktemp("browser"), page)
 
 
+@pytest.mark.slow
 def test_every_figure_loads_as_svg(report):
     _, seen = report
     n_figures = (ROOT / "reports/report.md").read_text(encoding="utf-8").count("\n![")
@@ -89,6 +90,7 @@ def test_no_table_overflows_at_800_px(report):
     assert seen["scroll_width"] <= seen["client_width"]
 
 
+@pytest.mark.slow
 def test_the_probe_sees_a_broken_figure_and_a_wide_table(tmp_path):
     """The checks above can fail: a missing image and an unbreakable wide cell are caught."""
     page = ("<!DOCTYPE html><html><body><img src='missing.png' alt='lost'>"
@@ -98,6 +100,7 @@ def test_the_probe_sees_a_broken_figure_and_a_wide_table(tmp_path):
     assert len(seen["wide"]) == 1 and seen["scroll_width"] > seen["client_width"]
 
 
+@pytest.mark.slow
 def test_a_screenshot_of_each_section(report, tmp_path):
     """One screenshot of the whole page at 800 px, cut at the section anchors; each section's
     picture is kept as a test artifact, and none is blank."""
@@ -127,6 +130,7 @@ UNREADABLE = (re.compile(r"%%"), re.compile(r"\{'"), re.compile(r"\d\.\d{12,}"),
               re.compile(r"\(1/1\)"))
 
 
+@pytest.mark.slow
 def test_a_campaigns_report_opens_with_its_verdicts_and_reads_cleanly(tmp_path):
     """A generic campaign of FRFs and decays, one recording refused, in Chromium: the verdicts
     table is the first section, one row per recording with the refusal's reason; no table

@@ -125,6 +125,7 @@ def _kill_one_worker_when(build: Path, parent: psutil.Process, n_outputs: int, t
     raise AssertionError("the run ended before a worker could be killed")
 
 
+@pytest.mark.slow
 def test_a_local_pool_gives_the_sequential_outputs(small):
     campaign, build, reference = small
     res = _reduce(campaign, build, "--jobs", "2")
@@ -139,6 +140,7 @@ def test_a_local_pool_gives_the_sequential_outputs(small):
     shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_a_dask_cluster_gives_the_sequential_outputs(small, cluster):
     campaign, build, reference = small
     address, _ = cluster
@@ -166,6 +168,7 @@ def _run_killing_a_worker(synthetic, extra: list[str], parent) -> None:
     shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_campaign_loses_nothing_on_dask(synthetic, cluster):
     address, workers = cluster
     # the nanny restarts the worker it supervises
@@ -173,6 +176,7 @@ def test_a_worker_killed_mid_campaign_loses_nothing_on_dask(synthetic, cluster):
                           lambda client: psutil.Process(workers[0].pid))
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_campaign_loses_nothing_on_the_local_pool(synthetic):
     _run_killing_a_worker(synthetic, ["--jobs", "2"], lambda client: psutil.Process(client.pid))
 
@@ -184,6 +188,7 @@ def _ctrl_c_as_a_terminal_delivers_it() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow
 def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
     campaign, build, reference = synthetic
     # a loaded machine can starve this process until the whole campaign has finished: such a
@@ -214,6 +219,7 @@ def test_an_interrupted_run_resumes_where_it_stopped(synthetic):
     shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_a_client_killed_mid_run_leaves_no_process_and_the_rerun_is_clean(synthetic, tmp_path):
     """kill -9 of `pipeline reduce` while its local pool works: none of its processes survive
     it (loky's workers and its resource tracker lived on for minutes, 100 MB each), no
@@ -248,6 +254,7 @@ def test_a_client_killed_mid_run_leaves_no_process_and_the_rerun_is_clean(synthe
     shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_a_changed_recording_is_reduced_again_alone(synthetic):
     campaign, build, reference = synthetic
     _reduce(campaign, build, "--jobs", "1")
@@ -271,6 +278,7 @@ def test_a_changed_recording_is_reduced_again_alone(synthetic):
     shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_an_error_never_a_local_run(small, tmp_path):
     campaign, _, _ = small
     with _free_port() as port:
@@ -283,6 +291,7 @@ def test_an_unreachable_scheduler_is_an_error_never_a_local_run(small, tmp_path)
     assert not build.exists()
 
 
+@pytest.mark.slow
 def test_a_second_engine_on_the_same_build_folder_is_an_error(small, tmp_path):
     """One engine per build folder: a second `pipeline reduce` while one runs ends with one
     error line and exit status 2 (its state file would be locked: a traceback), and leaves the
@@ -304,6 +313,7 @@ def test_a_second_engine_on_the_same_build_folder_is_an_error(small, tmp_path):
     _reduce(campaign, build, "--jobs", "1")
 
 
+@pytest.mark.slow
 def test_a_failing_table_keeps_the_tables_it_had(small, tmp_path):
     """A table whose input has become unreadable fails with an error line and leaves its old
     CSV, Markdown and LaTeX in place (make's .DELETE_ON_ERROR removed the .md and .tex)."""
@@ -341,6 +351,7 @@ class _free_port:
         self.sock.close()
 
 
+@pytest.mark.slow
 def test_measured_files_reduce_as_the_stages_do_and_refuse_what_they_refuse(tmp_path):
     """A campaign of measured files from the real-data corpus: the beam's impulse decay gives its
     first two modes within the source's own values (tests/data/real/README.md), byte for byte
@@ -492,6 +503,7 @@ def test_a_job_carries_only_the_recordings_it_reads(tmp_path):
     assert sizes[400] == sizes[2]
 
 
+@pytest.mark.slow
 def test_the_readmes_user_manifest_reduces(tmp_path):
     """The manifest the README shows a user (own condition name, no section or mode) reduces as
     written, with one FRF of the shipped raw/ in the place it names; results.csv holds its modes
@@ -513,6 +525,7 @@ def test_the_readmes_user_manifest_reduces(tmp_path):
     assert list(results["fn_hz"].round(2)) == [7.6, 9.09]
 
 
+@pytest.mark.slow
 def test_a_recording_changed_and_restored_mid_run_is_dropped_then_reduced(synthetic, tmp_path,
                                                                           monkeypatch):
     """A recording truncated after the run planned with it, before its worker read it, and
@@ -554,6 +567,7 @@ def test_a_recording_changed_and_restored_mid_run_is_dropped_then_reduced(synthe
     assert status == 0 and summary.reduced == 1
 
 
+@pytest.mark.slow
 def test_results_csv_gives_the_bytes_a_result_was_computed_from(synthetic, tmp_path,
                                                                   monkeypatch):
     """A recording truncated once its worker has reduced it: results.csv's source_sha256 is the
@@ -597,6 +611,7 @@ def _reduce_in_process(campaign: Path, build: Path):
                                jobs=1, stream=quiet)
 
 
+@pytest.mark.slow
 def test_a_campaign_whose_manifest_is_kept_on_disk_gives_the_same_outputs(synthetic,
                                                                           monkeypatch):
     """The engine on a manifest whose experiments were spilled to disk (as a campaign of more
@@ -614,6 +629,7 @@ def test_a_campaign_whose_manifest_is_kept_on_disk_gives_the_same_outputs(synthe
         shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figures(
         synthetic, monkeypatch):
     """results.csv and the generic report's figures (and trend) come from one pass over the
@@ -648,6 +664,7 @@ def test_a_generic_campaigns_results_are_read_once_for_results_csv_and_the_figur
         shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_every_damping_estimator_is_a_manifest_method(tmp_path):
     """Half power (an FRF) and the decaying-sinusoid fit (a free decay) reduce in a campaign as
     `pipeline damping --method` gives them: results.csv holds their values and intervals."""
@@ -693,6 +710,7 @@ def _force_response_csv(path, seed=0, n=2 ** 14, fs=500.0):
                header="time_s,force [N],tip [m/s^2]", comments="", fmt="%.17g")
 
 
+@pytest.mark.slow
 def test_a_time_frf_recording_is_made_into_its_frf_and_reduced(tmp_path):
     """A manifest recording of force and response time data (kind time-frf, its channels and
     FRF settings): the campaign estimates its FRF as `pipeline frf` does, keeps the settings in
@@ -728,6 +746,7 @@ def test_a_time_frf_recording_is_made_into_its_frf_and_reduced(tmp_path):
     assert "recording 1: frf: window kaiser is not one for random excitation" in bad.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["garbled", "truncated"])
 def test_a_broken_state_file_is_set_aside_and_the_run_completes(small, damage):
     """A state file SQLite cannot read (bytes overwritten, or cut in half) is set aside with one
@@ -753,6 +772,7 @@ def test_a_broken_state_file_is_set_aside_and_the_run_completes(small, damage):
     shutil.rmtree(build)
 
 
+@pytest.mark.slow
 def test_outputs_edited_garbled_or_deleted_are_made_again(small):
     """A result JSON edited by hand (zeta = 0.05) or garbled, a table, the report's figure
     deleted, and garbage in the figure cache: each output's digest is checked, so each is made
@@ -801,6 +821,7 @@ def test_a_state_that_cannot_be_written_is_one_error_line(small, tmp_path, monke
     assert "disk is full" in err[-1] and not any("Traceback" in line for line in err)
 
 
+@pytest.mark.slow
 def test_a_run_with_a_refusal_writes_its_summary_and_make_runs_again(tmp_path):
     """Issue 35: with any refusal `make RAW=...` exited 2 and never wrote campaign.json. Now the
     summary names the refusal; make's stamp stays unwritten, so the next make reports it again
@@ -826,6 +847,7 @@ def test_a_run_with_a_refusal_writes_its_summary_and_make_runs_again(tmp_path):
         assert not (tmp_path / "build" / ".reduced").exists()
 
 
+@pytest.mark.slow
 def test_the_pools_resource_tracker_starts_without_its_harmless_shutdown_notice():
     """A fresh clone's run once printed loky's resource-tracker notice ("There appear to be 1
     leaked semlock objects", a semaphore of a worker killed at shutdown that the tracker had

@@ -64,6 +64,7 @@ def test_only_an_frf_that_states_its_window_is_corrected():
     assert "chain" not in out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("lines", [2, 4, 10])
 def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
     band = (FN - 6 * BW, FN + 6 * BW)
@@ -175,6 +176,7 @@ def test_the_chain_survives_the_canonical_csv_and_a_swept_sine_is_read_from_the_
     assert read_frf(ROOT / "raw/5.1/mode1_uncontrolled.uff").settings["measurement"] == "swept sine"
 
 
+@pytest.mark.slow
 def test_damping_offers_half_power_and_the_sine_fit():
     from pipeline.cli import main
     import contextlib

@@ -31,6 +31,7 @@ def uff_file(tmp_path):
                           binary=True, id2="averages=20")
 
 
+@pytest.mark.slow
 def test_damping_json_on_a_file_written_by_pyuff(uff_file):
     result = _run("damping", str(uff_file), "--method", "real-part", "--band", "46.5", "49.5",
                   "--json")
@@ -46,6 +47,7 @@ def test_damping_json_on_a_file_written_by_pyuff(uff_file):
     assert "20 averages" in out["ci_method"]
 
 
+@pytest.mark.slow
 def test_damping_summary_and_console_script(uff_file):
     script = Path(sys.executable).with_name("pipeline")
     cmd = [str(script)] if script.exists() else [sys.executable, "-m", "pipeline"]
@@ -55,12 +57,14 @@ def test_damping_summary_and_console_script(uff_file):
     assert "zeta = 0.013900" in result.stdout and "accelerance" in result.stdout
 
 
+@pytest.mark.slow
 def test_every_stage_has_help():
     for stage in ("ingest", "damping", "voltage", "manifest", "tables", "modal", "reduce"):
         result = _run(stage, "--help")
         assert result.returncode == 0 and "usage:" in result.stdout
 
 
+@pytest.mark.slow
 def test_the_lab_has_its_own_command_line_and_the_reduction_has_none():
     """`python -m pipeline.lab` re-creates recordings; `pipeline` has no way into the lab."""
     lab = subprocess.run([sys.executable, "-m", "pipeline.lab", "recreate", "--help"],
@@ -106,6 +110,7 @@ def test_failed_stage_keeps_an_existing_output(tmp_path, capsys, uff_file):
     assert out.read_text() == "previous\n"
 
 
+@pytest.mark.slow
 def test_ingest_then_damping_gives_the_same_answer(tmp_path, uff_file):
     csv_path = tmp_path / "ingested.csv"
     assert _run("ingest", str(uff_file), str(csv_path)).returncode == 0
@@ -149,6 +154,7 @@ def test_a_campaign_stage_error_names_the_manifest_entry_not_the_intermediate(tm
     assert str(ingested) not in err
 
 
+@pytest.mark.slow
 def test_help_prints_percent_once_and_lists_every_readable_format():
     """Issue 35: descriptions printed "95 %%"; ingest and damping help left out .lvm and .mat."""
     from pipeline.io import readable_suffixes
@@ -160,6 +166,7 @@ def test_help_prints_percent_once_and_lists_every_readable_format():
         assert all(suffix in flat for suffix in readable_suffixes()), stage
 
 
+@pytest.mark.slow
 def test_a_stated_form_replaces_the_units_not_stated_line(tmp_path):
     """Issue 35: after --form the output still said "assumed (units): not stated"."""
     path = tmp_path / "plain.csv"
@@ -206,6 +213,7 @@ def test_messages_print_frequencies_without_float_noise(tmp_path):
     assert "band_hz=(0.3, 300) lies outside the data 0.976565..194.336 Hz" in out.stderr
 
 
+@pytest.mark.slow
 def test_every_channel_of_a_multichannel_record_in_one_command(tmp_path):
     """Issue 35: a record of several channels took one --dataset per run. `--dataset all` (or a
     list) reduces each, one result per dataset; a channel refused does not stop the others,
@@ -236,6 +244,7 @@ def test_every_channel_of_a_multichannel_record_in_one_command(tmp_path):
     assert _run("voltage", str(path), "--dataset", "all", "--band", "5", "10").returncode == 2
 
 
+@pytest.mark.slow
 def test_damping_of_a_decay_file_needs_no_method():
     """A file that holds only time records is a decay: `damping FILE` reduces it by the log
     decrement (it asked for a band, as for the real part of an FRF)."""

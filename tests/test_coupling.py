@@ -123,6 +123,7 @@ def _run(*args):
                           text=True, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_modes_and_coupling_command_lines(tmp_path, rng):
     film, accel, _, _ = _coupled_pair(rng)
     fpath = pyuff_frf_file(tmp_path / "film.uff", film.freq_hz, film.h, coherence=film.coherence,
@@ -155,6 +156,7 @@ def test_modes_and_coupling_command_lines(tmp_path, rng):
     assert f"error: {fpath}:" in got.stderr and "same lines" in got.stderr
 
 
+@pytest.mark.slow
 def test_modes_refuses_noise_and_a_mains_harmonic_with_reasons():
     """Without coherence, noise peaks whose fits fail are no modes (five were reported); with
     coherence, a harmonic that notches it on two lines is listed as not a mode, with why."""
@@ -180,6 +182,7 @@ def test_modes_refuses_noise_and_a_mains_harmonic_with_reasons():
     assert [r.peak_hz for r in rejected] == [250.5] and "coherence 0.005" in rejected[0].reason
 
 
+@pytest.mark.slow
 def test_modes_on_a_long_h1_frf_is_fast_finds_the_weak_pair_mode_and_lists_none_twice():
     """Issue 35: on 51,200 lines `modes` took minutes, listed one peak twice and dropped the
     second mode of a pair 13 % apart (7 dB above the valley between them) without an entry.

@@ -9,6 +9,8 @@ import subprocess
 import sys
 import threading
 import time
+
+import pytest
 from pathlib import Path
 
 from test_campaign import ENV, _synthetic_campaign
@@ -52,6 +54,7 @@ def _when_results(build: Path, n: int, action) -> threading.Thread:
     return thread
 
 
+@pytest.mark.slow
 def test_a_scheduler_killed_mid_run_is_one_error_line(tmp_path):
     campaign = _synthetic_campaign(tmp_path / "campaign", 30)
     scheduler, address = _scheduler(tmp_path)
@@ -73,6 +76,7 @@ def test_a_scheduler_killed_mid_run_is_one_error_line(tmp_path):
                                         "rerun to resume"], err
 
 
+@pytest.mark.slow
 def test_a_cluster_that_loses_its_last_worker_ends_with_an_error(tmp_path, monkeypatch):
     from pipeline.campaign import pool, reduce_campaign
     from pipeline.errors import InputError

@@ -36,6 +36,7 @@ def _decay(rng, zeta, f, *, t_off=5.0, length=50.0, noise=0.01, extra=None):
     return TimeRecord(0.0, 1 / FS, y, Channel("film", "voltage"), source="synthetic")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("zeta,f", [(0.0122, 1.38), (0.03435, 1.38), (0.002, 10.0)])
 def test_decrement_recovers_zeta_and_frequency(rng, zeta, f):
     res = log_decrement(_decay(rng, zeta, f))
@@ -54,6 +55,7 @@ def test_a_second_mode_is_filtered_out(rng):
     assert res.zeta == pytest.approx(0.0122, rel=0.01)
 
 
+@pytest.mark.slow
 def test_interval_coverage(rng):
     """60 seeded decays (zeta 0.0122): the 95 % interval covers at about its rate."""
     hits = 0
@@ -77,6 +79,7 @@ def _released(rng, *, second=True, fs=1000.0, pre_s=0.5, length_s=8.0):
     return TimeRecord(0.0, 1 / fs, np.round(y / q) * q, Channel("a", "acceleration"))
 
 
+@pytest.mark.slow
 def test_another_mode_ringing_is_not_read_as_noise(rng):
     """The 30 Hz mode lies above the band's top: the noise floor is the spectrum's median
     there, not the RMS above the band (which read the ringing as noise, 13 times the white
@@ -115,6 +118,7 @@ def test_a_slow_component_in_the_tail_ends_the_decay(rng):
     assert r.zeta == pytest.approx(zeta, rel=0.01)
 
 
+@pytest.mark.slow
 def test_the_sine_fits_onset_tells_a_release_from_a_switch_off(rng):
     """``onset_s="auto"``: a record that decays from its first sample is fitted from it (the
     onset search, held up by the band-pass's start-up, put it 3.3 cycles late and the fit
@@ -136,6 +140,7 @@ def test_the_sine_fits_onset_tells_a_release_from_a_switch_off(rng):
     assert forced.onset == "switch-off" and forced.start_s == pytest.approx(5.0, abs=0.2)
 
 
+@pytest.mark.slow
 def test_the_sine_fit_fits_another_mode_ringing_beside_the_mode():
     """The raw-sample fit of a record with a second mode ringing (30 Hz at half the 10 Hz
     mode's amplitude): fitted as one more decaying component, its residuals white, no flag,
@@ -154,6 +159,7 @@ def test_the_sine_fit_fits_another_mode_ringing_beside_the_mode():
     assert hits >= 16
 
 
+@pytest.mark.slow
 def test_the_sine_fit_widens_and_flags_coloured_noise():
     """Noise that is not white (an AR(1) process, lag-1 correlation 0.9, as a sensor's
     anti-alias filter leaves when oversampled) is no decaying component: the interval is
@@ -187,6 +193,7 @@ def test_refusals(rng):
         log_decrement(_decay(rng, 0.01, 1.38), (10.0, 80.0))
 
 
+@pytest.mark.slow
 def test_cli_log_decrement_on_a_pyuff_time_record(tmp_path, rng):
     rec = _decay(rng, 0.0122, 1.38)
     path = tmp_path / "decay.uff"
@@ -204,6 +211,7 @@ def test_cli_log_decrement_on_a_pyuff_time_record(tmp_path, rng):
     assert set(data["cross_checks"]) == {"sine_fit", "hilbert_envelope"}
 
 
+@pytest.mark.slow
 def test_decaying_sinusoid_fit_recovers_a_synthetic_decay_with_covering_interval():
     from pipeline.crlb import decay_bound
     from pipeline.damping.sinefit import decaying_sinusoid_fit
@@ -239,6 +247,7 @@ def _onset_by_loop(log_env, dt, step):
     return best_k
 
 
+@pytest.mark.slow
 def test_onset_search_finds_the_split_a_loop_over_all_splits_finds(rng):
     from pipeline.damping.isolation import onset as _onset
 
@@ -268,6 +277,7 @@ def _release_record(fs=256.0, fn=5.0, zeta=0.01, t_release=3.0, length=40.0):
     return TimeRecord(0.0, 1 / fs, y, Channel("tip", "acceleration"), source="synthetic")
 
 
+@pytest.mark.slow
 def test_a_pre_trigger_release_is_found_at_the_release_and_zeta_covers():
     """Zeros, then a release: the onset is the release, and the decrement's interval holds
     the truth on noise-free data (it was 0.8 % low, outside its interval)."""
@@ -277,6 +287,7 @@ def test_a_pre_trigger_release_is_found_at_the_release_and_zeta_covers():
     assert res.zeta == pytest.approx(0.01, rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fs,fn,zeta,phase", [(256.0, 20.0, 0.01, 0.0), (256.0, 20.0, 0.02, 1.0),
                                               (1024.0, 5.0, 0.02, np.pi / 2),
                                               (1024.0, 20.0, 0.005, 0.0)])
@@ -295,6 +306,7 @@ def test_a_release_after_a_pre_trigger_has_the_band_pass_ringing_taken_out(fs, f
     assert res.zeta == pytest.approx(zeta, rel=2e-4)
 
 
+@pytest.mark.slow
 def test_records_that_do_not_decay_are_refused(rng):
     """A stationary response to white noise (an operational record) and a band without a mode
     are not free decays: refused, never an interval clipped at zero."""
@@ -380,6 +392,7 @@ def _amplitude_decay(z0: float, z1: float, seed: int, fn: float = 10.0, fs: floa
     return TimeRecord(0.0, dt, y + noise * rng.standard_normal(n), Channel("acc", "acceleration"))
 
 
+@pytest.mark.slow
 def test_damping_against_amplitude_follows_an_amplitude_dependent_decay():
     """Issue 35: a decay whose zeta changes with amplitude was flagged as "more than one
     decaying component" (or refused). Each amplitude bin's interval covers zeta(A) at its
@@ -401,6 +414,7 @@ def test_damping_against_amplitude_follows_an_amplitude_dependent_decay():
     assert all(b.zeta_ci95[0] <= 0.005 <= b.zeta_ci95[1] for b in flat.bins)
 
 
+@pytest.mark.slow
 def test_the_decay_stage_reports_by_amplitude_what_one_zeta_cannot(tmp_path):
     """The refusal says the decay's damping depends on amplitude; --amplitude reports it, with
     a flag the user sees, and draws zeta over amplitude."""
@@ -421,6 +435,7 @@ def test_the_decay_stage_reports_by_amplitude_what_one_zeta_cannot(tmp_path):
     assert fig.axes[-1].get_xscale() == "log" and fig.axes[-1].get_ylabel() == "damping ratio"
 
 
+@pytest.mark.slow
 def test_a_campaign_reports_an_amplitude_dependent_decay_by_amplitude(tmp_path):
     """`amplitude = true` on a log-decrement recording: the decay no one zeta describes is
     reported by amplitude in its result, results.csv (flagged) and the report's figure; without

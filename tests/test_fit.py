@@ -81,6 +81,7 @@ def test_refusals(rng):
         fit_modes(make_frf(F, _y_structure_ratio(F)), (7.0, 7.02), 2)
 
 
+@pytest.mark.slow
 def test_cli_fit_on_a_pyuff_file(tmp_path):
     h = _y_structure_ratio(F)
     path = pyuff_frf_file(tmp_path / "y.uff", F, h, coherence=np.full(F.size, 0.999),
@@ -251,6 +252,7 @@ def test_an_outlying_line_is_flagged(rng):
     assert clean <= 1
 
 
+@pytest.mark.slow
 def test_half_power_models_a_multiplicative_error(rng):
     """The half-power bootstrap with the scatter's one variance covered 36 of 100 at 1 %
     multiplicative error and 10 lines per band; with the noise a local model's residuals show,

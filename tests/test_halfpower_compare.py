@@ -160,6 +160,7 @@ def test_decay_cross_checks_give_no_interval_and_flag_nothing(rng):
         assert e["zeta_ci95"] is None and "agrees" not in e and "no interval" in e["note"]
 
 
+@pytest.mark.slow
 def test_compare_a_single_file_needs_no_manifest():
     """`pipeline compare FILE --band LO HI`: every applicable method on one FRF, in text and in
     JSON; a decay needs no band; an FRF without one is refused with the remedy."""

@@ -6,6 +6,8 @@ import ast
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
 
 PKG = ROOT / "pipeline"
@@ -55,6 +57,7 @@ def test_no_reduction_module_names_the_scenarios():
             assert needle not in text, f"{path} mentions {needle!r}"
 
 
+@pytest.mark.slow
 def test_importing_every_stage_loads_no_lab_module():
     modules = [".".join(p.relative_to(ROOT).with_suffix("").parts) for p in REDUCTION
                if p.name != "__main__.py"]
@@ -66,6 +69,7 @@ def test_importing_every_stage_loads_no_lab_module():
     assert result.returncode == 0, result.stderr
 
 
+@pytest.mark.slow
 def test_the_reduction_runs_with_the_lab_removed(tmp_path):
     """A copy of the tree without pipeline/lab/ reduces raw/ to the same tables, byte for byte:
     no stage can reach the lab's truth at run time (the static checks above only read imports)."""

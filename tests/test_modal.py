@@ -67,6 +67,7 @@ def test_the_modes_of_a_set_are_found_without_being_told_how_many():
     assert (top.re, top.im, top.re_ci95) == (1.0, 0.0, (1.0, 1.0))
 
 
+@pytest.mark.slow
 def test_intervals_of_poles_and_shapes_hold_the_truth():
     """30 draws: every mode's f_n and zeta interval holds the truth on 25 or more (95 % gives
     28.5, and 25 or fewer has probability 3 %), and so do the shape components' intervals."""
@@ -122,6 +123,7 @@ def mimo_set(seed: int, *, n_out: int = 6, refs=(2, 4), measured=None) -> tuple[
     return out, true
 
 
+@pytest.mark.slow
 def test_a_shape_is_combined_over_several_references():
     """Two references: each mode's shape is the rank-one fit of its residues against both,
     over every response, and its intervals (percentiles of the fit over draws of the residues)
@@ -293,6 +295,7 @@ def _run(*args):
                           capture_output=True, text=True, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_the_command_line_reads_a_uff_set_and_prints_json(set_file, tmp_path):
     fs = read_set([str(set_file)])
     assert fs.n_frf == 6 and fs.responses[0].node == 1 and fs.references[0].node == 3
@@ -324,6 +327,7 @@ def test_the_command_line_reads_a_uff_set_and_prints_json(set_file, tmp_path):
     assert "mode 3" not in text.stdout and "FLAG lack of fit" in text.stdout
 
 
+@pytest.mark.slow
 def test_the_command_line_refuses_a_file_without_frfs():
     res = _run(str(ROOT / "raw/5.2/mode1_uncontrolled_decay.uff"))
     assert res.returncode == 2
@@ -331,6 +335,7 @@ def test_the_command_line_refuses_a_file_without_frfs():
     assert len(res.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_users_campaign_reduces_an_frf_set_into_its_report(tmp_path):
     """A manifest of one FRF set (kind frf-set, method modal, no thesis table): the campaign
     reduces it, results.csv holds a row per mode, and the generic report draws the set's

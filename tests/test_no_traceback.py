@@ -42,6 +42,7 @@ def _commands(path: str, out: str) -> list[list[str]]:
     return cmds
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("error")  # no printed warnings either
 @pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_stage_raises_a_traceback(path, tmp_path, capsys):

@@ -8,6 +8,8 @@ import subprocess
 import sys
 import textwrap
 
+import pytest
+
 from conftest import ROOT, make_campaign
 
 UFF = ROOT / "raw/5.1/mode1_uncontrolled.uff"
@@ -18,6 +20,7 @@ def _sums(folder):
             if p.is_file()}
 
 
+@pytest.mark.slow
 def test_a_stage_killed_before_its_rename_leaves_no_output_and_a_rerun_completes(tmp_path):
     target = tmp_path / "result.json"
     killer = textwrap.dedent(f"""
@@ -60,6 +63,7 @@ def test_a_failed_run_leaves_raw_unchanged(tmp_path):
     assert _sums(ROOT / "raw") == before
 
 
+@pytest.mark.slow
 def test_two_make_runs_give_byte_identical_tables(tmp_path, built):
     """A second make from an empty build folder reproduces the first byte for byte."""
     first_out, _ = built

@@ -119,6 +119,7 @@ def test_thesis_inconsistencies_are_reported_not_reproduced(built):
     assert "Notes:" in md and "T5-1/zeta/mode1/uncontrolled" in md
 
 
+@pytest.mark.slow
 def test_changing_a_true_damping_ratio_changes_the_table(tmp_path, built):
     """Metamorphic: zeta of mode 2 (controlled) x1.5 in the lab -> the table follows, nothing else."""
     out, _ = built
@@ -453,6 +454,7 @@ def _sub_campaign(tmp_path: Path, keep, copies=()) -> Path:
     return campaign
 
 
+@pytest.mark.slow
 def test_changing_the_true_coupling_changes_table_4_4(tmp_path, built):
     """Metamorphic: 6 dB more radiative coupling in the lab -> Table 4-4 follows, k31 does not."""
     from pipeline.lab import section_4
@@ -491,6 +493,7 @@ def _holds(cell: dict, value: float) -> bool:
     return float(lo) - half_unit(lo) <= value <= float(hi) + half_unit(hi)
 
 
+@pytest.mark.slow
 def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
     """Metamorphic, Table 5-3: the Y-structure's true damping changed in the lab, differently per
     mode and condition (mode 1 open loop x0.8, mode 2 closed loop x1.3, mode 3 open loop x0.7,
@@ -560,6 +563,7 @@ def test_changing_true_damping_ratios_changes_table_5_3(tmp_path, built):
     assert [t63[f"T6-3/test{k}/fe_mode"]["value"] for k in (1, 2, 3, 4)] == ["1", "2", "3", "4"]
 
 
+@pytest.mark.slow
 def test_changing_the_true_k31_changes_table_4_3(tmp_path, built):
     """Metamorphic, Tables 4-3 and 4-5: each Chapter 4 experiment's true k31 changed in the lab
     (7 % -> 9 %, 6 % -> 5 %, 6 % -> 7.2 % and 6.6 %) and the uniform beam's modes 3 % up, the

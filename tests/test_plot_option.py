@@ -46,6 +46,7 @@ def _texts(fig) -> list[str]:
     return [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
 
 
+@pytest.mark.slow
 def test_each_figure_shows_what_its_method_read(results):
     """The fit with its model and a residual panel, Re H with both extrema named, the decay
     with its envelope and onset, the comparison with every method that applies."""
@@ -84,6 +85,7 @@ def test_legends_are_off_the_data(results):
             assert box.x1 <= fig.bbox.x1 + 1, res["method"]  # and inside the figure
 
 
+@pytest.mark.slow
 def test_every_methods_figure_is_written(tmp_path, results):
     for k, (record, result, params) in enumerate(results):
         with plots.style():
@@ -112,6 +114,7 @@ def _run(args):
                           text=True, cwd=ROOT)
 
 
+@pytest.mark.slow
 def test_the_command_line_draws_its_figure_and_refuses_an_unknown_format(tmp_path):
     args = ["damping", "raw/5.2/mode2_uncontrolled.uff", "--method", "fit", "--band", "6.8",
             "8.2"]

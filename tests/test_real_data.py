@@ -76,6 +76,7 @@ def test_labview_step_comes_from_the_x_column_not_the_rounded_delta_x():
     assert "least-squares slope of the X column" in rec.settings["dt_from"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("band,lo,hi", [((5.0, 8.5), 6.443, 6.784), ((35.0, 48.0), 41.212, 41.600)])
 def test_beam_natural_frequencies_match_the_source(band, lo, hi):
     """Within the spread of the source's own FFT peaks plus their coarsest resolution."""
@@ -87,6 +88,7 @@ def test_beam_natural_frequencies_match_the_source(band, lo, hi):
         assert check.zeta == pytest.approx(res.zeta, rel=0.1), "the decay estimates disagree"
 
 
+@pytest.mark.slow
 def test_beam_mode_3_matches_the_records_own_periodogram():
     rec = read_time(BEAM)
     res = log_decrement(rec, (105.0, 130.0))
@@ -105,6 +107,7 @@ def test_every_real_file_is_read_or_refused_by_name():
             assert entries and all(e.description for e in entries)
 
 
+@pytest.mark.slow
 def test_decay_text_shows_every_cross_check(capsys):
     assert main(["damping", str(BEAM), "--method", "log-decrement"]) == 0
     out = capsys.readouterr().out

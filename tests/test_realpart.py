@@ -76,6 +76,7 @@ def _h1(rng, h_true, n_avg, noise):
     return gxy, np.abs(gxy) ** 2 / gyy
 
 
+@pytest.mark.slow
 def test_interval_covers_truth_near_nominal_rate(rng):
     """Seeded Monte Carlo: 300 noisy H1 accelerances, 95 % intervals from coherence and averages.
 

@@ -6,6 +6,8 @@ import base64
 import csv
 import re
 import statistics
+
+import pytest
 from html.parser import HTMLParser
 
 import numpy as np
@@ -201,6 +203,7 @@ def test_the_summarys_median_and_range_are_the_exact_ones():
             assert _median_range(v) == (statistics.median(v), min(v), max(v)), n
 
 
+@pytest.mark.slow
 def test_a_large_campaign_is_summarised_with_its_trend_and_bounded_figures(tmp_path, monkeypatch):
     """A campaign past RESULT_ROWS rows gets the summary per method and mode, the trend over its
     recordings and at most RECORDING_FIGURES figures of single recordings, the flagged ones
@@ -326,6 +329,7 @@ def test_a_long_campaigns_trend_is_binned_as_it_is_read(monkeypatch):
                                                  for t in ax_f.get_legend().get_texts()]
 
 
+@pytest.mark.slow
 def test_results_csv_written_chunk_by_chunk_is_the_whole_table(built, tmp_path, monkeypatch):
     """results.csv is written CSV_CHUNK rows at a time (a campaign's rows never held whole):
     the file is byte for byte the table formatted at once, for the thesis campaign's rows of

@@ -298,7 +298,8 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
     answered = ~refused
     cover = np.mean((lo[ok] <= ZETA) & (ZETA <= hi[ok])) if ok.any() else np.nan
     bad_rate = float(np.mean(flagged | refused))
-    if ok.sum() >= 0.1 * len(draws) and abs(cover - 0.95) <= 0.03 and bad_rate <= 0.05:
+    # rounded: 196 of 200 is 98.0 %, inside 95 +- 3 %, though 0.98 - 0.95 exceeds 0.03 in binary
+    if ok.sum() >= 0.1 * len(draws) and round(abs(cover - 0.95), 9) <= 0.03 and bad_rate <= 0.05:
         verdict = "PASS"
     elif ok.sum() < 0.1 * len(draws) and bad_rate >= 0.9:
         verdict = "PASS (flagged)"
