@@ -39,6 +39,30 @@ def dataset_arg(text: str) -> int | tuple:
     return values[0] if len(values) == 1 else values
 
 
+def _form_arg(s) -> None:
+    """``--form``, for a file that states no units."""
+    s.add_argument("--form", choices=("receptance", "mobility", "accelerance", "ratio"),
+                   help="what the FRF relates, for a file that states no units (values are "
+                   "then taken as SI); refused where the file states another form")
+
+
+def _plot_arg(s) -> None:
+    """``--plot OUT``: the result's figure."""
+    s.add_argument("--plot", metavar="OUT", help="also draw the result's figure here "
+                   "(.png, .svg or .pdf), as the report draws it")
+
+
+def _manifest_args(s) -> None:
+    """``--manifest``, ``--recording``, ``--dataset``, ``--json`` and ``-o``."""
+    s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
+                   "--recording it supplies band, method and dataset")
+    s.add_argument("--recording", help="recording key <experiment>/<condition>.<role>")
+    s.add_argument("--dataset", type=dataset_arg, help="dataset position in the file, from "
+                   "1 (damping and modes: also a list, 1,3, or all, one result each)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+
+
 def parser() -> argparse.ArgumentParser:
     """The command line's argument parser: one subcommand per stage.
 
@@ -47,8 +71,6 @@ def parser() -> argparse.ArgumentParser:
     argparse.ArgumentParser
         The parser (``pipeline --help`` lists the stages).
     """
-    from pipeline.campaign import TABLE_FILES
-
     from pipeline import __version__
     from pipeline.io import readable_suffixes
 
@@ -59,7 +81,14 @@ def parser() -> argparse.ArgumentParser:
         "Each subcommand is one stage; `pipeline STAGE --help` says what it reads and writes."))
     p.add_argument("--version", action="version", version=f"pipeline {__version__}")
     sub = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
+    for add in (_ingest, _frf, _damping, _voltage, _compare, _modal, _fe, _manifest, _tables,
+                _k31, _modes, _coupling, _simulate, _reduce, _report):
+        add(sub, files)
+    return p
 
+
+def _ingest(sub, files: str) -> None:
+    """The ``ingest`` subcommand."""
     s = sub.add_parser("ingest", help="read a recording (UFF 58/58b or CSV), check it, write "
                        "canonical SI CSV", description="Read one dataset of a recording, check "
                        "it, and write it as canonical CSV in SI units (readable by every stage).")
@@ -69,26 +98,10 @@ def parser() -> argparse.ArgumentParser:
                    "file holds, where it holds one kind)")
     s.add_argument("--dataset", type=int, help="dataset position in the file, from 1")
     s.set_defaults(func=cmd_ingest)
-    _add_frf(sub)
 
-    def add_form_arg(s):
-        s.add_argument("--form", choices=("receptance", "mobility", "accelerance", "ratio"),
-                       help="what the FRF relates, for a file that states no units (values are "
-                       "then taken as SI); refused where the file states another form")
 
-    def add_plot_arg(s):
-        s.add_argument("--plot", metavar="OUT", help="also draw the result's figure here "
-                       "(.png, .svg or .pdf), as the report draws it")
-
-    def add_manifest_args(s):
-        s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
-                       "--recording it supplies band, method and dataset")
-        s.add_argument("--recording", help="recording key <experiment>/<condition>.<role>")
-        s.add_argument("--dataset", type=dataset_arg, help="dataset position in the file, from "
-                       "1 (damping and modes: also a list, 1,3, or all, one result each)")
-        s.add_argument("--json", action="store_true", help="print one JSON object")
-        s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
-
+def _damping(sub, files: str) -> None:
+    """The ``damping`` subcommand."""
     s = sub.add_parser("damping", help="damping ratios from an FRF or a free decay",
                        description="Damping ratios. real-part: Eq. (5-1) of the thesis from the "
                        "two extrema of Re H in the band (bootstrap 95 % interval). fit: modes "
@@ -111,19 +124,25 @@ def parser() -> argparse.ArgumentParser:
                    help="bootstrap replicates (%(default)s)")
     s.add_argument("--seed", type=int, default=stages.SEED,
                    help="bootstrap seed (%(default)s)")
-    add_form_arg(s)
-    add_manifest_args(s)
-    add_plot_arg(s)
+    _form_arg(s)
+    _manifest_args(s)
+    _plot_arg(s)
     s.set_defaults(func=cmd_damping)
 
+
+def _voltage(sub, files: str) -> None:
+    """The ``voltage`` subcommand."""
     s = sub.add_parser("voltage", help="peak-to-peak amplitude of a swept-sine time record",
                        description="Peak-to-peak value of a swept sine (the actuator voltage of "
                        "Table 5-1) from the Hilbert envelope in the sweep band.")
     s.add_argument("input", help=f"time record: {files}")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="sweep band, Hz")
-    add_manifest_args(s)
+    _manifest_args(s)
     s.set_defaults(func=cmd_voltage)
 
+
+def _compare(sub, files: str) -> None:
+    """The ``compare`` subcommand."""
     s = sub.add_parser("compare", help="every applicable damping estimate of a recording",
                        description="Every damping estimate that applies to one recording of a "
                        "manifest (FRF: fit, real-part, half-power per fitted mode; decay: log "
@@ -136,11 +155,14 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--modes", type=int, help="modes the fit gives the band (default 1)")
     s.add_argument("--kind", choices=("frf", "time"), help="what to read from a file that holds "
                    "both")
-    add_form_arg(s)
-    add_manifest_args(s)
-    add_plot_arg(s)
+    _form_arg(s)
+    _manifest_args(s)
+    _plot_arg(s)
     s.set_defaults(func=cmd_compare)
 
+
+def _modal(sub, files: str) -> None:
+    """The ``modal`` subcommand."""
     s = sub.add_parser("modal", help="modal analysis of an FRF set: global poles, shapes, MAC",
                        description="Every FRF of the given files as one set: poles over LSCF "
                        "model orders (the stabilization diagram), chosen automatically (or "
@@ -156,9 +178,12 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "
                    "synthesized FRFs (UFF 58), readable by other modal tools")
-    add_plot_arg(s)
+    _plot_arg(s)
     s.set_defaults(func=cmd_modal)
 
+
+def _fe(sub, files: str) -> None:
+    """The ``fe`` subcommand."""
     s = sub.add_parser("fe", help="normal modes of a NASTRAN bulk-data deck (planar frames)",
                        description="Normal modes of a planar frame model given as a NASTRAN "
                        "bulk-data deck (GRID, CBAR, PBAR, MAT1, CONM2, CORD2R, RBAR, SPC1, EIGR, "
@@ -169,9 +194,12 @@ def parser() -> argparse.ArgumentParser:
                    help="mass matrix (default lumped, NASTRAN's default; consistent with "
                    "PARAM COUPMASS)")
     s.add_argument("--shapes", help="also write the mode shapes (CSV) here")
-    add_manifest_args(s)
+    _manifest_args(s)
     s.set_defaults(func=cmd_fe)
 
+
+def _manifest(sub, files: str) -> None:
+    """The ``manifest`` subcommand."""
     s = sub.add_parser("manifest", help="check a manifest and list what reducing it does",
                        description="Check a campaign manifest (every file it names exists inside "
                        "the campaign folder) and list each recording's reduction and outputs and "
@@ -180,6 +208,11 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--build", default="build/CAMPAIGN", help="build folder the outputs are "
                    "listed in (%(default)s)")
     s.set_defaults(func=cmd_manifest)
+
+
+def _tables(sub, files: str) -> None:
+    """The ``tables`` subcommand."""
+    from pipeline.campaign import TABLE_FILES
 
     s = sub.add_parser("tables", help="emit a thesis table from stage results",
                        description="Assemble a table in the thesis layout from the JSON results "
@@ -190,6 +223,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("output", help="output base path, e.g. reports/tables/table_5_1")
     s.set_defaults(func=cmd_tables)
 
+
+def _k31(sub, files: str) -> None:
+    """The ``k31`` subcommand."""
     s = sub.add_parser("k31", help="fit the PVF2 coupling factor to a Va/Vf ratio FRF",
                        description="Fit k31 to a measured accelerometer / film-sensor ratio by "
                        "weighted least squares on log-magnitude against Eq. (4-3) (uniform film) "
@@ -208,10 +244,13 @@ def parser() -> argparse.ArgumentParser:
                    "(default: the manifest recording's accelerometer partner; without one the "
                    "interval spans H1 and H2)")
     s.add_argument("--drive-dataset", type=int, help="dataset of DRIVE, from 1")
-    add_manifest_args(s)
-    add_plot_arg(s)
+    _manifest_args(s)
+    _plot_arg(s)
     s.set_defaults(func=cmd_k31)
 
+
+def _modes(sub, files: str) -> None:
+    """The ``modes`` subcommand."""
     s = sub.add_parser("modes", help="modal frequencies found from an FRF (peaks, then fits)",
                        description="Find the resonances of an FRF: local maxima of its magnitude "
                        "PROMINENCE dB above their surroundings (on lines with enough coherence), "
@@ -222,11 +261,14 @@ def parser() -> argparse.ArgumentParser:
                    help="least prominence, dB (%(default)s)")
     s.add_argument("--coherence-min", type=float, default=stages.MODES_COHERENCE_MIN,
                    help="coherence threshold (%(default)s)")
-    add_form_arg(s)
-    add_manifest_args(s)
-    add_plot_arg(s)
+    _form_arg(s)
+    _manifest_args(s)
+    _plot_arg(s)
     s.set_defaults(func=cmd_modes)
 
+
+def _coupling(sub, files: str) -> None:
+    """The ``coupling`` subcommand."""
     s = sub.add_parser("coupling", help="radiative actuator-to-sensor coupling (Section 4.3)",
                        description="Separate the structural and the radiatively coupled parts of "
                        "a film sensor's FRF against the actuator voltage, using the "
@@ -245,6 +287,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print JSON on stdout")
     s.set_defaults(func=cmd_coupling)
 
+
+def _simulate(sub, files: str) -> None:
+    """The ``simulate`` subcommand."""
     s = sub.add_parser("simulate", help="the closed-loop simulation of Section 6.2",
                        description="Closed-loop poles of the FE modes under the three component "
                        "controllers (Eqs. 6-1 to 6-11): at the printed gains, at the gain that "
@@ -256,6 +301,9 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("output", help="JSON to write")
     s.set_defaults(func=cmd_simulate)
 
+
+def _reduce(sub, files: str) -> None:
+    """The ``reduce`` subcommand."""
     s = sub.add_parser("reduce", help="reduce a whole campaign: every recording that is missing "
                        "or out of date, then the tables and the report",
                        description="Reduce the campaign folder CAMPAIGN (its experiments.toml): "
@@ -273,6 +321,9 @@ def parser() -> argparse.ArgumentParser:
                    "on, e.g. tcp://host:8786 (its workers must see CAMPAIGN at the same path)")
     s.set_defaults(func=cmd_reduce)
 
+
+def _report(sub, files: str) -> None:
+    """The ``report`` subcommand."""
     s = sub.add_parser("report", help="the report: every table and figure, with provenance",
                        description="Assemble REPORTS/report.md and a self-contained "
                        "REPORTS/report.html (figures in REPORTS/figures/) from the tables in "
@@ -282,10 +333,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("reports", help="the reports folder (tables in, report out)")
     s.set_defaults(func=cmd_report)
 
-    return p
 
-
-def _add_frf(sub) -> None:
+def _frf(sub, files: str) -> None:
     """The ``frf`` subcommand: FRFs with coherence from force and response time records."""
     s = sub.add_parser("frf", help="FRFs with coherence from force and response time records",
                        description="Estimate FRFs and their coherence from multi-channel time "
