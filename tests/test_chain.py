@@ -82,10 +82,11 @@ def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
     bias = np.mean([m["zeta"] for m in fixed]) / ZETA - 1
     # the bias the window makes, about (line spacing / half-power band)^2, from 24 % at 2 lines
     assert bias_raw > {2: 0.15, 4: 0.03, 10: 0.005}[lines]
-    # what is left: about 1/20 of the raw bias at 2 and 4 lines; at 10 lines the correction
-    # overshoots by about a fifth of the raw bias (-0.2 % of zeta in 40 draws, under one standard
-    # deviation of the estimate), which the correction's uncertainty in the interval takes
-    assert abs(bias) < bias_raw * {2: 0.25, 4: 0.25, 10: 0.4}[lines]
+    # what is left: 2, 10 and 14 % of the raw bias at 2, 4 and 10 lines (+0.48, -0.54, +0.11 %
+    # of zeta), each within two standard errors of these 20 draws' mean of zero; before the
+    # simulated noise left out the leakage's incoherence and used one seed for every FRF it
+    # was -1.6, -0.64, +0.19 %
+    assert abs(bias) < bias_raw * {2: 0.15, 4: 0.25, 10: 0.3}[lines]
     covered = sum(m["zeta_ci95"][0] <= ZETA <= m["zeta_ci95"][1] for m in fixed)
     # 95 % intervals: at least 17 of 20 cover with probability 0.98; an interval that covered
     # at 85 % would pass only with probability 0.65
@@ -95,6 +96,38 @@ def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
     # 1.96 x the scatter of the estimates
     half = np.mean([(m["zeta_ci95"][1] - m["zeta_ci95"][0]) / 2 for m in fixed])
     assert half < 1.6 * 1.96 * np.std([m["zeta"] for m in fixed])
+
+
+@pytest.mark.parametrize("lines", [2, 4, 10])
+def test_the_incoherence_a_window_s_leakage_makes_is_the_kernel_s_variance(lines):
+    """A noise-free H1 of white excitation is incoherent only through the window's leakage:
+    |H|^2 (1 - g2) / g2 is the kernel's variance of the model, K * |H|^2 - |K * H|^2, to
+    within the coherence estimate's own bias (about 1 / averages) and its scatter; the chain's
+    simulation takes the output noise as what the coherence shows beyond it."""
+    from dataclasses import replace
+
+    from pipeline.stages.chain import _leakage_ratio
+
+    b, a = _system()
+    seg = int(round(FS / (BW / lines)))
+    n = seg * 31 // 2
+    rng = np.random.default_rng(lines)
+    x = rng.standard_normal(n + 4096)
+    y = ss.lfilter(b, a, x)[4096:]
+    frf = estimate_frfs(TimeRecord(0.0, 1 / FS, x[4096:], Channel("force", "force")),
+                        [TimeRecord(0.0, 1 / FS, y, Channel("acc", "acceleration"))],
+                        FRFSettings(segment_n=seg)).frfs[0]
+    band = (FN - 3 * BW, FN + 3 * BW)
+    out = stages.damping(replace(frf, settings={}), file="x", method="fit", band_hz=band)
+    inside = (frf.freq_hz >= band[0]) & (frf.freq_hz <= band[1])
+    g2 = frf.coherence[inside]
+    seen = np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2)
+    model = np.median(_leakage_ratio(out, frf, Chain("hann"), [(FN, ZETA)], frf.freq_hz[inside]))
+    # 0.96 and 0.83 of it at 4 and 10 lines; at 2 lines the estimated coherence reads 0.57 of
+    # the kernel's variance (0.82 over +-6 bandwidths in the chain bench, where leakage is 50
+    # times the output noise): the output noise the simulation adds is then none, as it is
+    lo, hi = (0.4, 1.1) if lines == 2 else (0.75, 1.25)
+    assert lo < seen / model < hi, seen / model
 
 
 def test_coarser_lines_than_the_model_can_take_are_flagged():

@@ -23,6 +23,8 @@ side, and the result is flagged ``RESOLUTION`` saying it assumed a Hann window.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 
 from pipeline.damping.chain import Chain, chain_of, kernel, smoothed
@@ -105,11 +107,25 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
     return [(b[0] + n[0], b[1] + n[1], n[2], n[3]) for b, n in zip(bias, noise)]
 
 
+def _leakage_ratio(out, frf, chain, theta, lines) -> np.ndarray:
+    """The incoherent output power over the input's that the window's leakage alone gives each
+    line under white excitation: the kernel's variance of the model, K * |H|^2 - |K * H|^2
+    (E S_yy - |E S_xy|^2 / E S_xx, with E S_xy = (K * H) S_xx). In the chain bench it is some
+    50 times the output noise at 2 lines per half-power band, 14 times at 4 and 2 times at 10;
+    the simulation makes it itself, and taken as output noise too it had the noise-induced
+    bias 3.9 % of zeta at 2 lines where the fits of 40 draws showed 0.5 %."""
+    def whole(q):
+        return _model(out, "fit", frf)(q, theta)
+    return (smoothed(lambda q: np.abs(whole(q)) ** 2, lines, chain).real -
+            np.abs(smoothed(whole, lines, chain)) ** 2)
+
+
 def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float, float]]:
     """The fit's own bias on windowed, averaged lines: the mean of its results on NOISE_DRAWS
     H1 estimates simulated through the FRF's chain (the result's modes driven by white force
     over a record as long as its segments and overlap need, output noise at the level of its
-    coherence), less its result on their expectation, `expected`."""
+    coherence less what the leakage makes, :func:`_leakage_ratio`), less its result on their
+    expectation, `expected`."""
     from pipeline.records import TimeRecord
     from pipeline.spectral import FRFSettings, estimate_frfs
 
@@ -133,8 +149,13 @@ def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float,
     h[near] = _model(out, "fit", frf)(f[near], theta)
     inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
     g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
-    ratio = float(np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2))  # noise / input power
-    rng = np.random.default_rng(NOISE_SEED)
+    ratio = max(float(np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2 -
+                                _leakage_ratio(out, frf, chain, theta, frf.freq_hz[inside]))),
+                0.0)  # output noise / input power
+    # seeded by the FRF itself: deterministic, and not the same simulated noise for every
+    # recording (one seed for all made the draws' sampling error, about a third of the fit's
+    # scatter at 10 lines per half-power band, a bias common to a whole campaign)
+    rng = np.random.default_rng([NOISE_SEED, zlib.crc32(np.ascontiguousarray(frf.h).tobytes())])
     got = []
     for _ in range(NOISE_DRAWS):
         x = rng.standard_normal(n)
