@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.damping.fit import fit_modes
+from pipeline.damping.fit import fit_modes, probe_modes
 from pipeline.damping.lines import half_power_bounds
 from pipeline.errors import InputError, listed
 from pipeline.records import FRFRecord, fields_dict, plain
@@ -233,7 +233,7 @@ def _candidate(sub: FRFRecord, mag: np.ndarray, i: int, prominence: float, *,
     try:
         # a short probe first: a noise peak's fit fails there in a few hundred evaluations,
         # not after the full fit's 2,000 in its bounded search (a second a peak on a long FRF)
-        fit_modes(lines, band, 1, _probe=True)
+        probe_modes(lines, band, 1)
         res = fit_modes(lines, band, 1)
     except InputError as err:
         return Rejected(float(f[i]), prominence, f"its fit failed: {err.message}")

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from pipeline.damping.fit import fit_modes
+from pipeline.damping.fit import fit_modes, probe_modes
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
 
@@ -169,7 +169,7 @@ def test_a_mode_leaking_in_from_outside_the_band_is_found_and_fitted():
     interval holds the truth with white residuals."""
     frf = _leak_frf()
     res = fit_modes(frf, (6.8, 8.2), 1)
-    bare = fit_modes(frf, (6.8, 8.2), 1, _probe=True)   # R0, U2, R2 only
+    bare = probe_modes(frf, (6.8, 8.2), 1)   # R0, U2, R2 only
     m, b = res.modes[0], bare.modes[0]
     assert not b.zeta_ci95[0] <= 0.0423 <= b.zeta_ci95[1]  # the three terms leave it biased
     assert [(side, p) for side, p, _ in res.residual_terms] == [("upper", 4), ("upper", 6),

@@ -211,7 +211,7 @@ def _band_shift(frf, band_hz, n_modes: int, terms, modes: list, misfit: str, rho
     lo_b, hi_b = band_hz
     inner = (lo_b + 0.2 * (hi_b - lo_b), hi_b - 0.2 * (hi_b - lo_b))
     try:
-        probe = fit_modes(frf, inner, n_modes, _probe=True, _terms=terms)
+        probe = _fit(frf, inner, n_modes, None, probe=True, terms=terms)
     except InputError as err:
         return modes, misfit + (f"; the model error is not bounded (a fit over the band's "
                                 f"central 60 %, {inner[0]:.4g}..{inner[1]:.4g} Hz, fails: "
@@ -248,7 +248,7 @@ def _band_shift(frf, band_hz, n_modes: int, terms, modes: list, misfit: str, rho
 def _one_more_mode(frf, band_hz, n_modes: int, terms) -> str:
     """What one more mode in the band does to a lack of fit (appended to the misfit)."""
     try:
-        more = fit_modes(frf, band_hz, n_modes + 1, _probe=True, _terms=terms)
+        more = _fit(frf, band_hz, n_modes + 1, None, probe=True, terms=terms)
     except InputError as err:
         return f"; {n_modes + 1} modes in the band do not fit either ({err.message})"
     if more.misfit:
@@ -301,8 +301,7 @@ def _outliers(frf: FRFRecord, sub: FRFRecord, fun: np.ndarray,
 
 
 def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
-              start_from: FitResult | None = None, _probe: bool = False,
-              _terms: tuple[tuple[str, int], ...] = ()) -> FitResult:
+              start_from: FitResult | None = None) -> FitResult:
     """Fit `n_modes` modes plus residuals to the FRF lines in `band_hz`.
 
     Parameters
@@ -336,13 +335,109 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     >>> [round(m.fn_hz, 2) for m in res.modes]
     [7.6, 9.09]
     """
+    return _fit(frf, band_hz, n_modes, start_from, probe=False, terms=())
+
+
+def probe_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) -> FitResult:
+    """A short fit of `n_modes` modes in `band_hz` that fails fast: at most PROBE_NFEV
+    evaluations, no leak terms, no test of the model's error (a noise peak's fit fails in a few
+    hundred evaluations, not after the full fit's bounded search).
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        Any form, as for :func:`fit_modes`.
+    band_hz : (float, float)
+        Fit band, Hz.
+    n_modes : int
+        Modes inside the band.
+
+    Returns
+    -------
+    FitResult
+        The probe's modes (its intervals hold the noise only).
+
+    Raises
+    ------
+    InputError
+        As :func:`fit_modes`.
+    """
+    return _fit(frf, band_hz, n_modes, None, probe=True, terms=())
+
+
+def _start(w, g, weight, n_modes: int, start_from: FitResult | None, band_hz, src):
+    """The starting poles (rad/s) and how they were found: `start_from`'s modes, the rational
+    fraction polynomial's, or the peaks'."""
+    if start_from is not None:
+        if len(start_from.modes) != n_modes:
+            raise InputError(f"start_from holds {len(start_from.modes)} mode(s), not {n_modes}",
+                             src)
+        poles = [-m.zeta * 2 * np.pi * m.fn_hz + 1j * 2 * np.pi * m.fn_hz *
+                 np.sqrt(1 - m.zeta ** 2) for m in start_from.modes]
+        return np.asarray(poles), "the first fit of the batch"
+    start = "rational fraction polynomial"
+    poles = rfp_poles(w, g, weight, n_modes)
+    if poles is None:
+        start = "peak picking (the rational fraction polynomial found no poles in the band)"
+        poles = peak_poles(w, g, n_modes)
+    if poles is None:
+        raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds fewer than {n_modes} "
+                         "resonance(s) to fit", src)
+    return np.asarray(poles[:n_modes]), start
+
+
+def _modes(sol, nm: int, chi2: float, dof: int, lag: int, grown: bool, inflate: float,
+           src) -> list[FittedMode]:
+    """The fitted modes with their 95 % intervals: the Gauss-Newton covariance scaled by the
+    reduced `chi2`, or a sandwich over `lag` correlated lines (and with the leverage removed
+    where the noise grows with |H|), widened by `inflate` for a lack of fit."""
+    try:
+        cov = (gauss_newton_covariance(sol.jac, chi2) if lag == 1 and not grown else
+               hac_covariance(sol.jac, sol.fun, lag, leverage=grown))
+    except np.linalg.LinAlgError:
+        raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
+                         src) from None
+    q = t95(dof)
+    se = np.sqrt(np.clip(np.diag(cov), 0, None)) * inflate
+    fn, zeta, c = sol.x[:nm], sol.x[nm:2 * nm], sol.x[2 * nm:]
+    return [FittedMode(fn_hz=float(fn[r]),
+                       fn_ci95_hz=(float(fn[r] - q * se[r]), float(fn[r] + q * se[r])),
+                       zeta=float(zeta[r]),
+                       zeta_ci95=(float(zeta[r] - q * se[nm + r]), float(zeta[r] + q * se[nm + r])),
+                       modal_constant=complex(c[2 * r] + 1j * c[2 * r + 1])) for r in range(nm)]
+
+
+def _above_noise(modes: list[FittedMode], sig: float, band_hz, src) -> None:
+    """Refuse a mode that does not stand above the noise `sig`: its peak |A| / (zeta omega)
+    against the line noise, and its damping resolved (the interval excludes zero)."""
+    for m in modes:
+        peak = abs(m.modal_constant) / (m.zeta * 2 * np.pi * m.fn_hz)
+        if peak < SNR_MIN * sig or m.zeta_ci95[0] <= 0:
+            half = (m.zeta_ci95[1] - m.zeta_ci95[0]) / 2
+            raise InputError(f"no resonance above the noise near {m.fn_hz:.4g} Hz in band "
+                             f"{band_hz[0]:g}..{band_hz[1]:g} Hz (peak {peak:.3g} against noise "
+                             f"{sig:.3g}, zeta {m.zeta:.3g} +- {half:.3g})", src)
+
+
+def _unresolved(modes: list[FittedMode], df: float) -> tuple[str, ...]:
+    """A RESOLUTION note for each mode narrower than the line spacing `df`."""
+    return tuple(f"RESOLUTION: the mode near {m.fn_hz:.5g} Hz has a half-power bandwidth of "
+                 f"{2 * m.zeta * m.fn_hz:.3g} Hz, narrower than the line spacing {df:.3g} Hz: "
+                 "its damping is not resolved by these lines (leakage and the window bias it)"
+                 for m in modes if 2 * m.zeta * m.fn_hz < df)
+
+
+def _fit(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
+         start_from: FitResult | None, probe: bool, terms: tuple) -> FitResult:
+    """:func:`fit_modes` (with `probe`, :func:`probe_modes`), with the residual `terms` of a
+    leak found before."""
     src = frf.source or None
     if n_modes < 1:
         raise InputError(f"{n_modes=} must be at least 1")
     frf.require_form("the modal fit")
     sub, dc_note = frf.band(*band_hz).without_dc()
     notes = (dc_note,) if dc_note else ()
-    n_par = 4 * n_modes + 6 + 2 * len(_terms)
+    n_par = 4 * n_modes + 6 + 2 * len(terms)
     if 2 * sub.freq_hz.size < 2 * n_par:
         raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds {sub.freq_hz.size} lines, too "
                          f"few for {n_modes} mode(s) and residuals", src)
@@ -352,42 +447,24 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     floor = 1e-9 * float(np.max(np.abs(g)))
     weight = 1.0 / np.maximum(sigma, floor)
 
-    if start_from is not None:
-        if len(start_from.modes) != n_modes:
-            raise InputError(f"start_from holds {len(start_from.modes)} mode(s), not {n_modes}",
-                             src)
-        start = "the first fit of the batch"
-        poles = [-m.zeta * 2 * np.pi * m.fn_hz + 1j * 2 * np.pi * m.fn_hz *
-                 np.sqrt(1 - m.zeta ** 2) for m in start_from.modes]
-    else:
-        start = "rational fraction polynomial"
-        poles = rfp_poles(w, g, weight, n_modes)
-    if poles is None:
-        start = "peak picking (the rational fraction polynomial found no poles in the band)"
-        poles = peak_poles(w, g, n_modes)
-    if poles is None:
-        raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds fewer than {n_modes} "
-                         "resonance(s) to fit", src)
-    poles = np.asarray(poles[:n_modes])
+    poles, start = _start(w, g, weight, n_modes, start_from, band_hz, src)
     fn0 = np.abs(poles) / (2 * np.pi)
     z0 = np.clip(-poles.real / np.abs(poles), 1e-5, 0.5)
     coef0, _ = linear_coefficients(w, g, weight, fn0, z0)
-    x0 = np.concatenate([fn0, z0, coef0, np.zeros(2 * len(_terms))])
+    x0 = np.concatenate([fn0, z0, coef0, np.zeros(2 * len(terms))])
     nm = n_modes
-
-    terms = tuple(_terms)
-    nfev = PROBE_NFEV if _probe else MAX_NFEV
+    terms = tuple(terms)
+    nfev = PROBE_NFEV if probe else MAX_NFEV
     sol = solve(w, g, weight, x0, nm, terms, nfev)
     _check_inside(sol, nm, w, n_modes, band_hz, src)
-    grown = None if sub.coherence is not None or _probe else _grown(g, sol, weight)
+    grown = None if sub.coherence is not None or probe else _grown(g, sol, weight)
     if grown is not None:  # the scatter's one variance for every line does not hold
         (sigma, noise), weight = grown, 1.0 / np.maximum(grown[0], floor)
         sol = solve(w, g, weight, sol.x, nm, terms, nfev)
         _check_inside(sol, nm, w, n_modes, band_hz, src)
-    if not _probe:
+    if not probe:
         sol, terms, leak_note = _leak_terms(w, g, weight, sol, terms, band_hz, src, nfev)
         notes = notes + leak_note
-    fn, zeta = sol.x[:nm], sol.x[nm:2 * nm]
     dof = 2 * w.size - sol.x.size
     chi2 = float(np.sum(sol.fun ** 2) / dof)
     # lack of fit: residuals that the noise model leaves white are uncorrelated from line to line;
@@ -395,43 +472,13 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     r = sol.fun[:w.size] + 1j * sol.fun[w.size:]
     rho = lag_one(r)
     lag, rho_test, misfit, inflate = _whiteness(frf, r)
-    jac = sol.jac
-    try:
-        cov = (gauss_newton_covariance(jac, chi2) if lag == 1 and grown is None else
-               hac_covariance(jac, sol.fun, lag, leverage=grown is not None))
-    except np.linalg.LinAlgError:
-        raise InputError("the fit's Jacobian is singular; the parameters are not identifiable",
-                         src) from None
-    q = t95(dof)
-    se = np.sqrt(np.clip(np.diag(cov), 0, None)) * inflate
+    modes = _modes(sol, nm, chi2, dof, lag, grown is not None, inflate, src)
+    _above_noise(modes, float(np.median(np.maximum(sigma, floor))), band_hz, src)
+    notes = notes + _unresolved(modes, float(np.median(np.diff(sub.freq_hz))))
     c = sol.x[2 * nm:]
-    modes = []
-    for r in range(nm):
-        a = c[2 * r] + 1j * c[2 * r + 1]
-        modes.append(FittedMode(
-            fn_hz=float(fn[r]), fn_ci95_hz=(float(fn[r] - q * se[r]), float(fn[r] + q * se[r])),
-            zeta=float(zeta[r]),
-            zeta_ci95=(float(zeta[r] - q * se[nm + r]), float(zeta[r] + q * se[nm + r])),
-            modal_constant=complex(a)))
-    # a mode must stand above the noise: its peak |A| / (zeta omega) against the line noise,
-    # and its damping must be resolved (the interval excludes zero)
-    sig = float(np.median(np.maximum(sigma, floor)))
-    for r, m in enumerate(modes):
-        peak = abs(m.modal_constant) / (m.zeta * 2 * np.pi * m.fn_hz)
-        if peak < SNR_MIN * sig or m.zeta_ci95[0] <= 0:
-            raise InputError(f"no resonance above the noise near {m.fn_hz:.4g} Hz in band "
-                             f"{band_hz[0]:g}..{band_hz[1]:g} Hz (peak {peak:.3g} against noise "
-                             f"{sig:.3g}, zeta {m.zeta:.3g} +- {q * se[nm + r]:.3g})", src)
-    df = float(np.median(np.diff(sub.freq_hz)))
-    for m in modes:
-        if 2 * m.zeta * m.fn_hz < df:
-            notes = notes + (f"RESOLUTION: the mode near {m.fn_hz:.5g} Hz has a half-power "
-                             f"bandwidth of {2 * m.zeta * m.fn_hz:.3g} Hz, narrower than the "
-                             f"line spacing {df:.3g} Hz: its damping is not resolved by these "
-                             "lines (leakage and the window bias it)",)
-    if rho_test > PROBE_Z / np.sqrt(w.size) and not _probe:
+    if rho_test > PROBE_Z / np.sqrt(w.size) and not probe:
         modes, misfit = _band_shift(frf, band_hz, n_modes, terms, modes, misfit, rho_test, lag)
-    if misfit and not _probe:
+    if misfit and not probe:
         misfit += _one_more_mode(frf, band_hz, n_modes, terms)
     order_idx = np.argsort([m.fn_hz for m in modes])
     e = (sol.fun[:w.size] + 1j * sol.fun[w.size:]) / weight   # model - lines
