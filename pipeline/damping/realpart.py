@@ -89,7 +89,8 @@ from pipeline.records import FRFRecord, plain
 class RealPartResult:
     """Outcome of :func:`real_part_damping` for one mode.
 
-    All frequencies in Hz; intervals are 95 % (2.5-97.5 percentiles of the bootstrap).
+    All frequencies in Hz; intervals are 95 % (2.5-97.5 percentiles of the parametric Monte
+    Carlo).
     """
 
     fn_hz: float
@@ -106,7 +107,7 @@ class RealPartResult:
     ci_method: str
     n_boot: int
     note: str = ""
-    #: seed of the bootstrap's generator
+    #: seed of the parametric Monte Carlo
     seed: int = 0
 
     def to_dict(self) -> dict:
@@ -230,6 +231,171 @@ def _fitted(u, h, sigma, floor: float, order: int, zeta0: float, scatter: bool):
     return (*fit_local(u, h, 1.0 / sigma, order, zeta0), sigma, grown[1])
 
 
+def _receptance_like(sub: FRFRecord, w: np.ndarray) -> tuple[np.ndarray, int, str]:
+    """The band's H as the real part reads it (a mobility divided by j omega; a ratio taken as
+    receptance-like), its motion order (0 or 2) and what was done."""
+    h = np.asarray(sub.h)
+    if sub.motion_order == 1:
+        return h / (1j * w), 0, ("mobility divided by j*omega (a receptance) before locating "
+                                 "the extrema")
+    if sub.motion_order is None:
+        return h, 0, f"ratio FRF ({sub.form}) treated as receptance-like"
+    return h, sub.motion_order, ""
+
+
+def _lone_peak(f, h, lo: float, hi: float, src) -> int:
+    """The line of the band's one resonance of |H|, refused where it holds several or none
+    inside it."""
+    peaks = resonances(np.abs(h))
+    if len(peaks) > 1:
+        near = ", ".join(f"{f[k]:.5g}" for k in peaks)
+        raise InputError(
+            f"band {lo:g}..{hi:g} Hz holds {len(peaks)} resonances of |H| (near {near} Hz); Eq. (5-1) "
+            "needs the extrema of Re H around one mode: narrow the band to one of them", src)
+    # a broad mode in a band cut close to its extrema stands less than 6 dB above the edges:
+    # then the largest |H| is the resonance, provided it is not at an edge
+    k_pk = peaks[0] if peaks else int(np.argmax(np.abs(h)))
+    if not 2 <= k_pk <= f.size - 3:
+        raise InputError(f"band {lo:g}..{hi:g} Hz holds no resonance of |H| inside it (|H| is largest "
+                         f"at {f[k_pk]:.6g} Hz, its edge): it holds no clean mode, or cuts one off; "
+                         "widen or re-centre it on the mode", src)
+    return k_pk
+
+
+def _local_model(frf, u, h, sigma, floor, order, zeta0, scatter, band, src):
+    """The lone mode on a straight residual fitted to the lines, or on a curved one where the
+    straight one leaves them correlated: (theta, jac, chi2, fun, how the noise grew or None,
+    the straight model's extrema where the curved one was taken or None, curved)."""
+    lo, hi = band
+    theta, jac, chi2, fun, sigma, grown = _fitted(u, h, sigma, floor, order, zeta0, scatter)
+    # Eq. (5-1) assumes one mode: lines that the lone mode on a smooth residual does not follow
+    # leave residuals correlated from line to line beyond what their noise allows
+    lag = correlated_lines(frf)
+    z_white = whiteness(fun, lag)
+    if z_white <= WHITENESS_Z:
+        return theta, jac, chi2, fun, grown, None, False
+    # the structure may be the other modes' curvature across the band: a curved residual
+    theta2, jac2, chi22, fun2 = fit_local(u, h, 1.0 / sigma, order, zeta0, curvature=True)
+    if whiteness(fun2, lag) > WHITENESS_Z:
+        raise InputError(
+            f"the lines of band {lo:.6g}..{hi:.6g} Hz do not follow one mode on a smooth "
+            f"residual (their residuals are correlated from line to line, {z_white:.0f} "
+            f"standard errors beyond white noise, {whiteness(fun2, lag):.0f} with a curved "
+            "residual): Eq. (5-1)'s lone-mode assumption fails here (another mode, a "
+            "frequency-dependent phase); narrow the band, or use the modal fit", src)
+    straight = stationary(theta, order, float(u[0]), float(u[-1]))
+    return theta2, jac2, chi22, fun2, grown, straight, True
+
+
+def _extrema_around(theta, order, u, wc, f, k_pk, min_lines_between, band, src):
+    """The local model's extrema of Re H (as u and in Hz, sorted), refused where there is no
+    pair inside the band, the resonance is not between them or too few lines are."""
+    lo, hi = band
+    found = stationary(theta, order, float(u[0]), float(u[-1]))
+    if found is None:
+        raise InputError(f"the local model of the mode in band {lo:.6g}..{hi:.6g} Hz has no pair of "
+                         "extrema of Re H inside the band; widen or re-centre it on the mode", src)
+    u_max, u_min = found
+    f_a, f_b = sorted((u_max * wc / (2 * np.pi), u_min * wc / (2 * np.pi)))
+    f_pk = float(f[k_pk])
+    if not (f_a <= f_pk * (1 + 1e-9) and f_pk <= f_b * (1 + 1e-9)):
+        raise InputError(f"no resonance between the extrema of Re H ({f_a:.6g}..{f_b:.6g} Hz): "
+                         f"|H| peaks at {f_pk:.6g} Hz; the band holds no clean mode", src)
+    between = int(np.count_nonzero((f > f_a) & (f < f_b)))
+    if between < min_lines_between:
+        raise InputError(
+            f"only {between} line(s) between the extrema of Re H at {f_a:.6g} and {f_b:.6g} Hz "
+            f"(at least {min_lines_between}): the frequency resolution does not resolve the mode",
+            src)
+    return u_max, u_min, f_a, f_b
+
+
+def _covariance(frf, jac, fun, chi2: float, grown, band, src) -> np.ndarray:
+    """The local model's covariance: Gauss-Newton, scaled by the reduced chi-square (where the
+    noise is stated, only where it exceeds one); where the noise grows with |H| its level comes
+    from the residuals, which the resonance's lines (high leverage) draw in: the sandwich with
+    their leverage removed."""
+    scale = max(chi2, 1.0) if noise_known(frf) else chi2
+    try:
+        return (gauss_newton_covariance(jac, scale) if grown is None else
+                hac_covariance(jac, fun, 1, leverage=True))
+    except np.linalg.LinAlgError:
+        raise InputError(f"the local model of the mode in band {band[0]:.6g}..{band[1]:.6g} Hz is "
+                         "not identifiable from these lines", src) from None
+
+
+def _resampled(theta, cov, n_boot: int, seed: int) -> np.ndarray:
+    """`n_boot` parameter vectors drawn about `theta` from the normal of covariance `cov` (a
+    parametric Monte Carlo), factored on the correlations (well scaled)."""
+    rng = np.random.default_rng(seed)
+    sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+    corr = cov / np.outer(sd, sd)
+    vals, vecs = np.linalg.eigh(0.5 * (corr + corr.T))
+    root = (vecs * np.sqrt(np.clip(vals, 0, None))) * sd[:, None]
+    return theta[None, :] + rng.standard_normal((n_boot, theta.size)) @ root.T
+
+
+def _same_with_a_straight_residual(straight, zs, zeta: float, wc: float, band, src) -> None:
+    """With a curved residual the mode's own curvature and the other modes' trade against each
+    other: the straight residual's estimate must lie inside the curved one's interval."""
+    if straight is None:
+        return
+    z_straight = float(zeta_from_extrema(*sorted(x * wc / (2 * np.pi) for x in straight)))
+    z_lo, z_hi = np.percentile(zs, [2.5, 97.5])
+    if not z_lo <= z_straight <= z_hi:
+        raise InputError(
+            f"the extrema of Re H in band {band[0]:.6g}..{band[1]:.6g} Hz depend on how the other "
+            f"modes' share is modelled (zeta {z_straight:.4g} with a straight residual, "
+            f"{zeta:.4g} [{z_lo:.4g}, {z_hi:.4g}] with a curved one): Eq. (5-1)'s lone-mode "
+            "assumption fails here; widen the band, or use the modal fit", src)
+
+
+def _leak_widened(theta, draws, order, u, wc, zs, ok, values, cis, n_boot: int, band, src):
+    """The other modes' share: Eq. (5-1) reads the extrema of the whole Re H; where the fitted
+    residual and slope move them beyond the noise (a mode leaking in from outside the band),
+    the reading is not the mode's damping: the intervals widened to the mode's own extrema (the
+    fitted share removed, a model error the noise interval does not hold) and a LEAK note, or a
+    refusal where they lie more than LEAK_REFUSE half-intervals apart. Returns (zeta_ci, fn_ci,
+    note)."""
+    (zeta, fn), (zeta_ci, fn_ci) = values, cis
+    lo, hi = band
+    own = _own_extrema(theta, draws, order, float(u[0]), float(u[-1]), wc)
+    if own is None:
+        return zeta_ci, fn_ci, ""
+    zeta_own, zs_own, fn_own, fns_own, keep = own
+    diff = zs[keep[ok]] - zs_own[ok & keep]
+    half = 0.5 * (zeta_ci[1] - zeta_ci[0])
+    shift = abs(zeta - zeta_own)
+    # extrema found by a root search agree to about sqrt(eps): a smaller shift is no evidence
+    # (noise-free lines give a zero interval, and every shift would count)
+    if not (diff.size >= 0.9 * n_boot and shift > LEAK_Z * float(np.std(diff))
+            and shift > LEAK_HALF * half and shift > ROUNDOFF * zeta):
+        return zeta_ci, fn_ci, ""
+    if shift > LEAK_REFUSE * half:
+        raise InputError(
+            f"the other modes' share tilts Re H across band {lo:.6g}..{hi:.6g} Hz (a mode "
+            f"leaking in from outside it): Eq. (5-1) on the extrema of Re H reads zeta "
+            f"{zeta:.4g}, on the mode's own extrema (the fitted residual and slope "
+            f"removed) {zeta_own:.4g}, {shift / half:.0f} times the noise's half-interval "
+            "apart: the lone-mode assumption fails; fit the band with its neighbour (the "
+            "modal fit)", src)
+    own_ci, own_fn_ci = _ci(zs_own[keep]), _ci(fns_own[keep])
+    # the mode's own reading rests on the fitted share's model: its error is taken as up to the
+    # correction itself
+    f_shift = abs(fn - fn_own)
+    zeta_ci = (min(zeta_ci[0], own_ci[0], zeta_own - shift),
+               max(zeta_ci[1], own_ci[1], zeta_own + shift))
+    fn_ci = (min(fn_ci[0], own_fn_ci[0], fn_own - f_shift),
+             max(fn_ci[1], own_fn_ci[1], fn_own + f_shift))
+    return zeta_ci, fn_ci, (
+        f"LEAK: the other modes' share tilts Re H across the band (a mode leaking in "
+        f"from outside it): Eq. (5-1) on the extrema of Re H reads zeta {zeta:.4g}, on "
+        f"the mode's own extrema (the fitted residual and slope removed) {zeta_own:.4g} "
+        f"(fn {fn:.5g} and {fn_own:.5g} Hz); the interval spans both and the mode's own "
+        f"reading by the correction either side (model error). Fit "
+        "the band with its neighbour (the modal fit) for the mode's damping")
+
+
 def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 2000,
                       seed: int = 0, min_lines_between: int = 2) -> RealPartResult:
     """Damping ratio of the mode in `band_hz` from the extrema of Re H, Eq. (5-1).
@@ -241,9 +407,10 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     band_hz : (float, float)
         Analysis band, Hz; must hold the mode and both extrema of Re H with lines to spare.
     n_boot : int
-        Bootstrap replicates for the interval.
+        Replicates of the interval's parametric Monte Carlo (the local model's parameters drawn
+        from their fitted normal distribution, each replicate's extrema found again).
     seed : int
-        Seed of the bootstrap's ``numpy.random.default_rng``.
+        Its seed (``numpy.random.default_rng``).
     min_lines_between : int
         Fewest lines strictly between the two extrema.
 
@@ -269,37 +436,14 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     if n_boot < 100:
         raise InputError(f"{n_boot=} is too few bootstrap replicates for a 95 % interval (>= 100)")
     frf.require_form("the real-part method")
-    sub, dc_note = frf.band(lo, hi).without_dc()
-    f = sub.freq_hz
-    w = 2 * np.pi * f
-    h = np.asarray(sub.h)
-    note = dc_note
-    order = sub.motion_order
-    if order == 1:
-        h = h / (1j * w)
-        order = 0
-        note = "; ".join(filter(None, [note, "mobility divided by j*omega (a receptance) before "
-                                       "locating the extrema"]))
-    elif order is None:
-        order = 0
-        note = "; ".join(filter(None, [note, f"ratio FRF ({sub.form}) treated as receptance-like"]))
+    sub, note = frf.band(lo, hi).without_dc()
+    f, w = sub.freq_hz, 2 * np.pi * sub.freq_hz
+    h, order, form_note = _receptance_like(sub, w)
+    note = "; ".join(filter(None, [note, form_note]))
     if f.size < N_PARAMS + 4:
         raise InputError(f"band {lo:g}..{hi:g} Hz holds {f.size} lines; the local model of the mode "
                          f"needs at least {N_PARAMS + 4}", src)
-    peaks = resonances(np.abs(h))
-    if len(peaks) > 1:
-        near = ", ".join(f"{f[k]:.5g}" for k in peaks)
-        raise InputError(
-            f"band {lo:g}..{hi:g} Hz holds {len(peaks)} resonances of |H| (near {near} Hz); Eq. (5-1) "
-            "needs the extrema of Re H around one mode: narrow the band to one of them", src)
-    # a broad mode in a band cut close to its extrema stands less than 6 dB above the edges:
-    # then the largest |H| is the resonance, provided it is not at an edge
-    k_pk = peaks[0] if peaks else int(np.argmax(np.abs(h)))
-    if not 2 <= k_pk <= f.size - 3:
-        raise InputError(f"band {lo:g}..{hi:g} Hz holds no resonance of |H| inside it (|H| is largest "
-                         f"at {f[k_pk]:.6g} Hz, its edge): it holds no clean mode, or cuts one off; "
-                         "widen or re-centre it on the mode", src)
-
+    k_pk = _lone_peak(f, h, lo, hi, src)
     sigma, how = line_noise(sub)
     if sub.motion_order == 1:
         sigma = sigma / w  # noise of H / (j omega)
@@ -309,129 +453,41 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     u = w / wc
     k_lo, k_hi = half_power_bounds(np.abs(h), k_pk)
     zeta0 = float(np.clip((f[k_hi] - f[k_lo]) / (2 * f[k_pk]), 1e-5, 0.3))
-    theta, jac, chi2, fun, sigma, grown = _fitted(u, h, sigma, floor, order, zeta0,
-                                                  sub.coherence is None)
+    theta, jac, chi2, fun, grown, straight, curved = _local_model(
+        frf, u, h, sigma, floor, order, zeta0, sub.coherence is None, (lo, hi), src)
     how = grown or how
-    # Eq. (5-1) assumes one mode: lines that the lone mode on a smooth residual does not follow
-    # leave residuals correlated from line to line beyond what their noise allows
-    lag = correlated_lines(frf)
-    z_white = whiteness(fun, lag)
-    straight = None
-    if z_white > WHITENESS_Z:
-        # the structure may be the other modes' curvature across the band: a curved residual
-        theta2, jac2, chi22, fun2 = fit_local(u, h, 1.0 / sigma, order, zeta0, curvature=True)
-        if whiteness(fun2, lag) > WHITENESS_Z:
-            raise InputError(
-                f"the lines of band {lo:.6g}..{hi:.6g} Hz do not follow one mode on a smooth "
-                f"residual (their residuals are correlated from line to line, {z_white:.0f} "
-                f"standard errors beyond white noise, {whiteness(fun2, lag):.0f} with a curved "
-                "residual): Eq. (5-1)'s lone-mode assumption fails here (another mode, a "
-                "frequency-dependent phase); narrow the band, or use the modal fit", src)
-        straight = stationary(theta, order, float(u[0]), float(u[-1]))
-        theta, jac, chi2, fun = theta2, jac2, chi22, fun2
+    if curved:
         note = "; ".join(filter(None, [note, "the other modes' share needed a curved residual"]))
-    found = stationary(theta, order, float(u[0]), float(u[-1]))
-    if found is None:
-        raise InputError(f"the local model of the mode in band {lo:.6g}..{hi:.6g} Hz has no pair of "
-                         "extrema of Re H inside the band; widen or re-centre it on the mode", src)
-    u_max, u_min = found
-    f_a, f_b = sorted((u_max * wc / (2 * np.pi), u_min * wc / (2 * np.pi)))
-    f_pk = float(f[k_pk])
-    if not (f_a <= f_pk * (1 + 1e-9) and f_pk <= f_b * (1 + 1e-9)):
-        raise InputError(f"no resonance between the extrema of Re H ({f_a:.6g}..{f_b:.6g} Hz): "
-                         f"|H| peaks at {f_pk:.6g} Hz; the band holds no clean mode", src)
-    between = int(np.count_nonzero((f > f_a) & (f < f_b)))
-    if between < min_lines_between:
-        raise InputError(
-            f"only {between} line(s) between the extrema of Re H at {f_a:.6g} and {f_b:.6g} Hz "
-            f"(at least {min_lines_between}): the frequency resolution does not resolve the mode",
-            src)
+    u_max, u_min, f_a, f_b = _extrema_around(theta, order, u, wc, f, k_pk, min_lines_between,
+                                             (lo, hi), src)
     zeta = float(zeta_from_extrema(f_a, f_b))
     fn = float(fn_from_extrema(f_a, f_b, order))
     # interval: parameters resampled about the fitted model (Gaussian, the fit's covariance;
     # scaled by the reduced chi-square where the noise level is estimated, and where a misfit
     # makes it exceed one), each replicate's extrema found as roots again
-    known = noise_known(frf)
-    scale = max(chi2, 1.0) if known else chi2
-    try:
-        # noise grown with |H|: its level is estimated from the residuals, which the lines at
-        # the resonance (high leverage) draw in: the sandwich with their leverage removed
-        cov = (gauss_newton_covariance(jac, scale) if grown is None else
-               hac_covariance(jac, fun, 1, leverage=True))
-    except np.linalg.LinAlgError:
-        raise InputError(f"the local model of the mode in band {lo:.6g}..{hi:.6g} Hz is not "
-                         "identifiable from these lines", src) from None
-    rng = np.random.default_rng(seed)
-    sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
-    corr = cov / np.outer(sd, sd)
-    vals, vecs = np.linalg.eigh(0.5 * (corr + corr.T))  # on the correlations: well scaled
-    root = (vecs * np.sqrt(np.clip(vals, 0, None))) * sd[:, None]
-    draws = theta[None, :] + rng.standard_normal((n_boot, theta.size)) @ root.T
-    fa_s, fb_s, ok = _extrema_hz(draws, order, (u_max, u_min), float(u[0]), float(u[-1]), wc)
+    draws = _resampled(theta, _covariance(frf, jac, fun, chi2, grown, (lo, hi), src), n_boot,
+                       seed)
+    fa_draws, fb_draws, ok = _extrema_hz(draws, order, (u_max, u_min), float(u[0]),
+                                         float(u[-1]), wc)
     failed = int((~ok).sum())
     if failed > 0.05 * n_boot:
         raise InputError(
             f"the extrema of Re H in band {lo:g}..{hi:g} Hz are not resolved above the noise: "
             f"{failed} of {n_boot} resampled models lose them", src)
-    zs = zeta_from_extrema(fa_s[ok], fb_s[ok])
-    if straight is not None:
-        # with a curved residual the mode's own curvature and the other modes' trade against
-        # each other: the straight residual's estimate must lie inside the curved one's interval
-        z_straight = float(zeta_from_extrema(*sorted(x * wc / (2 * np.pi) for x in straight)))
-        z_lo, z_hi = np.percentile(zs, [2.5, 97.5])
-        if not z_lo <= z_straight <= z_hi:
-            raise InputError(
-                f"the extrema of Re H in band {lo:.6g}..{hi:.6g} Hz depend on how the other modes' "
-                f"share is modelled (zeta {z_straight:.4g} with a straight residual, {zeta:.4g} "
-                f"[{z_lo:.4g}, {z_hi:.4g}] with a curved one): Eq. (5-1)'s lone-mode assumption "
-                "fails here; widen the band, or use the modal fit", src)
-    fns = fn_from_extrema(fa_s[ok], fb_s[ok], order)
+    zs = zeta_from_extrema(fa_draws[ok], fb_draws[ok])
+    _same_with_a_straight_residual(straight, zs, zeta, wc, (lo, hi), src)
+    fns = fn_from_extrema(fa_draws[ok], fb_draws[ok], order)
     # the intervals hold the values at least to the accuracy of their root search (noise-free
     # lines give the resampled models all alike)
     zeta_ci = (min(_ci(zs)[0], zeta * (1 - ROUNDOFF)), max(_ci(zs)[1], zeta * (1 + ROUNDOFF)))
     fn_ci = (min(_ci(fns)[0], fn * (1 - ROUNDOFF)), max(_ci(fns)[1], fn * (1 + ROUNDOFF)))
-    # the other modes' share: Eq. (5-1) reads the extrema of the whole Re H; where the fitted
-    # residual and slope move them beyond the noise (a mode leaking in from outside the band),
-    # the reading is not the mode's damping: flag it, and widen the interval to the mode's own
-    # extrema (the fitted share removed), a model error the noise interval does not hold
-    own = _own_extrema(theta, draws, order, float(u[0]), float(u[-1]), wc)
-    if own is not None:
-        zeta_own, zs_own, fn_own, fns_own, keep = own
-        diff = zs[keep[ok]] - zs_own[ok & keep]
-        half = 0.5 * (zeta_ci[1] - zeta_ci[0])
-        shift = abs(zeta - zeta_own)
-        # extrema found by a root search agree to about sqrt(eps): a smaller shift is no
-        # evidence (noise-free lines give a zero interval, and every shift would count)
-        if (diff.size >= 0.9 * n_boot and shift > LEAK_Z * float(np.std(diff))
-                and shift > LEAK_HALF * half and shift > ROUNDOFF * zeta):
-            if shift > LEAK_REFUSE * half:
-                raise InputError(
-                    f"the other modes' share tilts Re H across band {lo:.6g}..{hi:.6g} Hz (a mode "
-                    f"leaking in from outside it): Eq. (5-1) on the extrema of Re H reads zeta "
-                    f"{zeta:.4g}, on the mode's own extrema (the fitted residual and slope "
-                    f"removed) {zeta_own:.4g}, {shift / half:.0f} times the noise's half-interval "
-                    "apart: the lone-mode assumption fails; fit the band with its neighbour (the "
-                    "modal fit)", src)
-            own_ci, own_fn_ci = _ci(zs_own[keep]), _ci(fns_own[keep])
-            # the mode's own reading rests on the fitted share's model: its error is taken as up
-            # to the correction itself
-            f_shift = abs(fn - fn_own)
-            zeta_ci = (min(zeta_ci[0], own_ci[0], zeta_own - shift),
-                       max(zeta_ci[1], own_ci[1], zeta_own + shift))
-            fn_ci = (min(fn_ci[0], own_fn_ci[0], fn_own - f_shift),
-                     max(fn_ci[1], own_fn_ci[1], fn_own + f_shift))
-            note = "; ".join(filter(None, [note, (
-                f"LEAK: the other modes' share tilts Re H across the band (a mode leaking in "
-                f"from outside it): Eq. (5-1) on the extrema of Re H reads zeta {zeta:.4g}, on "
-                f"the mode's own extrema (the fitted residual and slope removed) {zeta_own:.4g} "
-                f"(fn {fn:.5g} and {fn_own:.5g} Hz); the interval spans both and the mode's own "
-                f"reading by the correction either side (model error). Fit "
-                "the band with its neighbour (the modal fit) for the mode's damping")]))
+    zeta_ci, fn_ci, leak = _leak_widened(theta, draws, order, u, wc, zs, ok, (zeta, fn),
+                                         (zeta_ci, fn_ci), n_boot, (lo, hi), src)
+    note = "; ".join(filter(None, [note, leak]))
     how = (f"{how}; local model (one viscous mode times a complex constant, plus a complex "
            f"residual and slope) fitted to the band's {f.size} lines, reduced chi2 {chi2:.3g}; its parameters "
            f"resampled {n_boot} times")
-
     return RealPartResult(
         fn_hz=fn, zeta=zeta, zeta_ci95=zeta_ci, fn_ci95_hz=fn_ci, f_a_hz=f_a,
-        f_a_ci95_hz=_ci(fa_s[ok]), f_b_hz=f_b, f_b_ci95_hz=_ci(fb_s[ok]), band_hz=(lo, hi),
+        f_a_ci95_hz=_ci(fa_draws[ok]), f_b_hz=f_b, f_b_ci95_hz=_ci(fb_draws[ok]), band_hz=(lo, hi),
         n_lines=int(f.size), form=sub.form, ci_method=how, n_boot=n_boot, note=note, seed=seed)
