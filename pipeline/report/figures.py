@@ -89,27 +89,9 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
     for exp in progress(m.experiments, label="report: figures"):
         frfs = [r for r in exp.recordings if r.kind == "frf"]
         if exp.id in FIGURES_5_1 and frfs:
-            name, cap = FIGURES_5_1[exp.id]
-            recs, marks = [], {}
-            for r in frfs:
-                recs.append((read_frf(build / f"{r.key}.csv").band(*r.band_hz), r.condition))
-                res = _json(build / f"{r.key}.json")["modes"][0]
-                marks[r.condition] = (res["f_a_hz"], res["f_b_hz"])
-            fig = _Plot.of("bode", recs, marks=marks, title=cap)
-            out.append((name, cap + " (uncontrolled solid, controlled dashed; vertical lines: "
-                        "the real-part extrema of Eq. 5-1)", fig, ""))
+            out.append(_figure_5_1(exp, frfs, build))
         if exp.id in FIGURES_5_2 and frfs:
-            name, cap = FIGURES_5_2[exp.id]
-            recs, models = [], {}
-            for r in frfs:
-                frf = read_frf(build / f"{r.key}.csv")
-                res = _json(build / f"{r.key}.json")
-                recs.append((frf, r.condition))
-                models[r.condition] = model_frf(frf.freq_hz, res["modes"], res,
-                                                res["motion_order"])
-            fig = _Plot.of("bode", recs, models=models, title=cap)
-            out.append((name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
-                        "fitted modal model)", fig, ""))
+            out.append(_figure_5_2(exp, frfs, build))
         decays = [r for r in exp.recordings if r.method == "log-decrement"]
         if decays and exp.id == FIGURE_5_8:  # the thesis figure, not one per decay
             items = [(read_time(build / f"{r.key}.csv"), r.condition,
@@ -118,118 +100,170 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
             out.append(("fig5_8", "Fig. 5-8: free decays of the first mode (open loop top, "
                         "closed loop bottom) with the envelope of the decrement and the decay's onset", fig, ""))
         for r in (r for r in exp.recordings if r.method == "k31"):
-            from pipeline.sensor import load_params
-
-            res = _json(build / f"{r.key}.json")
-            params = load_params(res["params"])
-            frf = read_frf(build / f"{r.key}.csv")
-            name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{len(out)}", "Ratio"))
-            curves = plots.k31_curves(frf.freq_hz, params, res["k31"])
-            fig = _Plot.of("ratio", frf, curves,
-                           title=f"{fig_no}: accelerometer / {params['sensor']} film sensor")
-            out.append((name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
-                        "Eq. (4-3)/(4-6) at the nominal and the fitted k31", fig, ""))
+            out.append(_ratio_figure(exp, r, build, len(out)))
         for r in (r for r in exp.recordings if r.method == "coupling"):
             res = _json(build / f"{r.key}.json")
             circuit = exp.parameters.get("circuit", {}).get("value", "none")
             coupled.append((exp.id, circuit, res))
         for r in (r for r in exp.recordings if r.method == "simulate"):
-            sim = _json(build / f"{r.key}.json")
-            f = np.asarray(sim["response"]["freq_hz"])
-            for film, names in ((0, "Figs. 6-2 and 6-3: film sensor on beam 1"),
-                                (1, "Figs. 6-4 and 6-5: film sensor on beam 2")):
-                curves = {label: np.array([complex(*v) for v in sim["response"][key][film]])
-                          for key, label in (("open", "open loop"),
-                                             ("closed_matched", "closed loop, matched gain"))}
-                fig = _Plot.of("responses", f, curves, title=names)
-                out.append((f"fig6_film{film + 1}", names + ": simulated response to a "
-                            "disturbance torque at the joint (point 3), open loop and closed "
-                            f"loop at {sim['gain_factor_matched']:.3g} times the printed gain",
-                            fig, ""))
-            fig = _Plot.of("gain_sweep", np.asarray(sim["sweep"]["gain_factor"]),
-                                   np.asarray(sim["sweep"]["zeta"]),
-                                   [m["zeta_measured"] for m in sim["modes"]])
-            out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
-                        "controller gain (dotted: measured controlled damping)", fig, ""))
-            meas = [mm for mm in sim["modes"] if "fn_measured_hz" in mm]
-            fig = _Plot.of("predicted_vs_measured", 
-                [mm["mode"] for mm in meas],
-                {"measured, open loop": [mm["zeta_open"] for mm in meas],
-                 "measured, closed loop": [mm["zeta_measured"] for mm in meas],
-                 "simulated, printed gains": [mm["zeta_pred_printed"] for mm in meas],
-                 "simulated, matched gain": [mm["zeta_pred_matched"] for mm in meas]},
-                {"measured": [mm["fn_measured_hz"] for mm in meas],
-                 "FE (Table 6-1)": [mm["fn_fe_hz"] for mm in meas],
-                 "simulated closed loop, matched gain":
-                 [mm["fn_pred_matched_hz"] for mm in meas]},
-                title="Section 6.2: simulated against measured")
-            out.append(("fig6_measured", "Section 6.2, simulated against measured: damping "
-                        "ratios of each mode (top: measured open and closed loop, simulated "
-                        "at the printed gains and at the gain matched to mode "
-                        f"{sim['match_mode']}) and natural frequencies relative to the "
-                        "measured ones (bottom)", fig, ""))
-        decks = [r for r in exp.recordings if r.kind == "deck" and r.method == "fe"]
-        for r in decks:
-            deck = bdf.read(r.path)
-            shapes = build / f"{r.key}.shapes.csv"
-            rows = list(csv.DictReader(shapes.read_text().splitlines()))
-            grids = sorted({int(row["grid"]) for row in rows})
-            index = {g: i for i, g in enumerate(grids)}
-            xy = np.zeros((len(grids), 2))
-            edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
-            edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
-            tested = _tested_shapes(m, build, _json(build / f"{r.key}.json"), shapes)
-            for k, fig_name in SHAPE_FIGURES.items():
-                shape = np.zeros((len(grids), 3))
-                for row in rows:
-                    if int(row["mode"]) == k:
-                        i = index[int(row["grid"])]
-                        xy[i] = (float(row["x_m"]), float(row["y_m"]))
-                        shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
-                cap = (f"{fig_name}: mode {k} of the Y-structure, this pipeline's FE of the "
-                       "Appendix A deck")
-                if k in tested:
-                    geometry, mode, value, sign, where = tested[k]
-                    fig = _Plot.of("fe_and_test", xy, shape, edges, geometry, mode["shape"],
-                                   sign=sign, title=f"{fig_name}: FE mode {k}",
-                                   measured_title=f"measured, {mode['fn_hz']:.4g} Hz")
-                    cap += (f" (left), beside the roving test's mode paired with it by MAC "
-                            f"({value:.4f}; {where}, Table 6-3) on the test's geometry (right): "
-                            "each measured point moved along its direction, with its 95 % "
-                            "interval as a black bar; open circles are nodes without a "
-                            "measurement, drawn at rest")
-                else:
-                    fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
-                out.append((f"fig_mode{k}", cap, fig, ""))
+            out += _simulation_figures(_json(build / f"{r.key}.json"))
+        for r in (r for r in exp.recordings if r.kind == "deck" and r.method == "fe"):
+            out += _shape_figures(m, r, build)
         for r in (r for r in exp.recordings if r.kind == "frf-set"):
             out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
-    if coupled:
-        f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
-        curves = {f"{exp_id} (circuit: {circuit})":
-                  np.asarray(res["lines"]["structural_to_coupled_db"])
-                  for exp_id, circuit, res in coupled
-                  if np.array_equal(np.asarray(res["lines"]["freq_hz"]), f)}
-        fig = _Plot.of("dominance", f, curves, title="Section 4.3: structural over coupled film "
-                              "signal")
-        out.append(("fig4_coupling", "Section 4.3: the structural film signal over its "
-                    "radiatively coupled part, from the separation of Table 4-4, with and "
-                    "without the decoupling circuit (above 0 dB the film senses the "
-                    "structure)", fig, ""))
-        for exp_id, circuit, res in coupled:
-            if circuit == "none":
-                continue
-            lines = res["lines"]
-            f = np.asarray(lines["freq_hz"])
-            fig = _Plot.of("spectra", f, [
-                ("film sensor (dB re 1 V)", {"film sensor": lines["film_spectrum_v"],
-                                             "non-coherent part (noise floor)":
-                                             lines["noise_floor_v"]}),
-                ("accelerometer (dB re 1 V)", {"accelerometer": lines["accel_spectrum_v"]})],
-                title="Fig. 4-10: spectra with the decoupling circuit")
-            out.append(("fig4_10", "Fig. 4-10: spectra of the film sensor (top) and the "
-                        f"accelerometer (bottom) at {res['drive_v_rms']:g} V RMS on the "
-                        "actuator, with the decoupling circuit; |H| V / gamma from the "
-                        "recorded FRFs and coherences", fig, ""))
+    return out + (_coupling_figures(coupled) if coupled else [])
+
+
+def _figure_5_1(exp, frfs, build: Path):
+    """Table 5-1's Bode figure: the FRFs with the real-part extrema of Eq. (5-1)."""
+    name, cap = FIGURES_5_1[exp.id]
+    recs, marks = [], {}
+    for r in frfs:
+        recs.append((read_frf(build / f"{r.key}.csv").band(*r.band_hz), r.condition))
+        res = _json(build / f"{r.key}.json")["modes"][0]
+        marks[r.condition] = (res["f_a_hz"], res["f_b_hz"])
+    fig = _Plot.of("bode", recs, marks=marks, title=cap)
+    return (name, cap + " (uncontrolled solid, controlled dashed; vertical lines: "
+            "the real-part extrema of Eq. 5-1)", fig, "")
+
+
+def _figure_5_2(exp, frfs, build: Path):
+    """Section 5.2's Bode figure: the FRFs with the fitted modal model."""
+    name, cap = FIGURES_5_2[exp.id]
+    recs, models = [], {}
+    for r in frfs:
+        frf = read_frf(build / f"{r.key}.csv")
+        res = _json(build / f"{r.key}.json")
+        recs.append((frf, r.condition))
+        models[r.condition] = model_frf(frf.freq_hz, res["modes"], res, res["motion_order"])
+    fig = _Plot.of("bode", recs, models=models, title=cap)
+    return (name, cap + " (uncontrolled solid, controlled dashed; dotted: the "
+            "fitted modal model)", fig, "")
+
+
+def _ratio_figure(exp, r, build: Path, count: int):
+    """A k31 recording's ratio against Eq. (4-3)/(4-6) at the nominal and the fitted k31
+    (named after its thesis figure, or by the figures' `count` so far)."""
+    from pipeline.sensor import load_params
+
+    res = _json(build / f"{r.key}.json")
+    params = load_params(res["params"])
+    frf = read_frf(build / f"{r.key}.csv")
+    name, fig_no = FIGURES_4.get(exp.id, (f"fig_ratio_{count}", "Ratio"))
+    curves = plots.k31_curves(frf.freq_hz, params, res["k31"])
+    fig = _Plot.of("ratio", frf, curves,
+                   title=f"{fig_no}: accelerometer / {params['sensor']} film sensor")
+    return (name, f"{fig_no}: the measured ratio Va/Vf with its coherence against "
+            "Eq. (4-3)/(4-6) at the nominal and the fitted k31", fig, "")
+
+
+def _simulation_figures(sim: dict) -> list:
+    """Section 6.2's figures: the film sensors' simulated responses, the gain sweep and the
+    simulated against the measured."""
+    out = []
+    f = np.asarray(sim["response"]["freq_hz"])
+    for film, names in ((0, "Figs. 6-2 and 6-3: film sensor on beam 1"),
+                        (1, "Figs. 6-4 and 6-5: film sensor on beam 2")):
+        curves = {label: np.array([complex(*v) for v in sim["response"][key][film]])
+                  for key, label in (("open", "open loop"),
+                                     ("closed_matched", "closed loop, matched gain"))}
+        fig = _Plot.of("responses", f, curves, title=names)
+        out.append((f"fig6_film{film + 1}", names + ": simulated response to a "
+                    "disturbance torque at the joint (point 3), open loop and closed "
+                    f"loop at {sim['gain_factor_matched']:.3g} times the printed gain",
+                    fig, ""))
+    fig = _Plot.of("gain_sweep", np.asarray(sim["sweep"]["gain_factor"]),
+                   np.asarray(sim["sweep"]["zeta"]), [m["zeta_measured"] for m in sim["modes"]])
+    out.append(("fig6_sweep", "Predicted closed-loop damping of modes 1-4 against the "
+                "controller gain (dotted: measured controlled damping)", fig, ""))
+    meas = [mm for mm in sim["modes"] if "fn_measured_hz" in mm]
+    fig = _Plot.of(
+        "predicted_vs_measured", [mm["mode"] for mm in meas],
+        {"measured, open loop": [mm["zeta_open"] for mm in meas],
+         "measured, closed loop": [mm["zeta_measured"] for mm in meas],
+         "simulated, printed gains": [mm["zeta_pred_printed"] for mm in meas],
+         "simulated, matched gain": [mm["zeta_pred_matched"] for mm in meas]},
+        {"measured": [mm["fn_measured_hz"] for mm in meas],
+         "FE (Table 6-1)": [mm["fn_fe_hz"] for mm in meas],
+         "simulated closed loop, matched gain":
+         [mm["fn_pred_matched_hz"] for mm in meas]},
+        title="Section 6.2: simulated against measured")
+    out.append(("fig6_measured", "Section 6.2, simulated against measured: damping "
+                "ratios of each mode (top: measured open and closed loop, simulated "
+                "at the printed gains and at the gain matched to mode "
+                f"{sim['match_mode']}) and natural frequencies relative to the "
+                "measured ones (bottom)", fig, ""))
+    return out
+
+
+def _shape_figures(m: Manifest, r, build: Path) -> list:
+    """The FE deck's mode shapes of Figs. 5-7 to 5-13, each beside the roving test's mode that
+    Table 6-3 pairs with it where there is one."""
+    out = []
+    deck = bdf.read(r.path)
+    shapes = build / f"{r.key}.shapes.csv"
+    rows = list(csv.DictReader(shapes.read_text().splitlines()))
+    grids = sorted({int(row["grid"]) for row in rows})
+    index = {g: i for i, g in enumerate(grids)}
+    xy = np.zeros((len(grids), 2))
+    edges = [(index[b.ga], index[b.gb]) for b in deck.bars.values()]
+    edges += [(index[b.ga], index[b.gb]) for b in deck.rigid_bars.values()]
+    tested = _tested_shapes(m, build, _json(build / f"{r.key}.json"), shapes)
+    for k, fig_name in SHAPE_FIGURES.items():
+        shape = np.zeros((len(grids), 3))
+        for row in rows:
+            if int(row["mode"]) == k:
+                i = index[int(row["grid"])]
+                xy[i] = (float(row["x_m"]), float(row["y_m"]))
+                shape[i] = (float(row["t1"]), float(row["t2"]), float(row["r3"]))
+        cap = (f"{fig_name}: mode {k} of the Y-structure, this pipeline's FE of the "
+               "Appendix A deck")
+        if k in tested:
+            geometry, mode, value, sign, where = tested[k]
+            fig = _Plot.of("fe_and_test", xy, shape, edges, geometry, mode["shape"],
+                           sign=sign, title=f"{fig_name}: FE mode {k}",
+                           measured_title=f"measured, {mode['fn_hz']:.4g} Hz")
+            cap += (f" (left), beside the roving test's mode paired with it by MAC "
+                    f"({value:.4f}; {where}, Table 6-3) on the test's geometry (right): "
+                    "each measured point moved along its direction, with its 95 % "
+                    "interval as a black bar; open circles are nodes without a "
+                    "measurement, drawn at rest")
+        else:
+            fig = _Plot.of("mode_shape", xy, shape, edges, title=f"{fig_name}: mode {k}")
+        out.append((f"fig_mode{k}", cap, fig, ""))
+    return out
+
+
+def _coupling_figures(coupled: list) -> list:
+    """Section 4.3's figures: the structural over the coupled film signal, with and without the
+    decoupling circuit, and Fig. 4-10's spectra."""
+    out = []
+    f = np.asarray(coupled[0][2]["lines"]["freq_hz"])
+    curves = {f"{exp_id} (circuit: {circuit})":
+              np.asarray(res["lines"]["structural_to_coupled_db"])
+              for exp_id, circuit, res in coupled
+              if np.array_equal(np.asarray(res["lines"]["freq_hz"]), f)}
+    fig = _Plot.of("dominance", f, curves,
+                   title="Section 4.3: structural over coupled film signal")
+    out.append(("fig4_coupling", "Section 4.3: the structural film signal over its "
+                "radiatively coupled part, from the separation of Table 4-4, with and "
+                "without the decoupling circuit (above 0 dB the film senses the "
+                "structure)", fig, ""))
+    for exp_id, circuit, res in coupled:
+        if circuit == "none":
+            continue
+        lines = res["lines"]
+        f = np.asarray(lines["freq_hz"])
+        fig = _Plot.of("spectra", f, [
+            ("film sensor (dB re 1 V)", {"film sensor": lines["film_spectrum_v"],
+                                         "non-coherent part (noise floor)":
+                                         lines["noise_floor_v"]}),
+            ("accelerometer (dB re 1 V)", {"accelerometer": lines["accel_spectrum_v"]})],
+            title="Fig. 4-10: spectra with the decoupling circuit")
+        out.append(("fig4_10", "Fig. 4-10: spectra of the film sensor (top) and the "
+                    f"accelerometer (bottom) at {res['drive_v_rms']:g} V RMS on the "
+                    "actuator, with the decoupling circuit; |H| V / gamma from the "
+                    "recorded FRFs and coherences", fig, ""))
     return out
 
 
