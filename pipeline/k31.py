@@ -94,6 +94,56 @@ def _film_share(sub: FRFRecord, drive: FRFRecord | None, src) -> np.ndarray | No
     return np.clip(np.asarray(sub.coherence) / g2_accel, 1e-12, 1.0)
 
 
+def _bins(sub: FRFRecord, m1, coherence_min: float, phase_tol_deg: float, src):
+    """The bins whose phase lies within `phase_tol_deg` of the model's (or of its inverse: the
+    film's polarity) and whose coherence reaches `coherence_min`, and the polarity."""
+    h = np.asarray(sub.h)
+    phase = np.angle(h / m1, deg=True)
+    good_direct = np.abs(phase) <= phase_tol_deg
+    good_flip = np.abs(np.abs(phase) - 180.0) <= phase_tol_deg
+    polarity = "as the model" if good_direct.sum() >= good_flip.sum() else "inverted"
+    keep = (good_direct if polarity == "as the model" else good_flip) & (np.abs(h) > 0)
+    if sub.coherence is not None:
+        keep &= sub.coherence >= coherence_min
+    if keep.sum() < 5:
+        raise InputError(f"only {int(keep.sum())} bins pass coherence >= {coherence_min} and a "
+                         f"phase within {phase_tol_deg} deg of the model; at least 5 are needed",
+                         src)
+    return keep, polarity
+
+
+def _film_noise(sub: FRFRecord, share, keep) -> tuple[np.ndarray, str]:
+    """ln k31 from H less from H1 per kept bin (<= 0: the film channel's noise lowers H1),
+    from the drive FRF's film share where there is one, and how the noise was handled."""
+    if share is not None:
+        return 0.5 * np.log(share[keep]), (
+            "removed: H = H1 x (accelerometer/drive coherence) / coherence, from the drive FRF "
+            f"(median film share {np.median(share[keep]):.4g})")
+    zero = np.zeros(int(keep.sum()))
+    if sub.coherence is not None:
+        return zero, "not separable (no drive FRF): H1's k31, the interval reaching down to H2's"
+    return zero, "not assessed (the file gives no coherence)"
+
+
+def _weights(sub: FRFRecord, keep) -> tuple[np.ndarray, str]:
+    """Each kept bin's weight, the inverse variance of ln|H1| / 2 from its coherence and the
+    averages (Bendat and Piersol 9.90), or equal."""
+    if sub.coherence is not None and sub.n_averages and sub.n_averages >= 2:
+        g2 = np.clip(sub.coherence[keep], 1e-12, 1.0)
+        var = (1 - g2) / (g2 * 2 * (sub.n_averages - 1)) / 4 + 1e-12
+        return 1.0 / var, "inverse H1 variance from coherence and averages"
+    return np.ones(int(keep.sum())), "equal (the file gives no coherence or averages)"
+
+
+def _lack_of_fit(rho: float, n: int, h1_biased: bool) -> str:
+    """The LACK OF FIT note of residuals correlated along frequency."""
+    return (f"LACK OF FIT: residuals correlated along frequency (lag-one {rho:.2f}, white noise "
+            f"{white_limit(n, 3.0):.2f} at most): the film carries a path the sensor model lacks "
+            "(an actuator's pickup, a wrong parameter)"
+            + (", or its channel noise biases H1 (give the drive FRF)" if h1_biased else "")
+            + "; interval widened for the correlation")
+
+
 def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
             coherence_min: float = 0.9, phase_tol_deg: float = 30.0,
             band_hz: tuple[float, float] | None = None) -> K31Result:
@@ -139,36 +189,11 @@ def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
     sub, _ = sub.without_dc()  # the sensor model vanishes at DC (the buffer's high-pass)
     f, h = sub.freq_hz, np.asarray(sub.h)
     m1 = ratio_model(f, params, 1.0)
-    phase = np.angle(h / m1, deg=True)
-    good_direct = np.abs(phase) <= phase_tol_deg
-    good_flip = np.abs(np.abs(phase) - 180.0) <= phase_tol_deg
-    polarity = "as the model" if good_direct.sum() >= good_flip.sum() else "inverted"
-    keep = (good_direct if polarity == "as the model" else good_flip) & (np.abs(h) > 0)
-    if sub.coherence is not None:
-        keep &= sub.coherence >= coherence_min
-    if keep.sum() < 5:
-        raise InputError(f"only {int(keep.sum())} bins pass coherence >= {coherence_min} and a "
-                         f"phase within {phase_tol_deg} deg of the model; at least 5 are needed",
-                         src)
+    keep, polarity = _bins(sub, m1, coherence_min, phase_tol_deg, src)
     share = _film_share(sub, drive, src)
     y1 = 0.5 * (np.log(np.abs(m1[keep])) - np.log(np.abs(h[keep])))  # ln k31 per bin, from H1
-    shift = np.zeros(y1.size)  # ln k31 from H minus from H1 (<= 0: film noise lowers H1)
-    if share is not None:
-        shift = 0.5 * np.log(share[keep])
-        how_noise = ("removed: H = H1 x (accelerometer/drive coherence) / "
-                     "coherence, from the drive FRF (median film share "
-                     f"{np.median(share[keep]):.4g})")
-    elif sub.coherence is not None:
-        how_noise = ("not separable (no drive FRF): H1's k31, the interval reaching down "
-                     "to H2's")
-    else:
-        how_noise = "not assessed (the file gives no coherence)"
-    if sub.coherence is not None and sub.n_averages and sub.n_averages >= 2:
-        g2 = np.clip(sub.coherence[keep], 1e-12, 1.0)
-        var = (1 - g2) / (g2 * 2 * (sub.n_averages - 1)) / 4 + 1e-12
-        wts, how = 1.0 / var, "inverse H1 variance from coherence and averages"
-    else:
-        wts, how = np.ones(y1.size), "equal (the file gives no coherence or averages)"
+    shift, how_noise = _film_noise(sub, share, keep)
+    wts, how = _weights(sub, keep)
     # without a drive FRF the bias lies between H1's (shift 0) and H2's (0.5 ln gamma^2 <= 0)
     to_h2 = 0.5 * np.log(np.clip(sub.coherence[keep], 1e-12, 1.0)) \
         if share is None and sub.coherence is not None else np.zeros(y1.size)
@@ -178,17 +203,11 @@ def fit_k31(frf: FRFRecord, params: dict, *, drive: FRFRecord | None = None,
     n = y.size
     s2 = float(np.sum(wts * resid ** 2) / (n - 1))
     se = float(np.sqrt(s2 / np.sum(wts)))
-    r = resid * np.sqrt(wts)
-    rho = lag_one(r) if n > 2 else 0.0
+    rho = lag_one(resid * np.sqrt(wts)) if n > 2 else 0.0
     notes = []
     if rho > white_limit(n, 3.0):
         se *= ar1_inflation(rho)
-        notes.append(f"LACK OF FIT: residuals correlated along frequency (lag-one {rho:.2f}, "
-                     f"white noise {white_limit(n, 3.0):.2f} at most): the film carries a path the "
-                     "sensor model lacks (an actuator's pickup, a wrong parameter)"
-                     + (", or its channel noise biases H1 (give the drive FRF)"
-                        if share is None and sub.coherence is not None else "")
-                     + "; interval widened for the correlation")
+        notes.append(_lack_of_fit(rho, n, share is None and sub.coherence is not None))
     q = float(t_quantile(0.975, n - 1))
     k31 = float(np.exp(mean))
     lo, hi = np.exp(mean + _weighted_mean(to_h2, wts) - q * se), np.exp(mean + q * se)
