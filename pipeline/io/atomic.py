@@ -1,7 +1,10 @@
 """Atomic outputs: a stage writes to a temporary file beside the target and renames it into place.
 
-A reader of the target therefore sees the old file or the complete new one, never a partial
-write, even if the stage is killed; a failed stage leaves no temporary file behind.
+Each file is atomic, not a stage's set of files: a reader of one target sees the old file or the
+complete new one, never a partial write, even if the stage is killed; a stage that writes
+several (a table's CSV, Markdown and LaTeX: :func:`write_texts`) renames them one after another,
+so a stage killed between two renames leaves some new and some old, each whole. A failed write
+removes its temporary; a killed one leaves it, and the next write of that target removes it.
 """
 
 from __future__ import annotations
@@ -74,7 +77,8 @@ def write_text(target: str | os.PathLike[str], text: str) -> None:
 
 
 def write_texts(texts: dict[str | os.PathLike[str], str]) -> None:
-    """Write several files, each atomically, only after all of them were produced in memory.
+    """Write several files, each atomically, only after all of them were produced in memory (one
+    after another: the set is not atomic).
 
     Parameters
     ----------

@@ -2,17 +2,19 @@
 complex-frequency estimator, and the automatic selection of the physical ones.
 
 LSCF (Guillaume et al. 2003): every FRF is a ratio N_o(z) / D(z) of polynomials in
-z = exp(j omega dt), dt = 1 / (2 f_max), with real coefficients and one denominator common to
+z = exp(j omega dt), dt = 1 / (2 x 1.05 f_max) (the band's top line at 0.95 pi, short of
+z = -1, where a pole and its conjugate coincide), with real coefficients and one denominator common to
 the set. Linearised (D H_o - N_o = 0, each FRF weighted by its median noise), the numerators are
 eliminated in closed form, which leaves the reduced normal equations M a = 0 for the denominator
 (a_n = 1). The sums over lines are Toeplitz in z^(k - j), so one pass over the lines serves
 every order up to the highest; the roots of D are the poles, lambda = ln(z) / dt.
 
 Selection: a pole is stable at order n where a pole of order n - 2 lies within 1 % in frequency,
-5 % in damping and MAC >= 0.98 in its shape (the residues of the numerators). Stable poles are
+10 % in damping and MAC >= 0.98 in its shape (the residues of the numerators; STABLE_FREQ,
+STABLE_ZETA, STABLE_MAC). Stable poles are
 clustered across orders (hierarchical, single linkage, distance |df| / f + |dzeta| / zeta / 10
 + (1 - MAC), cut at 0.05; Magalhães et al. 2009, Neu et al. 2017); a cluster holding poles of at
-least half the orders is a physical mode, and its member nearest the cluster's median starts the
+least 40 % of the orders (CLUSTER_SHARE) is a physical mode, and its member nearest the cluster's median starts the
 global fit.
 
 References
@@ -128,12 +130,14 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     Returns
     -------
     list of list of Pole
-        Per order, its stable poles in the band (Hz, zeta, participation).
+        Per order, every pole in the band with 0 < zeta < MAX_ZETA (Hz, zeta, its shape over
+        the FRFs) and its stability code against the order before; the stable ones are
+        chosen by :func:`select`.
     """
     from scipy.linalg import lapack, solve_triangular
 
     f_hi = float(fs.freq_hz[-1])
-    dt = 1.0 / (2.0 * f_hi * 1.05)
+    dt = 1.0 / (2.0 * f_hi * 1.05)  # the top line at 0.95 pi: its poles apart from their conjugates
     r, s, t, weight = _toeplitz_sums(fs, n_max, dt)
     R = _block(r, n_max, n_max)
     S = -_block(s, n_max, n_max)                               # (n_frf, n+1, n+1)
