@@ -198,3 +198,79 @@ def test_every_public_function_has_numpydoc_parameters_and_returns():
             missing.append(f"{path.relative_to(ROOT)}:{node.lineno} {name}: {', '.join(lacks)}")
     assert n > 300
     assert not missing, "\n".join(missing)
+
+
+#: Calls that touch files: the builtin open, these methods (Path's) and these module functions.
+_READS = {"read_text", "read_bytes", "open"}
+_WRITES = {"write_text", "write_bytes", "unlink", "rename", "rmdir", "touch", "mkdir"}
+_MODULE_CALLS = {("json", "load"): "read", ("json", "dump"): "write", ("tomllib", "load"): "read",
+                 ("np", "load"): "read", ("np", "loadtxt"): "read", ("np", "save"): "write",
+                 ("np", "savez"): "write", ("np", "savetxt"): "write", ("os", "replace"): "write",
+                 ("os", "remove"): "write", ("os", "rename"): "write", ("shutil", "copy"): "write",
+                 ("shutil", "copyfile"): "write", ("shutil", "move"): "write",
+                 ("shutil", "rmtree"): "write"}
+
+
+def file_calls(source: str) -> list[tuple[str, str, int, str | None]]:
+    """(read or write, the call, its line, the receiver's name) of every call in `source` that
+    touches a file. ``io.BytesIO`` and the like are not files."""
+    out = []
+    for n in ast.walk(ast.parse(source)):
+        if not isinstance(n, ast.Call):
+            continue
+        f = n.func
+        if isinstance(f, ast.Name) and f.id == "open":
+            mode = next((a.value for a in n.args[1:2] if isinstance(a, ast.Constant)),
+                        next((k.value.value for k in n.keywords
+                              if k.arg == "mode" and isinstance(k.value, ast.Constant)), "r"))
+            out.append(("write" if set(str(mode)) & set("wax") else "read", "open", n.lineno, None))
+        elif isinstance(f, ast.Attribute):
+            recv = f.value.id if isinstance(f.value, ast.Name) else None
+            if (recv, f.attr) in _MODULE_CALLS:
+                out.append((_MODULE_CALLS[recv, f.attr], f"{recv}.{f.attr}", n.lineno, recv))
+            elif f.attr in _WRITES:
+                out.append(("write", f.attr, n.lineno, recv))
+            elif f.attr in _READS and recv not in ("io", "gzip", "webbrowser"):
+                out.append(("read", f.attr, n.lineno, recv))
+    return out
+
+
+def io_allowed() -> tuple[str, ...]:
+    """The modules and folders ARCHITECTURE.md lets touch files, as paths under pipeline/."""
+    text = _text()
+    listed = text[text.index("<!-- io: begin -->"):text.index("<!-- io: end -->")]
+    return tuple(re.findall(r"`([\w/]+(?:\.py)?)`", listed))
+
+
+def io_violations(rel: str, source: str, allowed: tuple[str, ...]) -> list[str]:
+    """What in module `rel` (a path under pipeline/) breaks the I/O rule."""
+    calls = file_calls(source)
+    if calls and not rel.startswith(allowed):
+        return [f"{rel}:{line}: {call} outside the modules that touch files"
+                for _, call, line, _ in calls]
+    if rel in ("io/atomic.py", "campaign/state.py"):
+        return []
+    return [f"{rel}:{line}: {call} on {recv!r}, not on an io.atomic temporary"
+            for kind, call, line, recv in calls
+            if call in ("write_text", "write_bytes") and not (recv or "").startswith("tmp")]
+
+
+def test_only_the_edges_touch_files_and_every_write_is_atomic():
+    allowed = io_allowed()
+    assert "io/" in allowed and "stages/" in allowed and "plots/base.py" in allowed
+    found = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG).as_posix()
+        if rel.startswith(("lab/", "bench/")):
+            continue
+        found += io_violations(rel, path.read_text(), allowed)
+    assert not found, found
+
+
+def test_the_io_rule_catches_a_file_read_by_an_estimator_and_a_write_in_place():
+    allowed = io_allowed()
+    assert io_violations("damping/fit.py", "def f(p):\n    return open(p).read()\n", allowed)
+    assert io_violations("modal/x.py", "import numpy as np\nnp.save('x.npy', [1])\n", allowed)
+    assert io_violations("stages/x.py", "def f(path):\n    path.write_text('a')\n", allowed)
+    assert not io_violations("stages/x.py", "def f(tmp):\n    tmp.write_text('a')\n", allowed)
+    assert not io_violations("plots/stage.py", "import io\nbuf = io.BytesIO()\n", allowed)
