@@ -77,6 +77,41 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
     InputError
         A result the table needs that is missing or defective.
     """
+    fe, listed, listing, experiment = _inputs(manifest, results)
+    printed = printed_cells("6-1")
+    rows: list[dict] = []
+    view: dict[int, dict] = {}
+    for k in range(1, N_MODES + 1):
+        lm = listed[k]
+        p = printed[f"T6-1/nastran/mode{k}"]["value_printed"]
+        rows.append(_nastran_row(k, lm, p, str(listing.path)))
+        f_fe = fe["modes"][k - 1]["freq_hz"]
+        rows.append({"cell_id": f"T6-1/fe/mode{k}", "value": fmt(f_fe), "unit": "Hz",
+                     "method": f"this pipeline's planar frame FE of the deck, {fe['mass']} mass",
+                     "source": fe["source"],
+                     "note": f"{_against_listing(f_fe, lm)} (new cell; the thesis prints "
+                             "NASTRAN only)"})
+        pe = printed[f"T6-1/experiment/mode{k}"]["value_printed"]
+        perr = printed[f"T6-1/error/mode{k}"]["value_printed"]
+        measured = pe not in ("-", "")
+        f_exp = experiment[k]["fn_hz"] if (measured and experiment and k in experiment) else None
+        e_note = ("not measured (a dash in the thesis)" if not measured else
+                  EXPERIMENT_PENDING if f_exp is None else agreement(f_exp, None, None, pe))
+        rows.append({"cell_id": f"T6-1/experiment/mode{k}", "value": fmt(f_exp),
+                     "unit": "Hz" if measured else "", "printed": pe,
+                     "method": "Table 5-3 omega_n (reduced)" if measured else "",
+                     "source": experiment[k]["_source"] if f_exp is not None else "",
+                     "note": e_note})
+        error_row, error, from_printed = _error_row(k, lm, p, pe, perr, f_exp)
+        rows.append(error_row)
+        view[k] = {"nastran": lm.cycles_hz, "fe": f_fe, "p_n": p, "p_e": pe, "p_err": perr,
+                   "err_fp": from_printed, "exp": f_exp, "err": error}
+    return rows, _layout(view, rows)
+
+
+def _inputs(manifest: Manifest, results: dict[str, dict]):
+    """The FE result, the listing's modes by number, the listing's recording and Table 5-3's
+    uncontrolled estimates by mode (None where the table has no measured inputs)."""
     inputs = manifest.table_inputs("6-1")
     decks = [r for r in inputs if r.kind == "deck"]
     listings = [r for r in inputs if r.kind == "listing"]
@@ -85,9 +120,8 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
                          f"experiments; the manifest gives {len(decks)} and {len(listings)}",
                          manifest.path)
     deck, listing = decks[0], listings[0]
-    measured_inputs = [r for r in inputs if r.kind in ("frf", "time")]
     experiment = None
-    if measured_inputs:
+    if [r for r in inputs if r.kind in ("frf", "time")]:
         from pipeline.tables.table_5_3 import mode_estimates
 
         experiment = {k: v["uncontrolled"] for k, v in mode_estimates(manifest, results).items()}
@@ -101,63 +135,45 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
     missing = [k for k in range(1, N_MODES + 1) if k not in listed]
     if missing:
         raise InputError(f"the listing has no mode(s) {missing}", listing.path)
-    printed = printed_cells("6-1")
-    rows: list[dict] = []
-    view: dict[int, dict] = {}
-    listing_src = str(listing.path)
-    deck_src = fe["source"]
-    for k in range(1, N_MODES + 1):
-        lm = listed[k]
-        cid = f"T6-1/nastran/mode{k}"
-        p = printed[cid]["value_printed"]
-        note = agreement(lm.cycles_hz, None, None, p)
-        if _truncates(lm.cycles_hz, p):
-            note = (f"the thesis truncated {lm.cycles_hz:.6g} Hz to {p} (other modes are "
-                    "rounded)")
-        if lm.corrected == "cycles":
-            note += (f"; the listing's CYCLES misprint {lm.printed['cycles']} is corrected to "
-                     f"{lm.cycles_hz:.7g} Hz (sqrt of its eigenvalue / 2 pi)")
-        rows.append({"cell_id": cid, "value": fmt(lm.cycles_hz), "unit": "Hz", "printed": p,
-                     "from_printed": fmt((lm.eigenvalue ** 0.5) / (2 * 3.141592653589793)),
-                     "method": "NASTRAN real-eigenvalue listing (Appendix A), CYCLES column; "
-                               "from_printed: sqrt(EIGENVALUE) / 2 pi",
-                     "source": listing_src, "note": note})
-        f_fe = fe["modes"][k - 1]["freq_hz"]
-        rows.append({"cell_id": f"T6-1/fe/mode{k}", "value": fmt(f_fe), "unit": "Hz",
-                     "method": f"this pipeline's planar frame FE of the deck, {fe['mass']} mass",
-                     "source": deck_src,
-                     "note": f"{_against_listing(f_fe, lm)} (new cell; the thesis prints "
-                             "NASTRAN only)"})
-        cid_e, cid_err = f"T6-1/experiment/mode{k}", f"T6-1/error/mode{k}"
-        pe, perr = printed[cid_e]["value_printed"], printed[cid_err]["value_printed"]
-        measured = pe not in ("-", "")
-        f_exp = experiment[k]["fn_hz"] if (measured and experiment and k in experiment) else None
-        e_note = ("not measured (a dash in the thesis)" if not measured else
-                  EXPERIMENT_PENDING if f_exp is None else agreement(f_exp, None, None, pe))
-        rows.append({"cell_id": cid_e, "value": fmt(f_exp), "unit": "Hz" if measured else "",
-                     "printed": pe, "method": "Table 5-3 omega_n (reduced)" if measured else "",
-                     "source": experiment[k]["_source"] if f_exp is not None else "",
-                     "note": e_note})
-        from_printed = None
-        error = None if f_exp is None else abs(lm.cycles_hz - f_exp) / f_exp * 100
-        err_note = "not measured (a dash in the thesis)"
-        if measured:
-            from_printed = abs(float(p) - float(pe)) / float(pe) * 100
-            err_note = (EXPERIMENT_PENDING if error is None else
-                        f"from NASTRAN's listing and the reduced frequency: {error:.2f} %")
-            decimals = len(perr.split(".")[1])
-            if round(from_printed, decimals) != float(perr):
-                err_note = (f"thesis inconsistency: the printed frequencies give "
-                            f"{from_printed:.2f} %, not {perr} %" +
-                            (" (0.58 % follows from the text's 9.09 Hz)" if k == 3 else "") +
-                            f"; {err_note}")
-        rows.append({"cell_id": cid_err, "value": fmt(error), "unit": "%" if measured else "",
-                     "printed": perr, "from_printed": fmt(from_printed),
-                     "method": "|f_NASTRAN - f_exp| / f_exp x 100" if measured else "",
-                     "source": "", "note": err_note})
-        view[k] = {"nastran": lm.cycles_hz, "fe": f_fe, "p_n": p, "p_e": pe, "p_err": perr,
-                   "err_fp": from_printed, "exp": f_exp, "err": error}
-    return rows, _layout(view, rows)
+    return fe, listed, listing, experiment
+
+
+def _nastran_row(k: int, lm, p: str, listing_src: str) -> dict:
+    """The NASTRAN cell of mode `k`: the listing's CYCLES against the printed `p`."""
+    note = agreement(lm.cycles_hz, None, None, p)
+    if _truncates(lm.cycles_hz, p):
+        note = f"the thesis truncated {lm.cycles_hz:.6g} Hz to {p} (other modes are rounded)"
+    if lm.corrected == "cycles":
+        note += (f"; the listing's CYCLES misprint {lm.printed['cycles']} is corrected to "
+                 f"{lm.cycles_hz:.7g} Hz (sqrt of its eigenvalue / 2 pi)")
+    return {"cell_id": f"T6-1/nastran/mode{k}", "value": fmt(lm.cycles_hz), "unit": "Hz",
+            "printed": p, "from_printed": fmt((lm.eigenvalue ** 0.5) / (2 * 3.141592653589793)),
+            "method": "NASTRAN real-eigenvalue listing (Appendix A), CYCLES column; "
+                      "from_printed: sqrt(EIGENVALUE) / 2 pi",
+            "source": listing_src, "note": note}
+
+
+def _error_row(k: int, lm, p: str, pe: str, perr: str, f_exp):
+    """The error cell of mode `k` (NASTRAN against the reduced frequency `f_exp`), checked
+    against the printed frequencies: (row, error %, the error the printed values give)."""
+    from_printed = None
+    error = None if f_exp is None else abs(lm.cycles_hz - f_exp) / f_exp * 100
+    err_note = "not measured (a dash in the thesis)"
+    measured = pe not in ("-", "")
+    if measured:
+        from_printed = abs(float(p) - float(pe)) / float(pe) * 100
+        err_note = (EXPERIMENT_PENDING if error is None else
+                    f"from NASTRAN's listing and the reduced frequency: {error:.2f} %")
+        decimals = len(perr.split(".")[1])
+        if round(from_printed, decimals) != float(perr):
+            err_note = (f"thesis inconsistency: the printed frequencies give "
+                        f"{from_printed:.2f} %, not {perr} %" +
+                        (" (0.58 % follows from the text's 9.09 Hz)" if k == 3 else "") +
+                        f"; {err_note}")
+    return ({"cell_id": f"T6-1/error/mode{k}", "value": fmt(error),
+             "unit": "%" if measured else "", "printed": perr, "from_printed": fmt(from_printed),
+             "method": "|f_NASTRAN - f_exp| / f_exp x 100" if measured else "",
+             "source": "", "note": err_note}, error, from_printed)
 
 
 def _layout(view: dict, rows: list[dict]) -> Layout:
