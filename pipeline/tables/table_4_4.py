@@ -64,6 +64,29 @@ def build(manifest: Manifest, results: dict[str, dict]):
     InputError
         A result the table needs that is missing or defective.
     """
+    runs = _runs(manifest, results)
+    rows, lines = [], []
+    tip_printed, film_hz = _text("tip_minimum_hz"), float(_text("film_works_hz"))
+    for exp, circuit, r in runs:
+        rows += _run_rows(exp.id, circuit, r, tip_printed, film_hz)
+        scr_min = [_at(r, f) for f in r["tip_minima_hz"][:1]]
+        line = [exp.id, circuit, with_interval(r["coupling_db"], *r["coupling_db_ci95"], ".1f"),
+                f"{r['coupling_phase_deg']:.1f}",
+                f"{100 * r['k31']:.2f}", f"{20 * np.log10(r['noise_floor_median_v']):.1f}",
+                _bands(r), (f"{r['tip_minima_hz'][0]:g} ({scr_min[0]:+.1f} dB)" if scr_min else "-"),
+                f"{_at(r, film_hz):+.1f}"]
+        lines.append(line)
+    more, tail = _rejection([r for _, c, r in runs if c == "none"],
+                            [r for _, c, r in runs if c != "none"])
+    rows += more
+    head = ["experiment", "circuit", "coupling (dB re 1 V/V) [95 %]", "phase (deg)", "k31 (%)",
+            "noise floor (dB re 1 V)", "structural dominates (Hz)", "tip-motion minimum (Hz)",
+            "struct./coupled at 66.5 Hz (dB)"]
+    return rows, Layout(TITLE, table(lines, head), "4-4", notes=tail, align="llcccclcc")
+
+
+def _runs(manifest: Manifest, results: dict[str, dict]) -> list:
+    """(experiment, circuit, coupling result) of every recording Table 4-4 reduces."""
     runs = []
     for exp in manifest.experiments:
         if "4-4" not in exp.tables:
@@ -77,49 +100,49 @@ def build(manifest: Manifest, results: dict[str, dict]):
                 raise InputError(f"Table 4-4 needs the result of {rec.key!r}", manifest.path)
             circuit = exp.parameters.get("circuit", {}).get("value", "none")
             runs.append((exp, circuit, results[rec.key]))
-    rows, lines = [], []
-    tip_printed, film_hz = _text("tip_minimum_hz"), float(_text("film_works_hz"))
-    for exp, circuit, r in runs:
-        base = f"T4-4/{exp.id}"
-        src = r["source"]
-        scr_min = [_at(r, f) for f in r["tip_minima_hz"][:1]]
-        rows += [
-            {"cell_id": f"{base}/coupling_db", "value": fmt(r["coupling_db"]), "unit": "dB re 1 V/V",
-             "ci95_lo": fmt(r["coupling_db_ci95"][0]), "ci95_hi": fmt(r["coupling_db_ci95"][1]),
-             "method": "weighted least squares: Vf/V = k31^2 K Va/V + c P (buffer high-pass P)",
-             "source": src, "note": f"circuit {circuit}; phase {r['coupling_phase_deg']:.1f} deg; "
-                                    f"reduced chi-square {r['chi2_reduced']:.2f}"},
-            {"cell_id": f"{base}/coupling_phase_deg", "value": fmt(r["coupling_phase_deg"]),
-             "unit": "deg", "method": "phase of c", "source": src, "note": ""},
-            {"cell_id": f"{base}/k31", "value": fmt(100 * r["k31"]), "unit": "%",
-             "ci95_lo": fmt(100 * r["k31_ci95"][0]), "ci95_hi": fmt(100 * r["k31_ci95"][1]),
-             "method": "structural scale of the same fit", "source": src,
-             "note": "every line, the coupled ones included (compare Table 4-3)"},
-            {"cell_id": f"{base}/noise_floor_db",
-             "value": fmt(20 * np.log10(r["noise_floor_median_v"])), "unit": "dB re 1 V RMS",
-             "method": f"median non-coherent film output |H| V sqrt((1-g2)/g2) at "
-                       f"V = {r['drive_v_rms']:g} V RMS", "source": src, "note": ""},
-            {"cell_id": f"{base}/structural_dominates_hz", "value": _bands(r), "unit": "Hz",
-             "method": "lines where |k31^2 K Va/V| > |c P|", "source": src, "note": ""},
-            {"cell_id": f"{base}/tip_minimum_hz",
-             "value": fmt(r["tip_minima_hz"][0]) if r["tip_minima_hz"] else "",
-             "unit": "Hz", "printed": tip_printed if circuit != "none" else "",
-             "method": "first local minimum of |Va/V|, at least 10 dB deep",
-             "source": r["accelerometer_source"],
-             "note": (f"structural-to-coupled ratio there {scr_min[0]:+.1f} dB; all minima: "
-                      + ", ".join(f"{v:g}" for v in r["tip_minima_hz"]) + " Hz")
-             if scr_min else "no minimum in the band"},
-            {"cell_id": f"{base}/structural_to_coupled_66.5_db", "value": fmt(_at(r, film_hz)),
-             "unit": "dB", "method": "structural over coupled film signal at the nearest line",
-             "source": src, "note": "line 796: at 66.5 Hz the film sensor functions (decoupled)"}]
-        line = [exp.id, circuit, with_interval(r["coupling_db"], *r["coupling_db_ci95"], ".1f"),
-                f"{r['coupling_phase_deg']:.1f}",
-                f"{100 * r['k31']:.2f}", f"{20 * np.log10(r['noise_floor_median_v']):.1f}",
-                _bands(r), (f"{r['tip_minima_hz'][0]:g} ({scr_min[0]:+.1f} dB)" if scr_min else "-"),
-                f"{_at(r, film_hz):+.1f}"]
-        lines.append(line)
-    without = [r for _, c, r in runs if c == "none"]
-    with_ = [r for _, c, r in runs if c != "none"]
+    return runs
+
+
+def _run_rows(exp_id: str, circuit: str, r: dict, tip_printed: str, film_hz: float) -> list:
+    """The long-form rows of one coupling run."""
+    base = f"T4-4/{exp_id}"
+    src = r["source"]
+    scr_min = [_at(r, f) for f in r["tip_minima_hz"][:1]]
+    return [
+        {"cell_id": f"{base}/coupling_db", "value": fmt(r["coupling_db"]), "unit": "dB re 1 V/V",
+         "ci95_lo": fmt(r["coupling_db_ci95"][0]), "ci95_hi": fmt(r["coupling_db_ci95"][1]),
+         "method": "weighted least squares: Vf/V = k31^2 K Va/V + c P (buffer high-pass P)",
+         "source": src, "note": f"circuit {circuit}; phase {r['coupling_phase_deg']:.1f} deg; "
+                                f"reduced chi-square {r['chi2_reduced']:.2f}"},
+        {"cell_id": f"{base}/coupling_phase_deg", "value": fmt(r["coupling_phase_deg"]),
+         "unit": "deg", "method": "phase of c", "source": src, "note": ""},
+        {"cell_id": f"{base}/k31", "value": fmt(100 * r["k31"]), "unit": "%",
+         "ci95_lo": fmt(100 * r["k31_ci95"][0]), "ci95_hi": fmt(100 * r["k31_ci95"][1]),
+         "method": "structural scale of the same fit", "source": src,
+         "note": "every line, the coupled ones included (compare Table 4-3)"},
+        {"cell_id": f"{base}/noise_floor_db",
+         "value": fmt(20 * np.log10(r["noise_floor_median_v"])), "unit": "dB re 1 V RMS",
+         "method": f"median non-coherent film output |H| V sqrt((1-g2)/g2) at "
+                   f"V = {r['drive_v_rms']:g} V RMS", "source": src, "note": ""},
+        {"cell_id": f"{base}/structural_dominates_hz", "value": _bands(r), "unit": "Hz",
+         "method": "lines where |k31^2 K Va/V| > |c P|", "source": src, "note": ""},
+        {"cell_id": f"{base}/tip_minimum_hz",
+         "value": fmt(r["tip_minima_hz"][0]) if r["tip_minima_hz"] else "",
+         "unit": "Hz", "printed": tip_printed if circuit != "none" else "",
+         "method": "first local minimum of |Va/V|, at least 10 dB deep",
+         "source": r["accelerometer_source"],
+         "note": (f"structural-to-coupled ratio there {scr_min[0]:+.1f} dB; all minima: "
+                  + ", ".join(f"{v:g}" for v in r["tip_minima_hz"]) + " Hz")
+         if scr_min else "no minimum in the band"},
+        {"cell_id": f"{base}/structural_to_coupled_66.5_db", "value": fmt(_at(r, film_hz)),
+         "unit": "dB", "method": "structural over coupled film signal at the nearest line",
+         "source": src, "note": "line 796: at 66.5 Hz the film sensor functions (decoupled)"}]
+
+
+def _rejection(without: list, with_: list) -> tuple[list, tuple]:
+    """The rejection the circuit buys and its limit (rows and the table's note), where the
+    table has a run without the circuit and one with it."""
+    rows = []
     tail = ()
     if without and with_:
         a, b = without[0], with_[0]
@@ -141,7 +164,4 @@ def build(manifest: Manifest, results: dict[str, dict]):
         tail = (f"Rejection bought by the circuit: {rej:.1f} dB (95 % {rej - half:.1f} to "
                 f"{rej + half:.1f}). With it the film must exceed {b['coupling_db']:.1f} dB re the "
                 "actuator voltage (the thesis's -75 dB, line 796, names no reference).",)
-    head = ["experiment", "circuit", "coupling (dB re 1 V/V) [95 %]", "phase (deg)", "k31 (%)",
-            "noise floor (dB re 1 V)", "structural dominates (Hz)", "tip-motion minimum (Hz)",
-            "struct./coupled at 66.5 Hz (dB)"]
-    return rows, Layout(TITLE, table(lines, head), "4-4", notes=tail, align="llcccclcc")
+    return rows, tail
