@@ -65,40 +65,61 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
         A result the table needs that is missing or defective.
     """
     found = _results_for(manifest, results)
-    printed = printed_cells("5-1")
-    rows: list[dict] = []
-    cell: dict[str, dict] = {}
+    t = _Cells(printed_cells("5-1"))
+    _extrema_cells(t, found)
+    _zeta_cells(t, found)
+    _feedback_cells(t, found, manifest)
+    _ratio_cells(t, found)
+    return t.rows, _layout(t.cell, t.rows)
 
-    def add(cell_id: str, value: float, unit: str, ci, method: str, source: str,
+
+class _Cells:
+    """The table's long-form rows and each cell's value, interval and printed value, as they
+    are added."""
+
+    def __init__(self, printed: dict):
+        self.printed, self.rows, self.cell = printed, [], {}
+
+    def pf(self, cell_id: str) -> float:
+        """The printed value of `cell_id`."""
+        return float(self.printed[cell_id]["value_printed"])
+
+    def add(self, cell_id: str, value: float, unit: str, ci, method: str, source: str,
             from_printed: float | None = None, note: str | None = None) -> None:
-        p = printed[cell_id]["value_printed"]
+        """A cell: its row, with its agreement with the printed value unless `note` says more."""
+        p = self.printed[cell_id]["value_printed"]
         lo, hi = (ci if ci is not None else (None, None))
         text = note if note is not None else agreement(value, lo, hi, p)
-        row = {"cell_id": cell_id, "value": fmt(value), "unit": unit, "ci95_lo": fmt(lo),
-               "ci95_hi": fmt(hi), "printed": p, "from_printed": fmt(from_printed),
-               "method": method, "source": source, "note": text}
-        rows.append(row)
-        cell[cell_id] = {"value": value, "ci": ci, "printed": p}
+        self.rows.append({"cell_id": cell_id, "value": fmt(value), "unit": unit,
+                          "ci95_lo": fmt(lo), "ci95_hi": fmt(hi), "printed": p,
+                          "from_printed": fmt(from_printed), "method": method, "source": source,
+                          "note": text})
+        self.cell[cell_id] = {"value": value, "ci": ci, "printed": p}
 
-    def pf(cell_id: str) -> float:
-        return float(printed[cell_id]["value_printed"])
 
+def _extrema_cells(t: _Cells, found: dict) -> None:
+    """omega_a and omega_b: the extrema of Re H."""
     for key in ("omega_a", "omega_b"):
         for mode, cond in COLS:
             r = found[(mode, cond, "frf")]
             m = r["modes"][0]
             name = "f_a" if key == "omega_a" else "f_b"
-            add(f"T5-1/{key}/mode{mode}/{cond}", m[f"{name}_hz"], "Hz", m[f"{name}_ci95_hz"],
-                f"extremum of Re H ({r['form']}, local rational interpolant), band "
-                f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz", r["source"])
+            t.add(f"T5-1/{key}/mode{mode}/{cond}", m[f"{name}_hz"], "Hz", m[f"{name}_ci95_hz"],
+                  f"extremum of Re H ({r['form']}, local rational interpolant), band "
+                  f"{r['band_hz'][0]:g}-{r['band_hz'][1]:g} Hz", r["source"])
+
+
+def _zeta_cells(t: _Cells, found: dict) -> None:
+    """zeta by Eq. (5-1), checked against Eq. (5-1) on the printed extrema."""
+    printed = t.printed
     for mode, cond in COLS:
         r = found[(mode, cond, "frf")]
         m = r["modes"][0]
         cid = f"T5-1/zeta/mode{mode}/{cond}"
-        recomputed = float(zeta_from_extrema(pf(f"T5-1/omega_a/mode{mode}/{cond}"),
-                                             pf(f"T5-1/omega_b/mode{mode}/{cond}")))
+        recomputed = float(zeta_from_extrema(t.pf(f"T5-1/omega_a/mode{mode}/{cond}"),
+                                             t.pf(f"T5-1/omega_b/mode{mode}/{cond}")))
         note = None
-        if round(recomputed, len(printed[cid]["value_printed"].split(".")[1])) != pf(cid):
+        if round(recomputed, len(printed[cid]["value_printed"].split(".")[1])) != t.pf(cid):
             note = (f"thesis inconsistency: Eq. (5-1) on the printed "
                     f"{printed[f'T5-1/omega_a/mode{mode}/{cond}']['value_printed']}/"
                     f"{printed[f'T5-1/omega_b/mode{mode}/{cond}']['value_printed']} Hz gives "
@@ -106,34 +127,41 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
                     f"comes from unrounded extrema. Reduced here from omega_b = "
                     f"{m['f_b_hz']:.4f} Hz: {m['zeta']:.5f}; "
                     + agreement(m["zeta"], *m["zeta_ci95"], printed[cid]["value_printed"]))
-        add(cid, m["zeta"], "1", m["zeta_ci95"], f"Eq. (5-1); {r['ci_method']}", r["source"],
-            from_printed=recomputed, note=note)
+        t.add(cid, m["zeta"], "1", m["zeta_ci95"], f"Eq. (5-1); {r['ci_method']}", r["source"],
+              from_printed=recomputed, note=note)
+
+
+def _feedback_cells(t: _Cells, found: dict, manifest: Manifest) -> None:
+    """The controlled runs' actuator voltage (peak-to-peak)."""
     for mode in (1, 2):
         r = found.get((mode, "controlled", "actuator"))
-        cid = f"T5-1/feedback/mode{mode}/controlled"
         if r is None:
             raise InputError(f"Table 5-1 needs the actuator voltage of mode {mode}, controlled",
                              manifest.path)
-        add(cid, r["v_pp"], "V (peak-to-peak)", r["v_pp_ci95"], r["detail"], r["source"])
+        t.add(f"T5-1/feedback/mode{mode}/controlled", r["v_pp"], "V (peak-to-peak)",
+              r["v_pp_ci95"], r["detail"], r["source"])
+
+
+def _ratio_cells(t: _Cells, found: dict) -> None:
+    """R = zeta controlled / zeta uncontrolled, checked against the printed zetas' ratio."""
     for mode in (1, 2):
         zc = found[(mode, "controlled", "frf")]["modes"][0]
         zu = found[(mode, "uncontrolled", "frf")]["modes"][0]
         value, lo, hi = _ratio_ci(zc, zu)
         cid = f"T5-1/R/mode{mode}"
-        from_printed = pf(f"T5-1/zeta/mode{mode}/controlled") / pf(
+        from_printed = t.pf(f"T5-1/zeta/mode{mode}/controlled") / t.pf(
             f"T5-1/zeta/mode{mode}/uncontrolled")
         note = None
-        if round(from_printed, 3) != pf(cid):
+        if round(from_printed, 3) != t.pf(cid):
             note = (f"thesis inconsistency: the printed zetas give R = {from_printed:.3f}, not "
-                    f"{printed[cid]['value_printed']}, which follows from unrounded zetas. "
+                    f"{t.printed[cid]['value_printed']}, which follows from unrounded zetas. "
                     f"Reduced here: {value:.3f}; " + agreement(value, lo, hi,
-                                                                printed[cid]["value_printed"]))
-        add(cid, value, "1", (lo, hi), "zeta_controlled / zeta_uncontrolled; interval from the "
-            "two zeta intervals (independent, log-normal)",
-            f"{found[(mode, 'controlled', 'frf')]['source']}; "
-            f"{found[(mode, 'uncontrolled', 'frf')]['source']}", from_printed=from_printed,
-            note=note)
-    return rows, _layout(cell, rows)
+                                                                t.printed[cid]["value_printed"]))
+        t.add(cid, value, "1", (lo, hi), "zeta_controlled / zeta_uncontrolled; interval from the "
+              "two zeta intervals (independent, log-normal)",
+              f"{found[(mode, 'controlled', 'frf')]['source']}; "
+              f"{found[(mode, 'uncontrolled', 'frf')]['source']}", from_printed=from_printed,
+              note=note)
 
 
 _ROWS = [("omega_a", "ω_a (Hz)", ".4f"), ("omega_b", "ω_b (Hz)", ".4f"), ("zeta", "ζ", ".5f")]
