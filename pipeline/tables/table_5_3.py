@@ -91,19 +91,28 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
     est = mode_estimates(manifest, results)
     printed = printed_cells("5-3")
     rows, view = [], {}
+    _estimate_rows(est, printed, rows, view)
+    _voltage_rows(manifest, results, printed, rows, view)
+    _factor_rows(est, printed, rows, view)
+    return rows, _layout(view)
 
-    def method_text(m: dict) -> str:
-        if m["_method"] == "log-decrement":
-            return (f"logarithmic decrement of the free decay ({m['n_cycles']} cycles, "
-                    f"Kalman/RTS-smoothed peaks), band {m['_band'][0]:g}-{m['_band'][1]:g} Hz")
-        leak = ""
-        if m["_terms"]:
-            side = "above" if m["_terms"][0]["side"] == "upper" else "below"
-            leak = (f"; residual terms to order {max(t['power'] for t in m['_terms'])} for the "
-                    f"mode leaking in from {side}")
-        return (f"modal fit of the FRF (modes with residuals{leak}), band {m['_band'][0]:g}-"
-                f"{m['_band'][1]:g} Hz")
 
+def _method_text(m: dict) -> str:
+    """How a mode's estimate was made, for its cells' method column."""
+    if m["_method"] == "log-decrement":
+        return (f"logarithmic decrement of the free decay ({m['n_cycles']} cycles, "
+                f"Kalman/RTS-smoothed peaks), band {m['_band'][0]:g}-{m['_band'][1]:g} Hz")
+    leak = ""
+    if m["_terms"]:
+        side = "above" if m["_terms"][0]["side"] == "upper" else "below"
+        leak = (f"; residual terms to order {max(t['power'] for t in m['_terms'])} for the "
+                f"mode leaking in from {side}")
+    return (f"modal fit of the FRF (modes with residuals{leak}), band {m['_band'][0]:g}-"
+            f"{m['_band'][1]:g} Hz")
+
+
+def _estimate_rows(est: dict, printed: dict, rows: list, view: dict) -> None:
+    """omega_n and zeta open and closed loop of each mode (appended to `rows` and `view`)."""
     for mode in range(1, 5):
         u = est[mode]["uncontrolled"]
         cid = f"T5-3/omega_n/mode{mode}"
@@ -111,7 +120,7 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
         ci = u.get("fn_ci95_hz")
         rows.append({"cell_id": cid, "value": fmt(u["fn_hz"]), "unit": "Hz",
                      "ci95_lo": fmt(ci[0]) if ci else "", "ci95_hi": fmt(ci[1]) if ci else "",
-                     "printed": p, "method": method_text(u) + " (uncontrolled)",
+                     "printed": p, "method": _method_text(u) + " (uncontrolled)",
                      "source": u["_source"], "note": agreement(u["fn_hz"], *(ci or (None, None)), p)})
         view[cid] = (u["fn_hz"], p, ci)
         for cond in ("uncontrolled", "controlled"):
@@ -120,10 +129,15 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
             p = printed[cid]["value_printed"]
             rows.append({"cell_id": cid, "value": fmt(m["zeta"]), "unit": "1",
                          "ci95_lo": fmt(m["zeta_ci95"][0]), "ci95_hi": fmt(m["zeta_ci95"][1]),
-                         "printed": p, "method": method_text(m), "source": m["_source"],
+                         "printed": p, "method": _method_text(m), "source": m["_source"],
                          "note": agreement(m["zeta"], *m["zeta_ci95"], p) +
                          (f"; FLAG {m['_misfit']}" if m["_misfit"] else "")})
             view[cid] = (m["zeta"], p, m["zeta_ci95"])
+
+
+def _voltage_rows(manifest: Manifest, results: dict, printed: dict, rows: list,
+                  view: dict) -> None:
+    """The actuators' voltage amplitudes of the controlled runs."""
     experiments = {mode: SOURCES[mode][0] for mode in SOURCES}
     experiments[3] = "5.2-ystructure-mode2-3"
     for act in (1, 2, 3):
@@ -139,6 +153,11 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
                          "printed": f"{q}{p}", "method": "half the peak-to-peak: " + r["detail"],
                          "source": r["source"], "note": agreement(amp, *ci, p)})
             view[cid] = (amp, f"{q}{p}", None)
+
+
+def _factor_rows(est: dict, printed: dict, rows: list, view: dict) -> None:
+    """The control factor zeta controlled / zeta uncontrolled of each mode, against the text's
+    rounded factors."""
     # the text's factors: "factor of 2" (mode 1), "28.8" and "29" (mode 2), "7.3", "5"
     text = text_values()
     factors = {m: text[f"T5-3/text_factor/mode{m}"]["value_printed"] for m in range(1, 5)}
@@ -155,7 +174,6 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
                      "note": f"the printed zetas give {p_ratio:.3g}; the text says "
                              f"{factors[mode]}" + (" (and 29, line 951)" if mode == 2 else "")})
         view[f"factor{mode}"] = (ratio, factors[mode])
-    return rows, _layout(view)
 
 
 _LAYOUT = [("omega_n (Hz)", "omega_n", ".4f"), ("zeta (uncontrolled)", "zeta_uncontrolled", ".5f"),
