@@ -115,6 +115,35 @@ def _bands(f: np.ndarray, above: np.ndarray) -> tuple[tuple[float, float], ...]:
     return tuple(out)
 
 
+def _separated(f, hf, ha, w, params: dict):
+    """The weighted least-squares separation Vf/V = k31^2 K Va/V + c P, its real unknowns
+    alpha = k31^2, Re c and Im c (complex equations split into real rows): (K Va/V, P, the
+    unknowns, their covariance scaled by the reduced chi-square, that chi-square, its degrees
+    of freedom)."""
+    s = 2j * np.pi * f
+    k = 1.0 / ratio_model(f, params, 1.0)
+    p = params["R_b"] * params["C_f"] * s / (params["R_b"] * params["C_f"] * s + 1)
+    struct = k * ha
+    cols = np.stack([struct, p, 1j * p], axis=1) * w[:, None]
+    a = np.concatenate([cols.real, cols.imag])
+    b = np.concatenate([(hf * w).real, (hf * w).imag])
+    x, *_ = np.linalg.lstsq(a, b, rcond=None)
+    resid = b - a @ x
+    dof = b.size - 3
+    chi2 = float(resid @ resid / dof)
+    return struct, p, x, np.linalg.inv(a.T @ a) * chi2, chi2, dof
+
+
+def _magnitude_interval_db(c: complex, cov_c, q: float) -> tuple[float, float]:
+    """The 95 % interval of 20 log10 |c|, by the delta method on (Re c, Im c) (its lower end
+    held at 1e-3 |c|)."""
+    mag = abs(c)
+    grad = np.array([c.real, c.imag]) / mag if mag > 0 else np.zeros(2)
+    se_mag = float(np.sqrt(grad @ cov_c @ grad))
+    lo_mag = max(mag - q * se_mag, mag * 1e-3)
+    return (float(20 * np.log10(lo_mag)), float(20 * np.log10(mag + q * se_mag)))
+
+
 def cross_coupling(film: FRFRecord, accel: FRFRecord, params: dict, *, drive_v_rms: float,
                    band_hz: tuple[float, float] | None = None) -> CouplingResult:
     """Separate structural and radiative parts of a film sensor's FRF against the actuator.
@@ -165,19 +194,7 @@ def cross_coupling(film: FRFRecord, accel: FRFRecord, params: dict, *, drive_v_r
     n_avg = fr.n_averages or 1
     var = np.abs(hf) ** 2 * (1 - g2) / (2 * n_avg * g2)  # H1 variance (Bendat & Piersol 9.90)
     w = 1.0 / np.sqrt(var + 1e-30 * np.max(np.abs(hf)) ** 2)
-    s = 2j * np.pi * f
-    k = 1.0 / ratio_model(f, params, 1.0)
-    p = params["R_b"] * params["C_f"] * s / (params["R_b"] * params["C_f"] * s + 1)
-    struct = k * ha
-    # real unknowns: alpha = k31^2, Re c, Im c; complex equations split into real rows
-    cols = np.stack([struct, p, 1j * p], axis=1) * w[:, None]
-    a = np.concatenate([cols.real, cols.imag])
-    b = np.concatenate([(hf * w).real, (hf * w).imag])
-    x, *_ = np.linalg.lstsq(a, b, rcond=None)
-    resid = b - a @ x
-    dof = b.size - 3
-    chi2 = float(resid @ resid / dof)
-    cov = np.linalg.inv(a.T @ a) * chi2
+    struct, p, x, cov, chi2, dof = _separated(f, hf, ha, w, params)
     q = float(t_quantile(0.975, dof))
     alpha, c = float(x[0]), complex(x[1], x[2])
     if not alpha > 0:
@@ -187,11 +204,7 @@ def cross_coupling(film: FRFRecord, accel: FRFRecord, params: dict, *, drive_v_r
     k31 = float(np.sqrt(alpha))
     k31_ci = (float(np.sqrt(max(alpha - q * se_alpha, 0.0))), float(np.sqrt(alpha + q * se_alpha)))
     mag = abs(c)
-    # |c| interval by the delta method on (Re c, Im c)
-    grad = np.array([c.real, c.imag]) / mag if mag > 0 else np.zeros(2)
-    se_mag = float(np.sqrt(grad @ cov[1:, 1:] @ grad))
-    lo_mag = max(mag - q * se_mag, mag * 1e-3)
-    ci_db = (float(20 * np.log10(lo_mag)), float(20 * np.log10(mag + q * se_mag)))
+    ci_db = _magnitude_interval_db(c, cov[1:, 1:], q)
     scr = 20 * np.log10(np.abs(alpha * struct) / np.maximum(np.abs(c * p), 1e-300))
     accel_db = 20 * np.log10(np.abs(ha))
     from scipy.signal import find_peaks  # lazily: scipy.signal's import is heavy
