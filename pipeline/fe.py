@@ -280,6 +280,30 @@ def _transformation(deck: Deck, order: list[int], pos: dict[int, np.ndarray]):
     return T
 
 
+def _condensed(Kr, massless, active, source):
+    """Static condensation of the massless DOFs: (G, the DOFs with mass' stiffness), where
+    the massless DOFs follow as G times the others."""
+    if not massless.size:
+        return np.zeros((0, active.size)), 0.5 * (Kr + Kr.T)
+    Koo = Kr[np.ix_(massless, massless)]
+    Koa = Kr[np.ix_(massless, active)]
+    try:
+        G = -scipy.linalg.solve(Koo, Koa, assume_a="sym")
+    except scipy.linalg.LinAlgError:
+        raise InputError("the stiffness of the massless DOFs is singular (a mechanism)",
+                         source) from None
+    Kaa = Kr[np.ix_(active, active)] + Kr[np.ix_(active, massless)] @ G
+    return G, 0.5 * (Kaa + Kaa.T)
+
+
+def _signed(full, n_grids: int, n_modes: int) -> np.ndarray:
+    """The mode shapes (3 DOFs per grid, one column per mode) with a deterministic sign, the
+    largest translation of each positive, as (mode, grid, DOF)."""
+    trans = full.reshape(n_grids, 3, n_modes)[:, :2, :].reshape(-1, n_modes)
+    signs = np.sign(trans[np.argmax(np.abs(trans), axis=0), np.arange(n_modes)])
+    return (full * signs).T.reshape(n_modes, n_grids, 3)
+
+
 def normal_modes(deck: Deck, n_modes: int | None = None, mass: str | None = None) -> Modes:
     """The lowest normal modes of `deck`.
 
@@ -328,19 +352,7 @@ def normal_modes(deck: Deck, n_modes: int | None = None, mass: str | None = None
     if active.size < n_modes:
         raise InputError(f"the model has {active.size} DOFs with mass; {n_modes} modes were asked "
                          "for", deck.source)
-    if massless.size:
-        Koo = Kr[np.ix_(massless, massless)]
-        Koa = Kr[np.ix_(massless, active)]
-        try:
-            G = -scipy.linalg.solve(Koo, Koa, assume_a="sym")
-        except scipy.linalg.LinAlgError:
-            raise InputError("the stiffness of the massless DOFs is singular (a mechanism)",
-                             deck.source) from None
-        Kaa = Kr[np.ix_(active, active)] + Kr[np.ix_(active, massless)] @ G
-    else:
-        G = np.zeros((0, active.size))
-        Kaa = Kr
-    Kaa = 0.5 * (Kaa + Kaa.T)
+    G, Kaa = _condensed(Kr, massless, active, deck.source)
     Maa = Mr[np.ix_(active, active)]
     try:
         lam, phi_a = scipy.linalg.eigh(Kaa, Maa, subset_by_index=(0, n_modes - 1))
@@ -353,12 +365,7 @@ def normal_modes(deck: Deck, n_modes: int | None = None, mass: str | None = None
     q[active] = phi_a
     if massless.size:
         q[massless] = G @ phi_a
-    full = T @ q  # (3 g, n)
-    # a deterministic sign: the largest translation of each mode is positive
-    trans = full.reshape(len(order), 3, n_modes)[:, :2, :].reshape(-1, n_modes)
-    signs = np.sign(trans[np.argmax(np.abs(trans), axis=0), np.arange(n_modes)])
-    full = full * signs
-    shapes = full.T.reshape(n_modes, len(order), 3)
+    shapes = _signed(T @ q, len(order), n_modes)
     lam = np.clip(lam, 0.0, None)
     return Modes(eigenvalue=lam, freq_hz=np.sqrt(lam) / (2 * np.pi), grids=np.asarray(order),
                  xy_m=np.array([pos[g][:2] for g in order]), shapes=shapes, mass=mass)
