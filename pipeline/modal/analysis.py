@@ -222,6 +222,26 @@ def _roving_hammer(fs: FRFSet) -> str:
     return ""
 
 
+def _mode(sub, fit, r: int, refs: dict, n_orders: int):
+    """Mode `r` of the global fit with its intervals and shape (combined over the references
+    where there are several, else from the reference that excites it most), and the shape's
+    vector."""
+    fn, zeta, se_f, se_z = natural(fit.lam[r], fit.lam_cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
+    combined = combined_shape(sub, fit, r, refs) if len(refs) > 1 else None
+    if combined is not None:
+        shape, vec = combined
+        ref = (f"combined over {len(refs)} references (rank-one fit of the residues): "
+               + ", ".join(sub.references[rows[0]].name for rows in refs.values()))
+    else:  # the reference that excites mode r most gives its shape
+        rows = max(refs.values(), key=lambda rows: float(np.sum(
+            np.abs(fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]))))
+        shape, vec = shape_values(sub, fit, r, rows)
+        ref = sub.references[rows[0]].name
+    return ModalMode(fn, (fn - fit.t95 * se_f, fn + fit.t95 * se_f), zeta,
+                     (zeta - fit.t95 * se_z, zeta + fit.t95 * se_z), tuple(shape), ref,
+                     mpc(vec), mpd_deg(vec), n_orders), vec
+
+
 def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
                    n_modes: int | None = None, max_order: int | None = None) -> ModalResult:
     """Poles, damping and mode shapes of the FRF set `fs` in `band_hz`.
@@ -281,21 +301,9 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)
     modes, vectors = [], []
     for r, cluster in enumerate(clusters):
-        fn, zeta, se_f, se_z = natural(fit.lam[r], fit.lam_cov[2 * r:2 * r + 2, 2 * r:2 * r + 2])
-        combined = combined_shape(sub, fit, r, refs) if len(refs) > 1 else None
-        if combined is not None:
-            shape, vec = combined
-            ref = (f"combined over {len(refs)} references (rank-one fit of the residues): "
-                   + ", ".join(sub.references[rows[0]].name for rows in refs.values()))
-        else:  # the reference that excites mode r most gives its shape
-            rows = max(refs.values(), key=lambda rows: float(np.sum(
-                np.abs(fit.theta[rows, 2 * r] + 1j * fit.theta[rows, 2 * r + 1]))))
-            shape, vec = shape_values(sub, fit, r, rows)
-            ref = sub.references[rows[0]].name
+        mode, vec = _mode(sub, fit, r, refs, len(cluster.orders))
+        modes.append(mode)
         vectors.append(vec)
-        modes.append(ModalMode(fn, (fn - fit.t95 * se_f, fn + fit.t95 * se_f), zeta,
-                               (zeta - fit.t95 * se_z, zeta + fit.t95 * se_z), tuple(shape), ref,
-                               mpc(vec), mpd_deg(vec), len(cluster.orders)))
     g, model = sub.g, fit.model
     corr = tuple(float(abs(np.vdot(model[o], g[o])) ** 2 /
                        (np.vdot(g[o], g[o]).real * np.vdot(model[o], model[o]).real))
