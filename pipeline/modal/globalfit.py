@@ -458,6 +458,53 @@ def _prefit(fs: FRFSet, lam: np.ndarray, w: np.ndarray, terms: tuple[tuple[str, 
     return np.where(keep, moved, lam)
 
 
+def _levenberg_marquardt(fs, lam, w, terms, weights, mu: float, max_iter: int):
+    """The poles refined by Levenberg-Marquardt steps on the projected cost, until the
+    Gauss-Newton step's predicted decrease is far below one unit of the chi-square (the
+    residuals are weighted to unit variance) or no step lowers it: (poles, projection, cost,
+    iterations)."""
+    fit = project(fs, lam, w, terms, weights)
+    cost = fit.cost
+    it = 0
+    for it in range(1, max_iter + 1):
+        jj, grad = fit.normal()
+        scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
+        if grad / scale @ np.linalg.lstsq(jj / np.outer(scale, scale), grad / scale,
+                                          rcond=None)[0] < 1e-8 * max(cost, 1.0):
+            break
+        improved = done = False
+        for _ in range(12):
+            trial = _step(fit, lam, mu)
+            if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
+                mu *= 10
+                continue
+            t_fit = project(fs, trial, w, terms, weights)
+            if t_fit.cost < cost:
+                done = cost - t_fit.cost <= 1e-12 * cost
+                lam, fit, cost = trial, t_fit, t_fit.cost
+                mu, improved = max(mu / 10, 1e-12), True
+                break
+            mu *= 10
+        if not improved or done:
+            break
+    return lam, fit, cost, it
+
+
+def _check_poles(fs, lam, w) -> None:
+    """Refuse a fitted pole outside the band or damped beyond the diagram's own bound on a
+    physical candidate (MAX_ZETA)."""
+    for pole in lam:
+        if not (w[0] <= abs(pole) <= w[-1]):
+            raise InputError(f"the fitted pole {abs(pole) / (2 * np.pi):.5g} Hz left the band "
+                             f"{fs.freq_hz[0]:g}..{fs.freq_hz[-1]:g} Hz: the set does not support "
+                             "that mode")
+        zeta = -pole.real / abs(pole)
+        if zeta >= MAX_ZETA:
+            raise InputError(f"the fitted pole at {abs(pole) / (2 * np.pi):.5g} Hz has a "
+                             f"damping ratio of {zeta:.3g}, beyond {MAX_ZETA:g}: a pole that "
+                             "shapes the background, not a mode the set supports")
+
+
 def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
             terms: tuple[tuple[str, int], ...] = (),
             weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> GlobalFit:
@@ -502,43 +549,8 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     mu = 1e-3
     if fs.n_frf >= 2 * PREFIT_FRFS:
         lam = _prefit(fs, lam, w, terms, weights, mu)
-    fit = project(fs, lam, w, terms, weights)
-    cost = fit.cost
-    it = 0
-    for it in range(1, max_iter + 1):
-        jj, grad = fit.normal()
-        scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
-        # the Gauss-Newton step's predicted decrease of the chi-square: far below one unit of
-        # it (the residuals are weighted to unit variance), the fit has converged
-        if grad / scale @ np.linalg.lstsq(jj / np.outer(scale, scale), grad / scale,
-                                          rcond=None)[0] < 1e-8 * max(cost, 1.0):
-            break
-        improved = done = False
-        for _ in range(12):
-            trial = _step(fit, lam, mu)
-            if np.any(trial.real >= 0) or np.any(trial.imag <= 0):
-                mu *= 10
-                continue
-            t_fit = project(fs, trial, w, terms, weights)
-            if t_fit.cost < cost:
-                done = cost - t_fit.cost <= 1e-12 * cost
-                lam, fit, cost = trial, t_fit, t_fit.cost
-                mu, improved = max(mu / 10, 1e-12), True
-                break
-            mu *= 10
-        if not improved or done:
-            break
-    band = (w[0], w[-1])
-    for r_ in range(m):
-        if not (band[0] <= abs(lam[r_]) <= band[1]):
-            raise InputError(f"the fitted pole {abs(lam[r_]) / (2 * np.pi):.5g} Hz left the band "
-                             f"{fs.freq_hz[0]:g}..{fs.freq_hz[-1]:g} Hz: the set does not support "
-                             "that mode")
-        zeta = -lam[r_].real / abs(lam[r_])
-        if zeta >= MAX_ZETA:  # the diagram's own bound on a physical candidate
-            raise InputError(f"the fitted pole at {abs(lam[r_]) / (2 * np.pi):.5g} Hz has a "
-                             f"damping ratio of {zeta:.3g}, beyond {MAX_ZETA:g}: a pole that "
-                             "shapes the background, not a mode the set supports")
+    lam, fit, cost, it = _levenberg_marquardt(fs, lam, w, terms, weights, mu, max_iter)
+    _check_poles(fs, lam, w)
     chi2 = cost / dof
     n_f = w.size
     rho = float(np.mean([lag_one(x) for x in fit.resid]))
