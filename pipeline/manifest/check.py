@@ -360,6 +360,61 @@ def _form(rec: dict, where: str, path: Path) -> str | None:
     return form
 
 
+def _check_id(exp_id: str, where: str, path: Path) -> None:
+    """Refuse an experiment id that is not a simple name, or is reserved by the build folder."""
+    if not _ID.fullmatch(exp_id):
+        raise InputError(f"{where}: the id must be a simple name (letters, digits and "
+                         "'_', '.', '+', '-' after the first; it names the experiment's "
+                         "folder in the build)", path)
+    if exp_id.casefold() in RESERVED_IDS:
+        raise InputError(f"{where}: the id is reserved (the build folder's "
+                         f"{exp_id.casefold()!r}); choose another", path)
+
+
+def _parameters(exp: dict, where: str, path: Path) -> dict:
+    """The experiment's parameters, each a table with a value and a source."""
+    params = exp.get("parameters", {})
+    if not isinstance(params, dict):
+        raise InputError(f"{where}: parameters is not a table", path)
+    for name, p in params.items():
+        if not isinstance(p, dict) or "value" not in p or not isinstance(p.get("source"), str):
+            raise InputError(f"{where}: parameter {name!r} needs a value and a source", path)
+    return params
+
+
+def _recordings(exp: dict, where: str, exp_id: str, inside, path: Path, problems,
+                i: int) -> list:
+    """The experiment's recordings, checked; each one's problems added to `problems` (its
+    experiment `i` and recording number), a twice-named condition and role refused."""
+    recordings = []
+    for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
+        try:
+            recordings += _recording(rec, j, where, exp_id, inside, path)
+        except _Several as several:
+            for err in several.errors:
+                problems.add(err, i, j)
+        except InputError as err:
+            problems.add(err, i, j)
+    keys = [r.key for r in recordings]
+    if len(set(keys)) != len(keys):
+        raise InputError(f"{where}: two recordings share condition and role", path)
+    return recordings
+
+
+def _fields(exp: dict, where: str, path: Path) -> tuple[int, str, list]:
+    """The experiment's first mode number, section and tables, typed."""
+    mode = exp.get("mode", 1)
+    if not isinstance(mode, int) or isinstance(mode, bool):
+        raise InputError(f"{where}: mode = {mode!r} is not a int", path)
+    section = exp.get("section", "")
+    if not isinstance(section, str):
+        raise InputError(f"{where}: section = {section!r} is not a str", path)
+    tables = exp.get("tables", [])
+    if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
+        raise InputError(f"{where}: tables must be a list of table names", path)
+    return mode, section, tables
+
+
 def checked(data: dict, path: Path, blocks=None) -> Manifest:
     """The manifest of the parsed TOML `data` read from `path`, checked; its experiments' tables
     from `blocks` (an iterator, one at a time) where given, else from ``data["experiment"]``.
@@ -410,42 +465,10 @@ def checked(data: dict, path: Path, blocks=None) -> Manifest:
             where = f"experiment {exp_id!r}"
             _known_keys(exp, EXPERIMENT_KEYS, where, path)
             seen.append(_id_hash(exp_id))
-            if not _ID.fullmatch(exp_id):
-                raise InputError(f"{where}: the id must be a simple name (letters, digits and "
-                                 "'_', '.', '+', '-' after the first; it names the experiment's "
-                                 "folder in the build)", path)
-            if exp_id.casefold() in RESERVED_IDS:
-                raise InputError(f"{where}: the id is reserved (the build folder's "
-                                 f"{exp_id.casefold()!r}); choose another", path)
-            params = exp.get("parameters", {})
-            if not isinstance(params, dict):
-                raise InputError(f"{where}: parameters is not a table", path)
-            for name, p in params.items():
-                if not isinstance(p, dict) or "value" not in p or \
-                        not isinstance(p.get("source"), str):
-                    raise InputError(f"{where}: parameter {name!r} needs a value and a source",
-                                     path)
-            recordings = []
-            for j, rec in enumerate(_need(exp, "recording", list, where, path), start=1):
-                try:
-                    recordings += _recording(rec, j, where, exp_id, inside, path)
-                except _Several as several:
-                    for err in several.errors:
-                        problems.add(err, i, j)
-                except InputError as err:
-                    problems.add(err, i, j)
-            keys = [r.key for r in recordings]
-            if len(set(keys)) != len(keys):
-                raise InputError(f"{where}: two recordings share condition and role", path)
-            mode = exp.get("mode", 1)
-            if not isinstance(mode, int) or isinstance(mode, bool):
-                raise InputError(f"{where}: mode = {mode!r} is not a int", path)
-            section = exp.get("section", "")
-            if not isinstance(section, str):
-                raise InputError(f"{where}: section = {section!r} is not a str", path)
-            tables = exp.get("tables", [])
-            if not isinstance(tables, list) or not all(isinstance(t, str) for t in tables):
-                raise InputError(f"{where}: tables must be a list of table names", path)
+            _check_id(exp_id, where, path)
+            params = _parameters(exp, where, path)
+            recordings = _recordings(exp, where, exp_id, inside, path, problems, i)
+            mode, section, tables = _fields(exp, where, path)
             experiments.add(Experiment(
                 id=exp_id, section=intern(section), title=_need(exp, "title", str, where, path),
                 mode=mode, tables=tuple(tables), parameters=params, recordings=tuple(recordings)))
