@@ -245,6 +245,48 @@ def _stability(fn: np.ndarray, zeta: np.ndarray, shapes: np.ndarray,
     return codes
 
 
+def _resolved_only(stable: list, resolved_hz) -> tuple[list, str]:
+    """The stable poles inside `resolved_hz` (all where it is None), and what was left out."""
+    if resolved_hz is None:
+        return stable, ""
+    outside = [p for p in stable if not resolved_hz[0] <= p.fn_hz <= resolved_hz[1]]
+    inside = [p for p in stable if resolved_hz[0] <= p.fn_hz <= resolved_hz[1]]
+    if not outside:
+        return inside, ""
+    lo, hi = min(p.fn_hz for p in outside), max(p.fn_hz for p in outside)
+    at = f"{lo:.5g} Hz" if f"{lo:.5g}" == f"{hi:.5g}" else f"{lo:.5g}..{hi:.5g} Hz"
+    return inside, (f"; {len(outside)} stable pole(s) at {at} left out: within {EDGE_LINES} "
+                    "lines of the band's ends, where the lines do not resolve a mode")
+
+
+def _clusters(stable: list) -> list:
+    """The stable poles clustered across orders (single linkage on |df| / f + |dzeta| / zeta /
+    10 + (1 - MAC), cut at CLUSTER_CUT), the clusters with poles at the most orders first; each
+    starts from its member nearest its median."""
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    if len(stable) == 1:
+        groups = np.array([1])
+    else:
+        fn = np.array([p.fn_hz for p in stable])
+        zeta = np.array([p.zeta for p in stable])
+        i, j = np.triu_indices(len(stable), 1)                 # scipy's condensed order
+        d = (np.abs(fn[i] - fn[j]) / np.maximum(fn[i], fn[j]) +
+             0.1 * np.abs(zeta[i] - zeta[j]) / np.maximum(zeta[i], zeta[j]) +
+             (1 - mac_matrix([p.shape for p in stable])[i, j]))
+        groups = fcluster(linkage(d, method="single"), CLUSTER_CUT, criterion="distance")
+    clusters = []
+    for g in np.unique(groups):
+        members = [p for p, k in zip(stable, groups) if k == g]
+        orders = tuple(sorted({p.order for p in members}))
+        fn = float(np.median([p.fn_hz for p in members]))
+        zeta = float(np.median([p.zeta for p in members]))
+        start = min(members, key=lambda p: abs(p.fn_hz - fn) / fn + abs(p.zeta - zeta) / zeta)
+        clusters.append(Cluster(fn, zeta, len(members), orders, start))
+    clusters.sort(key=lambda c: -len(c.orders))
+    return clusters
+
+
 def select(diagram: list[list[Pole]], n_modes: int | None = None,
            resolved_hz: tuple[float, float] | None = None
            ) -> tuple[list[Cluster], str, list[Cluster]]:
@@ -280,42 +322,13 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None,
     InputError
         Where no (or fewer than `n_modes`) clusters of stable poles exist.
     """
-    from scipy.cluster.hierarchy import fcluster, linkage
-
     stable = [p for order in diagram for p in order if p.code == "s"]
     n_orders = len(diagram)
-    edge = ""
-    if resolved_hz is not None:
-        outside = [p for p in stable if not resolved_hz[0] <= p.fn_hz <= resolved_hz[1]]
-        stable = [p for p in stable if resolved_hz[0] <= p.fn_hz <= resolved_hz[1]]
-        if outside:
-            lo, hi = min(p.fn_hz for p in outside), max(p.fn_hz for p in outside)
-            at = f"{lo:.5g} Hz" if f"{lo:.5g}" == f"{hi:.5g}" else f"{lo:.5g}..{hi:.5g} Hz"
-            edge = (f"; {len(outside)} stable pole(s) at {at} left out: within {EDGE_LINES} "
-                    "lines of the band's ends, where the lines do not resolve a mode")
+    stable, edge = _resolved_only(stable, resolved_hz)
     if not stable:
         raise InputError(f"no pole is stable in frequency, damping and shape over the "
                          f"{n_orders} model orders: the band holds no mode the set resolves")
-    if len(stable) == 1:
-        groups = np.array([1])
-    else:
-        fn = np.array([p.fn_hz for p in stable])
-        zeta = np.array([p.zeta for p in stable])
-        i, j = np.triu_indices(len(stable), 1)                 # scipy's condensed order
-        d = (np.abs(fn[i] - fn[j]) / np.maximum(fn[i], fn[j]) +
-             0.1 * np.abs(zeta[i] - zeta[j]) / np.maximum(zeta[i], zeta[j]) +
-             (1 - mac_matrix([p.shape for p in stable])[i, j]))
-        groups = fcluster(linkage(d, method="single"), CLUSTER_CUT,
-                          criterion="distance")
-    clusters = []
-    for g in np.unique(groups):
-        members = [p for p, k in zip(stable, groups) if k == g]
-        orders = tuple(sorted({p.order for p in members}))
-        fn = float(np.median([p.fn_hz for p in members]))
-        zeta = float(np.median([p.zeta for p in members]))
-        start = min(members, key=lambda p: abs(p.fn_hz - fn) / fn + abs(p.zeta - zeta) / zeta)
-        clusters.append(Cluster(fn, zeta, len(members), orders, start))
-    clusters.sort(key=lambda c: -len(c.orders))
+    clusters = _clusters(stable)
     if n_modes is None:
         chosen = [c for c in clusters if len(c.orders) >= CLUSTER_SHARE * n_orders]
         rule = f"clusters with stable poles at >= {CLUSTER_SHARE:.0%} of the {n_orders} orders"
