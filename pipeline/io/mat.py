@@ -65,61 +65,69 @@ def _check_level5(data: bytes) -> None:
     """
     if data[126:128] not in (b"IM", b"MI"):
         raise InputError("cannot be read as a MAT-file (its header has no endian mark 'IM')")
-    end = "<" if data[126:128] == b"IM" else ">"
+    _Level5("<" if data[126:128] == b"IM" else ">").tags(data, 128, len(data), 0, 0)
 
-    def tags(buf: bytes, start: int, stop: int, base: int, depth: int) -> list:
+
+class _Level5:
+    """The element walk of :func:`_check_level5` in the byte order `end` (``<`` or ``>``)."""
+
+    def __init__(self, end: str):
+        self.end = end
+
+    def tags(self, buf: bytes, start: int, stop: int, base: int, depth: int) -> list:
+        """(data type, body offset, size) of each element in buf[start:stop], each checked,
+        arrays and compressed elements walked into (`base`: the buffer's offset in the file)."""
         out, pos = [], start
         while pos < stop:
-            if stop - pos < 8:
-                raise InputError(f"MAT-file element at byte {base + pos} is truncated")
-            word, size = struct.unpack(end + "II", buf[pos:pos + 8])
-            if word >> 16:  # small element: size in the upper half, data in the next 4 bytes
-                kind, size, body, nxt = word & 0xFFFF, word >> 16, pos + 4, pos + 8
-                if size > 4:
-                    raise InputError(f"MAT-file element at byte {base + pos}: a small element "
-                                     f"of {size} bytes")
-            else:
-                kind, body = word, pos + 8
-                nxt = body + (size if kind == 15 else (size + 7) // 8 * 8)
-            if kind not in _MI_SIZES:
-                raise InputError(f"MAT-file element at byte {base + pos} has data type {kind}, "
-                                 "which the format does not define")
-            if body + size > stop:
-                raise InputError(f"MAT-file element at byte {base + pos} claims {size} bytes, "
-                                 "beyond its container (truncated or corrupt)")
-            if kind not in (14, 15) and size % _MI_SIZES[kind]:
-                raise InputError(f"MAT-file element at byte {base + pos}: {size} bytes is no "
-                                 f"whole number of type-{kind} values")
+            kind, body, size, nxt = self._tag(buf, pos, stop, base)
             out.append((kind, body, size))
             if kind == 14:
-                matrix(buf, body, body + size, base, depth)
+                self.matrix(buf, body, body + size, base, depth)
             elif kind == 15:
                 if depth > 0:
                     raise InputError(f"MAT-file element at byte {base + pos}: nested compression")
-                z = zlib.decompressobj()
-                try:
-                    inner = z.decompress(buf[body:body + size], MAX_INFLATED)
-                except zlib.error as err:
-                    raise InputError(f"MAT-file element at byte {base + pos} does not "
-                                     f"decompress ({err})") from None
-                if z.unconsumed_tail:
-                    raise InputError(f"MAT-file element at byte {base + pos} inflates beyond "
-                                     f"{MAX_INFLATED} bytes")
-                tags(inner, 0, len(inner), base + body, depth + 1)
+                inner = _inflated(buf[body:body + size], base + pos)
+                self.tags(inner, 0, len(inner), base + body, depth + 1)
             pos = nxt
         return out
 
-    def matrix(buf: bytes, start: int, stop: int, base: int, depth: int) -> None:
+    def _tag(self, buf: bytes, pos: int, stop: int, base: int) -> tuple[int, int, int, int]:
+        """The element tag at `pos`, checked: (data type, body offset, size, next offset)."""
+        if stop - pos < 8:
+            raise InputError(f"MAT-file element at byte {base + pos} is truncated")
+        word, size = struct.unpack(self.end + "II", buf[pos:pos + 8])
+        if word >> 16:  # small element: size in the upper half, data in the next 4 bytes
+            kind, size, body, nxt = word & 0xFFFF, word >> 16, pos + 4, pos + 8
+            if size > 4:
+                raise InputError(f"MAT-file element at byte {base + pos}: a small element "
+                                 f"of {size} bytes")
+        else:
+            kind, body = word, pos + 8
+            nxt = body + (size if kind == 15 else (size + 7) // 8 * 8)
+        if kind not in _MI_SIZES:
+            raise InputError(f"MAT-file element at byte {base + pos} has data type {kind}, "
+                             "which the format does not define")
+        if body + size > stop:
+            raise InputError(f"MAT-file element at byte {base + pos} claims {size} bytes, "
+                             "beyond its container (truncated or corrupt)")
+        if kind not in (14, 15) and size % _MI_SIZES[kind]:
+            raise InputError(f"MAT-file element at byte {base + pos}: {size} bytes is no "
+                             f"whole number of type-{kind} values")
+        return kind, body, size, nxt
+
+    def matrix(self, buf: bytes, start: int, stop: int, base: int, depth: int) -> None:
+        """Check an array element: its flags, dimensions, name and data parts."""
         if stop == start:
             return  # an empty array
-        sub = tags(buf, start, stop, base, depth) if depth < 32 else None
+        sub = self.tags(buf, start, stop, base, depth) if depth < 32 else None
         if sub is None:
             raise InputError("MAT-file arrays nest too deeply")
         if len(sub) < 3 or sub[0][0] != 6 or sub[1][0] != 5:
             raise InputError(f"MAT-file array at byte {base + start} lacks its flags, "
                              "dimensions or name")
-        flags = struct.unpack(end + "I", buf[sub[0][1]:sub[0][1] + 4])[0]
-        dims = np.frombuffer(buf, dtype=end + "i4", count=sub[1][2] // 4, offset=sub[1][1])
+        flags = struct.unpack(self.end + "I", buf[sub[0][1]:sub[0][1] + 4])[0]
+        dims = np.frombuffer(buf, dtype=self.end + "i4", count=sub[1][2] // 4,
+                             offset=sub[1][1])
         if np.any(dims < 0):
             raise InputError(f"MAT-file array at byte {base + start} has negative dimensions")
         cls, complex_ = flags & 0xFF, bool(flags & 0x0800)
@@ -138,7 +146,17 @@ def _check_level5(data: bytes) -> None:
                                      f"{size} bytes, its dimensions {tuple(dims)} need "
                                      f"{count} values")
 
-    tags(data, 128, len(data), 0, 0)
+
+def _inflated(body: bytes, at: int) -> bytes:
+    """A compressed element's content, at most MAX_INFLATED bytes (`at`: its byte offset)."""
+    z = zlib.decompressobj()
+    try:
+        inner = z.decompress(body, MAX_INFLATED)
+    except zlib.error as err:
+        raise InputError(f"MAT-file element at byte {at} does not decompress ({err})") from None
+    if z.unconsumed_tail:
+        raise InputError(f"MAT-file element at byte {at} inflates beyond {MAX_INFLATED} bytes")
+    return inner
 
 
 def _vector(value) -> np.ndarray | None:
