@@ -37,6 +37,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.poles import damped_rad_s, pole_rad_s
 
 
 def jacobian(model: Callable[[np.ndarray], np.ndarray], theta: np.ndarray,
@@ -167,7 +168,7 @@ def modal_frf(freq_hz: np.ndarray, theta: np.ndarray, n_modes: int, residuals: b
     h = np.zeros(w.size, dtype=complex)
     for r in range(n_modes):
         wn = 2 * np.pi * fn[r]
-        lam = -zeta[r] * wn + 1j * wn * np.sqrt(1 - zeta[r] ** 2)
+        lam = pole_rad_s(wn, zeta[r])
         a = c[2 * r] + 1j * c[2 * r + 1]
         h += a / (s - lam) + np.conj(a) / (s - np.conj(lam))
     if residuals:
@@ -197,7 +198,7 @@ def modal_constant(fn_hz: float, zeta: float, k_static: float = 1.0) -> complex:
         A, m/(N s).
     """
     wn = 2 * np.pi * fn_hz
-    wd = wn * np.sqrt(1 - zeta ** 2)
+    wd = damped_rad_s(wn, zeta)
     return complex(0.0, -wn ** 2 / k_static / (2 * wd))
 
 
@@ -318,7 +319,7 @@ def switch_off_decay(t_s: np.ndarray, theta: np.ndarray) -> np.ndarray:
     b, c_, ff, t_off, zeta, fn, off = theta
     wf = 2 * np.pi * ff
     wn = 2 * np.pi * fn
-    sig, wd = zeta * wn, wn * np.sqrt(1 - zeta ** 2)
+    sig, wd = zeta * wn, damped_rad_s(wn, zeta)
     x0 = b * np.cos(wf * t_off) + c_ * np.sin(wf * t_off)
     v0 = wf * (-b * np.sin(wf * t_off) + c_ * np.cos(wf * t_off))
     tau = np.maximum(t_s - t_off, 0.0)

@@ -26,6 +26,7 @@ import numpy as np
 from pipeline.damping.fit import fit_modes, probe_modes
 from pipeline.damping.lines import half_power_bounds
 from pipeline.errors import InputError, listed
+from pipeline.poles import pole_rad_s
 from pipeline.records import FRFRecord, fields_dict, plain
 
 
@@ -115,7 +116,7 @@ def _mode_terms(freq_hz: np.ndarray, peaks: list, motion_order: int) -> np.ndarr
     g = np.zeros(freq_hz.size, complex)
     for _, m in peaks:
         wn = 2 * np.pi * m.fn_hz
-        lam = complex(-m.zeta * wn, wn * np.sqrt(1 - m.zeta ** 2))
+        lam = complex(pole_rad_s(wn, m.zeta))
         g += m.modal_constant / (s - lam) + np.conj(m.modal_constant) / (s - np.conj(lam))
     return g * s ** motion_order
 

@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from pipeline.damping.lines import half_power_bounds
+from pipeline.poles import pole_rad_s
 from pipeline.records import FRFRecord
 
 def receptance_like(frf: FRFRecord) -> tuple[np.ndarray, np.ndarray, int]:
@@ -46,7 +47,7 @@ def _basis(w: np.ndarray, fn: np.ndarray, zeta: np.ndarray) -> np.ndarray:
     """Complex columns for A_r (as real + imag parts), R0, R2 and U2: shape (n, 2N + 3)."""
     s = 1j * w[:, None]
     wn = 2 * np.pi * fn[None, :]
-    lam = -zeta[None, :] * wn + 1j * wn * np.sqrt(1 - zeta[None, :] ** 2)
+    lam = pole_rad_s(wn, zeta[None, :])
     # A (a + j b): a * (1/(s-lam) + 1/(s-lam*)) + b * (j/(s-lam) - j/(s-lam*))
     p, q = 1 / (s - lam), 1 / (s - np.conj(lam))
     n = fn.size
@@ -161,7 +162,7 @@ def peak_poles(w, g, n_modes):
     for k in keep:
         lo, hi = half_power_bounds(mag, k)
         zeta = max((w[hi] - w[lo]) / (2 * w[k]), 1e-4)
-        poles.append(-zeta * w[k] + 1j * w[k] * np.sqrt(1 - zeta ** 2))
+        poles.append(pole_rad_s(w[k], zeta))
     return poles
 
 
@@ -220,7 +221,7 @@ def _model(x: np.ndarray, s: np.ndarray, nm: int, rc: np.ndarray) -> np.ndarray:
     out = rc @ (c[2 * nm::2] + 1j * c[2 * nm + 1::2])
     for r in range(nm):
         wn = 2 * np.pi * fn[r]
-        lam = complex(-zeta[r] * wn, wn * np.sqrt(1 - zeta[r] ** 2))
+        lam = complex(pole_rad_s(wn, zeta[r]))
         a = complex(c[2 * r], c[2 * r + 1])
         out = out + a / (s - lam) + a.conjugate() / (s - lam.conjugate())
     return out

@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.poles import damped_rad_s
 from pipeline.records import FRFRecord, TimeRecord
 from pipeline.spectral.impact import Hit, default_segment, impact_spectra
 from pipeline.spectral.lpm import HALF_N, lpm
@@ -256,6 +257,6 @@ def exponential_correction(fn_hz: float, zeta: float, exp_tau_s: float) -> tuple
     """
     wn = 2 * np.pi * fn_hz
     sigma = zeta * wn - 1.0 / exp_tau_s
-    wd = wn * np.sqrt(1.0 - zeta ** 2)
+    wd = damped_rad_s(wn, zeta)
     w0 = float(np.hypot(sigma, wd))
     return w0 / (2 * np.pi), float(sigma / w0)

@@ -30,6 +30,7 @@ import numpy as np
 from pipeline.damping.chain import Chain, chain_of, kernel, smoothed
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
+from pipeline.poles import damped_rad_s
 from pipeline.records import Channel, FRFRecord
 from pipeline.spectral import exponential_correction
 
@@ -68,7 +69,7 @@ def _model(out: dict, method: str, frf: FRFRecord):
         ms = []
         for m, (fn, z) in zip(base["modes"], modes):
             # the real part's mode: 1 / (s^2 + 2 zeta wn s + wn^2), residue -j / (2 wd)
-            wd = 2 * np.pi * fn * np.sqrt(1 - z ** 2)
+            wd = damped_rad_s(2 * np.pi * fn, z)
             ms.append(dict(m, fn_hz=fn, zeta=z) if method == "fit" else
                       {"fn_hz": fn, "zeta": z, "modal_constant": [0.0, -0.5 / wd]})
         return model_frf(freq_hz, ms, base, order)
