@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import numpy as np
+
 
 @lru_cache(maxsize=512)
 def t_quantile(p: float, dof: int) -> float:
@@ -62,8 +64,6 @@ def lag_one(resid) -> float:
     float
         rho in [-1, 1].
     """
-    import numpy as np
-
     r = np.asarray(resid)
     power = float(np.vdot(r, r).real)
     return float(np.vdot(r[:-1], r[1:]).real / power) if power > 0 else 0.0
@@ -84,8 +84,6 @@ def lag_k(resid, k: int) -> float:
     float
         rho in [-1, 1]; 0 where the sequence is shorter than the lag or all zero.
     """
-    import numpy as np
-
     r = np.asarray(resid)
     power = float(np.vdot(r, r).real)
     return float(np.vdot(r[:-k], r[k:]).real / power) if power > 0 and r.size > k else 0.0
@@ -106,8 +104,6 @@ def line_leverage(jac):
     ndarray, shape (n,)
         The leverages, in [0, 1].
     """
-    import numpy as np
-
     norms = np.linalg.norm(jac, axis=0)
     js = jac / np.where(norms > 0, norms, 1.0)
     hat = np.einsum("ij,jk,ik->i", js, np.linalg.pinv(js.T @ js), js)
@@ -139,8 +135,6 @@ def hac_covariance(jac, fun, lags: int, leverage: bool = False):
     ndarray, shape (p, p)
         The covariance, with the small-sample factor 2 n / (2 n - p).
     """
-    import numpy as np
-
     two_n, p = jac.shape
     n = two_n // 2
     norms = np.linalg.norm(jac, axis=0)
@@ -232,8 +226,6 @@ def gauss_newton_covariance(jac, scale: float = 1.0):
     numpy.linalg.LinAlgError
         Where the pseudo-inverse fails.
     """
-    import numpy as np
-
     norms = np.linalg.norm(jac, axis=0)
     norms = np.where(norms > 0, norms, 1.0)
     js = jac / norms

@@ -10,6 +10,8 @@ J. E. Bailey, S.M. thesis, MIT, 1988, Section 2.1; equations re-typed in
 
 from __future__ import annotations
 
+import numpy as np
+
 from pipeline.errors import InputError
 
 
@@ -214,8 +216,6 @@ def ratio_model(freq_hz, params: dict, k31: float):
     ndarray of complex
         Va / Vf, V/V.
     """
-    import numpy as np
-
     s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
     q0 = charge_constant_for(params, k31)
     h = -params["G_a"] * s / q0 * (params["R_b"] * params["C_f"] * s + 1) / params["R_b"]

@@ -12,6 +12,8 @@ from dataclasses import replace
 from hashlib import blake2b
 from pathlib import Path
 
+import numpy as np
+
 from pipeline.errors import InputError
 from pipeline.manifest.model import (FRF_KEYS, MEASURED, METHODS, Experiment, Manifest,
                                      Recording, frf_settings)
@@ -493,7 +495,6 @@ def _twice(hashes: array, done, failed: dict, problems: "_Problems", path: Path)
     where two hashes are equal are the experiments read again, to name the twins."""
     if len(hashes) < 2:
         return
-    import numpy as np
 
     h = np.frombuffer(hashes, dtype=np.uint64)
     h.sort()

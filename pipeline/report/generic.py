@@ -11,6 +11,8 @@ from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from pipeline.errors import InputError
 from pipeline.manifest import Manifest
 from pipeline.report.figures import RECORDING_FIGURES, TREND_FIGURE, _figure_name
@@ -249,8 +251,6 @@ def _median_range(values: array) -> tuple[float, float, float]:
     least and greatest of `values` (``array("d")``, not empty), from one partitioned copy of 8
     bytes a value (sorting them as Python floats took 32 bytes a value, 3 MB at 10^5 rows).
     """
-    import numpy as np
-
     n = len(values)
     i = n // 2
     part = np.partition(np.frombuffer(values, dtype=np.float64), sorted({0, i - (n % 2 == 0), i,

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from pipeline.errors import InputError
 from pipeline.stages.common import (MODES_COHERENCE_MIN, N_BOOT, PROMINENCE_DB, SEED, assumed,
                                     noise_model, stamp)
@@ -364,8 +366,6 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
         The JSON object of ``pipeline modes``: ``modes`` (fn_hz, zeta, intervals) and
         ``rejected`` (peak_hz and why).
     """
-    import numpy as np
-
     from pipeline.peaks import search_modes
 
     try:

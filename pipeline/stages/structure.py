@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from pipeline.errors import InputError
 from pipeline.stages.common import stamp
 
@@ -124,8 +126,6 @@ def simulate(manifest, recording, est: dict[int, dict[str, dict]]) -> dict:
     dict
         :meth:`pipeline.simulate.Simulation.to_dict` with the measured frequencies and sources.
     """
-    import numpy as np
-
     from pipeline import simulate as sim
     from pipeline.fe import normal_modes
     from pipeline.io import bdf
