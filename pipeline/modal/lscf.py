@@ -161,18 +161,7 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     # the rows' products y_i^T y_i / w_o summed over the FRFs, then run over the rows
     Yw = np.transpose(Y / np.sqrt(weight)[:, None, None], (1, 0, 2))    # (rows, n_frf, cols)
     run = np.cumsum(np.transpose(Yw, (0, 2, 1)) @ Yw, axis=0)          # (rows, cols, cols)
-    denominators = []                                          # (order, a) of each order
-    for n in range(2, min(n_max, usable - 1) + 1, 2):
-        M = T[:n + 1, :n + 1] - run[n, :n + 1, :n + 1]
-        # M is T less the numerators' share, which cancels most of it, so M carries the
-        # rounding of T (whose diagonal is t_0): the same ridge, just above that rounding, keeps
-        # a short arc's nearly singular M solvable
-        m_ridge = RIDGE * (n + 1) * np.finfo(float).eps * float(T[0, 0])
-        try:
-            a = np.append(np.linalg.solve(M[:n, :n] + m_ridge * np.eye(n), -M[:n, n]), 1.0)
-        except np.linalg.LinAlgError:
-            continue
-        denominators.append((n, a))
+    denominators = _denominators(T, run, n_max, usable)
     # Y_o a of every FRF and order in one product over Y's rows (each a padded with zeros to
     # the highest order's columns): (n_frf x rows, cols) @ (cols, orders)
     padded = np.zeros((size, len(denominators)))
@@ -187,19 +176,44 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
         # numerators beta_o = -R^-1 S_o a = -L^-T (Y_o a)
         beta = -solve_triangular(L[:n + 1, :n + 1], y_a[:, :n + 1, k].T, lower=True,
                                  trans="T", check_finite=False).T      # (n_frf, n+1)
-        wn = np.abs(lam)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            zeta = -lam.real / wn
-        fn = wn / (2 * np.pi)
-        keep = np.flatnonzero((lam.imag > 0) & (wn != 0) & (zeta > 0) & (zeta < MAX_ZETA) &
-                              (fs.freq_hz[0] <= fn) & (fn <= f_hi))
-        shapes = beta @ (z[keep, None] ** np.arange(n + 1)).T    # N_o(z_p), up to scale
-        f_now, z_now = fn[keep], zeta[keep]
-        codes = _stability(f_now, z_now, shapes, before)
-        before = (f_now, z_now, shapes)
-        out.append([Pole(n, float(f_now[i]), float(z_now[i]), codes[i], shapes[:, i])
-                    for i in range(keep.size)])
+        poles_n, before = _order_poles(n, z, lam, beta, (float(fs.freq_hz[0]), f_hi), before)
+        out.append(poles_n)
     return out
+
+
+def _denominators(T, run, n_max: int, usable: int) -> list:
+    """(order, denominator coefficients with a_n = 1) of every even order the reduced normal
+    equations M a = 0 solve, M = T less the numerators' share (its leading block)."""
+    denominators = []
+    for n in range(2, min(n_max, usable - 1) + 1, 2):
+        M = T[:n + 1, :n + 1] - run[n, :n + 1, :n + 1]
+        # M is T less the numerators' share, which cancels most of it, so M carries the
+        # rounding of T (whose diagonal is t_0): the same ridge, just above that rounding, keeps
+        # a short arc's nearly singular M solvable
+        m_ridge = RIDGE * (n + 1) * np.finfo(float).eps * float(T[0, 0])
+        try:
+            a = np.append(np.linalg.solve(M[:n, :n] + m_ridge * np.eye(n), -M[:n, n]), 1.0)
+        except np.linalg.LinAlgError:
+            continue
+        denominators.append((n, a))
+    return denominators
+
+
+def _order_poles(n: int, z, lam, beta, band_hz, before):
+    """The poles of order `n` in the band with 0 < zeta < MAX_ZETA, each with its shape (the
+    numerators at its z) and its stability code against the order `before`: (poles, this
+    order's (fn, zeta, shapes) for the next)."""
+    wn = np.abs(lam)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = -lam.real / wn
+    fn = wn / (2 * np.pi)
+    keep = np.flatnonzero((lam.imag > 0) & (wn != 0) & (zeta > 0) & (zeta < MAX_ZETA) &
+                          (band_hz[0] <= fn) & (fn <= band_hz[1]))
+    shapes = beta @ (z[keep, None] ** np.arange(n + 1)).T    # N_o(z_p), up to scale
+    f_now, z_now = fn[keep], zeta[keep]
+    codes = _stability(f_now, z_now, shapes, before)
+    return ([Pole(n, float(f_now[i]), float(z_now[i]), codes[i], shapes[:, i])
+             for i in range(keep.size)], (f_now, z_now, shapes))
 
 
 def _roots(a: np.ndarray) -> np.ndarray:
