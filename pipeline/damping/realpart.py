@@ -396,6 +396,35 @@ def _leak_widened(theta, draws, order, u, wc, zs, ok, values, cis, n_boot: int, 
         "the band with its neighbour (the modal fit) for the mode's damping")
 
 
+def _line_sigma(sub: FRFRecord, w, h):
+    """Each line's noise in the unit the real part reads (a mobility's divided by omega), with
+    its floor of 1e-9 of the largest |H|, how it was found and that floor."""
+    sigma, how = line_noise(sub)
+    if sub.motion_order == 1:
+        sigma = sigma / w  # noise of H / (j omega)
+    floor = 1e-9 * float(np.max(np.abs(h)))
+    return np.maximum(sigma, floor), how, floor
+
+
+def _replicated_extrema(draws, order, start, u, wc, n_boot: int, band, src):
+    """The extrema (Hz) of each resampled model and which replicates kept both; refused where
+    more than 5 % lose them (the noise hides the extrema)."""
+    fa, fb, ok = _extrema_hz(draws, order, start, float(u[0]), float(u[-1]), wc)
+    failed = int((~ok).sum())
+    if failed > 0.05 * n_boot:
+        raise InputError(
+            f"the extrema of Re H in band {band[0]:g}..{band[1]:g} Hz are not resolved above the "
+            f"noise: {failed} of {n_boot} resampled models lose them", src)
+    return fa, fb, ok
+
+
+def _held(values, estimate: float) -> tuple[float, float]:
+    """The 95 % interval of the replicates `values`, holding `estimate` at least to the accuracy
+    of the root search (noise-free lines give the resampled models all alike)."""
+    lo, hi = _ci(values)
+    return (min(lo, estimate * (1 - ROUNDOFF)), max(hi, estimate * (1 + ROUNDOFF)))
+
+
 def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: int = 2000,
                       seed: int = 0, min_lines_between: int = 2) -> RealPartResult:
     """Damping ratio of the mode in `band_hz` from the extrema of Re H, Eq. (5-1).
@@ -444,11 +473,7 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
         raise InputError(f"band {lo:g}..{hi:g} Hz holds {f.size} lines; the local model of the mode "
                          f"needs at least {N_PARAMS + 4}", src)
     k_pk = _lone_peak(f, h, lo, hi, src)
-    sigma, how = line_noise(sub)
-    if sub.motion_order == 1:
-        sigma = sigma / w  # noise of H / (j omega)
-    floor = 1e-9 * float(np.max(np.abs(h)))
-    sigma = np.maximum(sigma, floor)
+    sigma, how, floor = _line_sigma(sub, w, h)
     wc = float(w[k_pk])
     u = w / wc
     k_lo, k_hi = half_power_bounds(np.abs(h), k_pk)
@@ -467,26 +492,17 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     # makes it exceed one), each replicate's extrema found as roots again
     draws = _resampled(theta, _covariance(frf, jac, fun, chi2, grown, (lo, hi), src), n_boot,
                        seed)
-    fa_draws, fb_draws, ok = _extrema_hz(draws, order, (u_max, u_min), float(u[0]),
-                                         float(u[-1]), wc)
-    failed = int((~ok).sum())
-    if failed > 0.05 * n_boot:
-        raise InputError(
-            f"the extrema of Re H in band {lo:g}..{hi:g} Hz are not resolved above the noise: "
-            f"{failed} of {n_boot} resampled models lose them", src)
+    fa_draws, fb_draws, ok = _replicated_extrema(draws, order, (u_max, u_min), u, wc, n_boot,
+                                                 (lo, hi), src)
     zs = zeta_from_extrema(fa_draws[ok], fb_draws[ok])
     _same_with_a_straight_residual(straight, zs, zeta, wc, (lo, hi), src)
-    fns = fn_from_extrema(fa_draws[ok], fb_draws[ok], order)
-    # the intervals hold the values at least to the accuracy of their root search (noise-free
-    # lines give the resampled models all alike)
-    zeta_ci = (min(_ci(zs)[0], zeta * (1 - ROUNDOFF)), max(_ci(zs)[1], zeta * (1 + ROUNDOFF)))
-    fn_ci = (min(_ci(fns)[0], fn * (1 - ROUNDOFF)), max(_ci(fns)[1], fn * (1 + ROUNDOFF)))
+    zeta_ci, fn_ci = _held(zs, zeta), _held(fn_from_extrema(fa_draws[ok], fb_draws[ok], order), fn)
     zeta_ci, fn_ci, leak = _leak_widened(theta, draws, order, u, wc, zs, ok, (zeta, fn),
                                          (zeta_ci, fn_ci), n_boot, (lo, hi), src)
     note = "; ".join(filter(None, [note, leak]))
     how = (f"{how}; local model (one viscous mode times a complex constant, plus a complex "
-           f"residual and slope) fitted to the band's {f.size} lines, reduced chi2 {chi2:.3g}; its parameters "
-           f"resampled {n_boot} times")
+           f"residual and slope) fitted to the band's {f.size} lines, reduced chi2 "
+           f"{chi2:.3g}; its parameters resampled {n_boot} times")
     return RealPartResult(
         fn_hz=fn, zeta=zeta, zeta_ci95=zeta_ci, fn_ci95_hz=fn_ci, f_a_hz=f_a,
         f_a_ci95_hz=_ci(fa_draws[ok]), f_b_hz=f_b, f_b_ci95_hz=_ci(fb_draws[ok]), band_hz=(lo, hi),
