@@ -271,31 +271,10 @@ def faults(out: Path) -> None:
     (out / "faults.csv").write_text(_csv(fb.run(), fb.COLUMNS), encoding="utf-8")
 
 
-def readme(out: Path, parts: list[str]) -> None:
-    """The benchmark's README: what each part measured, with its rows.
+#: The README's section on each part (placeholders: draws, mixed_max, cluster, cpus).
+SECTIONS = """## accuracy.csv, accuracy.png
 
-    Parameters
-    ----------
-    out : Path
-        The benchmark's output folder.
-    parts : list of str
-        The parts run.
-    """
-    versions = ", ".join(f"{p} {metadata.version(p)}" for p in
-                         ("numpy", "scipy", "pyuff", "filterpy", "matplotlib")
-                         if _has(p))
-    ema = metadata.version("sdypy-EMA") if _has("sdypy-EMA") else "not installed"
-    text = f"""# Benchmarks
-
-Written by `make bench` on {platform.node() or 'this machine'} ({platform.machine()},
-{os.cpu_count()} CPUs, Python {platform.python_version()}, {platform.system()}); {versions};
-sdypy-EMA {ema}. Numerical libraries single-threaded (OMP/OpenBLAS/MKL threads = 1). Parts run:
-{', '.join(parts)}. Timings are this machine's and change from run to run; the accuracy numbers
-are seeded and reproduce.
-
-## accuracy.csv, accuracy.png
-
-Monte Carlo ({os.environ.get('BENCH_DRAWS', str(DRAWS))} draws per case) of every damping estimator
+Monte Carlo ({draws} draws per case) of every damping estimator
 against the Cramér-Rao lower bound of the parameter model it assumes (`crlb_model`): bias, RMS
 error, both over sqrt(CRLB), and the coverage of the estimator's 95 % interval (blank where the
 estimator gives none). Targets: the transfer-function fit (`fit`) and the decaying-sinusoid fit
@@ -406,7 +385,7 @@ Matplotlib's Agg, pyuff and filterpy; median of 5), measured in the same run. Ta
 Synthetic campaigns from the lab (`pipeline/bench/campaign.py`; past 1,000 recordings the files
 repeat byte for byte, each still a recording of its own) reduced by
 `pipeline reduce --jobs 2` from an empty build folder: N fits (10 to 10^5) and, up to
-{os.environ.get('BENCH_MIXED_MAX', '1000')}, N fits with N log decrements. `per_recording_ms`:
+{mixed_max}, N fits with N log decrements. `per_recording_ms`:
 wall time over recordings (start-up included); `marginal_ms`: the wall time a recording adds
 between two sizes (start-up cancels); `estimator_ms`: the estimator alone on one thread (median
 of 40 records through the stage function, no I/O), timed just before each campaign (this
@@ -421,10 +400,10 @@ engine keeps the jobs it has still to reduce in memory). Then one decay record o
 
 ## cluster.csv
 
-A campaign of {os.environ.get('BENCH_CLUSTER', '1000')} fits and as many log decrements on the
+A campaign of {cluster} fits and as many log decrements on the
 local pool (2 workers, the reference) and on Dask clusters started on this machine by the
 benchmark (`dask scheduler` and `dask worker` processes on 127.0.0.1, one thread each, with 1, 2
-and 4 workers; this machine has {os.cpu_count()} CPUs, so 4 oversubscribes it): wall time,
+and 4 workers; this machine has {cpus} CPUs, so 4 oversubscribes it): wall time,
 throughput, and whether every output equals the local pool's byte for byte. Then the 2-worker
 cluster with one worker process killed (SIGKILL) mid-campaign: its recordings are recomputed on
 the other worker and by the one the nanny restarts, and the outputs must still be identical.
@@ -442,6 +421,34 @@ line naming a file, then the clean outputs with room again); on a real Dask clus
 killed, and the scheduler killed (one `error:` line naming it, then a new cluster). A case
 passes when every trial does.
 """
+
+
+def readme(out: Path, parts: list[str]) -> None:
+    """The benchmark's README: what each part measured, with its rows.
+
+    Parameters
+    ----------
+    out : Path
+        The benchmark's output folder.
+    parts : list of str
+        The parts run.
+    """
+    versions = ", ".join(f"{p} {metadata.version(p)}" for p in
+                         ("numpy", "scipy", "pyuff", "filterpy", "matplotlib")
+                         if _has(p))
+    ema = metadata.version("sdypy-EMA") if _has("sdypy-EMA") else "not installed"
+    text = f"""# Benchmarks
+
+Written by `make bench` on {platform.node() or 'this machine'} ({platform.machine()},
+{os.cpu_count()} CPUs, Python {platform.python_version()}, {platform.system()}); {versions};
+sdypy-EMA {ema}. Numerical libraries single-threaded (OMP/OpenBLAS/MKL threads = 1). Parts run:
+{', '.join(parts)}. Timings are this machine's and change from run to run; the accuracy numbers
+are seeded and reproduce.
+
+"""
+    text += SECTIONS.format(draws=os.environ.get("BENCH_DRAWS", str(DRAWS)),
+                            mixed_max=os.environ.get("BENCH_MIXED_MAX", "1000"),
+                            cluster=os.environ.get("BENCH_CLUSTER", "1000"), cpus=os.cpu_count())
     (out / "README.md").write_text(text, encoding="utf-8")
 
 
