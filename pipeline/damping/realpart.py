@@ -265,7 +265,8 @@ def _lone_peak(f, h, lo: float, hi: float, src) -> int:
 def _local_model(frf, u, h, sigma, floor, order, zeta0, scatter, band, src):
     """The lone mode on a straight residual fitted to the lines, or on a curved one where the
     straight one leaves them correlated: (theta, jac, chi2, fun, how the noise grew or None,
-    the straight model's extrema where the curved one was taken or None, curved)."""
+    the straight model's extrema where the curved one was taken or None, the note that a curved
+    residual was needed or "")."""
     lo, hi = band
     theta, jac, chi2, fun, sigma, grown = _fitted(u, h, sigma, floor, order, zeta0, scatter)
     # Eq. (5-1) assumes one mode: lines that the lone mode on a smooth residual does not follow
@@ -273,7 +274,7 @@ def _local_model(frf, u, h, sigma, floor, order, zeta0, scatter, band, src):
     lag = correlated_lines(frf)
     z_white = whiteness(fun, lag)
     if z_white <= WHITENESS_Z:
-        return theta, jac, chi2, fun, grown, None, False
+        return theta, jac, chi2, fun, grown, None, ""
     # the structure may be the other modes' curvature across the band: a curved residual
     theta2, jac2, chi22, fun2 = fit_local(u, h, 1.0 / sigma, order, zeta0, curvature=True)
     if whiteness(fun2, lag) > WHITENESS_Z:
@@ -284,7 +285,8 @@ def _local_model(frf, u, h, sigma, floor, order, zeta0, scatter, band, src):
             "residual): Eq. (5-1)'s lone-mode assumption fails here (another mode, a "
             "frequency-dependent phase); narrow the band, or use the modal fit", src)
     straight = stationary(theta, order, float(u[0]), float(u[-1]))
-    return theta2, jac2, chi22, fun2, grown, straight, True
+    return theta2, jac2, chi22, fun2, grown, straight, ("the other modes' share needed a "
+                                                         "curved residual")
 
 
 def _extrema_around(theta, order, u, wc, f, k_pk, min_lines_between, band, src):
@@ -465,10 +467,9 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     if n_boot < 100:
         raise InputError(f"{n_boot=} is too few bootstrap replicates for a 95 % interval (>= 100)")
     frf.require_form("the real-part method")
-    sub, note = frf.band(lo, hi).without_dc()
+    sub, dc_note = frf.band(lo, hi).without_dc()
     f, w = sub.freq_hz, 2 * np.pi * sub.freq_hz
     h, order, form_note = _receptance_like(sub, w)
-    note = "; ".join(filter(None, [note, form_note]))
     if f.size < N_PARAMS + 4:
         raise InputError(f"band {lo:g}..{hi:g} Hz holds {f.size} lines; the local model of the mode "
                          f"needs at least {N_PARAMS + 4}", src)
@@ -480,9 +481,6 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     zeta0 = float(np.clip((f[k_hi] - f[k_lo]) / (2 * f[k_pk]), 1e-5, 0.3))
     theta, jac, chi2, fun, grown, straight, curved = _local_model(
         frf, u, h, sigma, floor, order, zeta0, sub.coherence is None, (lo, hi), src)
-    how = grown or how
-    if curved:
-        note = "; ".join(filter(None, [note, "the other modes' share needed a curved residual"]))
     u_max, u_min, f_a, f_b = _extrema_around(theta, order, u, wc, f, k_pk, min_lines_between,
                                              (lo, hi), src)
     zeta = float(zeta_from_extrema(f_a, f_b))
@@ -499,8 +497,8 @@ def real_part_damping(frf: FRFRecord, band_hz: tuple[float, float], *, n_boot: i
     zeta_ci, fn_ci = _held(zs, zeta), _held(fn_from_extrema(fa_draws[ok], fb_draws[ok], order), fn)
     zeta_ci, fn_ci, leak = _leak_widened(theta, draws, order, u, wc, zs, ok, (zeta, fn),
                                          (zeta_ci, fn_ci), n_boot, (lo, hi), src)
-    note = "; ".join(filter(None, [note, leak]))
-    how = (f"{how}; local model (one viscous mode times a complex constant, plus a complex "
+    note = "; ".join(filter(None, [dc_note, form_note, curved, leak]))
+    how = (f"{grown or how}; local model (one viscous mode times a complex constant, plus a complex "
            f"residual and slope) fitted to the band's {f.size} lines, reduced chi2 "
            f"{chi2:.3g}; its parameters resampled {n_boot} times")
     return RealPartResult(
