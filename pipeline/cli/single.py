@@ -60,8 +60,11 @@ def cmd_damping(args: argparse.Namespace) -> int:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
+    from pipeline.io import read_entries
+
     rec = recording_of(args)
-    method = args.method or (rec.method if rec else _default_method(args.input))
+    entries = None if args.method or rec else read_entries(args.input)  # read once, below too
+    method = args.method or (rec.method if rec else _default_method(entries))
     if method not in DAMPING_METHODS:
         raise InputError(f"--method {method} is not a damping method; methods: "
                          f"{', '.join(DAMPING_METHODS)}")
@@ -80,18 +83,17 @@ def cmd_damping(args: argparse.Namespace) -> int:
         return out
 
     kind = "time" if method in DECAY_METHODS else "frf"
-    return several(args, kind, one, lambda a, out: _print_damping(a, method, out))
+    return several(args, kind, one, lambda a, out: _print_damping(a, method, out), entries)
 
 
-def _default_method(path: str) -> str:
-    """``real-part``, or ``log-decrement`` for a file that holds time records and no FRF."""
-    from pipeline.io import read_entries
-
-    kinds = {e.wanted or e.kind for e in read_entries(path)}
+def _default_method(entries) -> str:
+    """``real-part``, or ``log-decrement`` for a file (its `entries`) that holds time records
+    and no FRF."""
+    kinds = {e.wanted or e.kind for e in entries}
     return "log-decrement" if "time" in kinds and "frf" not in kinds else "real-part"
 
 
-def several(args: argparse.Namespace, kind: str, one, show) -> int:
+def several(args: argparse.Namespace, kind: str, one, show, entries=None) -> int:
     """Run `one(args)` on the dataset ``--dataset`` names, or on each of a list of them
     (``--dataset 1,3`` or ``all``: every dataset of `kind`); print each with `show`, or emit the
     JSON (``{"file", "datasets": [...], "refused": [...]}`` for a list). A dataset refused does
@@ -108,6 +110,8 @@ def several(args: argparse.Namespace, kind: str, one, show) -> int:
         ``args.dataset`` (the file is read once, whatever the datasets).
     show : callable
         ``show(args, out)``: its text.
+    entries : list of Entry, optional
+        The file's datasets, where the caller has read them already.
 
     Returns
     -------
@@ -116,16 +120,16 @@ def several(args: argparse.Namespace, kind: str, one, show) -> int:
     """
     import copy
 
-    from pipeline.io import read_entries, read_record, select
+    from pipeline.io import read_entries, select
 
+    entries = read_entries(args.input) if entries is None else entries
     if not isinstance(args.dataset, tuple):
-        out = one(args, read_record(args.input, kind, args.dataset))
+        out = one(args, select(entries, args.input, kind, args.dataset))
         if args.json or args.output:
             emit(out, args.output)
         else:
             show(args, out)
         return 0
-    entries = read_entries(args.input)
     chosen = [e.index for e in entries if kind in (e.kind, e.wanted)] \
         if args.dataset == ("all",) else list(args.dataset)
     if not chosen:
