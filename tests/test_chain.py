@@ -25,9 +25,10 @@ def _system():
     return b.ravel(), a
 
 
-def _h1(lines_per_band: float, seed: int, n_avg: int = 30) -> FRFRecord:
+def _h1(lines_per_band: float, seed: int, n_avg: int = 30, noise: float = 0.02) -> FRFRecord:
     """H1 (Hann, 50 % overlap, `n_avg` segments) of a time-domain simulation of an SDOF with
-    2 % output noise, at `lines_per_band` lines per half-power band."""
+    output noise of `noise` times the response's RMS, at `lines_per_band` lines per half-power
+    band."""
     b, a = _system()
     seg = int(round(FS / (BW / lines_per_band)))
     n = seg * (n_avg + 1) // 2
@@ -35,7 +36,7 @@ def _h1(lines_per_band: float, seed: int, n_avg: int = 30) -> FRFRecord:
     x = rng.standard_normal(n + 4096)
     y = ss.lfilter(b, a, x)[4096:]  # the start-up transient left out
     x = x[4096:]
-    y = y + 0.02 * np.std(y) * rng.standard_normal(n)
+    y = y + noise * np.std(y) * rng.standard_normal(n)
     force = TimeRecord(0.0, 1 / FS, x, Channel("force", "force"))
     acc = TimeRecord(0.0, 1 / FS, y, Channel("acc", "acceleration"))
     return estimate_frfs(force, [acc], FRFSettings(segment_n=seg)).frfs[0]
@@ -106,23 +107,16 @@ def test_the_incoherence_a_window_s_leakage_makes_is_the_kernel_s_variance(lines
     simulation takes the output noise as what the coherence shows beyond it."""
     from dataclasses import replace
 
-    from pipeline.stages.chain import _leakage_ratio
+    from pipeline.stages.chain import _leakage_ratio, _model
 
-    b, a = _system()
-    seg = int(round(FS / (BW / lines)))
-    n = seg * 31 // 2
-    rng = np.random.default_rng(lines)
-    x = rng.standard_normal(n + 4096)
-    y = ss.lfilter(b, a, x)[4096:]
-    frf = estimate_frfs(TimeRecord(0.0, 1 / FS, x[4096:], Channel("force", "force")),
-                        [TimeRecord(0.0, 1 / FS, y, Channel("acc", "acceleration"))],
-                        FRFSettings(segment_n=seg)).frfs[0]
+    frf = _h1(lines, lines, noise=0.0)
     band = (FN - 3 * BW, FN + 3 * BW)
     out = stages.damping(replace(frf, settings={}), file="x", method="fit", band_hz=band)
     inside = (frf.freq_hz >= band[0]) & (frf.freq_hz <= band[1])
     g2 = frf.coherence[inside]
     seen = np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2)
-    model = np.median(_leakage_ratio(out, frf, Chain("hann"), [(FN, ZETA)], frf.freq_hz[inside]))
+    model = np.median(_leakage_ratio(_model(out, "fit", frf), Chain("hann"), [(FN, ZETA)],
+                                     frf.freq_hz[inside]))
     # 0.96 and 0.83 of it at 4 and 10 lines; at 2 lines the estimated coherence reads 0.57 of
     # the kernel's variance (0.82 over +-6 bandwidths in the chain bench, where leakage is 50
     # times the output noise): the output noise the simulation adds is then none, as it is

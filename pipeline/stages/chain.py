@@ -108,7 +108,7 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
     return [(b[0] + n[0], b[1] + n[1], n[2], n[3]) for b, n in zip(bias, noise)]
 
 
-def _leakage_ratio(out, frf, chain, theta, lines) -> np.ndarray:
+def _leakage_ratio(model, chain, theta, lines) -> np.ndarray:
     """The incoherent output power over the input's that the window's leakage alone gives each
     line under white excitation: the kernel's variance of the model, K * |H|^2 - |K * H|^2
     (E S_yy - |E S_xy|^2 / E S_xx, with E S_xy = (K * H) S_xx). In the chain bench it is some
@@ -116,7 +116,7 @@ def _leakage_ratio(out, frf, chain, theta, lines) -> np.ndarray:
     the simulation makes it itself, and taken as output noise too it had the noise-induced
     bias 3.9 % of zeta at 2 lines where the fits of 40 draws showed 0.5 %."""
     def whole(q):
-        return _model(out, "fit", frf)(q, theta)
+        return model(q, theta)
     return (smoothed(lambda q: np.abs(whole(q)) ** 2, lines, chain).real -
             np.abs(smoothed(whole, lines, chain)) ** 2)
 
@@ -147,11 +147,12 @@ def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float,
     # left +0.39 % of zeta and 81.5 % coverage); outside, where the residual terms grow without
     # bound, the modes alone
     near = (f >= out["band_hz"][0] - 6 * df) & (f <= out["band_hz"][1] + 6 * df) & (f > 0)
-    h[near] = _model(out, "fit", frf)(f[near], theta)
+    model = _model(out, "fit", frf)  # the result's whole model, residual terms with it
+    h[near] = model(f[near], theta)
     inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
     g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
     ratio = max(float(np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2 -
-                                _leakage_ratio(out, frf, chain, theta, frf.freq_hz[inside]))),
+                                _leakage_ratio(model, chain, theta, frf.freq_hz[inside]))),
                 0.0)  # output noise / input power
     # seeded by the FRF itself: deterministic, and not the same simulated noise for every
     # recording (one seed for all made the draws' sampling error, about a third of the fit's
