@@ -265,3 +265,28 @@ def test_half_power_models_a_multiplicative_error(rng):
             half_power_damping(_stepped_sine(rng, 10, 0.01), (15.2, 24.8), n_boot=300,
                                seed=k).zeta_ci95 for k in range(100)))
     assert covered >= 85, covered
+
+
+def test_many_modes_start_from_the_peaks_where_the_rfp_loses_its_poles():
+    """Above RFP_MAX_MODES the rational fraction polynomial's monomials of order 2N lose the
+    poles (9 % in frequency at 8 modes here); the fit starts from the peaks instead and still
+    lands on every mode. At the limit it keeps the polynomial's start."""
+    from pipeline.damping.tfmodel import RFP_MAX_MODES, rfp_poles
+
+    for n in (RFP_MAX_MODES, RFP_MAX_MODES + 2):
+        rng = np.random.default_rng(n)
+        fn = np.linspace(10.0, 10.0 + 8.0 * n, n)
+        f = np.linspace(fn[0] - 5, fn[-1] + 5, 40 * n + 200)
+        h = sum(sdof_receptance(f, a, 0.02) for a in fn)
+        h = h + 1e-3 * np.abs(h).mean() * (rng.standard_normal(f.size) +
+                                           1j * rng.standard_normal(f.size))
+        res = fit_modes(make_frf(f, h, coherence=np.full(f.size, 0.9999), n_averages=50),
+                        (f[0], f[-1]), n)
+        assert res.start.startswith("rational" if n == RFP_MAX_MODES else "peak picking")
+        got = np.array([m.fn_hz for m in res.modes])
+        # the fit's error on these lines: about 1e-5 of fn, 6e-5 at most over 6-11 modes
+        assert np.max(np.abs(got / fn - 1)) < 2e-4
+        if n == RFP_MAX_MODES:  # the polynomial's own start, measured 0.08 % off at 6 modes
+            w = 2 * np.pi * f
+            start = np.sort(np.abs(rfp_poles(w, h, np.ones(f.size), n))) / (2 * np.pi)
+            assert np.max(np.abs(start / fn - 1)) < 5e-3

@@ -49,8 +49,9 @@ from scipy.special import fdtri
 
 from pipeline.damping.chain import chain_of, correlated_lines
 from pipeline.damping.lines import growing_noise, line_noise, noise_known
-from pipeline.damping.tfmodel import (linear_coefficients, peak_poles, receptance_like, rfp_poles,
-                                       score_test, solve, term_names)
+from pipeline.damping.tfmodel import (RFP_MAX_MODES, linear_coefficients, peak_poles,
+                                      receptance_like, rfp_poles, score_test, solve,
+                                      term_names)
 from pipeline.errors import InputError
 from pipeline.inference import (ar1_inflation, gauss_newton_covariance, hac_covariance, lag_k,
                                 lag_one, t95, white_limit)
@@ -376,9 +377,12 @@ def _start(w, g, weight, n_modes: int, start_from: FitResult | None, band_hz, sr
                  np.sqrt(1 - m.zeta ** 2) for m in start_from.modes]
         return np.asarray(poles), "the first fit of the batch"
     start = "rational fraction polynomial"
-    poles = rfp_poles(w, g, weight, n_modes)
+    poles = rfp_poles(w, g, weight, n_modes) if n_modes <= RFP_MAX_MODES else None
     if poles is None:
-        start = "peak picking (the rational fraction polynomial found no poles in the band)"
+        start = ("peak picking (the rational fraction polynomial found no poles in the band)"
+                 if n_modes <= RFP_MAX_MODES else
+                 f"peak picking (the rational fraction polynomial's starting poles are lost "
+                 f"above {RFP_MAX_MODES} modes)")
         poles = peak_poles(w, g, n_modes)
     if poles is None:
         raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds fewer than {n_modes} "

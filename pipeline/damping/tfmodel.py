@@ -93,6 +93,13 @@ def linear_coefficients(w, g, weight, fn, zeta):
     return coef, cols
 
 
+#: Most modes whose starting poles :func:`rfp_poles` gives: its monomials of order 2N lose the
+#: poles beyond it. On modes 8 Hz apart (zeta 0.02, 40 lines a mode, noise 1e-3) its worst
+#: frequency was 0.08 % off at 6 modes, 0.65 % at 7 and 7-16 % at 8-11 (or no poles), where
+#: peak picking's stays at 0.5-0.9 % for any number.
+RFP_MAX_MODES = 6
+
+
 def rfp_poles(w, g, weight, n_modes):
     """Starting poles by a Levy rational-fraction-polynomial fit of order 2N (normalised s).
 
