@@ -83,8 +83,8 @@ def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
     bias = np.mean([m["zeta"] for m in fixed]) / ZETA - 1
     # the bias the window makes, about (line spacing / half-power band)^2, from 24 % at 2 lines
     assert bias_raw > {2: 0.15, 4: 0.03, 10: 0.005}[lines]
-    # what is left: 2, 10 and 14 % of the raw bias at 2, 4 and 10 lines (+0.48, -0.54, +0.11 %
-    # of zeta), each within two standard errors of these 20 draws' mean of zero; before the
+    # what is left: 2, 4 and 12 % of the raw bias at 2, 4 and 10 lines (-0.49, -0.21, +0.10 %
+    # of zeta), each within 1.5 standard errors of these 20 draws' mean of zero; before the
     # simulated noise left out the leakage's incoherence and used one seed for every FRF it
     # was -1.6, -0.64, +0.19 %
     assert abs(bias) < bias_raw * {2: 0.15, 4: 0.25, 10: 0.3}[lines]
@@ -100,28 +100,31 @@ def test_the_fit_s_resolution_bias_is_removed_and_its_interval_covers(lines):
 
 
 @pytest.mark.parametrize("lines", [2, 4, 10])
-def test_the_incoherence_a_window_s_leakage_makes_is_the_kernel_s_variance(lines):
-    """A noise-free H1 of white excitation is incoherent only through the window's leakage:
-    |H|^2 (1 - g2) / g2 is the kernel's variance of the model, K * |H|^2 - |K * H|^2, to
-    within the coherence estimate's own bias (about 1 / averages) and its scatter; the chain's
-    simulation takes the output noise as what the coherence shows beyond it."""
-    from dataclasses import replace
+def test_the_simulated_output_noise_is_the_incoherence_beyond_the_window_s_leakage(lines):
+    """The chain's simulation adds as output noise what the FRF's incoherence holds beyond the
+    leakage a noise-free simulation of the same chain shows. Against the known noise of the
+    time-domain simulation (2 % of the response's RMS), over 6 seeds, where the leakage near the resonance is some 50, 14 and 2 times the noise at 2, 4 and 10
+    lines per half-power band (a median of the differences, weighing every line alike, read
+    0 at 2 lines)."""
+    from pipeline.stages.chain import _incoherent, _simulation, output_noise
 
-    from pipeline.stages.chain import _leakage_ratio, _model
-
-    frf = _h1(lines, lines, noise=0.0)
-    band = (FN - 3 * BW, FN + 3 * BW)
-    out = stages.damping(replace(frf, settings={}), file="x", method="fit", band_hz=band)
-    inside = (frf.freq_hz >= band[0]) & (frf.freq_hz <= band[1])
-    g2 = frf.coherence[inside]
-    seen = np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2)
-    model = np.median(_leakage_ratio(_model(out, "fit", frf), Chain("hann"), [(FN, ZETA)],
-                                     frf.freq_hz[inside]))
-    # 0.96 and 0.83 of it at 4 and 10 lines; at 2 lines the estimated coherence reads 0.57 of
-    # the kernel's variance (0.82 over +-6 bandwidths in the chain bench, where leakage is 50
-    # times the output noise): the output noise the simulation adds is then none, as it is
-    lo, hi = (0.4, 1.1) if lines == 2 else (0.75, 1.25)
-    assert lo < seen / model < hi, seen / model
+    b, a = _system()
+    band = (FN - 6 * BW, FN + 6 * BW)
+    ratios = []
+    for seed in range(6):
+        frf = _h1(lines, seed)
+        out = stages.estimate(frf, file="x", method="fit", band_hz=band).to_dict()
+        simulate = _simulation(frf, out, Chain("hann"), [(FN, ZETA)])
+        leak = np.mean([_incoherent(simulate(0.0), band) for _ in range(2)], axis=0)
+        ratios.append(output_noise(_incoherent(frf, band), leak))
+    # the truth: the noise's variance over the unit force's, 0.02^2 times the response's
+    # variance, the sum of the impulse response's squares
+    truth = 0.02 ** 2 * np.sum(ss.lfilter(b, a, np.r_[1.0, np.zeros(2 ** 14)]) ** 2)
+    # measured: 0.80, 0.99 and 0.99 of it at 2, 4 and 10 lines; at 2 lines one seed reads 0.12
+    # and another 1.32, the noise being a fiftieth of the leakage there (what it changes is the
+    # fit's weights off the resonance)
+    lo, hi = (0.6, 1.4) if lines == 2 else (0.85, 1.15)
+    assert lo < np.mean(ratios) / truth < hi, np.array(ratios) / truth
 
 
 def test_coarser_lines_than_the_model_can_take_are_flagged():

@@ -65,6 +65,25 @@ def chain_of(frf: FRFRecord) -> Chain | None:
     return Chain(window) if window in WINDOWS else None
 
 
+def simulated(frf: FRFRecord) -> bool:
+    """Whether the fit's bias and interval on `frf` come from its chain's simulation.
+
+    Parameters
+    ----------
+    frf : FRFRecord
+        The FRF (its settings).
+
+    Returns
+    -------
+    bool
+        True for a windowed random-excitation estimate whose settings give its segment, overlap
+        and averages (not an impact test's).
+    """
+    chain = chain_of(frf)
+    return (chain is not None and not chain.impact and
+            {"segment_n", "overlap", "averages"} <= set(frf.settings))
+
+
 @lru_cache(maxsize=8)
 def kernel(window: str) -> tuple[np.ndarray, np.ndarray]:
     """The window's spectral kernel |W(u)|^2, normalised to sum 1, on sub-lines.

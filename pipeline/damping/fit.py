@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import fdtri
 
-from pipeline.damping.chain import chain_of, correlated_lines
+from pipeline.damping.chain import chain_of, correlated_lines, simulated
 from pipeline.damping.lines import growing_noise, line_noise, noise_known
 from pipeline.damping.tfmodel import (RFP_MAX_MODES, linear_coefficients, peak_poles,
                                       receptance_like, rfp_poles, score_test, solve,
@@ -446,7 +446,7 @@ def _fit(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
         raise InputError(f"band {band_hz[0]:g}..{band_hz[1]:g} Hz holds {sub.freq_hz.size} lines, too "
                          f"few for {n_modes} mode(s) and residuals", src)
     w, g, order = receptance_like(sub)
-    sigma, noise = line_noise(sub)
+    sigma, noise = line_noise(sub, follow_leakage=simulated(sub))
     sigma = sigma / w ** order
     floor = 1e-9 * float(np.max(np.abs(g)))
     weight = 1.0 / np.maximum(sigma, floor)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
+from scipy.special import digamma
 
 from pipeline.errors import InputError
 from pipeline.records import FRFRecord
@@ -36,13 +37,21 @@ def noise_known(frf: FRFRecord) -> bool:
     return frf.coherence is not None and frf.n_averages is not None and frf.n_averages >= 2
 
 
-def line_noise(frf: FRFRecord) -> tuple[np.ndarray, str]:
+def line_noise(frf: FRFRecord, follow_leakage: bool = False) -> tuple[np.ndarray, str]:
     """Standard deviation per real component of each line's noise, and how it was obtained.
 
     Parameters
     ----------
     frf : FRFRecord
         The lines (their coherence and number of averages decide the model).
+    follow_leakage : bool
+        Pool the coherence's variance as a local quadratic in the logarithm of
+        (1 - g2) / g2 (:data:`POOL_LINES` lines) instead of a moving mean. A windowed
+        estimate's variance peaks at its resonance, where the window's leakage makes most of
+        it: at 2 lines per half-power band the moving mean read the resonance line's 0.58 times
+        and lines a few bandwidths off up to 5 times; the quadratic 0.98-1.15. Only where the
+        interval does not rest on these variances alone (the fit's, from the chain's
+        simulation, :func:`pipeline.damping.chain.simulated`).
 
     Returns
     -------
@@ -60,10 +69,22 @@ def line_noise(frf: FRFRecord) -> tuple[np.ndarray, str]:
         # Each line's variance has only 2 (n_d - 1) degrees of freedom; used as least-squares
         # weights, such noisy variances make the propagated interval optimistic. The noise floor
         # varies slowly across lines, so the variance is pooled over POOL_LINES neighbours.
-        var = uniform_filter1d(var, size=min(POOL_LINES, var.size), mode="nearest")
+        if follow_leakage and var.size >= POOL_LINES:
+            from scipy.signal import savgol_filter  # SciPy's signal module: only where it runs
+
+            k = frf.n_averages - 1
+            log_ratio = savgol_filter(np.log(np.clip(1.0 - g2, 1e-15, None) / g2), POOL_LINES, 2,
+                                      mode="interp")
+            # exp of a mean of logs is a geometric mean: E log X = log E X + psi(k) - log k for
+            # the chi-squared-like (1 - g2) of k degrees of freedom
+            var = np.abs(h) ** 2 * np.exp(log_ratio - (digamma(k) - np.log(k))) / (2.0 * k)
+            pooled = f"a local quadratic in log((1 - g2) / g2) over {POOL_LINES} lines"
+        else:
+            var = uniform_filter1d(var, size=min(POOL_LINES, var.size), mode="nearest")
+            pooled = f"pooled over {POOL_LINES} lines"
         return np.sqrt(var), (f"parametric bootstrap; line noise from coherence and "
                               f"{frf.n_averages} averages (Bendat & Piersol 9.90, n_d - 1, "
-                              f"pooled over {POOL_LINES} lines)")
+                              f"{pooled})")
     if h.size < 5:
         raise InputError(f"{h.size} lines are too few to estimate the noise from their scatter",
                          frf.source or None)

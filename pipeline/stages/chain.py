@@ -7,7 +7,10 @@ result (:func:`pipeline.damping.chain.smoothed`) until the smoothed model gives 
 data gave (a fixed point, at most :data:`ITERATIONS` runs): the difference is the resolution
 bias, removed from fn and zeta, its interval shifted with it. The correction's own standard
 uncertainty, :data:`BIAS_UNCERTAINTY` of the bias removed, is added to the half-widths in
-quadrature. The lines' correlation is the estimators' own business: the fit's covariance is a
+quadrature. Where the settings also give the segment, overlap and averages, the fit is run on
+:data:`NOISE_DRAWS` H1 estimates simulated through the chain: their mean's departure is its
+noise-induced bias, and their scatter its interval (the leakage's errors are correlated from
+line to line in ways no sandwich of the residuals follows). The lines' correlation is the estimators' own business: the fit's covariance is a
 sandwich over the correlated lines (:func:`pipeline.inference.hac_covariance`), and both test
 the lines' whiteness as many lines apart as the window correlates them
 (:func:`pipeline.damping.chain.correlated_lines`).
@@ -27,7 +30,7 @@ import zlib
 
 import numpy as np
 
-from pipeline.damping.chain import Chain, chain_of, kernel, smoothed
+from pipeline.damping.chain import Chain, chain_of, kernel, simulated, smoothed
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
 from pipeline.poles import damped_rad_s
@@ -35,9 +38,14 @@ from pipeline.records import Channel, FRFRecord
 from pipeline.spectral import exponential_correction
 
 ITERATIONS = 3
-#: Simulated H1 estimates for the fit's noise-induced bias (:func:`_noise_bias`), and their seed.
-NOISE_DRAWS = 8
+#: Simulated H1 estimates for the fit's noise-induced bias and interval (:func:`_noise_bias`),
+#: and their seed. The interval is Student's t over NOISE_DRAWS - 1 degrees of freedom.
+NOISE_DRAWS = 24
 NOISE_SEED = 20261224
+#: Decay times of the slowest mode simulated before the first segment (:func:`_simulation`).
+WARM_DECAYS = 8.0
+#: Fixed-point steps of :func:`output_noise`.
+NOISE_STEPS = 20
 _ANY = Channel("any", "dimensionless")
 #: The Hann kernel's resolution bias of zeta, about HANN_BIAS zeta / L^2 at L lines per
 #: half-power band (1.5 fits 9.5 % at 4 lines and 1.5 % at 10, a bound at 2 where it is 28 %).
@@ -50,6 +58,8 @@ BOUND_SHARE = 0.1
 #: removed at 2-40 lines per half-power band (docs/chain.md).
 BIAS_UNCERTAINTY = 0.1
 Z95 = 1.959964
+#: Student's t 97.5 % point over NOISE_DRAWS - 1 = 23 degrees of freedom.
+T_DRAWS = 2.068658
 #: A removed bias above this share of zeta is flagged RESOLUTION.
 RESOLUTION_LIMIT = 0.5
 
@@ -99,8 +109,8 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
         got = [(m["fn_hz"], m["zeta"]) for m in
                estimate(_smoothed_record(frf, out, model, theta, chain))["modes"]]
         theta = [(t[0] + s[0] - g[0], t[1] + s[1] - g[1]) for t, s, g in zip(theta, seen, got)]
-    bias = [(s[0] - t[0], s[1] - t[1], 0.0, 0.0) for s, t in zip(seen, theta)]
-    if method != "fit" or not {"segment_n", "overlap", "averages"} <= set(frf.settings):
+    bias = [(s[0] - t[0], s[1] - t[1], None, None) for s, t in zip(seen, theta)]
+    if method != "fit" or not simulated(frf):
         return bias
     noise = _noise_bias(frf, out, estimate, chain, theta,
                         [(m["fn_hz"], m["zeta"]) for m in
@@ -108,77 +118,119 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
     return [(b[0] + n[0], b[1] + n[1], n[2], n[3]) for b, n in zip(bias, noise)]
 
 
-def _leakage_ratio(model, chain, theta, lines) -> np.ndarray:
-    """The incoherent output power over the input's that the window's leakage alone gives each
-    line under white excitation: the kernel's variance of the model, K * |H|^2 - |K * H|^2
-    (E S_yy - |E S_xy|^2 / E S_xx, with E S_xy = (K * H) S_xx). In the chain bench it is some
-    50 times the output noise at 2 lines per half-power band, 14 times at 4 and 2 times at 10;
-    the simulation makes it itself, and taken as output noise too it had the noise-induced
-    bias 3.9 % of zeta at 2 lines where the fits of 40 draws showed 0.5 %."""
-    def whole(q):
-        return model(q, theta)
-    return (smoothed(lambda q: np.abs(whole(q)) ** 2, lines, chain).real -
-            np.abs(smoothed(whole, lines, chain)) ** 2)
-
-
-def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float, float]]:
-    """The fit's own bias on windowed, averaged lines: the mean of its results on NOISE_DRAWS
-    H1 estimates simulated through the FRF's chain (the result's modes driven by white force
-    over a record as long as its segments and overlap need, output noise at the level of its
-    coherence less what the leakage makes, :func:`_leakage_ratio`), less its result on their
-    expectation, `expected`."""
+def _simulation(frf, out, chain, theta):
+    """``simulate(ratio) -> FRFRecord``: an H1 estimate made through the FRF's chain (its
+    segment, overlap, averages and window) from the result's model at poles `theta`, driven by
+    white force, with white output noise of `ratio` times the force's power; and the band's
+    lines of the FRF. The record runs WARM_DECAYS decay times of its slowest mode before the
+    segments begin, as a measured one does (a circular record, without them, scattered 8 %
+    more at 2 lines per half-power band); seeded by the FRF's bytes (deterministic, and not the
+    same simulated noise for every recording of a campaign)."""
     from pipeline.records import TimeRecord
     from pipeline.spectral import FRFSettings, estimate_frfs
 
     seg, n_avg = int(frf.settings["segment_n"]), int(frf.settings["averages"])
     overlap = float(frf.settings["overlap"])
     df = float(frf.freq_hz[1] - frf.freq_hz[0])
-    hop = seg - int(round(overlap * seg))
-    n = hop * (n_avg - 1) + seg
+    n = (seg - int(round(overlap * seg))) * (n_avg - 1) + seg
     fs = seg * df
+    slow = min(z * 2 * np.pi * fn for fn, z in theta)
+    warm = int(min(max(np.ceil(WARM_DECAYS / max(slow, 1e-9) * fs), seg), 20 * n))
+    f = np.fft.rfftfreq(n + warm, 1 / fs)
     zero = [0.0, 0.0]
     bare = {"modes": out["modes"], "residual_upper": zero, "residual_upper_2": zero,
             "residual_lower": zero, "omega_scale_rad_s": 1.0, "motion_order": out["motion_order"]}
-    f = np.fft.rfftfreq(n, 1 / fs)
     h = _model(bare, "fit", frf)(np.maximum(f, 1e-9 * df), theta) * (f > 0)
     # over the band (and 6 lines either side) the result's whole model, its residual terms with
     # it: a mode leaking in from outside needs them in the simulated lines as in the measured
-    # ones, and more parameters carry more noise-induced bias (without them a mode at 1.5 fn
-    # left +0.39 % of zeta and 81.5 % coverage); outside, where the residual terms grow without
-    # bound, the modes alone
+    # ones (without them a mode at 1.5 fn left +0.39 % of zeta and 81.5 % coverage); outside,
+    # where the residual terms grow without bound, the modes alone
     near = (f >= out["band_hz"][0] - 6 * df) & (f <= out["band_hz"][1] + 6 * df) & (f > 0)
-    model = _model(out, "fit", frf)  # the result's whole model, residual terms with it
-    h[near] = model(f[near], theta)
-    inside = (frf.freq_hz >= out["band_hz"][0]) & (frf.freq_hz <= out["band_hz"][1])
-    g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
-    ratio = max(float(np.median(np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2 -
-                                _leakage_ratio(model, chain, theta, frf.freq_hz[inside]))),
-                0.0)  # output noise / input power
-    # seeded by the FRF itself: deterministic, and not the same simulated noise for every
-    # recording (one seed for all made the draws' sampling error, about a third of the fit's
-    # scatter at 10 lines per half-power band, a bias common to a whole campaign)
+    h[near] = _model(out, "fit", frf)(f[near], theta)
     rng = np.random.default_rng([NOISE_SEED, zlib.crc32(np.ascontiguousarray(frf.h).tobytes())])
-    got = []
-    for _ in range(NOISE_DRAWS):
-        x = rng.standard_normal(n)
-        y = np.fft.irfft(h * np.fft.rfft(x), n) + np.sqrt(ratio) * rng.standard_normal(n)
-        sim = estimate_frfs(TimeRecord(0.0, 1 / fs, x, frf.reference),
-                            [TimeRecord(0.0, 1 / fs, y, frf.response)],
-                            FRFSettings(segment_n=seg, overlap=overlap,
-                                        window=chain.window)).frfs[0]
-        got.append([(m["fn_hz"], m["zeta"]) for m in estimate(sim)["modes"]])
-    got = np.asarray(got)
-    mean, se = got.mean(axis=0), got.std(axis=0, ddof=1) / np.sqrt(NOISE_DRAWS)
-    return [(float(m[0] - e[0]), float(m[1] - e[1]), float(u[0]), float(u[1]))
-            for m, u, e in zip(mean, se, expected)]
+
+    def simulate(ratio: float) -> FRFRecord:
+        x = rng.standard_normal(n + warm)
+        y = np.fft.irfft(h * np.fft.rfft(x), n + warm) + np.sqrt(ratio) * rng.standard_normal(
+            n + warm)
+        return estimate_frfs(TimeRecord(0.0, 1 / fs, x[warm:], frf.reference),
+                             [TimeRecord(0.0, 1 / fs, y[warm:], frf.response)],
+                             FRFSettings(segment_n=seg, overlap=overlap,
+                                         window=chain.window)).frfs[0]
+    return simulate
 
 
-def _shift(ci, centre_old, centre_new, bias, sd=0.0):
+def _incoherent(frf: FRFRecord, band_hz) -> np.ndarray:
+    """|H|^2 (1 - g2) / g2 on the band's lines: the output's incoherent power over the
+    force's."""
+    inside = (frf.freq_hz >= band_hz[0]) & (frf.freq_hz <= band_hz[1])
+    g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
+    return np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2
+
+
+def output_noise(measured: np.ndarray, leak: np.ndarray) -> float:
+    """The white output noise over the force's power that, added to the window's leakage,
+    gives the incoherent power measured on each line.
+
+    The inverse-variance weighted mean of their difference, each line's estimate having a
+    variance of about (leak + noise)^2, found by fixed point. Near a resonance at 2 lines per
+    half-power band the leakage is some 50 times the noise; a median of the differences, which
+    weighs every line alike, read 0 there.
+
+    Parameters
+    ----------
+    measured : ndarray
+        |H|^2 (1 - g2) / g2 of the FRF's lines.
+    leak : ndarray
+        The same of a noise-free simulation of its chain, on the same lines.
+
+    Returns
+    -------
+    float
+        The noise's power over the force's (at least 1e-3 of the median measured).
+    """
+    floor = 1e-3 * float(np.median(measured))
+    ratio = float(np.median(measured))
+    for _ in range(NOISE_STEPS):
+        w = 1.0 / (leak + ratio) ** 2
+        ratio = max(float(np.sum(w * (measured - leak)) / np.sum(w)), floor)
+    return ratio
+
+
+def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float, ...]]:
+    """The fit on windowed, averaged lines through its chain (:func:`_simulation`): its
+    noise-induced bias, the mean of its results on NOISE_DRAWS simulated H1 estimates less its
+    result on their expectation `expected`, and their scatter. The output noise is what the
+    FRF's incoherence holds beyond the leakage of two noise-free simulations
+    (:func:`output_noise`).
+
+    Returns
+    -------
+    list of (dfn, dzeta, sd_fn, sd_zeta)
+        Per mode: the bias, and the standard deviation of one simulated fit.
+    """
+    simulate = _simulation(frf, out, chain, theta)
+    leak = np.mean([_incoherent(simulate(0.0), out["band_hz"]) for _ in range(2)], axis=0)
+    ratio = output_noise(_incoherent(frf, out["band_hz"]), leak)
+    got = np.asarray([[(m["fn_hz"], m["zeta"]) for m in estimate(simulate(ratio))["modes"]]
+                      for _ in range(NOISE_DRAWS)])
+    mean, sd = got.mean(axis=0), got.std(axis=0, ddof=1)
+    return [(float(m[0] - e[0]), float(m[1] - e[1]), float(d[0]), float(d[1]))
+            for m, e, d in zip(mean, expected, sd)]
+
+
+def _shift(ci, centre_old, centre_new, bias, sd=None):
     """The interval moved with its centre, with the bias correction's standard uncertainty
-    BIAS_UNCERTAINTY x |bias| (and the standard error `sd` of a simulated share of it) added to
-    its half-widths in quadrature."""
+    BIAS_UNCERTAINTY x |bias| added to its half-widths in quadrature; where the simulation
+    gives the standard deviation `sd` of one simulated estimate, the interval is instead
+    Student's t of NOISE_DRAWS simulated estimates about the new centre (one more estimate,
+    the measured one, and the mean's own error: sd sqrt(1 + 1 / NOISE_DRAWS)), with the same
+    share of the bias."""
+    extra = (Z95 * BIAS_UNCERTAINTY * bias) ** 2
+    if sd is not None:
+        half = float((T_DRAWS * sd) ** 2 * (1 + 1 / NOISE_DRAWS) + extra) ** 0.5
+        return [centre_new - half, centre_new + half]
     lo, hi = ci
-    extra = (Z95 * BIAS_UNCERTAINTY * bias) ** 2 + (Z95 * sd) ** 2
     return [centre_new - float((centre_old - lo) ** 2 + extra) ** 0.5,
             centre_new + float((hi - centre_old) ** 2 + extra) ** 0.5]
 
@@ -226,7 +278,7 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
         return spacing_bound(out, frf.settings, frf.freq_hz)
     flags = list(out.get("flags", []))
     try:
-        bias = ([(0.0, 0.0, 0.0, 0.0)] * len(out["modes"]) if chain.impact else
+        bias = ([(0.0, 0.0, None, None)] * len(out["modes"]) if chain.impact else
                 _bias(frf, out, method, estimate, chain))
     except InputError as err:
         flags.append(f"RESOLUTION: the {chain.window} window's resolution bias could not be "
@@ -242,6 +294,10 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
                    zeta_ci95=_shift(m["zeta_ci95"], m["zeta"], zeta, dz, sz))
         if chain.exp_tau_s:
             new = _exponential(new, chain.exp_tau_s)
+        if sz is not None and new["zeta_ci95"][0] <= 0:
+            raise InputError(f"the damping of the mode near {fn:.4g} Hz is not resolved: its "
+                             f"interval through the chain reaches zero (zeta {zeta:.3g} +- "
+                             f"{(new['zeta_ci95'][1] - zeta):.3g})", frf.source or None)
         if abs(dz) > RESOLUTION_LIMIT * max(abs(zeta), 1e-12):
             flags.append(f"RESOLUTION: the {chain.window} window's resolution bias of zeta "
                          f"({dz:+.3g}) is more than {RESOLUTION_LIMIT:g} of zeta; finer lines "
@@ -252,6 +308,9 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     flags += _exponential_flag(frf, chain)
     chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
                  "modes": notes}
+    if any(b[3] is not None for b in bias):
+        chain_out["ci_method"] = (f"Student t of the fit over {NOISE_DRAWS} H1 estimates "
+                                  "simulated through the chain from the result's model")
     return dict(out, modes=modes, chain=chain_out, **({"flags": flags} if flags else {}))
 
 
