@@ -527,3 +527,36 @@ def test_an_ingested_csv_keeps_its_points(tmp_path):
                                                              rec.response.direction)
     assert (back.reference.node, back.reference.direction) == (rec.reference.node,
                                                                rec.reference.direction)
+
+
+def test_residues_on_nearly_collinear_columns_are_the_least_squares_ones():
+    """Upper residual terms of powers 4, 6 and 8 over a narrow band (as Table 6-3's mode 4 takes)
+    make the columns nearly collinear: their scaled Gram matrix's condition passes
+    GRAM_COND_MAX, where the normal equations keep few digits. The residues are then the
+    least-squares solution on the weighted lines, as a QR solve of them gives, and the
+    weighted residual is no larger than that solution's."""
+    from pipeline.modal import globalfit
+
+    recs, _ = h1_set(5, n_out=4)
+    fs = frf_set(recs)
+    keep = (fs.freq_hz >= 29.0) & (fs.freq_hz <= 31.5)
+    fs = type(fs)(**{**fs.__dict__, "freq_hz": fs.freq_hz[keep], "g": fs.g[:, keep],
+                     "sigma": fs.sigma[:, keep]})
+    w = 2 * np.pi * fs.freq_hz
+    lam = np.array([complex(-1.9, 2 * np.pi * 30)])
+    terms = (("upper", 4), ("upper", 6), ("upper", 8))
+    cols, _ = globalfit._basis(w, lam, terms)
+    sw = 1.0 / fs.sigma
+    ill = 0
+    proj = globalfit.project(fs, lam, w, terms)
+    for f in range(fs.n_frf):
+        a = cols * sw[f][:, None]
+        scaled = a / np.linalg.norm(np.vstack([a.real, a.imag]), axis=0)
+        ill += np.linalg.cond(np.vstack([scaled.real, scaled.imag])) ** 2 > globalfit.GRAM_COND_MAX
+        q, r = np.linalg.qr(np.vstack([a.real, a.imag]))
+        b = np.concatenate([(fs.g[f] * sw[f]).real, (fs.g[f] * sw[f]).imag])
+        ref = np.linalg.solve(r, q.T @ b)
+        best = np.linalg.norm(b - np.vstack([a.real, a.imag]) @ ref)
+        got = np.linalg.norm(proj.resid[f])
+        assert got <= best * (1 + 1e-9), (got, best)
+    assert ill == fs.n_frf  # the case the fallback is for

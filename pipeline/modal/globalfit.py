@@ -268,6 +268,13 @@ def line_weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return w2, sw, w2 * fs.g
 
 
+#: Condition number of an FRF's column-scaled Gram matrix beyond which :func:`project` solves
+#: its residues by least squares on the weighted lines rather than by the normal equations
+#: (which keep about 16 - log10(cond) digits). In the modal tests 20 of 309 projections were
+#: beyond it, 4 beyond 1e12 (up to 1.7e17: a set's many residual terms and near poles).
+GRAM_COND_MAX = 1e8
+
+
 def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
             terms: tuple[tuple[str, int], ...] = (),
             weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Projection:
@@ -276,10 +283,11 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
 
     The real least-squares problem of each FRF (rows: real and imaginary parts of its weighted
     lines) is solved through its normal equations, A^T A = Re(Phi^H W^2 Phi) and
-    A^T b = Re(Phi^H W^2 g), each a matrix product over the lines for the whole set; its columns
-    are scaled to unit norm first, so that the Gram matrix is well conditioned. The products
-    the Jacobian needs come from the same matrix product (the model's columns and their
-    derivatives side by side).
+    A^T b = Re(Phi^H W^2 g), each a matrix product over the lines for the whole set, its columns
+    scaled to unit norm first; an FRF whose scaled Gram matrix is still ill-conditioned
+    (:data:`GRAM_COND_MAX`: nearly collinear columns) is solved by least squares on its
+    weighted lines instead. The products the Jacobian needs come from the same matrix product
+    (the model's columns and their derivatives side by side).
 
     Parameters
     ----------
@@ -327,6 +335,14 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     norm = np.sqrt(np.einsum("fpp->fp", gram_full))                   # unit-norm columns
     gram = gram_full / (norm[:, :, None] * norm[:, None, :])
     theta = np.linalg.solve(gram, (atb / norm)[..., None])[..., 0] / norm
+    ill = np.flatnonzero(np.linalg.cond(gram) > GRAM_COND_MAX)
+    for f in ill:
+        # nearly collinear columns (many residual terms, close poles): the normal equations
+        # square their condition; least squares on the weighted lines themselves does not
+        a = cols * sw[f][:, None]
+        theta[f] = np.linalg.lstsq(np.vstack([a.real, a.imag]),
+                                   np.concatenate([(fs.g[f] * sw[f]).real,
+                                                   (fs.g[f] * sw[f]).imag]), rcond=None)[0]
     resid = _real_times(theta, cols)                                  # the model, then
     np.subtract(fs.g, resid, out=resid)                               # (g - model) W
     resid *= sw
@@ -337,7 +353,10 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     # J = -P_perp W dm (P_perp projects out each FRF's weighted columns): J^T J is
     # Re(dm^H W^2 dm) - (A^T dm)^T (A^T A)^-1 A^T dm, and J^T r = -Re(dm^H W^2 (g - model))
     # (the residual is orthogonal to the columns)
-    coef = np.linalg.solve(gram_full, a_t_dm)                         # (n_frf, p, 2m)
+    coef = np.linalg.solve(gram, a_t_dm / norm[:, :, None]) / norm[:, :, None]  # (n_frf, p, 2m)
+    for f in ill:  # the projection onto the columns' numerically determined span
+        coef[f] = (np.linalg.pinv(gram[f], rcond=1e-13) @ (a_t_dm[f] / norm[f][:, None])
+                   / norm[f][:, None])
     jtj = np.sum(dm_dm - np.transpose(a_t_dm, (0, 2, 1)) @ coef, axis=0)
     dm_r = u - np.einsum("fpraj,fp->fraj", c5, theta)                 # Re(e^H W^2 (g - model))
     jtr = -np.einsum("frj,fraj->ra", th, dm_r).reshape(2 * m)
