@@ -7,6 +7,7 @@ than most stages), and the Gauss-Newton covariance of a least-squares fit.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -174,8 +175,6 @@ def white_limit(n: int, z: float = WHITENESS_Z) -> float:
     float
         z / sqrt(n).
     """
-    import math
-
     return z / math.sqrt(n)
 
 
@@ -196,8 +195,6 @@ def ar1_inflation(rho: float, cap: float | None = None) -> float:
     float
         The factor (>= 1 for rho >= 0).
     """
-    import math
-
     rho = min(rho, cap) if cap is not None else rho
     return math.sqrt((1 + rho) / (1 - rho)) if rho < 1 else math.inf
 
@@ -257,8 +254,6 @@ def ratio_interval(num: dict, den: dict, what: str = "the damping ratio") -> tup
         If an estimate or its interval is not positive (a result the ratio cannot use), naming
         which.
     """
-    import math
-
     from pipeline.errors import InputError
 
     for side, m in (("numerator", num), ("denominator", den)):

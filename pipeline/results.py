@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+from itertools import islice
 from pathlib import Path
 
 from pipeline.errors import InputError
@@ -260,8 +261,6 @@ def write_csv(path: Path, rows, columns: tuple[str, ...] = COLUMNS) -> None:
     columns : tuple of str
         The columns (:func:`columns`).
     """
-    from itertools import islice
-
     from pipeline.io.atomic import atomic_path
 
     rows = iter(rows)

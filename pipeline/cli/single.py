@@ -5,6 +5,8 @@ result (JSON, or text for ``compare``), with ``--plot`` the report's figure."""
 from __future__ import annotations
 
 import argparse
+import copy
+import math
 import sys
 from pathlib import Path
 
@@ -118,8 +120,6 @@ def several(args: argparse.Namespace, kind: str, one, show, entries=None) -> int
     int
         0, or 2 where a dataset of the list was refused.
     """
-    import copy
-
     from pipeline.io import read_entries, select
 
     entries = read_entries(args.input) if entries is None else entries
@@ -466,8 +466,6 @@ def cmd_coupling(args: argparse.Namespace) -> None:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    import math
-
     from pipeline.io import read_frf
     from pipeline.sensor import load_params
 

@@ -7,6 +7,8 @@ FRFs; :mod:`pipeline.io.uff` reads them (and what analyzers write) back.
 
 from __future__ import annotations
 
+import signal
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -230,9 +232,6 @@ def write(path: Path, datasets: list[dict]) -> None:
     # pyuff's writer catches everything with a bare ``except:``, so a Ctrl-C that lands inside it
     # would come out as "Error writing data-set #58": SIGINT is held while pyuff writes and
     # delivered (as KeyboardInterrupt) once it has finished
-    import signal
-    import threading
-
     hold = hasattr(signal, "pthread_sigmask") and threading.current_thread() is threading.main_thread()
     if hold:
         signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})

@@ -9,6 +9,7 @@ import stat
 import sys
 from array import array
 from dataclasses import replace
+from difflib import get_close_matches
 from hashlib import blake2b
 from pathlib import Path
 
@@ -30,8 +31,6 @@ RECORDING_KEYS = ("condition", "kind", "method", "role", "file", "band_hz", "dat
 def _known_keys(d: dict, allowed: tuple[str, ...], where: str, path: Path) -> None:
     """Refuse a key of `d` not in `allowed`, naming the nearest allowed one (a misspelt key was
     ignored: ``mode = 2`` for ``modes`` fitted one mode without a word)."""
-    from difflib import get_close_matches
-
     for key in d:
         if key not in allowed:
             near = get_close_matches(str(key), allowed, n=1, cutoff=0.6)

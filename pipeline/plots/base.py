@@ -3,6 +3,8 @@ new axes or the caller's, and saving a figure without dates or software names.""
 
 from __future__ import annotations
 
+import io
+import textwrap
 from contextlib import contextmanager
 
 import matplotlib
@@ -70,8 +72,6 @@ LEGEND_EM = 0.64
 def _legend(ax) -> None:
     """The legend of `ax` beside it, right of the axes, so that it never covers a curve; each
     label wrapped to the width beside the axes, so that none runs off the figure."""
-    import textwrap
-
     from matplotlib.font_manager import FontProperties
 
     size_pt = FontProperties(size=matplotlib.rcParams["legend.fontsize"]).get_size_in_points()
@@ -163,8 +163,6 @@ def to_bytes(fig, fmt: str) -> bytes:
     bytes
         The file's content.
     """
-    import io
-
     buf = io.BytesIO()
     fig.savefig(buf, format=fmt, metadata=METADATA[fmt])
     return buf.getvalue()

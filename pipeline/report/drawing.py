@@ -10,6 +10,9 @@ again for every format)."""
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,9 +61,6 @@ FIGURE_CACHE = ".figures"
 def _feed(h, obj) -> None:
     """Feed `obj` (a figure's arguments: arrays, records, results, numbers, text) to the hash
     `h`, type and content; a type it does not know is an error, never a guessed key."""
-    import dataclasses
-    from collections.abc import Mapping
-
     if isinstance(obj, np.ndarray):
         h.update(f"A{obj.dtype.str}{obj.shape}".encode())
         h.update(np.ascontiguousarray(obj).tobytes())
@@ -123,8 +123,6 @@ class Drawing:
 
 def _cached_name(key: str, svg: bytes) -> str:
     """A cached figure's file name: its key and the SHA-256 of its SVG (checked on reading)."""
-    import hashlib
-
     return f"{key}.{hashlib.sha256(svg).hexdigest()[:16]}.svg"
 
 
@@ -142,8 +140,6 @@ def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
     """Start drawing the figures `described` (on `executor` where given): each is taken from
     `cache` where the same function drew it from the same arguments with the same code (a
     campaign whose one recording changed changes one figure), drawn otherwise."""
-    import hashlib
-
     from pipeline.digest import code_digest
 
     code = code_digest().encode()

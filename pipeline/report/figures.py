@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import os
 import re
+from array import array
 from pathlib import Path
 
 import numpy as np
@@ -469,8 +470,6 @@ class _Trend:
                                            for s in ("sum", "min", "max", "lo", "hi"))
 
     def __init__(self) -> None:
-        from array import array
-
         self.width = 1
         self.bins = {f: array("d") for f in self.FIELDS}
 
@@ -500,8 +499,6 @@ class _Trend:
 
     def _merge(self) -> None:
         """Double the bins' width: neighbours of the new width are combined."""
-        from array import array
-
         self.width *= 2
         a = {f: np.asarray(v) for f, v in self.bins.items()}
         group = (a["position"].astype(np.int64) // self.width)

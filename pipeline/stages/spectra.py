@@ -7,6 +7,7 @@ by dataset number (``3``, or ``FILE:3`` among several files), or by node and dir
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 from pipeline.errors import InputError, listed
@@ -160,8 +161,6 @@ def frf(paths: list[str], *, input_channel: str, outputs: list[str] | None, sett
     est : FRFEstimate
         The FRFs.
     """
-    from dataclasses import replace
-
     from pipeline.spectral import estimate_frfs
 
     channels = time_channels(paths)
