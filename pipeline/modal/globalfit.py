@@ -275,6 +275,25 @@ def line_weights(fs: FRFSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 GRAM_COND_MAX = 1e8
 
 
+def _scaled_solve(gram: np.ndarray, norm: np.ndarray, rhs: np.ndarray,
+                  ill: np.ndarray) -> np.ndarray:
+    """(A^T A)^-1 `rhs` per FRF through the column-scaled Gram matrices `gram` (columns' norms
+    `norm`); for the FRFs `ill` (condition above GRAM_COND_MAX) through the pseudo-inverse,
+    which keeps to the columns' numerically determined span."""
+    scaled = rhs / norm[:, :, None]
+    out = np.linalg.solve(gram, scaled)
+    for f in ill:
+        out[f] = np.linalg.pinv(gram[f], rcond=1e-13) @ scaled[f]
+    return out / norm[:, :, None]
+
+
+def _lines_lstsq(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The real least-squares solution of the complex weighted columns `a` against the
+    weighted lines `b`, their real and imaginary parts as rows."""
+    return np.linalg.lstsq(np.vstack([a.real, a.imag]), np.concatenate([b.real, b.imag]),
+                           rcond=None)[0]
+
+
 def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
             terms: tuple[tuple[str, int], ...] = (),
             weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Projection:
@@ -334,15 +353,11 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     u = (with_g[:, p + idx] * sign).reshape(n, m, 2, 2)               # Re(e^H W^2 g)
     norm = np.sqrt(np.einsum("fpp->fp", gram_full))                   # unit-norm columns
     gram = gram_full / (norm[:, :, None] * norm[:, None, :])
-    theta = np.linalg.solve(gram, (atb / norm)[..., None])[..., 0] / norm
-    ill = np.flatnonzero(np.linalg.cond(gram) > GRAM_COND_MAX)
-    for f in ill:
-        # nearly collinear columns (many residual terms, close poles): the normal equations
-        # square their condition; least squares on the weighted lines themselves does not
-        a = cols * sw[f][:, None]
-        theta[f] = np.linalg.lstsq(np.vstack([a.real, a.imag]),
-                                   np.concatenate([(fs.g[f] * sw[f]).real,
-                                                   (fs.g[f] * sw[f]).imag]), rcond=None)[0]
+    eig = np.linalg.eigvalsh(gram)                                    # ascending, per FRF
+    ill = np.flatnonzero(eig[:, -1] > GRAM_COND_MAX * np.maximum(eig[:, 0], 0.0))
+    theta = _scaled_solve(gram, norm, atb[..., None], ill)[..., 0]
+    for f in ill:  # least squares on the weighted lines themselves, whose condition is not squared
+        theta[f] = _lines_lstsq(cols * sw[f][:, None], fs.g[f] * sw[f])
     resid = _real_times(theta, cols)                                  # the model, then
     np.subtract(fs.g, resid, out=resid)                               # (g - model) W
     resid *= sw
@@ -353,10 +368,7 @@ def project(fs: FRFSet, lam: np.ndarray, w: np.ndarray,
     # J = -P_perp W dm (P_perp projects out each FRF's weighted columns): J^T J is
     # Re(dm^H W^2 dm) - (A^T dm)^T (A^T A)^-1 A^T dm, and J^T r = -Re(dm^H W^2 (g - model))
     # (the residual is orthogonal to the columns)
-    coef = np.linalg.solve(gram, a_t_dm / norm[:, :, None]) / norm[:, :, None]  # (n_frf, p, 2m)
-    for f in ill:  # the projection onto the columns' numerically determined span
-        coef[f] = (np.linalg.pinv(gram[f], rcond=1e-13) @ (a_t_dm[f] / norm[f][:, None])
-                   / norm[f][:, None])
+    coef = _scaled_solve(gram, norm, a_t_dm, ill)                     # (n_frf, p, 2m)
     jtj = np.sum(dm_dm - np.transpose(a_t_dm, (0, 2, 1)) @ coef, axis=0)
     dm_r = u - np.einsum("fpraj,fp->fraj", c5, theta)                 # Re(e^H W^2 (g - model))
     jtr = -np.einsum("frj,fraj->ra", th, dm_r).reshape(2 * m)
