@@ -10,10 +10,10 @@ uncertainty, :data:`BIAS_UNCERTAINTY` of the bias removed, is added to the half-
 quadrature. Where the settings also give the segment, overlap and averages, the fit is run on
 :data:`NOISE_DRAWS` H1 estimates simulated through the chain: their mean's departure is its
 noise-induced bias, and their scatter its interval (the leakage's errors are correlated from
-line to line in ways no sandwich of the residuals follows). The lines' correlation is the estimators' own business: the fit's covariance is a
-sandwich over the correlated lines (:func:`pipeline.inference.hac_covariance`), and both test
-the lines' whiteness as many lines apart as the window correlates them
-(:func:`pipeline.damping.chain.correlated_lines`).
+line to line in ways no sandwich of the residuals follows). Otherwise the lines' correlation is
+the estimators' own business: the fit's covariance is a sandwich over the correlated lines
+(:func:`pipeline.inference.hac_covariance`), and both test the lines' whiteness as many lines
+apart as the window correlates them (:func:`pipeline.damping.chain.correlated_lines`).
 A correction of more than half of zeta is flagged
 ``RESOLUTION``: the lines are too coarse for the model to be trusted. An exponential window's
 damping is removed afterwards (:func:`pipeline.spectral.exponential_correction`).
@@ -33,9 +33,10 @@ import numpy as np
 from pipeline.damping.chain import Chain, chain_of, kernel, simulated, smoothed
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
+from pipeline.inference import t95
 from pipeline.poles import damped_rad_s
-from pipeline.records import Channel, FRFRecord
-from pipeline.spectral import exponential_correction
+from pipeline.records import Channel, FRFRecord, TimeRecord
+from pipeline.spectral import FRFSettings, estimate_frfs, exponential_correction
 
 ITERATIONS = 3
 #: Simulated H1 estimates for the fit's noise-induced bias and interval (:func:`_noise_bias`),
@@ -58,8 +59,6 @@ BOUND_SHARE = 0.1
 #: removed at 2-40 lines per half-power band (docs/chain.md).
 BIAS_UNCERTAINTY = 0.1
 Z95 = 1.959964
-#: Student's t 97.5 % point over NOISE_DRAWS - 1 = 23 degrees of freedom.
-T_DRAWS = 2.068658
 #: A removed bias above this share of zeta is flagged RESOLUTION.
 RESOLUTION_LIMIT = 0.5
 
@@ -121,14 +120,10 @@ def _bias(frf, out, method, estimate, chain) -> list[tuple[float, float]]:
 def _simulation(frf, out, chain, theta):
     """``simulate(ratio) -> FRFRecord``: an H1 estimate made through the FRF's chain (its
     segment, overlap, averages and window) from the result's model at poles `theta`, driven by
-    white force, with white output noise of `ratio` times the force's power; and the band's
-    lines of the FRF. The record runs WARM_DECAYS decay times of its slowest mode before the
+    white force, with white output noise of `ratio` times the force's power. The record runs WARM_DECAYS decay times of its slowest mode before the
     segments begin, as a measured one does (a circular record, without them, scattered 8 %
     more at 2 lines per half-power band); seeded by the FRF's bytes (deterministic, and not the
     same simulated noise for every recording of a campaign)."""
-    from pipeline.records import TimeRecord
-    from pipeline.spectral import FRFSettings, estimate_frfs
-
     seg, n_avg = int(frf.settings["segment_n"]), int(frf.settings["averages"])
     overlap = float(frf.settings["overlap"])
     df = float(frf.freq_hz[1] - frf.freq_hz[0])
@@ -228,7 +223,7 @@ def _shift(ci, centre_old, centre_new, bias, sd=None):
     share of the bias."""
     extra = (Z95 * BIAS_UNCERTAINTY * bias) ** 2
     if sd is not None:
-        half = float((T_DRAWS * sd) ** 2 * (1 + 1 / NOISE_DRAWS) + extra) ** 0.5
+        half = float((t95(NOISE_DRAWS - 1) * sd) ** 2 * (1 + 1 / NOISE_DRAWS) + extra) ** 0.5
         return [centre_new - half, centre_new + half]
     lo, hi = ci
     return [centre_new - float((centre_old - lo) ** 2 + extra) ** 0.5,
