@@ -303,9 +303,10 @@ def corrected(frf: FRFRecord, out: dict, method: str, estimate) -> dict:
     flags += _exponential_flag(frf, chain)
     chain_out = {"window": chain.window, "impact": chain.impact, "exp_tau_s": chain.exp_tau_s,
                  "modes": notes}
-    if any(b[3] is not None for b in bias):
-        chain_out["ci_method"] = (f"Student t of the fit over {NOISE_DRAWS} H1 estimates "
-                                  "simulated through the chain from the result's model")
+    if any(b[3] is not None for b in bias):  # the result's own ci_method described the sandwich
+        out = dict(out, ci_method=(f"Student t of the fit over {NOISE_DRAWS} H1 estimates "
+                                   "simulated through the chain from the result's model; "
+                                   f"{out.get('noise_model', '')}").rstrip("; "))
     return dict(out, modes=modes, chain=chain_out, **({"flags": flags} if flags else {}))
 
 
