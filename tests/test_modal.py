@@ -538,10 +538,7 @@ def test_residues_on_nearly_collinear_columns_are_the_least_squares_ones():
     from pipeline.modal import globalfit
 
     recs, _ = h1_set(5, n_out=4)
-    fs = frf_set(recs)
-    keep = (fs.freq_hz >= 29.0) & (fs.freq_hz <= 31.5)
-    fs = type(fs)(**{**fs.__dict__, "freq_hz": fs.freq_hz[keep], "g": fs.g[:, keep],
-                     "sigma": fs.sigma[:, keep]})
+    fs = frf_set(recs).band(29.0, 31.5)
     w = 2 * np.pi * fs.freq_hz
     lam = np.array([complex(-1.9, 2 * np.pi * 30)])
     terms = (("upper", 4), ("upper", 6), ("upper", 8))
