@@ -10,7 +10,8 @@ import scipy.signal as ss
 
 from conftest import ROOT
 from pipeline import stages
-from pipeline.damping.chain import Chain, chain_of, kernel, line_correlation, smoothed
+from pipeline.damping.chain import (Chain, chain_of, error_correlation, kernel, line_correlation,
+                                    smoothed, variance_factor)
 from pipeline.records import Channel, FRFRecord, TimeRecord
 from pipeline.spectral import FRFSettings, estimate_frfs
 
@@ -52,6 +53,15 @@ def test_the_hann_kernel_and_its_line_correlation_have_their_closed_forms():
     f = np.linspace(10, 30, 41)
     np.testing.assert_allclose(smoothed(lambda v: 2 + 0.5j * v, f, Chain("hann")), 2 + 0.5j * f,
                                rtol=1e-12)
+
+
+def test_the_variance_factor_of_correlated_lines_is_one_plus_twice_their_correlations():
+    # Hann: 1 + 2 (4/9 + 1/36), over the 3 lags it correlates; independent lines: 1
+    assert variance_factor({"window": "hann"}) == pytest.approx(1 + 2 * (4 / 9 + 1 / 36), abs=1e-9)
+    assert error_correlation({"window": "hann"}).size == 3
+    for independent in ({}, {"window": "rect"}, {"window": "force-exponential"},
+                        {"window": "hann", "hits": "5"}):
+        assert variance_factor(independent) == 1.0
 
 
 def test_only_an_frf_that_states_its_window_is_corrected():

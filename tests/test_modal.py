@@ -557,3 +557,18 @@ def test_residues_on_nearly_collinear_columns_are_the_least_squares_ones():
         got = np.linalg.norm(proj.resid[f])
         assert got <= best * (1 + 1e-9), (got, best)
     assert ill == fs.n_frf  # the case the fallback is for
+
+
+def test_windowed_sets_raise_no_false_lack_of_fit_and_find_no_spurious_mode():
+    """`pipeline frf`'s H1 of a two-mode structure at four responses (Hann, 50 %, 30 segments,
+    10 lines per half-power band: the lines' errors correlate 4/9 at lag 1). The fit tests
+    whiteness 3 lines apart, and its covariances and likelihood-ratio tests carry the
+    correlation's variance factor; tested lag-1 with independent lines' thresholds, every set
+    reported lack of fit and about half of them gained a spurious mode or leak terms."""
+    from pipeline.bench.chain import MODAL_BAND_HZ, MODAL_MODES, windowed_set
+
+    for seed in range(4):
+        res = modal_analysis(frf_set(list(windowed_set(10, seed).frfs)), MODAL_BAND_HZ)
+        assert res.misfit == "" and "x1.94, whiteness tested 3 lines apart" in res.noise
+        assert "leak" not in res.selection and "added by" not in res.selection
+        assert [round(m.fn_hz) for m in res.modes] == [round(fn) for fn, _ in MODAL_MODES]

@@ -61,8 +61,9 @@ class Case:
         Lines per half-power band of the FRF (Welch segments, or the LPM's whole record).
     path : str
         ``pipeline-frf``, ``scipy-csd`` (an H1 CSV with coherence that states no window),
-        ``stepped-sine`` (a CSV of exact lines times a multiplicative error, no coherence) or
-        ``time`` (a free decay, to the decay estimators).
+        ``stepped-sine`` (a CSV of exact lines times a multiplicative error, no coherence),
+        ``time`` (a free decay, to the decay estimators) or ``modal`` (a set of four FRFs of
+        two modes, :func:`windowed_set`, to ``pipeline modal``).
     estimator : str
         ``h1`` or ``lpm`` (``pipeline frf --estimator``), ``impact``; for ``stepped-sine`` the
         error in percent (``1``, ``2``); for ``time`` ``release`` (after a pre-trigger) or
@@ -83,6 +84,8 @@ class Case:
         """The damping estimators the row runs."""
         if self.path == "time":
             return ("log-decrement", "sine-fit")
+        if self.path == "modal":
+            return ("modal",)
         return ("fit", "real-part", "half-power")
 
 
@@ -95,7 +98,9 @@ CASES = tuple([Case(f"h1-hann-{n:g}-lines", n) for n in (2, 4, 10, 40)] +
               [Case(f"stepped-sine-{e}pct-multiplicative-{n:g}-lines", n, path="stepped-sine",
                     estimator=e) for e, n in (("1", 10), ("2", 10), ("1", 4))] +
               [Case(f"decay-{k}-second-mode-dc-12bit", 0, path="time", estimator=k)
-               for k in ("release", "t0")])
+               for k in ("release", "t0")] +
+              [Case(f"modal-h1-hann-{n:g}-lines-4-responses", n, path="modal")
+               for n in (10, 4)])
 #: The second mode of the FRF cases: zeta and its modal constant against the first's.
 SECOND = (0.02, 0.7)
 #: The decays: sampling rate, pre-trigger and length (s), the second mode ringing (Hz, zeta,
@@ -103,6 +108,12 @@ SECOND = (0.02, 0.7)
 DECAY_FS_HZ, DECAY_PRE_S, DECAY_S = 1024.0, 0.5, 5.0
 DECAY_SECOND = (61.0, 0.01, 0.5)
 DECAY_DC, DECAY_NOISE, DECAY_BITS, DECAY_RANGE = 0.3, 1e-3, 12, 4.0
+#: The modal cases' structure: (fn Hz, zeta) of its modes, the first the FRF cases' mode, and
+#: their shapes at its four responses (the force at the first), reduced by ``pipeline modal``
+#: over MODAL_BAND_HZ; the rows are of the first mode.
+MODAL_MODES = ((FN_HZ, ZETA), (31.0, 0.015))
+MODAL_SHAPES = ((0.5, 1.0, 0.8, -0.3), (1.0, -0.4, 0.6, 0.9))
+MODAL_BAND_HZ = (14.0, 38.0)
 
 
 def _system(fn_hz: float = FN_HZ, zeta: float = ZETA):
@@ -230,6 +241,67 @@ def _decay(case: Case, seed: int) -> TimeRecord:
     return TimeRecord(0.0, 1 / DECAY_FS_HZ, np.round(y / q) * q, Channel("acc", "acceleration"))
 
 
+def windowed_set(lines_per_band: float, seed: int):
+    """``pipeline frf``'s H1 of the four responses of :data:`MODAL_MODES` to one random force:
+    the modes' accelerances in parallel, 2 % output noise on each response, Hann, 50 %
+    overlap, 30 segments of `lines_per_band` lines per the first mode's half-power band.
+
+    Parameters
+    ----------
+    lines_per_band : float
+        Lines per half-power band of the first mode.
+    seed : int
+        The draw's seed.
+
+    Returns
+    -------
+    EstimatedFRFs
+        The FRFs with their coherence and settings (:func:`pipeline.spectral.estimate_frfs`).
+    """
+    seg = int(round(FS_HZ / (2 * ZETA * FN_HZ / lines_per_band)))
+    n = seg * 31 // 2
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal(n + 8192)
+    q = [ss.lfilter(*_system(fn, z), x)[8192:] for fn, z in MODAL_MODES]
+    shapes = np.array(MODAL_SHAPES)
+    outs = []
+    for o in range(shapes.shape[1]):
+        y = sum(shapes[r, 0] * shapes[r, o] * q[r] for r in range(len(MODAL_MODES)))
+        y = y + NOISE * np.std(y) * rng.standard_normal(n)
+        outs.append(TimeRecord(0.0, 1 / FS_HZ, y, Channel(f"acc{o + 1}", "acceleration", o + 1, 3)))
+    force = TimeRecord(0.0, 1 / FS_HZ, x[8192:], Channel("force", "force", 1, 3))
+    return estimate_frfs(force, outs, FRFSettings(segment_n=seg))
+
+
+def _modal_draw(case: Case, seed: int) -> list[tuple]:
+    """The first mode of ``pipeline modal`` on :func:`windowed_set` written as ``pipeline frf
+    -o`` writes it: flagged where the result is (or finds a mode too many or too few)."""
+    import tempfile
+    from pathlib import Path
+
+    from pipeline.io import uffwrite
+
+    est = windowed_set(case.lines_per_band, seed)
+    datasets = []
+    for rec in est.frfs:
+        ids = uffwrite.settings_lines(dict(est.settings), f"pipeline frf {rec.response.name}")
+        datasets += uffwrite.frf_datasets(rec.freq_hz, rec.h, rec.coherence, response=rec.response,
+                                          reference=rec.reference, settings=ids)
+    nan = float("nan")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "set.uff"
+        uffwrite.write(path, datasets)
+        try:
+            out, _, _ = stages.modal([str(path)], band_hz=MODAL_BAND_HZ)
+        except InputError:
+            return [("modal", nan, nan, nan, False, True, nan)]
+    near = [m for m in out["modes"] if abs(m["fn_hz"] / FN_HZ - 1) < 0.05]
+    if len(near) != 1:
+        return [("modal", nan, nan, nan, False, True, nan)]
+    flagged = bool(out.get("flags") or out.get("misfit")) or len(out["modes"]) != len(MODAL_MODES)
+    return [("modal", near[0]["zeta"], *near[0]["zeta_ci95"], flagged, False, nan)]
+
+
 def _frf(case: Case, seed: int, tmp) -> FRFRecord:
     if case.path == "stepped-sine":
         return _stepped_sine(case, seed, tmp)
@@ -269,6 +341,8 @@ def _draw(args) -> list[tuple]:
     from pathlib import Path
 
     case, seed = args
+    if case.path == "modal":
+        return _modal_draw(case, seed)
     if case.path == "time":
         rec, band = _decay(case, seed), None
     else:

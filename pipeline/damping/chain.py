@@ -11,6 +11,7 @@ window's squared samples at that lag (Hann: |rho_1|^2 = 4/9, |rho_2|^2 = 1/36).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -58,9 +59,25 @@ def chain_of(frf: FRFRecord) -> Chain | None:
     Chain or None
         The windowing to model.
     """
-    window = frf.settings.get("window", "").lower()
-    tau = frf.settings.get("exp_tau_s")
-    if window == "force-exponential" or "hits" in frf.settings:
+    return chain_stated(frf.settings)
+
+
+def chain_stated(settings: Mapping[str, str]) -> Chain | None:
+    """:func:`chain_of` from the settings themselves (an FRF set's).
+
+    Parameters
+    ----------
+    settings : mapping of str to str
+        ``window``, ``exp_tau_s``, ``hits``.
+
+    Returns
+    -------
+    Chain or None
+        The windowing to model.
+    """
+    window = settings.get("window", "").lower()
+    tau = settings.get("exp_tau_s")
+    if window == "force-exponential" or "hits" in settings:
         return Chain("rect", float(tau) if tau else None, impact=True)
     return Chain(window) if window in WINDOWS else None
 
@@ -181,6 +198,47 @@ def decorrelation_lag(window: str) -> int:
     return int(small[0]) + 1 if small.size else 16
 
 
+def error_correlation(settings: Mapping[str, str]) -> np.ndarray:
+    """Correlation of the lines' errors at lags 0, 1, ... up to the last correlated one, as
+    the settings' window makes it on random data (Hann: 1, 0.444, 0.028); ``[1.0]`` where the
+    lines are independent (no window stated, rect, an impact test's, the LPM's).
+
+    Parameters
+    ----------
+    settings : mapping of str to str
+        How the FRFs were made.
+
+    Returns
+    -------
+    ndarray, shape (lags,)
+        :func:`line_correlation` over :func:`decorrelation_lag` lags.
+    """
+    chain = chain_stated(settings)
+    if chain is None or chain.impact:
+        return np.ones(1)
+    return line_correlation(chain.window, lags=decorrelation_lag(chain.window))
+
+
+def variance_factor(settings: Mapping[str, str]) -> float:
+    """How much more a smooth function of the lines varies than it would on independent lines
+    of the same variance: 1 + 2 sum of :func:`error_correlation` beyond lag 0 (Hann 1.94).
+    It scales a least-squares covariance and a chi-square drop (the statistic of a
+    likelihood-ratio test) whose columns vary slowly over the correlated lines.
+
+    Parameters
+    ----------
+    settings : mapping of str to str
+        How the FRFs were made.
+
+    Returns
+    -------
+    float
+        >= 1.
+    """
+    rho = error_correlation(settings)
+    return float(1.0 + 2.0 * rho[1:].sum())
+
+
 def correlated_lines(frf: FRFRecord) -> int:
     """Lines apart at which the FRF's errors are uncorrelated: 1 unless its settings state a
     window on random data (:func:`decorrelation_lag`). The local polynomial method's lines are
@@ -197,5 +255,4 @@ def correlated_lines(frf: FRFRecord) -> int:
     int
         The lag, >= 1.
     """
-    chain = chain_of(frf)
-    return 1 if chain is None or chain.impact else decorrelation_lag(chain.window)
+    return int(error_correlation(frf.settings).size)

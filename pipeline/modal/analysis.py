@@ -140,7 +140,8 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, w
                 continue
             df = 2 + 2 * sub.n_frf
             drop = fit.cost - trial.cost
-            limit = float(chdtri(df, ADD_LEVEL)) * trial.chi2_reduced
+            # correlated lines: the drop is variance_factor times a chi-square under chance
+            limit = float(chdtri(df, ADD_LEVEL)) * trial.chi2_reduced * trial.variance_factor
             if drop > limit:
                 clusters, fit = trial_clusters, trial
                 stable = f", stable at {len(cand.orders)} orders" if cand.orders else ""
@@ -192,7 +193,7 @@ def _add_leak(sub: FRFSet, fit, weights) -> tuple:
         drops = dict(zip(sides, added_drop(sub, fit.lam, fit.terms, [
             tuple((s, p) for p in LEAK_POWERS) for s in sides], fit.model, fit.gram, weights)))
         side = max(drops, key=drops.get)
-        limit = float(chdtri(df, LEAK_LEVEL)) * fit.chi2_reduced
+        limit = float(chdtri(df, LEAK_LEVEL)) * fit.chi2_reduced * fit.variance_factor
         if drops[side] <= limit:
             break
         try:
@@ -309,6 +310,10 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
                        (np.vdot(g[o], g[o]).real * np.vdot(model[o], model[o]).real))
                  for o in range(sub.n_frf))
     noise = "; ".join(sorted(set(sub.noise)))
+    if fit.lag > 1:
+        noise += (f"; the window correlates the lines' errors over {fit.lag - 1} neighbours: "
+                  f"covariances and likelihood-ratio tests x{fit.variance_factor:.3g}, "
+                  f"whiteness tested {fit.lag} lines apart")
     same_rows = len({len(v) for v in vectors}) == 1
     return ModalResult(tuple(modes), mac_matrix(vectors) if same_rows else np.full(
         (len(vectors),) * 2, np.nan), sub.n_frf, n_measured_refs,

@@ -19,7 +19,11 @@ Schur complement of the full Gauss-Newton information), scaled by the reduced ch
 residues' covariance adds the poles' share through their sensitivity to the poles. Where the
 weighted residuals are correlated from line to line beyond white noise (lag-1 over the set), the
 intervals widen by the AR(1) factor and the result says so (model error): the single-FRF fit's
-whiteness test (:func:`pipeline.inference.white_limit`).
+whiteness test (:func:`pipeline.inference.white_limit`). Lines whose window correlates their
+errors (the set's settings state it: :func:`pipeline.damping.chain.error_correlation`) are
+tested as many lines apart as it correlates them, and the covariances carry the correlation's
+variance factor (:func:`pipeline.damping.chain.variance_factor`), as do the likelihood-ratio
+tests of :mod:`pipeline.modal.analysis`.
 """
 
 from __future__ import annotations
@@ -29,9 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.damping.chain import error_correlation, variance_factor
 from pipeline.damping.tfmodel import residual_term
 from pipeline.errors import InputError
-from pipeline.inference import ar1_inflation, lag_one, t95, white_limit
+from pipeline.inference import ar1_inflation, lag_k, lag_one, t95, white_limit
 from pipeline.modal.frfset import FRFSet
 from pipeline.modal.lscf import MAX_ZETA
 
@@ -61,7 +66,7 @@ class GlobalFit:
         ``sens[o] @ lam_cov @ sens[k].T``).
     chi2_reduced : float
     lag1 : float
-        Mean lag-1 correlation of the weighted residuals.
+        Mean correlation of the weighted residuals `lag` lines apart.
     inflate : float
         The AR(1) widening of the intervals (1 where the residuals are white).
     misfit : str
@@ -74,6 +79,10 @@ class GlobalFit:
     gram : ndarray, shape (n_frf, p, p)
         Re(Phi^H W^2 Phi) of each FRF's model columns Phi (unscaled), for
         :func:`added_drop`.
+    lag : int
+        Lines apart at which the whiteness test looks (1; the window's decorrelation lag).
+    variance_factor : float
+        The lines' correlation's variance factor in the covariances (1 for independent lines).
     """
 
     lam: np.ndarray
@@ -93,6 +102,8 @@ class GlobalFit:
     #: the higher residual terms fitted beside R0, U2 and R2: (side, power) each
     terms: tuple[tuple[str, int], ...] = ()
     gram: np.ndarray | None = None
+    lag: int = 1
+    variance_factor: float = 1.0
 
 
 def _term_columns(w: np.ndarray, terms: tuple[tuple[str, int], ...]) -> np.ndarray:
@@ -584,24 +595,27 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     _check_poles(fs, lam, w)
     chi2 = cost / dof
     n_f = w.size
-    rho = float(np.mean([lag_one(x) for x in fit.resid]))
+    lag, vif = int(error_correlation(fs.settings).size), variance_factor(fs.settings)
+    rho = float(np.mean([lag_one(x) if lag == 1 else lag_k(x, lag) for x in fit.resid]))
     inflate, misfit = 1.0, ""
     limit = white_limit(fs.n_frf * n_f)  # the single-FRF fit's whiteness test, over the set
     if rho > limit:
         inflate = ar1_inflation(rho, cap=0.95)
-        misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-1 "
-                  f"{rho:.2f} over the set, white noise stays below {limit:.3f}): a mode or "
+        misfit = (f"lack of fit: the weighted residuals are correlated from line to line (lag-"
+                  f"{lag} {rho:.2f} over the set, white noise stays below {limit:.3f}): a mode or "
                   f"structure the model misses; intervals widened x{inflate:.2f}")
     info, _ = fit.normal()
-    lam_cov = np.linalg.inv(info) * chi2 * inflate ** 2
+    scale = chi2 * vif * inflate ** 2
+    lam_cov = np.linalg.inv(info) * scale
     ata_inv = np.linalg.inv(fit.gram)                                 # (n_frf, p, p)
     # d theta / d p = -(A^T A)^-1 A^T dm (A weighted, dm the model derivative)
     sens = -ata_inv @ fit.a_t_dm
-    theta_cov = ata_inv * chi2 * inflate ** 2 + sens @ lam_cov @ np.transpose(sens, (0, 2, 1))
+    theta_cov = ata_inv * scale + sens @ lam_cov @ np.transpose(sens, (0, 2, 1))
     return GlobalFit(lam=lam, lam_cov=lam_cov, theta=fit.theta, theta_cov=theta_cov, sens=sens,
                      chi2_reduced=chi2, cost=cost, dof=int(dof), lag1=rho, inflate=inflate,
                      misfit=misfit, t95=t95(dof), iterations=it,
-                     model=_real_times(fit.theta, fit.cols), terms=tuple(terms), gram=fit.gram)
+                     model=_real_times(fit.theta, fit.cols), terms=tuple(terms), gram=fit.gram,
+                     lag=lag, variance_factor=vif)
 
 
 def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:
