@@ -263,7 +263,7 @@ def test_an_interval_that_reaches_zero_damping_is_a_refusal():
         stages.damping(rec, file="x", method="sine-fit", band_hz=None, result=res)
 
 
-def test_modal_and_modes_bound_what_they_do_not_take_out(tmp_path):
+def test_modal_takes_the_window_s_bias_out_and_modes_bounds_it(tmp_path):
     from test_frf import _write_time_uff, random_test
 
     from pipeline.cli import main
@@ -282,11 +282,13 @@ def test_modal_and_modes_bound_what_they_do_not_take_out(tmp_path):
 
     run("frf", str(tmp_path / "run.uff"), "--input", "1:+Z", "--df", "0.25", "-o",
         str(tmp_path / "set.uff"), "--json")
-    # 3.4 lines per half-power band at 20 Hz (zeta 0.02): Hann's bias is about +6 % of zeta
+    # 3.4 lines per half-power band at 20 Hz (zeta 0.02): Hann's bias is about +5 % of zeta
+    # (+5.3 % over 18 such sets, bounded and flagged before modal took it out; +0.6 % after)
     modal = run("modal", str(tmp_path / "set.uff"), "--band", "10", "70", "--json")
-    first = modal["modes"][0]
-    assert first["zeta"] > 0.0205 and first["zeta_ci95"][0] <= 0.02 <= first["zeta_ci95"][1]
-    assert any(f.startswith("RESOLUTION: the mode near 19.99") for f in modal["flags"])
+    first, removed = modal["modes"][0], modal["chain"]["modes"][0]["zeta_bias"]
+    assert modal["chain"]["window"] == "hann" and 0.02 * 0.01 < removed < 0.02 * 0.1
+    assert abs(first["zeta"] - 0.02) < abs(first["zeta"] + removed - 0.02)
+    assert not any(f.startswith("RESOLUTION") for f in modal.get("flags", []))
     modes = run("modes", str(tmp_path / "set.uff"), "--dataset", "1", "--json")
     assert modes["modes"][0]["zeta_ci95"][0] <= 0.02 <= modes["modes"][0]["zeta_ci95"][1]
     assert modes["flags"][0].startswith("RESOLUTION: the mode near 19.9")
@@ -320,3 +322,17 @@ def test_half_power_on_windowed_lines_too_coarse_for_its_interval_is_flagged():
     assert any(f.startswith("RESOLUTION: half power on") for f in coarse.get("flags", []))
     fine = stages.damping(_h1(10, 2), file="x", method="half-power", band_hz=band)
     assert not any(f.startswith("RESOLUTION: half power") for f in fine.get("flags", []))
+
+
+def test_a_trial_pole_the_lines_hardly_see_does_not_break_the_modal_fit(tmp_path):
+    """One random test of the set above (seed 215) led a trial pole's parameter to a J^T J
+    diagonal rounded to about zero, whose 1e-300 floor overflowed the Levenberg-Marquardt
+    scaling: a LinAlgError traceback. The scale is floored at 1e-8 of the largest now."""
+    from test_frf import _write_time_uff, random_test
+
+    from pipeline.cli import main
+
+    _write_time_uff(tmp_path / "run.uff", *random_test(seed=215))
+    assert main(["frf", str(tmp_path / "run.uff"), "--input", "1:+Z", "--df", "0.25", "-o",
+                 str(tmp_path / "set.uff")]) == 0
+    assert main(["modal", str(tmp_path / "set.uff"), "--band", "10", "70", "--json"]) == 0

@@ -572,3 +572,41 @@ def test_windowed_sets_raise_no_false_lack_of_fit_and_find_no_spurious_mode():
         assert res.misfit == "" and "x1.94, whiteness tested 3 lines apart" in res.noise
         assert "leak" not in res.selection and "added by" not in res.selection
         assert [round(m.fn_hz) for m in res.modes] == [round(fn) for fn, _ in MODAL_MODES]
+
+
+def _expected_h1_set(window: str | None) -> list[FRFRecord]:
+    """The expectation of a Hann H1 of two modes (20 Hz, zeta 0.02; 31 Hz, 0.015) at four
+    responses, 10 lines per the first mode's half-power band, and its settings (the window,
+    or none): the true accelerances smoothed by the window's kernel, no noise."""
+    from pipeline.damping.chain import Chain, smoothed
+
+    modes, shapes = ((20.0, 0.02), (31.0, 0.015)), ((0.5, 1.0, 0.8, -0.3), (1.0, -0.4, 0.6, 0.9))
+    f = np.arange(10.0, 42.0, 0.08)
+    out = []
+    for o in range(4):
+        def acc(v, o=o):
+            s = 2j * np.pi * np.asarray(v)
+            return sum(sh[0] * sh[o] * s ** 2 / (s ** 2 + 2 * z * (2 * np.pi * fn) * s +
+                                                 (2 * np.pi * fn) ** 2)
+                       for (fn, z), sh in zip(modes, shapes))
+        out.append(FRFRecord(f, smoothed(acc, f, Chain("hann")), Channel(f"acc{o + 1}",
+                             "acceleration", o + 1, 3), Channel("force", "force", 1, 3),
+                             coherence=np.full(f.size, 0.9999), n_averages=30,
+                             settings={"window": window} if window else {}))
+    return out
+
+
+def test_the_window_s_resolution_bias_is_taken_out_of_a_set_that_states_its_window():
+    """Known answer: the expectation of a Hann H1 (the true FRFs smoothed by the window's
+    kernel, which damping.chain tests against its closed forms). Stated, the poles come back
+    to the truth; unstated, the window's bias stays (+0.6 % of zeta at 10 lines per band)."""
+    truth = ((20.0, 0.02), (31.0, 0.015))
+    stated = modal_analysis(frf_set(_expected_h1_set("hann")), (14.0, 38.0), n_modes=2)
+    bare = modal_analysis(frf_set(_expected_h1_set(None)), (14.0, 38.0), n_modes=2)
+    assert stated.window == "hann" and bare.window == ""
+    for m, b, (fn, zeta), bias in zip(stated.modes, bare.modes, truth, stated.window_bias):
+        assert m.zeta == pytest.approx(zeta, rel=2e-4) and m.fn_hz == pytest.approx(fn, rel=1e-6)
+        assert b.zeta / zeta - 1 > 3e-3  # the bias the correction removed
+        # what was removed is that bias, to the two sets' weights (the stated set's line noise
+        # follows the leakage's peak, the bare set's is a moving mean: 3 % apart here)
+        assert bias[1] == pytest.approx(b.zeta - m.zeta, rel=0.05)

@@ -85,7 +85,7 @@ class Case:
         if self.path == "time":
             return ("log-decrement", "sine-fit")
         if self.path == "modal":
-            return ("modal",)
+            return tuple(f"modal-mode-{k + 1}" for k in range(len(MODAL_MODES)))
         return ("fit", "real-part", "half-power")
 
 
@@ -100,7 +100,7 @@ CASES = tuple([Case(f"h1-hann-{n:g}-lines", n) for n in (2, 4, 10, 40)] +
               [Case(f"decay-{k}-second-mode-dc-12bit", 0, path="time", estimator=k)
                for k in ("release", "t0")] +
               [Case(f"modal-h1-hann-{n:g}-lines-4-responses", n, path="modal")
-               for n in (10, 4)])
+               for n in (10, 4, 2)])
 #: The second mode of the FRF cases: zeta and its modal constant against the first's.
 SECOND = (0.02, 0.7)
 #: The decays: sampling rate, pre-trigger and length (s), the second mode ringing (Hz, zeta,
@@ -110,7 +110,8 @@ DECAY_SECOND = (61.0, 0.01, 0.5)
 DECAY_DC, DECAY_NOISE, DECAY_BITS, DECAY_RANGE = 0.3, 1e-3, 12, 4.0
 #: The modal cases' structure: (fn Hz, zeta) of its modes, the first the FRF cases' mode, and
 #: their shapes at its four responses (the force at the first), reduced by ``pipeline modal``
-#: over MODAL_BAND_HZ; the rows are of the first mode.
+#: over MODAL_BAND_HZ (its lines per half-power band are the first mode's; the second, 1.16 times
+#: as many).
 MODAL_MODES = ((FN_HZ, ZETA), (31.0, 0.015))
 MODAL_SHAPES = ((0.5, 1.0, 0.8, -0.3), (1.0, -0.4, 0.6, 0.9))
 MODAL_BAND_HZ = (14.0, 38.0)
@@ -274,8 +275,9 @@ def windowed_set(lines_per_band: float, seed: int):
 
 
 def _modal_draw(case: Case, seed: int) -> list[tuple]:
-    """The first mode of ``pipeline modal`` on :func:`windowed_set` written as ``pipeline frf
-    -o`` writes it: flagged where the result is (or finds a mode too many or too few)."""
+    """Each mode of ``pipeline modal`` on :func:`windowed_set` written as ``pipeline frf -o``
+    writes it: flagged where the result is (or finds a mode too many or too few), refused
+    where the analysis refuses or finds no mode, or two, within 5 % of it."""
     import tempfile
     from pathlib import Path
 
@@ -294,12 +296,14 @@ def _modal_draw(case: Case, seed: int) -> list[tuple]:
         try:
             out, _, _ = stages.modal([str(path)], band_hz=MODAL_BAND_HZ)
         except InputError:
-            return [("modal", nan, nan, nan, False, True, nan)]
-    near = [m for m in out["modes"] if abs(m["fn_hz"] / FN_HZ - 1) < 0.05]
-    if len(near) != 1:
-        return [("modal", nan, nan, nan, False, True, nan)]
+            return [(m, nan, nan, nan, False, True, nan) for m in case.methods]
     flagged = bool(out.get("flags") or out.get("misfit")) or len(out["modes"]) != len(MODAL_MODES)
-    return [("modal", near[0]["zeta"], *near[0]["zeta_ci95"], flagged, False, nan)]
+    rows = []
+    for method, (fn, _) in zip(case.methods, MODAL_MODES):
+        near = [m for m in out["modes"] if abs(m["fn_hz"] / fn - 1) < 0.05]
+        rows.append((method, near[0]["zeta"], *near[0]["zeta_ci95"], flagged, False, nan)
+                    if len(near) == 1 else (method, nan, nan, nan, False, True, nan))
+    return rows
 
 
 def _frf(case: Case, seed: int, tmp) -> FRFRecord:
@@ -366,11 +370,12 @@ def _draw(args) -> list[tuple]:
 
 def _row(case: Case, method: str, draws: list[tuple]) -> dict:
     z = np.array([d[1] for d in draws])
+    truth = MODAL_MODES[int(method[-1]) - 1][1] if method.startswith("modal-mode-") else ZETA
     lo, hi = np.array([d[2] for d in draws]), np.array([d[3] for d in draws])
     flagged, refused = np.array([d[4] for d in draws]), np.array([d[5] for d in draws])
     ok = ~flagged & ~refused
     answered = ~refused
-    cover = np.mean((lo[ok] <= ZETA) & (ZETA <= hi[ok])) if ok.any() else np.nan
+    cover = np.mean((lo[ok] <= truth) & (truth <= hi[ok])) if ok.any() else np.nan
     bad_rate = float(np.mean(flagged | refused))
     # rounded: 196 of 200 is 98.0 %, inside 95 +- 3 %, though 0.98 - 0.95 exceeds 0.03 in binary
     if ok.sum() >= 0.1 * len(draws) and round(abs(cover - 0.95), 9) <= 0.03 and bad_rate <= 0.05:
@@ -381,7 +386,7 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
         verdict = "FAIL"
     za = z[answered]
     var = np.array([d[6] for d in draws])
-    rms = float(np.sqrt(np.mean((za - ZETA) ** 2))) if za.size else np.nan
+    rms = float(np.sqrt(np.mean((za - truth) ** 2))) if za.size else np.nan
     crlb_sd = float(np.sqrt(np.nanmean(var))) if np.isfinite(var).any() else np.nan
     ratio = rms / crlb_sd if np.isfinite(crlb_sd) and crlb_sd > 0 else np.nan
     modelled = (case.path != "scipy-csd" and case.estimator != "impact" and
@@ -390,16 +395,16 @@ def _row(case: Case, method: str, draws: list[tuple]) -> dict:
             "lines_per_band": case.lines_per_band or "", "draws": len(draws),
             "answered": int(answered.sum()), "flagged": int(flagged.sum()),
             "refused": int(refused.sum()),
-            "bias_pct": f"{100 * (za.mean() / ZETA - 1):.3f}" if za.size else "",
-            "sd_pct": f"{100 * za.std() / ZETA:.3f}" if za.size else "",
-            "ci_sd_pct": (f"{100 * np.mean((hi - lo)[answered]) / 3.92 / ZETA:.3f}"
+            "bias_pct": f"{100 * (za.mean() / truth - 1):.3f}" if za.size else "",
+            "sd_pct": f"{100 * za.std() / truth:.3f}" if za.size else "",
+            "ci_sd_pct": (f"{100 * np.mean((hi - lo)[answered]) / 3.92 / truth:.3f}"
                           if za.size else ""),
             "coverage_unflagged": "" if np.isnan(cover) else f"{cover:.3f}",
-            "coverage_all": (f"{np.mean((lo <= ZETA) & (ZETA <= hi)):.3f}" if answered.all()
+            "coverage_all": (f"{np.mean((lo <= truth) & (truth <= hi)):.3f}" if answered.all()
                              else ""),
             "flag_or_refuse_rate": f"{bad_rate:.3f}", "verdict": verdict,
-            "rms_pct": "" if np.isnan(rms) else f"{100 * rms / ZETA:.3f}",
-            "crlb_sd_pct": "" if np.isnan(crlb_sd) else f"{100 * crlb_sd / ZETA:.3f}",
+            "rms_pct": "" if np.isnan(rms) else f"{100 * rms / truth:.3f}",
+            "crlb_sd_pct": "" if np.isnan(crlb_sd) else f"{100 * crlb_sd / truth:.3f}",
             "rms_over_crlb": "" if np.isnan(ratio) else f"{ratio:.2f}",
             "rms_verdict": ("" if np.isnan(ratio) or not modelled else
                             "PASS" if ratio <= RMS_TARGET else "FAIL")}

@@ -49,9 +49,11 @@ def line_noise(frf: FRFRecord, follow_leakage: bool = False) -> tuple[np.ndarray
         (1 - g2) / g2 (:data:`POOL_LINES` lines) instead of a moving mean. A windowed
         estimate's variance peaks at its resonance, where the window's leakage makes most of
         it: at 2 lines per half-power band the moving mean read the resonance line's 0.58 times
-        and lines a few bandwidths off up to 5 times; the quadratic 0.98-1.15. Only where the
-        interval does not rest on these variances alone (the fit's, from the chain's
-        simulation, :func:`pipeline.damping.chain.simulated`).
+        and lines a few bandwidths off up to 5 times; the quadratic 0.98-1.15. Used by the fit
+        where its interval comes from the chain's simulation
+        (:func:`pipeline.damping.chain.simulated`), and by the modal fit of a windowed set,
+        whose covariance carries the lines' correlation
+        (:func:`pipeline.damping.chain.variance_factor`).
 
     Returns
     -------

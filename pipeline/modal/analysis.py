@@ -19,6 +19,7 @@ from pipeline.errors import InputError
 from pipeline.modal import lscf
 from pipeline.modal.frfset import FRFSet
 from pipeline.modal.globalfit import fit_set, line_weights, natural
+from pipeline.modal.leakage import remove_window_bias
 from pipeline.modal.residues import ShapeValue, combined_shape, shape_values
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
 from pipeline.records import Geometry
@@ -84,6 +85,10 @@ class ModalResult:
     #: the points the shapes are over: "response" (the responses measured), or "excitation" (a
     #: roving hammer's excitation points, by reciprocity)
     shape_over: str = "response"
+    #: the window whose resolution bias was removed from the poles ("" where none was), and the
+    #: bias removed from each mode's (f_n Hz, zeta) (:mod:`pipeline.modal.leakage`)
+    window: str = ""
+    window_bias: tuple[tuple[float, float], ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline modal --json`` writes it.
@@ -101,7 +106,10 @@ class ModalResult:
                 "form": self.form, "sources": list(self.sources), "shape_over": self.shape_over,
                 "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
                                   for o, f, z, c in self.diagram],
-                "geometry": None if self.geometry is None else self.geometry.to_dict()}
+                "geometry": None if self.geometry is None else self.geometry.to_dict(),
+                **({"chain": {"window": self.window, "modes": [
+                    {"fn_bias_hz": b[0], "zeta_bias": b[1]} for b in self.window_bias]}}
+                   if self.window else {})}
 
 
 #: A candidate mode is added where the chi-square falls beyond this quantile of the chi-square
@@ -295,6 +303,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights)
     fit, leak = _add_leak(sub, fit, weights)
+    fit, window, bias = remove_window_bias(sub, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
         (f"; {roving}" if roving else "")
     refs: dict[tuple, list[int]] = {}
@@ -321,4 +330,4 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
         sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
-        "excitation" if roving else "response")
+        "excitation" if roving else "response", window, bias)

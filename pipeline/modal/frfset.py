@@ -12,6 +12,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from pipeline.damping.chain import chain_of
 from pipeline.damping.lines import line_noise
 from pipeline.io.csv import CHAIN_SETTINGS
 from pipeline.errors import InputError
@@ -166,7 +167,9 @@ def frf_set(records: Sequence[FRFRecord], geometry: Geometry | None = None) -> F
                              "names its points with '# response_node: 3', '# response_direction: "
                              "+Z' (and reference_) lines")
         seen[key] = where
-        s, how = line_noise(sub)
+        # a window on random data: the variance follows the leakage's peak at each resonance
+        chain = chain_of(sub)
+        s, how = line_noise(sub, follow_leakage=chain is not None and not chain.impact)
         order = sub.motion_order or 0
         jw = (2j * np.pi * sub.freq_hz) ** order
         g.append(sub.h / jw)

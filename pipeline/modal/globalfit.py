@@ -106,32 +106,37 @@ class GlobalFit:
     variance_factor: float = 1.0
 
 
-def _term_columns(w: np.ndarray, terms: tuple[tuple[str, int], ...]) -> np.ndarray:
+def _term_columns(w: np.ndarray, terms: tuple[tuple[str, int], ...],
+                  scales: tuple[float, float] | None = None) -> np.ndarray:
     """The columns of the higher residual terms on lines `w`: each term t (:func:`residual_term`)
-    as t and j t (its complex coefficient's real and imaginary parts), shape (n_f, 2 len(terms))."""
+    as t and j t (its complex coefficient's real and imaginary parts), shape (n_f, 2 len(terms));
+    `scales` (w_max, w_min) are the band's, `w`'s own by default."""
+    w_max, w_min = (w.max(), w.min()) if scales is None else scales
     out = np.empty((w.size, 2 * len(terms)), dtype=complex)
     for i, (side, power) in enumerate(terms):
-        t = residual_term(1j * w, side, power, w.max(), w.min())
+        t = residual_term(1j * w, side, power, w_max, w_min)
         out[:, 2 * i], out[:, 2 * i + 1] = t, 1j * t
     return out
 
 
-def _basis(w: np.ndarray, lam: np.ndarray, terms: tuple[tuple[str, int], ...] = ()
-           ) -> tuple[np.ndarray, np.ndarray]:
+def _basis(w: np.ndarray, lam: np.ndarray, terms: tuple[tuple[str, int], ...] = (),
+           scales: tuple[float, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The model's columns on lines `w` (n_f, 2m + 6 + 2 len(terms)) and their derivatives with
-    respect to (sigma_r, omega_d,r) for each mode's two columns, shape (m, 2, n_f, 2)."""
+    respect to (sigma_r, omega_d,r) for each mode's two columns, shape (m, 2, n_f, 2); the
+    residual terms scaled by `scales` (w_max, w_min; `w`'s own by default)."""
     jw = 1j * w[:, None]
     p = 1.0 / (jw - lam[None, :])
     q = 1.0 / (jw - np.conj(lam)[None, :])
     cols = np.empty((w.size, 2 * lam.size + 2 * (N_RESIDUAL + len(terms))), dtype=complex)
     cols[:, 0:2 * lam.size:2] = p + q
     cols[:, 1:2 * lam.size:2] = 1j * (p - q)
-    u, v = (w / w.max()) ** 2, (w.min() / w) ** 2
+    w_max, w_min = (w.max(), w.min()) if scales is None else scales
+    u, v = (w / w_max) ** 2, (w_min / w) ** 2
     k = 2 * lam.size
     cols[:, k], cols[:, k + 1] = 1.0, 1j
     cols[:, k + 2], cols[:, k + 3] = u, 1j * u
     cols[:, k + 4], cols[:, k + 5] = v, 1j * v
-    cols[:, k + 6:] = _term_columns(w, terms)
+    cols[:, k + 6:] = _term_columns(w, terms, (w_max, w_min))
     p2, q2 = (p ** 2).T, (q ** 2).T                            # (m, n_f)
     d = np.empty((lam.size, 2, w.size, 2), dtype=complex)
     # d/d sigma: d lambda = -1, d lambda* = -1; d/d omega_d: d lambda = j, d lambda* = -j
@@ -464,11 +469,19 @@ def added_drop(fs: FRFSet, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
 PREFIT_FRFS = 8
 
 
+def _unit_scale(jj: np.ndarray) -> np.ndarray:
+    """The pole parameters' scales that give J^T J a unit diagonal, floored at 1e-8 of the
+    largest: a parameter the lines hardly see (a trial pole with no residue left) would
+    otherwise overflow the scaled matrix (1 / 1e-300) and fail its least-squares solve."""
+    d = np.diag(jj)
+    return np.sqrt(np.maximum(d, max(1e-16 * float(d.max()), 1e-300)))
+
+
 def _step(fit: Projection, lam: np.ndarray, mu: float) -> np.ndarray:
     """The poles one Levenberg-Marquardt step (damping `mu`) from `lam` reaches, given the
     projection `fit` at `lam` (the step in the poles' parameters scaled to unit diagonal)."""
     jj, grad = fit.normal()
-    scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
+    scale = _unit_scale(jj)
     step = -np.linalg.solve(jj / np.outer(scale, scale) + mu * np.eye(lam.size * 2),
                             grad / scale) / scale
     return lam + (-step[0::2] + 1j * step[1::2])                    # sigma = -Re lambda
@@ -510,7 +523,7 @@ def _levenberg_marquardt(fs, lam, w, terms, weights, mu: float, max_iter: int):
     it = 0
     for it in range(1, max_iter + 1):
         jj, grad = fit.normal()
-        scale = np.sqrt(np.maximum(np.diag(jj), 1e-300))
+        scale = _unit_scale(jj)
         if grad / scale @ np.linalg.lstsq(jj / np.outer(scale, scale), grad / scale,
                                           rcond=None)[0] < 1e-8 * max(cost, 1.0):
             break
@@ -643,3 +656,44 @@ def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:
     se_wn = float(np.sqrt(max(j_wn @ cov @ j_wn, 0.0)))
     se_z = float(np.sqrt(max(j_z @ cov @ j_z, 0.0)))
     return wn / (2 * np.pi), s / wn, se_wn / (2 * np.pi), se_z
+
+
+def model_columns(freq_hz: np.ndarray, lam: np.ndarray, terms: tuple[tuple[str, int], ...],
+                  scales: tuple[float, float]) -> np.ndarray:
+    """The fit's model columns at any frequencies, its residual terms on the band's scales:
+    ``theta @ columns.T`` (real theta of :class:`GlobalFit`) is the model there.
+
+    Parameters
+    ----------
+    freq_hz : ndarray
+        Frequencies, Hz.
+    lam : ndarray of complex
+        Poles, rad/s.
+    terms : tuple of (str, int)
+        The higher residual terms.
+    scales : (float, float)
+        The band's highest and lowest line, rad/s.
+
+    Returns
+    -------
+    ndarray of complex, shape (freq_hz.size, p)
+        The columns.
+    """
+    return _basis(2 * np.pi * np.asarray(freq_hz, dtype=float), np.asarray(lam), terms, scales)[0]
+
+
+def model_at(theta: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The model ``theta @ cols.T`` of every FRF on the columns' lines (:func:`model_columns`).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (n_frf, p)
+        Residues and residual terms (:attr:`GlobalFit.theta`).
+    cols : ndarray of complex, shape (n_f, p)
+        The columns.
+
+    Returns
+    -------
+    ndarray of complex, shape (n_frf, n_f)
+    """
+    return _real_times(theta, cols)

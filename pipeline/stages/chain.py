@@ -340,8 +340,21 @@ def _exponential(m: dict, tau: float) -> dict:
                 fn_ci95_hz=None if ci is None else [ci[0] + dfn, ci[1] + dfn])
 
 
+def _removed_flags(out: dict) -> dict:
+    """`out` (whose ``chain`` says what resolution bias was taken out of each mode) flagged
+    ``RESOLUTION`` where the bias removed is more than RESOLUTION_LIMIT of zeta."""
+    flags = list(out.get("flags", []))
+    for m, b in zip(out["modes"], out["chain"]["modes"]):
+        if abs(b["zeta_bias"]) > RESOLUTION_LIMIT * max(abs(m["zeta"]), 1e-12):
+            flags.append(f"RESOLUTION: the {out['chain']['window']} window's resolution bias of "
+                         f"zeta ({b['zeta_bias']:+.3g}) of the mode near {m['fn_hz']:.5g} Hz is "
+                         f"more than {RESOLUTION_LIMIT:g} of zeta; finer lines are needed")
+    return dict(out, **({"flags": flags} if flags else {}))
+
+
 def spacing_bound(out: dict, settings, freq_hz) -> dict:
-    """`out` (``pipeline modal`` or ``modes``, which do not take the chain out, or ``damping`` on
+    """`out` (``pipeline modes``, which does not take the chain out, ``pipeline modal`` on a set
+    that does not state a window on random data, or ``damping`` on
     an FRF that does not say how it was made) with each mode's
     zeta interval reaching over the resolution bias its lines' window could make, flagged
     ``RESOLUTION``, where that bias is more than :data:`BOUND_SHARE` of the half-width.
@@ -364,6 +377,8 @@ def spacing_bound(out: dict, settings, freq_hz) -> dict:
     dict
         `out`, bounded where it needs to be.
     """
+    if "chain" in out:  # taken out already (pipeline modal on a set that states its window)
+        return _removed_flags(out)
     probe = FRFRecord(freq_hz=freq_hz, h=np.ones(freq_hz.size), response=_ANY, reference=_ANY,
                       settings=settings)
     chain = chain_of(probe)
