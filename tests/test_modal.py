@@ -572,6 +572,12 @@ def test_windowed_sets_raise_no_false_lack_of_fit_and_find_no_spurious_mode():
         assert res.misfit == "" and "x1.94, whiteness tested 3 lines apart" in res.noise
         assert "leak" not in res.selection and "added by" not in res.selection
         assert [round(m.fn_hz) for m in res.modes] == [round(fn) for fn, _ in MODAL_MODES]
+        # the settings give segment, overlap and averages: the intervals are the scatter of
+        # 24 sets simulated through the chain, of the scale the chain bench measures (the
+        # first mode's zeta scatters 0.24 % of zeta over 200 such sets)
+        c = res.window_bias[0]
+        assert res.window == "hann" and c.zeta_half is not None
+        assert 0.5 < c.zeta_half / 1.96 / (0.0024 * MODAL_MODES[0][1]) < 2.0
 
 
 def _expected_h1_set(window: str | None) -> list[FRFRecord]:
@@ -609,4 +615,4 @@ def test_the_window_s_resolution_bias_is_taken_out_of_a_set_that_states_its_wind
         assert b.zeta / zeta - 1 > 3e-3  # the bias the correction removed
         # what was removed is that bias, to the two sets' weights (the stated set's line noise
         # follows the leakage's peak, the bare set's is a moving mean: 3 % apart here)
-        assert bias[1] == pytest.approx(b.zeta - m.zeta, rel=0.05)
+        assert bias.zeta_bias == pytest.approx(b.zeta - m.zeta, rel=0.05) and bias.zeta_half is None

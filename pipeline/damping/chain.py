@@ -19,6 +19,21 @@ import numpy as np
 
 from pipeline.records import FRFRecord
 
+#: Fixed-point runs of an estimator on the window-smoothed model of its own result (the
+#: resolution bias: :mod:`pipeline.stages.chain`, :mod:`pipeline.modal.leakage`).
+ITERATIONS = 3
+#: Standard uncertainty of the bias correction, a share of the bias removed: what the
+#: correction left in a time-domain Monte Carlo of Hann / 50 % overlap H1 was 1-18 % of what it
+#: removed at 2-40 lines per half-power band (docs/chain.md).
+BIAS_UNCERTAINTY = 0.1
+#: H1 estimates simulated through the chain for a fit's noise-induced bias and interval, and
+#: their seed. The interval is Student's t over NOISE_DRAWS - 1 degrees of freedom.
+NOISE_DRAWS = 24
+NOISE_SEED = 20261224
+#: Decay times of the slowest mode simulated before the first segment.
+WARM_DECAYS = 8.0
+#: Fixed-point steps of :func:`output_noise`.
+NOISE_STEPS = 20
 #: Windows whose smoothing is modelled -> scipy's names.
 WINDOWS = {"hann": "hann", "flattop": "flattop", "rect": "boxcar"}
 #: Sub-lines per line of the kernel, and its half-width in lines (Hann's |W|^2 falls as u^-6).
@@ -256,3 +271,32 @@ def correlated_lines(frf: FRFRecord) -> int:
         The lag, >= 1.
     """
     return int(error_correlation(frf.settings).size)
+
+
+def output_noise(measured: np.ndarray, leak: np.ndarray) -> float:
+    """The white output noise over the force's power that, added to the window's leakage,
+    gives the incoherent power measured on each line.
+
+    The inverse-variance weighted mean of their difference, each line's estimate having a
+    variance of about (leak + noise)^2, found by fixed point. Near a resonance at 2 lines per
+    half-power band the leakage is some 50 times the noise; a median of the differences, which
+    weighs every line alike, read 0 there.
+
+    Parameters
+    ----------
+    measured : ndarray
+        |H|^2 (1 - g2) / g2 of the FRF's lines.
+    leak : ndarray
+        The same of a noise-free simulation of its chain, on the same lines.
+
+    Returns
+    -------
+    float
+        The noise's power over the force's (at least 1e-3 of the median measured).
+    """
+    floor = 1e-3 * float(np.median(measured))
+    ratio = float(np.median(measured))
+    for _ in range(NOISE_STEPS):
+        w = 1.0 / (leak + ratio) ** 2
+        ratio = max(float(np.sum(w * (measured - leak)) / np.sum(w)), floor)
+    return ratio

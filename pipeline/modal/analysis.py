@@ -19,7 +19,7 @@ from pipeline.errors import InputError
 from pipeline.modal import lscf
 from pipeline.modal.frfset import FRFSet
 from pipeline.modal.globalfit import fit_set, line_weights, natural
-from pipeline.modal.leakage import remove_window_bias
+from pipeline.modal.leakage import ModeCorrection, window_correction
 from pipeline.modal.residues import ShapeValue, combined_shape, shape_values
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
 from pipeline.records import Geometry
@@ -88,7 +88,7 @@ class ModalResult:
     #: the window whose resolution bias was removed from the poles ("" where none was), and the
     #: bias removed from each mode's (f_n Hz, zeta) (:mod:`pipeline.modal.leakage`)
     window: str = ""
-    window_bias: tuple[tuple[float, float], ...] = ()
+    window_bias: tuple[ModeCorrection, ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline modal --json`` writes it.
@@ -108,7 +108,10 @@ class ModalResult:
                                   for o, f, z, c in self.diagram],
                 "geometry": None if self.geometry is None else self.geometry.to_dict(),
                 **({"chain": {"window": self.window, "modes": [
-                    {"fn_bias_hz": b[0], "zeta_bias": b[1]} for b in self.window_bias]}}
+                    {"fn_bias_hz": b.fn_bias_hz, "zeta_bias": b.zeta_bias,
+                     "interval": "the fit's scatter over sets simulated through the chain"
+                     if b.zeta_half is not None else "the fit's covariance"}
+                    for b in self.window_bias]}}
                    if self.window else {})}
 
 
@@ -231,6 +234,16 @@ def _roving_hammer(fs: FRFSet) -> str:
     return ""
 
 
+def _simulated(mode: ModalMode, c: ModeCorrection) -> ModalMode:
+    """`mode` at the values the chain's simulation left, with its intervals (`mode` itself where
+    the set was not simulated)."""
+    if c.zeta_half is None:
+        return mode
+    return replace(mode, fn_hz=c.fn_hz, zeta=c.zeta,
+                   fn_ci95_hz=(c.fn_hz - c.fn_half_hz, c.fn_hz + c.fn_half_hz),
+                   zeta_ci95=(c.zeta - c.zeta_half, c.zeta + c.zeta_half))
+
+
 def _mode(sub, fit, r: int, refs: dict, n_orders: int):
     """Mode `r` of the global fit with its intervals and shape (combined over the references
     where there are several, else from the reference that excites it most), and the shape's
@@ -291,7 +304,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     sub = fs.band(*band_hz) if band_hz else fs
     # the references the set was measured with (a roving hammer's are analysed as responses)
     n_measured_refs = len({(c.node, c.direction, c.name) for c in sub.references})
-    roving = _roving_hammer(sub)
+    roving, measured = _roving_hammer(sub), sub
     if roving:
         sub = replace(sub, responses=sub.references, references=sub.responses)
     if n_modes is not None and 2 * n_modes > max_order:
@@ -303,7 +316,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights)
     fit, leak = _add_leak(sub, fit, weights)
-    fit, window, bias = remove_window_bias(sub, fit)
+    fit, window, bias = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
         (f"; {roving}" if roving else "")
     refs: dict[tuple, list[int]] = {}
@@ -312,7 +325,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     modes, vectors = [], []
     for r, cluster in enumerate(clusters):
         mode, vec = _mode(sub, fit, r, refs, len(cluster.orders))
-        modes.append(mode)
+        modes.append(_simulated(mode, bias[r]) if bias else mode)
         vectors.append(vec)
     g, model = sub.g, fit.model
     corr = tuple(float(abs(np.vdot(model[o], g[o])) ** 2 /

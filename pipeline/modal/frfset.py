@@ -179,7 +179,8 @@ def frf_set(records: Sequence[FRFRecord], geometry: Geometry | None = None) -> F
                   tuple(r.response for r in records), tuple(r.reference for r in records),
                   base.form, base.unit, base.motion_order or 0,
                   tuple(_where(r) for r in records), tuple(noise), geometry,
-                  {k: base.settings[k] for k in CHAIN_SETTINGS if k in base.settings})
+                  {k: base.settings[k] for k in CHAIN_SETTINGS + ("averages",)
+                   if k in base.settings})
 
 
 def read_set(paths: Sequence[str]) -> FRFSet:

@@ -30,7 +30,9 @@ import zlib
 
 import numpy as np
 
-from pipeline.damping.chain import Chain, chain_of, kernel, simulated, smoothed
+from pipeline.damping.chain import (BIAS_UNCERTAINTY, ITERATIONS, NOISE_DRAWS, NOISE_SEED,
+                                    WARM_DECAYS, Chain, chain_of, kernel, output_noise,
+                                    simulated, smoothed)
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
 from pipeline.inference import t95
@@ -38,15 +40,6 @@ from pipeline.poles import damped_rad_s
 from pipeline.records import Channel, FRFRecord, TimeRecord
 from pipeline.spectral import FRFSettings, estimate_frfs, exponential_correction
 
-ITERATIONS = 3
-#: Simulated H1 estimates for the fit's noise-induced bias and interval (:func:`_noise_bias`),
-#: and their seed. The interval is Student's t over NOISE_DRAWS - 1 degrees of freedom.
-NOISE_DRAWS = 24
-NOISE_SEED = 20261224
-#: Decay times of the slowest mode simulated before the first segment (:func:`_simulation`).
-WARM_DECAYS = 8.0
-#: Fixed-point steps of :func:`output_noise`.
-NOISE_STEPS = 20
 _ANY = Channel("any", "dimensionless")
 #: The Hann kernel's resolution bias of zeta, about HANN_BIAS zeta / L^2 at L lines per
 #: half-power band (1.5 fits 9.5 % at 4 lines and 1.5 % at 10, a bound at 2 where it is 28 %).
@@ -54,10 +47,6 @@ HANN_BIAS = 1.5
 #: A bias bound below this share of the interval's half-width is left out (it moves coverage by
 #: less than half a percent).
 BOUND_SHARE = 0.1
-#: Standard uncertainty of the bias correction, a share of the bias removed: what the
-#: correction left in a time-domain Monte Carlo of Hann / 50 % overlap H1 was 1-18 % of what it
-#: removed at 2-40 lines per half-power band (docs/chain.md).
-BIAS_UNCERTAINTY = 0.1
 Z95 = 1.959964
 #: A removed bias above this share of zeta is flagged RESOLUTION.
 RESOLUTION_LIMIT = 0.5
@@ -161,35 +150,6 @@ def _incoherent(frf: FRFRecord, band_hz) -> np.ndarray:
     inside = (frf.freq_hz >= band_hz[0]) & (frf.freq_hz <= band_hz[1])
     g2 = np.clip(frf.coherence[inside], 1e-12, 1 - 1e-12)
     return np.abs(frf.h[inside]) ** 2 * (1 - g2) / g2
-
-
-def output_noise(measured: np.ndarray, leak: np.ndarray) -> float:
-    """The white output noise over the force's power that, added to the window's leakage,
-    gives the incoherent power measured on each line.
-
-    The inverse-variance weighted mean of their difference, each line's estimate having a
-    variance of about (leak + noise)^2, found by fixed point. Near a resonance at 2 lines per
-    half-power band the leakage is some 50 times the noise; a median of the differences, which
-    weighs every line alike, read 0 there.
-
-    Parameters
-    ----------
-    measured : ndarray
-        |H|^2 (1 - g2) / g2 of the FRF's lines.
-    leak : ndarray
-        The same of a noise-free simulation of its chain, on the same lines.
-
-    Returns
-    -------
-    float
-        The noise's power over the force's (at least 1e-3 of the median measured).
-    """
-    floor = 1e-3 * float(np.median(measured))
-    ratio = float(np.median(measured))
-    for _ in range(NOISE_STEPS):
-        w = 1.0 / (leak + ratio) ** 2
-        ratio = max(float(np.sum(w * (measured - leak)) / np.sum(w)), floor)
-    return ratio
 
 
 def _noise_bias(frf, out, estimate, chain, theta, expected) -> list[tuple[float, ...]]:
