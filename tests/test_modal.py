@@ -616,3 +616,21 @@ def test_the_window_s_resolution_bias_is_taken_out_of_a_set_that_states_its_wind
         # what was removed is that bias, to the two sets' weights (the stated set's line noise
         # follows the leakage's peak, the bare set's is a moving mean: 3 % apart here)
         assert bias.zeta_bias == pytest.approx(b.zeta - m.zeta, rel=0.05) and bias.zeta_half is None
+
+
+@pytest.mark.parametrize("averages", [None, "thirty", "1"])
+def test_a_window_without_usable_segments_keeps_the_covariance_s_intervals(averages):
+    """A set that states its window but not averages it could have been made with (missing,
+    not a number, one): the resolution bias is still removed, the intervals are the fit's
+    covariance's, and nothing raises."""
+    from dataclasses import replace
+
+    from pipeline.bench.chain import MODAL_BAND_HZ, windowed_set
+
+    recs = []
+    for rec in windowed_set(10, 0).frfs:
+        settings = {k: v for k, v in rec.settings.items() if k != "averages"}
+        recs.append(replace(rec, settings=settings | ({"averages": averages} if averages else {})))
+    res = modal_analysis(frf_set(recs), MODAL_BAND_HZ)
+    assert res.window == "hann" and len(res.window_bias) == 2
+    assert all(c.zeta_half is None and c.zeta_bias > 0 for c in res.window_bias)

@@ -5,7 +5,9 @@ mode shape with 95 % intervals, its complexity, and the AutoMAC of the shapes.
 Shapes come from the fit's residues (:mod:`pipeline.modal.residues`): scaled by the largest
 for one reference, a weighted rank-one fit over several. References that share no response
 cannot be scaled against each other; there the reference that excites the mode most gives its
-shape alone.
+shape alone. A set whose settings state a window on random data has the chain taken out of its
+poles, and where it states segment, overlap and averages its f_n and zeta intervals come from
+sets simulated through the chain (:mod:`pipeline.modal.leakage`).
 """
 
 from __future__ import annotations
@@ -85,8 +87,8 @@ class ModalResult:
     #: the points the shapes are over: "response" (the responses measured), or "excitation" (a
     #: roving hammer's excitation points, by reciprocity)
     shape_over: str = "response"
-    #: the window whose resolution bias was removed from the poles ("" where none was), and the
-    #: bias removed from each mode's (f_n Hz, zeta) (:mod:`pipeline.modal.leakage`)
+    #: the window taken out of the poles ("" where none was), and per mode what was removed
+    #: and where its intervals come from (:mod:`pipeline.modal.leakage`)
     window: str = ""
     window_bias: tuple[ModeCorrection, ...] = ()
 
@@ -316,7 +318,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights)
     fit, leak = _add_leak(sub, fit, weights)
-    fit, window, bias = window_correction(measured, fit)
+    fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
         (f"; {roving}" if roving else "")
     refs: dict[tuple, list[int]] = {}
@@ -325,7 +327,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     modes, vectors = [], []
     for r, cluster in enumerate(clusters):
         mode, vec = _mode(sub, fit, r, refs, len(cluster.orders))
-        modes.append(_simulated(mode, bias[r]) if bias else mode)
+        modes.append(_simulated(mode, corrections[r]) if corrections else mode)
         vectors.append(vec)
     g, model = sub.g, fit.model
     corr = tuple(float(abs(np.vdot(model[o], g[o])) ** 2 /
@@ -343,4 +345,4 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
         sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
-        "excitation" if roving else "response", window, bias)
+        "excitation" if roving else "response", window, corrections)

@@ -23,6 +23,7 @@ import numpy as np
 
 from pipeline.damping.chain import (BIAS_UNCERTAINTY, ITERATIONS, NOISE_DRAWS, NOISE_SEED,
                                     WARM_DECAYS, chain_stated, kernel, output_noise)
+from pipeline.errors import InputError
 from pipeline.inference import t95
 from pipeline.modal.frfset import FRFSet, frf_set
 from pipeline.modal.globalfit import GlobalFit, fit_set, model_at, model_columns, natural
@@ -51,15 +52,25 @@ def _modes(lam: np.ndarray) -> np.ndarray:
     return np.array([natural(x, zero)[:2] for x in lam])
 
 
-def _simulation(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, forces: list, window: str):
+def _segments(settings) -> tuple[int, int, float] | None:
+    """(segment, averages, overlap) the settings state, or None where any is missing or not
+    a number an estimate could have been made with."""
+    try:
+        seg, n_avg = int(float(settings["segment_n"])), int(float(settings["averages"]))
+        overlap = float(settings["overlap"])
+    except (KeyError, ValueError):
+        return None
+    return (seg, n_avg, overlap) if seg >= 2 and n_avg >= 2 and 0.0 <= overlap < 1.0 else None
+
+
+def _simulation(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str):
     """``simulate(ratios) -> FRFSet``: the set estimated through its chain (segment, overlap,
-    averages, window) from the fit's model at poles `lam`, one white force per distinct entry
-    of `forces` (the FRFs' references as measured), each response with white output noise of
+    averages, window) from the fit's model at poles `lam`, one white force per reference as
+    measured (the set's; responses to one reference share it), each response with white output noise of
     ``ratios[o]`` times its force's power; the record runs WARM_DECAYS decay times of the
     slowest mode before the segments begin; seeded by the set's lines. Over the band (and 6
     lines either side) the whole model, outside it the modes alone."""
-    seg, n_avg = int(fs.settings["segment_n"]), int(fs.settings["averages"])
-    overlap = float(fs.settings["overlap"])
+    seg, n_avg, overlap = _segments(fs.settings)
     df = float(fs.freq_hz[1] - fs.freq_hz[0])
     n = (seg - int(round(overlap * seg))) * (n_avg - 1) + seg
     rate = seg * df
@@ -72,6 +83,7 @@ def _simulation(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, forces: list, windo
     cols[f == 0] = 0.0
     h = model_at(fit.theta, cols) * (2j * np.pi * f) ** fs.order
     rng = np.random.default_rng([NOISE_SEED, zlib.crc32(np.ascontiguousarray(fs.g).tobytes())])
+    forces = [(c.node, c.direction, c.name) for c in fs.references]
     groups = {key: [o for o, k in enumerate(forces) if k == key] for key in dict.fromkeys(forces)}
     settings = FRFSettings(segment_n=seg, overlap=overlap, window=window)
 
@@ -95,16 +107,15 @@ def _simulation(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, forces: list, windo
 def _incoherent(fs: FRFSet) -> np.ndarray:
     """Each FRF's incoherent output power over its force's on every line, 2 (n_d - 1) times
     its line noise's variance in the record's form."""
-    n_avg = int(fs.settings["averages"])
+    n_avg = _segments(fs.settings)[1]
     return 2 * (n_avg - 1) * (fs.sigma * np.abs(2 * np.pi * fs.freq_hz) ** fs.order) ** 2
 
 
-def _noise_draws(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, forces: list,
-                 window: str) -> np.ndarray:
+def _noise_draws(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str) -> np.ndarray:
     """(f_n, zeta) of every mode from the fit on NOISE_DRAWS sets simulated through the chain,
     shape (NOISE_DRAWS, m, 2); the output noise is what each FRF's lines hold beyond the
     leakage of two noise-free simulations."""
-    simulate = _simulation(fs, fit, lam, forces, window)
+    simulate = _simulation(fs, fit, lam, window)
     leak = np.mean([_incoherent(simulate(np.zeros(fs.n_frf))) for _ in range(2)], axis=0)
     measured = _incoherent(fs)
     ratios = [output_noise(measured[o], leak[o]) for o in range(fs.n_frf)]
@@ -150,21 +161,27 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     chain = chain_stated(fs.settings)
     if chain is None or chain.impact:
         return fit, "", ()
-    lam = fit.lam.copy()
-    for _ in range(ITERATIONS):
-        got = fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms).lam
-        lam = lam + fit.lam - got
+    try:
+        lam = fit.lam.copy()
+        for _ in range(ITERATIONS):
+            got = fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms).lam
+            lam = lam + fit.lam - got
+        expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam,
+                                  terms=fit.terms).lam)
+    except InputError:  # the smoothed model's fit fails: the stage bounds the bias instead
+        return fit, "", ()
     shift = fit.lam - lam
     extra = np.empty(2 * lam.size)
     extra[0::2], extra[1::2] = -shift.real, shift.imag  # (sigma, omega_d) of each pole
     corrected = replace(fit, lam=lam, lam_cov=fit.lam_cov + np.diag((BIAS_UNCERTAINTY * extra) ** 2))
     seen, true = _modes(fit.lam), _modes(lam)
-    if not {"segment_n", "overlap", "averages"} <= set(fs.settings):
-        return corrected, chain.window, tuple(ModeCorrection(*map(float, (*(s - t), *t)))
-                                              for s, t in zip(seen, true))
-    expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms).lam)
-    forces = [(c.node, c.direction, c.name) for c in fs.references]
-    draws = _noise_draws(fs, fit, lam, forces, chain.window)
+    plain = tuple(ModeCorrection(*map(float, (*(s - t), *t))) for s, t in zip(seen, true))
+    if _segments(fs.settings) is None:
+        return corrected, chain.window, plain
+    try:
+        draws = _noise_draws(fs, fit, lam, chain.window)
+    except InputError:  # a simulated set's fit fails: the covariance's intervals stay
+        return corrected, chain.window, plain
     final = true - (draws.mean(axis=0) - expected)
     sd = draws.std(axis=0, ddof=1) * np.sqrt(1 + 1 / NOISE_DRAWS)
     half = np.sqrt((t95(NOISE_DRAWS - 1) * sd) ** 2 + (Z95 * BIAS_UNCERTAINTY * (seen - true)) ** 2)
