@@ -43,6 +43,8 @@ class Peak:
     method: str
     zeta_ci95: tuple[float, float] | None = None
     flag: str = ""
+    #: the band of its single-mode fit, Hz (not listed: the method says it)
+    fit_band_hz: tuple[float, float] | None = None
 
     def to_dict(self) -> dict:
         """The mode as ``pipeline modes`` lists it (JSON-ready; Hz, dB); ``flag`` only where
@@ -246,7 +248,7 @@ def _candidate(sub: FRFRecord, mag: np.ndarray, i: int, prominence: float, *,
     return Peak(fn_hz=m.fn_hz, fn_ci95_hz=m.fn_ci95_hz, zeta=None if flag else m.zeta,
                 zeta_ci95=None if flag else m.zeta_ci95, peak_hz=float(f[i]),
                 prominence_db=prominence, method=f"single-mode fit over {lo:g}..{hi:g} Hz",
-                flag=flag), m
+                flag=flag, fit_band_hz=(float(lo), float(hi))), m
 
 
 def _distinct(found: list, rejected: list) -> list:

@@ -263,7 +263,7 @@ def test_an_interval_that_reaches_zero_damping_is_a_refusal():
         stages.damping(rec, file="x", method="sine-fit", band_hz=None, result=res)
 
 
-def test_modal_takes_the_window_s_bias_out_and_modes_bounds_it(tmp_path):
+def test_modal_and_modes_take_the_window_s_bias_out(tmp_path):
     from test_frf import _write_time_uff, random_test
 
     from pipeline.cli import main
@@ -289,9 +289,12 @@ def test_modal_takes_the_window_s_bias_out_and_modes_bounds_it(tmp_path):
     assert modal["chain"]["window"] == "hann" and 0.02 * 0.01 < removed < 0.02 * 0.1
     assert abs(first["zeta"] - 0.02) < abs(first["zeta"] + removed - 0.02)
     assert not any(f.startswith("RESOLUTION") for f in modal.get("flags", []))
+    # modes: each peak's fit through the chain, as pipeline damping's fit
     modes = run("modes", str(tmp_path / "set.uff"), "--dataset", "1", "--json")
-    assert modes["modes"][0]["zeta_ci95"][0] <= 0.02 <= modes["modes"][0]["zeta_ci95"][1]
-    assert modes["flags"][0].startswith("RESOLUTION: the mode near 19.9")
+    first, removed = modes["modes"][0], modes["chain"]["modes"][0]["zeta_bias"]
+    assert first["zeta_ci95"][0] <= 0.02 <= first["zeta_ci95"][1]
+    assert modes["chain"]["window"] == "hann" and 0.02 * 0.01 < removed < 0.02 * 0.1
+    assert not any(f.startswith("RESOLUTION") for f in modes.get("flags", []))
     # the measured beam of pyuff's showcase: 1 Hz lines, half-power bands of 0.05-0.25 lines
     beam = run("modal", str(ROOT / "tests/data/real/pyuff/measurement.uff"), "--band", "2",
                "1000", "--json")

@@ -62,8 +62,9 @@ class Case:
     path : str
         ``pipeline-frf``, ``scipy-csd`` (an H1 CSV with coherence that states no window),
         ``stepped-sine`` (a CSV of exact lines times a multiplicative error, no coherence),
-        ``time`` (a free decay, to the decay estimators) or ``modal`` (a set of four FRFs of
-        two modes, :func:`windowed_set`, to ``pipeline modal``).
+        ``time`` (a free decay, to the decay estimators), ``modal`` (a set of four FRFs of
+        two modes, :func:`windowed_set`, to ``pipeline modal``) or ``modes`` (``pipeline
+        frf``'s H1 to ``pipeline modes``).
     estimator : str
         ``h1`` or ``lpm`` (``pipeline frf --estimator``), ``impact``; for ``stepped-sine`` the
         error in percent (``1``, ``2``); for ``time`` ``release`` (after a pre-trigger) or
@@ -86,6 +87,8 @@ class Case:
             return ("log-decrement", "sine-fit")
         if self.path == "modal":
             return tuple(f"modal-mode-{k + 1}" for k in range(len(MODAL_MODES)))
+        if self.path == "modes":
+            return ("modes",)
         return ("fit", "real-part", "half-power")
 
 
@@ -100,7 +103,8 @@ CASES = tuple([Case(f"h1-hann-{n:g}-lines", n) for n in (2, 4, 10, 40)] +
               [Case(f"decay-{k}-second-mode-dc-12bit", 0, path="time", estimator=k)
                for k in ("release", "t0")] +
               [Case(f"modal-h1-hann-{n:g}-lines-4-responses", n, path="modal")
-               for n in (10, 4, 2)])
+               for n in (10, 4, 2)] +
+              [Case(f"modes-h1-hann-{n:g}-lines", n, path="modes") for n in (10, 4, 2)])
 #: The second mode of the FRF cases: zeta and its modal constant against the first's.
 SECOND = (0.02, 0.7)
 #: The decays: sampling rate, pre-trigger and length (s), the second mode ringing (Hz, zeta,
@@ -356,6 +360,8 @@ def _draw(args) -> list[tuple]:
         band = (15.0, 25.0) if case.estimator == "impact" else (FN_HZ - 6 * bw, FN_HZ + 6 * bw)
     out = []
     var = _crlb_var(case, rec, band)
+    if case.path == "modes":
+        return [_modes_draw(rec, band, var)]
     for method in case.methods:
         try:
             res = stages.damping(rec, file="bench", method=method, band_hz=band, n_boot=500)
@@ -366,6 +372,21 @@ def _draw(args) -> list[tuple]:
         flagged = bool(res.get("flags") or res.get("misfit"))
         out.append((method, m["zeta"], *m["zeta_ci95"], flagged, False, var))
     return out
+
+
+def _modes_draw(rec: FRFRecord, band, var: float) -> tuple:
+    """``pipeline modes`` on the band: the mode near FN_HZ, flagged where the result or the
+    mode is, refused where there is none or it has no damping."""
+    nan = float("nan")
+    try:
+        out = stages.modes(rec, file="bench", band_hz=band)
+    except InputError:
+        return ("modes", nan, nan, nan, False, True, var)
+    near = [m for m in out["modes"] if abs(m["fn_hz"] / FN_HZ - 1) < 0.05]
+    if len(near) != 1 or near[0].get("zeta") is None:
+        return ("modes", nan, nan, nan, False, True, var)
+    flagged = bool(out.get("flags")) or bool(near[0].get("flag"))
+    return ("modes", near[0]["zeta"], *near[0]["zeta_ci95"], flagged, False, var)
 
 
 def _row(case: Case, method: str, draws: list[tuple]) -> dict:

@@ -305,7 +305,8 @@ def _removed_flags(out: dict) -> dict:
     ``RESOLUTION`` where the bias removed is more than RESOLUTION_LIMIT of zeta."""
     flags = list(out.get("flags", []))
     for m, b in zip(out["modes"], out["chain"]["modes"]):
-        if abs(b["zeta_bias"]) > RESOLUTION_LIMIT * max(abs(m["zeta"]), 1e-12):
+        if m.get("zeta") is not None and \
+                abs(b["zeta_bias"]) > RESOLUTION_LIMIT * max(abs(m["zeta"]), 1e-12):
             flags.append(f"RESOLUTION: the {out['chain']['window']} window's resolution bias of "
                          f"zeta ({b['zeta_bias']:+.3g}) of the mode near {m['fn_hz']:.5g} Hz is "
                          f"more than {RESOLUTION_LIMIT:g} of zeta; finer lines are needed")
@@ -337,7 +338,7 @@ def spacing_bound(out: dict, settings, freq_hz) -> dict:
     dict
         `out`, bounded where it needs to be.
     """
-    if "chain" in out:  # taken out already (pipeline modal on a set that states its window)
+    if "chain" in out:  # taken out already (modal or modes on FRFs that state their window)
         return _removed_flags(out)
     probe = FRFRecord(freq_hz=freq_hz, h=np.ones(freq_hz.size), response=_ANY, reference=_ANY,
                       settings=settings)

@@ -340,6 +340,33 @@ def compare(record, *, file: str, recording=None, band_hz=None, n_modes: int = 1
 
 
 
+def _modes_through_chain(frf, file: str, peaks, out: dict, window: str) -> dict:
+    """`out` with each peak's single-mode fit taken through the FRF's chain as ``pipeline
+    damping``'s fit is (:func:`pipeline.stages.chain.corrected`, on the peak's fit band): its
+    values and intervals, and in ``chain`` the bias removed; a peak whose fit through the chain
+    fails keeps no damping, and says why."""
+    modes, notes, flags = [], [], list(out.get("flags", []))
+    for p, m in zip(peaks, out["modes"]):
+        if p.zeta is None:
+            modes.append(m)
+            notes.append({"fn_bias_hz": 0.0, "zeta_bias": 0.0})
+            continue
+        try:
+            d = damping(frf, file=file, method="fit", band_hz=p.fit_band_hz)
+        except InputError as err:
+            modes.append(dict(m, zeta=None, zeta_ci95=None,
+                              flag=f"its fit through the {window} window's chain fails: "
+                                   f"{err.message}"))
+            notes.append({"fn_bias_hz": 0.0, "zeta_bias": 0.0})
+            continue
+        c = d["modes"][0]
+        modes.append(dict(m, **{k: c[k] for k in ("fn_hz", "fn_ci95_hz", "zeta", "zeta_ci95")}))
+        notes.append(d["chain"]["modes"][0])
+        flags += [f"the mode near {c['fn_hz']:.5g} Hz: {f}" for f in d.get("flags", [])]
+    return dict(out, modes=modes, chain={"window": window, "modes": notes},
+                **({"flags": flags} if flags else {}))
+
+
 def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
           coherence_min: float = MODES_COHERENCE_MIN, recording=None) -> dict:
     """The resonances of an FRF (peaks, each refined by a one-mode fit) and the rejected peaks.
@@ -380,8 +407,12 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
            "modes": [p.to_dict() for p in peaks]}
     if rejected:
         out["rejected"] = [r.to_dict() for r in rejected]
+    from pipeline.damping.chain import chain_of
     from pipeline.stages.chain import spacing_bound
 
+    chain = chain_of(frf)
+    if chain is not None and not chain.impact:
+        out = _modes_through_chain(frf, file, peaks, out, chain.window)
     out = spacing_bound(out, frf.settings, frf.freq_hz)
     out.update(assumed(frf))
     return stamp(out, recording)
