@@ -26,6 +26,8 @@ ITERATIONS = 3
 #: correction left in a time-domain Monte Carlo of Hann / 50 % overlap H1 was 1-18 % of what it
 #: removed at 2-40 lines per half-power band (docs/chain.md).
 BIAS_UNCERTAINTY = 0.1
+#: The normal's 97.5 % quantile, for that share in a 95 % interval.
+Z95 = 1.959964
 #: H1 estimates simulated through the chain for a fit's noise-induced bias and interval, and
 #: their seed. The interval is Student's t over NOISE_DRAWS - 1 degrees of freedom.
 NOISE_DRAWS = 24

@@ -22,15 +22,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.damping.chain import (BIAS_UNCERTAINTY, ITERATIONS, NOISE_DRAWS, NOISE_SEED,
-                                    WARM_DECAYS, chain_stated, kernel, output_noise)
+                                    WARM_DECAYS, Z95, chain_stated, kernel, output_noise)
 from pipeline.errors import InputError
 from pipeline.inference import t95
 from pipeline.modal.frfset import FRFSet, frf_set
 from pipeline.modal.globalfit import GlobalFit, fit_set, model_at, model_columns, natural
 from pipeline.records import TimeRecord
 from pipeline.spectral import FRFSettings, estimate_frfs
-
-Z95 = 1.959964
 
 
 def _smoothed(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str) -> FRFSet:

@@ -31,7 +31,7 @@ import zlib
 import numpy as np
 
 from pipeline.damping.chain import (BIAS_UNCERTAINTY, ITERATIONS, NOISE_DRAWS, NOISE_SEED,
-                                    WARM_DECAYS, Chain, chain_of, kernel, output_noise,
+                                    WARM_DECAYS, Z95, Chain, chain_of, kernel, output_noise,
                                     simulated, smoothed)
 from pipeline.damping.tfmodel import model_frf
 from pipeline.errors import InputError
@@ -47,7 +47,6 @@ HANN_BIAS = 1.5
 #: A bias bound below this share of the interval's half-width is left out (it moves coverage by
 #: less than half a percent).
 BOUND_SHARE = 0.1
-Z95 = 1.959964
 #: A removed bias above this share of zeta is flagged RESOLUTION.
 RESOLUTION_LIMIT = 0.5
 
