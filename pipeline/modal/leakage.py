@@ -164,8 +164,6 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
         for _ in range(ITERATIONS):
             got = fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms).lam
             lam = lam + fit.lam - got
-        expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam,
-                                  terms=fit.terms).lam)
     except InputError:  # the smoothed model's fit fails: the stage bounds the bias instead
         return fit, "", ()
     shift = fit.lam - lam
@@ -177,6 +175,8 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     if _segments(fs.settings) is None:
         return corrected, chain.window, plain
     try:
+        expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam,
+                                  terms=fit.terms).lam)
         draws = _noise_draws(fs, fit, lam, chain.window)
     except InputError:  # a simulated set's fit fails: the covariance's intervals stay
         return corrected, chain.window, plain
