@@ -313,9 +313,8 @@ def _removed_flags(out: dict) -> dict:
 
 
 def spacing_bound(out: dict, settings, freq_hz) -> dict:
-    """`out` (``pipeline modes``, which does not take the chain out, ``pipeline modal`` on a set
-    that does not state a window on random data, or ``damping`` on
-    an FRF that does not say how it was made) with each mode's
+    """`out` (``pipeline modes`` or ``modal`` on FRFs that do not state a window on random
+    data, or ``damping`` on an FRF that does not say how it was made) with each mode's
     zeta interval reaching over the resolution bias its lines' window could make, flagged
     ``RESOLUTION``, where that bias is more than :data:`BOUND_SHARE` of the half-width.
 
@@ -337,7 +336,7 @@ def spacing_bound(out: dict, settings, freq_hz) -> dict:
     dict
         `out`, bounded where it needs to be.
     """
-    if "chain" in out:  # taken out already (modal or modes on FRFs that state their window)
+    if "chain" in out:  # taken out already (pipeline modal on a set that states its window)
         return _removed_flags(out)
     probe = FRFRecord(freq_hz=freq_hz, h=np.ones(freq_hz.size), response=_ANY, reference=_ANY,
                       settings=settings)

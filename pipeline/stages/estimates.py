@@ -411,8 +411,9 @@ def modes(frf, *, file: str, band_hz=None, prominence_db: float = PROMINENCE_DB,
     from pipeline.stages.chain import spacing_bound
 
     chain = chain_of(frf)
-    if chain is not None and not chain.impact:
+    if chain is not None and not chain.impact:  # its flags are the fit's through the chain
         out = _modes_through_chain(frf, file, peaks, out, chain.window)
-    out = spacing_bound(out, frf.settings, frf.freq_hz)
+    else:
+        out = spacing_bound(out, frf.settings, frf.freq_hz)
     out.update(assumed(frf))
     return stamp(out, recording)
