@@ -8,7 +8,10 @@ f_n and zeta with 95 % intervals.
 
 A peak is a mode only where the data support it: every line across its half-power band must
 have coherence of at least ``coherence_min`` (a mains harmonic that notches the coherence on two
-lines is not a mode), and its single-mode fit must converge and stand above the noise. A peak
+lines is not a mode), and its single-mode fit must converge and stand above the noise. On an FRF
+that states its window on random data, the coherence tested is what is left once the share
+the window's leakage alone takes from the fitted mode is divided out (at 2 lines per half-power
+band a Hann H1 of a clean mode has a coherence of about 0.8 at its peak). A peak
 that fails either is not reported as a mode; it is listed in :attr:`ModeSearch.rejected` with
 the reason. A mode whose half-power bandwidth is narrower than the line spacing is reported
 with its frequency but a flag, and no damping: the lines do not resolve it.
@@ -23,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.damping.chain import chain_of, smoothed
 from pipeline.damping.fit import fit_modes, probe_modes
 from pipeline.damping.lines import half_power_bounds
 from pipeline.errors import InputError, listed
@@ -222,7 +226,9 @@ def _candidate(sub: FRFRecord, mag: np.ndarray, i: int, prominence: float, *,
     fitted mode), or the Rejected and why."""
     f = sub.freq_hz
     k_lo, k_hi = half_power_bounds(mag, i)
-    if sub.coherence is not None:
+    chain = chain_of(sub)
+    leaky = chain is not None and not chain.impact and sub.coherence is not None
+    if sub.coherence is not None and not leaky:
         coh = sub.coherence[k_lo:k_hi + 1]
         if np.min(coh) < coherence_min:
             return Rejected(float(f[i]), prominence, (
@@ -241,6 +247,15 @@ def _candidate(sub: FRFRecord, mag: np.ndarray, i: int, prominence: float, *,
     except InputError as err:
         return Rejected(float(f[i]), prominence, f"its fit failed: {err.message}")
     m = res.modes[0]
+    if leaky:
+        coh = sub.coherence[k_lo:k_hi + 1]
+        share = coh / _leakage_coherence(f, k_lo, k_hi, m, sub.motion_order or 0, chain)
+        j = int(np.argmin(share))
+        if share[j] < coherence_min:
+            return Rejected(float(f[i]), prominence, (
+                f"coherence {coh[j]:.3g}, {share[j]:.3g} of what the {chain.window} window's "
+                f"leakage alone leaves, below {coherence_min:g} on its half-power band "
+                f"{f[k_lo]:g}..{f[k_hi]:g} Hz"))
     flag = ""
     if 2 * m.zeta * m.fn_hz < df:
         flag = (f"half-power bandwidth {2 * m.zeta * m.fn_hz:.3g} Hz is narrower than the "
@@ -249,6 +264,21 @@ def _candidate(sub: FRFRecord, mag: np.ndarray, i: int, prominence: float, *,
                 zeta_ci95=None if flag else m.zeta_ci95, peak_hz=float(f[i]),
                 prominence_db=prominence, method=f"single-mode fit over {lo:g}..{hi:g} Hz",
                 flag=flag, fit_band_hz=(float(lo), float(hi))), m
+
+
+def _leakage_coherence(f: np.ndarray, k_lo: int, k_hi: int, mode, motion_order: int,
+                       chain) -> np.ndarray:
+    """The coherence that the window's leakage alone leaves to a windowed H1 of the fitted
+    `mode` under white force, on lines `k_lo`..`k_hi` of `f`: |E Gxy|^2 / (Gxx E Gyy), the
+    smoothed FRF's power over its smoothed power (Schmidt 1985). The fit's zeta, widened by
+    the leakage, predicts less leakage than there is, so the test errs toward refusing."""
+    def h(freq_hz):
+        return _mode_terms(freq_hz, [(None, mode)], motion_order)
+
+    lines = np.arange(k_hi - k_lo + 2) * (f[k_lo + 1] - f[k_lo]) + f[k_lo]  # >= 2, even
+    cross = smoothed(h, lines, chain)
+    power = smoothed(lambda freq_hz: np.abs(h(freq_hz)) ** 2, lines, chain).real
+    return (np.abs(cross) ** 2 / power)[:-1]
 
 
 def _distinct(found: list, rejected: list) -> list:

@@ -302,6 +302,45 @@ def test_modal_and_modes_take_the_window_s_bias_out(tmp_path):
     assert sum("the lines do not resolve its zeta" in f for f in beam["flags"]) == len(beam["modes"])
 
 
+def test_modes_allows_a_windowed_peak_the_coherence_its_leakage_takes():
+    """At 2 lines per half-power band a Hann H1 of a clean mode has a coherence of about 0.8 at
+    its peak from the leakage alone: modes refused half the chain bench's draws so (this one's
+    least coherence on the band is 0.71). The coherence tested is now what the leakage of the
+    fitted mode leaves; a mains harmonic's notch on the same FRF is still refused, saying so."""
+    import dataclasses
+
+    from pipeline.peaks import search_modes
+
+    frf = _h1(2, 1)
+    band = (FN - 6 * BW, FN + 6 * BW)
+    (peak,), rejected = search_modes(frf, band_hz=band)
+    assert abs(peak.fn_hz - FN) < 0.1 and peak.zeta is not None and not rejected
+    assert frf.coherence[np.abs(frf.freq_hz - FN) <= BW / 2].min() < 0.75
+    mode = stages.modes(frf, file="x", band_hz=band)["modes"][0]
+    assert mode["zeta_ci95"][0] <= ZETA <= mode["zeta_ci95"][1]
+    k = int(np.searchsorted(frf.freq_hz, 23.0))
+    h, coh = frf.h.copy(), frf.coherence.copy()
+    coh[k:k + 2], h[k:k + 2] = 0.005, 4 * h[k:k + 2]
+    found, rejected = search_modes(dataclasses.replace(frf, h=h, coherence=coh), band_hz=band)
+    assert [round(p.fn_hz) for p in found] == [20]
+    assert [round(r.peak_hz, 1) for r in rejected] == [23.2]
+    assert "of what the hann window's leakage alone leaves" in rejected[0].reason
+
+
+def test_the_chain_s_correction_does_not_jump_with_the_band_s_edge_lines():
+    """The resolution bias is the fixed point of the fit on the window-smoothed model. Its leak
+    test, run afresh on each smoothed model, added terms to some and not to others: at 2 lines
+    the corrected zeta of this draw moved by 3.1 of its standard deviations when the band lost
+    its two edge lines, 6 half-power bandwidths from the mode. The fit's own terms are kept
+    now; the two estimates are nested, so they may differ by a fraction of one sd."""
+    frf = _h1(2, 13)
+    band = (FN - 6 * BW, FN + 6 * BW)
+    full, inner = (stages.damping(frf, file="x", method="fit", band_hz=b)["modes"][0]
+                   for b in (band, (band[0] + 1e-9, band[1] - 1e-9)))
+    sd = (full["zeta_ci95"][1] - full["zeta_ci95"][0]) / 3.92
+    assert abs(inner["zeta"] - full["zeta"]) < sd
+
+
 def test_compare_takes_the_chain_out_as_damping_does():
     """`pipeline compare` on an FRF that states its window gives each method's estimate as
     `pipeline damping` gives it (the resolution bias removed), not the estimators' raw values."""

@@ -180,6 +180,23 @@ def test_a_mode_leaking_in_from_outside_the_band_is_found_and_fitted():
     assert not res.misfit
 
 
+def test_a_fit_with_its_residual_terms_given_refits_that_model_without_the_leak_test():
+    """residual_terms refits the model a fit chose (the chain's smoothed and simulated lines are
+    fitted so): the leak fit's own terms give its result back, and none gives the bare model,
+    where the leak test would add the terms again."""
+    frf = _leak_frf()
+    res = fit_modes(frf, (6.8, 8.2), 1)
+    terms = tuple((side, p) for side, p, _ in res.residual_terms)
+    same = fit_modes(frf, (6.8, 8.2), 1, residual_terms=terms)
+    assert same.modes[0].zeta == pytest.approx(res.modes[0].zeta, rel=1e-6)
+    assert [(side, p) for side, p, _ in same.residual_terms] == list(terms)
+    assert not any(n.startswith("LEAK") for n in same.notes)  # the test did not run again
+    bare = fit_modes(frf, (6.8, 8.2), 1, residual_terms=())
+    assert bare.residual_terms == () and not any(n.startswith("LEAK") for n in bare.notes)
+    assert bare.modes[0].zeta == pytest.approx(probe_modes(frf, (6.8, 8.2), 1).modes[0].zeta,
+                                               rel=1e-3)
+
+
 def test_the_fitted_model_with_leak_terms_is_what_the_json_draws():
     """model_frf from the JSON (the report's fitted curve) is the fit's own model, with the
     residual terms it added: its residuals on the lines are the fit's rms residual."""

@@ -302,7 +302,8 @@ def _outliers(frf: FRFRecord, sub: FRFRecord, fun: np.ndarray,
 
 
 def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
-              start_from: FitResult | None = None) -> FitResult:
+              start_from: FitResult | None = None,
+              residual_terms: tuple[tuple[str, int], ...] | None = None) -> FitResult:
     """Fit `n_modes` modes plus residuals to the FRF lines in `band_hz`.
 
     Parameters
@@ -317,6 +318,10 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
         Start the nonlinear refinement from these modes instead of the rational-fraction
         polynomial (a batch of recordings of one structure: :func:`fit_batch`). The minimum
         reached is the same; only the way there is shorter.
+    residual_terms : tuple of (side, power), optional
+        The residual terms beyond R0, U2 and R2, as :attr:`FitResult.residual_terms` names
+        them (``("upper", 4)``, ...): the same model refitted to other lines, without the
+        leak test. By default the leak test adds them where the lines ask.
 
     Returns
     -------
@@ -336,7 +341,10 @@ def fit_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1, *,
     >>> [round(m.fn_hz, 2) for m in res.modes]
     [7.6, 9.09]
     """
-    return _fit(frf, band_hz, n_modes, start_from, probe=False, terms=())
+    if residual_terms is None:
+        return _fit(frf, band_hz, n_modes, start_from, probe=False, terms=())
+    return _fit(frf, band_hz, n_modes, start_from, probe=False, terms=tuple(residual_terms),
+                leak_test=False)
 
 
 def probe_modes(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int = 1) -> FitResult:
@@ -432,9 +440,10 @@ def _unresolved(modes: list[FittedMode], df: float) -> tuple[str, ...]:
 
 
 def _fit(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
-         start_from: FitResult | None, probe: bool, terms: tuple) -> FitResult:
+         start_from: FitResult | None, probe: bool, terms: tuple,
+         leak_test: bool = True) -> FitResult:
     """:func:`fit_modes` (with `probe`, :func:`probe_modes`), with the residual `terms` of a
-    leak found before."""
+    leak found before (and, with `leak_test`, more where the lines ask)."""
     src = frf.source or None
     if n_modes < 1:
         raise InputError(f"{n_modes=} must be at least 1")
@@ -466,7 +475,7 @@ def _fit(frf: FRFRecord, band_hz: tuple[float, float], n_modes: int,
         (sigma, noise), weight = grown, 1.0 / np.maximum(grown[0], floor)
         sol = solve(w, g, weight, sol.x, nm, terms, nfev)
         _check_inside(sol, nm, w, n_modes, band_hz, src)
-    if not probe:
+    if not probe and leak_test:
         sol, terms, leak_note = _leak_terms(w, g, weight, sol, terms, band_hz, src, nfev)
         notes = notes + leak_note
     dof = 2 * w.size - sol.x.size

@@ -193,6 +193,13 @@ def damping(record, *, file: str, method: str, band_hz, n_modes: int = 1, record
         out = frf_json(file, record, result, name, recording)
 
     def again(frf) -> dict:
+        if method == "fit":  # the measured fit's own model: its leak terms kept, none tested
+            # (a leak test run afresh on each smoothed model made the resolution bias jump by
+            # 10 % of zeta between two poles 5 % apart, at 2 lines per half-power band)
+            from pipeline.damping.fit import fit_modes
+
+            return fit_modes(frf, band_hz, n_modes, residual_terms=tuple(
+                (side, power) for side, power, _ in result.residual_terms)).to_dict()
         d = estimate(frf, file=file, method=method, band_hz=band_hz, n_modes=n_modes,
                      n_boot=CHAIN_N_BOOT, seed=seed).to_dict()
         return d if "modes" in d else {"modes": [d]}  # the half power's flat result
