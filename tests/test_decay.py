@@ -278,6 +278,37 @@ def _release_record(fs=256.0, fn=5.0, zeta=0.01, t_release=3.0, length=40.0):
 
 
 @pytest.mark.slow
+def _two_mode_decay(rng, pre_s: float) -> TimeRecord:
+    """The chain bench's decay: 20 Hz (zeta 0.02) released from rest with 61 Hz (0.01) at half
+    its amplitude, DC 0.3, white noise 1e-3, a 12-bit converter over +-2, 1,024 Hz, 5 s after
+    `pre_s` of pre-trigger."""
+    fs = 1024.0
+    t = np.arange(int((pre_s + 5.0) * fs)) / fs - pre_s
+    on = t >= 0
+    y = np.zeros(t.size)
+    for f, z, a in ((20.0, 0.02, 1.0), (61.0, 0.01, 0.5)):
+        wn = 2 * np.pi * f
+        y[on] += a * np.exp(-z * wn * t[on]) * np.sin(wn * np.sqrt(1 - z * z) * t[on])
+    q = 4.0 / 2 ** 12
+    y = np.round((y + 0.3 + 1e-3 * rng.standard_normal(t.size)) / q) * q
+    return TimeRecord(0.0, 1 / fs, y, Channel("acc", "acceleration"))
+
+
+def test_a_release_s_kink_does_not_raise_the_decrement_s_noise():
+    """After a pre-trigger the release's kink puts broadband power into the few Welch segments
+    that hold it, and raised the white floor above the band 1.8 times: the decrement's
+    interval was twice its scatter (100 % coverage over the chain bench's 200 draws). The
+    noise is now the band's own, its mode removed, where that is lower: over 20 draws the
+    95 % half-width is about 1.96 sd (1.16 over the bench's 200; here under 1.5, where it was
+    2.0), and it covers."""
+    rng = np.random.default_rng(11)
+    res = [log_decrement(_two_mode_decay(rng, 0.5)) for _ in range(20)]
+    zs = np.array([r.zeta for r in res])
+    half = np.mean([0.5 * (r.zeta_ci95[1] - r.zeta_ci95[0]) for r in res])
+    assert 0.7 < half / (1.96 * np.std(zs, ddof=1)) < 1.5
+    assert sum(r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1] for r in res) >= 17
+
+
 def test_a_pre_trigger_release_is_found_at_the_release_and_zeta_covers():
     """Zeros, then a release: the onset is the release, and the decrement's interval holds
     the truth on noise-free data (it was 0.8 % low, outside its interval)."""

@@ -23,7 +23,9 @@ switched off at resonance) is reduced in five steps:
    usable cycles, zeta = delta / sqrt(4 pi^2 + delta^2); the damped frequency follows from the
    least-squares slope of peak time against cycle number, fn = fd / sqrt(1 - zeta^2). 95 %
    intervals: Student t on the standard errors of the two slopes that the record's white noise,
-   propagated through the same band-pass and smoother (linear in the data), gives them. The
+   propagated through the same band-pass and smoother (linear in the data), gives them; that
+   noise is the floor of step 4, or the band's own once the decaying sinusoid is removed from it
+   where that is lower (a release's kink raises the floor above the band). The
    peaks' residual scatter (inflated for its serial correlation: the peaks of a smoothed record
    are not independent) is the check: up to MODEL_ERROR times the propagated error it is the
    noise's own scatter, beyond it the residual scatter sets the interval and the result says
@@ -49,7 +51,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.signal import hilbert, sosfiltfilt
+from scipy.signal import hilbert, sosfiltfilt, sosfreqz
+from scipy.stats import chi2
 
 from pipeline.filters import analytic_envelope
 from pipeline.damping.isolation import FLOOR_FACTOR, Isolated, decay_start, isolate, peak_samples
@@ -58,6 +61,9 @@ from pipeline.errors import InputError
 from pipeline.inference import ar1_inflation, lag_one, t95
 from pipeline.records import TimeRecord, plain
 
+#: The band's own noise replaces the floor above it where it is lower beyond the band's
+#: chi-squared scatter at this level.
+NOISE_P = 0.01
 #: Why the band-passed cross-checks give no 95 % interval (the accuracy benchmark measures it).
 NO_INTERVAL = ("none: its errors are correlated over the band-pass's memory, and no interval "
                "of it covered at 95 % (make bench); compare with the decrement by value, or, for a "
@@ -352,8 +358,9 @@ def _decrement(iso: Isolated, pk: _Peaks, src, ringing: float = 0.0) -> tuple:
 
 
 def _sine_check(iso: Isolated, rec: TimeRecord, start: int, zeta: float,
-                fd: float) -> CrossCheck:
-    """Cross-check 1: a decaying sinusoid fitted to the band-passed decay from `start`."""
+                fd: float) -> tuple[CrossCheck, float]:
+    """Cross-check 1: a decaying sinusoid fitted to the band-passed decay from `start`, and the
+    RMS of what it leaves (the band's noise, the mode removed)."""
     dt = rec.dt_s
     t_seg = (np.arange(start, iso.usable_end + 1) - start) * dt
     y_seg = iso.y[start:iso.usable_end + 1]
@@ -373,8 +380,30 @@ def _sine_check(iso: Isolated, rec: TimeRecord, start: int, zeta: float,
     # No interval: the band-passed record's noise is coloured, its residuals correlated over the
     # filter's memory; the white-noise covariance covered 18 %, inflated by the residuals'
     # correlation time 68-77 % (make bench). The raw-sample fit (decaying_sinusoid_fit) has one.
-    return CrossCheck(float(z_f), fd_hz=float(wd_f / (2 * np.pi)), amplitude=float(a_f),
-                      start_s=float(rec.t0_s + start * dt))
+    return (CrossCheck(float(z_f), fd_hz=float(wd_f / (2 * np.pi)), amplitude=float(a_f),
+                       start_s=float(rec.t0_s + start * dt)),
+            float(np.sqrt(np.mean(sol.fun ** 2))))
+
+
+def _band_white_noise(iso: Isolated, residual_rms: float, n_samples: int) -> float:
+    """The white noise per raw sample the decrement propagates: the floor above the band
+    (:func:`~pipeline.damping.isolation.white_noise`, precise), or the band's own noise once its
+    mode is removed where that is lower beyond its chi-squared scatter (at NOISE_P, one-sided).
+
+    The band's residual RMS over `n_samples` is white noise times the zero-phase band-pass's
+    mean |H|^4 over 0..fs/2; its variance has 2 B T degrees of freedom (B the filter's
+    statistical bandwidth, T the segment), four of them taken by the sinusoid's fit (Bendat and
+    Piersol 8.4). The floor above the band is raised by what the band-pass takes out: a
+    release's kink inside the record (1.8 times in the chain bench's decay after a
+    pre-trigger). More in the band than the floor is not noise but the decay's model error or
+    a response that is no free decay, which the peaks' scatter is tested for against the floor."""
+    _, h = sosfreqz(iso.sos, worN=2 ** 16)
+    g = np.abs(h) ** 4
+    dof = max(float(np.sum(g) ** 2 / np.sum(g ** 2)) * n_samples / g.size - 4.0, 1.0)  # 2BT - 4
+    band = residual_rms / np.sqrt(float(np.mean(g))) * np.sqrt((dof + 4.0) / dof)
+    if (band / max(iso.sigma_raw, 1e-300)) ** 2 * dof < chi2.ppf(NOISE_P, dof):
+        return float(band)
+    return iso.sigma_raw
 
 
 def _hilbert_check(iso: Isolated, dt: float, start: int, fd: float) -> CrossCheck:
@@ -458,11 +487,16 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     0.0122 over 59 cycles
     """
     iso, k_on, start, pk, bias = decay_peaks(rec, band_hz)
-    zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(iso, pk, rec.source or None, abs(bias))
+    sine, residual_rms = _sine_check(iso, rec, start, pk.zeta, pk.f_hz)
+    # the noise the decrement sees: what the band holds once its mode is removed (the white
+    # floor above the band missed the in-band share, and a release's kink raised it 1.8 times)
+    sigma = _band_white_noise(iso, residual_rms, iso.usable_end + 1 - start)
+    zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(replace(iso, sigma_raw=sigma), pk,
+                                                         rec.source or None, abs(bias))
     return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=pk.delta, fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
                        fn_hz=float(fd / np.sqrt(1 - zeta ** 2)),
                        onset_s=float(rec.t0_s + k_on * rec.dt_s), n_cycles=int(pk.cycles.size),
-                       band_hz=(iso.lo, iso.hi), sine_fit=_sine_check(iso, rec, start, zeta, fd),
+                       band_hz=(iso.lo, iso.hi), sine_fit=sine,
                        hilbert=_hilbert_check(iso, rec.dt_s, start, fd), noise_rms=iso.noise,
                        interval_from=interval_from)
