@@ -402,3 +402,28 @@ def test_a_multichannel_recording_is_one_manifest_entry(tmp_path):
         (tmp_path / "experiments.toml").write_text(head + f"dataset = {bad}\n")
         with pytest.raises(InputError, match="is not a positive integer or a list of distinct"):
             manifest.load(tmp_path / "experiments.toml")
+
+
+def test_an_frf_sets_modes_kept_and_dropped_by_hand_are_read_and_checked(campaign):
+    """keep_hz, drop_hz and pick_tolerance on an frf-set recording are modal's --keep, --drop
+    and --pick-tolerance (issue 37); the recording's modal analysis follows them; on another
+    kind, or with values that name no frequency, they are refused with the rest."""
+    from pipeline import stages
+
+    entry = 'file = "6.3/roving_modes1-3.uff"\nmethod = "modal"\nband_hz = [0.5, 12.0]\n'
+    text = GOOD.replace(entry, entry + "drop_hz = [1.38]\npick_tolerance = 0.02\n", 1)
+    m = manifest.load(_write(campaign, text))
+    (rec,) = [r for e in m.experiments for r in e.recordings if r.role == "modes1_3"]
+    assert (rec.keep_hz, rec.drop_hz, rec.pick_tolerance) == ((), (1.38,), 0.02)
+    out, _, _ = stages.modal([rec.path], band_hz=rec.band_hz, n_modes=rec.modes, recording=rec)
+    assert [round(m["fn_hz"], 1) for m in out["modes"]] == [7.6, 9.1]
+    assert out["chosen_by_hand"] == {"keep_hz": [], "drop_hz": [1.38], "tolerance": 0.02}
+    bad = text.replace('method = "real-part"', 'method = "real-part"\nkeep_hz = [5.0]', 1)
+    bad = bad.replace("drop_hz = [1.38]", 'drop_hz = [-1.0, "x"]', 1)
+    bad = bad.replace("pick_tolerance = 0.02", "pick_tolerance = 0.7", 1)
+    with pytest.raises(InputError) as err:
+        manifest.load(_write(campaign, bad))
+    for part in ("keep_hz is for an frf-set recording (modal), not frf",
+                 "drop_hz = [-1.0, 'x'] must be a list of positive frequencies, Hz",
+                 "pick_tolerance = 0.7 must be a share of the frequency between 0 and 0.5"):
+        assert part in err.value.message, err.value.message

@@ -96,6 +96,53 @@ def test_a_weakly_excited_mode_and_low_snr():
     assert all(_close(m, fn, z) for m, (fn, z) in zip(res.modes, MODES))
 
 
+def test_the_analyst_keeps_a_mode_the_choice_left_out_and_drops_another():
+    """Issue 37: the only say was --modes N. At a fiftieth of the others' residues and SNR 20,
+    the 61 Hz mode has no column the automatic choice takes; kept by hand (one pole of the
+    diagram near it, stable at no order, starts it), the global fit gives it with intervals
+    that hold the truth. A dropped mode stays out: the likelihood-ratio test added 33 Hz straight back."""
+    from pipeline.modal.lscf import Picks
+
+    recs, _ = h1_set(7, scale=[1.0, 1.0, 0.02], snr=20)
+    fs = frf_set(recs)
+    assert [round(m.fn_hz) for m in modal_analysis(fs).modes] == [30, 33]
+    res = modal_analysis(fs, picks=Picks(keep_hz=(61.0,)))
+    assert [round(m.fn_hz) for m in res.modes] == [30, 33, 61]
+    assert all(_covers(m, fn, z) == (True, True) for m, (fn, z) in zip(res.modes, MODES))
+    assert "kept by hand: 61.233 Hz (for 61; from the diagram's pole at order 40, stable at no " \
+        "order)" in res.selection
+    assert res.to_dict()["chosen_by_hand"] == {"keep_hz": [61.0], "drop_hz": [],
+                                               "tolerance": 0.01}
+    dropped = modal_analysis(fs, picks=Picks(drop_hz=(33.0,)))
+    assert all(abs(m.fn_hz - 33) > 1 for m in dropped.modes)
+    assert "dropped by hand: 33" in dropped.selection and dropped.misfit  # the fit says so
+    with pytest.raises(InputError, match="both kept and dropped"):
+        Picks(keep_hz=(33.0,), drop_hz=(33.1,))
+    with pytest.raises(InputError, match="every mode of the band is dropped"):
+        modal_analysis(fs, picks=Picks(drop_hz=(30.0, 33.0)), n_modes=2)
+
+
+def test_a_column_kept_on_the_measured_beam_the_set_does_not_support_is_flagged(tmp_path):
+    """pyuff's beam: a column near 901 Hz is stable in frequency over 10 orders, in frequency,
+    damping and shape at 2 of 20, and left out. Kept, the global fit moves it to 949 Hz (zeta 0.05): the result
+    says the set does not support a mode there. A choice that contradicts itself is refused
+    by file."""
+    beam = str(ROOT / "tests/data/real/pyuff/measurement.uff")
+    got = subprocess.run([sys.executable, "-m", "pipeline", "modal", beam, "--band", "2",
+                          "1000", "--keep", "901", "--json"], capture_output=True, text=True,
+                         cwd=ROOT)
+    assert got.returncode == 0, got.stderr
+    out = json.loads(got.stdout)
+    assert len(out["modes"]) == 7 and out["chosen_by_hand"]["keep_hz"] == [901.0]
+    assert "kept by hand: 901.22 Hz (for 901; stable at 2/20 orders)" in \
+        out["selection"]
+    assert any(f.startswith("KEPT: the column kept near 901 Hz was fitted at") for f in
+               out["flags"])
+    bad = subprocess.run([sys.executable, "-m", "pipeline", "modal", beam, "--keep", "901",
+                          "--drop", "901"], capture_output=True, text=True, cwd=ROOT)
+    assert bad.returncode == 2 and bad.stderr == f"error: {beam}: 901 Hz is both kept and dropped\n"
+
+
 def mimo_set(seed: int, *, n_out: int = 6, refs=(2, 4), measured=None) -> tuple[list, list]:
     """A test with several references (the benchmark's modes and shapes): each response's H1
     estimate against each reference, 40 averages; `measured` maps a reference to the

@@ -174,6 +174,15 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
     s.add_argument("--max-order", type=int, help="highest LSCF model order (default 40)")
+    s.add_argument("--keep", nargs="+", type=float, metavar="FN", default=(),
+                   help="also keep the diagram's column near each FN Hz as a mode (a cluster "
+                   "the automatic choice left out, or poles stable in frequency at least)")
+    s.add_argument("--drop", nargs="+", type=float, metavar="FN", default=(),
+                   help="leave out the column near each FN Hz (the likelihood-ratio test adds "
+                   "none there either)")
+    s.add_argument("--pick-tolerance", type=float, metavar="REL",
+                   help="how near a --keep or --drop frequency a column must lie, as a share "
+                   "of the frequency (default 0.01)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "

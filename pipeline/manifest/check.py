@@ -25,7 +25,8 @@ from pipeline.manifest.store import Builder
 CAMPAIGN_KEYS = ("title",)
 EXPERIMENT_KEYS = ("id", "section", "title", "mode", "tables", "parameters", "recording")
 RECORDING_KEYS = ("condition", "kind", "method", "role", "file", "band_hz", "dataset", "modes",
-                  "form", "input", "output", "frf", "amplitude")
+                  "form", "input", "output", "frf", "amplitude", "keep_hz", "drop_hz",
+                  "pick_tolerance")
 
 
 def _known_keys(d: dict, allowed: tuple[str, ...], where: str, path: Path) -> None:
@@ -269,6 +270,8 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list
     full = attempt(lambda: inside(file)) if file is not None else None
     frf = attempt(lambda: _frf_options(rec, rwhere, path)) if kind == "time-frf" else None
     amplitude = attempt(lambda: _amplitude(rec, method, rwhere, path), False)
+    picks = attempt(lambda: _picks(rec, kind, rwhere, path), ((), ()))
+    tolerance = attempt(lambda: _pick_tolerance(rec, rwhere, path))
     band = (attempt(lambda: _band(_need(rec, "band_hz", list, rwhere, path), rwhere, path))
             if kind in MEASURED else None)
     if errors:
@@ -276,7 +279,8 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list
     one = Recording(
         experiment=exp_id, condition=intern(condition), kind=intern(kind),
         role=intern(role), file=file, path=full, method=intern(method), band_hz=band,
-        dataset=dataset, modes=n_modes, form=form, frf=frf, amplitude=amplitude)
+        dataset=dataset, modes=n_modes, form=form, frf=frf, amplitude=amplitude,
+        keep_hz=picks[0], drop_hz=picks[1], pick_tolerance=tolerance)
     if not isinstance(dataset, tuple):
         return [one]
     # a multi-channel file: one recording per dataset, its role numbered (<role>-<dataset>)
@@ -292,6 +296,36 @@ def _amplitude(rec: dict, method: str | None, where: str, path: Path) -> bool:
         raise InputError(f"{where}: amplitude = true is for method log-decrement, not "
                          f"{method}", path)
     return value
+
+
+def _picks(rec: dict, kind: str | None, where: str, path: Path) -> tuple:
+    """``keep_hz`` and ``drop_hz`` (lists of positive frequencies): an FRF set's columns
+    chosen by hand, as ``modal --keep`` and ``--drop``."""
+    given = [k for k in ("keep_hz", "drop_hz", "pick_tolerance") if k in rec]
+    if given and kind != "frf-set":
+        raise InputError(f"{where}: {given[0]} is for an frf-set recording (modal), not "
+                         f"{kind}", path)
+    lists = []
+    for key in ("keep_hz", "drop_hz"):
+        value = rec.get(key, [])
+        if not isinstance(value, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0
+                for v in value):
+            raise InputError(f"{where}: {key} = {value!r} must be a list of positive "
+                             "frequencies, Hz", path)
+        lists.append(tuple(float(v) for v in value))
+    return tuple(lists)
+
+
+def _pick_tolerance(rec: dict, where: str, path: Path) -> float | None:
+    """``pick_tolerance``: how near a kept or dropped frequency a column lies (a share of the
+    frequency), as ``modal --pick-tolerance``."""
+    tol = rec.get("pick_tolerance")
+    if tol is not None and (isinstance(tol, bool) or not isinstance(tol, (int, float)) or
+                            not 0 < tol < 0.5):
+        raise InputError(f"{where}: pick_tolerance = {tol!r} must be a share of the frequency "
+                         "between 0 and 0.5", path)
+    return None if tol is None else float(tol)
 
 
 def _condition(rec: dict, where: str, path: Path) -> str:

@@ -66,6 +66,12 @@ class Recording:
     frf: tuple[tuple[str, object], ...] | None = None
     #: a log decrement's zeta over the decay's amplitude too (``amplitude = true``)
     amplitude: bool = False
+    #: an FRF set's columns kept and dropped by hand, Hz, and the relative tolerance naming
+    #: them (``keep_hz``, ``drop_hz``, ``pick_tolerance``)
+    keep_hz: tuple[float, ...] = ()
+    drop_hz: tuple[float, ...] = ()
+    pick_tolerance: float | None = None
+
 
     def frf_settings(self) -> dict:
         """A ``time-frf`` recording's keyword arguments of

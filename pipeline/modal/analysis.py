@@ -91,6 +91,8 @@ class ModalResult:
     #: and where its intervals come from (:mod:`pipeline.modal.leakage`)
     window: str = ""
     window_bias: tuple[ModeCorrection, ...] = ()
+    #: the analyst's choice of columns, where one was made
+    picks: lscf.Picks | None = None
 
     def to_dict(self) -> dict:
         """The result as ``pipeline modal --json`` writes it.
@@ -114,7 +116,8 @@ class ModalResult:
                      "interval": "the fit's scatter over sets simulated through the chain"
                      if b.zeta_half is not None else "the fit's covariance"}
                     for b in self.window_bias]}}
-                   if self.window else {})}
+                   if self.window else {}),
+                **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {})}
 
 
 #: A candidate mode is added where the chi-square falls beyond this quantile of the chi-square
@@ -128,12 +131,14 @@ ADD_MIN_ORDERS = 3
 ADD_MAX_RESIDUAL = 3
 
 
-def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, weights):
+def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, weights,
+                picks: lscf.Picks | None = None):
     """Modes the diagram holds too weakly for the selection (a weakly excited mode is stable at
     fewer orders, or at none where each FRF alone is too noisy), added while the fit shows lack
     of fit and each lowers the chi-square beyond chance: a likelihood-ratio test of the pole and
     its residues (2 + 2 n_frf parameters). Candidates: the diagram's other clusters, then the
-    peak of the residuals' weighted power summed over the set."""
+    peak of the residuals' weighted power summed over the set; none near a frequency the
+    analyst dropped."""
     from scipy.special import chdtri
 
     added = []
@@ -143,7 +148,8 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, w
         for cand in candidates:
             if not fit.misfit:
                 return
-            if any(abs(cand.fn_hz - c.fn_hz) < lscf.STABLE_FREQ * c.fn_hz for c in clusters):
+            if any(abs(cand.fn_hz - c.fn_hz) < lscf.STABLE_FREQ * c.fn_hz for c in clusters) \
+                    or (picks is not None and picks.dropped(cand.fn_hz)):
                 continue
             trial_clusters = sorted(clusters + [cand], key=lambda c: c.fn_hz)
             try:
@@ -266,8 +272,24 @@ def _mode(sub, fit, r: int, refs: dict, n_orders: int):
                      mpc(vec), mpd_deg(vec), n_orders), vec
 
 
+def _chosen(sub: FRFSet, diagram: list, n_modes: int | None, picks, weights):
+    """The modes of the diagram (:func:`pipeline.modal.lscf.select`, with the analyst's
+    `picks` on top) and their global fit, with the modes the likelihood-ratio test adds where
+    `n_modes` is not given: (clusters, fit, evidence)."""
+    clusters, evidence, others = lscf.select(diagram, n_modes, lscf.resolved(sub.freq_hz))
+    if picks is not None:
+        clusters, others, note = lscf.picked(diagram, clusters, others, picks)
+        evidence += f"; {note}" if note else ""
+    fit = fit_set(sub, np.array([c.start.lam for c in clusters]), weights=weights)
+    if n_modes is None:  # a weak mode first: leak terms near its side would hide it
+        clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights,
+                                              picks)
+    return clusters, fit, evidence
+
+
 def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
-                   n_modes: int | None = None, max_order: int | None = None) -> ModalResult:
+                   n_modes: int | None = None, max_order: int | None = None,
+                   picks: lscf.Picks | None = None) -> ModalResult:
     """Poles, damping and mode shapes of the FRF set `fs` in `band_hz`.
 
     Parameters
@@ -280,6 +302,10 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         The number of modes; chosen from the stabilization diagram where not given.
     max_order : int, optional
         Highest LSCF model order of the diagram (even; default :data:`MAX_ORDER`).
+    picks : Picks, optional
+        The analyst's choice on top of the automatic one (or of `n_modes`): columns kept and
+        dropped by frequency (:func:`pipeline.modal.lscf.picked`); the likelihood-ratio test
+        adds no mode near a dropped one.
 
     Returns
     -------
@@ -312,11 +338,8 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     if n_modes is not None and 2 * n_modes > max_order:
         max_order = 2 * n_modes + 10
     diagram = lscf.poles(sub, max_order)
-    clusters, evidence, others = lscf.select(diagram, n_modes, lscf.resolved(sub.freq_hz))
     weights = line_weights(sub)  # the lines' weights, once for every fit of the set
-    fit = fit_set(sub, np.array([c.start.lam for c in clusters]), weights=weights)
-    if n_modes is None:  # a weak mode first: leak terms near its side would hide it
-        clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights)
+    clusters, fit, evidence = _chosen(sub, diagram, n_modes, picks, weights)
     fit, leak = _add_leak(sub, fit, weights)
     fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
@@ -345,4 +368,4 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
         sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
-        "excitation" if roving else "response", window, corrections)
+        "excitation" if roving else "response", window, corrections, picks)

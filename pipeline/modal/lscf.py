@@ -363,6 +363,147 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None,
     return chosen, evidence, others
 
 
+#: Default relative tolerance within which a hand-picked frequency names a column of the diagram.
+PICK_TOLERANCE = 0.01
+
+
+@dataclass(frozen=True)
+class Picks:
+    """The analyst's choice on top of the automatic one: the columns near `keep_hz` kept, those
+    near `drop_hz` left out, each within `tolerance` of its frequency (relative).
+
+    Parameters
+    ----------
+    keep_hz : tuple of float
+        Frequencies whose column is a mode, Hz.
+    drop_hz : tuple of float
+        Frequencies whose column is not, Hz.
+    tolerance : float
+        Relative distance within which a frequency names a column.
+    """
+
+    keep_hz: tuple[float, ...] = ()
+    drop_hz: tuple[float, ...] = ()
+    tolerance: float = PICK_TOLERANCE
+
+    def __post_init__(self):
+        if not 0.0 < self.tolerance < 0.5:
+            raise InputError(f"pick tolerance {self.tolerance:g} must lie between 0 and 0.5 "
+                             "(a share of the frequency)")
+        for f in self.keep_hz + self.drop_hz:
+            if not f > 0:
+                raise InputError(f"a kept or dropped frequency of {f:g} Hz must be positive")
+        both = [k for k in self.keep_hz if self.dropped(k)]
+        if both:
+            raise InputError(f"{both[0]:g} Hz is both kept and dropped")
+
+    def dropped(self, fn_hz: float) -> bool:
+        """Whether `fn_hz` lies within the tolerance of a dropped frequency.
+
+        Parameters
+        ----------
+        fn_hz : float
+            A frequency, Hz.
+
+        Returns
+        -------
+        bool
+        """
+        return any(abs(fn_hz - d) <= self.tolerance * d for d in self.drop_hz)
+
+    def to_dict(self) -> dict:
+        """The choice as ``modal --json`` records it.
+
+        Returns
+        -------
+        dict
+            ``{"keep_hz", "drop_hz", "tolerance"}``.
+        """
+        return {"keep_hz": list(self.keep_hz), "drop_hz": list(self.drop_hz),
+                "tolerance": self.tolerance}
+
+
+def _column(diagram: list[list[Pole]], f_hz: float, tolerance: float,
+            zeta: float) -> tuple[Cluster, str]:
+    """The column of the diagram at `f_hz`: a cluster of its poles within `tolerance` stable in
+    frequency at least (codes f, d, s), started from the member nearest their median; else its
+    pole nearest `f_hz` there; else a pole at `f_hz` damped `zeta` (the global fit refines it).
+    With how it was found."""
+    near = [p for order in diagram for p in order if abs(p.fn_hz - f_hz) <= tolerance * f_hz]
+    held = [p for p in near if p.code != "o"]
+    if held:
+        fn = float(np.median([p.fn_hz for p in held]))
+        z = float(np.median([p.zeta for p in held]))
+        start = min(held, key=lambda p: abs(p.fn_hz - fn) / fn + abs(p.zeta - z) / z)
+        return (Cluster(fn, z, len(held), tuple(sorted({p.order for p in held})), start),
+                f"stable in frequency at {len({p.order for p in held})}/{len(diagram)} orders")
+    if near:
+        start = min(near, key=lambda p: abs(p.fn_hz - f_hz))
+        return (Cluster(start.fn_hz, start.zeta, 1, (), start),
+                f"from the diagram's pole at order {start.order}, stable at no order")
+    return (Cluster(f_hz, zeta, 0, (), Pole(0, f_hz, zeta, "o", np.zeros(0))),
+            "no pole of the diagram near it: started there, damped as the modes chosen")
+
+
+def picked(diagram: list[list[Pole]], chosen: list[Cluster], others: list[Cluster],
+           picks: Picks) -> tuple[list[Cluster], list[Cluster], str]:
+    """The automatic choice with the analyst's on top: every chosen or other cluster near a
+    dropped frequency left out; for a kept one, the chosen cluster there, else the nearest
+    other, else the diagram's poles there (:func:`_column`).
+
+    Parameters
+    ----------
+    diagram : list of list of Pole
+        The stabilization diagram.
+    chosen, others : list of Cluster
+        :func:`select`'s choice and the clusters it left out.
+    picks : Picks
+        The analyst's choice.
+
+    Returns
+    -------
+    chosen, others : list of Cluster
+        The modes (lowest first) and the rest.
+    note : str
+        What the choice did, for the evidence.
+
+    Raises
+    ------
+    InputError
+        Where no mode is left.
+    """
+    n_orders = len(diagram)
+    dropped = [c for c in chosen + others if picks.dropped(c.fn_hz)]
+    chosen = [c for c in chosen if c not in dropped]
+    others = [c for c in others if c not in dropped]
+    kept = []
+    zeta = float(np.median([c.zeta for c in chosen + others])) if chosen + others else 0.01
+    for f in picks.keep_hz:
+        tol = picks.tolerance * f
+        here = [c for c in chosen if abs(c.fn_hz - f) <= tol]
+        near = sorted((c for c in others if abs(c.fn_hz - f) <= tol),
+                      key=lambda c: abs(c.fn_hz - f))
+        if here or near:
+            column = (here or near)[0]
+            how = (f"stable at {len(column.orders)}/{n_orders} orders" +
+                   (", chosen anyway" if here else ""))
+        else:
+            column, how = _column(diagram, f, picks.tolerance, zeta)
+        if not here:
+            others = [c for c in others if c is not column]
+            chosen.append(column)
+        kept.append(f"{column.fn_hz:.5g} Hz (for {f:g}; {how})")
+    if not chosen:
+        raise InputError("every mode of the band is dropped")
+    chosen.sort(key=lambda c: c.fn_hz)
+    note = "; ".join(
+        ([f"kept by hand: {', '.join(kept)}"] if kept else []) +
+        ([f"dropped by hand: {', '.join(f'{c.fn_hz:.5g} Hz' for c in dropped)}"
+          if dropped else f"dropped by hand: nothing near {', '.join(f'{d:g}' for d in picks.drop_hz)} Hz"]
+         if picks.drop_hz else []))
+    return chosen, others, note
+
+
 #: A pole within this many lines of the band's first or last line is not a mode the lines
 #: resolve (:func:`select`).
 EDGE_LINES = 2

@@ -12,7 +12,7 @@ from pipeline.stages.common import stamp
 
 
 def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
-          max_order: int | None = None, recording=None) -> tuple[dict, Any, Any]:
+          max_order: int | None = None, picks=None, recording=None) -> tuple[dict, Any, Any]:
     """The modal analysis of the FRF set in the files `paths` (:mod:`pipeline.modal`).
 
     Parameters
@@ -25,6 +25,9 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
         Modes to select (chosen automatically by default).
     max_order : int, optional
         Highest model order of the stabilization diagram (``MAX_ORDER`` by default).
+    picks : Picks, optional
+        The analyst's choice of columns (:class:`pipeline.modal.lscf.Picks`; a manifest
+        recording's ``keep_hz``, ``drop_hz`` and ``pick_tolerance`` where not given).
     recording : Recording, optional
         The manifest recording reduced (its key, experiment and condition are stamped on the
         result).
@@ -41,15 +44,40 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
     from pipeline.modal.analysis import modal_analysis
     from pipeline.modal.frfset import read_set
 
+    from pipeline.modal.lscf import PICK_TOLERANCE, Picks
+
+    if picks is None and recording is not None and (recording.keep_hz or recording.drop_hz):
+        picks = Picks(recording.keep_hz, recording.drop_hz,
+                      recording.pick_tolerance or PICK_TOLERANCE)
     fs = read_set(paths)
-    res = modal_analysis(fs, band_hz, n_modes=n_modes, max_order=max_order)
-    out = {"file": ", ".join(str(p) for p in paths), "source": ", ".join(str(p) for p in paths)}
+    named = ", ".join(str(p) for p in paths)
+    try:
+        res = modal_analysis(fs, band_hz, n_modes=n_modes, max_order=max_order, picks=picks)
+    except InputError as err:  # the set's refusal names its files
+        raise err.with_file(named) from None
+    out = {"file": named, "source": named}
     out.update(res.to_dict())
+    out = _unsupported_picks(out, res, picks)
     out["noise_model"] = res.noise
     from pipeline.stages.chain import spacing_bound
 
     out = spacing_bound(out, fs.settings, fs.freq_hz)
     return stamp(out, recording), fs, res
+
+
+def _unsupported_picks(out: dict, res, picks) -> dict:
+    """`out` flagged where a column kept by hand found no mode: the global fit moved it beyond
+    the pick tolerance (the set does not support a mode there)."""
+    if picks is None:
+        return out
+    flags = list(out.get("flags", []))
+    for f in picks.keep_hz:
+        if not any(abs(m.fn_hz - f) <= picks.tolerance * f for m in res.modes):
+            near = min(res.modes, key=lambda m: abs(m.fn_hz - f))
+            flags.append(f"KEPT: the column kept near {f:g} Hz was fitted at {near.fn_hz:.5g} Hz, "
+                         f"beyond the pick tolerance of {picks.tolerance:g}: the set does not "
+                         "support a mode there")
+    return dict(out, flags=flags) if flags else out
 
 
 def shapes_csv(modes) -> str:
