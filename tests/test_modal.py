@@ -681,3 +681,42 @@ def test_a_window_without_usable_segments_keeps_the_covariance_s_intervals(avera
     res = modal_analysis(frf_set(recs), MODAL_BAND_HZ)
     assert res.window == "hann" and len(res.window_bias) == 2
     assert all(c.zeta_half is None and c.zeta_bias > 0 for c in res.window_bias)
+
+
+def _analytic_set(modes, shapes_, refs) -> "FRFSet":
+    """Exact receptances H_oj = sum_r phi_or phi_jr / (wr^2 - w^2 + 2 j zeta_r wr w) of a
+    structure's `modes` (fn Hz, zeta) and `shapes_`, each response over each reference in
+    `refs`, with a nominal coherence."""
+    f = np.arange(20.0, 45.0, 0.05)
+    w = 2 * np.pi * f
+    recs = []
+    for j in refs:
+        for o in range(len(shapes_[0])):
+            g = sum(s[o] * s[j] / ((2 * np.pi * fn) ** 2 - w ** 2 + 2j * z * 2 * np.pi * fn * w)
+                    for (fn, z), s in zip(modes, shapes_))
+            recs.append(FRFRecord(f, g, Channel(f"acc{o + 1}", "displacement", o + 1, 3),
+                                  Channel(f"hammer{j + 1}", "force", j + 1, 3),
+                                  coherence=np.full(f.size, 0.999), n_averages=40,
+                                  source="analytic", dataset=len(recs) + 1))
+    return frf_set(recs)
+
+
+def test_the_cmif_has_one_peak_per_mode_and_two_where_two_modes_meet():
+    """The complex mode indicator function (issue 37): the singular values of the FRF matrix.
+    One reference: the first is the norm over the responses, in closed form. Two references:
+    at a lone mode the matrix is rank one (the second singular value a few per cent of the
+    first), where two modes share a frequency (a symmetric structure's repeated root) both
+    peak."""
+    from pipeline.modal.shapes import mode_indicator
+
+    phi = [np.array([1.0, 0.6, -0.4, 0.8]), np.array([0.3, -1.0, 0.7, 0.5])]
+    one = _analytic_set([(30.0, 0.01), (36.0, 0.01)], phi, refs=(0,))
+    sv = mode_indicator(one)
+    assert sv.shape == (1, one.freq_hz.size)
+    np.testing.assert_allclose(sv[0], np.sqrt(np.sum(np.abs(one.g) ** 2, axis=0)), rtol=1e-12)
+    apart = mode_indicator(_analytic_set([(30.0, 0.01), (36.0, 0.01)], phi, refs=(0, 1)))
+    met = mode_indicator(_analytic_set([(30.0, 0.01), (30.0, 0.01)], phi, refs=(0, 1)))
+    at = int(np.argmin(np.abs(one.freq_hz - 30.0)))
+    assert apart[1, at] < 0.05 * apart[0, at]
+    assert met[1, at] > 0.3 * met[0, at]
+    assert met[1, at] == met[1].max()  # the second singular value peaks there

@@ -101,3 +101,32 @@ def mpd_deg(shape: np.ndarray) -> float:
     num = np.abs(s.real * v22 - s.imag * v12)
     cos = np.clip(num / (np.sqrt(v12 ** 2 + v22 ** 2) * np.where(mag > 0, mag, 1.0)), 0, 1)
     return float(np.degrees(np.sum(mag * np.arccos(cos)) / mag.sum()))
+
+
+def mode_indicator(fs) -> np.ndarray:
+    """The complex mode indicator function of an FRF set: the singular values of its FRF matrix
+    (responses by references) on each line, largest first, in the records' own form (Shih,
+    Tsuei, Allemang and Brown, *Mech. Syst. Signal Process.* 2 (1988) 367). Each peak of the
+    first is a mode; with two references or more, two modes at one frequency peak in the first
+    two. An entry the set does not hold counts as zero.
+
+    Parameters
+    ----------
+    fs : FRFSet
+        The set (:class:`pipeline.modal.frfset.FRFSet`).
+
+    Returns
+    -------
+    ndarray, shape (min(n_responses, n_references), n_lines)
+        The singular values, in the unit of the records.
+    """
+    def key(c):
+        return (c.node, c.direction, c.name)
+
+    rows = list(dict.fromkeys(key(c) for c in fs.responses))
+    cols = list(dict.fromkeys(key(c) for c in fs.references))
+    h = np.zeros((fs.freq_hz.size, len(rows), len(cols)), complex)
+    own = (2j * np.pi * fs.freq_hz) ** fs.order  # receptance-like back to the records' form
+    for o, (r, c) in enumerate(zip(fs.responses, fs.references)):
+        h[:, rows.index(key(r)), cols.index(key(c))] = fs.g[o] * own
+    return np.linalg.svd(h, compute_uv=False).T

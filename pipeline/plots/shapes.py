@@ -148,8 +148,24 @@ _CODES = {"o": ("o", "0.7", "new pole"), "f": ("x", "C1", "stable f"),
           "d": ("^", "C2", "stable f, zeta"), "s": ("s", "C0", "stable f, zeta, shape")}
 
 
+def _cmif(ax, fs, result: dict) -> None:
+    """The set's complex mode indicator function (at most three singular values) on `ax`, in
+    the records' unit on a log axis, the selected modes marked."""
+    from pipeline.modal.shapes import mode_indicator
+
+    sv = mode_indicator(fs)
+    for k, curve in enumerate(sv[:3]):
+        ax.semilogy(fs.freq_hz, np.maximum(curve, 1e-300), color=f"{0.2 + 0.25 * k:.2f}",
+                    linewidth=0.8, label="CMIF" if k == 0 else f"singular value {k + 1}")
+    for m in result["modes"]:
+        ax.axvline(m["fn_hz"], color="C3", linewidth=0.8, alpha=0.7)
+    ax.set_ylabel(f"CMIF ({fs.unit})" if fs.unit else "CMIF")
+    ax.tick_params(labelbottom=False)
+    _legend(ax)
+
+
 def modal(fs, result: dict, *, title: str = ""):
-    """A modal analysis of an FRF set: the stabilization diagram over the sum of |H| (top), the
+    """A modal analysis of an FRF set: the stabilization diagram under the set's CMIF (top), the
     AutoMAC of the shapes (middle left) and each shape's real part along the responses, with its
     interval (middle right); where the set has a geometry, each mode on it below
     (:func:`shape_on_geometry`).
@@ -172,10 +188,10 @@ def modal(fs, result: dict, *, title: str = ""):
                             height_ratios=(1.3, 1.0, 1.1) if placed else (1.3, 1.0),
                             left=0.1, right=0.72, bottom=0.06 if placed else 0.09,
                             top=0.95 if title else 0.97, hspace=0.35, wspace=0.35)
-    ax_s = fig.add_subplot(grid[0, :])
-    ax_h = ax_s.twinx()
-    ax_h.semilogy(fs.freq_hz, np.sum(np.abs(fs.g), axis=0), color="0.5", linewidth=0.8)
-    ax_h.tick_params(axis="y", which="both", right=False, labelright=False)
+    top = grid[0, :].subgridspec(2, 1, height_ratios=(0.55, 1.0), hspace=0.08)
+    ax_c = fig.add_subplot(top[0])
+    _cmif(ax_c, fs, result)
+    ax_s = fig.add_subplot(top[1], sharex=ax_c)
     for code, (marker, color, text) in _CODES.items():
         pts = [(p["fn_hz"], p["order"]) for p in result["stabilization"] if p["code"] == code]
         if pts:
@@ -184,7 +200,6 @@ def modal(fs, result: dict, *, title: str = ""):
     for m in result["modes"]:
         ax_s.axvline(m["fn_hz"], color="C3", linewidth=0.8, alpha=0.7)
     ax_s.plot([], [], color="C3", linewidth=0.8, label="selected modes")
-    ax_s.plot([], [], color="0.5", linewidth=0.8, label="sum of |H| (log)")
     ax_s.set_xlabel("frequency (Hz)")
     ax_s.set_ylabel("model order")
     ax_s.set_xlim(fs.freq_hz[0], fs.freq_hz[-1])

@@ -305,15 +305,15 @@ def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict
 
 def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str, "_Plot", str]:
     """The figure of an FRF set's modal analysis (:func:`pipeline.plots.modal`): the
-    stabilization diagram over the sum of |H|, the AutoMAC and the shapes, from the set's file
+    set's CMIF over its stabilization diagram, the AutoMAC and the shapes, from the set's file
     and its result."""
     from pipeline.modal.frfset import read_set
 
     res = _json(build / f"{rec.key}.json")
     band = res["band_hz"]
-    cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): stabilization diagram "
-           f"over the sum of |H|, AutoMAC and the measured mode shapes with their 95 % "
-           f"intervals{where}")
+    cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): complex mode indicator "
+           f"function (the singular values of the FRF matrix) over the stabilization diagram, "
+           f"AutoMAC and the measured mode shapes with their 95 % intervals{where}")
     fig = _Plot.of("modal", read_set([str(rec.path)]).band(*band), res,
                    title=f"{what}, {band[0]:g}-{band[1]:g} Hz")
     return _figure_name(rec.key), cap, fig, ""
