@@ -307,6 +307,13 @@ def test_a_release_s_kink_does_not_raise_the_decrement_s_noise():
     half = np.mean([0.5 * (r.zeta_ci95[1] - r.zeta_ci95[0]) for r in res])
     assert 0.7 < half / (1.96 * np.std(zs, ddof=1)) < 1.5
     assert sum(r.zeta_ci95[0] <= 0.02 <= r.zeta_ci95[1] for r in res) >= 17
+    # the result says where its noise came from, and reports the band's: the white noise
+    # (1e-3^2 + q^2/12 per sample) over the band's share of the record's bandwidth
+    assert all(r.interval_from.startswith("the band's own noise once its decaying sinusoid")
+               for r in res)
+    q = 4.0 / 2 ** 12
+    white = np.sqrt(1e-6 + q * q / 12) * np.sqrt((res[0].band_hz[1] - res[0].band_hz[0]) / 512)
+    assert np.median([r.noise_rms for r in res]) == pytest.approx(white, rel=0.15)
 
 
 def test_a_pre_trigger_release_is_found_at_the_release_and_zeta_covers():

@@ -493,10 +493,16 @@ def log_decrement(rec: TimeRecord, band_hz: tuple[float, float] | None = None) -
     sigma = _band_white_noise(iso, residual_rms, iso.usable_end + 1 - start)
     zeta, zeta_ci, fd, fd_ci, interval_from = _decrement(replace(iso, sigma_raw=sigma), pk,
                                                          rec.source or None, abs(bias))
+    noise = iso.noise * sigma / iso.sigma_raw if iso.sigma_raw > 0 else iso.noise
+    if sigma != iso.sigma_raw and interval_from == DecayResult.interval_from:
+        interval_from = (f"the band's own noise once its decaying sinusoid is removed "
+                         f"({sigma / iso.sigma_raw:.2g} of the white floor above the band, which "
+                         "what the band-pass takes out, such as a release's kink, raises), "
+                         "propagated through the band-pass and smoother")
     return DecayResult(zeta=zeta, zeta_ci95=zeta_ci, delta=pk.delta, fd_hz=float(fd),
                        fd_ci95_hz=(float(fd_ci[0]), float(fd_ci[1])),
                        fn_hz=float(fd / np.sqrt(1 - zeta ** 2)),
                        onset_s=float(rec.t0_s + k_on * rec.dt_s), n_cycles=int(pk.cycles.size),
                        band_hz=(iso.lo, iso.hi), sine_fit=sine,
-                       hilbert=_hilbert_check(iso, rec.dt_s, start, fd), noise_rms=iso.noise,
+                       hilbert=_hilbert_check(iso, rec.dt_s, start, fd), noise_rms=noise,
                        interval_from=interval_from)
