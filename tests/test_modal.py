@@ -720,3 +720,18 @@ def test_the_cmif_has_one_peak_per_mode_and_two_where_two_modes_meet():
     assert apart[1, at] < 0.05 * apart[0, at]
     assert met[1, at] > 0.3 * met[0, at]
     assert met[1, at] == met[1].max()  # the second singular value peaks there
+
+
+def test_a_kept_frequency_with_no_pole_near_it_starts_a_pole_there():
+    """The last of `picked`'s four sources: no cluster and no pole of the diagram within the
+    tolerance of a kept frequency, so a pole is started there, damped as the chosen modes,
+    and the note says so (the global fit refines it, or the stage flags it KEPT)."""
+    from pipeline.modal.lscf import Cluster, Pole, Picks, picked
+
+    low = Pole(4, 10.0, 0.02, "s", np.ones(2))
+    diagram = [[Pole(2, 10.1, 0.02, "o", np.ones(2))], [low]]
+    chosen, others, note = picked(diagram, [Cluster(10.0, 0.02, 1, (4,), low)], [],
+                                  Picks(keep_hz=(20.0,)))
+    assert [c.fn_hz for c in chosen] == [10.0, 20.0] and chosen[1].zeta == 0.02
+    assert chosen[1].start.lam == pytest.approx(Pole(0, 20.0, 0.02, "o", np.zeros(0)).lam)
+    assert "20 Hz (for 20; no pole of the diagram near it: started there" in note
