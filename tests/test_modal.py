@@ -735,3 +735,30 @@ def test_a_kept_frequency_with_no_pole_near_it_starts_a_pole_there():
     assert [c.fn_hz for c in chosen] == [10.0, 20.0] and chosen[1].zeta == 0.02
     assert chosen[1].start.lam == pytest.approx(Pole(0, 20.0, 0.02, "o", np.zeros(0)).lam)
     assert "20 Hz (for 20; no pole of the diagram near it: started there" in note
+
+
+def test_the_cross_mac_against_another_analysis_pairs_its_modes(set_file, tmp_path):
+    """Issue 37: the cross-MAC between two analyses. Against its own JSON it is the AutoMAC;
+    against another test of the same structure (another draw, and one response fewer) the
+    modes pair one to one with MAC near 1, over the points both hold; a file that is no modal
+    result is refused by name."""
+    from pipeline import stages
+
+    out, _, res = stages.modal([str(set_file)])
+    own = tmp_path / "own.json"
+    own.write_text(json.dumps(out))
+    again, _, _ = stages.modal([str(set_file)], against=str(own))
+    np.testing.assert_allclose(again["cross_mac"]["mac"], np.round(res.mac, 6), atol=1e-6)
+    recs, _ = h1_set(10, n_out=6)
+    fewer = tmp_path / "fewer.uff"
+    uffwrite.write(fewer, [d for r in recs[1:] for d in uffwrite.frf_datasets(
+        r.freq_hz, r.h, r.coherence, response=r.response, reference=r.reference,
+        settings={"averages": str(r.n_averages)})])
+    cross = stages.modal([str(fewer)], against=str(own))[0]["cross_mac"]
+    assert cross["points"] == 5 and [p["other"] for p in cross["pairs"]] == [1, 2, 3]
+    assert min(p["mac"] for p in cross["pairs"]) > 0.99
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"modes": []}')
+    with pytest.raises(InputError, match="holds no modal result with mode shapes") as err:
+        stages.modal([str(set_file)], against=str(bad))
+    assert err.value.file == str(bad)

@@ -183,6 +183,8 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--pick-tolerance", type=float, metavar="REL",
                    help="how near a --keep or --drop frequency a column must lie, as a share "
                    "of the frequency (default 0.01)")
+    s.add_argument("--against", metavar="OTHER.json", help="also the cross-MAC of the shapes "
+                   "against another analysis's (its modal --json) over the points both hold")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "

@@ -352,7 +352,7 @@ def cmd_modal(args: argparse.Namespace) -> None:
         except InputError as err:
             raise err.with_file(", ".join(args.inputs)) from None
     out, fs, res = stages.modal(args.inputs, band_hz=pair(args.band), n_modes=args.modes,
-                                max_order=args.max_order, picks=picks)
+                                max_order=args.max_order, picks=picks, against=args.against)
     if args.plot:
         draw(args.plot, "modal", fs.band(*res.band_hz), out)
     if args.uff:
@@ -374,6 +374,12 @@ def cmd_modal(args: argparse.Namespace) -> None:
     print("  AutoMAC:")
     for row in res.mac:
         print("    " + " ".join(f"{v:5.3f}" for v in row))
+    cross = out.get("cross_mac")
+    if cross:
+        print(f"  cross-MAC against {cross['against']} ({cross['points']} points; its modes at "
+              + ", ".join(f"{f:.5g}" for f in cross["other_fn_hz"]) + " Hz):")
+        for row in cross["mac"]:
+            print("    " + " ".join(f"{v:5.3f}" for v in row))
 
 
 # --- fe ------------------------------------------------------------------------------------------

@@ -12,7 +12,8 @@ from pipeline.stages.common import stamp
 
 
 def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
-          max_order: int | None = None, picks=None, recording=None) -> tuple[dict, Any, Any]:
+          max_order: int | None = None, picks=None, against: str | None = None,
+          recording=None) -> tuple[dict, Any, Any]:
     """The modal analysis of the FRF set in the files `paths` (:mod:`pipeline.modal`).
 
     Parameters
@@ -28,6 +29,9 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
     picks : Picks, optional
         The analyst's choice of columns (:class:`pipeline.modal.lscf.Picks`; a manifest
         recording's ``keep_hz``, ``drop_hz`` and ``pick_tolerance`` where not given).
+    against : str, optional
+        Another analysis's ``pipeline modal --json`` file: the cross-MAC of the shapes over
+        the points both hold (:func:`_cross_mac`).
     recording : Recording, optional
         The manifest recording reduced (its key, experiment and condition are stamped on the
         result).
@@ -58,11 +62,50 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
     out = {"file": named, "source": named}
     out.update(res.to_dict())
     out = _unsupported_picks(out, res, picks)
+    if against is not None:
+        out = _cross_mac(out, against)
     out["noise_model"] = res.noise
     from pipeline.stages.chain import spacing_bound
 
     out = spacing_bound(out, fs.settings, fs.freq_hz)
     return stamp(out, recording), fs, res
+
+
+def _cross_mac(out: dict, against: str) -> dict:
+    """`out` with the MAC of its shapes against another analysis's (the ``pipeline modal
+    --json`` file `against`: two tests of one structure, or before and after a change), over
+    the points (node and direction) both hold; each mode paired with the other's of largest
+    MAC."""
+    import json
+    from pathlib import Path
+
+    from pipeline.modal.shapes import mac_matrix
+
+    try:
+        other = json.loads(Path(against).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise InputError(f"cannot be read as a modal result's JSON ({err})", against) from None
+    theirs = other.get("modes") if isinstance(other, dict) else None
+    if not theirs or not all(isinstance(m, dict) and m.get("shape") for m in theirs):
+        raise InputError("holds no modal result with mode shapes (pipeline modal --json)",
+                         against)
+
+    def points(m: dict) -> dict:
+        return {(c.get("node"), c.get("dir")): complex(c["re"], c["im"]) for c in m["shape"]}
+
+    ours, other_pts = [points(m) for m in out["modes"]], [points(m) for m in theirs]
+    common = sorted(set.intersection(*(set(p) for p in ours + other_pts)) - {(None, None)},
+                    key=str)
+    if len(common) < 2:
+        raise InputError(f"shares {len(common)} point(s) (node and direction) with this "
+                         "analysis; a cross-MAC needs two at least", against)
+    mac = mac_matrix([[p[k] for k in common] for p in ours],
+                     [[p[k] for k in common] for p in other_pts])
+    pairs = [{"mode": i + 1, "other": int(np.argmax(row)) + 1, "mac": float(np.max(row))}
+             for i, row in enumerate(mac)]
+    return dict(out, cross_mac={"against": str(against), "points": len(common),
+                                "other_fn_hz": [float(m["fn_hz"]) for m in theirs],
+                                "mac": np.round(mac, 6).tolist(), "pairs": pairs})
 
 
 def _unsupported_picks(out: dict, res, picks) -> dict:
