@@ -113,7 +113,15 @@ def test_the_analyst_keeps_a_mode_the_choice_left_out_and_drops_another():
         "order)" in res.selection
     assert res.to_dict()["chosen_by_hand"] == {"keep_hz": [61.0], "drop_hz": [],
                                                "tolerance": 0.01}
+    from pipeline import plots
+
+    with plots.style():  # the diagram shows the choice
+        fig = plots.modal(fs, res.to_dict())
+    assert "kept by hand" in fig.axes[1].get_legend_handles_labels()[1]
     dropped = modal_analysis(fs, picks=Picks(drop_hz=(33.0,)))
+    with plots.style():
+        fig = plots.modal(fs, dropped.to_dict())
+    assert "dropped by hand" in fig.axes[1].get_legend_handles_labels()[1]
     assert all(abs(m.fn_hz - 33) > 1 for m in dropped.modes)
     assert "dropped by hand: 33" in dropped.selection and dropped.misfit  # the fit says so
     with pytest.raises(InputError, match="both kept and dropped"):

@@ -148,6 +148,21 @@ _CODES = {"o": ("o", "0.7", "new pole"), "f": ("x", "C1", "stable f"),
           "d": ("^", "C2", "stable f, zeta"), "s": ("s", "C0", "stable f, zeta, shape")}
 
 
+def _hand_picked(ax, result: dict) -> None:
+    """The analyst's choice on the diagram (``chosen_by_hand``): each kept frequency a
+    triangle at the top, each dropped one a dashed line, in the legend."""
+    picks = result.get("chosen_by_hand")
+    if not picks:
+        return
+    if picks["keep_hz"]:
+        ax.plot(picks["keep_hz"], [1.0] * len(picks["keep_hz"]), "v", color="C4",
+                markersize=6, linestyle="none", transform=ax.get_xaxis_transform(),
+                clip_on=False, label="kept by hand")
+    for k, f in enumerate(picks["drop_hz"]):
+        ax.axvline(f, color="0.3", linewidth=0.9, linestyle="--",
+                   label="dropped by hand" if k == 0 else None)
+
+
 def _cmif(ax, fs, result: dict) -> None:
     """The set's complex mode indicator function (at most three singular values) on `ax`, in
     the records' unit on a log axis, the selected modes marked."""
@@ -200,6 +215,7 @@ def modal(fs, result: dict, *, title: str = ""):
     for m in result["modes"]:
         ax_s.axvline(m["fn_hz"], color="C3", linewidth=0.8, alpha=0.7)
     ax_s.plot([], [], color="C3", linewidth=0.8, label="selected modes")
+    _hand_picked(ax_s, result)
     ax_s.set_xlabel("frequency (Hz)")
     ax_s.set_ylabel("model order")
     ax_s.set_xlim(fs.freq_hz[0], fs.freq_hz[-1])
