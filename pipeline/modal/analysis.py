@@ -272,6 +272,17 @@ def _mode(sub, fit, r: int, refs: dict, n_orders: int):
                      mpc(vec), mpd_deg(vec), n_orders), vec
 
 
+def _noise_text(sub: FRFSet, fit) -> str:
+    """How the set's line noise was obtained, and what the window's correlated lines did to
+    the fit's covariances and tests."""
+    noise = "; ".join(sorted(set(sub.noise)))
+    if fit.lag > 1:
+        noise += (f"; the window correlates the lines' errors over {fit.lag - 1} neighbours: "
+                  f"covariances and likelihood-ratio tests x{fit.variance_factor:.3g}, "
+                  f"whiteness tested {fit.lag} lines apart")
+    return noise
+
+
 def _chosen(sub: FRFSet, diagram: list, n_modes: int | None, picks, weights):
     """The modes of the diagram (:func:`pipeline.modal.lscf.select`, with the analyst's
     `picks` on top) and their global fit, with the modes the likelihood-ratio test adds where
@@ -356,11 +367,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     corr = tuple(float(abs(np.vdot(model[o], g[o])) ** 2 /
                        (np.vdot(g[o], g[o]).real * np.vdot(model[o], model[o]).real))
                  for o in range(sub.n_frf))
-    noise = "; ".join(sorted(set(sub.noise)))
-    if fit.lag > 1:
-        noise += (f"; the window correlates the lines' errors over {fit.lag - 1} neighbours: "
-                  f"covariances and likelihood-ratio tests x{fit.variance_factor:.3g}, "
-                  f"whiteness tested {fit.lag} lines apart")
+    noise = _noise_text(sub, fit)
     same_rows = len({len(v) for v in vectors}) == 1
     return ModalResult(tuple(modes), mac_matrix(vectors) if same_rows else np.full(
         (len(vectors),) * 2, np.nan), sub.n_frf, n_measured_refs,
