@@ -342,15 +342,12 @@ def cmd_modal(args: argparse.Namespace) -> None:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    picks = None
-    if args.keep or args.drop or args.pick_tolerance is not None:
-        from pipeline.modal.lscf import PICK_TOLERANCE, Picks
+    from pipeline.modal.lscf import Picks
 
-        try:
-            picks = Picks(tuple(args.keep), tuple(args.drop),
-                          PICK_TOLERANCE if args.pick_tolerance is None else args.pick_tolerance)
-        except InputError as err:
-            raise err.with_file(", ".join(args.inputs)) from None
+    try:
+        picks = Picks.given(args.keep, args.drop, args.pick_tolerance)
+    except InputError as err:
+        raise err.with_file(", ".join(args.inputs)) from None
     out, fs, res = stages.modal(args.inputs, band_hz=pair(args.band), n_modes=args.modes,
                                 max_order=args.max_order, picks=picks, against=args.against)
     if args.plot:

@@ -397,6 +397,26 @@ class Picks:
         if both:
             raise InputError(f"{both[0]:g} Hz is both kept and dropped")
 
+    @classmethod
+    def given(cls, keep_hz=(), drop_hz=(), tolerance: float | None = None) -> "Picks | None":
+        """The choice the command line or a manifest states, or None where it keeps and drops
+        nothing (a tolerance alone is checked, and changes nothing).
+
+        Parameters
+        ----------
+        keep_hz, drop_hz : sequence of float
+            Frequencies kept and dropped, Hz.
+        tolerance : float, optional
+            Relative tolerance (:data:`PICK_TOLERANCE` where not given).
+
+        Returns
+        -------
+        Picks or None
+        """
+        picks = cls(tuple(keep_hz), tuple(drop_hz),
+                    PICK_TOLERANCE if tolerance is None else tolerance)
+        return picks if picks.keep_hz or picks.drop_hz else None
+
     def dropped(self, fn_hz: float) -> bool:
         """Whether `fn_hz` lies within the tolerance of a dropped frequency.
 

@@ -48,11 +48,10 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
     from pipeline.modal.analysis import modal_analysis
     from pipeline.modal.frfset import read_set
 
-    from pipeline.modal.lscf import PICK_TOLERANCE, Picks
+    from pipeline.modal.lscf import Picks
 
-    if picks is None and recording is not None and (recording.keep_hz or recording.drop_hz):
-        picks = Picks(recording.keep_hz, recording.drop_hz,
-                      recording.pick_tolerance or PICK_TOLERANCE)
+    if picks is None and recording is not None:
+        picks = Picks.given(recording.keep_hz, recording.drop_hz, recording.pick_tolerance)
     fs = read_set(paths)
     named = ", ".join(str(p) for p in paths)
     try:
