@@ -8,7 +8,8 @@ from pipeline import stages
 from pipeline.cli.batch import cmd_manifest, cmd_reduce, cmd_report, cmd_simulate, cmd_tables
 from pipeline.cli.common import DAMPING_METHODS
 from pipeline.cli.single import (cmd_compare, cmd_coupling, cmd_damping, cmd_fe, cmd_frf,
-                                 cmd_ingest, cmd_k31, cmd_modal, cmd_modes, cmd_voltage)
+                                 cmd_ingest, cmd_k31, cmd_modal, cmd_modes, cmd_oma,
+                                 cmd_voltage)
 
 
 def dataset_arg(text: str) -> int | tuple:
@@ -81,7 +82,7 @@ def parser() -> argparse.ArgumentParser:
         "Each subcommand is one stage; `pipeline STAGE --help` says what it reads and writes."))
     p.add_argument("--version", action="version", version=f"pipeline {__version__}")
     sub = p.add_subparsers(dest="stage", required=True, metavar="STAGE")
-    for add in (_ingest, _frf, _damping, _voltage, _compare, _modal, _fe, _manifest, _tables,
+    for add in (_ingest, _frf, _damping, _voltage, _compare, _modal, _oma, _fe, _manifest, _tables,
                 _k31, _modes, _coupling, _simulate, _reduce, _report):
         add(sub, files)
     return p
@@ -174,15 +175,7 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
     s.add_argument("--max-order", type=int, help="highest LSCF model order (default 40)")
-    s.add_argument("--keep", nargs="+", type=float, metavar="FN", default=(),
-                   help="also keep the diagram's column near each FN Hz as a mode (a cluster "
-                   "the automatic choice left out, or poles stable in frequency at least)")
-    s.add_argument("--drop", nargs="+", type=float, metavar="FN", default=(),
-                   help="leave out the column near each FN Hz (the likelihood-ratio test adds "
-                   "none there either)")
-    s.add_argument("--pick-tolerance", type=float, metavar="REL",
-                   help="how near a --keep or --drop frequency a column must lie, as a share "
-                   "of the frequency (default 0.01)")
+    _picks_args(s, " (the likelihood-ratio test adds none there either)")
     s.add_argument("--against", metavar="OTHER.json", help="also the cross-MAC of the shapes "
                    "against another analysis's (its modal --json) over the points both hold")
     s.add_argument("--json", action="store_true", help="print one JSON object")
@@ -191,6 +184,51 @@ def _modal(sub, files: str) -> None:
                    "synthesized FRFs (UFF 58), readable by other modal tools")
     _plot_arg(s)
     s.set_defaults(func=cmd_modal)
+
+
+def _picks_args(s, drop_note: str = "") -> None:
+    """``--keep``, ``--drop`` and ``--pick-tolerance``: the analyst's choice of columns."""
+    s.add_argument("--keep", nargs="+", type=float, metavar="FN", default=(),
+                   help="also keep the diagram's column near each FN Hz as a mode (a cluster "
+                   "the automatic choice left out, or poles stable in frequency at least)")
+    s.add_argument("--drop", nargs="+", type=float, metavar="FN", default=(),
+                   help="leave out the column near each FN Hz" + drop_note)
+    s.add_argument("--pick-tolerance", type=float, metavar="REL",
+                   help="how near a --keep or --drop frequency a column must lie, as a share "
+                   "of the frequency (default 0.01)")
+
+
+def _oma(sub, files: str) -> None:
+    """The ``oma`` subcommand."""
+    s = sub.add_parser("oma", help="output-only modal analysis of ambient response records",
+                       description="The simultaneous response time records of the given files "
+                       "(no force measured) analysed by covariance-driven stochastic subspace "
+                       "identification over model orders (the stabilization diagram), the modes "
+                       "chosen automatically (or --modes N); per mode fn, zeta and the shape with "
+                       "95 % intervals from the estimate's first-order covariance over the "
+                       "record's blocks, MPC, MPD, and the AutoMAC of the shapes.")
+    s.add_argument("inputs", nargs="+", help="files holding the response time records (UFF 58 "
+                   "time datasets, CSV with a time column, .mat, .lvm)")
+    s.add_argument("--channels", nargs="+", metavar="CH", help="the response channels, by name, "
+                   "dataset number (FILE:K among several files) or node and direction (12:+Z); "
+                   "default: every time record of the files")
+    s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz (the "
+                   "records are decimated to about 4 x HI)")
+    s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
+                   "stabilization diagram)")
+    s.add_argument("--max-order", type=int, help="highest SSI model order (default 40)")
+    s.add_argument("--block-rows", type=int, help="block rows of the Hankel matrix of the "
+                   "output correlations (default: enough for the order and for lags over half "
+                   "a period of the band's lowest frequency)")
+    s.add_argument("--blocks", type=int, help="blocks the record is cut into for the "
+                   "intervals (default 20)")
+    _picks_args(s)
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
+    s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55), with "
+                   "the geometry where the files have one")
+    _plot_arg(s)
+    s.set_defaults(func=cmd_oma)
 
 
 def _fe(sub, files: str) -> None:

@@ -329,6 +329,21 @@ def _write_modal_uff(path: str, fs, res) -> None:
         uffwrite.write(tmp, datasets)
 
 
+def _mode_lines(modes: list[dict]) -> None:
+    """One line per mode of ``modal`` or ``oma``: fn and zeta with intervals, MPC, MPD."""
+    for k, m in enumerate(modes, start=1):
+        print(f"  mode {k}: fn = {m['fn_hz']:.6g} Hz (95 % CI {m['fn_ci95_hz'][0]:.6g} .. "
+              f"{m['fn_ci95_hz'][1]:.6g}), zeta = {m['zeta']:.6f} ({ci_text(m['zeta_ci95'])}), "
+              f"MPC {m['mpc']:.3f}, MPD {m['mpd_deg']:.1f} deg")
+
+
+def _print_mac(title: str, mac) -> None:
+    """A MAC matrix under its title, three decimals."""
+    print(f"  {title}:")
+    for row in mac:
+        print("    " + " ".join(f"{v:5.3f}" for v in row))
+
+
 def cmd_modal(args: argparse.Namespace) -> None:
     """``pipeline modal``: the modal analysis of an FRF set (JSON, text, UFF 55/58, plot).
 
@@ -360,23 +375,73 @@ def cmd_modal(args: argparse.Namespace) -> None:
     print(f"{len(args.inputs)} file(s): {res.n_frf} FRFs ({res.form}), {res.n_references} "
           f"reference(s), band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz")
     print(f"  {res.selection}")
-    for k, m in enumerate(out["modes"], start=1):
-        print(f"  mode {k}: fn = {m['fn_hz']:.6g} Hz (95 % CI {m['fn_ci95_hz'][0]:.6g} .. "
-              f"{m['fn_ci95_hz'][1]:.6g}), zeta = {m['zeta']:.6f} ({ci_text(m['zeta_ci95'])}), "
-              f"MPC {m['mpc']:.3f}, MPD {m['mpd_deg']:.1f} deg")
+    _mode_lines(out["modes"])
     if res.misfit:
         print(f"  FLAG {res.misfit}")
     for flag in out.get("flags", []):
         print(f"  FLAG {flag}")
-    print("  AutoMAC:")
-    for row in res.mac:
-        print("    " + " ".join(f"{v:5.3f}" for v in row))
+    _print_mac("AutoMAC", res.mac)
     cross = out.get("cross_mac")
     if cross:
-        print(f"  cross-MAC against {cross['against']} ({cross['points']} points; its modes at "
-              + ", ".join(f"{f:.5g}" for f in cross["other_fn_hz"]) + " Hz):")
-        for row in cross["mac"]:
-            print("    " + " ".join(f"{v:5.3f}" for v in row))
+        _print_mac(f"cross-MAC against {cross['against']} ({cross['points']} points; its modes "
+                   "at " + ", ".join(f"{f:.5g}" for f in cross["other_fn_hz"]) + " Hz)",
+                   cross["mac"])
+
+
+# --- oma ---------------------------------------------------------------------------------------
+
+def cmd_oma(args: argparse.Namespace) -> None:
+    """``pipeline oma``: the output-only modal analysis of ambient records (JSON, text, UFF 55,
+    plot).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (:func:`pipeline.cli.parser.parser`).
+
+    Raises
+    ------
+    InputError
+        A bad input file, channel or option (printed as ``error: <file>: ...``).
+    """
+    from pipeline.modal.lscf import Picks
+
+    named = ", ".join(args.inputs)
+    try:
+        picks = Picks.given(args.keep, args.drop, args.pick_tolerance)
+    except InputError as err:
+        raise err.with_file(named) from None
+    out, res = stages.oma(args.inputs, channels=args.channels, band_hz=pair(args.band),
+                          n_modes=args.modes, max_order=args.max_order,
+                          block_rows=args.block_rows, n_blocks=args.blocks, picks=picks)
+    if args.plot:
+        draw(args.plot, "oma", res, out)
+    if args.uff:
+        _write_shapes_uff(args.uff, res)
+    if args.json or args.output:
+        emit(out, args.output)
+        return
+    print(f"{named}: {res.n_channels} channel(s), {res.duration_s:.6g} s at {res.fs_hz:.6g} Hz"
+          + (f" (decimated {res.decimation} x)" if res.decimation > 1 else "")
+          + f", band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz, {res.block_rows} block "
+          f"rows, {res.n_blocks} blocks")
+    print(f"  {res.selection}")
+    _mode_lines(out["modes"])
+    for why in res.refused:
+        print(f"  REFUSED {why}")
+    _print_mac("AutoMAC", res.mac)
+
+
+def _write_shapes_uff(path: str, res) -> None:
+    """The geometry where the result has one (UFF 164, 2420, 2411, 82) and its mode shapes
+    (UFF 55), atomically."""
+    from pipeline.io import geometry, uffwrite
+    from pipeline.io.atomic import atomic_path
+
+    datasets = geometry.datasets(res.geometry) if res.geometry is not None else []
+    datasets += uffwrite.mode_datasets(res.modes, settings={})
+    with atomic_path(Path(path)) as tmp:
+        uffwrite.write(tmp, datasets)
 
 
 # --- fe ------------------------------------------------------------------------------------------

@@ -72,15 +72,31 @@ def _ratio_ci(num: np.ndarray, den: np.ndarray, cov_nn: np.ndarray, cov_dd: np.n
             np.stack([z.imag - half[:, 1], z.imag + half[:, 1]], -1))
 
 
-def _value(fs: FRFSet, ch, z: complex, re_ci, im_ci) -> ShapeValue:
-    """One shape component at response channel `ch`, placed on the set's geometry where it has
-    the node."""
-    placed = (None if fs.geometry is None or ch.node is None or ch.direction is None else
-              fs.geometry.direction(ch.node, ch.direction))
+def shape_value(geometry, ch, z: complex, re_ci, im_ci) -> ShapeValue:
+    """One shape component at response channel `ch`, placed on the test's geometry where it has
+    the node.
+
+    Parameters
+    ----------
+    geometry : Geometry or None
+        The test's nodes and lines.
+    ch : Channel
+        The response channel.
+    z : complex
+        The component.
+    re_ci, im_ci : (float, float)
+        The 95 % intervals of its real and imaginary parts.
+
+    Returns
+    -------
+    ShapeValue
+    """
+    placed = (None if geometry is None or ch.node is None or ch.direction is None else
+              geometry.direction(ch.node, ch.direction))
     return ShapeValue(ch.node, ch.direction, ch.name, float(z.real), float(z.imag),
                       (float(re_ci[0]), float(re_ci[1])), (float(im_ci[0]), float(im_ci[1])),
                       None if placed is None else tuple(
-                          float(v) for v in fs.geometry.xyz[fs.geometry.index(ch.node)]),
+                          float(v) for v in geometry.xyz[geometry.index(ch.node)]),
                       None if placed is None else tuple(float(v) for v in placed))
 
 
@@ -117,7 +133,8 @@ def shape_values(fs: FRFSet, fit, r: int, rows: list[int]) -> tuple[list[ShapeVa
                                 cov_nd, fit.t95)
     z[k], re_ci[k], im_ci[k] = 1.0, (1.0, 1.0), (0.0, 0.0)   # the reference component, exact
     zl, rl, il = z.tolist(), re_ci.tolist(), im_ci.tolist()   # Python numbers, once
-    return [_value(fs, fs.responses[o], zl[i], rl[i], il[i]) for i, o in enumerate(rows)], z
+    return [shape_value(fs.geometry, fs.responses[o], zl[i], rl[i], il[i])
+            for i, o in enumerate(rows)], z
 
 
 #: Draws of the residues (their joint normal distribution) that give a shape combined over
@@ -218,6 +235,7 @@ def combined_shape(fs: FRFSet, fit, r: int, refs: dict[tuple, list[int]]
     sample = sample / sample[:, k:k + 1]
     lo, hi = np.percentile(sample.real, [2.5, 97.5], axis=0)
     ilo, ihi = np.percentile(sample.imag, [2.5, 97.5], axis=0)
-    out = [_value(fs, chans[key], psi[i], (lo[i], hi[i]) if i != k else (1.0, 1.0),
-                  (ilo[i], ihi[i]) if i != k else (0.0, 0.0)) for i, key in enumerate(keys)]
+    out = [shape_value(fs.geometry, chans[key], psi[i],
+                       (lo[i], hi[i]) if i != k else (1.0, 1.0),
+                       (ilo[i], ihi[i]) if i != k else (0.0, 0.0)) for i, key in enumerate(keys)]
     return out, psi

@@ -163,18 +163,16 @@ def _hand_picked(ax, result: dict) -> None:
                    label="dropped by hand" if k == 0 else None)
 
 
-def _cmif(ax, fs, result: dict) -> None:
-    """The set's complex mode indicator function (at most three singular values) on `ax`, in
-    the records' unit on a log axis, the selected modes marked."""
-    from pipeline.modal.shapes import mode_indicator
-
-    sv = mode_indicator(fs)
-    for k, curve in enumerate(sv[:3]):
-        ax.semilogy(fs.freq_hz, np.maximum(curve, 1e-300), color=f"{0.2 + 0.25 * k:.2f}",
-                    linewidth=0.8, label="CMIF" if k == 0 else f"singular value {k + 1}")
+def _indicator(ax, freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, str],
+               result: dict) -> None:
+    """A mode indicator (at most three singular values, `curves` by line) on `ax`, on a log
+    axis, the selected modes marked; `labels` are the first curve's legend and the y label."""
+    for k, curve in enumerate(curves[:3]):
+        ax.semilogy(freq_hz, np.maximum(curve, 1e-300), color=f"{0.2 + 0.25 * k:.2f}",
+                    linewidth=0.8, label=labels[0] if k == 0 else f"singular value {k + 1}")
     for m in result["modes"]:
         ax.axvline(m["fn_hz"], color="C3", linewidth=0.8, alpha=0.7)
-    ax.set_ylabel(f"CMIF ({fs.unit})" if fs.unit else "CMIF")
+    ax.set_ylabel(labels[1])
     ax.tick_params(labelbottom=False)
     _legend(ax)
 
@@ -187,6 +185,10 @@ def modal(fs, result: dict, *, title: str = ""):
 
     Parameters
     ----------
+    fs : FRFSet
+        The set, in the result's band.
+    result : dict
+        ``pipeline modal --json``'s object.
     title : str
         The figure's title.
 
@@ -195,6 +197,37 @@ def modal(fs, result: dict, *, title: str = ""):
     Figure
         The figure drawn on.
     """
+    from pipeline.modal.shapes import mode_indicator
+
+    label = f"CMIF ({fs.unit})" if fs.unit else "CMIF"
+    return _modal_figure(fs.freq_hz, mode_indicator(fs), ("CMIF", label), result, title)
+
+
+def oma(res, result: dict, *, title: str = ""):
+    """An output-only modal analysis, drawn as :func:`modal` draws an FRF set's, over the
+    singular values of the responses' spectral density matrix.
+
+    Parameters
+    ----------
+    res : OMAResult
+        The analysis (its spectral density's singular values).
+    result : dict
+        ``pipeline oma --json``'s object.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Figure
+        The figure drawn on.
+    """
+    return _modal_figure(res.psd_freq_hz, res.psd_sv, ("PSD matrix",
+                         f"singular values ({res.psd_unit})"), result, title)
+
+
+def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, str],
+                  result: dict, title: str):
+    """The figure of :func:`modal` and :func:`oma` over the mode indicator `curves`."""
     geometry = result.get("geometry")
     placed = geometry is not None and any(c.get("direction_xyz") is not None
                                           for m in result["modes"] for c in m["shape"])
@@ -205,7 +238,7 @@ def modal(fs, result: dict, *, title: str = ""):
                             top=0.95 if title else 0.97, hspace=0.35, wspace=0.35)
     top = grid[0, :].subgridspec(2, 1, height_ratios=(0.55, 1.0), hspace=0.08)
     ax_c = fig.add_subplot(top[0])
-    _cmif(ax_c, fs, result)
+    _indicator(ax_c, freq_hz, curves, labels, result)
     ax_s = fig.add_subplot(top[1], sharex=ax_c)
     for code, (marker, color, text) in _CODES.items():
         pts = [(p["fn_hz"], p["order"]) for p in result["stabilization"] if p["code"] == code]
@@ -218,7 +251,7 @@ def modal(fs, result: dict, *, title: str = ""):
     _hand_picked(ax_s, result)
     ax_s.set_xlabel("frequency (Hz)")
     ax_s.set_ylabel("model order")
-    ax_s.set_xlim(fs.freq_hz[0], fs.freq_hz[-1])
+    ax_s.set_xlim(freq_hz[0], freq_hz[-1])
     _legend(ax_s)
     ax_m = fig.add_subplot(grid[1, 0])
     mac = np.asarray(result["mac"], dtype=float)

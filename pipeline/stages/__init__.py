@@ -14,10 +14,10 @@ from pipeline.stages.common import (ASSUMPTION_KEYS, K31_COHERENCE_MIN, K31_PHAS
 from pipeline.stages.estimates import (compare, damping, decay_json, estimate, frf_json, modes,
                                        voltage)
 from pipeline.stages.sensors import coupling, drive_v_rms, k31, params_file
-from pipeline.stages.structure import fe, modal, shapes_csv, simulate
+from pipeline.stages.structure import fe, modal, oma, shapes_csv, simulate
 
 __all__ = ["ASSUMPTION_KEYS", "K31_COHERENCE_MIN", "K31_PHASE_TOL_DEG", "MODES_COHERENCE_MIN",
            "N_BOOT", "PROMINENCE_DB", "SEED", "as_ratio", "assumed", "compare", "coupling",
            "damping", "decay_json", "drive_v_rms", "estimate", "fe", "frf_json", "json_text",
-           "k31", "modal", "modes", "noise_model", "params_file", "shapes_csv", "simulate",
+           "k31", "modal", "modes", "noise_model", "oma", "params_file", "shapes_csv", "simulate",
            "stamp", "stated_form", "voltage"]

@@ -18,13 +18,16 @@ _DIRS = {"X": 1, "Y": 2, "Z": 3, "RX": 4, "RY": 5, "RZ": 6}
 _NODE_DIR = re.compile(r"^(\d+)\s*:?\s*([+-]?)\s*(RX|RY|RZ|X|Y|Z|[0-6])$", re.IGNORECASE)
 
 
-def time_channels(paths: list[str]) -> list[tuple[str, int, TimeRecord]]:
+def time_channels(paths: list[str], command: str = "pipeline frf"
+                  ) -> list[tuple[str, int, TimeRecord]]:
     """Every readable time record of the files, as (file, dataset, record).
 
     Parameters
     ----------
     paths : list of str
         The files.
+    command : str
+        The command that reads them, for the refusal of a file with no time record.
 
     Returns
     -------
@@ -44,7 +47,7 @@ def time_channels(paths: list[str]) -> list[tuple[str, int, TimeRecord]]:
         found = [(str(path), e.index, e.record) for e in entries if e.kind == "time"]
         if not found:
             held = listed((f"{e.index}: {e.description}" for e in entries), "; ")
-            raise InputError(f"holds no time record for pipeline frf; it holds: {held}", path)
+            raise InputError(f"holds no time record for {command}; it holds: {held}", path)
         out += found
     return out
 

@@ -1,5 +1,6 @@
-"""The structure's stages: ``pipeline modal`` (an FRF set's modes and shapes), ``pipeline
-fe`` (the deck's normal modes) and ``pipeline simulate`` (the closed loop of Section 6.2)."""
+"""The structure's stages: ``pipeline modal`` (an FRF set's modes and shapes), ``pipeline oma``
+(the modes and shapes of ambient responses), ``pipeline fe`` (the deck's normal modes) and
+``pipeline simulate`` (the closed loop of Section 6.2)."""
 
 from __future__ import annotations
 
@@ -68,6 +69,57 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
 
     out = spacing_bound(out, fs.settings, fs.freq_hz)
     return stamp(out, recording), fs, res
+
+
+def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
+        n_modes: int | None = None, max_order: int | None = None,
+        block_rows: int | None = None, n_blocks: int | None = None, picks=None,
+        recording=None) -> tuple[dict, Any]:
+    """The output-only modal analysis of the ambient response records in `paths`
+    (:mod:`pipeline.modal.oma`).
+
+    Parameters
+    ----------
+    paths : list of str
+        Time-record files (UFF 58 time datasets, with their geometry if any; CSV, .mat, .lvm).
+    channels : list of str, optional
+        The response channels, as :func:`pipeline.stages.spectra.pick` reads them (default:
+        every time record of the files).
+    band_hz : (float, float), optional
+        Analysis band, Hz.
+    n_modes, max_order, block_rows, n_blocks, picks
+        As :func:`pipeline.modal.oma.oma_analysis` takes them.
+    recording : Recording, optional
+        The manifest recording reduced.
+
+    Returns
+    -------
+    out : dict
+        The JSON object of ``pipeline oma``.
+    res : OMAResult
+        The analysis.
+    """
+    from pathlib import Path
+
+    from pipeline.io import geometry
+    from pipeline.modal.oma import N_BLOCKS, oma_analysis
+    from pipeline.stages.spectra import pick, time_channels
+
+    found = time_channels(paths, "pipeline oma")
+    records = ([pick(c, found, "--channels") for c in channels] if channels else
+               [r for _, _, r in found])
+    shapes = [geometry.read(p) for p in paths if Path(p).suffix.lower() in geometry.SUFFIXES]
+    shapes = [g for g in shapes if g is not None]
+    named = ", ".join(str(p) for p in paths)
+    try:
+        res = oma_analysis(records, band_hz, n_modes=n_modes, max_order=max_order,
+                           block_rows=block_rows, n_blocks=n_blocks or N_BLOCKS, picks=picks,
+                           geometry=geometry.merge(shapes) if shapes else None)
+    except InputError as err:  # the analysis's refusal names its files
+        raise err.with_file(named) from None
+    out = {"file": named, "source": named}
+    out.update(res.to_dict())
+    return stamp(out, recording), res
 
 
 def _cross_mac(out: dict, against: str) -> dict:

@@ -1,0 +1,289 @@
+"""Output-only (operational) modal analysis of ambient response records (``pipeline oma``):
+covariance-driven SSI over model orders (:mod:`pipeline.modal.ssi`), the physical poles chosen
+from its stabilization diagram as :func:`pipeline.modal.analysis.modal_analysis` chooses them,
+and per mode f_n, zeta and the shape with 95 % intervals from the first-order covariance of the
+estimate over the record's blocks.
+
+Each mode is taken at the order of its cluster whose singular values have the widest gap after
+it (s_n / s_(n+1)): there the model's subspace is well separated from the rest, and the
+first-order covariance holds. At orders past the system's, the trailing singular values are
+close together, and a small perturbation turns the subspace; the covariance there over-states the
+scatter (twice, in a 3-DOF trial at order 24 of 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.signal import csd, decimate
+
+from pipeline.errors import InputError
+from pipeline.inference import t95
+from pipeline.modal import lscf, ssi
+from pipeline.modal.analysis import ModalMode
+from pipeline.modal.residues import shape_value
+from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
+from pipeline.records import Geometry, TimeRecord
+
+#: Highest SSI model order of the stabilization diagram by default.
+MAX_ORDER = 40
+#: Blocks the record is cut into for the estimate's covariance by default.
+N_BLOCKS = 20
+#: Samples a block must hold per block row of the Hankel matrix at least (a block 10 times the
+#: longest lag, 2i - 1).
+MIN_BLOCK_SAMPLES = 20
+#: The largest Hankel matrix (rows = channels x block rows) the default block rows make.
+MAX_HANKEL_ROWS = 600
+
+
+@dataclass(frozen=True)
+class OMAResult:
+    """Outcome of :func:`oma_analysis`."""
+
+    modes: tuple[ModalMode, ...]
+    mac: np.ndarray
+    n_channels: int
+    band_hz: tuple[float, float]
+    selection: str
+    sources: tuple[str, ...]
+    fs_hz: float
+    decimation: int
+    duration_s: float
+    block_rows: int
+    n_blocks: int
+    refused: tuple[str, ...] = ()
+    #: every pole of the stabilization diagram: (order, f_n Hz, zeta, stability code)
+    diagram: tuple[tuple[int, float, float, str], ...] = ()
+    singular_values: tuple[float, ...] = ()
+    geometry: Geometry | None = None
+    picks: lscf.Picks | None = None
+    #: the singular values of the responses' spectral density matrix in the band (lines by
+    #: singular value, largest first; not in to_dict: the figure draws them) and their unit
+    psd_freq_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    psd_sv: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    psd_unit: str = ""
+
+    def to_dict(self) -> dict:
+        """The result as ``pipeline oma --json`` writes it.
+
+        Returns
+        -------
+        dict
+            Modes as ``pipeline modal --json`` lists them, the MAC, the stabilization diagram
+            and the estimate's settings.
+        """
+        return {"method": "oma", "estimator": "ssi-cov",
+                "modes": [m.to_dict() for m in self.modes],
+                "mac": np.round(self.mac, 6).tolist(), "n_channels": self.n_channels,
+                "band_hz": list(self.band_hz), "selection": self.selection,
+                "refused": list(self.refused), "sources": list(self.sources),
+                "fs_hz": self.fs_hz, "decimation": self.decimation,
+                "duration_s": self.duration_s, "block_rows": self.block_rows,
+                "n_blocks": self.n_blocks,
+                "interval": f"first-order covariance over {self.n_blocks} blocks, Student t "
+                            f"with {self.n_blocks - 1} degrees of freedom",
+                "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
+                                  for o, f, z, c in self.diagram],
+                "singular_values": list(self.singular_values),
+                "geometry": None if self.geometry is None else self.geometry.to_dict(),
+                **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {})}
+
+
+def _responses(records: Sequence[TimeRecord]) -> tuple[np.ndarray, float]:
+    """The records as one array (channels by samples, over the samples they share) and their
+    sampling rate, checked: one rate, simultaneous, one quantity."""
+    if not records:
+        raise InputError("no response channel to analyse")
+    first = records[0]
+    for r in records[1:]:
+        if abs(r.dt_s - first.dt_s) > 1e-9 * first.dt_s:
+            raise InputError(f"channel {r.channel.name!r} is sampled at {r.fs_hz:.6g} Hz and "
+                             f"{first.channel.name!r} at {first.fs_hz:.6g} Hz: an output-only "
+                             "analysis needs simultaneous samples", r.source or None)
+        if abs(r.t0_s - first.t0_s) > 0.5 * first.dt_s:
+            raise InputError(f"channel {r.channel.name!r} starts at {r.t0_s:.6g} s and "
+                             f"{first.channel.name!r} at {first.t0_s:.6g} s: the channels "
+                             "must be recorded together", r.source or None)
+    quantities = sorted({r.channel.quantity for r in records})
+    if len(quantities) > 1:
+        raise InputError(f"the channels measure {', '.join(quantities)}: a shape over "
+                         "different quantities has no meaning; name channels of one quantity")
+    n = min(r.values.size for r in records)
+    return np.stack([r.values[:n] for r in records]), first.fs_hz
+
+
+def _decimated(y: np.ndarray, fs_hz: float, band_hz) -> tuple[np.ndarray, float, int]:
+    """`y` decimated (zero-phase FIR, factors of at most 10) to about 4 x the band's top."""
+    q = 1 if band_hz is None else int(fs_hz // (4 * band_hz[1]))
+    done = 1
+    while q // done >= 2:
+        step = min(10, q // done)
+        y = decimate(y, step, ftype="fir", zero_phase=True, axis=1)
+        done *= step
+    return y, fs_hz / done, done
+
+
+def _spectral_sv(y: np.ndarray, fs_hz: float, band: tuple[float, float]):
+    """The lines in `band` and the singular values of the responses' cross-spectral density
+    matrix on them (Welch, Hann, 50 % overlap, about 400 lines over the band and at least 15
+    averages): the mode indicator of an output-only test (Brincker, Zhang and Andersen 2001)."""
+    df = (band[1] - band[0]) / 400
+    n = min(2 ** int(np.ceil(np.log2(fs_hz / df))), 2 ** int(np.log2(y.shape[1] // 8)))
+    f, g = csd(y[:, None, :], y[None, :, :], fs_hz, nperseg=n)
+    inside = (f >= band[0]) & (f <= band[1])
+    sv = np.linalg.svd(np.moveaxis(g[:, :, inside], -1, 0), compute_uv=False)
+    return f[inside], sv.T
+
+
+def _block_rows(n_ch: int, max_order: int, fs_hz: float, lo_hz: float) -> int:
+    """Enough block rows for `max_order` and lags over half a period of `lo_hz`, within
+    :data:`MAX_HANKEL_ROWS` rows where the order allows."""
+    need = -(-(max_order + 2) // n_ch) + 1
+    lag = int(np.ceil(fs_hz / (2 * lo_hz)))
+    return max(need, min(lag, MAX_HANKEL_ROWS // n_ch))
+
+
+def _best_member(diagram: list, cluster: lscf.Cluster, s: np.ndarray) -> lscf.Pole:
+    """The cluster's stable pole at the order of the widest singular-value gap."""
+    members = []
+    for order in diagram:
+        near = [p for p in order if p.code == "s" and p.order in cluster.orders and
+                abs(p.fn_hz - cluster.fn_hz) <= lscf.CLUSTER_CUT * cluster.fn_hz]
+        if near:
+            members.append(min(near, key=lambda p: abs(p.fn_hz - cluster.fn_hz)))
+    if not members:
+        return cluster.start
+    return max(members, key=lambda p: s[p.order - 1] / s[p.order])
+
+
+def _unsupported(est: ssi.Estimate, dof: int) -> str:
+    """Why the data do not support `est` as a mode ("" where they do): a pole that a block's
+    perturbation loses has no interval, and one whose damping's 95 % interval reaches zero is
+    not told from the estimate's noise. At orders past the system's, SSI fits poles to the
+    correlations' sampling noise, and they are stable over orders too; in a 3-DOF trial (40
+    draws) every such pole had a damping's standard error of 0.69-3.1 of its zeta, every
+    physical one 0.05-0.10."""
+    if est.cov is None:
+        return (f"a block's perturbation of the Hankel matrix loses the pole at order "
+                f"{est.order}, so it has no interval")
+    se = float(np.sqrt(max(est.cov[1, 1], 0.0)))
+    if est.zeta - t95(dof) * se <= 0:
+        return (f"its damping's 95 % interval reaches zero (zeta {est.zeta:.3g} +- "
+                f"{t95(dof) * se:.2g}): the data do not tell it from the estimate's noise")
+    return ""
+
+
+def _mode(est: ssi.Estimate, records, geometry, dof: int, n_orders: int) -> ModalMode:
+    """A mode of :mod:`pipeline.modal.analysis`'s form from an SSI estimate."""
+    t, se = t95(dof), np.sqrt(np.clip(np.diag(est.cov), 0, None)).tolist()
+    n = len(records)
+    ref = int(np.argmax(np.abs(est.shape)))
+    shape = []
+    for i, r in enumerate(records):
+        hr, hi = (0.0, 0.0) if i == ref else (t * se[2 + i], t * se[2 + n + i])
+        z = complex(est.shape[i])
+        shape.append(shape_value(geometry, r.channel, z, (z.real - hr, z.real + hr),
+                                 (z.imag - hi, z.imag + hi)))
+    fn, zeta = est.fn_hz, est.zeta
+    return ModalMode(fn, (fn - t * se[0], fn + t * se[0]), zeta,  # 95 %, Student t
+                     (zeta - t * se[1], zeta + t * se[1]), tuple(shape),
+                     f"output-only: SSI-cov order {est.order}, every channel a reference",
+                     mpc(est.shape), mpd_deg(est.shape), n_orders)
+
+
+def _checked(y: np.ndarray, fs_hz: float, band_hz, max_order: int, n_blocks: int):
+    """The band (default: up to 0.45 fs) and the refusals of settings the record cannot carry."""
+    if max_order < 4 or max_order % 2:
+        raise InputError(f"{max_order=} must be an even number of at least 4")
+    if n_blocks < 5:
+        raise InputError(f"{n_blocks=} must be at least 5 for the interval's covariance")
+    nyq = fs_hz / 2
+    lo, hi = band_hz if band_hz is not None else (2 * n_blocks * fs_hz / y.shape[1], 0.9 * nyq)
+    if not 0 < lo < hi <= nyq:
+        raise InputError(f"band {lo:g}..{hi:g} Hz must lie inside 0..{nyq:g} Hz (half the "
+                         f"sampling rate {fs_hz:g} Hz)")
+    return float(lo), float(hi)
+
+
+def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None, *,
+                 n_modes: int | None = None, max_order: int | None = None,
+                 block_rows: int | None = None, n_blocks: int = N_BLOCKS,
+                 picks: lscf.Picks | None = None,
+                 geometry: Geometry | None = None) -> OMAResult:
+    """Poles, damping and mode shapes of simultaneous ambient response records.
+
+    Parameters
+    ----------
+    records : sequence of TimeRecord
+        The responses, one channel each, of one quantity, sampled together.
+    band_hz : (float, float), optional
+        The band, Hz; the records are decimated to about 4 x its top. Default: up to
+        0.9 x the Nyquist frequency.
+    n_modes : int, optional
+        The number of modes; chosen from the stabilization diagram where not given.
+    max_order : int, optional
+        Highest model order (even; default :data:`MAX_ORDER`).
+    block_rows : int, optional
+        Block rows i of the Hankel matrix (lags 1 .. 2i - 1); default: enough for the order and
+        for lags over half a period of the band's lowest frequency.
+    n_blocks : int
+        Blocks the record is cut into for the intervals.
+    picks : Picks, optional
+        The analyst's choice of columns on top of the automatic one.
+    geometry : Geometry, optional
+        The test's nodes, to place the shapes.
+
+    Returns
+    -------
+    OMAResult
+
+    Raises
+    ------
+    InputError
+        Channels not sampled together or of mixed quantities, a record too short for its
+        blocks, or no stable pole in the band.
+    """
+    max_order = MAX_ORDER if max_order is None else max_order
+    y, fs_hz = _responses(records)
+    band = _checked(y, fs_hz, band_hz, max_order, n_blocks)
+    y, fs_dec, q = _decimated(y, fs_hz, band_hz)
+    n_ch = y.shape[0]
+    i = block_rows or _block_rows(n_ch, max_order, fs_dec, band[0])
+    if n_ch * i < max_order + 2:
+        raise InputError(f"block_rows={i} over {n_ch} channel(s) cannot carry order {max_order}:"
+                         f" need at least {-(-(max_order + 2) // n_ch)}")
+    if y.shape[1] // n_blocks < MIN_BLOCK_SAMPLES * i:
+        raise InputError(f"the record's {y.shape[1]} samples at {fs_dec:.6g} Hz are too few for "
+                         f"{n_blocks} blocks of {MIN_BLOCK_SAMPLES} x {i} block rows: record "
+                         f"{n_blocks * MIN_BLOCK_SAMPLES * i / fs_dec:.4g} s at least, or raise "
+                         "the band's low end or --block-rows (shorter lags)",
+                         records[0].source or None)
+    h = ssi.hankel(y, fs_dec, i, n_blocks)
+    s = np.linalg.svd(h.mean, compute_uv=False)
+    diagram = ssi.diagram(h, max_order, band)
+    clusters, evidence, others = lscf.select(diagram, n_modes, band)
+    if picks is not None:
+        clusters, others, note = lscf.picked(diagram, clusters, others, picks)
+        evidence += f"; {note}" if note else ""
+    chosen = [_best_member(diagram, c, s) for c in clusters]
+    modes, vectors, refused = [], [], []
+    for c, est in zip(clusters, ssi.estimates(h, chosen)):
+        why = _unsupported(est, n_blocks - 1)
+        kept = picks is not None and any(abs(est.fn_hz - f) <= picks.tolerance * f
+                                         for f in picks.keep_hz)
+        if why and not (kept and est.cov is not None):
+            refused.append(f"{est.fn_hz:.5g} Hz: {why}")
+            continue
+        if why:
+            refused.append(f"{est.fn_hz:.5g} Hz kept by hand, though {why}")
+        modes.append(_mode(est, records, geometry, n_blocks - 1, len(c.orders)))
+        vectors.append(est.shape)
+    return OMAResult(tuple(modes), mac_matrix(vectors) if vectors else np.zeros((0, 0)), n_ch,
+                     band, f"{len(modes)} mode(s): {evidence}",
+                     tuple(dict.fromkeys(r.origin for r in records)), fs_dec, q,
+                     y.shape[1] / fs_dec, i, n_blocks, tuple(refused),
+                     tuple((p.order, p.fn_hz, p.zeta, p.code) for o in diagram for p in o),
+                     tuple(float(v) for v in s[:max_order + 2]), geometry, picks,
+                     *_spectral_sv(y, fs_dec, band), f"({records[0].unit})^2/Hz")

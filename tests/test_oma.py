@@ -1,0 +1,176 @@
+"""`pipeline oma`: output-only modal analysis by covariance-driven SSI, held to the modes of
+chains of masses and springs driven by random forces and simulated in the time domain
+(:mod:`pipeline.lab.ambient`), with the coverage of its 95 % intervals measured over seeded
+draws; and the command line's files, options and refusals."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from pipeline.cli import main
+from pipeline.errors import InputError
+from pipeline.lab import ambient
+from pipeline.modal.oma import oma_analysis
+from pipeline.records import Channel, TimeRecord
+
+FS = 100.0
+
+
+def run_cli(*args: str) -> SimpleNamespace:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        status = main(list(args))
+    return SimpleNamespace(returncode=status, stdout=out.getvalue(), stderr=err.getvalue())
+
+
+def chain_records(seed: int, n_dof: int = 3, duration_s: float = 600.0, c_extra=None,
+                  quantity: str = "acceleration"):
+    """Ambient records of a fixed-free chain (modes near 4.5, 12.6, 18.1 Hz for 3 DOF, zeta
+    0.02), one channel per mass, and the truth (poles, shapes)."""
+    m, c, k = ambient.chain(n_dof)
+    if c_extra is not None:
+        c = c + c_extra
+    y = ambient.simulate(m, c, k, FS, duration_s, np.random.default_rng(seed),
+                         quantity=quantity)
+    recs = [TimeRecord(0.0, 1 / FS, y[i], Channel(f"acc {i + 1}", quantity, i + 1, 1))
+            for i in range(n_dof)]
+    return recs, ambient.modes(m, c, k)
+
+
+def _truth_of(mode, lam, shapes):
+    r = int(np.argmin(np.abs(np.abs(lam) / (2 * np.pi) - mode.fn_hz)))
+    fn, zeta = abs(lam[r]) / (2 * np.pi), -lam[r].real / abs(lam[r])
+    values = np.array([complex(s.re, s.im) for s in mode.shape])
+    k = int(np.argmax(np.abs(values)))
+    return fn, zeta, shapes[:, r] / shapes[k, r], k
+
+
+def test_the_modes_of_a_chain_come_out_with_their_shapes():
+    recs, (lam, shapes) = chain_records(1)
+    res = oma_analysis(recs, (1.0, 30.0))
+    assert len(res.modes) == 3
+    for mode in res.modes:
+        fn, zeta, true_shape, _ = _truth_of(mode, lam, shapes)
+        # 0.5 % in fn and 15 % in zeta: about 4 standard errors of a 600 s record at 4.5 Hz
+        assert mode.fn_hz == pytest.approx(fn, rel=5e-3)
+        assert mode.zeta == pytest.approx(zeta, rel=0.15)
+        got = np.array([complex(s.re, s.im) for s in mode.shape])
+        assert np.abs(got - true_shape).max() < 0.03
+        assert mode.mpc > 0.99                      # proportional damping: real modes
+    assert np.all(np.abs(res.mac - np.eye(3)) < 0.05)
+    assert res.to_dict()["modes"][0]["shape"][0]["node"] == 1
+
+
+def test_the_intervals_cover_at_their_rate_over_draws():
+    """40 seeded draws of the 3-DOF chain, 120 modes: fn, zeta and the shapes' real parts
+    inside their 95 % intervals. Coverage below 88 % over 120 (binomial p < 0.003 at 95 %)
+    fails, and so does an interval wider than 1.5 x the estimates' scatter (one that covers by
+    being wide)."""
+    hit_f, hit_z, hit_s, err_f, half_f = [], [], [], [], []
+    for seed in range(40):
+        recs, (lam, shapes) = chain_records(100 + seed, duration_s=400.0)
+        res = oma_analysis(recs, (1.0, 30.0))
+        for mode in res.modes:
+            fn, zeta, true_shape, k = _truth_of(mode, lam, shapes)
+            hit_f.append(mode.fn_ci95_hz[0] <= fn <= mode.fn_ci95_hz[1])
+            hit_z.append(mode.zeta_ci95[0] <= zeta <= mode.zeta_ci95[1])
+            hit_s += [s.re_ci95[0] <= true_shape[i].real <= s.re_ci95[1]
+                      for i, s in enumerate(mode.shape) if i != k]
+            err_f.append((mode.fn_hz - fn) / fn)
+            half_f.append((mode.fn_ci95_hz[1] - mode.fn_hz) / fn / 2.09)
+    assert len(hit_f) == 120
+    for hits in (hit_f, hit_z, hit_s):
+        assert np.mean(hits) >= 0.88
+    assert np.median(half_f) < 1.5 * np.std(err_f)
+
+
+def test_complex_modes_of_non_proportional_damping_keep_their_phase():
+    extra = np.zeros((3, 3))
+    extra[2, 2] = 8.0                                # a dashpot at the tip
+    recs, (lam, shapes) = chain_records(7, c_extra=extra)
+    res = oma_analysis(recs, (1.0, 30.0))
+    assert len(res.modes) == 3
+    for mode in res.modes:
+        fn, zeta, true_shape, _ = _truth_of(mode, lam, shapes)
+        got = np.array([complex(s.re, s.im) for s in mode.shape])
+        # within twice the 95 % half-widths (about 4 standard errors)
+        assert abs(mode.fn_hz - fn) < 2 * (mode.fn_ci95_hz[1] - mode.fn_hz)
+        assert abs(mode.zeta - zeta) < 2 * (mode.zeta_ci95[1] - mode.zeta)
+        assert np.abs(got - true_shape).max() < 0.05
+    from pipeline.modal.shapes import mpc
+
+    truth = [mpc(shapes[:, r]) for r in range(3)]
+    assert min(truth) < 0.99                         # the damping makes them complex
+    assert [m.mpc for m in res.modes] == pytest.approx(truth, abs=0.02)
+    assert res.modes[0].zeta > 0.08                  # the tip's dashpot: zeta 0.097
+
+
+def test_a_band_decimates_the_record_and_keeps_its_modes():
+    recs, (lam, _) = chain_records(3)
+    res = oma_analysis(recs, (2.0, 10.0))
+    assert res.decimation == 2 and res.fs_hz == FS / 2
+    assert len(res.modes) == 1
+    assert res.modes[0].fn_hz == pytest.approx(abs(lam[0]) / (2 * np.pi), rel=5e-3)
+
+
+def test_refusals_name_what_is_wrong():
+    recs, _ = chain_records(2, duration_s=60.0)
+    with pytest.raises(InputError, match="too few"):
+        oma_analysis(recs, (1.0, 30.0))             # 60 s: blocks too short for the lags
+    recs, _ = chain_records(2)
+    mixed = recs[:2] + [TimeRecord(0.0, 1 / FS, recs[2].values, Channel("v", "velocity"))]
+    with pytest.raises(InputError, match="acceleration, velocity"):
+        oma_analysis(mixed, (1.0, 30.0))
+    late = recs[:2] + [TimeRecord(1.0, 1 / FS, recs[2].values, recs[2].channel)]
+    with pytest.raises(InputError, match="recorded together"):
+        oma_analysis(late, (1.0, 30.0))
+    with pytest.raises(InputError, match="half the sampling rate"):
+        oma_analysis(recs, (1.0, 80.0))
+
+
+def _csv(path, recs):
+    t = np.arange(recs[0].values.size) / FS
+    np.savetxt(path, np.c_[t, np.stack([r.values for r in recs], axis=1)], delimiter=",",
+               header="time_s," + ",".join(f"acc{i + 1} [m/s^2]" for i in range(len(recs))),
+               comments="")
+
+
+def test_cli_analyses_a_csv_and_writes_json_plot_and_uff(tmp_path):
+    import pyuff
+
+    recs, (lam, _) = chain_records(5)
+    src = tmp_path / "ambient.csv"
+    _csv(src, recs)
+    out, png, uff = tmp_path / "oma.json", tmp_path / "oma.png", tmp_path / "modes.uff"
+    res = run_cli("oma", str(src), "--band", "1", "30", "-o", str(out), "--plot", str(png),
+                  "--uff", str(uff))
+    assert res.returncode == 0, res.stderr
+    data = json.loads(out.read_text())
+    assert data["method"] == "oma" and len(data["modes"]) == 3
+    assert data["modes"][0]["fn_hz"] == pytest.approx(abs(lam[0]) / (2 * np.pi), rel=5e-3)
+    assert png.stat().st_size > 10_000
+    sets = pyuff.UFF(str(uff)).read_sets()
+    sets = sets if isinstance(sets, list) else [sets]
+    assert [s["type"] for s in sets] == [55, 55, 55]
+    text = run_cli("oma", str(src), "--band", "1", "30", "--channels", "acc1", "acc3")
+    assert text.returncode == 0, text.stderr
+    assert "2 channel(s)" in text.stdout and "mode 3:" in text.stdout
+
+
+def test_cli_refuses_a_file_without_time_records_in_one_line(tmp_path):
+    src = tmp_path / "frf.csv"
+    src.write_text("freq_hz,re,im\n1,1,0\n2,1,0\n3,1,0\n")
+    res = run_cli("oma", str(src))
+    assert res.returncode == 2
+    assert res.stderr.count("\n") == 1 and res.stderr.startswith(f"error: {src}:")
+    recs, _ = chain_records(2, duration_s=60.0)
+    short = tmp_path / "short.csv"
+    _csv(short, recs)
+    res = run_cli("oma", str(short), "--band", "1", "30")
+    assert res.returncode == 2 and "too few" in res.stderr and res.stderr.count("\n") == 1
