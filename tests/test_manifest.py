@@ -423,7 +423,7 @@ def test_an_frf_sets_modes_kept_and_dropped_by_hand_are_read_and_checked(campaig
     bad = bad.replace("pick_tolerance = 0.02", "pick_tolerance = 0.7", 1)
     with pytest.raises(InputError) as err:
         manifest.load(_write(campaign, bad))
-    for part in ("keep_hz is for an frf-set recording (modal), not frf",
+    for part in ("keep_hz is for an frf-set (modal) or ambient (oma) recording, not frf",
                  "drop_hz = [-1.0, 'x'] must be a list of positive frequencies, Hz",
                  "pick_tolerance = 0.7 must be a share of the frequency between 0 and 0.5"):
         assert part in err.value.message, err.value.message

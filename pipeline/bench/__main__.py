@@ -1,11 +1,13 @@
 """``python -m pipeline.bench OUTDIR [PART...]``: run the benchmarks and write OUTDIR/*.csv, the
-plots and OUTDIR/README.md. Parts: accuracy, modal, chain, speed, pipeline, campaign, cluster,
-faults (default: all).
+plots and OUTDIR/README.md. Parts: accuracy, modal, chain, oma, speed, modes, pipeline,
+campaign, cluster, faults (default: all).
 
 Environment: BENCH_DRAWS (Monte Carlo draws per case, 500), BENCH_CAMPAIGN (FRF campaign sizes,
 "10 100 1000 10000 100000"), BENCH_MIXED_MAX (largest campaign also run with as many decays,
 1000), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000"), BENCH_CLUSTER (fits and
-decays of the Dask campaign, 1000 each), BENCH_CHAIN_DRAWS (draws per chain case, 200).
+decays of the Dask campaign, 1000 each), BENCH_CHAIN_DRAWS (draws per chain case, 200),
+BENCH_OMA_DRAWS, BENCH_OMA_PEER and BENCH_OMA_UNC (the output-only part's draws, 50; pyOMA2's
+estimates, 20, and its intervals, 4).
 """
 
 from __future__ import annotations
@@ -23,8 +25,8 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 ROOT = Path(__file__).resolve().parents[2]
-PARTS = ("accuracy", "modal", "chain", "speed", "modes", "pipeline", "campaign", "cluster",
-         "faults")
+PARTS = ("accuracy", "modal", "chain", "oma", "speed", "modes", "pipeline", "campaign",
+         "cluster", "faults")
 
 
 def _csv(rows: list[dict], columns: list[str]) -> str:
@@ -121,6 +123,23 @@ def chain(out: Path) -> None:
                   workers=os.cpu_count() or 1)
     (out / "chain.csv").write_text(_csv(rows, cb.COLUMNS), encoding="utf-8")
     (out / "chain_speed.csv").write_text(_csv(cb.speed(), cb.SPEED_COLUMNS), encoding="utf-8")
+
+
+def oma(out: Path) -> None:
+    """The output-only part: ``pipeline oma`` beside pyOMA2 on simulated ambient records
+    (``oma.csv``).
+
+    Parameters
+    ----------
+    out : Path
+        The benchmark's output folder.
+    """
+    from pipeline.bench import oma as part
+
+    rows = part.run(int(os.environ.get("BENCH_OMA_DRAWS", "50")),
+                    int(os.environ.get("BENCH_OMA_PEER", "20")),
+                    int(os.environ.get("BENCH_OMA_UNC", "4")), workers=os.cpu_count() or 1)
+    (out / "oma.csv").write_text(_csv(rows, part.COLUMNS), encoding="utf-8")
 
 
 def modes(out: Path) -> None:
@@ -483,7 +502,8 @@ def main(argv: list[str]) -> int:
     out.mkdir(parents=True, exist_ok=True)
     for part in parts:
         t = time.perf_counter()
-        {"accuracy": accuracy, "modal": modal, "chain": chain, "speed": speed, "modes": modes,
+        {"accuracy": accuracy, "modal": modal, "chain": chain, "oma": oma, "speed": speed,
+         "modes": modes,
          "pipeline": pipeline_time,
          "campaign": campaign, "cluster": cluster, "faults": faults}[part](out)
         print(f"bench: {part} done in {time.perf_counter() - t:.0f} s", file=sys.stderr)

@@ -9,7 +9,7 @@ import os
 from dataclasses import dataclass, field
 
 from pipeline.errors import InputError, located
-from pipeline.manifest import Experiment, Recording
+from pipeline.manifest import MODAL_KINDS, Experiment, Recording
 from pipeline.stages.recording import partner_of, reduce_recording
 
 
@@ -86,7 +86,7 @@ class Job:
         rec = self.recording
         if rec.kind == "deck":
             return [self.out(".json"), self.out(".shapes.csv")]
-        if rec.kind == "frf-set":
+        if rec.kind in MODAL_KINDS:
             return [self.out(".json")]
         return [self.out(".csv"), self.out(".json")] + \
             ([self.out(".methods.json")] if self.compared else [])

@@ -216,12 +216,13 @@ def _oma(sub, files: str) -> None:
                    "records are decimated to about 4 x HI)")
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
-    s.add_argument("--max-order", type=int, help="highest SSI model order (default 40)")
+    s.add_argument("--max-order", type=int, help="highest SSI model order (default 80)")
     s.add_argument("--block-rows", type=int, help="block rows of the Hankel matrix of the "
                    "output correlations (default: enough for the order and for lags over half "
                    "a period of the band's lowest frequency)")
     s.add_argument("--blocks", type=int, help="blocks the record is cut into for the "
-                   "intervals (default 20)")
+                   "intervals (default 20, fewer where a block would hold fewer than 10 decay "
+                   "times of a mode)")
     _picks_args(s)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")

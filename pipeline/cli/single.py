@@ -415,7 +415,7 @@ def cmd_oma(args: argparse.Namespace) -> None:
                           n_modes=args.modes, max_order=args.max_order,
                           block_rows=args.block_rows, n_blocks=args.blocks, picks=picks)
     if args.plot:
-        draw(args.plot, "oma", res, out)
+        draw(args.plot, "oma", out)
     if args.uff:
         _write_shapes_uff(args.uff, res)
     if args.json or args.output:
@@ -429,6 +429,8 @@ def cmd_oma(args: argparse.Namespace) -> None:
     _mode_lines(out["modes"])
     for why in res.refused:
         print(f"  REFUSED {why}")
+    for flag in res.flags:
+        print(f"  FLAG {flag}")
     _print_mac("AutoMAC", res.mac)
 
 

@@ -76,7 +76,8 @@ def modes(m, c, k) -> tuple[np.ndarray, np.ndarray]:
 def simulate(m, c, k, fs_hz: float, duration_s: float, rng: np.random.Generator, *,
              quantity: str = "acceleration", noise: float = 0.05, oversample: int = 4,
              force_filter: tuple[np.ndarray, np.ndarray] | None = None,
-             dofs_driven: np.ndarray | None = None) -> np.ndarray:
+             sources: np.ndarray | None = None,
+             outputs: np.ndarray | None = None) -> np.ndarray:
     """The responses at every DOF to random forces.
 
     Parameters
@@ -95,12 +96,16 @@ def simulate(m, c, k, fs_hz: float, duration_s: float, rng: np.random.Generator,
         The force's steps per recorded sample.
     force_filter : (b, a), optional
         A filter (at the oversampled rate) that colours the forces.
-    dofs_driven : array of int, optional
-        The DOFs the forces act on (default: every one).
+    sources : ndarray, shape (n_dof, n_sources), optional
+        How independent random sources load the DOFs (default: one at each DOF); for a modal
+        model (m = I), the mode shapes at the loaded points, transposed.
+    outputs : ndarray, shape (n_out, n_dof), optional
+        What the sensors read of the DOFs' motion (default: each DOF); for a modal model, the
+        mode shapes at the sensors.
 
     Returns
     -------
-    ndarray, shape (n_dof, n_samples)
+    ndarray, shape (n_out, n_samples)
     """
     if quantity not in QUANTITIES:
         raise ValueError(f"{quantity=} is not one of {QUANTITIES}")
@@ -109,11 +114,11 @@ def simulate(m, c, k, fs_hz: float, duration_s: float, rng: np.random.Generator,
     lam, v = eig(a)
     n_samples = int(round(duration_s * fs_hz))
     dt = 1.0 / (fs_hz * oversample)
-    f = np.zeros((n, n_samples * oversample))
-    driven = np.arange(n) if dofs_driven is None else np.asarray(dofs_driven)
-    f[driven] = rng.standard_normal((driven.size, f.shape[1]))
+    load = np.eye(n) if sources is None else np.asarray(sources, dtype=float)
+    w = rng.standard_normal((load.shape[1], n_samples * oversample))
     if force_filter is not None:
-        f = lfilter(*force_filter, f, axis=1)
+        w = lfilter(*force_filter, w, axis=1)
+    f = load @ w
     u = np.linalg.solve(v, b @ f)
     q = np.empty_like(u)
     for j in range(2 * n):  # each mode exactly over a held step of the force
@@ -122,4 +127,6 @@ def simulate(m, c, k, fs_hz: float, duration_s: float, rng: np.random.Generator,
     x = (v @ q).real
     y = {"displacement": x[:n], "velocity": x[n:],
          "acceleration": (a @ x)[n:] + (b @ f)[n:]}[quantity][:, ::oversample]
+    if outputs is not None:
+        y = np.asarray(outputs, dtype=float) @ y
     return y + noise * y.std(axis=1, keepdims=True) * rng.standard_normal(y.shape)

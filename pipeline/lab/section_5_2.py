@@ -11,7 +11,9 @@ point force near the tip of beam 2, normal to it. Written under the campaign fol
 * ``5.2/<stem>_<condition>.uff`` (58): H1 of film sensor 2 / coil drive with coherence, per sweep;
 * ``5.2/mode<k>_controlled_actuators.uff`` (58b): the three actuator voltages at resonance;
 * ``6.3/roving_<band>.uff`` (58b): a roving-accelerometer modal test (not in the thesis), H1 of
-  the acceleration at grid points over the coil force, with coherence, one file per zoom band.
+  the acceleration at grid points over the coil force, with coherence, one file per zoom band;
+* ``6.3/ambient.uff`` (58b): an ambient test (not in the thesis), the accelerations at eight grid
+  points recorded together under random forces, for ``pipeline oma``.
 """
 
 from __future__ import annotations
@@ -147,6 +149,7 @@ def recreate(out_dir: Path, scenario: dict | None = None) -> list[Path]:
         written.append(_actuators(out_dir, sc, k, np.random.default_rng(next(streams))))
     for band in sc["roving"]["band"]:
         written.append(_roving(out_dir, sc, st, band, np.random.default_rng(next(streams))))
+    written.append(_ambient(out_dir, sc, st, np.random.default_rng(next(streams))))
     return written
 
 
@@ -178,17 +181,65 @@ def _roving(out_dir, sc, st, band, rng) -> Path:
         datasets += uffwrite.frf_datasets(f, h1, coh, response=Channel(f"ACC{grid}", "acceleration",
                                                                    node=grid, direction=comp + 1),
                                      reference=force, settings=settings, binary=True)
-    nodes = sorted({n for line in rv["trace_lines"] for n in line} | set(rv["grids"]))
-    xyz = np.zeros((len(nodes), 3))
-    xyz[:, :2] = np.round(modes.xy_m[[idx[n] for n in nodes]], 6)  # surveyed to a micrometre
-    test = Geometry(nodes=np.array(nodes), xyz=xyz, length_unit="m",
-                    frames=np.repeat(np.eye(3)[None], len(nodes), axis=0),
-                    lines=tuple((a, b) for line in rv["trace_lines"] for a, b in zip(line, line[1:])),
-                    source="lab")
+    test = _test_geometry(modes, rv, rv["grids"])
     target = out_dir / f"{band['stem']}.uff"
     target.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(target) as tmp:
         uffwrite.write(tmp, geometry.datasets(test) + datasets)
+    return target
+
+
+def _test_geometry(modes, rv: dict, grids) -> Geometry:
+    """The test's nodes (the grids, the clamped root and the junction) and trace lines."""
+    idx = {int(k): i for i, k in enumerate(modes.grids)}
+    nodes = sorted({n for line in rv["trace_lines"] for n in line} | set(grids))
+    xyz = np.zeros((len(nodes), 3))
+    xyz[:, :2] = np.round(modes.xy_m[[idx[n] for n in nodes]], 6)  # surveyed to a micrometre
+    return Geometry(nodes=np.array(nodes), xyz=xyz, length_unit="m",
+                    frames=np.repeat(np.eye(3)[None], len(nodes), axis=0),
+                    lines=tuple((a, b) for line in rv["trace_lines"]
+                                for a, b in zip(line, line[1:])), source="lab")
+
+
+def _ambient(out_dir, sc, st, rng) -> Path:
+    """An ambient test: accelerometers at grid points (along X on beam 1, along Y on beams 2
+    and 3) recorded together while independent random forces, low-passed, load every roving
+    grid point; the modal model's six modes simulated in the time domain
+    (:func:`pipeline.lab.ambient.simulate`) at a multiple of the recording's rate, then
+    decimated by a zero-phase FIR as an analyzer's anti-alias stage does, with sensor noise."""
+    from scipy.signal import butter, decimate
+
+    from pipeline.lab import ambient
+
+    am, rv = sc["ambient"], sc["roving"]
+    modes = st["modes"]
+    idx = {int(k): i for i, k in enumerate(modes.grids)}
+
+    def at(grids):  # the shapes at grids, in their measured direction: (grids, modes)
+        return np.array([modes.shapes[:, idx[g], 0 if g <= 11 else 1] for g in grids])
+
+    fn = np.asarray(sc["modes"]["fn_hz"])
+    wn, zeta = 2 * np.pi * fn, np.asarray(sc["modes"]["zeta_uncontrolled"])
+    q = am["simulate_factor"]
+    fs_sim = am["fs_hz"] * q
+    y = ambient.simulate(np.eye(fn.size), np.diag(2 * zeta * wn), np.diag(wn ** 2), fs_sim,
+                         am["length_s"], rng, oversample=2, noise=0.0,
+                         force_filter=butter(1, am["force_lowpass_hz"], fs=2 * fs_sim),
+                         sources=am["force_rms_n"] * at(rv["grids"]).T,
+                         outputs=at(am["grids"]))
+    y = decimate(y, q, ftype="fir", zero_phase=True, axis=1)
+    y += am["accel_noise_m_s2"] * rng.standard_normal(y.shape)
+    datasets = []
+    for g, values in zip(am["grids"], y):
+        settings = _settings(sc, "6.3-ystructure-ambient", "uncontrolled",
+                             f"ambient, accelerometer grid {g}", am["time"],
+                             f"fs={am['fs_hz']:g}Hz")
+        datasets.append(uffwrite.time_dataset(
+            0.0, 1 / am["fs_hz"], values, settings=settings, binary=True,
+            channel=Channel(f"ACC{g}", "acceleration", node=g, direction=1 if g <= 11 else 2)))
+    target = out_dir / f"{am['stem']}.uff"
+    with atomic_path(target) as tmp:
+        uffwrite.write(tmp, geometry.datasets(_test_geometry(modes, rv, am["grids"])) + datasets)
     return target
 
 

@@ -6,7 +6,8 @@ the build: letters, digits and ``_ . + -`` after the first), a thesis ``section`
 studies, the ``tables`` it feeds, ``parameters`` (each ``{value = ..., source = "..."}``) and its
 ``[[experiment.recording]]`` entries: ``condition`` (``uncontrolled`` or ``controlled``),
 ``kind`` (``frf`` or ``time`` for recordings, ``frf-set`` for a file of many FRFs of one test,
-reduced by the method ``modal``; ``time-frf`` for force and response time records, with their
+reduced by the method ``modal``; ``ambient`` for a file of response time records of one
+output-only test, reduced by the method ``oma``; ``time-frf`` for force and response time records, with their
 ``input`` and ``output`` channels and an optional ``frf`` table of the estimation's settings,
 made into an FRF as ``pipeline frf`` makes it; ``deck`` for a finite-element model and
 ``listing`` for published reference results and ``parameters`` for a TOML file of component
@@ -30,10 +31,11 @@ from pathlib import Path
 from pipeline.errors import InputError
 from pipeline.io.toml import read_toml
 from pipeline.manifest.check import _EXPERIMENT, checked
-from pipeline.manifest.model import MEASURED, METHODS, Experiment, Manifest, Recording
+from pipeline.manifest.model import (MEASURED, METHODS, MODAL_KINDS, Experiment, Manifest,
+                                     Recording)
 
-__all__ = ["MEASURED", "METHODS", "Experiment", "Manifest", "Recording", "checked", "load",
-           "load_experiment"]
+__all__ = ["MEASURED", "METHODS", "MODAL_KINDS", "Experiment", "Manifest", "Recording", "checked",
+           "load", "load_experiment"]
 
 
 def load(path: str | Path) -> Manifest:

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.manifest.model import (FRF_KEYS, MEASURED, METHODS, Experiment, Manifest,
-                                     Recording, frf_settings)
+from pipeline.manifest.model import (FRF_KEYS, MEASURED, METHODS, MODAL_KINDS, Experiment,
+                                     Manifest, Recording, frf_settings)
 from pipeline.manifest.store import Builder
 
 
@@ -302,9 +302,9 @@ def _picks(rec: dict, kind: str | None, where: str, path: Path) -> tuple:
     """``keep_hz`` and ``drop_hz`` (lists of positive frequencies): an FRF set's columns
     chosen by hand, as ``modal --keep`` and ``--drop``."""
     given = [k for k in ("keep_hz", "drop_hz", "pick_tolerance") if k in rec]
-    if given and kind != "frf-set":
-        raise InputError(f"{where}: {given[0]} is for an frf-set recording (modal), not "
-                         f"{kind}", path)
+    if given and kind not in MODAL_KINDS:
+        raise InputError(f"{where}: {given[0]} is for an frf-set (modal) or ambient (oma) "
+                         f"recording, not {kind}", path)
     lists = []
     for key in ("keep_hz", "drop_hz"):
         value = rec.get(key, [])
@@ -380,7 +380,7 @@ def _dataset(rec: dict, where: str, path: Path) -> int | tuple[int, ...] | None:
 
 def _modes(rec: dict, kind: str | None, where: str, path: Path) -> int | None:
     # a set's modes are chosen from its stabilization diagram unless the manifest says how many
-    n_modes = rec.get("modes", None if kind == "frf-set" else 1)
+    n_modes = rec.get("modes", None if kind in MODAL_KINDS else 1)
     if n_modes is not None and (not isinstance(n_modes, int) or isinstance(n_modes, bool) or
                                 n_modes < 1):
         raise InputError(f"{where}: modes = {n_modes!r} is not a positive integer", path)

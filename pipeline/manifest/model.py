@@ -13,9 +13,12 @@ from pipeline.errors import InputError
 METHODS = {"frf": ("real-part", "fit", "half-power", "k31", "modes", "coupling"),
            "time": ("peak-to-peak", "log-decrement", "sine-fit"), "deck": ("fe", "simulate"),
            "listing": ("reference",), "parameters": ("reference",), "frf-set": ("modal",),
-           "time-frf": ("fit", "real-part", "half-power", "modes")}
+           "time-frf": ("fit", "real-part", "half-power", "modes"), "ambient": ("oma",)}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
-MEASURED = ("frf", "time", "frf-set", "time-frf")
+MEASURED = ("frf", "time", "frf-set", "time-frf", "ambient")
+#: Kinds whose recording is a whole test reduced into modes and shapes (``pipeline modal``,
+#: ``pipeline oma``): no canonical CSV, modes chosen from a stabilization diagram.
+MODAL_KINDS = ("frf-set", "ambient")
 #: What a ``time-frf`` recording's ``[experiment.recording.frf]`` table may set, with the type
 #: of each (:class:`pipeline.spectral.FRFSettings`, and the line spacing or segment length).
 FRF_KEYS = {"estimator": str, "window": str, "overlap": float, "impact": bool,

@@ -4,11 +4,11 @@ from its stabilization diagram as :func:`pipeline.modal.analysis.modal_analysis`
 and per mode f_n, zeta and the shape with 95 % intervals from the first-order covariance of the
 estimate over the record's blocks.
 
-Each mode is taken at the order of its cluster whose singular values have the widest gap after
-it (s_n / s_(n+1)): there the model's subspace is well separated from the rest, and the
-first-order covariance holds. At orders past the system's, the trailing singular values are
-close together, and a small perturbation turns the subspace; the covariance there over-states the
-scatter (twice, in a 3-DOF trial at order 24 of 6).
+Each mode is taken at the lowest order of its cluster where its estimate has settled
+(:func:`_best_member`): at the orders where a mode just enters it is biased, and at orders past
+the system's the trailing singular values are close together, a small perturbation turns the
+subspace, and the first-order covariance over-states the scatter (twice, in a 3-DOF trial at
+order 24 of 6).
 """
 
 from __future__ import annotations
@@ -27,10 +27,17 @@ from pipeline.modal.residues import shape_value
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
 from pipeline.records import Geometry, TimeRecord
 
-#: Highest SSI model order of the stabilization diagram by default.
-MAX_ORDER = 40
-#: Blocks the record is cut into for the estimate's covariance by default.
-N_BLOCKS = 20
+#: Highest SSI model order of the stabilization diagram by default. Orders past twice the modes
+#: are needed: SSI orders its states by their share of the correlations, and a weak mode (a low
+#: one in acceleration) enters after every strong one in and out of the band. In a 16-DOF trial
+#: the modes at 1.9 and 2.3 Hz entered at order 34 and were stable at 3 of 20 orders up to 40.
+MAX_ORDER = 80
+#: Blocks the record is cut into for the estimate's covariance by default, and the fewest.
+N_BLOCKS, MIN_BLOCKS = 20, 5
+#: Decay times 1 / (zeta omega_n) of the slowest mode a block must hold, or neighbouring blocks
+#: correlate: in a 3-DOF trial at zeta 0.003 (40 draws), blocks of 2.5 decay times covered zeta
+#: at 89 %, of 10 at 95 %.
+BLOCK_DECAYS = 10
 #: Samples a block must hold per block row of the Hankel matrix at least (a block 10 times the
 #: longest lag, 2i - 1).
 MIN_BLOCK_SAMPLES = 20
@@ -59,11 +66,13 @@ class OMAResult:
     singular_values: tuple[float, ...] = ()
     geometry: Geometry | None = None
     picks: lscf.Picks | None = None
-    #: the singular values of the responses' spectral density matrix in the band (lines by
-    #: singular value, largest first; not in to_dict: the figure draws them) and their unit
+    #: the singular values of the responses' spectral density matrix in the band (singular
+    #: value by line, largest first; the first three in to_dict, for the figure) and their unit
     psd_freq_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
     psd_sv: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     psd_unit: str = ""
+    #: what the user must see beside the modes (``BLOCKS``: blocks too short for the intervals)
+    flags: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline oma --json`` writes it.
@@ -86,7 +95,9 @@ class OMAResult:
                             f"with {self.n_blocks - 1} degrees of freedom",
                 "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
                                   for o, f, z, c in self.diagram],
-                "singular_values": list(self.singular_values),
+                "singular_values": list(self.singular_values), "flags": list(self.flags),
+                "psd": {"freq_hz": self.psd_freq_hz.tolist(), "unit": self.psd_unit,
+                        "singular_values": [np.round(v, 9).tolist() for v in self.psd_sv[:3]]},
                 "geometry": None if self.geometry is None else self.geometry.to_dict(),
                 **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {})}
 
@@ -146,7 +157,11 @@ def _block_rows(n_ch: int, max_order: int, fs_hz: float, lo_hz: float) -> int:
 
 
 def _best_member(diagram: list, cluster: lscf.Cluster, s: np.ndarray) -> lscf.Pole:
-    """The cluster's stable pole at the order of the widest singular-value gap."""
+    """The cluster's settled pole: the lowest order whose f_n and zeta lie within the members'
+    median absolute deviation of their medians. A mode enters the diagram biased, at the orders
+    where it just fits (a weak one: zeta +17-20 % at its first orders in a 16-DOF trial), and
+    past the system's order its covariance over-states the scatter (twice, at order 24 of 6 in
+    a 3-DOF trial); the lowest settled order has neither."""
     members = []
     for order in diagram:
         near = [p for p in order if p.code == "s" and p.order in cluster.orders and
@@ -155,19 +170,27 @@ def _best_member(diagram: list, cluster: lscf.Cluster, s: np.ndarray) -> lscf.Po
             members.append(min(near, key=lambda p: abs(p.fn_hz - cluster.fn_hz)))
     if not members:
         return cluster.start
-    return max(members, key=lambda p: s[p.order - 1] / s[p.order])
+    fn, zeta = np.array([p.fn_hz for p in members]), np.array([p.zeta for p in members])
+    dev_f, dev_z = np.abs(fn - np.median(fn)), np.abs(zeta - np.median(zeta))
+    settled = (dev_f <= np.median(dev_f)) & (dev_z <= np.median(dev_z))
+    return members[int(np.flatnonzero(settled)[0])] if settled.any() else cluster.start
 
 
 def _unsupported(est: ssi.Estimate, dof: int) -> str:
-    """Why the data do not support `est` as a mode ("" where they do): a pole that a block's
-    perturbation loses has no interval, and one whose damping's 95 % interval reaches zero is
-    not told from the estimate's noise. At orders past the system's, SSI fits poles to the
-    correlations' sampling noise, and they are stable over orders too; in a 3-DOF trial (40
-    draws) every such pole had a damping's standard error of 0.69-3.1 of its zeta, every
-    physical one 0.05-0.10."""
+    """Why the data do not support `est` as a mode ("" where they do). At orders past the
+    system's, SSI fits poles to the correlations' sampling noise, and they are stable over
+    orders too. Refused: a pole that a block's perturbation loses (it has no interval); one
+    whose share of the correlations is within their scatter over the blocks (Student t at 95 %,
+    :func:`pipeline.modal.ssi.presence`: noise poles read about 1, physical modes 10-18 in a
+    3-DOF trial); one whose damping's 95 % interval reaches zero (in the same trial's 40 draws
+    every noise pole had a standard error of zeta of 0.69-3.1 of it, every physical mode
+    0.05-0.10)."""
     if est.cov is None:
         return (f"a block's perturbation of the Hankel matrix loses the pole at order "
                 f"{est.order}, so it has no interval")
+    if est.presence_t < t95(dof):
+        return (f"its share of the correlations is not told from their scatter over the blocks "
+                f"(t = {est.presence_t:.2g}): a pole fitted to the estimate's noise")
     se = float(np.sqrt(max(est.cov[1, 1], 0.0)))
     if est.zeta - t95(dof) * se <= 0:
         return (f"its damping's 95 % interval reaches zero (zeta {est.zeta:.3g} +- "
@@ -193,23 +216,71 @@ def _mode(est: ssi.Estimate, records, geometry, dof: int, n_orders: int) -> Moda
                      mpc(est.shape), mpd_deg(est.shape), n_orders)
 
 
-def _checked(y: np.ndarray, fs_hz: float, band_hz, max_order: int, n_blocks: int):
-    """The band (default: up to 0.45 fs) and the refusals of settings the record cannot carry."""
+def _checked(y: np.ndarray, fs_hz: float, band_hz, max_order: int, n_blocks: int | None):
+    """The band (default: up to 0.9 x the Nyquist frequency) and the refusals of settings the
+    record cannot carry."""
     if max_order < 4 or max_order % 2:
         raise InputError(f"{max_order=} must be an even number of at least 4")
-    if n_blocks < 5:
-        raise InputError(f"{n_blocks=} must be at least 5 for the interval's covariance")
+    if n_blocks is not None and n_blocks < MIN_BLOCKS:
+        raise InputError(f"{n_blocks=} must be at least {MIN_BLOCKS} for the interval's "
+                         "covariance")
     nyq = fs_hz / 2
-    lo, hi = band_hz if band_hz is not None else (2 * n_blocks * fs_hz / y.shape[1], 0.9 * nyq)
+    lo, hi = band_hz if band_hz is not None else (2 * N_BLOCKS * fs_hz / y.shape[1], 0.9 * nyq)
     if not 0 < lo < hi <= nyq:
         raise InputError(f"band {lo:g}..{hi:g} Hz must lie inside 0..{nyq:g} Hz (half the "
                          f"sampling rate {fs_hz:g} Hz)")
     return float(lo), float(hi)
 
 
+def _hankel(y, fs_hz: float, i: int, n_blocks: int, n_order: int, source) -> ssi.Hankel:
+    """The Hankel matrices, refused where a block is too short for its lags."""
+    n_ch = y.shape[0]
+    if n_ch * i < n_order + 2:
+        raise InputError(f"block_rows={i} over {n_ch} channel(s) cannot carry order {n_order}:"
+                         f" need at least {-(-(n_order + 2) // n_ch)}")
+    if y.shape[1] // n_blocks < MIN_BLOCK_SAMPLES * i:
+        raise InputError(f"the record's {y.shape[1]} samples at {fs_hz:.6g} Hz are too few for "
+                         f"{n_blocks} blocks of {MIN_BLOCK_SAMPLES} x {i} block rows: record "
+                         f"{n_blocks * MIN_BLOCK_SAMPLES * i / fs_hz:.4g} s at least, or raise "
+                         "the band's low end or --block-rows (shorter lags)", source)
+    return ssi.hankel(y, fs_hz, i, n_blocks)
+
+
+def _blocks_for(duration_s: float, poles: list, given: int | None) -> tuple[int, str]:
+    """The blocks for the intervals: :data:`N_BLOCKS` (or `given`), fewer where a block would
+    be shorter than :data:`BLOCK_DECAYS` decay times 1 / (zeta omega_n) of the slowest mode,
+    and a flag where even :data:`MIN_BLOCKS` are (or the given ones are) too short."""
+    tau = max((1 / (p.zeta * 2 * np.pi * p.fn_hz) for p in poles), default=0.0)
+    fit = int(duration_s // (BLOCK_DECAYS * tau)) if tau > 0 else N_BLOCKS
+    n = given if given is not None else max(MIN_BLOCKS, min(N_BLOCKS, fit))
+    if fit >= n:
+        return n, ""
+    return n, (f"BLOCKS: the {n} blocks of {duration_s / n:.4g} s hold fewer than "
+               f"{BLOCK_DECAYS} decay times ({tau:.3g} s) of the slowest mode; neighbouring "
+               "blocks correlate and the intervals may be too narrow (a longer record, or "
+               f"{fit} blocks)")
+
+
+def _modes_of(h, clusters, chosen, records, geometry, picks):
+    """The chosen poles' estimates as modes, and what was refused and why."""
+    modes, vectors, refused = [], [], []
+    for c, est in zip(clusters, ssi.estimates(h, chosen)):
+        why = _unsupported(est, h.n_blocks - 1)
+        kept = picks is not None and any(abs(est.fn_hz - f) <= picks.tolerance * f
+                                         for f in picks.keep_hz)
+        if why and not (kept and est.cov is not None):
+            refused.append(f"{est.fn_hz:.5g} Hz: {why}")
+            continue
+        if why:
+            refused.append(f"{est.fn_hz:.5g} Hz kept by hand, though {why}")
+        modes.append(_mode(est, records, geometry, h.n_blocks - 1, len(c.orders)))
+        vectors.append(est.shape)
+    return modes, vectors, refused
+
+
 def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None, *,
                  n_modes: int | None = None, max_order: int | None = None,
-                 block_rows: int | None = None, n_blocks: int = N_BLOCKS,
+                 block_rows: int | None = None, n_blocks: int | None = None,
                  picks: lscf.Picks | None = None,
                  geometry: Geometry | None = None) -> OMAResult:
     """Poles, damping and mode shapes of simultaneous ambient response records.
@@ -228,8 +299,9 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     block_rows : int, optional
         Block rows i of the Hankel matrix (lags 1 .. 2i - 1); default: enough for the order and
         for lags over half a period of the band's lowest frequency.
-    n_blocks : int
-        Blocks the record is cut into for the intervals.
+    n_blocks : int, optional
+        Blocks the record is cut into for the intervals (default: :data:`N_BLOCKS`, fewer
+        where a block would hold fewer than :data:`BLOCK_DECAYS` decay times of a mode).
     picks : Picks, optional
         The analyst's choice of columns on top of the automatic one.
     geometry : Geometry, optional
@@ -249,18 +321,9 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     y, fs_hz = _responses(records)
     band = _checked(y, fs_hz, band_hz, max_order, n_blocks)
     y, fs_dec, q = _decimated(y, fs_hz, band_hz)
-    n_ch = y.shape[0]
-    i = block_rows or _block_rows(n_ch, max_order, fs_dec, band[0])
-    if n_ch * i < max_order + 2:
-        raise InputError(f"block_rows={i} over {n_ch} channel(s) cannot carry order {max_order}:"
-                         f" need at least {-(-(max_order + 2) // n_ch)}")
-    if y.shape[1] // n_blocks < MIN_BLOCK_SAMPLES * i:
-        raise InputError(f"the record's {y.shape[1]} samples at {fs_dec:.6g} Hz are too few for "
-                         f"{n_blocks} blocks of {MIN_BLOCK_SAMPLES} x {i} block rows: record "
-                         f"{n_blocks * MIN_BLOCK_SAMPLES * i / fs_dec:.4g} s at least, or raise "
-                         "the band's low end or --block-rows (shorter lags)",
-                         records[0].source or None)
-    h = ssi.hankel(y, fs_dec, i, n_blocks)
+    i = block_rows or _block_rows(y.shape[0], max_order, fs_dec, band[0])
+    source = records[0].source or None
+    h = _hankel(y, fs_dec, i, n_blocks or N_BLOCKS, max_order, source)
     s = np.linalg.svd(h.mean, compute_uv=False)
     diagram = ssi.diagram(h, max_order, band)
     clusters, evidence, others = lscf.select(diagram, n_modes, band)
@@ -268,22 +331,15 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
         clusters, others, note = lscf.picked(diagram, clusters, others, picks)
         evidence += f"; {note}" if note else ""
     chosen = [_best_member(diagram, c, s) for c in clusters]
-    modes, vectors, refused = [], [], []
-    for c, est in zip(clusters, ssi.estimates(h, chosen)):
-        why = _unsupported(est, n_blocks - 1)
-        kept = picks is not None and any(abs(est.fn_hz - f) <= picks.tolerance * f
-                                         for f in picks.keep_hz)
-        if why and not (kept and est.cov is not None):
-            refused.append(f"{est.fn_hz:.5g} Hz: {why}")
-            continue
-        if why:
-            refused.append(f"{est.fn_hz:.5g} Hz kept by hand, though {why}")
-        modes.append(_mode(est, records, geometry, n_blocks - 1, len(c.orders)))
-        vectors.append(est.shape)
-    return OMAResult(tuple(modes), mac_matrix(vectors) if vectors else np.zeros((0, 0)), n_ch,
-                     band, f"{len(modes)} mode(s): {evidence}",
+    nb, flag = _blocks_for(y.shape[1] / fs_dec, chosen, n_blocks)
+    if nb != h.n_blocks:  # the same correlations, over fewer and longer blocks
+        h = _hankel(y, fs_dec, i, nb, max_order, source)
+    modes, vectors, refused = _modes_of(h, clusters, chosen, records, geometry, picks)
+    return OMAResult(tuple(modes), mac_matrix(vectors) if vectors else np.zeros((0, 0)),
+                     y.shape[0], band, f"{len(modes)} mode(s): {evidence}",
                      tuple(dict.fromkeys(r.origin for r in records)), fs_dec, q,
-                     y.shape[1] / fs_dec, i, n_blocks, tuple(refused),
+                     y.shape[1] / fs_dec, i, nb, tuple(refused),
                      tuple((p.order, p.fn_hz, p.zeta, p.code) for o in diagram for p in o),
                      tuple(float(v) for v in s[:max_order + 2]), geometry, picks,
-                     *_spectral_sv(y, fs_dec, band), f"({records[0].unit})^2/Hz")
+                     *_spectral_sv(y, fs_dec, band), f"({records[0].unit})^2/Hz",
+                     (flag,) if flag else ())

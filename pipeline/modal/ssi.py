@@ -12,8 +12,9 @@ The covariance of H is that of a mean of the blocks' Hankel matrices, (1 / (nb (
 sum_k (h_k - h)(h_k - h)^T, and a modal parameter theta = g(H) has the first-order variance
 J cov(h) J^T = (1 / (nb (nb - 1))) sum_k (J (h_k - h))^2 (Reynders, Pintelon and De Roeck 2008;
 Döhler and Mevel 2013). Each directional derivative J (h_k - h) is taken by a central difference
-of the whole estimate (SVD, A, eigenvalues) along H_k - H, so no sensitivity is written by hand;
-the intervals are Student t over nb - 1 degrees of freedom.
+of the whole estimate (SVD, A, eigenvalues) along H_k - H over the mean's own scatter
+(:data:`STEP`), so no sensitivity is written by hand; the intervals are Student t over nb - 1
+degrees of freedom.
 
 References
 ----------
@@ -35,8 +36,11 @@ from pipeline.errors import InputError
 from pipeline.modal import lscf
 
 #: The step of the central differences along each block's deviation from the mean Hankel
-#: matrix, as a share of that deviation (the mean's own scatter is 1 / sqrt(nb) of it).
-STEP = 0.05
+#: matrix, as a share of that deviation; 0 takes 1 / sqrt(nb), the mean's own scatter. At orders
+#: past the system's the estimate is not linear over that scale: in a 3-DOF trial at order 24
+#: of 6, a step of 0.05 (a tangent) gave intervals twice the scatter, 0.2 (a secant over the
+#: mean's scatter) the scatter.
+STEP = 0.0
 #: A perturbed estimate's pole is the one nearest the nominal; farther than this (relative to
 #: |lambda|), the pole is lost under the block's perturbation and its derivative is not taken.
 MATCH = 0.05
@@ -66,6 +70,9 @@ class Estimate:
     lam: complex
     shape: np.ndarray
     cov: np.ndarray | None = None
+    #: the mode's share of the correlations over its standard error from block to block
+    #: (:func:`presence`)
+    presence_t: float = float("inf")
 
     @property
     def fn_hz(self) -> float:
@@ -163,6 +170,39 @@ def _nearest(u, s, order: int, h: Hankel, lam0: complex):
     return lam[k], phi[:, k]
 
 
+def presence(h: Hankel, svd, order: int, lam0: complex) -> float:
+    """How clearly the pole nearest `lam0` of the model of `order` is in the correlations: its
+    rank-two part of the mean Hankel matrix, H_r = 2 Re(O psi_r gamma_r) (gamma_r the row of
+    the modal Gamma = psi^-1 S^(1/2) V^T), has unit amplitude along itself by construction; each
+    block's deviation from the mean projected on it gives that amplitude's standard error, and
+    the result is 1 over it. A pole fitted to the correlations' sampling noise reads about 1
+    (0.9 in a 3-DOF trial), a physical mode 10-18.
+
+    Parameters
+    ----------
+    h : Hankel
+    svd : (u, s, vt)
+        The SVD of ``h.mean``.
+    order : int
+        The model order.
+    lam0 : complex
+        The pole, rad/s.
+
+    Returns
+    -------
+    float
+    """
+    u, s, vt = svd
+    obs = u[:, :order] * np.sqrt(s[:order])
+    gamma = np.sqrt(s[:order])[:, None] * vt[:order]
+    a = np.linalg.lstsq(obs[:-h.n_channels], obs[h.n_channels:], rcond=None)[0]
+    mu, psi = np.linalg.eig(a)
+    r = int(np.argmin(np.abs(np.log(mu) * h.fs_hz - lam0)))
+    part = 2 * np.real(np.outer(obs @ psi[:, r], np.linalg.solve(psi, gamma)[r]))
+    amp = np.tensordot(h.blocks - h.mean, part, axes=([1, 2], [0, 1])) / np.sum(part ** 2)
+    return float(np.sqrt(h.n_blocks) / max(amp.std(ddof=1), 1e-300))
+
+
 def estimates(h: Hankel, poles: list[lscf.Pole]) -> list[Estimate]:
     """Each pole of `poles` (a pole of the diagram: its order and its lambda) with the
     first-order covariance of its frequency, damping and shape over the blocks.
@@ -178,14 +218,15 @@ def estimates(h: Hankel, poles: list[lscf.Pole]) -> list[Estimate]:
     list of Estimate
         In the order of `poles`; `cov` None where a block's perturbation lost the pole.
     """
-    u, s, _ = np.linalg.svd(h.mean)
+    u, s, vt = np.linalg.svd(h.mean)
     nominal = [_nearest(u, s, p.order, h, p.lam) for p in poles]
     refs = [int(np.argmax(np.abs(x[1]))) if x else 0 for x in nominal]
     theta0 = [_theta(*x, r) if x else None for x, r in zip(nominal, refs)]
     grads = [[] for _ in poles]
     for blk in h.blocks:
         d = blk - h.mean
-        pair = [np.linalg.svd(h.mean + sign * STEP * d)[:2] for sign in (1, -1)]
+        step = STEP if STEP else 1 / np.sqrt(h.n_blocks)
+        pair = [np.linalg.svd(h.mean + sign * step * d)[:2] for sign in (1, -1)]
         for i, p in enumerate(poles):
             if grads[i] is None or nominal[i] is None:
                 continue
@@ -193,7 +234,7 @@ def estimates(h: Hankel, poles: list[lscf.Pole]) -> list[Estimate]:
             if None in got:
                 grads[i] = None
                 continue
-            grads[i].append((_theta(*got[0], refs[i]) - _theta(*got[1], refs[i])) / (2 * STEP))
+            grads[i].append((_theta(*got[0], refs[i]) - _theta(*got[1], refs[i])) / (2 * step))
     out = []
     for p, x, r, g in zip(poles, nominal, refs, grads):
         if x is None:
@@ -201,5 +242,6 @@ def estimates(h: Hankel, poles: list[lscf.Pole]) -> list[Estimate]:
                              f"{p.order}")
         cov = None if g is None else np.einsum("ki,kj->ij", g, g) / (h.n_blocks *
                                                                       (h.n_blocks - 1))
-        out.append(Estimate(p.order, complex(x[0]), x[1] / x[1][r], cov))
+        out.append(Estimate(p.order, complex(x[0]), x[1] / x[1][r], cov,
+                            presence(h, (u, s, vt), p.order, x[0])))
     return out

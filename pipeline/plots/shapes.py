@@ -203,16 +203,14 @@ def modal(fs, result: dict, *, title: str = ""):
     return _modal_figure(fs.freq_hz, mode_indicator(fs), ("CMIF", label), result, title)
 
 
-def oma(res, result: dict, *, title: str = ""):
+def oma(result: dict, *, title: str = ""):
     """An output-only modal analysis, drawn as :func:`modal` draws an FRF set's, over the
     singular values of the responses' spectral density matrix.
 
     Parameters
     ----------
-    res : OMAResult
-        The analysis (its spectral density's singular values).
     result : dict
-        ``pipeline oma --json``'s object.
+        ``pipeline oma --json``'s object (its ``psd``).
     title : str
         The figure's title.
 
@@ -221,8 +219,9 @@ def oma(res, result: dict, *, title: str = ""):
     Figure
         The figure drawn on.
     """
-    return _modal_figure(res.psd_freq_hz, res.psd_sv, ("PSD matrix",
-                         f"singular values ({res.psd_unit})"), result, title)
+    psd = result["psd"]
+    return _modal_figure(np.asarray(psd["freq_hz"]), np.asarray(psd["singular_values"]),
+                         ("PSD matrix", f"SV ({psd['unit']})"), result, title)
 
 
 def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, str],

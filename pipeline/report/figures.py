@@ -16,7 +16,7 @@ import numpy as np
 from pipeline import plots
 from pipeline.damping.tfmodel import model_frf
 from pipeline.io import bdf, read_frf, read_time
-from pipeline.manifest import Manifest
+from pipeline.manifest import MODAL_KINDS, Manifest
 from pipeline.progress import progress
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start
 from pipeline.results import read_result as _json
@@ -112,6 +112,8 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
             out += _shape_figures(m, r, build)
         for r in (r for r in exp.recordings if r.kind == "frf-set"):
             out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
+        for r in (r for r in exp.recordings if r.kind == "ambient"):
+            out.append(_set_figure(r, build, "Ambient test", " (Table 6-3)"))
     return out + (_coupling_figures(coupled) if coupled else [])
 
 
@@ -285,7 +287,7 @@ def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict
     f_fe, fe_shapes = fe_modes(fe, shapes_csv)
     n_fe = min(len(fe_shapes), max(SHAPE_FIGURES))
     best: dict[int, tuple] = {}
-    for rec in (r for e in m.experiments for r in e.recordings if r.kind == "frf-set"):
+    for rec in (r for e in m.experiments for r in e.recordings if r.kind in MODAL_KINDS):
         path = build / f"{rec.key}.json"
         if not path.is_file():
             continue
@@ -306,11 +308,18 @@ def _tested_shapes(m: Manifest, build: Path, fe: dict, shapes_csv: Path) -> dict
 def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str, "_Plot", str]:
     """The figure of an FRF set's modal analysis (:func:`pipeline.plots.modal`): the
     set's CMIF over its stabilization diagram, the AutoMAC and the shapes, from the set's file
-    and its result."""
+    and its result; of an ambient test's (:func:`pipeline.plots.oma`), from its result."""
     from pipeline.modal.frfset import read_set
 
     res = _json(build / f"{rec.key}.json")
     band = res["band_hz"]
+    if rec.kind == "ambient":
+        cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz ({res['n_channels']} responses, "
+               f"{res['duration_s']:g} s, no force): the singular values of the responses' "
+               f"spectral density matrix over the SSI stabilization diagram, AutoMAC and the "
+               f"mode shapes with their 95 % intervals{where}")
+        fig = _Plot.of("oma", res, title=f"{what}, {band[0]:g}-{band[1]:g} Hz")
+        return _figure_name(rec.key), cap, fig, ""
     cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz ({res['n_frf']} FRFs): complex mode indicator "
            f"function (the singular values of the FRF matrix) over the stabilization diagram, "
            f"AutoMAC and the measured mode shapes with their 95 % intervals{where}")
@@ -377,7 +386,7 @@ class RecordingFigures:
         bool
             Whether :meth:`offer` takes it.
         """
-        return rec.kind == "frf-set" or (rec.kind in ("frf", "time", "time-frf") and
+        return rec.kind in MODAL_KINDS or (rec.kind in ("frf", "time", "time-frf") and
                                          os.path.isfile(f"{self.build}/{rec.key}.csv"))
 
     def offer(self, rec, res: dict, rows: list[dict]) -> None:
@@ -401,7 +410,7 @@ class RecordingFigures:
         for r in rows:
             if r.get("fn_hz") is not None and r.get("zeta") is not None:
                 self.series.setdefault((r["method"], r["mode"]), _Trend()).add(position, r)
-        if rec.kind != "frf-set" and res.get("method") == "coupling":
+        if rec.kind not in MODAL_KINDS and res.get("method") == "coupling":
             return  # its figures need the accelerometer's record beside it
         group = self.kept[any(r.get("verdict") == "flagged" for r in rows)]
         if len(group) < RECORDING_FIGURES:
@@ -425,7 +434,7 @@ class RecordingFigures:
 
 def _recording_figure(rec, res: dict, build: Path) -> tuple[str, str, "_Plot", str]:
     """The figure of one recording's result `res`."""
-    if rec.kind == "frf-set":
+    if rec.kind in MODAL_KINDS:
         return _set_figure(rec, build, rec.key)
     params = None
     if res.get("method") == "k31":

@@ -97,6 +97,10 @@ def reduce_recording(rec: Recording, exp: Experiment, out, manifest_path: str,
         result, _, _ = stages.modal([rec.path], band_hz=rec.band_hz, n_modes=rec.modes,
                                     recording=rec)
         return {out(".json"): stages.json_text(result)}
+    if rec.kind == "ambient":
+        result, _ = stages.oma([rec.path], band_hz=rec.band_hz, n_modes=rec.modes,
+                               recording=rec)
+        return {out(".json"): stages.json_text(result)}
     csv_path = out(".csv")
     text, record = _ingest(rec, csv_path)
     texts = {csv_path: text}

@@ -102,9 +102,13 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
     from pathlib import Path
 
     from pipeline.io import geometry
-    from pipeline.modal.oma import N_BLOCKS, oma_analysis
+    from pipeline.modal.oma import oma_analysis
     from pipeline.stages.spectra import pick, time_channels
 
+    from pipeline.modal.lscf import Picks
+
+    if picks is None and recording is not None:
+        picks = Picks.given(recording.keep_hz, recording.drop_hz, recording.pick_tolerance)
     found = time_channels(paths, "pipeline oma")
     records = ([pick(c, found, "--channels") for c in channels] if channels else
                [r for _, _, r in found])
@@ -113,7 +117,7 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
     named = ", ".join(str(p) for p in paths)
     try:
         res = oma_analysis(records, band_hz, n_modes=n_modes, max_order=max_order,
-                           block_rows=block_rows, n_blocks=n_blocks or N_BLOCKS, picks=picks,
+                           block_rows=block_rows, n_blocks=n_blocks, picks=picks,
                            geometry=geometry.merge(shapes) if shapes else None)
     except InputError as err:  # the analysis's refusal names its files
         raise err.with_file(named) from None

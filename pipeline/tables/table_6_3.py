@@ -1,6 +1,8 @@
-"""Table 6-3 (new): the roving-accelerometer modal test of the Y-structure against the FE.
+"""Table 6-3 (new): the roving-accelerometer and ambient modal tests of the Y-structure against
+the FE.
 
-Per measured mode (the modal analysis of each FRF set, :mod:`pipeline.modal`): f_n and zeta
+Per measured mode (the modal analysis of each FRF set, :mod:`pipeline.modal`, or the output-only
+analysis of each ambient test, :mod:`pipeline.modal.oma`): f_n and zeta
 with 95 % intervals, its modal phase collinearity, the FE mode it pairs with and the frequency
 difference, and the MAC of its shape against each FE mode at the measured points (the FE's
 translation along each accelerometer's direction). Modes are paired by the data, with the FE
@@ -16,12 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import InputError
-from pipeline.manifest import Manifest
+from pipeline.manifest import MODAL_KINDS, Manifest
 from pipeline.modal.shapes import mac
 from pipeline.tables import fmt
 from pipeline.tables.render import Layout, table, with_interval
 
-TITLE = "Table 6-3 (new). Roving-accelerometer modal test of the Y-structure against the FE"
+TITLE = ("Table 6-3 (new). Roving-accelerometer and ambient modal tests of the Y-structure "
+         "against the FE")
 #: FE modes shown as MAC columns.
 N_FE = 6
 
@@ -125,6 +128,22 @@ def measured(points: list[dict]) -> np.ndarray:
     return np.array([p["re"] + 1j * p["im"] for p in points])
 
 
+def _analysis(res: dict) -> str:
+    """How a test's modes were found: an FRF set's modal analysis or an ambient test's SSI."""
+    band = f"band {res['band_hz'][0]:g}-{res['band_hz'][1]:g} Hz"
+    if res.get("method") == "oma":
+        return (f"output-only analysis (SSI-cov) of {res['n_channels']} ambient responses "
+                f"({res['duration_s']:g} s, {band}): {res['selection']}")
+    return f"modal analysis of the FRF set ({res['n_frf']} FRFs, {band}): {res['selection']}"
+
+
+def _note(res: dict) -> str:
+    """What the analysis flagged (an FRF set's misfit, an ambient test's flags and refusals)."""
+    if res.get("method") == "oma":
+        return "; ".join(res.get("flags", []) + res.get("refused", []))
+    return res["misfit"]
+
+
 def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
     """Rows of the long-form CSV and the layout of Table 6-3.
 
@@ -149,11 +168,11 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
     """
     inputs = manifest.table_inputs("6-3")
     decks = [r for r in inputs if r.kind == "deck" and r.method == "fe"]
-    sets = [r for r in inputs if r.kind == "frf-set"]
+    sets = [r for r in inputs if r.kind in MODAL_KINDS]
     if len(decks) != 1 or not sets:
-        raise InputError("Table 6-3 needs one FE deck and at least one FRF set (kind frf-set) in "
-                         f"its experiments; the manifest gives {len(decks)} and {len(sets)}",
-                         manifest.path)
+        raise InputError("Table 6-3 needs one FE deck and at least one FRF set or ambient test "
+                         f"(kind frf-set or ambient) in its experiments; the manifest gives "
+                         f"{len(decks)} and {len(sets)}", manifest.path)
     for r in decks + sets:
         if r.key not in results:
             raise InputError(f"Table 6-3 needs the result of {r.key!r}; not given", manifest.path)
@@ -174,13 +193,12 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
             rows += [
                 {"cell_id": f"{base}/fn_hz", "value": fmt(m["fn_hz"]), "unit": "Hz",
                  "ci95_lo": fmt(m["fn_ci95_hz"][0]), "ci95_hi": fmt(m["fn_ci95_hz"][1]),
-                 "method": f"modal analysis of the FRF set ({res['n_frf']} FRFs, band "
-                           f"{res['band_hz'][0]:g}-{res['band_hz'][1]:g} Hz): {res['selection']}",
-                 "source": src, "note": res["misfit"]},
+                 "method": _analysis(res), "source": src, "note": _note(res)},
                 {"cell_id": f"{base}/zeta", "value": fmt(m["zeta"]), "unit": "1",
                  "ci95_lo": fmt(m["zeta_ci95"][0]), "ci95_hi": fmt(m["zeta_ci95"][1]),
-                 "method": "global maximum-likelihood fit of the set", "source": src,
-                 "note": ""},
+                 "method": "global maximum-likelihood fit of the set"
+                 if res.get("method") != "oma" else
+                 f"SSI-cov; interval: {res['interval']}", "source": src, "note": ""},
                 {"cell_id": f"{base}/fe_mode", "value": str(pair + 1), "unit": "1",
                  "method": "the FE mode of the largest MAC", "source": fe["source"],
                  "note": f"MAC {macs[pair]:.4f}; FE {f_fe[pair]:.4f} Hz"},
@@ -190,18 +208,23 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
             rows += [{"cell_id": f"{base}/mac_fe{j + 1}", "value": fmt(v), "unit": "1",
                       "method": "MAC of the measured shape and the FE mode at the measured points",
                       "source": f"{src}; {fe['source']}", "note": ""} for j, v in enumerate(macs)]
-            lines.append([str(k), with_interval(m["fn_hz"], *m["fn_ci95_hz"], ".4f"),
+            lines.append([str(k), "ambient" if res.get("method") == "oma" else "roving",
+                          with_interval(m["fn_hz"], *m["fn_ci95_hz"], ".4f"),
                           with_interval(m["zeta"], *m["zeta_ci95"], ".5f"), f"{m['mpc']:.3f}",
                           f"{pair + 1} ({f_fe[pair]:.4f})", f"{diff:+.2f}"] +
                          [f"{v:.3f}" for v in macs])
-    head = ["test mode", "f_n (Hz) [95 %]", "ζ [95 %]", "MPC", "FE mode (Hz)", "Δf (%)"] + \
+    head = ["test mode", "test", "f_n (Hz) [95 %]", "ζ [95 %]", "MPC", "FE mode (Hz)", "Δf (%)"] + \
            [f"MAC FE {j + 1}" for j in range(n_fe)]
     return rows, Layout(
         TITLE, table(lines, head), "6-3", align="r" + "c" * (len(head) - 1),
         intro="Each measured mode of the roving test (12 grid points, the coil's force as "
-              "reference) from the modal analysis of its FRF set, against this pipeline's FE of "
-              "the Appendix A deck (Table 6-1), paired by MAC.",
-        notes=("The virtual laboratory re-creates the test from the FE's mode shapes with Table "
-               "5-3's frequencies and damping: a MAC near 1 shows that the set's analysis "
+              "reference) from the modal analysis of its FRF set, and of the ambient test (8 "
+              "accelerometers recorded together, no force measured) from its output-only "
+              "analysis (SSI-cov), against this pipeline's FE of the Appendix A deck (Table "
+              "6-1), paired by MAC.",
+        notes=("The virtual laboratory re-creates both tests from the FE's mode shapes with "
+               "Table 5-3's frequencies and damping: a MAC near 1 shows that the analysis "
                "recovers the shapes, and the frequency differences are the lab's frequencies "
-               "(the thesis's measured ones) against the FE's.",))
+               "(the thesis's measured ones) against the FE's. The ambient test's intervals "
+               "are wider: 20 minutes of response to unmeasured forces hold less information "
+               "than the roving test's averaged H1 over a measured force.",))
