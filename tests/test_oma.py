@@ -65,6 +65,11 @@ def test_the_modes_of_a_chain_come_out_with_their_shapes():
         assert mode.mpc > 0.99                      # proportional damping: real modes
     assert np.all(np.abs(res.mac - np.eye(3)) < 0.05)
     assert res.to_dict()["modes"][0]["shape"][0]["node"] == 1
+    # FDD's cross-check: its peak within two of its lines of each mode, the same shape
+    df = res.psd_freq_hz[1] - res.psd_freq_hz[0]
+    assert len(res.fdd) == 3
+    for mode, check in zip(res.modes, res.fdd):
+        assert abs(check.fn_hz - mode.fn_hz) <= 2 * df and check.mac > 0.99
 
 
 def test_the_intervals_cover_at_their_rate_over_draws():
@@ -194,3 +199,50 @@ def test_lightly_damped_modes_get_blocks_long_enough_for_their_interval():
     assert not res.flags
     asked = oma_analysis(recs, (1.0, 30.0), n_blocks=20)
     assert asked.n_blocks == 20 and asked.flags[0].startswith("BLOCKS:")
+
+
+def _record(seed: int, stiffness: float = 4e3, duration_s: float = 300.0):
+    m, c, k = ambient.chain(3, stiffness_n_m=stiffness)
+    y = ambient.simulate(m, c, k, FS, duration_s, np.random.default_rng(seed))
+    return [TimeRecord(0.0, 1 / FS, y[i], Channel(f"acc{i + 1}", "acceleration", i + 1, 1))
+            for i in range(3)]
+
+
+def test_monitoring_tracks_the_modes_and_alarms_at_a_stiffness_change():
+    """16 hourly records of 5 minutes; the springs lose 10 % of their stiffness from record 12
+    on (f_n -5 %). Four training records make a wide band at 99.9 % (t(0.9995, 3) = 12.9:
+    +-1.8-2.7 % of f_n; 1 % and 3 % changes were inside it); every mode is tracked in every
+    record, and the alarms are the changed records' f_n and only theirs."""
+    from pipeline.modal.tracking import track
+
+    results = []
+    for i in range(16):
+        recs = _record(900 + i, 4e3 * (0.9 if i >= 12 else 1.0))
+        results.append((f"hour{i:02d}", oma_analysis(recs, (1.0, 30.0)).to_dict()))
+    tracked = track(results)
+    assert len(tracked) == 3 and all(len(t.points) == 16 for t in tracked)
+    for t in tracked:
+        keys = {k for k, what in t.alarms if what.startswith("f_n")}
+        assert keys == {f"hour{i:02d}" for i in range(12, 16)}
+        assert all(what == "f_n below its band" for _, what in t.alarms)
+
+
+def test_a_campaign_of_ambient_records_gets_its_monitoring_section(tmp_path):
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    lines = ['[campaign]\ntitle = "tower, four hours"\n\n[[experiment]]\nid = "tower"\n'
+             'title = "ambient monitoring"\n']
+    for i in range(4):
+        _csv(folder / f"hour{i}.csv", _record(950 + i))
+        lines.append(f'[[experiment.recording]]\ncondition = "hour{i}"\nkind = "ambient"\n'
+                     f'file = "hour{i}.csv"\nmethod = "oma"\nband_hz = [1.0, 30.0]\n')
+    (folder / "experiments.toml").write_text("\n".join(lines))
+    res = run_cli("reduce", str(folder), "--build", str(tmp_path / "build"), "--reports",
+                  str(tmp_path / "reports"), "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    report = (tmp_path / "reports/report.md").read_text()
+    assert "## Monitoring" in report and "No covariate" in report
+    assert "figures/monitoring.svg" in report
+    rows = [r for r in (tmp_path / "reports/results.csv").read_text().splitlines()
+            if r.startswith("tower,")]
+    assert len(rows) == 12                                # 4 recordings x 3 modes

@@ -427,6 +427,9 @@ def cmd_oma(args: argparse.Namespace) -> None:
           f"rows, {res.n_blocks} blocks")
     print(f"  {res.selection}")
     _mode_lines(out["modes"])
+    if res.fdd:
+        print("  FDD cross-check (first singular value's peak, MAC with the SSI shape): " +
+              ", ".join(f"{c.fn_hz:.5g} Hz ({c.mac:.3f})" for c in res.fdd))
     for why in res.refused:
         print(f"  REFUSED {why}")
     for flag in res.flags:

@@ -24,7 +24,7 @@ from pipeline.inference import t95
 from pipeline.modal import lscf, ssi
 from pipeline.modal.analysis import ModalMode
 from pipeline.modal.residues import shape_value
-from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
+from pipeline.modal.shapes import mac, mac_matrix, mpc, mpd_deg
 from pipeline.records import Geometry, TimeRecord
 
 #: Highest SSI model order of the stabilization diagram by default. Orders past twice the modes
@@ -73,6 +73,8 @@ class OMAResult:
     psd_unit: str = ""
     #: what the user must see beside the modes (``BLOCKS``: blocks too short for the intervals)
     flags: tuple[str, ...] = ()
+    #: the frequency domain decomposition at each mode, a cross-check
+    fdd: tuple[FDDCheck, ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline oma --json`` writes it.
@@ -96,6 +98,7 @@ class OMAResult:
                 "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
                                   for o, f, z, c in self.diagram],
                 "singular_values": list(self.singular_values), "flags": list(self.flags),
+                "fdd": [c.to_dict() for c in self.fdd],
                 "psd": {"freq_hz": self.psd_freq_hz.tolist(), "unit": self.psd_unit,
                         "singular_values": [np.round(v, 9).tolist() for v in self.psd_sv[:3]]},
                 "geometry": None if self.geometry is None else self.geometry.to_dict(),
@@ -136,16 +139,49 @@ def _decimated(y: np.ndarray, fs_hz: float, band_hz) -> tuple[np.ndarray, float,
     return y, fs_hz / done, done
 
 
-def _spectral_sv(y: np.ndarray, fs_hz: float, band: tuple[float, float]):
-    """The lines in `band` and the singular values of the responses' cross-spectral density
-    matrix on them (Welch, Hann, 50 % overlap, about 400 lines over the band and at least 15
-    averages): the mode indicator of an output-only test (Brincker, Zhang and Andersen 2001)."""
+@dataclass(frozen=True)
+class FDDCheck:
+    """Frequency domain decomposition at one SSI mode: the peak of the first singular value of
+    the spectral density matrix within two half-power bandwidths of f_n, and the MAC of its
+    first singular vector there with the SSI shape (Brincker, Zhang and Andersen 2001)."""
+
+    fn_hz: float
+    mac: float
+
+    def to_dict(self) -> dict:
+        """The check as ``pipeline oma --json`` lists it.
+
+        Returns
+        -------
+        dict
+            ``{"fn_hz", "mac"}``.
+        """
+        return {"fn_hz": self.fn_hz, "mac": self.mac}
+
+
+def _spectral(y: np.ndarray, fs_hz: float, band: tuple[float, float]):
+    """The lines in `band` and the responses' cross-spectral density matrix on them (Welch,
+    Hann, 50 % overlap, about 400 lines over the band and at least 15 averages), lines first."""
     df = (band[1] - band[0]) / 400
     n = min(2 ** int(np.ceil(np.log2(fs_hz / df))), 2 ** int(np.log2(y.shape[1] // 8)))
     f, g = csd(y[:, None, :], y[None, :, :], fs_hz, nperseg=n)
     inside = (f >= band[0]) & (f <= band[1])
-    sv = np.linalg.svd(np.moveaxis(g[:, :, inside], -1, 0), compute_uv=False)
-    return f[inside], sv.T
+    return f[inside], np.moveaxis(g[:, :, inside], -1, 0)
+
+
+def _fdd(freq_hz: np.ndarray, g: np.ndarray, modes) -> tuple[FDDCheck, ...]:
+    """The FDD cross-check of each mode (:class:`FDDCheck`)."""
+    sv1 = np.linalg.svd(g, compute_uv=False)[:, 0]
+    out = []
+    for m in modes:
+        half = max(4 * m.zeta * m.fn_hz, 2 * (freq_hz[1] - freq_hz[0]))
+        near = np.flatnonzero(np.abs(freq_hz - m.fn_hz) <= half)
+        if near.size == 0:
+            continue
+        k = near[int(np.argmax(sv1[near]))]
+        u = np.linalg.svd(g[k])[0][:, 0]
+        out.append(FDDCheck(float(freq_hz[k]), mac(u, [complex(c.re, c.im) for c in m.shape])))
+    return tuple(out)
 
 
 def _block_rows(n_ch: int, max_order: int, fs_hz: float, lo_hz: float) -> int:
@@ -335,11 +371,12 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     if nb != h.n_blocks:  # the same correlations, over fewer and longer blocks
         h = _hankel(y, fs_dec, i, nb, max_order, source)
     modes, vectors, refused = _modes_of(h, clusters, chosen, records, geometry, picks)
+    freq, g = _spectral(y, fs_dec, band)
     return OMAResult(tuple(modes), mac_matrix(vectors) if vectors else np.zeros((0, 0)),
                      y.shape[0], band, f"{len(modes)} mode(s): {evidence}",
                      tuple(dict.fromkeys(r.origin for r in records)), fs_dec, q,
                      y.shape[1] / fs_dec, i, nb, tuple(refused),
                      tuple((p.order, p.fn_hz, p.zeta, p.code) for o in diagram for p in o),
                      tuple(float(v) for v in s[:max_order + 2]), geometry, picks,
-                     *_spectral_sv(y, fs_dec, band), f"({records[0].unit})^2/Hz",
-                     (flag,) if flag else ())
+                     freq, np.linalg.svd(g, compute_uv=False).T, f"({records[0].unit})^2/Hz",
+                     (flag,) if flag else (), _fdd(freq, g, modes))

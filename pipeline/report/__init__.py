@@ -20,7 +20,7 @@ from pipeline.digest import source_digest
 from pipeline.io.atomic import atomic_path, write_text
 from pipeline.manifest import Manifest
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start, render
-from pipeline.report.figures import _is_thesis, draw
+from pipeline.report.figures import _is_thesis, draw, monitored
 from pipeline.report.generic import (figure_lines, generic_markdown, generic_sources,
                                      read_results)
 from pipeline.report.html import html_parts, to_html
@@ -122,7 +122,8 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
     versions = ", ".join(f"{p} {metadata.version(p)}" for p in PACKAGES)
     if not thesis:
         results = read_results(Path(reports) / "results.csv")
-        md = [f"# Data reduction: {m.title}", ""] + generic_markdown(m, results, figures)
+        md = [f"# Data reduction: {m.title}", ""] + generic_markdown(
+            m, results, figures, monitored(m, Path(build_dir)))
         sources = generic_sources(m, results)
     else:
         md = _thesis_markdown(m, sections, figures, misprints)

@@ -78,6 +78,9 @@ def draw(m: Manifest, build_dir: Path, executor=None, described: list | None = N
     """
     if described is None:
         described = (_figures if _is_thesis(m) else _recording_figures)(m, Path(build_dir))
+    tracked = monitored(m, Path(build_dir))
+    if tracked:
+        described = list(described) + [_monitoring_figure(tracked)]
     return described, _start([d[2] for d in described], Path(build_dir) / FIGURE_CACHE,
                              executor)
 
@@ -533,6 +536,56 @@ class _Trend:
             out[f"{q}_lo{unit}"], out[f"{q}_hi{unit}"] = a[f"{q}_lo"], a[f"{q}_hi"]
             out[f"{q}_min{unit}"], out[f"{q}_max{unit}"] = a[f"{q}_min"], a[f"{q}_max"]
         return out
+
+
+#: Ambient recordings a campaign needs for its monitoring section (tracked modes, bands, alarms).
+MONITORING_MIN = 3
+MONITORING_FIGURE = "monitoring"
+
+
+def monitored(m: Manifest, build: Path) -> list:
+    """The modes of a monitoring campaign's ambient recordings tracked over them
+    (:func:`pipeline.modal.tracking.track`); none for fewer than :data:`MONITORING_MIN`.
+
+    Parameters
+    ----------
+    m : Manifest
+        The campaign.
+    build : Path
+        The stage results.
+
+    Returns
+    -------
+    list of TrackedMode
+    """
+    from pipeline.modal.tracking import track
+
+    recs = [r for e in m.experiments for r in e.recordings if r.kind == "ambient"]
+    if len(recs) < MONITORING_MIN:
+        return []
+    return track([(r.key, _json(build / f"{r.key}.json")) for r in recs
+                  if (build / f"{r.key}.json").is_file()])
+
+
+def _monitoring_figure(tracked: list) -> tuple[str, str, "_Plot", str]:
+    """Each tracked mode's f_n and zeta over the ambient recordings, with their intervals and
+    the band of normal variation (dotted)."""
+    groups = []
+    for k, t in enumerate(tracked, start=1):
+        pts = t.points
+        groups.append({"label": f"mode {k} ({t.reference_fn_hz:.4g} Hz)",
+                       "index": np.array([p.index for p in pts], dtype=int),
+                       "fn_hz": np.array([p.fn_hz for p in pts]),
+                       "fn_lo_hz": np.array([p.fn_ci95_hz[0] for p in pts]),
+                       "fn_hi_hz": np.array([p.fn_ci95_hz[1] for p in pts]),
+                       "zeta": np.array([p.zeta for p in pts]),
+                       "zeta_lo": np.array([p.zeta_ci95[0] for p in pts]),
+                       "zeta_hi": np.array([p.zeta_ci95[1] for p in pts]),
+                       "fn_band_hz": t.fn_band_hz, "zeta_band": t.zeta_band})
+    caption = ("Monitoring: each tracked mode's f_n and zeta over the ambient recordings in "
+               "campaign order, with their 95 % intervals and the band of normal variation of "
+               "the training records (dotted)")
+    return MONITORING_FIGURE, caption, _Plot.of("campaign_trend", groups), ""
 
 
 def _trend_figure(series: dict, n: int) -> tuple[str, str, "_Plot", str]:

@@ -173,7 +173,50 @@ def read_results(path: Path) -> Results:
     return out
 
 
-def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
+def monitoring_lines(tracked: list, drawn: dict, pipe_table, table) -> list[str]:
+    """The monitoring section: each tracked mode's band of normal variation and its alarms,
+    the trend figure, and what the bands do not correct for.
+
+    Parameters
+    ----------
+    tracked : list of TrackedMode
+        :func:`pipeline.report.figures.monitored`.
+    drawn : dict
+        Figure name -> caption.
+    pipe_table, table
+        The renderers (:mod:`pipeline.tables.render`).
+
+    Returns
+    -------
+    list of str
+    """
+    from pipeline.modal.tracking import BAND_P, training
+
+    n = 1 + max((p.index for t in tracked for p in t.points), default=0)
+    rows = []
+    for k, t in enumerate(tracked, start=1):
+        first = f" (first: `{t.alarms[0][0]}`, {t.alarms[0][1]})" if t.alarms else ""
+        rows.append([str(k), f"{t.reference_fn_hz:.5g}", f"{len(t.points)}",
+                     f"{t.fn_band_hz[0]:.5g} .. {t.fn_band_hz[1]:.5g}",
+                     f"{t.zeta_band[0]:.4g} .. {t.zeta_band[1]:.4g}",
+                     f"{len(t.alarms)}{first}"])
+    md = ['<a id="monitoring"></a>', "", "## Monitoring", "",
+          f"The modes of the first ambient recording tracked over all of them (paired by MAC "
+          f"and frequency). The band of normal variation is the prediction interval of the "
+          f"first {training(n)} recordings (the training period) at {1 - BAND_P:.1%}; an alarm "
+          "is a recording whose own 95 % interval lies wholly outside it. No covariate "
+          "(temperature, traffic) is regressed out: the bands hold the environment's variation "
+          "over the training period, and a change of the environment beyond it alarms as a "
+          "change of the structure would.", ""]
+    md += pipe_table(table(rows, ["mode", "reference f_n (Hz)", "recordings", "f_n band (Hz)",
+                                  "zeta band", "alarms"])) + [""]
+    if "monitoring" in drawn:
+        md += figure_lines("monitoring", drawn["monitoring"])
+    return md
+
+
+def generic_markdown(m: Manifest, results: Results, figures: list,
+                     tracked: list | None = None) -> list[str]:
     """The body of a generic campaign's report (Markdown lines).
 
     Up to RESULT_ROWS result rows: per experiment its results and its recordings' figures, then
@@ -189,6 +232,8 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
         Its ``results.csv`` (:func:`read_results`).
     figures : list of tuple
         (name, caption, SVG, note) of each figure drawn.
+    tracked : list of TrackedMode, optional
+        A monitoring campaign's tracked modes (its section).
 
     Returns
     -------
@@ -216,7 +261,10 @@ def generic_markdown(m: Manifest, results: Results, figures: list) -> list[str]:
     else:
         md += ["- [Verdicts](#verdicts)"]
         md += [f"- [{exp.title}](#exp_{_figure_name(exp.id)})" for exp in m.experiments]
+    md += ["- [Monitoring](#monitoring)"] * bool(tracked)
     md += ["- [Refused recordings](#refused)", "- [Provenance](#provenance)", ""]
+    if tracked:
+        md += monitoring_lines(tracked, drawn, pipe_table, table)
     if large:
         md += _summary(results, pipe_table, table, drawn)
     else:
