@@ -28,6 +28,8 @@ stays cheap; every function's docstring has an example.
 ``normal_modes``
 ``read_set``,              an FRF set (every FRF of the files) and its modal analysis: global
 ``modal_analysis``         poles, shapes with intervals, MAC
+``oma_analysis``           output-only modal analysis of ambient response records (SSI-cov):
+                           poles, shapes with intervals, MAC
 ``FRFRecord``,             the records (frozen dataclasses) and their channels
 ``TimeRecord``, ``Channel``
 ``load_results``           a campaign's ``results.csv`` as a pandas DataFrame, typed per column
@@ -61,6 +63,7 @@ API = {"read_frf": "pipeline.io", "read_time": "pipeline.io", "read_record": "pi
        "load_params": "pipeline.sensor", "cross_coupling": "pipeline.coupling",
        "read_deck": ("pipeline.io.bdf", "read"), "normal_modes": "pipeline.fe",
        "read_set": "pipeline.modal.frfset", "modal_analysis": "pipeline.modal.analysis",
+       "oma_analysis": "pipeline.modal.oma",
        "FRFRecord": "pipeline.records", "TimeRecord": "pipeline.records",
        "Channel": "pipeline.records", "InputError": "pipeline.errors",
        "load_results": ("pipeline.results", "load"),

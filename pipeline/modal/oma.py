@@ -352,6 +352,15 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     InputError
         Channels not sampled together or of mixed quantities, a record too short for its
         blocks, or no stable pole in the band.
+
+    Examples
+    --------
+    >>> from pipeline import oma_analysis
+    >>> from pipeline.io import read_entries
+    >>> recs = [e.record for e in read_entries("raw/6.3/ambient.uff") if e.kind == "time"]
+    >>> res = oma_analysis(recs, (0.5, 12.0))
+    >>> [f"{m.fn_hz:.2f}" for m in res.modes]
+    ['1.38', '7.60', '9.09']
     """
     max_order = MAX_ORDER if max_order is None else max_order
     y, fs_hz = _responses(records)
