@@ -7,7 +7,8 @@ Environment: BENCH_DRAWS (Monte Carlo draws per case, 500), BENCH_CAMPAIGN (FRF 
 1000), BENCH_LENGTHS (decay lengths, "1000 10000 100000 1000000"), BENCH_CLUSTER (fits and
 decays of the Dask campaign, 1000 each), BENCH_CHAIN_DRAWS (draws per chain case, 200),
 BENCH_OMA_DRAWS, BENCH_OMA_PEER and BENCH_OMA_UNC (the output-only part's draws, 50; pyOMA2's
-estimates, 20, and its intervals, 4).
+estimates, 20, and its intervals, 4), BENCH_OMA_MONITOR (its monitoring campaign's hourly
+records, 1000).
 """
 
 from __future__ import annotations
@@ -140,6 +141,10 @@ def oma(out: Path) -> None:
                     int(os.environ.get("BENCH_OMA_PEER", "20")),
                     int(os.environ.get("BENCH_OMA_UNC", "4")), workers=os.cpu_count() or 1)
     (out / "oma.csv").write_text(_csv(rows, part.COLUMNS), encoding="utf-8")
+    rows = part.monitoring_rows(int(os.environ.get("BENCH_OMA_MONITOR", "1000")))
+    (out / "oma_monitoring.csv").write_text(_csv(rows, [
+        "what", "workers", "recordings", "wall_s", "recordings_per_s", "identical_to_local",
+        "alarms"]), encoding="utf-8")
 
 
 def modes(out: Path) -> None:

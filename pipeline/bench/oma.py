@@ -244,3 +244,99 @@ def _times(ours: list[dict], peer: list[dict], unc: list[dict]) -> list[dict]:
                      "target": ("PASS" if b / a >= TARGET["speed"] else "FAIL (speed)")
                      if target else ""})
     return rows
+
+
+#: The monitoring campaign: hourly 5-minute records of a 3-DOF chain at 50 Hz, its springs
+#: varying +-1 % over each day (an uncorrected environment) and losing 5 % at MONITOR_CHANGE of
+#: the campaign (f_n -2.5 %).
+MONITOR_FS_HZ, MONITOR_S, MONITOR_CHANGE = 50.0, 300.0, 0.48
+
+
+def _write_monitoring(folder, n: int) -> list[int]:
+    """`n` hourly ambient CSV records and their manifest under `folder`; the changed hours."""
+    lines = ['[campaign]\ntitle = "monitoring bench: a 3-DOF chain, hourly"\n',
+             '[[experiment]]\nid = "chain"\ntitle = "hourly ambient records"\n']
+    changed = []
+    for i in range(n):
+        day = 1 + 0.01 * np.sin(2 * np.pi * i / 24)
+        late = i >= int(MONITOR_CHANGE * n)
+        changed += [i] if late else []
+        m, c, k = ambient.chain(3, stiffness_n_m=4e3 * day * (0.95 if late else 1.0))
+        y = ambient.simulate(m, c, k, MONITOR_FS_HZ, MONITOR_S,
+                             np.random.default_rng([SEED, i]))
+        t = np.arange(y.shape[1]) / MONITOR_FS_HZ
+        np.savetxt(folder / f"h{i:04d}.csv", np.c_[t, y.T], delimiter=",", fmt="%.9g",
+                   header="time_s,a1 [m/s^2],a2 [m/s^2],a3 [m/s^2]", comments="")
+        lines.append(f'[[experiment.recording]]\ncondition = "h{i:04d}"\nkind = "ambient"\n'
+                     f'file = "h{i:04d}.csv"\nmethod = "oma"\nband_hz = [1.0, 22.0]\n')
+    (folder / "experiments.toml").write_text("\n".join(lines), encoding="utf-8")
+    return changed
+
+
+def _alarms(build, n: int, changed: list[int]) -> str:
+    """The tracked modes' alarms: the changed hours alarmed, and the false alarms before."""
+    import json
+
+    from pipeline.modal.tracking import track
+
+    results = [(f"chain/h{i:04d}.ambient", json.loads(
+        (build / "chain" / f"h{i:04d}.ambient.json").read_text(encoding="utf-8")))
+        for i in range(n)]
+    tracked = track(results)
+    late = {f"chain/h{i:04d}.ambient" for i in changed}
+    hit = {k for t in tracked for k, w in t.alarms if w.startswith("f_n")} & late
+    false = sum(1 for t in tracked for k, _ in t.alarms if k not in late)
+    return (f"{len(tracked)} modes tracked; f_n alarms at {len(hit)} of {len(late)} changed "
+            f"hours; {false} alarms before the change (of {3 * 2 * (n - len(late))} mode-"
+            "parameter-hours)")
+
+
+def monitoring_rows(n: int = 1000, worker_counts: tuple[int, ...] = (1, 2)) -> list[dict]:
+    """A monitoring campaign of `n` hourly ambient records reduced on the local pool and on
+    Dask clusters of `worker_counts` workers on 127.0.0.1 (``pipeline reduce``): wall time,
+    throughput, outputs identical to the pool's, and the alarms.
+
+    Parameters
+    ----------
+    n : int
+        Records.
+    worker_counts : tuple of int
+        Cluster sizes.
+
+    Returns
+    -------
+    list of dict
+        Rows: ``what``, ``workers``, ``recordings``, ``wall_s``, ``recordings_per_s``,
+        ``identical_to_local``, ``alarms``.
+    """
+    import shutil
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from pipeline.bench.engine import Cluster, _outputs, measured
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        raw, build = tmp / "campaign", tmp / "build"
+        raw.mkdir()
+        changed = _write_monitoring(raw, n)
+        base = [sys.executable, "-m", "pipeline", "reduce", raw, "--build", build,
+                "--reports", tmp / "reports"]
+        wall, _ = measured(base + ["--jobs", "2"], cwd=tmp)
+        reference, alarms = _outputs(build), _alarms(build, n, changed)
+        rows.append({"what": "local pool", "workers": "2", "recordings": str(n),
+                     "wall_s": f"{wall:.1f}", "recordings_per_s": f"{n / wall:.2f}",
+                     "identical_to_local": "reference", "alarms": alarms})
+        for workers in worker_counts:
+            shutil.rmtree(build)
+            folder = tmp / f"dask{workers}"
+            folder.mkdir()
+            with Cluster(folder, workers) as cluster:
+                wall, _ = measured(base + ["--scheduler", cluster.address], cwd=tmp)
+            rows.append({"what": "dask cluster", "workers": str(workers), "recordings": str(n),
+                         "wall_s": f"{wall:.1f}", "recordings_per_s": f"{n / wall:.2f}",
+                         "identical_to_local": "yes" if _outputs(build) == reference else "NO",
+                         "alarms": ""})
+    return rows

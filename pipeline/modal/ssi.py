@@ -221,11 +221,10 @@ def estimates(h: Hankel, poles: list[lscf.Pole]) -> list[Estimate]:
     u, s, vt = np.linalg.svd(h.mean)
     nominal = [_nearest(u, s, p.order, h, p.lam) for p in poles]
     refs = [int(np.argmax(np.abs(x[1]))) if x else 0 for x in nominal]
-    theta0 = [_theta(*x, r) if x else None for x, r in zip(nominal, refs)]
     grads = [[] for _ in poles]
+    step = STEP if STEP else 1 / np.sqrt(h.n_blocks)
     for blk in h.blocks:
         d = blk - h.mean
-        step = STEP if STEP else 1 / np.sqrt(h.n_blocks)
         pair = [np.linalg.svd(h.mean + sign * step * d)[:2] for sign in (1, -1)]
         for i, p in enumerate(poles):
             if grads[i] is None or nominal[i] is None:
