@@ -235,14 +235,47 @@ def test_a_campaign_of_ambient_records_gets_its_monitoring_section(tmp_path):
     for i in range(4):
         _csv(folder / f"hour{i}.csv", _record(950 + i))
         lines.append(f'[[experiment.recording]]\ncondition = "hour{i}"\nkind = "ambient"\n'
-                     f'file = "hour{i}.csv"\nmethod = "oma"\nband_hz = [1.0, 30.0]\n')
+                     f'file = "hour{i}.csv"\nmethod = "oma"\nband_hz = [1.0, 30.0]\n'
+                     f'covariates = {{temperature_c = {10 + i}}}\n')
     (folder / "experiments.toml").write_text("\n".join(lines))
     res = run_cli("reduce", str(folder), "--build", str(tmp_path / "build"), "--reports",
                   str(tmp_path / "reports"), "--jobs", "1")
     assert res.returncode == 0, res.stderr
     report = (tmp_path / "reports/report.md").read_text()
-    assert "## Monitoring" in report and "No covariate" in report
+    assert "## Monitoring" in report
+    assert "regressed on the recordings' covariates (temperature_c)" in report
     assert "figures/monitoring.svg" in report
     rows = [r for r in (tmp_path / "reports/results.csv").read_text().splitlines()
             if r.startswith("tower,")]
     assert len(rows) == 12                                # 4 recordings x 3 modes
+    stamped = json.loads((tmp_path / "build/tower/hour2.ambient.json").read_text())
+    assert stamped["covariates"] == {"temperature_c": 12.0}
+    bad = (folder / "experiments.toml").read_text().replace(
+        "covariates = {temperature_c = 13}", 'covariates = {temperature_c = "warm"}')
+    (folder / "experiments.toml").write_text(bad)
+    res = run_cli("manifest", str(folder / "experiments.toml"))
+    assert res.returncode == 2 and "covariates = {'temperature_c': 'warm'}" in res.stderr
+
+
+def test_monitoring_regresses_a_covariate_out_of_its_bands():
+    """32 records of 5 minutes; the springs follow the temperature (-1 %/K, +-5 K: f_n
+    +-2.5 %) and lose 6 % from record 24 on (f_n -3 %). Without the temperature the band of the
+    8 training records holds its swing and the change stays inside it; with it stated, each
+    record's band is the regression's prediction at its temperature (+-1.3 % of f_n: t(0.9995,
+    6) = 5.96 over a residual of 0.25 %; a 1.5 % change alarmed at 6 of 8 records), and the
+    change alarms at the changed records only."""
+    from pipeline.modal.tracking import track
+
+    plain, stated = [], []
+    for i in range(32):
+        temp = 5.0 * np.sin(2 * np.pi * i / 7)
+        k = 4e3 * (1 - 0.01 * temp) * (0.94 if i >= 24 else 1.0)
+        res = oma_analysis(_record(980 + i, k), (1.0, 30.0)).to_dict()
+        plain.append((f"h{i:02d}", res))
+        stated.append((f"h{i:02d}", dict(res, covariates={"temperature_c": temp})))
+    first = track(plain)[0]
+    assert not [a for a in first.alarms if a[1].startswith("f_n")]
+    with_t = track(stated)[0]
+    assert with_t.covariates == ("temperature_c",) and with_t.fn_slopes[0] < 0
+    keys = {k for k, what in with_t.alarms if what.startswith("f_n")}
+    assert keys == {f"h{i:02d}" for i in range(24, 32)}

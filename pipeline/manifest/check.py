@@ -26,7 +26,7 @@ CAMPAIGN_KEYS = ("title",)
 EXPERIMENT_KEYS = ("id", "section", "title", "mode", "tables", "parameters", "recording")
 RECORDING_KEYS = ("condition", "kind", "method", "role", "file", "band_hz", "dataset", "modes",
                   "form", "input", "output", "frf", "amplitude", "keep_hz", "drop_hz",
-                  "pick_tolerance")
+                  "pick_tolerance", "covariates")
 
 
 def _known_keys(d: dict, allowed: tuple[str, ...], where: str, path: Path) -> None:
@@ -272,6 +272,7 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list
     amplitude = attempt(lambda: _amplitude(rec, method, rwhere, path), False)
     picks = attempt(lambda: _picks(rec, kind, rwhere, path), ((), ()))
     tolerance = attempt(lambda: _pick_tolerance(rec, rwhere, path))
+    covariates = attempt(lambda: _covariates(rec, kind, rwhere, path), ())
     band = (attempt(lambda: _band(_need(rec, "band_hz", list, rwhere, path), rwhere, path))
             if kind in MEASURED else None)
     if errors:
@@ -280,11 +281,28 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list
         experiment=exp_id, condition=intern(condition), kind=intern(kind),
         role=intern(role), file=file, path=full, method=intern(method), band_hz=band,
         dataset=dataset, modes=n_modes, form=form, frf=frf, amplitude=amplitude,
-        keep_hz=picks[0], drop_hz=picks[1], pick_tolerance=tolerance)
+        keep_hz=picks[0], drop_hz=picks[1], pick_tolerance=tolerance, covariates=covariates)
     if not isinstance(dataset, tuple):
         return [one]
     # a multi-channel file: one recording per dataset, its role numbered (<role>-<dataset>)
     return [replace(one, dataset=k, role=intern(f"{role}-{k}")) for k in dataset]
+
+
+def _covariates(rec: dict, kind: str | None, where: str, path: Path) -> tuple:
+    """``covariates = {temperature_c = 12.5}``: what was measured beside an ambient recording,
+    which a monitoring campaign regresses out of its bands (name, finite number pairs)."""
+    value = rec.get("covariates")
+    if value is None:
+        return ()
+    if kind != "ambient":
+        raise InputError(f"{where}: covariates are for an ambient recording (monitoring), not "
+                         f"{kind}", path)
+    if not isinstance(value, dict) or not value or not all(
+            isinstance(k, str) and k.isidentifier() and isinstance(v, (int, float)) and
+            not isinstance(v, bool) and np.isfinite(v) for k, v in value.items()):
+        raise InputError(f"{where}: covariates = {value!r} must be a table of names and finite "
+                         "numbers (covariates = {temperature_c = 12.5})", path)
+    return tuple(sorted((k, float(v)) for k, v in value.items()))
 
 
 def _amplitude(rec: dict, method: str | None, where: str, path: Path) -> bool:

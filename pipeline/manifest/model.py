@@ -74,6 +74,9 @@ class Recording:
     keep_hz: tuple[float, ...] = ()
     drop_hz: tuple[float, ...] = ()
     pick_tolerance: float | None = None
+    #: what was measured beside an ambient recording (``covariates``: sorted name, value pairs),
+    #: regressed out of a monitoring campaign's bands
+    covariates: tuple[tuple[str, float], ...] = ()
 
 
     def frf_settings(self) -> dict:

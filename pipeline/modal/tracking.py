@@ -7,10 +7,13 @@ mode of the largest MAC over the points both hold, where the MAC is at least :da
 the frequency within :data:`FREQ_TOL` of the reference's, one to one. The band of normal
 variation of each tracked mode's f_n and zeta is the prediction interval of the training records
 (the first :func:`training` of them): mean +- t(0.9995, n - 1) sd sqrt(1 + 1/n), a new record's
-value falling outside it with probability 0.1 % where the training records are its like. A
-record raises an alarm where its own 95 % interval lies wholly outside the band: a change beyond
-both the normal variation and the record's estimate. The band holds the environment's variation
-over the training records (temperature, traffic, wind) uncorrected: no covariate is regressed out.
+value falling outside it with probability 0.1 % where the training records are its like. Where
+every record states covariates (temperature, say), the training values are regressed on them
+(least squares), and each record's band is the regression's prediction interval at its own
+covariates: the environment's effect is taken out, as monitoring practice does (Peeters and De
+Roeck 2001, the Z24 bridge). Without them the band holds the environment's variation over the
+training records uncorrected. A record raises an alarm where its own 95 % interval lies wholly
+outside its band: a change beyond both the normal variation and the record's estimate.
 """
 
 from __future__ import annotations
@@ -38,6 +41,11 @@ class Point:
     fn_ci95_hz: tuple[float, float]
     zeta: float
     zeta_ci95: tuple[float, float]
+    #: the record's covariates (in :attr:`TrackedMode.covariates`' order)
+    covariates: tuple[float, ...] = ()
+    #: the band of normal variation at this record's covariates
+    fn_band_hz: tuple[float, float] = (float("nan"), float("nan"))
+    zeta_band: tuple[float, float] = (float("nan"), float("nan"))
 
 
 @dataclass(frozen=True)
@@ -46,9 +54,13 @@ class TrackedMode:
 
     reference_fn_hz: float
     points: tuple[Point, ...]
+    #: the band at the training records' mean covariates (the band itself, without covariates)
     fn_band_hz: tuple[float, float]
     zeta_band: tuple[float, float]
     alarms: tuple[tuple[str, str], ...]
+    #: the covariates regressed out of the bands, and f_n's slope on each (Hz per unit)
+    covariates: tuple[str, ...] = ()
+    fn_slopes: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
         """The mode as the report and the JSON list it.
@@ -60,6 +72,7 @@ class TrackedMode:
         """
         return {"reference_fn_hz": self.reference_fn_hz, "found": len(self.points),
                 "fn_band_hz": list(self.fn_band_hz), "zeta_band": list(self.zeta_band),
+                "covariates": list(self.covariates), "fn_slopes": list(self.fn_slopes),
                 "alarms": [{"recording": k, "what": w} for k, w in self.alarms]}
 
 
@@ -103,16 +116,43 @@ def _paired(reference: list[dict], modes: list[dict]) -> dict[int, dict]:
     return out
 
 
-def _band(values: np.ndarray) -> tuple[float, float]:
-    n = values.size
-    if n < 2:
-        return (float("nan"), float("nan"))
-    half = stats.t.ppf(1 - BAND_P / 2, n - 1) * values.std(ddof=1) * np.sqrt(1 + 1 / n)
-    return (float(values.mean() - half), float(values.mean() + half))
+def _predictor(x: np.ndarray, y: np.ndarray):
+    """The training values `y` regressed on `x` (rows: records; columns: 1 and each
+    covariate): the function giving the band of normal variation at a record's row, and the
+    coefficients. The band is the prediction interval at 1 - BAND_P, Student t over the
+    residual's degrees of freedom; without covariates, mean +- t sd sqrt(1 + 1/n)."""
+    n, p = x.shape
+    if n <= p:
+        return (lambda row: (float("nan"), float("nan"))), np.full(p, np.nan)
+    coef, *_ = np.linalg.lstsq(x, y, rcond=None)
+    resid = y - x @ coef
+    s2 = float(resid @ resid) / (n - p)
+    inv = np.linalg.pinv(x.T @ x)
+    t = stats.t.ppf(1 - BAND_P / 2, n - p)
+
+    def band(row: np.ndarray) -> tuple[float, float]:
+        centre = float(row @ coef)
+        half = float(t * np.sqrt(s2 * (1 + row @ inv @ row)))
+        return (centre - half, centre + half)
+
+    return band, coef
+
+
+def _covariate_names(results: list[tuple[str, dict]]) -> tuple[str, ...]:
+    """The covariates every record states (``covariates`` of its result), sorted."""
+    names = None
+    for _, res in results:
+        have = set((res.get("covariates") or {}).keys())
+        names = have if names is None else names & have
+    return tuple(sorted(names or ()))
 
 
 def track(results: list[tuple[str, dict]]) -> list[TrackedMode]:
     """The reference set's modes over the records `results` ((key, result) in campaign order).
+
+    Where every record states the same covariates (a manifest's ``covariates``, stamped on
+    its result), the bands are regressed on them: each record's band is the training
+    records' prediction at its own covariates.
 
     Parameters
     ----------
@@ -128,23 +168,36 @@ def track(results: list[tuple[str, dict]]) -> list[TrackedMode]:
     if not with_modes:
         return []
     reference = with_modes[0][1]["modes"]
+    names = _covariate_names(results)
     n_train = training(len(results))
     series: list[list[Point]] = [[] for _ in reference]
     for index, (key, res) in enumerate(results):
+        cov = tuple(float(res["covariates"][c]) for c in names)
         for r, m in _paired(reference, res.get("modes") or []).items():
             series[r].append(Point(index, key, m["fn_hz"], tuple(m["fn_ci95_hz"]), m["zeta"],
-                                   tuple(m["zeta_ci95"])))
-    out = []
-    for ref, points in zip(reference, series):
-        train = [p for p in points if p.index < n_train]
-        fb = _band(np.array([p.fn_hz for p in train]))
-        zb = _band(np.array([p.zeta for p in train]))
-        zb = (max(zb[0], 0.0), zb[1])       # no damping ratio is negative
-        alarms = []
-        for p in points:
-            for what, ci, band in (("f_n", p.fn_ci95_hz, fb), ("zeta", p.zeta_ci95, zb)):
-                if ci[1] < band[0] or ci[0] > band[1]:
-                    side = "below" if ci[1] < band[0] else "above"
-                    alarms.append((p.key, f"{what} {side} its band"))
-        out.append(TrackedMode(float(ref["fn_hz"]), tuple(points), fb, zb, tuple(alarms)))
-    return out
+                                   tuple(m["zeta_ci95"]), cov))
+    return [_tracked(ref, points, n_train, names) for ref, points in zip(reference, series)]
+
+
+def _tracked(ref: dict, points: list[Point], n_train: int, names: tuple) -> TrackedMode:
+    """One reference mode's points with their bands, and its alarms."""
+    def rows(pts):
+        return np.array([(1.0,) + p.covariates for p in pts]).reshape(len(pts), 1 + len(names))
+
+    train = [p for p in points if p.index < n_train]
+    fb, coef = _predictor(rows(train), np.array([p.fn_hz for p in train]))
+    zb, _ = _predictor(rows(train), np.array([p.zeta for p in train]))
+    mean_row = rows(train).mean(axis=0) if train else np.r_[1.0, np.zeros(len(names))]
+    out, alarms = [], []
+    for p, row in zip(points, rows(points)):
+        z = zb(row)
+        p = Point(**{**p.__dict__, "fn_band_hz": fb(row), "zeta_band": (max(z[0], 0.0), z[1])})
+        out.append(p)
+        for what, ci, band in (("f_n", p.fn_ci95_hz, p.fn_band_hz),
+                               ("zeta", p.zeta_ci95, p.zeta_band)):
+            if ci[1] < band[0] or ci[0] > band[1]:
+                alarms.append((p.key, f"{what} {'below' if ci[1] < band[0] else 'above'} "
+                                      "its band"))
+    z = zb(mean_row)
+    return TrackedMode(float(ref["fn_hz"]), tuple(out), fb(mean_row), (max(z[0], 0.0), z[1]),
+                       tuple(alarms), names, tuple(float(c) for c in coef[1:]))

@@ -297,7 +297,8 @@ def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
         where binned, ``width`` (recordings per bin, more than 1), ``n`` (recordings), the bins'
         means as the values, the range of their intervals as ``*_lo``/``*_hi`` and the range of
         their values as ``fn_min_hz``, ``fn_max_hz``, ``zeta_min``, ``zeta_max``; optionally
-        ``fn_band_hz`` and ``zeta_band`` (lo, hi), a band of normal variation drawn dotted.
+        ``fn_band_hz`` and ``zeta_band`` (ndarray, shape (n, 2): lo, hi at each point), a
+        band of normal variation drawn dotted.
     axes : sequence of two Axes, optional
         Where to draw (f_n above, zeta below).
     title : str
@@ -326,9 +327,10 @@ def campaign_trend(groups: list[dict], *, axes=None, title: str = ""):
                                 color=colour, alpha=0.35, linewidth=0, rasterized=dense)
             ax.plot(x, v, ".", color=colour, markersize=2 if dense or width > 1 else 4,
                     label=label, rasterized=dense)
-            band = g.get("fn_band_hz" if q == "fn" else "zeta_band")
-            for edge in band if band is not None and np.all(np.isfinite(band)) else ():
-                ax.axhline(edge, color=colour, linestyle=":", linewidth=0.9)
+            band = g.get("fn_band_hz" if q == "fn" else "zeta_band")  # (lo, hi) per point
+            if band is not None:
+                for edge in np.asarray(band, dtype=float).T:
+                    ax.plot(x, edge, color=colour, linestyle=":", linewidth=0.9)
     ax_f.set_ylabel("f_n (Hz)")
     ax_z.set_ylabel("zeta")
     ax_z.set_xlabel("recording (campaign order)")

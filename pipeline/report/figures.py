@@ -581,10 +581,12 @@ def _monitoring_figure(tracked: list) -> tuple[str, str, "_Plot", str]:
                        "zeta": np.array([p.zeta for p in pts]),
                        "zeta_lo": np.array([p.zeta_ci95[0] for p in pts]),
                        "zeta_hi": np.array([p.zeta_ci95[1] for p in pts]),
-                       "fn_band_hz": t.fn_band_hz, "zeta_band": t.zeta_band})
+                       "fn_band_hz": np.array([p.fn_band_hz for p in pts]).reshape(-1, 2),
+                       "zeta_band": np.array([p.zeta_band for p in pts]).reshape(-1, 2)})
     caption = ("Monitoring: each tracked mode's f_n and zeta over the ambient recordings in "
                "campaign order, with their 95 % intervals and the band of normal variation of "
-               "the training records (dotted)")
+               "the training records (dotted; at each recording's covariates where the "
+               "campaign states them)")
     return MONITORING_FIGURE, caption, _Plot.of("campaign_trend", groups), ""
 
 

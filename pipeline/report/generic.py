@@ -196,18 +196,26 @@ def monitoring_lines(tracked: list, drawn: dict, pipe_table, table) -> list[str]
     rows = []
     for k, t in enumerate(tracked, start=1):
         first = f" (first: `{t.alarms[0][0]}`, {t.alarms[0][1]})" if t.alarms else ""
+        slopes = "; ".join(f"{v:+.3g} Hz per unit of {c}" for c, v in
+                           zip(t.covariates, t.fn_slopes))
         rows.append([str(k), f"{t.reference_fn_hz:.5g}", f"{len(t.points)}",
-                     f"{t.fn_band_hz[0]:.5g} .. {t.fn_band_hz[1]:.5g}",
+                     f"{t.fn_band_hz[0]:.5g} .. {t.fn_band_hz[1]:.5g}"
+                     + (f" (at the mean; {slopes})" if slopes else ""),
                      f"{t.zeta_band[0]:.4g} .. {t.zeta_band[1]:.4g}",
                      f"{len(t.alarms)}{first}"])
+    names = tracked[0].covariates if tracked else ()
+    environment = (
+        "The bands are regressed on the recordings' covariates (" + ", ".join(names) + "): "
+        "each recording's band is the training period's prediction at its own covariates, and "
+        "f_n's slopes on them are in the table." if names else
+        "No covariate (temperature, traffic) is regressed out, the manifest stating none: the "
+        "bands hold the environment's variation over the training period, and a change of the "
+        "environment beyond it alarms as a change of the structure would.")
     md = ['<a id="monitoring"></a>', "", "## Monitoring", "",
           f"The modes of the first ambient recording tracked over all of them (paired by MAC "
           f"and frequency). The band of normal variation is the prediction interval of the "
           f"first {training(n)} recordings (the training period) at {1 - BAND_P:.1%}; an alarm "
-          "is a recording whose own 95 % interval lies wholly outside it. No covariate "
-          "(temperature, traffic) is regressed out: the bands hold the environment's variation "
-          "over the training period, and a change of the environment beyond it alarms as a "
-          "change of the structure would.", ""]
+          f"is a recording whose own 95 % interval lies wholly outside it. {environment}", ""]
     md += pipe_table(table(rows, ["mode", "reference f_n (Hz)", "recordings", "f_n band (Hz)",
                                   "zeta band", "alarms"])) + [""]
     if "monitoring" in drawn:

@@ -111,6 +111,8 @@ def stamp(out: dict, recording) -> dict:
     if recording is not None:
         out.update(recording=recording.key, experiment=recording.experiment,
                    condition=recording.condition)
+        if getattr(recording, "covariates", ()):
+            out["covariates"] = dict(recording.covariates)
     return out
 
 
