@@ -279,3 +279,14 @@ def test_monitoring_regresses_a_covariate_out_of_its_bands():
     assert with_t.covariates == ("temperature_c",) and with_t.fn_slopes[0] < 0
     keys = {k for k, what in with_t.alarms if what.startswith("f_n")}
     assert keys == {f"h{i:02d}" for i in range(24, 32)}
+
+
+def test_the_frf_stages_point_an_ambient_file_to_oma():
+    """An ambient file given to modal or modes is refused with the stage it is for."""
+    from conftest import ROOT
+
+    path = str(ROOT / "raw/6.3/ambient.uff")
+    for args in (("modal", path), ("modes", path)):
+        res = run_cli(*args)
+        assert res.returncode == 2 and "pipeline oma" in res.stderr, res.stderr
+        assert res.stderr.startswith(f"error: {path}:") and res.stderr.count("\n") == 1

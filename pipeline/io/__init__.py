@@ -200,8 +200,12 @@ def _select(entries: list[Entry], path: str | Path, kind: str,
             raise InputError(f"dataset {broken[0].index}: {broken[0].error}", path)
         other = {"frf": "time", "time": "frf"}[kind]
         if any(e.kind == other for e in entries):
-            raise InputError(f"holds no {noun}, only {_NOUNS[other]}s (read it as one); it "
-                             f"holds: {_listing(entries)}", path)
+            several = kind == "frf" and sum(e.kind == "time" for e in entries) > 1
+            hint = ("; several response records without a force are an ambient test: "
+                    "pipeline oma FILE, and force and response records make FRFs: pipeline frf"
+                    if several else "")
+            raise InputError(f"holds no {noun}, only {_NOUNS[other]}s (read it as one{hint}); "
+                             f"it holds: {_listing(entries)}", path)
         raise InputError(f"holds no {noun}; it holds: {_listing(entries)}", path)
     raise InputError(f"holds {len(matches)} {noun}s; choose one with --dataset K: {_listing(entries)}",
                      path)

@@ -228,4 +228,10 @@ def read_set(paths: Sequence[str]) -> FRFSet:
             raise InputError(f"holds no FRF and no geometry (it holds: {kinds})", path)
         records += frfs
         geometries += [g] if g is not None else []
+    if not records:
+        timed = any(e.kind == "time" for p in paths for e in read_entries(p))
+        raise InputError(("holds" if len(paths) == 1 else "hold") + " no FRF (a geometry only"
+                         + ("; their time records are for pipeline oma, an ambient test without "
+                            "a measured force, or pipeline frf, with one)" if timed else ")"),
+                         ", ".join(str(p) for p in paths))
     return frf_set(records, geometry.merge(geometries) if geometries else None)
