@@ -110,11 +110,14 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
     if picks is None and recording is not None:
         picks = Picks.given(recording.keep_hz, recording.drop_hz, recording.pick_tolerance)
     found = time_channels(paths, "pipeline oma")
-    records = ([pick(c, found, "--channels") for c in channels] if channels else
-               [r for _, _, r in found])
+    named = ", ".join(str(p) for p in paths)
+    try:
+        records = ([pick(c, found, "--channels") for c in channels] if channels else
+                   [r for _, _, r in found])
+    except InputError as err:  # a channel the files do not hold: named with the files
+        raise err.with_file(named) from None
     shapes = [geometry.read(p) for p in paths if Path(p).suffix.lower() in geometry.SUFFIXES]
     shapes = [g for g in shapes if g is not None]
-    named = ", ".join(str(p) for p in paths)
     try:
         res = oma_analysis(records, band_hz, n_modes=n_modes, max_order=max_order,
                            block_rows=block_rows, n_blocks=n_blocks, picks=picks,
