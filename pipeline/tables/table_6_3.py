@@ -144,6 +144,38 @@ def _note(res: dict) -> str:
     return res["misfit"]
 
 
+def _mode_cells(k: int, m: dict, res: dict, fe: dict, f_fe, fe_shapes, n_fe: int):
+    """Test mode `k` (mode `m` of the test's result `res`) against the FE: its long-form CSV
+    rows and its printed line."""
+    macs = mac_against(fe_shapes, n_fe, m["shape"])
+    pair = int(np.argmax(macs))
+    diff = 100 * (m["fn_hz"] / f_fe[pair] - 1)
+    base, src = f"T6-3/test{k}", res["source"]
+    rows = [
+        {"cell_id": f"{base}/fn_hz", "value": fmt(m["fn_hz"]), "unit": "Hz",
+         "ci95_lo": fmt(m["fn_ci95_hz"][0]), "ci95_hi": fmt(m["fn_ci95_hz"][1]),
+         "method": _analysis(res), "source": src, "note": _note(res)},
+        {"cell_id": f"{base}/zeta", "value": fmt(m["zeta"]), "unit": "1",
+         "ci95_lo": fmt(m["zeta_ci95"][0]), "ci95_hi": fmt(m["zeta_ci95"][1]),
+         "method": "global maximum-likelihood fit of the set"
+         if res.get("method") != "oma" else
+         f"SSI-cov; interval: {res['interval']}", "source": src, "note": ""},
+        {"cell_id": f"{base}/fe_mode", "value": str(pair + 1), "unit": "1",
+         "method": "the FE mode of the largest MAC", "source": fe["source"],
+         "note": f"MAC {macs[pair]:.4f}; FE {f_fe[pair]:.4f} Hz"},
+        {"cell_id": f"{base}/df_percent", "value": fmt(diff), "unit": "%",
+         "method": "100 (f_test / f_FE - 1)", "source": f"{src}; {fe['source']}",
+         "note": ""}]
+    rows += [{"cell_id": f"{base}/mac_fe{j + 1}", "value": fmt(v), "unit": "1",
+              "method": "MAC of the measured shape and the FE mode at the measured points",
+              "source": f"{src}; {fe['source']}", "note": ""} for j, v in enumerate(macs)]
+    line = [str(k), "ambient" if res.get("method") == "oma" else "roving",
+            with_interval(m["fn_hz"], *m["fn_ci95_hz"], ".4f"),
+            with_interval(m["zeta"], *m["zeta_ci95"], ".5f"), f"{m['mpc']:.3f}",
+            f"{pair + 1} ({f_fe[pair]:.4f})", f"{diff:+.2f}"] + [f"{v:.3f}" for v in macs]
+    return rows, line
+
+
 def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Layout]:
     """Rows of the long-form CSV and the layout of Table 6-3.
 
@@ -180,41 +212,14 @@ def build(manifest: Manifest, results: dict[str, dict]) -> tuple[list[dict], Lay
     f_fe, fe_shapes = fe_modes(fe)
     n_fe = min(N_FE, f_fe.size)
     rows, lines = [], []
-    k = 0
     for rec in sets:
         res = results[rec.key]
         for m in res["modes"]:
-            k += 1
-            macs = mac_against(fe_shapes, n_fe, m["shape"])
-            pair = int(np.argmax(macs))
-            diff = 100 * (m["fn_hz"] / f_fe[pair] - 1)
-            base = f"T6-3/test{k}"
-            src = res["source"]
-            rows += [
-                {"cell_id": f"{base}/fn_hz", "value": fmt(m["fn_hz"]), "unit": "Hz",
-                 "ci95_lo": fmt(m["fn_ci95_hz"][0]), "ci95_hi": fmt(m["fn_ci95_hz"][1]),
-                 "method": _analysis(res), "source": src, "note": _note(res)},
-                {"cell_id": f"{base}/zeta", "value": fmt(m["zeta"]), "unit": "1",
-                 "ci95_lo": fmt(m["zeta_ci95"][0]), "ci95_hi": fmt(m["zeta_ci95"][1]),
-                 "method": "global maximum-likelihood fit of the set"
-                 if res.get("method") != "oma" else
-                 f"SSI-cov; interval: {res['interval']}", "source": src, "note": ""},
-                {"cell_id": f"{base}/fe_mode", "value": str(pair + 1), "unit": "1",
-                 "method": "the FE mode of the largest MAC", "source": fe["source"],
-                 "note": f"MAC {macs[pair]:.4f}; FE {f_fe[pair]:.4f} Hz"},
-                {"cell_id": f"{base}/df_percent", "value": fmt(diff), "unit": "%",
-                 "method": "100 (f_test / f_FE - 1)", "source": f"{src}; {fe['source']}",
-                 "note": ""}]
-            rows += [{"cell_id": f"{base}/mac_fe{j + 1}", "value": fmt(v), "unit": "1",
-                      "method": "MAC of the measured shape and the FE mode at the measured points",
-                      "source": f"{src}; {fe['source']}", "note": ""} for j, v in enumerate(macs)]
-            lines.append([str(k), "ambient" if res.get("method") == "oma" else "roving",
-                          with_interval(m["fn_hz"], *m["fn_ci95_hz"], ".4f"),
-                          with_interval(m["zeta"], *m["zeta_ci95"], ".5f"), f"{m['mpc']:.3f}",
-                          f"{pair + 1} ({f_fe[pair]:.4f})", f"{diff:+.2f}"] +
-                         [f"{v:.3f}" for v in macs])
-    head = ["test mode", "test", "f_n (Hz) [95 %]", "ζ [95 %]", "MPC", "FE mode (Hz)", "Δf (%)"] + \
-           [f"MAC FE {j + 1}" for j in range(n_fe)]
+            cells, line = _mode_cells(len(lines) + 1, m, res, fe, f_fe, fe_shapes, n_fe)
+            rows += cells
+            lines.append(line)
+    head = (["test mode", "test", "f_n (Hz) [95 %]", "ζ [95 %]", "MPC", "FE mode (Hz)",
+             "Δf (%)"] + [f"MAC FE {j + 1}" for j in range(n_fe)])
     return rows, Layout(
         TITLE, table(lines, head), "6-3", align="r" + "c" * (len(head) - 1),
         intro="Each measured mode of the roving test (12 grid points, the coil's force as "
