@@ -28,6 +28,33 @@ ENV = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_TH
            PIPELINE_NO_PROGRESS="1")
 
 
+#: Runs its arguments as a command that the kernel kills when the process that started it dies
+#: (PR_SET_PDEATHSIG survives the exec), or not at all where that process died already: a
+#: scheduler, a worker or a campaign started by a benchmark killed with -9 goes with it.
+DIES_WITH_PARENT = ("import ctypes, os, signal, sys\n"
+                    "parent = int(sys.argv[1])\n"
+                    "ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))\n"
+                    "if os.getppid() != parent:\n"
+                    "    os._exit(1)\n"
+                    "os.execvp(sys.argv[2], sys.argv[2:])\n")
+
+
+def dies_with_parent(cmd: list) -> list:
+    """`cmd` started so that it dies with this process (:data:`DIES_WITH_PARENT`; Linux).
+
+    Parameters
+    ----------
+    cmd : list
+        The command.
+
+    Returns
+    -------
+    list
+        The command to start instead.
+    """
+    return [sys.executable, "-c", DIES_WITH_PARENT, str(os.getpid()), *map(str, cmd)]
+
+
 def measured(cmd: list, cwd: Path | None = None) -> tuple[float, float]:
     """Wall time (s) and the largest peak RSS (MiB) of `cmd` and its waited-for descendants.
 
@@ -43,13 +70,15 @@ def measured(cmd: list, cwd: Path | None = None) -> tuple[float, float]:
     wall_s : float
     rss_mib : float
     """
-    helper = ("import resource, subprocess, sys, time\n"
+    helper = ("import os, resource, subprocess, sys, time\n"
               "t = time.perf_counter()\n"
-              "r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)\n"
+              "r = subprocess.run([sys.executable, '-c', sys.argv[1], str(os.getpid())] + "
+              "sys.argv[2:], stdout=subprocess.DEVNULL)\n"
               "w = time.perf_counter() - t\n"
               "print(w, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0)\n"
               "sys.exit(r.returncode)\n")
-    out = subprocess.run([sys.executable, "-c", helper, *map(str, cmd)], capture_output=True,
+    out = subprocess.run(dies_with_parent([sys.executable, "-c", helper, DIES_WITH_PARENT,
+                                           *map(str, cmd)]), capture_output=True,
                          text=True, env=ENV, cwd=cwd)
     if out.returncode != 0:
         raise RuntimeError(f"{' '.join(map(str, cmd))} failed: {out.stderr[-2000:]}")
@@ -257,9 +286,9 @@ class Cluster:
 
     def __enter__(self) -> "Cluster":
         file = self.folder / "scheduler.json"
-        self.procs.append(subprocess.Popen(
+        self.procs.append(subprocess.Popen(dies_with_parent(
             [BIN / "dask", "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-             "--scheduler-file", file], cwd=self.folder, env=ENV,
+             "--scheduler-file", file]), cwd=self.folder, env=ENV,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         for _ in range(300):
             if file.is_file() and file.stat().st_size:
@@ -267,9 +296,9 @@ class Cluster:
             time.sleep(0.1)
         self.address = json.loads(file.read_text())["address"]
         for k in range(self.n):
-            self.procs.append(subprocess.Popen(
+            self.procs.append(subprocess.Popen(dies_with_parent(
                 [BIN / "dask", "worker", self.address, "--nthreads", "1", "--no-dashboard",
-                 "--host", "127.0.0.1", "--local-directory", self.folder / f"w{k}"],
+                 "--host", "127.0.0.1", "--local-directory", self.folder / f"w{k}"]),
                 cwd=self.folder, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from scipy.signal import butter
@@ -206,7 +205,9 @@ def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2) -
         Rows of :data:`COLUMNS`.
     """
     seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(SEED).spawn(n_draws)]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    from pipeline.campaign.pool import local_pool
+
+    with local_pool(workers) as pool:  # its workers die with this process
         ours = list(pool.map(_ours, seeds))
         peer = list(pool.map(_peer, [(s, False) for s in seeds[:n_peer]]))
         unc = list(pool.map(_peer, [(s, True) for s in seeds[:n_unc]]))
@@ -224,7 +225,8 @@ def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2) -
             mine["target"] = "PASS" if ok and found else "FAIL (" + ", ".join(
                 w for w, bad in (("rms", not ok), ("found", not found)) if bad) + ")"
         other["coverage"] = ""
-    intervals = [r for r in _rows("pyOMA2 SSIcov, calc_unc", unc) if r["mode"] == "all"]
+    intervals = ([r for r in _rows("pyOMA2 SSIcov, calc_unc", unc) if r["mode"] == "all"]
+                 if unc else [])
     return rows + same + theirs + intervals + _times(ours, peer, unc)
 
 
