@@ -290,3 +290,19 @@ def test_the_frf_stages_point_an_ambient_file_to_oma():
         res = run_cli(*args)
         assert res.returncode == 2 and "pipeline oma" in res.stderr, res.stderr
         assert res.stderr.startswith(f"error: {path}:") and res.stderr.count("\n") == 1
+
+
+def test_measured_files_that_are_no_ambient_test_are_refused_with_the_reason():
+    """The real-data corpus through oma: a truncated time dataset names its fault (it said
+    "holds no time record"), a 13-sample record is too short (it printed a band of
+    61538..9000 Hz), and a one-channel shape has a mean phase deviation of 0, not 90 deg."""
+    from conftest import ROOT
+
+    from pipeline.modal.shapes import mpd_deg
+
+    real = ROOT / "tests/data/real/pyuff"
+    res = run_cli("oma", str(real / "dataset_milestone_in_header.uff"))
+    assert res.returncode == 2 and "header claims 2508876 points" in res.stderr
+    res = run_cli("oma", str(real / "time-history-not-all-columns-filled.uff"))
+    assert res.returncode == 2 and "13 samples are too few" in res.stderr
+    assert mpd_deg(np.array([1 + 0j])) == 0.0

@@ -188,7 +188,7 @@ def _block_rows(n_ch: int, max_order: int, fs_hz: float, lo_hz: float) -> int:
     """Enough block rows for `max_order` and lags over half a period of `lo_hz`, within
     :data:`MAX_HANKEL_ROWS` rows where the order allows."""
     need = -(-(max_order + 2) // n_ch) + 1
-    lag = int(np.ceil(fs_hz / (2 * lo_hz)))
+    lag = int(np.ceil(fs_hz / (2 * lo_hz) - 1e-9))
     return max(need, min(lag, MAX_HANKEL_ROWS // n_ch))
 
 
@@ -253,15 +253,22 @@ def _mode(est: ssi.Estimate, records, geometry, dof: int, n_orders: int) -> Moda
 
 
 def _checked(y: np.ndarray, fs_hz: float, band_hz, max_order: int, n_blocks: int | None):
-    """The band (default: up to 0.9 x the Nyquist frequency) and the refusals of settings the
-    record cannot carry."""
+    """The band (default: from where the blocks hold half a period's lags, up to 0.9 x the
+    Nyquist frequency) and the refusals of settings the record cannot carry."""
     if max_order < 4 or max_order % 2:
         raise InputError(f"{max_order=} must be an even number of at least 4")
     if n_blocks is not None and n_blocks < MIN_BLOCKS:
         raise InputError(f"{n_blocks=} must be at least {MIN_BLOCKS} for the interval's "
                          "covariance")
     nyq = fs_hz / 2
-    lo, hi = band_hz if band_hz is not None else (2 * N_BLOCKS * fs_hz / y.shape[1], 0.9 * nyq)
+    # by default the band starts where half a period's lags fit the blocks' length
+    # (MIN_BLOCK_SAMPLES x the block rows), so that the default block rows do
+    fit = y.shape[1] // (N_BLOCKS * MIN_BLOCK_SAMPLES)   # the most block rows the blocks hold
+    lo, hi = band_hz if band_hz is not None else (fs_hz / (2 * max(fit, 1)), 0.9 * nyq)
+    if band_hz is None and lo >= hi:
+        raise InputError(f"the record's {y.shape[1]} samples are too few for an output-only "
+                         f"analysis: {N_BLOCKS} blocks of {MIN_BLOCK_SAMPLES} x the block rows "
+                         f"leave no band below the Nyquist frequency ({nyq:g} Hz)")
     if not 0 < lo < hi <= nyq:
         raise InputError(f"band {lo:g}..{hi:g} Hz must lie inside 0..{nyq:g} Hz (half the "
                          f"sampling rate {fs_hz:g} Hz)")

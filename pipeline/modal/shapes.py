@@ -97,7 +97,8 @@ def mpd_deg(shape: np.ndarray) -> float:
     if mag.sum() == 0:
         return 0.0
     _, _, vt = np.linalg.svd(np.column_stack([s.real, s.imag]), full_matrices=False)
-    v12, v22 = vt[-1, 0], vt[-1, 1]
+    # the minor direction: the second row, or for one component the normal to the first
+    v12, v22 = (vt[1, 0], vt[1, 1]) if vt.shape[0] > 1 else (-vt[0, 1], vt[0, 0])
     num = np.abs(s.real * v22 - s.imag * v12)
     cos = np.clip(num / (np.sqrt(v12 ** 2 + v22 ** 2) * np.where(mag > 0, mag, 1.0)), 0, 1)
     return float(np.degrees(np.sum(mag * np.arccos(cos)) / mag.sum()))

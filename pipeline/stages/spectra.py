@@ -45,6 +45,9 @@ def time_channels(paths: list[str], command: str = "pipeline frf"
     for path in paths:
         entries = read_entries(path)
         found = [(str(path), e.index, e.record) for e in entries if e.kind == "time"]
+        broken = [e for e in entries if e.kind == "unreadable" and e.wanted == "time"]
+        if not found and broken:  # a time record the reader could not take: why
+            raise InputError(f"dataset {broken[0].index}: {broken[0].error}", path)
         if not found:
             held = listed((f"{e.index}: {e.description}" for e in entries), "; ")
             raise InputError(f"holds no time record for {command}; it holds: {held}", path)
