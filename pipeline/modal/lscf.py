@@ -431,6 +431,20 @@ class Picks:
         """
         return any(abs(fn_hz - d) <= self.tolerance * d for d in self.drop_hz)
 
+    def kept(self, fn_hz: float) -> bool:
+        """Whether `fn_hz` lies within the tolerance of a kept frequency.
+
+        Parameters
+        ----------
+        fn_hz : float
+            A frequency, Hz.
+
+        Returns
+        -------
+        bool
+        """
+        return any(abs(fn_hz - k) <= self.tolerance * k for k in self.keep_hz)
+
     def to_dict(self) -> dict:
         """The choice as ``modal --json`` records it.
 

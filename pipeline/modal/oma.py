@@ -309,8 +309,7 @@ def _modes_of(h, clusters, chosen, records, geometry, picks):
     modes, vectors, refused = [], [], []
     for c, est in zip(clusters, ssi.estimates(h, chosen)):
         why = _unsupported(est, h.n_blocks - 1)
-        kept = picks is not None and any(abs(est.fn_hz - f) <= picks.tolerance * f
-                                         for f in picks.keep_hz)
+        kept = picks is not None and picks.kept(est.fn_hz)
         if why and not (kept and est.cov is not None):
             refused.append(f"{est.fn_hz:.5g} Hz: {why}")
             continue
