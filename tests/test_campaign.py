@@ -51,6 +51,16 @@ def _synthetic_campaign(dest: Path, n: int) -> Path:
     return dest
 
 
+#: Where a fixture keeps the build folder its sequential run left (beside its `build`).
+BUILT = "built"
+
+
+def _as_built(build: Path) -> None:
+    """`build` as the fixture's sequential run left it (outputs, state and mtimes), for the
+    tests that start from a reduced campaign: a copy, where each reduced it again."""
+    shutil.copytree(build.parent / BUILT, build)
+
+
 def _reduce(campaign: Path, build: Path, *extra: str, check: bool = True, **kw):
     cmd = [sys.executable, "-m", "pipeline", "reduce", str(campaign), "--build", str(build),
            "--reports", str(build / "reports"), *extra]
@@ -78,7 +88,7 @@ def small(tmp_path_factory):
     reference = _outputs(root / "build")
     assert {"reports/tables/table_5_1.csv", "reports/tables/table_4_4.md",
             "reports/report.html"} <= set(reference)
-    shutil.rmtree(root / "build")
+    (root / "build").rename(root / BUILT)
     return campaign, root / "build", reference
 
 
@@ -89,7 +99,7 @@ def synthetic(tmp_path_factory):
     campaign = _synthetic_campaign(root / "campaign", 12)
     _reduce(campaign, root / "build", "--jobs", "1")
     reference = _outputs(root / "build")
-    shutil.rmtree(root / "build")
+    (root / "build").rename(root / BUILT)
     return campaign, root / "build", reference
 
 
@@ -257,7 +267,7 @@ def test_a_client_killed_mid_run_leaves_no_process_and_the_rerun_is_clean(synthe
 @pytest.mark.slow
 def test_a_changed_recording_is_reduced_again_alone(synthetic):
     campaign, build, reference = synthetic
-    _reduce(campaign, build, "--jobs", "1")
+    _as_built(build)
     target = campaign / "frf/r0003.uff"
     saved = target.read_bytes()
     try:
@@ -318,7 +328,7 @@ def test_a_failing_table_keeps_the_tables_it_had(small, tmp_path):
     """A table whose input has become unreadable fails with an error line and leaves its old
     CSV, Markdown and LaTeX in place (make's .DELETE_ON_ERROR removed the .md and .tex)."""
     campaign, build, _ = small
-    _reduce(campaign, build, "--jobs", "1")
+    _as_built(build)
     tables = build / "reports/tables"
     before = {p.name: p.read_bytes() for p in tables.glob("table_5_1.*")}
     assert set(before) == {"table_5_1.csv", "table_5_1.md", "table_5_1.tex"}
@@ -753,7 +763,7 @@ def test_a_broken_state_file_is_set_aside_and_the_run_completes(small, damage):
     line saying so and the campaign reduced again, to the clean run's outputs (it was
     sqlite3.DatabaseError, with a traceback, on every run)."""
     campaign, build, reference = small
-    _reduce(campaign, build, "--jobs", "1")
+    _as_built(build)
     state = build / STATE_FILE
     data = bytearray(state.read_bytes())
     if damage == "garbled":
@@ -780,7 +790,7 @@ def test_outputs_edited_garbled_or_deleted_are_made_again(small):
     result made every run exit 2, the cache's garbage went into report.html and a deleted
     figure was never drawn again)."""
     campaign, build, reference = small
-    _reduce(campaign, build, "--jobs", "1")
+    _as_built(build)
     result = next(p for p in sorted(build.rglob("*.json")) if '"zeta"' in p.read_text())
     text = result.read_text()
     result.write_text(text.replace('"zeta": 0', '"zeta": 0.05', 1))
