@@ -366,7 +366,8 @@ def cluster_rows(n: int, worker_counts: tuple[int, ...] = (1, 2, 4)) -> list[dic
                 shutil.rmtree(build)
                 if workers == 2:
                     build.mkdir()
-                    proc = subprocess.Popen(base + ["--scheduler", cluster.address], cwd=tmp,
+                    proc = subprocess.Popen(dies_with_parent(
+                        base + ["--scheduler", cluster.address]), cwd=tmp,
                                             env=ENV, stdout=subprocess.DEVNULL,
                                             stderr=subprocess.PIPE, text=True)
                     t = time.perf_counter()

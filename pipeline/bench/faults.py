@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.bench.engine import ENV, Cluster
+from pipeline.bench.engine import ENV, Cluster, dies_with_parent
 
 COLUMNS = ["case", "trials", "passed", "verdict", "note"]
 #: Recordings of the campaign attacked (fits and decays of the engine benchmark's campaign).
@@ -47,16 +47,17 @@ def _outputs(build: Path) -> dict[str, str]:
 
 
 def _reduce(campaign: Path, build: Path, *extra: str, env=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", "reduce", str(campaign), "--build",
-                           str(build), *extra], capture_output=True, text=True,
-                          env=env or ENV, cwd=build.parent)
+    return subprocess.run(dies_with_parent([sys.executable, "-m", "pipeline", "reduce",
+                                            str(campaign), "--build", str(build), *extra]),
+                          capture_output=True, text=True, env=env or ENV, cwd=build.parent)
 
 
 def _started(campaign: Path, build: Path, *extra: str) -> subprocess.Popen:
     """`pipeline reduce` started on `campaign` into `build`, its output captured."""
-    return subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign), "--build",
-                             str(build), *extra], env=ENV, cwd=build.parent,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(dies_with_parent([sys.executable, "-m", "pipeline", "reduce",
+                                              str(campaign), "--build", str(build), *extra]),
+                            env=ENV, cwd=build.parent, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def _clean(res: subprocess.CompletedProcess) -> bool:
@@ -85,8 +86,9 @@ def _kills(campaign: Path, tmp: Path, reference: dict, summary: bytes) -> list[d
     for k in range(KILLS):
         build, private = _fresh(tmp), tmp / f"tmp{k}"
         private.mkdir()
-        proc = subprocess.Popen([sys.executable, "-m", "pipeline", "reduce", str(campaign),
-                                 "--build", str(build), "--jobs", "2"],
+        proc = subprocess.Popen(dies_with_parent([sys.executable, "-m", "pipeline", "reduce",
+                                                  str(campaign), "--build", str(build),
+                                                  "--jobs", "2"]),
                                 env=dict(ENV, TMPDIR=str(private)), cwd=tmp,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         deadline, family = time.perf_counter() + float(rng.uniform(0.1, span)), set()

@@ -18,7 +18,6 @@ pooled over the components and draws).
 from __future__ import annotations
 
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -242,7 +241,9 @@ def run(n_draws: int = 500, workers: int = 2, cases=CASES) -> list[dict]:
     """
     rows = []
     ss = np.random.SeedSequence(SEED)
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    from pipeline.campaign.pool import local_pool
+
+    with local_pool(workers) as pool:  # its workers die with this process
         for case, child in zip(cases, ss.spawn(len(cases))):
             seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
             draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
