@@ -172,6 +172,10 @@ def test_cli_analyses_a_csv_and_writes_json_plot_and_uff(tmp_path):
     text = run_cli("oma", str(src), "--band", "1", "30", "--channels", "acc1", "acc3")
     assert text.returncode == 0, text.stderr
     assert "2 channel(s)" in text.stdout and "mode 3:" in text.stdout
+    # --orders (the spelling pyOMA2's users know) is --max-order: the diagram stops at it
+    low = run_cli("oma", str(src), "--band", "1", "30", "--orders", "12", "--json")
+    assert low.returncode == 0, low.stderr
+    assert max(p["order"] for p in json.loads(low.stdout)["stabilization"]) == 12
 
 
 def test_cli_refuses_a_file_without_time_records_in_one_line(tmp_path):

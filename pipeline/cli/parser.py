@@ -174,7 +174,8 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz")
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
-    s.add_argument("--max-order", type=int, help="highest LSCF model order (default 40)")
+    s.add_argument("--max-order", "--orders", type=int, dest="max_order",
+                   help="highest LSCF model order (default 40)")
     _picks_args(s, " (the likelihood-ratio test adds none there either)")
     s.add_argument("--against", metavar="OTHER.json", help="also the cross-MAC of the shapes "
                    "against another analysis's (its modal --json) over the points both hold")
@@ -216,7 +217,8 @@ def _oma(sub, files: str) -> None:
                    "records are decimated to about 4 x HI)")
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
-    s.add_argument("--max-order", type=int, help="highest SSI model order (default 80)")
+    s.add_argument("--max-order", "--orders", type=int, dest="max_order",
+                   help="highest SSI model order (default 80)")
     s.add_argument("--block-rows", type=int, help="block rows of the Hankel matrix of the "
                    "output correlations (default: enough for the order and for lags over half "
                    "a period of the band's lowest frequency)")
