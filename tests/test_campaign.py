@@ -57,7 +57,9 @@ BUILT = "built"
 
 def _as_built(build: Path) -> None:
     """`build` as the fixture's sequential run left it (outputs, state and mtimes), for the
-    tests that start from a reduced campaign: a copy, where each reduced it again."""
+    tests that start from a reduced campaign: a copy, where each reduced it again (whatever
+    an earlier test that failed left there goes first)."""
+    shutil.rmtree(build, ignore_errors=True)
     shutil.copytree(build.parent / BUILT, build)
 
 

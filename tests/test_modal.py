@@ -269,6 +269,33 @@ def test_a_candidate_the_fit_damps_beyond_any_mode_is_not_added():
         fit_set(fs, lam)
 
 
+def test_a_close_complex_pair_is_separated_with_intervals_that_cover():
+    """The bench's close complex pair (two modes 0.6 % apart, a third of their half-power
+    bandwidths, shapes of MPC 0.27 and 0.36, six responses at SNR 50): the diagram splits the
+    orders between the two columns, so none held the 40 % the choice asks and the band was
+    refused in 36 of 40 draws; in the other 4 the second column, 0.6 % from the first, was never
+    tried (candidates within 1 % of a mode were skipped) and the pair was fitted as one mode
+    between the two, with lack of fit. Now the steadiest column starts the fit and the
+    likelihood-ratio test adds the other: over 60 draws both are found in every one, their
+    shapes as complex as the truth's, and fn and zeta cover (at least 88 % of 120 per
+    parameter; the bench's 500 draws: 94-97 %)."""
+    case = SetCase("pair", ((30.0, 0.010), (30.18, 0.012)), 6, 50.0, f_lo_hz=25.0,
+                   f_hi_hz=36.0, step_hz=0.01, phase=2.5)
+    truth = shapes(case.n_out, 2, case.phase)
+    hits = {"fn": [], "zeta": []}
+    for seed in range(60):
+        res = modal_analysis(frf_set(h1_records(case, 1000 + seed)))
+        assert len(res.modes) == 2, res.selection
+        for m, (fn, zeta), true in zip(res.modes, case.modes, truth):
+            f_ok, z_ok = _covers(m, fn, zeta)
+            hits["fn"].append(f_ok)
+            hits["zeta"].append(z_ok)
+            assert abs(m.mpc - mpc(true)) < 0.05
+        if seed == 0:
+            assert "added by the likelihood-ratio test" in res.selection
+    assert min(np.mean(v) for v in hits.values()) >= 0.88
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

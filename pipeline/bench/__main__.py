@@ -339,7 +339,10 @@ roving-response sets of 8, 12 and 20 H1 estimates (40 averages) of three modes, 
 30/33 Hz and one at 61 Hz, at SNR 100 and 15, with the 61 Hz mode excited at a twentieth, and
 with model error: the band cut at 55 Hz, so that the 61 Hz mode leaks in from above it (the
 analysis must find the two modes inside and add the leak terms itself), and a MIMO test (8
-responses against two references, 16 FRFs; each shape combined over both). Per mode inside the
+responses against two references, 16 FRFs; each shape combined over both); and a close complex
+pair (30 and 30.18 Hz, 0.6 % apart, a third of their half-power bandwidths; shapes of MPC 0.27
+and 0.36, non-proportional damping; 6 responses at SNR 50, lines 25-36 Hz at 0.01 Hz), which
+the diagram splits between two columns of 5-7 stable orders of 20. Per mode inside the
 band: bias, RMS and both over sqrt(CRLB) of the shared-pole model (the poles' reduced
 information at the truth; with the leak terms where a mode leaks in), coverage of the 95 %
 intervals of f_n and zeta and of the shapes' components (`shape_re`, `shape_im`: each

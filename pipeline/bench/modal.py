@@ -55,6 +55,9 @@ class SetCase:
     scale: tuple[float, ...] | None = None
     #: the responses the references sit at (two: a MIMO test)
     refs: tuple[int, ...] = (2,)
+    #: the shapes' phase over the responses, rad (complex modes, of non-proportional damping,
+    #: where not 0: :func:`shapes`)
+    phase: float = 0.0
 
     @property
     def freq_hz(self) -> np.ndarray:
@@ -88,10 +91,13 @@ CASES = (
     # MIMO: 8 responses against two references, the shapes combined over both
     SetCase("16frf-2ref-pair-30-33hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 8, 100.0,
             refs=(2, 6)),
+    # a close complex pair: 0.6 % apart (a third of the half-power bandwidths), MPC 0.3-0.4
+    SetCase("6frf-complex-pair-0.6pct", ((30.0, 0.010), (30.18, 0.012)), 6, 50.0,
+            f_lo_hz=25.0, f_hi_hz=36.0, step_hz=0.01, phase=2.5),
 )
 
 
-def shapes(n_out: int, n_modes: int) -> list[np.ndarray]:
+def shapes(n_out: int, n_modes: int, phase: float = 0.0) -> list[np.ndarray]:
     """The cases' true mode shapes over the responses.
 
     Parameters
@@ -100,14 +106,19 @@ def shapes(n_out: int, n_modes: int) -> list[np.ndarray]:
         Responses.
     n_modes : int
         Modes.
+    phase : float
+        Each shape's phase runs over the responses by up to this many radians, its sign
+        alternating from mode to mode; 0: real shapes.
 
     Returns
     -------
     list of ndarray
-        One real shape per mode, shape (n_out,).
+        One shape per mode, shape (n_out,) (real where `phase` is 0).
     """
     x = np.linspace(0.05, 1.0, n_out)
-    return [np.sin((k + 1) * np.pi * x / 2 + 0.3 * k) for k in range(n_modes)]
+    real = [np.sin((k + 1) * np.pi * x / 2 + 0.3 * k) for k in range(n_modes)]
+    return real if not phase else [s * np.exp(1j * phase * (-1) ** (k + 1) * x)
+                                   for k, s in enumerate(real)]
 
 
 def receptances(case: SetCase) -> np.ndarray:
@@ -126,10 +137,17 @@ def receptances(case: SetCase) -> np.ndarray:
     """
     w = 2 * np.pi * case.freq_hz
     scale = case.scale or (1.0,) * len(case.modes)
+    modes = shapes(case.n_out, len(case.modes), case.phase)
+    if case.phase:  # complex residues: r / (jw - lam) + conj(r) / (jw - conj(lam))
+        lam = [complex(-z * 2 * np.pi * fn, 2 * np.pi * fn * np.sqrt(1 - z * z))
+               for fn, z in case.modes]
+        return np.array([sum(c * s[o] * s[ref] / (2j * p.imag) / (1j * w - p) +
+                             np.conj(c * s[o] * s[ref] / (2j * p.imag)) / (1j * w - np.conj(p))
+                             for p, s, c in zip(lam, modes, scale))
+                         for ref in case.refs for o in range(case.n_out)])
     return np.array([sum(c * s[o] * s[ref] / ((2 * np.pi * fn) ** 2 - w ** 2 +
                                                 2j * z * 2 * np.pi * fn * w)
-                         for (fn, z), s, c in zip(case.modes, shapes(case.n_out, len(case.modes)),
-                                                  scale))
+                         for (fn, z), s, c in zip(case.modes, modes, scale))
                      for ref in case.refs for o in range(case.n_out)])
 
 
@@ -201,7 +219,7 @@ def bound(case: SetCase) -> list[tuple[float, float]]:
 
 def _draw(args) -> dict:
     case, seed = args
-    truth = shapes(case.n_out, len(case.modes))
+    truth = shapes(case.n_out, len(case.modes), case.phase)
     try:
         res = modal_analysis(frf_set(h1_records(case, seed)))
     except InputError as err:
@@ -215,7 +233,8 @@ def _draw(args) -> dict:
         top = int(np.argmax(np.abs(v)))
         t = truth[k][[c.node - 1 for c in m.shape]]
         t = t / t[top]
-        held = [(c.re_ci95[0] <= t[i] <= c.re_ci95[1], c.im_ci95[0] <= 0.0 <= c.im_ci95[1])
+        held = [(c.re_ci95[0] <= t[i].real <= c.re_ci95[1],
+                 c.im_ci95[0] <= t[i].imag <= c.im_ci95[1])
                 for i, c in enumerate(m.shape) if i != top]
         found.append((k, m.fn_hz, m.fn_ci95_hz, m.zeta, m.zeta_ci95, mac(v, truth[k]),
                       [h[0] for h in held], [h[1] for h in held]))
@@ -255,6 +274,13 @@ def run(n_draws: int = 500, workers: int = 2, cases=CASES) -> list[dict]:
                 fn, zeta = case.modes[k]
                 got = [next(x for x in d["modes"] if x[0] == k) for d, ok in zip(draws, right)
                        if ok]
+                if not got:  # no draw found the right modes: nothing to measure but that
+                    rows += [{"case": case.name, "parameter": par, "mode": str(k + 1),
+                              "truth": "", "coverage": "nan", "min_mac": "nan",
+                              "right_count": f"{rate:.3f}", "n_draws": str(n_draws),
+                              "target": "FAIL (count)"}
+                             for par in ("fn_hz", "zeta", "shape_re", "shape_im")]
+                    continue
                 macs = [x[5] for x in got]
                 for par, idx, truth, sd in (("fn_hz", 1, fn, sds[k][0]),
                                             ("zeta", 3, zeta, sds[k][1])):

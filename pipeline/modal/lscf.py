@@ -308,7 +308,9 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None,
     one sentence, and the other clusters (most poles first: candidates the global fit may add).
 
     With `n_modes`, the `n_modes` clusters with the most poles; without, every cluster holding
-    poles of at least :data:`CLUSTER_SHARE` of the orders. Stable poles outside `resolved_hz`
+    poles of at least :data:`CLUSTER_SHARE` of the orders, or where none does, the one with the
+    most if it has :data:`FALLBACK_ORDERS` (the global fit's likelihood-ratio test then takes
+    the others). Stable poles outside `resolved_hz`
     are no mode's: a pole at the band's first or last lines has its peak and one flank outside
     the lines (a free-free test's rigid-body mode below the first line looks like one), and
     the evidence says they were left out.
@@ -346,6 +348,13 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None,
     if n_modes is None:
         chosen = [c for c in clusters if len(c.orders) >= CLUSTER_SHARE * n_orders]
         rule = f"clusters with stable poles at >= {CLUSTER_SHARE:.0%} of the {n_orders} orders"
+        if not chosen and len(clusters[0].orders) >= FALLBACK_ORDERS:
+            # a close pair splits the orders between its two columns (7 and 6 of 20 for one
+            # 0.67 % apart at MPC 0.3-0.5): the steadiest column starts the global fit, whose
+            # likelihood-ratio test then decides on the others
+            chosen = clusters[:1]
+            rule = (f"no cluster with stable poles at >= {CLUSTER_SHARE:.0%} of the {n_orders} "
+                    f"orders: the one with the most ({len(chosen[0].orders)}) starts the fit")
     else:
         chosen = clusters[:n_modes]
         rule = f"the {n_modes} clusters with the most stable poles (--modes)"
@@ -363,6 +372,9 @@ def select(diagram: list[list[Pole]], n_modes: int | None = None,
     return chosen, evidence, others
 
 
+#: Orders a column needs at least to start the global fit where none holds CLUSTER_SHARE of them
+#: (:func:`select`).
+FALLBACK_ORDERS = 5
 #: Default relative tolerance within which a hand-picked frequency names a column of the diagram.
 PICK_TOLERANCE = 0.01
 
