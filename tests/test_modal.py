@@ -296,6 +296,24 @@ def test_a_close_complex_pair_is_separated_with_intervals_that_cover():
     assert min(np.mean(v) for v in hits.values()) >= 0.88
 
 
+def test_a_pair_the_diagram_holds_as_one_column_is_split_where_the_residuals_say():
+    """Two complex pairs 0.6 % apart (MPC 0.65 / 0.70 and 0.28 / 0.35): the diagram holds the
+    second pair as one column (40.0 Hz, 17 orders of 20), and the fit of it showed lack of fit
+    (lag-1 0.83, intervals x3.3) while the residuals' peak, 0.6 % from that column, was never
+    tried (within 1 % of a column). A candidate is that column again only within two lines or
+    a quarter of its half-power half-bandwidth now: the likelihood-ratio test adds 40.24 Hz,
+    and the four modes come out within 3.5 standard errors of the truth."""
+    case = SetCase("pairs", ((30.0, 0.010), (30.18, 0.012), (40.0, 0.010), (40.24, 0.012)), 8,
+                   100.0, f_lo_hz=26.0, f_hi_hz=44.0, step_hz=0.01, phase=1.5)
+    for seed in (100, 101):
+        res = modal_analysis(frf_set(h1_records(case, seed)))
+        assert len(res.modes) == 4, res.selection
+        assert "40.2" in res.selection.split("added by the likelihood-ratio test")[1]
+        for m, (fn, zeta) in zip(res.modes, case.modes):
+            assert _close(m, fn, zeta), (m.fn_hz, m.zeta, fn, zeta)
+        assert not res.misfit
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

@@ -342,8 +342,11 @@ analysis must find the two modes inside and add the leak terms itself), and a MI
 responses against two references, 16 FRFs; each shape combined over both); and a close complex
 pair (30 and 30.18 Hz, 0.6 % apart, a third of their half-power bandwidths; shapes of MPC 0.27
 and 0.36, non-proportional damping; 6 responses at SNR 50, lines 25-36 Hz at 0.01 Hz), which
-the diagram splits between two columns of 5-7 stable orders of 20. Per mode inside the
-band: bias, RMS and both over sqrt(CRLB) of the shared-pole model (the poles' reduced
+the diagram splits between two columns of 5-7 stable orders of 20; and the cases of the
+modal-analysis issue: a pair 1.4 % apart damped 1 : 3 (zeta 0.005 and 0.015), complex modes of
+MPC 0.82-0.85, two complex pairs 0.6 % apart (MPC 0.65 / 0.70 and 0.28 / 0.35), a mode at a
+twentieth of the strength of one 4 Hz above the band's top, a 6-point set at SNR 10, and 25
+points of 5 modes, two of them 3 % apart. Per mode inside the band: bias, RMS and both over sqrt(CRLB) of the shared-pole model (the poles' reduced
 information at the truth; with the leak terms where a mode leaks in), coverage of the 95 %
 intervals of f_n and zeta and of the shapes' components (`shape_re`, `shape_im`: each
 component's real and imaginary interval against the true shape, scaled as the estimate is),

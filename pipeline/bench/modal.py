@@ -94,6 +94,22 @@ CASES = (
     # a close complex pair: 0.6 % apart (a third of the half-power bandwidths), MPC 0.3-0.4
     SetCase("6frf-complex-pair-0.6pct", ((30.0, 0.010), (30.18, 0.012)), 6, 50.0,
             f_lo_hz=25.0, f_hi_hz=36.0, step_hz=0.01, phase=2.5),
+    # issue 37's cases: a pair 1.4 % apart, damped 1 : 3; complex modes of MPC 0.8; two
+    # complex pairs 0.6 % apart; a weak mode below a strong one above the band; a 6-point set
+    # at SNR 10; a plate-like set of 25 points and 5 modes, two of them 3 % apart
+    SetCase("8frf-pair-1.4pct-damping-1-to-3", ((30.0, 0.005), (30.42, 0.015)), 8, 100.0,
+            f_lo_hz=25.0, f_hi_hz=36.0, step_hz=0.01),
+    SetCase("8frf-complex-mpc-0.8", ((30.0, 0.010), (33.0, 0.012)), 8, 100.0, f_lo_hz=25.0,
+            f_hi_hz=38.0, step_hz=0.01, phase=1.0),
+    SetCase("8frf-two-complex-pairs-0.6pct", ((30.0, 0.010), (30.18, 0.012), (40.0, 0.010),
+            (40.24, 0.012)), 8, 100.0, f_lo_hz=26.0, f_hi_hz=44.0, step_hz=0.01, phase=1.5),
+    SetCase("8frf-weak-beside-strong-above-band", ((30.0, 0.010), (46.0, 0.010)), 8, 100.0,
+            f_lo_hz=25.0, f_hi_hz=42.0, step_hz=0.01, scale=(0.05, 1.0)),
+    SetCase("6frf-low-snr-10", ((30.0, 0.010), (33.0, 0.012)), 6, 10.0, f_lo_hz=25.0,
+            f_hi_hz=38.0, step_hz=0.01),
+    SetCase("25frf-plate-5-modes-pair-3pct", ((20.0, 0.010), (35.0, 0.010), (36.05, 0.012),
+            (52.0, 0.008), (68.0, 0.010)), 25, 100.0, f_lo_hz=15.0, f_hi_hz=75.0,
+            step_hz=0.05),
 )
 
 

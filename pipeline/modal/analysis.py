@@ -131,24 +131,22 @@ ADD_MIN_ORDERS = 3
 ADD_MAX_RESIDUAL = 3
 
 
-#: A candidate within this share of a fitted mode's half-power half-bandwidth (zeta f_n) of it
-#: is that mode again, not tried.
-DUPLICATE_SHARE = 0.25
+#: A candidate within this share of a chosen column's half-power half-bandwidth (zeta f_n), or
+#: within DUPLICATE_LINES line spacings, of it is that mode again, not tried.
+DUPLICATE_SHARE, DUPLICATE_LINES = 0.25, 2
 
 
-def _duplicate(cand: lscf.Cluster, clusters: list) -> bool:
-    """Whether a candidate is a mode the fit has already. A column of the diagram (stable at
-    some orders) is one where it lies within DUPLICATE_SHARE x zeta f_n of a chosen column: a
-    fixed 1 % (the diagram's frequency stability) never let a mode 0.67 % from another be
-    tried, and the pair was fitted as one mode between the two (measured against the fitted
-    pole, which such a merged fit moves to the middle, the other column was within it). A pole
-    where the residuals peak, which no order supports, is one within that 1 % of a column: on
-    a measured beam's lightly damped modes (zeta 2e-4, under one 1 Hz line per half-power
-    band) the model error of each lowered the chi-square beyond any chance level for two or
-    three poles 0.03 % apart."""
-    if not cand.orders:
-        return any(abs(cand.fn_hz - c.fn_hz) < lscf.STABLE_FREQ * c.fn_hz for c in clusters)
-    return any(abs(cand.fn_hz - c.fn_hz) < DUPLICATE_SHARE * c.zeta * c.fn_hz for c in clusters)
+def _duplicate(cand: lscf.Cluster, clusters: list, df_hz: float) -> bool:
+    """Whether a candidate is a mode the fit has already: within DUPLICATE_SHARE x zeta f_n of
+    a chosen column, or within DUPLICATE_LINES line spacings of it (two poles the lines do
+    not separate). A fixed 1 % (the diagram's frequency stability) never let a mode 0.6 % from
+    another be tried, and the pair was fitted as one mode between the two (measured against
+    the fitted pole, which such a merged fit moves to the middle, the other column was within
+    it). The lines' rule keeps a measured beam's lightly damped modes (zeta 2e-4, 1 Hz lines)
+    from being split into poles 0.2-0.4 Hz apart, each lowering the chi-square beyond any
+    chance level by the model error of a measured mode."""
+    return any(abs(cand.fn_hz - c.fn_hz) < max(DUPLICATE_SHARE * c.zeta * c.fn_hz,
+                                               DUPLICATE_LINES * df_hz) for c in clusters)
 
 
 def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, weights,
@@ -161,14 +159,15 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, w
     analyst dropped."""
     from scipy.special import chdtri
 
-    added = []
+    added, spacing = [], float(sub.freq_hz[1] - sub.freq_hz[0])
 
     def attempt(candidates, where: str) -> None:
         nonlocal clusters, fit
         for cand in candidates:
             if not fit.misfit:
                 return
-            if _duplicate(cand, clusters) or (picks is not None and picks.dropped(cand.fn_hz)):
+            if _duplicate(cand, clusters, spacing) or (picks is not None and
+                                                        picks.dropped(cand.fn_hz)):
                 continue
             trial_clusters = sorted(clusters + [cand], key=lambda c: c.fn_hz)
             try:
