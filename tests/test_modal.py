@@ -314,6 +314,34 @@ def test_a_pair_the_diagram_holds_as_one_column_is_split_where_the_residuals_say
         assert not res.misfit
 
 
+def test_a_strong_mode_beyond_the_band_is_fitted_as_a_pole_there():
+    """A weak mode (a twentieth of the strength) at 30 Hz in a 25-42 Hz band, a strong one at 46
+    Hz beyond its lines: with the strong mode's tail as leak terms (a power series), the weak
+    mode's zeta was 2.5 standard errors biased and covered 38 % over the bench's 500 draws, its
+    shapes 72 %. The tail is now a pole beyond the lines where the likelihood-ratio test keeps
+    it (fitted at the strong mode's frequency, listed in the JSON, not among the modes): over
+    40 draws the weak mode's f_n and zeta cover (at least 34 of 40 each: at 95 %, fewer happen
+    in 1.4 % of runs; the bench: 93.8 / 93.6 %). A draw or two is refused, as before: a column
+    of the diagram at the band's top, the strong mode's tail, chosen as a mode and moved beyond
+    the lines by the fit (3.4 % of the bench's draws; counted here as misses)."""
+    case = SetCase("beyond", ((30.0, 0.010), (46.0, 0.010)), 8, 100.0, f_lo_hz=25.0,
+                   f_hi_hz=42.0, step_hz=0.01, scale=(0.05, 1.0))
+    hits, refused = np.zeros(2), 0
+    for seed in range(40):
+        try:
+            res = modal_analysis(frf_set(h1_records(case, 2000 + seed)))
+        except InputError as err:
+            assert "left the band" in err.message
+            refused += 1
+            continue
+        [m] = res.modes
+        hits += _covers(m, 30.0, 0.010)
+        [beyond] = res.to_dict()["poles_beyond_band"]
+        assert beyond["fn_hz"] == pytest.approx(46.0, rel=1e-3)
+        assert "fitted as a pole beyond its lines at" in res.selection
+    assert refused <= 3 and hits.min() >= 34, (refused, hits)
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

@@ -93,6 +93,9 @@ class ModalResult:
     window_bias: tuple[ModeCorrection, ...] = ()
     #: the analyst's choice of columns, where one was made
     picks: lscf.Picks | None = None
+    #: (f_n Hz, zeta) of the poles fitted beyond the lines (modes outside the band whose tails
+    #: the lines hold: :func:`_add_beyond`), in the model, not among the modes
+    beyond: tuple[tuple[float, float], ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline modal --json`` writes it.
@@ -117,7 +120,9 @@ class ModalResult:
                      if b.zeta_half is not None else "the fit's covariance"}
                     for b in self.window_bias]}}
                    if self.window else {}),
-                **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {})}
+                **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {}),
+                **({"poles_beyond_band": [{"fn_hz": f, "zeta": z} for f, z in self.beyond]}
+                   if self.beyond else {})}
 
 
 #: A candidate mode is added where the chi-square falls beyond this quantile of the chi-square
@@ -207,6 +212,71 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, w
     return clusters, fit, evidence
 
 
+#: Where a mode outside the band is tried as a pole beyond the lines (:func:`_add_beyond`): the
+#: starts, as shares of the band's width beyond its edge.
+BEYOND_STARTS = (0.1, 0.25, 0.5)
+
+
+def _add_beyond(sub: FRFSet, fit, weights) -> tuple:
+    """A mode just outside the band as a pole beyond the lines, on the side the leak test
+    points to: the pole (started BEYOND_STARTS of the band's width past its edge, the best of
+    the fits that stay beyond it) is kept where it lowers the chi-square beyond chance (a
+    likelihood-ratio test of its 2 + 2 n_frf parameters at :data:`LEAK_LEVEL`). The leak
+    terms, a power series of the tail, left a weak mode 4 Hz below a strong one above a 25-42
+    Hz band 2.5 standard errors biased in zeta, its shapes covering 72 %; the pole, fitted at
+    the strong mode's 46.00 Hz, took the weak mode's scatter to its bound. Returns the fit and
+    the evidence."""
+    from scipy.special import chdtri
+
+    from pipeline.damping.fit import LEAK_POWERS
+    from pipeline.modal.globalfit import added_drop
+
+    notes = []
+    width = float(sub.freq_hz[-1] - sub.freq_hz[0])
+    zeta = float(np.median(-fit.lam.real / np.abs(fit.lam)))
+    limit_terms = float(chdtri(2 * len(LEAK_POWERS) * sub.n_frf, LEAK_LEVEL))
+    limit_pole = float(chdtri(2 + 2 * sub.n_frf, LEAK_LEVEL))
+    for side, edge, sign in (("upper", sub.freq_hz[-1], 1), ("lower", sub.freq_hz[0], -1)):
+        drop, = added_drop(sub, fit.lam, fit.terms, [tuple((side, p) for p in LEAK_POWERS)],
+                           fit.model, fit.gram, weights)
+        if drop <= limit_terms * fit.chi2_reduced * fit.variance_factor:
+            continue  # no tail on this side
+        best = None
+        for share in BEYOND_STARTS:
+            f0 = float(edge + sign * share * width)
+            if f0 <= 0:
+                continue
+            w0 = 2 * np.pi * f0
+            start = complex(-zeta * w0, w0 * np.sqrt(1 - zeta ** 2))
+            try:
+                trial = fit_set(sub, np.append(fit.lam, start), terms=fit.terms,
+                                weights=weights, n_outside=fit.n_outside + 1)
+            except InputError:
+                continue
+            if best is None or trial.cost < best.cost:
+                best = trial
+        if best is None:
+            continue
+        limit = limit_pole * best.chi2_reduced * best.variance_factor
+        if fit.cost - best.cost > limit:
+            f_fit = float(abs(best.lam[-1]) / (2 * np.pi))
+            notes.append(f"a mode {'above' if side == 'upper' else 'below'} the band fitted as a "
+                         f"pole beyond its lines at {f_fit:.5g} Hz (the chi-square fell by "
+                         f"{fit.cost - best.cost:.4g}, beyond {limit:.4g}, its "
+                         f"{1 - LEAK_LEVEL:.2%} level for {2 + 2 * sub.n_frf} parameters)")
+            fit = best
+    return fit, "; ".join(notes)
+
+
+def _tails(sub: FRFSet, fit, weights) -> tuple:
+    """The modes outside the band that the lines see: a pole beyond them where the set holds
+    one (:func:`_add_beyond`), then the leak terms (:func:`_add_leak`). Returns the fit and
+    the evidence."""
+    fit, beyond = _add_beyond(sub, fit, weights)
+    fit, leak = _add_leak(sub, fit, weights)
+    return fit, "; ".join(filter(None, (beyond, leak)))
+
+
 def _add_leak(sub: FRFSet, fit, weights) -> tuple:
     """The single-FRF fit's leak terms (:data:`pipeline.damping.fit.LEAK_POWERS`, on the
     side a mode just outside the band leaks in from) in every FRF, where they lower the
@@ -235,7 +305,7 @@ def _add_leak(sub: FRFSet, fit, weights) -> tuple:
             break
         try:
             trial = fit_set(sub, fit.lam, terms=fit.terms + tuple((side, p) for p in LEAK_POWERS),
-                            weights=weights)
+                            weights=weights, n_outside=fit.n_outside)
         except InputError:
             break
         notes.append(f"{side} residual terms of powers {', '.join(map(str, LEAK_POWERS))} in "
@@ -369,7 +439,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     diagram = lscf.poles(sub, max_order)
     weights = line_weights(sub)  # the lines' weights, once for every fit of the set
     clusters, fit, evidence = _chosen(sub, diagram, n_modes, picks, weights)
-    fit, leak = _add_leak(sub, fit, weights)
+    fit, leak = _tails(sub, fit, weights)
     fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
         (f"; {roving}" if roving else "")
@@ -393,4 +463,6 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         fit.misfit, noise, sub.form, sub.sources,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
         sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
-        "excitation" if roving else "response", window, corrections, picks)
+        "excitation" if roving else "response", window, corrections[:len(clusters)], picks,
+        tuple((float(abs(p) / (2 * np.pi)), float(-p.real / abs(p)))
+              for p in fit.lam[len(clusters):]))

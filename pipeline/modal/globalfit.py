@@ -83,6 +83,9 @@ class GlobalFit:
         Lines apart at which the whiteness test looks (1; the window's decorrelation lag).
     variance_factor : float
         The lines' correlation's variance factor in the covariances (1 for independent lines).
+    n_outside : int
+        The last `n_outside` poles lie beyond the set's lines: modes outside the band whose
+        tails the lines hold, in the model and never reported as modes.
     """
 
     lam: np.ndarray
@@ -104,6 +107,7 @@ class GlobalFit:
     gram: np.ndarray | None = None
     lag: int = 1
     variance_factor: float = 1.0
+    n_outside: int = 0
 
 
 def _term_columns(w: np.ndarray, terms: tuple[tuple[str, int], ...],
@@ -545,12 +549,13 @@ def _levenberg_marquardt(fs, lam, w, terms, weights, mu: float, max_iter: int):
     return lam, fit, cost, it
 
 
-def _check_poles(fs, lam, w) -> None:
-    """Refuse a fitted pole outside the band or damped beyond the diagram's own bound on a
-    physical candidate (MAX_ZETA)."""
-    for pole in lam:
-        if not (w[0] <= abs(pole) <= w[-1]):
-            raise InputError(f"the fitted pole {abs(pole) / (2 * np.pi):.5g} Hz left the band "
+def _check_poles(fs, lam, w, n_outside: int = 0) -> None:
+    """Refuse a fitted pole outside the band (but the last `n_outside`, which must stay
+    beyond it) or damped beyond the diagram's own bound on a physical candidate (MAX_ZETA)."""
+    for k, pole in enumerate(lam):
+        if (w[0] <= abs(pole) <= w[-1]) == (k >= lam.size - n_outside):
+            where = "came into" if k >= lam.size - n_outside else "left"
+            raise InputError(f"the fitted pole {abs(pole) / (2 * np.pi):.5g} Hz {where} the band "
                              f"{fs.freq_hz[0]:g}..{fs.freq_hz[-1]:g} Hz: the set does not support "
                              "that mode")
         zeta = -pole.real / abs(pole)
@@ -562,7 +567,8 @@ def _check_poles(fs, lam, w) -> None:
 
 def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
             terms: tuple[tuple[str, int], ...] = (),
-            weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> GlobalFit:
+            weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+            n_outside: int = 0) -> GlobalFit:
     """The maximum-likelihood poles, residues and residual terms of the set `fs` from the
     starting poles `lam0` (rad/s; one per mode), with the higher residual terms `terms`
     ((side, power) each) beside R0, U2 and R2.
@@ -579,6 +585,9 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
         Higher residual terms beside R0, U2 and R2.
     weights : tuple of ndarray, optional
         W^2, W and W^2 g of the set's lines (:func:`line_weights`), where the caller has them.
+    n_outside : int
+        The last `n_outside` starting poles are modes beyond the lines (their tails fitted):
+        they must stay there.
 
     Returns
     -------
@@ -605,7 +614,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
     if fs.n_frf >= 2 * PREFIT_FRFS:
         lam = _prefit(fs, lam, w, terms, weights, mu)
     lam, fit, cost, it = _levenberg_marquardt(fs, lam, w, terms, weights, mu, max_iter)
-    _check_poles(fs, lam, w)
+    _check_poles(fs, lam, w, n_outside)
     chi2 = cost / dof
     n_f = w.size
     lag, vif = int(error_correlation(fs.settings).size), variance_factor(fs.settings)
@@ -628,7 +637,7 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
                      chi2_reduced=chi2, cost=cost, dof=int(dof), lag1=rho, inflate=inflate,
                      misfit=misfit, t95=t95(dof), iterations=it,
                      model=_real_times(fit.theta, fit.cols), terms=tuple(terms), gram=fit.gram,
-                     lag=lag, variance_factor=vif)
+                     lag=lag, variance_factor=vif, n_outside=n_outside)
 
 
 def natural(lam: complex, cov: np.ndarray) -> tuple[float, float, float, float]:

@@ -117,7 +117,8 @@ def _noise_draws(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str) -> np
     leak = np.mean([_incoherent(simulate(np.zeros(fs.n_frf))) for _ in range(2)], axis=0)
     measured = _incoherent(fs)
     ratios = [output_noise(measured[o], leak[o]) for o in range(fs.n_frf)]
-    return np.array([_modes(fit_set(simulate(ratios), lam, terms=fit.terms).lam)
+    return np.array([_modes(fit_set(simulate(ratios), lam, terms=fit.terms,
+                                    n_outside=fit.n_outside).lam)
                      for _ in range(NOISE_DRAWS)])
 
 
@@ -162,7 +163,8 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     try:
         lam = fit.lam.copy()
         for _ in range(ITERATIONS):
-            got = fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms).lam
+            got = fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms,
+                          n_outside=fit.n_outside).lam
             lam = lam + fit.lam - got
     except InputError:  # the smoothed model's fit fails: the stage bounds the bias instead
         return fit, "", ()
@@ -176,7 +178,7 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
         return corrected, chain.window, plain
     try:
         expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam,
-                                  terms=fit.terms).lam)
+                                  terms=fit.terms, n_outside=fit.n_outside).lam)
         draws = _noise_draws(fs, fit, lam, chain.window)
     except InputError:  # a simulated set's fit fails: the covariance's intervals stay
         return corrected, chain.window, plain
