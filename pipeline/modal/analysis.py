@@ -154,6 +154,12 @@ def _duplicate(cand: lscf.Cluster, clusters: list, df_hz: float) -> bool:
                                                DUPLICATE_LINES * df_hz) for c in clusters)
 
 
+def _fell(drop: float, limit: float, level: float, df: int) -> str:
+    """A likelihood-ratio test's evidence in words."""
+    return (f"the chi-square fell by {drop:.4g}, beyond {limit:.4g}, its {1 - level:.2%} level "
+            f"for {df} parameters")
+
+
 def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, weights,
                 picks: lscf.Picks | None = None):
     """Modes the diagram holds too weakly for the selection (a weakly excited mode is stable at
@@ -187,9 +193,8 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, w
             if drop > limit:
                 clusters, fit = trial_clusters, trial
                 stable = f", stable at {len(cand.orders)} orders" if cand.orders else ""
-                added.append(f"{cand.fn_hz:.5g} Hz (from {where}{stable}; the chi-square fell by "
-                             f"{drop:.4g}, beyond {limit:.4g}, its {1 - ADD_LEVEL:.2%} level for "
-                             f"{df} parameters)")
+                added.append(f"{cand.fn_hz:.5g} Hz (from {where}{stable}; "
+                             f"{_fell(drop, limit, ADD_LEVEL, df)})")
 
     attempt([c for c in others if len(c.orders) >= ADD_MIN_ORDERS], "the set's diagram")
     for _ in range(ADD_MAX_RESIDUAL):
@@ -261,9 +266,8 @@ def _add_beyond(sub: FRFSet, fit, weights) -> tuple:
         if fit.cost - best.cost > limit:
             f_fit = float(abs(best.lam[-1]) / (2 * np.pi))
             notes.append(f"a mode {'above' if side == 'upper' else 'below'} the band fitted as a "
-                         f"pole beyond its lines at {f_fit:.5g} Hz (the chi-square fell by "
-                         f"{fit.cost - best.cost:.4g}, beyond {limit:.4g}, its "
-                         f"{1 - LEAK_LEVEL:.2%} level for {2 + 2 * sub.n_frf} parameters)")
+                         f"pole beyond its lines at {f_fit:.5g} Hz "
+                         f"({_fell(fit.cost - best.cost, limit, LEAK_LEVEL, 2 + 2 * sub.n_frf)})")
             fit = best
     return fit, "; ".join(notes)
 
@@ -310,8 +314,7 @@ def _add_leak(sub: FRFSet, fit, weights) -> tuple:
             break
         notes.append(f"{side} residual terms of powers {', '.join(map(str, LEAK_POWERS))} in "
                      f"every FRF (a mode leaking in from {'above' if side == 'upper' else 'below'}"
-                     f" the band; the chi-square fell by {fit.cost - trial.cost:.4g}, beyond "
-                     f"{limit:.4g}, its {1 - LEAK_LEVEL:.2%} level for {df} parameters)")
+                     f" the band; {_fell(fit.cost - trial.cost, limit, LEAK_LEVEL, df)})")
         fit = trial
     return fit, "; ".join(notes)
 
