@@ -342,6 +342,25 @@ def test_a_strong_mode_beyond_the_band_is_fitted_as_a_pole_there():
     assert refused <= 3 and hits.min() >= 34, (refused, hits)
 
 
+def test_the_evidence_names_where_the_fit_put_a_mode_its_column_did_not_say():
+    """The selection's text named the column a mode started from (4.61 Hz in a trial) while the
+    global fit returned it at 8.0 Hz: a mode fitted beyond the diagram's frequency stability
+    (1 %) of its column is named with both; one within it is not."""
+    from types import SimpleNamespace
+
+    from pipeline.modal import lscf
+    from pipeline.modal.analysis import _moved
+
+    def column(fn):
+        return lscf.Cluster(fn, 0.01, 5, (2, 4, 6, 8, 10), lscf.Pole(2, fn, 0.01, "s",
+                                                                      np.ones(1)))
+
+    lam = np.array([complex(-0.01 * 2 * np.pi * f, 2 * np.pi * f) for f in (8.0, 20.05)])
+    text = _moved([column(4.61), column(20.0)], SimpleNamespace(lam=lam))
+    assert "the column at 4.61 Hz at 8" in text and "20 Hz" not in text
+    assert _moved([column(8.0)], SimpleNamespace(lam=lam[:1])) == ""
+
+
 def test_an_accelerance_set_is_read_as_receptance():
     recs, _ = h1_set(3, response="acceleration")
     fs = frf_set(recs)

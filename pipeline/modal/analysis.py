@@ -272,6 +272,16 @@ def _add_beyond(sub: FRFSet, fit, weights) -> tuple:
     return fit, "; ".join(notes)
 
 
+def _moved(clusters: list, fit) -> str:
+    """The columns the global fit moved beyond the diagram's frequency stability, named with
+    where the modes returned are (the evidence named a column at 4.61 Hz for a mode the fit
+    put at 8.0 Hz)."""
+    fn = np.abs(fit.lam[:len(clusters)]) / (2 * np.pi)
+    moved = [f"the column at {c.fn_hz:.5g} Hz at {f:.5g} Hz" for c, f in zip(clusters, fn)
+             if abs(f - c.fn_hz) > lscf.STABLE_FREQ * c.fn_hz]
+    return "; fitted elsewhere than their columns: " + ", ".join(moved) if moved else ""
+
+
 def _tails(sub: FRFSet, fit, weights) -> tuple:
     """The modes outside the band that the lines see: a pole beyond them where the set holds
     one (:func:`_add_beyond`), then the leak terms (:func:`_add_leak`). Returns the fit and
@@ -445,7 +455,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     fit, leak = _tails(sub, fit, weights)
     fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
-        (f"; {roving}" if roving else "")
+        (f"; {roving}" if roving else "") + _moved(clusters, fit)
     refs: dict[tuple, list[int]] = {}
     for o, ch in enumerate(sub.references):
         refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)
