@@ -27,6 +27,7 @@ from pipeline.modal.analysis import modal_analysis
 from pipeline.modal.frfset import FRFSet, frf_set
 from pipeline.modal.globalfit import natural, project
 from pipeline.modal.shapes import mac
+from pipeline.poles import pole_rad_s
 from pipeline.records import Channel, FRFRecord
 
 SEED = 20261217
@@ -155,8 +156,7 @@ def receptances(case: SetCase) -> np.ndarray:
     scale = case.scale or (1.0,) * len(case.modes)
     modes = shapes(case.n_out, len(case.modes), case.phase)
     if case.phase:  # complex residues: r / (jw - lam) + conj(r) / (jw - conj(lam))
-        lam = [complex(-z * 2 * np.pi * fn, 2 * np.pi * fn * np.sqrt(1 - z * z))
-               for fn, z in case.modes]
+        lam = [complex(pole_rad_s(2 * np.pi * fn, z)) for fn, z in case.modes]
         return np.array([sum(c * s[o] * s[ref] / (2j * p.imag) / (1j * w - p) +
                              np.conj(c * s[o] * s[ref] / (2j * p.imag)) / (1j * w - np.conj(p))
                              for p, s, c in zip(lam, modes, scale))

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.ndimage import uniform_filter1d
 
+from pipeline import poles
 from pipeline.errors import InputError
 from pipeline.modal import lscf
 from pipeline.modal.frfset import FRFSet
@@ -238,7 +239,7 @@ def _add_beyond(sub: FRFSet, fit, weights) -> tuple:
 
     notes = []
     width = float(sub.freq_hz[-1] - sub.freq_hz[0])
-    zeta = float(np.median(-fit.lam.real / np.abs(fit.lam)))
+    zeta = float(np.median(poles.natural(fit.lam)[1]))
     limit_terms = float(chdtri(2 * len(LEAK_POWERS) * sub.n_frf, LEAK_LEVEL))
     limit_pole = float(chdtri(2 + 2 * sub.n_frf, LEAK_LEVEL))
     for side, edge, sign in (("upper", sub.freq_hz[-1], 1), ("lower", sub.freq_hz[0], -1)):
@@ -251,8 +252,7 @@ def _add_beyond(sub: FRFSet, fit, weights) -> tuple:
             f0 = float(edge + sign * share * width)
             if f0 <= 0:
                 continue
-            w0 = 2 * np.pi * f0
-            start = complex(-zeta * w0, w0 * np.sqrt(1 - zeta ** 2))
+            start = complex(poles.pole_rad_s(2 * np.pi * f0, zeta))
             try:
                 trial = fit_set(sub, np.append(fit.lam, start), terms=fit.terms,
                                 weights=weights, n_outside=fit.n_outside + 1)
@@ -276,7 +276,7 @@ def _moved(clusters: list, fit) -> str:
     """The columns the global fit moved beyond the diagram's frequency stability, named with
     where the modes returned are (the evidence named a column at 4.61 Hz for a mode the fit
     put at 8.0 Hz)."""
-    fn = np.abs(fit.lam[:len(clusters)]) / (2 * np.pi)
+    fn = poles.natural(fit.lam[:len(clusters)])[0] / (2 * np.pi)
     moved = [f"the column at {c.fn_hz:.5g} Hz at {f:.5g} Hz" for c, f in zip(clusters, fn)
              if abs(f - c.fn_hz) > lscf.STABLE_FREQ * c.fn_hz]
     return "; fitted elsewhere than their columns: " + ", ".join(moved) if moved else ""
@@ -477,5 +477,5 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         tuple((p.order, p.fn_hz, p.zeta, p.code) for order in diagram for p in order),
         sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
         "excitation" if roving else "response", window, corrections[:len(clusters)], picks,
-        tuple((float(abs(p) / (2 * np.pi)), float(-p.real / abs(p)))
-              for p in fit.lam[len(clusters):]))
+        tuple((float(wn / (2 * np.pi)), float(z))
+              for wn, z in zip(*poles.natural(fit.lam[len(clusters):]))))
