@@ -20,7 +20,7 @@ from pipeline.digest import source_digest
 from pipeline.io.atomic import atomic_path, write_text
 from pipeline.manifest import Manifest
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start, render
-from pipeline.report.figures import _is_thesis, draw, monitored
+from pipeline.report.figures import _is_thesis, draw
 from pipeline.report.generic import (figure_lines, generic_markdown, generic_sources,
                                      read_results)
 from pipeline.report.html import html_parts, to_html
@@ -88,7 +88,7 @@ def _table_sections(reports: Path) -> tuple[list[tuple[str, str, str]], list[str
 
 
 def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
-          drawn: tuple[list, Drawing] | None = None) -> None:
+          drawn: tuple[list, Drawing, list] | None = None) -> None:
     """Write the report for manifest `m` from the stage results in `build_dir` and the tables
     and ``results.csv`` in `reports`, its figures those `drawn` (started by :func:`draw`), or
     drawn here on `executor` (a :class:`concurrent.futures.Executor`) where given. The thesis's
@@ -105,8 +105,8 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
         The tables and ``results.csv``; the report is written there.
     executor : concurrent.futures.Executor, optional
         Where figures are drawn.
-    drawn : (list, Drawing), optional
-        Figures already started (:func:`draw`).
+    drawn : (list, Drawing, list), optional
+        Figures already started, and the modes tracked (:func:`draw`).
 
     Raises
     ------
@@ -114,7 +114,7 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
         A result or table the report needs that is missing or defective (nothing is written).
     """
     thesis = _is_thesis(m)
-    described, drawing = drawn or draw(m, build_dir, executor)
+    described, drawing, tracked = drawn or draw(m, build_dir, executor)
     figures = [(name, caption, files, note) for (name, caption, _, note), files in
                zip(described, drawing.files())]
     sections, misprints, sources = _table_sections(Path(reports))
@@ -123,7 +123,7 @@ def build(m: Manifest, build_dir: Path, reports: Path, executor=None,
     if not thesis:
         results = read_results(Path(reports) / "results.csv")
         md = [f"# Data reduction: {m.title}", ""] + generic_markdown(
-            m, results, figures, monitored(m, Path(build_dir)))
+            m, results, figures, tracked)
         sources = generic_sources(m, results)
     else:
         md = _thesis_markdown(m, sections, figures, misprints)

@@ -47,7 +47,7 @@ def _is_thesis(m: Manifest) -> bool:
 
 
 def draw(m: Manifest, build_dir: Path, executor=None, described: list | None = None,
-         ) -> tuple[list, Drawing]:
+         ) -> tuple[list, Drawing, list]:
     """The figures of manifest `m`'s report, described from the stage results in `build_dir`
     ((name, caption, plot, data note) each), and their drawing started (:func:`_start`, on
     `executor`, a :class:`concurrent.futures.Executor`, where given).
@@ -70,6 +70,9 @@ def draw(m: Manifest, build_dir: Path, executor=None, described: list | None = N
         (name, caption, plot, data note) per figure.
     drawing : Drawing
         The drawing started.
+    tracked : list of TrackedMode
+        The monitoring campaign's tracked modes (:func:`monitored`; none for others), which
+        the report's Monitoring section lists.
 
     Raises
     ------
@@ -82,7 +85,7 @@ def draw(m: Manifest, build_dir: Path, executor=None, described: list | None = N
     if tracked:
         described = list(described) + [_monitoring_figure(tracked)]
     return described, _start([d[2] for d in described], Path(build_dir) / FIGURE_CACHE,
-                             executor)
+                             executor), tracked
 
 
 def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
