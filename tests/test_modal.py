@@ -214,6 +214,67 @@ def test_references_with_partly_shared_responses_and_with_none():
     assert all(m.reference in ("hammer3", "hammer5") and len(m.shape) == 3 for m in res.modes)
 
 
+def test_poly_reference_poles_of_an_exact_mimo_set():
+    """pLSCF on nearly noise-free FRFs (SNR 1e6) of two references: the two modes 0.2 % apart (a tenth of their
+    half-power bandwidths) are both poles of the diagram, f_n within 1e-6 and zeta within 1e-4
+    of the truth, with residues over the 16 FRFs whose MAC with the true residues (shape times
+    participation) is within 1e-4 of 1 (the rational model in z approximates the FRFs' partial
+    fractions in s: 2e-5 at orders 8 to 20, the common-denominator LSCF's 2e-5 to 8e-5 at
+    orders 12 to 20); a set of one reference, or a matrix with a hole, is not a grid."""
+    from pipeline.modal import plscf
+
+    case = SetCase("exact", ((30.0, 0.010), (30.06, 0.010)), 8, 1e6, f_lo_hz=25.0,
+                   f_hi_hz=36.0, step_hz=0.01, refs=(1, 6))
+    recs = h1_records(case, 1)
+    fs = frf_set(recs)
+    g = plscf.grid(fs)
+    assert g.n_i == 2 and not g.transposed and g.rows[3, 1] == 11
+    top = plscf.poles(fs, 12, g)[-1]
+    assert top[0].order == 12
+    true = shapes(8, 2)
+    for (fn, zeta), s in zip(case.modes, true):
+        p = min(top, key=lambda p: abs(p.fn_hz - fn))
+        assert p.fn_hz == pytest.approx(fn, rel=1e-6) and p.zeta == pytest.approx(zeta, rel=1e-4)
+        assert p.code == "s" and mac(p.shape, np.concatenate([s * s[1], s * s[6]])) > 1 - 1e-4
+    assert plscf.grid(frf_set(recs[:8])) is None          # one reference
+    assert plscf.grid(frf_set(recs[:-1])) is None         # response 8 lacks reference 2
+
+
+def test_a_common_denominator_that_runs_two_poles_together_answers(monkeypatch):
+    """The same sets through the common-denominator LSCF (the grid withheld): one mode between
+    the two, as the poly-reference test's docstring says, and no traceback where the global fit
+    ran two poles together (these draws raised numpy's LinAlgError from a singular Gram matrix,
+    in the batched residue solve and in the covariance)."""
+    from pipeline.bench.modal import CASES
+    from pipeline.modal import analysis
+
+    monkeypatch.setattr(analysis.plscf, "grid", lambda fs: None)
+    case = next(c for c in CASES if c.name == "16frf-2ref-pair-0.2pct")
+    for seed in (5002, 5027):
+        res = modal_analysis(frf_set(h1_records(case, seed)))
+        assert len(res.modes) == 1 and "poly-reference" not in res.selection
+
+
+@pytest.mark.slow
+def test_two_references_separate_modes_one_reference_cannot():
+    """Two modes 0.2 % apart, real shapes, SNR 100, two references (the bench's case): the
+    common denominator finds one mode between them in every draw (60 of 60 in a trial), the
+    poly-reference diagram both, with intervals holding the truth: 30 draws, f_n and zeta of
+    both modes, 120 intervals, at least 105 hold it (95 % intervals miss 6 on average; 15 or
+    more misses happen by chance once in 1,000)."""
+    from pipeline.bench.modal import CASES
+
+    case = next(c for c in CASES if c.name == "16frf-2ref-pair-0.2pct")
+    held = 0
+    for seed in range(30):
+        res = modal_analysis(frf_set(h1_records(case, 700 + seed)))
+        assert len(res.modes) == 2 and "poly-reference LSCF over the 2 references" in \
+            res.selection
+        for m, (fn, zeta) in zip(res.modes, case.modes):
+            held += sum(_covers(m, fn, zeta))
+    assert held >= 105, held
+
+
 def test_a_roving_hammer_set_gives_its_shapes_over_the_excitation_points():
     """One accelerometer, the hammer at six points: by reciprocity the FRF from the hammer at j
     to the accelerometer is that from j's accelerometer to a hammer there, so the shapes are

@@ -92,6 +92,12 @@ CASES = (
     # MIMO: 8 responses against two references, the shapes combined over both
     SetCase("16frf-2ref-pair-30-33hz", ((30.0, 0.010), (33.0, 0.012), (61.0, 0.008)), 8, 100.0,
             refs=(2, 6)),
+    # two references tell apart what one cannot: modes 0.2 % apart (a tenth of their
+    # half-power bandwidths, 6 lines), and a complex pair 0.5 % apart at MPC 0.3
+    SetCase("16frf-2ref-pair-0.2pct", ((30.0, 0.010), (30.06, 0.010)), 8, 100.0,
+            f_lo_hz=25.0, f_hi_hz=36.0, step_hz=0.01, refs=(1, 6)),
+    SetCase("16frf-2ref-complex-pair-0.5pct", ((30.0, 0.010), (30.15, 0.012)), 8, 100.0,
+            f_lo_hz=25.0, f_hi_hz=36.0, step_hz=0.01, phase=2.5, refs=(1, 6)),
     # a close complex pair: 0.6 % apart (a third of the half-power bandwidths), MPC 0.3-0.4
     SetCase("6frf-complex-pair-0.6pct", ((30.0, 0.010), (30.18, 0.012)), 6, 50.0,
             f_lo_hz=25.0, f_hi_hz=36.0, step_hz=0.01, phase=2.5),

@@ -19,7 +19,7 @@ from scipy.ndimage import uniform_filter1d
 
 from pipeline import poles
 from pipeline.errors import InputError
-from pipeline.modal import lscf
+from pipeline.modal import lscf, plscf
 from pipeline.modal.frfset import FRFSet
 from pipeline.modal.globalfit import fit_set, line_weights, natural
 from pipeline.modal.leakage import ModeCorrection, window_correction
@@ -449,13 +449,17 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         sub = replace(sub, responses=sub.references, references=sub.responses)
     if n_modes is not None and 2 * n_modes > max_order:
         max_order = 2 * n_modes + 10
-    diagram = lscf.poles(sub, max_order)
+    matrix = plscf.grid(sub)  # every response against every one of several references
+    diagram = plscf.poles(sub, max_order, matrix) if matrix else lscf.poles(sub, max_order)
     weights = line_weights(sub)  # the lines' weights, once for every fit of the set
     clusters, fit, evidence = _chosen(sub, diagram, n_modes, picks, weights)
     fit, leak = _tails(sub, fit, weights)
     fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
-        (f"; {roving}" if roving else "") + _moved(clusters, fit)
+        (f"; {roving}" if roving else "") + _moved(clusters, fit) + \
+        (f"; the diagram's poles by poly-reference LSCF over the {matrix.n_i} "
+         f"{'responses' if matrix.transposed else 'references'} (every response against each "
+         "reference)" if matrix else "")
     refs: dict[tuple, list[int]] = {}
     for o, ch in enumerate(sub.references):
         refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)

@@ -301,7 +301,11 @@ def _scaled_solve(gram: np.ndarray, norm: np.ndarray, rhs: np.ndarray,
     `norm`); for the FRFs `ill` (condition above GRAM_COND_MAX) through the pseudo-inverse,
     which keeps to the columns' numerically determined span."""
     scaled = rhs / norm[:, :, None]
-    out = np.linalg.solve(gram, scaled)
+    out = np.empty_like(scaled)
+    # the others by LU: a singular one among them (two poles the fit ran together) would make
+    # the batched solve raise for all
+    good = np.setdiff1d(np.arange(gram.shape[0]), ill)
+    out[good] = np.linalg.solve(gram[good], scaled[good])
     for f in ill:
         out[f] = np.linalg.pinv(gram[f], rcond=1e-13) @ scaled[f]
     return out / norm[:, :, None]
@@ -628,8 +632,13 @@ def fit_set(fs: FRFSet, lam0: np.ndarray, *, max_iter: int = 60,
                   f"structure the model misses; intervals widened x{inflate:.2f}")
     info, _ = fit.normal()
     scale = chi2 * vif * inflate ** 2
-    lam_cov = np.linalg.inv(info) * scale
-    ata_inv = np.linalg.inv(fit.gram)                                 # (n_frf, p, p)
+    try:
+        lam_cov = np.linalg.inv(info) * scale
+        ata_inv = np.linalg.inv(fit.gram)                             # (n_frf, p, p)
+    except np.linalg.LinAlgError:
+        raise InputError("the fitted poles at " + ", ".join(
+            f"{f:.5g} Hz" for f in np.abs(lam) / (2 * np.pi)) + " leave the model's columns "
+            "dependent (two poles run together): the set does not determine them") from None
     # d theta / d p = -(A^T A)^-1 A^T dm (A weighted, dm the model derivative)
     sens = -ata_inv @ fit.a_t_dm
     theta_cov = ata_inv * scale + sens @ lam_cov @ np.transpose(sens, (0, 2, 1))

@@ -102,8 +102,23 @@ def _row_medians(x: np.ndarray) -> np.ndarray:
     return srt[:, n // 2] if n % 2 else (srt[:, n // 2 - 1] + srt[:, n // 2]) / 2
 
 
-def _block(c: np.ndarray, n: int, n_max: int) -> np.ndarray:
-    """The (n+1) x (n+1) Toeplitz block [c(k - j)] of sums over m = -n_max..n_max."""
+def toeplitz(c: np.ndarray, n: int, n_max: int) -> np.ndarray:
+    """The (n+1) x (n+1) Toeplitz block [c(k - j)] of sums over m = -n_max..n_max.
+
+    Parameters
+    ----------
+    c : ndarray, shape (..., 2 n_max + 1)
+        The sums, m = -n_max..n_max along the last axis.
+    n : int
+        The block's order (n <= n_max).
+    n_max : int
+        The highest order the sums hold.
+
+    Returns
+    -------
+    ndarray, shape (..., n + 1, n + 1)
+        Element [j, k] is c(k - j).
+    """
     j = np.arange(n + 1)
     return c[..., (j[None, :] - j[:, None]) + n_max]
 
@@ -139,9 +154,9 @@ def poles(fs: FRFSet, n_max: int) -> list[list[Pole]]:
     f_hi = float(fs.freq_hz[-1])
     dt = 1.0 / (2.0 * f_hi * 1.05)  # the top line at 0.95 pi: its poles apart from their conjugates
     r, s, t, weight = _toeplitz_sums(fs, n_max, dt)
-    R = _block(r, n_max, n_max)
-    S = -_block(s, n_max, n_max)                               # (n_frf, n+1, n+1)
-    T = _block(t, n_max, n_max)
+    R = toeplitz(r, n_max, n_max)
+    S = -toeplitz(s, n_max, n_max)                               # (n_frf, n+1, n+1)
+    T = toeplitz(t, n_max, n_max)
     # R's entries are sums of n_f terms of unit modulus, exact to about sqrt(n_f) eps of its
     # diagonal; its eigenvalues below that (a band covering a short arc of the unit circle, at
     # high orders) are rounding, which an LU solve meets as noise and a Cholesky factor as a
@@ -203,17 +218,61 @@ def _order_poles(n: int, z, lam, beta, band_hz, before):
     """The poles of order `n` in the band with 0 < zeta < MAX_ZETA, each with its shape (the
     numerators at its z) and its stability code against the order `before`: (poles, this
     order's (fn, zeta, shapes) for the next)."""
+    keep, fn, zeta = in_band(lam, band_hz)
+    shapes = beta @ (z[keep, None] ** np.arange(n + 1)).T    # N_o(z_p), up to scale
+    return coded(n, fn, zeta, shapes, before)
+
+
+def in_band(lam: np.ndarray, band_hz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Which of the poles lie in the band with 0 < zeta < MAX_ZETA and positive imaginary part.
+
+    Parameters
+    ----------
+    lam : ndarray of complex
+        Poles, rad/s.
+    band_hz : (float, float)
+        The band, Hz.
+
+    Returns
+    -------
+    keep : ndarray of int
+        Their indices.
+    fn_hz, zeta : ndarray
+        Their frequencies (Hz) and damping ratios.
+    """
     wn = np.abs(lam)
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = -lam.real / wn
     fn = wn / (2 * np.pi)
     keep = np.flatnonzero((lam.imag > 0) & (wn != 0) & (zeta > 0) & (zeta < MAX_ZETA) &
                           (band_hz[0] <= fn) & (fn <= band_hz[1]))
-    shapes = beta @ (z[keep, None] ** np.arange(n + 1)).T    # N_o(z_p), up to scale
-    f_now, z_now = fn[keep], zeta[keep]
-    codes = _stability(f_now, z_now, shapes, before)
-    return ([Pole(n, float(f_now[i]), float(z_now[i]), codes[i], shapes[:, i])
-             for i in range(keep.size)], (f_now, z_now, shapes))
+    return keep, fn[keep], zeta[keep]
+
+
+def coded(n: int, fn: np.ndarray, zeta: np.ndarray, shapes: np.ndarray, before):
+    """The poles of one order with their stability codes against the order before.
+
+    Parameters
+    ----------
+    n : int
+        The order (its label in the diagram).
+    fn, zeta : ndarray
+        The poles' frequencies (Hz) and damping ratios.
+    shapes : ndarray of complex, shape (n_frf, n_poles)
+        Their shapes over the FRFs.
+    before : tuple or None
+        The order before's (fn, zeta, shapes); None for the first.
+
+    Returns
+    -------
+    poles : list of Pole
+        The order's poles.
+    this : tuple
+        This order's (fn, zeta, shapes), for the next.
+    """
+    codes = _stability(fn, zeta, shapes, before)
+    return ([Pole(n, float(fn[i]), float(zeta[i]), codes[i], shapes[:, i])
+             for i in range(fn.size)], (fn, zeta, shapes))
 
 
 def _roots(a: np.ndarray) -> np.ndarray:
