@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -252,3 +254,30 @@ def test_damping_of_a_decay_file_needs_no_method():
     out = _run("damping", str(decay))
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith(f"{decay}: log-decrement")
+
+
+def test_a_stage_runs_the_numerical_libraries_on_one_thread():
+    """Started with the libraries' default threads (one per core: no thread variable set), a
+    stage's estimator runs with every BLAS / OpenMP pool at one thread, numpy's loaded before
+    the stage and scipy's loaded by it: the default was 2.5 x slower on this 2-CPU host idle
+    and 4.6 x with both cores busy (`make bench`'s modal_threads.csv)."""
+    spy = ("import json, sys\n"
+           "from threadpoolctl import threadpool_info\n"
+           "import pipeline.modal.analysis as a\n"
+           "seen, original = [], a.modal_analysis\n"
+           "def spied(*args, **kw):\n"
+           "    seen.extend((i['filepath'], i['num_threads']) for i in threadpool_info())\n"
+           "    return original(*args, **kw)\n"
+           "a.modal_analysis = spied\n"
+           "from pipeline.cli import main\n"
+           "status = main(['modal', sys.argv[1], '-o', sys.argv[2]])\n"
+           "print(json.dumps([status, seen]))\n")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run([sys.executable, "-c", spy, str(ROOT / "raw/6.3/roving_modes1-3.uff"),
+                              str(Path(tmp) / "modes.txt")], capture_output=True, text=True,
+                             cwd=ROOT, env=env)
+    assert out.returncode == 0, out.stderr
+    status, seen = json.loads(out.stdout)
+    assert status == 0 and len({f for f, _ in seen}) >= 2 and {n for _, n in seen} == {1}, seen

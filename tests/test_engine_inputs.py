@@ -105,3 +105,17 @@ def test_the_engine_starts_no_thread_of_its_own():
     for path in sorted((ROOT / "pipeline/campaign").glob("*.py")):
         text = path.read_text(encoding="utf-8")
         assert "threading" not in text and "Thread(" not in text, path.name
+
+
+def test_a_task_runs_the_numerical_libraries_on_one_thread(monkeypatch):
+    """A task reduces its jobs with every BLAS / OpenMP pool at one thread, on a Dask worker
+    (whose threads would each start one per core) as in the local pool's workers."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from pipeline.campaign import pool
+
+    monkeypatch.setattr(pool, "reduce_job",
+                        lambda job: {i["num_threads"] for i in threadpool_info()})
+    with threadpool_limits(limits=2):
+        assert pool.reduce_jobs([None]) == [{1}]
+        assert {i["num_threads"] for i in threadpool_info()} == {2}  # restored after the task

@@ -87,7 +87,8 @@ def accuracy(out: Path) -> None:
 
 def modal(out: Path) -> None:
     """The modal part: the FRF-set analysis's accuracy, selection and speed beside sdypy-EMA
-    (``modal.csv``, ``modal_speed.csv``).
+    (``modal.csv``, ``modal_speed.csv``), and with and without a thread limit on a loaded
+    machine (``modal_threads.csv``).
 
     Parameters
     ----------
@@ -106,6 +107,8 @@ def modal(out: Path) -> None:
     (out / "modal.csv").write_text(_csv(rows, mb.COLUMNS), encoding="utf-8")
     (out / "modal_speed.csv").write_text(_csv(mb.speed(with_ema=with_ema), mb.SPEED_COLUMNS),
                                          encoding="utf-8")
+    (out / "modal_threads.csv").write_text(_csv(mb.threads(), mb.THREAD_COLUMNS),
+                                           encoding="utf-8")
 
 
 def chain(out: Path) -> None:
@@ -358,6 +361,10 @@ this pipeline (automatic choice and global fit) against sdypy-EMA's LSCF + LSFD 
 and 60 (the modes picked nearest the true frequencies, which this pipeline is not told), wall
 time (each tool's fastest call over rounds that call every tool once, so that a slow spell of
 the machine slows them alike) and each one's largest relative error. See `pipeline/bench/modal.py`.
+`modal_threads.csv`: the same set analysed in a fresh interpreter with the numerical libraries'
+default threads (one per core) and with one (as `pipeline`'s stages and the campaign's workers
+run), on this machine idle and with every core kept busy by another process; target: one
+thread at most 5 % slower than the default, idle or loaded.
 
 ## chain.csv, chain_speed.csv
 

@@ -450,3 +450,73 @@ def _speed_row(tool, how, n_frf, fs, wall, fn, zeta, truth) -> dict:
     return {"tool": tool, "how": how, "n_frf": str(n_frf), "lines": str(fs.freq_hz.size),
             "wall_s": f"{wall:.4g}", "fn_max_rel_error": errs[0], "zeta_max_rel_error": errs[1],
             "modes_found": str(fn.size)}
+
+
+THREAD_COLUMNS = ["load", "threads", "wall_s", "over_one_thread", "target"]
+#: One set of 100 FRFs x 2,000 lines analysed in a fresh interpreter, its fastest of 5 calls:
+#: argv[1] "one" limits the numerical libraries to one thread as ``pipeline`` does (its
+#: stages, and the campaign's workers); "default" leaves them at theirs (one per core).
+THREADS_SNIPPET = """
+import sys, time
+from threadpoolctl import threadpool_limits
+from pipeline.bench.modal import CASES, SetCase, h1_records
+from pipeline.modal.analysis import modal_analysis
+from pipeline.modal.frfset import frf_set
+fs = frf_set(h1_records(SetCase("threads", CASES[0].modes, 100, 100.0, f_lo_hz=0.0275,
+                                step_hz=0.0275), 1))
+def fastest():
+    walls = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        modal_analysis(fs, (20.0, 74.9))
+        walls.append(time.perf_counter() - t0)
+    return min(walls)
+modal_analysis(fs, (20.0, 74.9))
+if sys.argv[1] == "one":
+    with threadpool_limits(limits=1):
+        print(fastest())
+else:
+    print(fastest())
+"""
+
+
+def threads() -> list[dict]:
+    """The same set's analysis with the libraries' default threads and with one, on this
+    machine idle and with every core kept busy by another process (a spinning loop each, as
+    another tenant's load), rows of :data:`THREAD_COLUMNS`.
+
+    Returns
+    -------
+    list of dict
+        Rows of ``modal_threads.csv``.
+    """
+    import os
+    import subprocess
+    import sys
+
+    from pipeline.bench.engine import dies_with_parent
+
+    default_env = {k: v for k, v in os.environ.items()
+                   if k not in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    rows = []
+    for load in (0, os.cpu_count() or 1):
+        spinners = [subprocess.Popen(dies_with_parent([sys.executable, "-c",
+                                                       "while True: pass"]))
+                    for _ in range(load)]
+        try:
+            walls = {how: float(subprocess.run(
+                [sys.executable, "-c", THREADS_SNIPPET, how], env=default_env, check=True,
+                capture_output=True, text=True).stdout) for how in ("default", "one")}
+        finally:
+            for p in spinners:
+                p.kill()
+                p.wait()
+        for how, wall in walls.items():
+            rows.append({"load": f"{load} busy process(es)" if load else "idle",
+                         "threads": "the libraries' default" if how == "default" else
+                         "one (pipeline's stages and workers)", "wall_s": f"{wall:.4g}",
+                         "over_one_thread": f"{wall / walls['one']:.2f}",
+                         "target": "" if how == "default" else
+                         "PASS" if walls["one"] <= walls["default"] * 1.05 else
+                         "FAIL (one thread slower than the default)"})
+    return rows

@@ -14,6 +14,8 @@ from concurrent.futures import FIRST_COMPLETED, CancelledError, Executor, Future
 from concurrent.futures.process import BrokenProcessPool
 from typing import Iterable, Iterator
 
+from threadpoolctl import threadpool_limits
+
 from pipeline.campaign.jobs import Job, Outcome, reduce_job
 from pipeline.errors import InputError
 
@@ -42,7 +44,8 @@ def reduce_jobs(task: list[Job]) -> list[Outcome]:
     list of Outcome
         Their outcomes, in order.
     """
-    return [reduce_job(job) for job in task]
+    with threadpool_limits(limits=1):  # a Dask worker's threads each with one BLAS thread
+        return [reduce_job(job) for job in task]
 
 
 def _batches(pending: Iterable[Job], size: int) -> Iterator[list[Job]]:
@@ -83,8 +86,6 @@ def die_with_parent(parent: int | None = None) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # 1: PR_SET_PDEATHSIG
         if os.getppid() != (parent if parent is not None else os.getppid()):
             os._exit(1)  # the engine died before the call
-    from threadpoolctl import threadpool_limits
-
     threadpool_limits(limits=1)
 
 

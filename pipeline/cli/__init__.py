@@ -6,11 +6,17 @@ Bad input ends with exit status 2 and one line on stderr, ``error: <file>: <what
 
 from __future__ import annotations
 
+import os
 import sys
+
+from threadpoolctl import threadpool_limits
 
 from pipeline.errors import InputError, located
 
 EXIT_INPUT = 2
+#: The stages' problems are small: one BLAS / OpenMP thread per process is faster than the
+#: libraries' default of one per core, and far faster on a loaded machine (docs/bench.md).
+ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,7 +41,9 @@ def main(argv: list[str] | None = None) -> int:
                 args.func.__name__ not in ("cmd_damping", "cmd_modes"):
             raise InputError(f"pipeline {args.stage} takes one --dataset; a list or all is for "
                              "damping and modes")
-        status = args.func(args)
+        os.environ.update(ONE_THREAD)  # for the libraries a stage loads later (scipy's BLAS)
+        with threadpool_limits(limits=1):  # for those loaded already (numpy's)
+            status = args.func(args)
     except InputError as err:
         manifest, key = getattr(args, "manifest", None), getattr(args, "recording", None)
         # a campaign's stage reads an intermediate file: name the manifest entry instead
