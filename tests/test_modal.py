@@ -382,25 +382,23 @@ def test_a_strong_mode_beyond_the_band_is_fitted_as_a_pole_there():
     shapes 72 %. The tail is now a pole beyond the lines where the likelihood-ratio test keeps
     it (fitted at the strong mode's frequency, listed in the JSON, not among the modes): over
     40 draws the weak mode's f_n and zeta cover (at least 34 of 40 each: at 95 %, fewer happen
-    in 1.4 % of runs; the bench: 93.8 / 93.6 %). A draw or two is refused, as before: a column
-    of the diagram at the band's top, the strong mode's tail, chosen as a mode and moved beyond
-    the lines by the fit (3.4 % of the bench's draws; counted here as misses)."""
+    in 1.4 % of runs; the bench: 96.4 / 95.6 %). Where the fit of the chosen columns fails (a
+    column at the band's low end that the fit ran off with, in draw 2031 as in 3.4 % of the
+    bench's draws, which refused the band) that column is left out, by name, and the band
+    answered."""
     case = SetCase("beyond", ((30.0, 0.010), (46.0, 0.010)), 8, 100.0, f_lo_hz=25.0,
                    f_hi_hz=42.0, step_hz=0.01, scale=(0.05, 1.0))
-    hits, refused = np.zeros(2), 0
+    hits = np.zeros(2)
     for seed in range(40):
-        try:
-            res = modal_analysis(frf_set(h1_records(case, 2000 + seed)))
-        except InputError as err:
-            assert "left the band" in err.message
-            refused += 1
-            continue
+        res = modal_analysis(frf_set(h1_records(case, 2000 + seed)))
         [m] = res.modes
         hits += _covers(m, 30.0, 0.010)
         [beyond] = res.to_dict()["poles_beyond_band"]
         assert beyond["fn_hz"] == pytest.approx(46.0, rel=1e-3)
         assert "fitted as a pole beyond its lines at" in res.selection
-    assert refused <= 3 and hits.min() >= 34, (refused, hits)
+        assert ("Hz left out: the global fit of every chosen column failed with it (the fitted "
+                "pole" in res.selection) == (seed == 31)
+    assert hits.min() >= 34, hits
 
 
 def test_the_evidence_names_where_the_fit_put_a_mode_its_column_did_not_say():

@@ -384,6 +384,30 @@ def _noise_text(sub: FRFSet, fit) -> str:
     return noise
 
 
+def _without_one(sub: FRFSet, clusters: list, weights, picks, failure: InputError):
+    """The global fit of the chosen columns but one, where the fit of all of them failed (a
+    pole left the band, or ran off damped): the column nearest an end of the band first, never
+    one the analyst kept. Beside a strong mode above a 25-42 Hz band, a column at 25.2 Hz was
+    chosen in 3.4 % of the bench's draws and the fit ran off with it (to 155 or 309 Hz), which
+    refused the band; without it the weak mode is fitted and the strong one's tail is tested
+    as a pole beyond the lines (:func:`_tails`).
+    Returns (clusters, fit, evidence); raises `failure` (the fit of all) where none succeeds."""
+    lo, hi = float(sub.freq_hz[0]), float(sub.freq_hz[-1])
+    order = sorted(range(len(clusters)),
+                   key=lambda k: min(clusters[k].fn_hz - lo, hi - clusters[k].fn_hz))
+    for k in order:
+        if picks is not None and picks.kept(clusters[k].fn_hz):
+            continue
+        rest = clusters[:k] + clusters[k + 1:]
+        try:
+            fit = fit_set(sub, np.array([c.start.lam for c in rest]), weights=weights)
+        except InputError:
+            continue
+        return rest, fit, (f"; the column at {clusters[k].fn_hz:.5g} Hz left out: the global "
+                           f"fit of every chosen column failed with it ({failure.message})")
+    raise failure
+
+
 def _chosen(sub: FRFSet, diagram: list, n_modes: int | None, picks, weights):
     """The modes of the diagram (:func:`pipeline.modal.lscf.select`, with the analyst's
     `picks` on top) and their global fit, with the modes the likelihood-ratio test adds where
@@ -392,7 +416,13 @@ def _chosen(sub: FRFSet, diagram: list, n_modes: int | None, picks, weights):
     if picks is not None:
         clusters, others, note = lscf.picked(diagram, clusters, others, picks)
         evidence += f"; {note}" if note else ""
-    fit = fit_set(sub, np.array([c.start.lam for c in clusters]), weights=weights)
+    try:
+        fit = fit_set(sub, np.array([c.start.lam for c in clusters]), weights=weights)
+    except InputError as err:
+        if n_modes is not None or len(clusters) < 2:
+            raise
+        clusters, fit, note = _without_one(sub, clusters, weights, picks, err)
+        evidence += note
     if n_modes is None:  # a weak mode first: leak terms near its side would hide it
         clusters, fit, evidence = _add_missed(sub, clusters, fit, others, evidence, weights,
                                               picks)
