@@ -12,6 +12,7 @@ import re
 import shutil
 import subprocess
 
+import numpy as np
 import pytest
 
 from conftest import ROOT
@@ -122,6 +123,56 @@ def test_a_screenshot_of_each_section(report, tmp_path):
         part.save(ARTIFACTS / f"{name}.png")
         lo, hi = part.getextrema()
         assert hi - lo > 100, f"section {name} is blank in the browser"
+
+
+#: run on load: the first animated figure's moving nodes at the cycle's start and a quarter on
+ANIMATION_PROBE = """<script>
+window.addEventListener('load', () => {
+  const svg = document.querySelector('svg');
+  svg.pauseAnimations();
+  const nodes = () => [...svg.querySelectorAll('circle.node')].map(
+    c => [c.cx.animVal.value, c.cy.animVal.value]);
+  const seen = {animations: svg.querySelectorAll('animate').length};
+  // the animated values are sampled at the next frame after a seek: read them a little later
+  const step = (times, names) => {
+    if (!times.length) {
+      const out = document.createElement('pre'); out.id = 'probe';
+      out.textContent = JSON.stringify(seen); document.body.appendChild(out); return;
+    }
+    svg.setCurrentTime(times[0]);
+    setTimeout(() => { seen[names[0]] = nodes(); step(times.slice(1), names.slice(1)); }, 100);
+  };
+  step([0, CYCLE / 4, CYCLE], ['start', 'quarter', 'whole']);
+});
+</script>"""
+
+
+@pytest.mark.slow
+def test_the_report_s_mode_shapes_move_on_the_y_structure_in_chromium(tmp_path):
+    """The roving test's figure of Table 6-3 moving on the Y-structure's geometry, as the
+    report shows it, played by Chromium's SMIL engine: a quarter cycle on, measured nodes have
+    moved (by more than 5 px), the unmeasured ones have not, and a whole cycle brings every
+    node back."""
+    from pipeline.plots.animated import CYCLE_S
+
+    svg = (ROOT / "reports/figures/rec_6_3-ystructure-roving_uncontrolled_modes1_3_moving.svg"
+           ).read_text(encoding="utf-8")
+    assert ("rec_6_3-ystructure-roving_uncontrolled_modes1_3_moving.svg" in
+            (ROOT / "reports/report.md").read_text(encoding="utf-8"))
+    page = ("<!DOCTYPE html><html><body>" + svg + "</body></html>")
+    path = tmp_path / "moving.html"
+    path.write_text(page.replace("</body>", ANIMATION_PROBE.replace("CYCLE", str(CYCLE_S)) +
+                                 "</body>"), encoding="utf-8")
+    dom = _chromium(tmp_path, "--window-size=800,1000", "--virtual-time-budget=5000",
+                    "--dump-dom", path.as_uri())
+    found = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
+    assert found, "the probe did not run: " + dom[-500:]
+    seen = json.loads(html.unescape(found.group(1)))
+    start, quarter, whole = (np.array(seen[k]) for k in ("start", "quarter", "whole"))
+    moved = np.hypot(*(quarter - start).T)
+    assert seen["animations"] > 0 and moved.max() > 5.0
+    assert np.count_nonzero(moved < 1e-6) >= 1            # the nodes without a measurement
+    assert np.allclose(whole, start, atol=0.01)
 
 
 #: what a reader of a campaign's report should never see (issue 35): doubled percent signs,

@@ -160,3 +160,107 @@ def test_the_modal_command_writes_the_geometry_with_the_shapes(tmp_path):
     shape = written.read_sets(types.index(55))
     assert set(int(n) for n in shape["node_nums"]) <= nodes
     assert geometry.read(out).nodes.tolist() == sorted(nodes)
+
+
+def _plate(phase_deg: float = 0.0) -> tuple[dict, list[dict]]:
+    """A 3 x 3 plate in the xy plane, measured out of plane (z) at 8 of its nodes (node 9 not
+    measured, and on no line): the first bending mode, node 1 lagging by `phase_deg`."""
+    nodes = [{"node": 3 * r + c + 1, "x": 0.5 * c, "y": 0.5 * r, "z": 0.0}
+             for r in range(3) for c in range(3)]
+    lines = [[1, 2], [2, 3], [4, 5], [5, 6], [7, 8], [1, 4], [4, 7], [2, 5], [5, 8], [3, 6]]
+    shape = []
+    for n in nodes[:8]:
+        v = np.sin(np.pi * (n["x"] + 0.25)) * np.sin(np.pi * (n["y"] + 0.25))
+        if n["node"] == 1:
+            v = v * np.exp(-1j * np.radians(phase_deg))
+        shape.append({"node": n["node"], "dir": 3, "re": float(v.real), "im": float(v.imag),
+                      "direction_xyz": [0.0, 0.0, 1.0]})
+    return {"nodes": nodes, "lines": lines}, shape
+
+
+def test_an_animated_shape_moves_out_of_plane_with_each_point_s_phase():
+    """A plate's out-of-plane mode (which a view in the plate's plane draws as nothing) is drawn
+    in the axonometric view: each measured node's circle moves over the cycle's frames by
+    Re(shape exp(j phi)), node 1 lagging 90 degrees passes its extreme a quarter cycle later,
+    the node without a measurement (or a line) is marked and stays at rest; the same input
+    gives the same bytes."""
+    import xml.etree.ElementTree as ET
+
+    from pipeline.plots import animated_shapes
+    from pipeline.plots.animated import FRAMES
+
+    geometry, shape = _plate(90.0)
+    mode = {"fn_hz": 12.5, "zeta": 0.01, "mpc": 0.9, "shape": shape}
+    svg = animated_shapes(geometry, [mode, {**mode, "fn_hz": 13.0}], title="plate")
+    assert svg == animated_shapes(geometry, [mode, {**mode, "fn_hz": 13.0}], title="plate")
+    ns = {"s": "http://www.w3.org/2000/svg"}
+    root = ET.fromstring(svg)
+    circles = root.findall(".//s:circle", ns)
+    assert len(circles) == 2 * 9                               # every node, in both panels
+    by_node = {c.get("data-node"): c for c in circles[:9]}
+    assert by_node["9"].find("s:animate", ns) is None and by_node["9"].get("fill") == "#fff"
+
+    def cy(node: str) -> np.ndarray:
+        a = [x for x in by_node[node].findall("s:animate", ns) if x.get("attributeName") == "cy"]
+        return np.array([float(v) for v in a[0].get("values").split(";")])
+
+    one, five = cy("1"), cy("5")
+    assert one.size == FRAMES + 1 and one[0] == one[-1]
+    assert np.ptp(five) > 20                                   # out of plane: it moves on screen
+    # node 5 (in phase) at its extreme at frame 0; node 1 (lagging 90 deg) a quarter later
+    assert int(np.argmax(np.abs(five - five.mean()))) % (FRAMES // 2) == 0
+    assert int(np.argmax(np.abs(one - one.mean()))) % (FRAMES // 2) == FRAMES // 4
+    flat = animated_shapes(geometry, [{**mode, "shape": [dict(c, direction_xyz=[1.0, 0.0, 0.0])
+                                                         for c in shape]}])
+    # moving in its own plane, the plate is drawn in that plane: node 9 at rest at (x, y) max
+    c9 = [c for c in ET.fromstring(flat).findall(".//s:circle", ns) if c.get("data-node") == "9"]
+    c1 = [c for c in ET.fromstring(flat).findall(".//s:circle", ns) if c.get("data-node") == "1"]
+    assert float(c9[0].get("cx")) > float(c1[0].get("cx")) and \
+        float(c9[0].get("cy")) < float(c1[0].get("cy"))
+
+
+def test_a_plate_s_out_of_plane_mode_is_drawn_off_its_plane():
+    """The static view projected every shape onto the structure's own plane, so a plate's
+    out-of-plane mode drew its lines at rest only (issue 37's empty panels): drawn now in the
+    axonometric view, the moved lines leave the lines at rest by a tenth of the plate's size."""
+    from pipeline.plots import shape_on_geometry
+
+    geometry, shape = _plate()
+    shape = [dict(c, re_ci95=[0.99 * c["re"], 1.01 * c["re"]]) for c in shape]
+    fig = shape_on_geometry(geometry, shape)
+    lines = fig.axes[0].get_lines()
+    rest = [ln for ln in lines if ln.get_color() == "0.75"]
+    moved = [ln for ln in lines if ln.get_color() == "C1" and ln.get_linestyle() == "-"]
+    assert len(rest) == len(moved) == len(geometry["lines"])
+    shift = max(float(np.max(np.abs(m.get_ydata() - r.get_ydata()))) for m, r in zip(moved, rest))
+    assert shift > 0.05 * 1.0                     # the plate is 1 m across; peak moves 0.1 m
+    assert "axonometric" in fig.axes[0].get_xlabel()
+
+
+def test_the_modal_command_animates_the_shapes_or_refuses_before_writing(tmp_path, capsys):
+    """`--animate OUT.svg` writes the modes moving on the set's geometry beside the JSON; a set
+    without a geometry, or a file that is not .svg, is one error line with exit 2 and nothing
+    written."""
+    from pipeline.cli import main
+
+    moving, out = tmp_path / "moving.svg", tmp_path / "modes.json"
+    assert main(["modal", str(ROOT / "raw/6.3/roving_mode4.uff"), "--animate", str(moving),
+                 "-o", str(out)]) == 0
+    svg = moving.read_text(encoding="utf-8")
+    assert svg.startswith("<svg") and svg.count("<animate ") > 10 and out.exists()
+    from pipeline.bench.modal import SetCase, h1_records
+
+    bare = tmp_path / "bare.uff"  # an FRF set without nodes and trace lines
+    uffwrite.write(bare, [d for r in h1_records(SetCase("bare", ((30.0, 0.01),), 4, 100.0), 1)
+                          for d in uffwrite.frf_datasets(r.freq_hz, r.h, r.coherence,
+                                                         response=r.response,
+                                                         reference=r.reference, settings={})])
+    capsys.readouterr()
+    for target, why in ((tmp_path / "a.svg", "needs the test's geometry"),
+                        (tmp_path / "a.png", "must end in .svg")):
+        status = main(["modal", str(bare if why.startswith("needs") else
+                                    ROOT / "raw/6.3/roving_mode4.uff"),
+                       "--animate", str(target), "-o", str(tmp_path / "b.json")])
+        err = capsys.readouterr().err
+        assert status == 2 and err.startswith("error: ") and why in err and err.count("\n") == 1
+        assert not target.exists() and not (tmp_path / "b.json").exists()

@@ -52,6 +52,44 @@ def draw(path: str, function: str, *args, **kwargs) -> None:
     plots.save(fig, path)
 
 
+def animation(path: str | None, out: dict, named: str) -> bytes | None:
+    """The SVG of the result's modes moving on its geometry for ``--animate`` (None where not
+    asked), made before any output is written.
+
+    Parameters
+    ----------
+    path : str or None
+        The ``--animate`` file.
+    out : dict
+        The stage's JSON object (``geometry``, ``modes``).
+    named : str
+        The input files, for the error.
+
+    Returns
+    -------
+    bytes or None
+        The SVG.
+
+    Raises
+    ------
+    InputError
+        A file that is not .svg, or a result without a geometry or modes.
+    """
+    from pathlib import Path
+
+    from pipeline import plots
+
+    if path is None:
+        return None
+    if Path(path).suffix.lower() != ".svg":
+        raise InputError(f"--animate writes an animated SVG: {path} must end in .svg")
+    if out.get("geometry") is None:
+        raise InputError("--animate needs the test's geometry (nodes and trace lines: UFF "
+                         "15/2411 and 82 beside the data), and the files hold none", named)
+    return plots.animated_shapes(out["geometry"], out["modes"],
+                                 title=f"{len(out['modes'])} mode(s), moving")
+
+
 def plot_stage(args: argparse.Namespace, record, out: dict, params: dict | None = None) -> None:
     """Draw the stage's figure into ``--plot`` where it was given (the report's figure).
 

@@ -53,6 +53,13 @@ def _plot_arg(s) -> None:
                    "(.png, .svg or .pdf), as the report draws it")
 
 
+def _animate_arg(s) -> None:
+    """``--animate OUT.svg``: the modes moving on the test's geometry."""
+    s.add_argument("--animate", metavar="OUT.svg", help="also write the modes moving on the "
+                   "test's geometry (an animated SVG a browser plays; needs the files' nodes "
+                   "and trace lines)")
+
+
 def _manifest_args(s) -> None:
     """``--manifest``, ``--recording``, ``--dataset``, ``--json`` and ``-o``."""
     s.add_argument("--manifest", help="campaign manifest (raw/experiments.toml); with "
@@ -184,6 +191,7 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "
                    "synthesized FRFs (UFF 58), readable by other modal tools")
     _plot_arg(s)
+    _animate_arg(s)
     s.set_defaults(func=cmd_modal)
 
 
@@ -231,6 +239,7 @@ def _oma(sub, files: str) -> None:
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55), with "
                    "the geometry where the files have one")
     _plot_arg(s)
+    _animate_arg(s)
     s.set_defaults(func=cmd_oma)
 
 

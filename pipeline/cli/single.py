@@ -12,8 +12,10 @@ from pathlib import Path
 
 from pipeline import stages
 from pipeline.errors import InputError
-from pipeline.cli.common import (DAMPING_METHODS, DECAY_METHODS, ci_text, draw, emit,
-                                 experiment_of, pair, params_file, plot_stage, recording_of)
+from pipeline.cli.common import (DAMPING_METHODS, DECAY_METHODS, animation, ci_text, draw,
+                                 emit, experiment_of, pair, params_file, plot_stage,
+                                 recording_of)
+from pipeline.io.atomic import write_text
 
 
 # --- ingest --------------------------------------------------------------------------------------
@@ -365,8 +367,11 @@ def cmd_modal(args: argparse.Namespace) -> None:
         raise err.with_file(", ".join(args.inputs)) from None
     out, fs, res = stages.modal(args.inputs, band_hz=pair(args.band), n_modes=args.modes,
                                 max_order=args.max_order, picks=picks, against=args.against)
+    moving = animation(args.animate, out, ", ".join(args.inputs))
     if args.plot:
         draw(args.plot, "modal", fs.band(*res.band_hz), out)
+    if moving:
+        write_text(args.animate, moving.decode("utf-8"))
     if args.uff:
         _write_modal_uff(args.uff, fs, res)
     if args.json or args.output:
@@ -414,8 +419,11 @@ def cmd_oma(args: argparse.Namespace) -> None:
     out, res = stages.oma(args.inputs, channels=args.channels, band_hz=pair(args.band),
                           n_modes=args.modes, max_order=args.max_order,
                           block_rows=args.block_rows, n_blocks=args.blocks, picks=picks)
+    moving = animation(args.animate, out, named)
     if args.plot:
         draw(args.plot, "oma", out)
+    if moving:
+        write_text(args.animate, moving.decode("utf-8"))
     if args.uff:
         _write_shapes_uff(args.uff, res)
     if args.json or args.output:

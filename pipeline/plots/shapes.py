@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from pipeline.plots.animated import projection
 from pipeline.plots.base import _layout, _legend, _log_labels, _one
 
 
@@ -49,12 +50,6 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
     return fig
 
 
-def _plane(xyz: np.ndarray) -> tuple[int, int]:
-    """The two global axes along which a geometry extends most (its drawing plane)."""
-    order = np.argsort(-np.ptp(xyz, axis=0), kind="stable")
-    return tuple(sorted(int(i) for i in order[:2]))
-
-
 def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str = "",
                       sign: float = 1.0):
     """A measured mode shape on the test's geometry: the lines at rest (grey), the measured
@@ -78,30 +73,39 @@ def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str 
     nodes = [n["node"] for n in geometry["nodes"]]
     at = {n["node"]: np.array([n["x"], n["y"], n["z"]]) for n in geometry["nodes"]}
     xyz = np.array([at[n] for n in nodes])
-    i, j = _plane(xyz)
     moved = {n: np.zeros(3) for n in nodes}
     placed = [c for c in shape if c.get("direction_xyz") is not None and c["node"] in at]
+    # the structure's plane where it is flat and moves in it; else an axonometric view, so
+    # that a plate's out-of-plane mode is not drawn as nothing
+    P = projection(xyz, np.array([c["direction_xyz"] for c in placed], float).reshape(-1, 3))
     size = float(np.ptp(xyz, axis=0).max()) or 1.0
     peak = max((abs(c["re"]) for c in placed), default=0.0)
     scale = sign * 0.1 * size / (peak if peak > 0 else 1.0)
     for c in placed:
         moved[c["node"]] = moved[c["node"]] + scale * c["re"] * np.asarray(c["direction_xyz"])
     for a, b in geometry["lines"]:
-        ax.plot([at[a][i], at[b][i]], [at[a][j], at[b][j]], color="0.75", linewidth=1.0)
-        pa, pb = at[a] + moved[a], at[b] + moved[b]
-        ax.plot([pa[i], pb[i]], [pa[j], pb[j]], color="C1", linewidth=1.5)
+        ax.plot(*(np.array([at[a], at[b]]) @ P.T).T, color="0.75", linewidth=1.0)
+        ax.plot(*(np.array([at[a] + moved[a], at[b] + moved[b]]) @ P.T).T, color="C1",
+                linewidth=1.5)
     for c in placed:
         d = np.asarray(c["direction_xyz"])
-        lo, hi = (at[c["node"]] + scale * v * d for v in c["re_ci95"])
-        ax.plot([lo[i], hi[i]], [lo[j], hi[j]], color="k", linewidth=2.5, solid_capstyle="butt")
+        ends = np.array([at[c["node"]] + scale * v * d for v in c["re_ci95"]]) @ P.T
+        ax.plot(*ends.T, color="k", linewidth=2.5, solid_capstyle="butt")
     rest = [n for n in nodes if not any(c["node"] == n for c in placed)]
-    ax.plot([at[n][i] for n in rest], [at[n][j] for n in rest], "o", color="C1", mfc="w",
-            markersize=3.5, linestyle="none")
+    if rest:
+        ax.plot(*(np.array([at[n] for n in rest]) @ P.T).T, "o", color="C1", mfc="w",
+                markersize=3.5, linestyle="none")
     unit = geometry.get("length_unit", "m")
     unit = "m" if unit == "m" else "file units"
     ax.set_aspect("equal")
-    ax.set_xlabel(f"{'xyz'[i]} ({unit})")
-    ax.set_ylabel(f"{'xyz'[j]} ({unit})")
+    axes = [int(np.flatnonzero(row)[0]) for row in P if np.count_nonzero(row) == 1]
+    if len(axes) == 2:
+        ax.set_xlabel(f"{'xyz'[axes[0]]} ({unit})")
+        ax.set_ylabel(f"{'xyz'[axes[1]]} ({unit})")
+    else:
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_xlabel("axonometric view (out-of-plane components included)")
     if title:
         ax.set_title(title)
     _layout(fig, mine, title=bool(title), left=0.2, right=0.97, bottom=0.12)

@@ -51,7 +51,9 @@ def render(plot: _Plot) -> bytes:
         The SVG file.
     """
     with plots.style():
-        return plots.to_bytes(getattr(plots, plot.function)(*plot.args, **plot.kwargs), "svg")
+        drawn = getattr(plots, plot.function)(*plot.args, **plot.kwargs)
+        # an animated figure is its SVG already (:func:`pipeline.plots.animated_shapes`)
+        return drawn if isinstance(drawn, bytes) else plots.to_bytes(drawn, "svg")
 
 
 #: Below the build folder: each figure drawn, by the digest of what it is drawn from.

@@ -118,8 +118,10 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
             out += _shape_figures(m, r, build)
         for r in (r for r in exp.recordings if r.kind == "frf-set"):
             out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
+            out += _animated_figure(r, build, "Roving test", " (Table 6-3)")
         for r in (r for r in exp.recordings if r.kind == "ambient"):
             out.append(_set_figure(r, build, "Ambient test", " (Table 6-3)"))
+            out += _animated_figure(r, build, "Ambient test", " (Table 6-3)")
     return out + (_coupling_figures(coupled) if coupled else [])
 
 
@@ -332,6 +334,22 @@ def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str,
     fig = _Plot.of("modal", read_set([str(rec.path)]).band(*band), res,
                    title=f"{what}, {band[0]:g}-{band[1]:g} Hz")
     return _figure_name(rec.key), cap, fig, ""
+
+
+def _animated_figure(rec, build: Path, what: str, where: str = "") -> list:
+    """The modes of an FRF set's or an ambient test's result moving on the test's geometry
+    (:func:`pipeline.plots.animated_shapes`), where the result has a geometry; else none."""
+    res = _json(build / f"{rec.key}.json")
+    if res.get("geometry") is None or not res["modes"]:
+        return []
+    cap = (f"{what}: its modes moving on the test's geometry{where}, each measured point along "
+           "its direction with its own phase (a complex shape's points pass their extremes at "
+           "different times; the lines at rest in grey; open circles are nodes without a "
+           "measurement, at rest); animated in a browser, the first frame (the shapes' real "
+           "parts) elsewhere")
+    fig = _Plot.of("animated_shapes", res["geometry"], res["modes"],
+                   title=f"{what}: mode shapes moving")
+    return [(_figure_name(rec.key) + "_moving", cap, fig, "")]
 
 
 #: The generic report's figures of single recordings: at most this many, the flagged
