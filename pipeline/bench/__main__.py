@@ -357,8 +357,10 @@ the shapes' smallest MAC against the truth, and how often the automatic choice f
 the modes inside the band (`right_count`).
 Targets: RMS <= 1.2 sqrt(CRLB), |bias| <= 0.25 sqrt(CRLB), coverage 95 +/- 3 %, MAC >= 0.999,
 the right count on >= 98 % of the draws. `modal_speed.csv`: one set of 100 FRFs x 2,000 lines,
-this pipeline (automatic choice and global fit) against sdypy-EMA's LSCF + LSFD at orders 40
-and 60 (the modes picked nearest the true frequencies, which this pipeline is not told), wall
+this pipeline (automatic choice and global fit, and told the mode count) against sdypy-EMA's
+LSCF + LSFD at orders 60 (its README's), 40 (this pipeline's highest: equal model order), 20 and
+10 (near equal mode count; reported, the 5 x target is at 40 and 60) (the modes picked nearest
+the true frequencies, which this pipeline is not told), wall
 time (each tool's fastest call over rounds that call every tool once, so that a slow spell of
 the machine slows them alike) and each one's largest relative error. See `pipeline/bench/modal.py`.
 `modal_threads.csv`: the same set analysed in a fresh interpreter with the numerical libraries'

@@ -41,6 +41,9 @@ SPEED_COLUMNS = ["tool", "how", "n_frf", "lines", "wall_s", "fn_max_rel_error",
 #: The speed targets (the FRF-set issue): a set of 100 FRFs x 2,000 lines in under a second on one
 #: core, and at least 5 x faster than sdypy-EMA's LSCF + LSFD at equal or better accuracy.
 SPEED_TARGET_S, SPEED_TARGET_X = 1.0, 5.0
+#: sdypy-EMA's stabilisation sweeps: its README's order 60, this pipeline's 40 (equal model
+#: order), and 20 and 10, near the mode count (3 modes: 6 poles; its LSCF needs a few more)
+EMA_ORDERS = (10, 20, 40, 60)
 
 
 @dataclass(frozen=True)
@@ -384,9 +387,10 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
     truth = np.array(case.modes)
     rows = []
     modal_analysis(frf_set(h1_records(SetCase("warm", case.modes, 4, 100.0), 2)))  # warm-up
-    funs = {"ours": lambda: modal_analysis(fs, band)}
+    funs = {"ours": lambda: modal_analysis(fs, band),
+            "told": lambda: modal_analysis(fs, band, n_modes=len(case.modes))}
     if with_ema:
-        for order in (40, 60):
+        for order in EMA_ORDERS:
             funs[order] = (lambda order=order: _ema(fs.freq_hz, fs.g, band,
                                                     [m[0] for m in case.modes], order))
     walls, results = _fastest(funs)
@@ -398,7 +402,14 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
     ours = rows[0]
     ours["target"] = ("PASS" if walls["ours"] < SPEED_TARGET_S else "FAIL") + \
         f" (under {SPEED_TARGET_S:g} s)"
-    for order in (40, 60) if with_ema else ():
+    res = results["told"]  # at equal mode count: told it, as sdypy-EMA is told the frequencies
+    rows.append(_speed_row("pipeline modal", f"told the mode count (--modes {len(case.modes)}), "
+                           "global ML fit",
+                           n_frf, fs.band(*band), walls["told"],
+                           np.array([m.fn_hz for m in res.modes]),
+                           np.array([m.zeta for m in res.modes]), truth))
+    rows[-1]["target"] = ""
+    for order in EMA_ORDERS if with_ema else ():
         fn_e, z_e = results[order]
         how = f"order {order}" + (" (its README's)" if order == 60 else "")
         rows.append(_speed_row("sdypy-EMA LSCF + LSFD", f"{how}, poles picked nearest the "
@@ -409,8 +420,9 @@ def speed(n_frf: int = 100, step_hz: float = 0.0275, with_ema: bool = True) -> l
                    float(ours["zeta_max_rel_error"]) <= float(peer["zeta_max_rel_error"]) and
                    float(ours["fn_max_rel_error"]) <= float(peer["fn_max_rel_error"]))
         times = walls[order] / float(ours["wall_s"])
-        peer["target"] = (("PASS" if times >= SPEED_TARGET_X and as_good else "FAIL") +
-                          f" (the pipeline {times:.2f} x as fast, "
+        verdict = ("PASS" if times >= SPEED_TARGET_X and as_good else "FAIL") \
+            if order >= 40 else "reported, near equal mode count"  # the target: 40 and 60
+        peer["target"] = (f"{verdict} (the pipeline {times:.2f} x as fast, "
                           f"{'as accurate or more' if as_good else 'less accurate'})")
     return rows
 
