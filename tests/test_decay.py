@@ -57,12 +57,14 @@ def test_a_second_mode_is_filtered_out(rng):
 
 @pytest.mark.slow
 def test_interval_coverage(rng):
-    """60 seeded decays (zeta 0.0122): the 95 % interval covers at about its rate."""
+    """40 seeded decays (zeta 0.0122): the 95 % interval covers at about its rate, at least 34
+    of 40 (fewer happen in 0.34 % of runs at 95 %; `make bench`'s accuracy part measures the
+    rate over 500 draws)."""
     hits = 0
-    for _ in range(60):
+    for _ in range(40):
         r = log_decrement(_decay(rng, 0.0122, 1.38, noise=0.03))
         hits += r.zeta_ci95[0] <= 0.0122 <= r.zeta_ci95[1]
-    assert hits >= 51  # binomial error 2.8 % over 60: 85 % is 3.6 below 95 %
+    assert hits >= 34, hits
 
 
 def _released(rng, *, second=True, fs=1000.0, pre_s=0.5, length_s=8.0):
