@@ -378,3 +378,33 @@ def test_a_trial_pole_the_lines_hardly_see_does_not_break_the_modal_fit(tmp_path
     assert main(["frf", str(tmp_path / "run.uff"), "--input", "1:+Z", "--df", "0.25", "-o",
                  str(tmp_path / "set.uff")]) == 0
     assert main(["modal", str(tmp_path / "set.uff"), "--band", "10", "70", "--json"]) == 0
+
+
+def test_a_close_pair_whose_dampings_trade_off_in_the_simulation_is_flagged():
+    """Two modes 0.5 % apart through the chain (the bench's case, two references, 10 lines per
+    half-power band): their zeta correlate at about -0.87 over draws and the intervals from the
+    sets simulated through the chain covered 80-87 %; where the simulation shows them trading
+    off (|r| > 0.5) and overlap (closer than their half-power bandwidths' sum) the result is
+    flagged CLOSE PAIR, once per pair, and modes that do not are not (r from
+    :func:`pipeline.modal.leakage._coupled`: each mode's most correlated other)."""
+    from pipeline.modal.leakage import _coupled
+    from pipeline.stages.chain import _close_pairs
+
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal(24)
+    draws = np.zeros((24, 3, 2))
+    draws[:, 0, 1], draws[:, 1, 1] = a, -a + 0.3 * rng.standard_normal(24)
+    draws[:, 2, 1] = rng.standard_normal(24)
+    partner, r = _coupled(draws)
+    assert partner[:2] == [1, 0] and r[0] == r[1] < -0.9 and abs(r[2]) < 0.5
+    out = {"modes": [{"fn_hz": 20.0, "zeta": 0.02}, {"fn_hz": 20.1, "zeta": 0.02},
+                     {"fn_hz": 31.0, "zeta": 0.015}],
+           "chain": {"window": "hann", "modes": [
+               {"zeta_correlation": c, "zeta_correlated_with_mode": p + 1}
+               for c, p in zip(r, partner)]}}
+    [flag] = _close_pairs(out)
+    assert flag.startswith("CLOSE PAIR: the damping ratios of the modes at 20 and 20.1 Hz")
+    out["modes"][1]["fn_hz"] = 21.7  # beyond the two half-power bandwidths (0.8 + 0.87 Hz)
+    assert _close_pairs(out) == []
+    out["chain"]["modes"] = [{}, {}, {}]  # not simulated: nothing to say
+    assert _close_pairs(out) == []

@@ -72,6 +72,12 @@ class Case:
     second_mode : float
         A second mode's frequency, Hz (zeta 0.02, outside the band), in the structure (FRF
         cases; 0: none); decays always ring a second mode.
+    refs : tuple of int
+        ``modal``: the responses the force sits at, one run each (a test of several references
+        made with one shaker moved).
+    pair : float
+        ``modal``: where not 0, the second mode lies this share above the first, damped alike
+        (a close pair), instead of :data:`MODAL_MODES`'s 31 Hz.
     """
 
     name: str
@@ -79,6 +85,13 @@ class Case:
     path: str = "pipeline-frf"
     estimator: str = "h1"
     second_mode: float = 0.0
+    refs: tuple[int, ...] = (0,)
+    pair: float = 0.0
+
+    @property
+    def modal_modes(self) -> tuple[tuple[float, float], ...]:
+        """``modal``: (fn Hz, zeta) of the structure's modes."""
+        return ((FN_HZ, ZETA), (FN_HZ * (1 + self.pair), ZETA)) if self.pair else MODAL_MODES
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -86,7 +99,7 @@ class Case:
         if self.path == "time":
             return ("log-decrement", "sine-fit")
         if self.path == "modal":
-            return tuple(f"modal-mode-{k + 1}" for k in range(len(MODAL_MODES)))
+            return tuple(f"modal-mode-{k + 1}" for k in range(len(self.modal_modes)))
         if self.path == "modes":
             return ("modes",)
         return ("fit", "real-part", "half-power")
@@ -104,7 +117,13 @@ CASES = tuple([Case(f"h1-hann-{n:g}-lines", n) for n in (2, 4, 10, 40)] +
                for k in ("release", "t0")] +
               [Case(f"modal-h1-hann-{n:g}-lines-4-responses", n, path="modal")
                for n in (10, 4, 2)] +
-              [Case(f"modes-h1-hann-{n:g}-lines", n, path="modes") for n in (10, 4, 2)])
+              [Case(f"modes-h1-hann-{n:g}-lines", n, path="modes") for n in (10, 4, 2)] +
+              # two references (the force at responses 1 and 4, a run each): the
+              # poly-reference diagram, and a pair 0.5 % apart (last: the
+              # cases' seeds follow their places)
+              [Case("modal-2ref-h1-hann-4-lines-4-responses", 4, path="modal", refs=(0, 3)),
+               Case("modal-2ref-h1-hann-10-lines-pair-0.5pct", 10, path="modal", refs=(0, 3),
+                    pair=0.005)])
 #: The second mode of the FRF cases: zeta and its modal constant against the first's.
 SECOND = (0.02, 0.7)
 #: The decays: sampling rate, pre-trigger and length (s), the second mode ringing (Hz, zeta,
@@ -246,10 +265,11 @@ def _decay(case: Case, seed: int) -> TimeRecord:
     return TimeRecord(0.0, 1 / DECAY_FS_HZ, np.round(y / q) * q, Channel("acc", "acceleration"))
 
 
-def windowed_set(lines_per_band: float, seed: int):
-    """``pipeline frf``'s H1 of the four responses of :data:`MODAL_MODES` to one random force:
-    the modes' accelerances in parallel, 2 % output noise on each response, Hann, 50 %
-    overlap, 30 segments of `lines_per_band` lines per the first mode's half-power band.
+def windowed_set(lines_per_band: float, seed: int, ref: int = 0, modes=MODAL_MODES):
+    """``pipeline frf``'s H1 of the four responses of `modes` to one random force at response
+    `ref`: the modes' accelerances in parallel (shapes :data:`MODAL_SHAPES`), 2 % output noise
+    on each response, Hann, 50 % overlap, 30 segments of `lines_per_band` lines per the first
+    mode's half-power band.
 
     Parameters
     ----------
@@ -257,6 +277,10 @@ def windowed_set(lines_per_band: float, seed: int):
         Lines per half-power band of the first mode.
     seed : int
         The draw's seed.
+    ref : int
+        The response the force sits at.
+    modes : tuple of (float, float)
+        (fn Hz, zeta) of the modes.
 
     Returns
     -------
@@ -267,14 +291,14 @@ def windowed_set(lines_per_band: float, seed: int):
     n = seg * 31 // 2
     rng = np.random.default_rng(seed)
     x = rng.standard_normal(n + 8192)
-    q = [ss.lfilter(*_system(fn, z), x)[8192:] for fn, z in MODAL_MODES]
+    q = [ss.lfilter(*_system(fn, z), x)[8192:] for fn, z in modes]
     shapes = np.array(MODAL_SHAPES)
     outs = []
     for o in range(shapes.shape[1]):
-        y = sum(shapes[r, 0] * shapes[r, o] * q[r] for r in range(len(MODAL_MODES)))
+        y = sum(shapes[r, ref] * shapes[r, o] * q[r] for r in range(len(modes)))
         y = y + NOISE * np.std(y) * rng.standard_normal(n)
         outs.append(TimeRecord(0.0, 1 / FS_HZ, y, Channel(f"acc{o + 1}", "acceleration", o + 1, 3)))
-    force = TimeRecord(0.0, 1 / FS_HZ, x[8192:], Channel("force", "force", 1, 3))
+    force = TimeRecord(0.0, 1 / FS_HZ, x[8192:], Channel("force", "force", ref + 1, 3))
     return estimate_frfs(force, outs, FRFSettings(segment_n=seg))
 
 
@@ -287,12 +311,14 @@ def _modal_draw(case: Case, seed: int) -> list[tuple]:
 
     from pipeline.io import uffwrite
 
-    est = windowed_set(case.lines_per_band, seed)
     datasets = []
-    for rec in est.frfs:
-        ids = uffwrite.settings_lines(dict(est.settings), f"pipeline frf {rec.response.name}")
-        datasets += uffwrite.frf_datasets(rec.freq_hz, rec.h, rec.coherence, response=rec.response,
-                                          reference=rec.reference, settings=ids)
+    for k, ref in enumerate(case.refs):  # one run per reference, each its own seed
+        est = windowed_set(case.lines_per_band, seed + k * 2 ** 32, ref, case.modal_modes)
+        for rec in est.frfs:
+            ids = uffwrite.settings_lines(dict(est.settings), f"pipeline frf {rec.response.name}")
+            datasets += uffwrite.frf_datasets(rec.freq_hz, rec.h, rec.coherence,
+                                              response=rec.response, reference=rec.reference,
+                                              settings=ids)
     nan = float("nan")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "set.uff"
@@ -301,10 +327,15 @@ def _modal_draw(case: Case, seed: int) -> list[tuple]:
             out, _, _ = stages.modal([str(path)], band_hz=MODAL_BAND_HZ)
         except InputError:
             return [(m, nan, nan, nan, False, True, nan) for m in case.methods]
-    flagged = bool(out.get("flags") or out.get("misfit")) or len(out["modes"]) != len(MODAL_MODES)
+    modes = case.modal_modes
+    flagged = bool(out.get("flags") or out.get("misfit")) or len(out["modes"]) != len(modes)
     rows = []
-    for method, (fn, _) in zip(case.methods, MODAL_MODES):
-        near = [m for m in out["modes"] if abs(m["fn_hz"] / fn - 1) < 0.05]
+    found = sorted(out["modes"], key=lambda m: m["fn_hz"])
+    for k, (method, (fn, _)) in enumerate(zip(case.methods, modes)):
+        # the right count: in order (a close pair's modes lie within 5 % of both); else the
+        # one mode within 5 %
+        near = ([found[k]] if len(found) == len(modes) else found)
+        near = [m for m in near if abs(m["fn_hz"] / fn - 1) < 0.05]
         rows.append((method, near[0]["zeta"], *near[0]["zeta_ci95"], flagged, False, nan)
                     if len(near) == 1 else (method, nan, nan, nan, False, True, nan))
     return rows
@@ -391,7 +422,7 @@ def _modes_draw(rec: FRFRecord, band, var: float) -> tuple:
 
 def _row(case: Case, method: str, draws: list[tuple]) -> dict:
     z = np.array([d[1] for d in draws])
-    truth = MODAL_MODES[int(method[-1]) - 1][1] if method.startswith("modal-mode-") else ZETA
+    truth = case.modal_modes[int(method[-1]) - 1][1] if method.startswith("modal-mode-") else ZETA
     lo, hi = np.array([d[2] for d in draws]), np.array([d[3] for d in draws])
     flagged, refused = np.array([d[4] for d in draws]), np.array([d[5] for d in draws])
     ok = ~flagged & ~refused

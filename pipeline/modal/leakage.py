@@ -134,6 +134,10 @@ class ModeCorrection:
     zeta: float
     fn_half_hz: float | None = None
     zeta_half: float | None = None
+    #: the largest correlation (in magnitude) of this mode's zeta with another mode's over the
+    #: simulated sets, and that mode's index (None where not simulated or alone)
+    zeta_correlation: float | None = None
+    partner: int | None = None
 
 
 def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple]:
@@ -185,5 +189,22 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     final = true - (draws.mean(axis=0) - expected)
     sd = draws.std(axis=0, ddof=1) * np.sqrt(1 + 1 / NOISE_DRAWS)
     half = np.sqrt((t95(NOISE_DRAWS - 1) * sd) ** 2 + (Z95 * BIAS_UNCERTAINTY * (seen - true)) ** 2)
-    return corrected, chain.window, tuple(ModeCorrection(*map(float, (*(s - v), *v, *h)))
-                                          for s, v, h in zip(seen, final, half))
+    partner, r = _coupled(draws[:, :lam.size - fit.n_outside])  # the modes, not poles beyond
+    partner, r = partner + [None] * fit.n_outside, r + [None] * fit.n_outside
+    return corrected, chain.window, tuple(
+        ModeCorrection(*map(float, (*(s - v), *v, *h)), zeta_correlation=c, partner=p)
+        for s, v, h, c, p in zip(seen, final, half, r, partner))
+
+
+def _coupled(draws: np.ndarray) -> tuple[list, list]:
+    """Per mode, the other mode whose zeta its own correlates with most over the simulated
+    sets (`draws`, (n, m, 2)) and that correlation; (None, None) for a mode alone."""
+    m = draws.shape[1]
+    if m < 2:
+        return [None] * m, [None] * m
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.corrcoef(draws[:, :, 1].T)
+    r = np.nan_to_num(r)
+    np.fill_diagonal(r, 0.0)
+    best = np.argmax(np.abs(r), axis=1)
+    return [int(k) for k in best], [float(r[i, k]) for i, k in enumerate(best)]
