@@ -380,31 +380,33 @@ def test_a_trial_pole_the_lines_hardly_see_does_not_break_the_modal_fit(tmp_path
     assert main(["modal", str(tmp_path / "set.uff"), "--band", "10", "70", "--json"]) == 0
 
 
-def test_a_close_pair_whose_dampings_trade_off_in_the_simulation_is_flagged():
-    """Two modes 0.5 % apart through the chain (the bench's case, two references, 10 lines per
-    half-power band): their zeta correlate at about -0.87 over draws and the intervals from the
-    sets simulated through the chain covered 80-87 %; where the simulation shows them trading
-    off (|r| > 0.5) and overlap (closer than their half-power bandwidths' sum) the result is
-    flagged CLOSE PAIR, once per pair, and modes that do not are not (r from
-    :func:`pipeline.modal.leakage._coupled`: each mode's most correlated other)."""
-    from pipeline.modal.leakage import _coupled
-    from pipeline.stages.chain import _close_pairs
 
-    rng = np.random.default_rng(3)
-    a = rng.standard_normal(24)
-    draws = np.zeros((24, 3, 2))
-    draws[:, 0, 1], draws[:, 1, 1] = a, -a + 0.3 * rng.standard_normal(24)
-    draws[:, 2, 1] = rng.standard_normal(24)
-    partner, r = _coupled(draws)
-    assert partner[:2] == [1, 0] and r[0] == r[1] < -0.9 and abs(r[2]) < 0.5
-    out = {"modes": [{"fn_hz": 20.0, "zeta": 0.02}, {"fn_hz": 20.1, "zeta": 0.02},
-                     {"fn_hz": 31.0, "zeta": 0.015}],
-           "chain": {"window": "hann", "modes": [
-               {"zeta_correlation": c, "zeta_correlated_with_mode": p + 1}
-               for c, p in zip(r, partner)]}}
-    [flag] = _close_pairs(out)
-    assert flag.startswith("CLOSE PAIR: the damping ratios of the modes at 20 and 20.1 Hz")
-    out["modes"][1]["fn_hz"] = 21.7  # beyond the two half-power bandwidths (0.8 + 0.87 Hz)
-    assert _close_pairs(out) == []
-    out["chain"]["modes"] = [{}, {}, {}]  # not simulated: nothing to say
-    assert _close_pairs(out) == []
+def test_the_resolution_correction_s_gain_spreads_a_close_pair_s_dampings_apart():
+    """The correction's response to the fitted poles (:func:`pipeline.modal.leakage.
+    _correction_gain`, which carries each set simulated through the chain as the data is
+    carried): about the identity for modes 20 and 31 Hz apart (within 2 %), but for a pair 0.5 %
+    apart it amplifies each zeta (by 13 % here) and subtracts the other's (-0.12): the two
+    dampings are pushed apart, which the intervals missed without it (80-87 % coverage in the
+    chain bench, 93-95 % with it)."""
+    from pipeline.bench import chain as cb
+    from pipeline.modal import leakage
+    from pipeline.modal.frfset import frf_set
+    from pipeline.modal.globalfit import fit_set
+    from pipeline.poles import pole_rad_s
+
+    gains = {}
+    for name in ("modal-2ref-h1-hann-10-lines-pair-0.5pct", "modal-h1-hann-10-lines-4-responses"):
+        case = next(c for c in cb.CASES if c.name == name)
+        recs = [r for k, ref in enumerate(case.refs) for r in cb.windowed_set(
+            case.lines_per_band, 7 + k * 2 ** 32, ref, case.modal_modes).frfs]
+        fs = frf_set(recs).band(*cb.MODAL_BAND_HZ)
+        fit = fit_set(fs, np.array([complex(pole_rad_s(2 * np.pi * f, z))
+                                    for f, z in case.modal_modes]))
+        expected = leakage._modes(fit_set(leakage._smoothed(fs, fit, fit.lam, "hann"), fit.lam,
+                                          terms=fit.terms).lam)
+        gains[name] = leakage._correction_gain(fs, fit, fit.lam, "hann", expected)
+    apart = gains["modal-h1-hann-10-lines-4-responses"]
+    assert np.abs(apart - np.eye(4)).max() < 0.02
+    pair = gains["modal-2ref-h1-hann-10-lines-pair-0.5pct"]  # (fn1, zeta1, fn2, zeta2)
+    assert pair[1, 1] > 1.05 and pair[3, 3] > 1.05
+    assert pair[1, 3] < -0.05 and pair[3, 1] < -0.05

@@ -118,10 +118,7 @@ class ModalResult:
                 **({"chain": {"window": self.window, "modes": [
                     {"fn_bias_hz": b.fn_bias_hz, "zeta_bias": b.zeta_bias,
                      "interval": "the fit's scatter over sets simulated through the chain"
-                     if b.zeta_half is not None else "the fit's covariance",
-                     **({"zeta_correlation": b.zeta_correlation,
-                         "zeta_correlated_with_mode": b.partner + 1}
-                        if b.zeta_correlation is not None else {})}
+                     if b.zeta_half is not None else "the fit's covariance"}
                     for b in self.window_bias]}}
                    if self.window else {}),
                 **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {}),

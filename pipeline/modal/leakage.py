@@ -9,8 +9,10 @@ every pole. Where the settings also give the segment, overlap and averages, the 
 on :data:`~pipeline.damping.chain.NOISE_DRAWS` sets simulated through the chain from that model
 (one white force per reference, each response's white output noise what its lines' noise holds
 beyond the leakage, :func:`pipeline.damping.chain.output_noise`): their mean's departure from
-the fit on the expectation is the noise-induced bias, removed too, and their scatter gives f_n's
-and zeta's intervals (Student's t), as the single-FRF fit's. Otherwise the intervals are the
+the fit on the expectation is the noise-induced bias, removed too, and their scatter, each
+simulated fit carried through the same resolution correction (one Newton step from the fixed
+point, with its gain by finite differences), gives f_n's and zeta's intervals (Student's t), as
+the single-FRF fit's. Otherwise the intervals are the
 covariance's, with :data:`~pipeline.damping.chain.BIAS_UNCERTAINTY` of the bias in them.
 """
 
@@ -27,6 +29,7 @@ from pipeline.errors import InputError
 from pipeline.inference import t95
 from pipeline.modal.frfset import FRFSet, frf_set
 from pipeline.modal.globalfit import GlobalFit, fit_set, model_at, model_columns, natural
+from pipeline.poles import pole_rad_s
 from pipeline.records import TimeRecord
 from pipeline.spectral import FRFSettings, estimate_frfs
 
@@ -109,17 +112,26 @@ def _incoherent(fs: FRFSet) -> np.ndarray:
     return 2 * (n_avg - 1) * (fs.sigma * np.abs(2 * np.pi * fs.freq_hz) ** fs.order) ** 2
 
 
-def _noise_draws(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str) -> np.ndarray:
+def _noise_draws(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str,
+                 gain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(f_n, zeta) of every mode from the fit on NOISE_DRAWS sets simulated through the chain,
-    shape (NOISE_DRAWS, m, 2); the output noise is what each FRF's lines hold beyond the
-    leakage of two noise-free simulations."""
+    shape (NOISE_DRAWS, m, 2), and the same carried through the resolution correction as the
+    data's fit is (one Newton step from the fixed point `lam` with the correction's `gain`:
+    each simulated set's own residues in its smoothed model); the output noise is what each
+    FRF's lines hold beyond the leakage of two noise-free simulations."""
     simulate = _simulation(fs, fit, lam, window)
     leak = np.mean([_incoherent(simulate(np.zeros(fs.n_frf))) for _ in range(2)], axis=0)
     measured = _incoherent(fs)
     ratios = [output_noise(measured[o], leak[o]) for o in range(fs.n_frf)]
-    return np.array([_modes(fit_set(simulate(ratios), lam, terms=fit.terms,
-                                    n_outside=fit.n_outside).lam)
-                     for _ in range(NOISE_DRAWS)])
+    raw, carried, at = [], [], _modes(lam)
+    for _ in range(NOISE_DRAWS):
+        sim = simulate(ratios)
+        sim_fit = fit_set(sim, lam, terms=fit.terms, n_outside=fit.n_outside)
+        back = _modes(fit_set(_smoothed(sim, sim_fit, lam, window), lam, terms=fit.terms,
+                              n_outside=fit.n_outside).lam)
+        raw.append(_modes(sim_fit.lam))
+        carried.append(at + (gain @ (raw[-1] - back).ravel()).reshape(at.shape))
+    return np.array(raw), np.array(carried)
 
 
 @dataclass(frozen=True)
@@ -134,10 +146,6 @@ class ModeCorrection:
     zeta: float
     fn_half_hz: float | None = None
     zeta_half: float | None = None
-    #: the largest correlation (in magnitude) of this mode's zeta with another mode's over the
-    #: simulated sets, and that mode's index (None where not simulated or alone)
-    zeta_correlation: float | None = None
-    partner: int | None = None
 
 
 def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple]:
@@ -183,28 +191,34 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     try:
         expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam,
                                   terms=fit.terms, n_outside=fit.n_outside).lam)
-        draws = _noise_draws(fs, fit, lam, chain.window)
-    except InputError:  # a simulated set's fit fails: the covariance's intervals stay
+        # each simulated fit carried through the correction as the data's is (a close pair's
+        # dampings trade off through it: its intervals covered 80-87 % from the fits alone)
+        draws, carried = _noise_draws(fs, fit, lam, chain.window,
+                                      _correction_gain(fs, fit, lam, chain.window, expected))
+    except (InputError, np.linalg.LinAlgError):  # a fit fails: the covariance's intervals stay
         return corrected, chain.window, plain
     final = true - (draws.mean(axis=0) - expected)
+    draws = carried
     sd = draws.std(axis=0, ddof=1) * np.sqrt(1 + 1 / NOISE_DRAWS)
     half = np.sqrt((t95(NOISE_DRAWS - 1) * sd) ** 2 + (Z95 * BIAS_UNCERTAINTY * (seen - true)) ** 2)
-    partner, r = _coupled(draws[:, :lam.size - fit.n_outside])  # the modes, not poles beyond
-    partner, r = partner + [None] * fit.n_outside, r + [None] * fit.n_outside
-    return corrected, chain.window, tuple(
-        ModeCorrection(*map(float, (*(s - v), *v, *h)), zeta_correlation=c, partner=p)
-        for s, v, h, c, p in zip(seen, final, half, r, partner))
+    return corrected, chain.window, tuple(ModeCorrection(*map(float, (*(s - v), *v, *h)))
+                                          for s, v, h in zip(seen, final, half))
 
 
-def _coupled(draws: np.ndarray) -> tuple[list, list]:
-    """Per mode, the other mode whose zeta its own correlates with most over the simulated
-    sets (`draws`, (n, m, 2)) and that correlation; (None, None) for a mode alone."""
-    m = draws.shape[1]
-    if m < 2:
-        return [None] * m, [None] * m
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = np.corrcoef(draws[:, :, 1].T)
-    r = np.nan_to_num(r)
-    np.fill_diagonal(r, 0.0)
-    best = np.argmax(np.abs(r), axis=1)
-    return [int(k) for k in best], [float(r[i, k]) for i, k in enumerate(best)]
+def _correction_gain(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str,
+                     expected: np.ndarray) -> np.ndarray:
+    """d(corrected) / d(fitted) of the resolution correction at its fixed point `lam`, over
+    every pole's (f_n, zeta): the inverse of the smoothed model's fit's Jacobian (`expected`:
+    that fit at `lam`), by finite differences (one fit per parameter)."""
+    base = _modes(lam).ravel()
+    got0 = expected.ravel()
+    jac = np.empty((base.size, base.size))
+    for k in range(base.size):
+        step = 1e-4 * base[k]
+        x = base.copy()
+        x[k] += step
+        trial = np.array([complex(pole_rad_s(2 * np.pi * f, z)) for f, z in x.reshape(-1, 2)])
+        got = _modes(fit_set(_smoothed(fs, fit, trial, window), trial, terms=fit.terms,
+                             n_outside=fit.n_outside).lam).ravel()
+        jac[:, k] = (got - got0) / step
+    return np.linalg.inv(jac)

@@ -309,39 +309,7 @@ def _removed_flags(out: dict) -> dict:
             flags.append(f"RESOLUTION: the {out['chain']['window']} window's resolution bias of "
                          f"zeta ({b['zeta_bias']:+.3g}) of the mode near {m['fn_hz']:.5g} Hz is "
                          f"more than {RESOLUTION_LIMIT:g} of zeta; finer lines are needed")
-    return dict(out, **({"flags": flags + _close_pairs(out)} if flags + _close_pairs(out)
-                        else {}))
-
-
-#: Where two modes closer than the sum of their half-power bandwidths have zeta that correlate
-#: beyond this over the sets simulated through the chain, their intervals are flagged CLOSE PAIR
-#: (the chain bench's pair 0.5 % apart: -0.56 to -0.84 in the simulations, the truth's -0.87;
-#: 24 simulations of two modes 20 / 31 Hz apart exceed 0.5 by chance in 1.5 % of sets).
-CLOSE_PAIR_CORRELATION = 0.5
-
-
-def _close_pairs(out: dict) -> list[str]:
-    """CLOSE PAIR flags of a windowed set's overlapping modes whose zeta trade off in the
-    simulation: their intervals from it covered 80-87 % in the chain bench (docs/chain.md),
-    not 95 %."""
-    seen, flags = set(), []
-    for k, b in enumerate(out["chain"]["modes"]):
-        r = b.get("zeta_correlation")
-        if r is None or abs(r) <= CLOSE_PAIR_CORRELATION:
-            continue
-        pair = tuple(sorted((k, b["zeta_correlated_with_mode"] - 1)))
-        modes = [out["modes"][i] for i in pair]
-        apart = abs(modes[0]["fn_hz"] - modes[1]["fn_hz"])
-        if pair in seen or apart >= sum(2 * m["zeta"] * m["fn_hz"] for m in modes):
-            continue
-        seen.add(pair)
-        f = [m["fn_hz"] for m in modes]
-        flags.append(f"CLOSE PAIR: the damping ratios of the modes at {f[0]:.5g} and {f[1]:.5g} "
-                     f"Hz trade off (correlation {r:+.2f} over the sets simulated through the "
-                     "chain): their intervals from that simulation are too narrow (80-87 % "
-                     "coverage in the chain bench's pair 0.5 % apart); finer lines or more "
-                     "averages separate them better")
-    return flags
+    return dict(out, **({"flags": flags} if flags else {}))
 
 
 def spacing_bound(out: dict, settings, freq_hz) -> dict:
