@@ -429,6 +429,19 @@ def _chosen(sub: FRFSet, diagram: list, n_modes: int | None, picks, weights):
     return clusters, fit, evidence
 
 
+def _diagram(sub: FRFSet, max_order: int) -> tuple[list, str]:
+    """The stabilization diagram: poly-reference LSCF where every response is measured against
+    each of several references, the common-denominator LSCF otherwise; and, for the evidence,
+    which."""
+    matrix = plscf.grid(sub)
+    if matrix is None:
+        return lscf.poles(sub, max_order), ""
+    return plscf.poles(sub, max_order, matrix), (
+        f"; the diagram's poles by poly-reference LSCF over the {matrix.n_i} "
+        f"{'responses' if matrix.transposed else 'references'} (every response against each "
+        "reference)")
+
+
 def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
                    n_modes: int | None = None, max_order: int | None = None,
                    picks: lscf.Picks | None = None) -> ModalResult:
@@ -479,20 +492,15 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         sub = replace(sub, responses=sub.references, references=sub.responses)
     if n_modes is not None and 2 * n_modes > max_order:
         max_order = 2 * n_modes + 10
-    matrix = plscf.grid(sub)  # every response against every one of several references
-    diagram = plscf.poles(sub, max_order, matrix) if matrix else lscf.poles(sub, max_order)
+    diagram, estimator = _diagram(sub, max_order)
     weights = line_weights(sub)  # the lines' weights, once for every fit of the set
     clusters, fit, evidence = _chosen(sub, diagram, n_modes, picks, weights)
     fit, leak = _tails(sub, fit, weights)
     fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
-        (f"; {roving}" if roving else "") + _moved(clusters, fit) + \
-        (f"; the diagram's poles by poly-reference LSCF over the {matrix.n_i} "
-         f"{'responses' if matrix.transposed else 'references'} (every response against each "
-         "reference)" if matrix else "")
-    refs: dict[tuple, list[int]] = {}
-    for o, ch in enumerate(sub.references):
-        refs.setdefault((ch.node, ch.direction, ch.name), []).append(o)
+        (f"; {roving}" if roving else "") + _moved(clusters, fit) + estimator
+    at = sub.matrix()  # the FRFs of each reference
+    refs = {j: [int(o) for o in sorted(at[at[:, j] >= 0, j])] for j in range(at.shape[1])}
     modes, vectors = [], []
     for r, cluster in enumerate(clusters):
         mode, vec = _mode(sub, fit, r, refs, len(cluster.orders))

@@ -96,6 +96,25 @@ class FRFSet:
         return replace(self, freq_hz=self.freq_hz[keep], g=self.g[:, keep],
                        sigma=self.sigma[:, keep])
 
+    def matrix(self) -> np.ndarray:
+        """Where each FRF sits in the set's responses x references matrix (each in the order
+        it first appears, by node, direction and name).
+
+        Returns
+        -------
+        ndarray of int, shape (n_responses, n_references)
+            The FRF of response i against reference j; -1 where the set does not hold it.
+        """
+        def key(c):
+            return (c.node, c.direction, c.name)
+
+        outs = list(dict.fromkeys(key(c) for c in self.responses))
+        refs = list(dict.fromkeys(key(c) for c in self.references))
+        at = np.full((len(outs), len(refs)), -1)
+        for j, (o, a) in enumerate(zip(self.responses, self.references)):
+            at[outs.index(key(o)), refs.index(key(a))] = j
+        return at
+
     def rows(self, rows: slice) -> "FRFSet":
         """Some of the set's FRFs, with their channels, sources and noise.
 

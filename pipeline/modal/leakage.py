@@ -47,6 +47,13 @@ def _smoothed(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str) -> FRFSe
     return replace(fs, g=model_at(fit.theta, cols / ((1j * w) ** fs.order)[:, None]))
 
 
+def _refit(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str) -> np.ndarray:
+    """The poles the global fit gives on the window-smoothed model at poles `lam` (`fit`'s
+    residues and terms), started there."""
+    return fit_set(_smoothed(fs, fit, lam, window), lam, terms=fit.terms,
+                   n_outside=fit.n_outside).lam
+
+
 def _modes(lam: np.ndarray) -> np.ndarray:
     """(f_n Hz, zeta) of each pole, shape (m, 2)."""
     zero = np.zeros((2, 2))
@@ -127,8 +134,7 @@ def _noise_draws(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str,
     for _ in range(NOISE_DRAWS):
         sim = simulate(ratios)
         sim_fit = fit_set(sim, lam, terms=fit.terms, n_outside=fit.n_outside)
-        back = _modes(fit_set(_smoothed(sim, sim_fit, lam, window), lam, terms=fit.terms,
-                              n_outside=fit.n_outside).lam)
+        back = _modes(_refit(sim, sim_fit, lam, window))
         raw.append(_modes(sim_fit.lam))
         carried.append(at + (gain @ (raw[-1] - back).ravel()).reshape(at.shape))
     return np.array(raw), np.array(carried)
@@ -175,8 +181,7 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     try:
         lam = fit.lam.copy()
         for _ in range(ITERATIONS):
-            got = fit_set(_smoothed(fs, fit, lam, chain.window), lam, terms=fit.terms,
-                          n_outside=fit.n_outside).lam
+            got = _refit(fs, fit, lam, chain.window)
             lam = lam + fit.lam - got
     except InputError:  # the smoothed model's fit fails: the stage bounds the bias instead
         return fit, "", ()
@@ -189,8 +194,7 @@ def window_correction(fs: FRFSet, fit: GlobalFit) -> tuple[GlobalFit, str, tuple
     if _segments(fs.settings) is None:
         return corrected, chain.window, plain
     try:
-        expected = _modes(fit_set(_smoothed(fs, fit, lam, chain.window), lam,
-                                  terms=fit.terms, n_outside=fit.n_outside).lam)
+        expected = _modes(_refit(fs, fit, lam, chain.window))
         # each simulated fit carried through the correction as the data's is (a close pair's
         # dampings trade off through it: its intervals covered 80-87 % from the fits alone)
         draws, carried = _noise_draws(fs, fit, lam, chain.window,
@@ -218,7 +222,6 @@ def _correction_gain(fs: FRFSet, fit: GlobalFit, lam: np.ndarray, window: str,
         x = base.copy()
         x[k] += step
         trial = np.array([complex(pole_rad_s(2 * np.pi * f, z)) for f, z in x.reshape(-1, 2)])
-        got = _modes(fit_set(_smoothed(fs, fit, trial, window), trial, terms=fit.terms,
-                             n_outside=fit.n_outside).lam).ravel()
+        got = _modes(_refit(fs, fit, trial, window)).ravel()
         jac[:, k] = (got - got0) / step
     return np.linalg.inv(jac)

@@ -76,19 +76,10 @@ def grid(fs: FRFSet) -> Grid | None:
     -------
     Grid or None
     """
-    def key(c):
-        return (c.node, c.direction, c.name)
-
-    outs = list(dict.fromkeys(key(c) for c in fs.responses))
-    refs = list(dict.fromkeys(key(c) for c in fs.references))
-    if min(len(outs), len(refs)) < MIN_REFERENCES or len(outs) * len(refs) != fs.n_frf:
+    rows = fs.matrix()
+    if min(rows.shape) < MIN_REFERENCES or (rows < 0).any() or rows.size != fs.n_frf:
         return None
-    rows = np.full((len(outs), len(refs)), -1)
-    for j, (o, a) in enumerate(zip(fs.responses, fs.references)):
-        rows[outs.index(key(o)), refs.index(key(a))] = j
-    if (rows < 0).any():
-        return None
-    return Grid(rows, False) if len(refs) <= len(outs) else Grid(rows.T, True)
+    return Grid(rows, False) if rows.shape[1] <= rows.shape[0] else Grid(rows.T, True)
 
 
 def _sums(fs: FRFSet, g: Grid, p_max: int, dt: float):

@@ -169,7 +169,7 @@ def _connected(pairs: list[tuple[int, int]], n_resp: int, n_ref: int) -> bool:
     return len(seen) == n_resp + n_ref
 
 
-def combined_shape(fs: FRFSet, fit, r: int, refs: dict[tuple, list[int]]
+def combined_shape(fs: FRFSet, fit, r: int, refs: dict[int, list[int]]
                     ) -> tuple[list[ShapeValue], np.ndarray] | None:
     """Mode r's shape over every response, from its residues against every reference: the
     weighted rank-one fit A_il = psi_i L_l (each residue weighted by its variance), scaled so
@@ -186,7 +186,7 @@ def combined_shape(fs: FRFSet, fit, r: int, refs: dict[tuple, list[int]]
         The global fit (:func:`pipeline.modal.globalfit.fit_set`).
     r : int
         The mode's index.
-    refs : dict of tuple to list of int
+    refs : dict of int to list of int
         The FRFs of each reference.
 
     Returns

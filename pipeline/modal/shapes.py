@@ -121,13 +121,7 @@ def mode_indicator(fs) -> np.ndarray:
     ndarray, shape (min(n_responses, n_references), n_lines)
         The singular values, in the unit of the records.
     """
-    def key(c):
-        return (c.node, c.direction, c.name)
-
-    rows = list(dict.fromkeys(key(c) for c in fs.responses))
-    cols = list(dict.fromkeys(key(c) for c in fs.references))
-    h = np.zeros((fs.freq_hz.size, len(rows), len(cols)), complex)
+    at = fs.matrix()
     own = (2j * np.pi * fs.freq_hz) ** fs.order  # receptance-like back to the records' form
-    for o, (r, c) in enumerate(zip(fs.responses, fs.references)):
-        h[:, rows.index(key(r)), cols.index(key(c))] = fs.g[o] * own
+    h = np.where(at[None] >= 0, (fs.g * own)[at].transpose(2, 0, 1), 0.0)
     return np.linalg.svd(h, compute_uv=False).T
