@@ -517,8 +517,8 @@ def threads() -> list[dict]:
                     for _ in range(load)]
         try:
             walls = {how: float(subprocess.run(
-                [sys.executable, "-c", THREADS_SNIPPET, how], env=default_env, check=True,
-                capture_output=True, text=True).stdout) for how in ("default", "one")}
+                dies_with_parent([sys.executable, "-c", THREADS_SNIPPET, how]), env=default_env,
+                check=True, capture_output=True, text=True).stdout) for how in ("default", "one")}
         finally:
             for p in spinners:
                 p.kill()
