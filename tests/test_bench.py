@@ -9,6 +9,7 @@ import pytest
 
 from pipeline.bench import accuracy, k31, speed
 from pipeline.bench import modal as modal_bench
+from pipeline.tables import to_csv
 
 from conftest import ROOT
 
@@ -21,7 +22,7 @@ def test_accuracy_rows_for_one_case():
     fit = next(r for r in rows if r["estimator"] == "fit" and r["parameter"] == "zeta")
     assert float(fit["crlb_sd"]) > 0 and fit["n_failed"] == "0"
     assert 0.2 < float(fit["rms_over_crlb"]) < 5  # four draws: a sanity bound, not the target
-    assert accuracy.to_csv(rows).startswith(",".join(accuracy.COLUMNS))
+    assert to_csv(rows, accuracy.COLUMNS).startswith(",".join(accuracy.COLUMNS))
 
 
 @pytest.mark.slow
@@ -55,7 +56,7 @@ def test_k31_coverage_rows():
     assert ("4.3-decoupling-circuit", "joint") in got and ("4.2-linear-sensor", "joint") not in got
     assert all(0.0 <= float(r["coverage"]) <= 1.0 and r["target"][:4] in ("PASS", "FAIL")
                for r in rows)
-    assert k31.to_csv(rows).startswith(",".join(k31.COLUMNS))
+    assert to_csv(rows, k31.COLUMNS).startswith(",".join(k31.COLUMNS))
 
 
 def test_modal_rows_for_one_case():

@@ -13,8 +13,6 @@ records, 1000).
 
 from __future__ import annotations
 
-import csv
-import io
 import os
 import platform
 import sys
@@ -25,18 +23,13 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from pipeline.tables import to_csv as _csv
+
 ROOT = Path(__file__).resolve().parents[2]
 PARTS = ("accuracy", "modal", "chain", "oma", "speed", "modes", "pipeline", "campaign",
          "cluster", "faults")
 
 
-def _csv(rows: list[dict], columns: list[str]) -> str:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: r.get(k, "") for k in columns})
-    return buf.getvalue()
 
 
 #: Monte Carlo draws per case. A coverage row is held to 95 +/- 3 %: at 200 draws its binomial
@@ -62,10 +55,10 @@ def accuracy(out: Path) -> None:
 
     draws = int(os.environ.get("BENCH_DRAWS", str(DRAWS)))
     rows = acc.run(n_draws=draws, workers=os.cpu_count() or 1)
-    (out / "accuracy.csv").write_text(acc.to_csv(rows), encoding="utf-8")
+    (out / "accuracy.csv").write_text(_csv(rows, acc.COLUMNS), encoding="utf-8")
     from pipeline.bench import k31
 
-    (out / "k31.csv").write_text(k31.to_csv(k31.run(draws)), encoding="utf-8")
+    (out / "k31.csv").write_text(_csv(k31.run(draws), k31.COLUMNS), encoding="utf-8")
     fig = Figure(figsize=(8, 5))
     ax = fig.subplots()
     labels, values, colors = [], [], []

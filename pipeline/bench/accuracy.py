@@ -18,13 +18,12 @@ The bound is computed for the parameter model the estimator assumes (column ``cr
 
 from __future__ import annotations
 
-import csv
-import io
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from pipeline import crlb
+from pipeline.bench import montecarlo
 from pipeline.damping.decay import log_decrement
 from pipeline.damping.sinefit import decaying_sinusoid_fit
 from pipeline.damping.fit import fit_modes
@@ -280,6 +279,32 @@ def _real_part_target(row: dict, rel_bound: float, model_error: bool = False) ->
         f"draws {row.get('coverage_all_draws', '-')})")
 
 
+def _case_models(case) -> tuple[dict, tuple, dict]:
+    """A case's Cramér-Rao bounds, its true (fn, zeta) per mode, and per estimator the bound's
+    key and the text of the model the bound assumes."""
+    if isinstance(case, FRFCase):
+        bounds = frf_bounds(case)
+        truths = case.modes
+        fit_text = ("modes + residuals R0, U2, R2 (the fit's model)" if not case.fit_modes
+                    else "every mode + residuals; the fit is given one mode (model "
+                         "error: the other leaks in from above the band)")
+        models = {"fit": ("fit", fit_text),
+                  "real-part": ("exact", "exact modal model, no residuals (a lone mode)"),
+                  "half-power": ("exact", "exact modal model, no residuals (a lone mode)")}
+    else:
+        t, _, _ = decay_truth(case)
+        b = crlb.switch_off_bound(t, np.array([1.0, 0.0, case.fn_hz, case.forced_s,
+                                               case.zeta, case.fn_hz, 0.0]),
+                                  1 / case.snr)
+        bounds = {"decay": {"fn_sd_hz": [b["fn_sd_hz"]], "zeta_sd": [b["zeta_sd"]]}}
+        truths = ((case.fn_hz, case.zeta),)
+        text = ("forced sinusoid, switch-off time, free decay from the state reached "
+                "there, offset; white noise")
+        models = {e: ("decay", text) for e in ("log-decrement", "sine-fit",
+                                                "sine-bandpassed", "hilbert")}
+    return bounds, truths, models
+
+
 def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     """Monte Carlo over every case; rows of :data:`COLUMNS`.
 
@@ -298,82 +323,36 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
         Rows of the part's CSV.
     """
     rows = []
-    ss = np.random.SeedSequence(SEED)
-    from pipeline.campaign.pool import local_pool
-
-    with local_pool(workers) as pool:  # its workers die with this process
-        for case, child in zip(cases, ss.spawn(len(cases))):
-            seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
-            draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=8))
-            if isinstance(case, FRFCase):
-                bounds = frf_bounds(case)
-                truths = case.modes
-                fit_text = ("modes + residuals R0, U2, R2 (the fit's model)" if not case.fit_modes
-                            else "every mode + residuals; the fit is given one mode (model "
-                                 "error: the other leaks in from above the band)")
-                models = {"fit": ("fit", fit_text),
-                          "real-part": ("exact", "exact modal model, no residuals (a lone mode)"),
-                          "half-power": ("exact", "exact modal model, no residuals (a lone mode)")}
-            else:
-                t, _, _ = decay_truth(case)
-                b = crlb.switch_off_bound(t, np.array([1.0, 0.0, case.fn_hz, case.forced_s,
-                                                       case.zeta, case.fn_hz, 0.0]),
-                                          1 / case.snr)
-                bounds = {"decay": {"fn_sd_hz": [b["fn_sd_hz"]], "zeta_sd": [b["zeta_sd"]]}}
-                truths = ((case.fn_hz, case.zeta),)
-                text = ("forced sinusoid, switch-off time, free decay from the state reached "
-                        "there, offset; white noise")
-                models = {e: ("decay", text) for e in ("log-decrement", "sine-fit",
-                                                        "sine-bandpassed", "hilbert")}
-            for est, (bkey, model_text) in models.items():
-                for k, (fn, zeta) in enumerate(truths):
-                    if est == "fit":
-                        if k >= (case.fit_modes or len(truths)):
-                            continue  # a leaking mode the fit is not given
-                        got = [d["fit"][k] if d["fit"] else None for d in draws]
-                    else:
-                        bands = getattr(case, "mode_bands", ())
-                        if bands and k >= len(bands):
-                            continue  # no band of its own for the one-mode methods
-                        got = [d[est][k] if len(d[est]) > k else None for d in draws]
-                    ok = [g for g in got if g is not None]
-                    for par, idx, truth, sd in (
-                            ("fn_hz", 0, fn, bounds[bkey]["fn_sd_hz"][k]),
-                            ("zeta", 2, zeta, bounds[bkey]["zeta_sd"][k])):
-                        if ok and ok[0][idx] is None:
-                            continue  # the estimator gives no such parameter
-                        row = {"case": case.name, "estimator": est, "parameter": par,
-                               "mode": str(k + 1), "n_draws": str(n_draws),
-                               "n_failed": str(n_draws - len(ok)), "crlb_model": model_text}
-                        if ok:
-                            row |= _stats([g[idx] for g in ok], truth, sd,
-                                          [g[idx + 1] for g in ok])
-                            if all(g[idx + 1] is not None for g in ok):
-                                hits = sum(g[idx + 1][0] <= truth <= g[idx + 1][1] for g in ok)
-                                row["coverage_all_draws"] = f"{hits / n_draws:.3f}"
-                        if est == "real-part" and par == "zeta":
-                            row["target"] = _real_part_target(row, sd / zeta,
-                                                              bool(case.fit_modes))
-                        rows.append(row)
+    for case, draws in montecarlo.draws(_draw, cases, n_draws, workers, SEED, chunksize=8):
+        bounds, truths, models = _case_models(case)
+        for est, (bkey, model_text) in models.items():
+            for k, (fn, zeta) in enumerate(truths):
+                if est == "fit":
+                    if k >= (case.fit_modes or len(truths)):
+                        continue  # a leaking mode the fit is not given
+                    got = [d["fit"][k] if d["fit"] else None for d in draws]
+                else:
+                    bands = getattr(case, "mode_bands", ())
+                    if bands and k >= len(bands):
+                        continue  # no band of its own for the one-mode methods
+                    got = [d[est][k] if len(d[est]) > k else None for d in draws]
+                ok = [g for g in got if g is not None]
+                for par, idx, truth, sd in (
+                        ("fn_hz", 0, fn, bounds[bkey]["fn_sd_hz"][k]),
+                        ("zeta", 2, zeta, bounds[bkey]["zeta_sd"][k])):
+                    if ok and ok[0][idx] is None:
+                        continue  # the estimator gives no such parameter
+                    row = {"case": case.name, "estimator": est, "parameter": par,
+                           "mode": str(k + 1), "n_draws": str(n_draws),
+                           "n_failed": str(n_draws - len(ok)), "crlb_model": model_text}
+                    if ok:
+                        row |= _stats([g[idx] for g in ok], truth, sd,
+                                      [g[idx + 1] for g in ok])
+                        if all(g[idx + 1] is not None for g in ok):
+                            hits = sum(g[idx + 1][0] <= truth <= g[idx + 1][1] for g in ok)
+                            row["coverage_all_draws"] = f"{hits / n_draws:.3f}"
+                    if est == "real-part" and par == "zeta":
+                        row["target"] = _real_part_target(row, sd / zeta,
+                                                          bool(case.fit_modes))
+                    rows.append(row)
     return rows
-
-
-def to_csv(rows: list[dict]) -> str:
-    """The CSV text of the accuracy rows.
-
-    Parameters
-    ----------
-    rows : list of dict
-        Rows of :data:`COLUMNS`.
-
-    Returns
-    -------
-    str
-        The CSV.
-    """
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: r.get(k, "") for k in COLUMNS})
-    return buf.getvalue()

@@ -26,6 +26,7 @@ import numpy as np
 import scipy.signal as ss
 
 from pipeline import stages
+from pipeline.bench import montecarlo
 from pipeline.errors import InputError
 from pipeline.io.csv import read as read_csv
 from pipeline.records import Channel, FRFRecord, TimeRecord
@@ -479,19 +480,8 @@ def run(n_draws: int = 200, workers: int = 2, cases=CASES) -> list[dict]:
     list of dict
         One row per case and method (fit, real part, half power; decrement, sine fit).
     """
-    import os
-
-    from loky import get_reusable_executor
-
-    from pipeline.campaign.pool import die_with_parent
-
     rows = []
-    seq = np.random.SeedSequence(SEED)
-    pool = get_reusable_executor(max_workers=workers, initializer=die_with_parent,
-                                 initargs=(os.getpid(),))
-    for case, child in zip(cases, seq.spawn(len(cases))):
-        seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
-        draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
+    for case, draws in montecarlo.draws(_draw, cases, n_draws, workers, SEED):
         for k, method in enumerate(case.methods):
             rows.append(_row(case, method, [d[k] for d in draws]))
     return rows

@@ -18,8 +18,6 @@ interval is a bound and must cover on >= 95 %.
 
 from __future__ import annotations
 
-import csv
-import io
 
 import numpy as np
 
@@ -107,23 +105,3 @@ def run(n_draws: int = 200, root=".") -> list[dict]:
                          "n_draws": n_draws,
                          "target": _target(name, exp["excitation"] == "film", cover, flagged)})
     return rows
-
-
-def to_csv(rows: list[dict]) -> str:
-    """The CSV text of the k31 rows.
-
-    Parameters
-    ----------
-    rows : list of dict
-        The rows.
-
-    Returns
-    -------
-    str
-        The CSV.
-    """
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue()

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.bench import montecarlo
 from pipeline.errors import InputError
 from pipeline.modal.analysis import modal_analysis
 from pipeline.modal.frfset import FRFSet, frf_set
@@ -284,51 +285,45 @@ def run(n_draws: int = 500, workers: int = 2, cases=CASES) -> list[dict]:
         Rows of the part's CSV.
     """
     rows = []
-    ss = np.random.SeedSequence(SEED)
-    from pipeline.campaign.pool import local_pool
-
-    with local_pool(workers) as pool:  # its workers die with this process
-        for case, child in zip(cases, ss.spawn(len(cases))):
-            seeds = [int(s.generate_state(1)[0]) for s in child.spawn(n_draws)]
-            draws = list(pool.map(_draw, [(case, s) for s in seeds], chunksize=4))
-            sds = dict(zip(case.inside, bound(case)))
-            right = [d["modes"] is not None and sorted(x[0] for x in d["modes"]) ==
-                     case.inside for d in draws]
-            rate = float(np.mean(right))
-            for k in case.inside:
-                fn, zeta = case.modes[k]
-                got = [next(x for x in d["modes"] if x[0] == k) for d, ok in zip(draws, right)
-                       if ok]
-                if not got:  # no draw found the right modes: nothing to measure but that
-                    rows += [{"case": case.name, "parameter": par, "mode": str(k + 1),
-                              "truth": "", "coverage": "nan", "min_mac": "nan",
-                              "right_count": f"{rate:.3f}", "n_draws": str(n_draws),
-                              "target": "FAIL (count)"}
-                             for par in ("fn_hz", "zeta", "shape_re", "shape_im")]
-                    continue
-                macs = [x[5] for x in got]
-                for par, idx, truth, sd in (("fn_hz", 1, fn, sds[k][0]),
-                                            ("zeta", 3, zeta, sds[k][1])):
-                    v = np.array([x[idx] for x in got])
-                    err = v - truth
-                    rms, bias = float(np.sqrt(np.mean(err ** 2))), float(err.mean())
-                    cov = float(np.mean([x[idx + 1][0] <= truth <= x[idx + 1][1] for x in got]))
-                    row = {"case": case.name, "parameter": par, "mode": str(k + 1),
-                           "truth": f"{truth:.6g}", "mean": f"{v.mean():.8g}",
-                           "bias": f"{bias:.4g}", "rms": f"{rms:.4g}", "crlb_sd": f"{sd:.4g}",
-                           "rms_over_crlb": f"{rms / sd:.3f}",
-                           "bias_over_crlb": f"{bias / sd:+.3f}", "coverage": f"{cov:.3f}",
-                           "min_mac": f"{min(macs):.6f}", "right_count": f"{rate:.3f}",
-                           "n_draws": str(n_draws)}
-                    row["target"] = _target(row)
-                    rows.append(row)
-                for par, idx in (("shape_re", 6), ("shape_im", 7)):
-                    held = [h for x in got for h in x[idx]]
-                    row = {"case": case.name, "parameter": par, "mode": str(k + 1),
-                           "coverage": f"{np.mean(held):.3f}", "min_mac": f"{min(macs):.6f}",
-                           "right_count": f"{rate:.3f}", "n_draws": str(n_draws)}
-                    row["target"] = _target(row)
-                    rows.append(row)
+    for case, draws in montecarlo.draws(_draw, cases, n_draws, workers, SEED):
+        sds = dict(zip(case.inside, bound(case)))
+        right = [d["modes"] is not None and sorted(x[0] for x in d["modes"]) ==
+                 case.inside for d in draws]
+        rate = float(np.mean(right))
+        for k in case.inside:
+            fn, zeta = case.modes[k]
+            got = [next(x for x in d["modes"] if x[0] == k) for d, ok in zip(draws, right)
+                   if ok]
+            if not got:  # no draw found the right modes: nothing to measure but that
+                rows += [{"case": case.name, "parameter": par, "mode": str(k + 1),
+                          "truth": "", "coverage": "nan", "min_mac": "nan",
+                          "right_count": f"{rate:.3f}", "n_draws": str(n_draws),
+                          "target": "FAIL (count)"}
+                         for par in ("fn_hz", "zeta", "shape_re", "shape_im")]
+                continue
+            macs = [x[5] for x in got]
+            for par, idx, truth, sd in (("fn_hz", 1, fn, sds[k][0]),
+                                        ("zeta", 3, zeta, sds[k][1])):
+                v = np.array([x[idx] for x in got])
+                err = v - truth
+                rms, bias = float(np.sqrt(np.mean(err ** 2))), float(err.mean())
+                cov = float(np.mean([x[idx + 1][0] <= truth <= x[idx + 1][1] for x in got]))
+                row = {"case": case.name, "parameter": par, "mode": str(k + 1),
+                       "truth": f"{truth:.6g}", "mean": f"{v.mean():.8g}",
+                       "bias": f"{bias:.4g}", "rms": f"{rms:.4g}", "crlb_sd": f"{sd:.4g}",
+                       "rms_over_crlb": f"{rms / sd:.3f}",
+                       "bias_over_crlb": f"{bias / sd:+.3f}", "coverage": f"{cov:.3f}",
+                       "min_mac": f"{min(macs):.6f}", "right_count": f"{rate:.3f}",
+                       "n_draws": str(n_draws)}
+                row["target"] = _target(row)
+                rows.append(row)
+            for par, idx in (("shape_re", 6), ("shape_im", 7)):
+                held = [h for x in got for h in x[idx]]
+                row = {"case": case.name, "parameter": par, "mode": str(k + 1),
+                       "coverage": f"{np.mean(held):.3f}", "min_mac": f"{min(macs):.6f}",
+                       "right_count": f"{rate:.3f}", "n_draws": str(n_draws)}
+                row["target"] = _target(row)
+                rows.append(row)
     return rows
 
 

@@ -15,6 +15,7 @@ import io
 import json
 from importlib import resources
 from pathlib import Path
+from typing import Sequence
 
 from pipeline.errors import InputError
 from pipeline.io.atomic import write_texts
@@ -135,13 +136,15 @@ def agreement(value: float, lo: float | None, hi: float | None, printed: str) ->
             f"printed value {where} the 95 % interval")
 
 
-def to_csv(rows: list[dict]) -> str:
-    """Long-form CSV text with the :data:`COLUMNS`.
+def to_csv(rows: list[dict], columns: Sequence[str] = COLUMNS) -> str:
+    """Long-form CSV text of `rows`, a cell a row ('' where a row lacks a column).
 
     Parameters
     ----------
     rows : list of dict
-        One dict per cell, keys of :data:`COLUMNS`.
+        One dict per row, keys of `columns` (the tables' cells by default).
+    columns : sequence of str
+        The columns, in order (the benchmarks' rows have their own).
 
     Returns
     -------
@@ -149,10 +152,10 @@ def to_csv(rows: list[dict]) -> str:
         The CSV text.
     """
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
     w.writeheader()
     for row in rows:
-        w.writerow({k: row.get(k, "") for k in COLUMNS})
+        w.writerow({k: row.get(k, "") for k in columns})
     return buf.getvalue()
 
 
