@@ -107,6 +107,15 @@ def _layout(fig, mine: bool, *, title: bool = False, **margins) -> None:
         _log_labels(fig)
 
 
+def _finish(fig, mine: bool, ax, title: str, **margins):
+    """`fig` with `title` over `ax` (where given) and :func:`_layout`'s margins: the end of
+    every figure function."""
+    if title:
+        ax.set_title(title)
+    _layout(fig, mine, title=bool(title), **margins)
+    return fig
+
+
 def _log_labels(fig) -> None:
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.records import FRFRecord, TimeRecord
-from pipeline.plots.base import STYLES, _axes, _layout, _legend, _one, _phase_deg
+from pipeline.plots.base import STYLES, _axes, _finish, _layout, _legend, _one, _phase_deg
 
 
 def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | None = None,
@@ -56,10 +56,7 @@ def bode(frfs: list[tuple[FRFRecord, str]], *, models: dict[str, np.ndarray] | N
         panels[2].set_ylabel(f"|H - model| ({frfs[0][0].unit})")
     panels[-1].set_xlabel("frequency (Hz)")
     _legend(ax_m)
-    if title:
-        ax_m.set_title(title)
-    _layout(fig, axes is None, title=bool(title))
-    return fig
+    return _finish(fig, axes is None, ax_m, title)
 
 
 def real_part(frf: FRFRecord, extrema: list[tuple[float, float]], *, axes=None,
@@ -101,10 +98,7 @@ def real_part(frf: FRFRecord, extrema: list[tuple[float, float]], *, axes=None,
     ax_m.set_ylabel(f"|H| ({frf.unit})")
     ax_m.set_xlabel("frequency (Hz)")
     _legend(ax_r)
-    if title:
-        ax_r.set_title(title)
-    _layout(fig, axes is None, title=bool(title))
-    return fig
+    return _finish(fig, axes is None, ax_r, title)
 
 
 def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, title: str = "",
@@ -138,10 +132,7 @@ def responses(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, axes=None, 
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel("frequency (Hz)")
     _legend(ax_m)
-    if title:
-        ax_m.set_title(title)
-    _layout(fig, axes is None, title=bool(title), left=0.13)
-    return fig
+    return _finish(fig, axes is None, ax_m, title, left=0.13)
 
 
 def gain_sweep(gains: np.ndarray, zeta: np.ndarray, measured: list[float], *, ax=None):
@@ -208,10 +199,7 @@ def ratio(frf: FRFRecord, curves: dict[str, np.ndarray], *, axes=None, title: st
     ax_c.set_ylim(0, 1.05)
     ax_c.set_xlabel("frequency (Hz)")
     _legend(ax_m)
-    if title:
-        ax_m.set_title(title)
-    _layout(fig, axes is None, title=bool(title))
-    return fig
+    return _finish(fig, axes is None, ax_m, title)
 
 
 def spectra(freq_hz: np.ndarray, panels: list[tuple[str, dict[str, np.ndarray]]], *, axes=None,
@@ -242,10 +230,7 @@ def spectra(freq_hz: np.ndarray, panels: list[tuple[str, dict[str, np.ndarray]]]
         ax.set_ylabel(ylabel)
         _legend(ax)
     np.atleast_1d(axs)[-1].set_xlabel("frequency (Hz)")
-    if title:
-        np.atleast_1d(axs)[0].set_title(title)
-    _layout(fig, axes is None, title=bool(title))
-    return fig
+    return _finish(fig, axes is None, np.atleast_1d(axs)[0], title)
 
 
 def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, title: str = ""):
@@ -275,10 +260,7 @@ def dominance(freq_hz: np.ndarray, curves: dict[str, np.ndarray], *, ax=None, ti
     ax.set_ylabel("structural / coupled (dB)")
     ax.set_xlabel("frequency (Hz)")
     _legend(ax)
-    if title:
-        ax.set_title(title)
-    _layout(fig, mine, title=bool(title), bottom=0.12)
-    return fig
+    return _finish(fig, mine, ax, title, bottom=0.12)
 
 
 def predicted_vs_measured(modes: list[int], damping: dict[str, list[float]],
@@ -327,10 +309,7 @@ def predicted_vs_measured(modes: list[int], damping: dict[str, list[float]],
     ax_f.set_xlabel("mode")
     _legend(ax_z)
     _legend(ax_f)
-    if title:
-        ax_z.set_title(title)
-    _layout(fig, axes is None, title=bool(title))
-    return fig
+    return _finish(fig, axes is None, ax_z, title)
 
 
 def methods(record, result: dict, *, axes=None, title: str = ""):
@@ -402,9 +381,6 @@ def methods(record, result: dict, *, axes=None, title: str = ""):
     if not isinstance(record, TimeRecord):
         _legend(ax_d)
     _legend(ax_z)
-    if title:
-        ax_d.set_title(title)
-    _layout(fig, axes is None, title=bool(title), hspace=0.45)
-    return fig
+    return _finish(fig, axes is None, ax_d, title, hspace=0.45)
 
 

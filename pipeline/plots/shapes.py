@@ -7,7 +7,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pipeline.plots.animated import projection
-from pipeline.plots.base import _layout, _legend, _log_labels, _one
+from pipeline.plots.base import _finish, _legend, _log_labels, _one
 
 
 def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]], *, ax=None,
@@ -44,10 +44,7 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    if title:
-        ax.set_title(title)
-    _layout(fig, mine, title=bool(title), left=0.2, right=0.97, bottom=0.12)
-    return fig
+    return _finish(fig, mine, ax, title, left=0.2, right=0.97, bottom=0.12)
 
 
 def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str = "",
@@ -106,10 +103,7 @@ def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str 
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_xlabel("axonometric view (out-of-plane components included)")
-    if title:
-        ax.set_title(title)
-    _layout(fig, mine, title=bool(title), left=0.2, right=0.97, bottom=0.12)
-    return fig
+    return _finish(fig, mine, ax, title, left=0.2, right=0.97, bottom=0.12)
 
 
 def fe_and_test(xy_m: np.ndarray, fe_shape: np.ndarray, edges: list[tuple[int, int]],

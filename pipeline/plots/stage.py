@@ -8,7 +8,7 @@ import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.records import TimeRecord
-from pipeline.plots.base import STYLES, _axes, _layout, _legend
+from pipeline.plots.base import STYLES, _axes, _finish, _layout, _legend
 from pipeline.plots.frf import bode, methods, ratio, real_part
 
 
@@ -54,10 +54,7 @@ def decay(recs: list[tuple[TimeRecord, str, dict | None]], *, axes=None, title: 
         note = ("; zoomed on the cycles the decrement used (the record runs to "
                 f"{', '.join(dict.fromkeys(end for _, end in zooms))})")
     axs[-1].set_xlabel("time (s)" + note)
-    if title:
-        axs[0].set_title(title)
-    _layout(fig, axes is None, title=bool(title))
-    return fig
+    return _finish(fig, axes is None, axs[0], title)
 
 
 def decay_by_amplitude(rec: TimeRecord, fit: dict | None, dependence: dict, *, title: str = ""):
@@ -100,10 +97,7 @@ def decay_by_amplitude(rec: TimeRecord, fit: dict | None, dependence: dict, *, t
     ax_z.plot([], [], " ", label="changes with amplitude" if dependence["varies"] else
               "no change beyond the intervals")
     _legend(ax_z)
-    if title:
-        ax_d.set_title(title)
-    _layout(fig, True, title=bool(title), hspace=0.45)
-    return fig
+    return _finish(fig, True, ax_d, title, hspace=0.45)
 
 
 #: A decay is drawn zoomed on the cycles its decrement used where they span less than this
