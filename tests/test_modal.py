@@ -506,7 +506,7 @@ def test_the_command_line_reads_a_uff_set_and_prints_json(set_file, tmp_path):
     fs = read_set([str(set_file)])
     assert fs.n_frf == 6 and fs.responses[0].node == 1 and fs.references[0].node == 3
     res = _run(str(set_file), "--json", "--plot", str(tmp_path / "modal.png"), "--uff",
-               str(tmp_path / "modes.uff"))
+               str(tmp_path / "modes.uff"), "--plot-synthesized", str(tmp_path / "fit.svg"))
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     # UFF 55 (one per mode, the shape in the DOF of its direction) and 58 (synthesized FRFs),
@@ -528,9 +528,39 @@ def test_the_command_line_reads_a_uff_set_and_prints_json(set_file, tmp_path):
     assert {"node", "dir", "re", "im", "re_ci95", "im_ci95"} <= set(m["shape"][0])
     assert [s["node"] for s in m["shape"]] == [1, 2, 3, 4, 5, 6]
     assert out["stabilization"] and (tmp_path / "modal.png").read_bytes().startswith(b"\x89PNG")
+    assert (tmp_path / "fit.svg").read_text().count("synthesized") >= 1 and out["model"]["theta"]
     text = _run(str(set_file), "--modes", "2")
     assert text.returncode == 0 and "mode 2: fn = " in text.stdout
     assert "mode 3" not in text.stdout and "FLAG lack of fit" in text.stdout
+
+
+def test_the_json_model_gives_back_the_synthesized_frfs_and_draws_them_over_the_measured():
+    """The result's ``model`` (poles, residual terms, each FRF's parameters) evaluated again
+    gives the analysis's synthesized FRFs, in the records' form (accelerance, the roving
+    test); a window-corrected set keeps the model fitted to its lines. The figure draws every
+    FRF and refuses a result without a model."""
+    from pipeline import plots
+    from pipeline.modal.globalfit import SetModel
+
+    fs = read_set([str(ROOT / "raw/6.3/roving_mode4.uff")]).band(34.0, 40.0)
+    res = modal_analysis(fs)
+    d = json.loads(json.dumps(res.to_dict()))
+    model = SetModel.from_dict(d["model"])
+    got = model.synthesize(fs.freq_hz)
+    assert got.shape == res.synthesized.shape == fs.g.shape and model.order == fs.order == 2
+    assert np.max(np.abs(got - res.synthesized)) <= 1e-12 * np.max(np.abs(res.synthesized))
+    measured = fs.g * (2j * np.pi * fs.freq_hz) ** fs.order
+    assert np.median(np.abs(measured - got) / np.abs(measured)) < 0.01  # a model that fits
+    fig = plots.synthesized(fs, d)
+    assert len([ax for ax in fig.axes if ax.get_visible()]) == fs.n_frf
+    with pytest.raises(InputError, match="no model"):
+        plots.synthesized(fs, {k: v for k, v in d.items() if k != "model"})
+    from pipeline.bench.chain import MODAL_BAND_HZ, windowed_set
+
+    windowed = modal_analysis(frf_set(list(windowed_set(10, 0).frfs)), MODAL_BAND_HZ)
+    assert windowed.window == "hann"  # its poles corrected, its model the fitted one
+    again = SetModel.from_dict(windowed.to_dict()["model"]).synthesize(windowed.freq_hz)
+    assert np.allclose(again, windowed.synthesized, rtol=0, atol=1e-12 * np.abs(again).max())
 
 
 @pytest.mark.slow

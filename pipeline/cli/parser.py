@@ -191,6 +191,9 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "
                    "synthesized FRFs (UFF 58), readable by other modal tools")
     _plot_arg(s)
+    s.add_argument("--plot-synthesized", metavar="OUT", help="also draw every FRF of the set "
+                   "over its synthesized FRF, with their difference and the lines' noise "
+                   "(.png, .svg or .pdf)")
     _animate_arg(s)
     s.set_defaults(func=cmd_modal)
 

@@ -370,6 +370,8 @@ def cmd_modal(args: argparse.Namespace) -> None:
     moving = animation(args.animate, out, ", ".join(args.inputs))
     if args.plot:
         draw(args.plot, "modal", fs.band(*res.band_hz), out)
+    if args.plot_synthesized:
+        draw(args.plot_synthesized, "synthesized", fs.band(*res.band_hz), out)
     if moving:
         write_text(args.animate, moving.decode("utf-8"))
     if args.uff:

@@ -21,7 +21,7 @@ from pipeline import poles
 from pipeline.errors import InputError
 from pipeline.modal import lscf, plscf
 from pipeline.modal.frfset import FRFSet
-from pipeline.modal.globalfit import fit_set, line_weights, natural
+from pipeline.modal.globalfit import SetModel, fit_set, line_weights, natural
 from pipeline.modal.leakage import ModeCorrection, window_correction
 from pipeline.modal.residues import ShapeValue, combined_shape, shape_values
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
@@ -80,7 +80,7 @@ class ModalResult:
     #: every pole of the stabilization diagram: (order, f_n Hz, zeta, stability code)
     diagram: tuple[tuple[int, float, float, str], ...] = ()
     #: the lines of the band (Hz) and the fitted model of each FRF on them, in the records' own
-    #: form (not in to_dict: ``--uff`` writes them as synthesized FRFs)
+    #: form (``--uff`` writes them as synthesized FRFs)
     freq_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
     synthesized: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), complex))
     #: the test's nodes and lines, where a file of the set has them
@@ -97,6 +97,9 @@ class ModalResult:
     #: (f_n Hz, zeta) of the poles fitted beyond the lines (modes outside the band whose tails
     #: the lines hold: :func:`_add_beyond`), in the model, not among the modes
     beyond: tuple[tuple[float, float], ...] = ()
+    #: the fitted model (at the poles fitted to the lines, before a window's correction), as
+    #: the JSON carries it: ``model.synthesize(freq_hz)`` is `synthesized`
+    model: SetModel | None = None
 
     def to_dict(self) -> dict:
         """The result as ``pipeline modal --json`` writes it.
@@ -104,7 +107,10 @@ class ModalResult:
         Returns
         -------
         dict
-            The result as ``pipeline modal --json`` writes it: modes, MAC, the stabilization evidence, the set's size.
+            The result as ``pipeline modal --json`` writes it: modes, MAC, the stabilization
+            evidence, the set's size, and the fitted model (``model``: its poles and each
+            FRF's parameters, :class:`~pipeline.modal.globalfit.SetModel`, from which the
+            synthesized FRFs are computed anywhere).
         """
         return {"method": "modal", "modes": [m.to_dict() for m in self.modes],
                 "mac": np.round(self.mac, 6).tolist(), "n_frf": self.n_frf,
@@ -123,7 +129,8 @@ class ModalResult:
                    if self.window else {}),
                 **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {}),
                 **({"poles_beyond_band": [{"fn_hz": f, "zeta": z} for f, z in self.beyond]}
-                   if self.beyond else {})}
+                   if self.beyond else {}),
+                **({"model": self.model.to_dict()} if self.model is not None else {})}
 
 
 #: A candidate mode is added where the chi-square falls beyond this quantile of the chi-square
@@ -496,6 +503,7 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
     weights = line_weights(sub)  # the lines' weights, once for every fit of the set
     clusters, fit, evidence = _chosen(sub, diagram, n_modes, picks, weights)
     fit, leak = _tails(sub, fit, weights)
+    set_model = SetModel.of(fit, sub)
     fit, window, corrections = window_correction(measured, fit)
     evidence = f"{len(clusters)} mode(s): {evidence}" + (f"; {leak}" if leak else "") + \
         (f"; {roving}" if roving else "") + _moved(clusters, fit) + estimator
@@ -520,4 +528,4 @@ def modal_analysis(fs: FRFSet, band_hz: tuple[float, float] | None = None, *,
         sub.freq_hz, model * (2j * np.pi * sub.freq_hz) ** sub.order, sub.geometry,
         "excitation" if roving else "response", window, corrections[:len(clusters)], picks,
         tuple((float(wn / (2 * np.pi)), float(z))
-              for wn, z in zip(*poles.natural(fit.lam[len(clusters):]))))
+              for wn, z in zip(*poles.natural(fit.lam[len(clusters):]))), set_model)

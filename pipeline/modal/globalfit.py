@@ -715,3 +715,95 @@ def model_at(theta: np.ndarray, cols: np.ndarray) -> np.ndarray:
     ndarray of complex, shape (n_frf, n_f)
     """
     return _real_times(theta, cols)
+
+
+@dataclass(frozen=True)
+class SetModel:
+    """A fitted set's model in a form that can be written and evaluated anywhere: the poles
+    (those beyond the band too), the residual terms, the band's scales and each FRF's linear
+    parameters (:attr:`GlobalFit.theta`), and the power of j omega of the records' form.
+
+    Attributes
+    ----------
+    lam : ndarray of complex, shape (n_poles,)
+        Poles, rad/s.
+    terms : tuple of (str, int)
+        The higher residual terms.
+    scales_rad_s : (float, float)
+        The band's highest and lowest line, rad/s.
+    theta : ndarray, shape (n_frf, p)
+        Residues and residual terms per FRF.
+    order : int
+        The records' form: receptance-like model times (j omega)^order.
+    """
+
+    lam: np.ndarray
+    terms: tuple[tuple[str, int], ...]
+    scales_rad_s: tuple[float, float]
+    theta: np.ndarray
+    order: int
+
+    @classmethod
+    def of(cls, fit: GlobalFit, fs: FRFSet) -> "SetModel":
+        """The model of `fit` on the set `fs` it was fitted to.
+
+        Parameters
+        ----------
+        fit : GlobalFit
+            The fit.
+        fs : FRFSet
+            Its set (its lines give the scales, its form the order).
+
+        Returns
+        -------
+        SetModel
+        """
+        w = 2 * np.pi * fs.freq_hz
+        return cls(np.asarray(fit.lam), tuple(fit.terms), (float(w.max()), float(w.min())),
+                   np.asarray(fit.theta), int(fs.order))
+
+    def synthesize(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Each FRF's model at `freq_hz` (Hz), in the records' form.
+
+        Parameters
+        ----------
+        freq_hz : ndarray, shape (n_f,)
+            Frequencies, Hz (above 0).
+
+        Returns
+        -------
+        ndarray of complex, shape (n_frf, n_f)
+        """
+        f = np.asarray(freq_hz, dtype=float)
+        cols = model_columns(f, self.lam, self.terms, self.scales_rad_s)
+        return model_at(self.theta, cols) * (2j * np.pi * f) ** self.order
+
+    def to_dict(self) -> dict:
+        """The model as ``pipeline modal --json`` writes it.
+
+        Returns
+        -------
+        dict
+            ``poles_rad_s`` ([re, im] each), ``terms``, ``scales_rad_s``, ``theta``, ``order``.
+        """
+        return {"poles_rad_s": [[float(z.real), float(z.imag)] for z in self.lam],
+                "terms": [list(t) for t in self.terms], "scales_rad_s": list(self.scales_rad_s),
+                "theta": self.theta.tolist(), "order": self.order}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SetModel":
+        """The model of :meth:`to_dict`'s `d`.
+
+        Parameters
+        ----------
+        d : dict
+            A :meth:`to_dict` object.
+
+        Returns
+        -------
+        SetModel
+        """
+        lam = np.array([complex(re, im) for re, im in d["poles_rad_s"]])
+        return cls(lam, tuple((str(s), int(p)) for s, p in d["terms"]),
+                   (float(d["scales_rad_s"][0]), float(d["scales_rad_s"][1])),
+                   np.asarray(d["theta"], dtype=float), int(d["order"]))

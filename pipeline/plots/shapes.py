@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
+from pipeline.errors import InputError
 from pipeline.plots.animated import projection
 from pipeline.plots.base import _finish, _legend, _log_labels, _one
 
@@ -289,3 +290,98 @@ def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, st
     return fig
 
 
+#: Direction codes as labels (UFF's 1..6; negative for minus).
+_DIRECTIONS = {1: "+X", 2: "+Y", 3: "+Z", 4: "+RX", 5: "+RY", 6: "+RZ",
+               -1: "-X", -2: "-Y", -3: "-Z", -4: "-RX", -5: "-RY", -6: "-RZ", 0: ""}
+
+
+def _point(ch) -> str:
+    """A channel as a point: node and direction where the file gives them, else its name."""
+    if ch.node is None:
+        return ch.name
+    return f"{ch.node}{_DIRECTIONS.get(ch.direction or 0, '')}"
+
+
+#: Lines over which :func:`synthesized` takes the residual's RMS (a curve as smooth as the
+#: noise's it is drawn against, and a figure a twentieth of the size of every line's).
+RESIDUAL_LINES = 9
+#: Past this many lines the curves of :func:`synthesized` are rasterized inside the SVG (its
+#: axes and labels still vector): twelve FRFs of 2,301 lines made an SVG of 0.8 MB, 0.4 MB so.
+RASTER_LINES = 500
+
+
+def _moving_rms(x: np.ndarray, n: int) -> np.ndarray:
+    """The RMS of |x| over `n` lines centred on each (fewer at the ends)."""
+    p = np.abs(x) ** 2
+    k = np.ones(min(n, p.size))
+    return np.sqrt(np.convolve(p, k, mode="same") / np.convolve(np.ones_like(p), k, mode="same"))
+
+
+def synthesized(fs, result: dict, *, title: str = ""):
+    """Every FRF of a set over its modal model: |H| measured and synthesized, the RMS of their
+    difference over :data:`RESIDUAL_LINES` lines, and the lines' noise RMS (sigma sqrt 2), one
+    panel per FRF. Where the model holds, the difference lies on the noise.
+
+    Parameters
+    ----------
+    fs : FRFSet
+        The set, in the result's band.
+    result : dict
+        ``pipeline modal --json``'s object (its ``model``).
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Figure
+        The figure drawn on.
+
+    Raises
+    ------
+    InputError
+        A result without a model of this set's FRFs.
+    """
+    from pipeline.modal.globalfit import SetModel
+
+    freq_hz = fs.freq_hz
+    model = (None if result.get("model") is None else
+             SetModel.from_dict(result["model"]).synthesize(freq_hz))
+    if model is None or model.shape != fs.g.shape:
+        raise InputError("the result holds no model of this set's FRFs (a modal result of "
+                         "the same set)")
+    jw = (2j * np.pi * freq_hz) ** fs.order
+    measured, noise = fs.g * jw, fs.sigma * np.sqrt(2.0) * np.abs(jw)
+    n = measured.shape[0]
+    cols = min(n, 4)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(8.0, 1.0 + 1.9 * rows))  # the height's inches, as below
+    axs = fig.subplots(rows, cols, sharex=True, squeeze=False)
+    dense = {"rasterized": freq_hz.size > RASTER_LINES}
+    for k, ax in enumerate(axs.ravel()):
+        if k >= n:
+            ax.set_visible(False)
+            continue
+        ax.semilogy(freq_hz, np.abs(measured[k]), color="0.55", linewidth=1.6,
+                    label="measured", **dense)
+        ax.semilogy(freq_hz, np.abs(model[k]), color="C3", linewidth=0.9, linestyle="--",
+                    label="synthesized", **dense)
+        ax.semilogy(freq_hz, _moving_rms(measured[k] - model[k], RESIDUAL_LINES), color="C0",
+                    linewidth=0.9, label=f"measured - synthesized (RMS over {RESIDUAL_LINES} "
+                    "lines)", **dense)
+        ax.semilogy(freq_hz, noise[k], color="k", linewidth=0.9, linestyle=":",
+                    label="line noise (RMS)", **dense)
+        ax.set_title(f"{_point(fs.responses[k])} / {_point(fs.references[k])}", fontsize=8)
+        ax.tick_params(labelsize=7)
+        if k % cols == 0:
+            ax.set_ylabel(f"|H| ({fs.unit})" if fs.unit else "|H|", fontsize=8)
+        if k >= n - cols:
+            ax.set_xlabel("frequency (Hz)", fontsize=8)
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, frameon=False, fontsize=8)
+    height_in = 1.0 + 1.9 * rows
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.75 / height_in,
+                        top=1 - (0.45 if title else 0.2) / height_in, hspace=0.45, wspace=0.3)
+    _log_labels(fig)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig

@@ -118,6 +118,7 @@ def _figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot", str]]:
             out += _shape_figures(m, r, build)
         for r in (r for r in exp.recordings if r.kind == "frf-set"):
             out.append(_set_figure(r, build, "Roving test", " (Table 6-3)"))
+            out.append(_synthesized_figure(r, build, "Roving test", " (Table 6-3)"))
             out += _animated_figure(r, build, "Roving test", " (Table 6-3)")
         for r in (r for r in exp.recordings if r.kind == "ambient"):
             out.append(_set_figure(r, build, "Ambient test", " (Table 6-3)"))
@@ -334,6 +335,21 @@ def _set_figure(rec, build: Path, what: str, where: str = "") -> tuple[str, str,
     fig = _Plot.of("modal", read_set([str(rec.path)]).band(*band), res,
                    title=f"{what}, {band[0]:g}-{band[1]:g} Hz")
     return _figure_name(rec.key), cap, fig, ""
+
+
+def _synthesized_figure(rec, build: Path, what: str, where: str = "") -> tuple:
+    """Every FRF of a set's file over its result's model (:func:`pipeline.plots.synthesized`)."""
+    from pipeline.modal.frfset import read_set
+
+    res = _json(build / f"{rec.key}.json")
+    band = res["band_hz"]
+    cap = (f"{what}, {band[0]:g}-{band[1]:g} Hz{where}: each of the {res['n_frf']} measured "
+           "FRFs (grey) under the one modal model fitted to them all (dashed), their "
+           "difference and the lines' noise RMS; where the model holds, the difference lies "
+           "on the noise")
+    fig = _Plot.of("synthesized", read_set([str(rec.path)]).band(*band), res,
+                   title=f"{what}, {band[0]:g}-{band[1]:g} Hz: synthesized over measured")
+    return _figure_name(rec.key) + "_synthesized", cap, fig, ""
 
 
 def _animated_figure(rec, build: Path, what: str, where: str = "") -> list:
