@@ -301,6 +301,13 @@ def test_csv_time_channels_are_datasets(tmp_path):
     again = read_time(back)
     assert again.dt_s == rec.dt_s
     np.testing.assert_array_equal(again.values, rec.values)
+    # a column's point ('# tip_node', '# tip_direction'), kept by the canonical CSV
+    path.write_text("# tip_node: 7\n# tip_direction: -Z\ntime_s,act_V,tip_m_s2\n" + body)
+    rec = read_time(path, dataset=2)
+    assert (rec.channel.node, rec.channel.direction) == (7, -3)
+    assert read_time(path, dataset=1).channel.node is None
+    back.write_text(csv_format.format_time(rec))
+    assert (read_time(back).channel.node, read_time(back).channel.direction) == (7, -3)
 
 
 def test_records_are_read_only():

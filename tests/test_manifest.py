@@ -427,3 +427,36 @@ def test_an_frf_sets_modes_kept_and_dropped_by_hand_are_read_and_checked(campaig
                  "drop_hz = [-1.0, 'x'] must be a list of positive frequencies, Hz",
                  "pick_tolerance = 0.7 must be a share of the frequency between 0 and 0.5"):
         assert part in err.value.message, err.value.message
+
+
+def test_an_frf_sets_geometry_file_and_trace_lines_are_read_and_checked(campaign):
+    """`geometry` (a node table or UFF file inside the campaign) and `trace_lines` (chains of
+    nodes) on an frf-set recording are modal's --geometry and --trace-lines (issue 37): the
+    result's geometry holds the table's extra node and the named line, the job reads the
+    table (a changed table is a changed input), and bad values are refused with the rest."""
+    from pipeline import stages
+    from pipeline.campaign.jobs import Job
+    from pipeline.io import geometry
+
+    own = geometry.read(campaign / "6.3/roving_modes1-3.uff")
+    (campaign / "6.3/nodes.csv").write_text("node,x [m],y [m],z [m]\n" + "".join(
+        f"{n},{p[0]:.17g},{p[1]:.17g},{p[2]:.17g}\n" for n, p in zip(own.nodes, own.xyz)) + "99,0,0,0\n")
+    entry = 'file = "6.3/roving_modes1-3.uff"\nmethod = "modal"\nband_hz = [0.5, 12.0]\n'
+    text = GOOD.replace(entry, entry + 'geometry = "6.3/nodes.csv"\ntrace_lines = [[1, 99]]\n', 1)
+    m = manifest.load(_write(campaign, text))
+    (exp,) = [e for e in m.experiments if any(r.role == "modes1_3" for r in e.recordings)]
+    (rec,) = [r for r in exp.recordings if r.role == "modes1_3"]
+    assert rec.geometry_path == str(campaign / "6.3/nodes.csv") and rec.trace_lines == ((1, 99),)
+    assert Job(rec, exp, "build", "m.toml").inputs()[:2] == [rec.path, rec.geometry_path]
+    out, _, _ = stages.modal([rec.path], band_hz=rec.band_hz, n_modes=rec.modes, recording=rec)
+    assert [1, 99] in out["geometry"]["lines"] and [1, 3] in out["geometry"]["lines"]
+    assert 99 in [n["node"] for n in out["geometry"]["nodes"]]
+    bad = text.replace('method = "real-part"', 'method = "real-part"\ntrace_lines = [[1, 2]]', 1)
+    bad = bad.replace('geometry = "6.3/nodes.csv"', 'geometry = "6.3/none.csv"', 1)
+    bad = bad.replace("trace_lines = [[1, 99]]", "trace_lines = [[1], [2, -3]]", 1)
+    with pytest.raises(InputError) as err:
+        manifest.load(_write(campaign, bad))
+    for part in ("trace_lines is for an frf-set (modal) or ambient (oma) recording, not frf",
+                 "trace_lines = [[1], [2, -3]] must be a list of chains of node numbers",
+                 "'6.3/none.csv' named by the manifest does not exist"):
+        assert part in err.value.message, err.value.message

@@ -749,6 +749,46 @@ def test_a_roving_test_kept_as_csvs_names_its_points_in_their_headers(tmp_path):
         assert mac(np.array([c.re + 1j * c.im for c in m.shape]), shape) > 0.999
 
 
+def test_a_csv_set_is_drawn_on_a_node_table_with_lines_named_on_the_command_line(tmp_path):
+    """Issue 37 (lines named apart from a UFF file): a roving test kept as CSVs has no UFF
+    geometry; `--geometry nodes.csv` gives its nodes (in mm, read as metres) and
+    `--trace-lines 1-2-3` the lines, which the JSON, the UFF (2411, 82) and the animation carry;
+    a node the table lacks, lines without nodes and a bad chain are refused in one line."""
+    import pyuff
+
+    paths, _ = _csv_set(tmp_path, with_points=True)
+    nodes = tmp_path / "nodes.csv"
+    nodes.write_text("node,x [mm],y [mm]\n1,0,0\n2,250,0\n3,500,40\n")
+    files = [str(p) for p in paths]
+    res = _run(*files, "--band", "5", "90", "--modes", "2", "--geometry", str(nodes),
+               "--trace-lines", "1-2-3", "--json", "--uff", str(tmp_path / "modes.uff"),
+               "--animate", str(tmp_path / "moving.svg"))
+    assert res.returncode == 0, res.stderr
+    g = json.loads(res.stdout)["geometry"]
+    assert g["length_unit"] == "m" and g["lines"] == [[1, 2], [2, 3]]
+    assert [(n["node"], n["x"], n["y"], n["z"]) for n in g["nodes"]] == [
+        (1, 0.0, 0.0, 0.0), (2, 0.25, 0.0, 0.0), (3, 0.5, 0.04, 0.0)]
+    back = pyuff.UFF(str(tmp_path / "modes.uff")).read_sets()
+    (trace,) = [d for d in back if d["type"] == 82]
+    assert list(np.asarray(trace["nodes"], dtype=int)) == [1, 2, 3]
+    assert (tmp_path / "moving.svg").read_text().count("<animate") > 0
+    for args, message in (
+            (["--geometry", str(nodes), "--trace-lines", "1-2-7"],
+             f"error: {nodes}: trace line 1 names node(s) 7, which the geometry ({nodes}) does "
+             "not define"),
+            (["--trace-lines", "1-2"], f"error: {', '.join(files)}: trace lines are named, but "
+             "no file gives the nodes they join"),
+            (["--geometry", str(paths[0])], f"error: {paths[0]}: its header 'freq_hz,re,im' "
+             "lacks node and x; expected node,x,y,z"),
+            (["--geometry", str(tmp_path / "moving.svg")], f"error: {tmp_path / 'moving.svg'}: "
+             "a geometry is read from a UFF file")):
+        res = _run(*files, "--modes", "2", *args)
+        assert res.returncode == 2 and res.stderr.startswith(message), res.stderr
+        assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr
+    res = _run(*files, "--trace-lines", "1-x")
+    assert res.returncode == 2 and "is not a chain of two or more node numbers" in res.stderr
+
+
 def test_an_ingested_csv_keeps_its_points(tmp_path):
     """The canonical CSV of `ingest` writes the nodes and directions a UFF states, and reads
     them back."""

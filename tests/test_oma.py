@@ -178,6 +178,38 @@ def test_cli_analyses_a_csv_and_writes_json_plot_and_uff(tmp_path):
     assert max(p["order"] for p in json.loads(low.stdout)["stabilization"]) == 12
 
 
+def test_a_csv_names_its_channels_points_and_is_drawn_on_a_node_table(tmp_path):
+    """Issue 37's lines named apart, for an ambient CSV: '# acc1_node: 1' and '# acc1_direction:
+    +X' lines name each column's point (a name no column has is refused), `--geometry` a node
+    table and `--trace-lines` its lines; the shapes are over those nodes and the UFF carries
+    the geometry (2411, 82)."""
+    import pyuff
+
+    recs, _ = chain_records(5)
+    plain = tmp_path / "plain.csv"
+    _csv(plain, recs)
+    head = "".join(f"# acc{i}_node: {i}\n# acc{i}_direction: +X\n" for i in (1, 2, 3))
+    src = tmp_path / "ambient.csv"
+    src.write_text(head + plain.read_text())
+    nodes = tmp_path / "nodes.csv"
+    nodes.write_text("node,x [m]\n1,1.0\n2,2.0\n3,3.0\n")
+    uff = tmp_path / "modes.uff"
+    res = run_cli("oma", str(src), "--band", "1", "30", "--geometry", str(nodes),
+                  "--trace-lines", "1-2-3", "--json", "--uff", str(uff))
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert data["geometry"]["lines"] == [[1, 2], [2, 3]]
+    assert [(c["node"], c["dir"]) for c in data["modes"][0]["shape"]] == [(1, 1), (2, 1), (3, 1)]
+    types = [d["type"] for d in pyuff.UFF(str(uff)).read_sets()]
+    assert 2411 in types and 82 in types and types.count(55) == 3
+    by_point = run_cli("oma", str(src), "--band", "1", "30", "--channels", "2:+X", "3:+X")
+    assert by_point.returncode == 0 and "2 channel(s)" in by_point.stdout, by_point.stderr
+    src.write_text("# acc4_node: 4\n" + plain.read_text())
+    res = run_cli("oma", str(src), "--band", "1", "30")
+    assert res.returncode == 2 and res.stderr == (
+        f"error: {src}: '# acc4_node' names no column (the channels are acc1, acc2, acc3)\n")
+
+
 def test_cli_refuses_a_file_without_time_records_in_one_line(tmp_path):
     src = tmp_path / "frf.csv"
     src.write_text("freq_hz,re,im\n1,1,0\n2,1,0\n3,1,0\n")

@@ -97,10 +97,10 @@ class Job:
         Returns
         -------
         list of str
-            The recording, its partner and parameter files.
+            The recording, its geometry, partner and parameter files.
         """
         rec = self.recording
-        found = [rec.path]
+        found = [rec.path] + ([rec.geometry_path] if rec.geometry_path else [])
         if rec.method in ("coupling", "k31"):
             partner = partner_of(self.experiment, rec)
             found += [partner.path] if partner is not None else []

@@ -40,6 +40,41 @@ def dataset_arg(text: str) -> int | tuple:
     return values[0] if len(values) == 1 else values
 
 
+def chain_arg(text: str) -> tuple[int, ...]:
+    """``--trace-lines``: one chain of node numbers joined by dashes (``1-2-3``).
+
+    Parameters
+    ----------
+    text : str
+        The chain.
+
+    Returns
+    -------
+    tuple of int
+        Its nodes.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        Fewer than two nodes, or a part that is not a positive node number.
+    """
+    parts = text.split("-")
+    if len(parts) < 2 or not all(p.strip().isdigit() and int(p) > 0 for p in parts):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a chain of two or more node numbers "
+                                         "joined by dashes (1-2-3)")
+    return tuple(int(p) for p in parts)
+
+
+def _geometry_args(s) -> None:
+    """``--geometry FILE`` and ``--trace-lines CHAIN ...``: how the shapes are drawn."""
+    s.add_argument("--geometry", metavar="FILE", help="the test's nodes (and lines) from this "
+                   "file as well: UFF 15/2411 nodes and 82 trace lines, or a node table (CSV: "
+                   "node,x,y,z with a unit in brackets, x [mm])")
+    s.add_argument("--trace-lines", nargs="+", type=chain_arg, metavar="CHAIN",
+                   help="also draw lines along these chains of nodes (1-2-3 4-5), on the files' "
+                   "or --geometry's nodes")
+
+
 def _form_arg(s) -> None:
     """``--form``, for a file that states no units."""
     s.add_argument("--form", choices=("receptance", "mobility", "accelerance", "ratio"),
@@ -56,8 +91,8 @@ def _plot_arg(s) -> None:
 def _animate_arg(s) -> None:
     """``--animate OUT.svg``: the modes moving on the test's geometry."""
     s.add_argument("--animate", metavar="OUT.svg", help="also write the modes moving on the "
-                   "test's geometry (an animated SVG a browser plays; needs the files' nodes "
-                   "and trace lines)")
+                   "test's geometry (an animated SVG a browser plays; needs nodes: the files' "
+                   "or --geometry's)")
 
 
 def _manifest_args(s) -> None:
@@ -186,6 +221,7 @@ def _modal(sub, files: str) -> None:
     _picks_args(s, " (the likelihood-ratio test adds none there either)")
     s.add_argument("--against", metavar="OTHER.json", help="also the cross-MAC of the shapes "
                    "against another analysis's (its modal --json) over the points both hold")
+    _geometry_args(s)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55) and the "
@@ -237,6 +273,7 @@ def _oma(sub, files: str) -> None:
                    "intervals (default 20, fewer where a block would hold fewer than 10 decay "
                    "times of a mode)")
     _picks_args(s)
+    _geometry_args(s)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("-o", "--output", help="write the JSON here (atomically) instead")
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55), with "

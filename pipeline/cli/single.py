@@ -366,7 +366,8 @@ def cmd_modal(args: argparse.Namespace) -> None:
     except InputError as err:
         raise err.with_file(", ".join(args.inputs)) from None
     out, fs, res = stages.modal(args.inputs, band_hz=pair(args.band), n_modes=args.modes,
-                                max_order=args.max_order, picks=picks, against=args.against)
+                                max_order=args.max_order, picks=picks, against=args.against,
+                                geometry=args.geometry, trace_lines=args.trace_lines)
     moving = animation(args.animate, out, ", ".join(args.inputs))
     if args.plot:
         draw(args.plot, "modal", fs.band(*res.band_hz), out)
@@ -420,7 +421,8 @@ def cmd_oma(args: argparse.Namespace) -> None:
         raise err.with_file(named) from None
     out, res = stages.oma(args.inputs, channels=args.channels, band_hz=pair(args.band),
                           n_modes=args.modes, max_order=args.max_order,
-                          block_rows=args.block_rows, n_blocks=args.blocks, picks=picks)
+                          block_rows=args.block_rows, n_blocks=args.blocks, picks=picks,
+                          geometry=args.geometry, trace_lines=args.trace_lines)
     moving = animation(args.animate, out, named)
     if args.plot:
         draw(args.plot, "oma", out)

@@ -235,6 +235,28 @@ def _point(settings: dict[str, str], side: str) -> tuple[int | None, int | None]
     return node, None if direction is None else direction_code(direction)
 
 
+def _column_point(settings: dict[str, str], channel: str,
+                  only: bool) -> tuple[int | None, int | None]:
+    """The node and direction of a time column `channel` from ``# <channel>_node: 3`` and
+    ``# <channel>_direction: +Z`` lines (a multi-channel record's points; the channel as
+    written or as a key, ``acc 1`` or ``acc_1``); in a one-channel file also ``# node``."""
+    for side in dict.fromkeys((channel.strip().lower(), column_key(channel))):
+        if f"{side}_node" in settings or f"{side}_direction" in settings:
+            return _point(settings, side)
+    return _point(settings, "response") if only else (None, None)
+
+
+def _points_name_columns(settings: dict[str, str], channels: list[str]) -> None:
+    """Refuse a ``# <name>_node`` or ``_direction`` line whose name is no column's."""
+    known = {"response", "reference"} | {c.strip().lower() for c in channels} | \
+        {column_key(c) for c in channels}
+    for key in settings:
+        side, _, what = key.rpartition("_")
+        if side and what in ("node", "direction") and side not in known:
+            raise InputError(f"'# {key}' names no column (the channels are "
+                             f"{listed(channels, ', ')})")
+
+
 def _unit_of_column(name: str) -> tuple[str, str | None]:
     """A time column's channel name and unit label (``None``: the column states none)."""
     base, unit = name_and_unit(name)
@@ -305,6 +327,7 @@ def _time(path: Path, settings: dict[str, str], header: list[str], rows: Body) -
         if not abs(stated_dt - dt) <= 1e-9 * dt:
             raise InputError(f"'# dt_s: {stated}' disagrees with the time_s column ({dt!r} s)")
         dt = stated_dt
+    _points_name_columns(settings, [_unit_of_column(name)[0] for name in header[1:]])
     entries = []
     for j, name in enumerate(header[1:], start=1):
         channel, unit = _unit_of_column(name)
@@ -317,10 +340,11 @@ def _time(path: Path, settings: dict[str, str], header: list[str], rows: Body) -
             rec_settings = settings
         with np.errstate(over="ignore"):  # a non-finite sample is refused by the record
             values = data[:, j] * factor
+        point = _column_point(settings, channel, len(header) == 2)
         if len(header) == 2 and settings.get("channel"):
             channel = settings["channel"]  # the name as the canonical file states it
         record = TimeRecord(t0_s=float(t[0]), dt_s=float(dt), values=values,
-                            channel=Channel(channel, q), source=str(path),
+                            channel=Channel(channel, q, *point), source=str(path),
                             dataset=j, settings=rec_settings)
         entries.append(Entry(j, "time", f"CSV time record {name} ({t.size} samples)", record))
     return entries
@@ -444,6 +468,10 @@ def _time_parts(rec: TimeRecord) -> tuple[str, list]:
         if rec.channel.quantity != UNSPECIFIED else f"{name or 'value'} [unspecified]"
     settings = {"kind": "time", "channel": rec.channel.name, "unit": rec.unit,
                 "dt_s": repr(rec.dt_s), "source": rec.origin}
+    if rec.channel.node is not None:
+        settings["node"] = str(rec.channel.node)
+    if rec.channel.direction is not None:
+        settings["direction"] = str(rec.channel.direction)
     if rec.dataset is not None:
         settings["source_dataset"] = str(rec.dataset)
     if "date" in rec.settings:

@@ -283,7 +283,9 @@ def _decode(raw: bytes) -> tuple[str, str]:
         return raw.decode("latin-1"), "latin-1"
 
 
-def split_table(path: Path, raw: bytes | None = None) -> tuple[dict[str, str], list[str], Body]:
+def split_table(path: Path, raw: bytes | None = None,
+                expected: str = "freq_hz,re,im[,coherence] or time_s,...",
+                ) -> tuple[dict[str, str], list[str], Body]:
     """Split a text table into its comment settings, header and data lines.
 
     Parameters
@@ -292,6 +294,8 @@ def split_table(path: Path, raw: bytes | None = None) -> tuple[dict[str, str], l
         The file (read unless `raw` is given; named in errors).
     raw : bytes, optional
         The file's bytes, where already in memory.
+    expected : str, optional
+        The header a missing one is told to be (FRF and time tables by default).
 
     Returns
     -------
@@ -316,7 +320,7 @@ def split_table(path: Path, raw: bytes | None = None) -> tuple[dict[str, str], l
     if len(head) < len(text) and (header is None or pos >= len(head) or head[pos - 1] not in "\r\n"):
         settings, header, pos, lineno, dialect = _preamble(text)
     if header is None:
-        raise InputError("no header line (expected freq_hz,re,im[,coherence] or time_s,...)")
+        raise InputError(f"no header line (expected {expected})")
     bom = len(codecs.BOM_UTF8) if raw.startswith(codecs.BOM_UTF8) else 0
     data = Body(raw[bom + len(text[:pos].encode(encoding)):], lineno + 1, dialect, encoding)
     if not data.has_rows():

@@ -1,7 +1,8 @@
 """The geometry of a modal test from a UFF file: nodes (datasets 15 and 2411) in the global
 Cartesian system, the lines between them (82 trace lines, 2412 element edges), each node's
 displacement coordinate system (18, 2420), lengths in metres where the file states its units
-(164).
+(164). Or from a table of node coordinates (CSV: ``node,x,y,z``), with lines named apart
+(:func:`with_lines`), for a test kept without a UFF geometry.
 
 Node coordinates and measured directions may be given in local coordinate systems (Simcenter
 Testlab writes one per node, rotated). Both are turned into global coordinates here, so a
@@ -12,15 +13,22 @@ is a cylindrical or spherical system (not supported).
 
 from __future__ import annotations
 
+import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from pipeline.errors import InputError
 from pipeline.records import Geometry
+from pipeline.units import scale_to_si
 
 #: The suffixes of the files read for a geometry (the UFF reader's).
 SUFFIXES = (".uff", ".unv")
+#: The suffixes of node tables (:func:`read_table`).
+TABLE_SUFFIXES = (".csv", ".txt", ".tsv")
+#: The header :func:`read_table` expects.
+TABLE_HEADER = "node,x,y,z (a unit in brackets or as a suffix: x [mm], x_m)"
 NODES = (15, 2411)
 #: The datasets this module reads.
 TYPES = (15, 18, 82, 164, 2411, 2412, 2420)
@@ -290,3 +298,139 @@ def _chains(lines: tuple[tuple[int, int], ...]) -> list[list[int]]:
         else:
             chains.append([a, b])
     return chains
+
+
+def load(path: str | Path) -> Geometry:
+    """The geometry of a file given as a geometry (``--geometry``, a manifest's ``geometry``):
+    a UFF file's nodes and lines (:func:`read`) or a table of nodes (:func:`read_table`).
+
+    Parameters
+    ----------
+    path : str or Path
+        A UFF file or a node table.
+
+    Returns
+    -------
+    Geometry
+        Its geometry.
+
+    Raises
+    ------
+    InputError
+        A file of another kind, a UFF file without nodes, or what the reader refuses.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in TABLE_SUFFIXES:
+        return read_table(path)
+    if suffix not in SUFFIXES:
+        raise InputError("a geometry is read from a UFF file (.uff, .unv: nodes 15/2411, trace "
+                         "lines 82) or a node table (.csv, .txt: " + TABLE_HEADER + ")", path)
+    found = read(path)
+    if found is None:
+        raise InputError("holds no nodes (UFF dataset 15 or 2411) for a geometry", path)
+    return found
+
+
+def _coordinate(cell: str) -> tuple[str, str | None] | None:
+    """A node table's header cell as a coordinate and its unit (``x [mm]``, ``y_m``, ``Z``)."""
+    from pipeline.io.columns import column_key, name_and_unit
+
+    name, unit = name_and_unit(cell)
+    m = re.fullmatch(r"([xyz])(?:_(m|mm|um|in))?", column_key(name))
+    if m is None:
+        return None
+    return m.group(1), unit or m.group(2)
+
+
+def read_table(path: str | Path) -> Geometry:
+    """The nodes of a table with a header ``node,x,y,z`` (``y`` and ``z`` may be left out, 0;
+    any delimiter the CSV reader takes; one unit for every coordinate, in brackets or as a
+    suffix, else the file's units), in the global Cartesian system, without lines.
+
+    Parameters
+    ----------
+    path : str or Path
+        The table.
+
+    Returns
+    -------
+    Geometry
+        Its nodes (metres where the header gives a length unit).
+
+    Raises
+    ------
+    InputError
+        No node or x column, two coordinates in different units, a unit not of length, a
+        node number that is not a positive integer or is given twice.
+    """
+    from pipeline.io.columns import column_key, name_and_unit
+    from pipeline.io.delimited import split_table
+
+    path = Path(path)
+    try:
+        _, header, body = split_table(path, expected=TABLE_HEADER)
+        keys = [column_key(name_and_unit(c)[0]) for c in header]
+        coords = {c[0]: (j, c[1]) for j, c in enumerate(map(_coordinate, header)) if c}
+        if "node" not in keys or "x" not in coords:
+            raise InputError(f"its header {','.join(header)!r} lacks node and x; expected "
+                             + TABLE_HEADER)
+        units = {u for _, u in coords.values()}
+        if len(units) > 1:
+            raise InputError("its coordinates are in different units ("
+                             + ", ".join(f"{k}: {u or 'none'}" for k, (_, u) in coords.items()) + ")")
+        unit = units.pop()
+        scale = scale_to_si(unit, "displacement") if unit else 1.0
+        table = body.numbers(header)
+        nodes = table[:, keys.index("node")]
+        if not np.all((nodes >= 1) & (nodes == np.round(nodes))):
+            bad = nodes[~((nodes >= 1) & (nodes == np.round(nodes)))][0]
+            raise InputError(f"node {bad:g} is not a positive integer")
+        nodes = nodes.astype(int)
+        values, counts = np.unique(nodes, return_counts=True)
+        if np.any(counts > 1):
+            raise InputError(f"node {values[counts > 1][0]} is given twice")
+    except InputError as err:
+        raise err.with_file(path) from None
+    xyz = np.zeros((nodes.size, 3))
+    for axis, (j, _) in coords.items():
+        xyz[:, "xyz".index(axis)] = table[:, j] * scale
+    order = np.argsort(nodes)
+    return Geometry(nodes=nodes[order], xyz=xyz[order], length_unit="m" if unit else "file units",
+                    frames=np.broadcast_to(np.eye(3), (nodes.size, 3, 3)), lines=(),
+                    source=str(path))
+
+
+def with_lines(geometry: Geometry, chains) -> Geometry:
+    """`geometry` with lines along each chain of nodes (as UFF 82 trace lines draw them: a 0
+    lifts the pen), added to its own.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        The nodes.
+    chains : sequence of sequence of int
+        Node numbers, each chain drawn from node to node.
+
+    Returns
+    -------
+    Geometry
+        The geometry with the lines.
+
+    Raises
+    ------
+    InputError
+        A chain of fewer than two nodes or one naming a node the geometry lacks.
+    """
+    lines = list(geometry.lines)
+    for k, chain in enumerate(chains, start=1):
+        chain = [int(n) for n in chain]
+        if sum(1 for n in chain if n) < 2:
+            raise InputError(f"trace line {k} ({'-'.join(map(str, chain))}) joins fewer than "
+                             "two nodes")
+        missing = sorted({n for n in chain if n and geometry.index(n) is None})
+        if missing:
+            raise InputError(f"trace line {k} names node(s) {', '.join(map(str, missing[:5]))}, "
+                             f"which the geometry ({geometry.source}) does not define")
+        lines += [(min(a, b), max(a, b)) for a, b in zip(chain, chain[1:]) if a and b and a != b]
+    return replace(geometry, lines=tuple(dict.fromkeys(lines)))

@@ -26,7 +26,7 @@ CAMPAIGN_KEYS = ("title",)
 EXPERIMENT_KEYS = ("id", "section", "title", "mode", "tables", "parameters", "recording")
 RECORDING_KEYS = ("condition", "kind", "method", "role", "file", "band_hz", "dataset", "modes",
                   "form", "input", "output", "frf", "amplitude", "keep_hz", "drop_hz",
-                  "pick_tolerance", "covariates")
+                  "pick_tolerance", "covariates", "geometry", "trace_lines")
 
 
 def _known_keys(d: dict, allowed: tuple[str, ...], where: str, path: Path) -> None:
@@ -273,6 +273,8 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list
     picks = attempt(lambda: _picks(rec, kind, rwhere, path), ((), ()))
     tolerance = attempt(lambda: _pick_tolerance(rec, rwhere, path))
     covariates = attempt(lambda: _covariates(rec, kind, rwhere, path), ())
+    geometry = attempt(lambda: _geometry_file(rec, kind, inside, rwhere, path))
+    trace_lines = attempt(lambda: _trace_lines(rec, kind, rwhere, path), ())
     band = (attempt(lambda: _band(_need(rec, "band_hz", list, rwhere, path), rwhere, path))
             if kind in MEASURED else None)
     if errors:
@@ -281,11 +283,45 @@ def _recording(rec, j: int, where: str, exp_id: str, inside, path: Path) -> list
         experiment=exp_id, condition=intern(condition), kind=intern(kind),
         role=intern(role), file=file, path=full, method=intern(method), band_hz=band,
         dataset=dataset, modes=n_modes, form=form, frf=frf, amplitude=amplitude,
-        keep_hz=picks[0], drop_hz=picks[1], pick_tolerance=tolerance, covariates=covariates)
+        keep_hz=picks[0], drop_hz=picks[1], pick_tolerance=tolerance, covariates=covariates,
+        geometry_path=geometry, trace_lines=trace_lines)
     if not isinstance(dataset, tuple):
         return [one]
     # a multi-channel file: one recording per dataset, its role numbered (<role>-<dataset>)
     return [replace(one, dataset=k, role=intern(f"{role}-{k}")) for k in dataset]
+
+
+def _modal_only(rec: dict, keys: tuple[str, ...], kind: str | None, where: str,
+                path: Path) -> None:
+    """Refuse `keys` given on a recording that is no frf-set or ambient one."""
+    given = [k for k in keys if k in rec]
+    if given and kind not in MODAL_KINDS:
+        raise InputError(f"{where}: {given[0]} is for an frf-set (modal) or ambient (oma) "
+                         f"recording, not {kind}", path)
+
+
+def _geometry_file(rec: dict, kind: str | None, inside, where: str, path: Path) -> str | None:
+    """``geometry = "nodes.csv"``: a UFF file or node table inside the campaign folder giving
+    an FRF set's or ambient recording's nodes, as ``modal --geometry``."""
+    _modal_only(rec, ("geometry",), kind, where, path)
+    geometry = rec.get("geometry")
+    if geometry is not None and not isinstance(geometry, str):
+        raise InputError(f"{where}: geometry = {geometry!r} must be a file name", path)
+    return inside(geometry) if geometry is not None else None
+
+
+def _trace_lines(rec: dict, kind: str | None, where: str, path: Path) -> tuple:
+    """``trace_lines = [[1, 2, 3], [3, 4]]``: lines along chains of node numbers (0 lifting
+    the pen), as ``modal --trace-lines 1-2-3 3-4``."""
+    _modal_only(rec, ("trace_lines",), kind, where, path)
+    lines = rec.get("trace_lines", [])
+    if not isinstance(lines, list) or not all(
+            isinstance(chain, list) and len(chain) >= 2 and all(
+                isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in chain)
+            for chain in lines):
+        raise InputError(f"{where}: trace_lines = {lines!r} must be a list of chains of node "
+                         "numbers (trace_lines = [[1, 2, 3], [3, 4]])", path)
+    return tuple(tuple(chain) for chain in lines)
 
 
 def _covariates(rec: dict, kind: str | None, where: str, path: Path) -> tuple:
@@ -319,10 +355,7 @@ def _amplitude(rec: dict, method: str | None, where: str, path: Path) -> bool:
 def _picks(rec: dict, kind: str | None, where: str, path: Path) -> tuple:
     """``keep_hz`` and ``drop_hz`` (lists of positive frequencies): an FRF set's columns
     chosen by hand, as ``modal --keep`` and ``--drop``."""
-    given = [k for k in ("keep_hz", "drop_hz", "pick_tolerance") if k in rec]
-    if given and kind not in MODAL_KINDS:
-        raise InputError(f"{where}: {given[0]} is for an frf-set (modal) or ambient (oma) "
-                         f"recording, not {kind}", path)
+    _modal_only(rec, ("keep_hz", "drop_hz", "pick_tolerance"), kind, where, path)
     lists = []
     for key in ("keep_hz", "drop_hz"):
         value = rec.get(key, [])

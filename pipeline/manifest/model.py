@@ -77,7 +77,10 @@ class Recording:
     #: what was measured beside an ambient recording (``covariates``: sorted name, value pairs),
     #: regressed out of a monitoring campaign's bands
     covariates: tuple[tuple[str, float], ...] = ()
-
+    #: an FRF set's or ambient recording's geometry file inside the campaign folder (as `path`)
+    #: and the lines drawn along chains of nodes (``geometry``, ``trace_lines``)
+    geometry_path: str | None = None
+    trace_lines: tuple[tuple[int, ...], ...] = ()
 
     def frf_settings(self) -> dict:
         """A ``time-frf`` recording's keyword arguments of

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,7 @@ from pipeline.stages.common import stamp
 
 def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
           max_order: int | None = None, picks=None, against: str | None = None,
+          geometry: str | None = None, trace_lines=None,
           recording=None) -> tuple[dict, Any, Any]:
     """The modal analysis of the FRF set in the files `paths` (:mod:`pipeline.modal`).
 
@@ -33,6 +35,10 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
     against : str, optional
         Another analysis's ``pipeline modal --json`` file: the cross-MAC of the shapes over
         the points both hold (:func:`_cross_mac`).
+    geometry : str, optional
+        A geometry file (UFF nodes and lines, or a node table), merged with the set's own.
+    trace_lines : sequence of sequence of int, optional
+        Lines drawn along chains of nodes (:func:`pipeline.io.geometry.with_lines`).
     recording : Recording, optional
         The manifest recording reduced (its key, experiment and condition are stamped on the
         result).
@@ -55,6 +61,7 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
         picks = Picks.given(recording.keep_hz, recording.drop_hz, recording.pick_tolerance)
     fs = read_set(paths)
     named = ", ".join(str(p) for p in paths)
+    fs = replace(fs, geometry=_layout(fs.geometry, geometry, trace_lines, named, recording))
     try:
         res = modal_analysis(fs, band_hz, n_modes=n_modes, max_order=max_order, picks=picks)
     except InputError as err:  # the set's refusal names its files
@@ -74,7 +81,7 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
 def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
         n_modes: int | None = None, max_order: int | None = None,
         block_rows: int | None = None, n_blocks: int | None = None, picks=None,
-        recording=None) -> tuple[dict, Any]:
+        geometry: str | None = None, trace_lines=None, recording=None) -> tuple[dict, Any]:
     """The output-only modal analysis of the ambient response records in `paths`
     (:mod:`pipeline.modal.oma`).
 
@@ -89,6 +96,8 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
         Analysis band, Hz.
     n_modes, max_order, block_rows, n_blocks, picks
         As :func:`pipeline.modal.oma.oma_analysis` takes them.
+    geometry, trace_lines
+        A geometry file and lines along chains of nodes, as :func:`modal` takes them.
     recording : Recording, optional
         The manifest recording reduced.
 
@@ -101,7 +110,7 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
     """
     from pathlib import Path
 
-    from pipeline.io import geometry
+    from pipeline.io import geometry as io_geometry
     from pipeline.modal.oma import oma_analysis
     from pipeline.stages.spectra import pick, time_channels
 
@@ -116,17 +125,46 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
                    [r for _, _, r in found])
     except InputError as err:  # a channel the files do not hold: named with the files
         raise err.with_file(named) from None
-    shapes = [geometry.read(p) for p in paths if Path(p).suffix.lower() in geometry.SUFFIXES]
+    shapes = [io_geometry.read(p) for p in paths
+              if Path(p).suffix.lower() in io_geometry.SUFFIXES]
     shapes = [g for g in shapes if g is not None]
+    layout = _layout(io_geometry.merge(shapes) if shapes else None, geometry, trace_lines, named,
+                     recording)
     try:
         res = oma_analysis(records, band_hz, n_modes=n_modes, max_order=max_order,
                            block_rows=block_rows, n_blocks=n_blocks, picks=picks,
-                           geometry=geometry.merge(shapes) if shapes else None)
+                           geometry=layout)
     except InputError as err:  # the analysis's refusal names its files
         raise err.with_file(named) from None
     out = {"file": named, "source": named}
     out.update(res.to_dict())
     return stamp(out, recording), res
+
+
+def _layout(found, geometry: str | None, trace_lines, named: str, recording=None):
+    """The test's geometry: the files' own (`found`, or None) merged with a geometry file's,
+    with the trace lines drawn (a manifest recording's ``geometry`` and ``trace_lines`` where
+    not given); refused where lines are named without nodes to join."""
+    from pipeline.io import geometry as io_geometry
+
+    if recording is not None:
+        geometry = geometry if geometry is not None else recording.geometry_path
+        trace_lines = trace_lines if trace_lines is not None else recording.trace_lines
+    if geometry is not None:
+        given = io_geometry.load(geometry)
+        try:
+            found = given if found is None else io_geometry.merge([found, given])
+        except InputError as err:
+            raise err.with_file(geometry) from None
+    if not trace_lines:
+        return found
+    if found is None:
+        raise InputError("trace lines are named, but no file gives the nodes they join (a "
+                         "geometry file: --geometry, or UFF nodes 15/2411)", named)
+    try:
+        return io_geometry.with_lines(found, trace_lines)
+    except InputError as err:
+        raise err.with_file(geometry or named) from None
 
 
 def _cross_mac(out: dict, against: str) -> dict:
