@@ -264,3 +264,62 @@ def test_the_modal_command_animates_the_shapes_or_refuses_before_writing(tmp_pat
         err = capsys.readouterr().err
         assert status == 2 and err.startswith("error: ") and why in err and err.count("\n") == 1
         assert not target.exists() and not (tmp_path / "b.json").exists()
+
+
+def test_a_node_table_is_read_in_metres_and_takes_lines_named_apart(tmp_path):
+    """Issue 37's geometry without a UFF file: a node table (any delimiter the CSV reader takes,
+    one length unit) is read in metres, y and z may be left out, and `with_lines` draws chains
+    on it; defects are refused by name."""
+    table = tmp_path / "nodes.csv"
+    table.write_text("# exported by hand\nNode;X [mm];Y [mm]\n3;500,0;40\n1;0;0\n2;250;0\n")
+    g = geometry.load(table)
+    assert list(g.nodes) == [1, 2, 3] and g.length_unit == "m" and g.lines == ()
+    np.testing.assert_allclose(g.xyz, [[0, 0, 0], [0.25, 0, 0], [0.5, 0.04, 0]])
+    assert np.allclose(g.direction(3, -2), [0, -1, 0])
+    lined = geometry.with_lines(g, [(1, 2, 0, 2, 3), (3, 1)])
+    assert lined.lines == ((1, 2), (2, 3), (1, 3))
+    (tmp_path / "plain.txt").write_text("node x\n1 0.0\n2 1.5\n")
+    assert geometry.load(tmp_path / "plain.txt").length_unit == "file units"
+    for text, why in (("node,x [mm],y [m]\n1,0,0\n", "in different units (x: mm, y: m)"),
+                      ("node,x\n1,0\n1,2\n", "node 1 is given twice"),
+                      ("node,x\n1.5,0\n", "node 1.5 is not a positive integer"),
+                      ("id,x\n1,0\n", "lacks node and x"),
+                      ("node,x [s]\n1,0\n", "unit 's' is not a unit of displacement")):
+        table.write_text(text)
+        with pytest.raises(InputError, match=re.escape(why)) as err:
+            geometry.load(table)
+        assert err.value.file == str(table)
+    with pytest.raises(InputError, match="trace line 2 names node"):
+        geometry.with_lines(g, [(1, 2), (2, 9)])
+    with pytest.raises(InputError, match="holds no nodes"):
+        geometry.load(ROOT / "raw/5.2/mode2_uncontrolled.uff")
+
+
+def test_one_mode_is_drawn_with_both_parts_and_its_complexity():
+    """`--plot-modes`' figure (issue 37's per-mode plot, complex shapes shown as such): node 1
+    lags 60 deg, so the imaginary part (dashed) leaves the plate at rest there, and the
+    complexity plot draws one vector per point at its phase; without a geometry, both parts
+    along the points with their intervals."""
+    from pipeline.plots import mode_view
+    from pipeline.plots.animated import projection
+
+    geometry, shape = _plate(phase_deg=60.0)
+    shape = [dict(c, re_ci95=[c["re"] - 0.01, c["re"] + 0.01],
+                  im_ci95=[c["im"] - 0.01, c["im"] + 0.01]) for c in shape]
+    mode = {"fn_hz": 12.5, "fn_ci95_hz": [12.4, 12.6], "zeta": 0.02, "zeta_ci95": [0.018, 0.022],
+            "mpc": 0.9, "mpd_deg": 12.0, "shape": shape}
+    fig = mode_view({"geometry": geometry, "modes": [mode]}, 1)
+    on, plane = fig.axes
+    dashed = [ln for ln in on.get_lines() if ln.get_linestyle() == "--" and ln.get_xydata().size]
+    assert len(dashed) == len(geometry["lines"])
+    vectors = [ln for ln in plane.get_lines() if len(ln.get_xdata()) == 2]
+    angles = {round(float(np.degrees(np.arctan2(ln.get_ydata()[1], ln.get_xdata()[1]))))
+              for ln in vectors}
+    assert len(vectors) == len(shape) and angles == {0, 180, -60}   # in phase, anti, node 1
+    assert "MPC 0.900" in plane.get_title() and "12.5 (-0.1/+0.1) Hz" in fig._suptitle.get_text()
+    bare = mode_view({"modes": [mode]}, 1)
+    assert bare.axes[0].get_xlabel() == "response point" and len(bare.axes[0].containers) == 2
+    # a line of nodes along x measured along y is drawn in the x-y plane, not axonometric
+    line = np.c_[np.arange(3.0), np.zeros(3), np.zeros(3)]
+    np.testing.assert_array_equal(projection(line, np.array([[0.0, 1.0, 0.0]])), np.eye(3)[:2])
+    assert projection(line, np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]))[1, 2] != 0

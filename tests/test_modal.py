@@ -752,7 +752,8 @@ def test_a_roving_test_kept_as_csvs_names_its_points_in_their_headers(tmp_path):
 def test_a_csv_set_is_drawn_on_a_node_table_with_lines_named_on_the_command_line(tmp_path):
     """Issue 37 (lines named apart from a UFF file): a roving test kept as CSVs has no UFF
     geometry; `--geometry nodes.csv` gives its nodes (in mm, read as metres) and
-    `--trace-lines 1-2-3` the lines, which the JSON, the UFF (2411, 82) and the animation carry;
+    `--trace-lines 1-2-3` the lines, which the JSON, the UFF (2411, 82), the animation and
+    each mode's figure carry;
     a node the table lacks, lines without nodes and a bad chain are refused in one line."""
     import pyuff
 
@@ -762,8 +763,11 @@ def test_a_csv_set_is_drawn_on_a_node_table_with_lines_named_on_the_command_line
     files = [str(p) for p in paths]
     res = _run(*files, "--band", "5", "90", "--modes", "2", "--geometry", str(nodes),
                "--trace-lines", "1-2-3", "--json", "--uff", str(tmp_path / "modes.uff"),
-               "--animate", str(tmp_path / "moving.svg"))
+               "--animate", str(tmp_path / "moving.svg"), "--plot-modes", str(tmp_path / "m.svg"))
     assert res.returncode == 0, res.stderr
+    # --plot-modes: one figure per mode (m_1.svg, m_2.svg)
+    assert sorted(p.name for p in tmp_path.glob("m_*.svg")) == ["m_1.svg", "m_2.svg"]
+    assert (tmp_path / "m_2.svg").read_bytes().startswith(b"<?xml")
     g = json.loads(res.stdout)["geometry"]
     assert g["length_unit"] == "m" and g["lines"] == [[1, 2], [2, 3]]
     assert [(n["node"], n["x"], n["y"], n["z"]) for n in g["nodes"]] == [

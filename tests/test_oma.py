@@ -181,8 +181,8 @@ def test_cli_analyses_a_csv_and_writes_json_plot_and_uff(tmp_path):
 def test_a_csv_names_its_channels_points_and_is_drawn_on_a_node_table(tmp_path):
     """Issue 37's lines named apart, for an ambient CSV: '# acc1_node: 1' and '# acc1_direction:
     +X' lines name each column's point (a name no column has is refused), `--geometry` a node
-    table and `--trace-lines` its lines; the shapes are over those nodes and the UFF carries
-    the geometry (2411, 82)."""
+    table and `--trace-lines` its lines; the shapes are over those nodes, the UFF carries
+    the geometry (2411, 82) and `--plot-modes` draws each mode."""
     import pyuff
 
     recs, _ = chain_records(5)
@@ -195,8 +195,10 @@ def test_a_csv_names_its_channels_points_and_is_drawn_on_a_node_table(tmp_path):
     nodes.write_text("node,x [m]\n1,1.0\n2,2.0\n3,3.0\n")
     uff = tmp_path / "modes.uff"
     res = run_cli("oma", str(src), "--band", "1", "30", "--geometry", str(nodes),
-                  "--trace-lines", "1-2-3", "--json", "--uff", str(uff))
+                  "--trace-lines", "1-2-3", "--json", "--uff", str(uff), "--plot-modes",
+                  str(tmp_path / "mode.png"))
     assert res.returncode == 0, res.stderr
+    assert [(tmp_path / f"mode_{k}.png").read_bytes()[:4] for k in (1, 2, 3)] == [b"\x89PNG"] * 3
     data = json.loads(res.stdout)
     assert data["geometry"]["lines"] == [[1, 2], [2, 3]]
     assert [(c["node"], c["dir"]) for c in data["modes"][0]["shape"]] == [(1, 1), (2, 1), (3, 1)]

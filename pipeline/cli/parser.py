@@ -88,6 +88,14 @@ def _plot_arg(s) -> None:
                    "(.png, .svg or .pdf), as the report draws it")
 
 
+def _plot_modes_arg(s) -> None:
+    """``--plot-modes OUT``: one figure per mode."""
+    s.add_argument("--plot-modes", metavar="OUT", help="also draw each mode apart, OUT_1.svg, "
+                   "OUT_2.svg ... (.png, .svg or .pdf): its shape's real and imaginary parts "
+                   "on the geometry (or along the points), with intervals, and its "
+                   "complexity plot with MPC and MPD")
+
+
 def _animate_arg(s) -> None:
     """``--animate OUT.svg``: the modes moving on the test's geometry."""
     s.add_argument("--animate", metavar="OUT.svg", help="also write the modes moving on the "
@@ -230,6 +238,7 @@ def _modal(sub, files: str) -> None:
     s.add_argument("--plot-synthesized", metavar="OUT", help="also draw every FRF of the set "
                    "over its synthesized FRF, with their difference and the lines' noise "
                    "(.png, .svg or .pdf)")
+    _plot_modes_arg(s)
     _animate_arg(s)
     s.set_defaults(func=cmd_modal)
 
@@ -279,6 +288,7 @@ def _oma(sub, files: str) -> None:
     s.add_argument("--uff", metavar="OUT.uff", help="also write the mode shapes (UFF 55), with "
                    "the geometry where the files have one")
     _plot_arg(s)
+    _plot_modes_arg(s)
     _animate_arg(s)
     s.set_defaults(func=cmd_oma)
 

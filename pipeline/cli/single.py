@@ -373,6 +373,7 @@ def cmd_modal(args: argparse.Namespace) -> None:
         draw(args.plot, "modal", fs.band(*res.band_hz), out)
     if args.plot_synthesized:
         draw(args.plot_synthesized, "synthesized", fs.band(*res.band_hz), out)
+    _draw_modes(args.plot_modes, out)
     if moving:
         write_text(args.animate, moving.decode("utf-8"))
     if args.uff:
@@ -394,6 +395,15 @@ def cmd_modal(args: argparse.Namespace) -> None:
         _print_mac(f"cross-MAC against {cross['against']} ({cross['points']} points; its modes "
                    "at " + ", ".join(f"{f:.5g}" for f in cross["other_fn_hz"]) + " Hz)",
                    cross["mac"])
+
+
+def _draw_modes(path: str | None, out: dict) -> None:
+    """``--plot-modes OUT``: each mode of `out` drawn apart, as OUT_1, OUT_2 ... (stem
+    numbered, suffix kept)."""
+    if not path:
+        return
+    for k in range(1, len(out["modes"]) + 1):
+        draw(str(Path(path).with_stem(f"{Path(path).stem}_{k}")), "mode_view", out, k)
 
 
 # --- oma ---------------------------------------------------------------------------------------
@@ -426,6 +436,7 @@ def cmd_oma(args: argparse.Namespace) -> None:
     moving = animation(args.animate, out, named)
     if args.plot:
         draw(args.plot, "oma", out)
+    _draw_modes(args.plot_modes, out)
     if moving:
         write_text(args.animate, moving.decode("utf-8"))
     if args.uff:

@@ -12,12 +12,12 @@ from pipeline.plots.base import (MARGINS, METADATA, PLOT_FORMATS, STYLE, STYLES,
                                  to_bytes)
 from pipeline.plots.frf import (bode, dominance, gain_sweep, methods, predicted_vs_measured,
                                 ratio, real_part, responses, spectra)
-from pipeline.plots.shapes import (fe_and_test, modal, mode_shape, oma, shape_on_geometry,
-                                   synthesized)
+from pipeline.plots.shapes import (fe_and_test, modal, mode_shape, mode_view, oma,
+                                   shape_on_geometry, synthesized)
 from pipeline.plots.stage import campaign_trend, decay, decay_fit, k31_curves, stage_figure
 
 __all__ = ["MARGINS", "METADATA", "PLOT_FORMATS", "STYLE", "STYLES", "animated_shapes", "bode", "campaign_trend",
            "decay", "decay_fit", "dominance", "fe_and_test", "gain_sweep", "k31_curves",
-           "methods", "modal", "mode_shape", "oma", "predicted_vs_measured", "ratio", "real_part",
+           "methods", "modal", "mode_shape", "mode_view", "oma", "predicted_vs_measured", "ratio", "real_part",
            "responses", "save", "shape_on_geometry", "spectra", "stage_figure", "style",
            "synthesized", "to_bytes"]

@@ -22,7 +22,8 @@ PER_ROW = 2
 
 def projection(xyz: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """The view a shape is drawn in: the structure's own plane where it is flat and every
-    measured direction lies in it, else the axonometric view.
+    measured direction lies in it (for a line along an axis: the plane of the line and the
+    directions, where they lie in one), else the axonometric view.
 
     Parameters
     ----------
@@ -42,6 +43,12 @@ def projection(xyz: np.ndarray, directions: np.ndarray) -> np.ndarray:
                                       > 1e-9):
         i, j = (k for k in range(3) if not flat[k])
         return np.eye(3)[[i, j]]
+    if flat.sum() == 2:  # a line along axis i: the plane it and the directions lie in
+        i = int(np.flatnonzero(~flat)[0])
+        still = [k for k in range(3) if flat[k] and not np.any(np.abs(directions[:, k]) > 1e-9)]
+        if still:
+            j = next(k for k in range(3) if k not in (i, still[0]))
+            return np.eye(3)[sorted((i, j))]
     az, el = np.radians(-60.0), np.radians(30.0)
     return np.array([[-np.sin(az), np.cos(az), 0.0],
                      [-np.cos(az) * np.sin(el), -np.sin(az) * np.sin(el), np.cos(el)]])

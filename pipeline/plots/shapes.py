@@ -1,5 +1,6 @@
 """Mode shapes: the FE's on its frame, a measured one on the test's geometry, the two side by
-side, and an FRF set's modal analysis (stabilization diagram, AutoMAC, shapes)."""
+side, an FRF set's modal analysis (stabilization diagram, AutoMAC, shapes) and one mode
+(its shape's parts and complexity)."""
 
 from __future__ import annotations
 
@@ -28,6 +29,11 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
         The axes to draw on.
     title : str
         The title.
+    sign : float
+        +1 or -1: the sign the shape is drawn with.
+    imaginary : bool
+        Also the shape's imaginary part (dashed), on the same scale: a complex mode's
+        quarter period later.
 
     Returns
     -------
@@ -49,7 +55,7 @@ def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]]
 
 
 def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str = "",
-                      sign: float = 1.0):
+                      sign: float = 1.0, imaginary: bool = False):
     """A measured mode shape on the test's geometry: the lines at rest (grey), the measured
     points moved along their directions by the shape's real part (scaled to a tenth of the
     structure's size), each with its 95 % interval as a bar along its direction; nodes without
@@ -57,10 +63,19 @@ def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str 
 
     Parameters
     ----------
+    geometry : dict
+        The result's ``geometry`` (nodes, lines).
+    shape : list of dict
+        The mode's ``shape`` points.
     ax : Axes, optional
         The axes to draw on.
     title : str
         The title.
+    sign : float
+        +1 or -1: the sign the shape is drawn with.
+    imaginary : bool
+        Also the shape's imaginary part (dashed), on the same scale: a complex mode's
+        quarter period later.
 
     Returns
     -------
@@ -77,14 +92,20 @@ def shape_on_geometry(geometry: dict, shape: list[dict], *, ax=None, title: str 
     # that a plate's out-of-plane mode is not drawn as nothing
     P = projection(xyz, np.array([c["direction_xyz"] for c in placed], float).reshape(-1, 3))
     size = float(np.ptp(xyz, axis=0).max()) or 1.0
-    peak = max((abs(c["re"]) for c in placed), default=0.0)
+    peak = max((abs(complex(c["re"], c["im"] if imaginary else 0.0)) for c in placed),
+               default=0.0)
     scale = sign * 0.1 * size / (peak if peak > 0 else 1.0)
+    quad = {n: np.zeros(3) for n in nodes}
     for c in placed:
         moved[c["node"]] = moved[c["node"]] + scale * c["re"] * np.asarray(c["direction_xyz"])
+        quad[c["node"]] = quad[c["node"]] + scale * c["im"] * np.asarray(c["direction_xyz"])
     for a, b in geometry["lines"]:
         ax.plot(*(np.array([at[a], at[b]]) @ P.T).T, color="0.75", linewidth=1.0)
         ax.plot(*(np.array([at[a] + moved[a], at[b] + moved[b]]) @ P.T).T, color="C1",
                 linewidth=1.5)
+        if imaginary:
+            ax.plot(*(np.array([at[a] + quad[a], at[b] + quad[b]]) @ P.T).T, color="C2",
+                    linewidth=1.2, linestyle="--")
     for c in placed:
         d = np.asarray(c["direction_xyz"])
         ends = np.array([at[c["node"]] + scale * v * d for v in c["re_ci95"]]) @ P.T
@@ -288,6 +309,99 @@ def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, st
     if title:
         fig.suptitle(title, fontsize=10)
     return fig
+
+
+def mode_view(result: dict, k: int, *, title: str = ""):
+    """One mode of a modal or output-only analysis: its shape on the test's geometry, real part
+    (solid) and imaginary part (dashed), or without a geometry both parts along the points with
+    their 95 % intervals (left); its complexity plot, each component a vector in the complex
+    plane, with MPC and MPD (right).
+
+    Parameters
+    ----------
+    result : dict
+        ``pipeline modal --json``'s or ``pipeline oma --json``'s object.
+    k : int
+        The mode, from 1.
+    title : str
+        The figure's title (default: the mode's fn and zeta with their intervals).
+
+    Returns
+    -------
+    Figure
+        The figure drawn on.
+    """
+    m = result["modes"][k - 1]
+    fig = Figure(figsize=(8.0, 4.0))
+    grid = fig.add_gridspec(1, 2, width_ratios=(1.35, 1.0), left=0.09, right=0.97, bottom=0.14,
+                            top=0.86, wspace=0.3)
+    geometry = result.get("geometry")
+    ax = fig.add_subplot(grid[0, 0])
+    if geometry is not None and any(c.get("direction_xyz") is not None for c in m["shape"]):
+        shape_on_geometry(geometry, m["shape"], ax=ax, imaginary=True)
+        ax.plot([], [], color="C1", label="real part")
+        ax.plot([], [], color="C2", linestyle="--", label="imaginary part")
+        ax.plot([], [], color="k", linewidth=2.5, label="95 % interval (real)")
+        ax.legend(loc="best", fontsize=7)
+    else:
+        _parts(ax, m["shape"], result.get("shape_over", "response"))
+    _complexity(fig.add_subplot(grid[0, 1]), m)
+    fig.suptitle(title or f"mode {k}: fn {_with_ci(m['fn_hz'], m['fn_ci95_hz'])} Hz, zeta "
+                 f"{_with_ci(m['zeta'], m['zeta_ci95'])} (95 %)", fontsize=10)
+    return fig
+
+
+def _with_ci(x: float, ci) -> str:
+    """`x` and how far its 95 % interval reaches below and above it (``7.6 (-2.2e-06/+2.2e-06)``)."""
+    return f"{x:.5g} (-{x - ci[0]:.2g}/+{ci[1] - x:.2g})"
+
+
+def _parts(ax, shape: list[dict], over: str) -> None:
+    """A shape's real and imaginary parts along its points, with their 95 % intervals."""
+    x = np.arange(1, len(shape) + 1)
+    for part, dx, color in (("re", -0.12, "C1"), ("im", 0.12, "C2")):
+        v = np.array([c[part] for c in shape])
+        ci = np.array([c[f"{part}_ci95"] for c in shape])
+        ax.errorbar(x + dx, v, yerr=np.abs(ci.T - v), color=color, marker="o", markersize=3,
+                    capsize=2, linestyle="none",
+                    label="real part" if part == "re" else "imaginary part")
+    ax.axhline(0.0, color="0.6", linewidth=0.8)
+    ax.set_xticks(x, [_label(c, i) for i, c in enumerate(shape)], fontsize=6)
+    ax.set_xlabel(f"{over} point")
+    ax.set_ylabel("shape (95 % intervals)")
+    ax.legend(loc="best", fontsize=7)
+
+
+def _label(c: dict, i: int) -> str:
+    """A shape point's label: node and direction, else its name, else its position."""
+    if c.get("node") is None:
+        return c.get("name") or str(i + 1)
+    return f"{c['node']}{_DIRECTIONS.get(c.get('dir') or 0, '')}"
+
+
+#: The complexity plot names the components at least this share of the largest.
+LABELLED = 0.25
+
+
+def _complexity(ax, m: dict) -> None:
+    """The complexity plot of mode `m`: each shape component from the origin in the complex
+    plane (a real mode's all lie on one line), those of :data:`LABELLED` or more named, the
+    unit circle, MPC and MPD."""
+    z = np.array([complex(c["re"], c["im"]) for c in m["shape"]])
+    z = z / (np.max(np.abs(z)) or 1.0)
+    t = np.linspace(0.0, 2 * np.pi, 181)
+    ax.plot(np.cos(t), np.sin(t), color="0.8", linewidth=0.8)
+    for i, (c, v) in enumerate(zip(m["shape"], z)):
+        ax.plot([0.0, v.real], [0.0, v.imag], color=f"C{i % 10}", linewidth=1.2)
+        if abs(v) >= LABELLED:
+            ax.text(v.real + 0.1 * v.real / abs(v), v.imag + 0.1 * v.imag / abs(v),
+                    _label(c, i), fontsize=6, ha="center", va="center")
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.25, 1.25)
+    ax.set_ylim(-1.25, 1.25)
+    ax.set_xlabel("real part")
+    ax.set_ylabel("imaginary part")
+    ax.set_title(f"complexity: MPC {m['mpc']:.3f}, MPD {m['mpd_deg']:.1f} deg", fontsize=9)
 
 
 #: Direction codes as labels (UFF's 1..6; negative for minus).
