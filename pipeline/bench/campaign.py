@@ -8,6 +8,7 @@ decrement. Seeded; the files are what an analyzer writes (no truth in them).
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -81,8 +82,6 @@ def write(out: Path, n: int, *, decay_samples: int = 2560, seed: int = 2026,
     Path
         The manifest.
     """
-    import shutil
-
     (out / "frf").mkdir(parents=True, exist_ok=True)
     (out / "decay").mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)

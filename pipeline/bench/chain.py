@@ -19,8 +19,10 @@ is the coverage over every draw, flagged or not.
 
 from __future__ import annotations
 
+import tempfile
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import scipy.signal as ss
@@ -307,9 +309,6 @@ def _modal_draw(case: Case, seed: int) -> list[tuple]:
     """Each mode of ``pipeline modal`` on :func:`windowed_set` written as ``pipeline frf -o``
     writes it: flagged where the result is (or finds a mode too many or too few), refused
     where the analysis refuses or finds no mode, or two, within 5 % of it."""
-    import tempfile
-    from pathlib import Path
-
     from pipeline.io import uffwrite
 
     datasets = []
@@ -377,9 +376,6 @@ def _scipy_csv(x, y, seg, tmp) -> FRFRecord:
 def _draw(args) -> list[tuple]:
     """(estimator, zeta, lo, hi, flagged, refused, CRLB variance of zeta) of one draw, for
     each of the case's methods."""
-    import tempfile
-    from pathlib import Path
-
     case, seed = args
     if case.path == "modal":
         return _modal_draw(case, seed)

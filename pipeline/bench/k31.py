@@ -18,6 +18,7 @@ interval is a bound and must cover on >= 95 %.
 
 from __future__ import annotations
 
+from pathlib import Path
 
 import numpy as np
 
@@ -69,8 +70,6 @@ def run(n_draws: int = 200, root=".") -> list[dict]:
     list of dict
         Rows of the part's CSV.
     """
-    from pathlib import Path
-
     rows = []
     for i, exp in enumerate(section_4.load()["experiment"]):
         params = load_params(Path(root) / PARAMS[exp["sensor"]])

@@ -17,6 +17,9 @@ pooled over the components and draws).
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 from dataclasses import dataclass
 
@@ -497,10 +500,6 @@ def threads() -> list[dict]:
     list of dict
         Rows of ``modal_threads.csv``.
     """
-    import os
-    import subprocess
-    import sys
-
     from pipeline.bench.engine import dies_with_parent
 
     default_env = {k: v for k, v in os.environ.items()

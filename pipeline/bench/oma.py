@@ -17,8 +17,14 @@ which errs in its favour. ``pipeline oma`` chooses its modes itself.
 
 from __future__ import annotations
 
+import json
+import logging
 import os
+import shutil
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.signal import butter
@@ -125,8 +131,6 @@ def _ours(seed: int) -> dict:
 
 
 def _peer(args: tuple[int, bool]) -> dict:
-    import logging
-
     seed, calc_unc = args
 
     os.environ.setdefault("TQDM_DISABLE", "1")
@@ -277,8 +281,6 @@ def _write_monitoring(folder, n: int) -> list[int]:
 
 def _alarms(build, n: int, changed: list[int]) -> str:
     """The tracked modes' alarms: the changed hours alarmed, and the false alarms before."""
-    import json
-
     from pipeline.modal.tracking import track
 
     results = [(f"chain/h{i:04d}.ambient", json.loads(
@@ -311,11 +313,6 @@ def monitoring_rows(n: int = 1000, worker_counts: tuple[int, ...] = (1, 2)) -> l
         Rows: ``what``, ``workers``, ``recordings``, ``wall_s``, ``recordings_per_s``,
         ``identical_to_local``, ``alarms``.
     """
-    import shutil
-    import sys
-    import tempfile
-    from pathlib import Path
-
     from pipeline.bench.engine import Cluster, _outputs, measured
 
     rows = []

@@ -24,6 +24,7 @@ campaign folder at the same path (shared storage); only the client writes.
 from __future__ import annotations
 
 import functools
+import importlib
 import json
 import os
 import sys
@@ -32,13 +33,14 @@ from dataclasses import dataclass, field, replace
 from hashlib import sha256
 from pathlib import Path
 
-from pipeline import manifest as manifest_module
+from pipeline import manifest as manifest_module, stages
 from pipeline.errors import InputError, located
+from pipeline.io import check_size
 from pipeline.manifest import Manifest, Recording
 from pipeline.campaign.jobs import Job, Outcome, partner_of, reduce_job
 from pipeline.campaign.pool import Workers
 from pipeline.campaign.state import State, _digest
-from pipeline.io.atomic import write_texts
+from pipeline.io.atomic import write_text, write_texts
 
 __all__ = ["Index", "Job", "Outcome", "Summary", "index", "iter_jobs", "partner_of",
            "reduce_campaign", "reduce_job"]
@@ -155,8 +157,6 @@ def _simulate(m: Manifest, rec: Recording, build: str, state: State, code: str,
     """The Section 6.2 simulation of `rec`, run in this process where its inputs changed: its
     digest (None where it or an input was refused), what happened (``"reduced"``, ``"up to
     date"``, ``"refused"`` or ``"blocked"`` by a refused input) and the refusal's text."""
-    from pipeline import stages
-    from pipeline.io.atomic import write_text
     from pipeline.tables import load_results
 
     measured = [r.key for r in m.table_inputs("5-3") if r.method in ("fit", "log-decrement")]
@@ -238,8 +238,6 @@ def index(m: Manifest) -> Index:
 def _input_hash(state: State, path: str) -> str:
     """The SHA-256 of input file `path` (:meth:`State.file_hash`), its size checked first
     against the readers' limit (a 2 GB file was hashed for 40 s, then refused)."""
-    from pipeline.io import check_size
-
     check_size(path, os.stat(path).st_size)
     return state.file_hash(path)
 
@@ -264,8 +262,6 @@ CLIENT_MODULES = ("pipeline.simulate", "pipeline.tables", "pipeline.report", "pi
 
 
 def _client_imports() -> None:
-    import importlib
-
     for name in CLIENT_MODULES:
         importlib.import_module(name)
 

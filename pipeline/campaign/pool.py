@@ -10,6 +10,9 @@ from this one's threads; each worker here also asks the kernel to kill it when t
 
 from __future__ import annotations
 
+import logging
+import os
+import sys
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Executor, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Iterable, Iterator
@@ -76,9 +79,6 @@ def die_with_parent(parent: int | None = None) -> None:
     parent : int, optional
         The process id the worker must still be the child of (default: its parent now).
     """
-    import os
-    import sys
-
     if sys.platform.startswith("linux"):
         import ctypes
         import signal
@@ -103,8 +103,6 @@ def local_pool(jobs: int) -> Executor:
         The pool.
     """
     from loky import ProcessPoolExecutor
-
-    import os
 
     # loky's resource tracker, started with the first pool, reports at its exit a semaphore of
     # a worker killed at shutdown that it has already unlinked itself ("There appear to be 1
@@ -306,8 +304,6 @@ DASK_LOGGERS = ("distributed.client", "distributed.comm", "distributed.core",
 def _quiet(names) -> dict:
     """Set the loggers `names` to CRITICAL (after Dask's import, which sets them from its
     configuration); their previous levels."""
-    import logging
-
     try:
         import distributed  # noqa: F401
     except ImportError:  # dask_executor says so
@@ -319,7 +315,5 @@ def _quiet(names) -> dict:
 
 
 def _restore(levels: dict) -> None:
-    import logging
-
     for name, level in levels.items():
         logging.getLogger(name).setLevel(level)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from pipeline import stages
 from pipeline.errors import InputError
@@ -75,8 +76,6 @@ def animation(path: str | None, out: dict, named: str) -> bytes | None:
     InputError
         A file that is not .svg, or a result without a geometry or modes.
     """
-    from pathlib import Path
-
     from pipeline import plots
 
     if path is None:

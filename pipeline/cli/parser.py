@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from pipeline import stages
+from pipeline import __version__, stages
 from pipeline.cli.batch import cmd_manifest, cmd_reduce, cmd_report, cmd_simulate, cmd_tables
 from pipeline.cli.common import DAMPING_METHODS
 from pipeline.cli.single import (cmd_compare, cmd_coupling, cmd_damping, cmd_fe, cmd_frf,
                                  cmd_ingest, cmd_k31, cmd_modal, cmd_modes, cmd_oma,
                                  cmd_voltage)
+from pipeline.io import readable_suffixes
 
 
 def dataset_arg(text: str) -> int | tuple:
@@ -122,9 +123,6 @@ def parser() -> argparse.ArgumentParser:
     argparse.ArgumentParser
         The parser (``pipeline --help`` lists the stages).
     """
-    from pipeline import __version__
-    from pipeline.io import readable_suffixes
-
     files = "/".join(readable_suffixes())
 
     p = argparse.ArgumentParser(prog="pipeline", description=(

@@ -15,7 +15,8 @@ from pipeline.errors import InputError
 from pipeline.cli.common import (DAMPING_METHODS, DECAY_METHODS, animation, ci_text, draw,
                                  emit, experiment_of, pair, params_file, plot_stage,
                                  recording_of)
-from pipeline.io.atomic import write_text
+from pipeline.io import read_entries, read_frf, read_record, read_time, select
+from pipeline.io.atomic import atomic_path, write_text, write_texts
 
 
 # --- ingest --------------------------------------------------------------------------------------
@@ -34,8 +35,6 @@ def cmd_ingest(args: argparse.Namespace) -> None:
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
     from pipeline.io import csv as csv_format
-    from pipeline.io import read_record
-    from pipeline.io.atomic import write_text
 
     write_text(args.output,
                csv_format.format_record(read_record(args.input, args.kind, args.dataset)))
@@ -64,8 +63,6 @@ def cmd_damping(args: argparse.Namespace) -> int:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_entries
-
     rec = recording_of(args)
     entries = None if args.method or rec else read_entries(args.input)  # read once, below too
     method = args.method or (rec.method if rec else _default_method(entries))
@@ -122,8 +119,6 @@ def several(args: argparse.Namespace, kind: str, one, show, entries=None) -> int
     int
         0, or 2 where a dataset of the list was refused.
     """
-    from pipeline.io import read_entries, select
-
     entries = read_entries(args.input) if entries is None else entries
     if not isinstance(args.dataset, tuple):
         out = one(args, select(entries, args.input, kind, args.dataset))
@@ -207,8 +202,6 @@ def cmd_voltage(args: argparse.Namespace) -> None:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_time
-
     rec = recording_of(args)
     band = pair(args.band) or (rec.band_hz if rec else None)
     if band is None:
@@ -237,8 +230,6 @@ def cmd_compare(args: argparse.Namespace) -> None:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_entries, read_frf, read_time
-
     rec = recording_of(args)
     kind = rec.kind if rec is not None else args.kind
     if kind is None:  # a single file: what it holds decides
@@ -284,7 +275,6 @@ def cmd_frf(args: argparse.Namespace) -> None:
         A bad input file, channel or option (printed as ``error: <file>: ...``).
     """
     from pipeline.io import uffwrite
-    from pipeline.io.atomic import atomic_path
     from pipeline.spectral import FRFSettings
     from pipeline.stages.spectra import frf
 
@@ -319,7 +309,6 @@ def _write_modal_uff(path: str, fs, res) -> None:
     """The test's geometry where the set has one (UFF 164, 2420, 2411, 82), the mode shapes
     (UFF 55) and the synthesized FRFs (UFF 58) of `res`, atomically."""
     from pipeline.io import geometry, uffwrite
-    from pipeline.io.atomic import atomic_path
 
     datasets = geometry.datasets(res.geometry) if res.geometry is not None else []
     datasets += uffwrite.mode_datasets(res.modes, settings={})
@@ -464,7 +453,6 @@ def _write_shapes_uff(path: str, res) -> None:
     """The geometry where the result has one (UFF 164, 2420, 2411, 82) and its mode shapes
     (UFF 55), atomically."""
     from pipeline.io import geometry, uffwrite
-    from pipeline.io.atomic import atomic_path
 
     datasets = geometry.datasets(res.geometry) if res.geometry is not None else []
     datasets += uffwrite.mode_datasets(res.modes, settings={})
@@ -488,7 +476,6 @@ def cmd_fe(args: argparse.Namespace) -> None:
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
     from pipeline.io import bdf
-    from pipeline.io.atomic import write_texts
 
     rec = recording_of(args)
     out, modes = stages.fe(bdf.read(args.input), file=args.input, n_modes=args.modes,
@@ -571,7 +558,6 @@ def cmd_coupling(args: argparse.Namespace) -> None:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_frf
     from pipeline.sensor import load_params
 
     rec = recording_of(args)
@@ -612,7 +598,6 @@ def cmd_k31(args: argparse.Namespace) -> None:
     InputError
         A bad input file or option (the command line prints it as ``error: <file>: ...``).
     """
-    from pipeline.io import read_frf
     from pipeline.sensor import load_params
 
     rec = recording_of(args)

@@ -52,6 +52,7 @@ from pipeline.io import Entry
 from pipeline.io.columns import column_key, column_role, frequency_scale, name_and_unit
 from pipeline.io.delimited import Body, split_table
 from pipeline.records import Channel, FRFRecord, TimeRecord
+from pipeline.records.channel import direction_code
 from pipeline.units import UNSPECIFIED, quantity_of_unit, ratio_of_unit, scale_to_si
 
 #: Column-name unit suffixes of time channels, longest first when matched.
@@ -221,8 +222,6 @@ def _point(settings: dict[str, str], side: str) -> tuple[int | None, int | None]
     """The node and direction of an FRF's `side` ("response" or "reference") from its
     ``# response_node: 3`` and ``# response_direction: +Z`` lines (a roving test's CSV set);
     ``# node`` and ``# direction`` name the response's."""
-    from pipeline.records.channel import direction_code
-
     keys = (f"{side}_node", f"{side}_direction") + (("node", "direction") if side == "response"
                                                     else ())
     node = settings.get(keys[0], settings.get(keys[2]) if len(keys) > 2 else None)

@@ -21,7 +21,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import bilinear, lfilter
+from scipy.signal import bilinear, butter, decimate, lfilter
 
 from pipeline.fe import along as _along
 from pipeline.fe import normal_modes
@@ -207,8 +207,6 @@ def _ambient(out_dir, sc, st, rng) -> Path:
     grid point; the modal model's six modes simulated in the time domain
     (:func:`pipeline.lab.ambient.simulate`) at a multiple of the recording's rate, then
     decimated by a zero-phase FIR as an analyzer's anti-alias stage does, with sensor noise."""
-    from scipy.signal import butter, decimate
-
     from pipeline.lab import ambient
 
     am, rv = sc["ambient"], sc["roving"]

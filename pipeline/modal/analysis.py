@@ -16,12 +16,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.ndimage import uniform_filter1d
+from scipy.special import chdtri
 
 from pipeline import poles
 from pipeline.errors import InputError
 from pipeline.modal import lscf, plscf
 from pipeline.modal.frfset import FRFSet
-from pipeline.modal.globalfit import SetModel, fit_set, line_weights, natural
+from pipeline.modal.globalfit import SetModel, added_drop, fit_set, line_weights, natural
 from pipeline.modal.leakage import ModeCorrection, window_correction
 from pipeline.modal.residues import ShapeValue, combined_shape, shape_values
 from pipeline.modal.shapes import mac_matrix, mpc, mpd_deg
@@ -176,8 +177,6 @@ def _add_missed(sub: FRFSet, clusters: list, fit, others: list, evidence: str, w
     its residues (2 + 2 n_frf parameters). Candidates: the diagram's other clusters, then the
     peak of the residuals' weighted power summed over the set; none near a frequency the
     analyst dropped."""
-    from scipy.special import chdtri
-
     added, spacing = [], float(sub.freq_hz[1] - sub.freq_hz[0])
 
     def attempt(candidates, where: str) -> None:
@@ -239,10 +238,7 @@ def _add_beyond(sub: FRFSet, fit, weights) -> tuple:
     Hz band 2.5 standard errors biased in zeta, its shapes covering 72 %; the pole, fitted at
     the strong mode's 46.00 Hz, took the weak mode's scatter to its bound. Returns the fit and
     the evidence."""
-    from scipy.special import chdtri
-
     from pipeline.damping.fit import LEAK_POWERS
-    from pipeline.modal.globalfit import added_drop
 
     notes = []
     width = float(sub.freq_hz[-1] - sub.freq_hz[0])
@@ -307,10 +303,7 @@ def _add_leak(sub: FRFSet, fit, weights) -> tuple:
     lowers it more is taken, then the other side is tested. Tested whether or not the residuals
     look correlated: a leak biases the modes near the edge before the whiteness test sees it.
     Returns the fit and the evidence."""
-    from scipy.special import chdtri
-
     from pipeline.damping.fit import LEAK_POWERS
-    from pipeline.modal.globalfit import added_drop
 
     df = 2 * len(LEAK_POWERS) * sub.n_frf
     notes = []

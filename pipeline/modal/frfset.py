@@ -8,6 +8,7 @@ single-FRF estimators do; a ratio (V/V) is taken as receptance-like.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -230,8 +231,6 @@ def read_set(paths: Sequence[str]) -> FRFSet:
     >>> print(fs.n_frf, fs.form, fs.responses[0].name)
     12 accelerance ACC3 (node 3, +X)
     """
-    from pathlib import Path
-
     from pipeline.io import geometry, read_entries
 
     records, geometries = [], []

@@ -38,7 +38,7 @@ from pipeline.damping.tfmodel import residual_term
 from pipeline.errors import InputError
 from pipeline.inference import ar1_inflation, lag_k, lag_one, t95, white_limit
 from pipeline.modal.frfset import FRFSet
-from pipeline.modal.lscf import MAX_ZETA
+from pipeline.modal.lscf import MAX_ZETA, STABLE_FREQ
 
 #: Residual terms per FRF: complex R0, U2, R2.
 N_RESIDUAL = 3
@@ -506,8 +506,6 @@ def _prefit(fs: FRFSet, lam: np.ndarray, w: np.ndarray, terms: tuple[tuple[str, 
     that the step moves beyond the stabilization diagram's frequency tolerance
     (:data:`pipeline.modal.lscf.STABLE_FREQ`) or to a damping ratio outside (0, MAX_ZETA) (a
     mode the subset hardly sees) keeps its start."""
-    from pipeline.modal.lscf import STABLE_FREQ
-
     rows = slice(None, None, fs.n_frf // PREFIT_FRFS)
     try:
         moved = _step(project(fs.rows(rows), lam, w, terms, tuple(x[rows] for x in weights)),

@@ -6,11 +6,16 @@ from __future__ import annotations
 import io
 import textwrap
 from contextlib import contextmanager
+from pathlib import Path
 
 import matplotlib
 import numpy as np
+from matplotlib import font_manager
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
 from matplotlib.ticker import LogFormatter
+
+from pipeline.errors import InputError
 
 STYLE = {"figure.dpi": 100, "savefig.dpi": 150, "font.size": 9, "axes.grid": True,
          "grid.alpha": 0.3, "lines.linewidth": 1.2, "legend.fontsize": 8,
@@ -40,10 +45,6 @@ def _own_fonts_first() -> None:
     installation built it; Debian's fonts-dejavu (which Chromium brings) numbers its glyphs
     otherwise than the bundled DejaVu, so an SVG's glyph ids, and the report's bytes, depended
     on which process had built the cache. Idempotent."""
-    from pathlib import Path
-
-    from matplotlib import font_manager
-
     own = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
     manager = font_manager.fontManager
     listed = {str(f.fname) for f in manager.ttflist}
@@ -72,8 +73,6 @@ LEGEND_EM = 0.64
 def _legend(ax) -> None:
     """The legend of `ax` beside it, right of the axes, so that it never covers a curve; each
     label wrapped to the width beside the axes, so that none runs off the figure."""
-    from matplotlib.font_manager import FontProperties
-
     size_pt = FontProperties(size=matplotlib.rcParams["legend.fontsize"]).get_size_in_points()
     room_pt = (1.0 - MARGINS["right"] - 0.02) * ax.figure.get_figwidth() * 72.0
     chars = max(12, int(room_pt / (LEGEND_EM * size_pt)))
@@ -188,9 +187,6 @@ def save(fig, path) -> None:
     path : str or Path
         The file.
     """
-    from pathlib import Path
-
-    from pipeline.errors import InputError
     from pipeline.io.atomic import atomic_path
 
     path = Path(path)

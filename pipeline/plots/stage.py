@@ -5,6 +5,7 @@ trend over its recordings."""
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from pipeline.errors import InputError
 from pipeline.records import TimeRecord
@@ -78,8 +79,6 @@ def decay_by_amplitude(rec: TimeRecord, fit: dict | None, dependence: dict, *, t
     Figure
         The figure drawn on.
     """
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(8.0, 6.0))
     ax_d, ax_z = fig.subplots(2, 1)
     decay([(rec, rec.channel.name, fit)], axes=[ax_d])

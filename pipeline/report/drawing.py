@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import plots
+from pipeline.digest import code_digest
 from pipeline.io.atomic import atomic_path
 
 
@@ -142,8 +143,6 @@ def _start(described: list[_Plot], cache: Path, executor=None) -> Drawing:
     """Start drawing the figures `described` (on `executor` where given): each is taken from
     `cache` where the same function drew it from the same arguments with the same code (a
     campaign whose one recording changed changes one figure), drawn otherwise."""
-    from pipeline.digest import code_digest
-
     code = code_digest().encode()
     keys = []
     for p in described:

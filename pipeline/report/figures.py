@@ -19,7 +19,7 @@ from pipeline.io import bdf, read_frf, read_time
 from pipeline.manifest import MODAL_KINDS, Manifest
 from pipeline.progress import progress
 from pipeline.report.drawing import FIGURE_CACHE, Drawing, _Plot, _start
-from pipeline.results import read_result as _json
+from pipeline.results import read_result as _json, recording_rows, stored_result
 
 FIGURES_5_1 = {"5.1-component-mode1": ("fig5_2", "Fig. 5-2: acceleration / coil, first mode"),
                "5.1-component-mode2": ("fig5_3", "Fig. 5-3: acceleration / coil, second mode")}
@@ -382,8 +382,6 @@ def _recording_figures(m: Manifest, build: Path) -> list[tuple[str, str, "_Plot"
     modal figure), at most :data:`RECORDING_FIGURES` of them, and past that many the campaign's
     trend (:class:`RecordingFigures`, fed one recording at a time: a campaign of 10^5 is read
     through once, not held)."""
-    from pipeline.results import recording_rows, stored_result
-
     chosen = RecordingFigures(build)
     for exp in m.experiments:
         for rec in exp.recordings:

@@ -4,7 +4,9 @@ the raw file read and ingested, the stage its method names, the outputs' texts. 
 
 from __future__ import annotations
 
+from pipeline import stages
 from pipeline.errors import InputError
+from pipeline.io import read_canonical, read_record
 from pipeline.manifest import Experiment, Recording
 
 
@@ -35,8 +37,6 @@ def _ingest(rec: Recording, csv_path: str):
     ``time-frf`` recording's FRF is estimated from its time records first (as ``pipeline frf``
     does, its settings kept in the CSV)."""
     from pipeline.io import csv as csv_format
-    from pipeline import stages
-    from pipeline.io import read_canonical, read_record
 
     if rec.kind == "time-frf":
         record = _estimated_frf(rec)
@@ -85,8 +85,6 @@ def reduce_recording(rec: Recording, exp: Experiment, out, manifest_path: str,
     dict of str to str
         Output path -> text.
     """
-    from pipeline import stages
-
     if rec.kind == "deck":
         from pipeline.io import bdf
 
@@ -136,7 +134,6 @@ def _sensor(rec: Recording, exp: Experiment, record, csv_path: str, out,
             manifest_path: str) -> dict:
     """A k31 or coupling recording's result: reduced with its parameter file and its
     accelerometer partner (the drive FRF, which separates the film channel's noise for k31)."""
-    from pipeline import stages
     from pipeline.sensor import load_params
 
     params_path = stages.params_file(exp)

@@ -4,7 +4,9 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -108,8 +110,6 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
     res : OMAResult
         The analysis.
     """
-    from pathlib import Path
-
     from pipeline.io import geometry as io_geometry
     from pipeline.modal.oma import oma_analysis
     from pipeline.stages.spectra import pick, time_channels
@@ -172,9 +172,6 @@ def _cross_mac(out: dict, against: str) -> dict:
     --json`` file `against`: two tests of one structure, or before and after a change), over
     the points (node and direction) both hold; each mode paired with the other's of largest
     MAC."""
-    import json
-    from pathlib import Path
-
     from pipeline.modal.shapes import mac_matrix
 
     try:

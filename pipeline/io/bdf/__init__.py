@@ -20,6 +20,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pipeline.errors import InputError
+from pipeline.io import check_file
 from pipeline.io.bdf.cards import CARDS, SUPPORTED, Tables
 from pipeline.io.bdf.lines import cards_of
 from pipeline.io.bdf.model import (Bar, BarProperty, Card, CoordSystem, Deck, EigenMethod, Grid,
@@ -59,8 +60,6 @@ def read(path: str | Path) -> Deck:
     >>> len(deck.grids), len(deck.bars)
     (33, 32)
     """
-    from pipeline.io import check_file
-
     path = Path(path)
     check_file(path, MAX_DECK_BYTES)
     try:
