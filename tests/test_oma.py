@@ -352,3 +352,80 @@ def test_measured_files_that_are_no_ambient_test_are_refused_with_the_reason():
     res = run_cli("oma", str(real / "time-history-not-all-columns-filled.uff"))
     assert res.returncode == 2 and "13 samples are too few" in res.stderr
     assert mpd_deg(np.array([1 + 0j])) == 0.0
+
+
+def test_efdd_finds_the_chain_s_modes_with_their_bells_and_shapes():
+    """`--method fdd` (issue 38's FDD/EFDD): the first singular value's peaks, zeta from each
+    bell's correlation function; the chain's three modes within the same tolerances as SSI's
+    (about 4 standard errors), the same shapes, and the JSON says how (estimator, bells,
+    jackknife interval); the peaks on a mode's flank are named, not returned."""
+    recs, (lam, shapes) = chain_records(1)
+    res = oma_analysis(recs, (1.0, 30.0), method="fdd")
+    assert len(res.modes) == 3
+    for mode in res.modes:
+        fn, zeta, true_shape, _ = _truth_of(mode, lam, shapes)
+        assert mode.fn_hz == pytest.approx(fn, rel=5e-3)
+        assert mode.zeta == pytest.approx(zeta, rel=0.15)
+        got = np.array([complex(s.re, s.im) for s in mode.shape])
+        assert np.abs(got - true_shape).max() < 0.03 and mode.mpc > 0.99
+        assert "EFDD, bell" in mode.reference
+    out = res.to_dict()
+    assert out["estimator"] == "fdd" and out["stabilization"] == []
+    # 600 s in segments of 20.5 s (400 lines over the band), 57 with 50 % overlap: 14 blocks
+    assert out["interval"].startswith("delete-one-block jackknife over 14 blocks")
+    assert all(lo < m["fn_hz"] < hi for (lo, hi), m in zip(out["bells_hz"], out["modes"]))
+    with pytest.raises(InputError, match="not one of ssi-cov, fdd"):
+        oma_analysis(recs, (1.0, 30.0), method="efdd")
+    short = [TimeRecord(r.t0_s, r.dt_s, r.values[:6000], r.channel) for r in recs]
+    with pytest.raises(InputError, match="hold 4 segments of 20.48 s .* the jackknife's 5 "
+                                         "blocks need 20"):
+        oma_analysis(short, (1.0, 30.0), method="fdd")
+
+
+@pytest.mark.slow
+def test_efdd_intervals_cover_at_their_rate_over_draws():
+    """The jackknife's intervals over 40 draws of the 3-DOF chain (as SSI's are tested):
+    pooled coverage of fn, zeta and the shapes' real parts at least 88 % of 120 (measured
+    94/93/95 % here and 97/95/94 % over the next 40 seeds), and no wider than 1.5 x the
+    scatter. Blocks of fewer than 4 segments covered zeta at 91 %, their half-widths 0.76 x
+    the scatter: neighbouring blocks share half a segment."""
+    hit_f, hit_z, hit_s, err_f, half_f, err_z, half_z = [], [], [], [], [], [], []
+    for seed in range(40):
+        recs, (lam, shapes) = chain_records(100 + seed, duration_s=400.0, fs_hz=FAST_FS)
+        for mode in oma_analysis(recs, FAST_BAND, method="fdd").modes:
+            fn, zeta, true_shape, k = _truth_of(mode, lam, shapes)
+            hit_f.append(mode.fn_ci95_hz[0] <= fn <= mode.fn_ci95_hz[1])
+            hit_z.append(mode.zeta_ci95[0] <= zeta <= mode.zeta_ci95[1])
+            hit_s += [s.re_ci95[0] <= true_shape[i].real <= s.re_ci95[1]
+                      for i, s in enumerate(mode.shape) if i != k]
+            err_f.append((mode.fn_hz - fn) / fn)
+            half_f.append((mode.fn_ci95_hz[1] - mode.fn_hz) / fn / 2.09)
+            err_z.append((mode.zeta - zeta) / zeta)
+            half_z.append((mode.zeta_ci95[1] - mode.zeta) / zeta / 2.09)
+    assert len(hit_f) >= 117                        # at most one mode in 40 left out
+    for hits in (hit_f, hit_z, hit_s):
+        assert np.mean(hits) >= 0.88
+    assert np.median(half_f) < 1.5 * np.std(err_f) and np.median(half_z) < 1.5 * np.std(err_z)
+
+
+def test_efdd_from_the_command_line_and_the_manifest(tmp_path):
+    """`pipeline oma --method fdd` prints and writes EFDD's result, and an ambient recording's
+    `method = "fdd"` reduces by it in a campaign."""
+    recs, _ = chain_records(5)
+    src = tmp_path / "ambient.csv"
+    _csv(src, recs)
+    text = run_cli("oma", str(src), "--band", "1", "30", "--method", "fdd")
+    assert text.returncode == 0, text.stderr
+    assert "EFDD, 14 blocks" in text.stdout and "mode 3:" in text.stdout
+    folder = tmp_path / "campaign"
+    folder.mkdir()
+    _csv(folder / "hour0.csv", recs)
+    (folder / "experiments.toml").write_text(
+        '[campaign]\ntitle = "t"\n\n[[experiment]]\nid = "tower"\ntitle = "ambient"\n\n'
+        '[[experiment.recording]]\ncondition = "hour0"\nkind = "ambient"\nfile = "hour0.csv"\n'
+        'method = "fdd"\nband_hz = [1.0, 30.0]\n')
+    res = run_cli("reduce", str(folder), "--build", str(tmp_path / "build"), "--reports",
+                  str(tmp_path / "reports"), "--jobs", "1")
+    assert res.returncode == 0, res.stderr
+    out = json.loads((tmp_path / "build/tower/hour0.ambient.json").read_text())
+    assert out["estimator"] == "fdd" and len(out["modes"]) == 3

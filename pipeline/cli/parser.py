@@ -269,6 +269,10 @@ def _oma(sub, files: str) -> None:
                    "default: every time record of the files")
     s.add_argument("--band", nargs=2, type=float, metavar=("LO", "HI"), help="band, Hz (the "
                    "records are decimated to about 4 x HI)")
+    s.add_argument("--method", choices=("ssi-cov", "fdd"), default="ssi-cov",
+                   help="covariance-driven SSI (default), or enhanced frequency domain "
+                   "decomposition: the peaks of the spectral density matrix's first singular "
+                   "value, zeta from each one's bell, intervals by the jackknife over --blocks")
     s.add_argument("--modes", type=int, help="the number of modes (default: chosen from the "
                    "stabilization diagram)")
     s.add_argument("--max-order", "--orders", type=int, dest="max_order",

@@ -421,7 +421,8 @@ def cmd_oma(args: argparse.Namespace) -> None:
     out, res = stages.oma(args.inputs, channels=args.channels, band_hz=pair(args.band),
                           n_modes=args.modes, max_order=args.max_order,
                           block_rows=args.block_rows, n_blocks=args.blocks, picks=picks,
-                          geometry=args.geometry, trace_lines=args.trace_lines)
+                          geometry=args.geometry, trace_lines=args.trace_lines,
+                          method=args.method)
     moving = animation(args.animate, out, named)
     if args.plot:
         draw(args.plot, "oma", out)
@@ -435,8 +436,9 @@ def cmd_oma(args: argparse.Namespace) -> None:
         return
     print(f"{named}: {res.n_channels} channel(s), {res.duration_s:.6g} s at {res.fs_hz:.6g} Hz"
           + (f" (decimated {res.decimation} x)" if res.decimation > 1 else "")
-          + f", band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz, {res.block_rows} block "
-          f"rows, {res.n_blocks} blocks")
+          + f", band {res.band_hz[0]:.5g}..{res.band_hz[1]:.5g} Hz, "
+          + (f"{res.block_rows} block rows, " if res.estimator == "ssi-cov" else "EFDD, ")
+          + f"{res.n_blocks} blocks")
     print(f"  {res.selection}")
     _mode_lines(out["modes"])
     if res.fdd:

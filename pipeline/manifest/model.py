@@ -13,7 +13,7 @@ from pipeline.errors import InputError
 METHODS = {"frf": ("real-part", "fit", "half-power", "k31", "modes", "coupling"),
            "time": ("peak-to-peak", "log-decrement", "sine-fit"), "deck": ("fe", "simulate"),
            "listing": ("reference",), "parameters": ("reference",), "frf-set": ("modal",),
-           "time-frf": ("fit", "real-part", "half-power", "modes"), "ambient": ("oma",)}
+           "time-frf": ("fit", "real-part", "half-power", "modes"), "ambient": ("oma", "fdd")}
 #: Kinds that are measurements (a condition other than "model", and an analysis band).
 MEASURED = ("frf", "time", "frf-set", "time-frf", "ambient")
 #: Kinds whose recording is a whole test reduced into modes and shapes (``pipeline modal``,

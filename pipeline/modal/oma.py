@@ -21,7 +21,7 @@ from scipy.signal import csd, decimate
 
 from pipeline.errors import InputError
 from pipeline.inference import t95
-from pipeline.modal import lscf, ssi
+from pipeline.modal import efdd, lscf, ssi
 from pipeline.modal.analysis import ModalMode
 from pipeline.modal.residues import shape_value
 from pipeline.modal.shapes import mac, mac_matrix, mpc, mpd_deg
@@ -75,6 +75,11 @@ class OMAResult:
     flags: tuple[str, ...] = ()
     #: the frequency domain decomposition at each mode, a cross-check
     fdd: tuple[FDDCheck, ...] = ()
+    #: ``"ssi-cov"`` or ``"fdd"`` (EFDD), and how its intervals were made
+    estimator: str = "ssi-cov"
+    interval: str = ""
+    #: EFDD's bell of each mode (the lines its first singular vector holds), Hz
+    bells_hz: tuple[tuple[float, float], ...] = ()
 
     def to_dict(self) -> dict:
         """The result as ``pipeline oma --json`` writes it.
@@ -85,7 +90,7 @@ class OMAResult:
             Modes as ``pipeline modal --json`` lists them, the MAC, the stabilization diagram
             and the estimate's settings.
         """
-        return {"method": "oma", "estimator": "ssi-cov",
+        return {"method": "oma", "estimator": self.estimator,
                 "modes": [m.to_dict() for m in self.modes],
                 "mac": np.round(self.mac, 6).tolist(), "n_channels": self.n_channels,
                 "band_hz": list(self.band_hz), "selection": self.selection,
@@ -93,8 +98,8 @@ class OMAResult:
                 "fs_hz": self.fs_hz, "decimation": self.decimation,
                 "duration_s": self.duration_s, "block_rows": self.block_rows,
                 "n_blocks": self.n_blocks,
-                "interval": f"first-order covariance over {self.n_blocks} blocks, Student t "
-                            f"with {self.n_blocks - 1} degrees of freedom",
+                "interval": self.interval or f"first-order covariance over {self.n_blocks} "
+                            f"blocks, Student t with {self.n_blocks - 1} degrees of freedom",
                 "stabilization": [{"order": o, "fn_hz": f, "zeta": z, "code": c}
                                   for o, f, z, c in self.diagram],
                 "singular_values": list(self.singular_values), "flags": list(self.flags),
@@ -102,6 +107,8 @@ class OMAResult:
                 "psd": {"freq_hz": self.psd_freq_hz.tolist(), "unit": self.psd_unit,
                         "singular_values": [np.round(v, 9).tolist() for v in self.psd_sv[:3]]},
                 "geometry": None if self.geometry is None else self.geometry.to_dict(),
+                **({"bells_hz": [list(b) for b in self.bells_hz],
+                    "bell_mac": efdd.MAC_BELL[0]} if self.bells_hz else {}),
                 **({"chosen_by_hand": self.picks.to_dict()} if self.picks else {})}
 
 
@@ -320,11 +327,56 @@ def _modes_of(h, clusters, chosen, records, geometry, picks):
     return modes, vectors, refused
 
 
+def _efdd_mode(est: efdd.Estimate, records, geometry) -> ModalMode:
+    """A mode of :mod:`pipeline.modal.analysis`'s form from an EFDD estimate."""
+    t = t95(est.n_blocks - 1)  # 95 %, Student t
+    shape = [shape_value(geometry, r.channel, complex(z), (z.real - t * se.real,
+                                                          z.real + t * se.real),
+                         (z.imag - t * se.imag, z.imag + t * se.imag))
+             for r, z, se in zip(records, est.shape, est.shape_se)]
+    return ModalMode(est.fn_hz, (est.fn_hz - t * est.fn_se_hz, est.fn_hz + t * est.fn_se_hz),
+                     est.zeta, (est.zeta - t * est.zeta_se, est.zeta + t * est.zeta_se),
+                     tuple(shape), f"output-only: EFDD, bell {est.bell_hz[0]:.5g}.."
+                     f"{est.bell_hz[1]:.5g} Hz, envelope fitted over {est.lags_s[0]:.3g}.."
+                     f"{est.lags_s[1]:.3g} s", mpc(est.shape), mpd_deg(est.shape), 0)
+
+
+def _efdd_analysis(records, y: np.ndarray, fs_hz: float, q: int, band: tuple[float, float],
+                   n_modes, n_blocks, picks, geometry) -> OMAResult:
+    """:func:`oma_analysis` by EFDD (:mod:`pipeline.modal.efdd`) on the decimated `y`."""
+    if n_blocks is not None and n_blocks < efdd.MIN_BLOCKS:
+        raise InputError(f"{n_blocks=} must be at least {efdd.MIN_BLOCKS} for the jackknife")
+    sp = efdd.spectra(y, fs_hz, band, n_blocks)
+    nb = sp.blocks.shape[0]
+    found, refused = efdd.modes(sp, n_modes, picks)
+    if not found:
+        why = f" ({'; '.join(refused[:3])})" if refused else ""
+        raise InputError("no mode: no peak of the first singular value of the spectral density "
+                         f"matrix in {band[0]:g}..{band[1]:g} Hz gives one{why}")
+    modes = [_efdd_mode(e, records, geometry) for e in found]
+    inside = (sp.freq_hz >= band[0]) & (sp.freq_hz <= band[1])
+    return OMAResult(tuple(modes), mac_matrix([e.shape for e in found]), y.shape[0], band,
+                     f"{len(modes)} mode(s): peaks of the first singular value "
+                     f"{efdd.PROMINENCE_DB:g} dB or more above their surroundings",
+                     tuple(dict.fromkeys(r.origin for r in records)), fs_hz, q,
+                     y.shape[1] / fs_hz, 0, nb, tuple(refused), geometry=geometry, picks=picks,
+                     psd_freq_hz=sp.freq_hz[inside],
+                     psd_sv=np.linalg.svd(sp.g[inside], compute_uv=False).T,
+                     psd_unit=f"({records[0].unit})^2/Hz", estimator="fdd",
+                     bells_hz=tuple(e.bell_hz for e in found),
+                     interval=f"delete-one-block jackknife over {nb} blocks of the record's "
+                              f"segments, Student t with {nb - 1} degrees of freedom")
+
+
+#: The estimators of :func:`oma_analysis`.
+METHODS = ("ssi-cov", "fdd")
+
+
 def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | None = None, *,
                  n_modes: int | None = None, max_order: int | None = None,
                  block_rows: int | None = None, n_blocks: int | None = None,
-                 picks: lscf.Picks | None = None,
-                 geometry: Geometry | None = None) -> OMAResult:
+                 picks: lscf.Picks | None = None, geometry: Geometry | None = None,
+                 method: str = "ssi-cov") -> OMAResult:
     """Poles, damping and mode shapes of simultaneous ambient response records.
 
     Parameters
@@ -348,6 +400,10 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
         The analyst's choice of columns on top of the automatic one.
     geometry : Geometry, optional
         The test's nodes, to place the shapes.
+    method : {"ssi-cov", "fdd"}
+        Covariance-driven SSI, or EFDD (:mod:`pipeline.modal.efdd`: the peaks of the spectral
+        density matrix's first singular value, jackknife intervals over `n_blocks`; no
+        diagram, `max_order` and `block_rows` unused).
 
     Returns
     -------
@@ -368,10 +424,14 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     >>> [f"{m.fn_hz:.2f}" for m in res.modes]
     ['1.38', '7.60', '9.09']
     """
+    if method not in METHODS:
+        raise InputError(f"method {method!r} is not one of {', '.join(METHODS)}")
     max_order = MAX_ORDER if max_order is None else max_order
     y, fs_hz = _responses(records)
     band = _checked(y, fs_hz, band_hz, max_order, n_blocks)
     y, fs_dec, q = _decimated(y, fs_hz, band_hz)
+    if method == "fdd":
+        return _efdd_analysis(records, y, fs_dec, q, band, n_modes, n_blocks, picks, geometry)
     i = block_rows or _block_rows(y.shape[0], max_order, fs_dec, band[0])
     source = records[0].source or None
     h = _hankel(y, fs_dec, i, n_blocks or N_BLOCKS, max_order, source)

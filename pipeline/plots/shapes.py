@@ -244,6 +244,17 @@ def oma(result: dict, *, title: str = ""):
                          ("PSD matrix", f"SV ({psd['unit']})"), result, title)
 
 
+def _bells(ax, freq_hz: np.ndarray, sv1: np.ndarray, result: dict) -> None:
+    """EFDD's panel in place of the diagram: the first singular value (dB) with each mode's
+    bell shaded."""
+    ax.plot(freq_hz, 10 * np.log10(sv1), color="0.2", linewidth=0.9,
+            label="first singular value")
+    for k, (lo, hi) in enumerate(result["bells_hz"]):
+        ax.axvspan(lo, hi, color=f"C{k % 10}", alpha=0.15, linewidth=0,
+                   label=f"bells (MAC >= {result['bell_mac']:g})" if k == 0 else None)
+    ax.set_ylabel("SV 1 (dB)")
+
+
 def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, str],
                   result: dict, title: str):
     """The figure of :func:`modal` and :func:`oma` over the mode indicator `curves`."""
@@ -259,6 +270,8 @@ def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, st
     ax_c = fig.add_subplot(top[0])
     _indicator(ax_c, freq_hz, curves, labels, result)
     ax_s = fig.add_subplot(top[1], sharex=ax_c)
+    if "bells_hz" in result:  # EFDD: no diagram; the first singular value and the bells
+        _bells(ax_s, freq_hz, curves[0], result)
     for code, (marker, color, text) in _CODES.items():
         pts = [(p["fn_hz"], p["order"]) for p in result["stabilization"] if p["code"] == code]
         if pts:
@@ -269,7 +282,8 @@ def _modal_figure(freq_hz: np.ndarray, curves: np.ndarray, labels: tuple[str, st
     ax_s.plot([], [], color="C3", linewidth=0.8, label="selected modes")
     _hand_picked(ax_s, result)
     ax_s.set_xlabel("frequency (Hz)")
-    ax_s.set_ylabel("model order")
+    if "bells_hz" not in result:
+        ax_s.set_ylabel("model order")
     ax_s.set_xlim(freq_hz[0], freq_hz[-1])
     _legend(ax_s)
     ax_m = fig.add_subplot(grid[1, 0])

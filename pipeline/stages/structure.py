@@ -83,7 +83,8 @@ def modal(paths: list[str], *, band_hz=None, n_modes: int | None = None,
 def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
         n_modes: int | None = None, max_order: int | None = None,
         block_rows: int | None = None, n_blocks: int | None = None, picks=None,
-        geometry: str | None = None, trace_lines=None, recording=None) -> tuple[dict, Any]:
+        geometry: str | None = None, trace_lines=None, method: str = "ssi-cov",
+        recording=None) -> tuple[dict, Any]:
     """The output-only modal analysis of the ambient response records in `paths`
     (:mod:`pipeline.modal.oma`).
 
@@ -100,6 +101,8 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
         As :func:`pipeline.modal.oma.oma_analysis` takes them.
     geometry, trace_lines
         A geometry file and lines along chains of nodes, as :func:`modal` takes them.
+    method : {"ssi-cov", "fdd"}
+        The estimator (a manifest recording's ``method = "fdd"`` picks EFDD).
     recording : Recording, optional
         The manifest recording reduced.
 
@@ -130,8 +133,10 @@ def oma(paths: list[str], *, channels: list[str] | None = None, band_hz=None,
     shapes = [g for g in shapes if g is not None]
     layout = _layout(io_geometry.merge(shapes) if shapes else None, geometry, trace_lines, named,
                      recording)
+    if recording is not None and recording.method == "fdd":
+        method = "fdd"
     try:
-        res = oma_analysis(records, band_hz, n_modes=n_modes, max_order=max_order,
+        res = oma_analysis(records, band_hz, n_modes=n_modes, max_order=max_order, method=method,
                            block_rows=block_rows, n_blocks=n_blocks, picks=picks,
                            geometry=layout)
     except InputError as err:  # the analysis's refusal names its files
