@@ -14,13 +14,13 @@ block; Student t with blocks - 1 degrees of freedom.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.signal import find_peaks
 
 from pipeline.errors import InputError
 from pipeline.inference import t95
-from pipeline.modal.shapes import mac
 
 #: The MAC with the peak's singular vector over which the bell's lines are weighted from 0 to
 #: 1 (Brincker et al. 2001 keep the lines above 0.8, all alike).
@@ -56,6 +56,16 @@ class Spectra:
     segment_n: int
     fs_hz: float
     band_hz: tuple[float, float]
+
+    @cached_property
+    def first(self) -> tuple[np.ndarray, np.ndarray]:
+        """The first singular value and vector of every line (computed once)."""
+        return _first(self.g)
+
+    @cached_property
+    def replicates(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """:attr:`first` without each block in turn, for the jackknife (computed once)."""
+        return [_first(self.without(b)) for b in range(self.blocks.shape[0])]
 
     def without(self, b: int) -> np.ndarray:
         """The matrix of every segment but block `b`'s.
@@ -153,7 +163,9 @@ def _bell(s1: np.ndarray, u1: np.ndarray, k0: int) -> tuple[np.ndarray, np.ndarr
     """The bell of peak `k0` and its lines' weights: each line's MAC with the peak's singular
     vector mapped from :data:`MAC_BELL`'s lower end (0) to its upper end (1), and never above
     a line's nearer the peak, so that a line crossing the edge moves the estimate little."""
-    m = np.array([mac(u, u1[k0]) for u in u1])
+    # MAC of each line's vector with the peak's (unit vectors: |u^H u0|^2)
+    m = np.abs(u1.conj() @ u1[k0]) ** 2 / (np.sum(np.abs(u1) ** 2, axis=1) *
+                                          np.sum(np.abs(u1[k0]) ** 2))
     taper = np.clip((m - MAC_BELL[0]) / (MAC_BELL[1] - MAC_BELL[0]), 0.0, 1.0)
     right = np.minimum.accumulate(taper[k0:])
     left = np.minimum.accumulate(taper[k0::-1])[::-1]
@@ -240,12 +252,12 @@ def _decay(sp: Spectra, lines: np.ndarray, s1: np.ndarray, k0: int):
     return omega_n / (2 * np.pi), sigma / omega_n, tau[0], tau[-1]
 
 
-def _one(sp: Spectra, g: np.ndarray, k0: int, ref: int | None) -> np.ndarray | str:
+def _one(sp: Spectra, first: tuple, k0: int, ref: int | None) -> np.ndarray | str:
     """(f_n, zeta, the bell's first and last line, the first and last lag fitted (s), the
-    shape's real parts, imaginary parts) of the peak at line `k0` from the spectral density
-    matrix `g`, the shape scaled by its component `ref` (its largest where None); the reason
-    where `g` gives none."""
-    s1, u1 = _first(g)
+    shape's real parts, imaginary parts) of the peak at line `k0` from `first`, the first
+    singular value and vector of a spectral density matrix's lines, the shape scaled by its
+    component `ref` (its largest where None); the reason where they give none."""
+    s1, u1 = first
     lines, weights = _bell(s1, u1, k0)
     if lines.size < MIN_BELL_LINES:
         return (f"its bell holds {lines.size} line(s) of MAC >= {MAC_BELL[0]:g} with the peak's "
@@ -274,12 +286,13 @@ def estimate(sp: Spectra, k0: int) -> Estimate | str:
     Estimate or str
         The estimate, or why there is none.
     """
-    full = _one(sp, sp.g, k0, None)
+    full = _one(sp, sp.first, k0, None)
     if isinstance(full, str):
         return full
     n_ch = sp.g.shape[1]
-    ref = int(np.argmax(np.abs(full[6:6 + n_ch] + 1j * full[6 + n_ch:])))
-    reps = [_one(sp, sp.without(b), k0, ref) for b in range(sp.blocks.shape[0])]
+    re, im = slice(6, 6 + n_ch), slice(6 + n_ch, 6 + 2 * n_ch)
+    ref = int(np.argmax(np.abs(full[re] + 1j * full[im])))
+    reps = [_one(sp, first, k0, ref) for first in sp.replicates]
     lost = [b for b, x in enumerate(reps) if isinstance(x, str)]
     if lost:
         return f"without block {lost[0] + 1} of the record {reps[lost[0]]}"
@@ -287,9 +300,9 @@ def estimate(sp: Spectra, k0: int) -> Estimate | str:
     nb = reps.shape[0]
     se = np.sqrt((nb - 1) / nb * np.sum((reps - reps.mean(axis=0)) ** 2, axis=0))  # jackknife
     bell = (float(sp.freq_hz[int(full[2])]), float(sp.freq_hz[int(full[3])]))
-    return Estimate(float(full[0]), float(full[1]), full[6:6 + n_ch] + 1j * full[6 + n_ch:],
-                    float(se[0]), float(se[1]), se[6:6 + n_ch] + 1j * se[6 + n_ch:], bell,
-                    (float(full[4]), float(full[5])), nb)
+    return Estimate(float(full[0]), float(full[1]), full[re] + 1j * full[im], float(se[0]),
+                    float(se[1]), se[re] + 1j * se[im], bell, (float(full[4]), float(full[5])),
+                    nb)
 
 
 def peaks(sp: Spectra) -> list[tuple[int, float]]:
@@ -306,7 +319,7 @@ def peaks(sp: Spectra) -> list[tuple[int, float]]:
     list of (int, float)
         (line, prominence dB), the most prominent first.
     """
-    s1 = np.linalg.svd(sp.g, compute_uv=False)[:, 0]
+    s1 = sp.first[0]
     k, props = find_peaks(10 * np.log10(s1), prominence=PROMINENCE_DB)
     inside = (sp.freq_hz[k] >= sp.band_hz[0]) & (sp.freq_hz[k] <= sp.band_hz[1])
     k, prom = k[inside], props["prominences"][inside]
@@ -332,7 +345,7 @@ def nearest_peak(sp: Spectra, fn_hz: float, tolerance: float) -> int | None:
     int or None
         Its line, None where there is none.
     """
-    s1 = np.linalg.svd(sp.g, compute_uv=False)[:, 0]
+    s1 = sp.first[0]
     k, _ = find_peaks(np.log(s1))
     near = k[np.abs(sp.freq_hz[k] - fn_hz) <= tolerance * fn_hz]
     return int(near[np.argmax(s1[near])]) if near.size else None

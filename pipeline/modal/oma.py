@@ -341,6 +341,33 @@ def _efdd_mode(est: efdd.Estimate, records, geometry) -> ModalMode:
                      f"{est.lags_s[1]:.3g} s", mpc(est.shape), mpd_deg(est.shape), 0)
 
 
+#: Half-power half-widths (zeta f_n) about an EFDD mode within which SSI's modes are counted:
+#: two there are a close pair that EFDD's one peak mixes.
+CLOSE_WIDTHS = 3.0
+
+
+def _close_pairs(records, band: tuple[float, float], found) -> tuple[str, ...]:
+    """Flags for the EFDD modes that are close pairs: SSI-cov on the same records finds two
+    modes or more within :data:`CLOSE_WIDTHS` half-power half-widths of one (on the bench's
+    16-DOF structure, EFDD's single peak lay between the two modes of each pair 0.6-3 % apart,
+    and its intervals covered neither)."""
+    try:
+        other = oma_analysis(records, band)
+    except InputError as err:
+        return (f"UNCHECKED: SSI-cov, which tells close modes apart, refused the records "
+                f"({err.message}); a close pair would be one EFDD mode",)
+    flags = []
+    for e in found:
+        near = [m.fn_hz for m in other.modes
+                if abs(m.fn_hz - e.fn_hz) <= CLOSE_WIDTHS * e.zeta * e.fn_hz]
+        if len(near) >= 2:
+            flags.append(f"CLOSE: {e.fn_hz:.5g} Hz: SSI-cov finds {len(near)} modes within "
+                         f"{CLOSE_WIDTHS:g} half-power half-widths ("
+                         + ", ".join(f"{f:.5g}" for f in near) + " Hz); EFDD's one peak mixes "
+                         "them, and its fn, zeta and intervals are neither's (--method ssi-cov)")
+    return tuple(flags)
+
+
 def _efdd_analysis(records, y: np.ndarray, fs_hz: float, q: int, band: tuple[float, float],
                    n_modes, n_blocks, picks, geometry) -> OMAResult:
     """:func:`oma_analysis` by EFDD (:mod:`pipeline.modal.efdd`) on the decimated `y`."""
@@ -362,7 +389,8 @@ def _efdd_analysis(records, y: np.ndarray, fs_hz: float, q: int, band: tuple[flo
                      y.shape[1] / fs_hz, 0, nb, tuple(refused), geometry=geometry, picks=picks,
                      psd_freq_hz=sp.freq_hz[inside],
                      psd_sv=np.linalg.svd(sp.g[inside], compute_uv=False).T,
-                     psd_unit=f"({records[0].unit})^2/Hz", estimator="fdd",
+                     psd_unit=f"({records[0].unit})^2/Hz", flags=_close_pairs(records, band, found),
+                     estimator="fdd",
                      bells_hz=tuple(e.bell_hz for e in found),
                      interval=f"delete-one-block jackknife over {nb} blocks of the record's "
                               f"segments, Student t with {nb - 1} degrees of freedom")
