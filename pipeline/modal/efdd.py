@@ -154,9 +154,10 @@ def lag_window(n: int) -> np.ndarray:
 
 
 def _first(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The first singular value and vector of each line's matrix (lines first)."""
-    u, s, _ = np.linalg.svd(g)
-    return s[:, 0], u[:, :, 0]
+    """The first singular value and vector of each line's matrix (lines first): its largest
+    eigenvalue and eigenvector, the matrix being Hermitian and positive semi-definite."""
+    w, v = np.linalg.eigh(g)
+    return w[:, -1], v[:, :, -1]
 
 
 def _bell(s1: np.ndarray, u1: np.ndarray, k0: int) -> tuple[np.ndarray, np.ndarray]:
