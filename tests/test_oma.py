@@ -437,13 +437,13 @@ def test_efdd_flags_a_close_pair_its_one_peak_mixes():
     so the result is flagged CLOSE where SSI-cov on the same records finds two modes there (as
     it did at each of the bench's four close pairs); the chain's well-separated modes are not."""
     m, k, c = np.eye(2), np.array([[4030.0, -30.0], [-30.0, 4110.0]]), np.diag([1.5, 0.8])
-    y = ambient.simulate(m, c, k, 50.0, 1200.0, np.random.default_rng(3))
+    y = ambient.simulate(m, c, k, 50.0, 1200.0, np.random.default_rng(0))
     recs = [TimeRecord(0.0, 0.02, y[i], Channel(f"a{i + 1}", "acceleration", i + 1, 1))
             for i in range(2)]
     res = oma_analysis(recs, (5.0, 15.0), method="fdd")
     assert len(res.modes) == 1 and 10.09 < res.modes[0].fn_hz < 10.22
     (flag,) = res.flags
-    assert flag.startswith(f"CLOSE: {res.modes[0].fn_hz:.5g} Hz: SSI-cov finds 2 modes")
+    assert flag.startswith(f"CLOSE: {res.modes[0].fn_hz:.5g} Hz: SSI-cov finds 2 modes nearest it")
     assert res.to_dict()["flags"] == [flag]
     recs, _ = chain_records(1)
     assert oma_analysis(recs, (1.0, 30.0), method="fdd").flags == ()

@@ -135,7 +135,8 @@ def oma(out: Path) -> None:
 
     rows = part.run(int(os.environ.get("BENCH_OMA_DRAWS", "50")),
                     int(os.environ.get("BENCH_OMA_PEER", "20")),
-                    int(os.environ.get("BENCH_OMA_UNC", "4")), workers=os.cpu_count() or 1)
+                    int(os.environ.get("BENCH_OMA_UNC", "4")), workers=os.cpu_count() or 1,
+                    n_efdd=int(os.environ.get("BENCH_OMA_EFDD", "10")))
     (out / "oma.csv").write_text(_csv(rows, part.COLUMNS), encoding="utf-8")
     rows = part.monitoring_rows(int(os.environ.get("BENCH_OMA_MONITOR", "1000")))
     (out / "oma_monitoring.csv").write_text(_csv(rows, [

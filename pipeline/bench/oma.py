@@ -111,23 +111,32 @@ def _match(fn_hz, shapes, fn, vectors) -> dict:
     return out
 
 
-def _ours(seed: int) -> dict:
+def _ours(seed: int, method: str = "ssi-cov") -> dict:
+    """One draw by ``pipeline oma`` (`method`): its modes matched to the truth, with the
+    matched modes that the result flags CLOSE (EFDD's one peak of a close pair) apart."""
     y = records(seed)
     fn, zeta, shapes = truth()
     recs = [TimeRecord(0.0, 1 / FS_HZ, y[i], Channel(f"a{i + 1}", "acceleration", i + 1, 1))
             for i in range(y.shape[0])]
     t0 = time.perf_counter()
     try:
-        res = oma_analysis(recs, BAND_HZ)
+        res = oma_analysis(recs, BAND_HZ, method=method)
     except InputError as err:
         return {"wall_s": time.perf_counter() - t0, "modes": {}, "error": err.message}
     wall = time.perf_counter() - t0
     vectors = [np.array([complex(s.re, s.im) for s in m.shape]) for m in res.modes]
-    got = {}
+    close = {f.split(" Hz:")[0].removeprefix("CLOSE: ") for f in res.flags
+             if f.startswith("CLOSE: ")}
+    got, flagged = {}, {}
     for k, j in _match([m.fn_hz for m in res.modes], shapes, fn, vectors).items():
         m = res.modes[j]
-        got[k] = (m.fn_hz, m.fn_ci95_hz, m.zeta, m.zeta_ci95, mac(vectors[j], shapes[:, k]))
-    return {"wall_s": wall, "modes": got, "n_modes": len(res.modes)}
+        into = flagged if f"{m.fn_hz:.5g}" in close else got
+        into[k] = (m.fn_hz, m.fn_ci95_hz, m.zeta, m.zeta_ci95, mac(vectors[j], shapes[:, k]))
+    return {"wall_s": wall, "modes": got, "flagged": flagged, "n_modes": len(res.modes)}
+
+
+def _efdd(seed: int) -> dict:
+    return _ours(seed, "fdd")
 
 
 def _peer(args: tuple[int, bool]) -> dict:
@@ -190,7 +199,22 @@ def _rows(tool: str, draws: list[dict]) -> list[dict]:
     return rows
 
 
-def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2) -> list[dict]:
+def _efdd_rows(draws: list[dict]) -> list[dict]:
+    """``pipeline oma --method fdd``'s rows: the modes it returns unflagged (found, errors,
+    coverage), and a row of the matched modes it flags CLOSE."""
+    rows = _rows("pipeline oma --method fdd, unflagged", draws)
+    fn = truth()[0]
+    n_flagged = sum(len(d.get("flagged", {})) for d in draws)
+    rows.append({"tool": "pipeline oma --method fdd, flagged CLOSE", "mode": "all",
+                 "parameter": "fn_hz", "found": f"{n_flagged / (len(draws) * fn.size):.3f}",
+                 "n_draws": str(len(draws)),
+                 "target": f"modes of {len({k for d in draws for k in d.get('flagged', {})})} "
+                           "true modes"})
+    return rows
+
+
+def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2,
+        n_efdd: int = 10) -> list[dict]:
     """The part's rows: ours over `n_draws` seeded draws; pyOMA2's estimates over the first
     `n_peer` of them (without its intervals, which do not change them), beside ours on the same
     draws; pyOMA2 with its intervals (``calc_unc``) over the first `n_unc`, for their coverage
@@ -200,6 +224,8 @@ def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2) -
     ----------
     n_draws, n_peer, n_unc : int
         Draws for ``pipeline oma``, for pyOMA2's estimates and for its intervals.
+    n_efdd : int
+        Draws for ``pipeline oma --method fdd`` (the first of them).
     workers : int
         Processes.
 
@@ -215,6 +241,7 @@ def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2) -
         ours = list(pool.map(_ours, seeds))
         peer = list(pool.map(_peer, [(s, False) for s in seeds[:n_peer]]))
         unc = list(pool.map(_peer, [(s, True) for s in seeds[:n_unc]]))
+        efdd = list(pool.map(_efdd, seeds[:n_efdd]))
     rows = _rows("pipeline oma", ours)
     for r in rows:
         if r["mode"] == "all":
@@ -231,7 +258,8 @@ def run(n_draws: int = 50, n_peer: int = 20, n_unc: int = 4, workers: int = 2) -
         other["coverage"] = ""
     intervals = ([r for r in _rows("pyOMA2 SSIcov, calc_unc", unc) if r["mode"] == "all"]
                  if unc else [])
-    return rows + same + theirs + intervals + _times(ours, peer, unc)
+    return (rows + same + theirs + intervals + (_efdd_rows(efdd) if efdd else []) +
+            _times(ours, peer, unc))
 
 
 def _times(ours: list[dict], peer: list[dict], unc: list[dict]) -> list[dict]:

@@ -341,16 +341,18 @@ def _efdd_mode(est: efdd.Estimate, records, geometry) -> ModalMode:
                      f"{est.lags_s[1]:.3g} s", mpc(est.shape), mpd_deg(est.shape), 0)
 
 
-#: Half-power half-widths (zeta f_n) about an EFDD mode within which SSI's modes are counted:
-#: two there are a close pair that EFDD's one peak mixes.
-CLOSE_WIDTHS = 3.0
+#: Half-power half-widths (zeta f_n) about an EFDD mode within which SSI's modes nearest it
+#: are counted: two there are a close pair that EFDD's one peak mixes.
+CLOSE_WIDTHS = 10.0
 
 
 def _close_pairs(records, band: tuple[float, float], found) -> tuple[str, ...]:
     """Flags for the EFDD modes that are close pairs: SSI-cov on the same records finds two
-    modes or more within :data:`CLOSE_WIDTHS` half-power half-widths of one (on the bench's
-    16-DOF structure, EFDD's single peak lay between the two modes of each pair 0.6-3 % apart,
-    and its intervals covered neither)."""
+    modes or more nearer to one than to any other and within :data:`CLOSE_WIDTHS` half-power
+    half-widths of it (on the bench's 16-DOF structure EFDD's single peak lay between the two
+    modes of each pair 0.6-3 % apart, and its intervals covered neither; counted within 3
+    half-widths, or inside the bell, whose singular vector turns from one mode's shape to the
+    other's, the 3 % pair went unflagged in half the draws or more)."""
     try:
         other = oma_analysis(records, band)
     except InputError as err:
@@ -359,10 +361,11 @@ def _close_pairs(records, band: tuple[float, float], found) -> tuple[str, ...]:
     flags = []
     for e in found:
         near = [m.fn_hz for m in other.modes
-                if abs(m.fn_hz - e.fn_hz) <= CLOSE_WIDTHS * e.zeta * e.fn_hz]
+                if abs(m.fn_hz - e.fn_hz) <= CLOSE_WIDTHS * e.zeta * e.fn_hz and
+                min(found, key=lambda x: abs(x.fn_hz - m.fn_hz)) is e]
         if len(near) >= 2:
-            flags.append(f"CLOSE: {e.fn_hz:.5g} Hz: SSI-cov finds {len(near)} modes within "
-                         f"{CLOSE_WIDTHS:g} half-power half-widths ("
+            flags.append(f"CLOSE: {e.fn_hz:.5g} Hz: SSI-cov finds {len(near)} modes nearest it "
+                         f"within {CLOSE_WIDTHS:g} half-power half-widths ("
                          + ", ".join(f"{f:.5g}" for f in near) + " Hz); EFDD's one peak mixes "
                          "them, and its fn, zeta and intervals are neither's (--method ssi-cov)")
     return tuple(flags)
