@@ -90,11 +90,7 @@ def modal(out: Path) -> None:
     """
     from pipeline.bench import modal as mb
 
-    try:
-        import sdypy.EMA  # noqa: F401
-        with_ema = True
-    except ImportError:
-        with_ema = False
+    with_ema = _has("sdypy-EMA")
     rows = mb.run(n_draws=int(os.environ.get("BENCH_DRAWS", str(DRAWS))),
                   workers=os.cpu_count() or 1)
     (out / "modal.csv").write_text(_csv(rows, mb.COLUMNS), encoding="utf-8")
@@ -167,11 +163,7 @@ def speed(out: Path) -> None:
     """
     from pipeline.bench import speed as sp
 
-    try:
-        import sdypy.EMA  # noqa: F401
-        with_ema = True
-    except ImportError:
-        with_ema = False
+    with_ema = _has("sdypy-EMA")
     rows = sp.run(with_ema=with_ema)
     (out / "speed.csv").write_text(_csv(rows, sp.COLUMNS), encoding="utf-8")
     fig = Figure(figsize=(6, 4))
@@ -486,6 +478,7 @@ are seeded and reproduce.
 
 
 def _has(name: str) -> bool:
+    """Whether the distribution `name` is installed (a peer of the benchmarks)."""
     try:
         metadata.version(name)
         return True
