@@ -447,3 +447,20 @@ def test_efdd_flags_a_close_pair_its_one_peak_mixes():
     assert res.to_dict()["flags"] == [flag]
     recs, _ = chain_records(1)
     assert oma_analysis(recs, (1.0, 30.0), method="fdd").flags == ()
+
+
+def test_a_stable_noise_pole_that_passes_the_presence_test_is_flagged_weak():
+    """SSI-cov on two channels of a close pair (10.09 / 10.21 Hz) returned, in 1 draw of 10, a
+    third mode at 9.99 Hz stable over half the orders, its share of the correlations 2.3
+    standard errors over their scatter (the 95 % test passes at 2.09; physical modes read 6-19
+    in every trial): it is flagged WEAK, the two physical modes are not, nor the chain's."""
+    m, k, c = np.eye(2), np.array([[4030.0, -30.0], [-30.0, 4110.0]]), np.diag([1.5, 0.8])
+    y = ambient.simulate(m, c, k, 50.0, 1200.0, np.random.default_rng(3))
+    recs = [TimeRecord(0.0, 0.02, y[i], Channel(f"a{i + 1}", "acceleration", i + 1, 1))
+            for i in range(2)]
+    res = oma_analysis(recs, (5.0, 15.0))
+    assert [round(x.fn_hz, 2) for x in res.modes] == [9.99, 10.1, 10.21]
+    (flag,) = res.flags
+    assert flag.startswith("WEAK: 9.9898 Hz: its share of the correlations is 2.3 standard")
+    recs, _ = chain_records(1)
+    assert oma_analysis(recs, (1.0, 30.0)).flags == ()

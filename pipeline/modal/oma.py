@@ -311,9 +311,16 @@ def _blocks_for(duration_s: float, poles: list, given: int | None) -> tuple[int,
                f"{fit} blocks)")
 
 
+#: A mode whose presence t (:func:`pipeline.modal.ssi.presence`) passes the 95 % test but is
+#: below this is flagged WEAK: physical modes read 6-19 in every trial (the 3-DOF chain, the
+#: bench's 16-DOF structure, the Y-structure's ambient test), noise poles about 1, and the one
+#: stable noise pole returned (a 2-channel close pair, 1 draw in 10) 2.3.
+WEAK_T = 4.0
+
+
 def _modes_of(h, clusters, chosen, records, geometry, picks):
-    """The chosen poles' estimates as modes, and what was refused and why."""
-    modes, vectors, refused = [], [], []
+    """The chosen poles' estimates as modes, what was refused and why, and the WEAK flags."""
+    modes, vectors, refused, weak = [], [], [], []
     for c, est in zip(clusters, ssi.estimates(h, chosen)):
         why = _unsupported(est, h.n_blocks - 1)
         kept = picks is not None and picks.kept(est.fn_hz)
@@ -324,7 +331,11 @@ def _modes_of(h, clusters, chosen, records, geometry, picks):
             refused.append(f"{est.fn_hz:.5g} Hz kept by hand, though {why}")
         modes.append(_mode(est, records, geometry, h.n_blocks - 1, len(c.orders)))
         vectors.append(est.shape)
-    return modes, vectors, refused
+        if est.presence_t < WEAK_T:
+            weak.append(f"WEAK: {est.fn_hz:.5g} Hz: its share of the correlations is "
+                        f"{est.presence_t:.2g} standard errors over their scatter (physical "
+                        "modes read 6 or more): it may be a pole fitted to the estimate's noise")
+    return modes, vectors, refused, weak
 
 
 def _efdd_mode(est: efdd.Estimate, records, geometry) -> ModalMode:
@@ -476,7 +487,7 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     nb, flag = _blocks_for(y.shape[1] / fs_dec, chosen, n_blocks)
     if nb != h.n_blocks:  # the same correlations, over fewer and longer blocks
         h = _hankel(y, fs_dec, i, nb, max_order, source)
-    modes, vectors, refused = _modes_of(h, clusters, chosen, records, geometry, picks)
+    modes, vectors, refused, weak = _modes_of(h, clusters, chosen, records, geometry, picks)
     freq, g = _spectral(y, fs_dec, band)
     return OMAResult(tuple(modes), mac_matrix(vectors) if vectors else np.zeros((0, 0)),
                      y.shape[0], band, f"{len(modes)} mode(s): {evidence}",
@@ -485,4 +496,4 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
                      tuple((p.order, p.fn_hz, p.zeta, p.code) for o in diagram for p in o),
                      tuple(float(v) for v in s[:max_order + 2]), geometry, picks,
                      freq, np.linalg.svd(g, compute_uv=False).T, f"({records[0].unit})^2/Hz",
-                     (flag,) if flag else (), _fdd(freq, g, modes))
+                     ((flag,) if flag else ()) + tuple(weak), _fdd(freq, g, modes))
