@@ -38,14 +38,18 @@ N_BLOCKS, MIN_BLOCKS = 20, 5
 #: Segments a block holds at least: neighbouring blocks share half a segment (50 % overlap),
 #: so with fewer the blocks are not independent enough for the jackknife.
 SEGMENTS_PER_BLOCK = 4
+#: The matrix is kept from the band's ends divided and multiplied by this (within 0 Hz and the
+#: Nyquist frequency): a bell may reach past the band, and the blocks' matrices are the
+#: estimator's memory (lines x channels^2 x blocks).
+BELL_MARGIN = 1.5
 #: Lines of the spectral density matrix over the band at least (the bells' resolution).
 BAND_LINES = 400
 
 
 @dataclass(frozen=True)
 class Spectra:
-    """The spectral density matrix of the responses between 0 Hz and the Nyquist frequency
-    (the bells may reach past the band, where the peaks are sought): the full record's
+    """The spectral density matrix of the responses over the band and :data:`BELL_MARGIN`
+    beyond it (a bell may reach past the band, where the peaks are sought): the full record's
     (`g`, lines x channels x channels) and each block's sum of segments (`blocks`), with the
     segments per block."""
 
@@ -120,7 +124,8 @@ def spectra(y: np.ndarray, fs_hz: float, band_hz: tuple[float, float],
                          "record, a wider band or fewer blocks")
     w = np.hanning(n + 1)[:-1]  # periodic Hann, as scipy.signal.csd's
     freq = np.fft.rfftfreq(n, 1 / fs_hz)
-    keep = np.arange(1, freq.size - 1)
+    keep = np.flatnonzero((freq > band_hz[0] / BELL_MARGIN) & (freq < band_hz[1] * BELL_MARGIN)
+                          & (freq > 0) & (freq < fs_hz / 2))
     starts = np.arange(n_seg) * (n // 2)
     scale = 2.0 / (fs_hz * np.sum(w ** 2))  # one-sided density
     owner = np.minimum(np.arange(n_seg) * n_blocks // n_seg, n_blocks - 1)
