@@ -357,15 +357,18 @@ def _efdd_mode(est: efdd.Estimate, records, geometry) -> ModalMode:
 CLOSE_WIDTHS = 10.0
 
 
-def _close_pairs(records, band: tuple[float, float], found) -> tuple[str, ...]:
+def _close_pairs(records, y: np.ndarray, fs_hz: float, q: int, band: tuple[float, float],
+                 found) -> tuple[str, ...]:
     """Flags for the EFDD modes that are close pairs: SSI-cov on the same records finds two
     modes or more nearer to one than to any other and within :data:`CLOSE_WIDTHS` half-power
     half-widths of it (on the bench's 16-DOF structure EFDD's single peak lay between the two
     modes of each pair 0.6-3 % apart, and its intervals covered neither; counted within 3
     half-widths, or inside the bell, whose singular vector turns from one mode's shape to the
-    other's, the 3 % pair went unflagged in half the draws or more)."""
+    other's, the 3 % pair went unflagged in half the draws or more). SSI runs on EFDD's
+    decimated records `y`, with its own defaults."""
     try:
-        other = oma_analysis(records, band)
+        other = _ssi_analysis(records, y, fs_hz, q, band, None, MAX_ORDER, None, None, None,
+                              None)
     except InputError as err:
         return (f"UNCHECKED: SSI-cov, which tells close modes apart, refused the records "
                 f"({err.message}); a close pair would be one EFDD mode",)
@@ -403,8 +406,8 @@ def _efdd_analysis(records, y: np.ndarray, fs_hz: float, q: int, band: tuple[flo
                      y.shape[1] / fs_hz, 0, nb, tuple(refused), geometry=geometry, picks=picks,
                      psd_freq_hz=sp.freq_hz[inside],
                      psd_sv=np.linalg.svd(sp.g[inside], compute_uv=False).T,
-                     psd_unit=f"({records[0].unit})^2/Hz", flags=_close_pairs(records, band, found),
-                     estimator="fdd",
+                     psd_unit=f"({records[0].unit})^2/Hz",
+                     flags=_close_pairs(records, y, fs_hz, q, band, found), estimator="fdd",
                      bells_hz=tuple(e.bell_hz for e in found),
                      interval=f"delete-one-block jackknife over {nb} blocks of the record's "
                               f"segments, Student t with {nb - 1} degrees of freedom")
@@ -474,6 +477,13 @@ def oma_analysis(records: Sequence[TimeRecord], band_hz: tuple[float, float] | N
     y, fs_dec, q = _decimated(y, fs_hz, band_hz)
     if method == "fdd":
         return _efdd_analysis(records, y, fs_dec, q, band, n_modes, n_blocks, picks, geometry)
+    return _ssi_analysis(records, y, fs_dec, q, band, n_modes, max_order, block_rows, n_blocks,
+                         picks, geometry)
+
+
+def _ssi_analysis(records, y: np.ndarray, fs_dec: float, q: int, band: tuple[float, float],
+                  n_modes, max_order: int, block_rows, n_blocks, picks, geometry) -> OMAResult:
+    """:func:`oma_analysis` by covariance-driven SSI on the decimated `y`."""
     i = block_rows or _block_rows(y.shape[0], max_order, fs_dec, band[0])
     source = records[0].source or None
     h = _hankel(y, fs_dec, i, n_blocks or N_BLOCKS, max_order, source)
