@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.errors import InputError
+from pipeline.io.columns import column_key, name_and_unit
+from pipeline.io.delimited import split_table
 from pipeline.records import Geometry
 from pipeline.units import scale_to_si
 
@@ -334,8 +336,6 @@ def load(path: str | Path) -> Geometry:
 
 def _coordinate(cell: str) -> tuple[str, str | None] | None:
     """A node table's header cell as a coordinate and its unit (``x [mm]``, ``y_m``, ``Z``)."""
-    from pipeline.io.columns import column_key, name_and_unit
-
     name, unit = name_and_unit(cell)
     m = re.fullmatch(r"([xyz])(?:_(m|mm|um|in))?", column_key(name))
     if m is None:
@@ -364,9 +364,6 @@ def read_table(path: str | Path) -> Geometry:
         No node or x column, two coordinates in different units, a unit not of length, a
         node number that is not a positive integer or is given twice.
     """
-    from pipeline.io.columns import column_key, name_and_unit
-    from pipeline.io.delimited import split_table
-
     path = Path(path)
     try:
         _, header, body = split_table(path, expected=TABLE_HEADER)
