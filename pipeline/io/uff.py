@@ -31,6 +31,7 @@ import pyuff
 from pipeline.errors import InputError
 from pipeline.io import Entry
 from pipeline.records import Channel, FRFRecord, TimeRecord
+from pipeline.records.channel import direction_label
 from pipeline.units import SI_UNIT, quantity_of_unit, ratio_of_unit, scale_to_si
 
 FUNCTION_TYPES = {
@@ -59,8 +60,6 @@ DATASET_TYPES = {
     2467: "permanent groups",
 }
 
-_DIRECTIONS = {0: "scalar", 1: "+X", 2: "+Y", 3: "+Z", 4: "+RX", 5: "+RY", 6: "+RZ",
-               -1: "-X", -2: "-Y", -3: "-Z", -4: "-RX", -5: "-RY", -6: "-RZ"}
 
 _SETTING = re.compile(r"([A-Za-z_][\w.-]*)=(\S+)")
 _SINE = re.compile(r"\b(swept|stepped)[ -]+sine\b|\bsine[ -]+(sweep|dwell)\b", re.IGNORECASE)
@@ -170,7 +169,7 @@ def _channel(dset: dict, side: str, quantity: str) -> Channel:
     node = int(dset.get(f"{side}_node", 0))
     direction = int(dset.get(f"{side}_dir", 0))
     label = name if name and name.upper() != "NONE" else quantity
-    where = f"node {node}" + (f", {_DIRECTIONS.get(direction, direction)}" if direction else "")
+    where = f"node {node}" + (f", {direction_label(direction)}" if direction else "")
     return Channel(name=f"{label} ({where})", quantity=quantity, node=node, direction=direction)
 
 
@@ -205,8 +204,8 @@ def _check_points(dset: dict, k: int) -> tuple[np.ndarray, np.ndarray]:
 def _describe(dset: dict) -> str:
     func = int(dset.get("func_type", -1))
     name = FUNCTION_TYPES.get(func, "unknown")
-    rsp = f"{dset.get('rsp_node', '?')}:{_DIRECTIONS.get(dset.get('rsp_dir'), dset.get('rsp_dir'))}"
-    ref = f"{dset.get('ref_node', '?')}:{_DIRECTIONS.get(dset.get('ref_dir'), dset.get('ref_dir'))}"
+    rsp = f"{dset.get('rsp_node', '?')}:{direction_label(dset.get('rsp_dir'))}"
+    ref = f"{dset.get('ref_node', '?')}:{direction_label(dset.get('ref_dir'))}"
     return f"UFF 58{'b' if dset.get('binary') else ''} function type {func} ({name}), " \
            f"response {rsp}, reference {ref}"
 

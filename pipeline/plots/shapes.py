@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 from pipeline.errors import InputError
 from pipeline.plots.animated import projection
 from pipeline.plots.base import _finish, _legend, _log_labels, _one
+from pipeline.records.channel import direction_label
 
 
 def mode_shape(xy_m: np.ndarray, shape: np.ndarray, edges: list[tuple[int, int]], *, ax=None,
@@ -390,7 +391,7 @@ def _label(c: dict, i: int) -> str:
     """A shape point's label: node and direction, else its name, else its position."""
     if c.get("node") is None:
         return c.get("name") or str(i + 1)
-    return f"{c['node']}{_DIRECTIONS.get(c.get('dir') or 0, '')}"
+    return f"{c['node']}{direction_label(c['dir']) if c.get('dir') else ''}"
 
 
 #: The complexity plot names the components at least this share of the largest.
@@ -418,16 +419,11 @@ def _complexity(ax, m: dict) -> None:
     ax.set_title(f"complexity: MPC {m['mpc']:.3f}, MPD {m['mpd_deg']:.1f} deg", fontsize=9)
 
 
-#: Direction codes as labels (UFF's 1..6; negative for minus).
-_DIRECTIONS = {1: "+X", 2: "+Y", 3: "+Z", 4: "+RX", 5: "+RY", 6: "+RZ",
-               -1: "-X", -2: "-Y", -3: "-Z", -4: "-RX", -5: "-RY", -6: "-RZ", 0: ""}
-
-
 def _point(ch) -> str:
     """A channel as a point: node and direction where the file gives them, else its name."""
     if ch.node is None:
         return ch.name
-    return f"{ch.node}{_DIRECTIONS.get(ch.direction or 0, '')}"
+    return f"{ch.node}{direction_label(ch.direction) if ch.direction else ''}"
 
 
 #: Lines over which :func:`synthesized` takes the residual's RMS (a curve as smooth as the

@@ -60,6 +60,32 @@ class Channel:
 _AXES = {"x": 1, "y": 2, "z": 3, "rx": 4, "ry": 5, "rz": 6}
 
 
+def direction_label(code) -> str:
+    """A UFF direction code as labs write it, the inverse of :func:`direction_code`.
+
+    Parameters
+    ----------
+    code : int
+        1 to 6 for +X to +RZ, negative for minus, 0 for a scalar.
+
+    Returns
+    -------
+    str
+        ``"+X"`` ... ``"-RZ"``, ``"scalar"``; the code as written where it is none of these.
+
+    Examples
+    --------
+    >>> direction_label(3), direction_label(-4), direction_label(0)
+    ('+Z', '-RX', 'scalar')
+    """
+    names = {v: k.upper() for k, v in _AXES.items()}
+    if code == 0:
+        return "scalar"
+    if isinstance(code, (int, float)) and abs(code) in names:
+        return ("-" if code < 0 else "+") + names[abs(int(code))]
+    return str(code)
+
+
 def direction_code(text: str) -> int:
     """The UFF direction code of a direction as labs write it.
 
