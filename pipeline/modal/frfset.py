@@ -252,4 +252,7 @@ def read_set(paths: Sequence[str]) -> FRFSet:
                          + ("; their time records are for pipeline oma, an ambient test without "
                             "a measured force, or pipeline frf, with one)" if timed else ")"),
                          ", ".join(str(p) for p in paths))
-    return frf_set(records, geometry.merge(geometries) if geometries else None)
+    try:
+        return frf_set(records, geometry.merge(geometries) if geometries else None)
+    except InputError as err:  # the set's refusal names its files
+        raise err.with_file(", ".join(str(p) for p in paths)) from None
